@@ -1,0 +1,30 @@
+# Every param, its meaning and default, is described in README.md (section "Params").
+env:
+  name: four_rooms              # built-in layout, or "file" to read env.layout_file
+  layout_file: layouts/example.txt  # ASCII layout under layouts/, used when name is "file"
+  gamma: 0.9                    # external discount gamma_ext (not stated in the paper)
+generate:
+  steps: 20000                  # b1: transitions in the history
+  episode_length: 100           # steps per episode of the random behaviour policy
+  seed: 0
+horde:
+  train_goal_fraction: 0.5      # fraction of states that get a demon (training goals G_T)
+  updates: 1000000              # b2: demon updates
+  lr: 0.5                       # Q-learning step size
+  seed: 1
+factorise:
+  rank: 7                       # n
+regress:
+  steps: 10000                  # b3: regression updates
+  lr: 0.005                     # Adam (supplement B)
+  batch_size: 20                # (supplement B)
+  hidden: 128                   # two hidden ReLU layers of this width (supplement B)
+  state_features: onehot        # phi input: onehot | coords (joined with a one-hot action)
+  goal_features: coords         # psi input: coords | onehot
+  seed: 2
+  device: cpu                   # cpu | cuda
+  log_every: 100                # steps per point of the loss curve
+evaluate:
+  tau: 0.05                     # soft-max temperature of policy quality (supplement A)
+  figure_goals: 3               # test goals drawn in reports/figures/value_maps.png
+  device: cpu                   # cpu | cuda

@@ -1,0 +1,228 @@
+"""Typed configs: one frozen dataclass per ``params.yaml`` section.
+
+``from_mapping`` builds a config from a plain mapping, refusing unknown keys and
+values outside their allowed range with a :class:`~uvfa.errors.ConfigError` that
+names the param (``section.key``) and what is allowed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping, TypeVar
+
+from uvfa.errors import ConfigError
+
+C = TypeVar("C")
+
+DEVICES = ("cpu", "cuda")
+FEATURES = ("coords", "onehot")
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """``env``: which gridworld, and its external discount.
+
+    name: a built-in layout (``four_rooms``) or ``file`` to read ``layout_file``.
+    layout_file: ASCII layout (``w`` wall, space free) under ``layouts/``; used when name is ``file``.
+    gamma: external discount gamma_ext in (0, 1); the paper does not state it for gridworlds.
+    """
+
+    name: str = "four_rooms"
+    layout_file: str = "layouts/example.txt"
+    gamma: float = 0.9
+
+    def validate(self) -> None:
+        _open_unit("env.gamma", self.gamma)
+
+
+@dataclass(frozen=True)
+class GenerateConfig:
+    """``generate``: the behaviour policy's history (Algorithm 1, lines 2-5).
+
+    steps: b1, the number of transitions logged.
+    episode_length: steps before the episode is cut and the agent restarts at a random state.
+    seed: seed of the behaviour policy and the restarts.
+    """
+
+    steps: int = 20000
+    episode_length: int = 100
+    seed: int = 0
+
+    def validate(self) -> None:
+        _positive_int("generate.steps", self.steps)
+        _positive_int("generate.episode_length", self.episode_length)
+        _seed("generate.seed", self.seed)
+
+
+@dataclass(frozen=True)
+class HordeConfig:
+    """``horde``: one tabular Q-learning demon per training goal (Algorithm 1, lines 6-10).
+
+    train_goal_fraction: fraction of states drawn (seeded) as training goals G_T, in (0, 1).
+    updates: b2, the number of demon updates, each on a random transition and a random goal.
+    lr: Q-learning step size alpha in (0, 1] (the paper does not state it).
+    seed: seed of the goal split and of the update draws.
+    """
+
+    train_goal_fraction: float = 0.5
+    updates: int = 1000000
+    lr: float = 0.5
+    seed: int = 1
+
+    def validate(self) -> None:
+        _open_unit("horde.train_goal_fraction", self.train_goal_fraction)
+        _positive_int("horde.updates", self.updates)
+        _half_open_unit("horde.lr", self.lr)
+        _seed("horde.seed", self.seed)
+
+
+@dataclass(frozen=True)
+class FactoriseConfig:
+    """``factorise``: rank-n factorisation M ~ phi_hat^T psi_hat (Algorithm 1, line 17).
+
+    rank: n, the embedding dimension; at most min(#transitions, #training goals).
+    """
+
+    rank: int = 7
+
+    def validate(self) -> None:
+        _positive_int("factorise.rank", self.rank, what="an integer >= 1")
+
+
+@dataclass(frozen=True)
+class RegressConfig:
+    """``regress``: embedding networks phi(s, a), psi(g) regressed onto phi_hat, psi_hat (lines 18-24).
+
+    steps: b3, the number of regression updates (each a minibatch for phi and one for psi).
+    lr: Adam learning rate (supplement B: 0.005).
+    batch_size: minibatch size (supplement B: 20).
+    hidden: width of each of the two hidden ReLU layers (supplement B: 128).
+    state_features: state input of phi, ``onehot`` (of the free cell) or ``coords`` (normalised row, col);
+        phi's input is these features joined with a one-hot of the action.
+    goal_features: goal input of psi, ``coords`` (normalised row, col) or ``onehot`` (of the grid cell).
+    seed: seed of initialisation and minibatch draws.
+    device: ``cpu`` or ``cuda``.
+    log_every: steps per point of the loss curve.
+    """
+
+    steps: int = 10000
+    lr: float = 0.005
+    batch_size: int = 20
+    hidden: int = 128
+    state_features: str = "onehot"
+    goal_features: str = "coords"
+    seed: int = 2
+    device: str = "cpu"
+    log_every: int = 100
+
+    def validate(self) -> None:
+        _positive_int("regress.steps", self.steps)
+        _positive_float("regress.lr", self.lr)
+        _positive_int("regress.batch_size", self.batch_size)
+        _positive_int("regress.hidden", self.hidden)
+        _choice("regress.state_features", self.state_features, FEATURES)
+        _choice("regress.goal_features", self.goal_features, FEATURES)
+        _seed("regress.seed", self.seed)
+        _choice("regress.device", self.device, DEVICES)
+        _positive_int("regress.log_every", self.log_every)
+
+
+@dataclass(frozen=True)
+class EvaluateConfig:
+    """``evaluate``: MSE against Q* and policy quality (supplement A).
+
+    tau: soft-max temperature of the policy-quality criterion (supplement A: 0.05).
+    figure_goals: number of test goals drawn in the value-map figure.
+    device: ``cpu`` or ``cuda``.
+    """
+
+    tau: float = 0.05
+    figure_goals: int = 3
+    device: str = "cpu"
+
+    def validate(self) -> None:
+        _positive_float("evaluate.tau", self.tau)
+        _positive_int("evaluate.figure_goals", self.figure_goals, what="an integer >= 1")
+        _choice("evaluate.device", self.device, DEVICES)
+
+
+SECTIONS: dict[str, type] = {
+    "env": EnvConfig,
+    "generate": GenerateConfig,
+    "horde": HordeConfig,
+    "factorise": FactoriseConfig,
+    "regress": RegressConfig,
+    "evaluate": EvaluateConfig,
+}
+
+
+def from_mapping(cls: type[C], section: str, values: Mapping[str, Any] | None) -> C:
+    """Build and validate ``cls`` from ``values`` (the ``section`` of params.yaml)."""
+    if values is None:
+        values = {}
+    if not isinstance(values, Mapping):
+        raise ConfigError(f"{section}: expected a mapping of keys to values, got {type(values).__name__}")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(values) - set(fields))
+    if unknown:
+        raise ConfigError(
+            f"{section}.{unknown[0]}: unknown key; allowed keys of '{section}' are {', '.join(fields)}"
+        )
+    kwargs = {}
+    for name, value in values.items():
+        kwargs[name] = _coerce(f"{section}.{name}", value, type(getattr(cls(), name)))
+    config = cls(**kwargs)
+    config.validate()
+    return config
+
+
+def _coerce(param: str, value: Any, kind: type) -> Any:
+    if kind is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{param}: must be true or false, got {value!r}")
+        return value
+    if kind is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{param}: must be an integer, got {value!r}")
+        return value
+    if kind is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{param}: must be a number, got {value!r}")
+        return float(value)
+    if kind is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{param}: must be a string, got {value!r}")
+        return value
+    raise TypeError(kind)  # pragma: no cover - a dataclass field of another type
+
+
+def _positive_int(param: str, value: int, what: str = "a positive integer") -> None:
+    if value < 1:
+        raise ConfigError(f"{param}: must be {what}, got {value}")
+
+
+def _positive_float(param: str, value: float) -> None:
+    if not (math.isfinite(value) and value > 0):
+        raise ConfigError(f"{param}: must be a number > 0, got {value}")
+
+
+def _open_unit(param: str, value: float) -> None:
+    if not (0.0 < value < 1.0):
+        raise ConfigError(f"{param}: must lie in (0, 1), got {value}")
+
+
+def _half_open_unit(param: str, value: float) -> None:
+    if not (0.0 < value <= 1.0):
+        raise ConfigError(f"{param}: must lie in (0, 1], got {value}")
+
+
+def _seed(param: str, value: int) -> None:
+    if value < 0:
+        raise ConfigError(f"{param}: must be an integer >= 0, got {value}")
+
+
+def _choice(param: str, value: str, allowed: tuple[str, ...]) -> None:
+    if value not in allowed:
+        raise ConfigError(f"{param}: must be one of {', '.join(allowed)}, got {value!r}")

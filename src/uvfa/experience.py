@@ -1,0 +1,200 @@
+"""The behaviour policy's history (Algorithm 1, lines 2-5) and its MCAP log.
+
+One MCAP message per transition on topic ``/transitions``, JSON-encoded with a JSON
+schema (``uvfa.Transition``), zstd-compressed chunks, and ``log_time`` =
+``publish_time`` = t * LOG_PERIOD_NS so the file's bytes depend only on the data.
+Fields:
+
+    t           int    time index of the transition, 0 .. b1 - 1
+    episode     int    episode index (an episode lasts ``episode_length`` steps)
+    state       int    s_t, the free cell numbered row-major
+    row, col    int    grid cell of s_t
+    action      int    a_t: 0 up, 1 right, 2 down, 3 left
+    next_state  int    s_{t+1}
+    next_row, next_col int  grid cell of s_{t+1}
+    reward      float  external reward (0 in the gridworlds; the pseudo-rewards R_g are per goal)
+    discount    float  gamma_ext(s_{t+1}), the external discount of the state entered
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+from tqdm import tqdm
+
+from uvfa.errors import InputError
+from uvfa.gridworld import Layout, TabularMDP
+from uvfa.io import atomic_path
+
+TOPIC = "/transitions"
+SCHEMA_NAME = "uvfa.Transition"
+LOG_PERIOD_NS = 100_000_000  # 10 transitions per second of log time
+
+_INT_FIELDS = ("t", "episode", "state", "row", "col", "action", "next_state", "next_row", "next_col")
+_FLOAT_FIELDS = ("reward", "discount")
+
+TRANSITION_SCHEMA = {
+    "$schema": "https://json-schema.org/draft/2020-12/schema",
+    "title": SCHEMA_NAME,
+    "description": "One transition (s_t, a_t, gamma_ext, s_{t+1}) of the behaviour policy's history (Algorithm 1, line 4).",
+    "type": "object",
+    "properties": {
+        "t": {"type": "integer", "description": "time index"},
+        "episode": {"type": "integer", "description": "episode index"},
+        "state": {"type": "integer", "description": "s_t, free cells numbered row-major"},
+        "row": {"type": "integer", "description": "row of s_t"},
+        "col": {"type": "integer", "description": "column of s_t"},
+        "action": {"type": "integer", "description": "a_t: 0 up, 1 right, 2 down, 3 left"},
+        "next_state": {"type": "integer", "description": "s_{t+1}"},
+        "next_row": {"type": "integer", "description": "row of s_{t+1}"},
+        "next_col": {"type": "integer", "description": "column of s_{t+1}"},
+        "reward": {"type": "number", "description": "external reward"},
+        "discount": {"type": "number", "description": "gamma_ext(s_{t+1})"},
+    },
+    "required": list(_INT_FIELDS + _FLOAT_FIELDS),
+}
+
+
+@dataclass(frozen=True)
+class History:
+    """A transition history: each field a (T,) array, named as in the MCAP messages."""
+
+    t: np.ndarray
+    episode: np.ndarray
+    state: np.ndarray
+    row: np.ndarray
+    col: np.ndarray
+    action: np.ndarray
+    next_state: np.ndarray
+    next_row: np.ndarray
+    next_col: np.ndarray
+    reward: np.ndarray
+    discount: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.t.shape[0])
+
+    def gamma_ext_start(self) -> np.ndarray:
+        """gamma_ext(s_t) per transition, recovered from the log. (T,) float64.
+
+        Within an episode s_t is the previous transition's s_{t+1}, so its discount is logged
+        there; an episode's first state is a restart state, which is never terminal (1.0).
+        """
+        out = np.ones(len(self), dtype=np.float64)
+        same = self.episode[1:] == self.episode[:-1]
+        out[1:][same] = self.discount[:-1][same]
+        return out
+
+
+def random_walk(
+    mdp: TabularMDP, layout: Layout, steps: int, episode_length: int, rng: np.random.Generator
+) -> History:
+    """b1 = ``steps`` transitions of the uniform random behaviour policy (Algorithm 1, lines 3-5).
+
+    Each episode starts at a uniformly drawn state and lasts ``episode_length`` steps, or ends
+    earlier on entering an externally terminal state (gamma_ext = 0).
+    """
+    actions = rng.integers(mdp.n_actions, size=steps)
+    n_episodes_max = steps  # an upper bound: one restart draw per possible episode
+    starts = rng.integers(mdp.n_states, size=n_episodes_max)
+    state = np.empty(steps, dtype=np.int64)
+    episode = np.empty(steps, dtype=np.int64)
+    nxt_table = mdp.next_state.tolist()
+    gamma = mdp.gamma_ext.tolist()
+    act = actions.tolist()
+    ep, k, s = 0, 0, int(starts[0])
+    for t in tqdm(range(steps), desc="generate", unit="step", disable=None, mininterval=1.0):
+        if k == episode_length:
+            ep, k = ep + 1, 0
+            s = int(starts[ep])
+        state[t] = s
+        episode[t] = ep
+        s = nxt_table[s][act[t]]
+        k += 1
+        if gamma[s] == 0.0:
+            k = episode_length  # externally terminal: restart next step
+    next_state = mdp.next_state[state, actions]
+    return History(
+        t=np.arange(steps, dtype=np.int64),
+        episode=episode,
+        state=state,
+        row=layout.cells[state, 0],
+        col=layout.cells[state, 1],
+        action=actions.astype(np.int64),
+        next_state=next_state,
+        next_row=layout.cells[next_state, 0],
+        next_col=layout.cells[next_state, 1],
+        reward=np.zeros(steps, dtype=np.float64),
+        discount=mdp.gamma_ext[next_state].astype(np.float64),
+    )
+
+
+def write_mcap(path: str | Path, history: History, metadata: Mapping[str, Any]) -> None:
+    """Write ``history`` to ``path`` as MCAP (see module doc); ``metadata`` goes in a ``uvfa`` metadata record."""
+    from mcap.writer import CompressionType, Writer
+
+    columns = {f.name: getattr(history, f.name) for f in fields(History)}
+    ints = {name: columns[name].tolist() for name in _INT_FIELDS}
+    floats = {name: columns[name].astype(np.float64).tolist() for name in _FLOAT_FIELDS}
+    with atomic_path(path) as tmp, open(tmp, "wb") as stream:
+        writer = Writer(stream, compression=CompressionType.ZSTD)
+        writer.start(profile="", library="uvfa")
+        schema_id = writer.register_schema(
+            name=SCHEMA_NAME, encoding="jsonschema", data=json.dumps(TRANSITION_SCHEMA).encode()
+        )
+        channel_id = writer.register_channel(topic=TOPIC, message_encoding="json", schema_id=schema_id)
+        writer.add_metadata("uvfa", {k: json.dumps(v, sort_keys=True) for k, v in metadata.items()})
+        for i in tqdm(range(len(history)), desc="write mcap", unit="msg", disable=None, mininterval=1.0):
+            record = {name: ints[name][i] for name in _INT_FIELDS}
+            record.update({name: floats[name][i] for name in _FLOAT_FIELDS})
+            t_ns = ints["t"][i] * LOG_PERIOD_NS
+            writer.add_message(
+                channel_id=channel_id,
+                log_time=t_ns,
+                publish_time=t_ns,
+                sequence=i,
+                data=json.dumps(record, separators=(",", ":")).encode(),
+            )
+        writer.finish()
+
+
+def read_mcap(path: str | Path) -> History:
+    """Read a history written by :func:`write_mcap`; an :class:`InputError` names the file on any fault."""
+    from mcap.reader import make_reader
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: missing input file (run the stage that writes it: dvc repro)")
+    try:
+        with open(path, "rb") as stream:
+            reader = make_reader(stream)
+            summary = reader.get_summary()
+            if summary is None:
+                raise InputError(f"{path}: MCAP file has no summary section (truncated?)")
+            expected = sum(
+                n for cid, n in (summary.statistics.channel_message_counts if summary.statistics else {}).items()
+                if summary.channels[cid].topic == TOPIC
+            )
+            payloads = [message.data for _, _, message in reader.iter_messages(topics=[TOPIC])]
+    except InputError:
+        raise
+    except Exception as exc:  # the mcap reader raises many kinds (McapError, struct.error, zstd errors...)
+        raise InputError(f"{path}: not a readable MCAP file, truncated or corrupt ({type(exc).__name__}: {exc})") from None
+    if not payloads:
+        raise InputError(f"{path}: no messages on topic {TOPIC}")
+    if len(payloads) != expected:
+        raise InputError(f"{path}: {len(payloads)} messages on {TOPIC} but the summary counts {expected}")
+    try:
+        records = json.loads(b"[" + b",".join(payloads) + b"]")
+        columns = {name: np.array([r[name] for r in records], dtype=np.int64) for name in _INT_FIELDS}
+        columns.update({name: np.array([r[name] for r in records], dtype=np.float64) for name in _FLOAT_FIELDS})
+    except (ValueError, KeyError, TypeError) as exc:
+        raise InputError(f"{path}: a message on {TOPIC} does not match {SCHEMA_NAME} ({exc!r})") from None
+    history = History(**columns)
+    if not np.array_equal(history.t, np.arange(len(history))):
+        raise InputError(f"{path}: transitions are not numbered t = 0 .. {len(history) - 1} in order")
+    return history

@@ -1,0 +1,106 @@
+"""Stage evaluate: Q_hat(s, a, g) = phi(s, a) . psi(g) for all states, actions and goals; MSE and policy quality.
+
+Outputs:
+  data/eval/predictions.parquet   goal, state, action, value, split
+  reports/metrics.json            train/test MSE and policy quality (DVC metrics)
+  reports/per_goal.csv            goal, row, col, split, mse, policy_quality (DVC plot)
+  reports/figures/value_maps.png  UVFA vs Q* for a few test goals, with greedy arrows (as in Fig. 8)
+  reports/figures/embeddings.png  phi(s) and psi(g) on the map
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import torch
+
+import _common
+from uvfa.errors import InputError
+from uvfa.evaluate import per_goal_metrics, summarise
+from uvfa.io import provenance, read_json, write_csv, write_json, write_parquet
+from uvfa.networks import TwoStreamUVFA, cell_features, resolve_device, state_action_features
+from uvfa.plots import embedding_maps, value_maps
+
+
+def load_model(path: str, config_path: str, device: torch.device) -> tuple[TwoStreamUVFA, dict]:
+    config = read_json(config_path)
+    try:
+        model = TwoStreamUVFA(config["n_phi_in"], config["n_psi_in"], config["rank"], config["hidden"])
+    except (KeyError, TypeError) as exc:
+        raise InputError(f"{config_path}: not a uvfa model config ({exc!r})") from None
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+        model.load_state_dict(state)
+    except FileNotFoundError:
+        raise InputError(f"{path}: missing input file (run the stage that writes it: dvc repro)") from None
+    except Exception as exc:  # torch raises RuntimeError, pickle and zip errors on corrupt files
+        raise InputError(f"{path}: not a readable model state dict ({type(exc).__name__}: {exc})".splitlines()[0]) from None
+    return model.to(device).eval(), config
+
+
+def main() -> None:
+    p = _common.parser(__doc__)
+    p.add_argument("--model", default="models/uvfa.pt")
+    p.add_argument("--model-config", default="models/uvfa.json")
+    p.add_argument("--states", default="data/env/states.parquet")
+    p.add_argument("--dynamics", default="data/env/dynamics.parquet")
+    p.add_argument("--q-star", default="data/truth/q_star.parquet")
+    p.add_argument("--goals", default="data/horde/goals.parquet")
+    p.add_argument("--predictions", default="data/eval/predictions.parquet")
+    p.add_argument("--metrics", default="reports/metrics.json")
+    p.add_argument("--per-goal", default="reports/per_goal.csv")
+    p.add_argument("--figures", default="reports/figures")
+    args = p.parse_args()
+    cfg = _common.config(_common.load_params(args.params), "evaluate")
+    device = resolve_device(cfg.device, "evaluate.device")
+
+    layout, mdp = _common.read_env(args.states, args.dynamics)
+    goal_table = _common.read_parquet(args.goals, ["goal", "split"]).sort_values("goal")
+    goals = goal_table["goal"].to_numpy()
+    split = goal_table["split"].to_numpy().astype(str)
+    if not np.array_equal(goals, np.arange(layout.n_states)):
+        raise InputError(f"{args.goals}: must list every state once as a goal")
+    q_star = _common.read_table_q(args.q_star, goals, mdp.n_states, mdp.n_actions)
+    model, config = load_model(args.model, args.model_config, device)
+
+    s_idx, a_idx = np.meshgrid(np.arange(mdp.n_states), np.arange(mdp.n_actions), indexing="ij")
+    h, w = layout.height, layout.width
+    x_phi = state_action_features(cell_features(config["state_features"], layout.cells[s_idx.ravel()], h, w), a_idx.ravel(), mdp.n_actions)
+    x_psi = cell_features(config["goal_features"], layout.cells[goals], h, w)
+    with torch.no_grad():
+        xp, xg = torch.from_numpy(x_phi).to(device), torch.from_numpy(x_psi).to(device)
+        q_hat = model.q_table(xp, xg).cpu().double().numpy().reshape(len(goals), mdp.n_states, mdp.n_actions)
+        phi_states = model.phi(xp).cpu().double().numpy().reshape(mdp.n_states, mdp.n_actions, -1).mean(axis=1)
+        psi_goals = model.psi(xg).cpu().double().numpy()
+
+    per_goal = per_goal_metrics(q_hat, q_star, mdp, goals, cfg.tau)
+    summary = summarise(per_goal["mse"], per_goal["policy_quality"], split)
+
+    meta = provenance("evaluate", {"evaluate": _common.as_dict(cfg)},
+                      [args.model, args.model_config, args.states, args.dynamics, args.q_star, args.goals])
+    g, s, a = np.meshgrid(goals, np.arange(mdp.n_states), np.arange(mdp.n_actions), indexing="ij")
+    write_parquet(
+        args.predictions,
+        {"goal": g.ravel(), "state": s.ravel(), "action": a.ravel(), "value": q_hat.ravel(),
+         "split": np.repeat(split, mdp.n_states * mdp.n_actions)},
+        {"goal": "goal state g", "state": "state s", "action": "action a",
+         "value": "Q_hat(s, a, g) = phi(s, a) . psi(g)", "split": "train (a demon's goal) or test (unseen goal)"},
+        meta,
+    )
+    write_json(args.metrics, {**summary, "tau": cfg.tau})
+    write_csv(args.per_goal, pd.DataFrame({
+        "goal": goals, "row": layout.cells[goals, 0], "col": layout.cells[goals, 1], "split": split,
+        "mse": per_goal["mse"], "policy_quality": per_goal["policy_quality"]}))
+
+    test = goals[split == "test"]
+    pick = test[np.unique(np.linspace(0, len(test) - 1, min(cfg.figure_goals, len(test))).round().astype(int))]
+    value_maps(f"{args.figures}/value_maps.png", layout, pick, q_hat[pick], q_star[pick],
+               "Test goals (never given a demon): UVFA (top) vs ground truth Q* (bottom)")
+    embedding_maps(f"{args.figures}/embeddings.png", layout, phi_states, psi_goals, goals)
+    tr, te = summary.get("train", {}), summary.get("test", {})
+    print(f"evaluate: train mse {tr.get('mse', float('nan')):.4g} quality {tr.get('policy_quality', float('nan')):.3f}; "
+          f"test mse {te.get('mse', float('nan')):.4g} quality {te.get('policy_quality', float('nan')):.3f}")
+
+
+if __name__ == "__main__":
+    _common.run(main)

@@ -1,0 +1,86 @@
+"""Stage regress: networks phi(s, a) and psi(g) regressed onto phi_hat and psi_hat (Algorithm 1, lines 18-24).
+
+Outputs:
+  models/uvfa.pt                  state dict of uvfa.networks.TwoStreamUVFA (torch.load(..., weights_only=True))
+  models/uvfa.json                its architecture and feature config
+  reports/regress/loss.csv        step, phi_loss, psi_loss (DVC plot)
+  reports/figures/regress_loss.png
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import torch
+
+import _common
+from uvfa.io import atomic_path, read_parquet_metadata, write_csv, write_json
+from uvfa.networks import TwoStreamUVFA, cell_features, init_, resolve_device, state_action_features
+from uvfa.plots import loss_curve
+from uvfa.regress import regress_embeddings
+
+
+def embedding_columns(frame: pd.DataFrame, path: str) -> list[str]:
+    cols = [c for c in frame.columns if c.startswith("e") and c[1:].isdigit()]
+    cols.sort(key=lambda c: int(c[1:]))
+    if not cols or cols != [f"e{i}" for i in range(len(cols))]:
+        raise _common.InputError(f"{path}: expected embedding columns e0..e{{n-1}}, found {list(frame.columns)}")
+    return cols
+
+
+def main() -> None:
+    p = _common.parser(__doc__)
+    p.add_argument("--state-embeddings", default="data/factors/state_embeddings.parquet")
+    p.add_argument("--goal-embeddings", default="data/factors/goal_embeddings.parquet")
+    p.add_argument("--states", default="data/env/states.parquet")
+    p.add_argument("--model", default="models/uvfa.pt")
+    p.add_argument("--model-config", default="models/uvfa.json")
+    p.add_argument("--loss", default="reports/regress/loss.csv")
+    p.add_argument("--loss-figure", default="reports/figures/regress_loss.png")
+    args = p.parse_args()
+    cfg = _common.config(_common.load_params(args.params), "regress")
+    device = resolve_device(cfg.device, "regress.device")
+
+    phi_frame = _common.read_parquet(args.state_embeddings, None)
+    psi_frame = _common.read_parquet(args.goal_embeddings, None)
+    e_cols = embedding_columns(phi_frame, args.state_embeddings)
+    for path, frame, keys in ((args.state_embeddings, phi_frame, ["t", "state", "action"]), (args.goal_embeddings, psi_frame, ["goal"])):
+        if any(k not in frame.columns for k in keys):
+            raise _common.InputError(f"{path}: missing column(s) {', '.join(k for k in keys if k not in frame.columns)}")
+    if embedding_columns(psi_frame, args.goal_embeddings) != e_cols:
+        raise _common.InputError(f"{args.goal_embeddings}: rank differs from {args.state_embeddings}")
+    states = _common.read_parquet(args.states, ["state", "row", "col"])
+    meta = read_parquet_metadata(args.states)
+    height, width, n_actions = int(meta["height"]), int(meta["width"]), int(meta["n_actions"])
+    cells = states[["row", "col"]].to_numpy()
+
+    s_t = phi_frame["state"].to_numpy()
+    x_phi = state_action_features(cell_features(cfg.state_features, cells[s_t], height, width), phi_frame["action"].to_numpy(), n_actions)
+    x_psi = cell_features(cfg.goal_features, cells[psi_frame["goal"].to_numpy()], height, width)
+    rank = len(e_cols)
+    generator = torch.Generator().manual_seed(cfg.seed)
+    model = init_(TwoStreamUVFA(x_phi.shape[1], x_psi.shape[1], rank, cfg.hidden), generator).to(device)
+    curve = regress_embeddings(
+        model,
+        torch.from_numpy(x_phi),
+        torch.from_numpy(np.ascontiguousarray(phi_frame[e_cols].to_numpy(np.float32))),
+        torch.from_numpy(x_psi),
+        torch.from_numpy(np.ascontiguousarray(psi_frame[e_cols].to_numpy(np.float32))),
+        steps=cfg.steps, lr=cfg.lr, batch_size=cfg.batch_size, generator=generator, log_every=cfg.log_every,
+    )
+    state = {k: v.detach().cpu() for k, v in model.state_dict().items()}
+    with atomic_path(args.model) as tmp:
+        torch.save(state, tmp)
+    write_json(args.model_config, {
+        "class": "uvfa.networks.TwoStreamUVFA", "h": "dot", "rank": rank, "hidden": cfg.hidden,
+        "n_phi_in": int(x_phi.shape[1]), "n_psi_in": int(x_psi.shape[1]), "n_actions": n_actions,
+        "state_features": cfg.state_features, "goal_features": cfg.goal_features,
+        "grid_height": height, "grid_width": width, "regress": _common.as_dict(cfg),
+    })
+    write_csv(args.loss, pd.DataFrame({"step": curve.step, "phi_loss": curve.phi_loss, "psi_loss": curve.psi_loss}))
+    loss_curve(args.loss_figure, curve.step, {"phi": curve.phi_loss, "psi": curve.psi_loss}, "MSE to target embeddings")
+    print(f"regress: {cfg.steps} steps, final phi loss {curve.phi_loss[-1]:.3g}, psi loss {curve.psi_loss[-1]:.3g} -> {args.model}")
+
+
+if __name__ == "__main__":
+    _common.run(main)
