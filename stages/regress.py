@@ -9,6 +9,8 @@ Outputs:
 
 from __future__ import annotations
 
+import io
+
 import numpy as np
 import pandas as pd
 import torch
@@ -69,8 +71,10 @@ def main() -> None:
         steps=cfg.steps, lr=cfg.lr, batch_size=cfg.batch_size, generator=generator, log_every=cfg.log_every,
     )
     state = {k: v.detach().cpu() for k, v in model.state_dict().items()}
+    buffer = io.BytesIO()  # torch names the zip's root folder after the file: save to memory so it is fixed
+    torch.save(state, buffer)
     with atomic_path(args.model) as tmp:
-        torch.save(state, tmp)
+        tmp.write_bytes(buffer.getvalue())
     write_json(args.model_config, {
         "class": "uvfa.networks.TwoStreamUVFA", "h": "dot", "rank": rank, "hidden": cfg.hidden,
         "n_phi_in": int(x_phi.shape[1]), "n_psi_in": int(x_psi.shape[1]), "n_actions": n_actions,
