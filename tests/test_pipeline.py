@@ -1,0 +1,111 @@
+"""End to end: `dvc repro` in a temp copy of the repo with tiny params, and DVC's rerun rules."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+STAGES = ["truth", "generate", "horde", "matrix", "factorise", "regress", "evaluate"]
+
+TINY = {
+    "generate": {"steps": 400, "episode_length": 50},
+    "horde": {"updates": 20000},
+    "factorise": {"rank": 5},
+    "regress": {"steps": 60, "log_every": 10},
+}
+
+pytestmark = pytest.mark.skipif(shutil.which("dvc", path=str(BIN)) is None, reason="dvc is not installed in this environment")
+
+
+def _project_files() -> list[str]:
+    out = subprocess.run(
+        ["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
+        cwd=ROOT, capture_output=True, check=True,
+    ).stdout.decode()
+    return [p for p in out.split("\0") if p and (ROOT / p).is_file()]
+
+
+def _dvc(repo: Path, *args: str) -> str:
+    env = {**os.environ, "PATH": f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}", "DVC_NO_ANALYTICS": "1"}
+    proc = subprocess.run([str(BIN / "dvc"), *args], cwd=repo, env=env, capture_output=True, text=True)
+    assert proc.returncode == 0, f"dvc {' '.join(args)} failed:\n{proc.stdout}\n{proc.stderr}"
+    return proc.stdout + proc.stderr
+
+
+def _ran(output: str) -> list[str]:
+    return re.findall(r"Running stage '([a-z_]+)'", output)
+
+
+def _set_params(repo: Path, changes: dict) -> None:
+    path = repo / "params.yaml"
+    params = yaml.safe_load(path.read_text())
+    for section, values in changes.items():
+        params[section].update(values)
+    path.write_text(yaml.safe_dump(params, sort_keys=False))
+
+
+def _outputs(repo: Path) -> dict[str, str]:
+    """sha256 of every out and metric that dvc.yaml declares."""
+    spec = yaml.safe_load((repo / "dvc.yaml").read_text())
+    paths = []
+    for stage in spec["stages"].values():
+        for key in ("outs", "metrics"):
+            for item in stage.get(key, []):
+                paths.append(item if isinstance(item, str) else next(iter(item)))
+    return {p: hashlib.sha256((repo / p).read_bytes()).hexdigest() for p in paths}
+
+
+@pytest.fixture(scope="module")
+def repo(tmp_path_factory) -> Path:
+    dst = tmp_path_factory.mktemp("repo")
+    for rel in _project_files():
+        target = dst / rel
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(ROOT / rel, target)
+    subprocess.run(["git", "init", "-q"], cwd=dst, check=True)
+    _set_params(dst, TINY)
+    return dst
+
+
+def test_repro_runs_every_stage_then_nothing(repo):
+    first = _ran(_dvc(repo, "repro"))
+    assert sorted(first) == sorted(STAGES)
+    second = _dvc(repo, "repro")
+    assert _ran(second) == []
+    assert "up to date" in second
+    status = _dvc(repo, "status")
+    assert "up to date" in status
+
+
+def test_forced_rerun_is_byte_identical(repo):
+    before = _outputs(repo)
+    assert len(before) >= 15
+    assert sorted(_ran(_dvc(repo, "repro", "--force"))) == sorted(STAGES)
+    assert _outputs(repo) == before
+
+
+def test_changing_tau_reruns_only_evaluate(repo):
+    _set_params(repo, {"evaluate": {"tau": 0.1}})
+    assert _ran(_dvc(repo, "repro")) == ["evaluate"]
+
+
+def test_changing_rank_reruns_factorise_regress_evaluate(repo):
+    _set_params(repo, {"factorise": {"rank": 3}})
+    assert _ran(_dvc(repo, "repro")) == ["factorise", "regress", "evaluate"]
+    metrics = yaml.safe_load((repo / "reports/factorise.json").read_text())
+    assert metrics["rank"] == 3
+
+
+def test_changing_goal_features_reruns_regress_evaluate(repo):
+    _set_params(repo, {"regress": {"goal_features": "onehot"}})
+    assert _ran(_dvc(repo, "repro")) == ["regress", "evaluate"]
