@@ -42,6 +42,8 @@ def main() -> None:
     args = p.parse_args()
     cfg = _common.config(_common.load_params(args.params), "regress")
     device = resolve_device(cfg.device, "regress.device")
+    if device.type == "cpu":
+        torch.set_num_threads(1)  # minibatches of 20 through 128-wide MLPs: threads cost more than they give
 
     phi_frame = _common.read_parquet(args.state_embeddings, None)
     psi_frame = _common.read_parquet(args.goal_embeddings, None)

@@ -37,12 +37,13 @@ def regress_embeddings(
 
     x_phi: (T, F_phi) inputs of phi(s_t, a_t); phi_hat: (T, n) its targets (line 21);
     x_psi: (G, F_psi) inputs of psi(g) for the training goals; psi_hat: (G, n) its targets (line 23).
-    Adam on each network (supplement B). Draws come from ``generator`` (a CPU generator).
+    Adam (supplement B) on each network. Draws come from ``generator`` (a CPU generator).
     """
     device = next(model.parameters()).device
     x_phi, phi_hat, x_psi, psi_hat = (x.to(device) for x in (x_phi, phi_hat, x_psi, psi_hat))
-    opt_phi = torch.optim.Adam(model.phi.parameters(), lr=lr)
-    opt_psi = torch.optim.Adam(model.psi.parameters(), lr=lr)
+    # One Adam over both networks: Adam is elementwise per parameter and the two losses touch
+    # disjoint parameters, so this equals one optimiser per network, with one backward pass.
+    opt = torch.optim.Adam(model.parameters(), lr=lr)
     n_t, n_g = x_phi.shape[0], x_psi.shape[0]
     steps_out, phi_out, psi_out = [], [], []
     phi_sum = torch.zeros((), device=device)
@@ -52,13 +53,10 @@ def regress_embeddings(
         t_idx = torch.randint(n_t, (batch_size,), generator=generator).to(device)  # line 20
         g_idx = torch.randint(n_g, (batch_size,), generator=generator).to(device)  # line 22
         loss_phi = torch.mean((model.phi(x_phi[t_idx]) - phi_hat[t_idx]) ** 2)  # line 21
-        opt_phi.zero_grad(set_to_none=True)
-        loss_phi.backward()
-        opt_phi.step()
         loss_psi = torch.mean((model.psi(x_psi[g_idx]) - psi_hat[g_idx]) ** 2)  # line 23
-        opt_psi.zero_grad(set_to_none=True)
-        loss_psi.backward()
-        opt_psi.step()
+        opt.zero_grad(set_to_none=True)
+        (loss_phi + loss_psi).backward()
+        opt.step()
         phi_sum += loss_phi.detach()
         psi_sum += loss_psi.detach()
         window += 1
