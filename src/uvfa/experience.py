@@ -14,6 +14,7 @@ Fields:
     next_row, next_col int  grid cell of s_{t+1}
     reward      float  external reward (0 in the gridworlds; the pseudo-rewards R_g are per goal)
     discount    float  gamma_ext(s_{t+1}), the external discount of the state entered
+    state_discount float  gamma_ext(s_t), which the pseudo-reward R_g(s_t, a_t, s_{t+1}) tests against 0
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ SCHEMA_NAME = "uvfa.Transition"
 LOG_PERIOD_NS = 100_000_000  # 10 transitions per second of log time
 
 _INT_FIELDS = ("t", "episode", "state", "row", "col", "action", "next_state", "next_row", "next_col")
-_FLOAT_FIELDS = ("reward", "discount")
+_FLOAT_FIELDS = ("reward", "discount", "state_discount")
 
 TRANSITION_SCHEMA = {
     "$schema": "https://json-schema.org/draft/2020-12/schema",
@@ -54,6 +55,7 @@ TRANSITION_SCHEMA = {
         "next_col": {"type": "integer", "description": "column of s_{t+1}"},
         "reward": {"type": "number", "description": "external reward"},
         "discount": {"type": "number", "description": "gamma_ext(s_{t+1})"},
+        "state_discount": {"type": "number", "description": "gamma_ext(s_t)"},
     },
     "required": list(_INT_FIELDS + _FLOAT_FIELDS),
 }
@@ -74,20 +76,10 @@ class History:
     next_col: np.ndarray
     reward: np.ndarray
     discount: np.ndarray
+    state_discount: np.ndarray
 
     def __len__(self) -> int:
         return int(self.t.shape[0])
-
-    def gamma_ext_start(self) -> np.ndarray:
-        """gamma_ext(s_t) per transition, recovered from the log. (T,) float64.
-
-        Within an episode s_t is the previous transition's s_{t+1}, so its discount is logged
-        there; an episode's first state is a restart state, which is never terminal (1.0).
-        """
-        out = np.ones(len(self), dtype=np.float64)
-        same = self.episode[1:] == self.episode[:-1]
-        out[1:][same] = self.discount[:-1][same]
-        return out
 
 
 def random_walk(
@@ -95,12 +87,15 @@ def random_walk(
 ) -> History:
     """b1 = ``steps`` transitions of the uniform random behaviour policy (Algorithm 1, lines 3-5).
 
-    Each episode starts at a uniformly drawn state and lasts ``episode_length`` steps, or ends
-    earlier on entering an externally terminal state (gamma_ext = 0).
+    Each episode starts at a state drawn uniformly among the non-terminal ones (gamma_ext != 0) and
+    lasts ``episode_length`` steps, or ends earlier on entering an externally terminal state.
     """
     actions = rng.integers(mdp.n_actions, size=steps)
+    candidates = np.flatnonzero(mdp.gamma_ext != 0)
+    if len(candidates) == 0:
+        raise ValueError("every state is terminal (gamma_ext = 0): there is nowhere to start an episode")
     n_episodes_max = steps  # an upper bound: one restart draw per possible episode
-    starts = rng.integers(mdp.n_states, size=n_episodes_max)
+    starts = candidates[rng.integers(len(candidates), size=n_episodes_max)]
     state = np.empty(steps, dtype=np.int64)
     episode = np.empty(steps, dtype=np.int64)
     nxt_table = mdp.next_state.tolist()
@@ -130,6 +125,7 @@ def random_walk(
         next_col=layout.cells[next_state, 1],
         reward=np.zeros(steps, dtype=np.float64),
         discount=mdp.gamma_ext[next_state].astype(np.float64),
+        state_discount=mdp.gamma_ext[state].astype(np.float64),
     )
 
 

@@ -73,7 +73,7 @@ class Layout:
 def parse_layout(text: str, source: str = "layout") -> Layout:
     """Parse an ASCII layout; ``source`` names it in errors."""
     rows = text.splitlines()
-    while rows and rows[-1].strip() == "":
+    while rows and rows[-1] == "":  # a row of spaces is a row of free cells: drop only empty lines
         rows.pop()
     if not rows:
         raise ConfigError(f"{source}: the layout is empty; draw rows of 'w' (wall) and ' ' (free)")

@@ -45,7 +45,7 @@ def draw_updates(n_transitions: int, n_goals: int, updates: int, rng: np.random.
 
 
 def _targets_inputs(history: History, goals: np.ndarray):
-    return history.state, history.action, history.next_state, history.discount, history.gamma_ext_start()
+    return history.state, history.action, history.next_state, history.discount, history.state_discount
 
 
 def train_horde(

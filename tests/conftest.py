@@ -1,0 +1,56 @@
+"""Shared fixtures: tiny hand-checkable layouts and the paper's four-rooms MDP."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from uvfa.gridworld import Layout, TabularMDP, grid_mdp, load_layout, parse_layout
+
+
+def corridor_layout(n: int) -> Layout:
+    """A 1 x n corridor of free cells drawn with explicit end walls: 'w' + n spaces + 'w'.
+
+    States 0 .. n-1 are the free cells left to right (columns 1 .. n).
+    """
+    return parse_layout("w" + " " * n + "w", source="corridor")
+
+
+@pytest.fixture
+def corridor4() -> Layout:
+    return corridor_layout(4)
+
+
+@pytest.fixture
+def corridor4_mdp(corridor4) -> TabularMDP:
+    return grid_mdp(corridor4, 0.9)
+
+
+@pytest.fixture(scope="session")
+def four_rooms() -> Layout:
+    return load_layout("four_rooms")
+
+
+@pytest.fixture(scope="session")
+def four_rooms_mdp(four_rooms) -> TabularMDP:
+    return grid_mdp(four_rooms, 0.9)
+
+
+def random_mdp(rng: np.random.Generator, n_states: int = 7, n_actions: int = 3, terminal: int = 2) -> TabularMDP:
+    """A random deterministic MDP whose first ``terminal`` states are externally terminal (gamma_ext = 0)."""
+    next_state = rng.integers(n_states, size=(n_states, n_actions)).astype(np.int64)
+    gamma_ext = rng.uniform(0.5, 0.95, size=n_states)
+    gamma_ext[:terminal] = 0.0
+    return TabularMDP(next_state=next_state, gamma_ext=gamma_ext)
+
+
+@pytest.fixture
+def make_random_mdp():
+    """The :func:`random_mdp` factory, as a fixture."""
+    return random_mdp
+
+
+@pytest.fixture
+def make_corridor():
+    """The :func:`corridor_layout` factory, as a fixture."""
+    return corridor_layout
