@@ -64,6 +64,25 @@ def env_layout(cfg: EnvConfig) -> Layout:
     return load_layout(cfg.name, cfg.layout_file)
 
 
+def grid_shape(states_path: str) -> tuple[np.ndarray, int, int, int]:
+    """(cells (S, 2), height, width, n_actions) from the truth stage's states table and its metadata."""
+    states = read_parquet(states_path, ["state", "row", "col"])
+    meta = read_parquet_metadata(states_path)
+    try:
+        height, width, n_actions = (int(meta[k]) for k in ("height", "width", "n_actions"))
+    except (KeyError, TypeError, ValueError):
+        raise InputError(f"{states_path}: metadata lacks height, width or n_actions (rerun the truth stage)") from None
+    if not np.array_equal(states["state"].to_numpy(), np.arange(len(states))):
+        raise InputError(f"{states_path}: states must be numbered 0 .. S-1 in order")
+    return states[["row", "col"]].to_numpy(), height, width, n_actions
+
+
+def check_indices(values: np.ndarray, bound: int, what: str, path: str, other: str) -> None:
+    """An InputError unless every value lies in [0, bound)."""
+    if len(values) and (values.min() < 0 or values.max() >= bound):
+        raise InputError(f"{path}: has {what} outside the {bound} that {other} describes")
+
+
 def read_env(states_path: str, dynamics_path: str) -> tuple[Layout, TabularMDP]:
     """Layout and tabular model from the truth stage's tables."""
     states = read_parquet(states_path, ["state", "row", "col", "gamma_ext"])
@@ -104,6 +123,9 @@ def run(main: Callable[[], None]) -> None:
         main()
     except UvfaError as exc:
         print(f"error: {exc}", file=sys.stderr)
+        sys.exit(2)
+    except MemoryError:
+        print("error: out of memory; lower the step or update counts in params.yaml", file=sys.stderr)
         sys.exit(2)
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)

@@ -15,6 +15,7 @@ import pandas as pd
 import torch
 
 import _common
+from uvfa.config import FEATURES
 from uvfa.errors import InputError
 from uvfa.evaluate import per_goal_metrics, summarise
 from uvfa.io import provenance, read_json, write_csv, write_json, write_parquet
@@ -24,10 +25,16 @@ from uvfa.plots import embedding_maps, value_maps
 
 def load_model(path: str, config_path: str, device: torch.device) -> tuple[TwoStreamUVFA, dict]:
     config = read_json(config_path)
-    try:
-        model = TwoStreamUVFA(config["n_phi_in"], config["n_psi_in"], config["rank"], config["hidden"])
-    except (KeyError, TypeError) as exc:
-        raise InputError(f"{config_path}: not a uvfa model config ({exc!r})") from None
+    if not isinstance(config, dict):
+        raise InputError(f"{config_path}: not a uvfa model config (expected a JSON object)")
+    for key in ("n_phi_in", "n_psi_in", "rank", "hidden"):
+        value = config.get(key)
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise InputError(f"{config_path}: '{key}' must be a positive integer, got {value!r}")
+    for key in ("state_features", "goal_features"):
+        if config.get(key) not in FEATURES:
+            raise InputError(f"{config_path}: '{key}' must be one of {', '.join(FEATURES)}, got {config.get(key)!r}")
+    model = TwoStreamUVFA(config["n_phi_in"], config["n_psi_in"], config["rank"], config["hidden"])
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
         model.load_state_dict(state)
@@ -67,6 +74,11 @@ def main() -> None:
     h, w = layout.height, layout.width
     x_phi = state_action_features(cell_features(config["state_features"], layout.cells[s_idx.ravel()], h, w), a_idx.ravel(), mdp.n_actions)
     x_psi = cell_features(config["goal_features"], layout.cells[goals], h, w)
+    if (x_phi.shape[1], x_psi.shape[1]) != (config["n_phi_in"], config["n_psi_in"]):
+        raise InputError(
+            f"{args.model_config}: the model takes inputs of {config['n_phi_in']} and {config['n_psi_in']} features, "
+            f"but this layout gives {x_phi.shape[1]} and {x_psi.shape[1]}"
+        )
     with torch.no_grad():
         xp, xg = torch.from_numpy(x_phi).to(device), torch.from_numpy(x_psi).to(device)
         q_hat = model.q_table(xp, xg).cpu().double().numpy().reshape(len(goals), mdp.n_states, mdp.n_actions)

@@ -29,6 +29,8 @@ def main() -> None:
     args = p.parse_args()
     cfg = _common.config(_common.load_params(args.params), "factorise")
     long = _common.read_parquet(args.matrix, ["t", "state", "action", "goal", "value"])
+    if len(long) == 0:
+        raise _common.InputError(f"{args.matrix}: has no rows")
     try:
         matrix, t_values, goals = from_long(long["t"].to_numpy(), long["goal"].to_numpy(), long["value"].to_numpy())
     except ValueError as exc:

@@ -21,11 +21,18 @@ def main() -> None:
     p.add_argument("--out", default="data/matrix/values.parquet")
     args = p.parse_args()
     demons = _common.read_parquet(args.demons, ["goal", "state", "action", "value"])
+    if len(demons) == 0:
+        raise _common.InputError(f"{args.demons}: has no rows")
     goals = np.unique(demons["goal"].to_numpy())
     n_states = int(demons["state"].max()) + 1
     n_actions = int(demons["action"].max()) + 1
     q = _common.read_table_q(args.demons, goals, n_states, n_actions)
     history = read_mcap(args.transitions)
+    if history.state.max() >= n_states or history.action.max() >= n_actions:
+        raise _common.InputError(
+            f"{args.transitions}: has states or actions that {args.demons} has no values for "
+            f"({n_states} states, {n_actions} actions)"
+        )
     matrix = value_matrix(q, history.state, history.action)  # (T, G)
     meta = provenance("matrix", {}, [args.transitions, args.demons])
     meta["shape"] = list(matrix.shape)

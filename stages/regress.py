@@ -16,7 +16,7 @@ import pandas as pd
 import torch
 
 import _common
-from uvfa.io import atomic_path, read_parquet_metadata, write_csv, write_json
+from uvfa.io import atomic_path, write_csv, write_json
 from uvfa.networks import TwoStreamUVFA, cell_features, init_, resolve_device, state_action_features
 from uvfa.plots import loss_curve
 from uvfa.regress import regress_embeddings
@@ -53,12 +53,12 @@ def main() -> None:
             raise _common.InputError(f"{path}: missing column(s) {', '.join(k for k in keys if k not in frame.columns)}")
     if embedding_columns(psi_frame, args.goal_embeddings) != e_cols:
         raise _common.InputError(f"{args.goal_embeddings}: rank differs from {args.state_embeddings}")
-    states = _common.read_parquet(args.states, ["state", "row", "col"])
-    meta = read_parquet_metadata(args.states)
-    height, width, n_actions = int(meta["height"]), int(meta["width"]), int(meta["n_actions"])
-    cells = states[["row", "col"]].to_numpy()
-
+    cells, height, width, n_actions = _common.grid_shape(args.states)
     s_t = phi_frame["state"].to_numpy()
+    _common.check_indices(s_t, len(cells), "states", args.state_embeddings, args.states)
+    _common.check_indices(phi_frame["action"].to_numpy(), n_actions, "actions", args.state_embeddings, args.states)
+    _common.check_indices(psi_frame["goal"].to_numpy(), len(cells), "goals", args.goal_embeddings, args.states)
+
     x_phi = state_action_features(cell_features(cfg.state_features, cells[s_t], height, width), phi_frame["action"].to_numpy(), n_actions)
     x_psi = cell_features(cfg.goal_features, cells[psi_frame["goal"].to_numpy()], height, width)
     rank = len(e_cols)

@@ -218,9 +218,12 @@ def _half_open_unit(param: str, value: float) -> None:
         raise ConfigError(f"{param}: must lie in (0, 1], got {value}")
 
 
+MAX_SEED = 2**63 - 1  # torch.Generator.manual_seed and numpy both take this range
+
+
 def _seed(param: str, value: int) -> None:
-    if value < 0:
-        raise ConfigError(f"{param}: must be an integer >= 0, got {value}")
+    if not 0 <= value <= MAX_SEED:
+        raise ConfigError(f"{param}: must be an integer in [0, 2**63 - 1], got {value}")
 
 
 def _choice(param: str, value: str, allowed: tuple[str, ...]) -> None:

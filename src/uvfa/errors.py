@@ -11,3 +11,7 @@ class ConfigError(UvfaError):
 
 class InputError(UvfaError):
     """An input file is missing, truncated or corrupt; the message names the file."""
+
+
+class OutputError(UvfaError):
+    """An output file cannot be written; the message names the file."""

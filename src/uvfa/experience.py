@@ -29,7 +29,7 @@ from tqdm import tqdm
 
 from uvfa.errors import InputError
 from uvfa.gridworld import Layout, TabularMDP
-from uvfa.io import atomic_path
+from uvfa.io import atomic_path, check_input_file
 
 TOPIC = "/transitions"
 SCHEMA_NAME = "uvfa.Transition"
@@ -163,8 +163,7 @@ def read_mcap(path: str | Path) -> History:
     from mcap.reader import make_reader
 
     path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: missing input file (run the stage that writes it: dvc repro)")
+    check_input_file(path)
     try:
         with open(path, "rb") as stream:
             reader = make_reader(stream)

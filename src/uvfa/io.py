@@ -21,7 +21,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from uvfa.errors import InputError
+from uvfa.errors import InputError, OutputError
 
 METADATA_KEY = b"uvfa"
 
@@ -30,16 +30,23 @@ METADATA_KEY = b"uvfa"
 def atomic_path(path: str | Path) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; on success rename it to ``path``, else remove it."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    if path.is_dir():
+        raise OutputError(f"{path}: cannot write the output, a folder of that name is in the way")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as exc:
+        raise OutputError(f"{path}: cannot write the output ({exc.strerror or exc})") from None
     os.close(fd)
     tmp_path = Path(tmp)
     try:
         yield tmp_path
         os.chmod(tmp_path, 0o644)
         os.replace(tmp_path, path)
-    except BaseException:
+    except BaseException as exc:
         tmp_path.unlink(missing_ok=True)
+        if isinstance(exc, OSError):
+            raise OutputError(f"{path}: cannot write the output ({exc.strerror or exc})") from None
         raise
 
 
@@ -78,11 +85,19 @@ def write_parquet(
         pq.write_table(table, tmp, compression="zstd")
 
 
+def check_input_file(path: str | Path) -> None:
+    """An InputError naming ``path`` unless it is an existing file."""
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(f"{path}: is a folder, expected an input file")
+    if not path.is_file():
+        raise InputError(f"{path}: missing input file (run the stage that writes it: dvc repro)")
+
+
 def read_parquet(path: str | Path, columns: Sequence[str] | None) -> pd.DataFrame:
     """Read the named columns (all when None) of a Parquet file; an :class:`InputError` names the file on any fault."""
     path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: missing input file (run the stage that writes it: dvc repro)")
+    check_input_file(path)
     try:
         table = pq.read_table(path)
     except (pa.ArrowException, OSError, ValueError) as exc:
