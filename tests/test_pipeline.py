@@ -83,7 +83,7 @@ def test_repro_runs_every_stage_then_nothing(repo):
     second = _dvc(repo, "repro")
     assert _ran(second) == []
     assert "up to date" in second
-    status = _dvc(repo, "status")
+    status = _dvc(repo, "status", "dvc.yaml")
     assert "up to date" in status
 
 

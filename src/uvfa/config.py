@@ -195,6 +195,12 @@ def _coerce(param: str, value: Any, kind: type) -> Any:
         if not isinstance(value, str):
             raise ConfigError(f"{param}: must be a string, got {value!r}")
         return value
+    if kind is tuple:  # a sweep: a list of numbers
+        if not isinstance(value, (list, tuple)) or not value or any(
+            isinstance(v, bool) or not isinstance(v, (int, float)) for v in value
+        ):
+            raise ConfigError(f"{param}: must be a non-empty list of numbers, got {value!r}")
+        return tuple(value)
     raise TypeError(kind)  # pragma: no cover - a dataclass field of another type
 
 

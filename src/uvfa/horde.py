@@ -24,15 +24,18 @@ from uvfa.goals import pseudo_discount, pseudo_reward
 CHUNK = 1 << 20
 
 
-def split_goals(n_states: int, train_fraction: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+def split_goals(
+    n_states: int, train_fraction: float, rng: np.random.Generator, param: str = "horde.train_goal_fraction"
+) -> tuple[np.ndarray, np.ndarray]:
     """Seeded split of the states into training goals G_T and test goals.
 
-    round(train_fraction * n_states) training goals. Returns (train, test), each sorted (k,) int.
+    round(train_fraction * n_states) training goals. Returns (train, test), each sorted (k,) int;
+    a fraction that leaves no training or no test goal is a ConfigError naming ``param``.
     """
     n_train = int(round(train_fraction * n_states))
     if not 1 <= n_train <= n_states - 1:
         raise ConfigError(
-            f"horde.train_goal_fraction: {train_fraction} of {n_states} states gives {n_train} training goals; "
+            f"{param}: {train_fraction} of {n_states} states gives {n_train} training goals; "
             f"it must leave at least one training and one test goal"
         )
     perm = rng.permutation(n_states)
