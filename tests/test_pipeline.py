@@ -43,7 +43,7 @@ def _dvc(repo: Path, *args: str) -> str:
 
 
 def _ran(output: str) -> list[str]:
-    return re.findall(r"Running stage '([a-z_]+)'", output)
+    return re.findall(r"Running stage '(?:[^':]*:)?([^']+)'", output)
 
 
 def _set_params(repo: Path, changes: dict) -> None:
@@ -109,3 +109,25 @@ def test_changing_rank_reruns_factorise_regress_evaluate(repo):
 def test_changing_goal_features_reruns_regress_evaluate(repo):
     _set_params(repo, {"regress": {"goal_features": "onehot"}})
     assert _ran(_dvc(repo, "repro")) == ["regress", "evaluate"]
+
+
+def _set_experiment_params(repo: Path, changes: dict) -> None:
+    path = repo / "experiments" / "params.yaml"
+    params = yaml.safe_load(path.read_text())
+    for section, values in changes.items():
+        params[section].update(values)
+    path.write_text(yaml.safe_dump(params, sort_keys=False))
+
+
+def test_widening_a_sweep_runs_only_the_new_cells(repo):
+    _set_experiment_params(repo, {"fig5_rank": {"ranks": [1, 2], "seeds": 2, "iterations": 5}})
+    first = _ran(_dvc(repo, "repro", "experiments/dvc.yaml:fig5_rank"))
+    assert sorted(first) == ["fig5_rank", "fig5_rank_cell@1", "fig5_rank_cell@2"]
+    results = (repo / "reports/experiments/fig5_rank/results.csv").read_text().splitlines()
+    assert len(results) == 1 + 2 * 2 * 2  # header + (ranks x seeds x {optspace, svd_full})
+    _set_experiment_params(repo, {"fig5_rank": {"ranks": [1, 2, 3]}})
+    second = _ran(_dvc(repo, "repro", "experiments/dvc.yaml:fig5_rank"))
+    assert sorted(second) == ["fig5_rank", "fig5_rank_cell@3"]
+    widened = (repo / "reports/experiments/fig5_rank/results.csv").read_text().splitlines()
+    assert len(widened) == 1 + 3 * 2 * 2
+    assert set(results) <= set(widened)  # the old cells' rows are kept as they were

@@ -195,11 +195,14 @@ def _coerce(param: str, value: Any, kind: type) -> Any:
         if not isinstance(value, str):
             raise ConfigError(f"{param}: must be a string, got {value!r}")
         return value
-    if kind is tuple:  # a sweep: a list of numbers
-        if not isinstance(value, (list, tuple)) or not value or any(
-            isinstance(v, bool) or not isinstance(v, (int, float)) for v in value
-        ):
-            raise ConfigError(f"{param}: must be a non-empty list of numbers, got {value!r}")
+    if kind is tuple:  # a sweep: a non-empty list of numbers, or of strings
+        numbers = isinstance(value, (list, tuple)) and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+        strings = isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value)
+        if not value or not (numbers or strings):
+            raise ConfigError(f"{param}: must be a non-empty list of numbers or of names, got {value!r}")
+        if len(set(value)) != len(value):
+            raise ConfigError(f"{param}: has repeated values {value!r}")
         return tuple(value)
     raise TypeError(kind)  # pragma: no cover - a dataclass field of another type
 
