@@ -32,7 +32,7 @@ fig8_extrapolation:
   seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
   test_room: 3             # 0 top-left, 1 top-right, 2 bottom-left, 3 bottom-right
   arch: partially_symmetric  # partially_symmetric | two_stream
-  features: onehot         # shared input of states and goals: onehot | coords
+  features: coords         # shared input of states and goals: coords | onehot
   rank: 7
   steps: 10000             # two-stage regression updates
   fine_tune_steps: 0       # optional third stage: e2e fine-tuning updates

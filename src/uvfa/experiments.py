@@ -236,7 +236,7 @@ class Fig8Config:
     seeds: tuple = tuple(range(10))
     test_room: int = 3
     arch: str = "partially_symmetric"
-    features: str = "onehot"
+    features: str = "coords"
     rank: int = 7
     steps: int = 10000
     fine_tune_steps: int = 0

@@ -1,0 +1,110 @@
+"""Experiment cells: reproducible rows, sane numbers on tiny budgets, and param validation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from uvfa import experiments as E
+from uvfa.config import from_mapping
+from uvfa.errors import ConfigError
+from uvfa.gridworld import grid_mdp, load_layout
+from uvfa.truth import value_iteration
+
+
+@pytest.fixture(scope="module")
+def world():
+    layout = load_layout("four_rooms")
+    mdp = grid_mdp(layout, 0.9)
+    return layout, mdp, value_iteration(mdp, np.arange(layout.n_states))
+
+
+@pytest.mark.parametrize("method", ["svd_zero_fill", "optspace", "masked_sgd"])
+def test_completion_rows_are_reproducible(world, method):
+    _, mdp, q = world
+    a = E.completion_rows("fig5_rank", q, mdp, 3, 0.5, 2, method, 5, 0.05)
+    b = E.completion_rows("fig5_rank", q, mdp, 3, 0.5, 2, method, 5, 0.05)
+    assert a == b
+    assert [r["method"] for r in a] == [method, "svd_full"] * 2
+    assert {r["seed"] for r in a} == {0, 1}
+
+
+def test_full_rank_svd_bound_is_exact(world):
+    _, mdp, q = world
+    rows = E.completion_rows("fig6_sparsity", q, mdp, 68, 0.0, 1, "svd_zero_fill", 5, 0.05)
+    bound = [r for r in rows if r["method"] == "svd_full"][0]
+    assert bound["mse_all"] < 1e-20
+    assert bound["policy_quality"] == pytest.approx(1.0, abs=1e-9)
+    assert np.isnan(bound["mse_hidden"])  # nothing hidden at sparsity 0
+
+
+def test_rank_beyond_observed_degrees_of_freedom_is_refused(world):
+    _, mdp, q = world
+    with pytest.raises(ConfigError, match="degrees of freedom"):
+        E.completion_rows("fig5_rank", q, mdp, 60, 0.8, 1, "svd_zero_fill", 5, 0.05)
+
+
+def test_fig4_factors_shapes_and_full_rank(world):
+    layout, _, q = world
+    res = E.fig4_factors(E.Fig4Config(rank=3, goals=5), q, layout)
+    assert res["goals"].tolist() == [0, 17, 34, 50, 67]
+    assert res["v_star"].shape == res["v_rank"].shape == (5, 68)
+    assert res["factors"].shape == (68, 3)
+    full = E.fig4_factors(E.Fig4Config(rank=68, goals=2), q, layout)
+    np.testing.assert_allclose(full["v_rank"], full["v_star"], atol=1e-10)
+
+
+def test_fig7_cell_reproducible(world):
+    layout, mdp, q = world
+    cfg = E.Fig7Config(seeds=1, hidden=16)
+    a, b = E.fig7_cell(cfg, q, mdp, layout, 100), E.fig7_cell(cfg, q, mdp, layout, 100)
+    assert a == b and a[0]["steps"] == 5 and a[0]["samples"] == 100
+
+
+def test_fig8_cell_reproducible_and_tests_on_the_fourth_room(world):
+    layout, mdp, q = world
+    cfg = E.Fig8Config(steps=30, hidden=16, fine_tune_steps=10)
+    (row_a,), pic_a = E.fig8_cell(cfg, q, mdp, layout, 4)
+    (row_b,), pic_b = E.fig8_cell(cfg, q, mdp, layout, 4)
+    assert row_a == row_b
+    np.testing.assert_array_equal(pic_a["q_hat"], pic_b["q_hat"])
+    assert (layout.cells[pic_a["goals"]] >= 6).all()  # test goals lie in the bottom-right room
+    assert pic_a["q_hat"].shape == (3, 68, 4)
+
+
+@pytest.mark.parametrize("method", E.FIG3_METHODS)
+def test_fig3_cell_rows_reproducible(world, method):
+    layout, mdp, q = world
+    cfg = E.Fig3Config(seeds=1, steps=40, eval_every=20, hidden=16)
+    rows_a, times_a = E.fig3_cell(cfg, q, mdp, layout, method)
+    rows_b, _ = E.fig3_cell(cfg, q, mdp, layout, method)
+    assert rows_a == rows_b
+    assert [r["step"] for r in rows_a] == [20, 40]
+    assert [t["step"] for t in times_a] == [20, 40] and all(t["seconds"] >= 0 for t in times_a)
+
+
+@pytest.mark.parametrize(
+    "section, values, param",
+    [
+        ("fig5_rank", {"ranks": [0, 1]}, "fig5_rank.ranks"),
+        ("fig5_rank", {"sparsity": 1.0}, "fig5_rank.sparsity"),
+        ("fig5_rank", {"method": "nmf"}, "fig5_rank.method"),
+        ("fig5_rank", {"ranks": [1, 1]}, "fig5_rank.ranks"),
+        ("fig6_sparsity", {"sparsities": [0.2, 1.2]}, "fig6_sparsity.sparsities"),
+        ("fig7_interpolation", {"goal_features": "pixels"}, "fig7_interpolation.goal_features"),
+        ("fig7_interpolation", {"train_goal_fraction": 0.0}, "fig7_interpolation.train_goal_fraction"),
+        ("fig8_extrapolation", {"arch": "concat"}, "fig8_extrapolation.arch"),
+        ("fig8_extrapolation", {"fine_tune_steps": -1}, "fig8_extrapolation.fine_tune_steps"),
+        ("fig3_learning_curves", {"methods": ["e2e_dot", "sgd"]}, "fig3_learning_curves.methods"),
+        ("fig3_learning_curves", {"bogus": 1}, "fig3_learning_curves.bogus"),
+    ],
+)
+def test_bad_experiment_params_name_the_param(section, values, param):
+    with pytest.raises(ConfigError, match=param.replace(".", r"\.")):
+        from_mapping(E.EXPERIMENTS[section], section, values)
+
+
+def test_room_split_refuses_an_unknown_room(world):
+    layout, mdp, q = world
+    with pytest.raises(ConfigError, match=r"fig8_extrapolation\.test_room"):
+        E.fig8_cell(E.Fig8Config(test_room=7, steps=5, hidden=8), q, mdp, layout, 0)
