@@ -5,14 +5,14 @@ fig5_rank:
   sparsity: 0.5          # fraction of (s, a, g) entries hidden
   seeds: 10              # seeds 0..9 in every cell
   method: optspace       # optspace | masked_sgd | svd_zero_fill
-  iterations: 300        # iteration budget of the method
+  iterations: 50         # iteration budget of the method (50: the reference OptSpace code's default)
   tau: 0.05              # policy-quality temperature
 fig6_sparsity:
   sparsities: [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8]
   rank: 7
   seeds: 10
   method: optspace
-  iterations: 300
+  iterations: 50
   tau: 0.05
 fig4_factors:
   rank: 3

@@ -37,14 +37,15 @@ class Fig5Config:
     """``fig5_rank``: tabular completion of the (s, a) x g matrix of Q* against the rank (Fig. 5).
 
     ranks: the sweep (one DVC cell each). sparsity: fraction of entries hidden. seeds: seeds 0..seeds-1
-    per cell. method: completion method. iterations: its iteration budget. tau: policy-quality temperature.
+    per cell. method: completion method. iterations: its iteration budget (50 is the reference OptSpace
+    code's default). tau: policy-quality temperature.
     """
 
     ranks: tuple = tuple(range(1, 21))
     sparsity: float = 0.5
     seeds: int = 10
     method: str = "optspace"
-    iterations: int = 300
+    iterations: int = 50
     tau: float = 0.05
 
     def validate(self) -> None:
@@ -65,7 +66,7 @@ class Fig6Config:
     rank: int = 7
     seeds: int = 10
     method: str = "optspace"
-    iterations: int = 300
+    iterations: int = 50
     tau: float = 0.05
 
     def validate(self) -> None:
@@ -102,6 +103,7 @@ def _complete(method: str, matrix: np.ndarray, mask: np.ndarray, rank: int, seed
     else:
         import torch
 
+        torch.set_num_threads(1)  # full-batch Adam on a 272 x 68 matrix: threads cost more than they give
         factors = completion.masked_sgd(observed, mask, rank, h="dot", steps=iterations,
                                         generator=torch.Generator().manual_seed(seed))
     return factors.reconstruct()
