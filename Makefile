@@ -6,7 +6,7 @@ BIN := $(abspath $(VENV))/bin
 STAMP := $(VENV)/.installed
 RUN := PATH="$(BIN):$$PATH"
 
-.PHONY: setup repro test bench clean
+.PHONY: setup repro test bench experiments clean
 
 setup: $(STAMP)
 
@@ -23,6 +23,13 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(RUN) python benchmarks/horde.py
+
+# The paper's four-rooms figures: `make experiments`, or one of them: `make fig5_rank`.
+experiments: $(STAMP)
+	$(RUN) dvc repro experiments/dvc.yaml
+
+fig%: $(STAMP)
+	$(RUN) dvc repro experiments/dvc.yaml:fig$*
 
 clean:
 	rm -rf $(VENV) .pytest_cache
