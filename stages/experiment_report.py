@@ -52,7 +52,7 @@ def fig8(args, out: Path, results: pd.DataFrame) -> None:
     q_hat[gi, values["state"].to_numpy(), values["action"].to_numpy()] = values["value"].to_numpy()
     q_star = _common.read_table_q(args.q_star, goals, mdp.n_states, mdp.n_actions)
     value_maps(out / "fig8_extrapolation.png", layout, goals, q_hat, q_star,
-               f"Test goals in the held-out room (seed {first}): UVFA (top) vs ground truth (bottom); "
+               f"Test goals in the held-out room (seed {first}): UVFA (top) vs ground truth (bottom)\n"
                f"test policy quality {summary['policy_quality_test_mean']:.2f} +- {summary['policy_quality_test_std']:.2f} "
                f"over {summary['seeds']} seeds")
 
