@@ -32,6 +32,9 @@ stages:
   fig5_rank:
     wdir: ..
     cmd: python stages/experiment_report.py fig5_rank
+    params:
+      - experiments/params.yaml:
+          - fig5_rank.ranks
     deps:
       - stages/experiment_report.py
       - src/uvfa/experiment_plots.py
@@ -71,6 +74,9 @@ stages:
   fig6_sparsity:
     wdir: ..
     cmd: python stages/experiment_report.py fig6_sparsity
+    params:
+      - experiments/params.yaml:
+          - fig6_sparsity.sparsities
     deps:
       - stages/experiment_report.py
       - src/uvfa/experiment_plots.py
@@ -140,6 +146,9 @@ stages:
   fig7_interpolation:
     wdir: ..
     cmd: python stages/experiment_report.py fig7_interpolation
+    params:
+      - experiments/params.yaml:
+          - fig7_interpolation.samples
     deps:
       - stages/experiment_report.py
       - src/uvfa/experiment_plots.py
@@ -177,6 +186,9 @@ stages:
   fig8_extrapolation:
     wdir: ..
     cmd: python stages/experiment_report.py fig8_extrapolation
+    params:
+      - experiments/params.yaml:
+          - fig8_extrapolation.seeds
     deps:
       - stages/experiment_report.py
       - stages/_common.py
@@ -222,6 +234,9 @@ stages:
   fig3_learning_curves:
     wdir: ..
     cmd: python stages/experiment_report.py fig3_learning_curves
+    params:
+      - experiments/params.yaml:
+          - fig3_learning_curves.methods
     deps:
       - stages/experiment_report.py
       - src/uvfa/experiment_plots.py

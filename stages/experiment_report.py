@@ -18,6 +18,28 @@ from uvfa import experiment_plots
 SWEEPS = {"fig5_rank": "rank", "fig6_sparsity": "sparsity", "fig7_interpolation": "samples",
           "fig8_extrapolation": "seed", "fig3_learning_curves": "method"}
 SINGLE = ("fig4_factors",)
+# the sweep list of each experiment in experiments/params.yaml, and the cell file of one value
+# (named as experiments/dvc.yaml names it); only the cells of the current list are collected
+CELL_FILES = {
+    "fig5_rank": ("ranks", "rank_{}.csv"),
+    "fig6_sparsity": ("sparsities", "sparsity_{}.csv"),
+    "fig7_interpolation": ("samples", "samples_{}.csv"),
+    "fig8_extrapolation": ("seeds", "seed_{}.csv"),
+    "fig3_learning_curves": ("methods", "{}.csv"),
+}
+
+
+def cell_paths(params: dict, experiment: str, cells_dir: Path, suffix: str = "") -> list[Path]:
+    """The cell files of the sweep values listed now; a missing one is an InputError naming it."""
+    key, pattern = CELL_FILES[experiment]
+    values = (params.get(experiment) or {}).get(key)
+    if not isinstance(values, list) or not values:
+        raise ConfigError(f"{experiment}.{key}: must be a non-empty list (the sweep), got {values!r}")
+    paths = [cells_dir / pattern.format(v).replace(".csv", f"{suffix}.csv") for v in values]
+    for path in paths:
+        if not path.is_file():
+            raise InputError(f"{path}: missing cell (run: dvc repro experiments/dvc.yaml:{experiment})")
+    return paths
 
 
 def _read_cells(paths) -> pd.DataFrame:
@@ -97,9 +119,8 @@ def main() -> None:
         return fig4(args, out)
     if args.experiment not in SWEEPS:
         raise ConfigError(f"experiment: unknown experiment {args.experiment!r}; known are {', '.join([*SWEEPS, *SINGLE])}")
-    cells = sorted(p for p in (out / "cells").glob("*.csv") if not p.stem.endswith(("_values", "_timings")))
-    if not cells:
-        raise InputError(f"{out / 'cells'}: no cell results (run: dvc repro experiments/dvc.yaml:{args.experiment})")
+    params = _common.load_params(args.params)
+    cells = cell_paths(params, args.experiment, out / "cells")
     key = SWEEPS[args.experiment]
     results = _read_cells(cells)
     order = [c for c in (key, "method", "seed", "step") if c in results.columns]
@@ -113,7 +134,7 @@ def main() -> None:
     elif args.experiment == "fig8_extrapolation":
         fig8(args, out, results)
     else:
-        timings = _read_cells(sorted((out / "cells").glob("*_timings.csv")))
+        timings = _read_cells(cell_paths(params, args.experiment, out / "cells", suffix="_timings"))
         write_csv(out / "timings.csv", timings.sort_values(["method", "seed", "step"], kind="stable"))
         experiment_plots.learning_curves(png, results, timings)
     print(f"{args.experiment}: {len(cells)} cells, {len(results)} rows -> {out / 'results.csv'}")

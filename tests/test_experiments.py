@@ -40,7 +40,7 @@ def test_full_rank_svd_bound_is_exact(world):
 
 def test_rank_beyond_observed_degrees_of_freedom_is_refused(world):
     _, mdp, q = world
-    with pytest.raises(ConfigError, match="degrees of freedom"):
+    with pytest.raises(ConfigError, match=r"fig5_rank\.rank: .*degrees of freedom"):
         E.completion_rows("fig5_rank", q, mdp, 60, 0.8, 1, "svd_zero_fill", 5, 0.05)
 
 
@@ -108,3 +108,13 @@ def test_room_split_refuses_an_unknown_room(world):
     layout, mdp, q = world
     with pytest.raises(ConfigError, match=r"fig8_extrapolation\.test_room"):
         E.fig8_cell(E.Fig8Config(test_room=7, steps=5, hidden=8), q, mdp, layout, 0)
+
+
+def test_rows_carry_the_params_that_made_them(world):
+    layout, mdp, q = world
+    cfg = E.Fig7Config(seeds=1, hidden=16, lr=0.01)
+    (row,) = E.fig7_cell(cfg, q, mdp, layout, 100)
+    assert row["lr"] == 0.01 and row["hidden"] == 16 and row["goal_features"] == "coords" and row["samples"] == 100
+    assert "samples" in row and not isinstance(row["samples"], tuple)
+    rows = E.fig5_cell(E.Fig5Config(seeds=1, method="svd_zero_fill", iterations=7), q, mdp, 2)
+    assert all(r["iterations"] == 7 and r["rank"] == 2 and r["sparsity"] == 0.5 for r in rows)

@@ -91,6 +91,12 @@ class Fig4Config:
         _positive_int("fig4_factors.goals", self.goals, what="an integer >= 1")
 
 
+def row_params(cfg) -> dict:
+    """The scalar params of a config, for every result row (the sweep lists are left out: each row
+    carries its own sweep value)."""
+    return {k: v for k, v in asdict(cfg).items() if not isinstance(v, tuple)}
+
+
 def _complete(method: str, matrix: np.ndarray, mask: np.ndarray, rank: int, seed: int, iterations: int) -> np.ndarray:
     """Reconstruction (same shape as ``matrix``) from the observed entries only."""
     from uvfa import completion
@@ -123,7 +129,8 @@ def _scores(recon: np.ndarray, matrix: np.ndarray, mask: np.ndarray, q_star: np.
 
 def completion_rows(
     experiment: str, q_star: np.ndarray, mdp: TabularMDP, rank: int, sparsity: float, seeds: int,
-    method: str, iterations: int, tau: float,
+    method: str, iterations: int, tau: float, rank_param: str = "rank", sparsity_param: str = "sparsity",
+    params: dict | None = None,
 ) -> list[dict]:
     """Tabular completion (section 4.1): hide ``sparsity`` of the (s, a) x g entries of Q*, complete at
     ``rank`` from the rest, and score; beside it the rank-n SVD of the full matrix, the upper bound.
@@ -133,17 +140,18 @@ def completion_rows(
     goals = np.arange(q_star.shape[0])
     matrix = q_matrix(q_star)
     if rank > min(matrix.shape):
-        raise ConfigError(f"{experiment}: rank {rank} exceeds the {matrix.shape[0]} x {matrix.shape[1]} matrix")
+        raise ConfigError(f"{experiment}.{rank_param}: rank {rank} exceeds the {matrix.shape[0]} x {matrix.shape[1]} matrix")
     bound = svd_factorise(matrix, rank).reconstruct()
     rows = []
     for seed in range(seeds):
-        mask = observation_mask(matrix.shape, sparsity, np.random.default_rng(seed), param=f"{experiment}.sparsity")
+        mask = observation_mask(matrix.shape, sparsity, np.random.default_rng(seed), param=f"{experiment}.{sparsity_param}")
         dof = rank * (sum(matrix.shape) - rank)
         if mask.sum() < dof:
             raise ConfigError(
-                f"{experiment}: rank {rank} has {dof} degrees of freedom but only {int(mask.sum())} entries are observed"
+                f"{experiment}.{rank_param}: rank {rank} has {dof} degrees of freedom but only {int(mask.sum())} "
+                "entries are observed; lower the rank or the sparsity"
             )
-        base = {"experiment": experiment, "rank": rank, "sparsity": sparsity, "seed": seed}
+        base = {"experiment": experiment, **(params or {}), "rank": rank, "sparsity": sparsity, "seed": seed}
         recon = _complete(method, matrix, mask, rank, seed, iterations)
         rows.append({**base, "method": method, **_scores(recon, matrix, mask, q_star, mdp, goals, tau)})
         rows.append({**base, "method": "svd_full", **_scores(bound, matrix, mask, q_star, mdp, goals, tau)})
@@ -151,11 +159,13 @@ def completion_rows(
 
 
 def fig5_cell(cfg: Fig5Config, q_star: np.ndarray, mdp: TabularMDP, rank: int) -> list[dict]:
-    return completion_rows("fig5_rank", q_star, mdp, rank, cfg.sparsity, cfg.seeds, cfg.method, cfg.iterations, cfg.tau)
+    return completion_rows("fig5_rank", q_star, mdp, rank, cfg.sparsity, cfg.seeds, cfg.method, cfg.iterations, cfg.tau,
+                           rank_param="ranks", params=row_params(cfg))
 
 
 def fig6_cell(cfg: Fig6Config, q_star: np.ndarray, mdp: TabularMDP, sparsity: float) -> list[dict]:
-    return completion_rows("fig6_sparsity", q_star, mdp, cfg.rank, sparsity, cfg.seeds, cfg.method, cfg.iterations, cfg.tau)
+    return completion_rows("fig6_sparsity", q_star, mdp, cfg.rank, sparsity, cfg.seeds, cfg.method, cfg.iterations, cfg.tau,
+                           sparsity_param="sparsities", params=row_params(cfg))
 
 
 def fig4_factors(cfg: Fig4Config, q_star: np.ndarray, layout: Layout) -> dict:
@@ -174,10 +184,6 @@ def fig4_factors(cfg: Fig4Config, q_star: np.ndarray, layout: Layout) -> dict:
 EXPERIMENTS = {"fig5_rank": Fig5Config, "fig6_sparsity": Fig6Config, "fig4_factors": Fig4Config}
 
 
-def config_dict(cfg) -> dict:
-    return asdict(cfg)
-
-
 # ------------------------------------------------------------------------------------------
 # Neural UVFAs on four-rooms: interpolation (Fig. 7), extrapolation (Fig. 8), learning curves (Fig. 3)
 # ------------------------------------------------------------------------------------------
@@ -189,6 +195,20 @@ FIG3_METHODS = ("e2e_concat", "e2e_dot", "two_stage_dot")
 def _features(param: str, value: str) -> None:
     if value not in FEATURE_KINDS:
         raise ConfigError(f"{param}: must be one of {', '.join(FEATURE_KINDS)}, got {value!r}")
+
+
+def _validate_supervised(section: str, cfg) -> None:
+    """The settings Fig7Config and Fig3Config share: goal split, rank, seeds, features, optimiser, tau."""
+    if not 0.0 < cfg.train_goal_fraction < 1.0:
+        raise ConfigError(f"{section}.train_goal_fraction: must lie in (0, 1), got {cfg.train_goal_fraction}")
+    _positive_int(f"{section}.rank", cfg.rank, what="an integer >= 1")
+    _positive_int(f"{section}.seeds", cfg.seeds)
+    _features(f"{section}.state_features", cfg.state_features)
+    _features(f"{section}.goal_features", cfg.goal_features)
+    _positive_float(f"{section}.lr", cfg.lr)
+    _positive_int(f"{section}.batch_size", cfg.batch_size)
+    _positive_int(f"{section}.hidden", cfg.hidden)
+    _positive_float(f"{section}.tau", cfg.tau)
 
 
 @dataclass(frozen=True)
@@ -214,16 +234,7 @@ class Fig7Config:
     def validate(self) -> None:
         for n in self.samples:
             _positive_int("fig7_interpolation.samples", int(n), what="a list of integers >= 1")
-        if not 0.0 < self.train_goal_fraction < 1.0:
-            raise ConfigError(f"fig7_interpolation.train_goal_fraction: must lie in (0, 1), got {self.train_goal_fraction}")
-        _positive_int("fig7_interpolation.rank", self.rank, what="an integer >= 1")
-        _positive_int("fig7_interpolation.seeds", self.seeds)
-        _features("fig7_interpolation.state_features", self.state_features)
-        _features("fig7_interpolation.goal_features", self.goal_features)
-        _positive_float("fig7_interpolation.lr", self.lr)
-        _positive_int("fig7_interpolation.batch_size", self.batch_size)
-        _positive_int("fig7_interpolation.hidden", self.hidden)
-        _positive_float("fig7_interpolation.tau", self.tau)
+        _validate_supervised("fig7_interpolation", self)
 
 
 @dataclass(frozen=True)
@@ -293,18 +304,9 @@ class Fig3Config:
         for m in self.methods:
             if m not in FIG3_METHODS:
                 raise ConfigError(f"fig3_learning_curves.methods: each must be one of {', '.join(FIG3_METHODS)}, got {m!r}")
-        if not 0.0 < self.train_goal_fraction < 1.0:
-            raise ConfigError(f"fig3_learning_curves.train_goal_fraction: must lie in (0, 1), got {self.train_goal_fraction}")
-        _positive_int("fig3_learning_curves.rank", self.rank, what="an integer >= 1")
-        _positive_int("fig3_learning_curves.seeds", self.seeds)
+        _validate_supervised("fig3_learning_curves", self)
         _positive_int("fig3_learning_curves.steps", self.steps)
         _positive_int("fig3_learning_curves.eval_every", self.eval_every)
-        _features("fig3_learning_curves.state_features", self.state_features)
-        _features("fig3_learning_curves.goal_features", self.goal_features)
-        _positive_float("fig3_learning_curves.lr", self.lr)
-        _positive_int("fig3_learning_curves.batch_size", self.batch_size)
-        _positive_int("fig3_learning_curves.hidden", self.hidden)
-        _positive_float("fig3_learning_curves.tau", self.tau)
 
 
 def _cell_features(kind: str, layout: Layout) -> np.ndarray:
@@ -338,7 +340,8 @@ def _two_stage_model(arch: str, x_states, x_goals, q_star, train, rank, hidden, 
 
     matrix = q_matrix(q_star[train])  # (S * A, G_T)
     if rank > min(matrix.shape):
-        raise ConfigError(f"rank: {rank} exceeds the {matrix.shape[0]} x {matrix.shape[1]} matrix of the training goals")
+        raise ConfigError(f"rank: {rank} exceeds the {matrix.shape[0]} x {matrix.shape[1]} matrix of the training goals "
+                          "(set a smaller rank in experiments/params.yaml)")
     targets = factor_targets(matrix, rank, n_actions=mdp.n_actions)
     generator = torch.Generator().manual_seed(seed)
     model = build_uvfa(arch, "Q", "dot", x_states.shape[1], x_goals.shape[1], mdp.n_actions, rank, hidden, generator=generator)
@@ -364,8 +367,8 @@ def fig7_cell(cfg: Fig7Config, q_star: np.ndarray, mdp: TabularMDP, layout: Layo
         train_two_stage(model, x_states, targets.phi, x_goals[train], targets.psi, steps, generator=generator,
                         lr=cfg.lr, batch_size=cfg.batch_size, eval_every=steps)
         q_hat = _q_table(model, x_states, x_goals)
-        rows.append({"experiment": "fig7_interpolation", "samples": int(samples), "steps": steps, "seed": seed,
-                     "rank": cfg.rank, **_split_metrics(q_hat, q_star, mdp, train, test, cfg.tau)})
+        rows.append({"experiment": "fig7_interpolation", **row_params(cfg), "samples": int(samples), "steps": steps,
+                     "seed": seed, **_split_metrics(q_hat, q_star, mdp, train, test, cfg.tau)})
     return rows
 
 
@@ -390,8 +393,8 @@ def fig8_cell(cfg: Fig8Config, q_star: np.ndarray, mdp: TabularMDP, layout: Layo
         train_e2e(model, data, cfg.fine_tune_steps, generator=generator, lr=cfg.lr, batch_size=cfg.batch_size,
                   eval_every=cfg.fine_tune_steps)
     q_hat = _q_table(model, x, x)
-    row = {"experiment": "fig8_extrapolation", "seed": int(seed), "test_room": cfg.test_room, "arch": cfg.arch,
-           "features": cfg.features, "rank": cfg.rank, **_split_metrics(q_hat, q_star, mdp, train, test, cfg.tau)}
+    row = {"experiment": "fig8_extrapolation", **row_params(cfg), "seed": int(seed),
+           **_split_metrics(q_hat, q_star, mdp, train, test, cfg.tau)}
     pick = test[np.unique(np.linspace(0, len(test) - 1, min(cfg.figure_goals, len(test))).round().astype(int))]
     return [row], {"goals": pick, "q_hat": q_hat[pick]}
 
@@ -430,7 +433,7 @@ def fig3_cell(cfg: Fig3Config, q_star: np.ndarray, mdp: TabularMDP, layout: Layo
             curve = train_e2e(model, data, cfg.steps, generator=generator, **common)
         names = ("mse_train", "mse_test", "policy_quality_train", "policy_quality_test")
         for i, step in enumerate(curve.step):
-            rows.append({"experiment": "fig3_learning_curves", "method": method, "seed": seed, "step": int(step),
+            rows.append({"experiment": "fig3_learning_curves", **row_params(cfg), "method": method, "seed": seed, "step": int(step),
                          "samples": int(step) * cfg.batch_size, "loss": float(curve.loss[i]),
                          **{n: float(curve.metrics[n][i]) for n in names}})
             timings.append({"method": method, "seed": seed, "step": int(step), "seconds": float(curve.seconds[i])})
