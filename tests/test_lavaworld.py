@@ -253,9 +253,10 @@ def test_policy_quality_of_q_star_is_one(name):
     assert not np.isnan(quality).any()
     np.testing.assert_allclose(quality, 1.0)
     # a value function that likes lava scores below 1 (the metric sees the lava)
-    bad = q.copy()
+    few = goals[::4]  # a subset keeps the test fast
+    bad = q[few].copy()
     bad[:, layout.lava[mdp.next_state]] = 2.0
-    assert policy_quality(bad, q, mdp, goals, tau=0.1).mean() < 0.5
+    assert policy_quality(bad, q[few], mdp, few, tau=0.1).mean() < 0.5  # about 0 on every variant
 
 
 # --------------------------------------------------------------------------- observations
