@@ -118,3 +118,25 @@ def test_rows_carry_the_params_that_made_them(world):
     assert "samples" in row and not isinstance(row["samples"], tuple)
     rows = E.fig5_cell(E.Fig5Config(seeds=1, method="svd_zero_fill", iterations=7), q, mdp, 2)
     assert all(r["iterations"] == 7 and r["rank"] == 2 and r["sparsity"] == 0.5 for r in rows)
+
+
+def test_report_collects_only_the_listed_cells(tmp_path, monkeypatch):
+    from pathlib import Path
+
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "stages"))
+    import experiment_report
+
+    from uvfa.errors import InputError
+
+    cells = tmp_path / "cells"
+    cells.mkdir()
+    for r in (1, 2, 3):
+        (cells / f"rank_{r}.csv").write_text("rank\n%d\n" % r)
+    params = {"fig5_rank": {"ranks": [1, 3]}}
+    assert [p.name for p in experiment_report.cell_paths(params, "fig5_rank", cells)] == ["rank_1.csv", "rank_3.csv"]
+    (cells / "e2e_dot.csv").write_text("x\n")
+    with pytest.raises(InputError, match=r"e2e_dot_timings\.csv: missing cell"):
+        experiment_report.cell_paths({"fig3_learning_curves": {"methods": ["e2e_dot"]}}, "fig3_learning_curves",
+                                     cells, suffix="_timings")
+    with pytest.raises(ConfigError, match=r"fig5_rank\.ranks: must be a non-empty list"):
+        experiment_report.cell_paths({"fig5_rank": {}}, "fig5_rank", cells)
