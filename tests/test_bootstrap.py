@@ -1,0 +1,259 @@
+"""uvfa.bootstrap: direct bootstrapping with the Q-learning form of Equation 1 (section 5.3)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from uvfa.architectures import build_uvfa
+from uvfa.bootstrap import (
+    BootstrapConfig,
+    DivergenceError,
+    bootstrap_targets,
+    held_out_pairs,
+    train_bootstrap,
+)
+from uvfa.errors import UvfaError
+from uvfa.experience import History, random_walk
+from uvfa.gridworld import grid_mdp, load_layout
+from uvfa.networks import cell_features
+from uvfa.policy import policy_quality
+from uvfa.truth import value_iteration
+
+GAMMA = 0.9
+RIGHT = 1
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    torch.set_num_threads(1)
+
+
+def gen(seed: int) -> torch.Generator:
+    return torch.Generator().manual_seed(seed)
+
+
+# The chain 0 - 1 - 2 (a 1 x 3 corridor), states at x = 0, 0.5, 1; one goal: state 2.
+X_CHAIN = np.array([[0.0], [0.5], [1.0]], dtype=np.float32)
+GOAL_STATES = np.array([2])
+X_GOAL = X_CHAIN[GOAL_STATES]
+
+
+def history(transitions: list[tuple[int, int, int]], gamma_ext=(GAMMA, GAMMA, GAMMA)) -> History:
+    """A History of (s, a, s') triples on the chain, gamma_ext per state."""
+    s, a, s2 = (np.array(c, dtype=np.int64) for c in zip(*transitions))
+    g = np.asarray(gamma_ext, dtype=np.float64)
+    n = len(s)
+    zeros = np.zeros(n, dtype=np.int64)
+    return History(t=np.arange(n), episode=zeros, state=s, row=zeros, col=s, action=a, next_state=s2,
+                   next_row=zeros, next_col=s2, reward=np.zeros(n), discount=g[s2], state_discount=g[s])
+
+
+def chain_model(h="distance", seed=0):
+    return build_uvfa("two_stream", "Q", h, 1, 1, 4, 3, hidden=8, gamma=GAMMA, generator=gen(seed))
+
+
+def q_of(model, s: int) -> torch.Tensor:
+    """Q(s, ., goal 2): (A,)."""
+    with torch.no_grad():
+        return model(torch.as_tensor(X_CHAIN[[s]]), torch.as_tensor(X_GOAL))[0]
+
+
+def params(model) -> list[torch.Tensor]:
+    return [p.detach().clone() for p in model.parameters()]
+
+
+# --- bootstrap_targets ---------------------------------------------------------------------------
+
+
+def test_bootstrap_targets_by_hand():
+    q_next = torch.tensor([[0.1, 0.7, 0.3], [0.5, 0.2, 0.4], [0.9, 0.9, 0.0]])
+    reward = torch.tensor([0.0, 1.0, 0.0])
+    discount = torch.tensor([0.9, 0.0, 0.5])
+    out = bootstrap_targets(q_next, reward, discount)
+    assert torch.allclose(out, torch.tensor([0.9 * 0.7, 1.0, 0.5 * 0.9]))
+    with pytest.raises(ValueError, match="q_next must be"):
+        bootstrap_targets(q_next[0], reward, discount)
+    with pytest.raises(ValueError, match="reward and discount"):
+        bootstrap_targets(q_next, reward[:2], discount)
+
+
+# --- one update on the hand-made chain -----------------------------------------------------------
+
+
+def test_update_into_goal_has_target_one():
+    """From s=1, right into the goal 2: r_g = 1, gamma_g(2) = 0, so the target is 1."""
+    model = chain_model()
+    q1 = float(q_of(model, 1)[RIGHT])
+    curve = train_bootstrap(model, history([(1, RIGHT, 2)]), X_CHAIN, X_GOAL, GOAL_STATES,
+                            BootstrapConfig(steps=1, batch_size=1), generator=gen(0))
+    assert curve.loss[0] == pytest.approx((q1 - 1.0) ** 2, rel=1e-5)
+
+
+def test_update_one_step_away_bootstraps_on_current_q():
+    """From s=0, right into 1: r_g = 0, gamma_g(1) = gamma, so the target is gamma max_a Q(1, a, 2)."""
+    model = chain_model()
+    q0 = float(q_of(model, 0)[RIGHT])
+    target = GAMMA * float(q_of(model, 1).max())
+    assert abs(target) > 0.05  # the bootstrap term is not negligible, so a wrong target shows
+    curve = train_bootstrap(model, history([(0, RIGHT, 1)]), X_CHAIN, X_GOAL, GOAL_STATES,
+                            BootstrapConfig(steps=1, batch_size=1), generator=gen(0))
+    assert curve.loss[0] == pytest.approx((q0 - target) ** 2, rel=1e-5)
+    assert curve.loss[0] != pytest.approx(q0 ** 2, rel=1e-3)  # not a target of 0
+
+
+def test_no_reward_when_leaving_an_externally_terminal_state():
+    """R_g = 0 when gamma_ext(s_t) = 0, even on entering g; gamma_g(g) = 0 still: target 0."""
+    model = chain_model()
+    q1 = float(q_of(model, 1)[RIGHT])
+    curve = train_bootstrap(model, history([(1, RIGHT, 2)], gamma_ext=(GAMMA, 0.0, GAMMA)), X_CHAIN, X_GOAL,
+                            GOAL_STATES, BootstrapConfig(steps=1, batch_size=1), generator=gen(0))
+    assert curve.loss[0] == pytest.approx(q1 ** 2, rel=1e-5)
+
+
+def test_target_network_is_frozen_between_copies():
+    """target_update_every > steps: step 2 bootstraps on the initial Q(1, ., 2); 0 or 1: on the updated one."""
+    hist, cfg = history([(0, RIGHT, 1)]), dict(batch_size=1, lr=0.05)
+    initial = chain_model()
+    frozen_target = GAMMA * float(q_of(initial, 1).max())
+    after_one = chain_model()
+    train_bootstrap(after_one, hist, X_CHAIN, X_GOAL, GOAL_STATES, BootstrapConfig(steps=1, **cfg), generator=gen(0))
+    q0_step2 = float(q_of(after_one, 0)[RIGHT])
+    live_target = GAMMA * float(q_of(after_one, 1).max())
+    assert abs(frozen_target - live_target) > 1e-4
+    for every, target in ((1000, frozen_target), (0, live_target), (1, live_target)):
+        curve = train_bootstrap(chain_model(), hist, X_CHAIN, X_GOAL, GOAL_STATES,
+                                BootstrapConfig(steps=2, target_update_every=every, **cfg), generator=gen(0),
+                                eval_every=1)
+        assert curve.loss[1] == pytest.approx((q0_step2 - target) ** 2, rel=1e-4)
+
+
+# --- held-out pairs ------------------------------------------------------------------------------
+
+
+def test_held_out_pairs_count_and_seed():
+    mask = held_out_pairs(10, 7, 0.3, gen(1))
+    assert mask.shape == (10, 7) and mask.dtype == torch.bool
+    assert int(mask.sum()) == round(0.3 * 70)
+    assert torch.equal(mask, held_out_pairs(10, 7, 0.3, gen(1)))
+    assert not torch.equal(mask, held_out_pairs(10, 7, 0.3, gen(2)))
+    assert int(held_out_pairs(3, 4, 0.0, gen(0)).sum()) == 0
+    with pytest.raises(ValueError, match="fraction"):
+        held_out_pairs(3, 4, 1.5, gen(0))
+
+
+def test_held_out_pairs_get_no_gradient():
+    """Every transition starts at state 0 and the only goal is 2: held out (0, 2), nothing moves."""
+    hist = history([(0, RIGHT, 1), (0, 0, 0), (0, 3, 0), (0, 2, 0)])
+    held = np.zeros((3, 1), dtype=bool)
+    held[0, 0] = True
+    model = chain_model()
+    before = params(model)
+    curve = train_bootstrap(model, hist, X_CHAIN, X_GOAL, GOAL_STATES, BootstrapConfig(steps=50, batch_size=4),
+                            generator=gen(0), held_out=held, eval_every=10)
+    assert all(torch.equal(p, q) for p, q in zip(before, params(model)))
+    assert np.all(curve.metrics["kept"] == 0.0)
+    # positive control: the same run without the mask changes the model
+    control = chain_model()
+    curve = train_bootstrap(control, hist, X_CHAIN, X_GOAL, GOAL_STATES, BootstrapConfig(steps=50, batch_size=4),
+                            generator=gen(0), held_out=None, eval_every=10)
+    assert any(not torch.equal(p, q) for p, q in zip(before, params(control)))
+    assert np.all(curve.metrics["kept"] == 1.0)
+    # a mask of other pairs does not stop the updates
+    other = np.zeros((3, 1), dtype=bool)
+    other[1, 0] = True
+    model = chain_model()
+    train_bootstrap(model, hist, X_CHAIN, X_GOAL, GOAL_STATES, BootstrapConfig(steps=50, batch_size=4),
+                    generator=gen(0), held_out=other)
+    assert all(torch.equal(p, q) for p, q in zip(params(control), params(model)))
+
+
+# --- divergence guard ----------------------------------------------------------------------------
+
+
+def test_divergence_guard_fires_on_huge_learning_rate():
+    hist = history([(0, RIGHT, 1), (1, RIGHT, 2), (1, 3, 0)])
+    model = chain_model(h="dot")
+    cfg = BootstrapConfig(steps=100, batch_size=3, lr=1e30)
+    with pytest.raises(DivergenceError) as info:
+        train_bootstrap(model, hist, X_CHAIN, X_GOAL, GOAL_STATES, cfg, generator=gen(0))
+    err = info.value
+    assert isinstance(err, UvfaError)
+    assert 1 <= err.step < 100
+    assert f"step {err.step}" in str(err)
+    assert isinstance(err.loss_history, list) and len(err.loss_history) == err.step
+    assert np.isfinite(err.loss_history[0])
+    assert err.config is cfg
+
+
+# --- config and inputs ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("change,field", [
+    (dict(steps=0), "steps"), (dict(steps=2.5), "steps"), (dict(batch_size=0), "batch_size"),
+    (dict(lr=0.0), "lr"), (dict(lr=float("inf")), "lr"), (dict(lr=float("nan")), "lr"),
+    (dict(target_update_every=-1), "target_update_every"), (dict(held_out_fraction=1.0), "held_out_fraction"),
+    (dict(held_out_fraction=-0.1), "held_out_fraction"), (dict(seed=-1), "seed"),
+])
+def test_config_validation_names_the_field(change, field):
+    kwargs = dict(steps=10)
+    kwargs.update(change)
+    with pytest.raises(ValueError, match=f"^{field} must"):
+        BootstrapConfig(**kwargs)
+
+
+def test_input_errors():
+    hist, cfg = history([(0, RIGHT, 1)]), BootstrapConfig(steps=1)
+    with pytest.raises(ValueError, match="Q-form"):
+        v_model = build_uvfa("two_stream", "V", "distance", 1, 1, None, 3, hidden=8, generator=gen(0))
+        train_bootstrap(v_model, hist, X_CHAIN, X_GOAL, GOAL_STATES, cfg)
+    with pytest.raises(ValueError, match="held_out must be"):
+        train_bootstrap(chain_model(), hist, X_CHAIN, X_GOAL, GOAL_STATES, cfg, held_out=np.zeros((2, 1), bool))
+    with pytest.raises(ValueError, match="goal_states must"):
+        train_bootstrap(chain_model(), hist, X_CHAIN, X_GOAL, np.array([3]), cfg)
+    with pytest.raises(ValueError, match="x_states must be"):
+        train_bootstrap(chain_model(), hist, np.zeros((3, 2), np.float32), X_GOAL, GOAL_STATES, cfg)
+
+
+# --- determinism ---------------------------------------------------------------------------------
+
+
+def test_same_seed_same_parameters():
+    hist = history([(0, RIGHT, 1), (1, RIGHT, 2), (1, 3, 0), (2, 3, 1)])
+    cfg = BootstrapConfig(steps=30, batch_size=5, seed=3)
+    runs = []
+    for seed in (3, 3, 4):
+        model = chain_model()
+        train_bootstrap(model, hist, X_CHAIN, X_GOAL, GOAL_STATES, BootstrapConfig(steps=30, batch_size=5, seed=seed))
+        runs.append(params(model))
+    assert all(torch.equal(p, q) for p, q in zip(runs[0], runs[1]))
+    assert any(not torch.equal(p, q) for p, q in zip(runs[0], runs[2]))
+    model = chain_model()  # an explicit generator overrides config.seed
+    train_bootstrap(model, hist, X_CHAIN, X_GOAL, GOAL_STATES, cfg, generator=gen(3))
+    assert all(torch.equal(p, q) for p, q in zip(runs[0], params(model)))
+
+
+# --- four rooms ----------------------------------------------------------------------------------
+
+
+def test_four_rooms_policy_quality_rises():
+    """Two far-apart goals (the corner states 0 and 67), a 5000-step random walk, 2000 updates."""
+    layout = load_layout("four_rooms")
+    mdp = grid_mdp(layout, GAMMA)
+    hist = random_walk(mdp, layout, 5000, 50, np.random.default_rng(0))
+    x = cell_features("coords", layout.cells, layout.height, layout.width)
+    goals = np.array([0, layout.n_states - 1])
+    q_star = value_iteration(mdp, goals)
+
+    def quality(model) -> float:
+        q = model.table(torch.as_tensor(x), torch.as_tensor(x[goals])).detach().numpy().astype(np.float64)
+        return float(np.mean(policy_quality(q, q_star, mdp, goals, tau=0.05)))
+
+    model = build_uvfa("two_stream", "Q", "distance", 2, 2, 4, 8, hidden=32, gamma=GAMMA, generator=gen(0))
+    before = quality(model)
+    curve = train_bootstrap(model, hist, x, x[goals], goals, BootstrapConfig(steps=2000), generator=gen(0),
+                            eval_fn=quality, eval_every=1000)
+    assert abs(before) < 0.05
+    assert curve.metrics["eval"][-1] > 0.1
+    assert curve.loss[-1] < curve.loss[0]
