@@ -38,6 +38,7 @@ import torch
 
 from uvfa.architectures import UVFA
 from uvfa.errors import UvfaError
+from uvfa.goals import pseudo_discount, pseudo_reward
 from uvfa.experience import History
 from uvfa.training import LearningCurve
 
@@ -205,8 +206,7 @@ def train_bootstrap(
     state = torch.as_tensor(history.state, dtype=torch.long)
     action = torch.as_tensor(history.action, dtype=torch.long)
     next_state = torch.as_tensor(history.next_state, dtype=torch.long)
-    next_discount = torch.as_tensor(history.discount, dtype=torch.float32)  # gamma_ext(s_{t+1})
-    left_live = torch.as_tensor(history.state_discount != 0, dtype=torch.bool)  # gamma_ext(s_t) != 0
+    goal_np = goal_states.numpy()
     n_t, n_g, b = len(history), x_goals.shape[0], config.batch_size
 
     target_model = None
@@ -223,9 +223,9 @@ def train_bootstrap(
         g = torch.randint(n_g, (b,), generator=generator)
         s, a, s2 = state[t], action[t], next_state[t]
         xg = x_goals[g]
-        at_goal = s2 == goal_states[g]
-        reward = (at_goal & left_live[t]).float()  # R_g(s_t, a_t, s_{t+1})
-        discount = torch.where(at_goal, torch.zeros(()), next_discount[t])  # gamma_g(s_{t+1})
+        t_np, g_states = t.numpy(), goal_np[g.numpy()]
+        reward = torch.from_numpy(pseudo_reward(history.next_state[t_np], g_states, history.state_discount[t_np])).float()
+        discount = torch.from_numpy(pseudo_discount(history.next_state[t_np], g_states, history.discount[t_np])).float()
         with torch.no_grad():
             q_next = (target_model if target_model is not None else model)(x_states[s2], xg)  # (B, A)
             y = bootstrap_targets(q_next, reward, discount)
