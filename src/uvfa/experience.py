@@ -8,10 +8,11 @@ Fields:
     t           int    time index of the transition, 0 .. b1 - 1
     episode     int    episode index (an episode lasts ``episode_length`` steps)
     state       int    s_t, the free cell numbered row-major
+    room        int    room of s_t (LavaWorld; 0 in one-room gridworlds)
     row, col    int    grid cell of s_t
     action      int    a_t: 0 up, 1 right, 2 down, 3 left
     next_state  int    s_{t+1}
-    next_row, next_col int  grid cell of s_{t+1}
+    next_room, next_row, next_col int  room and grid cell of s_{t+1}
     reward      float  external reward (0 in the gridworlds; the pseudo-rewards R_g are per goal)
     discount    float  gamma_ext(s_{t+1}), the external discount of the state entered
     state_discount float  gamma_ext(s_t), which the pseudo-reward R_g(s_t, a_t, s_{t+1}) tests against 0
@@ -35,7 +36,7 @@ TOPIC = "/transitions"
 SCHEMA_NAME = "uvfa.Transition"
 LOG_PERIOD_NS = 100_000_000  # 10 transitions per second of log time
 
-_INT_FIELDS = ("t", "episode", "state", "row", "col", "action", "next_state", "next_row", "next_col")
+_INT_FIELDS = ("t", "episode", "state", "room", "row", "col", "action", "next_state", "next_room", "next_row", "next_col")
 _FLOAT_FIELDS = ("reward", "discount", "state_discount")
 
 TRANSITION_SCHEMA = {
@@ -47,10 +48,12 @@ TRANSITION_SCHEMA = {
         "t": {"type": "integer", "description": "time index"},
         "episode": {"type": "integer", "description": "episode index"},
         "state": {"type": "integer", "description": "s_t, free cells numbered row-major"},
+        "room": {"type": "integer", "description": "room of s_t (0 in one-room worlds)"},
         "row": {"type": "integer", "description": "row of s_t"},
         "col": {"type": "integer", "description": "column of s_t"},
         "action": {"type": "integer", "description": "a_t: 0 up, 1 right, 2 down, 3 left"},
         "next_state": {"type": "integer", "description": "s_{t+1}"},
+        "next_room": {"type": "integer", "description": "room of s_{t+1}"},
         "next_row": {"type": "integer", "description": "row of s_{t+1}"},
         "next_col": {"type": "integer", "description": "column of s_{t+1}"},
         "reward": {"type": "number", "description": "external reward"},
@@ -77,18 +80,27 @@ class History:
     reward: np.ndarray
     discount: np.ndarray
     state_discount: np.ndarray
+    room: np.ndarray | None = None
+    next_room: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        # Gridworlds have one room: room and next_room default to 0.
+        for name in ("room", "next_room"):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.zeros_like(np.asarray(self.t, dtype=np.int64)))
 
     def __len__(self) -> int:
         return int(self.t.shape[0])
 
 
 def random_walk(
-    mdp: TabularMDP, layout: Layout, steps: int, episode_length: int, rng: np.random.Generator
+    mdp: TabularMDP, layout, steps: int, episode_length: int, rng: np.random.Generator
 ) -> History:
     """b1 = ``steps`` transitions of the uniform random behaviour policy (Algorithm 1, lines 3-5).
 
     Each episode starts at a state drawn uniformly among the non-terminal ones (gamma_ext != 0) and
     lasts ``episode_length`` steps, or ends earlier on entering an externally terminal state.
+    ``layout`` is a gridworld Layout (cells (S, 2) row, col) or a LavaLayout (cells (S, 3) room, row, col).
     """
     actions = rng.integers(mdp.n_actions, size=steps)
     candidates = np.flatnonzero(mdp.gamma_ext != 0)
@@ -113,16 +125,21 @@ def random_walk(
         if gamma[s] == 0.0:
             k = episode_length  # externally terminal: restart next step
     next_state = mdp.next_state[state, actions]
+    cells = np.asarray(layout.cells)
+    rooms = cells[:, 0] if cells.shape[1] == 3 else np.zeros(len(cells), dtype=np.int64)
+    cells = cells[:, -2:]
     return History(
         t=np.arange(steps, dtype=np.int64),
         episode=episode,
         state=state,
-        row=layout.cells[state, 0],
-        col=layout.cells[state, 1],
+        room=rooms[state],
+        row=cells[state, 0],
+        col=cells[state, 1],
         action=actions.astype(np.int64),
         next_state=next_state,
-        next_row=layout.cells[next_state, 0],
-        next_col=layout.cells[next_state, 1],
+        next_room=rooms[next_state],
+        next_row=cells[next_state, 0],
+        next_col=cells[next_state, 1],
         reward=np.zeros(steps, dtype=np.float64),
         discount=mdp.gamma_ext[next_state].astype(np.float64),
         state_discount=mdp.gamma_ext[state].astype(np.float64),
