@@ -1,4 +1,4 @@
-# The Algorithm 1 pipeline (Schaul et al. 2015) on a gridworld. See README.md for each stage's artefacts.
+# The Algorithm 1 pipeline (Schaul et al. 2015) on a gridworld or a LavaWorld (env.name). See README.md for each stage's artefacts.
 # Params are listed key by key so a change reruns only the stages that read it.
 stages:
   truth:
@@ -9,7 +9,10 @@ stages:
       - src/uvfa/config.py
       - src/uvfa/errors.py
       - src/uvfa/goals.py
+      - src/uvfa/envs.py
       - src/uvfa/gridworld.py
+      - src/uvfa/lavaworld.py
+      - src/uvfa/lava_layouts
       - src/uvfa/io.py
       - src/uvfa/truth.py
       - layouts
@@ -20,6 +23,7 @@ stages:
     outs:
       - data/env/states.parquet
       - data/env/dynamics.parquet
+      - data/env/observations.parquet
       - data/truth/q_star.parquet
 
   generate:
@@ -31,7 +35,10 @@ stages:
       - src/uvfa/errors.py
       - src/uvfa/experience.py
       - src/uvfa/goals.py
+      - src/uvfa/envs.py
       - src/uvfa/gridworld.py
+      - src/uvfa/lavaworld.py
+      - src/uvfa/lava_layouts
       - src/uvfa/io.py
       - layouts
     params:
@@ -55,6 +62,10 @@ stages:
       - src/uvfa/goals.py
       - src/uvfa/horde.py
       - src/uvfa/io.py
+      - src/uvfa/envs.py
+      - src/uvfa/gridworld.py
+      - src/uvfa/lavaworld.py
+      - src/uvfa/lava_layouts
       - data/experience/transitions.mcap
       - data/env/states.parquet
     params:
@@ -113,6 +124,10 @@ stages:
       - src/uvfa/networks.py
       - src/uvfa/plots.py
       - src/uvfa/regress.py
+      - src/uvfa/envs.py
+      - src/uvfa/gridworld.py
+      - src/uvfa/lavaworld.py
+      - src/uvfa/lava_layouts
       - data/factors/state_embeddings.parquet
       - data/factors/goal_embeddings.parquet
       - data/env/states.parquet
@@ -142,7 +157,10 @@ stages:
       - src/uvfa/config.py
       - src/uvfa/errors.py
       - src/uvfa/evaluate.py
+      - src/uvfa/envs.py
       - src/uvfa/gridworld.py
+      - src/uvfa/lavaworld.py
+      - src/uvfa/lava_layouts
       - src/uvfa/goals.py
       - src/uvfa/io.py
       - src/uvfa/networks.py

@@ -15,8 +15,9 @@ import numpy as np
 import yaml
 
 from uvfa.config import SECTIONS, EnvConfig, from_mapping
+from uvfa.envs import World, make_world, world_from_text
 from uvfa.errors import ConfigError, InputError, UvfaError
-from uvfa.gridworld import Layout, TabularMDP, load_layout, parse_layout
+from uvfa.gridworld import Layout, TabularMDP, parse_layout
 from uvfa.io import read_parquet, read_parquet_metadata
 
 LAYOUTS_DIR = "layouts"
@@ -52,54 +53,70 @@ def as_dict(cfg) -> dict:
     return dataclasses.asdict(cfg)
 
 
-def env_layout(cfg: EnvConfig) -> Layout:
-    """The layout the env params select; a layout file must lie under layouts/ (a declared DVC dep)."""
-    if cfg.name == "file" and cfg.layout_file:
+def env_world(cfg: EnvConfig) -> World:
+    """The world the env params select; a layout file must lie under layouts/ (a declared DVC dep)."""
+    if cfg.name in ("file", "lava_file") and cfg.layout_file:
         path = Path(cfg.layout_file)
         inside = Path(os.path.normpath(path)).parts[:1] == (LAYOUTS_DIR,)
         if path.is_absolute() or not inside:
             raise ConfigError(
                 f"env.layout_file: must be a path under {LAYOUTS_DIR}/ (which dvc.yaml tracks), got {cfg.layout_file!r}"
             )
-    return load_layout(cfg.name, cfg.layout_file)
+    return make_world(cfg.name, cfg.layout_file, cfg.gamma)
 
 
-def grid_shape(states_path: str) -> tuple[np.ndarray, int, int, int]:
-    """(cells (S, 2), height, width, n_actions) from the truth stage's states table and its metadata."""
-    states = read_parquet(states_path, ["state", "row", "col"])
+def world_metadata(world: World, gamma: float) -> dict:
+    """What read_world needs to rebuild the world, for the truth stage's table metadata."""
+    return {"kind": world.kind, "layout": world.text, "gamma": gamma, "height": world.height, "width": world.width,
+            "n_rooms": world.n_rooms, "n_actions": world.n_actions, "channels": ",".join(world.channels)}
+
+
+def read_world(states_path: str, dynamics_path: str | None = None) -> World:
+    """The world of the truth stage's tables, rebuilt from the states table's metadata and checked against the tables."""
+    states = read_parquet(states_path, ["state", "room", "row", "col", "gamma_ext"])
     meta = read_parquet_metadata(states_path)
     try:
-        height, width, n_actions = (int(meta[k]) for k in ("height", "width", "n_actions"))
+        kind, text, gamma = meta["kind"], meta["layout"], float(meta["gamma"])
     except (KeyError, TypeError, ValueError):
-        raise InputError(f"{states_path}: metadata lacks height, width or n_actions (rerun the truth stage)") from None
+        raise InputError(f"{states_path}: metadata lacks kind, layout or gamma (rerun the truth stage)") from None
+    try:
+        world = world_from_text(kind, text, gamma, source=str(states_path))
+    except ConfigError as exc:
+        raise InputError(f"{states_path}: the layout in its metadata does not parse ({exc})") from None
     if not np.array_equal(states["state"].to_numpy(), np.arange(len(states))):
         raise InputError(f"{states_path}: states must be numbered 0 .. S-1 in order")
-    return states[["row", "col"]].to_numpy(), height, width, n_actions
+    if not np.array_equal(states[["room", "row", "col"]].to_numpy(), world.cells):
+        raise InputError(f"{states_path}: state cells do not match the layout in its metadata")
+    if not np.allclose(states["gamma_ext"].to_numpy(np.float64), world.mdp.gamma_ext):
+        raise InputError(f"{states_path}: gamma_ext does not match the layout and gamma in its metadata")
+    if dynamics_path is not None:
+        dyn = read_parquet(dynamics_path, ["state", "action", "next_state"])
+        n_s, n_a = world.n_states, world.n_actions
+        if len(dyn) != n_s * n_a:
+            raise InputError(f"{dynamics_path}: {len(dyn)} rows, expected {n_s} states x {n_a} actions")
+        check_indices(dyn["state"].to_numpy(), n_s, "states", dynamics_path, states_path)
+        check_indices(dyn["action"].to_numpy(), n_a, "actions", dynamics_path, states_path)
+        next_state = np.full((n_s, n_a), -1, dtype=np.int64)
+        next_state[dyn["state"].to_numpy(), dyn["action"].to_numpy()] = dyn["next_state"].to_numpy()
+        if not np.array_equal(next_state, world.mdp.next_state):
+            raise InputError(f"{dynamics_path}: transitions do not match the layout in {states_path}")
+    return world
+
+
+def read_env(states_path: str, dynamics_path: str) -> tuple[Layout, TabularMDP]:
+    """Gridworld layout and tabular model from the truth stage's tables (the four-rooms experiments)."""
+    world = read_world(states_path, dynamics_path)
+    if world.kind != "gridworld":
+        raise InputError(
+            f"{states_path}: this needs a gridworld (env.name four_rooms or file), but the tables hold a {world.kind}"
+        )
+    return parse_layout(world.text, source=str(states_path)), world.mdp
 
 
 def check_indices(values: np.ndarray, bound: int, what: str, path: str, other: str) -> None:
     """An InputError unless every value lies in [0, bound)."""
     if len(values) and (values.min() < 0 or values.max() >= bound):
         raise InputError(f"{path}: has {what} outside the {bound} that {other} describes")
-
-
-def read_env(states_path: str, dynamics_path: str) -> tuple[Layout, TabularMDP]:
-    """Layout and tabular model from the truth stage's tables."""
-    states = read_parquet(states_path, ["state", "row", "col", "gamma_ext"])
-    meta = read_parquet_metadata(states_path)
-    try:
-        layout = parse_layout(meta["layout"], source=str(states_path))
-    except (KeyError, TypeError):
-        raise InputError(f"{states_path}: metadata has no layout") from None
-    if not np.array_equal(states[["row", "col"]].to_numpy(), layout.cells):
-        raise InputError(f"{states_path}: state cells do not match the layout in its metadata")
-    dyn = read_parquet(dynamics_path, ["state", "action", "next_state"])
-    n_s, n_a = layout.n_states, int(dyn["action"].max()) + 1
-    if len(dyn) != n_s * n_a:
-        raise InputError(f"{dynamics_path}: {len(dyn)} rows, expected {n_s} states x {n_a} actions")
-    next_state = np.zeros((n_s, n_a), dtype=np.int64)
-    next_state[dyn["state"].to_numpy(), dyn["action"].to_numpy()] = dyn["next_state"].to_numpy()
-    return layout, TabularMDP(next_state=next_state, gamma_ext=states["gamma_ext"].to_numpy(np.float64))
 
 
 def read_table_q(path: str, goals: np.ndarray, n_states: int, n_actions: int) -> np.ndarray:

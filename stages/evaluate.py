@@ -3,7 +3,7 @@
 Outputs:
   data/eval/predictions.parquet   goal, state, action, value, split
   reports/metrics.json            train/test MSE and policy quality (DVC metrics)
-  reports/per_goal.csv            goal, row, col, split, mse, policy_quality (DVC plot)
+  reports/per_goal.csv            goal, room, row, col, split, mse, policy_quality (DVC plot)
   reports/figures/value_maps.png  UVFA vs Q* for a few test goals, with greedy arrows (as in Fig. 8)
   reports/figures/embeddings.png  phi(s) and psi(g) on the map
 """
@@ -19,7 +19,7 @@ from uvfa.config import FEATURES
 from uvfa.errors import InputError
 from uvfa.evaluate import per_goal_metrics, summarise
 from uvfa.io import provenance, read_json, write_csv, write_json, write_parquet
-from uvfa.networks import TwoStreamUVFA, cell_features, resolve_device, state_action_features
+from uvfa.networks import TwoStreamUVFA, resolve_device, state_action_features
 from uvfa.plots import embedding_maps, value_maps
 
 
@@ -61,19 +61,19 @@ def main() -> None:
     cfg = _common.config(_common.load_params(args.params), "evaluate")
     device = resolve_device(cfg.device, "evaluate.device")
 
-    layout, mdp = _common.read_env(args.states, args.dynamics)
+    world = _common.read_world(args.states, args.dynamics)
+    mdp = world.mdp
     goal_table = _common.read_parquet(args.goals, ["goal", "split"]).sort_values("goal")
     goals = goal_table["goal"].to_numpy()
     split = goal_table["split"].to_numpy().astype(str)
-    if not np.array_equal(goals, np.arange(layout.n_states)):
+    if not np.array_equal(goals, np.arange(world.n_states)):
         raise InputError(f"{args.goals}: must list every state once as a goal")
     q_star = _common.read_table_q(args.q_star, goals, mdp.n_states, mdp.n_actions)
     model, config = load_model(args.model, args.model_config, device)
 
     s_idx, a_idx = np.meshgrid(np.arange(mdp.n_states), np.arange(mdp.n_actions), indexing="ij")
-    h, w = layout.height, layout.width
-    x_phi = state_action_features(cell_features(config["state_features"], layout.cells[s_idx.ravel()], h, w), a_idx.ravel(), mdp.n_actions)
-    x_psi = cell_features(config["goal_features"], layout.cells[goals], h, w)
+    x_phi = state_action_features(world.features(config["state_features"], s_idx.ravel()), a_idx.ravel(), mdp.n_actions)
+    x_psi = world.features(config["goal_features"], goals)
     if (x_phi.shape[1], x_psi.shape[1]) != (config["n_phi_in"], config["n_psi_in"]):
         raise InputError(
             f"{args.model_config}: the model takes inputs of {config['n_phi_in']} and {config['n_psi_in']} features, "
@@ -101,14 +101,15 @@ def main() -> None:
     )
     write_json(args.metrics, {**summary, "tau": cfg.tau})
     write_csv(args.per_goal, pd.DataFrame({
-        "goal": goals, "row": layout.cells[goals, 0], "col": layout.cells[goals, 1], "split": split,
+        "goal": goals, "room": world.cells[goals, 0], "row": world.cells[goals, 1], "col": world.cells[goals, 2], "split": split,
         "mse": per_goal["mse"], "policy_quality": per_goal["policy_quality"]}))
 
     test = goals[split == "test"]
     pick = test[np.unique(np.linspace(0, len(test) - 1, min(cfg.figure_goals, len(test))).round().astype(int))]
-    value_maps(f"{args.figures}/value_maps.png", layout, pick, q_hat[pick], q_star[pick],
+    view = world.map_view()  # rooms side by side
+    value_maps(f"{args.figures}/value_maps.png", view, pick, q_hat[pick], q_star[pick],
                "Test goals (never given a demon): UVFA (top) vs ground truth Q* (bottom)")
-    embedding_maps(f"{args.figures}/embeddings.png", layout, phi_states, psi_goals, goals)
+    embedding_maps(f"{args.figures}/embeddings.png", view, phi_states, psi_goals, goals)
     tr, te = summary.get("train", {}), summary.get("test", {})
     print(f"evaluate: train mse {tr.get('mse', float('nan')):.4g} quality {tr.get('policy_quality', float('nan')):.3f}; "
           f"test mse {te.get('mse', float('nan')):.4g} quality {te.get('policy_quality', float('nan')):.3f}")

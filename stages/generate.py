@@ -1,6 +1,7 @@
 """Stage generate: the uniform random behaviour policy's history as MCAP (Algorithm 1, lines 2-5).
 
-Output: data/experience/transitions.mcap, topic /transitions (see uvfa.experience).
+Output: data/experience/transitions.mcap, topic /transitions with each transition's pixel
+observations, and /observation with the observation of s_t as a foxglove.RawImage (see uvfa.experience).
 """
 
 from __future__ import annotations
@@ -8,8 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 import _common
-from uvfa.experience import random_walk, write_mcap
-from uvfa.gridworld import grid_mdp
+from uvfa.experience import random_walk, with_observations, write_mcap
 
 
 def main() -> None:
@@ -19,9 +19,9 @@ def main() -> None:
     params = _common.load_params(args.params)
     env = _common.config(params, "env")
     gen = _common.config(params, "generate")
-    layout = _common.env_layout(env)
-    mdp = grid_mdp(layout, env.gamma)
-    history = random_walk(mdp, layout, gen.steps, gen.episode_length, np.random.default_rng(gen.seed))
+    world = _common.env_world(env)
+    history = random_walk(world.mdp, world, gen.steps, gen.episode_length, np.random.default_rng(gen.seed))
+    history = with_observations(history, world.observations, world.channels)
     write_mcap(args.out, history, {"stage": "generate", "env": _common.as_dict(env), "generate": _common.as_dict(gen),
                                    "behaviour": "uniform random"})
     print(f"generate: {len(history)} transitions in {int(history.episode[-1]) + 1} episodes -> {args.out}")

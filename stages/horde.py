@@ -1,7 +1,10 @@
-"""Stage horde: one tabular Q-learning demon per training goal, off-policy from the MCAP log (Algorithm 1, lines 6-10).
+"""Stage horde: one Q-learning demon per training goal, off-policy from the MCAP log (Algorithm 1, lines 6-10).
+
+horde.demons: tabular (a table over state indices) or neural (Q-networks over the pixel observations
+logged in the MCAP file; the demons never see a state index, only R_g and gamma_g come from the log).
 
 Outputs:
-  data/horde/goals.parquet    goal, split, row, col    (split: train | test)
+  data/horde/goals.parquet    goal, split, room, row, col    (split: train | test)
   data/horde/demons.parquet   goal, state, action, value
 """
 
@@ -12,7 +15,39 @@ import numpy as np
 import _common
 from uvfa.experience import read_mcap
 from uvfa.horde import draw_updates, split_goals, train_horde
-from uvfa.io import provenance, read_parquet_metadata, write_parquet
+from uvfa.io import provenance, write_parquet
+
+
+def neural_demons(cfg, history, world, goals: np.ndarray, path: str) -> np.ndarray:
+    """Neural demons trained on the logged observations; returns their Q (G, S, A) at every state's observation."""
+    import torch
+
+    from uvfa.neural_horde import (NeuralHordeConfig, SharedTorsoHorde, demon_values, goal_reward_discount,
+                                   indexed_observer, mlp_torso, train_neural_horde)
+    from uvfa.networks import resolve_device
+
+    if history.observation is None:
+        raise _common.InputError(f"{path}: has no observations (rerun the generate stage)")
+    if history.observation.shape[1:] != world.observations.shape[1:]:
+        raise _common.InputError(f"{path}: observations of shape {history.observation.shape[1:]} do not fit the env's "
+                                 f"{world.observations.shape[1:]}")
+    device = resolve_device(cfg.device, "horde.device")
+    if device.type == "cpu":
+        torch.set_num_threads(1)  # small MLPs: threads cost more than they give
+    net_cfg = NeuralHordeConfig(updates=cfg.neural_updates, batch_size=cfg.neural_batch_size, lr=cfg.neural_lr,
+                                loss=cfg.neural_loss, target_update_every=cfg.neural_target_update_every,
+                                seed=cfg.seed)
+    generator = torch.Generator().manual_seed(cfg.seed)
+    n_in = int(np.prod(world.observations.shape[1:]))
+    model = SharedTorsoHorde(mlp_torso(n_in, cfg.neural_hidden), cfg.neural_hidden, len(goals), world.n_actions,
+                             generator=generator).to(device)
+    t = np.arange(len(history))
+    reward, discount = goal_reward_discount(history, goals)
+    train_neural_horde(model, indexed_observer(history.observation, t), indexed_observer(history.next_observation, t),
+                       history.action, reward, discount, net_cfg, generator)
+    values = demon_values(model, indexed_observer(world.observations, np.arange(world.n_states)),
+                          np.arange(world.n_states))  # (S, G, A)
+    return values.transpose(1, 0, 2).astype(np.float64)
 
 
 def main() -> None:
@@ -23,27 +58,31 @@ def main() -> None:
     p.add_argument("--demons", default="data/horde/demons.parquet")
     args = p.parse_args()
     cfg = _common.config(_common.load_params(args.params), "horde")
-    states = _common.read_parquet(args.states, ["state", "row", "col"])
-    n_actions = int(read_parquet_metadata(args.states).get("n_actions", 4))
-    n_states = len(states)
+    world = _common.read_world(args.states)
+    n_states, n_actions = world.n_states, world.n_actions
     rng = np.random.default_rng(cfg.seed)
     train, test = split_goals(n_states, cfg.train_goal_fraction, rng)  # checks the param before any work
     history = read_mcap(args.transitions)
     if history.state.max() >= n_states or history.next_state.max() >= n_states:
         raise _common.InputError(f"{args.transitions}: states beyond the {n_states} of {args.states}")
-    t_draws, g_draws = draw_updates(len(history), len(train), cfg.updates, rng)
-    q = train_horde(history, train, n_states, n_actions, cfg.lr, t_draws, g_draws)
+    if cfg.demons == "tabular":
+        t_draws, g_draws = draw_updates(len(history), len(train), cfg.updates, rng)
+        q = train_horde(history, train, n_states, n_actions, cfg.lr, t_draws, g_draws)
+        budget = f"{cfg.updates} updates"
+    else:
+        q = neural_demons(cfg, history, world, train, args.transitions)
+        budget = f"{cfg.neural_updates} minibatch updates of {cfg.neural_batch_size}"
 
     meta = provenance("horde", {"horde": _common.as_dict(cfg)}, [args.transitions, args.states])
     goals = np.concatenate([train, test])
     split = np.array(["train"] * len(train) + ["test"] * len(test))
     order = np.argsort(goals)
-    cells = states[["row", "col"]].to_numpy()
+    cells = world.cells[goals[order]]
     write_parquet(
         args.goals,
-        {"goal": goals[order], "split": split[order], "row": cells[goals[order], 0], "col": cells[goals[order], 1]},
+        {"goal": goals[order], "split": split[order], "room": cells[:, 0], "row": cells[:, 1], "col": cells[:, 2]},
         {"goal": "goal state g", "split": "train: a demon learns it (G_T); test: held out for generalisation",
-         "row": "grid row of g", "col": "grid column of g"},
+         "room": "room of g", "row": "grid row of g", "col": "grid column of g"},
         meta,
     )
     g, s, a = np.meshgrid(train, np.arange(n_states), np.arange(n_actions), indexing="ij")
@@ -54,7 +93,7 @@ def main() -> None:
          "value": "Q_g(s, a) of goal g's demon after b2 off-policy Q-learning updates"},
         meta,
     )
-    print(f"horde: {len(train)} demons, {cfg.updates} updates on {len(history)} transitions -> {args.demons}")
+    print(f"horde: {len(train)} {cfg.demons} demons, {budget} on {len(history)} transitions -> {args.demons}")
 
 
 if __name__ == "__main__":

@@ -17,7 +17,7 @@ import torch
 
 import _common
 from uvfa.io import atomic_path, write_csv, write_json
-from uvfa.networks import TwoStreamUVFA, cell_features, init_, resolve_device, state_action_features
+from uvfa.networks import TwoStreamUVFA, init_, resolve_device, state_action_features
 from uvfa.plots import loss_curve
 from uvfa.regress import regress_embeddings
 
@@ -53,14 +53,16 @@ def main() -> None:
             raise _common.InputError(f"{path}: missing column(s) {', '.join(k for k in keys if k not in frame.columns)}")
     if embedding_columns(psi_frame, args.goal_embeddings) != e_cols:
         raise _common.InputError(f"{args.goal_embeddings}: rank differs from {args.state_embeddings}")
-    cells, height, width, n_actions = _common.grid_shape(args.states)
+    world = _common.read_world(args.states)
+    n_states, n_actions = world.n_states, world.n_actions
     s_t = phi_frame["state"].to_numpy()
-    _common.check_indices(s_t, len(cells), "states", args.state_embeddings, args.states)
+    _common.check_indices(s_t, n_states, "states", args.state_embeddings, args.states)
     _common.check_indices(phi_frame["action"].to_numpy(), n_actions, "actions", args.state_embeddings, args.states)
-    _common.check_indices(psi_frame["goal"].to_numpy(), len(cells), "goals", args.goal_embeddings, args.states)
+    _common.check_indices(psi_frame["goal"].to_numpy(), n_states, "goals", args.goal_embeddings, args.states)
 
-    x_phi = state_action_features(cell_features(cfg.state_features, cells[s_t], height, width), phi_frame["action"].to_numpy(), n_actions)
-    x_psi = cell_features(cfg.goal_features, cells[psi_frame["goal"].to_numpy()], height, width)
+    # The learner sees features of states, never their indices: with "observation" two states that look alike get equal inputs.
+    x_phi = state_action_features(world.features(cfg.state_features, s_t), phi_frame["action"].to_numpy(), n_actions)
+    x_psi = world.features(cfg.goal_features, psi_frame["goal"].to_numpy())
     rank = len(e_cols)
     generator = torch.Generator().manual_seed(cfg.seed)
     model = init_(TwoStreamUVFA(x_phi.shape[1], x_psi.shape[1], rank, cfg.hidden), generator).to(device)
@@ -81,7 +83,8 @@ def main() -> None:
         "class": "uvfa.networks.TwoStreamUVFA", "h": "dot", "rank": rank, "hidden": cfg.hidden,
         "n_phi_in": int(x_phi.shape[1]), "n_psi_in": int(x_psi.shape[1]), "n_actions": n_actions,
         "state_features": cfg.state_features, "goal_features": cfg.goal_features,
-        "grid_height": height, "grid_width": width, "regress": _common.as_dict(cfg),
+        "grid_height": world.height, "grid_width": world.width, "n_rooms": world.n_rooms, "kind": world.kind,
+        "regress": _common.as_dict(cfg),
     })
     write_csv(args.loss, pd.DataFrame({"step": curve.step, "phi_loss": curve.phi_loss, "psi_loss": curve.psi_loss}))
     loss_curve(args.loss_figure, curve.step, {"phi": curve.phi_loss, "psi": curve.psi_loss}, "MSE to target embeddings")

@@ -1,9 +1,10 @@
 """Stage truth: the environment's tables and exact Q*_g(s, a) for every goal (supplement A).
 
 Outputs:
-  data/env/states.parquet     state, row, col, gamma_ext     (layout in the metadata)
-  data/env/dynamics.parquet   state, action, next_state
-  data/truth/q_star.parquet   goal, state, action, value
+  data/env/states.parquet        state, room, row, col, lava, gamma_ext   (layout, kind, gamma in the metadata)
+  data/env/dynamics.parquet      state, action, next_state
+  data/env/observations.parquet  state, row, col, channel, value   (the pixel observation of every state, long)
+  data/truth/q_star.parquet      goal, state, action, value
 """
 
 from __future__ import annotations
@@ -11,7 +12,6 @@ from __future__ import annotations
 import numpy as np
 
 import _common
-from uvfa.gridworld import grid_mdp
 from uvfa.io import provenance, write_parquet
 from uvfa.truth import value_iteration
 
@@ -20,21 +20,24 @@ def main() -> None:
     p = _common.parser(__doc__)
     p.add_argument("--states", default="data/env/states.parquet")
     p.add_argument("--dynamics", default="data/env/dynamics.parquet")
+    p.add_argument("--observations", default="data/env/observations.parquet")
     p.add_argument("--q-star", default="data/truth/q_star.parquet")
     args = p.parse_args()
     env = _common.config(_common.load_params(args.params), "env")
-    layout = _common.env_layout(env)
-    mdp = grid_mdp(layout, env.gamma)
-    states = np.arange(layout.n_states)
+    world = _common.env_world(env)
+    mdp = world.mdp
+    states = np.arange(world.n_states)
     q_star = value_iteration(mdp, states)  # (G, S, A), goals = all states
 
     meta = provenance("truth", {"env": _common.as_dict(env)})
-    env_meta = {**meta, "layout": layout.to_text(), "height": layout.height, "width": layout.width, "n_actions": mdp.n_actions}
+    env_meta = {**meta, **_common.world_metadata(world, env.gamma)}
     write_parquet(
         args.states,
-        {"state": states, "row": layout.cells[:, 0], "col": layout.cells[:, 1], "gamma_ext": mdp.gamma_ext},
-        {"state": "state index: free cells numbered row-major from the top-left",
-         "row": "grid row (0 = top)", "col": "grid column (0 = left)",
+        {"state": states, "room": world.cells[:, 0], "row": world.cells[:, 1], "col": world.cells[:, 2],
+         "lava": world.lava, "gamma_ext": mdp.gamma_ext},
+        {"state": "state index: non-wall cells numbered room-major, then row-major from the top-left",
+         "room": "room of the state (0 in a one-room gridworld)", "row": "grid row in its room (0 = top)",
+         "col": "grid column in its room (0 = left)", "lava": "LavaWorld lava cell (absorbing, gamma_ext = 0)",
          "gamma_ext": "external discount gamma_ext(s)"},
         env_meta,
     )
@@ -45,6 +48,17 @@ def main() -> None:
         {"state": "state s", "action": "action a: 0 up, 1 right, 2 down, 3 left", "next_state": "T(s, a), deterministic"},
         env_meta,
     )
+    obs = world.observations  # (S, H, W, C)
+    o_s, o_r, o_c, o_k = np.meshgrid(states, np.arange(world.height), np.arange(world.width),
+                                     np.arange(len(world.channels)), indexing="ij")
+    write_parquet(
+        args.observations,
+        {"state": o_s.ravel(), "row": o_r.ravel(), "col": o_c.ravel(),
+         "channel": np.array(world.channels)[o_k.ravel()], "value": obs.ravel()},
+        {"state": "state s", "row": "pixel row of the observed room", "col": "pixel column",
+         "channel": f"one of {', '.join(world.channels)} (section 4.2)", "value": "1 if the pixel shows the channel, else 0"},
+        env_meta,
+    )
     g, s, a = np.meshgrid(states, states, np.arange(mdp.n_actions), indexing="ij")
     write_parquet(
         args.q_star,
@@ -53,7 +67,7 @@ def main() -> None:
          "value": "Q*_g(s, a) by value iteration with the section 4 pseudo-reward and pseudo-discount"},
         meta,
     )
-    print(f"truth: {layout.n_states} states, Q* for {len(states)} goals -> {args.q_star}")
+    print(f"truth: {world.kind}, {world.n_rooms} room(s), {world.n_states} states, Q* for {len(states)} goals -> {args.q_star}")
 
 
 if __name__ == "__main__":

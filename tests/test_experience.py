@@ -42,6 +42,9 @@ def test_random_walk_shapes_and_dtypes(history):
     assert len(history) == 537
     for f in fields(History):
         value = getattr(history, f.name)
+        if f.name in ("observation", "next_observation", "channels"):
+            assert not value, f.name  # logged only when the stage adds them (with_observations)
+            continue
         assert value.shape == (537,), f.name
     for name in ("t", "episode", "state", "row", "col", "action", "next_state", "next_row", "next_col"):
         assert np.issubdtype(getattr(history, name).dtype, np.integer), name
@@ -124,6 +127,9 @@ def test_random_walk_restarts_are_never_terminal():
 def _assert_history_equal(a: History, b: History):
     for f in fields(History):
         x, y = getattr(a, f.name), getattr(b, f.name)
+        if x is None or y is None or isinstance(x, tuple):
+            assert x == y, f.name  # no observations logged in these histories
+            continue
         assert x.dtype.kind == y.dtype.kind, f.name
         np.testing.assert_array_equal(x, y, err_msg=f.name)
 

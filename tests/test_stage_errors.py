@@ -63,6 +63,7 @@ N_TRANSITIONS = TINY["generate"]["steps"]  # so M is 500 x 34
 ART = {
     "states": "data/env/states.parquet",
     "dynamics": "data/env/dynamics.parquet",
+    "observations": "data/env/observations.parquet",
     "q_star": "data/truth/q_star.parquet",
     "transitions": "data/experience/transitions.mcap",
     "goals": "data/horde/goals.parquet",
@@ -84,7 +85,7 @@ ART = {
 
 #: Each stage's path options: inputs (read from the pipeline) and outputs (written to the case folder).
 IO = {
-    "truth": ({}, {"--states": "states", "--dynamics": "dynamics", "--q-star": "q_star"}),
+    "truth": ({}, {"--states": "states", "--dynamics": "dynamics", "--observations": "observations", "--q-star": "q_star"}),
     "generate": ({}, {"--out": "transitions"}),
     "horde": ({"--transitions": "transitions", "--states": "states"}, {"--goals": "goals", "--demons": "demons"}),
     "matrix": ({"--transitions": "transitions", "--demons": "demons"}, {"--out": "values"}),
@@ -175,7 +176,7 @@ def _with(**changes) -> Callable[[dict], dict]:
 
 def _states_meta_without_shape(table):
     meta = json.loads(table.schema.metadata[b"uvfa"])
-    for key in ("height", "width", "n_actions"):
+    for key in ("kind", "layout", "gamma"):
         meta.pop(key, None)
     return table.replace_schema_metadata({b"uvfa": json.dumps(meta).encode()})
 
@@ -374,7 +375,7 @@ OK_CASES: list[Case] = [
     # A layout under layouts/ relative to the cwd (a temp folder), the stage given by absolute path;
     # its output folder exists beforehand; the run must leave exactly its outputs, no temp file.
     Case("truth-layout-file-in-tmp-cwd", "truth", **_layout("layouts/ok.txt", GOOD_LAYOUT, dirs=("data/env",)),
-         expect=("truth: 5 states",), ok=True),
+         expect=("5 states",), ok=True),
     Case("generate-layout-file-in-tmp-cwd", "generate", **_layout("layouts/ok.txt", GOOD_LAYOUT, dirs=("data/experience",)),
          expect=("generate: 500 transitions",), ok=True),
 ]

@@ -17,15 +17,17 @@ from uvfa.errors import ConfigError
 C = TypeVar("C")
 
 DEVICES = ("cpu", "cuda")
-FEATURES = ("coords", "onehot")
+FEATURES = ("coords", "onehot", "observation")
 
 
 @dataclass(frozen=True)
 class EnvConfig:
     """``env``: which gridworld, and its external discount.
 
-    name: a built-in layout (``four_rooms``) or ``file`` to read ``layout_file``.
-    layout_file: ASCII layout (``w`` wall, space free) under ``layouts/``; used when name is ``file``.
+    name: ``four_rooms``, ``file`` (a gridworld layout file), a built-in LavaWorld (``one_room_7x7``,
+        ``two_rooms_7x7``, ``three_rooms_7x7``, ``two_rooms_10x10``) or ``lava_file`` (uvfa.envs).
+    layout_file: layout file under ``layouts/``, used when name is ``file`` (gridworld: ``w`` wall,
+        space free) or ``lava_file`` (LavaWorld: ``w . L D E``, see uvfa.lavaworld).
     gamma: external discount gamma_ext in (0, 1); the paper does not state it for gridworlds.
     """
 
@@ -61,21 +63,47 @@ class HordeConfig:
     """``horde``: one tabular Q-learning demon per training goal (Algorithm 1, lines 6-10).
 
     train_goal_fraction: fraction of states drawn (seeded) as training goals G_T, in (0, 1).
-    updates: b2, the number of demon updates, each on a random transition and a random goal.
-    lr: Q-learning step size alpha in (0, 1] (the paper does not state it).
-    seed: seed of the goal split and of the update draws.
+    demons: ``tabular`` (one table per goal over state indices) or ``neural`` (Q-networks over the
+        logged pixel observations, one shared MLP torso with a 4-action head per demon; uvfa.neural_horde).
+    updates: b2 of tabular demons, the number of demon updates, each on a random transition and a random goal.
+    lr: tabular Q-learning step size alpha in (0, 1] (the paper does not state it).
+    seed: seed of the goal split, the update draws and the neural demons' initialisation.
+    neural_updates: neural demons' minibatch updates (each updates every demon on B transitions).
+    neural_batch_size: B, transitions per neural update.
+    neural_lr: Adam learning rate of the neural demons.
+    neural_hidden: width of the two hidden ReLU layers of the shared torso.
+    neural_loss: ``huber`` or ``mse`` TD loss.
+    neural_target_update_every: 0 = no target network, k = targets from a copy refreshed every k updates.
+    device: ``cpu`` or ``cuda`` for the neural demons.
     """
 
     train_goal_fraction: float = 0.5
+    demons: str = "tabular"
     updates: int = 1000000
     lr: float = 0.5
     seed: int = 1
+    neural_updates: int = 5000
+    neural_batch_size: int = 32
+    neural_lr: float = 0.001
+    neural_hidden: int = 128
+    neural_loss: str = "huber"
+    neural_target_update_every: int = 500
+    device: str = "cpu"
 
     def validate(self) -> None:
         _open_unit("horde.train_goal_fraction", self.train_goal_fraction)
+        _choice("horde.demons", self.demons, ("tabular", "neural"))
         _positive_int("horde.updates", self.updates)
         _half_open_unit("horde.lr", self.lr)
         _seed("horde.seed", self.seed)
+        _positive_int("horde.neural_updates", self.neural_updates)
+        _positive_int("horde.neural_batch_size", self.neural_batch_size)
+        _positive_float("horde.neural_lr", self.neural_lr)
+        _positive_int("horde.neural_hidden", self.neural_hidden)
+        _choice("horde.neural_loss", self.neural_loss, ("huber", "mse"))
+        if isinstance(self.neural_target_update_every, bool) or self.neural_target_update_every < 0:
+            raise ConfigError(f"horde.neural_target_update_every: must be an integer >= 0, got {self.neural_target_update_every!r}")
+        _choice("horde.device", self.device, DEVICES)
 
 
 @dataclass(frozen=True)
@@ -99,9 +127,10 @@ class RegressConfig:
     lr: Adam learning rate (supplement B: 0.005).
     batch_size: minibatch size (supplement B: 20).
     hidden: width of each of the two hidden ReLU layers (supplement B: 128).
-    state_features: state input of phi, ``onehot`` (of the free cell) or ``coords`` (normalised row, col);
-        phi's input is these features joined with a one-hot of the action.
-    goal_features: goal input of psi, ``coords`` (normalised row, col) or ``onehot`` (of the grid cell).
+    state_features: state input of phi, ``onehot`` (of the cell), ``coords`` (normalised row, col, and
+        room in multi-room worlds) or ``observation`` (the flattened pixel observation, section 4.2);
+        phi's input is these features joined with a one-hot of the action (uvfa.envs.World.features).
+    goal_features: goal input of psi, the same kinds: ``observation`` is the goal as a desired state grid.
     seed: seed of initialisation and minibatch draws.
     device: ``cpu`` or ``cuda``.
     log_every: steps per point of the loss curve.

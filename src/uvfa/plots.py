@@ -1,4 +1,8 @@
-"""Figures: value maps with greedy arrows (as in Fig. 8), embeddings on the map, loss curves."""
+"""Figures: value maps with greedy arrows (as in Fig. 8), embeddings on the map, loss curves.
+
+Maps take a gridworld Layout or anything with ``walls`` (H, W) bool, ``cells`` (S, 2) and
+``n_states`` (LavaWorld: uvfa.envs.World.map_view, rooms side by side, lava outlined).
+"""
 
 from __future__ import annotations
 
@@ -30,6 +34,10 @@ def _on_map(layout: Layout, values: np.ndarray) -> np.ma.MaskedArray:
 def _draw_map(ax, layout: Layout, values: np.ndarray, vmin=None, vmax=None, cmap="viridis"):
     ax.imshow(layout.walls, cmap="Greys", vmin=0, vmax=1.5, interpolation="nearest")
     im = ax.imshow(_on_map(layout, values), cmap=cmap, vmin=vmin, vmax=vmax, interpolation="nearest")
+    lava = getattr(layout, "lava", None)  # LavaWorld map views (uvfa.envs.World.map_view) mark lava
+    if lava is not None and lava.any():
+        ax.scatter(layout.cells[lava, 1], layout.cells[lava, 0], marker="s", s=40, facecolors="none",
+                   edgecolors="orangered", linewidths=1.2)
     ax.set_xticks([])
     ax.set_yticks([])
     return im

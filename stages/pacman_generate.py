@@ -1,0 +1,36 @@
+"""Stage pacman_generate: the uniform random behaviour policy's Ms Pacman stream as MCAP (Algorithm 1, lines 2-5; supplement C).
+
+Output: data/pacman/experience.mcap (zstd): /pacman/step (JSON uvfa.PacmanStep: action, Pacman's
+position and cell, lives, pellet bitmaps before and after) and /pacman/frame (foxglove.RawImage
+mono8 84 x 84, shown by Foxglove's Image panel). See uvfa.pacman_log. Deterministic bytes.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+import _common
+from uvfa import pacman_log
+from uvfa.ms_pacman import MsPacmanEnv
+from uvfa.pacman_uvfa import as_dict, config_from
+
+
+def main() -> None:
+    p = _common.parser(__doc__)
+    p.set_defaults(params="pacman/params.yaml")
+    p.add_argument("--out", default="data/pacman/experience.mcap")
+    args = p.parse_args()
+    cfg = config_from(_common.load_params(args.params), "generate")
+    start = time.perf_counter()
+    env = MsPacmanEnv(episode_length=cfg.episode_length)
+    stats = pacman_log.generate(env, cfg.steps, np.random.default_rng(cfg.seed), args.out,
+                                {"stage": "pacman_generate", "generate": as_dict(cfg)})
+    seconds = time.perf_counter() - start
+    print(f"pacman_generate: {stats['steps']} steps ({4 * stats['steps']} emulator frames), {stats['episodes']} episodes, "
+          f"{stats['frames']} logged frames in {seconds:.1f} s -> {args.out}")
+
+
+if __name__ == "__main__":
+    _common.run(main)

@@ -1,0 +1,104 @@
+"""Stage pacman_horde: DQN demons for pellets, off-policy from the MCAP replay (Algorithm 1, lines 6-10; supplement C).
+
+--split train (stage pacman_horde): draws the training and test pellets (pellets.*) and trains
+one demon per training pellet: the Horde that seeds the matrix.
+--split test (stage pacman_reference): one demon per test pellet, in a Horde of its own (own
+torso, seed horde.seed + 1) that the UVFA never sees: the "larger Horde" Fig. 10 compares with.
+
+Outputs (train | test):
+  data/pacman/horde/goals.parquet           pellet, split, x, y, fx, fy, col, row (train only)
+  models/pacman/{horde,reference}.pt        state dict of uvfa.pacman_uvfa.make_horde(mode, G)
+  models/pacman/{horde,reference}.json      mode, pellets, replay size, settings
+  reports/pacman/{horde,reference}/loss.csv step, loss (DVC plot)
+  reports/pacman/figures/{horde,reference}_loss.png
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pandas as pd
+import torch
+
+import _common
+from uvfa import ms_pacman as mp
+from uvfa.io import provenance, read_parquet, write_csv, write_json, write_parquet
+from uvfa.networks import resolve_device
+from uvfa.pacman_uvfa import as_dict, config_from, load_replay, pellet_cell, save_state, split_pellets, train_demons
+from uvfa.plots import loss_curve
+
+
+def read_goals(path: str) -> pd.DataFrame:
+    """The goals table, checked: 150 pellets in order, split train | test | unused."""
+    goals = read_parquet(path, ["pellet", "split", "x", "y", "fx", "fy"])
+    if not np.array_equal(goals["pellet"].to_numpy(), np.arange(mp.N_PELLETS)):
+        raise _common.InputError(f"{path}: must list the {mp.N_PELLETS} pellets in order")
+    if not set(goals["split"]) <= {"train", "test", "unused"} or not {"train", "test"} <= set(goals["split"]):
+        raise _common.InputError(f"{path}: split must be train, test or unused, with at least one train and one test pellet")
+    return goals
+
+
+def main() -> None:
+    p = _common.parser(__doc__)
+    p.set_defaults(params="pacman/params.yaml")
+    p.add_argument("--split", choices=("train", "test"), default="train")
+    p.add_argument("--log", default="data/pacman/experience.mcap")
+    p.add_argument("--goals", default="data/pacman/horde/goals.parquet")
+    p.add_argument("--model", default=None, help="default models/pacman/horde.pt (train) or reference.pt (test)")
+    p.add_argument("--loss", default=None)
+    p.add_argument("--loss-figure", default=None)
+    args = p.parse_args()
+    name = "horde" if args.split == "train" else "reference"
+    model_path = args.model or f"models/pacman/{name}.pt"
+    loss_path = args.loss or f"reports/pacman/{name}/loss.csv"
+    figure_path = args.loss_figure or f"reports/pacman/figures/{name}_loss.png"
+    params = _common.load_params(args.params)
+    cfg = config_from(params, "horde")
+    compute = config_from(params, "compute")
+    device = resolve_device(compute.device, "compute.device")
+    torch.set_num_threads(compute.threads)
+
+    if args.split == "train":
+        pel = config_from(params, "pellets")
+        train, test = split_pellets(pel.train, pel.test, np.random.default_rng(pel.seed))
+        split = np.full(mp.N_PELLETS, "unused", dtype=object)
+        split[train], split[test] = "train", "test"
+        feats, rc = mp.pellet_features(), pellet_cell(np.arange(mp.N_PELLETS))
+        write_parquet(args.goals, {
+            "pellet": np.arange(mp.N_PELLETS), "split": split.astype(str), "x": mp.PELLETS[:, 0], "y": mp.PELLETS[:, 1],
+            "fx": feats[:, 0], "fy": feats[:, 1], "col": rc[:, 0], "row": rc[:, 1],
+        }, {
+            "pellet": "goal g: pellet index, row-major over the pellet grid (uvfa.ms_pacman.PELLETS)",
+            "split": "train: has a demon in the training Horde; test: held out (reference Horde only); unused",
+            "x": "screen x of the pellet's 4 x 2 blob (top-left pixel)", "y": "screen y of the blob",
+            "fx": "psi's input: x normalised to [0, 1]", "fy": "psi's input: y normalised to [0, 1]",
+            "col": "column of the 37 x 14 Pacman grid the pellet is eaten from", "row": "row of that grid",
+        }, provenance("pacman_horde", {"pellets": as_dict(pel)}))
+        pellets, seed = train, cfg.seed
+    else:
+        goals = read_goals(args.goals)
+        pellets, seed = goals["pellet"].to_numpy()[goals["split"].to_numpy() == "test"], cfg.seed + 1
+
+    start = time.perf_counter()
+    replay = load_replay(args.log)
+    loaded = time.perf_counter() - start
+    model, curve = train_demons(replay, pellets, cfg, seed, device)
+    trained = time.perf_counter() - start - loaded
+    save_state(model_path, model.state_dict())
+    write_json(model_path.removesuffix(".pt") + ".json", {
+        "class": f"uvfa.pacman_uvfa.make_horde('{cfg.mode}', {len(pellets)})", "mode": cfg.mode,
+        "pellets": [int(g) for g in pellets], "split": args.split, "seed": int(seed), "n_actions": 4,
+        "transitions": len(replay), "frames": int(len(replay.frames)), "replay_bytes": replay.nbytes,
+        "horde": as_dict(cfg), "compute": as_dict(compute),
+    })
+    write_csv(loss_path, pd.DataFrame({"step": curve.step, "loss": curve.loss}))
+    loss_curve(figure_path, curve.step, {f"{name} ({len(pellets)} demons)": curve.loss}, "TD loss")
+    print(f"pacman_{name}: {len(pellets)} demons ({cfg.mode} torso), {cfg.updates} updates of {cfg.batch_size} on "
+          f"{len(replay)} transitions ({len(replay.frames)} frames, replay {replay.nbytes / 2**20:.1f} MiB uint8); "
+          f"replay read in {loaded:.1f} s, trained in {trained:.1f} s ({1000 * trained / cfg.updates:.1f} ms/update) "
+          f"-> {model_path}")
+
+
+if __name__ == "__main__":
+    _common.run(main)

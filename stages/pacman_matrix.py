@@ -1,0 +1,55 @@
+"""Stage pacman_matrix: M[t, g] = Q_g(s_t, a_t) of the training Horde over the logged transitions (Algorithm 1, lines 11-16).
+
+Output: data/pacman/matrix/values.parquet, long form, one row per (t, pellet), ordered by t then
+pellet: t, episode, cell, action, pellet, value. Pivot with
+  pd.read_parquet(path).pivot(index="t", columns="pellet", values="value")
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+import _common
+from uvfa.io import provenance, read_json, write_parquet
+from uvfa.networks import resolve_device
+from uvfa.pacman_uvfa import as_dict, config_from, load_horde, load_replay, value_matrix
+
+
+def main() -> None:
+    p = _common.parser(__doc__)
+    p.set_defaults(params="pacman/params.yaml")
+    p.add_argument("--log", default="data/pacman/experience.mcap")
+    p.add_argument("--model", default="models/pacman/horde.pt")
+    p.add_argument("--model-config", default="models/pacman/horde.json")
+    p.add_argument("--out", default="data/pacman/matrix/values.parquet")
+    args = p.parse_args()
+    compute = config_from(_common.load_params(args.params), "compute")
+    device = resolve_device(compute.device, "compute.device")
+    torch.set_num_threads(compute.threads)
+    spec = read_json(args.model_config)
+    try:
+        pellets, mode = np.array(spec["pellets"], dtype=np.int64), str(spec["mode"])
+    except (KeyError, TypeError, ValueError):
+        raise _common.InputError(f"{args.model_config}: lacks pellets or mode (rerun pacman_horde)") from None
+    model = load_horde(args.model, mode, len(pellets), device)
+    replay = load_replay(args.log)
+    steps = replay.steps
+    matrix = value_matrix(model, replay.observe, steps.action)  # (T, G)
+    n_t, n_g = matrix.shape
+    meta = provenance("pacman_matrix", {"compute": as_dict(compute)}, [args.log, args.model, args.model_config])
+    meta["shape"] = [n_t, n_g]
+    meta["pivot"] = 'pd.read_parquet(path).pivot(index="t", columns="pellet", values="value")'
+    write_parquet(args.out, {
+        "t": np.repeat(steps.t, n_g), "episode": np.repeat(steps.episode, n_g), "cell": np.repeat(steps.cell, n_g),
+        "action": np.repeat(steps.action, n_g), "pellet": np.tile(pellets, n_t), "value": matrix.reshape(-1),
+    }, {
+        "t": "step index in the log", "episode": "episode of step t", "cell": "Pacman's legal cell in s_t",
+        "action": "a_t (0 up, 1 right, 2 left, 3 down)", "pellet": "training pellet g",
+        "value": "M[t, g] = Q_g(s_t, a_t) of pellet g's demon",
+    }, meta)
+    print(f"pacman_matrix: {n_t} x {n_g}, values in [{matrix.min():.3g}, {matrix.max():.3g}] -> {args.out}")
+
+
+if __name__ == "__main__":
+    _common.run(main)
