@@ -1,0 +1,100 @@
+"""The Algorithm 1 pipeline on every LavaWorld variant, selected by env params alone.
+
+The stage scripts run in this process (runpy, as `python stages/<name>.py` would run them) in a
+temp folder with tiny params, so the suite pays for importing torch once.
+"""
+
+from __future__ import annotations
+
+import json
+import runpy
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+
+from uvfa.envs import make_world
+from uvfa.experience import read_mcap
+from uvfa.lavaworld import LAVA_LAYOUTS
+
+ROOT = Path(__file__).resolve().parents[1]
+STAGES = ["truth", "generate", "horde", "matrix", "factorise", "regress", "evaluate"]
+
+TINY = {
+    "generate": {"steps": 600, "episode_length": 40, "seed": 0},
+    "horde": {"updates": 30000, "seed": 1, "neural_updates": 60, "neural_batch_size": 16, "neural_hidden": 32,
+              "neural_target_update_every": 20},
+    "factorise": {"rank": 4},
+    "regress": {"steps": 40, "log_every": 10, "hidden": 32, "state_features": "observation",
+                "goal_features": "observation"},
+    "evaluate": {"figure_goals": 2},
+}
+
+
+def run_stage(folder: Path, name: str, monkeypatch) -> None:
+    monkeypatch.chdir(folder)
+    monkeypatch.setattr(sys, "argv", [str(ROOT / "stages" / f"{name}.py")])
+    monkeypatch.syspath_prepend(str(ROOT / "stages"))
+    runpy.run_path(str(ROOT / "stages" / f"{name}.py"), run_name="__main__")
+
+
+def pipeline(tmp_path: Path, monkeypatch, env: dict, **sections) -> Path:
+    params = {k: dict(v) for k, v in TINY.items()}
+    params["env"] = env
+    for section, values in sections.items():
+        params[section].update(values)
+    (tmp_path / "params.yaml").write_text(yaml.safe_dump(params))
+    for name in STAGES:
+        run_stage(tmp_path, name, monkeypatch)
+    return tmp_path
+
+
+@pytest.mark.parametrize("name", list(LAVA_LAYOUTS))
+def test_pipeline_runs_on_every_lavaworld(tmp_path, monkeypatch, name):
+    folder = pipeline(tmp_path, monkeypatch, {"name": name, "gamma": 0.9})
+    world = make_world(name, None, 0.9)
+    states = pd.read_parquet(folder / "data/env/states.parquet")
+    np.testing.assert_array_equal(states[["room", "row", "col"]].to_numpy(), world.cells)
+    np.testing.assert_array_equal(states["lava"].to_numpy(), world.lava)
+    obs = pd.read_parquet(folder / "data/env/observations.parquet")
+    assert len(obs) == world.n_states * world.height * world.width * 4
+    cube = obs["value"].to_numpy().reshape(world.observations.shape)
+    np.testing.assert_array_equal(cube, world.observations)
+    history = read_mcap(folder / "data/experience/transitions.mcap")
+    np.testing.assert_array_equal(history.observation, world.observations[history.state])
+    assert np.all(history.discount[world.lava[history.next_state]] == 0)  # entering lava ends it, gamma_ext = 0
+    metrics = json.loads((folder / "reports/metrics.json").read_text())
+    for split in ("train", "test"):
+        assert np.isfinite(metrics[split]["mse"]) and np.isfinite(metrics[split]["policy_quality"])
+    per_goal = pd.read_csv(folder / "reports/per_goal.csv")
+    assert set(per_goal["room"]) == set(range(world.n_rooms))
+    assert (folder / "reports/figures/value_maps.png").stat().st_size > 0
+
+
+def test_neural_demons_see_only_observations(tmp_path, monkeypatch):
+    """horde.demons: neural on a layout whose two rooms look alike: aliased states get equal demon values."""
+    layouts = tmp_path / "layouts"
+    layouts.mkdir()
+    (layouts / "twins.txt").write_text("E..\n.L.\n..D\n\nE..\n.L.\n..D\n")
+    folder = pipeline(tmp_path, monkeypatch, {"name": "lava_file", "layout_file": "layouts/twins.txt", "gamma": 0.9},
+                      horde={"demons": "neural", "train_goal_fraction": 0.5})
+    demons = pd.read_parquet(folder / "data/horde/demons.parquet")
+    world = make_world("lava_file", str(layouts / "twins.txt"), 0.9)
+    q = demons.pivot_table(index=["goal", "state"], columns="action", values="value")
+    goal = int(demons["goal"].iloc[0])
+    a = int(np.flatnonzero((world.cells[:, 0] == 0) & (world.cells[:, 1] == 0) & (world.cells[:, 2] == 1))[0])
+    b = int(np.flatnonzero((world.cells[:, 0] == 1) & (world.cells[:, 1] == 0) & (world.cells[:, 2] == 1))[0])
+    np.testing.assert_array_equal(q.loc[(goal, a)].to_numpy(), q.loc[(goal, b)].to_numpy())
+    assert np.isfinite(json.loads((folder / "reports/metrics.json").read_text())["test"]["mse"])
+
+
+def test_lava_pipeline_is_deterministic(tmp_path, monkeypatch):
+    env = {"name": "two_rooms_7x7", "gamma": 0.9}
+    a = pipeline(tmp_path / "a", monkeypatch, env, horde={"demons": "neural"}) if (tmp_path / "a").mkdir() is None else None
+    b = pipeline(tmp_path / "b", monkeypatch, env, horde={"demons": "neural"}) if (tmp_path / "b").mkdir() is None else None
+    for rel in ("data/experience/transitions.mcap", "data/horde/demons.parquet", "data/matrix/values.parquet",
+                "models/uvfa.pt", "reports/metrics.json", "reports/figures/value_maps.png"):
+        assert (a / rel).read_bytes() == (b / rel).read_bytes(), rel
