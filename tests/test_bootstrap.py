@@ -257,3 +257,114 @@ def test_four_rooms_policy_quality_rises():
     assert abs(before) < 0.05
     assert curve.metrics["eval"][-1] > 0.1
     assert curve.loss[-1] < curve.loss[0]
+
+
+# --- goals vectorised per update, V-only bootstrapping with a model, eval_at ---------------------
+
+# The chain's model T: up and down stay, right +1, left -1 (walls at the ends).
+T_CHAIN = np.array([[0, 1, 0, 0], [1, 2, 1, 0], [2, 2, 2, 1]], dtype=np.int64)
+
+
+def test_goal_batch_gives_the_same_hand_computed_target():
+    """goal_batch = 1 with one goal: the B pairs are (s_t, goal 2) as before; target 1 into the goal."""
+    model = chain_model()
+    q1 = float(q_of(model, 1)[RIGHT])
+    curve = train_bootstrap(model, history([(1, RIGHT, 2)]), X_CHAIN, X_GOAL, GOAL_STATES,
+                            BootstrapConfig(steps=1, batch_size=1, goal_batch=1), generator=gen(0))
+    assert curve.loss[0] == pytest.approx((q1 - 1.0) ** 2, rel=1e-5)
+
+
+def test_goal_batch_all_goals_loss_by_hand():
+    """Goals 1 and 2 (goal_batch >= G: both every update), transition 0 -right-> 1:
+    goal 1 is entered (target 1), goal 2 bootstraps (target gamma max_a Q(1, a, 2))."""
+    model = chain_model()
+    goals = np.array([1, 2])
+    xg = X_CHAIN[goals]
+    with torch.no_grad():
+        q = model.table(torch.as_tensor(X_CHAIN), torch.as_tensor(xg))  # (2, 3, A)
+    targets = [1.0, GAMMA * float(q[1, 1].max())]
+    expected = np.mean([(float(q[i, 0, RIGHT]) - targets[i]) ** 2 for i in range(2)])
+    curve = train_bootstrap(model, history([(0, RIGHT, 1)]), X_CHAIN, xg, goals,
+                            BootstrapConfig(steps=1, batch_size=1, goal_batch=5), generator=gen(0))
+    assert curve.loss[0] == pytest.approx(expected, rel=1e-5)
+
+
+def test_goal_batch_held_out_pairs_get_no_gradient():
+    hist = history([(0, RIGHT, 1), (0, 0, 0), (0, 3, 0)])
+    goals = np.array([1, 2])
+    held = np.zeros((3, 2), dtype=bool)
+    held[0, :] = True  # every pair (s_t = 0, g)
+    model = chain_model()
+    before = params(model)
+    curve = train_bootstrap(model, hist, X_CHAIN, X_CHAIN[goals], goals, BootstrapConfig(steps=20, batch_size=3, goal_batch=2),
+                            generator=gen(0), held_out=held, eval_every=5)
+    assert all(torch.equal(p, q) for p, q in zip(before, params(model)))
+    assert np.all(curve.metrics["kept"] == 0.0)
+    held[0, 0] = False  # one pair trained: the model moves
+    train_bootstrap(model, hist, X_CHAIN, X_CHAIN[goals], goals, BootstrapConfig(steps=5, batch_size=3, goal_batch=2),
+                    generator=gen(0), held_out=held)
+    assert any(not torch.equal(p, q) for p, q in zip(before, params(model)))
+
+
+def v_chain_model(seed=0):
+    return build_uvfa("two_stream", "V", "distance", 1, 1, None, 3, hidden=8, gamma=GAMMA, generator=gen(seed))
+
+
+def v_of(model, s: int) -> float:
+    with torch.no_grad():
+        return float(model(torch.as_tensor(X_CHAIN[[s]]), torch.as_tensor(X_GOAL))[0])
+
+
+def test_v_form_with_model_hand_computed_target():
+    """V-only bootstrapping: transition 0 -right-> 1 trains V(1, 2) toward 0 + gamma max_a' V(T_a'(1), 2)
+    = gamma max(V(1), V(2), V(1), V(0)); into the goal (1 -right-> 2) V(2, 2) toward 1."""
+    model = v_chain_model()
+    target = GAMMA * max(v_of(model, 1), v_of(model, 2), v_of(model, 0))
+    v1 = v_of(model, 1)
+    curve = train_bootstrap(model, history([(0, RIGHT, 1)]), X_CHAIN, X_GOAL, GOAL_STATES,
+                            BootstrapConfig(steps=1, batch_size=1), generator=gen(0), next_state_table=T_CHAIN)
+    assert curve.loss[0] == pytest.approx((v1 - target) ** 2, rel=1e-5)
+    model = v_chain_model()
+    v2 = v_of(model, 2)
+    curve = train_bootstrap(model, history([(1, RIGHT, 2)]), X_CHAIN, X_GOAL, GOAL_STATES,
+                            BootstrapConfig(steps=1, batch_size=1, goal_batch=1), generator=gen(0), next_state_table=T_CHAIN)
+    assert curve.loss[0] == pytest.approx((v2 - 1.0) ** 2, rel=1e-5)
+
+
+def test_v_form_needs_a_model_and_masks_the_entered_state():
+    hist = history([(0, RIGHT, 1)])
+    with pytest.raises(ValueError, match="next_state_table"):
+        train_bootstrap(v_chain_model(), hist, X_CHAIN, X_GOAL, GOAL_STATES, BootstrapConfig(steps=1))
+    held = np.zeros((3, 1), dtype=bool)
+    held[1, 0] = True  # the trained pair is (s_{t+1} = 1, g)
+    model = v_chain_model()
+    before = params(model)
+    train_bootstrap(model, hist, X_CHAIN, X_GOAL, GOAL_STATES, BootstrapConfig(steps=10), generator=gen(0),
+                    held_out=held, next_state_table=T_CHAIN)
+    assert all(torch.equal(p, q) for p, q in zip(before, params(model)))
+
+
+def test_eval_at_points():
+    hist = history([(0, RIGHT, 1), (1, RIGHT, 2)])
+    curve = train_bootstrap(chain_model(), hist, X_CHAIN, X_GOAL, GOAL_STATES, BootstrapConfig(steps=12, batch_size=2),
+                            generator=gen(0), eval_at=[1, 3, 7, 50], eval_fn=lambda m: 0.0)
+    assert list(curve.step) == [1, 3, 7, 12]
+
+
+def test_divergence_guard_fires_on_planted_infinite_learning_rate():
+    """BootstrapConfig refuses lr = inf, so plant it past the check: the first Adam step makes the
+    weights non-finite and the guard stops at step 1 with the loss history and the params."""
+    cfg = BootstrapConfig(steps=50, batch_size=3)
+    object.__setattr__(cfg, "lr", float("inf"))
+    hist = history([(0, RIGHT, 1), (1, RIGHT, 2), (1, 3, 0)])
+    with pytest.raises(DivergenceError) as info:
+        train_bootstrap(chain_model(), hist, X_CHAIN, X_GOAL, GOAL_STATES, cfg, generator=gen(0))
+    err = info.value
+    assert err.step == 1 and len(err.loss_history) == 1 and np.isfinite(err.loss_history[0])
+    assert err.config is cfg and err.config.lr == float("inf")
+    assert "non-finite" in str(err)
+
+
+def test_goal_batch_validation():
+    with pytest.raises(ValueError, match="^goal_batch must"):
+        BootstrapConfig(steps=1, goal_batch=-1)

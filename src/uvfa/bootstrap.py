@@ -70,7 +70,10 @@ class BootstrapConfig:
     update; lr: Adam's learning rate (> 0, finite); target_update_every: 0 = targets from the
     current model, k > 0 = from a target network copied from the model every k updates;
     held_out_fraction: the fraction of (s, g) pairs :func:`held_out_pairs` holds out, in [0, 1);
-    seed: seeds the generator when :func:`train_bootstrap` is given none.
+    seed: seeds the generator when :func:`train_bootstrap` is given none; goal_batch: 0 = one
+    random goal per transition (B pairs per update), k > 0 = k distinct random goals shared by the
+    B transitions (B * k pairs per update; k >= G means every goal): vectorised over goals, and
+    every update then sees the reward of each transition's goal s_{t+1} when it is drawn.
     """
 
     steps: int
@@ -79,6 +82,7 @@ class BootstrapConfig:
     target_update_every: int = 0
     held_out_fraction: float = 0.0
     seed: int = 0
+    goal_batch: int = 0
 
     def __post_init__(self) -> None:
         if not _is_int(self.steps) or self.steps < 1:
@@ -95,6 +99,8 @@ class BootstrapConfig:
             raise ValueError(f"held_out_fraction must be a number in [0, 1), got {f!r}")
         if not _is_int(self.seed) or self.seed < 0:
             raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+        if not _is_int(self.goal_batch) or self.goal_batch < 0:
+            raise ValueError(f"goal_batch must be an integer >= 0 (0 = one goal per transition), got {self.goal_batch!r}")
 
 
 def bootstrap_targets(q_next: torch.Tensor, reward: torch.Tensor, discount: torch.Tensor) -> torch.Tensor:
@@ -136,10 +142,14 @@ def _params_finite(model: torch.nn.Module) -> bool:
     return bool(torch.stack([p.isfinite().all() for p in model.parameters()]).all())
 
 
-def _check_inputs(model, history, x_states, x_goals, goal_states, held_out, eval_every, generator):
-    if not isinstance(model, UVFA) or model.form != "Q":
-        raise ValueError(f"model must be a Q-form UVFA from build_uvfa, got "
+def _check_inputs(model, history, x_states, x_goals, goal_states, held_out, eval_every, generator, next_state_table):
+    form = getattr(model, "form", None)
+    if not isinstance(model, UVFA) or form not in ("Q", "V"):
+        raise ValueError(f"model must be a Q-form UVFA from build_uvfa (or a V-form one with next_state_table), got "
                          f"{getattr(model, 'form', type(model).__name__)!r}")
+    if form == "V" and next_state_table is None:
+        raise ValueError("a V-form model needs next_state_table (S, A), the model T used by V-only bootstrapping; "
+                         "pass mdp.next_state, or train a Q-form UVFA")
     if not isinstance(history, History) or len(history) == 0:
         raise ValueError("history must be a non-empty History")
     if x_states.ndim != 2 or x_states.shape[1] != model.n_state_in:
@@ -149,8 +159,15 @@ def _check_inputs(model, history, x_states, x_goals, goal_states, held_out, eval
     n_s, n_g = x_states.shape[0], x_goals.shape[0]
     if goal_states.shape != (n_g,):
         raise ValueError(f"goal_states must be ({n_g},), one state per row of x_goals, got shape {tuple(goal_states.shape)}")
-    for name, idx, n in (("goal_states", goal_states, n_s), ("history.state", history.state, n_s),
-                         ("history.next_state", history.next_state, n_s), ("history.action", history.action, model.n_actions)):
+    checks = [("goal_states", goal_states, n_s), ("history.state", history.state, n_s),
+              ("history.next_state", history.next_state, n_s)]
+    if form == "Q":
+        checks.append(("history.action", history.action, model.n_actions))
+    else:
+        if next_state_table.ndim != 2 or next_state_table.shape[0] != n_s:
+            raise ValueError(f"next_state_table must be (S, A) = ({n_s}, A), got shape {tuple(next_state_table.shape)}")
+        checks.append(("next_state_table", next_state_table, n_s))
+    for name, idx, n in checks:
         idx = np.asarray(idx)
         if idx.min() < 0 or idx.max() >= n:
             raise ValueError(f"{name} must lie in [0, {n}), got range [{idx.min()}, {idx.max()}]")
@@ -160,6 +177,11 @@ def _check_inputs(model, history, x_states, x_goals, goal_states, held_out, eval
         raise ValueError(f"eval_every must be an integer >= 1, got {eval_every!r}")
     if generator is not None and not isinstance(generator, torch.Generator):
         raise ValueError("generator must be a torch.Generator or None (None: seeded from config.seed)")
+
+
+def _values(net: UVFA, x_s: torch.Tensor, x_g: torch.Tensor, table: bool) -> torch.Tensor:
+    """Paired (B,)[, A] when ``table`` is False, else all pairs (K, B)[, A] (K = rows of x_g)."""
+    return net.table(x_s, x_g) if table else net(x_s, x_g)
 
 
 def train_bootstrap(
@@ -173,41 +195,61 @@ def train_bootstrap(
     held_out=None,
     eval_fn: Callable[[UVFA], float | dict] | None = None,
     eval_every: int = 100,
+    eval_at=None,
+    next_state_table=None,
 ) -> LearningCurve:
     """Train ``model`` in place by direct bootstrapping (section 5.3, Equation 1, Q-learning form).
 
-    model: a Q-form UVFA (build_uvfa(..., form='Q', ...)); history: T transitions;
-    x_states: (S, F_s) features of every state; x_goals: (G, F_g) features of each goal;
-    goal_states: (G,) the state index of each goal; held_out: None or (S, G) bool, pairs
-    (s_t, g) that are dropped (no gradient; see the module doc).
+    model: a Q-form UVFA (build_uvfa(..., form='Q', ...), or any UVFA subclass such as
+    uvfa.reachability's); history: T transitions; x_states: (S, F_s) features of every state;
+    x_goals: (G, F_g) features of each goal; goal_states: (G,) the state index of each goal;
+    held_out: None or (S, G) bool, pairs that are dropped (no gradient; see the module doc).
 
-    Each update draws B transitions and B goals uniformly with replacement (one goal per
-    transition, all from ``generator``, default seeded with ``config.seed``), forms the targets
-    y = r_g + gamma_g(s_{t+1}) max_a' Q(s_{t+1}, a', g) without gradient, and takes one Adam step
-    on the mean over kept pairs of (Q(s_t, a_t, g) - y)^2.
+    Each update draws B transitions uniformly with replacement and, with ``config.goal_batch``
+    = 0, one goal per transition (uniformly, with replacement: B pairs); with goal_batch = k > 0,
+    k distinct goals shared by the B transitions (B * k pairs, computed with model.table: k
+    goal embeddings, 2B state embeddings). All draws come from ``generator`` (default seeded
+    with ``config.seed``). Targets y = r_g + gamma_g(s_{t+1}) max_a' Q(s_{t+1}, a', g) are formed
+    without gradient; one Adam step on the mean over kept pairs of (Q(s_t, a_t, g) - y)^2.
 
-    Returns a LearningCurve with one point every ``eval_every`` updates and at the last: ``loss``
-    the mean minibatch loss since the previous point, metrics 'kept' (mean fraction of drawn pairs
-    not held out) and eval_fn's (called under no_grad). Raises DivergenceError as soon as a loss
-    or a parameter is non-finite (checked every update); the model is then left diverged, so the
-    caller should write no model.
+    V form (supplement D, "with a model"): pass ``next_state_table`` (S, A), the model T. Then
+    Q(s', a', g) is replaced by V(T_a'(s'), g): V is the value of *arriving* at a state (V = 1
+    at s = g, where gamma_g = 0), the trained pair is (s_{t+1}, g) and its target
+    y = r_g + gamma_g(s_{t+1}) max_a' V(T_a'(s_{t+1}), g); held_out masks (s_{t+1}, g).
+
+    Returns a LearningCurve with one point every ``eval_every`` updates (or, if ``eval_at`` is
+    given, at those 1-based steps) and at the last: ``loss`` the mean minibatch loss since the
+    previous point, metrics 'kept' (mean fraction of drawn pairs not held out) and eval_fn's
+    (called under no_grad). Raises DivergenceError as soon as a loss or a parameter is non-finite
+    (checked every update); the model is then left diverged, so the caller should write no model.
     """
     x_states = torch.as_tensor(np.asarray(x_states, dtype=np.float32))
     x_goals = torch.as_tensor(np.asarray(x_goals, dtype=np.float32))
     goal_states = torch.as_tensor(np.asarray(goal_states, dtype=np.int64))
     if held_out is not None:
         held_out = torch.as_tensor(np.asarray(held_out, dtype=bool))
-    _check_inputs(model, history, x_states, x_goals, goal_states, held_out, eval_every, generator)
+    if next_state_table is not None:
+        next_state_table = np.asarray(next_state_table, dtype=np.int64)
+    _check_inputs(model, history, x_states, x_goals, goal_states, held_out, eval_every, generator, next_state_table)
     if not isinstance(config, BootstrapConfig):
         raise ValueError(f"config must be a BootstrapConfig, got {type(config).__name__}")
     if generator is None:
         generator = torch.Generator().manual_seed(config.seed)
+    v_form = model.form == "V"
+    points = None
+    if eval_at is not None:
+        points = {int(p) for p in eval_at if 1 <= int(p) <= config.steps}
 
     state = torch.as_tensor(history.state, dtype=torch.long)
     action = torch.as_tensor(history.action, dtype=torch.long)
     next_state = torch.as_tensor(history.next_state, dtype=torch.long)
     goal_np = goal_states.numpy()
     n_t, n_g, b = len(history), x_goals.shape[0], config.batch_size
+    k = min(config.goal_batch, n_g)
+    table = k > 0
+    if v_form:
+        model_next = torch.as_tensor(next_state_table)  # (S, A)
+        n_a = model_next.shape[1]
 
     target_model = None
     if config.target_update_every > 0:
@@ -220,18 +262,37 @@ def train_bootstrap(
     trained, resumed = 0.0, time.perf_counter()
     for step in range(1, config.steps + 1):
         t = torch.randint(n_t, (b,), generator=generator)
-        g = torch.randint(n_g, (b,), generator=generator)
+        g = torch.randperm(n_g, generator=generator)[:k] if table else torch.randint(n_g, (b,), generator=generator)
         s, a, s2 = state[t], action[t], next_state[t]
         xg = x_goals[g]
-        t_np, g_states = t.numpy(), goal_np[g.numpy()]
+        t_np = t.numpy()
+        g_states = goal_np[g.numpy()][:, None] if table else goal_np[g.numpy()]  # (k, 1) or (B,)
         reward = torch.from_numpy(pseudo_reward(history.next_state[t_np], g_states, history.state_discount[t_np])).float()
         discount = torch.from_numpy(pseudo_discount(history.next_state[t_np], g_states, history.discount[t_np])).float()
+        net = target_model if target_model is not None else model
         with torch.no_grad():
-            q_next = (target_model if target_model is not None else model)(x_states[s2], xg)  # (B, A)
-            y = bootstrap_targets(q_next, reward, discount)
-        keep = torch.ones(b) if held_out is None else (~held_out[s, g]).float()
+            if v_form:
+                nxt = model_next[s2].reshape(-1)  # (B * A,) T_a'(s_{t+1})
+                if table:
+                    v_next = net.table(x_states[nxt], xg).reshape(k, b, n_a)
+                else:
+                    v_next = net(x_states[nxt], xg.repeat_interleave(n_a, dim=0)).reshape(b, n_a)
+            else:
+                v_next = _values(net, x_states[s2], xg, table)  # (B, A) or (k, B, A)
+            y = reward + discount * v_next.max(dim=-1).values
+        trained_state = s2 if v_form else s
+        if held_out is None:
+            keep = torch.ones(y.shape)
+        else:
+            keep = (~(held_out[trained_state][:, g].T if table else held_out[trained_state, g])).float()
         n_keep = keep.sum()
-        q = model(x_states[s], xg).gather(1, a[:, None]).squeeze(1)  # (B,)
+        out = _values(model, x_states[trained_state], xg, table)
+        if v_form:
+            q = out
+        elif table:
+            q = out.gather(2, a[None, :, None].expand(k, b, 1)).squeeze(2)  # (k, B)
+        else:
+            q = out.gather(1, a[:, None]).squeeze(1)  # (B,)
         loss = (keep * (q - y) ** 2).sum() / n_keep.clamp_min(1.0)
         loss_value = float(loss.detach())
         loss_history.append(loss_value)
@@ -248,9 +309,10 @@ def train_bootstrap(
         if target_model is not None and step % config.target_update_every == 0:
             target_model.load_state_dict(model.state_dict())
         window_loss += loss_value
-        window_kept += float(n_keep) / b
+        window_kept += float(n_keep) / keep.numel()
         window += 1
-        if step % eval_every == 0 or step == config.steps:
+        due = (step in points) if points is not None else (step % eval_every == 0)
+        if due or step == config.steps:
             trained += time.perf_counter() - resumed
             steps_at.append(step)
             seconds.append(trained)

@@ -1,0 +1,84 @@
+"""Benchmark: updates per second of the direct-bootstrapping learner (uvfa.bootstrap.train_bootstrap)
+and the wall time of each direct-bootstrapping experiment's default cell.
+
+Updates/s: the fig11_bootstrap setting (Fig11Config defaults: 2-room 10x10 LavaWorld, pixel inputs,
+two-stream Q UVFA with h = gamma ** distance, minibatch 20), ``--updates`` updates (default 2,000),
+training time only (LearningCurve.seconds), torch.set_num_threads(``--threads``, default 2); also
+with goal_batch = all goals (B transitions x G goals per update) for comparison.
+
+Default cells (each run once, params as the config defaults): fig11_cell at held-out fraction 0.5,
+fig12_cell at seed 0, figD_cell at its first run (four_rooms_8x8/ds_shared); ``--cells`` picks
+some, ``--skip-cells`` none. fig11's default cell must take under 5 minutes: exit status 1 if not.
+Rows of each cell's results are summarised (mean policy quality) so the numbers can be reported.
+
+Run from the repository root:  python benchmarks/bootstrap.py [--cells fig11,fig12,figD]
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import sys
+import time
+
+import numpy as np
+import torch
+
+from uvfa import bootstrap_experiments as bx
+from uvfa.bootstrap import BootstrapConfig, train_bootstrap
+
+
+def updates_per_second(updates: int, goal_batch: int) -> float:
+    cfg = bx.Fig11Config()
+    env = bx.lava_env(cfg.layout, cfg.gamma)
+    hist = bx.history_for(env, cfg.history_steps, cfg.episode_length, 0)
+    model = bx._build(cfg, env.x.shape[1], env.mdp.n_actions, 0)
+    boot = BootstrapConfig(steps=updates, batch_size=cfg.batch_size, lr=cfg.lr, goal_batch=goal_batch)
+    curve = train_bootstrap(model, hist, env.x, env.x, np.arange(env.n_states), boot,
+                            generator=torch.Generator().manual_seed(0), eval_every=updates)
+    return updates / float(curve.seconds[-1])
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--updates", type=int, default=2000)
+    ap.add_argument("--cells", default="fig11,fig12,figD")
+    ap.add_argument("--skip-cells", action="store_true")
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    print(f"torch {torch.__version__}, {platform.processor() or platform.machine()}, threads {torch.get_num_threads()}")
+    for gb, name in ((0, "one goal per transition (B = 20 pairs)"), (10_000, "all goals per transition (B x G pairs)")):
+        print(f"train_bootstrap, fig11 setting, {name}: {updates_per_second(args.updates, gb):,.0f} updates/s")
+    if args.skip_cells:
+        return 0
+    status = 0
+    cells = {
+        "fig11": lambda: bx.fig11_cell(bx.Fig11Config(), 0.5),
+        "fig12": lambda: bx.fig12_cell(bx.Fig12Config(), 0),
+        "figD": lambda: bx.figD_cell(bx.FigDConfig(), bx.FigDConfig().runs[0])[0],
+    }
+    for name in [c for c in args.cells.split(",") if c]:
+        t0 = time.perf_counter()
+        rows = cells[name]()
+        seconds = time.perf_counter() - t0
+        print(f"{name} default cell: {seconds:.1f} s, {len(rows)} rows")
+        if name == "fig11":
+            print("  policy quality per seed:", [round(r["policy_quality"], 4) for r in rows],
+                  "held-out:", [round(r["policy_quality_held_out"], 4) for r in rows])
+            if seconds >= 300:
+                print("  FAIL: fig11's default cell must run in under 5 minutes")
+                status = 1
+        elif name == "fig12":
+            last = max(r["samples"] for r in rows)
+            for m in ("transfer", "scratch"):
+                print(f"  {m}: policy quality (test goals) at 0 / {last} added samples:",
+                      [round(r["policy_quality_test"], 4) for r in rows if r["method"] == m and r["samples"] in (0, last)])
+        else:
+            last = max(r["step"] for r in rows)
+            print("  final policy quality per seed:", [round(r["policy_quality"], 4) for r in rows if r["step"] == last])
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,169 @@
+"""uvfa.bootstrap_experiments: configs, cells (tiny sizes), transfer start, aggregation."""
+
+from __future__ import annotations
+
+import io
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+
+from uvfa import bootstrap_experiments as bx
+from uvfa.errors import ConfigError
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    torch.set_num_threads(1)
+
+
+TINY = dict(hidden=8, rank=3, history_steps=300, episode_length=30)
+F11 = bx.Fig11Config(layout="one_room_7x7", seeds=2, steps=15, **TINY)
+F12 = bx.Fig12Config(layout="one_room_7x7", seeds=(0,), pretrain_steps=15, max_samples=100, **TINY)
+FD = bx.FigDConfig(seeds=1, steps=10, eval_every=5, **TINY)
+
+
+@pytest.mark.parametrize("cfg,change,param", [
+    (F11, dict(held_out_fractions=(0.1, 1.0)), "fig11_bootstrap.held_out_fractions"),
+    (F11, dict(seeds=0), "fig11_bootstrap.seeds"),
+    (F11, dict(h="cosine"), "fig11_bootstrap.h"),
+    (F11, dict(lr=0.0), "fig11_bootstrap.lr"),
+    (F11, dict(gamma=1.0), "fig11_bootstrap.gamma"),
+    (F11, dict(goal_batch=-1), "fig11_bootstrap.goal_batch"),
+    (F11, dict(layout="nowhere"), "fig11_bootstrap.layout"),
+    (F12, dict(seeds=(0, -1)), "fig12_transfer.seeds"),
+    (F12, dict(train_goal_fraction=1.0), "fig12_transfer.train_goal_fraction"),
+    (F12, dict(max_samples=0), "fig12_transfer.max_samples"),
+    (F12, dict(target_update_every=-2), "fig12_transfer.target_update_every"),
+    (FD, dict(runs=("four_rooms_8x8/dq",)), "figD_embeddings.runs"),
+    (FD, dict(runs=("mars/q",)), "figD_embeddings.runs"),
+    (FD, dict(grid_features="pixels"), "figD_embeddings.grid_features"),
+    (FD, dict(eval_every=0), "figD_embeddings.eval_every"),
+])
+def test_bad_values_name_the_param(cfg, change, param):
+    cfg.validate()
+    with pytest.raises(ConfigError, match=f"^{param.replace('.', '[.]')}:"):
+        replace(cfg, **change).validate()
+
+
+def test_defaults_validate_and_match_the_paper():
+    for cls in bx.EXPERIMENTS.values():
+        cls().validate()
+    assert bx.Fig11Config().steps == 10_000 and bx.Fig11Config().seeds >= 5
+    assert bx.Fig11Config().held_out_fractions[0] == 0.0 and bx.Fig11Config().held_out_fractions[-1] == 0.9
+    assert bx.Fig12Config().rank == 15 and bx.Fig12Config().layout == "three_rooms_7x7"
+
+
+def test_fig11_cell_rows_and_determinism():
+    rows = bx.fig11_cell(F11, 0.5)
+    assert len(rows) == 2 and [r["seed"] for r in rows] == [0, 1]
+    for key in ("policy_quality", "policy_quality_held_out", "policy_quality_trained", "mse_held_out", "mse_trained"):
+        assert all(math.isfinite(r[key]) for r in rows), key
+    assert rows[0]["held_out_fraction"] == 0.5 and rows[0]["diverged_at"] == 0
+    assert "held_out_fractions" not in rows[0]
+    assert rows == bx.fig11_cell(F11, 0.5)
+    series = bx.fig11_series(rows + bx.fig11_cell(F11, 0.0))
+    assert list(series["held_out_fraction"]) == [0.0, 0.5]
+    assert np.isnan(series["mse_held_out"]["mean"][0])  # nothing held out at 0
+
+
+def test_fig11_cell_records_divergence():
+    cfg = replace(F11, seeds=1)
+    object.__setattr__(cfg, "lr", 1e38)
+    import uvfa.bootstrap_experiments as mod
+
+    orig = mod._boot_config
+    try:
+        mod._boot_config = lambda c, steps: _planted(orig(replace(c, lr=0.005), steps))
+        row, = bx.fig11_cell(cfg, 0.2)
+    finally:
+        mod._boot_config = orig
+    assert row["diverged_at"] == 1 and math.isnan(row["policy_quality"])
+
+
+def _planted(boot):
+    object.__setattr__(boot, "lr", float("inf"))
+    return boot
+
+
+def test_pair_policy_quality_of_q_star_is_one():
+    env = bx.grid_env("open", bx.OPEN_GRID_8X8, 0.9)
+    goals = np.arange(env.n_states)
+    mask = np.random.default_rng(0).random((env.n_states, env.n_states)) < 0.3
+    assert bx.pair_policy_quality(env.q_star, env.q_star, env.mdp, goals, 0.05, mask) == pytest.approx(1.0)
+    flat = np.zeros_like(env.q_star)
+    assert bx.pair_policy_quality(flat, env.q_star, env.mdp, goals, 0.05, mask) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_afterstate_q_is_exact_for_the_optimum():
+    env = bx.lava_env("one_room_7x7", 0.9)
+    goals = np.arange(env.n_states)
+    w = np.where(np.eye(env.n_states, dtype=bool), 1.0, env.mdp.gamma_ext[None, :] * env.q_star.max(axis=2))
+    assert np.allclose(bx.q_from_afterstate(w, env.mdp), env.q_star)
+    assert goals.shape == (env.n_states,)
+
+
+def test_fig12_schedule():
+    steps, per = bx.fig12_schedule(bx.Fig12Config(), 40)
+    assert per == 20 and steps[0] == 0 and steps[-1] * per == 100_000
+    assert np.all(np.diff(steps) > 0)
+
+
+def test_transfer_starts_from_the_saved_exact_weights():
+    env = bx.lava_env(F12.layout, F12.gamma)
+    pre = bx.fig12_pretrain(F12, 0, env)
+    buf = io.BytesIO()
+    torch.save(pre.state_dict(), buf)  # as a stage would save the UVFA
+    buf.seek(0)
+    saved = torch.load(buf)
+    start = bx.fig12_start_model(F12, env, 0, saved)
+    for (k, p), (k2, q) in zip(pre.state_dict().items(), start.state_dict().items()):
+        assert k == k2 and torch.equal(p, q)
+    scratch = bx.fig12_start_model(F12, env, 0, None)
+    assert any(not torch.equal(p, q) for p, q in zip(pre.state_dict().values(), scratch.state_dict().values()))
+    rows = bx.fig12_continue(F12, 0, saved, env)
+    _, test = bx.fig12_split(F12, env.n_states, 0)
+    zero = bx.scores(bx.q_table(pre, env.x, env.x[test]), env.q_star[test], env.mdp, test, F12.tau)
+    assert rows[0]["samples"] == 0 and rows[0]["method"] == "transfer"
+    assert rows[0]["policy_quality_test"] == zero["policy_quality"] and rows[0]["mse_test"] == zero["mse"]
+
+
+def test_fig12_cell_rows_and_determinism():
+    rows = bx.fig12_cell(F12, 0)
+    methods = [r["method"] for r in rows]
+    assert set(methods) == {"transfer", "scratch"} and methods.count("transfer") == methods.count("scratch")
+    assert rows == bx.fig12_cell(F12, 0)
+    series = bx.fig12_series(rows)
+    assert set(series) == {"transfer", "scratch"} and series["transfer"]["samples"][-1] == 100
+
+
+def test_figD_cell_rows_extras_and_determinism():
+    rows, extras = bx.figD_cell(FD, "four_rooms_8x8/da")
+    assert [r["step"] for r in rows] == [0, 5, 10]
+    assert math.isnan(rows[0]["plane_r2"]) and math.isfinite(rows[-1]["plane_r2"])
+    assert extras["embeddings"].shape == (1, 53, 3) and extras["projection"].shape == (1, 53, 2)
+    assert extras["cells"].shape == (53, 2)
+    rows2, extras2 = bx.figD_cell(FD, "four_rooms_8x8/da")
+    assert rows == rows2 and np.array_equal(extras["projection"], extras2["projection"])
+    rows_q, extras_q = bx.figD_cell(FD, "open_grid_8x8/q")
+    assert extras_q["embeddings"].shape == (1, 64, 3) and all(r["model"] == "q" for r in rows_q)
+    assert set(bx.figD_series(rows + rows_q)) == {"four_rooms_8x8/da", "open_grid_8x8/q"}
+
+
+def test_plane_r2_and_pca():
+    env = bx.grid_env("open", bx.OPEN_GRID_8X8, 0.9)
+    cells = env.cells.astype(float)
+    rot = np.array([[0.6, -0.8], [0.8, 0.6]])
+    e = np.column_stack([cells @ rot.T * 3.0, 0.01 * np.random.default_rng(0).standard_normal((64, 2))])
+    proj, frac = bx.pca_2d(e)
+    assert bx.plane_r2(proj, cells) == pytest.approx(1.0, abs=1e-4) and frac.sum() > 0.99
+    noise = np.random.default_rng(1).standard_normal((64, 5))
+    assert bx.plane_r2(bx.pca_2d(noise)[0], cells) < 0.5
+
+
+def test_four_rooms_8x8_layout():
+    env = bx.grid_env("fr", bx.FOUR_ROOMS_8X8, 0.9)
+    assert env.layout.walls.shape == (8, 8) and env.n_states == 53
+    assert np.all(env.q_star.max(axis=2) > 0)  # every state reaches every goal
