@@ -1,0 +1,184 @@
+"""LavaWorld experiments (Figs. 2, 3, 7, 9, 13): param validation, reproducible rows, the Horde pipeline,
+observation-only inputs, and the figures. Tiny configs throughout."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from uvfa import lava_experiments as L
+from uvfa import lava_plots as P
+from uvfa.config import from_mapping
+from uvfa.errors import ConfigError
+from uvfa.lavaworld import parse_lava_layout
+
+TINY3 = dict(seeds=1, steps=20, eval_every=10, hidden=8)
+TINY9 = dict(b1=(300,), seeds=1, b2=20000, b3_min=10, b3_max=40, b3_points=3, hidden=8)
+
+
+@pytest.mark.parametrize(
+    "section, values, param",
+    [
+        ("fig2_embeddings", {"env": "four_rooms"}, "fig2_embeddings.env"),
+        ("fig2_embeddings", {"perplexity": 0.0}, "fig2_embeddings.perplexity"),
+        ("fig2_embeddings", {"tsne_iterations": 10}, "fig2_embeddings.tsne_iterations"),
+        ("lava_fig3_learning_curves", {"methods": ["e2e_dot", "sgd"]}, "lava_fig3_learning_curves.methods"),
+        ("lava_fig3_learning_curves", {"gamma": 1.0}, "lava_fig3_learning_curves.gamma"),
+        ("lava_fig3_learning_curves", {"eval_every": 0}, "lava_fig3_learning_curves.eval_every"),
+        ("lava_fig3_learning_curves", {"bogus": 1}, "lava_fig3_learning_curves.bogus"),
+        ("lava_fig7_interpolation", {"samples": [100, 0]}, "lava_fig7_interpolation.samples"),
+        ("lava_fig7_interpolation", {"train_goal_fraction": 1.0}, "lava_fig7_interpolation.train_goal_fraction"),
+        ("lava_fig7_interpolation", {"rank": 0}, "lava_fig7_interpolation.rank"),
+        ("fig9_horde", {"b1": [1000, -5]}, "fig9_horde.b1"),
+        ("fig9_horde", {"rank": 13}, "fig9_horde.rank"),
+        ("fig9_horde", {"horde_lr": 1.5}, "fig9_horde.horde_lr"),
+        ("fig9_horde", {"test_goals": 200}, "fig9_horde.test_goals"),
+        ("fig9_horde", {"b3_min": 100, "b3_max": 50}, "fig9_horde.b3_max"),
+        ("fig9_horde", {"b3_min": 100, "b3_max": 250}, "fig9_horde.b3_max"),
+        ("fig9_horde", {"balance": 1}, "fig9_horde.balance"),
+        ("fig13_completion", {"sparsity": 1.0}, "fig13_completion.sparsity"),
+        ("fig13_completion", {"method": "nmf"}, "fig13_completion.method"),
+        ("fig13_completion", {"seed": -1}, "fig13_completion.seed"),
+    ],
+)
+def test_bad_params_name_the_param(section, values, param):
+    with pytest.raises(ConfigError, match=param.replace(".", r"\.")):
+        from_mapping(L.LAVA_EXPERIMENTS[section], section, values)
+
+
+def test_default_configs_validate():
+    for cls in L.LAVA_EXPERIMENTS.values():
+        cls().validate()
+    assert L.Fig9Config().checkpoints().tolist() == [100, 300, 1000, 3200, 10000]
+    assert L.Fig9Config(b3_max=30000, b3_points=7).checkpoints()[-1] == 30000
+
+
+def test_rooms_that_look_alike_get_equal_inputs():
+    room = "E..\n.L.\n..D\n"
+    layout = parse_lava_layout(room + "\n" + room)
+    x = L.pixel_inputs(layout)
+    half = layout.n_states // 2
+    assert x.shape == (layout.n_states, 3 * 3 * 4)
+    np.testing.assert_array_equal(x[:half], x[half:])  # room 1 state k == room 0 state k, pixel for pixel
+    assert len(np.unique(x[:half], axis=0)) == half  # within a room, every state is told apart
+    assert (layout.cells[:half, 0] == 0).all() and (layout.cells[half:, 0] == 1).all()  # distinct true states
+    world_x = L.pixel_inputs(layout)  # what every cell function feeds phi and psi
+    np.testing.assert_array_equal(world_x, x)
+
+
+def test_built_in_inputs_carry_no_room_index():
+    world = L.lava_world("two_rooms_7x7", 0.9)
+    assert world.x.shape == (world.layout.n_states, 7 * 7 * 4)
+    assert set(np.unique(world.x)) <= {0.0, 1.0}
+    assert (world.x.reshape(-1, 49, 4)[:, :, 0].sum(axis=1) == 1).all()  # one agent pixel per observation
+
+
+@pytest.mark.parametrize("method", L.FIG3_METHODS)
+def test_fig3_cell_reproducible(method):
+    cfg = L.LavaFig3Config(**TINY3)
+    rows_a, times_a = L.lava_fig3_cell(cfg, method)
+    rows_b, _ = L.lava_fig3_cell(cfg, method)
+    assert rows_a == rows_b
+    assert [r["step"] for r in rows_a] == [10, 20] and rows_a[0]["env"] == "two_rooms_7x7"
+    assert all(np.isfinite(r["mse_test"]) for r in rows_a)
+    assert [t["step"] for t in times_a] == [10, 20] and all(t["seconds"] >= 0 for t in times_a)
+    assert "seconds" not in rows_a[0]
+
+
+def test_fig7_cell_reproducible():
+    cfg = L.LavaFig7Config(seeds=2, hidden=8)
+    a, b = L.lava_fig7_cell(cfg, 100), L.lava_fig7_cell(cfg, 100)
+    assert a == b and [r["seed"] for r in a] == [0, 1] and a[0]["steps"] == 5 and a[0]["samples"] == 100
+
+
+def test_fig9_cell_reproducible_rows_per_checkpoint():
+    cfg = L.Fig9Config(**TINY9)
+    a, b = L.fig9_cell(cfg, 300), L.fig9_cell(cfg, 300)
+    assert a == b
+    assert [r["b3"] for r in a] == [10, 20, 40] and {r["b1"] for r in a} == {300}
+    assert all(np.isfinite(r[k]) for r in a for k in ("mse_train", "mse_test", "policy_quality_train", "phi_loss"))
+
+
+def test_fig9_goals_disjoint_non_lava_and_fixed_per_seed():
+    layout = L.lava_world("three_rooms_7x7", 0.9).layout
+    train, test = L.fig9_goals(layout, 12, 25, 3)
+    assert len(train) == 12 and len(test) == 25 and not set(train) & set(test)
+    assert not layout.lava[train].any() and not layout.lava[test].any()
+    again = L.fig9_goals(layout, 12, 25, 3)
+    np.testing.assert_array_equal(train, again[0])
+
+
+def test_fig9_horde_pipeline_improves_with_experience():
+    """Lines 2-17 on a tiny case: demons and their rank-n matrix get closer to Q* as b1 grows."""
+    from uvfa.factorise import svd_factorise
+
+    world = L.lava_world("one_room_7x7", 0.9)
+    train, _ = L.fig9_goals(world.layout, 4, 4, 0)
+    free = ~world.layout.lava
+    errors = []
+    for b1 in (30, 3000):
+        horde = L.horde_stage(world, train, b1, 40000, 1.0, 50, 0)
+        assert horde.matrix.shape == (b1, 4)
+        np.testing.assert_array_equal(horde.matrix, horde.q[:, horde.history.state, horde.history.action].T)
+        demon = ((horde.q[:, free] - world.q_star[train][:, free]) ** 2).mean()
+        h = horde.history
+        recon = svd_factorise(horde.matrix, 3).reconstruct()
+        factor = ((recon - world.q_star[train][:, h.state, h.action].T) ** 2).mean()
+        errors.append((demon, factor))
+    (demon_small, factor_small), (demon_big, factor_big) = errors
+    assert demon_big < 0.5 * demon_small and factor_big < factor_small
+    assert demon_big < 1e-6  # a deterministic world, lr 1, full coverage: the demons are exact
+
+
+def test_fig2_embeddings_deterministic_and_consistent():
+    cfg = L.Fig2Config(tsne_iterations=250)
+    a, b = L.fig2_embeddings(cfg), L.fig2_embeddings(cfg)
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k])
+    s = len(a["cells"])
+    assert a["state_xy"].shape == a["goal_xy"].shape == (s, 2) and a["colours"].shape == (s, 4)
+    np.testing.assert_allclose(a["phi_hat"] @ a["psi_hat"].T, a["v_star"], atol=0.2)
+    assert (a["colours"][a["lava"], :3] == 0).all()
+
+
+@pytest.mark.parametrize("method", ["optspace", "svd_zero_fill"])
+def test_fig13_reconstruction_is_the_factor_product(method):
+    res = L.fig13_completion(L.Fig13Config(method=method, iterations=5))
+    np.testing.assert_allclose(res["reconstruction"], res["phi_hat"] @ res["psi_hat"].T)
+    assert res["matrix"].shape == res["mask"].shape == res["reconstruction"].shape == (75 * 4, 75)
+    assert res["phi_hat"].shape == (300, 7) and res["psi_hat"].shape == (75, 7)
+    assert 0.45 < 1 - res["mask"].mean() < 0.55 and np.isfinite(res["mse_hidden"])
+    again = L.fig13_completion(L.Fig13Config(method=method, iterations=5))
+    np.testing.assert_array_equal(res["reconstruction"], again["reconstruction"])
+
+
+def _is_png(path) -> bool:
+    data = path.read_bytes()
+    return data[:8] == b"\x89PNG\r\n\x1a\n" and b"Software" not in data and b"matplotlib" not in data.lower()
+
+
+def test_plots_write_pngs(tmp_path):
+    rng = np.random.default_rng(0)
+    fig2 = L.fig2_embeddings(L.Fig2Config(tsne_iterations=250))
+    P.fig2(tmp_path / "fig2.png", fig2)
+    rows3, times3 = [], []
+    for method in ("e2e_dot", "two_stage_dot"):
+        for seed in range(2):
+            for step in (10, 20):
+                rows3.append({"env": "two_rooms_7x7", "method": method, "seed": seed, "step": step,
+                              "mse_test": rng.uniform(0.01, 0.1), "policy_quality_test": rng.uniform()})
+                times3.append({"method": method, "seed": seed, "step": step, "seconds": step * 0.01})
+    P.fig3(tmp_path / "fig3.png", rows3, times3)
+    rows7 = [{"samples": n, "seed": s, "mse_train": rng.uniform(0.01, 0.1), "mse_test": rng.uniform(0.01, 0.1),
+              "policy_quality_train": rng.uniform(), "policy_quality_test": rng.uniform()}
+             for n in (100, 1000) for s in range(2)]
+    P.fig7(tmp_path / "fig7.png", rows7)
+    rows9 = [{"b1": b1, "b3": b3, "seed": s, "mse_train": rng.uniform(0.01, 0.1), "mse_test": rng.uniform(0.01, 0.1)}
+             for b1 in (1000, 10000) for b3 in (100, 1000, 10000) for s in range(2)]
+    P.fig9(tmp_path / "fig9.png", rows9)
+    P.fig13(tmp_path / "fig13.png", L.fig13_completion(L.Fig13Config(method="svd_zero_fill")))
+    for name in ("fig2", "fig3", "fig7", "fig9", "fig13"):
+        assert _is_png(tmp_path / f"{name}.png"), name
+    first = (tmp_path / "fig9.png").read_bytes()
+    P.fig9(tmp_path / "fig9.png", rows9)
+    assert (tmp_path / "fig9.png").read_bytes() == first  # no timestamp: same input, same bytes
