@@ -61,6 +61,10 @@ stages:
       - src/uvfa/experience.py
       - src/uvfa/goals.py
       - src/uvfa/horde.py
+      - src/uvfa/neural_horde.py
+      - src/uvfa/networks.py
+      - src/uvfa/bootstrap.py
+      - src/uvfa/training.py
       - src/uvfa/io.py
       - src/uvfa/envs.py
       - src/uvfa/gridworld.py
@@ -189,7 +193,62 @@ stages:
       - reports/metrics.json:
           cache: false
 
+  bootstrap:
+    cmd: python stages/bootstrap.py
+    deps:
+      - stages/bootstrap.py
+      - stages/_common.py
+      - src/uvfa/architectures.py
+      - src/uvfa/bootstrap.py
+      - src/uvfa/bootstrap_experiments.py
+      - src/uvfa/config.py
+      - src/uvfa/envs.py
+      - src/uvfa/errors.py
+      - src/uvfa/experience.py
+      - src/uvfa/goals.py
+      - src/uvfa/gridworld.py
+      - src/uvfa/io.py
+      - src/uvfa/lavaworld.py
+      - src/uvfa/lava_layouts
+      - src/uvfa/policy.py
+      - src/uvfa/training.py
+      - data/experience/transitions.mcap
+      - data/env/states.parquet
+      - data/env/dynamics.parquet
+      - data/truth/q_star.parquet
+    params:
+      - bootstrap.steps
+      - bootstrap.batch_size
+      - bootstrap.goal_batch
+      - bootstrap.lr
+      - bootstrap.target_update_every
+      - bootstrap.held_out_fraction
+      - bootstrap.h
+      - bootstrap.gamma_h
+      - bootstrap.rank
+      - bootstrap.hidden
+      - bootstrap.state_features
+      - bootstrap.goal_features
+      - bootstrap.tau
+      - bootstrap.seed
+      - bootstrap.device
+      - bootstrap.log_every
+    outs:
+      - models/bootstrap.pt
+      - models/bootstrap.json
+      - data/bootstrap/held_out.parquet
+      - reports/bootstrap/loss.csv:
+          cache: false
+    metrics:
+      - reports/bootstrap.json:
+          cache: false
+
 plots:
+  - bootstrap_loss:
+      x: step
+      y:
+        reports/bootstrap/loss.csv: loss
+      title: Direct bootstrapping (Equation 1) TD loss
   - regress_loss:
       template: linear
       x: step

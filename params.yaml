@@ -28,3 +28,20 @@ evaluate:
   tau: 0.05                     # soft-max temperature of policy quality (supplement A)
   figure_goals: 3               # test goals drawn in reports/figures/value_maps.png
   device: cpu                   # cpu | cuda
+bootstrap:                      # direct bootstrapping (section 5.3, Equation 1): no Horde
+  steps: 10000                  # updates (the paper: 10^4)
+  batch_size: 16                # transitions per update
+  goal_batch: 1000              # 0 = one random goal per transition; k = k random goals shared by the batch (>= S: all)
+  lr: 0.001                     # Adam
+  target_update_every: 0        # 0 = targets from the model itself; k = from a copy refreshed every k updates
+  held_out_fraction: 0.25       # (s, g) pairs never updated
+  h: distance                   # distance: h = gamma_h ** ||phi(s, a) - psi(g)||; dot
+  gamma_h: 0.9
+  rank: 15
+  hidden: 128
+  state_features: onehot        # onehot | coords | observation
+  goal_features: onehot
+  tau: 0.05
+  seed: 3
+  device: cpu
+  log_every: 100

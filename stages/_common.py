@@ -135,9 +135,16 @@ def read_table_q(path: str, goals: np.ndarray, n_states: int, n_actions: int) ->
 
 
 def run(main: Callable[[], None]) -> None:
-    """Run a stage's main; a UvfaError becomes one line on stderr and exit status 2."""
+    """Run a stage's main; a UvfaError becomes one line on stderr and exit status 2.
+
+    BLAS runs on one thread: LAPACK's results (the SVD, linear solves) differ in the last bits with
+    the thread count, and the artefacts must not depend on the machine.
+    """
+    from threadpoolctl import threadpool_limits
+
     try:
-        main()
+        with threadpool_limits(limits=1):
+            main()
     except UvfaError as exc:
         print(f"error: {exc}", file=sys.stderr)
         sys.exit(2)

@@ -31,6 +31,8 @@ TINY = {
     "regress": {"steps": 40, "log_every": 10, "hidden": 32, "state_features": "observation",
                 "goal_features": "observation"},
     "evaluate": {"figure_goals": 2},
+    "bootstrap": {"steps": 30, "batch_size": 8, "hidden": 16, "rank": 4, "log_every": 10,
+                  "state_features": "observation", "goal_features": "observation"},
 }
 
 
@@ -98,3 +100,31 @@ def test_lava_pipeline_is_deterministic(tmp_path, monkeypatch):
     for rel in ("data/experience/transitions.mcap", "data/horde/demons.parquet", "data/matrix/values.parquet",
                 "models/uvfa.pt", "reports/metrics.json", "reports/figures/value_maps.png"):
         assert (a / rel).read_bytes() == (b / rel).read_bytes(), rel
+
+
+def test_bootstrap_stage_on_lavaworld(tmp_path, monkeypatch):
+    """Direct bootstrapping from the MCAP log on pixel observations; metrics on held-out and trained pairs."""
+    folder = pipeline(tmp_path, monkeypatch, {"name": "two_rooms_7x7", "gamma": 0.9})
+    run_stage(folder, "bootstrap", monkeypatch)
+    metrics = json.loads((folder / "reports/bootstrap.json").read_text())
+    world = make_world("two_rooms_7x7", None, 0.9)
+    assert metrics["pairs"] == world.n_states ** 2
+    assert metrics["held_out_pairs"] == round(0.25 * world.n_states ** 2)
+    held = pd.read_parquet(folder / "data/bootstrap/held_out.parquet")
+    assert len(held) == metrics["held_out_pairs"]
+    for key in ("policy_quality_held_out", "policy_quality_trained", "mse_held_out", "mse_trained"):
+        assert np.isfinite(metrics[key]), key
+    assert (folder / "models/bootstrap.pt").stat().st_size > 0
+
+
+def test_bootstrap_divergence_writes_no_model(tmp_path, monkeypatch, capsys):
+    folder = pipeline(tmp_path, monkeypatch, {"name": "one_room_7x7", "gamma": 0.9}, bootstrap={"lr": 1e30})
+    with pytest.raises(SystemExit) as exit_info:
+        run_stage(folder, "bootstrap", monkeypatch)
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "diverged at update" in err[0] and "bootstrap.lr=1e+30" in err[0]
+    assert not (folder / "models/bootstrap.pt").exists() and not (folder / "models/bootstrap.json").exists()
+    report = json.loads((folder / "reports/bootstrap/divergence.json").read_text())
+    assert report["step"] >= 1 and len(report["loss_history"]) == report["step"]
+    assert report["bootstrap"]["lr"] == 1e30

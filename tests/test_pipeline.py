@@ -15,13 +15,14 @@ import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
-STAGES = ["truth", "generate", "horde", "matrix", "factorise", "regress", "evaluate"]
+STAGES = ["truth", "generate", "horde", "matrix", "factorise", "regress", "evaluate", "bootstrap"]
 
 TINY = {
     "generate": {"steps": 400, "episode_length": 50},
     "horde": {"updates": 20000},
     "factorise": {"rank": 5},
     "regress": {"steps": 60, "log_every": 10},
+    "bootstrap": {"steps": 40, "log_every": 10, "hidden": 16},
 }
 
 pytestmark = pytest.mark.skipif(shutil.which("dvc", path=str(BIN)) is None, reason="dvc is not installed in this environment")
@@ -109,6 +110,13 @@ def test_changing_rank_reruns_factorise_regress_evaluate(repo):
 def test_changing_goal_features_reruns_regress_evaluate(repo):
     _set_params(repo, {"regress": {"goal_features": "onehot"}})
     assert _ran(_dvc(repo, "repro")) == ["regress", "evaluate"]
+
+
+def test_changing_a_bootstrap_param_reruns_only_bootstrap(repo):
+    _set_params(repo, {"bootstrap": {"held_out_fraction": 0.5}})
+    assert _ran(_dvc(repo, "repro")) == ["bootstrap"]
+    metrics = yaml.safe_load((repo / "reports/bootstrap.json").read_text())
+    assert metrics["held_out_pairs"] == metrics["pairs"] // 2
 
 
 def _set_experiment_params(repo: Path, changes: dict) -> None:

@@ -213,7 +213,7 @@ class Fig12Config:
 class FigDConfig:
     """``figD_embeddings``: supplement D, G = S, h = gamma ** D; learning curves of policy quality.
 
-    runs: the sweep, "env/model": env one of four_rooms_8x8 (:data:`FOUR_ROOMS_8X8`), lava_2x10
+    runs: the sweep, "env-model": env one of four_rooms_8x8 (:data:`FOUR_ROOMS_8X8`), lava_2x10
     (the 2-room 10x10 LavaWorld, pixels) or open_grid_8x8 (for the embedding projection); model
     one of ds_shared (V, D_S, phi = psi), ds_unshared (V, D_S), da (V, D_A), q (Q, D_S, phi(s, a)).
     V models learn by V-only bootstrapping with the model T (uvfa.bootstrap, supplement D), Q by
@@ -221,9 +221,9 @@ class FigDConfig:
     inputs on the gridworlds. The other fields as in :class:`Fig11Config`.
     """
 
-    runs: tuple = ("four_rooms_8x8/ds_shared", "four_rooms_8x8/ds_unshared", "four_rooms_8x8/da", "four_rooms_8x8/q",
-                   "lava_2x10/ds_shared", "lava_2x10/ds_unshared", "lava_2x10/da", "lava_2x10/q",
-                   "open_grid_8x8/ds_shared")
+    runs: tuple = ("four_rooms_8x8-ds_shared", "four_rooms_8x8-ds_unshared", "four_rooms_8x8-da", "four_rooms_8x8-q",
+                   "lava_2x10-ds_shared", "lava_2x10-ds_unshared", "lava_2x10-da", "lava_2x10-q",
+                   "open_grid_8x8-ds_shared")
     seeds: int = 3
     gamma: float = 0.9
     rank: int = 7
@@ -256,10 +256,13 @@ EXPERIMENTS = {"fig11_bootstrap": Fig11Config, "fig12_transfer": Fig12Config, "f
 
 
 def parse_run(run: str, param: str = "figD_embeddings.runs") -> tuple[str, str]:
-    """'env/model' -> (env, model); a ConfigError naming ``param`` otherwise."""
+    """'env-model' (or 'env/model') -> (env, model); a ConfigError naming ``param`` otherwise.
+
+    The params use '-' so that each run names a DVC matrix cell (figD_embeddings_cell@env-model).
+    """
     from uvfa.reachability import MODELS
 
-    parts = run.split("/") if isinstance(run, str) else []
+    parts = run.replace("/", "-", 1).split("-") if isinstance(run, str) else []
     if len(parts) != 2 or parts[0] not in FIGD_ENVS or parts[1] not in MODELS:
         raise ConfigError(f"{param}: each run must be 'env/model' with env one of {', '.join(FIGD_ENVS)} and model "
                           f"one of {', '.join(MODELS)}, got {run!r}")

@@ -177,6 +177,63 @@ class EvaluateConfig:
         _choice("evaluate.device", self.device, DEVICES)
 
 
+@dataclass(frozen=True)
+class BootstrapStageConfig:
+    """``bootstrap``: a Q-form UVFA learned straight from the MCAP history by Equation 1 (section 5.3).
+
+    No Horde: for a random transition and a random goal, Q(s_t, a_t, g) moves toward
+    r_g + gamma_g(s_{t+1}) max_a' Q(s_{t+1}, a', g) (uvfa.bootstrap.train_bootstrap). Goals are all states.
+    steps: updates (the paper: 10^4 for Fig. 11); batch_size: transitions per update; goal_batch: 0 = one
+    random goal per transition (Equation 1's sampling taken literally), k >= 1 = k distinct random goals
+    shared by the batch's transitions, capped at the number of goals (the default 1000 means all goals:
+    every transition then carries the reward of the goal it reached, which the literal sampling almost
+    never draws; measured in the README); lr: Adam learning rate; target_update_every: 0 = targets from the model itself, k =
+    from a copy refreshed every k updates; held_out_fraction: seeded fraction of (s, g) pairs never
+    updated, in [0, 1); h: ``distance`` (h = gamma ** ||phi(s, a) - psi(g)||_2, in (0, 1], the default)
+    or ``dot``; gamma_h: the base of the distance h; rank: n, the embedding size; hidden: width of
+    the two hidden ReLU layers; state_features / goal_features: as in ``regress``; tau: policy-quality
+    temperature; seed; device; log_every: updates per point of the loss curve.
+    """
+
+    steps: int = 10000
+    batch_size: int = 16
+    goal_batch: int = 1000
+    lr: float = 0.001
+    target_update_every: int = 0
+    held_out_fraction: float = 0.25
+    h: str = "distance"
+    gamma_h: float = 0.9
+    rank: int = 15
+    hidden: int = 128
+    state_features: str = "onehot"
+    goal_features: str = "onehot"
+    tau: float = 0.05
+    seed: int = 3
+    device: str = "cpu"
+    log_every: int = 100
+
+    def validate(self) -> None:
+        _positive_int("bootstrap.steps", self.steps)
+        _positive_int("bootstrap.batch_size", self.batch_size)
+        if isinstance(self.goal_batch, bool) or self.goal_batch < 0:
+            raise ConfigError(f"bootstrap.goal_batch: must be an integer >= 0, got {self.goal_batch!r}")
+        _positive_float("bootstrap.lr", self.lr)
+        if isinstance(self.target_update_every, bool) or self.target_update_every < 0:
+            raise ConfigError(f"bootstrap.target_update_every: must be an integer >= 0, got {self.target_update_every!r}")
+        if not 0.0 <= self.held_out_fraction < 1.0:
+            raise ConfigError(f"bootstrap.held_out_fraction: must lie in [0, 1), got {self.held_out_fraction}")
+        _choice("bootstrap.h", self.h, ("distance", "dot"))
+        _open_unit("bootstrap.gamma_h", self.gamma_h)
+        _positive_int("bootstrap.rank", self.rank)
+        _positive_int("bootstrap.hidden", self.hidden)
+        _choice("bootstrap.state_features", self.state_features, FEATURES)
+        _choice("bootstrap.goal_features", self.goal_features, FEATURES)
+        _positive_float("bootstrap.tau", self.tau)
+        _seed("bootstrap.seed", self.seed)
+        _choice("bootstrap.device", self.device, DEVICES)
+        _positive_int("bootstrap.log_every", self.log_every)
+
+
 SECTIONS: dict[str, type] = {
     "env": EnvConfig,
     "generate": GenerateConfig,
@@ -184,6 +241,7 @@ SECTIONS: dict[str, type] = {
     "factorise": FactoriseConfig,
     "regress": RegressConfig,
     "evaluate": EvaluateConfig,
+    "bootstrap": BootstrapStageConfig,
 }
 
 

@@ -1,0 +1,109 @@
+"""Stage bootstrap: a UVFA learned straight from the MCAP history by direct bootstrapping (section 5.3, Equation 1).
+
+No Horde, no factorisation: for a random transition (s_t, a_t, s_{t+1}) and a random goal g,
+Q(s_t, a_t, g) moves toward r_g + gamma_g(s_{t+1}) max_a' Q(s_{t+1}, a', g) (uvfa.bootstrap).
+Goals are all states; a seeded fraction of (s, g) pairs is held out of every update.
+
+Outputs:
+  models/bootstrap.pt                state dict of the uvfa.architectures two-stream Q-form UVFA
+  models/bootstrap.json              its architecture, features and params
+  data/bootstrap/held_out.parquet    state, goal: the (s, g) pairs held out of the updates
+  reports/bootstrap/loss.csv         step, loss (DVC plot)
+  reports/bootstrap.json             policy quality and MSE against Q* on held-out and trained pairs (DVC metrics)
+On divergence (a non-finite loss or weight) it writes no model and stops with the step and params;
+the loss history goes to reports/bootstrap/divergence.json.
+"""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pandas as pd
+import torch
+
+import _common
+from uvfa.architectures import build_uvfa
+from uvfa.bootstrap import BootstrapConfig, DivergenceError, held_out_pairs, train_bootstrap
+from uvfa.bootstrap_experiments import scores
+from uvfa.experience import read_mcap
+from uvfa.io import atomic_path, provenance, write_csv, write_json, write_parquet
+from uvfa.networks import resolve_device
+
+
+def main() -> None:
+    p = _common.parser(__doc__)
+    p.add_argument("--transitions", default="data/experience/transitions.mcap")
+    p.add_argument("--states", default="data/env/states.parquet")
+    p.add_argument("--dynamics", default="data/env/dynamics.parquet")
+    p.add_argument("--q-star", default="data/truth/q_star.parquet")
+    p.add_argument("--model", default="models/bootstrap.pt")
+    p.add_argument("--model-config", default="models/bootstrap.json")
+    p.add_argument("--held-out", default="data/bootstrap/held_out.parquet")
+    p.add_argument("--loss", default="reports/bootstrap/loss.csv")
+    p.add_argument("--metrics", default="reports/bootstrap.json")
+    p.add_argument("--divergence", default="reports/bootstrap/divergence.json")
+    args = p.parse_args()
+    cfg = _common.config(_common.load_params(args.params), "bootstrap")
+    device = resolve_device(cfg.device, "bootstrap.device")
+    if device.type == "cpu":
+        torch.set_num_threads(1)  # minibatches through small MLPs: threads cost more than they give
+
+    world = _common.read_world(args.states, args.dynamics)
+    n_s, n_a = world.n_states, world.n_actions
+    goals = np.arange(n_s)
+    q_star = _common.read_table_q(args.q_star, goals, n_s, n_a)
+    history = read_mcap(args.transitions)
+    _common.check_indices(history.state, n_s, "states", args.transitions, args.states)
+    _common.check_indices(history.next_state, n_s, "states", args.transitions, args.states)
+    _common.check_indices(history.action, n_a, "actions", args.transitions, args.states)
+
+    # The learner sees features of states, never their indices (with "observation", only the pixels).
+    x_states = world.features(cfg.state_features, goals)
+    x_goals = world.features(cfg.goal_features, goals)
+    generator = torch.Generator().manual_seed(cfg.seed)
+    model = build_uvfa("two_stream", "Q", cfg.h, x_states.shape[1], x_goals.shape[1], n_a, cfg.rank, cfg.hidden,
+                       gamma=cfg.gamma_h, generator=generator).to(device)
+    held_out = held_out_pairs(n_s, n_s, cfg.held_out_fraction, generator)  # (S, G)
+    boot = BootstrapConfig(steps=cfg.steps, batch_size=cfg.batch_size, goal_batch=cfg.goal_batch, lr=cfg.lr,
+                           target_update_every=cfg.target_update_every, held_out_fraction=cfg.held_out_fraction,
+                           seed=cfg.seed)
+    try:
+        curve = train_bootstrap(model, history, x_states, x_goals, goals, boot, generator, held_out=held_out,
+                                eval_every=cfg.log_every)
+    except DivergenceError as exc:
+        write_json(args.divergence, {"step": exc.step, "loss_history": [float(x) for x in exc.loss_history],
+                                     "bootstrap": _common.as_dict(cfg)})
+        raise _common.InputError(
+            f"bootstrap diverged at update {exc.step} (last loss {exc.loss_history[-1] if exc.loss_history else float('nan')}) "
+            f"with bootstrap.lr={cfg.lr}, batch_size={cfg.batch_size}, target_update_every={cfg.target_update_every}, "
+            f"h={cfg.h}; no model written; loss history in {args.divergence}") from None
+
+    model = model.cpu().eval()
+    with torch.no_grad():
+        q_hat = model.table(torch.from_numpy(x_states), torch.from_numpy(x_goals)).double().numpy()  # (G, S, A)
+    held = held_out.numpy()
+    result = scores(q_hat, q_star, world.mdp, goals, cfg.tau, held_out=held)
+    state = {k: v.detach().cpu() for k, v in model.state_dict().items()}
+    buffer = io.BytesIO()  # torch names the zip's root folder after the file: save to memory so it is fixed
+    torch.save(state, buffer)
+    with atomic_path(args.model) as tmp:
+        tmp.write_bytes(buffer.getvalue())
+    write_json(args.model_config, {
+        "builder": "uvfa.architectures.build_uvfa", "arch": "two_stream", "form": "Q", "h": cfg.h,
+        "gamma_h": cfg.gamma_h, "rank": cfg.rank, "hidden": cfg.hidden, "n_state_in": int(x_states.shape[1]),
+        "n_goal_in": int(x_goals.shape[1]), "n_actions": n_a, "state_features": cfg.state_features,
+        "goal_features": cfg.goal_features, "bootstrap": _common.as_dict(cfg)})
+    s_idx, g_idx = np.nonzero(held)
+    write_parquet(args.held_out, {"state": s_idx, "goal": g_idx},
+                  {"state": "state s of a held-out pair", "goal": "goal g of a held-out pair (never updated)"},
+                  provenance("bootstrap", {"bootstrap": _common.as_dict(cfg)}, [args.transitions, args.states]))
+    write_csv(args.loss, pd.DataFrame({"step": curve.step, "loss": curve.loss}))
+    write_json(args.metrics, {**result, "held_out_pairs": int(held.sum()), "pairs": int(held.size),
+                              "updates": cfg.steps, "tau": cfg.tau})
+    print(f"bootstrap: {cfg.steps} updates; policy quality {result['policy_quality_trained']:.3f} on trained pairs, "
+          f"{result['policy_quality_held_out']:.3f} on held-out pairs -> {args.model}")
+
+
+if __name__ == "__main__":
+    _common.run(main)
