@@ -28,6 +28,10 @@ bench: $(STAMP)
 experiments: $(STAMP)
 	$(RUN) dvc repro experiments/dvc.yaml
 
+# fig3 and fig7 have a four-rooms half and a LavaWorld half (lava_fig3_learning_curves, lava_fig7_interpolation).
+fig3_learning_curves fig7_interpolation: $(STAMP)
+	$(RUN) dvc repro experiments/dvc.yaml:$@ experiments/dvc.yaml:lava_$@
+
 fig%: $(STAMP)
 	$(RUN) dvc repro experiments/dvc.yaml:fig$*
 

@@ -54,3 +54,152 @@ fig3_learning_curves:
   batch_size: 20
   hidden: 128
   tau: 0.05
+
+# Experiments that build their own environment (stages/world_cell.py, world_report.py): LavaWorld
+# (issue: LavaWorld and pixel observations) and direct bootstrapping (section 5.3, supplement D).
+# lava_fig3_learning_curves and lava_fig7_interpolation are the LavaWorld halves of fig3 and fig7
+# (make fig3_learning_curves runs both halves). Each key is documented on its config class in
+# uvfa.lava_experiments / uvfa.bootstrap_experiments and in README.md.
+fig2_embeddings:
+  env: one_room_7x7
+  gamma: 0.9
+  rank: 7
+  perplexity: 5.0
+  tsne_iterations: 2000
+  tsne_seed: 0
+fig13_completion:
+  env: two_rooms_7x7
+  gamma: 0.9
+  rank: 7
+  sparsity: 0.5
+  method: optspace
+  iterations: 200
+  seed: 0
+  tau: 0.05
+lava_fig3_learning_curves:
+  env: two_rooms_7x7
+  gamma: 0.9
+  methods:
+  - e2e_concat
+  - e2e_dot
+  - two_stage_dot
+  train_goal_fraction: 0.5
+  rank: 7
+  seeds: 10
+  steps: 4000
+  eval_every: 200
+  lr: 0.005
+  batch_size: 20
+  hidden: 128
+  tau: 0.05
+lava_fig7_interpolation:
+  env: one_room_7x7
+  gamma: 0.9
+  samples:
+  - 100
+  - 300
+  - 1000
+  - 3000
+  - 10000
+  - 30000
+  - 100000
+  train_goal_fraction: 0.5
+  rank: 7
+  seeds: 10
+  lr: 0.005
+  batch_size: 20
+  hidden: 128
+  tau: 0.05
+fig9_horde:
+  env: three_rooms_7x7
+  gamma: 0.9
+  b1:
+  - 1000
+  - 3000
+  - 10000
+  - 30000
+  - 100000
+  episode_length: 100
+  n_demons: 12
+  test_goals: 25
+  b2: 1000000
+  horde_lr: 0.5
+  rank: 6
+  balance: true
+  b3_min: 100
+  b3_max: 10000
+  b3_points: 5
+  seeds: 3
+  lr: 0.005
+  batch_size: 20
+  hidden: 128
+  tau: 0.05
+fig11_bootstrap:
+  held_out_fractions:
+  - 0.0
+  - 0.25
+  - 0.5
+  - 0.75
+  - 0.9
+  seeds: 5
+  layout: two_rooms_10x10
+  gamma: 0.9
+  arch: two_stream
+  h: distance
+  rank: 7
+  hidden: 128
+  steps: 10000
+  batch_size: 4
+  goal_batch: 32
+  lr: 0.001
+  target_update_every: 0
+  history_steps: 20000
+  episode_length: 100
+  tau: 0.05
+fig12_transfer:
+  seeds:
+  - 0
+  - 1
+  - 2
+  layout: three_rooms_7x7
+  gamma: 0.9
+  train_goal_fraction: 0.5
+  arch: two_stream
+  h: distance
+  rank: 15
+  hidden: 128
+  pretrain_steps: 3000
+  max_samples: 100000
+  points_per_decade: 2
+  batch_size: 8
+  goal_batch: 16
+  lr: 0.001
+  target_update_every: 0
+  history_steps: 20000
+  episode_length: 100
+  tau: 0.05
+figD_embeddings:
+  runs:
+  - four_rooms_8x8-ds_shared
+  - four_rooms_8x8-ds_unshared
+  - four_rooms_8x8-da
+  - four_rooms_8x8-q
+  - lava_2x10-ds_shared
+  - lava_2x10-ds_unshared
+  - lava_2x10-da
+  - lava_2x10-q
+  - open_grid_8x8-ds_shared
+  seeds: 2
+  gamma: 0.9
+  rank: 7
+  hidden: 128
+  steps: 5000
+  eval_every: 500
+  batch_size: 8
+  goal_batch: 16
+  lr: 0.001
+  target_update_every: 0
+  history_steps: 20000
+  episode_length: 100
+  grid_features: onehot
+  tau: 0.05
