@@ -6,7 +6,7 @@ BIN := $(abspath $(VENV))/bin
 STAMP := $(VENV)/.installed
 RUN := PATH="$(BIN):$$PATH"
 
-.PHONY: setup repro test bench experiments clean
+.PHONY: setup repro test bench experiments pacman clean
 
 setup: $(STAMP)
 
@@ -34,6 +34,10 @@ fig3_learning_curves fig7_interpolation: $(STAMP)
 
 fig%: $(STAMP)
 	$(RUN) dvc repro experiments/dvc.yaml:fig$*
+
+# Ms Pacman (section 5.2, Fig. 10): the sibling pipeline pacman/dvc.yaml (see pacman/README.md).
+pacman: $(STAMP)
+	$(RUN) dvc repro pacman/dvc.yaml
 
 clean:
 	rm -rf $(VENV) .pytest_cache

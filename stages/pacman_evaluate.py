@@ -1,0 +1,178 @@
+"""Stage pacman_evaluate: value maps and reach rates of test pellets no demon of the training Horde learned (section 5.2, Fig. 10, Fig. 14).
+
+(a) Value maps V(c, g) = max_a Q(c, a, g) over every legal cell c (Pacman teleported there, as
+supplement C places him by editing memory): the UVFA's beside the reference Horde's demon
+trained directly on g, their MSE, and for scale the MSE of the nearest training pellet's demon
+map. The same for the training pellets (UVFA vs training Horde).
+(b) Reach rate: from evaluate.starts random legal starts (ghosts active), the fraction of runs
+that eat g within evaluate.max_steps steps, for the UVFA's soft-max policy, the uniform random
+policy and g's own demon's soft-max policy (temperature evaluate.tau); same starts for all three.
+
+Outputs:
+  data/pacman/eval/value_maps.parquet     pellet, split, cell, x, y, horde, uvfa
+  reports/pacman/per_pellet.csv           pellet, split, x, y, map_mse, nearest_train, nearest_train_mse, reach_* (DVC plot)
+  reports/pacman/reach.csv                pellet, policy, run, start_x, start_y, reached, steps, lost
+  reports/pacman/metrics.json             means over test (and training) pellets (DVC metric)
+  reports/pacman/figures/value_maps.png   Fig. 10: training / test pellets, Horde and UVFA maps (first 5 test pellets)
+  reports/pacman/figures/state_factors.png  Fig. 14: the rank-n state factors over the maze
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import torch
+
+import _common
+from pacman_horde import read_goals
+from uvfa import ms_pacman as mp
+from uvfa.io import provenance, read_json, write_csv, write_json, write_parquet
+from uvfa.networks import resolve_device
+from uvfa.pacman_plots import state_factors, value_maps
+from uvfa.pacman_uvfa import (ConvPhi, PsiMLP, as_dict, config_from, conv_phi_table, demon_maps, draw_starts,
+                              load_horde, load_state, map_mse, nearest, network_policy, random_policy, reach_runs,
+                              table_policy, uvfa_q)
+
+POLICIES = ("uvfa", "random", "demon")
+FIGURE_PELLETS = 5  # test pellets drawn in value_maps.png (Fig. 10 shows five); the metrics cover all of them
+
+
+def horde_spec(path: str) -> tuple[np.ndarray, str]:
+    spec = read_json(path)
+    try:
+        return np.array(spec["pellets"], dtype=np.int64), str(spec["mode"])
+    except (KeyError, TypeError, ValueError):
+        raise _common.InputError(f"{path}: lacks pellets or mode (rerun its horde stage)") from None
+
+
+def load_uvfa(path: str, config_path: str, device):
+    """(psi, phi) of the regress stage: phi a (C, A, n) table or a ConvPhi."""
+    spec = read_json(config_path)
+    try:
+        rank, kind, hidden, layers = int(spec["rank"]), spec["phi"], int(spec["hidden"]), int(spec["layers"])
+    except (KeyError, TypeError, ValueError):
+        raise _common.InputError(f"{config_path}: lacks rank, phi, hidden or layers (rerun pacman_regress)") from None
+    state = load_state(path)
+    psi = PsiMLP(rank, hidden, layers)
+    try:
+        psi.load_state_dict({k[4:]: v for k, v in state.items() if k.startswith("psi.")})
+        if kind == "tabular":
+            phi = state["phi_table"].double().numpy()
+            if phi.shape != (len(mp.legal_cells()), 4, rank):
+                raise RuntimeError(f"phi_table has shape {tuple(phi.shape)}")
+        else:
+            phi = ConvPhi(rank)
+            phi.load_state_dict({k[4:]: v for k, v in state.items() if k.startswith("phi.")})
+            phi = phi.to(device).eval()
+    except (RuntimeError, KeyError) as exc:
+        raise _common.InputError(f"{path}: does not match {config_path} ({str(exc).splitlines()[0]})") from None
+    return psi.eval(), phi, kind
+
+
+def main() -> None:
+    p = _common.parser(__doc__)
+    p.set_defaults(params="pacman/params.yaml")
+    p.add_argument("--goals", default="data/pacman/horde/goals.parquet")
+    p.add_argument("--uvfa", default="models/pacman/uvfa.pt")
+    p.add_argument("--horde", default="models/pacman/horde.pt")
+    p.add_argument("--reference", default="models/pacman/reference.pt")
+    p.add_argument("--maps", default="data/pacman/eval/value_maps.parquet")
+    p.add_argument("--per-pellet", default="reports/pacman/per_pellet.csv")
+    p.add_argument("--reach", default="reports/pacman/reach.csv")
+    p.add_argument("--metrics", default="reports/pacman/metrics.json")
+    p.add_argument("--figure", default="reports/pacman/figures/value_maps.png")
+    p.add_argument("--factors-figure", default="reports/pacman/figures/state_factors.png")
+    args = p.parse_args()
+    params = _common.load_params(args.params)
+    cfg = config_from(params, "evaluate")
+    compute = config_from(params, "compute")
+    device = resolve_device(compute.device, "compute.device")
+    torch.set_num_threads(compute.threads)
+
+    goals = read_goals(args.goals)
+    split = goals["split"].to_numpy()
+    train, test = np.flatnonzero(split == "train"), np.flatnonzero(split == "test")
+    train_h, mode_h = horde_spec(args.horde.removesuffix(".pt") + ".json")
+    test_h, mode_r = horde_spec(args.reference.removesuffix(".pt") + ".json")
+    if not np.array_equal(train_h, train) or not np.array_equal(test_h, test):
+        raise _common.InputError(f"{args.horde} / {args.reference}: pellets differ from the split in {args.goals}")
+    horde = load_horde(args.horde, mode_h, len(train), device)
+    reference = load_horde(args.reference, mode_r, len(test), device)
+    psi, phi, kind = load_uvfa(args.uvfa, args.uvfa.removesuffix(".pt") + ".json", device)
+
+    env = mp.MsPacmanEnv(episode_length=cfg.max_steps)
+    cells = mp.legal_cells()
+    obs = env.observe_cells()  # (C, 4, 84, 84) uint8: a restart at every legal cell
+    table = phi if kind == "tabular" else conv_phi_table(phi, obs, device)  # (C, A, n)
+    feats = mp.pellet_features()
+    with torch.no_grad():
+        psi_all = psi(torch.as_tensor(feats, dtype=torch.float32)).double().numpy()  # (150, n)
+    q_test = uvfa_q(table, psi_all[test])  # (K, C, A)
+    uvfa_test, uvfa_train = q_test.max(axis=2), uvfa_q(table, psi_all[train]).max(axis=2)
+    horde_test, horde_train = demon_maps(reference, obs, device), demon_maps(horde, obs, device)
+    mse_test, mse_train = map_mse(uvfa_test, horde_test), map_mse(uvfa_train, horde_train)
+    near = nearest(feats[test], feats[train])
+    mse_near = map_mse(horde_train[near], horde_test)
+
+    rows, rates = [], np.zeros((len(test), len(POLICIES)))
+    for j, g in enumerate(test):
+        starts = draw_starts(env, int(g), cfg.starts, np.random.default_rng([cfg.seed, int(g)]), cells)
+        policies = {
+            "uvfa": table_policy(q_test[j], cfg.tau) if kind == "tabular" else network_policy(
+                lambda x, g=g: torch.einsum("ban,n->ba", phi.all_actions(x), torch.as_tensor(psi_all[g], dtype=torch.float32, device=device)),
+                cfg.tau, device),
+            "random": random_policy(),
+            "demon": network_policy(lambda x, j=j: reference(x)[:, j, :], cfg.tau, device),
+        }
+        for k, name in enumerate(POLICIES):
+            runs = reach_runs(env, policies[name], int(g), starts, cfg.max_steps, np.random.default_rng([cfg.seed, int(g), k + 1]))
+            rates[j, k] = runs.rate
+            rows.append(pd.DataFrame({"pellet": int(g), "policy": name, "run": np.arange(len(starts)),
+                                      "start_x": starts[:, 0], "start_y": starts[:, 1], "reached": runs.reached,
+                                      "steps": runs.steps, "lost": runs.lost}))
+    reach = pd.concat(rows, ignore_index=True)
+
+    meta = provenance("pacman_evaluate", {"evaluate": as_dict(cfg), "compute": as_dict(compute)},
+                      [args.goals, args.uvfa, args.horde, args.reference])
+    shown = np.concatenate([train, test])
+    maps_h, maps_u = np.concatenate([horde_train, horde_test]), np.concatenate([uvfa_train, uvfa_test])
+    n_c = len(cells)
+    write_parquet(args.maps, {
+        "pellet": np.repeat(shown, n_c), "split": np.repeat(split[shown], n_c).astype(str),
+        "cell": np.tile(np.arange(n_c), len(shown)), "x": np.tile(cells[:, 0], len(shown)),
+        "y": np.tile(cells[:, 1], len(shown)), "horde": maps_h.reshape(-1), "uvfa": maps_u.reshape(-1),
+    }, {"pellet": "pellet g", "split": "train (training Horde) or test (reference Horde; unseen by the UVFA)",
+        "cell": "legal cell index (uvfa.ms_pacman.legal_cells)", "x": "Pacman x (RAM units)", "y": "Pacman y (RAM units)",
+        "horde": "max_a Q_g(o_c, a) of g's demon at a restart in cell c", "uvfa": "max_a phi(c, a) . psi(g) of the UVFA"},
+        meta)
+    per = pd.DataFrame({
+        "pellet": shown, "split": split[shown], "x": mp.PELLETS[shown, 0], "y": mp.PELLETS[shown, 1],
+        "map_mse": np.concatenate([mse_train, mse_test]),
+        "horde_map_var": maps_h.var(axis=1),
+        "nearest_train": np.concatenate([train, train[near]]),
+        "nearest_train_mse": np.concatenate([np.zeros(len(train)), mse_near]),
+        **{f"reach_{name}": np.concatenate([np.full(len(train), np.nan), rates[:, k]]) for k, name in enumerate(POLICIES)},
+    })
+    write_csv(args.per_pellet, per)
+    write_csv(args.reach, reach)
+    metrics = {
+        "test_pellets": [int(g) for g in test], "train_pellets": int(len(train)), "legal_cells": int(n_c),
+        "test_map_mse": float(mse_test.mean()), "train_map_mse": float(mse_train.mean()),
+        "test_nearest_train_map_mse": float(mse_near.mean()), "test_horde_map_var": float(horde_test.var(axis=1).mean()),
+        "reach_rate": {name: float(rates[:, k].mean()) for k, name in enumerate(POLICIES)},
+        "reach_starts": cfg.starts, "reach_max_steps": cfg.max_steps, "tau": cfg.tau,
+    }
+    write_json(args.metrics, metrics)
+    shown_k = slice(0, FIGURE_PELLETS)
+    value_maps(args.figure, cells, train, test[shown_k], horde_test[shown_k], uvfa_test[shown_k], mse_test[shown_k],
+               f"Ms Pacman: UVFA from {len(train)} demons vs demons trained directly on test pellets (Fig. 10)")
+    state_factors(args.factors_figure, cells, table.mean(axis=1),
+                  f"Rank-{table.shape[2]} state factors phi(s) over the maze, mean over actions (Fig. 14)")
+    rr = metrics["reach_rate"]
+    print(f"pacman_evaluate: test map MSE {metrics['test_map_mse']:.4g} (nearest training demon {metrics['test_nearest_train_map_mse']:.4g}, "
+          f"train {metrics['train_map_mse']:.4g}); reach rate uvfa {rr['uvfa']:.2f}, random {rr['random']:.2f}, "
+          f"demon {rr['demon']:.2f} -> {args.metrics}")
+
+
+if __name__ == "__main__":
+    _common.run(main)

@@ -1,0 +1,293 @@
+"""Ms Pacman pipeline (pacman/dvc.yaml): library functions on hand-made arrays, and a tiny end to end
+`dvc repro pacman/dvc.yaml` (a few hundred frames, two training demons) in a temp copy of the repo."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import torch
+import yaml
+
+from uvfa import ms_pacman as mp
+from uvfa.errors import ConfigError
+from uvfa.neural_horde import SharedTorsoHorde, mlp_torso
+from uvfa.pacman_uvfa import (HordeConfig, PelletsConfig, config_from, load_replay, pellet_cell, pellet_targets,
+                              random_policy, reach_runs, softmax_sample, split_pellets, tabular_phi, uvfa_maps,
+                              uvfa_q, value_matrix)
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+STAGES = ["generate", "horde", "reference", "matrix", "factorise", "regress", "evaluate"]
+
+TINY = {
+    "generate": {"steps": 300, "episode_length": 60, "seed": 0},
+    "pellets": {"train": 2, "test": 1, "seed": 3},
+    "compute": {"device": "cpu", "threads": 1},
+    "horde": {"updates": 8, "batch_size": 4, "target_update_every": 4, "log_every": 4},
+    "factorise": {"rank": 2},
+    "regress": {"steps": 40, "log_every": 10},
+    "evaluate": {"starts": 2, "max_steps": 10},
+}
+
+
+# ---------------------------------------------------------------------------------------------
+# Library, on hand-made arrays
+# ---------------------------------------------------------------------------------------------
+
+
+def test_value_matrix_matches_a_loop():
+    gen = torch.Generator().manual_seed(0)
+    model = SharedTorsoHorde(mlp_torso(6, 8), 8, 3, 4, generator=gen)
+    obs = torch.rand(11, 6, generator=gen)
+    action = np.array([0, 1, 2, 3, 3, 2, 1, 0, 0, 1, 2])
+    m = value_matrix(model, lambda idx: obs[torch.as_tensor(idx)], action, chunk=4)
+    assert m.shape == (11, 3)
+    with torch.no_grad():
+        loop = np.array([[float(model(obs[t:t + 1])[0, g, action[t]]) for g in range(3)] for t in range(11)])
+    np.testing.assert_allclose(m, loop, rtol=1e-6, atol=1e-7)
+
+
+def test_pellet_targets_per_goal():
+    before = np.ones((4, mp.N_PELLETS), dtype=bool)
+    after = before.copy()
+    after[0, 5] = False            # pellet 5 eaten on step 0
+    before[1, 5] = after[1, 5] = False  # ... and gone after
+    after[2, 7] = False            # pellet 7 eaten on step 2, a life lost on the same step
+    steps = SimpleNamespace(pellets_before=before, pellets_after=after, terminated=np.array([False, False, True, False]))
+    r, d = pellet_targets(steps, np.array([5, 7, 9]), 0.95)
+    assert r.dtype == d.dtype == np.float32
+    np.testing.assert_array_equal(r, [[1, 0, 0], [0, 0, 0], [0, 1, 0], [0, 0, 0]])
+    np.testing.assert_allclose(d, [[0, 0.95, 0.95], [0, 0.95, 0.95], [0, 0, 0], [0.95, 0.95, 0.95]])
+
+
+def test_split_pellets_is_seeded_disjoint_and_sorted():
+    train, test = split_pellets(29, 5, np.random.default_rng(3))
+    again = split_pellets(29, 5, np.random.default_rng(3))
+    assert len(train) == 29 and len(test) == 5 and not set(train) & set(test)
+    assert np.array_equal(train, np.sort(train)) and np.array_equal(test, again[1]) and np.array_equal(train, again[0])
+
+
+def test_every_pellet_is_eaten_from_a_legal_cell():
+    rc = pellet_cell(np.arange(mp.N_PELLETS))
+    legal = {tuple(c) for c in mp.legal_cells().tolist()}
+    assert all((int(mp.GRID_X[c]), int(mp.GRID_Y[r])) in legal for c, r in rc)
+
+
+def test_tabular_phi_is_the_mean_per_cell_action():
+    cell = np.array([0, 0, 0, 2, 2])
+    action = np.array([1, 1, 3, 0, 0])
+    phi_hat = np.array([[1.0, 2.0], [3.0, 4.0], [5.0, 6.0], [7.0, 8.0], [9.0, 10.0]])
+    table, counts = tabular_phi(cell, action, phi_hat, n_cells=4, n_actions=4)
+    assert table.shape == (4, 4, 2) and counts[0, 1] == 2 and counts.sum() == 5
+    np.testing.assert_allclose(table[0, 1], [2.0, 3.0])
+    np.testing.assert_allclose(table[0, 3], [5.0, 6.0])
+    np.testing.assert_allclose(table[0, 0], np.mean(phi_hat[:3], axis=0))  # unvisited action: the cell's mean
+    np.testing.assert_allclose(table[1, 2], phi_hat.mean(axis=0))          # unvisited cell: the overall mean
+    np.testing.assert_allclose(table[2, 0], [8.0, 9.0])
+
+
+def test_uvfa_maps_match_a_loop():
+    rng = np.random.default_rng(0)
+    table, psi = rng.normal(size=(5, 4, 3)), rng.normal(size=(2, 3))
+    q = uvfa_q(table, psi)
+    for g in range(2):
+        for c in range(5):
+            for a in range(4):
+                assert q[g, c, a] == pytest.approx(table[c, a] @ psi[g])
+    np.testing.assert_allclose(uvfa_maps(table, psi), q.max(axis=2))
+
+
+def test_softmax_sample_follows_the_values():
+    rng = np.random.default_rng(0)
+    assert {softmax_sample(np.array([0.0, 1.0, 0.2, 0.1]), 1e-3, rng) for _ in range(50)} == {1}
+    draws = np.array([softmax_sample(np.zeros(4), 0.01, rng) for _ in range(4000)])
+    assert np.allclose(np.bincount(draws, minlength=4) / 4000, 0.25, atol=0.03)
+
+
+class ScriptedEnv:
+    """Start cell (x, _): the pellet clears on step x (x > 0), a life is lost on step -x (x < 0), else nothing."""
+
+    def __init__(self, pellet: int):
+        self.pellet = pellet
+
+    def _info(self):
+        bits = np.ones(mp.N_PELLETS, dtype=bool)
+        x = self.x
+        if x > 0 and self.t >= x:
+            bits[self.pellet] = False
+        return {"pellets": bits, "cell": 0}
+
+    def reset(self, options):
+        self.x, self.t = options["cell"][0], 0
+        return np.zeros((4, 84, 84), np.uint8), self._info()
+
+    def step(self, action):
+        self.t += 1
+        terminated = self.x < 0 and self.t >= -self.x
+        return np.zeros((4, 84, 84), np.uint8), 0.0, terminated, False, self._info()
+
+
+def test_reach_runs_count_pellets_eaten_in_time():
+    starts = np.array([[3, 0], [10, 0], [11, 0], [-2, 0], [0, 0]])
+    runs = reach_runs(ScriptedEnv(7), random_policy(), 7, starts, 10, np.random.default_rng(0))
+    np.testing.assert_array_equal(runs.reached, [True, True, False, False, False])
+    np.testing.assert_array_equal(runs.lost, [False, False, False, True, False])
+    np.testing.assert_array_equal(runs.steps, [3, 10, 10, 2, 10])
+    assert runs.rate == pytest.approx(0.4)
+
+
+@pytest.mark.parametrize("section, values, param", [
+    ("horde", {"updates": 0}, "horde.updates"),
+    ("horde", {"loss": "l1"}, "horde.loss"),
+    ("horde", {"mode": "tiny"}, "horde.mode"),
+    ("horde", {"gamma": 1.0}, "horde.gamma"),
+    ("horde", {"target_update_every": -1}, "horde.target_update_every"),
+    ("horde", {"bogus": 1}, "horde.bogus"),
+    ("pellets", {"train": 149, "test": 5}, "pellets.test"),
+    ("pellets", {"train": 0}, "pellets.train"),
+    ("generate", {"steps": "many"}, "generate.steps"),
+    ("compute", {"device": "tpu"}, "compute.device"),
+    ("factorise", {"rank": 0}, "factorise.rank"),
+    ("regress", {"phi": "onehot"}, "regress.phi"),
+    ("regress", {"lr": -1.0}, "regress.lr"),
+    ("evaluate", {"tau": 0}, "evaluate.tau"),
+    ("evaluate", {"starts": 1.5}, "evaluate.starts"),
+])
+def test_bad_params_name_the_param(section, values, param):
+    with pytest.raises(ConfigError, match=re.escape(param)):
+        config_from({section: values}, section)
+
+
+def test_configs_validate_when_built_directly_and_sections_are_checked():
+    with pytest.raises(ConfigError, match="horde.lr"):
+        HordeConfig(lr=0.0)
+    with pytest.raises(ConfigError, match="pellets.seed"):
+        PelletsConfig(seed=-1)
+    with pytest.raises(ConfigError, match="hordes"):
+        config_from({"hordes": {}}, "horde")
+    assert config_from({}, "factorise").rank == 10
+
+
+def test_a_bad_param_is_one_line_and_exit_2(tmp_path):
+    params = tmp_path / "params.yaml"
+    params.write_text(yaml.safe_dump({"horde": {"updates": -3}}))
+    proc = subprocess.run([sys.executable, str(ROOT / "stages/pacman_horde.py"), "--params", str(params),
+                           "--log", str(tmp_path / "missing.mcap"), "--goals", str(tmp_path / "g.parquet")],
+                          capture_output=True, text=True, cwd=tmp_path)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [proc.stderr.strip()]
+    assert proc.stderr.startswith("error: horde.updates:")
+
+
+# ---------------------------------------------------------------------------------------------
+# End to end
+# ---------------------------------------------------------------------------------------------
+
+needs_dvc = pytest.mark.skipif(shutil.which("dvc", path=str(BIN)) is None, reason="dvc is not installed in this environment")
+
+
+def _project_files() -> list[str]:
+    out = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
+                         cwd=ROOT, capture_output=True, check=True).stdout.decode()
+    return [p for p in out.split("\0") if p and (ROOT / p).is_file()]
+
+
+def _dvc(repo: Path, *args: str) -> str:
+    env = {**os.environ, "PATH": f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}", "DVC_NO_ANALYTICS": "1"}
+    proc = subprocess.run([str(BIN / "dvc"), *args], cwd=repo, env=env, capture_output=True, text=True)
+    assert proc.returncode == 0, f"dvc {' '.join(args)} failed:\n{proc.stdout}\n{proc.stderr}"
+    return proc.stdout + proc.stderr
+
+
+def _ran(output: str) -> list[str]:
+    return re.findall(r"Running stage '(?:[^':]*:)?([^']+)'", output)
+
+
+def _outputs(repo: Path, stages: list[str]) -> dict[str, str]:
+    spec = yaml.safe_load((repo / "pacman/dvc.yaml").read_text())["stages"]
+    paths = [item if isinstance(item, str) else next(iter(item))
+             for name in stages for key in ("outs", "metrics") for item in spec[name].get(key, [])]
+    return {p: hashlib.sha256((repo / p).read_bytes()).hexdigest() for p in paths}
+
+
+@pytest.fixture(scope="module")
+def repo(tmp_path_factory) -> Path:
+    dst = tmp_path_factory.mktemp("pacman_repo")
+    for rel in _project_files():
+        if rel.startswith(("reports/", "tests/")):
+            continue
+        target = dst / rel
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(ROOT / rel, target)
+    (dst / "pacman/dvc.lock").unlink(missing_ok=True)
+    subprocess.run(["git", "init", "-q"], cwd=dst, check=True)
+    params = yaml.safe_load((dst / "pacman/params.yaml").read_text())  # DVC needs every listed key present
+    for section, values in TINY.items():
+        params[section].update(values)
+    (dst / "pacman/params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+    return dst
+
+
+@needs_dvc
+def test_tiny_repro_runs_every_stage_then_nothing(repo):
+    first = _ran(_dvc(repo, "repro", "pacman/dvc.yaml"))
+    assert sorted(first) == sorted(STAGES)
+    assert _ran(_dvc(repo, "repro", "pacman/dvc.yaml")) == []
+    metrics = json.loads((repo / "reports/pacman/metrics.json").read_text())
+    assert set(metrics["reach_rate"]) == {"uvfa", "random", "demon"}
+    assert all(0.0 <= v <= 1.0 for v in metrics["reach_rate"].values())
+    assert np.isfinite(metrics["test_map_mse"]) and metrics["train_pellets"] == 2
+    factorise = json.loads((repo / "reports/pacman/factorise.json").read_text())
+    assert (factorise["rows"], factorise["pellets"], factorise["rank"]) == (300, 2, 2)
+    import pandas as pd
+
+    m = pd.read_parquet(repo / "data/pacman/matrix/values.parquet")
+    assert len(m) == 300 * 2 and list(m.columns) == ["t", "episode", "cell", "action", "pellet", "value"]
+    maps = pd.read_parquet(repo / "data/pacman/eval/value_maps.parquet")
+    assert len(maps) == 3 * len(mp.legal_cells())
+    reach = pd.read_csv(repo / "reports/pacman/reach.csv")
+    assert len(reach) == 1 * 3 * 2  # test pellets x policies x starts
+    assert (repo / "reports/pacman/figures/value_maps.png").read_bytes()[:4] == b"\x89PNG"
+    assert b"Software" not in (repo / "reports/pacman/figures/state_factors.png").read_bytes()
+
+
+@needs_dvc
+def test_replay_streams_the_log_into_uint8_frames(repo):
+    from uvfa.pacman_log import iter_chunks
+
+    replay = load_replay(repo / "data/pacman/experience.mcap", chunk_size=64)
+    assert len(replay) == 300 and replay.frames.dtype == np.uint8
+    assert replay.nbytes == len(replay.frames) * (84 * 84 + 8)
+    idx = np.array([0, 63, 64, 150, 299])
+    chunks = list(iter_chunks(repo / "data/pacman/experience.mcap", chunk_size=100))
+    want = np.concatenate([c.observations() for c in chunks])[idx]
+    want_next = np.concatenate([c.next_observations() for c in chunks])[idx]
+    assert np.array_equal(replay.observe(idx).numpy(), want)
+    assert np.array_equal(replay.observe_next(idx).numpy(), want_next)
+
+
+@needs_dvc
+def test_forced_rerun_is_byte_identical(repo):
+    stages = ["generate", "horde"]
+    before = _outputs(repo, stages)
+    for name in stages:
+        assert _ran(_dvc(repo, "repro", "--force", "--single-item", f"pacman/dvc.yaml:{name}")) == [name]
+    assert _outputs(repo, stages) == before
+
+
+@needs_dvc
+def test_changing_tau_reruns_only_evaluate(repo):
+    params = yaml.safe_load((repo / "pacman/params.yaml").read_text())
+    params["evaluate"]["tau"] = 0.5
+    (repo / "pacman/params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+    assert _ran(_dvc(repo, "repro", "pacman/dvc.yaml")) == ["evaluate"]
