@@ -256,6 +256,7 @@ stages:
     cmd: python stages/world_report.py fig2_embeddings
     deps:
     - stages/world_report.py
+    - stages/experiment_report.py
     - stages/_common.py
     - src/uvfa/config.py
     - src/uvfa/errors.py
@@ -297,6 +298,7 @@ stages:
     cmd: python stages/world_report.py fig13_completion
     deps:
     - stages/world_report.py
+    - stages/experiment_report.py
     - stages/_common.py
     - src/uvfa/config.py
     - src/uvfa/errors.py
@@ -396,6 +398,7 @@ stages:
       - lava_fig3_learning_curves.methods
     deps:
     - stages/world_report.py
+    - stages/experiment_report.py
     - stages/_common.py
     - src/uvfa/lava_plots.py
     - reports/experiments/fig3_learning_curves/lavaworld/cells
@@ -460,6 +463,7 @@ stages:
       - lava_fig7_interpolation.samples
     deps:
     - stages/world_report.py
+    - stages/experiment_report.py
     - stages/_common.py
     - src/uvfa/lava_plots.py
     - reports/experiments/fig7_interpolation/lavaworld/cells
@@ -529,6 +533,7 @@ stages:
       - fig9_horde.b1
     deps:
     - stages/world_report.py
+    - stages/experiment_report.py
     - stages/_common.py
     - src/uvfa/lava_plots.py
     - reports/experiments/fig9_horde/cells
@@ -597,6 +602,7 @@ stages:
       - fig11_bootstrap.held_out_fractions
     deps:
     - stages/world_report.py
+    - stages/experiment_report.py
     - stages/_common.py
     - src/uvfa/bootstrap_plots.py
     - reports/experiments/fig11_bootstrap/cells
@@ -668,6 +674,7 @@ stages:
       - fig12_transfer.seeds
     deps:
     - stages/world_report.py
+    - stages/experiment_report.py
     - stages/_common.py
     - src/uvfa/bootstrap_plots.py
     - reports/experiments/fig12_transfer/cells
@@ -737,6 +744,7 @@ stages:
       - figD_embeddings.runs
     deps:
     - stages/world_report.py
+    - stages/experiment_report.py
     - stages/_common.py
     - src/uvfa/bootstrap_plots.py
     - reports/experiments/figD_embeddings/cells

@@ -29,9 +29,8 @@ CELL_FILES = {
 }
 
 
-def cell_paths(params: dict, experiment: str, cells_dir: Path, suffix: str = "") -> list[Path]:
-    """The cell files of the sweep values listed now; a missing one is an InputError naming it."""
-    key, pattern = CELL_FILES[experiment]
+def sweep_paths(params: dict, experiment: str, key: str, pattern: str, cells_dir: Path, suffix: str = "") -> list[Path]:
+    """The cell files of the values listed now under ``experiment.key``; a missing one is an InputError naming it."""
     values = (params.get(experiment) or {}).get(key)
     if not isinstance(values, list) or not values:
         raise ConfigError(f"{experiment}.{key}: must be a non-empty list (the sweep), got {values!r}")
@@ -42,7 +41,13 @@ def cell_paths(params: dict, experiment: str, cells_dir: Path, suffix: str = "")
     return paths
 
 
-def _read_cells(paths) -> pd.DataFrame:
+def cell_paths(params: dict, experiment: str, cells_dir: Path, suffix: str = "") -> list[Path]:
+    """The cell files of the sweep values listed now (see CELL_FILES)."""
+    key, pattern = CELL_FILES[experiment]
+    return sweep_paths(params, experiment, key, pattern, cells_dir, suffix)
+
+
+def read_cells(paths) -> pd.DataFrame:
     frames = []
     for path in paths:
         try:
@@ -50,6 +55,8 @@ def _read_cells(paths) -> pd.DataFrame:
         except (OSError, ValueError) as exc:
             raise InputError(f"{path}: not a readable cell CSV ({exc})") from None
     return pd.concat(frames, ignore_index=True)
+
+
 
 
 def fig8(args, out: Path, results: pd.DataFrame) -> None:
@@ -66,7 +73,7 @@ def fig8(args, out: Path, results: pd.DataFrame) -> None:
                "paper": "policy quality 24% +- 8% on the test room"}
     write_json(out / "summary.json", summary)
     first = int(results["seed"].min())
-    values = _read_cells([out / "cells" / f"seed_{first}_values.csv"])
+    values = read_cells([out / "cells" / f"seed_{first}_values.csv"])
     layout, mdp = _common.read_env(args.states, args.dynamics)
     goals = np.unique(values["goal"].to_numpy())
     q_hat = np.zeros((len(goals), mdp.n_states, mdp.n_actions))
@@ -122,7 +129,7 @@ def main() -> None:
     params = _common.load_params(args.params)
     cells = cell_paths(params, args.experiment, out / "cells")
     key = SWEEPS[args.experiment]
-    results = _read_cells(cells)
+    results = read_cells(cells)
     order = [c for c in (key, "method", "seed", "step") if c in results.columns]
     results = results.sort_values(list(dict.fromkeys(order)), kind="stable").reset_index(drop=True)
     write_csv(out / "results.csv", results)
@@ -134,7 +141,7 @@ def main() -> None:
     elif args.experiment == "fig8_extrapolation":
         fig8(args, out, results)
     else:
-        timings = _read_cells(cell_paths(params, args.experiment, out / "cells", suffix="_timings"))
+        timings = read_cells(cell_paths(params, args.experiment, out / "cells", suffix="_timings"))
         write_csv(out / "timings.csv", timings.sort_values(["method", "seed", "step"], kind="stable"))
         experiment_plots.learning_curves(png, results, timings)
     print(f"{args.experiment}: {len(cells)} cells, {len(results)} rows -> {out / 'results.csv'}")

@@ -15,11 +15,12 @@ import numpy as np
 import pandas as pd
 
 import _common
+from experiment_report import read_cells, sweep_paths
 from uvfa import bootstrap_experiments as boot
 from uvfa import bootstrap_plots, lava_plots
 from uvfa import lava_experiments as lava
 from uvfa.config import from_mapping
-from uvfa.errors import ConfigError, InputError
+from uvfa.errors import ConfigError
 from uvfa.io import write_csv, write_json
 
 # name -> (folder under --root, sweep key in experiments/params.yaml, cell file of one value)
@@ -37,24 +38,7 @@ SINGLE = {"fig2_embeddings": lava.Fig2Config, "fig13_completion": lava.Fig13Conf
 def cell_paths(params: dict, name: str, cells_dir: Path, suffix: str = "") -> list[Path]:
     """The cell files of the sweep values listed now; a missing one is an InputError naming it."""
     _, key, pattern = SWEEPS[name]
-    values = (params.get(name) or {}).get(key)
-    if not isinstance(values, list) or not values:
-        raise ConfigError(f"{name}.{key}: must be a non-empty list (the sweep), got {values!r}")
-    paths = [cells_dir / pattern.format(v).replace(".csv", f"{suffix}.csv") for v in values]
-    for path in paths:
-        if not path.is_file():
-            raise InputError(f"{path}: missing cell (run: dvc repro experiments/dvc.yaml)")
-    return paths
-
-
-def read_cells(paths) -> pd.DataFrame:
-    frames = []
-    for path in paths:
-        try:
-            frames.append(pd.read_csv(path))
-        except (OSError, ValueError) as exc:
-            raise InputError(f"{path}: not a readable cell CSV ({exc})") from None
-    return pd.concat(frames, ignore_index=True)
+    return sweep_paths(params, name, key, pattern, cells_dir, suffix)
 
 
 def fig2(cfg, out: Path) -> None:
