@@ -1,8 +1,10 @@
 """Benchmark: updates per second of the direct-bootstrapping learner (uvfa.bootstrap.train_bootstrap)
 and the wall time of each direct-bootstrapping experiment's default cell.
 
-Updates/s: the fig11_bootstrap setting (Fig11Config defaults: 2-room 10x10 LavaWorld, pixel inputs,
-two-stream Q UVFA with h = gamma ** distance, minibatch 20), ``--updates`` updates (default 2,000),
+Configs come from experiments/params.yaml (the experiments' defaults), as the DVC cells read them.
+
+Updates/s: the fig11_bootstrap setting (2-room 10x10 LavaWorld, pixel inputs, two-stream Q UVFA
+with h = gamma ** distance, its minibatch and goal_batch), ``--updates`` updates (default 2,000),
 training time only (LearningCurve.seconds), torch.set_num_threads(``--threads``, default 2); also
 with goal_batch = all goals (B transitions x G goals per update) for comparison.
 
@@ -24,12 +26,21 @@ import time
 import numpy as np
 import torch
 
+import yaml
+
 from uvfa import bootstrap_experiments as bx
 from uvfa.bootstrap import BootstrapConfig, train_bootstrap
+from uvfa.config import from_mapping
+
+PARAMS = yaml.safe_load(open("experiments/params.yaml"))
+
+
+def config(name: str):
+    return from_mapping(bx.EXPERIMENTS[name], name, PARAMS.get(name))
 
 
 def updates_per_second(updates: int, goal_batch: int) -> float:
-    cfg = bx.Fig11Config()
+    cfg = config("fig11_bootstrap")
     env = bx.lava_env(cfg.layout, cfg.gamma)
     hist = bx.history_for(env, cfg.history_steps, cfg.episode_length, 0)
     model = bx._build(cfg, env.x.shape[1], env.mdp.n_actions, 0)
@@ -48,15 +59,19 @@ def main() -> int:
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     print(f"torch {torch.__version__}, {platform.processor() or platform.machine()}, threads {torch.get_num_threads()}")
-    for gb, name in ((0, "one goal per transition (B = 20 pairs)"), (10_000, "all goals per transition (B x G pairs)")):
+    cfg = config("fig11_bootstrap")
+    b = cfg.batch_size
+    for gb, name in ((0, f"one goal per transition ({b} pairs)"),
+                     (cfg.goal_batch, f"goal_batch {cfg.goal_batch}, the default ({b} x {cfg.goal_batch} pairs)"),
+                     (10_000, f"all goals per transition ({b} x G pairs)")):
         print(f"train_bootstrap, fig11 setting, {name}: {updates_per_second(args.updates, gb):,.0f} updates/s")
     if args.skip_cells:
         return 0
     status = 0
     cells = {
-        "fig11": lambda: bx.fig11_cell(bx.Fig11Config(), 0.5),
-        "fig12": lambda: bx.fig12_cell(bx.Fig12Config(), 0),
-        "figD": lambda: bx.figD_cell(bx.FigDConfig(), bx.FigDConfig().runs[0])[0],
+        "fig11": lambda: bx.fig11_cell(config("fig11_bootstrap"), 0.5),
+        "fig12": lambda: bx.fig12_cell(config("fig12_transfer"), 0),
+        "figD": lambda: bx.figD_cell(config("figD_embeddings"), config("figD_embeddings").runs[0])[0],
     }
     for name in [c for c in args.cells.split(",") if c]:
         t0 = time.perf_counter()
