@@ -149,8 +149,8 @@ fig11_bootstrap:
   rank: 7
   hidden: 128
   steps: 10000
-  batch_size: 4
-  goal_batch: 32
+  batch_size: 24
+  goal_batch: 1000
   lr: 0.001
   target_update_every: 0
   history_steps: 20000
@@ -168,11 +168,11 @@ fig12_transfer:
   h: distance
   rank: 15
   hidden: 128
-  pretrain_steps: 3000
+  pretrain_steps: 10000
   max_samples: 100000
   points_per_decade: 2
-  batch_size: 8
-  goal_batch: 16
+  batch_size: 16
+  goal_batch: 1000
   lr: 0.001
   target_update_every: 0
   history_steps: 20000
