@@ -62,7 +62,7 @@ def main() -> int:
     cfg = config("fig11_bootstrap")
     b = cfg.batch_size
     for gb, name in ((0, f"one goal per transition ({b} pairs)"),
-                     (cfg.goal_batch, f"goal_batch {cfg.goal_batch}, the default ({b} x {cfg.goal_batch} pairs)"),
+                     (cfg.goal_batch, f"goal_batch {cfg.goal_batch}, the default ({b} x min({cfg.goal_batch}, G) pairs)"),
                      (10_000, f"all goals per transition ({b} x G pairs)")):
         print(f"train_bootstrap, fig11 setting, {name}: {updates_per_second(args.updates, gb):,.0f} updates/s")
     if args.skip_cells:
