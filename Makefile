@@ -6,7 +6,7 @@ BIN := $(abspath $(VENV))/bin
 STAMP := $(VENV)/.installed
 RUN := PATH="$(BIN):$$PATH"
 
-.PHONY: setup repro test bench experiments pacman clean
+.PHONY: setup repro verify test test-fast bench experiments pacman clean
 
 setup: $(STAMP)
 
@@ -17,9 +17,14 @@ $(STAMP): pyproject.toml constraints.txt
 
 repro: $(STAMP)
 	$(RUN) dvc repro
+	$(RUN) python scripts/summary.py
 
+# Every test tier (CI runs this); test-fast leaves out the end-to-end tests marked slow.
 test: $(STAMP)
 	$(RUN) python -m pytest
+
+test-fast: $(STAMP)
+	$(RUN) python -m pytest -m "not slow"
 
 bench: $(STAMP)
 	$(RUN) python benchmarks/horde.py

@@ -1,25 +1,30 @@
 # The Algorithm 1 pipeline (Schaul et al. 2015) on a gridworld or a LavaWorld (env.name). See README.md for each stage's artefacts.
-# Params are listed key by key so a change reruns only the stages that read it.
+# Each stage lists the params sections it reads, its paths are passed in its cmd, and its deps cover every
+# module it imports; tests/test_dvc_contract.py checks all three, and every stage checks them again when dvc runs it.
 stages:
   truth:
-    cmd: python stages/truth.py
+    cmd: >-
+      python stages/truth.py
+      --states data/env/states.parquet
+      --dynamics data/env/dynamics.parquet
+      --observations data/env/observations.parquet
+      --q-star data/truth/q_star.parquet
     deps:
-      - stages/truth.py
-      - stages/_common.py
+      - src/uvfa/__init__.py
       - src/uvfa/config.py
+      - src/uvfa/envs.py
       - src/uvfa/errors.py
       - src/uvfa/goals.py
-      - src/uvfa/envs.py
       - src/uvfa/gridworld.py
-      - src/uvfa/lavaworld.py
-      - src/uvfa/lava_layouts
       - src/uvfa/io.py
+      - src/uvfa/lava_layouts
+      - src/uvfa/lavaworld.py
       - src/uvfa/truth.py
+      - stages/_common.py
+      - stages/truth.py
       - layouts
     params:
-      - env.name
-      - env.layout_file
-      - env.gamma
+      - env
     outs:
       - data/env/states.parquet
       - data/env/dynamics.parquet
@@ -27,87 +32,114 @@ stages:
       - data/truth/q_star.parquet
 
   generate:
-    cmd: python stages/generate.py
+    cmd: >-
+      python stages/generate.py
+      --out data/experience/transitions.mcap
     deps:
-      - stages/generate.py
-      - stages/_common.py
+      - src/uvfa/__init__.py
       - src/uvfa/config.py
+      - src/uvfa/envs.py
       - src/uvfa/errors.py
       - src/uvfa/experience.py
       - src/uvfa/goals.py
-      - src/uvfa/envs.py
       - src/uvfa/gridworld.py
-      - src/uvfa/lavaworld.py
-      - src/uvfa/lava_layouts
       - src/uvfa/io.py
+      - src/uvfa/lava_layouts
+      - src/uvfa/lavaworld.py
+      - stages/_common.py
+      - stages/generate.py
       - layouts
     params:
-      - env.name
-      - env.layout_file
-      - env.gamma
-      - generate.steps
-      - generate.episode_length
-      - generate.seed
+      - env
+      - generate
     outs:
       - data/experience/transitions.mcap
 
   horde:
-    cmd: python stages/horde.py
+    cmd: >-
+      python stages/horde.py
+      --transitions data/experience/transitions.mcap
+      --states data/env/states.parquet
+      --goals data/horde/goals.parquet
+      --demons data/horde/demons.parquet
     deps:
-      - stages/horde.py
-      - stages/_common.py
+      - src/uvfa/__init__.py
+      - src/uvfa/architectures.py
+      - src/uvfa/bootstrap.py
       - src/uvfa/config.py
+      - src/uvfa/envs.py
       - src/uvfa/errors.py
       - src/uvfa/experience.py
+      - src/uvfa/factorise.py
       - src/uvfa/goals.py
-      - src/uvfa/horde.py
-      - src/uvfa/neural_horde.py
-      - src/uvfa/networks.py
-      - src/uvfa/bootstrap.py
-      - src/uvfa/training.py
-      - src/uvfa/io.py
-      - src/uvfa/envs.py
       - src/uvfa/gridworld.py
-      - src/uvfa/lavaworld.py
+      - src/uvfa/horde.py
+      - src/uvfa/io.py
       - src/uvfa/lava_layouts
+      - src/uvfa/lavaworld.py
+      - src/uvfa/networks.py
+      - src/uvfa/neural_horde.py
+      - src/uvfa/training.py
+      - stages/_common.py
+      - stages/horde.py
       - data/experience/transitions.mcap
       - data/env/states.parquet
     params:
-      - horde.train_goal_fraction
-      - horde.updates
-      - horde.lr
-      - horde.seed
+      - horde
     outs:
       - data/horde/goals.parquet
       - data/horde/demons.parquet
 
   matrix:
-    cmd: python stages/matrix.py
+    cmd: >-
+      python stages/matrix.py
+      --transitions data/experience/transitions.mcap
+      --demons data/horde/demons.parquet
+      --out data/matrix/values.parquet
     deps:
-      - stages/matrix.py
-      - stages/_common.py
+      - src/uvfa/__init__.py
+      - src/uvfa/config.py
+      - src/uvfa/envs.py
       - src/uvfa/errors.py
       - src/uvfa/experience.py
+      - src/uvfa/goals.py
+      - src/uvfa/gridworld.py
       - src/uvfa/io.py
+      - src/uvfa/lava_layouts
+      - src/uvfa/lavaworld.py
       - src/uvfa/matrix.py
+      - stages/_common.py
+      - stages/matrix.py
       - data/experience/transitions.mcap
       - data/horde/demons.parquet
     outs:
       - data/matrix/values.parquet
 
   factorise:
-    cmd: python stages/factorise.py
+    cmd: >-
+      python stages/factorise.py
+      --matrix data/matrix/values.parquet
+      --state-embeddings data/factors/state_embeddings.parquet
+      --goal-embeddings data/factors/goal_embeddings.parquet
+      --metrics reports/factorise.json
+      --singular-values reports/factorise/singular_values.csv
     deps:
-      - stages/factorise.py
-      - stages/_common.py
+      - src/uvfa/__init__.py
       - src/uvfa/config.py
+      - src/uvfa/envs.py
       - src/uvfa/errors.py
       - src/uvfa/factorise.py
+      - src/uvfa/goals.py
+      - src/uvfa/gridworld.py
       - src/uvfa/io.py
+      - src/uvfa/lava_layouts
+      - src/uvfa/lavaworld.py
       - src/uvfa/matrix.py
+      - stages/_common.py
+      - stages/factorise.py
       - data/matrix/values.parquet
     params:
-      - factorise.rank
+      - factorise
     outs:
       - data/factors/state_embeddings.parquet
       - data/factors/goal_embeddings.parquet
@@ -118,33 +150,35 @@ stages:
           cache: false
 
   regress:
-    cmd: python stages/regress.py
+    cmd: >-
+      python stages/regress.py
+      --state-embeddings data/factors/state_embeddings.parquet
+      --goal-embeddings data/factors/goal_embeddings.parquet
+      --states data/env/states.parquet
+      --model models/uvfa.pt
+      --model-config models/uvfa.json
+      --loss reports/regress/loss.csv
+      --loss-figure reports/figures/regress_loss.png
     deps:
-      - stages/regress.py
-      - stages/_common.py
+      - src/uvfa/__init__.py
       - src/uvfa/config.py
+      - src/uvfa/envs.py
       - src/uvfa/errors.py
+      - src/uvfa/goals.py
+      - src/uvfa/gridworld.py
       - src/uvfa/io.py
+      - src/uvfa/lava_layouts
+      - src/uvfa/lavaworld.py
       - src/uvfa/networks.py
       - src/uvfa/plots.py
       - src/uvfa/regress.py
-      - src/uvfa/envs.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/lavaworld.py
-      - src/uvfa/lava_layouts
+      - stages/_common.py
+      - stages/regress.py
       - data/factors/state_embeddings.parquet
       - data/factors/goal_embeddings.parquet
       - data/env/states.parquet
     params:
-      - regress.steps
-      - regress.lr
-      - regress.batch_size
-      - regress.hidden
-      - regress.state_features
-      - regress.goal_features
-      - regress.seed
-      - regress.device
-      - regress.log_every
+      - regress
     outs:
       - models/uvfa.pt
       - models/uvfa.json
@@ -154,23 +188,35 @@ stages:
           cache: false
 
   evaluate:
-    cmd: python stages/evaluate.py
+    cmd: >-
+      python stages/evaluate.py
+      --model models/uvfa.pt
+      --model-config models/uvfa.json
+      --states data/env/states.parquet
+      --dynamics data/env/dynamics.parquet
+      --q-star data/truth/q_star.parquet
+      --goals data/horde/goals.parquet
+      --predictions data/eval/predictions.parquet
+      --metrics reports/metrics.json
+      --per-goal reports/per_goal.csv
+      --figures reports/figures
     deps:
-      - stages/evaluate.py
-      - stages/_common.py
+      - src/uvfa/__init__.py
       - src/uvfa/config.py
+      - src/uvfa/envs.py
       - src/uvfa/errors.py
       - src/uvfa/evaluate.py
-      - src/uvfa/envs.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/lavaworld.py
-      - src/uvfa/lava_layouts
       - src/uvfa/goals.py
+      - src/uvfa/gridworld.py
       - src/uvfa/io.py
+      - src/uvfa/lava_layouts
+      - src/uvfa/lavaworld.py
       - src/uvfa/networks.py
       - src/uvfa/plots.py
       - src/uvfa/policy.py
       - src/uvfa/truth.py
+      - stages/_common.py
+      - stages/evaluate.py
       - models/uvfa.pt
       - models/uvfa.json
       - data/env/states.parquet
@@ -178,9 +224,7 @@ stages:
       - data/truth/q_star.parquet
       - data/horde/goals.parquet
     params:
-      - evaluate.tau
-      - evaluate.figure_goals
-      - evaluate.device
+      - evaluate
     outs:
       - data/eval/predictions.parquet
       - reports/per_goal.csv:
@@ -194,10 +238,20 @@ stages:
           cache: false
 
   bootstrap:
-    cmd: python stages/bootstrap.py
+    cmd: >-
+      python stages/bootstrap.py
+      --transitions data/experience/transitions.mcap
+      --states data/env/states.parquet
+      --dynamics data/env/dynamics.parquet
+      --q-star data/truth/q_star.parquet
+      --model models/bootstrap.pt
+      --model-config models/bootstrap.json
+      --held-out data/bootstrap/held_out.parquet
+      --loss reports/bootstrap/loss.csv
+      --metrics reports/bootstrap.json
+      --divergence reports/bootstrap/divergence.json
     deps:
-      - stages/bootstrap.py
-      - stages/_common.py
+      - src/uvfa/__init__.py
       - src/uvfa/architectures.py
       - src/uvfa/bootstrap.py
       - src/uvfa/bootstrap_experiments.py
@@ -205,34 +259,26 @@ stages:
       - src/uvfa/envs.py
       - src/uvfa/errors.py
       - src/uvfa/experience.py
+      - src/uvfa/factorise.py
       - src/uvfa/goals.py
       - src/uvfa/gridworld.py
+      - src/uvfa/horde.py
       - src/uvfa/io.py
-      - src/uvfa/lavaworld.py
       - src/uvfa/lava_layouts
+      - src/uvfa/lavaworld.py
+      - src/uvfa/networks.py
       - src/uvfa/policy.py
+      - src/uvfa/reachability.py
       - src/uvfa/training.py
+      - src/uvfa/truth.py
+      - stages/_common.py
+      - stages/bootstrap.py
       - data/experience/transitions.mcap
       - data/env/states.parquet
       - data/env/dynamics.parquet
       - data/truth/q_star.parquet
     params:
-      - bootstrap.steps
-      - bootstrap.batch_size
-      - bootstrap.goal_batch
-      - bootstrap.lr
-      - bootstrap.target_update_every
-      - bootstrap.held_out_fraction
-      - bootstrap.h
-      - bootstrap.gamma_h
-      - bootstrap.rank
-      - bootstrap.hidden
-      - bootstrap.state_features
-      - bootstrap.goal_features
-      - bootstrap.tau
-      - bootstrap.seed
-      - bootstrap.device
-      - bootstrap.log_every
+      - bootstrap
     outs:
       - models/bootstrap.pt
       - models/bootstrap.json

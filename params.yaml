@@ -9,9 +9,17 @@ generate:
   seed: 0
 horde:
   train_goal_fraction: 0.5      # fraction of states that get a demon (training goals G_T)
-  updates: 1000000              # b2: demon updates
-  lr: 0.5                       # Q-learning step size
+  demons: tabular               # tabular | neural (Q-networks over the logged pixel observations)
+  updates: 1000000              # b2: demon updates (tabular)
+  lr: 0.5                       # Q-learning step size (tabular)
   seed: 1
+  neural_updates: 5000          # neural demons: minibatch updates, each updates every demon
+  neural_batch_size: 32
+  neural_lr: 0.001              # Adam
+  neural_hidden: 128            # width of the shared torso's two hidden layers
+  neural_loss: huber            # huber | mse
+  neural_target_update_every: 500  # 0 = no target network
+  device: cpu                   # cpu | cuda (neural demons)
 factorise:
   rank: 7                       # n
 regress:

@@ -5,14 +5,31 @@
 stages:
   generate:
     wdir: ..
-    cmd: python stages/pacman_generate.py --params pacman/params.yaml
+    cmd: >-
+      python stages/pacman_generate.py --params pacman/params.yaml
+      --out data/pacman/experience.mcap
     deps:
-      - stages/pacman_generate.py
-      - stages/_common.py
+      - src/uvfa/__init__.py
+      - src/uvfa/architectures.py
+      - src/uvfa/bootstrap.py
+      - src/uvfa/config.py
+      - src/uvfa/envs.py
+      - src/uvfa/errors.py
+      - src/uvfa/experience.py
+      - src/uvfa/factorise.py
+      - src/uvfa/goals.py
+      - src/uvfa/gridworld.py
+      - src/uvfa/io.py
+      - src/uvfa/lava_layouts
+      - src/uvfa/lavaworld.py
       - src/uvfa/ms_pacman.py
+      - src/uvfa/networks.py
+      - src/uvfa/neural_horde.py
       - src/uvfa/pacman_log.py
       - src/uvfa/pacman_uvfa.py
-      - src/uvfa/io.py
+      - src/uvfa/training.py
+      - stages/_common.py
+      - stages/pacman_generate.py
     params:
       - pacman/params.yaml:
           - generate.steps
@@ -23,16 +40,39 @@ stages:
 
   horde:
     wdir: ..
-    cmd: python stages/pacman_horde.py --params pacman/params.yaml --split train
+    cmd: >-
+      python stages/pacman_horde.py --params pacman/params.yaml
+      --split train
+      --model models/pacman/horde.pt
+      --log data/pacman/experience.mcap
+      --goals data/pacman/horde/goals.parquet
+      --model-config models/pacman/horde.json
+      --loss reports/pacman/horde/loss.csv
+      --loss-figure reports/pacman/figures/horde_loss.png
     deps:
-      - stages/pacman_horde.py
-      - stages/_common.py
+      - src/uvfa/__init__.py
+      - src/uvfa/architectures.py
+      - src/uvfa/bootstrap.py
+      - src/uvfa/config.py
+      - src/uvfa/envs.py
+      - src/uvfa/errors.py
+      - src/uvfa/experience.py
+      - src/uvfa/factorise.py
+      - src/uvfa/goals.py
+      - src/uvfa/gridworld.py
+      - src/uvfa/io.py
+      - src/uvfa/lava_layouts
+      - src/uvfa/lavaworld.py
       - src/uvfa/ms_pacman.py
+      - src/uvfa/networks.py
+      - src/uvfa/neural_horde.py
       - src/uvfa/pacman_log.py
       - src/uvfa/pacman_uvfa.py
-      - src/uvfa/neural_horde.py
-      - src/uvfa/io.py
       - src/uvfa/plots.py
+      - src/uvfa/training.py
+      - stages/_common.py
+      - stages/_pacman.py
+      - stages/pacman_horde.py
       - data/pacman/experience.mcap
     params:
       - pacman/params.yaml:
@@ -63,16 +103,39 @@ stages:
 
   reference:
     wdir: ..
-    cmd: python stages/pacman_horde.py --params pacman/params.yaml --split test
+    cmd: >-
+      python stages/pacman_horde.py --params pacman/params.yaml
+      --split test
+      --model models/pacman/reference.pt
+      --log data/pacman/experience.mcap
+      --goals data/pacman/horde/goals.parquet
+      --model-config models/pacman/reference.json
+      --loss reports/pacman/reference/loss.csv
+      --loss-figure reports/pacman/figures/reference_loss.png
     deps:
-      - stages/pacman_horde.py
-      - stages/_common.py
+      - src/uvfa/__init__.py
+      - src/uvfa/architectures.py
+      - src/uvfa/bootstrap.py
+      - src/uvfa/config.py
+      - src/uvfa/envs.py
+      - src/uvfa/errors.py
+      - src/uvfa/experience.py
+      - src/uvfa/factorise.py
+      - src/uvfa/goals.py
+      - src/uvfa/gridworld.py
+      - src/uvfa/io.py
+      - src/uvfa/lava_layouts
+      - src/uvfa/lavaworld.py
       - src/uvfa/ms_pacman.py
+      - src/uvfa/networks.py
+      - src/uvfa/neural_horde.py
       - src/uvfa/pacman_log.py
       - src/uvfa/pacman_uvfa.py
-      - src/uvfa/neural_horde.py
-      - src/uvfa/io.py
       - src/uvfa/plots.py
+      - src/uvfa/training.py
+      - stages/_common.py
+      - stages/_pacman.py
+      - stages/pacman_horde.py
       - data/pacman/experience.mcap
       - data/pacman/horde/goals.parquet
     params:
@@ -100,14 +163,34 @@ stages:
 
   matrix:
     wdir: ..
-    cmd: python stages/pacman_matrix.py --params pacman/params.yaml
+    cmd: >-
+      python stages/pacman_matrix.py --params pacman/params.yaml
+      --log data/pacman/experience.mcap
+      --model models/pacman/horde.pt
+      --model-config models/pacman/horde.json
+      --out data/pacman/matrix/values.parquet
     deps:
-      - stages/pacman_matrix.py
-      - stages/_common.py
+      - src/uvfa/__init__.py
+      - src/uvfa/architectures.py
+      - src/uvfa/bootstrap.py
+      - src/uvfa/config.py
+      - src/uvfa/envs.py
+      - src/uvfa/errors.py
+      - src/uvfa/experience.py
+      - src/uvfa/factorise.py
+      - src/uvfa/goals.py
+      - src/uvfa/gridworld.py
+      - src/uvfa/io.py
+      - src/uvfa/lava_layouts
+      - src/uvfa/lavaworld.py
+      - src/uvfa/ms_pacman.py
+      - src/uvfa/networks.py
+      - src/uvfa/neural_horde.py
       - src/uvfa/pacman_log.py
       - src/uvfa/pacman_uvfa.py
-      - src/uvfa/neural_horde.py
-      - src/uvfa/io.py
+      - src/uvfa/training.py
+      - stages/_common.py
+      - stages/pacman_matrix.py
       - data/pacman/experience.mcap
       - models/pacman/horde.pt
       - models/pacman/horde.json
@@ -120,14 +203,36 @@ stages:
 
   factorise:
     wdir: ..
-    cmd: python stages/pacman_factorise.py --params pacman/params.yaml
+    cmd: >-
+      python stages/pacman_factorise.py --params pacman/params.yaml
+      --matrix data/pacman/matrix/values.parquet
+      --state-embeddings data/pacman/factors/state_embeddings.parquet
+      --goal-embeddings data/pacman/factors/goal_embeddings.parquet
+      --metrics reports/pacman/factorise.json
+      --singular-values reports/pacman/factorise/singular_values.csv
     deps:
-      - stages/pacman_factorise.py
-      - stages/_common.py
+      - src/uvfa/__init__.py
+      - src/uvfa/architectures.py
+      - src/uvfa/bootstrap.py
+      - src/uvfa/config.py
+      - src/uvfa/envs.py
+      - src/uvfa/errors.py
+      - src/uvfa/experience.py
       - src/uvfa/factorise.py
-      - src/uvfa/matrix.py
-      - src/uvfa/pacman_uvfa.py
+      - src/uvfa/goals.py
+      - src/uvfa/gridworld.py
       - src/uvfa/io.py
+      - src/uvfa/lava_layouts
+      - src/uvfa/lavaworld.py
+      - src/uvfa/matrix.py
+      - src/uvfa/ms_pacman.py
+      - src/uvfa/networks.py
+      - src/uvfa/neural_horde.py
+      - src/uvfa/pacman_log.py
+      - src/uvfa/pacman_uvfa.py
+      - src/uvfa/training.py
+      - stages/_common.py
+      - stages/pacman_factorise.py
       - data/pacman/matrix/values.parquet
     params:
       - pacman/params.yaml:
@@ -143,16 +248,40 @@ stages:
 
   regress:
     wdir: ..
-    cmd: python stages/pacman_regress.py --params pacman/params.yaml
+    cmd: >-
+      python stages/pacman_regress.py --params pacman/params.yaml
+      --state-embeddings data/pacman/factors/state_embeddings.parquet
+      --goal-embeddings data/pacman/factors/goal_embeddings.parquet
+      --log data/pacman/experience.mcap
+      --model models/pacman/uvfa.pt
+      --model-config models/pacman/uvfa.json
+      --metrics reports/pacman/regress.json
+      --psi-loss reports/pacman/regress/psi_loss.csv
+      --phi-loss reports/pacman/regress/phi_loss.csv
+      --loss-figure reports/pacman/figures/regress_loss.png
     deps:
-      - stages/pacman_regress.py
-      - stages/_common.py
+      - src/uvfa/__init__.py
+      - src/uvfa/architectures.py
+      - src/uvfa/bootstrap.py
+      - src/uvfa/config.py
+      - src/uvfa/envs.py
+      - src/uvfa/errors.py
+      - src/uvfa/experience.py
+      - src/uvfa/factorise.py
+      - src/uvfa/goals.py
+      - src/uvfa/gridworld.py
+      - src/uvfa/io.py
+      - src/uvfa/lava_layouts
+      - src/uvfa/lavaworld.py
       - src/uvfa/ms_pacman.py
+      - src/uvfa/networks.py
+      - src/uvfa/neural_horde.py
       - src/uvfa/pacman_log.py
       - src/uvfa/pacman_uvfa.py
-      - src/uvfa/networks.py
-      - src/uvfa/io.py
       - src/uvfa/plots.py
+      - src/uvfa/training.py
+      - stages/_common.py
+      - stages/pacman_regress.py
       - data/pacman/experience.mcap
       - data/pacman/factors/state_embeddings.parquet
       - data/pacman/factors/goal_embeddings.parquet
@@ -186,18 +315,46 @@ stages:
 
   evaluate:
     wdir: ..
-    cmd: python stages/pacman_evaluate.py --params pacman/params.yaml
+    cmd: >-
+      python stages/pacman_evaluate.py --params pacman/params.yaml
+      --goals data/pacman/horde/goals.parquet
+      --uvfa models/pacman/uvfa.pt
+      --horde models/pacman/horde.pt
+      --reference models/pacman/reference.pt
+      --maps data/pacman/eval/value_maps.parquet
+      --per-pellet reports/pacman/per_pellet.csv
+      --reach reports/pacman/reach.csv
+      --metrics reports/pacman/metrics.json
+      --figure reports/pacman/figures/value_maps.png
+      --factors-figure reports/pacman/figures/state_factors.png
+      --uvfa-config models/pacman/uvfa.json
+      --horde-config models/pacman/horde.json
+      --reference-config models/pacman/reference.json
     deps:
-      - stages/pacman_evaluate.py
-      - stages/pacman_horde.py
-      - stages/_common.py
-      - src/uvfa/ms_pacman.py
-      - src/uvfa/pacman_uvfa.py
-      - src/uvfa/pacman_plots.py
-      - src/uvfa/neural_horde.py
-      - src/uvfa/networks.py
+      - src/uvfa/__init__.py
+      - src/uvfa/architectures.py
+      - src/uvfa/bootstrap.py
+      - src/uvfa/config.py
+      - src/uvfa/envs.py
+      - src/uvfa/errors.py
+      - src/uvfa/experience.py
+      - src/uvfa/factorise.py
+      - src/uvfa/goals.py
+      - src/uvfa/gridworld.py
       - src/uvfa/io.py
+      - src/uvfa/lava_layouts
+      - src/uvfa/lavaworld.py
+      - src/uvfa/ms_pacman.py
+      - src/uvfa/networks.py
+      - src/uvfa/neural_horde.py
+      - src/uvfa/pacman_log.py
+      - src/uvfa/pacman_plots.py
+      - src/uvfa/pacman_uvfa.py
       - src/uvfa/plots.py
+      - src/uvfa/training.py
+      - stages/_common.py
+      - stages/_pacman.py
+      - stages/pacman_evaluate.py
       - data/pacman/horde/goals.parquet
       - models/pacman/horde.pt
       - models/pacman/horde.json

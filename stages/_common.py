@@ -1,55 +1,185 @@
-"""Shared plumbing of the stage scripts: params, one-line errors, environment tables.
+"""Shared plumbing of the stage scripts: kernel pins, params, one-line errors, environment tables.
 
-Only the stages read params.yaml; the library gets typed configs.
+Every stage script imports this module first (tests/test_dvc_contract.py checks it), so that
+
+* the CPU kernel pins (:data:`KERNEL_PINS`) are in the environment before numpy, scipy or torch load:
+  the artefacts then do not depend on which CPU of this kind runs the stage;
+* params are read only through :func:`load_params` and :meth:`Params.config`, which refuse unknown
+  sections and keys (naming the nearest valid one) and record what the stage read;
+* under ``dvc repro`` (``DVC_STAGE`` set) :func:`run` checks, after the stage succeeded, that the
+  params it read are exactly the ones its ``dvc.yaml`` entry lists and that every repository file
+  it opened (modules it imported, inputs, outputs) is a declared dep or out; a mismatch fails the
+  stage, so DVC records no lock entry for it.
+
+Only the stages read params files; the library gets typed configs.
 """
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
-from pathlib import Path
-from typing import Callable
 
-import numpy as np
-import yaml
+#: Environment pins of the CPU kernel paths, set before numpy, scipy or torch load. Without them torch
+#: (its own vectorised kernels, MKL's BLAS/LAPACK, oneDNN) and OpenBLAS (numpy, scipy) pick AVX-512
+#: code where the CPU has it and AVX2 code where not, and results differ in the last bits, which
+#: training amplifies. AVX2 is on every x86-64 CPU of the machines this project runs on.
+KERNEL_PINS: dict[str, str] = {
+    "ATEN_CPU_CAPABILITY": "avx2",  # torch's vectorised ATen kernels
+    "MKL_CBWR": "AVX2",  # MKL's conditional numerical reproducibility: the AVX2 code path on any CPU
+    "MKL_ENABLE_INSTRUCTIONS": "AVX2",
+    "ONEDNN_MAX_CPU_ISA": "AVX2",  # oneDNN (torch.backends.mkldnn)
+    "DNNL_MAX_CPU_ISA": "AVX2",  # the same, by its older name
+    "OPENBLAS_CORETYPE": "Haswell",  # the AVX2 kernels of the OpenBLAS that numpy and scipy ship
+    "NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR",  # numpy's AVX-512 ufunc loops
+    # one thread everywhere: reductions split over threads sum in another order (MKL CNR needs it too)
+    "OMP_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
+    "OPENBLAS_NUM_THREADS": "1",
+}
+os.environ.update(KERNEL_PINS)
 
-from uvfa.config import SECTIONS, EnvConfig, from_mapping
-from uvfa.envs import World, make_world, world_from_text
-from uvfa.errors import ConfigError, InputError, UvfaError
-from uvfa.gridworld import Layout, TabularMDP, parse_layout
-from uvfa.io import read_parquet, read_parquet_metadata
+_AUDITED: list[tuple[str, bool]] = []  # (path, written) of every file opened, when under dvc repro
+
+
+def _audit(event: str, args: tuple) -> None:
+    if event == "open" and args and isinstance(args[0], (str, bytes, os.PathLike)):
+        mode = args[1] if len(args) > 1 else "r"
+        flags = args[2] if len(args) > 2 else 0
+        written = (isinstance(mode, str) and any(c in mode for c in "wax+")) or (
+            isinstance(flags, int) and bool(flags & (os.O_WRONLY | os.O_RDWR | os.O_CREAT)))
+        _AUDITED.append((os.fsdecode(args[0]), written))
+
+
+if os.environ.get("DVC_STAGE"):
+    sys.addaudithook(_audit)
+
+import argparse  # noqa: E402  (after the pins, on purpose)
+import dataclasses  # noqa: E402
+import difflib  # noqa: E402
+import json  # noqa: E402
+import re  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Any, Callable, Mapping  # noqa: E402
+
+import numpy as np  # noqa: E402
+import yaml  # noqa: E402
+
+from uvfa.config import SECTIONS, EnvConfig, from_mapping  # noqa: E402
+from uvfa.envs import World, make_world, world_from_text  # noqa: E402
+from uvfa.errors import ConfigError, InputError, UvfaError  # noqa: E402
+from uvfa.gridworld import Layout, TabularMDP, parse_layout  # noqa: E402
+from uvfa.io import read_parquet, read_parquet_metadata  # noqa: E402
 
 LAYOUTS_DIR = "layouts"
 
 
-def parser(description: str) -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description=description)
-    p.add_argument("--params", default="params.yaml", help="params file (default: params.yaml)")
+def parser(description: str, params: str = "params.yaml") -> argparse.ArgumentParser:
+    """A stage's argument parser with ``--params`` (default ``params``); paths come from dvc.yaml's cmd."""
+    p = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--params", default=params, help=f"params file (default: {params})")
     return p
 
 
-def load_params(path: str | Path) -> dict:
+def nearest(name: str, allowed) -> str:
+    """`` (did you mean 'x'?)`` for the closest allowed name, or an empty string."""
+    close = difflib.get_close_matches(str(name), [str(a) for a in allowed], n=1, cutoff=0.6)
+    return f" (did you mean '{close[0]}'?)" if close else ""
+
+
+class Params:
+    """A params file checked against its sections, recording each ``section.key`` a stage reads.
+
+    path: the file. schema: section name -> config dataclass. raw: the parsed YAML mapping.
+    A section or key absent from the file takes the dataclass default (and is still recorded as read).
+    """
+
+    def __init__(self, path: str | Path, schema: Mapping[str, type], raw: Mapping[str, Any]):
+        self.path = str(path)
+        self.schema = dict(schema)
+        self.raw = dict(raw)
+        self.read: set[str] = set()
+        for section, values in self.raw.items():
+            if section not in self.schema:
+                raise ConfigError(f"{self.path}: unknown section '{section}'{nearest(section, self.schema)}; "
+                                  f"the sections are {', '.join(self.schema)}")
+            if values is None:
+                continue
+            if not isinstance(values, Mapping):
+                raise ConfigError(f"{section}: expected a mapping of keys to values, got {type(values).__name__}")
+            fields = [f.name for f in dataclasses.fields(self.schema[section])]
+            for key in values:
+                if key not in fields:
+                    raise ConfigError(f"{section}.{key}: unknown key{nearest(key, fields)}; "
+                                      f"allowed keys of '{section}' are {', '.join(fields)}")
+        _LOADED.append(self)
+
+    def config(self, section: str, exclude: tuple[str, ...] = ()):
+        """The validated typed config of ``section``; records every field but ``exclude`` as read.
+
+        exclude: fields the stage's output does not depend on (a sweep list, which only decides which
+        cells exist), still validated.
+        """
+        if section not in self.schema:
+            raise ConfigError(f"{section}: unknown section{nearest(section, self.schema)}; "
+                              f"the sections of {self.path} are {', '.join(self.schema)}")
+        cls = self.schema[section]
+        self.read.update(f"{section}.{f.name}" for f in dataclasses.fields(cls) if f.name not in exclude)
+        return from_mapping(cls, section, self.raw.get(section))
+
+    def sweep(self, section: str, key: str) -> list:
+        """The values of the sweep list ``section.key`` (a report collects the cells of exactly these)."""
+        cfg = self.config(section, exclude=tuple(f.name for f in dataclasses.fields(self.schema[section]) if f.name != key))
+        return list(getattr(cfg, key))
+
+
+_LOADED: list[Params] = []
+
+
+def load_params(path: str | Path, schema: Mapping[str, type] | None = None) -> Params:
+    """The params file at ``path`` checked against ``schema`` (default: the root pipeline's sections)."""
+    schema = SECTIONS if schema is None else schema
     path = Path(path)
     try:
-        params = yaml.safe_load(path.read_text())
+        raw = yaml.safe_load(path.read_text())
     except FileNotFoundError:
         raise ConfigError(f"{path}: params file not found") from None
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML ({exc})".replace("\n", " ")) from None
-    if not isinstance(params, dict):
+    if raw is None:
+        raw = {}
+    if not isinstance(raw, dict):
         raise ConfigError(f"{path}: must be a mapping of sections")
-    return params
+    return Params(path, schema, raw)
 
 
-def config(params: dict, name: str):
-    """The validated typed config of section ``name``."""
-    return from_mapping(SECTIONS[name], name, params.get(name))
+class ParamsProbed(Exception):
+    """Raised by :func:`params_done` in a params probe (``UVFA_PARAMS_PROBE`` set): the stage stops there."""
+
+
+def params_done() -> None:
+    """Mark the end of a stage's param reads: every stage reads all its params, then calls this, then works.
+
+    With ``UVFA_PARAMS_PROBE`` set (tests/test_dvc_contract.py), the stage stops here and :func:`run`
+    reports what it read, so the contract test learns each stage's params without running its work.
+    """
+    if os.environ.get("UVFA_PARAMS_PROBE"):
+        raise ParamsProbed()
+
+
+def params_read() -> dict[str, list[str]]:
+    """params file -> the sorted ``section.key`` names this process read."""
+    read: dict[str, set[str]] = {}
+    for params in _LOADED:
+        read.setdefault(params.path, set()).update(params.read)
+    return {path: sorted(keys) for path, keys in read.items()}
+
+
+def config(params: Params, name: str):
+    """The validated typed config of section ``name`` (as :meth:`Params.config`)."""
+    return params.config(name)
 
 
 def as_dict(cfg) -> dict:
-    import dataclasses
-
     return dataclasses.asdict(cfg)
 
 
@@ -134,17 +264,133 @@ def read_table_q(path: str, goals: np.ndarray, n_states: int, n_actions: int) ->
     return q
 
 
+# --- the pipeline contract, checked inside every stage that dvc repro runs -----------------------
+
+DVC_FILES = ("dvc.yaml", "experiments/dvc.yaml", "pacman/dvc.yaml")
+
+
+def stage_entry(root: Path, addressing: str, script: str) -> tuple[Path, str, dict, dict]:
+    """(dvc.yaml path, stage name, its raw definition, matrix item) of the stage DVC names ``addressing``.
+
+    DVC names a stage ``name``, ``file:name`` or ``file:name@value`` (a matrix cell) relative to where
+    ``dvc repro`` was started; the file is matched by its ending and, if still ambiguous, by the script.
+    """
+    file_part, _, name = addressing.rpartition(":")
+    base, _, value = name.partition("@")
+    found = []
+    for rel in DVC_FILES:
+        path = root / rel
+        if not path.is_file() or (file_part and not rel.endswith(os.path.normpath(file_part).lstrip("./"))):
+            continue
+        stages = (yaml.safe_load(path.read_text()) or {}).get("stages") or {}
+        if base in stages and script in str(stages[base].get("cmd", "")):
+            found.append((path, base, stages[base]))
+    if len(found) != 1:
+        raise ConfigError(f"dvc.yaml contract: {len(found)} stages match DVC_STAGE={addressing!r} running {script}")
+    path, base, entry = found[0]
+    item = {}
+    if "matrix" in entry:
+        (key,) = entry["matrix"]  # the project's sweeps have one key
+        item[key] = value
+    return path, base, entry, item
+
+
+def _resolve(text: str, item: dict) -> str:
+    return re.sub(r"\$\{item\.(\w+)\}", lambda m: str(item[m.group(1)]), text)
+
+
+def declared_params(entry: dict, dvc_file: Path, root: Path) -> dict[str, set[str]]:
+    """params file (relative to the repo) -> ``section.key`` names the stage lists; a section stands for its keys."""
+    wdir = (dvc_file.parent / entry.get("wdir", ".")).resolve()
+    default = os.path.relpath(wdir / "params.yaml", root)
+    out: dict[str, set[str]] = {}
+    for item in entry.get("params") or []:
+        groups = item.items() if isinstance(item, dict) else [(default, [item])]
+        for file, keys in groups:
+            rel = os.path.relpath((wdir / file).resolve(), root) if file != default else default
+            raw = yaml.safe_load((root / rel).read_text()) or {}
+            for key in keys or []:
+                section, _, field = key.partition(".")
+                if field:
+                    out.setdefault(rel, set()).add(key)
+                else:
+                    out.setdefault(rel, set()).update(f"{section}.{k}" for k in (raw.get(section) or {}))
+    return out
+
+
+def declared_paths(entry: dict, dvc_file: Path, root: Path, item: dict) -> tuple[set[Path], set[Path]]:
+    """Absolute deps and outs (outs, metrics, plots) of a stage definition, matrix items resolved."""
+    wdir = (dvc_file.parent / entry.get("wdir", ".")).resolve()
+    def paths(keys):
+        found = set()
+        for key in keys:
+            for x in entry.get(key) or []:
+                found.add((wdir / _resolve(x if isinstance(x, str) else next(iter(x)), item)).resolve())
+        return found
+    return paths(["deps"]), paths(["outs", "metrics", "plots"])
+
+
+def _covered(path: Path, declared: set[Path]) -> bool:
+    return any(path == d or d in path.parents for d in declared)
+
+
+def _source_of(path: Path) -> Path:
+    """The file an opened path stands for: a module's .py for its __pycache__ .pyc, a target for its temp file."""
+    if path.parent.name == "__pycache__" and path.suffix == ".pyc":
+        return path.parent.parent / (path.name.split(".")[0] + ".py")
+    m = re.fullmatch(r"\.(.+)\.[^.]+\.tmp", path.name)  # uvfa.io.atomic_path's temp file beside the target
+    return path.with_name(m.group(1)) if m else path
+
+
+def check_contract(addressing: str) -> None:
+    """A ConfigError unless this process read exactly the params and opened only the paths its stage declares."""
+    root = Path(os.environ.get("DVC_ROOT") or os.getcwd()).resolve()
+    script = os.path.relpath(Path(sys.argv[0]).resolve(), root)
+    dvc_file, name, entry, item = stage_entry(root, addressing, script)
+    where = f"{os.path.relpath(dvc_file, root)}: stage '{name}'"
+    listed = declared_params(entry, dvc_file, root)
+    read: dict[str, set[str]] = {}
+    for params in _LOADED:
+        read.setdefault(os.path.relpath(Path(params.path).resolve(), root), set()).update(params.read)
+    for file in sorted(set(listed) | set(read)):
+        missing, extra = read.get(file, set()) - listed.get(file, set()), listed.get(file, set()) - read.get(file, set())
+        if missing:
+            raise ConfigError(f"{where} reads {', '.join(sorted(missing))} of {file}, which its params do not list")
+        if extra:
+            raise ConfigError(f"{where} lists params {', '.join(sorted(extra))} of {file}, which it does not read")
+    deps, outs = declared_paths(entry, dvc_file, root, item)
+    skip = {root / ".venv", root / ".git", root / ".dvc", *(root / f for f in DVC_FILES)}
+    skip |= {Path(p.path).resolve() for p in _LOADED}
+    for raw, written in _AUDITED:
+        path = _source_of(Path(os.path.abspath(raw)))
+        if root not in path.parents or _covered(path, skip) or path == Path(sys.argv[0]).resolve():
+            continue
+        if written and not _covered(path, outs):
+            raise ConfigError(f"{where} wrote {os.path.relpath(path, root)}, which is not one of its outs")
+        if not written and not _covered(path, deps | outs):
+            raise ConfigError(f"{where} opened {os.path.relpath(path, root)}, which is not one of its deps")
+
+
 def run(main: Callable[[], None]) -> None:
     """Run a stage's main; a UvfaError becomes one line on stderr and exit status 2.
 
     BLAS runs on one thread: LAPACK's results (the SVD, linear solves) differ in the last bits with
-    the thread count, and the artefacts must not depend on the machine.
+    the thread count, and the artefacts must not depend on the machine. Under ``dvc repro`` the stage
+    then checks its own contract (:func:`check_contract`).
     """
     from threadpoolctl import threadpool_limits
 
     try:
         with threadpool_limits(limits=1):
-            main()
+            try:
+                main()
+            except ParamsProbed:
+                Path(os.environ["UVFA_PARAMS_PROBE"]).write_text(json.dumps(params_read()))
+                return
+        if os.environ.get("UVFA_PARAMS_PROBE"):
+            raise ConfigError("the stage never called _common.params_done() after reading its params")
+        if os.environ.get("DVC_STAGE"):
+            check_contract(os.environ["DVC_STAGE"])
     except UvfaError as exc:
         print(f"error: {exc}", file=sys.stderr)
         sys.exit(2)

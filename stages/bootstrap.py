@@ -16,13 +16,14 @@ the loss history goes to reports/bootstrap/divergence.json.
 
 from __future__ import annotations
 
+import _common  # first: it pins the CPU kernels before numpy and torch load
+
 import io
 
 import numpy as np
 import pandas as pd
 import torch
 
-import _common
 from uvfa.architectures import build_uvfa
 from uvfa.bootstrap import BootstrapConfig, DivergenceError, held_out_pairs, train_bootstrap
 from uvfa.bootstrap_experiments import scores
@@ -33,18 +34,19 @@ from uvfa.networks import resolve_device
 
 def main() -> None:
     p = _common.parser(__doc__)
-    p.add_argument("--transitions", default="data/experience/transitions.mcap")
-    p.add_argument("--states", default="data/env/states.parquet")
-    p.add_argument("--dynamics", default="data/env/dynamics.parquet")
-    p.add_argument("--q-star", default="data/truth/q_star.parquet")
-    p.add_argument("--model", default="models/bootstrap.pt")
-    p.add_argument("--model-config", default="models/bootstrap.json")
-    p.add_argument("--held-out", default="data/bootstrap/held_out.parquet")
-    p.add_argument("--loss", default="reports/bootstrap/loss.csv")
-    p.add_argument("--metrics", default="reports/bootstrap.json")
-    p.add_argument("--divergence", default="reports/bootstrap/divergence.json")
+    p.add_argument("--transitions", required=True)
+    p.add_argument("--states", required=True)
+    p.add_argument("--dynamics", required=True)
+    p.add_argument("--q-star", required=True)
+    p.add_argument("--model", required=True)
+    p.add_argument("--model-config", required=True)
+    p.add_argument("--held-out", required=True)
+    p.add_argument("--loss", required=True)
+    p.add_argument("--metrics", required=True)
+    p.add_argument("--divergence", required=True)
     args = p.parse_args()
     cfg = _common.config(_common.load_params(args.params), "bootstrap")
+    _common.params_done()
     device = resolve_device(cfg.device, "bootstrap.device")
     if device.type == "cpu":
         torch.set_num_threads(1)  # minibatches through small MLPs: threads cost more than they give

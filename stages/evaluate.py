@@ -10,11 +10,12 @@ Outputs:
 
 from __future__ import annotations
 
+import _common  # first: it pins the CPU kernels before numpy and torch load
+
 import numpy as np
 import pandas as pd
 import torch
 
-import _common
 from uvfa.config import FEATURES
 from uvfa.errors import InputError
 from uvfa.evaluate import per_goal_metrics, summarise
@@ -47,18 +48,19 @@ def load_model(path: str, config_path: str, device: torch.device) -> tuple[TwoSt
 
 def main() -> None:
     p = _common.parser(__doc__)
-    p.add_argument("--model", default="models/uvfa.pt")
-    p.add_argument("--model-config", default="models/uvfa.json")
-    p.add_argument("--states", default="data/env/states.parquet")
-    p.add_argument("--dynamics", default="data/env/dynamics.parquet")
-    p.add_argument("--q-star", default="data/truth/q_star.parquet")
-    p.add_argument("--goals", default="data/horde/goals.parquet")
-    p.add_argument("--predictions", default="data/eval/predictions.parquet")
-    p.add_argument("--metrics", default="reports/metrics.json")
-    p.add_argument("--per-goal", default="reports/per_goal.csv")
-    p.add_argument("--figures", default="reports/figures")
+    p.add_argument("--model", required=True)
+    p.add_argument("--model-config", required=True)
+    p.add_argument("--states", required=True)
+    p.add_argument("--dynamics", required=True)
+    p.add_argument("--q-star", required=True)
+    p.add_argument("--goals", required=True)
+    p.add_argument("--predictions", required=True)
+    p.add_argument("--metrics", required=True)
+    p.add_argument("--per-goal", required=True)
+    p.add_argument("--figures", required=True)
     args = p.parse_args()
     cfg = _common.config(_common.load_params(args.params), "evaluate")
+    _common.params_done()
     device = resolve_device(cfg.device, "evaluate.device")
 
     world = _common.read_world(args.states, args.dynamics)

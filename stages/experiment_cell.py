@@ -9,12 +9,13 @@ results so that the same params and seed give the same rows).
 
 from __future__ import annotations
 
+import _common  # first: it pins the CPU kernels before numpy and torch load
+
 import numpy as np
 import pandas as pd
 
-import _common
+import _experiments
 from uvfa import experiments
-from uvfa.config import from_mapping
 from uvfa.errors import ConfigError
 from uvfa.io import write_csv
 
@@ -36,15 +37,15 @@ def main() -> None:
     p.add_argument("--out", required=True, help="CSV of the cell's rows")
     p.add_argument("--values-out", help="fig8_extrapolation: CSV of learned values for the figure's test goals")
     p.add_argument("--timings-out", help="fig3_learning_curves: CSV of seconds per curve point")
-    p.add_argument("--states", default="data/env/states.parquet")
-    p.add_argument("--dynamics", default="data/env/dynamics.parquet")
-    p.add_argument("--q-star", default="data/truth/q_star.parquet")
+    p.add_argument("--states", required=True)
+    p.add_argument("--dynamics", required=True)
+    p.add_argument("--q-star", required=True)
     args = p.parse_args()
     if args.experiment not in CELLS:
         raise ConfigError(f"experiment: unknown sweep {args.experiment!r}; known are {', '.join(CELLS)}")
     kind = CELLS[args.experiment]
-    params = _common.load_params(args.params)
-    cfg = from_mapping(experiments.EXPERIMENTS[args.experiment], args.experiment, params.get(args.experiment))
+    cfg = _experiments.cell_config(_common.load_params(args.params, _experiments.SECTIONS), args.experiment)
+    _common.params_done()
     try:
         value = kind(args.value)
     except ValueError:

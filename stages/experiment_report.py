@@ -6,57 +6,35 @@ writes reports/experiments/<name>/results.csv and reports/experiments/<name>/<na
 
 from __future__ import annotations
 
+import _common  # first: it pins the CPU kernels before numpy and torch load
+
 from pathlib import Path
 
 import pandas as pd
 
-import _common
-from uvfa.errors import ConfigError, InputError
+import _experiments
+from _experiments import read_cells, sweep_paths, sweep_values
+from uvfa.errors import ConfigError
 from uvfa.io import write_csv
 from uvfa import experiment_plots
 
 SWEEPS = {"fig5_rank": "rank", "fig6_sparsity": "sparsity", "fig7_interpolation": "samples",
           "fig8_extrapolation": "seed", "fig3_learning_curves": "method"}
 SINGLE = ("fig4_factors",)
-# the sweep list of each experiment in experiments/params.yaml, and the cell file of one value
-# (named as experiments/dvc.yaml names it); only the cells of the current list are collected
+# the cell file of one value of each sweep (named as experiments/dvc.yaml names it); only the cells
+# of the list in experiments/params.yaml now are collected
 CELL_FILES = {
-    "fig5_rank": ("ranks", "rank_{}.csv"),
-    "fig6_sparsity": ("sparsities", "sparsity_{}.csv"),
-    "fig7_interpolation": ("samples", "samples_{}.csv"),
-    "fig8_extrapolation": ("seeds", "seed_{}.csv"),
-    "fig3_learning_curves": ("methods", "{}.csv"),
+    "fig5_rank": "rank_{}.csv",
+    "fig6_sparsity": "sparsity_{}.csv",
+    "fig7_interpolation": "samples_{}.csv",
+    "fig8_extrapolation": "seed_{}.csv",
+    "fig3_learning_curves": "{}.csv",
 }
 
 
-def sweep_paths(params: dict, experiment: str, key: str, pattern: str, cells_dir: Path, suffix: str = "") -> list[Path]:
-    """The cell files of the values listed now under ``experiment.key``; a missing one is an InputError naming it."""
-    values = (params.get(experiment) or {}).get(key)
-    if not isinstance(values, list) or not values:
-        raise ConfigError(f"{experiment}.{key}: must be a non-empty list (the sweep), got {values!r}")
-    paths = [cells_dir / pattern.format(v).replace(".csv", f"{suffix}.csv") for v in values]
-    for path in paths:
-        if not path.is_file():
-            raise InputError(f"{path}: missing cell (run: dvc repro experiments/dvc.yaml:{experiment})")
-    return paths
-
-
-def cell_paths(params: dict, experiment: str, cells_dir: Path, suffix: str = "") -> list[Path]:
+def cell_paths(values: list, experiment: str, cells_dir: Path, suffix: str = "") -> list[Path]:
     """The cell files of the sweep values listed now (see CELL_FILES)."""
-    key, pattern = CELL_FILES[experiment]
-    return sweep_paths(params, experiment, key, pattern, cells_dir, suffix)
-
-
-def read_cells(paths) -> pd.DataFrame:
-    frames = []
-    for path in paths:
-        try:
-            frames.append(pd.read_csv(path))
-        except (OSError, ValueError) as exc:
-            raise InputError(f"{path}: not a readable cell CSV ({exc})") from None
-    return pd.concat(frames, ignore_index=True)
-
-
+    return sweep_paths(values, experiment, CELL_FILES[experiment], cells_dir, suffix)
 
 
 def fig8(args, out: Path, results: pd.DataFrame) -> None:
@@ -90,9 +68,9 @@ def fig4(args, out: Path) -> None:
     import numpy as np
 
     from uvfa import experiments
-    from uvfa.config import from_mapping
 
-    cfg = from_mapping(experiments.Fig4Config, "fig4_factors", _common.load_params(args.params).get("fig4_factors"))
+    cfg = _common.load_params(args.params, _experiments.SECTIONS).config("fig4_factors")
+    _common.params_done()
     layout, mdp = _common.read_env(args.states, args.dynamics)
     q_star = _common.read_table_q(args.q_star, np.arange(layout.n_states), mdp.n_states, mdp.n_actions)
     if cfg.rank > layout.n_states:
@@ -116,18 +94,21 @@ def main() -> None:
     p = _common.parser(__doc__)
     p.set_defaults(params="experiments/params.yaml")
     p.add_argument("experiment", help=", ".join([*SWEEPS, *SINGLE]))
-    p.add_argument("--root", default="reports/experiments")
-    p.add_argument("--states", default="data/env/states.parquet")
-    p.add_argument("--dynamics", default="data/env/dynamics.parquet")
-    p.add_argument("--q-star", default="data/truth/q_star.parquet")
+    p.add_argument("--root", required=True)
+    p.add_argument("--states", help="fig4_factors, fig8_extrapolation: the truth stage's tables")
+    p.add_argument("--dynamics")
+    p.add_argument("--q-star")
     args = p.parse_args()
     out = Path(args.root) / args.experiment
+    if args.experiment in ("fig4_factors", "fig8_extrapolation") and not (args.states and args.dynamics and args.q_star):
+        raise ConfigError(f"--states, --dynamics, --q-star: required for {args.experiment}")
     if args.experiment in SINGLE:
         return fig4(args, out)
     if args.experiment not in SWEEPS:
         raise ConfigError(f"experiment: unknown experiment {args.experiment!r}; known are {', '.join([*SWEEPS, *SINGLE])}")
-    params = _common.load_params(args.params)
-    cells = cell_paths(params, args.experiment, out / "cells")
+    values = sweep_values(_common.load_params(args.params, _experiments.SECTIONS), args.experiment)
+    _common.params_done()
+    cells = cell_paths(values, args.experiment, out / "cells")
     key = SWEEPS[args.experiment]
     results = read_cells(cells)
     order = [c for c in (key, "method", "seed", "step") if c in results.columns]
@@ -141,7 +122,7 @@ def main() -> None:
     elif args.experiment == "fig8_extrapolation":
         fig8(args, out, results)
     else:
-        timings = read_cells(cell_paths(params, args.experiment, out / "cells", suffix="_timings"))
+        timings = read_cells(cell_paths(values, args.experiment, out / "cells", suffix="_timings"))
         write_csv(out / "timings.csv", timings.sort_values(["method", "seed", "step"], kind="stable"))
         experiment_plots.learning_curves(png, results, timings)
     print(f"{args.experiment}: {len(cells)} cells, {len(results)} rows -> {out / 'results.csv'}")

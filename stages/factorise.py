@@ -9,10 +9,11 @@ Outputs:
 
 from __future__ import annotations
 
+import _common  # first: it pins the CPU kernels before numpy and torch load
+
 import numpy as np
 import pandas as pd
 
-import _common
 from uvfa.errors import ConfigError
 from uvfa.factorise import reconstruction_error, svd_factorise
 from uvfa.io import provenance, write_csv, write_json, write_parquet
@@ -21,13 +22,14 @@ from uvfa.matrix import from_long
 
 def main() -> None:
     p = _common.parser(__doc__)
-    p.add_argument("--matrix", default="data/matrix/values.parquet")
-    p.add_argument("--state-embeddings", default="data/factors/state_embeddings.parquet")
-    p.add_argument("--goal-embeddings", default="data/factors/goal_embeddings.parquet")
-    p.add_argument("--metrics", default="reports/factorise.json")
-    p.add_argument("--singular-values", default="reports/factorise/singular_values.csv")
+    p.add_argument("--matrix", required=True)
+    p.add_argument("--state-embeddings", required=True)
+    p.add_argument("--goal-embeddings", required=True)
+    p.add_argument("--metrics", required=True)
+    p.add_argument("--singular-values", required=True)
     args = p.parse_args()
     cfg = _common.config(_common.load_params(args.params), "factorise")
+    _common.params_done()
     long = _common.read_parquet(args.matrix, ["t", "state", "action", "goal", "value"])
     if len(long) == 0:
         raise _common.InputError(f"{args.matrix}: has no rows")

@@ -6,19 +6,21 @@ observations, and /observation with the observation of s_t as a foxglove.RawImag
 
 from __future__ import annotations
 
+import _common  # first: it pins the CPU kernels before numpy and torch load
+
 import numpy as np
 
-import _common
 from uvfa.experience import random_walk, with_observations, write_mcap
 
 
 def main() -> None:
     p = _common.parser(__doc__)
-    p.add_argument("--out", default="data/experience/transitions.mcap")
+    p.add_argument("--out", required=True)
     args = p.parse_args()
     params = _common.load_params(args.params)
     env = _common.config(params, "env")
     gen = _common.config(params, "generate")
+    _common.params_done()
     world = _common.env_world(env)
     history = random_walk(world.mdp, world, gen.steps, gen.episode_length, np.random.default_rng(gen.seed))
     history = with_observations(history, world.observations, world.channels)

@@ -10,9 +10,10 @@ Outputs:
 
 from __future__ import annotations
 
+import _common  # first: it pins the CPU kernels before numpy and torch load
+
 import numpy as np
 
-import _common
 from uvfa.experience import read_mcap
 from uvfa.horde import draw_updates, split_goals, train_horde
 from uvfa.io import provenance, write_parquet
@@ -52,12 +53,13 @@ def neural_demons(cfg, history, world, goals: np.ndarray, path: str) -> np.ndarr
 
 def main() -> None:
     p = _common.parser(__doc__)
-    p.add_argument("--transitions", default="data/experience/transitions.mcap")
-    p.add_argument("--states", default="data/env/states.parquet")
-    p.add_argument("--goals", default="data/horde/goals.parquet")
-    p.add_argument("--demons", default="data/horde/demons.parquet")
+    p.add_argument("--transitions", required=True)
+    p.add_argument("--states", required=True)
+    p.add_argument("--goals", required=True)
+    p.add_argument("--demons", required=True)
     args = p.parse_args()
     cfg = _common.config(_common.load_params(args.params), "horde")
+    _common.params_done()
     world = _common.read_world(args.states)
     n_states, n_actions = world.n_states, world.n_actions
     rng = np.random.default_rng(cfg.seed)

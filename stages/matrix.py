@@ -6,20 +6,22 @@ Pivot to the T x G matrix with:  pd.read_parquet(path).pivot(index="t", columns=
 
 from __future__ import annotations
 
+import _common  # first: it pins the CPU kernels before numpy and torch load
+
 import numpy as np
 
-import _common
 from uvfa.experience import read_mcap
-from uvfa.io import provenance, read_parquet_metadata, write_parquet
+from uvfa.io import provenance, write_parquet
 from uvfa.matrix import to_long, value_matrix
 
 
 def main() -> None:
     p = _common.parser(__doc__)
-    p.add_argument("--transitions", default="data/experience/transitions.mcap")
-    p.add_argument("--demons", default="data/horde/demons.parquet")
-    p.add_argument("--out", default="data/matrix/values.parquet")
+    p.add_argument("--transitions", required=True)
+    p.add_argument("--demons", required=True)
+    p.add_argument("--out", required=True)
     args = p.parse_args()
+    _common.params_done()  # reads no params
     demons = _common.read_parquet(args.demons, ["goal", "state", "action", "value"])
     if len(demons) == 0:
         raise _common.InputError(f"{args.demons}: has no rows")

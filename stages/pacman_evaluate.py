@@ -19,17 +19,18 @@ Outputs:
 
 from __future__ import annotations
 
+import _common  # first: it pins the CPU kernels before numpy and torch load
+
 import numpy as np
 import pandas as pd
 import torch
 
-import _common
-from pacman_horde import read_goals
+from _pacman import read_goals
 from uvfa import ms_pacman as mp
 from uvfa.io import provenance, read_json, write_csv, write_json, write_parquet
 from uvfa.networks import resolve_device
 from uvfa.pacman_plots import state_factors, value_maps
-from uvfa.pacman_uvfa import (ConvPhi, PsiMLP, as_dict, config_from, conv_phi_table, demon_maps, draw_starts,
+from uvfa.pacman_uvfa import (SECTIONS, ConvPhi, PsiMLP, as_dict, conv_phi_table, demon_maps, draw_starts,
                               load_horde, load_state, map_mse, nearest, network_policy, random_policy, reach_runs,
                               table_policy, uvfa_q)
 
@@ -72,33 +73,37 @@ def load_uvfa(path: str, config_path: str, device):
 def main() -> None:
     p = _common.parser(__doc__)
     p.set_defaults(params="pacman/params.yaml")
-    p.add_argument("--goals", default="data/pacman/horde/goals.parquet")
-    p.add_argument("--uvfa", default="models/pacman/uvfa.pt")
-    p.add_argument("--horde", default="models/pacman/horde.pt")
-    p.add_argument("--reference", default="models/pacman/reference.pt")
-    p.add_argument("--maps", default="data/pacman/eval/value_maps.parquet")
-    p.add_argument("--per-pellet", default="reports/pacman/per_pellet.csv")
-    p.add_argument("--reach", default="reports/pacman/reach.csv")
-    p.add_argument("--metrics", default="reports/pacman/metrics.json")
-    p.add_argument("--figure", default="reports/pacman/figures/value_maps.png")
-    p.add_argument("--factors-figure", default="reports/pacman/figures/state_factors.png")
+    p.add_argument("--goals", required=True)
+    p.add_argument("--uvfa", required=True)
+    p.add_argument("--uvfa-config", required=True)
+    p.add_argument("--horde", required=True)
+    p.add_argument("--horde-config", required=True)
+    p.add_argument("--reference", required=True)
+    p.add_argument("--reference-config", required=True)
+    p.add_argument("--maps", required=True)
+    p.add_argument("--per-pellet", required=True)
+    p.add_argument("--reach", required=True)
+    p.add_argument("--metrics", required=True)
+    p.add_argument("--figure", required=True)
+    p.add_argument("--factors-figure", required=True)
     args = p.parse_args()
-    params = _common.load_params(args.params)
-    cfg = config_from(params, "evaluate")
-    compute = config_from(params, "compute")
+    params = _common.load_params(args.params, SECTIONS)
+    cfg = params.config("evaluate")
+    compute = params.config("compute")
+    _common.params_done()
     device = resolve_device(compute.device, "compute.device")
     torch.set_num_threads(compute.threads)
 
     goals = read_goals(args.goals)
     split = goals["split"].to_numpy()
     train, test = np.flatnonzero(split == "train"), np.flatnonzero(split == "test")
-    train_h, mode_h = horde_spec(args.horde.removesuffix(".pt") + ".json")
-    test_h, mode_r = horde_spec(args.reference.removesuffix(".pt") + ".json")
+    train_h, mode_h = horde_spec(args.horde_config)
+    test_h, mode_r = horde_spec(args.reference_config)
     if not np.array_equal(train_h, train) or not np.array_equal(test_h, test):
         raise _common.InputError(f"{args.horde} / {args.reference}: pellets differ from the split in {args.goals}")
     horde = load_horde(args.horde, mode_h, len(train), device)
     reference = load_horde(args.reference, mode_r, len(test), device)
-    psi, phi, kind = load_uvfa(args.uvfa, args.uvfa.removesuffix(".pt") + ".json", device)
+    psi, phi, kind = load_uvfa(args.uvfa, args.uvfa_config, device)
 
     env = mp.MsPacmanEnv(episode_length=cfg.max_steps)
     cells = mp.legal_cells()

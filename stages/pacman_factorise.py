@@ -9,27 +9,29 @@ Outputs:
 
 from __future__ import annotations
 
+import _common  # first: it pins the CPU kernels before numpy and torch load
+
 import numpy as np
 import pandas as pd
 
-import _common
 from uvfa.errors import ConfigError
 from uvfa.factorise import reconstruction_error, svd_factorise
 from uvfa.io import provenance, read_parquet, write_csv, write_json, write_parquet
 from uvfa.matrix import from_long
-from uvfa.pacman_uvfa import as_dict, config_from
+from uvfa.pacman_uvfa import SECTIONS, as_dict
 
 
 def main() -> None:
     p = _common.parser(__doc__)
     p.set_defaults(params="pacman/params.yaml")
-    p.add_argument("--matrix", default="data/pacman/matrix/values.parquet")
-    p.add_argument("--state-embeddings", default="data/pacman/factors/state_embeddings.parquet")
-    p.add_argument("--goal-embeddings", default="data/pacman/factors/goal_embeddings.parquet")
-    p.add_argument("--metrics", default="reports/pacman/factorise.json")
-    p.add_argument("--singular-values", default="reports/pacman/factorise/singular_values.csv")
+    p.add_argument("--matrix", required=True)
+    p.add_argument("--state-embeddings", required=True)
+    p.add_argument("--goal-embeddings", required=True)
+    p.add_argument("--metrics", required=True)
+    p.add_argument("--singular-values", required=True)
     args = p.parse_args()
-    cfg = config_from(_common.load_params(args.params), "factorise")
+    cfg = _common.load_params(args.params, SECTIONS).config("factorise")
+    _common.params_done()
     long = read_parquet(args.matrix, ["t", "cell", "action", "pellet", "value"])
     if len(long) == 0:
         raise _common.InputError(f"{args.matrix}: has no rows")

@@ -7,22 +7,24 @@ mono8 84 x 84, shown by Foxglove's Image panel). See uvfa.pacman_log. Determinis
 
 from __future__ import annotations
 
+import _common  # first: it pins the CPU kernels before numpy and torch load
+
 import time
 
 import numpy as np
 
-import _common
 from uvfa import pacman_log
 from uvfa.ms_pacman import MsPacmanEnv
-from uvfa.pacman_uvfa import as_dict, config_from
+from uvfa.pacman_uvfa import SECTIONS, as_dict
 
 
 def main() -> None:
     p = _common.parser(__doc__)
     p.set_defaults(params="pacman/params.yaml")
-    p.add_argument("--out", default="data/pacman/experience.mcap")
+    p.add_argument("--out", required=True)
     args = p.parse_args()
-    cfg = config_from(_common.load_params(args.params), "generate")
+    cfg = _common.load_params(args.params, SECTIONS).config("generate")
+    _common.params_done()
     start = time.perf_counter()
     env = MsPacmanEnv(episode_length=cfg.episode_length)
     stats = pacman_log.generate(env, cfg.steps, np.random.default_rng(cfg.seed), args.out,

@@ -15,52 +15,44 @@ Outputs (train | test):
 
 from __future__ import annotations
 
+import _common  # first: it pins the CPU kernels before numpy and torch load
+
 import time
 
 import numpy as np
 import pandas as pd
 import torch
 
-import _common
 from uvfa import ms_pacman as mp
-from uvfa.io import provenance, read_parquet, write_csv, write_json, write_parquet
+from uvfa.io import provenance, write_csv, write_json, write_parquet
 from uvfa.networks import resolve_device
-from uvfa.pacman_uvfa import as_dict, config_from, load_replay, pellet_cell, save_state, split_pellets, train_demons
+from uvfa.pacman_uvfa import SECTIONS, as_dict, load_replay, pellet_cell, save_state, split_pellets, train_demons
+from _pacman import read_goals
 from uvfa.plots import loss_curve
-
-
-def read_goals(path: str) -> pd.DataFrame:
-    """The goals table, checked: 150 pellets in order, split train | test | unused."""
-    goals = read_parquet(path, ["pellet", "split", "x", "y", "fx", "fy"])
-    if not np.array_equal(goals["pellet"].to_numpy(), np.arange(mp.N_PELLETS)):
-        raise _common.InputError(f"{path}: must list the {mp.N_PELLETS} pellets in order")
-    if not set(goals["split"]) <= {"train", "test", "unused"} or not {"train", "test"} <= set(goals["split"]):
-        raise _common.InputError(f"{path}: split must be train, test or unused, with at least one train and one test pellet")
-    return goals
 
 
 def main() -> None:
     p = _common.parser(__doc__)
     p.set_defaults(params="pacman/params.yaml")
     p.add_argument("--split", choices=("train", "test"), default="train")
-    p.add_argument("--log", default="data/pacman/experience.mcap")
-    p.add_argument("--goals", default="data/pacman/horde/goals.parquet")
-    p.add_argument("--model", default=None, help="default models/pacman/horde.pt (train) or reference.pt (test)")
-    p.add_argument("--loss", default=None)
-    p.add_argument("--loss-figure", default=None)
+    p.add_argument("--log", required=True)
+    p.add_argument("--goals", required=True)
+    p.add_argument("--model", required=True, help="the Horde's state dict")
+    p.add_argument("--model-config", required=True, help="its JSON description (mode, pellets, settings)")
+    p.add_argument("--loss", required=True)
+    p.add_argument("--loss-figure", required=True)
     args = p.parse_args()
     name = "horde" if args.split == "train" else "reference"
-    model_path = args.model or f"models/pacman/{name}.pt"
-    loss_path = args.loss or f"reports/pacman/{name}/loss.csv"
-    figure_path = args.loss_figure or f"reports/pacman/figures/{name}_loss.png"
-    params = _common.load_params(args.params)
-    cfg = config_from(params, "horde")
-    compute = config_from(params, "compute")
+    model_path, loss_path, figure_path = args.model, args.loss, args.loss_figure
+    params = _common.load_params(args.params, SECTIONS)
+    cfg = params.config("horde")
+    compute = params.config("compute")
+    pel = params.config("pellets") if args.split == "train" else None  # the test split reads the goals table
+    _common.params_done()
     device = resolve_device(compute.device, "compute.device")
     torch.set_num_threads(compute.threads)
 
     if args.split == "train":
-        pel = config_from(params, "pellets")
         train, test = split_pellets(pel.train, pel.test, np.random.default_rng(pel.seed))
         split = np.full(mp.N_PELLETS, "unused", dtype=object)
         split[train], split[test] = "train", "test"
@@ -86,7 +78,7 @@ def main() -> None:
     model, curve = train_demons(replay, pellets, cfg, seed, device)
     trained = time.perf_counter() - start - loaded
     save_state(model_path, model.state_dict())
-    write_json(model_path.removesuffix(".pt") + ".json", {
+    write_json(args.model_config, {
         "class": f"uvfa.pacman_uvfa.make_horde('{cfg.mode}', {len(pellets)})", "mode": cfg.mode,
         "pellets": [int(g) for g in pellets], "split": args.split, "seed": int(seed), "n_actions": 4,
         "transitions": len(replay), "frames": int(len(replay.frames)), "replay_bytes": replay.nbytes,

@@ -7,24 +7,26 @@ pellet: t, episode, cell, action, pellet, value. Pivot with
 
 from __future__ import annotations
 
+import _common  # first: it pins the CPU kernels before numpy and torch load
+
 import numpy as np
 import torch
 
-import _common
 from uvfa.io import provenance, read_json, write_parquet
 from uvfa.networks import resolve_device
-from uvfa.pacman_uvfa import as_dict, config_from, load_horde, load_replay, value_matrix
+from uvfa.pacman_uvfa import SECTIONS, as_dict, load_horde, load_replay, value_matrix
 
 
 def main() -> None:
     p = _common.parser(__doc__)
     p.set_defaults(params="pacman/params.yaml")
-    p.add_argument("--log", default="data/pacman/experience.mcap")
-    p.add_argument("--model", default="models/pacman/horde.pt")
-    p.add_argument("--model-config", default="models/pacman/horde.json")
-    p.add_argument("--out", default="data/pacman/matrix/values.parquet")
+    p.add_argument("--log", required=True)
+    p.add_argument("--model", required=True)
+    p.add_argument("--model-config", required=True)
+    p.add_argument("--out", required=True)
     args = p.parse_args()
-    compute = config_from(_common.load_params(args.params), "compute")
+    compute = _common.load_params(args.params, SECTIONS).config("compute")
+    _common.params_done()
     device = resolve_device(compute.device, "compute.device")
     torch.set_num_threads(compute.threads)
     spec = read_json(args.model_config)

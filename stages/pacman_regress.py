@@ -17,15 +17,16 @@ Outputs:
 
 from __future__ import annotations
 
+import _common  # first: it pins the CPU kernels before numpy and torch load
+
 import numpy as np
 import pandas as pd
 import torch
 
-import _common
 from uvfa import ms_pacman as mp
 from uvfa.io import read_parquet, write_csv, write_json
 from uvfa.networks import resolve_device
-from uvfa.pacman_uvfa import (as_dict, config_from, fit_conv_phi, fit_psi, load_replay, save_state, tabular_phi)
+from uvfa.pacman_uvfa import (SECTIONS, as_dict, fit_conv_phi, fit_psi, load_replay, save_state, tabular_phi)
 from uvfa.plots import loss_curve
 
 
@@ -39,19 +40,20 @@ def embedding_columns(frame: pd.DataFrame, path: str) -> list[str]:
 def main() -> None:
     p = _common.parser(__doc__)
     p.set_defaults(params="pacman/params.yaml")
-    p.add_argument("--state-embeddings", default="data/pacman/factors/state_embeddings.parquet")
-    p.add_argument("--goal-embeddings", default="data/pacman/factors/goal_embeddings.parquet")
-    p.add_argument("--log", default="data/pacman/experience.mcap")
-    p.add_argument("--model", default="models/pacman/uvfa.pt")
-    p.add_argument("--model-config", default="models/pacman/uvfa.json")
-    p.add_argument("--metrics", default="reports/pacman/regress.json")
-    p.add_argument("--psi-loss", default="reports/pacman/regress/psi_loss.csv")
-    p.add_argument("--phi-loss", default="reports/pacman/regress/phi_loss.csv")
-    p.add_argument("--loss-figure", default="reports/pacman/figures/regress_loss.png")
+    p.add_argument("--state-embeddings", required=True)
+    p.add_argument("--goal-embeddings", required=True)
+    p.add_argument("--log", required=True)
+    p.add_argument("--model", required=True)
+    p.add_argument("--model-config", required=True)
+    p.add_argument("--metrics", required=True)
+    p.add_argument("--psi-loss", required=True)
+    p.add_argument("--phi-loss", required=True)
+    p.add_argument("--loss-figure", required=True)
     args = p.parse_args()
-    params = _common.load_params(args.params)
-    cfg = config_from(params, "regress")
-    compute = config_from(params, "compute")
+    params = _common.load_params(args.params, SECTIONS)
+    cfg = params.config("regress")
+    compute = params.config("compute")
+    _common.params_done()
     device = resolve_device(compute.device, "compute.device")
 
     phi_frame = read_parquet(args.state_embeddings, None)

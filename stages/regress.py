@@ -9,13 +9,14 @@ Outputs:
 
 from __future__ import annotations
 
+import _common  # first: it pins the CPU kernels before numpy and torch load
+
 import io
 
 import numpy as np
 import pandas as pd
 import torch
 
-import _common
 from uvfa.io import atomic_path, write_csv, write_json
 from uvfa.networks import TwoStreamUVFA, init_, resolve_device, state_action_features
 from uvfa.plots import loss_curve
@@ -32,15 +33,16 @@ def embedding_columns(frame: pd.DataFrame, path: str) -> list[str]:
 
 def main() -> None:
     p = _common.parser(__doc__)
-    p.add_argument("--state-embeddings", default="data/factors/state_embeddings.parquet")
-    p.add_argument("--goal-embeddings", default="data/factors/goal_embeddings.parquet")
-    p.add_argument("--states", default="data/env/states.parquet")
-    p.add_argument("--model", default="models/uvfa.pt")
-    p.add_argument("--model-config", default="models/uvfa.json")
-    p.add_argument("--loss", default="reports/regress/loss.csv")
-    p.add_argument("--loss-figure", default="reports/figures/regress_loss.png")
+    p.add_argument("--state-embeddings", required=True)
+    p.add_argument("--goal-embeddings", required=True)
+    p.add_argument("--states", required=True)
+    p.add_argument("--model", required=True)
+    p.add_argument("--model-config", required=True)
+    p.add_argument("--loss", required=True)
+    p.add_argument("--loss-figure", required=True)
     args = p.parse_args()
     cfg = _common.config(_common.load_params(args.params), "regress")
+    _common.params_done()
     device = resolve_device(cfg.device, "regress.device")
     if device.type == "cpu":
         torch.set_num_threads(1)  # minibatches of 20 through 128-wide MLPs: threads cost more than they give

@@ -9,21 +9,23 @@ Outputs:
 
 from __future__ import annotations
 
+import _common  # first: it pins the CPU kernels before numpy and torch load
+
 import numpy as np
 
-import _common
 from uvfa.io import provenance, write_parquet
 from uvfa.truth import value_iteration
 
 
 def main() -> None:
     p = _common.parser(__doc__)
-    p.add_argument("--states", default="data/env/states.parquet")
-    p.add_argument("--dynamics", default="data/env/dynamics.parquet")
-    p.add_argument("--observations", default="data/env/observations.parquet")
-    p.add_argument("--q-star", default="data/truth/q_star.parquet")
+    p.add_argument("--states", required=True)
+    p.add_argument("--dynamics", required=True)
+    p.add_argument("--observations", required=True)
+    p.add_argument("--q-star", required=True)
     args = p.parse_args()
     env = _common.config(_common.load_params(args.params), "env")
+    _common.params_done()
     world = _common.env_world(env)
     mdp = world.mdp
     states = np.arange(world.n_states)

@@ -11,16 +11,16 @@ its own ground truth and its own seeded history (see experiments/dvc.yaml). Extr
 
 from __future__ import annotations
 
+import _common  # first: it pins the CPU kernels before numpy and torch load
+
 import io
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-import _common
+import _experiments
 from uvfa import bootstrap_experiments as boot
 from uvfa import lava_experiments as lava
-from uvfa.config import from_mapping
 from uvfa.errors import ConfigError, InputError
 from uvfa.io import atomic_path, write_csv
 
@@ -70,8 +70,8 @@ def main() -> None:
     extra = EXTRA.get(args.experiment)
     if extra and not getattr(args, extra):
         raise ConfigError(f"--{extra.replace('_', '-')}: required for {args.experiment}")
-    params = _common.load_params(args.params)
-    cfg = from_mapping(cls, args.experiment, params.get(args.experiment))
+    cfg = _experiments.cell_config(_common.load_params(args.params, _experiments.SECTIONS), args.experiment)
+    _common.params_done()
     try:
         value = kind(args.value)
     except ValueError:

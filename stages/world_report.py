@@ -8,37 +8,35 @@ fig2_embeddings and fig13_completion are single runs computed here (no cells).
 
 from __future__ import annotations
 
-import math
+import _common  # first: it pins the CPU kernels before numpy and torch load
+
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-import _common
-from experiment_report import read_cells, sweep_paths
-from uvfa import bootstrap_experiments as boot
+import _experiments
+from _experiments import read_cells, sweep_paths, sweep_values
 from uvfa import bootstrap_plots, lava_plots
 from uvfa import lava_experiments as lava
-from uvfa.config import from_mapping
 from uvfa.errors import ConfigError
 from uvfa.io import write_csv, write_json
 
-# name -> (folder under --root, sweep key in experiments/params.yaml, cell file of one value)
+# name -> (folder under --root, cell file of one value); the sweep lists: _experiments.SWEEP_KEY
 SWEEPS = {
-    "lava_fig3_learning_curves": ("fig3_learning_curves/lavaworld", "methods", "{}.csv"),
-    "lava_fig7_interpolation": ("fig7_interpolation/lavaworld", "samples", "samples_{}.csv"),
-    "fig9_horde": ("fig9_horde", "b1", "b1_{}.csv"),
-    "fig11_bootstrap": ("fig11_bootstrap", "held_out_fractions", "fraction_{}.csv"),
-    "fig12_transfer": ("fig12_transfer", "seeds", "seed_{}.csv"),
-    "figD_embeddings": ("figD_embeddings", "runs", "{}.csv"),
+    "lava_fig3_learning_curves": ("fig3_learning_curves/lavaworld", "{}.csv"),
+    "lava_fig7_interpolation": ("fig7_interpolation/lavaworld", "samples_{}.csv"),
+    "fig9_horde": ("fig9_horde", "b1_{}.csv"),
+    "fig11_bootstrap": ("fig11_bootstrap", "fraction_{}.csv"),
+    "fig12_transfer": ("fig12_transfer", "seed_{}.csv"),
+    "figD_embeddings": ("figD_embeddings", "{}.csv"),
 }
 SINGLE = {"fig2_embeddings": lava.Fig2Config, "fig13_completion": lava.Fig13Config}
 
 
-def cell_paths(params: dict, name: str, cells_dir: Path, suffix: str = "") -> list[Path]:
+def cell_paths(values: list, name: str, cells_dir: Path, suffix: str = "") -> list[Path]:
     """The cell files of the sweep values listed now; a missing one is an InputError naming it."""
-    _, key, pattern = SWEEPS[name]
-    return sweep_paths(params, name, key, pattern, cells_dir, suffix)
+    return sweep_paths(values, name, SWEEPS[name][1], cells_dir, suffix)
 
 
 def fig2(cfg, out: Path) -> None:
@@ -71,19 +69,22 @@ def main() -> None:
     p = _common.parser(__doc__)
     p.set_defaults(params="experiments/params.yaml")
     p.add_argument("experiment", help=", ".join([*SWEEPS, *SINGLE]))
-    p.add_argument("--root", default="reports/experiments")
+    p.add_argument("--root", required=True)
     args = p.parse_args()
     name = args.experiment
-    params = _common.load_params(args.params)
+    params = _common.load_params(args.params, _experiments.SECTIONS)
     if name in SINGLE:
-        cfg = from_mapping(SINGLE[name], name, params.get(name))
+        cfg = params.config(name)
+        _common.params_done()
         out = Path(args.root) / name
         return fig2(cfg, out) if name == "fig2_embeddings" else fig13(cfg, out)
     if name not in SWEEPS:
         raise ConfigError(f"experiment: unknown experiment {name!r}; known are {', '.join([*SWEEPS, *SINGLE])}")
-    folder, key, _ = SWEEPS[name]
+    folder, _ = SWEEPS[name]
     out = Path(args.root) / folder
-    cells = cell_paths(params, name, out / "cells")
+    values = sweep_values(params, name)
+    _common.params_done()
+    cells = cell_paths(values, name, out / "cells")
     results = read_cells(cells)
     order = [c for c in ("method", "run", "held_out_fraction", "samples", "b1", "seed", "step", "b3") if c in results.columns]
     results = results.sort_values(order, kind="stable").reset_index(drop=True)
@@ -92,7 +93,7 @@ def main() -> None:
     stem = name.removeprefix("lava_")
     png = out / f"{stem}.png"
     if name == "lava_fig3_learning_curves":
-        timings = read_cells(cell_paths(params, name, out / "cells", suffix="_timings"))
+        timings = read_cells(cell_paths(values, name, out / "cells", suffix="_timings"))
         write_csv(out / "timings.csv", timings)
         lava_plots.fig3(png, results, timings)
     elif name == "lava_fig7_interpolation":
@@ -105,7 +106,7 @@ def main() -> None:
         bootstrap_plots.fig12(png, records)
     else:
         bootstrap_plots.figD_curves(png, records)
-        projections = read_cells(cell_paths(params, name, out / "cells", suffix="_projection"))
+        projections = read_cells(cell_paths(values, name, out / "cells", suffix="_projection"))
         write_csv(out / "projection.csv", projections)
         grid = projections[projections["run"].str.startswith("open_grid")]
         pick = grid if len(grid) else projections

@@ -124,6 +124,8 @@ def test_report_collects_only_the_listed_cells(tmp_path, monkeypatch):
     from pathlib import Path
 
     monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "stages"))
+    import _common
+    import _experiments
     import experiment_report
 
     from uvfa.errors import InputError
@@ -132,11 +134,15 @@ def test_report_collects_only_the_listed_cells(tmp_path, monkeypatch):
     cells.mkdir()
     for r in (1, 2, 3):
         (cells / f"rank_{r}.csv").write_text("rank\n%d\n" % r)
-    params = {"fig5_rank": {"ranks": [1, 3]}}
-    assert [p.name for p in experiment_report.cell_paths(params, "fig5_rank", cells)] == ["rank_1.csv", "rank_3.csv"]
+    path = tmp_path / "params.yaml"
+    path.write_text("fig5_rank:\n  ranks: [1, 3]\n")
+    params = _common.load_params(path, _experiments.SECTIONS)
+    values = _experiments.sweep_values(params, "fig5_rank")
+    assert params.read == {"fig5_rank.ranks"}  # the report depends on the list alone
+    assert [p.name for p in experiment_report.cell_paths(values, "fig5_rank", cells)] == ["rank_1.csv", "rank_3.csv"]
     (cells / "e2e_dot.csv").write_text("x\n")
     with pytest.raises(InputError, match=r"e2e_dot_timings\.csv: missing cell"):
-        experiment_report.cell_paths({"fig3_learning_curves": {"methods": ["e2e_dot"]}}, "fig3_learning_curves",
-                                     cells, suffix="_timings")
+        experiment_report.cell_paths(["e2e_dot"], "fig3_learning_curves", cells, suffix="_timings")
+    path.write_text("fig5_rank:\n  ranks: []\n")
     with pytest.raises(ConfigError, match=r"fig5_rank\.ranks: must be a non-empty list"):
-        experiment_report.cell_paths({"fig5_rank": {}}, "fig5_rank", cells)
+        _experiments.sweep_values(_common.load_params(path, _experiments.SECTIONS), "fig5_rank")

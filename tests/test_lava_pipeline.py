@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import runpy
+import shlex
 import sys
 from pathlib import Path
 
@@ -36,11 +37,16 @@ TINY = {
 }
 
 
+#: Each stage's argv, as dvc.yaml's cmd gives it (the paths live there only).
+COMMANDS = {name: shlex.split(entry["cmd"])[1:] for name, entry in yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"].items()}
+
+
 def run_stage(folder: Path, name: str, monkeypatch) -> None:
     monkeypatch.chdir(folder)
-    monkeypatch.setattr(sys, "argv", [str(ROOT / "stages" / f"{name}.py")])
+    argv = COMMANDS[name]
+    monkeypatch.setattr(sys, "argv", [str(ROOT / argv[0]), *argv[1:]])
     monkeypatch.syspath_prepend(str(ROOT / "stages"))
-    runpy.run_path(str(ROOT / "stages" / f"{name}.py"), run_name="__main__")
+    runpy.run_path(str(ROOT / argv[0]), run_name="__main__")
 
 
 def pipeline(tmp_path: Path, monkeypatch, env: dict, **sections) -> Path:
@@ -89,7 +95,12 @@ def test_neural_demons_see_only_observations(tmp_path, monkeypatch):
     goal = int(demons["goal"].iloc[0])
     a = int(np.flatnonzero((world.cells[:, 0] == 0) & (world.cells[:, 1] == 0) & (world.cells[:, 2] == 1))[0])
     b = int(np.flatnonzero((world.cells[:, 0] == 1) & (world.cells[:, 1] == 0) & (world.cells[:, 2] == 1))[0])
-    np.testing.assert_array_equal(q.loc[(goal, a)].to_numpy(), q.loc[(goal, b)].to_numpy())
+    # a and b have identical observations, but they are different rows of one batched torch forward
+    # pass (rows 1 and 9 of 16), and a GEMM kernel need not treat every row position (main tile vs
+    # remainder tile, which depends on the CPU's vector width) with the same rounding, so bit
+    # equality is not guaranteed on every CPU. rtol=1e-5, atol=1e-6 (~100 float32 ulps at |Q| ~ 0.25)
+    # still fails a demon that sees the true state: the nearest non-aliased state differs by ~0.06.
+    np.testing.assert_allclose(q.loc[(goal, a)].to_numpy(), q.loc[(goal, b)].to_numpy(), rtol=1e-5, atol=1e-6)
     assert np.isfinite(json.loads((folder / "reports/metrics.json").read_text())["test"]["mse"])
 
 

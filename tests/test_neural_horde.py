@@ -201,6 +201,9 @@ def test_huber_and_mse_training_agree_for_small_errors(scale, same):
         config = NeuralHordeConfig(updates=1, batch_size=8, lr=0.1, optimiser="sgd", loss=loss, target_update_every=0)
         train_neural_horde(model, lambda i: obs[i], lambda i: obs_next[i], action, reward, discount, config, _gen(2))
         out[loss] = _weights(model)
+    # Exact on purpose (not CPU-dependent): same network, same kernels, and for |delta| <= 1 the two
+    # losses' gradients are equal under IEEE rounding (huber: g * delta; mse: 0.5 (g delta) + g (0.5 delta),
+    # halving is exact), so everything downstream sees bit-identical inputs.
     equal = all(torch.equal(out["huber"][n], out["mse"][n]) for n in out["mse"])
     assert equal == same
 
@@ -231,7 +234,13 @@ def test_shared_and_separate_agree_for_one_goal():
     obs, obs_next, action, reward, discount = _random_problem(np.random.default_rng(6), n_goals=1)
     shared = SharedTorsoHorde(mlp_torso(6, 8), 8, 1, 2, generator=_gen(3))
     separate = SeparateHorde(lambda: mlp_torso(6, 8), 8, 1, 2, generator=_gen(3))
-    torch.testing.assert_close(shared(obs), separate(obs), rtol=0, atol=0)
+    # The weights are equal bit for bit (same generator draws), but the forward passes are two
+    # computation paths: plain nn.Linear vs torch.func.vmap over stacked weights, for which torch
+    # (MKL / oneDNN) may pick different GEMM kernels per CPU, so the float32 Q-values (here |Q| < 1)
+    # can differ in the last bits (1.5e-8 seen on an AVX-512 Xeon). rtol=1e-5, atol=1e-6 is a few
+    # hundred float32 ulps at these magnitudes: far above kernel rounding, far below a real
+    # difference (another init seed moves Q by ~0.5, one SGD update at lr 0.01 by ~0.04).
+    torch.testing.assert_close(shared(obs), separate(obs), rtol=1e-5, atol=1e-6)
     config = NeuralHordeConfig(updates=30, batch_size=4, lr=0.01, target_update_every=7)
     for model in (shared, separate):
         train_neural_horde(model, lambda i: obs[i], lambda i: obs_next[i], action, reward, discount, config, _gen(4))

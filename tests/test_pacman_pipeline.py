@@ -182,7 +182,8 @@ def test_a_bad_param_is_one_line_and_exit_2(tmp_path):
     params = tmp_path / "params.yaml"
     params.write_text(yaml.safe_dump({"horde": {"updates": -3}}))
     proc = subprocess.run([sys.executable, str(ROOT / "stages/pacman_horde.py"), "--params", str(params),
-                           "--log", str(tmp_path / "missing.mcap"), "--goals", str(tmp_path / "g.parquet")],
+                           "--log", str(tmp_path / "missing.mcap"), "--goals", str(tmp_path / "g.parquet"),
+                           *[x for o in ("model", "model-config", "loss", "loss-figure") for x in (f"--{o}", str(tmp_path / o))]],
                           capture_output=True, text=True, cwd=tmp_path)
     assert proc.returncode == 2
     assert proc.stderr.strip().splitlines() == [proc.stderr.strip()]

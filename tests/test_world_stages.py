@@ -26,8 +26,8 @@ def _run(tmp_path: Path, script: str, *args: str, params: dict | None = None):
     ("world_cell.py", ["fig12_transfer", "--value", "0", "--out", "x.csv"], "--model-out: required"),
     ("world_cell.py", ["figD_embeddings", "--value", "moon-q", "--out", "x.csv", "--extras-out", "y.csv"],
      "figD_embeddings"),
-    ("world_report.py", ["fig11_bootstrap"], "missing cell"),
-    ("world_report.py", ["fig77"], "unknown experiment 'fig77'"),
+    ("world_report.py", ["fig11_bootstrap", "--root", "reports/experiments"], "missing cell"),
+    ("world_report.py", ["fig77", "--root", "reports/experiments"], "unknown experiment 'fig77'"),
 ])
 def test_bad_input_is_one_error_line(tmp_path, script, args, expect):
     proc = _run(tmp_path, script, *args)

@@ -35,6 +35,7 @@ from typing import Callable
 
 import numpy as np
 import torch
+from tqdm import tqdm
 
 from uvfa.architectures import UVFA
 from uvfa.errors import UvfaError
@@ -197,6 +198,7 @@ def train_bootstrap(
     eval_every: int = 100,
     eval_at=None,
     next_state_table=None,
+    progress: bool | None = None,
 ) -> LearningCurve:
     """Train ``model`` in place by direct bootstrapping (section 5.3, Equation 1, Q-learning form).
 
@@ -222,6 +224,7 @@ def train_bootstrap(
     previous point, metrics 'kept' (mean fraction of drawn pairs not held out) and eval_fn's
     (called under no_grad). Raises DivergenceError as soon as a loss or a parameter is non-finite
     (checked every update); the model is then left diverged, so the caller should write no model.
+    progress: a tqdm bar on stderr (None: only when stderr is a terminal).
     """
     x_states = torch.as_tensor(np.asarray(x_states, dtype=np.float32))
     x_goals = torch.as_tensor(np.asarray(x_goals, dtype=np.float32))
@@ -260,7 +263,9 @@ def train_bootstrap(
     loss_history: list[float] = []
     window_loss, window_kept, window = 0.0, 0.0, 0
     trained, resumed = 0.0, time.perf_counter()
-    for step in range(1, config.steps + 1):
+    bar = tqdm(range(1, config.steps + 1), desc="bootstrap", unit="upd", mininterval=1.0,
+               disable=None if progress is None else not progress)
+    for step in bar:
         t = torch.randint(n_t, (b,), generator=generator)
         g = torch.randperm(n_g, generator=generator)[:k] if table else torch.randint(n_g, (b,), generator=generator)
         s, a, s2 = state[t], action[t], next_state[t]

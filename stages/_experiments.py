@@ -1,0 +1,72 @@
+"""The sections of experiments/params.yaml, shared by the cell and report stages of experiments/dvc.yaml.
+
+SECTIONS: section -> config dataclass (every section of the file: an unknown one is refused).
+SWEEP_KEY: section -> the list that the section's matrix stage sweeps. A cell reads every other key of
+its section (the list only decides which cells exist); the report reads only the list.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+from uvfa import bootstrap_experiments as boot
+from uvfa import experiments
+from uvfa import lava_experiments as lava
+from uvfa.errors import InputError
+
+SECTIONS: dict[str, type] = {
+    **experiments.EXPERIMENTS,
+    "lava_fig3_learning_curves": lava.LavaFig3Config,
+    "lava_fig7_interpolation": lava.LavaFig7Config,
+    "fig9_horde": lava.Fig9Config,
+    "fig2_embeddings": lava.Fig2Config,
+    "fig13_completion": lava.Fig13Config,
+    "fig11_bootstrap": boot.Fig11Config,
+    "fig12_transfer": boot.Fig12Config,
+    "figD_embeddings": boot.FigDConfig,
+}
+
+SWEEP_KEY: dict[str, str] = {
+    "fig5_rank": "ranks",
+    "fig6_sparsity": "sparsities",
+    "fig7_interpolation": "samples",
+    "fig8_extrapolation": "seeds",
+    "fig3_learning_curves": "methods",
+    "lava_fig3_learning_curves": "methods",
+    "lava_fig7_interpolation": "samples",
+    "fig9_horde": "b1",
+    "fig11_bootstrap": "held_out_fractions",
+    "fig12_transfer": "seeds",
+    "figD_embeddings": "runs",
+}
+
+
+def cell_config(params, name: str):
+    """The config of a cell of sweep ``name``: every key of its section but the sweep list."""
+    return params.config(name, exclude=(SWEEP_KEY[name],))
+
+
+def sweep_values(params, experiment: str) -> list:
+    """The values listed now in the sweep of ``experiment`` (the report reads only this key)."""
+    return params.sweep(experiment, SWEEP_KEY[experiment])
+
+
+def sweep_paths(values: list, experiment: str, pattern: str, cells_dir: Path, suffix: str = "") -> list[Path]:
+    """The cell files of the sweep ``values``; a missing one is an InputError naming it."""
+    paths = [cells_dir / pattern.format(v).replace(".csv", f"{suffix}.csv") for v in values]
+    for path in paths:
+        if not path.is_file():
+            raise InputError(f"{path}: missing cell (run: dvc repro experiments/dvc.yaml:{experiment})")
+    return paths
+
+
+def read_cells(paths) -> pd.DataFrame:
+    frames = []
+    for path in paths:
+        try:
+            frames.append(pd.read_csv(path))
+        except (OSError, ValueError) as exc:
+            raise InputError(f"{path}: not a readable cell CSV ({exc})") from None
+    return pd.concat(frames, ignore_index=True)

@@ -1,0 +1,260 @@
+"""The pipeline contract, for every stage of every dvc.yaml in the repository.
+
+(a) the params a stage lists are exactly the ``section.key`` names its script reads (learned by a
+    params probe: the script runs until ``_common.params_done()`` with UVFA_PARAMS_PROBE set);
+(b) its deps cover the transitive closure of the project modules (``src/uvfa``, ``stages/``) that the
+    script imports, imports inside functions included, and the data files those modules read;
+(c) every path in its ``cmd`` is a declared dep or out, every data dep and out is named in the cmd
+    (paths live in dvc.yaml only), and the script gives its path options no defaults.
+
+Also: every stage imports ``_common`` first, and the kernel pins are in force in a stage process.
+Run ``python tests/test_dvc_contract.py`` to print each stage's import closure (what deps must cover).
+"""
+
+from __future__ import annotations
+
+import ast
+import json
+import os
+import runpy
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+SRC = ROOT / "src"
+STAGES = ROOT / "stages"
+sys.path.insert(0, str(STAGES))
+import _common  # noqa: E402
+
+DVC_FILES = sorted(p for p in ROOT.glob("**/dvc.yaml")
+                   if not any(part.startswith(".") for part in p.relative_to(ROOT).parts))
+#: Files that project modules read at run time (found by __file__ / importlib.resources in the module).
+DATA = {"src/uvfa/lavaworld.py": ["src/uvfa/lava_layouts"]}
+#: Options whose value is not a path of the stage's deps or outs: --divergence is written only when the
+#: bootstrap stage fails (DVC then records nothing), so it cannot be a declared out.
+NOT_PATHS = {"--params", "--value", "--split", "--divergence"}
+
+
+def stage_definitions() -> list[tuple[Path, str, dict]]:
+    found = []
+    for file in DVC_FILES:
+        for name, entry in (yaml.safe_load(file.read_text()).get("stages") or {}).items():
+            found.append((file, name, entry))
+    return found
+
+
+CASES = stage_definitions()
+IDS = [f"{file.relative_to(ROOT).as_posix()}:{name}" for file, name, _ in CASES]
+
+
+def wdir_of(file: Path, entry: dict) -> Path:
+    return (file.parent / entry.get("wdir", ".")).resolve()
+
+
+def first_item(file: Path, entry: dict) -> dict:
+    """The first value of a matrix stage's sweep (the vars come from the params.yaml beside the dvc.yaml)."""
+    if "matrix" not in entry:
+        return {}
+    ((key, ref),) = entry["matrix"].items()
+    section, field = ref.strip("${}").split(".")
+    values = yaml.safe_load((file.parent / "params.yaml").read_text())[section][field]
+    return {key: values[0]}
+
+
+def command(file: Path, entry: dict) -> list[str]:
+    """The stage's cmd as argv, the first matrix value substituted."""
+    argv = shlex.split(_common._resolve(entry["cmd"], first_item(file, entry)))
+    assert argv[0] == "python" and argv[1].endswith(".py"), f"cmd must be `python <script> ...`, got {entry['cmd']!r}"
+    return argv[1:]
+
+
+def script_of(file: Path, entry: dict) -> Path:
+    return (wdir_of(file, entry) / command(file, entry)[0]).resolve()
+
+
+# --- (b) the import closure, from the AST ----------------------------------------------------------
+
+
+def module_file(name: str) -> Path | None:
+    """The project file of module ``name``: src/uvfa/... or a helper beside the stage scripts."""
+    parts = name.split(".")
+    if parts[0] == "uvfa":
+        base = SRC.joinpath(*parts)
+        for path in (base.with_suffix(".py"), base / "__init__.py"):
+            if path.is_file():
+                return path
+        return None
+    if len(parts) == 1 and (STAGES / f"{name}.py").is_file():
+        return STAGES / f"{name}.py"
+    return None
+
+
+def imports_of(path: Path) -> set[Path]:
+    """Project files that ``path`` imports anywhere (module level and inside functions), with their packages."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        names = []
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+        for name in names:
+            parts = name.split(".")
+            for i in range(1, len(parts) + 1):  # importing uvfa.x runs uvfa/__init__.py first
+                target = module_file(".".join(parts[:i]))
+                if target is not None:
+                    found.add(target)
+    return found
+
+
+def import_closure(script: Path) -> set[Path]:
+    seen, todo = set(), [script]
+    while todo:
+        path = todo.pop()
+        if path in seen:
+            continue
+        seen.add(path)
+        todo.extend(imports_of(path) - seen)
+    return seen
+
+
+def required_deps(script: Path) -> set[Path]:
+    closure = import_closure(script)
+    data = {ROOT / d for f in closure for d in DATA.get(f.relative_to(ROOT).as_posix(), [])}
+    return closure | data
+
+
+def test_data_files_of_modules_are_known():
+    """A module that locates files beside itself must be listed in DATA, or (b) would miss what it reads."""
+    for path in sorted((SRC / "uvfa").rglob("*.py")):
+        text = path.read_text()
+        if "__file__" in text or "importlib.resources" in text:
+            assert path.relative_to(ROOT).as_posix() in DATA, f"{path}: reads files beside itself; add them to DATA"
+
+
+@pytest.mark.parametrize("case", CASES, ids=IDS)
+def test_deps_cover_the_import_closure(case):
+    file, name, entry = case
+    deps, _ = _common.declared_paths(entry, file, ROOT, first_item(file, entry))
+    missing = sorted(p.relative_to(ROOT).as_posix() for p in required_deps(script_of(file, entry))
+                     if not _common._covered(p, deps))
+    assert not missing, f"{file.relative_to(ROOT)}: stage '{name}' imports or reads, without declaring: {missing}"
+
+
+# --- (a) params: what the script reads, by a probe -------------------------------------------------
+
+
+def probe(file: Path, entry: dict, tmp_path: Path, monkeypatch) -> dict[str, list[str]]:
+    """params file (relative to the repo) -> section.key names the stage reads before params_done()."""
+    argv = command(file, entry)
+    out = tmp_path / "probe.json"
+    monkeypatch.chdir(wdir_of(file, entry))
+    monkeypatch.setenv("UVFA_PARAMS_PROBE", str(out))
+    monkeypatch.delenv("DVC_STAGE", raising=False)
+    monkeypatch.setattr(sys, "argv", argv)
+    _common._LOADED.clear()
+    try:
+        runpy.run_path(argv[0], run_name="__main__")
+    except SystemExit as exc:
+        pytest.fail(f"the params probe of {' '.join(argv)} exited with {exc.code}")
+    assert out.is_file(), f"{argv[0]}: never reached _common.params_done()"
+    read = json.loads(out.read_text())
+    return {os.path.relpath((wdir_of(file, entry) / p).resolve(), ROOT): keys for p, keys in read.items()}
+
+
+@pytest.mark.parametrize("case", CASES, ids=IDS)
+def test_params_listed_are_the_params_read(case, tmp_path, monkeypatch):
+    file, name, entry = case
+    read = probe(file, entry, tmp_path, monkeypatch)
+    listed = _common.declared_params(entry, file, ROOT)
+    assert {f: sorted(k) for f, k in listed.items()} == read, (
+        f"{file.relative_to(ROOT)}: stage '{name}' lists params {listed} but reads {read}")
+
+
+# --- (c) paths: named once, in dvc.yaml ------------------------------------------------------------
+
+
+@pytest.mark.parametrize("case", CASES, ids=IDS)
+def test_cmd_paths_are_deps_or_outs(case):
+    file, name, entry = case
+    item = first_item(file, entry)
+    deps, outs = _common.declared_paths(entry, file, ROOT, item)
+    wdir = wdir_of(file, entry)
+    argv = command(file, entry)
+    named = set()
+    for flag, value in zip(argv[1:], argv[2:]):
+        if flag.startswith("--") and flag not in NOT_PATHS and not value.startswith("--"):
+            path = (wdir / value).resolve()
+            named.add(path)
+            inside = path in deps | outs or any(path in o.parents for o in outs)
+            assert inside, f"stage '{name}': {flag} {value} is neither a dep nor an out (nor a folder of outs)"
+    code = required_deps(script_of(file, entry)) | {ROOT / "layouts"}
+    for path in sorted(deps | outs):
+        if path in code or path.suffix == ".py":
+            continue
+        assert any(path == n or n in path.parents for n in named), (
+            f"stage '{name}': {path.relative_to(ROOT)} is declared but not passed in the cmd (paths live in dvc.yaml)")
+
+
+@pytest.mark.parametrize("script", sorted(p for p in STAGES.glob("*.py") if not p.name.startswith("_")),
+                         ids=lambda p: p.name)
+def test_stage_scripts_import_common_first_and_default_no_paths(script):
+    tree = ast.parse(script.read_text())
+    imports = [n for n in tree.body if isinstance(n, (ast.Import, ast.ImportFrom))
+               and not (isinstance(n, ast.ImportFrom) and n.module == "__future__")]
+    first = imports[0]
+    assert isinstance(first, ast.Import) and first.names[0].name == "_common", (
+        f"{script.name}: the first import must be `import _common` (it pins the CPU kernels before numpy/torch load)")
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call) and getattr(node.func, "attr", None) == "add_argument" and node.args:
+            flag = getattr(node.args[0], "value", "")
+            if isinstance(flag, str) and flag.startswith("--") and flag not in NOT_PATHS:
+                assert not any(k.arg == "default" for k in node.keywords), (
+                    f"{script.name}: {flag} has a default path; paths come from dvc.yaml's cmd only")
+    assert not any(isinstance(n, ast.ImportFrom) and module_file(n.module or "") in
+                   {p for p in STAGES.glob("*.py") if not p.name.startswith("_")} for n in ast.walk(tree)), (
+        f"{script.name}: imports another stage script; shared code goes in a stages/_*.py helper")
+
+
+def test_every_dvc_file_is_checked():
+    assert {p.relative_to(ROOT).as_posix() for p in DVC_FILES} == set(_common.DVC_FILES)
+
+
+# --- the kernel pins -------------------------------------------------------------------------------
+
+PIN_REPORT = """
+import sys; sys.path.insert(0, "stages"); sys.argv = ["stages/truth.py"]
+import _common, json, os, numpy, threadpoolctl, torch, scipy.linalg
+from numpy._core._multiarray_umath import __cpu_features__ as npy
+print(json.dumps({"env": {k: os.environ.get(k) for k in _common.KERNEL_PINS},
+                  "torch_capability": torch.backends.cpu.get_cpu_capability(), "torch_threads": torch.get_num_threads(),
+                  "openblas": sorted({i.get("architecture") for i in threadpoolctl.threadpool_info()
+                                      if i.get("internal_api") == "openblas"}),
+                  "numpy_avx512": bool(npy.get("X86_V4")), "has_avx2": bool(npy.get("AVX2"))}))
+"""
+
+
+def test_kernel_pins_are_in_force_in_a_stage_process():
+    env = {k: v for k, v in os.environ.items() if k not in _common.KERNEL_PINS}
+    env["ATEN_CPU_CAPABILITY"] = "avx512"  # a user's setting is overridden by the pin
+    proc = subprocess.run([sys.executable, "-c", PIN_REPORT], cwd=ROOT, env=env, capture_output=True, text=True,
+                          check=True)
+    got = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert got["env"] == _common.KERNEL_PINS
+    assert got["torch_threads"] == 1
+    assert got["numpy_avx512"] is False
+    if got["has_avx2"]:
+        assert got["torch_capability"] == "AVX2"
+        assert got["openblas"] == ["Haswell"]
+
+
+if __name__ == "__main__":
+    for file, name, entry in CASES:
+        print(f"{file.relative_to(ROOT)}:{name}")
+        for path in sorted(required_deps(script_of(file, entry))):
+            print(f"      - {path.relative_to(wdir_of(file, entry)) if wdir_of(file, entry) in path.parents else path}")
