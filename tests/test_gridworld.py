@@ -2,8 +2,14 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
+import yaml
 from gymnasium.utils.env_checker import check_env
 
 import gymnasium as gym
@@ -117,11 +123,121 @@ def test_outside_grid_is_wall():
     np.testing.assert_array_equal(mdp.next_state, expected)
 
 
-def test_short_rows_padded_with_walls():
-    layout = parse_layout("w  \nw")
-    assert layout.walls.shape == (2, 3)
-    np.testing.assert_array_equal(layout.walls, [[True, False, False], [True, True, True]])
-    np.testing.assert_array_equal(layout.cells, [[0, 1], [0, 2]])
+#: 11 columns; line 3 is two short (9 columns).
+RAGGED = (
+    "wwwwwwwwwww\n"
+    "w    w    w\n"
+    "w        w\n"
+    "w    w    w\n"
+    "wwwwwwwwwww\n"
+)
+
+
+def test_parse_layout_ragged_rows_refused_naming_the_lines():
+    with pytest.raises(ConfigError) as info:
+        parse_layout(RAGGED, source="layouts/x.txt")
+    assert str(info.value) == (
+        "layouts/x.txt: line 3 has 10 columns, line 1 has 11 (rows must all be the same length)"
+    )
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        # a short row is no longer padded with walls
+        ("w  \nw", "line 2 has 1 column, line 1 has 3"),
+        # a long row, e.g. one with extra trailing spaces: a space is a free cell, so it counts
+        ("www\nw w  \nwww\n", "line 2 has 5 columns, line 1 has 3"),
+        # an editor that strips trailing spaces shortens a row ending in free cells
+        ("    w   \n    w\n        \n", "line 2 has 5 columns, line 1 has 8"),
+        # an empty line inside the layout is a row of 0 columns (only trailing ones are dropped)
+        ("w w\n\nw w\n", "line 2 has 0 columns, line 1 has 3"),
+        ("\nw w\n", "line 2 has 3 columns, line 1 has 0"),
+        # the first row that differs from line 1 is named
+        ("w w\nw w\nw  w\nw\n", "line 3 has 4 columns, line 1 has 3"),
+        # ragged is reported before "no free cell"
+        ("wwww\nww\n", "line 2 has 2 columns, line 1 has 4"),
+    ],
+)
+def test_parse_layout_ragged_rows_refused(text, message):
+    with pytest.raises(ConfigError) as info:
+        parse_layout(text, source="mylayout")
+    assert str(info.value) == f"mylayout: {message} (rows must all be the same length)"
+
+
+def test_parse_layout_unknown_character_reported_before_ragged_rows():
+    with pytest.raises(ConfigError, match=r"line 2, column 2: unknown character 'x'"):
+        parse_layout("w w\nwx\n")
+
+
+#: Two rooms with no doorway: the right room (from line 2, column 7) is cut off.
+TWO_ROOMS_NO_DOOR = (
+    "wwwwwwwwwww\n"
+    "w    w    w\n"
+    "w    w    w\n"
+    "wwwwwwwwwww\n"
+)
+
+
+def test_parse_layout_unreachable_cell_refused_naming_line_and_column():
+    with pytest.raises(ConfigError) as info:
+        parse_layout(TWO_ROOMS_NO_DOOR, source="layouts/x.txt")
+    assert str(info.value) == (
+        "layouts/x.txt: free cell at line 2, column 7 cannot be reached from the free cell at "
+        "line 2, column 2 (every free cell must reach every other)"
+    )
+
+
+@pytest.mark.parametrize(
+    "text, unreached, start",
+    [
+        # a single free cell walled in, below the first free cell's region
+        ("wwwww\nw   w\nwwwww\nw w w\nwwwww\n", (4, 2), (2, 2)),
+        # cells touching only diagonally do not reach each other
+        (" w\nw \n", (2, 2), (1, 1)),
+        # the first free cell (row-major) is the isolated one: the first cell of the rest is named
+        (" www\nwwww\nw   \n", (3, 2), (1, 1)),
+        # no outer wall: the grid's edge is a wall, there is no way round it
+        ("  w  \n  w  \n", (1, 4), (1, 1)),
+    ],
+)
+def test_parse_layout_unreachable_cell_refused(text, unreached, start):
+    with pytest.raises(ConfigError) as info:
+        parse_layout(text, source="mylayout")
+    assert str(info.value) == (
+        f"mylayout: free cell at line {unreached[0]}, column {unreached[1]} cannot be reached from the free cell "
+        f"at line {start[0]}, column {start[1]} (every free cell must reach every other)"
+    )
+
+
+@pytest.mark.parametrize(
+    "text, n_states",
+    [
+        (FOUR_ROOMS, 68),
+        ("wwwwwwwwwww\nw    w    w\nw         w\nwwwwwwwwwww\n", 17),  # the same two rooms with a doorway
+        ("wwwww\nw   w\nwww w\nw   w\nw www\nw   w\nwwwww\n", 11),  # a winding corridor
+        ("    w   \n    w   \n        \n", 22),  # trailing spaces are free cells; no outer wall drawn
+        ("w w\r\n   \r\n", 4),  # CRLF line ends
+        ("w w\n   ", 4),  # no final newline
+        (" ", 1),
+    ],
+)
+def test_parse_layout_connected_layout_accepted(text, n_states):
+    layout = parse_layout(text)
+    assert layout.n_states == n_states
+    assert layout.walls.shape == (len(text.splitlines()), len(text.splitlines()[0]))
+
+
+def test_load_layout_file_errors_name_the_file(tmp_path):
+    path = tmp_path / "bad.txt"
+    path.write_text(RAGGED)
+    with pytest.raises(ConfigError) as info:
+        load_layout("file", path)
+    assert str(info.value).startswith(f"{path}: line 3 has 10 columns, line 1 has 11")
+    path.write_text(TWO_ROOMS_NO_DOOR)
+    with pytest.raises(ConfigError) as info:
+        load_layout("file", path)
+    assert str(info.value).startswith(f"{path}: free cell at line 2, column 7 cannot be reached")
 
 
 def test_parse_layout_all_free_row():
@@ -152,7 +268,7 @@ def test_parse_layout_tab_is_unknown():
         parse_layout("w\tw")
 
 
-@pytest.mark.parametrize("text", ["www\nwww\n", "w", "wwww\nww\n"])
+@pytest.mark.parametrize("text", ["www\nwww\n", "w", "wwww\nwwww\n"])
 def test_parse_layout_no_free_cell(text):
     with pytest.raises(ConfigError, match="no free cell"):
         parse_layout(text)
@@ -210,6 +326,43 @@ def test_load_example_layout_file():
     assert layout.n_states == int((~layout.walls).sum()) > 0
 
 
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize(
+    "layout, message",
+    [
+        (RAGGED, "layouts/bad.txt: line 3 has 10 columns, line 1 has 11 (rows must all be the same length)"),
+        (TWO_ROOMS_NO_DOOR, "layouts/bad.txt: free cell at line 2, column 7 cannot be reached from the free cell "
+                            "at line 2, column 2 (every free cell must reach every other)"),
+    ],
+    ids=["ragged", "unreachable"],
+)
+def test_truth_stage_refuses_bad_layout_file_with_one_error_line(tmp_path, layout, message):
+    """stages/truth.py with env.name file and a bad layouts/ file: exit 2, one ``error:`` line, nothing written."""
+    (tmp_path / "layouts").mkdir()
+    (tmp_path / "layouts" / "bad.txt").write_text(layout)
+    params = {"env": {"name": "file", "layout_file": "layouts/bad.txt", "gamma": 0.9}}
+    (tmp_path / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+    outputs = {"--states": "data/env/states.parquet", "--dynamics": "data/env/dynamics.parquet",
+               "--observations": "data/env/observations.parquet", "--q-star": "data/truth/q_star.parquet"}
+    args = ["--params", str(tmp_path / "params.yaml")]
+    for opt, rel in outputs.items():
+        args += [opt, str(tmp_path / rel)]
+    pythonpath = os.pathsep.join(filter(None, [str(ROOT / "stages"), str(ROOT / "src"), os.environ.get("PYTHONPATH")]))
+    env = {**os.environ, "PYTHONPATH": pythonpath, "MPLBACKEND": "Agg"}
+    before = sorted(p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*"))
+    proc = subprocess.run([sys.executable, str(ROOT / "stages" / "truth.py"), *args], cwd=tmp_path, env=env,
+                          capture_output=True, text=True, timeout=180)
+    detail = f"exit status {proc.returncode}\nstderr:\n{proc.stderr}\nstdout:\n{proc.stdout}"
+    assert "Traceback" not in proc.stderr, detail
+    assert proc.returncode == 2, detail
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error:"), detail
+    assert lines[0] == f"error: {message}", detail
+    assert sorted(p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*")) == before  # nothing written
+
+
 # --------------------------------------------------------------------------- environment
 
 SMALL_LAYOUT = "wwwww\nw   w\nw w w\nw   w\nwwwww\n"
@@ -231,7 +384,7 @@ def test_check_env_registered(registered, env_id):
         env.close()
 
 
-@pytest.mark.parametrize("text", [SMALL_LAYOUT, "w  w", "w w\n   w\nw  w", FOUR_ROOMS])
+@pytest.mark.parametrize("text", [SMALL_LAYOUT, "w  w", "w ww\n   w\nw  w", FOUR_ROOMS])
 def test_check_env_custom_layout(text):
     check_env(GridWorldEnv(parse_layout(text), gamma=0.8), skip_render_check=True)
 

@@ -1,9 +1,16 @@
 """Goal-conditioned gridworlds built from ASCII layouts, and their tabular model.
 
 Layout format: one text row per grid row, ``w`` is a wall, a space is a free cell.
-Rows may differ in length (short rows are padded with walls); cells outside the
-grid count as walls, so a layout need not draw its outer wall. States are the free
-cells numbered row-major (top-left first).
+Every row must have the same length: a space is a cell, so trailing spaces count (a
+row of spaces is a row of free cells), and only empty lines at the end of the text are
+dropped (a trailing newline is fine). Cells outside the grid count as walls, so a
+layout need not draw its outer wall. Every free cell must be reachable from every
+other (one connected region of free cells). States are the free cells numbered
+row-major (top-left first).
+
+A layout is refused (:class:`uvfa.errors.ConfigError`, naming the source and the line
+and column at fault, 1-based) when it is empty, has an unknown character, has rows of
+different lengths, has no free cell, or has a free cell that cannot be reached.
 """
 
 from __future__ import annotations
@@ -84,12 +91,50 @@ def parse_layout(text: str, source: str = "layout") -> Layout:
                     f"{source}: line {r + 1}, column {c + 1}: unknown character {ch!r}; "
                     "allowed are 'w' (wall) and ' ' (free)"
                 )
-    width = max(len(row) for row in rows)
-    walls = np.array([[ch == "w" for ch in row.ljust(width, "w")] for row in rows], dtype=bool)
+    width = len(rows[0])
+    for r, row in enumerate(rows):
+        if len(row) != width:
+            raise ConfigError(
+                f"{source}: line {r + 1} has {_columns(len(row))}, line 1 has {width} "
+                "(rows must all be the same length)"
+            )
+    walls = np.array([[ch == "w" for ch in row] for row in rows], dtype=bool).reshape(len(rows), width)
     if width == 0 or walls.all():
         raise ConfigError(f"{source}: the layout has no free cell; mark free cells with ' '")
     cells = np.argwhere(~walls).astype(np.int64)  # row-major, top-left first
+    _check_connected(walls, cells, source)
     return Layout(walls=walls, cells=cells)
+
+
+def _columns(n: int) -> str:
+    return f"{n} column" if n == 1 else f"{n} columns"
+
+
+def _check_connected(walls: np.ndarray, cells: np.ndarray, source: str) -> None:
+    """A ConfigError naming the first free cell (row-major) that the first free cell cannot reach.
+
+    Moves are reversible (a step back undoes a step), so one flood fill from the first free cell
+    decides whether every free cell reaches every other.
+    """
+    height, width = walls.shape
+    start = (int(cells[0, 0]), int(cells[0, 1]))
+    reached = np.zeros(walls.shape, dtype=bool)
+    reached[start] = True
+    stack = [start]
+    while stack:
+        r, c = stack.pop()
+        for dr, dc in ACTION_DELTAS:
+            rr, cc = r + int(dr), c + int(dc)
+            if 0 <= rr < height and 0 <= cc < width and not walls[rr, cc] and not reached[rr, cc]:
+                reached[rr, cc] = True
+                stack.append((rr, cc))
+    unreached = np.argwhere(~walls & ~reached)
+    if len(unreached):
+        r, c = (int(v) for v in unreached[0])
+        raise ConfigError(
+            f"{source}: free cell at line {r + 1}, column {c + 1} cannot be reached from the free cell at "
+            f"line {start[0] + 1}, column {start[1] + 1} (every free cell must reach every other)"
+        )
 
 
 def load_layout(name: str, layout_file: str | Path | None = None) -> Layout:
