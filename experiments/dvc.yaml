@@ -1,1303 +1,1009 @@
-# The paper's four-rooms figures as cached sweeps (issue: supervised UVFAs, sections 3-4).
-# Run one with:  dvc repro experiments/dvc.yaml:<name>   (or make <name>)
-# Every stage runs from the repository root (wdir: ..). Sweep lists come from experiments/params.yaml;
-# each value is its own stage (cell), so widening a list runs only the new cells and the report.
+# The paper's figures as cached sweeps: a DVC project of its own (dvc init --subdir), so that the root
+# pipeline's `dvc repro` and `dvc status` neither parse nor list these cells. Run one figure with
+#   make <name>     or     cd experiments && dvc repro <name>
+# after the root pipeline's truth stage (make does both). Paths are relative to this folder; every output
+# lands where it always did (../reports/experiments/...). Sweep lists come from params.yaml beside this
+# file; each value is its own stage (cell), so widening a list runs only the new cells and the report.
 stages:
   fig5_rank_cell:
     matrix:
       rank: ${fig5_rank.ranks}
-    wdir: ..
     cmd: >-
-      python stages/experiment_cell.py fig5_rank
+      python ../stages/experiment_cell.py fig5_rank
+      --params params.yaml
       --value ${item.rank}
-      --out reports/experiments/fig5_rank/cells/rank_${item.rank}.csv
-      --states data/env/states.parquet
-      --dynamics data/env/dynamics.parquet
-      --q-star data/truth/q_star.parquet
-    deps:
-      - src/uvfa/__init__.py
-      - src/uvfa/architectures.py
-      - src/uvfa/bootstrap.py
-      - src/uvfa/bootstrap_experiments.py
-      - src/uvfa/completion.py
-      - src/uvfa/config.py
-      - src/uvfa/envs.py
-      - src/uvfa/errors.py
-      - src/uvfa/experience.py
-      - src/uvfa/experiments.py
-      - src/uvfa/factorise.py
-      - src/uvfa/goals.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/horde.py
-      - src/uvfa/io.py
-      - src/uvfa/lava_experiments.py
-      - src/uvfa/lava_layouts
-      - src/uvfa/lavaworld.py
-      - src/uvfa/matrix.py
-      - src/uvfa/networks.py
-      - src/uvfa/policy.py
-      - src/uvfa/reachability.py
-      - src/uvfa/supervised.py
-      - src/uvfa/training.py
-      - src/uvfa/truth.py
-      - stages/_common.py
-      - stages/_experiments.py
-      - stages/experiment_cell.py
-      - data/env/states.parquet
-      - data/env/dynamics.parquet
-      - data/truth/q_star.parquet
+      --out ../reports/experiments/fig5_rank/cells/rank_${item.rank}.csv
+      --states ../data/env/states.parquet
+      --dynamics ../data/env/dynamics.parquet
+      --q-star ../data/truth/q_star.parquet
+    deps: &id001
+      - ../src/uvfa/__init__.py
+      - ../src/uvfa/architectures.py
+      - ../src/uvfa/bootstrap.py
+      - ../src/uvfa/bootstrap_experiments.py
+      - ../src/uvfa/completion.py
+      - ../src/uvfa/config.py
+      - ../src/uvfa/envs.py
+      - ../src/uvfa/errors.py
+      - ../src/uvfa/experience.py
+      - ../src/uvfa/experiments.py
+      - ../src/uvfa/factorise.py
+      - ../src/uvfa/goals.py
+      - ../src/uvfa/gridworld.py
+      - ../src/uvfa/horde.py
+      - ../src/uvfa/io.py
+      - ../src/uvfa/lava_experiments.py
+      - ../src/uvfa/lava_layouts
+      - ../src/uvfa/lavaworld.py
+      - ../src/uvfa/matrix.py
+      - ../src/uvfa/networks.py
+      - ../src/uvfa/policy.py
+      - ../src/uvfa/reachability.py
+      - ../src/uvfa/supervised.py
+      - ../src/uvfa/training.py
+      - ../src/uvfa/truth.py
+      - ../stages/_common.py
+      - ../stages/_experiments.py
+      - ../stages/experiment_cell.py
+      - ../data/env/states.parquet
+      - ../data/env/dynamics.parquet
+      - ../data/truth/q_star.parquet
     params:
-      - experiments/params.yaml:
-          - fig5_rank.sparsity
-          - fig5_rank.seeds
-          - fig5_rank.method
-          - fig5_rank.iterations
-          - fig5_rank.tau
+      - fig5_rank.sparsity
+      - fig5_rank.seeds
+      - fig5_rank.method
+      - fig5_rank.iterations
+      - fig5_rank.tau
     outs:
-      - reports/experiments/fig5_rank/cells/rank_${item.rank}.csv:
+      - ../reports/experiments/fig5_rank/cells/rank_${item.rank}.csv:
           cache: false
   fig5_rank:
-    wdir: ..
-    cmd: python stages/experiment_report.py fig5_rank --root reports/experiments
+    cmd: >-
+      python ../stages/experiment_report.py fig5_rank
+      --params params.yaml
+      --root ../reports/experiments
     params:
-      - experiments/params.yaml:
-          - fig5_rank.ranks
+      - fig5_rank.ranks
     deps:
-      - src/uvfa/__init__.py
-      - src/uvfa/architectures.py
-      - src/uvfa/bootstrap.py
-      - src/uvfa/bootstrap_experiments.py
-      - src/uvfa/completion.py
-      - src/uvfa/config.py
-      - src/uvfa/envs.py
-      - src/uvfa/errors.py
-      - src/uvfa/experience.py
-      - src/uvfa/experiment_plots.py
-      - src/uvfa/experiments.py
-      - src/uvfa/factorise.py
-      - src/uvfa/goals.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/horde.py
-      - src/uvfa/io.py
-      - src/uvfa/lava_experiments.py
-      - src/uvfa/lava_layouts
-      - src/uvfa/lavaworld.py
-      - src/uvfa/matrix.py
-      - src/uvfa/networks.py
-      - src/uvfa/plots.py
-      - src/uvfa/policy.py
-      - src/uvfa/reachability.py
-      - src/uvfa/supervised.py
-      - src/uvfa/training.py
-      - src/uvfa/truth.py
-      - stages/_common.py
-      - stages/_experiments.py
-      - stages/experiment_report.py
-      - reports/experiments/fig5_rank/cells
+      - ../src/uvfa/__init__.py
+      - ../src/uvfa/architectures.py
+      - ../src/uvfa/bootstrap.py
+      - ../src/uvfa/bootstrap_experiments.py
+      - ../src/uvfa/completion.py
+      - ../src/uvfa/config.py
+      - ../src/uvfa/envs.py
+      - ../src/uvfa/errors.py
+      - ../src/uvfa/experience.py
+      - ../src/uvfa/experiment_plots.py
+      - ../src/uvfa/experiments.py
+      - ../src/uvfa/factorise.py
+      - ../src/uvfa/goals.py
+      - ../src/uvfa/gridworld.py
+      - ../src/uvfa/horde.py
+      - ../src/uvfa/io.py
+      - ../src/uvfa/lava_experiments.py
+      - ../src/uvfa/lava_layouts
+      - ../src/uvfa/lavaworld.py
+      - ../src/uvfa/matrix.py
+      - ../src/uvfa/networks.py
+      - ../src/uvfa/plots.py
+      - ../src/uvfa/policy.py
+      - ../src/uvfa/reachability.py
+      - ../src/uvfa/supervised.py
+      - ../src/uvfa/training.py
+      - ../src/uvfa/truth.py
+      - ../stages/_common.py
+      - ../stages/_experiments.py
+      - ../stages/experiment_report.py
+      - ../reports/experiments/fig5_rank/cells
     outs:
-      - reports/experiments/fig5_rank/results.csv:
+      - ../reports/experiments/fig5_rank/results.csv:
           cache: false
-      - reports/experiments/fig5_rank/fig5_rank.png:
+      - ../reports/experiments/fig5_rank/fig5_rank.png:
           cache: false
 
   fig6_sparsity_cell:
     matrix:
       sparsity: ${fig6_sparsity.sparsities}
-    wdir: ..
     cmd: >-
-      python stages/experiment_cell.py fig6_sparsity
+      python ../stages/experiment_cell.py fig6_sparsity
+      --params params.yaml
       --value ${item.sparsity}
-      --out reports/experiments/fig6_sparsity/cells/sparsity_${item.sparsity}.csv
-      --states data/env/states.parquet
-      --dynamics data/env/dynamics.parquet
-      --q-star data/truth/q_star.parquet
-    deps:
-      - src/uvfa/__init__.py
-      - src/uvfa/architectures.py
-      - src/uvfa/bootstrap.py
-      - src/uvfa/bootstrap_experiments.py
-      - src/uvfa/completion.py
-      - src/uvfa/config.py
-      - src/uvfa/envs.py
-      - src/uvfa/errors.py
-      - src/uvfa/experience.py
-      - src/uvfa/experiments.py
-      - src/uvfa/factorise.py
-      - src/uvfa/goals.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/horde.py
-      - src/uvfa/io.py
-      - src/uvfa/lava_experiments.py
-      - src/uvfa/lava_layouts
-      - src/uvfa/lavaworld.py
-      - src/uvfa/matrix.py
-      - src/uvfa/networks.py
-      - src/uvfa/policy.py
-      - src/uvfa/reachability.py
-      - src/uvfa/supervised.py
-      - src/uvfa/training.py
-      - src/uvfa/truth.py
-      - stages/_common.py
-      - stages/_experiments.py
-      - stages/experiment_cell.py
-      - data/env/states.parquet
-      - data/env/dynamics.parquet
-      - data/truth/q_star.parquet
+      --out ../reports/experiments/fig6_sparsity/cells/sparsity_${item.sparsity}.csv
+      --states ../data/env/states.parquet
+      --dynamics ../data/env/dynamics.parquet
+      --q-star ../data/truth/q_star.parquet
+    deps: *id001
     params:
-      - experiments/params.yaml:
-          - fig6_sparsity.rank
-          - fig6_sparsity.seeds
-          - fig6_sparsity.method
-          - fig6_sparsity.iterations
-          - fig6_sparsity.tau
+      - fig6_sparsity.rank
+      - fig6_sparsity.seeds
+      - fig6_sparsity.method
+      - fig6_sparsity.iterations
+      - fig6_sparsity.tau
     outs:
-      - reports/experiments/fig6_sparsity/cells/sparsity_${item.sparsity}.csv:
+      - ../reports/experiments/fig6_sparsity/cells/sparsity_${item.sparsity}.csv:
           cache: false
   fig6_sparsity:
-    wdir: ..
-    cmd: python stages/experiment_report.py fig6_sparsity --root reports/experiments
+    cmd: >-
+      python ../stages/experiment_report.py fig6_sparsity
+      --params params.yaml
+      --root ../reports/experiments
     params:
-      - experiments/params.yaml:
-          - fig6_sparsity.sparsities
+      - fig6_sparsity.sparsities
     deps:
-      - src/uvfa/__init__.py
-      - src/uvfa/architectures.py
-      - src/uvfa/bootstrap.py
-      - src/uvfa/bootstrap_experiments.py
-      - src/uvfa/completion.py
-      - src/uvfa/config.py
-      - src/uvfa/envs.py
-      - src/uvfa/errors.py
-      - src/uvfa/experience.py
-      - src/uvfa/experiment_plots.py
-      - src/uvfa/experiments.py
-      - src/uvfa/factorise.py
-      - src/uvfa/goals.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/horde.py
-      - src/uvfa/io.py
-      - src/uvfa/lava_experiments.py
-      - src/uvfa/lava_layouts
-      - src/uvfa/lavaworld.py
-      - src/uvfa/matrix.py
-      - src/uvfa/networks.py
-      - src/uvfa/plots.py
-      - src/uvfa/policy.py
-      - src/uvfa/reachability.py
-      - src/uvfa/supervised.py
-      - src/uvfa/training.py
-      - src/uvfa/truth.py
-      - stages/_common.py
-      - stages/_experiments.py
-      - stages/experiment_report.py
-      - reports/experiments/fig6_sparsity/cells
+      - ../src/uvfa/__init__.py
+      - ../src/uvfa/architectures.py
+      - ../src/uvfa/bootstrap.py
+      - ../src/uvfa/bootstrap_experiments.py
+      - ../src/uvfa/completion.py
+      - ../src/uvfa/config.py
+      - ../src/uvfa/envs.py
+      - ../src/uvfa/errors.py
+      - ../src/uvfa/experience.py
+      - ../src/uvfa/experiment_plots.py
+      - ../src/uvfa/experiments.py
+      - ../src/uvfa/factorise.py
+      - ../src/uvfa/goals.py
+      - ../src/uvfa/gridworld.py
+      - ../src/uvfa/horde.py
+      - ../src/uvfa/io.py
+      - ../src/uvfa/lava_experiments.py
+      - ../src/uvfa/lava_layouts
+      - ../src/uvfa/lavaworld.py
+      - ../src/uvfa/matrix.py
+      - ../src/uvfa/networks.py
+      - ../src/uvfa/plots.py
+      - ../src/uvfa/policy.py
+      - ../src/uvfa/reachability.py
+      - ../src/uvfa/supervised.py
+      - ../src/uvfa/training.py
+      - ../src/uvfa/truth.py
+      - ../stages/_common.py
+      - ../stages/_experiments.py
+      - ../stages/experiment_report.py
+      - ../reports/experiments/fig6_sparsity/cells
     outs:
-      - reports/experiments/fig6_sparsity/results.csv:
+      - ../reports/experiments/fig6_sparsity/results.csv:
           cache: false
-      - reports/experiments/fig6_sparsity/fig6_sparsity.png:
+      - ../reports/experiments/fig6_sparsity/fig6_sparsity.png:
           cache: false
 
   fig4_factors:
-    wdir: ..
     cmd: >-
-      python stages/experiment_report.py fig4_factors
-      --root reports/experiments
-      --states data/env/states.parquet
-      --dynamics data/env/dynamics.parquet
-      --q-star data/truth/q_star.parquet
+      python ../stages/experiment_report.py fig4_factors
+      --params params.yaml
+      --root ../reports/experiments
+      --states ../data/env/states.parquet
+      --dynamics ../data/env/dynamics.parquet
+      --q-star ../data/truth/q_star.parquet
     deps:
-      - src/uvfa/__init__.py
-      - src/uvfa/architectures.py
-      - src/uvfa/bootstrap.py
-      - src/uvfa/bootstrap_experiments.py
-      - src/uvfa/completion.py
-      - src/uvfa/config.py
-      - src/uvfa/envs.py
-      - src/uvfa/errors.py
-      - src/uvfa/experience.py
-      - src/uvfa/experiment_plots.py
-      - src/uvfa/experiments.py
-      - src/uvfa/factorise.py
-      - src/uvfa/goals.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/horde.py
-      - src/uvfa/io.py
-      - src/uvfa/lava_experiments.py
-      - src/uvfa/lava_layouts
-      - src/uvfa/lavaworld.py
-      - src/uvfa/matrix.py
-      - src/uvfa/networks.py
-      - src/uvfa/plots.py
-      - src/uvfa/policy.py
-      - src/uvfa/reachability.py
-      - src/uvfa/supervised.py
-      - src/uvfa/training.py
-      - src/uvfa/truth.py
-      - stages/_common.py
-      - stages/_experiments.py
-      - stages/experiment_report.py
-      - data/env/states.parquet
-      - data/env/dynamics.parquet
-      - data/truth/q_star.parquet
+      - ../src/uvfa/__init__.py
+      - ../src/uvfa/architectures.py
+      - ../src/uvfa/bootstrap.py
+      - ../src/uvfa/bootstrap_experiments.py
+      - ../src/uvfa/completion.py
+      - ../src/uvfa/config.py
+      - ../src/uvfa/envs.py
+      - ../src/uvfa/errors.py
+      - ../src/uvfa/experience.py
+      - ../src/uvfa/experiment_plots.py
+      - ../src/uvfa/experiments.py
+      - ../src/uvfa/factorise.py
+      - ../src/uvfa/goals.py
+      - ../src/uvfa/gridworld.py
+      - ../src/uvfa/horde.py
+      - ../src/uvfa/io.py
+      - ../src/uvfa/lava_experiments.py
+      - ../src/uvfa/lava_layouts
+      - ../src/uvfa/lavaworld.py
+      - ../src/uvfa/matrix.py
+      - ../src/uvfa/networks.py
+      - ../src/uvfa/plots.py
+      - ../src/uvfa/policy.py
+      - ../src/uvfa/reachability.py
+      - ../src/uvfa/supervised.py
+      - ../src/uvfa/training.py
+      - ../src/uvfa/truth.py
+      - ../stages/_common.py
+      - ../stages/_experiments.py
+      - ../stages/experiment_report.py
+      - ../data/env/states.parquet
+      - ../data/env/dynamics.parquet
+      - ../data/truth/q_star.parquet
     params:
-      - experiments/params.yaml:
-          - fig4_factors
+      - fig4_factors
     outs:
-      - reports/experiments/fig4_factors/results.csv:
+      - ../reports/experiments/fig4_factors/results.csv:
           cache: false
-      - reports/experiments/fig4_factors/factors.csv:
+      - ../reports/experiments/fig4_factors/factors.csv:
           cache: false
-      - reports/experiments/fig4_factors/fig4_factors.png:
+      - ../reports/experiments/fig4_factors/fig4_factors.png:
           cache: false
 
   fig7_interpolation_cell:
     matrix:
       samples: ${fig7_interpolation.samples}
-    wdir: ..
     cmd: >-
-      python stages/experiment_cell.py fig7_interpolation
+      python ../stages/experiment_cell.py fig7_interpolation
+      --params params.yaml
       --value ${item.samples}
-      --out reports/experiments/fig7_interpolation/cells/samples_${item.samples}.csv
-      --states data/env/states.parquet
-      --dynamics data/env/dynamics.parquet
-      --q-star data/truth/q_star.parquet
-    deps:
-      - src/uvfa/__init__.py
-      - src/uvfa/architectures.py
-      - src/uvfa/bootstrap.py
-      - src/uvfa/bootstrap_experiments.py
-      - src/uvfa/completion.py
-      - src/uvfa/config.py
-      - src/uvfa/envs.py
-      - src/uvfa/errors.py
-      - src/uvfa/experience.py
-      - src/uvfa/experiments.py
-      - src/uvfa/factorise.py
-      - src/uvfa/goals.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/horde.py
-      - src/uvfa/io.py
-      - src/uvfa/lava_experiments.py
-      - src/uvfa/lava_layouts
-      - src/uvfa/lavaworld.py
-      - src/uvfa/matrix.py
-      - src/uvfa/networks.py
-      - src/uvfa/policy.py
-      - src/uvfa/reachability.py
-      - src/uvfa/supervised.py
-      - src/uvfa/training.py
-      - src/uvfa/truth.py
-      - stages/_common.py
-      - stages/_experiments.py
-      - stages/experiment_cell.py
-      - data/env/states.parquet
-      - data/env/dynamics.parquet
-      - data/truth/q_star.parquet
+      --out ../reports/experiments/fig7_interpolation/cells/samples_${item.samples}.csv
+      --states ../data/env/states.parquet
+      --dynamics ../data/env/dynamics.parquet
+      --q-star ../data/truth/q_star.parquet
+    deps: *id001
     params:
-      - experiments/params.yaml:
-          - fig7_interpolation.train_goal_fraction
-          - fig7_interpolation.rank
-          - fig7_interpolation.seeds
-          - fig7_interpolation.state_features
-          - fig7_interpolation.goal_features
-          - fig7_interpolation.lr
-          - fig7_interpolation.batch_size
-          - fig7_interpolation.hidden
-          - fig7_interpolation.tau
+      - fig7_interpolation.train_goal_fraction
+      - fig7_interpolation.rank
+      - fig7_interpolation.seeds
+      - fig7_interpolation.state_features
+      - fig7_interpolation.goal_features
+      - fig7_interpolation.lr
+      - fig7_interpolation.batch_size
+      - fig7_interpolation.hidden
+      - fig7_interpolation.tau
     outs:
-      - reports/experiments/fig7_interpolation/cells/samples_${item.samples}.csv:
+      - ../reports/experiments/fig7_interpolation/cells/samples_${item.samples}.csv:
           cache: false
   fig7_interpolation:
-    wdir: ..
-    cmd: python stages/experiment_report.py fig7_interpolation --root reports/experiments
+    cmd: >-
+      python ../stages/experiment_report.py fig7_interpolation
+      --params params.yaml
+      --root ../reports/experiments
     params:
-      - experiments/params.yaml:
-          - fig7_interpolation.samples
+      - fig7_interpolation.samples
     deps:
-      - src/uvfa/__init__.py
-      - src/uvfa/architectures.py
-      - src/uvfa/bootstrap.py
-      - src/uvfa/bootstrap_experiments.py
-      - src/uvfa/completion.py
-      - src/uvfa/config.py
-      - src/uvfa/envs.py
-      - src/uvfa/errors.py
-      - src/uvfa/experience.py
-      - src/uvfa/experiment_plots.py
-      - src/uvfa/experiments.py
-      - src/uvfa/factorise.py
-      - src/uvfa/goals.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/horde.py
-      - src/uvfa/io.py
-      - src/uvfa/lava_experiments.py
-      - src/uvfa/lava_layouts
-      - src/uvfa/lavaworld.py
-      - src/uvfa/matrix.py
-      - src/uvfa/networks.py
-      - src/uvfa/plots.py
-      - src/uvfa/policy.py
-      - src/uvfa/reachability.py
-      - src/uvfa/supervised.py
-      - src/uvfa/training.py
-      - src/uvfa/truth.py
-      - stages/_common.py
-      - stages/_experiments.py
-      - stages/experiment_report.py
-      - reports/experiments/fig7_interpolation/cells
+      - ../src/uvfa/__init__.py
+      - ../src/uvfa/architectures.py
+      - ../src/uvfa/bootstrap.py
+      - ../src/uvfa/bootstrap_experiments.py
+      - ../src/uvfa/completion.py
+      - ../src/uvfa/config.py
+      - ../src/uvfa/envs.py
+      - ../src/uvfa/errors.py
+      - ../src/uvfa/experience.py
+      - ../src/uvfa/experiment_plots.py
+      - ../src/uvfa/experiments.py
+      - ../src/uvfa/factorise.py
+      - ../src/uvfa/goals.py
+      - ../src/uvfa/gridworld.py
+      - ../src/uvfa/horde.py
+      - ../src/uvfa/io.py
+      - ../src/uvfa/lava_experiments.py
+      - ../src/uvfa/lava_layouts
+      - ../src/uvfa/lavaworld.py
+      - ../src/uvfa/matrix.py
+      - ../src/uvfa/networks.py
+      - ../src/uvfa/plots.py
+      - ../src/uvfa/policy.py
+      - ../src/uvfa/reachability.py
+      - ../src/uvfa/supervised.py
+      - ../src/uvfa/training.py
+      - ../src/uvfa/truth.py
+      - ../stages/_common.py
+      - ../stages/_experiments.py
+      - ../stages/experiment_report.py
+      - ../reports/experiments/fig7_interpolation/cells
     outs:
-      - reports/experiments/fig7_interpolation/results.csv:
+      - ../reports/experiments/fig7_interpolation/results.csv:
           cache: false
-      - reports/experiments/fig7_interpolation/fig7_interpolation.png:
+      - ../reports/experiments/fig7_interpolation/fig7_interpolation.png:
           cache: false
 
   fig8_extrapolation_cell:
     matrix:
       seed: ${fig8_extrapolation.seeds}
-    wdir: ..
     cmd: >-
-      python stages/experiment_cell.py fig8_extrapolation
+      python ../stages/experiment_cell.py fig8_extrapolation
+      --params params.yaml
       --value ${item.seed}
-      --out reports/experiments/fig8_extrapolation/cells/seed_${item.seed}.csv
-      --values-out reports/experiments/fig8_extrapolation/cells/seed_${item.seed}_values.csv
-      --states data/env/states.parquet
-      --dynamics data/env/dynamics.parquet
-      --q-star data/truth/q_star.parquet
-    deps:
-      - src/uvfa/__init__.py
-      - src/uvfa/architectures.py
-      - src/uvfa/bootstrap.py
-      - src/uvfa/bootstrap_experiments.py
-      - src/uvfa/completion.py
-      - src/uvfa/config.py
-      - src/uvfa/envs.py
-      - src/uvfa/errors.py
-      - src/uvfa/experience.py
-      - src/uvfa/experiments.py
-      - src/uvfa/factorise.py
-      - src/uvfa/goals.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/horde.py
-      - src/uvfa/io.py
-      - src/uvfa/lava_experiments.py
-      - src/uvfa/lava_layouts
-      - src/uvfa/lavaworld.py
-      - src/uvfa/matrix.py
-      - src/uvfa/networks.py
-      - src/uvfa/policy.py
-      - src/uvfa/reachability.py
-      - src/uvfa/supervised.py
-      - src/uvfa/training.py
-      - src/uvfa/truth.py
-      - stages/_common.py
-      - stages/_experiments.py
-      - stages/experiment_cell.py
-      - data/env/states.parquet
-      - data/env/dynamics.parquet
-      - data/truth/q_star.parquet
+      --out ../reports/experiments/fig8_extrapolation/cells/seed_${item.seed}.csv
+      --values-out ../reports/experiments/fig8_extrapolation/cells/seed_${item.seed}_values.csv
+      --states ../data/env/states.parquet
+      --dynamics ../data/env/dynamics.parquet
+      --q-star ../data/truth/q_star.parquet
+    deps: *id001
     params:
-      - experiments/params.yaml:
-          - fig8_extrapolation.test_room
-          - fig8_extrapolation.arch
-          - fig8_extrapolation.features
-          - fig8_extrapolation.rank
-          - fig8_extrapolation.steps
-          - fig8_extrapolation.fine_tune_steps
-          - fig8_extrapolation.lr
-          - fig8_extrapolation.batch_size
-          - fig8_extrapolation.hidden
-          - fig8_extrapolation.tau
-          - fig8_extrapolation.figure_goals
+      - fig8_extrapolation.test_room
+      - fig8_extrapolation.arch
+      - fig8_extrapolation.features
+      - fig8_extrapolation.rank
+      - fig8_extrapolation.steps
+      - fig8_extrapolation.fine_tune_steps
+      - fig8_extrapolation.lr
+      - fig8_extrapolation.batch_size
+      - fig8_extrapolation.hidden
+      - fig8_extrapolation.tau
+      - fig8_extrapolation.figure_goals
     outs:
-      - reports/experiments/fig8_extrapolation/cells/seed_${item.seed}.csv:
+      - ../reports/experiments/fig8_extrapolation/cells/seed_${item.seed}.csv:
           cache: false
-      - reports/experiments/fig8_extrapolation/cells/seed_${item.seed}_values.csv:
+      - ../reports/experiments/fig8_extrapolation/cells/seed_${item.seed}_values.csv:
           cache: false
   fig8_extrapolation:
-    wdir: ..
     cmd: >-
-      python stages/experiment_report.py fig8_extrapolation
-      --root reports/experiments
-      --states data/env/states.parquet
-      --dynamics data/env/dynamics.parquet
-      --q-star data/truth/q_star.parquet
+      python ../stages/experiment_report.py fig8_extrapolation
+      --params params.yaml
+      --root ../reports/experiments
+      --states ../data/env/states.parquet
+      --dynamics ../data/env/dynamics.parquet
+      --q-star ../data/truth/q_star.parquet
     params:
-      - experiments/params.yaml:
-          - fig8_extrapolation.seeds
+      - fig8_extrapolation.seeds
     deps:
-      - src/uvfa/__init__.py
-      - src/uvfa/architectures.py
-      - src/uvfa/bootstrap.py
-      - src/uvfa/bootstrap_experiments.py
-      - src/uvfa/completion.py
-      - src/uvfa/config.py
-      - src/uvfa/envs.py
-      - src/uvfa/errors.py
-      - src/uvfa/experience.py
-      - src/uvfa/experiment_plots.py
-      - src/uvfa/experiments.py
-      - src/uvfa/factorise.py
-      - src/uvfa/goals.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/horde.py
-      - src/uvfa/io.py
-      - src/uvfa/lava_experiments.py
-      - src/uvfa/lava_layouts
-      - src/uvfa/lavaworld.py
-      - src/uvfa/matrix.py
-      - src/uvfa/networks.py
-      - src/uvfa/plots.py
-      - src/uvfa/policy.py
-      - src/uvfa/reachability.py
-      - src/uvfa/supervised.py
-      - src/uvfa/training.py
-      - src/uvfa/truth.py
-      - stages/_common.py
-      - stages/_experiments.py
-      - stages/experiment_report.py
-      - reports/experiments/fig8_extrapolation/cells
-      - data/env/states.parquet
-      - data/env/dynamics.parquet
-      - data/truth/q_star.parquet
+      - ../src/uvfa/__init__.py
+      - ../src/uvfa/architectures.py
+      - ../src/uvfa/bootstrap.py
+      - ../src/uvfa/bootstrap_experiments.py
+      - ../src/uvfa/completion.py
+      - ../src/uvfa/config.py
+      - ../src/uvfa/envs.py
+      - ../src/uvfa/errors.py
+      - ../src/uvfa/experience.py
+      - ../src/uvfa/experiment_plots.py
+      - ../src/uvfa/experiments.py
+      - ../src/uvfa/factorise.py
+      - ../src/uvfa/goals.py
+      - ../src/uvfa/gridworld.py
+      - ../src/uvfa/horde.py
+      - ../src/uvfa/io.py
+      - ../src/uvfa/lava_experiments.py
+      - ../src/uvfa/lava_layouts
+      - ../src/uvfa/lavaworld.py
+      - ../src/uvfa/matrix.py
+      - ../src/uvfa/networks.py
+      - ../src/uvfa/plots.py
+      - ../src/uvfa/policy.py
+      - ../src/uvfa/reachability.py
+      - ../src/uvfa/supervised.py
+      - ../src/uvfa/training.py
+      - ../src/uvfa/truth.py
+      - ../stages/_common.py
+      - ../stages/_experiments.py
+      - ../stages/experiment_report.py
+      - ../reports/experiments/fig8_extrapolation/cells
+      - ../data/env/states.parquet
+      - ../data/env/dynamics.parquet
+      - ../data/truth/q_star.parquet
     outs:
-      - reports/experiments/fig8_extrapolation/results.csv:
+      - ../reports/experiments/fig8_extrapolation/results.csv:
           cache: false
-      - reports/experiments/fig8_extrapolation/fig8_extrapolation.png:
+      - ../reports/experiments/fig8_extrapolation/fig8_extrapolation.png:
           cache: false
     metrics:
-      - reports/experiments/fig8_extrapolation/summary.json:
+      - ../reports/experiments/fig8_extrapolation/summary.json:
           cache: false
 
   fig3_learning_curves_cell:
     matrix:
       method: ${fig3_learning_curves.methods}
-    wdir: ..
     cmd: >-
-      python stages/experiment_cell.py fig3_learning_curves
+      python ../stages/experiment_cell.py fig3_learning_curves
+      --params params.yaml
       --value ${item.method}
-      --out reports/experiments/fig3_learning_curves/cells/${item.method}.csv
-      --timings-out reports/experiments/fig3_learning_curves/cells/${item.method}_timings.csv
-      --states data/env/states.parquet
-      --dynamics data/env/dynamics.parquet
-      --q-star data/truth/q_star.parquet
-    deps:
-      - src/uvfa/__init__.py
-      - src/uvfa/architectures.py
-      - src/uvfa/bootstrap.py
-      - src/uvfa/bootstrap_experiments.py
-      - src/uvfa/completion.py
-      - src/uvfa/config.py
-      - src/uvfa/envs.py
-      - src/uvfa/errors.py
-      - src/uvfa/experience.py
-      - src/uvfa/experiments.py
-      - src/uvfa/factorise.py
-      - src/uvfa/goals.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/horde.py
-      - src/uvfa/io.py
-      - src/uvfa/lava_experiments.py
-      - src/uvfa/lava_layouts
-      - src/uvfa/lavaworld.py
-      - src/uvfa/matrix.py
-      - src/uvfa/networks.py
-      - src/uvfa/policy.py
-      - src/uvfa/reachability.py
-      - src/uvfa/supervised.py
-      - src/uvfa/training.py
-      - src/uvfa/truth.py
-      - stages/_common.py
-      - stages/_experiments.py
-      - stages/experiment_cell.py
-      - data/env/states.parquet
-      - data/env/dynamics.parquet
-      - data/truth/q_star.parquet
+      --out ../reports/experiments/fig3_learning_curves/cells/${item.method}.csv
+      --timings-out ../reports/experiments/fig3_learning_curves/cells/${item.method}_timings.csv
+      --states ../data/env/states.parquet
+      --dynamics ../data/env/dynamics.parquet
+      --q-star ../data/truth/q_star.parquet
+    deps: *id001
     params:
-      - experiments/params.yaml:
-          - fig3_learning_curves.train_goal_fraction
-          - fig3_learning_curves.rank
-          - fig3_learning_curves.seeds
-          - fig3_learning_curves.steps
-          - fig3_learning_curves.eval_every
-          - fig3_learning_curves.state_features
-          - fig3_learning_curves.goal_features
-          - fig3_learning_curves.lr
-          - fig3_learning_curves.batch_size
-          - fig3_learning_curves.hidden
-          - fig3_learning_curves.tau
+      - fig3_learning_curves.train_goal_fraction
+      - fig3_learning_curves.rank
+      - fig3_learning_curves.seeds
+      - fig3_learning_curves.steps
+      - fig3_learning_curves.eval_every
+      - fig3_learning_curves.state_features
+      - fig3_learning_curves.goal_features
+      - fig3_learning_curves.lr
+      - fig3_learning_curves.batch_size
+      - fig3_learning_curves.hidden
+      - fig3_learning_curves.tau
     outs:
-      - reports/experiments/fig3_learning_curves/cells/${item.method}.csv:
+      - ../reports/experiments/fig3_learning_curves/cells/${item.method}.csv:
           cache: false
-      - reports/experiments/fig3_learning_curves/cells/${item.method}_timings.csv:
+      - ../reports/experiments/fig3_learning_curves/cells/${item.method}_timings.csv:
           cache: false
   fig3_learning_curves:
-    wdir: ..
-    cmd: python stages/experiment_report.py fig3_learning_curves --root reports/experiments
+    cmd: >-
+      python ../stages/experiment_report.py fig3_learning_curves
+      --params params.yaml
+      --root ../reports/experiments
     params:
-      - experiments/params.yaml:
-          - fig3_learning_curves.methods
+      - fig3_learning_curves.methods
     deps:
-      - src/uvfa/__init__.py
-      - src/uvfa/architectures.py
-      - src/uvfa/bootstrap.py
-      - src/uvfa/bootstrap_experiments.py
-      - src/uvfa/completion.py
-      - src/uvfa/config.py
-      - src/uvfa/envs.py
-      - src/uvfa/errors.py
-      - src/uvfa/experience.py
-      - src/uvfa/experiment_plots.py
-      - src/uvfa/experiments.py
-      - src/uvfa/factorise.py
-      - src/uvfa/goals.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/horde.py
-      - src/uvfa/io.py
-      - src/uvfa/lava_experiments.py
-      - src/uvfa/lava_layouts
-      - src/uvfa/lavaworld.py
-      - src/uvfa/matrix.py
-      - src/uvfa/networks.py
-      - src/uvfa/plots.py
-      - src/uvfa/policy.py
-      - src/uvfa/reachability.py
-      - src/uvfa/supervised.py
-      - src/uvfa/training.py
-      - src/uvfa/truth.py
-      - stages/_common.py
-      - stages/_experiments.py
-      - stages/experiment_report.py
-      - reports/experiments/fig3_learning_curves/cells
+      - ../src/uvfa/__init__.py
+      - ../src/uvfa/architectures.py
+      - ../src/uvfa/bootstrap.py
+      - ../src/uvfa/bootstrap_experiments.py
+      - ../src/uvfa/completion.py
+      - ../src/uvfa/config.py
+      - ../src/uvfa/envs.py
+      - ../src/uvfa/errors.py
+      - ../src/uvfa/experience.py
+      - ../src/uvfa/experiment_plots.py
+      - ../src/uvfa/experiments.py
+      - ../src/uvfa/factorise.py
+      - ../src/uvfa/goals.py
+      - ../src/uvfa/gridworld.py
+      - ../src/uvfa/horde.py
+      - ../src/uvfa/io.py
+      - ../src/uvfa/lava_experiments.py
+      - ../src/uvfa/lava_layouts
+      - ../src/uvfa/lavaworld.py
+      - ../src/uvfa/matrix.py
+      - ../src/uvfa/networks.py
+      - ../src/uvfa/plots.py
+      - ../src/uvfa/policy.py
+      - ../src/uvfa/reachability.py
+      - ../src/uvfa/supervised.py
+      - ../src/uvfa/training.py
+      - ../src/uvfa/truth.py
+      - ../stages/_common.py
+      - ../stages/_experiments.py
+      - ../stages/experiment_report.py
+      - ../reports/experiments/fig3_learning_curves/cells
     outs:
-      - reports/experiments/fig3_learning_curves/results.csv:
+      - ../reports/experiments/fig3_learning_curves/results.csv:
           cache: false
-      - reports/experiments/fig3_learning_curves/timings.csv:
+      - ../reports/experiments/fig3_learning_curves/timings.csv:
           cache: false
-      - reports/experiments/fig3_learning_curves/fig3_learning_curves.png:
+      - ../reports/experiments/fig3_learning_curves/fig3_learning_curves.png:
           cache: false
 
 
   # ---- experiments that build their own environment (stages/world_cell.py, stages/world_report.py) ----
   fig2_embeddings:
-    wdir: ..
-    cmd: python stages/world_report.py fig2_embeddings --root reports/experiments
-    deps:
-      - src/uvfa/__init__.py
-      - src/uvfa/architectures.py
-      - src/uvfa/bootstrap.py
-      - src/uvfa/bootstrap_experiments.py
-      - src/uvfa/bootstrap_plots.py
-      - src/uvfa/completion.py
-      - src/uvfa/config.py
-      - src/uvfa/envs.py
-      - src/uvfa/errors.py
-      - src/uvfa/experience.py
-      - src/uvfa/experiment_plots.py
-      - src/uvfa/experiments.py
-      - src/uvfa/factorise.py
-      - src/uvfa/goals.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/horde.py
-      - src/uvfa/io.py
-      - src/uvfa/lava_experiments.py
-      - src/uvfa/lava_layouts
-      - src/uvfa/lava_plots.py
-      - src/uvfa/lavaworld.py
-      - src/uvfa/matrix.py
-      - src/uvfa/networks.py
-      - src/uvfa/plots.py
-      - src/uvfa/policy.py
-      - src/uvfa/reachability.py
-      - src/uvfa/supervised.py
-      - src/uvfa/training.py
-      - src/uvfa/truth.py
-      - stages/_common.py
-      - stages/_experiments.py
-      - stages/world_report.py
+    cmd: >-
+      python ../stages/world_report.py fig2_embeddings
+      --params params.yaml
+      --root ../reports/experiments
+    deps: &id002
+      - ../src/uvfa/__init__.py
+      - ../src/uvfa/architectures.py
+      - ../src/uvfa/bootstrap.py
+      - ../src/uvfa/bootstrap_experiments.py
+      - ../src/uvfa/bootstrap_plots.py
+      - ../src/uvfa/completion.py
+      - ../src/uvfa/config.py
+      - ../src/uvfa/envs.py
+      - ../src/uvfa/errors.py
+      - ../src/uvfa/experience.py
+      - ../src/uvfa/experiment_plots.py
+      - ../src/uvfa/experiments.py
+      - ../src/uvfa/factorise.py
+      - ../src/uvfa/goals.py
+      - ../src/uvfa/gridworld.py
+      - ../src/uvfa/horde.py
+      - ../src/uvfa/io.py
+      - ../src/uvfa/lava_experiments.py
+      - ../src/uvfa/lava_layouts
+      - ../src/uvfa/lava_plots.py
+      - ../src/uvfa/lavaworld.py
+      - ../src/uvfa/matrix.py
+      - ../src/uvfa/networks.py
+      - ../src/uvfa/plots.py
+      - ../src/uvfa/policy.py
+      - ../src/uvfa/reachability.py
+      - ../src/uvfa/supervised.py
+      - ../src/uvfa/training.py
+      - ../src/uvfa/truth.py
+      - ../stages/_common.py
+      - ../stages/_experiments.py
+      - ../stages/world_report.py
     params:
-      - experiments/params.yaml:
-          - fig2_embeddings.env
-          - fig2_embeddings.gamma
-          - fig2_embeddings.rank
-          - fig2_embeddings.perplexity
-          - fig2_embeddings.tsne_iterations
-          - fig2_embeddings.tsne_seed
+      - fig2_embeddings.env
+      - fig2_embeddings.gamma
+      - fig2_embeddings.rank
+      - fig2_embeddings.perplexity
+      - fig2_embeddings.tsne_iterations
+      - fig2_embeddings.tsne_seed
     outs:
-      - reports/experiments/fig2_embeddings/results.csv:
+      - ../reports/experiments/fig2_embeddings/results.csv:
           cache: false
-      - reports/experiments/fig2_embeddings/fig2_embeddings.png:
+      - ../reports/experiments/fig2_embeddings/fig2_embeddings.png:
           cache: false
   fig13_completion:
-    wdir: ..
-    cmd: python stages/world_report.py fig13_completion --root reports/experiments
-    deps:
-      - src/uvfa/__init__.py
-      - src/uvfa/architectures.py
-      - src/uvfa/bootstrap.py
-      - src/uvfa/bootstrap_experiments.py
-      - src/uvfa/bootstrap_plots.py
-      - src/uvfa/completion.py
-      - src/uvfa/config.py
-      - src/uvfa/envs.py
-      - src/uvfa/errors.py
-      - src/uvfa/experience.py
-      - src/uvfa/experiment_plots.py
-      - src/uvfa/experiments.py
-      - src/uvfa/factorise.py
-      - src/uvfa/goals.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/horde.py
-      - src/uvfa/io.py
-      - src/uvfa/lava_experiments.py
-      - src/uvfa/lava_layouts
-      - src/uvfa/lava_plots.py
-      - src/uvfa/lavaworld.py
-      - src/uvfa/matrix.py
-      - src/uvfa/networks.py
-      - src/uvfa/plots.py
-      - src/uvfa/policy.py
-      - src/uvfa/reachability.py
-      - src/uvfa/supervised.py
-      - src/uvfa/training.py
-      - src/uvfa/truth.py
-      - stages/_common.py
-      - stages/_experiments.py
-      - stages/world_report.py
+    cmd: >-
+      python ../stages/world_report.py fig13_completion
+      --params params.yaml
+      --root ../reports/experiments
+    deps: *id002
     params:
-      - experiments/params.yaml:
-          - fig13_completion.env
-          - fig13_completion.gamma
-          - fig13_completion.rank
-          - fig13_completion.sparsity
-          - fig13_completion.method
-          - fig13_completion.iterations
-          - fig13_completion.seed
-          - fig13_completion.tau
+      - fig13_completion.env
+      - fig13_completion.gamma
+      - fig13_completion.rank
+      - fig13_completion.sparsity
+      - fig13_completion.method
+      - fig13_completion.iterations
+      - fig13_completion.seed
+      - fig13_completion.tau
     outs:
-      - reports/experiments/fig13_completion/results.csv:
+      - ../reports/experiments/fig13_completion/results.csv:
           cache: false
-      - reports/experiments/fig13_completion/fig13_completion.png:
+      - ../reports/experiments/fig13_completion/fig13_completion.png:
           cache: false
-      - reports/experiments/fig13_completion/summary.json:
+      - ../reports/experiments/fig13_completion/summary.json:
           cache: false
   lava_fig3_learning_curves_cell:
     matrix:
       method: ${lava_fig3_learning_curves.methods}
-    wdir: ..
     cmd: >-
-      python stages/world_cell.py lava_fig3_learning_curves
+      python ../stages/world_cell.py lava_fig3_learning_curves
+      --params params.yaml
       --value ${item.method}
-      --out reports/experiments/fig3_learning_curves/lavaworld/cells/${item.method}.csv
-      --timings-out reports/experiments/fig3_learning_curves/lavaworld/cells/${item.method}_timings.csv
-    deps:
-      - src/uvfa/__init__.py
-      - src/uvfa/architectures.py
-      - src/uvfa/bootstrap.py
-      - src/uvfa/bootstrap_experiments.py
-      - src/uvfa/completion.py
-      - src/uvfa/config.py
-      - src/uvfa/envs.py
-      - src/uvfa/errors.py
-      - src/uvfa/experience.py
-      - src/uvfa/experiments.py
-      - src/uvfa/factorise.py
-      - src/uvfa/goals.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/horde.py
-      - src/uvfa/io.py
-      - src/uvfa/lava_experiments.py
-      - src/uvfa/lava_layouts
-      - src/uvfa/lavaworld.py
-      - src/uvfa/matrix.py
-      - src/uvfa/networks.py
-      - src/uvfa/policy.py
-      - src/uvfa/reachability.py
-      - src/uvfa/supervised.py
-      - src/uvfa/training.py
-      - src/uvfa/truth.py
-      - stages/_common.py
-      - stages/_experiments.py
-      - stages/world_cell.py
+      --out ../reports/experiments/fig3_learning_curves/lavaworld/cells/${item.method}.csv
+      --timings-out ../reports/experiments/fig3_learning_curves/lavaworld/cells/${item.method}_timings.csv
+    deps: &id003
+      - ../src/uvfa/__init__.py
+      - ../src/uvfa/architectures.py
+      - ../src/uvfa/bootstrap.py
+      - ../src/uvfa/bootstrap_experiments.py
+      - ../src/uvfa/completion.py
+      - ../src/uvfa/config.py
+      - ../src/uvfa/envs.py
+      - ../src/uvfa/errors.py
+      - ../src/uvfa/experience.py
+      - ../src/uvfa/experiments.py
+      - ../src/uvfa/factorise.py
+      - ../src/uvfa/goals.py
+      - ../src/uvfa/gridworld.py
+      - ../src/uvfa/horde.py
+      - ../src/uvfa/io.py
+      - ../src/uvfa/lava_experiments.py
+      - ../src/uvfa/lava_layouts
+      - ../src/uvfa/lavaworld.py
+      - ../src/uvfa/matrix.py
+      - ../src/uvfa/networks.py
+      - ../src/uvfa/policy.py
+      - ../src/uvfa/reachability.py
+      - ../src/uvfa/supervised.py
+      - ../src/uvfa/training.py
+      - ../src/uvfa/truth.py
+      - ../stages/_common.py
+      - ../stages/_experiments.py
+      - ../stages/world_cell.py
     params:
-      - experiments/params.yaml:
-          - lava_fig3_learning_curves.env
-          - lava_fig3_learning_curves.gamma
-          - lava_fig3_learning_curves.train_goal_fraction
-          - lava_fig3_learning_curves.rank
-          - lava_fig3_learning_curves.seeds
-          - lava_fig3_learning_curves.steps
-          - lava_fig3_learning_curves.eval_every
-          - lava_fig3_learning_curves.lr
-          - lava_fig3_learning_curves.batch_size
-          - lava_fig3_learning_curves.hidden
-          - lava_fig3_learning_curves.tau
+      - lava_fig3_learning_curves.env
+      - lava_fig3_learning_curves.gamma
+      - lava_fig3_learning_curves.train_goal_fraction
+      - lava_fig3_learning_curves.rank
+      - lava_fig3_learning_curves.seeds
+      - lava_fig3_learning_curves.steps
+      - lava_fig3_learning_curves.eval_every
+      - lava_fig3_learning_curves.lr
+      - lava_fig3_learning_curves.batch_size
+      - lava_fig3_learning_curves.hidden
+      - lava_fig3_learning_curves.tau
     outs:
-      - reports/experiments/fig3_learning_curves/lavaworld/cells/${item.method}.csv:
+      - ../reports/experiments/fig3_learning_curves/lavaworld/cells/${item.method}.csv:
           cache: false
-      - reports/experiments/fig3_learning_curves/lavaworld/cells/${item.method}_timings.csv:
+      - ../reports/experiments/fig3_learning_curves/lavaworld/cells/${item.method}_timings.csv:
           cache: false
   lava_fig3_learning_curves:
-    wdir: ..
-    cmd: python stages/world_report.py lava_fig3_learning_curves --root reports/experiments
+    cmd: >-
+      python ../stages/world_report.py lava_fig3_learning_curves
+      --params params.yaml
+      --root ../reports/experiments
     params:
-      - experiments/params.yaml:
-          - lava_fig3_learning_curves.methods
+      - lava_fig3_learning_curves.methods
     deps:
-      - src/uvfa/__init__.py
-      - src/uvfa/architectures.py
-      - src/uvfa/bootstrap.py
-      - src/uvfa/bootstrap_experiments.py
-      - src/uvfa/bootstrap_plots.py
-      - src/uvfa/completion.py
-      - src/uvfa/config.py
-      - src/uvfa/envs.py
-      - src/uvfa/errors.py
-      - src/uvfa/experience.py
-      - src/uvfa/experiment_plots.py
-      - src/uvfa/experiments.py
-      - src/uvfa/factorise.py
-      - src/uvfa/goals.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/horde.py
-      - src/uvfa/io.py
-      - src/uvfa/lava_experiments.py
-      - src/uvfa/lava_layouts
-      - src/uvfa/lava_plots.py
-      - src/uvfa/lavaworld.py
-      - src/uvfa/matrix.py
-      - src/uvfa/networks.py
-      - src/uvfa/plots.py
-      - src/uvfa/policy.py
-      - src/uvfa/reachability.py
-      - src/uvfa/supervised.py
-      - src/uvfa/training.py
-      - src/uvfa/truth.py
-      - stages/_common.py
-      - stages/_experiments.py
-      - stages/world_report.py
-      - reports/experiments/fig3_learning_curves/lavaworld/cells
+      - ../src/uvfa/__init__.py
+      - ../src/uvfa/architectures.py
+      - ../src/uvfa/bootstrap.py
+      - ../src/uvfa/bootstrap_experiments.py
+      - ../src/uvfa/bootstrap_plots.py
+      - ../src/uvfa/completion.py
+      - ../src/uvfa/config.py
+      - ../src/uvfa/envs.py
+      - ../src/uvfa/errors.py
+      - ../src/uvfa/experience.py
+      - ../src/uvfa/experiment_plots.py
+      - ../src/uvfa/experiments.py
+      - ../src/uvfa/factorise.py
+      - ../src/uvfa/goals.py
+      - ../src/uvfa/gridworld.py
+      - ../src/uvfa/horde.py
+      - ../src/uvfa/io.py
+      - ../src/uvfa/lava_experiments.py
+      - ../src/uvfa/lava_layouts
+      - ../src/uvfa/lava_plots.py
+      - ../src/uvfa/lavaworld.py
+      - ../src/uvfa/matrix.py
+      - ../src/uvfa/networks.py
+      - ../src/uvfa/plots.py
+      - ../src/uvfa/policy.py
+      - ../src/uvfa/reachability.py
+      - ../src/uvfa/supervised.py
+      - ../src/uvfa/training.py
+      - ../src/uvfa/truth.py
+      - ../stages/_common.py
+      - ../stages/_experiments.py
+      - ../stages/world_report.py
+      - ../reports/experiments/fig3_learning_curves/lavaworld/cells
     outs:
-      - reports/experiments/fig3_learning_curves/lavaworld/results.csv:
+      - ../reports/experiments/fig3_learning_curves/lavaworld/results.csv:
           cache: false
-      - reports/experiments/fig3_learning_curves/lavaworld/fig3_learning_curves.png:
+      - ../reports/experiments/fig3_learning_curves/lavaworld/fig3_learning_curves.png:
           cache: false
-      - reports/experiments/fig3_learning_curves/lavaworld/timings.csv:
+      - ../reports/experiments/fig3_learning_curves/lavaworld/timings.csv:
           cache: false
   lava_fig7_interpolation_cell:
     matrix:
       samples: ${lava_fig7_interpolation.samples}
-    wdir: ..
     cmd: >-
-      python stages/world_cell.py lava_fig7_interpolation
+      python ../stages/world_cell.py lava_fig7_interpolation
+      --params params.yaml
       --value ${item.samples}
-      --out reports/experiments/fig7_interpolation/lavaworld/cells/samples_${item.samples}.csv
-    deps:
-      - src/uvfa/__init__.py
-      - src/uvfa/architectures.py
-      - src/uvfa/bootstrap.py
-      - src/uvfa/bootstrap_experiments.py
-      - src/uvfa/completion.py
-      - src/uvfa/config.py
-      - src/uvfa/envs.py
-      - src/uvfa/errors.py
-      - src/uvfa/experience.py
-      - src/uvfa/experiments.py
-      - src/uvfa/factorise.py
-      - src/uvfa/goals.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/horde.py
-      - src/uvfa/io.py
-      - src/uvfa/lava_experiments.py
-      - src/uvfa/lava_layouts
-      - src/uvfa/lavaworld.py
-      - src/uvfa/matrix.py
-      - src/uvfa/networks.py
-      - src/uvfa/policy.py
-      - src/uvfa/reachability.py
-      - src/uvfa/supervised.py
-      - src/uvfa/training.py
-      - src/uvfa/truth.py
-      - stages/_common.py
-      - stages/_experiments.py
-      - stages/world_cell.py
+      --out ../reports/experiments/fig7_interpolation/lavaworld/cells/samples_${item.samples}.csv
+    deps: *id003
     params:
-      - experiments/params.yaml:
-          - lava_fig7_interpolation.env
-          - lava_fig7_interpolation.gamma
-          - lava_fig7_interpolation.train_goal_fraction
-          - lava_fig7_interpolation.rank
-          - lava_fig7_interpolation.seeds
-          - lava_fig7_interpolation.lr
-          - lava_fig7_interpolation.batch_size
-          - lava_fig7_interpolation.hidden
-          - lava_fig7_interpolation.tau
+      - lava_fig7_interpolation.env
+      - lava_fig7_interpolation.gamma
+      - lava_fig7_interpolation.train_goal_fraction
+      - lava_fig7_interpolation.rank
+      - lava_fig7_interpolation.seeds
+      - lava_fig7_interpolation.lr
+      - lava_fig7_interpolation.batch_size
+      - lava_fig7_interpolation.hidden
+      - lava_fig7_interpolation.tau
     outs:
-      - reports/experiments/fig7_interpolation/lavaworld/cells/samples_${item.samples}.csv:
+      - ../reports/experiments/fig7_interpolation/lavaworld/cells/samples_${item.samples}.csv:
           cache: false
   lava_fig7_interpolation:
-    wdir: ..
-    cmd: python stages/world_report.py lava_fig7_interpolation --root reports/experiments
+    cmd: >-
+      python ../stages/world_report.py lava_fig7_interpolation
+      --params params.yaml
+      --root ../reports/experiments
     params:
-      - experiments/params.yaml:
-          - lava_fig7_interpolation.samples
+      - lava_fig7_interpolation.samples
     deps:
-      - src/uvfa/__init__.py
-      - src/uvfa/architectures.py
-      - src/uvfa/bootstrap.py
-      - src/uvfa/bootstrap_experiments.py
-      - src/uvfa/bootstrap_plots.py
-      - src/uvfa/completion.py
-      - src/uvfa/config.py
-      - src/uvfa/envs.py
-      - src/uvfa/errors.py
-      - src/uvfa/experience.py
-      - src/uvfa/experiment_plots.py
-      - src/uvfa/experiments.py
-      - src/uvfa/factorise.py
-      - src/uvfa/goals.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/horde.py
-      - src/uvfa/io.py
-      - src/uvfa/lava_experiments.py
-      - src/uvfa/lava_layouts
-      - src/uvfa/lava_plots.py
-      - src/uvfa/lavaworld.py
-      - src/uvfa/matrix.py
-      - src/uvfa/networks.py
-      - src/uvfa/plots.py
-      - src/uvfa/policy.py
-      - src/uvfa/reachability.py
-      - src/uvfa/supervised.py
-      - src/uvfa/training.py
-      - src/uvfa/truth.py
-      - stages/_common.py
-      - stages/_experiments.py
-      - stages/world_report.py
-      - reports/experiments/fig7_interpolation/lavaworld/cells
+      - ../src/uvfa/__init__.py
+      - ../src/uvfa/architectures.py
+      - ../src/uvfa/bootstrap.py
+      - ../src/uvfa/bootstrap_experiments.py
+      - ../src/uvfa/bootstrap_plots.py
+      - ../src/uvfa/completion.py
+      - ../src/uvfa/config.py
+      - ../src/uvfa/envs.py
+      - ../src/uvfa/errors.py
+      - ../src/uvfa/experience.py
+      - ../src/uvfa/experiment_plots.py
+      - ../src/uvfa/experiments.py
+      - ../src/uvfa/factorise.py
+      - ../src/uvfa/goals.py
+      - ../src/uvfa/gridworld.py
+      - ../src/uvfa/horde.py
+      - ../src/uvfa/io.py
+      - ../src/uvfa/lava_experiments.py
+      - ../src/uvfa/lava_layouts
+      - ../src/uvfa/lava_plots.py
+      - ../src/uvfa/lavaworld.py
+      - ../src/uvfa/matrix.py
+      - ../src/uvfa/networks.py
+      - ../src/uvfa/plots.py
+      - ../src/uvfa/policy.py
+      - ../src/uvfa/reachability.py
+      - ../src/uvfa/supervised.py
+      - ../src/uvfa/training.py
+      - ../src/uvfa/truth.py
+      - ../stages/_common.py
+      - ../stages/_experiments.py
+      - ../stages/world_report.py
+      - ../reports/experiments/fig7_interpolation/lavaworld/cells
     outs:
-      - reports/experiments/fig7_interpolation/lavaworld/results.csv:
+      - ../reports/experiments/fig7_interpolation/lavaworld/results.csv:
           cache: false
-      - reports/experiments/fig7_interpolation/lavaworld/fig7_interpolation.png:
+      - ../reports/experiments/fig7_interpolation/lavaworld/fig7_interpolation.png:
           cache: false
   fig9_horde_cell:
     matrix:
       b1: ${fig9_horde.b1}
-    wdir: ..
     cmd: >-
-      python stages/world_cell.py fig9_horde
+      python ../stages/world_cell.py fig9_horde
+      --params params.yaml
       --value ${item.b1}
-      --out reports/experiments/fig9_horde/cells/b1_${item.b1}.csv
-    deps:
-      - src/uvfa/__init__.py
-      - src/uvfa/architectures.py
-      - src/uvfa/bootstrap.py
-      - src/uvfa/bootstrap_experiments.py
-      - src/uvfa/completion.py
-      - src/uvfa/config.py
-      - src/uvfa/envs.py
-      - src/uvfa/errors.py
-      - src/uvfa/experience.py
-      - src/uvfa/experiments.py
-      - src/uvfa/factorise.py
-      - src/uvfa/goals.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/horde.py
-      - src/uvfa/io.py
-      - src/uvfa/lava_experiments.py
-      - src/uvfa/lava_layouts
-      - src/uvfa/lavaworld.py
-      - src/uvfa/matrix.py
-      - src/uvfa/networks.py
-      - src/uvfa/policy.py
-      - src/uvfa/reachability.py
-      - src/uvfa/supervised.py
-      - src/uvfa/training.py
-      - src/uvfa/truth.py
-      - stages/_common.py
-      - stages/_experiments.py
-      - stages/world_cell.py
+      --out ../reports/experiments/fig9_horde/cells/b1_${item.b1}.csv
+    deps: *id003
     params:
-      - experiments/params.yaml:
-          - fig9_horde.env
-          - fig9_horde.gamma
-          - fig9_horde.episode_length
-          - fig9_horde.n_demons
-          - fig9_horde.test_goals
-          - fig9_horde.b2
-          - fig9_horde.horde_lr
-          - fig9_horde.rank
-          - fig9_horde.balance
-          - fig9_horde.b3_min
-          - fig9_horde.b3_max
-          - fig9_horde.b3_points
-          - fig9_horde.seeds
-          - fig9_horde.lr
-          - fig9_horde.batch_size
-          - fig9_horde.hidden
-          - fig9_horde.tau
+      - fig9_horde.env
+      - fig9_horde.gamma
+      - fig9_horde.episode_length
+      - fig9_horde.n_demons
+      - fig9_horde.test_goals
+      - fig9_horde.b2
+      - fig9_horde.horde_lr
+      - fig9_horde.rank
+      - fig9_horde.balance
+      - fig9_horde.b3_min
+      - fig9_horde.b3_max
+      - fig9_horde.b3_points
+      - fig9_horde.seeds
+      - fig9_horde.lr
+      - fig9_horde.batch_size
+      - fig9_horde.hidden
+      - fig9_horde.tau
     outs:
-      - reports/experiments/fig9_horde/cells/b1_${item.b1}.csv:
+      - ../reports/experiments/fig9_horde/cells/b1_${item.b1}.csv:
           cache: false
   fig9_horde:
-    wdir: ..
-    cmd: python stages/world_report.py fig9_horde --root reports/experiments
+    cmd: >-
+      python ../stages/world_report.py fig9_horde
+      --params params.yaml
+      --root ../reports/experiments
     params:
-      - experiments/params.yaml:
-          - fig9_horde.b1
+      - fig9_horde.b1
     deps:
-      - src/uvfa/__init__.py
-      - src/uvfa/architectures.py
-      - src/uvfa/bootstrap.py
-      - src/uvfa/bootstrap_experiments.py
-      - src/uvfa/bootstrap_plots.py
-      - src/uvfa/completion.py
-      - src/uvfa/config.py
-      - src/uvfa/envs.py
-      - src/uvfa/errors.py
-      - src/uvfa/experience.py
-      - src/uvfa/experiment_plots.py
-      - src/uvfa/experiments.py
-      - src/uvfa/factorise.py
-      - src/uvfa/goals.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/horde.py
-      - src/uvfa/io.py
-      - src/uvfa/lava_experiments.py
-      - src/uvfa/lava_layouts
-      - src/uvfa/lava_plots.py
-      - src/uvfa/lavaworld.py
-      - src/uvfa/matrix.py
-      - src/uvfa/networks.py
-      - src/uvfa/plots.py
-      - src/uvfa/policy.py
-      - src/uvfa/reachability.py
-      - src/uvfa/supervised.py
-      - src/uvfa/training.py
-      - src/uvfa/truth.py
-      - stages/_common.py
-      - stages/_experiments.py
-      - stages/world_report.py
-      - reports/experiments/fig9_horde/cells
+      - ../src/uvfa/__init__.py
+      - ../src/uvfa/architectures.py
+      - ../src/uvfa/bootstrap.py
+      - ../src/uvfa/bootstrap_experiments.py
+      - ../src/uvfa/bootstrap_plots.py
+      - ../src/uvfa/completion.py
+      - ../src/uvfa/config.py
+      - ../src/uvfa/envs.py
+      - ../src/uvfa/errors.py
+      - ../src/uvfa/experience.py
+      - ../src/uvfa/experiment_plots.py
+      - ../src/uvfa/experiments.py
+      - ../src/uvfa/factorise.py
+      - ../src/uvfa/goals.py
+      - ../src/uvfa/gridworld.py
+      - ../src/uvfa/horde.py
+      - ../src/uvfa/io.py
+      - ../src/uvfa/lava_experiments.py
+      - ../src/uvfa/lava_layouts
+      - ../src/uvfa/lava_plots.py
+      - ../src/uvfa/lavaworld.py
+      - ../src/uvfa/matrix.py
+      - ../src/uvfa/networks.py
+      - ../src/uvfa/plots.py
+      - ../src/uvfa/policy.py
+      - ../src/uvfa/reachability.py
+      - ../src/uvfa/supervised.py
+      - ../src/uvfa/training.py
+      - ../src/uvfa/truth.py
+      - ../stages/_common.py
+      - ../stages/_experiments.py
+      - ../stages/world_report.py
+      - ../reports/experiments/fig9_horde/cells
     outs:
-      - reports/experiments/fig9_horde/results.csv:
+      - ../reports/experiments/fig9_horde/results.csv:
           cache: false
-      - reports/experiments/fig9_horde/fig9_horde.png:
+      - ../reports/experiments/fig9_horde/fig9_horde.png:
           cache: false
   fig11_bootstrap_cell:
     matrix:
       fraction: ${fig11_bootstrap.held_out_fractions}
-    wdir: ..
     cmd: >-
-      python stages/world_cell.py fig11_bootstrap
+      python ../stages/world_cell.py fig11_bootstrap
+      --params params.yaml
       --value ${item.fraction}
-      --out reports/experiments/fig11_bootstrap/cells/fraction_${item.fraction}.csv
-    deps:
-      - src/uvfa/__init__.py
-      - src/uvfa/architectures.py
-      - src/uvfa/bootstrap.py
-      - src/uvfa/bootstrap_experiments.py
-      - src/uvfa/completion.py
-      - src/uvfa/config.py
-      - src/uvfa/envs.py
-      - src/uvfa/errors.py
-      - src/uvfa/experience.py
-      - src/uvfa/experiments.py
-      - src/uvfa/factorise.py
-      - src/uvfa/goals.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/horde.py
-      - src/uvfa/io.py
-      - src/uvfa/lava_experiments.py
-      - src/uvfa/lava_layouts
-      - src/uvfa/lavaworld.py
-      - src/uvfa/matrix.py
-      - src/uvfa/networks.py
-      - src/uvfa/policy.py
-      - src/uvfa/reachability.py
-      - src/uvfa/supervised.py
-      - src/uvfa/training.py
-      - src/uvfa/truth.py
-      - stages/_common.py
-      - stages/_experiments.py
-      - stages/world_cell.py
+      --out ../reports/experiments/fig11_bootstrap/cells/fraction_${item.fraction}.csv
+    deps: *id003
     params:
-      - experiments/params.yaml:
-          - fig11_bootstrap.seeds
-          - fig11_bootstrap.layout
-          - fig11_bootstrap.gamma
-          - fig11_bootstrap.arch
-          - fig11_bootstrap.h
-          - fig11_bootstrap.rank
-          - fig11_bootstrap.hidden
-          - fig11_bootstrap.steps
-          - fig11_bootstrap.batch_size
-          - fig11_bootstrap.goal_batch
-          - fig11_bootstrap.lr
-          - fig11_bootstrap.target_update_every
-          - fig11_bootstrap.history_steps
-          - fig11_bootstrap.episode_length
-          - fig11_bootstrap.tau
+      - fig11_bootstrap.seeds
+      - fig11_bootstrap.layout
+      - fig11_bootstrap.gamma
+      - fig11_bootstrap.arch
+      - fig11_bootstrap.h
+      - fig11_bootstrap.rank
+      - fig11_bootstrap.hidden
+      - fig11_bootstrap.steps
+      - fig11_bootstrap.batch_size
+      - fig11_bootstrap.goal_batch
+      - fig11_bootstrap.lr
+      - fig11_bootstrap.target_update_every
+      - fig11_bootstrap.history_steps
+      - fig11_bootstrap.episode_length
+      - fig11_bootstrap.tau
     outs:
-      - reports/experiments/fig11_bootstrap/cells/fraction_${item.fraction}.csv:
+      - ../reports/experiments/fig11_bootstrap/cells/fraction_${item.fraction}.csv:
           cache: false
   fig11_bootstrap:
-    wdir: ..
-    cmd: python stages/world_report.py fig11_bootstrap --root reports/experiments
+    cmd: >-
+      python ../stages/world_report.py fig11_bootstrap
+      --params params.yaml
+      --root ../reports/experiments
     params:
-      - experiments/params.yaml:
-          - fig11_bootstrap.held_out_fractions
+      - fig11_bootstrap.held_out_fractions
     deps:
-      - src/uvfa/__init__.py
-      - src/uvfa/architectures.py
-      - src/uvfa/bootstrap.py
-      - src/uvfa/bootstrap_experiments.py
-      - src/uvfa/bootstrap_plots.py
-      - src/uvfa/completion.py
-      - src/uvfa/config.py
-      - src/uvfa/envs.py
-      - src/uvfa/errors.py
-      - src/uvfa/experience.py
-      - src/uvfa/experiment_plots.py
-      - src/uvfa/experiments.py
-      - src/uvfa/factorise.py
-      - src/uvfa/goals.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/horde.py
-      - src/uvfa/io.py
-      - src/uvfa/lava_experiments.py
-      - src/uvfa/lava_layouts
-      - src/uvfa/lava_plots.py
-      - src/uvfa/lavaworld.py
-      - src/uvfa/matrix.py
-      - src/uvfa/networks.py
-      - src/uvfa/plots.py
-      - src/uvfa/policy.py
-      - src/uvfa/reachability.py
-      - src/uvfa/supervised.py
-      - src/uvfa/training.py
-      - src/uvfa/truth.py
-      - stages/_common.py
-      - stages/_experiments.py
-      - stages/world_report.py
-      - reports/experiments/fig11_bootstrap/cells
+      - ../src/uvfa/__init__.py
+      - ../src/uvfa/architectures.py
+      - ../src/uvfa/bootstrap.py
+      - ../src/uvfa/bootstrap_experiments.py
+      - ../src/uvfa/bootstrap_plots.py
+      - ../src/uvfa/completion.py
+      - ../src/uvfa/config.py
+      - ../src/uvfa/envs.py
+      - ../src/uvfa/errors.py
+      - ../src/uvfa/experience.py
+      - ../src/uvfa/experiment_plots.py
+      - ../src/uvfa/experiments.py
+      - ../src/uvfa/factorise.py
+      - ../src/uvfa/goals.py
+      - ../src/uvfa/gridworld.py
+      - ../src/uvfa/horde.py
+      - ../src/uvfa/io.py
+      - ../src/uvfa/lava_experiments.py
+      - ../src/uvfa/lava_layouts
+      - ../src/uvfa/lava_plots.py
+      - ../src/uvfa/lavaworld.py
+      - ../src/uvfa/matrix.py
+      - ../src/uvfa/networks.py
+      - ../src/uvfa/plots.py
+      - ../src/uvfa/policy.py
+      - ../src/uvfa/reachability.py
+      - ../src/uvfa/supervised.py
+      - ../src/uvfa/training.py
+      - ../src/uvfa/truth.py
+      - ../stages/_common.py
+      - ../stages/_experiments.py
+      - ../stages/world_report.py
+      - ../reports/experiments/fig11_bootstrap/cells
     outs:
-      - reports/experiments/fig11_bootstrap/results.csv:
+      - ../reports/experiments/fig11_bootstrap/results.csv:
           cache: false
-      - reports/experiments/fig11_bootstrap/fig11_bootstrap.png:
+      - ../reports/experiments/fig11_bootstrap/fig11_bootstrap.png:
           cache: false
   fig12_transfer_cell:
     matrix:
       seed: ${fig12_transfer.seeds}
-    wdir: ..
     cmd: >-
-      python stages/world_cell.py fig12_transfer
+      python ../stages/world_cell.py fig12_transfer
+      --params params.yaml
       --value ${item.seed}
-      --out reports/experiments/fig12_transfer/cells/seed_${item.seed}.csv
-      --model-out models/experiments/fig12_transfer/pretrained_seed_${item.seed}.pt
-    deps:
-      - src/uvfa/__init__.py
-      - src/uvfa/architectures.py
-      - src/uvfa/bootstrap.py
-      - src/uvfa/bootstrap_experiments.py
-      - src/uvfa/completion.py
-      - src/uvfa/config.py
-      - src/uvfa/envs.py
-      - src/uvfa/errors.py
-      - src/uvfa/experience.py
-      - src/uvfa/experiments.py
-      - src/uvfa/factorise.py
-      - src/uvfa/goals.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/horde.py
-      - src/uvfa/io.py
-      - src/uvfa/lava_experiments.py
-      - src/uvfa/lava_layouts
-      - src/uvfa/lavaworld.py
-      - src/uvfa/matrix.py
-      - src/uvfa/networks.py
-      - src/uvfa/policy.py
-      - src/uvfa/reachability.py
-      - src/uvfa/supervised.py
-      - src/uvfa/training.py
-      - src/uvfa/truth.py
-      - stages/_common.py
-      - stages/_experiments.py
-      - stages/world_cell.py
+      --out ../reports/experiments/fig12_transfer/cells/seed_${item.seed}.csv
+      --model-out ../models/experiments/fig12_transfer/pretrained_seed_${item.seed}.pt
+    deps: *id003
     params:
-      - experiments/params.yaml:
-          - fig12_transfer.layout
-          - fig12_transfer.gamma
-          - fig12_transfer.train_goal_fraction
-          - fig12_transfer.arch
-          - fig12_transfer.h
-          - fig12_transfer.rank
-          - fig12_transfer.hidden
-          - fig12_transfer.pretrain_steps
-          - fig12_transfer.max_samples
-          - fig12_transfer.points_per_decade
-          - fig12_transfer.batch_size
-          - fig12_transfer.goal_batch
-          - fig12_transfer.lr
-          - fig12_transfer.target_update_every
-          - fig12_transfer.history_steps
-          - fig12_transfer.episode_length
-          - fig12_transfer.tau
+      - fig12_transfer.layout
+      - fig12_transfer.gamma
+      - fig12_transfer.train_goal_fraction
+      - fig12_transfer.arch
+      - fig12_transfer.h
+      - fig12_transfer.rank
+      - fig12_transfer.hidden
+      - fig12_transfer.pretrain_steps
+      - fig12_transfer.max_samples
+      - fig12_transfer.points_per_decade
+      - fig12_transfer.batch_size
+      - fig12_transfer.goal_batch
+      - fig12_transfer.lr
+      - fig12_transfer.target_update_every
+      - fig12_transfer.history_steps
+      - fig12_transfer.episode_length
+      - fig12_transfer.tau
     outs:
-      - reports/experiments/fig12_transfer/cells/seed_${item.seed}.csv:
+      - ../reports/experiments/fig12_transfer/cells/seed_${item.seed}.csv:
           cache: false
-      - models/experiments/fig12_transfer/pretrained_seed_${item.seed}.pt
+      - ../models/experiments/fig12_transfer/pretrained_seed_${item.seed}.pt:
+          cache: false
   fig12_transfer:
-    wdir: ..
-    cmd: python stages/world_report.py fig12_transfer --root reports/experiments
+    cmd: >-
+      python ../stages/world_report.py fig12_transfer
+      --params params.yaml
+      --root ../reports/experiments
     params:
-      - experiments/params.yaml:
-          - fig12_transfer.seeds
+      - fig12_transfer.seeds
     deps:
-      - src/uvfa/__init__.py
-      - src/uvfa/architectures.py
-      - src/uvfa/bootstrap.py
-      - src/uvfa/bootstrap_experiments.py
-      - src/uvfa/bootstrap_plots.py
-      - src/uvfa/completion.py
-      - src/uvfa/config.py
-      - src/uvfa/envs.py
-      - src/uvfa/errors.py
-      - src/uvfa/experience.py
-      - src/uvfa/experiment_plots.py
-      - src/uvfa/experiments.py
-      - src/uvfa/factorise.py
-      - src/uvfa/goals.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/horde.py
-      - src/uvfa/io.py
-      - src/uvfa/lava_experiments.py
-      - src/uvfa/lava_layouts
-      - src/uvfa/lava_plots.py
-      - src/uvfa/lavaworld.py
-      - src/uvfa/matrix.py
-      - src/uvfa/networks.py
-      - src/uvfa/plots.py
-      - src/uvfa/policy.py
-      - src/uvfa/reachability.py
-      - src/uvfa/supervised.py
-      - src/uvfa/training.py
-      - src/uvfa/truth.py
-      - stages/_common.py
-      - stages/_experiments.py
-      - stages/world_report.py
-      - reports/experiments/fig12_transfer/cells
+      - ../src/uvfa/__init__.py
+      - ../src/uvfa/architectures.py
+      - ../src/uvfa/bootstrap.py
+      - ../src/uvfa/bootstrap_experiments.py
+      - ../src/uvfa/bootstrap_plots.py
+      - ../src/uvfa/completion.py
+      - ../src/uvfa/config.py
+      - ../src/uvfa/envs.py
+      - ../src/uvfa/errors.py
+      - ../src/uvfa/experience.py
+      - ../src/uvfa/experiment_plots.py
+      - ../src/uvfa/experiments.py
+      - ../src/uvfa/factorise.py
+      - ../src/uvfa/goals.py
+      - ../src/uvfa/gridworld.py
+      - ../src/uvfa/horde.py
+      - ../src/uvfa/io.py
+      - ../src/uvfa/lava_experiments.py
+      - ../src/uvfa/lava_layouts
+      - ../src/uvfa/lava_plots.py
+      - ../src/uvfa/lavaworld.py
+      - ../src/uvfa/matrix.py
+      - ../src/uvfa/networks.py
+      - ../src/uvfa/plots.py
+      - ../src/uvfa/policy.py
+      - ../src/uvfa/reachability.py
+      - ../src/uvfa/supervised.py
+      - ../src/uvfa/training.py
+      - ../src/uvfa/truth.py
+      - ../stages/_common.py
+      - ../stages/_experiments.py
+      - ../stages/world_report.py
+      - ../reports/experiments/fig12_transfer/cells
     outs:
-      - reports/experiments/fig12_transfer/results.csv:
+      - ../reports/experiments/fig12_transfer/results.csv:
           cache: false
-      - reports/experiments/fig12_transfer/fig12_transfer.png:
+      - ../reports/experiments/fig12_transfer/fig12_transfer.png:
           cache: false
   figD_embeddings_cell:
     matrix:
       run: ${figD_embeddings.runs}
-    wdir: ..
     cmd: >-
-      python stages/world_cell.py figD_embeddings
+      python ../stages/world_cell.py figD_embeddings
+      --params params.yaml
       --value ${item.run}
-      --out reports/experiments/figD_embeddings/cells/${item.run}.csv
-      --extras-out reports/experiments/figD_embeddings/cells/${item.run}_projection.csv
-    deps:
-      - src/uvfa/__init__.py
-      - src/uvfa/architectures.py
-      - src/uvfa/bootstrap.py
-      - src/uvfa/bootstrap_experiments.py
-      - src/uvfa/completion.py
-      - src/uvfa/config.py
-      - src/uvfa/envs.py
-      - src/uvfa/errors.py
-      - src/uvfa/experience.py
-      - src/uvfa/experiments.py
-      - src/uvfa/factorise.py
-      - src/uvfa/goals.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/horde.py
-      - src/uvfa/io.py
-      - src/uvfa/lava_experiments.py
-      - src/uvfa/lava_layouts
-      - src/uvfa/lavaworld.py
-      - src/uvfa/matrix.py
-      - src/uvfa/networks.py
-      - src/uvfa/policy.py
-      - src/uvfa/reachability.py
-      - src/uvfa/supervised.py
-      - src/uvfa/training.py
-      - src/uvfa/truth.py
-      - stages/_common.py
-      - stages/_experiments.py
-      - stages/world_cell.py
+      --out ../reports/experiments/figD_embeddings/cells/${item.run}.csv
+      --extras-out ../reports/experiments/figD_embeddings/cells/${item.run}_projection.csv
+    deps: *id003
     params:
-      - experiments/params.yaml:
-          - figD_embeddings.seeds
-          - figD_embeddings.gamma
-          - figD_embeddings.rank
-          - figD_embeddings.hidden
-          - figD_embeddings.steps
-          - figD_embeddings.eval_every
-          - figD_embeddings.batch_size
-          - figD_embeddings.goal_batch
-          - figD_embeddings.lr
-          - figD_embeddings.target_update_every
-          - figD_embeddings.history_steps
-          - figD_embeddings.episode_length
-          - figD_embeddings.grid_features
-          - figD_embeddings.tau
+      - figD_embeddings.seeds
+      - figD_embeddings.gamma
+      - figD_embeddings.rank
+      - figD_embeddings.hidden
+      - figD_embeddings.steps
+      - figD_embeddings.eval_every
+      - figD_embeddings.batch_size
+      - figD_embeddings.goal_batch
+      - figD_embeddings.lr
+      - figD_embeddings.target_update_every
+      - figD_embeddings.history_steps
+      - figD_embeddings.episode_length
+      - figD_embeddings.grid_features
+      - figD_embeddings.tau
     outs:
-      - reports/experiments/figD_embeddings/cells/${item.run}.csv:
+      - ../reports/experiments/figD_embeddings/cells/${item.run}.csv:
           cache: false
-      - reports/experiments/figD_embeddings/cells/${item.run}_projection.csv:
+      - ../reports/experiments/figD_embeddings/cells/${item.run}_projection.csv:
           cache: false
   figD_embeddings:
-    wdir: ..
-    cmd: python stages/world_report.py figD_embeddings --root reports/experiments
+    cmd: >-
+      python ../stages/world_report.py figD_embeddings
+      --params params.yaml
+      --root ../reports/experiments
     params:
-      - experiments/params.yaml:
-          - figD_embeddings.runs
+      - figD_embeddings.runs
     deps:
-      - src/uvfa/__init__.py
-      - src/uvfa/architectures.py
-      - src/uvfa/bootstrap.py
-      - src/uvfa/bootstrap_experiments.py
-      - src/uvfa/bootstrap_plots.py
-      - src/uvfa/completion.py
-      - src/uvfa/config.py
-      - src/uvfa/envs.py
-      - src/uvfa/errors.py
-      - src/uvfa/experience.py
-      - src/uvfa/experiment_plots.py
-      - src/uvfa/experiments.py
-      - src/uvfa/factorise.py
-      - src/uvfa/goals.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/horde.py
-      - src/uvfa/io.py
-      - src/uvfa/lava_experiments.py
-      - src/uvfa/lava_layouts
-      - src/uvfa/lava_plots.py
-      - src/uvfa/lavaworld.py
-      - src/uvfa/matrix.py
-      - src/uvfa/networks.py
-      - src/uvfa/plots.py
-      - src/uvfa/policy.py
-      - src/uvfa/reachability.py
-      - src/uvfa/supervised.py
-      - src/uvfa/training.py
-      - src/uvfa/truth.py
-      - stages/_common.py
-      - stages/_experiments.py
-      - stages/world_report.py
-      - reports/experiments/figD_embeddings/cells
+      - ../src/uvfa/__init__.py
+      - ../src/uvfa/architectures.py
+      - ../src/uvfa/bootstrap.py
+      - ../src/uvfa/bootstrap_experiments.py
+      - ../src/uvfa/bootstrap_plots.py
+      - ../src/uvfa/completion.py
+      - ../src/uvfa/config.py
+      - ../src/uvfa/envs.py
+      - ../src/uvfa/errors.py
+      - ../src/uvfa/experience.py
+      - ../src/uvfa/experiment_plots.py
+      - ../src/uvfa/experiments.py
+      - ../src/uvfa/factorise.py
+      - ../src/uvfa/goals.py
+      - ../src/uvfa/gridworld.py
+      - ../src/uvfa/horde.py
+      - ../src/uvfa/io.py
+      - ../src/uvfa/lava_experiments.py
+      - ../src/uvfa/lava_layouts
+      - ../src/uvfa/lava_plots.py
+      - ../src/uvfa/lavaworld.py
+      - ../src/uvfa/matrix.py
+      - ../src/uvfa/networks.py
+      - ../src/uvfa/plots.py
+      - ../src/uvfa/policy.py
+      - ../src/uvfa/reachability.py
+      - ../src/uvfa/supervised.py
+      - ../src/uvfa/training.py
+      - ../src/uvfa/truth.py
+      - ../stages/_common.py
+      - ../stages/_experiments.py
+      - ../stages/world_report.py
+      - ../reports/experiments/figD_embeddings/cells
     outs:
-      - reports/experiments/figD_embeddings/results.csv:
+      - ../reports/experiments/figD_embeddings/results.csv:
           cache: false
-      - reports/experiments/figD_embeddings/figD_embeddings.png:
+      - ../reports/experiments/figD_embeddings/figD_embeddings.png:
           cache: false
-      - reports/experiments/figD_embeddings/projection.csv:
+      - ../reports/experiments/figD_embeddings/projection.csv:
           cache: false
-      - reports/experiments/figD_embeddings/figD_projection.png:
+      - ../reports/experiments/figD_embeddings/figD_projection.png:
           cache: false
 
 plots:

@@ -266,7 +266,18 @@ def read_table_q(path: str, goals: np.ndarray, n_states: int, n_actions: int) ->
 
 # --- the pipeline contract, checked inside every stage that dvc repro runs -----------------------
 
+#: The pipelines, relative to the repository: experiments/ is a DVC project of its own (dvc init --subdir),
+#: so that the root's `dvc repro` and `dvc status` neither parse nor list its 80-odd cells.
 DVC_FILES = ("dvc.yaml", "experiments/dvc.yaml", "pacman/dvc.yaml")
+
+
+def repo_root(start: Path) -> Path:
+    """The git repository holding ``start`` (DVC_ROOT is a sub-project's folder for experiments/)."""
+    start = start.resolve()
+    for folder in (start, *start.parents):
+        if (folder / ".git").exists():
+            return folder
+    return start
 
 
 def stage_entry(root: Path, addressing: str, script: str) -> tuple[Path, str, dict, dict]:
@@ -344,7 +355,7 @@ def _source_of(path: Path) -> Path:
 
 def check_contract(addressing: str) -> None:
     """A ConfigError unless this process read exactly the params and opened only the paths its stage declares."""
-    root = Path(os.environ.get("DVC_ROOT") or os.getcwd()).resolve()
+    root = repo_root(Path(os.environ.get("DVC_ROOT") or os.getcwd()))
     script = os.path.relpath(Path(sys.argv[0]).resolve(), root)
     dvc_file, name, entry, item = stage_entry(root, addressing, script)
     where = f"{os.path.relpath(dvc_file, root)}: stage '{name}'"

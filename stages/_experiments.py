@@ -58,7 +58,7 @@ def sweep_paths(values: list, experiment: str, pattern: str, cells_dir: Path, su
     paths = [cells_dir / pattern.format(v).replace(".csv", f"{suffix}.csv") for v in values]
     for path in paths:
         if not path.is_file():
-            raise InputError(f"{path}: missing cell (run: dvc repro experiments/dvc.yaml:{experiment})")
+            raise InputError(f"{path}: missing cell (run: make {experiment})")
     return paths
 
 
