@@ -19,6 +19,10 @@ repro: $(STAMP)
 	$(RUN) dvc repro
 	$(RUN) python scripts/summary.py
 
+# The metrics of this run against the committed ones, within a tolerance (scripts/verify.py).
+verify: $(STAMP)
+	$(RUN) python scripts/verify.py
+
 # Every test tier (CI runs this); test-fast leaves out the end-to-end tests marked slow.
 test: $(STAMP)
 	$(RUN) python -m pytest

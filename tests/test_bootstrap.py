@@ -237,6 +237,7 @@ def test_same_seed_same_parameters():
 # --- four rooms ----------------------------------------------------------------------------------
 
 
+@pytest.mark.slow  # trains to convergence or starts a process: the full tier only
 def test_four_rooms_policy_quality_rises():
     """Two far-apart goals (the corner states 0 and 67), a 5000-step random walk, 2000 updates."""
     layout = load_layout("four_rooms")

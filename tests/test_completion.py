@@ -328,6 +328,7 @@ def test_results_do_not_depend_on_missing_values(prepare, fit):
 # --------------------------------------------------------------------------- masked SGD
 
 
+@pytest.mark.slow  # trains to convergence or starts a process: the full tier only
 def test_masked_sgd_dot_beats_zero_filled_svd():
     m = low_rank(10)
     mask = random_mask(110, m.shape, 0.5)
@@ -342,6 +343,7 @@ def test_masked_sgd_dot_beats_zero_filled_svd():
     np.testing.assert_allclose(f.singular_values, np.linalg.svd(f.reconstruct(), compute_uv=False)[:3], rtol=1e-10)
 
 
+@pytest.mark.slow  # trains to convergence or starts a process: the full tier only
 def test_masked_sgd_distance_fits_distance_matrix():
     m = distance_matrix(0)
     mask = random_mask(111, m.shape, 0.6)

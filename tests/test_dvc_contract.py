@@ -14,6 +14,7 @@ Run ``python tests/test_dvc_contract.py`` to print each stage's import closure (
 from __future__ import annotations
 
 import ast
+import functools
 import json
 import os
 import runpy
@@ -94,7 +95,8 @@ def module_file(name: str) -> Path | None:
     return None
 
 
-def imports_of(path: Path) -> set[Path]:
+@functools.lru_cache(maxsize=None)
+def imports_of(path: Path) -> frozenset[Path]:
     """Project files that ``path`` imports anywhere (module level and inside functions), with their packages."""
     found = set()
     for node in ast.walk(ast.parse(path.read_text(), str(path))):
@@ -109,7 +111,7 @@ def imports_of(path: Path) -> set[Path]:
                 target = module_file(".".join(parts[:i]))
                 if target is not None:
                     found.add(target)
-    return found
+    return frozenset(found)
 
 
 def import_closure(script: Path) -> set[Path]:
@@ -239,6 +241,7 @@ print(json.dumps({"env": {k: os.environ.get(k) for k in _common.KERNEL_PINS},
 """
 
 
+@pytest.mark.slow  # trains to convergence or starts a process: the full tier only
 def test_kernel_pins_are_in_force_in_a_stage_process():
     env = {k: v for k, v in os.environ.items() if k not in _common.KERNEL_PINS}
     env["ATEN_CPU_CAPABILITY"] = "avx512"  # a user's setting is overridden by the pin

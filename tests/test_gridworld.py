@@ -338,6 +338,7 @@ ROOT = Path(__file__).resolve().parents[1]
     ],
     ids=["ragged", "unreachable"],
 )
+@pytest.mark.slow  # trains to convergence or starts a process: the full tier only
 def test_truth_stage_refuses_bad_layout_file_with_one_error_line(tmp_path, layout, message):
     """stages/truth.py with env.name file and a bad layouts/ file: exit 2, one ``error:`` line, nothing written."""
     (tmp_path / "layouts").mkdir()

@@ -157,6 +157,7 @@ def _is_png(path) -> bool:
     return data[:8] == b"\x89PNG\r\n\x1a\n" and b"Software" not in data and b"matplotlib" not in data.lower()
 
 
+@pytest.mark.slow  # trains to convergence or starts a process: the full tier only
 def test_plots_write_pngs(tmp_path):
     rng = np.random.default_rng(0)
     fig2 = L.fig2_embeddings(L.Fig2Config(tsne_iterations=250))

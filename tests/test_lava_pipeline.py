@@ -21,6 +21,8 @@ from uvfa.envs import make_world
 from uvfa.experience import read_mcap
 from uvfa.lavaworld import LAVA_LAYOUTS
 
+pytestmark = pytest.mark.slow  # end to end: stage processes or whole pipelines
+
 ROOT = Path(__file__).resolve().parents[1]
 STAGES = ["truth", "generate", "horde", "matrix", "factorise", "regress", "evaluate"]
 

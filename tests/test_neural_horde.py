@@ -253,6 +253,7 @@ def _chain5():
     return TabularMDP(next_state=nxt, gamma_ext=np.full(n, 0.9))
 
 
+@pytest.mark.slow  # trains to convergence or starts a process: the full tier only
 @pytest.mark.parametrize("kind", ["shared", "separate"])
 def test_converges_to_value_iteration_on_a_tabular_chain(kind):
     mdp, goals = _chain5(), np.array([4, 1])

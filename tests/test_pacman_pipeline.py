@@ -178,6 +178,7 @@ def test_configs_validate_when_built_directly_and_sections_are_checked():
     assert config_from({}, "factorise").rank == 10
 
 
+@pytest.mark.slow  # trains to convergence or starts a process: the full tier only
 def test_a_bad_param_is_one_line_and_exit_2(tmp_path):
     params = tmp_path / "params.yaml"
     params.write_text(yaml.safe_dump({"horde": {"updates": -3}}))
@@ -239,6 +240,7 @@ def repo(tmp_path_factory) -> Path:
     return dst
 
 
+@pytest.mark.slow
 @needs_dvc
 def test_tiny_repro_runs_every_stage_then_nothing(repo):
     first = _ran(_dvc(repo, "repro", "pacman/dvc.yaml"))
@@ -262,6 +264,7 @@ def test_tiny_repro_runs_every_stage_then_nothing(repo):
     assert b"Software" not in (repo / "reports/pacman/figures/state_factors.png").read_bytes()
 
 
+@pytest.mark.slow
 @needs_dvc
 def test_replay_streams_the_log_into_uint8_frames(repo):
     from uvfa.pacman_log import iter_chunks
@@ -277,6 +280,7 @@ def test_replay_streams_the_log_into_uint8_frames(repo):
     assert np.array_equal(replay.observe_next(idx).numpy(), want_next)
 
 
+@pytest.mark.slow
 @needs_dvc
 def test_forced_rerun_is_byte_identical(repo):
     stages = ["generate", "horde"]
@@ -286,6 +290,7 @@ def test_forced_rerun_is_byte_identical(repo):
     assert _outputs(repo, stages) == before
 
 
+@pytest.mark.slow
 @needs_dvc
 def test_changing_tau_reruns_only_evaluate(repo):
     params = yaml.safe_load((repo / "pacman/params.yaml").read_text())

@@ -25,7 +25,8 @@ TINY = {
     "bootstrap": {"steps": 40, "log_every": 10, "hidden": 16},
 }
 
-pytestmark = pytest.mark.skipif(shutil.which("dvc", path=str(BIN)) is None, reason="dvc is not installed in this environment")
+pytestmark = [pytest.mark.slow,
+              pytest.mark.skipif(shutil.which("dvc", path=str(BIN)) is None, reason="dvc is not installed in this environment")]
 
 
 def _project_files() -> list[str]:

@@ -82,6 +82,7 @@ def test_bad_combinations():
         build_model("dx", 5, 4, 3)
 
 
+@pytest.mark.slow  # trains to convergence or starts a process: the full tier only
 def test_trains_with_train_bootstrap_both_forms():
     """A 3-state chain, goal 2: V models by V-only bootstrapping with the model, Q by Equation 1."""
     x = np.array([[0.0], [0.5], [1.0]], dtype=np.float32)

@@ -39,6 +39,8 @@ from typing import Callable
 import pytest
 import yaml
 
+pytestmark = pytest.mark.slow  # end to end: stage processes or whole pipelines
+
 ROOT = Path(__file__).resolve().parents[1]
 STAGES = ROOT / "stages"
 BIN = Path(sys.executable).parent

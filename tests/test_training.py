@@ -199,6 +199,7 @@ def test_factor_targets_shapes_and_product():
         factor_targets(np.zeros((7, 5)), 2, n_actions=A)
 
 
+@pytest.mark.slow  # trains to convergence or starts a process: the full tier only
 def test_two_stage_reaches_targets_and_reproduces_matrix():
     # one-hot features: the networks can take any targets, so regression alone decides the fit
     x_s, x_g = np.eye(6, dtype=np.float32), np.eye(5, dtype=np.float32)
@@ -218,6 +219,7 @@ def test_two_stage_reaches_targets_and_reproduces_matrix():
     assert curve.loss[-1] < 1e-3
 
 
+@pytest.mark.slow  # trains to convergence or starts a process: the full tier only
 def test_two_stage_q_form():
     x_s, x_g = np.eye(6, dtype=np.float32), np.eye(5, dtype=np.float32)
     q = np.stack([V_TABLE, 1.0 - V_TABLE, 0.5 * V_TABLE], axis=2)  # (G, S, A)
@@ -268,6 +270,7 @@ def test_two_stage_refuses_what_it_cannot_train():
         train_two_stage(model_for(), X_S, t.phi, X_G, psi, 5, generator=gen(0))
 
 
+@pytest.mark.slow  # trains to convergence or starts a process: the full tier only
 def test_fine_tune_after_two_stage_lowers_e2e_loss():
     assert fine_tune is train_e2e
     data = v_data()

@@ -9,6 +9,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+pytestmark = pytest.mark.slow  # end to end: stage processes or whole pipelines
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
