@@ -48,9 +48,9 @@ fig%: $(STAMP)
 	$(RUN) dvc repro truth
 	cd experiments && $(RUN) dvc repro fig$*
 
-# Ms Pacman (section 5.2, Fig. 10): the sibling pipeline pacman/dvc.yaml (see pacman/README.md).
+# Ms Pacman (section 5.2, Fig. 10): pacman/ is a DVC project of its own (see pacman/README.md).
 pacman: $(STAMP)
-	$(RUN) dvc repro pacman/dvc.yaml
+	cd pacman && $(RUN) dvc repro
 
 clean:
 	rm -rf $(VENV) .pytest_cache

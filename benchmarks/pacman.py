@@ -1,7 +1,7 @@
 """Wall-clock seconds and peak memory of each Ms Pacman stage with pacman/params.yaml (a benchmark, not a test).
 
-Runs the stages of pacman/dvc.yaml in order, each as `dvc repro [--force] --single-item
-pacman/dvc.yaml:<stage>` (so dvc.lock is updated as by `dvc repro pacman/dvc.yaml`), and prints per
+Runs the stages of pacman/dvc.yaml in order, each as `dvc repro [--force] --single-item <stage>`
+in pacman/ (a DVC project of its own, so pacman/dvc.lock is updated as by `make pacman`), and prints per
 stage: seconds (process start, imports and DVC's hashing included), peak resident memory
 (ru_maxrss from wait4 of the dvc process, which covers the stage's python process it waits
 for; dvc itself stays near 150 MiB) and the 1-minute load average before and after (the
@@ -27,11 +27,11 @@ DVC_FILE = "pacman/dvc.yaml"
 
 def run_stage(dvc: str, stage: str, force: bool) -> tuple[float, int, int]:
     """(seconds, peak RSS in bytes, exit status) of one `dvc repro --single-item` run."""
-    cmd = [dvc, "repro", "--single-item", "--quiet", *(["--force"] if force else []), f"{DVC_FILE}:{stage}"]
+    cmd = [dvc, "repro", "--single-item", "--quiet", *(["--force"] if force else []), stage]
     env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}",
            "DVC_NO_ANALYTICS": "1"}
     start = time.perf_counter()
-    proc = subprocess.Popen(cmd, cwd=ROOT, env=env)
+    proc = subprocess.Popen(cmd, cwd=ROOT / "pacman", env=env)
     _, status, usage = os.wait4(proc.pid, 0)
     proc.returncode = os.waitstatus_to_exitcode(status)
     return time.perf_counter() - start, usage.ru_maxrss * 1024, proc.returncode  # Linux: ru_maxrss in KiB

@@ -9,7 +9,7 @@ that eat g within evaluate.max_steps steps, for the UVFA's soft-max policy, the 
 policy and g's own demon's soft-max policy (temperature evaluate.tau); same starts for all three.
 
 Outputs:
-  data/pacman/eval/value_maps.parquet     pellet, split, cell, x, y, horde, uvfa
+  pacman/data/eval/value_maps.parquet     pellet, split, cell, x, y, horde, uvfa
   reports/pacman/per_pellet.csv           pellet, split, x, y, map_mse, nearest_train, nearest_train_mse, reach_* (DVC plot)
   reports/pacman/reach.csv                pellet, policy, run, start_x, start_y, reached, steps, lost
   reports/pacman/metrics.json             means over test (and training) pellets (DVC metric)

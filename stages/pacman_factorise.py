@@ -1,8 +1,8 @@
 """Stage pacman_factorise: rank-n truncated SVD of the Ms Pacman matrix, M ~ phi_hat psi_hat^T (Algorithm 1, line 17; supplement C: n = 10).
 
 Outputs:
-  data/pacman/factors/state_embeddings.parquet   t, cell, action, e0..e{n-1}   (phi_hat_t)
-  data/pacman/factors/goal_embeddings.parquet    pellet, e0..e{n-1}            (psi_hat_g)
+  pacman/data/factors/state_embeddings.parquet   t, cell, action, e0..e{n-1}   (phi_hat_t)
+  pacman/data/factors/goal_embeddings.parquet    pellet, e0..e{n-1}            (psi_hat_g)
   reports/pacman/factorise.json                  rank, shape, reconstruction error (DVC metric)
   reports/pacman/factorise/singular_values.csv   index, singular_value, cumulative_energy (DVC plot)
 """

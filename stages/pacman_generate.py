@@ -1,6 +1,6 @@
 """Stage pacman_generate: the uniform random behaviour policy's Ms Pacman stream as MCAP (Algorithm 1, lines 2-5; supplement C).
 
-Output: data/pacman/experience.mcap (zstd): /pacman/step (JSON uvfa.PacmanStep: action, Pacman's
+Output: pacman/data/experience.mcap (zstd): /pacman/step (JSON uvfa.PacmanStep: action, Pacman's
 position and cell, lives, pellet bitmaps before and after) and /pacman/frame (foxglove.RawImage
 mono8 84 x 84, shown by Foxglove's Image panel). See uvfa.pacman_log. Deterministic bytes.
 """

@@ -6,9 +6,9 @@ one demon per training pellet: the Horde that seeds the matrix.
 torso, seed horde.seed + 1) that the UVFA never sees: the "larger Horde" Fig. 10 compares with.
 
 Outputs (train | test):
-  data/pacman/horde/goals.parquet           pellet, split, x, y, fx, fy, col, row (train only)
-  models/pacman/{horde,reference}.pt        state dict of uvfa.pacman_uvfa.make_horde(mode, G)
-  models/pacman/{horde,reference}.json      mode, pellets, replay size, settings
+  pacman/data/horde/goals.parquet           pellet, split, x, y, fx, fy, col, row (train only)
+  pacman/models/{horde,reference}.pt        state dict of uvfa.pacman_uvfa.make_horde(mode, G)
+  pacman/models/{horde,reference}.json      mode, pellets, replay size, settings
   reports/pacman/{horde,reference}/loss.csv step, loss (DVC plot)
   reports/pacman/figures/{horde,reference}_loss.png
 """

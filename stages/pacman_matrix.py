@@ -1,6 +1,6 @@
 """Stage pacman_matrix: M[t, g] = Q_g(s_t, a_t) of the training Horde over the logged transitions (Algorithm 1, lines 11-16).
 
-Output: data/pacman/matrix/values.parquet, long form, one row per (t, pellet), ordered by t then
+Output: pacman/data/matrix/values.parquet, long form, one row per (t, pellet), ordered by t then
 pellet: t, episode, cell, action, pellet, value. Pivot with
   pd.read_parquet(path).pivot(index="t", columns="pellet", values="value")
 """

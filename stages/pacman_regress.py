@@ -6,9 +6,9 @@ over (legal cell, action), the exact least-squares fit (the mean of phi_hat per 
 (the DQN torso over the logged frames, regress.phi_*).
 
 Outputs:
-  models/pacman/uvfa.pt                    state dict: psi.<...> (uvfa.pacman_uvfa.PsiMLP) and phi_table (C, A, n)
+  pacman/models/uvfa.pt                    state dict: psi.<...> (uvfa.pacman_uvfa.PsiMLP) and phi_table (C, A, n)
                                            (tabular) or phi.<...> (uvfa.pacman_uvfa.ConvPhi)
-  models/pacman/uvfa.json                  architecture and settings
+  pacman/models/uvfa.json                  architecture and settings
   reports/pacman/regress.json              final losses, reconstruction of M by the UVFA (DVC metric)
   reports/pacman/regress/psi_loss.csv      step, loss (DVC plot)
   reports/pacman/regress/phi_loss.csv      step, loss (tabular: one row, step 0, the exact fit's MSE)

@@ -1,5 +1,5 @@
 """Ms Pacman pipeline (pacman/dvc.yaml): library functions on hand-made arrays, and a tiny end to end
-`dvc repro pacman/dvc.yaml` (a few hundred frames, two training demons) in a temp copy of the repo."""
+`cd pacman && dvc repro` (a few hundred frames, two training demons) in a temp copy of the repo."""
 
 from __future__ import annotations
 
@@ -219,7 +219,7 @@ def _outputs(repo: Path, stages: list[str]) -> dict[str, str]:
     spec = yaml.safe_load((repo / "pacman/dvc.yaml").read_text())["stages"]
     paths = [item if isinstance(item, str) else next(iter(item))
              for name in stages for key in ("outs", "metrics") for item in spec[name].get(key, [])]
-    return {p: hashlib.sha256((repo / p).read_bytes()).hexdigest() for p in paths}
+    return {p: hashlib.sha256((repo / "pacman" / p).read_bytes()).hexdigest() for p in paths}
 
 
 @pytest.fixture(scope="module")
@@ -243,9 +243,9 @@ def repo(tmp_path_factory) -> Path:
 @pytest.mark.slow
 @needs_dvc
 def test_tiny_repro_runs_every_stage_then_nothing(repo):
-    first = _ran(_dvc(repo, "repro", "pacman/dvc.yaml"))
+    first = _ran(_dvc(repo / "pacman", "repro"))
     assert sorted(first) == sorted(STAGES)
-    assert _ran(_dvc(repo, "repro", "pacman/dvc.yaml")) == []
+    assert _ran(_dvc(repo / "pacman", "repro")) == []
     metrics = json.loads((repo / "reports/pacman/metrics.json").read_text())
     assert set(metrics["reach_rate"]) == {"uvfa", "random", "demon"}
     assert all(0.0 <= v <= 1.0 for v in metrics["reach_rate"].values())
@@ -254,9 +254,9 @@ def test_tiny_repro_runs_every_stage_then_nothing(repo):
     assert (factorise["rows"], factorise["pellets"], factorise["rank"]) == (300, 2, 2)
     import pandas as pd
 
-    m = pd.read_parquet(repo / "data/pacman/matrix/values.parquet")
+    m = pd.read_parquet(repo / "pacman/data/matrix/values.parquet")
     assert len(m) == 300 * 2 and list(m.columns) == ["t", "episode", "cell", "action", "pellet", "value"]
-    maps = pd.read_parquet(repo / "data/pacman/eval/value_maps.parquet")
+    maps = pd.read_parquet(repo / "pacman/data/eval/value_maps.parquet")
     assert len(maps) == 3 * len(mp.legal_cells())
     reach = pd.read_csv(repo / "reports/pacman/reach.csv")
     assert len(reach) == 1 * 3 * 2  # test pellets x policies x starts
@@ -269,11 +269,11 @@ def test_tiny_repro_runs_every_stage_then_nothing(repo):
 def test_replay_streams_the_log_into_uint8_frames(repo):
     from uvfa.pacman_log import iter_chunks
 
-    replay = load_replay(repo / "data/pacman/experience.mcap", chunk_size=64)
+    replay = load_replay(repo / "pacman/data/experience.mcap", chunk_size=64)
     assert len(replay) == 300 and replay.frames.dtype == np.uint8
     assert replay.nbytes == len(replay.frames) * (84 * 84 + 8)
     idx = np.array([0, 63, 64, 150, 299])
-    chunks = list(iter_chunks(repo / "data/pacman/experience.mcap", chunk_size=100))
+    chunks = list(iter_chunks(repo / "pacman/data/experience.mcap", chunk_size=100))
     want = np.concatenate([c.observations() for c in chunks])[idx]
     want_next = np.concatenate([c.next_observations() for c in chunks])[idx]
     assert np.array_equal(replay.observe(idx).numpy(), want)
@@ -286,7 +286,7 @@ def test_forced_rerun_is_byte_identical(repo):
     stages = ["generate", "horde"]
     before = _outputs(repo, stages)
     for name in stages:
-        assert _ran(_dvc(repo, "repro", "--force", "--single-item", f"pacman/dvc.yaml:{name}")) == [name]
+        assert _ran(_dvc(repo / "pacman", "repro", "--force", "--single-item", name)) == [name]
     assert _outputs(repo, stages) == before
 
 
@@ -296,4 +296,4 @@ def test_changing_tau_reruns_only_evaluate(repo):
     params = yaml.safe_load((repo / "pacman/params.yaml").read_text())
     params["evaluate"]["tau"] = 0.5
     (repo / "pacman/params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
-    assert _ran(_dvc(repo, "repro", "pacman/dvc.yaml")) == ["evaluate"]
+    assert _ran(_dvc(repo / "pacman", "repro")) == ["evaluate"]
