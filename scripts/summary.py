@@ -14,6 +14,8 @@ from pathlib import Path
 
 import yaml
 
+from verify import numbers  # scripts/ is on sys.path when a script here runs
+
 
 def declared(spec: dict, key: str) -> list[str]:
     paths = []
@@ -21,15 +23,6 @@ def declared(spec: dict, key: str) -> list[str]:
         for item in stage.get(key) or []:
             paths.append(item if isinstance(item, str) else next(iter(item)))
     return paths
-
-
-def flatten(obj, prefix: str = "") -> dict[str, float]:
-    if isinstance(obj, dict):
-        out = {}
-        for k, v in obj.items():
-            out.update(flatten(v, f"{prefix}{k}."))
-        return out
-    return {prefix.rstrip("."): obj} if isinstance(obj, (int, float)) and not isinstance(obj, bool) else {}
 
 
 def main() -> int:
@@ -44,7 +37,7 @@ def main() -> int:
         if not file.is_file():
             print(f"  {path}: missing (run dvc repro)")
             continue
-        values = flatten(json.loads(file.read_text()))
+        values = numbers(json.loads(file.read_text()))
         shown = {k: v for k, v in values.items() if "policy_quality" in k or k.endswith("mse") or k.endswith("rmse")}
         print(f"  {path}")
         for k, v in shown.items():
