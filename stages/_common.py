@@ -71,6 +71,7 @@ from uvfa.gridworld import Layout, TabularMDP, parse_layout  # noqa: E402
 from uvfa.io import read_parquet, read_parquet_metadata  # noqa: E402
 
 LAYOUTS_DIR = "layouts"
+_YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml where present: the contract check reads three files
 
 
 def parser(description: str, params: str = "params.yaml") -> argparse.ArgumentParser:
@@ -266,8 +267,8 @@ def read_table_q(path: str, goals: np.ndarray, n_states: int, n_actions: int) ->
 
 # --- the pipeline contract, checked inside every stage that dvc repro runs -----------------------
 
-#: The pipelines, relative to the repository: experiments/ is a DVC project of its own (dvc init --subdir),
-#: so that the root's `dvc repro` and `dvc status` neither parse nor list its 80-odd cells.
+#: The pipelines, relative to the repository: experiments/ and pacman/ are DVC projects of their own
+#: (dvc init --subdir), so that the root's `dvc repro` and `dvc status` neither parse nor list their stages.
 DVC_FILES = ("dvc.yaml", "experiments/dvc.yaml", "pacman/dvc.yaml")
 
 
@@ -293,7 +294,7 @@ def stage_entry(root: Path, addressing: str, script: str) -> tuple[Path, str, di
         path = root / rel
         if not path.is_file() or (file_part and not rel.endswith(os.path.normpath(file_part).lstrip("./"))):
             continue
-        stages = (yaml.safe_load(path.read_text()) or {}).get("stages") or {}
+        stages = (yaml.load(path.read_text(), Loader=_YAML_LOADER) or {}).get("stages") or {}
         if base in stages and script in str(stages[base].get("cmd", "")):
             found.append((path, base, stages[base]))
     if len(found) != 1:
@@ -319,7 +320,7 @@ def declared_params(entry: dict, dvc_file: Path, root: Path) -> dict[str, set[st
         groups = item.items() if isinstance(item, dict) else [(default, [item])]
         for file, keys in groups:
             rel = os.path.relpath((wdir / file).resolve(), root) if file != default else default
-            raw = yaml.safe_load((root / rel).read_text()) or {}
+            raw = yaml.load((root / rel).read_text(), Loader=_YAML_LOADER) or {}
             for key in keys or []:
                 section, _, field = key.partition(".")
                 if field:

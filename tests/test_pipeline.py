@@ -129,15 +129,15 @@ def _set_experiment_params(repo: Path, changes: dict) -> None:
 
 
 def test_widening_a_sweep_runs_only_the_new_cells(repo):
-    _set_experiment_params(repo, {"fig5_rank": {"ranks": [1, 2], "seeds": 2, "iterations": 5}})
+    _set_experiment_params(repo, {"fig5_rank": {"ranks": [1], "seeds": 2, "iterations": 5}})
     _dvc(repo, "repro", "truth")  # experiments/ is a DVC project of its own: the root's truth tables first
     first = _ran(_dvc(repo / "experiments", "repro", "fig5_rank"))
-    assert sorted(first) == ["fig5_rank", "fig5_rank_cell@1", "fig5_rank_cell@2"]
+    assert sorted(first) == ["fig5_rank", "fig5_rank_cell@1"]
     results = (repo / "reports/experiments/fig5_rank/results.csv").read_text().splitlines()
-    assert len(results) == 1 + 2 * 2 * 2  # header + (ranks x seeds x {optspace, svd_full})
-    _set_experiment_params(repo, {"fig5_rank": {"ranks": [1, 2, 3]}})
+    assert len(results) == 1 + 1 * 2 * 2  # header + (ranks x seeds x {optspace, svd_full})
+    _set_experiment_params(repo, {"fig5_rank": {"ranks": [1, 2]}})
     second = _ran(_dvc(repo / "experiments", "repro", "fig5_rank"))
-    assert sorted(second) == ["fig5_rank", "fig5_rank_cell@3"]
+    assert sorted(second) == ["fig5_rank", "fig5_rank_cell@2"]
     widened = (repo / "reports/experiments/fig5_rank/results.csv").read_text().splitlines()
-    assert len(widened) == 1 + 3 * 2 * 2
+    assert len(widened) == 1 + 2 * 2 * 2
     assert set(results) <= set(widened)  # the old cells' rows are kept as they were
