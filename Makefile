@@ -6,7 +6,7 @@ BIN := $(abspath $(VENV))/bin
 STAMP := $(VENV)/.installed
 RUN := PATH="$(BIN):$$PATH"
 
-.PHONY: setup repro verify test test-fast bench experiments pacman clean
+.PHONY: setup repro verify lint test test-fast bench experiments pacman clean
 
 setup: $(STAMP)
 
@@ -23,8 +23,13 @@ repro: $(STAMP)
 verify: $(STAMP)
 	$(RUN) python scripts/verify.py
 
-# Every test tier (CI runs this); test-fast leaves out the end-to-end tests marked slow.
-test: $(STAMP)
+# Lint and format check (ruff, configured in pyproject.toml); `ruff format .` fixes the format.
+lint: $(STAMP)
+	$(RUN) ruff check .
+	$(RUN) ruff format --check .
+
+# Every test tier (CI runs this) after the lint; test-fast leaves out the end-to-end tests marked slow.
+test: lint
 	$(RUN) python -m pytest
 
 test-fast: $(STAMP)

@@ -11,15 +11,9 @@ stages:
       --q-star data/truth/q_star.parquet
     deps:
       - src/uvfa/__init__.py
-      - src/uvfa/config.py
-      - src/uvfa/envs.py
-      - src/uvfa/errors.py
-      - src/uvfa/goals.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/io.py
-      - src/uvfa/lava_layouts
-      - src/uvfa/lavaworld.py
-      - src/uvfa/truth.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
       - stages/_common.py
       - stages/truth.py
       - layouts
@@ -37,15 +31,9 @@ stages:
       --out data/experience/transitions.mcap
     deps:
       - src/uvfa/__init__.py
-      - src/uvfa/config.py
-      - src/uvfa/envs.py
-      - src/uvfa/errors.py
-      - src/uvfa/experience.py
-      - src/uvfa/goals.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/io.py
-      - src/uvfa/lava_layouts
-      - src/uvfa/lavaworld.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
       - stages/_common.py
       - stages/generate.py
       - layouts
@@ -64,22 +52,11 @@ stages:
       --demons data/horde/demons.parquet
     deps:
       - src/uvfa/__init__.py
-      - src/uvfa/architectures.py
-      - src/uvfa/bootstrap.py
-      - src/uvfa/config.py
-      - src/uvfa/envs.py
-      - src/uvfa/errors.py
-      - src/uvfa/experience.py
-      - src/uvfa/factorise.py
-      - src/uvfa/goals.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/horde.py
-      - src/uvfa/io.py
-      - src/uvfa/lava_layouts
-      - src/uvfa/lavaworld.py
-      - src/uvfa/networks.py
-      - src/uvfa/neural_horde.py
-      - src/uvfa/training.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/learn
+      - src/uvfa/models
       - stages/_common.py
       - stages/horde.py
       - data/experience/transitions.mcap
@@ -98,16 +75,9 @@ stages:
       --out data/matrix/values.parquet
     deps:
       - src/uvfa/__init__.py
-      - src/uvfa/config.py
-      - src/uvfa/envs.py
-      - src/uvfa/errors.py
-      - src/uvfa/experience.py
-      - src/uvfa/goals.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/io.py
-      - src/uvfa/lava_layouts
-      - src/uvfa/lavaworld.py
-      - src/uvfa/matrix.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
       - stages/_common.py
       - stages/matrix.py
       - data/experience/transitions.mcap
@@ -125,16 +95,9 @@ stages:
       --singular-values reports/factorise/singular_values.csv
     deps:
       - src/uvfa/__init__.py
-      - src/uvfa/config.py
-      - src/uvfa/envs.py
-      - src/uvfa/errors.py
-      - src/uvfa/factorise.py
-      - src/uvfa/goals.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/io.py
-      - src/uvfa/lava_layouts
-      - src/uvfa/lavaworld.py
-      - src/uvfa/matrix.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
       - stages/_common.py
       - stages/factorise.py
       - data/matrix/values.parquet
@@ -161,17 +124,13 @@ stages:
       --loss-figure reports/figures/regress_loss.png
     deps:
       - src/uvfa/__init__.py
-      - src/uvfa/config.py
-      - src/uvfa/envs.py
-      - src/uvfa/errors.py
-      - src/uvfa/goals.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/io.py
-      - src/uvfa/lava_layouts
-      - src/uvfa/lavaworld.py
-      - src/uvfa/networks.py
-      - src/uvfa/plots.py
-      - src/uvfa/regress.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/plots
       - stages/_common.py
       - stages/regress.py
       - data/factors/state_embeddings.parquet
@@ -202,19 +161,13 @@ stages:
       --figures reports/figures
     deps:
       - src/uvfa/__init__.py
-      - src/uvfa/config.py
-      - src/uvfa/envs.py
-      - src/uvfa/errors.py
-      - src/uvfa/evaluate.py
-      - src/uvfa/goals.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/io.py
-      - src/uvfa/lava_layouts
-      - src/uvfa/lavaworld.py
-      - src/uvfa/networks.py
-      - src/uvfa/plots.py
-      - src/uvfa/policy.py
-      - src/uvfa/truth.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/plots
       - stages/_common.py
       - stages/evaluate.py
       - models/uvfa.pt
@@ -252,25 +205,12 @@ stages:
       --divergence reports/bootstrap/divergence.json
     deps:
       - src/uvfa/__init__.py
-      - src/uvfa/architectures.py
-      - src/uvfa/bootstrap.py
-      - src/uvfa/bootstrap_experiments.py
-      - src/uvfa/config.py
-      - src/uvfa/envs.py
-      - src/uvfa/errors.py
-      - src/uvfa/experience.py
-      - src/uvfa/factorise.py
-      - src/uvfa/goals.py
-      - src/uvfa/gridworld.py
-      - src/uvfa/horde.py
-      - src/uvfa/io.py
-      - src/uvfa/lava_layouts
-      - src/uvfa/lavaworld.py
-      - src/uvfa/networks.py
-      - src/uvfa/policy.py
-      - src/uvfa/reachability.py
-      - src/uvfa/training.py
-      - src/uvfa/truth.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
       - stages/_common.py
       - stages/bootstrap.py
       - data/experience/transitions.mcap

@@ -1,4 +1,4 @@
-"""Benchmark: updates per second of the direct-bootstrapping learner (uvfa.bootstrap.train_bootstrap)
+"""Benchmark: updates per second of the direct-bootstrapping learner (uvfa.learn.bootstrap.train_bootstrap)
 and the wall time of each direct-bootstrapping experiment's default cell.
 
 Configs come from experiments/params.yaml (the experiments' defaults), as the DVC cells read them.
@@ -25,12 +25,11 @@ import time
 
 import numpy as np
 import torch
-
 import yaml
 
-from uvfa import bootstrap_experiments as bx
-from uvfa.bootstrap import BootstrapConfig, train_bootstrap
-from uvfa.config import from_mapping
+from uvfa.core.config import from_mapping
+from uvfa.experiments import bootstrap as bx
+from uvfa.learn.bootstrap import BootstrapConfig, train_bootstrap
 
 PARAMS = yaml.safe_load(open("experiments/params.yaml"))
 
@@ -43,10 +42,18 @@ def updates_per_second(updates: int, goal_batch: int) -> float:
     cfg = config("fig11_bootstrap")
     env = bx.lava_env(cfg.layout, cfg.gamma)
     hist = bx.history_for(env, cfg.history_steps, cfg.episode_length, 0)
-    model = bx._build(cfg, env.x.shape[1], env.mdp.n_actions, 0)
+    model = bx.build_model_for(cfg, env.x.shape[1], env.mdp.n_actions, 0)
     boot = BootstrapConfig(steps=updates, batch_size=cfg.batch_size, lr=cfg.lr, goal_batch=goal_batch)
-    curve = train_bootstrap(model, hist, env.x, env.x, np.arange(env.n_states), boot,
-                            generator=torch.Generator().manual_seed(0), eval_every=updates)
+    curve = train_bootstrap(
+        model,
+        hist,
+        env.x,
+        env.x,
+        np.arange(env.n_states),
+        boot,
+        generator=torch.Generator().manual_seed(0),
+        eval_every=updates,
+    )
     return updates / float(curve.seconds[-1])
 
 
@@ -61,9 +68,11 @@ def main() -> int:
     print(f"torch {torch.__version__}, {platform.processor() or platform.machine()}, threads {torch.get_num_threads()}")
     cfg = config("fig11_bootstrap")
     b = cfg.batch_size
-    for gb, name in ((0, f"one goal per transition ({b} pairs)"),
-                     (cfg.goal_batch, f"goal_batch {cfg.goal_batch}, the default ({b} x min({cfg.goal_batch}, G) pairs)"),
-                     (10_000, f"all goals per transition ({b} x G pairs)")):
+    for gb, name in (
+        (0, f"one goal per transition ({b} pairs)"),
+        (cfg.goal_batch, f"goal_batch {cfg.goal_batch}, the default ({b} x min({cfg.goal_batch}, G) pairs)"),
+        (10_000, f"all goals per transition ({b} x G pairs)"),
+    ):
         print(f"train_bootstrap, fig11 setting, {name}: {updates_per_second(args.updates, gb):,.0f} updates/s")
     if args.skip_cells:
         return 0
@@ -79,19 +88,31 @@ def main() -> int:
         seconds = time.perf_counter() - t0
         print(f"{name} default cell: {seconds:.1f} s, {len(rows)} rows")
         if name == "fig11":
-            print("  policy quality per seed:", [round(r["policy_quality"], 4) for r in rows],
-                  "held-out:", [round(r["policy_quality_held_out"], 4) for r in rows])
+            print(
+                "  policy quality per seed:",
+                [round(r["policy_quality"], 4) for r in rows],
+                "held-out:",
+                [round(r["policy_quality_held_out"], 4) for r in rows],
+            )
             if seconds >= 300:
                 print("  FAIL: fig11's default cell must run in under 5 minutes")
                 status = 1
         elif name == "fig12":
             last = max(r["samples"] for r in rows)
             for m in ("transfer", "scratch"):
-                print(f"  {m}: policy quality (test goals) at 0 / {last} added samples:",
-                      [round(r["policy_quality_test"], 4) for r in rows if r["method"] == m and r["samples"] in (0, last)])
+                print(
+                    f"  {m}: policy quality (test goals) at 0 / {last} added samples:",
+                    [
+                        round(r["policy_quality_test"], 4)
+                        for r in rows
+                        if r["method"] == m and r["samples"] in (0, last)
+                    ],
+                )
         else:
             last = max(r["step"] for r in rows)
-            print("  final policy quality per seed:", [round(r["policy_quality"], 4) for r in rows if r["step"] == last])
+            print(
+                "  final policy quality per seed:", [round(r["policy_quality"], 4) for r in rows if r["step"] == last]
+            )
     return status
 
 

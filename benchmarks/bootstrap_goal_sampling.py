@@ -1,6 +1,6 @@
 """Probe: policy quality of direct bootstrapping (Equation 1) under different goal sampling and settings.
 
-One run of uvfa.bootstrap.train_bootstrap on a world of uvfa.envs (G = S, a 20,000-step random-walk
+One run of uvfa.learn.bootstrap.train_bootstrap on a world of uvfa.envs.world (G = S, a 20,000-step random-walk
 history), printing policy quality and MSE against Q* every steps/5 updates. The README's comparison
 of one random goal per transition against all goals per transition comes from:
 
@@ -19,12 +19,12 @@ import time
 import numpy as np
 import torch
 
-from uvfa.architectures import build_uvfa
-from uvfa.bootstrap import BootstrapConfig, train_bootstrap
-from uvfa.bootstrap_experiments import scores
-from uvfa.envs import make_world
-from uvfa.experience import random_walk
-from uvfa.truth import value_iteration
+from uvfa.core.truth import value_iteration
+from uvfa.data.experience import random_walk
+from uvfa.envs.world import make_world
+from uvfa.experiments.bootstrap import scores
+from uvfa.learn.bootstrap import BootstrapConfig, train_bootstrap
+from uvfa.models.architectures import build_uvfa
 
 
 def main() -> None:
@@ -45,10 +45,25 @@ def main() -> None:
     goals = np.arange(world.n_states)
     xs = world.features(args.features, goals)
     q_star = value_iteration(world.mdp, goals)
-    model = build_uvfa("two_stream", "Q", args.h, xs.shape[1], xs.shape[1], world.n_actions, args.rank, 128,
-                       gamma=0.9, generator=torch.Generator().manual_seed(0))
-    cfg = BootstrapConfig(steps=args.steps, batch_size=args.batch_size, lr=args.lr,
-                          target_update_every=args.target_update_every, goal_batch=args.goal_batch)
+    model = build_uvfa(
+        "two_stream",
+        "Q",
+        args.h,
+        xs.shape[1],
+        xs.shape[1],
+        world.n_actions,
+        args.rank,
+        128,
+        gamma=0.9,
+        generator=torch.Generator().manual_seed(0),
+    )
+    cfg = BootstrapConfig(
+        steps=args.steps,
+        batch_size=args.batch_size,
+        lr=args.lr,
+        target_update_every=args.target_update_every,
+        goal_batch=args.goal_batch,
+    )
 
     def evaluate(m) -> dict:
         with torch.no_grad():
@@ -57,13 +72,26 @@ def main() -> None:
         return {"policy_quality": r["policy_quality"], "mse": r["mse"]}
 
     t0 = time.perf_counter()
-    curve = train_bootstrap(model, history, xs, xs, goals, cfg, torch.Generator().manual_seed(1), eval_fn=evaluate,
-                            eval_every=max(args.steps // 5, 1))
-    print(f"{args.env}, h {args.h}, goal_batch {args.goal_batch}, {args.steps} updates of {args.batch_size}, "
-          f"lr {args.lr}, target every {args.target_update_every}: {time.perf_counter() - t0:.1f} s")
+    curve = train_bootstrap(
+        model,
+        history,
+        xs,
+        xs,
+        goals,
+        cfg,
+        torch.Generator().manual_seed(1),
+        eval_fn=evaluate,
+        eval_every=max(args.steps // 5, 1),
+    )
+    print(
+        f"{args.env}, h {args.h}, goal_batch {args.goal_batch}, {args.steps} updates of {args.batch_size}, "
+        f"lr {args.lr}, target every {args.target_update_every}: {time.perf_counter() - t0:.1f} s"
+    )
     for i, step in enumerate(curve.step):
-        print(f"  step {int(step):6d}  policy quality {curve.metrics['policy_quality'][i]:.3f}  "
-              f"MSE {curve.metrics['mse'][i]:.4f}")
+        print(
+            f"  step {int(step):6d}  policy quality {curve.metrics['policy_quality'][i]:.3f}  "
+            f"MSE {curve.metrics['mse'][i]:.4f}"
+        )
 
 
 if __name__ == "__main__":

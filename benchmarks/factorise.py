@@ -27,10 +27,10 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-from uvfa.completion import heldout_rmse, masked_sgd, optspace, svd_zero_fill  # noqa: E402
-from uvfa.factorise import svd_factorise  # noqa: E402
-from uvfa.gridworld import grid_mdp, load_layout  # noqa: E402
-from uvfa.truth import value_iteration  # noqa: E402
+from uvfa.core.completion import heldout_rmse, masked_sgd, optspace, svd_zero_fill  # noqa: E402
+from uvfa.core.factorise import svd_factorise  # noqa: E402
+from uvfa.core.truth import value_iteration  # noqa: E402
+from uvfa.envs.gridworld import grid_mdp, load_layout  # noqa: E402
 
 FRACTIONS = (0.5, 0.2)
 
@@ -72,7 +72,8 @@ def main() -> None:
     ]
     methods = ["optspace", "sgd dot", "svd zero-fill", "sgd distance"]
     header = f"{'matrix':<20} {'rank':>4} {'obs':>4} {'|E|':>6} {'dof':>6}  " + "  ".join(
-        f"{m + ' rmse':>18} {'s':>6}" for m in methods)
+        f"{m + ' rmse':>18} {'s':>6}" for m in methods
+    )
     print(header)
     print("-" * len(header))
     total_start = time.perf_counter()
@@ -83,12 +84,15 @@ def main() -> None:
             seed = int(data_rng.integers(2**31))
             fits = {
                 "optspace": lambda: optspace(matrix, mask, rank, np.random.default_rng(seed)),
-                "sgd dot": lambda: masked_sgd(matrix, mask, rank, h="dot", generator=torch.Generator().manual_seed(seed)),
+                "sgd dot": lambda: masked_sgd(
+                    matrix, mask, rank, h="dot", generator=torch.Generator().manual_seed(seed)
+                ),
                 "svd zero-fill": lambda: svd_zero_fill(matrix, mask, rank),
             }
             if bounded:
-                fits["sgd distance"] = lambda: masked_sgd(matrix, mask, rank, h="distance", gamma=0.9,
-                                                          generator=torch.Generator().manual_seed(seed))
+                fits["sgd distance"] = lambda: masked_sgd(
+                    matrix, mask, rank, h="distance", gamma=0.9, generator=torch.Generator().manual_seed(seed)
+                )
             cells = []
             for method in methods:
                 if method not in fits:
@@ -99,10 +103,14 @@ def main() -> None:
             dof = rank * (sum(matrix.shape) - rank)
             print(f"{name:<20} {rank:>4} {fraction:>4} {int(mask.sum()):>6} {dof:>6}  " + "  ".join(cells))
         best = float(np.sqrt(np.mean((svd_factorise(matrix, rank).reconstruct() - matrix) ** 2)))
-        print(f"{'':<20} (entry RMS of the matrix {scale:.3f}; RMSE of its best rank-{rank} approximation, "
-              f"the truncated SVD of the full matrix: {best:.3e})")
-    print(f"total {time.perf_counter() - total_start:.1f} s; |E| = observed entries, "
-          f"dof = n (R + C - n) degrees of freedom of a rank-n matrix")
+        print(
+            f"{'':<20} (entry RMS of the matrix {scale:.3f}; RMSE of its best rank-{rank} approximation, "
+            f"the truncated SVD of the full matrix: {best:.3e})"
+        )
+    print(
+        f"total {time.perf_counter() - total_start:.1f} s; |E| = observed entries, "
+        f"dof = n (R + C - n) degrees of freedom of a rank-n matrix"
+    )
 
 
 if __name__ == "__main__":

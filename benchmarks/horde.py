@@ -1,11 +1,11 @@
 """Benchmark: demon updates per second of the vectorised Horde against the per-update Python loop.
 
-Both functions do the same work (Algorithm 1, lines 6-10): the same history (uvfa.experience.random_walk
-on four_rooms), the same training goals (uvfa.horde.split_goals) and the same update draws
-(uvfa.horde.draw_updates), seeded as the horde stage seeds them.
+Both functions do the same work (Algorithm 1, lines 6-10): the same history (uvfa.data.experience.random_walk
+on four_rooms), the same training goals (uvfa.learn.horde.split_goals) and the same update draws
+(uvfa.learn.horde.draw_updates), seeded as the horde stage seeds them.
 
-    uvfa.horde.train_horde        goal-parallel: one numpy round per position in each goal's draws
-    uvfa.horde.train_horde_loop   one Python iteration per update
+    uvfa.learn.horde.train_horde        goal-parallel: one numpy round per position in each goal's draws
+    uvfa.learn.horde.train_horde_loop   one Python iteration per update
 
 Choice of work sizes: the loop's cost per update does not depend on how many updates it runs (each
 iteration touches one (goal, state, action) entry), so it runs on a prefix of the draws,
@@ -35,9 +35,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uvfa.experience import History, random_walk
-from uvfa.gridworld import grid_mdp, load_layout
-from uvfa.horde import draw_updates, split_goals, train_horde, train_horde_loop
+from uvfa.data.experience import History, random_walk
+from uvfa.envs.gridworld import grid_mdp, load_layout
+from uvfa.learn.horde import draw_updates, split_goals, train_horde, train_horde_loop
 
 
 @dataclass
@@ -81,7 +81,9 @@ def compare(history: History, n_states: int, n_actions: int, fraction: float, ar
     def vec(t, g):
         return lambda: train_horde(history, train, n_states, n_actions, args.lr, t, g, progress=False)
 
-    loop_s, q_loop = best_of(args.repeats, lambda: train_horde_loop(history, train, n_states, n_actions, args.lr, t_pre, g_pre))
+    loop_s, q_loop = best_of(
+        args.repeats, lambda: train_horde_loop(history, train, n_states, n_actions, args.lr, t_pre, g_pre)
+    )
     pre_s, q_pre = best_of(args.repeats, vec(t_pre, g_pre))
     if n_loop == args.updates:
         full_s = pre_s
@@ -103,17 +105,25 @@ def print_comparison(c: Comparison) -> None:
     for row in rows:
         print(f"{row.name:<26} {row.updates:>11,} {row.seconds:>9.3f} {row.rate:>12,.0f} {1e6 / row.rate:>10.3f}")
     print(f"equal on the common {c.loop.updates:,}-update prefix (np.array_equal): {'yes' if c.equal else 'NO'}")
-    print(f"ratio of updates/s, vectorised / loop: {c.vec_full.rate / c.loop.rate:.1f}x "
-          f"({c.vec_prefix.rate / c.loop.rate:.1f}x on the same prefix)")
+    print(
+        f"ratio of updates/s, vectorised / loop: {c.vec_full.rate / c.loop.rate:.1f}x "
+        f"({c.vec_prefix.rate / c.loop.rate:.1f}x on the same prefix)"
+    )
 
 
 def print_sweep(rows: list[Comparison], updates: int) -> None:
-    print(f"{'fraction':>8} {'goals':>5} {'loop upd/s':>12} {'vec upd/s':>12} {'ratio':>7} {'ratio prefix':>12} {'equal':>5}")
+    print(
+        f"{'fraction':>8} {'goals':>5} {'loop upd/s':>12} {'vec upd/s':>12} {'ratio':>7} {'ratio prefix':>12} {'equal':>5}"
+    )
     for c in rows:
-        print(f"{c.fraction:>8.2f} {c.n_goals:>5} {c.loop.rate:>12,.0f} {c.vec_full.rate:>12,.0f} "
-              f"{c.vec_full.rate / c.loop.rate:>6.1f}x {c.vec_prefix.rate / c.loop.rate:>11.1f}x {'yes' if c.equal else 'NO':>5}")
-    print(f"(vectorised on {updates:,} updates, loop on the first {rows[0].loop.updates:,}; "
-          "'ratio prefix': both on that prefix)")
+        print(
+            f"{c.fraction:>8.2f} {c.n_goals:>5} {c.loop.rate:>12,.0f} {c.vec_full.rate:>12,.0f} "
+            f"{c.vec_full.rate / c.loop.rate:>6.1f}x {c.vec_prefix.rate / c.loop.rate:>11.1f}x {'yes' if c.equal else 'NO':>5}"
+        )
+    print(
+        f"(vectorised on {updates:,} updates, loop on the first {rows[0].loop.updates:,}; "
+        "'ratio prefix': both on that prefix)"
+    )
 
 
 def fractions(text: str) -> list[float]:
@@ -144,16 +154,39 @@ def positive_int(text: str) -> int:
 
 
 def main() -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--updates", type=positive_int, default=1_000_000, help="demon updates b2 of the vectorised run (default 1,000,000)")
-    p.add_argument("--loop-updates", type=positive_int, default=200_000,
-                   help="updates of the loop: a prefix of the same draws (default 200,000; at most --updates)")
-    p.add_argument("--goals", type=float, default=0.5, help="training-goal fraction, as horde.train_goal_fraction (default 0.5)")
+    p = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    p.add_argument(
+        "--updates",
+        type=positive_int,
+        default=1_000_000,
+        help="demon updates b2 of the vectorised run (default 1,000,000)",
+    )
+    p.add_argument(
+        "--loop-updates",
+        type=positive_int,
+        default=200_000,
+        help="updates of the loop: a prefix of the same draws (default 200,000; at most --updates)",
+    )
+    p.add_argument(
+        "--goals", type=float, default=0.5, help="training-goal fraction, as horde.train_goal_fraction (default 0.5)"
+    )
     sweep = p.add_mutually_exclusive_group()
-    sweep.add_argument("--sweep", type=fractions, default=None, metavar="F1,F2,...",
-                       help="compare at each of these training-goal fractions instead (e.g. 0.25,0.5,0.9)")
-    sweep.add_argument("--goals-count", type=counts, default=None, metavar="N1,N2,...",
-                       help="compare at each of these numbers of training goals (demons) instead (e.g. 8,17,34,61)")
+    sweep.add_argument(
+        "--sweep",
+        type=fractions,
+        default=None,
+        metavar="F1,F2,...",
+        help="compare at each of these training-goal fractions instead (e.g. 0.25,0.5,0.9)",
+    )
+    sweep.add_argument(
+        "--goals-count",
+        type=counts,
+        default=None,
+        metavar="N1,N2,...",
+        help="compare at each of these numbers of training goals (demons) instead (e.g. 8,17,34,61)",
+    )
     p.add_argument("--steps", type=positive_int, default=20_000, help="transitions b1 in the history (default 20,000)")
     p.add_argument("--episode-length", type=positive_int, default=100)
     p.add_argument("--gamma", type=float, default=0.9)
@@ -176,8 +209,10 @@ def main() -> int:
         if not 1 <= round(f * mdp.n_states) <= mdp.n_states - 1:
             p.error(f"training-goal fraction {f} of {mdp.n_states} states leaves no training or no test goal")
     history = random_walk(mdp, layout, args.steps, args.episode_length, np.random.default_rng(args.history_seed))
-    print(f"Horde benchmark: four_rooms ({mdp.n_states} states, {mdp.n_actions} actions), history of {len(history):,} "
-          f"transitions, lr {args.lr}, best of {args.repeats}")
+    print(
+        f"Horde benchmark: four_rooms ({mdp.n_states} states, {mdp.n_actions} actions), history of {len(history):,} "
+        f"transitions, lr {args.lr}, best of {args.repeats}"
+    )
     print(f"python {platform.python_version()}, numpy {np.__version__}, {platform.machine()}")
     if args.sweep is None:
         c = compare(history, mdp.n_states, mdp.n_actions, args.goals, args)

@@ -1,7 +1,7 @@
 """Benchmark: writing and reading an MCAP history of 10^5 transitions with pixel observations.
 
 The issue (LavaWorld) asks that a log of 10^5 transitions with observations is written and read
-back in under 10 seconds each. This writes what the generate stage writes (uvfa.experience.write_mcap
+back in under 10 seconds each. This writes what the generate stage writes (uvfa.data.experience.write_mcap
 after with_observations: /transitions with both observations packed per message, and /observation
 as foxglove.RawImage) for a random walk on the chosen LavaWorld, reads it back with read_mcap, and
 checks that the observations survive exactly. Timings are wall clock (time.perf_counter), best of
@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from uvfa.envs import ENV_NAMES, make_world
-from uvfa.experience import random_walk, read_mcap, with_observations, write_mcap
+from uvfa.data.experience import random_walk, read_mcap, with_observations, write_mcap
+from uvfa.envs.world import ENV_NAMES, make_world
 
 
 def main() -> int:
@@ -48,8 +48,11 @@ def main() -> int:
             back = read_mcap(path)
             read_s.append(time.perf_counter() - t0)
         size = path.stat().st_size
-    exact = np.array_equal(back.observation, history.observation) and np.array_equal(back.next_observation, history.next_observation) \
+    exact = (
+        np.array_equal(back.observation, history.observation)
+        and np.array_equal(back.next_observation, history.next_observation)
         and np.array_equal(back.state, history.state)
+    )
     obs_shape = "x".join(str(d) for d in world.observations.shape[1:])
     print(f"env {args.env}, {args.steps} transitions, observation {obs_shape}, {os.cpu_count()} CPUs")
     print(f"write_mcap: {min(write_s):.2f} s (best of {args.repeats}; all {', '.join(f'{x:.2f}' for x in write_s)})")

@@ -24,7 +24,11 @@ import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 DVC = str(Path(sys.executable).parent / "dvc")
-ENV = {**os.environ, "DVC_NO_ANALYTICS": "1", "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
+ENV = {
+    **os.environ,
+    "DVC_NO_ANALYTICS": "1",
+    "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}",
+}
 
 
 def cpu_of(cmd: list[str], cwd: Path) -> tuple[float, float, str]:
@@ -63,7 +67,9 @@ def main() -> None:
             for name, cwd in (("project", ROOT), ("trivial", trivial)):
                 cpu, wall, out = cpu_of([DVC, "repro"], cwd)
                 if "Running stage" in out:
-                    sys.exit(f"{name}: `dvc repro` ran a stage; bring the pipeline up to date first (make repro)\n{out}")
+                    sys.exit(
+                        f"{name}: `dvc repro` ran a stage; bring the pipeline up to date first (make repro)\n{out}"
+                    )
                 runs[name].append((cpu, wall))
     print(f"no-op `dvc repro`, {n} stages, median of {args.repeats} runs each (CPU = user + system)")
     print(f"{'pipeline':<10} {'CPU s':>7} {'wall s':>7}")

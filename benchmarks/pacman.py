@@ -28,8 +28,11 @@ DVC_FILE = "pacman/dvc.yaml"
 def run_stage(dvc: str, stage: str, force: bool) -> tuple[float, int, int]:
     """(seconds, peak RSS in bytes, exit status) of one `dvc repro --single-item` run."""
     cmd = [dvc, "repro", "--single-item", "--quiet", *(["--force"] if force else []), stage]
-    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}",
-           "DVC_NO_ANALYTICS": "1"}
+    env = {
+        **os.environ,
+        "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}",
+        "DVC_NO_ANALYTICS": "1",
+    }
     start = time.perf_counter()
     proc = subprocess.Popen(cmd, cwd=ROOT / "pacman", env=env)
     _, status, usage = os.wait4(proc.pid, 0)
@@ -57,14 +60,26 @@ def main() -> None:
         if rc != 0:
             sys.exit(f"stage {name} failed with exit status {rc}")
         total += seconds
-        rows.append({"stage": name, "seconds": round(seconds, 1), "peak_rss_mib": round(peak / 2**20, 1),
-                     "load_before": round(before, 2), "load_after": round(after, 2)})
+        rows.append(
+            {
+                "stage": name,
+                "seconds": round(seconds, 1),
+                "peak_rss_mib": round(peak / 2**20, 1),
+                "load_before": round(before, 2),
+                "load_after": round(after, 2),
+            }
+        )
         print(f"{name:<10} {seconds:8.1f} {peak / 2**20:9.1f} {before:11.2f} {after:10.2f}", flush=True)
     peak_all = max((r["peak_rss_mib"] for r in rows), default=0.0)
     print(f"{'total':<10} {total:8.1f} {peak_all:9.1f}")
     if args.json:
-        Path(args.json).write_text(json.dumps({"stages": rows, "total_seconds": round(total, 1),
-                                               "peak_rss_mib": peak_all, "cpus": os.cpu_count()}, indent=2) + "\n")
+        Path(args.json).write_text(
+            json.dumps(
+                {"stages": rows, "total_seconds": round(total, 1), "peak_rss_mib": peak_all, "cpus": os.cpu_count()},
+                indent=2,
+            )
+            + "\n"
+        )
 
 
 if __name__ == "__main__":

@@ -24,8 +24,9 @@ def main() -> None:
     print(f"{'stage':<10} {'seconds':>8}")
     for name in stages:
         start = time.perf_counter()
-        subprocess.run([dvc, "repro", "--force", "--single-item", "--quiet", name], cwd=ROOT, check=True,
-                       stdout=subprocess.DEVNULL)
+        subprocess.run(
+            [dvc, "repro", "--force", "--single-item", "--quiet", name], cwd=ROOT, check=True, stdout=subprocess.DEVNULL
+        )
         seconds = time.perf_counter() - start
         total += seconds
         print(f"{name:<10} {seconds:8.2f}")

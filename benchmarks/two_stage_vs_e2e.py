@@ -3,16 +3,16 @@
 approach"; the paper shows it on a 2-room 7x7 LavaWorld, this runs on four-rooms).
 
 Setup, the same for both methods in a seed:
-  ground truth   V*_g(s) = max_a Q*_g(s, a) on four-rooms (gamma_ext 0.9, uvfa.truth.value_iteration),
+  ground truth   V*_g(s) = max_a Q*_g(s, a) on four-rooms (gamma_ext 0.9, uvfa.core.truth.value_iteration),
                  every state a goal (G = S = 68);
   goals          a seeded random half of the states are training goals (34), the rest test goals;
   data           every (state, training goal) value: 68 x 34 entries;
   model          two_stream, V form, h = dot, rank 7, coords features (row, col in [0, 1]) for
                  states and goals, MLPs 2 -> 128 -> 128 -> 7; the same initial parameters (one
                  init seed) and the same minibatch seed for both methods;
-  e2e            uvfa.training.train_e2e: Adam lr 0.005 on minibatches of 20 entries;
-  two-stage      stage 1: rank-7 SVD of the 68 x 34 data matrix (uvfa.training.factor_targets),
-                 timed; stage 2: uvfa.training.train_two_stage, Adam lr 0.005, minibatches of 20
+  e2e            uvfa.learn.training.train_e2e: Adam lr 0.005 on minibatches of 20 entries;
+  two-stage      stage 1: rank-7 SVD of the 68 x 34 data matrix (uvfa.learn.training.factor_targets),
+                 timed; stage 2: uvfa.learn.training.train_two_stage, Adam lr 0.005, minibatches of 20
                  state rows and 20 goal rows per step;
   test MSE       over all (state, test goal) pairs, evaluated every --eval-every steps (outside
                  the clock: the seconds are training time only).
@@ -40,11 +40,11 @@ import time
 import numpy as np
 import torch
 
-from uvfa.architectures import build_uvfa
-from uvfa.gridworld import grid_mdp, load_layout
-from uvfa.networks import cell_features
-from uvfa.training import LearningCurve, data_from_table, factor_targets, train_e2e, train_two_stage
-from uvfa.truth import value_iteration
+from uvfa.core.truth import value_iteration
+from uvfa.envs.gridworld import grid_mdp, load_layout
+from uvfa.learn.training import LearningCurve, data_from_table, factor_targets, train_e2e, train_two_stage
+from uvfa.models.architectures import build_uvfa
+from uvfa.models.networks import cell_features
 
 
 def first_reach(curve: LearningCurve, target: float) -> tuple[int, float] | None:
@@ -56,20 +56,27 @@ def first_reach(curve: LearningCurve, target: float) -> tuple[int, float] | None
 def run_seed(seed: int, v_star: np.ndarray, x: torch.Tensor, args) -> dict:
     n_states = v_star.shape[0]
     perm = np.random.default_rng(seed).permutation(n_states)
-    train_goals, test_goals = np.sort(perm[: n_states // 2]), np.sort(perm[n_states // 2:])
+    train_goals, test_goals = np.sort(perm[: n_states // 2]), np.sort(perm[n_states // 2 :])
     v_test = torch.as_tensor(v_star[test_goals], dtype=torch.float32)  # (G_test, S)
 
     def test_mse(model) -> dict:
         return {"test_mse": float(((model.table(x, x[test_goals]) - v_test) ** 2).mean())}
 
-    init = build_uvfa("two_stream", "V", "dot", x.shape[1], x.shape[1], None, args.rank,
-                      generator=torch.Generator().manual_seed(seed))
+    init = build_uvfa(
+        "two_stream", "V", "dot", x.shape[1], x.shape[1], None, args.rank, generator=torch.Generator().manual_seed(seed)
+    )
 
     # End-to-end: the whole budget.
     e2e_model = copy.deepcopy(init)
     data = data_from_table(v_star[train_goals], x, x[train_goals])  # entries (g, s), g a training goal
-    e2e = train_e2e(e2e_model, data, args.steps, generator=torch.Generator().manual_seed(seed),
-                    eval_fn=test_mse, eval_every=args.eval_every)
+    e2e = train_e2e(
+        e2e_model,
+        data,
+        args.steps,
+        generator=torch.Generator().manual_seed(seed),
+        eval_fn=test_mse,
+        eval_every=args.eval_every,
+    )
     best_e2e = float(e2e.metrics["test_mse"].min())
     target = (1 + args.slack) * best_e2e
 
@@ -78,9 +85,18 @@ def run_seed(seed: int, v_star: np.ndarray, x: torch.Tensor, args) -> dict:
     start = time.perf_counter()
     targets = factor_targets(v_star[train_goals].T, args.rank)  # M: (S, G_train)
     svd_seconds = time.perf_counter() - start
-    ts = train_two_stage(ts_model, x, targets.phi, x[train_goals], targets.psi, args.steps,
-                         generator=torch.Generator().manual_seed(seed), eval_fn=test_mse,
-                         eval_every=args.eval_every, stop_fn=lambda point: point["test_mse"] <= target)
+    ts = train_two_stage(
+        ts_model,
+        x,
+        targets.phi,
+        x[train_goals],
+        targets.psi,
+        args.steps,
+        generator=torch.Generator().manual_seed(seed),
+        eval_fn=test_mse,
+        eval_every=args.eval_every,
+        stop_fn=lambda point: point["test_mse"] <= target,
+    )
     target_from = "e2e"
     if first_reach(ts, target) is None:
         target, target_from = (1 + args.slack) * float(ts.metrics["test_mse"].min()), "2stage"
@@ -88,9 +104,17 @@ def run_seed(seed: int, v_star: np.ndarray, x: torch.Tensor, args) -> dict:
     ts_step, ts_seconds = first_reach(ts, target)
     ts_seconds += svd_seconds
     return {
-        "seed": seed, "target": target, "target_from": target_from, "best_e2e": best_e2e,
-        "e2e_step": e2e_step, "e2e_s": e2e_seconds, "ts_step": ts_step, "ts_s": ts_seconds,
-        "svd_s": svd_seconds, "ratio": e2e_seconds / ts_seconds, "step_ratio": e2e_step / ts_step,
+        "seed": seed,
+        "target": target,
+        "target_from": target_from,
+        "best_e2e": best_e2e,
+        "e2e_step": e2e_step,
+        "e2e_s": e2e_seconds,
+        "ts_step": ts_step,
+        "ts_s": ts_seconds,
+        "svd_s": svd_seconds,
+        "ratio": e2e_seconds / ts_seconds,
+        "step_ratio": e2e_step / ts_step,
     }
 
 
@@ -110,24 +134,32 @@ def main() -> None:
     v_star = q_star.max(axis=2)  # (G, S)
     x = torch.as_tensor(cell_features("coords", layout.cells, layout.height, layout.width))
 
-    print(f"four_rooms: {layout.n_states} states, half of them training goals; two_stream V dot, rank {args.rank}, "
-          f"coords features; {args.steps} steps budget, eval every {args.eval_every}, slack {args.slack}; "
-          f"torch {torch.__version__}, {args.threads} thread(s), {platform.processor() or platform.machine()}")
-    header = (f"{'seed':>4} {'target MSE':>10} {'from':>6} {'e2e steps':>9} {'e2e s':>7} "
-              f"{'2stage steps':>12} {'2stage s':>8} {'(svd s)':>8} {'ratio':>6} {'step ratio':>10}")
+    print(
+        f"four_rooms: {layout.n_states} states, half of them training goals; two_stream V dot, rank {args.rank}, "
+        f"coords features; {args.steps} steps budget, eval every {args.eval_every}, slack {args.slack}; "
+        f"torch {torch.__version__}, {args.threads} thread(s), {platform.processor() or platform.machine()}"
+    )
+    header = (
+        f"{'seed':>4} {'target MSE':>10} {'from':>6} {'e2e steps':>9} {'e2e s':>7} "
+        f"{'2stage steps':>12} {'2stage s':>8} {'(svd s)':>8} {'ratio':>6} {'step ratio':>10}"
+    )
     print(header)
     rows = []
     wall = time.perf_counter()
     for seed in (int(s) for s in args.seeds.split(",")):
         r = run_seed(seed, v_star, x, args)
         rows.append(r)
-        print(f"{r['seed']:>4} {r['target']:>10.5f} {r['target_from']:>6} {r['e2e_step']:>9} {r['e2e_s']:>7.2f} "
-              f"{r['ts_step']:>12} {r['ts_s']:>8.2f} {r['svd_s']:>8.4f} {r['ratio']:>6.1f} {r['step_ratio']:>10.1f}",
-              flush=True)
+        print(
+            f"{r['seed']:>4} {r['target']:>10.5f} {r['target_from']:>6} {r['e2e_step']:>9} {r['e2e_s']:>7.2f} "
+            f"{r['ts_step']:>12} {r['ts_s']:>8.2f} {r['svd_s']:>8.4f} {r['ratio']:>6.1f} {r['step_ratio']:>10.1f}",
+            flush=True,
+        )
     med = {k: float(np.median([r[k] for r in rows])) for k in ("e2e_s", "ts_s", "ratio", "step_ratio")}
-    print(f"median: e2e {med['e2e_s']:.2f} s, two-stage {med['ts_s']:.2f} s, ratio {med['ratio']:.1f} "
-          f"(steps ratio {med['step_ratio']:.1f}); paper: about 10x on LavaWorld (Figure 3). "
-          f"Total wall {time.perf_counter() - wall:.0f} s")
+    print(
+        f"median: e2e {med['e2e_s']:.2f} s, two-stage {med['ts_s']:.2f} s, ratio {med['ratio']:.1f} "
+        f"(steps ratio {med['step_ratio']:.1f}); paper: about 10x on LavaWorld (Figure 3). "
+        f"Total wall {time.perf_counter() - wall:.0f} s"
+    )
 
 
 if __name__ == "__main__":

@@ -18,30 +18,12 @@ stages:
       --q-star ../data/truth/q_star.parquet
     deps: &id001
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/architectures.py
-      - ../src/uvfa/bootstrap.py
-      - ../src/uvfa/bootstrap_experiments.py
-      - ../src/uvfa/completion.py
-      - ../src/uvfa/config.py
-      - ../src/uvfa/envs.py
-      - ../src/uvfa/errors.py
-      - ../src/uvfa/experience.py
-      - ../src/uvfa/experiments.py
-      - ../src/uvfa/factorise.py
-      - ../src/uvfa/goals.py
-      - ../src/uvfa/gridworld.py
-      - ../src/uvfa/horde.py
-      - ../src/uvfa/io.py
-      - ../src/uvfa/lava_experiments.py
-      - ../src/uvfa/lava_layouts
-      - ../src/uvfa/lavaworld.py
-      - ../src/uvfa/matrix.py
-      - ../src/uvfa/networks.py
-      - ../src/uvfa/policy.py
-      - ../src/uvfa/reachability.py
-      - ../src/uvfa/supervised.py
-      - ../src/uvfa/training.py
-      - ../src/uvfa/truth.py
+      - ../src/uvfa/core
+      - ../src/uvfa/data
+      - ../src/uvfa/envs
+      - ../src/uvfa/experiments
+      - ../src/uvfa/learn
+      - ../src/uvfa/models
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/experiment_cell.py
@@ -66,32 +48,13 @@ stages:
       - fig5_rank.ranks
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/architectures.py
-      - ../src/uvfa/bootstrap.py
-      - ../src/uvfa/bootstrap_experiments.py
-      - ../src/uvfa/completion.py
-      - ../src/uvfa/config.py
-      - ../src/uvfa/envs.py
-      - ../src/uvfa/errors.py
-      - ../src/uvfa/experience.py
-      - ../src/uvfa/experiment_plots.py
-      - ../src/uvfa/experiments.py
-      - ../src/uvfa/factorise.py
-      - ../src/uvfa/goals.py
-      - ../src/uvfa/gridworld.py
-      - ../src/uvfa/horde.py
-      - ../src/uvfa/io.py
-      - ../src/uvfa/lava_experiments.py
-      - ../src/uvfa/lava_layouts
-      - ../src/uvfa/lavaworld.py
-      - ../src/uvfa/matrix.py
-      - ../src/uvfa/networks.py
-      - ../src/uvfa/plots.py
-      - ../src/uvfa/policy.py
-      - ../src/uvfa/reachability.py
-      - ../src/uvfa/supervised.py
-      - ../src/uvfa/training.py
-      - ../src/uvfa/truth.py
+      - ../src/uvfa/core
+      - ../src/uvfa/data
+      - ../src/uvfa/envs
+      - ../src/uvfa/experiments
+      - ../src/uvfa/learn
+      - ../src/uvfa/models
+      - ../src/uvfa/plots
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/experiment_report.py
@@ -132,32 +95,13 @@ stages:
       - fig6_sparsity.sparsities
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/architectures.py
-      - ../src/uvfa/bootstrap.py
-      - ../src/uvfa/bootstrap_experiments.py
-      - ../src/uvfa/completion.py
-      - ../src/uvfa/config.py
-      - ../src/uvfa/envs.py
-      - ../src/uvfa/errors.py
-      - ../src/uvfa/experience.py
-      - ../src/uvfa/experiment_plots.py
-      - ../src/uvfa/experiments.py
-      - ../src/uvfa/factorise.py
-      - ../src/uvfa/goals.py
-      - ../src/uvfa/gridworld.py
-      - ../src/uvfa/horde.py
-      - ../src/uvfa/io.py
-      - ../src/uvfa/lava_experiments.py
-      - ../src/uvfa/lava_layouts
-      - ../src/uvfa/lavaworld.py
-      - ../src/uvfa/matrix.py
-      - ../src/uvfa/networks.py
-      - ../src/uvfa/plots.py
-      - ../src/uvfa/policy.py
-      - ../src/uvfa/reachability.py
-      - ../src/uvfa/supervised.py
-      - ../src/uvfa/training.py
-      - ../src/uvfa/truth.py
+      - ../src/uvfa/core
+      - ../src/uvfa/data
+      - ../src/uvfa/envs
+      - ../src/uvfa/experiments
+      - ../src/uvfa/learn
+      - ../src/uvfa/models
+      - ../src/uvfa/plots
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/experiment_report.py
@@ -178,32 +122,13 @@ stages:
       --q-star ../data/truth/q_star.parquet
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/architectures.py
-      - ../src/uvfa/bootstrap.py
-      - ../src/uvfa/bootstrap_experiments.py
-      - ../src/uvfa/completion.py
-      - ../src/uvfa/config.py
-      - ../src/uvfa/envs.py
-      - ../src/uvfa/errors.py
-      - ../src/uvfa/experience.py
-      - ../src/uvfa/experiment_plots.py
-      - ../src/uvfa/experiments.py
-      - ../src/uvfa/factorise.py
-      - ../src/uvfa/goals.py
-      - ../src/uvfa/gridworld.py
-      - ../src/uvfa/horde.py
-      - ../src/uvfa/io.py
-      - ../src/uvfa/lava_experiments.py
-      - ../src/uvfa/lava_layouts
-      - ../src/uvfa/lavaworld.py
-      - ../src/uvfa/matrix.py
-      - ../src/uvfa/networks.py
-      - ../src/uvfa/plots.py
-      - ../src/uvfa/policy.py
-      - ../src/uvfa/reachability.py
-      - ../src/uvfa/supervised.py
-      - ../src/uvfa/training.py
-      - ../src/uvfa/truth.py
+      - ../src/uvfa/core
+      - ../src/uvfa/data
+      - ../src/uvfa/envs
+      - ../src/uvfa/experiments
+      - ../src/uvfa/learn
+      - ../src/uvfa/models
+      - ../src/uvfa/plots
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/experiment_report.py
@@ -254,32 +179,13 @@ stages:
       - fig7_interpolation.samples
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/architectures.py
-      - ../src/uvfa/bootstrap.py
-      - ../src/uvfa/bootstrap_experiments.py
-      - ../src/uvfa/completion.py
-      - ../src/uvfa/config.py
-      - ../src/uvfa/envs.py
-      - ../src/uvfa/errors.py
-      - ../src/uvfa/experience.py
-      - ../src/uvfa/experiment_plots.py
-      - ../src/uvfa/experiments.py
-      - ../src/uvfa/factorise.py
-      - ../src/uvfa/goals.py
-      - ../src/uvfa/gridworld.py
-      - ../src/uvfa/horde.py
-      - ../src/uvfa/io.py
-      - ../src/uvfa/lava_experiments.py
-      - ../src/uvfa/lava_layouts
-      - ../src/uvfa/lavaworld.py
-      - ../src/uvfa/matrix.py
-      - ../src/uvfa/networks.py
-      - ../src/uvfa/plots.py
-      - ../src/uvfa/policy.py
-      - ../src/uvfa/reachability.py
-      - ../src/uvfa/supervised.py
-      - ../src/uvfa/training.py
-      - ../src/uvfa/truth.py
+      - ../src/uvfa/core
+      - ../src/uvfa/data
+      - ../src/uvfa/envs
+      - ../src/uvfa/experiments
+      - ../src/uvfa/learn
+      - ../src/uvfa/models
+      - ../src/uvfa/plots
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/experiment_report.py
@@ -332,32 +238,13 @@ stages:
       - fig8_extrapolation.seeds
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/architectures.py
-      - ../src/uvfa/bootstrap.py
-      - ../src/uvfa/bootstrap_experiments.py
-      - ../src/uvfa/completion.py
-      - ../src/uvfa/config.py
-      - ../src/uvfa/envs.py
-      - ../src/uvfa/errors.py
-      - ../src/uvfa/experience.py
-      - ../src/uvfa/experiment_plots.py
-      - ../src/uvfa/experiments.py
-      - ../src/uvfa/factorise.py
-      - ../src/uvfa/goals.py
-      - ../src/uvfa/gridworld.py
-      - ../src/uvfa/horde.py
-      - ../src/uvfa/io.py
-      - ../src/uvfa/lava_experiments.py
-      - ../src/uvfa/lava_layouts
-      - ../src/uvfa/lavaworld.py
-      - ../src/uvfa/matrix.py
-      - ../src/uvfa/networks.py
-      - ../src/uvfa/plots.py
-      - ../src/uvfa/policy.py
-      - ../src/uvfa/reachability.py
-      - ../src/uvfa/supervised.py
-      - ../src/uvfa/training.py
-      - ../src/uvfa/truth.py
+      - ../src/uvfa/core
+      - ../src/uvfa/data
+      - ../src/uvfa/envs
+      - ../src/uvfa/experiments
+      - ../src/uvfa/learn
+      - ../src/uvfa/models
+      - ../src/uvfa/plots
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/experiment_report.py
@@ -413,32 +300,13 @@ stages:
       - fig3_learning_curves.methods
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/architectures.py
-      - ../src/uvfa/bootstrap.py
-      - ../src/uvfa/bootstrap_experiments.py
-      - ../src/uvfa/completion.py
-      - ../src/uvfa/config.py
-      - ../src/uvfa/envs.py
-      - ../src/uvfa/errors.py
-      - ../src/uvfa/experience.py
-      - ../src/uvfa/experiment_plots.py
-      - ../src/uvfa/experiments.py
-      - ../src/uvfa/factorise.py
-      - ../src/uvfa/goals.py
-      - ../src/uvfa/gridworld.py
-      - ../src/uvfa/horde.py
-      - ../src/uvfa/io.py
-      - ../src/uvfa/lava_experiments.py
-      - ../src/uvfa/lava_layouts
-      - ../src/uvfa/lavaworld.py
-      - ../src/uvfa/matrix.py
-      - ../src/uvfa/networks.py
-      - ../src/uvfa/plots.py
-      - ../src/uvfa/policy.py
-      - ../src/uvfa/reachability.py
-      - ../src/uvfa/supervised.py
-      - ../src/uvfa/training.py
-      - ../src/uvfa/truth.py
+      - ../src/uvfa/core
+      - ../src/uvfa/data
+      - ../src/uvfa/envs
+      - ../src/uvfa/experiments
+      - ../src/uvfa/learn
+      - ../src/uvfa/models
+      - ../src/uvfa/plots
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/experiment_report.py
@@ -460,34 +328,13 @@ stages:
       --root ../reports/experiments
     deps: &id002
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/architectures.py
-      - ../src/uvfa/bootstrap.py
-      - ../src/uvfa/bootstrap_experiments.py
-      - ../src/uvfa/bootstrap_plots.py
-      - ../src/uvfa/completion.py
-      - ../src/uvfa/config.py
-      - ../src/uvfa/envs.py
-      - ../src/uvfa/errors.py
-      - ../src/uvfa/experience.py
-      - ../src/uvfa/experiment_plots.py
-      - ../src/uvfa/experiments.py
-      - ../src/uvfa/factorise.py
-      - ../src/uvfa/goals.py
-      - ../src/uvfa/gridworld.py
-      - ../src/uvfa/horde.py
-      - ../src/uvfa/io.py
-      - ../src/uvfa/lava_experiments.py
-      - ../src/uvfa/lava_layouts
-      - ../src/uvfa/lava_plots.py
-      - ../src/uvfa/lavaworld.py
-      - ../src/uvfa/matrix.py
-      - ../src/uvfa/networks.py
-      - ../src/uvfa/plots.py
-      - ../src/uvfa/policy.py
-      - ../src/uvfa/reachability.py
-      - ../src/uvfa/supervised.py
-      - ../src/uvfa/training.py
-      - ../src/uvfa/truth.py
+      - ../src/uvfa/core
+      - ../src/uvfa/data
+      - ../src/uvfa/envs
+      - ../src/uvfa/experiments
+      - ../src/uvfa/learn
+      - ../src/uvfa/models
+      - ../src/uvfa/plots
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/world_report.py
@@ -536,30 +383,12 @@ stages:
       --timings-out ../reports/experiments/fig3_learning_curves/lavaworld/cells/${item.method}_timings.csv
     deps: &id003
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/architectures.py
-      - ../src/uvfa/bootstrap.py
-      - ../src/uvfa/bootstrap_experiments.py
-      - ../src/uvfa/completion.py
-      - ../src/uvfa/config.py
-      - ../src/uvfa/envs.py
-      - ../src/uvfa/errors.py
-      - ../src/uvfa/experience.py
-      - ../src/uvfa/experiments.py
-      - ../src/uvfa/factorise.py
-      - ../src/uvfa/goals.py
-      - ../src/uvfa/gridworld.py
-      - ../src/uvfa/horde.py
-      - ../src/uvfa/io.py
-      - ../src/uvfa/lava_experiments.py
-      - ../src/uvfa/lava_layouts
-      - ../src/uvfa/lavaworld.py
-      - ../src/uvfa/matrix.py
-      - ../src/uvfa/networks.py
-      - ../src/uvfa/policy.py
-      - ../src/uvfa/reachability.py
-      - ../src/uvfa/supervised.py
-      - ../src/uvfa/training.py
-      - ../src/uvfa/truth.py
+      - ../src/uvfa/core
+      - ../src/uvfa/data
+      - ../src/uvfa/envs
+      - ../src/uvfa/experiments
+      - ../src/uvfa/learn
+      - ../src/uvfa/models
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/world_cell.py
@@ -589,34 +418,13 @@ stages:
       - lava_fig3_learning_curves.methods
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/architectures.py
-      - ../src/uvfa/bootstrap.py
-      - ../src/uvfa/bootstrap_experiments.py
-      - ../src/uvfa/bootstrap_plots.py
-      - ../src/uvfa/completion.py
-      - ../src/uvfa/config.py
-      - ../src/uvfa/envs.py
-      - ../src/uvfa/errors.py
-      - ../src/uvfa/experience.py
-      - ../src/uvfa/experiment_plots.py
-      - ../src/uvfa/experiments.py
-      - ../src/uvfa/factorise.py
-      - ../src/uvfa/goals.py
-      - ../src/uvfa/gridworld.py
-      - ../src/uvfa/horde.py
-      - ../src/uvfa/io.py
-      - ../src/uvfa/lava_experiments.py
-      - ../src/uvfa/lava_layouts
-      - ../src/uvfa/lava_plots.py
-      - ../src/uvfa/lavaworld.py
-      - ../src/uvfa/matrix.py
-      - ../src/uvfa/networks.py
-      - ../src/uvfa/plots.py
-      - ../src/uvfa/policy.py
-      - ../src/uvfa/reachability.py
-      - ../src/uvfa/supervised.py
-      - ../src/uvfa/training.py
-      - ../src/uvfa/truth.py
+      - ../src/uvfa/core
+      - ../src/uvfa/data
+      - ../src/uvfa/envs
+      - ../src/uvfa/experiments
+      - ../src/uvfa/learn
+      - ../src/uvfa/models
+      - ../src/uvfa/plots
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/world_report.py
@@ -659,34 +467,13 @@ stages:
       - lava_fig7_interpolation.samples
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/architectures.py
-      - ../src/uvfa/bootstrap.py
-      - ../src/uvfa/bootstrap_experiments.py
-      - ../src/uvfa/bootstrap_plots.py
-      - ../src/uvfa/completion.py
-      - ../src/uvfa/config.py
-      - ../src/uvfa/envs.py
-      - ../src/uvfa/errors.py
-      - ../src/uvfa/experience.py
-      - ../src/uvfa/experiment_plots.py
-      - ../src/uvfa/experiments.py
-      - ../src/uvfa/factorise.py
-      - ../src/uvfa/goals.py
-      - ../src/uvfa/gridworld.py
-      - ../src/uvfa/horde.py
-      - ../src/uvfa/io.py
-      - ../src/uvfa/lava_experiments.py
-      - ../src/uvfa/lava_layouts
-      - ../src/uvfa/lava_plots.py
-      - ../src/uvfa/lavaworld.py
-      - ../src/uvfa/matrix.py
-      - ../src/uvfa/networks.py
-      - ../src/uvfa/plots.py
-      - ../src/uvfa/policy.py
-      - ../src/uvfa/reachability.py
-      - ../src/uvfa/supervised.py
-      - ../src/uvfa/training.py
-      - ../src/uvfa/truth.py
+      - ../src/uvfa/core
+      - ../src/uvfa/data
+      - ../src/uvfa/envs
+      - ../src/uvfa/experiments
+      - ../src/uvfa/learn
+      - ../src/uvfa/models
+      - ../src/uvfa/plots
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/world_report.py
@@ -735,34 +522,13 @@ stages:
       - fig9_horde.b1
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/architectures.py
-      - ../src/uvfa/bootstrap.py
-      - ../src/uvfa/bootstrap_experiments.py
-      - ../src/uvfa/bootstrap_plots.py
-      - ../src/uvfa/completion.py
-      - ../src/uvfa/config.py
-      - ../src/uvfa/envs.py
-      - ../src/uvfa/errors.py
-      - ../src/uvfa/experience.py
-      - ../src/uvfa/experiment_plots.py
-      - ../src/uvfa/experiments.py
-      - ../src/uvfa/factorise.py
-      - ../src/uvfa/goals.py
-      - ../src/uvfa/gridworld.py
-      - ../src/uvfa/horde.py
-      - ../src/uvfa/io.py
-      - ../src/uvfa/lava_experiments.py
-      - ../src/uvfa/lava_layouts
-      - ../src/uvfa/lava_plots.py
-      - ../src/uvfa/lavaworld.py
-      - ../src/uvfa/matrix.py
-      - ../src/uvfa/networks.py
-      - ../src/uvfa/plots.py
-      - ../src/uvfa/policy.py
-      - ../src/uvfa/reachability.py
-      - ../src/uvfa/supervised.py
-      - ../src/uvfa/training.py
-      - ../src/uvfa/truth.py
+      - ../src/uvfa/core
+      - ../src/uvfa/data
+      - ../src/uvfa/envs
+      - ../src/uvfa/experiments
+      - ../src/uvfa/learn
+      - ../src/uvfa/models
+      - ../src/uvfa/plots
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/world_report.py
@@ -809,34 +575,13 @@ stages:
       - fig11_bootstrap.held_out_fractions
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/architectures.py
-      - ../src/uvfa/bootstrap.py
-      - ../src/uvfa/bootstrap_experiments.py
-      - ../src/uvfa/bootstrap_plots.py
-      - ../src/uvfa/completion.py
-      - ../src/uvfa/config.py
-      - ../src/uvfa/envs.py
-      - ../src/uvfa/errors.py
-      - ../src/uvfa/experience.py
-      - ../src/uvfa/experiment_plots.py
-      - ../src/uvfa/experiments.py
-      - ../src/uvfa/factorise.py
-      - ../src/uvfa/goals.py
-      - ../src/uvfa/gridworld.py
-      - ../src/uvfa/horde.py
-      - ../src/uvfa/io.py
-      - ../src/uvfa/lava_experiments.py
-      - ../src/uvfa/lava_layouts
-      - ../src/uvfa/lava_plots.py
-      - ../src/uvfa/lavaworld.py
-      - ../src/uvfa/matrix.py
-      - ../src/uvfa/networks.py
-      - ../src/uvfa/plots.py
-      - ../src/uvfa/policy.py
-      - ../src/uvfa/reachability.py
-      - ../src/uvfa/supervised.py
-      - ../src/uvfa/training.py
-      - ../src/uvfa/truth.py
+      - ../src/uvfa/core
+      - ../src/uvfa/data
+      - ../src/uvfa/envs
+      - ../src/uvfa/experiments
+      - ../src/uvfa/learn
+      - ../src/uvfa/models
+      - ../src/uvfa/plots
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/world_report.py
@@ -888,34 +633,13 @@ stages:
       - fig12_transfer.seeds
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/architectures.py
-      - ../src/uvfa/bootstrap.py
-      - ../src/uvfa/bootstrap_experiments.py
-      - ../src/uvfa/bootstrap_plots.py
-      - ../src/uvfa/completion.py
-      - ../src/uvfa/config.py
-      - ../src/uvfa/envs.py
-      - ../src/uvfa/errors.py
-      - ../src/uvfa/experience.py
-      - ../src/uvfa/experiment_plots.py
-      - ../src/uvfa/experiments.py
-      - ../src/uvfa/factorise.py
-      - ../src/uvfa/goals.py
-      - ../src/uvfa/gridworld.py
-      - ../src/uvfa/horde.py
-      - ../src/uvfa/io.py
-      - ../src/uvfa/lava_experiments.py
-      - ../src/uvfa/lava_layouts
-      - ../src/uvfa/lava_plots.py
-      - ../src/uvfa/lavaworld.py
-      - ../src/uvfa/matrix.py
-      - ../src/uvfa/networks.py
-      - ../src/uvfa/plots.py
-      - ../src/uvfa/policy.py
-      - ../src/uvfa/reachability.py
-      - ../src/uvfa/supervised.py
-      - ../src/uvfa/training.py
-      - ../src/uvfa/truth.py
+      - ../src/uvfa/core
+      - ../src/uvfa/data
+      - ../src/uvfa/envs
+      - ../src/uvfa/experiments
+      - ../src/uvfa/learn
+      - ../src/uvfa/models
+      - ../src/uvfa/plots
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/world_report.py
@@ -964,34 +688,13 @@ stages:
       - figD_embeddings.runs
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/architectures.py
-      - ../src/uvfa/bootstrap.py
-      - ../src/uvfa/bootstrap_experiments.py
-      - ../src/uvfa/bootstrap_plots.py
-      - ../src/uvfa/completion.py
-      - ../src/uvfa/config.py
-      - ../src/uvfa/envs.py
-      - ../src/uvfa/errors.py
-      - ../src/uvfa/experience.py
-      - ../src/uvfa/experiment_plots.py
-      - ../src/uvfa/experiments.py
-      - ../src/uvfa/factorise.py
-      - ../src/uvfa/goals.py
-      - ../src/uvfa/gridworld.py
-      - ../src/uvfa/horde.py
-      - ../src/uvfa/io.py
-      - ../src/uvfa/lava_experiments.py
-      - ../src/uvfa/lava_layouts
-      - ../src/uvfa/lava_plots.py
-      - ../src/uvfa/lavaworld.py
-      - ../src/uvfa/matrix.py
-      - ../src/uvfa/networks.py
-      - ../src/uvfa/plots.py
-      - ../src/uvfa/policy.py
-      - ../src/uvfa/reachability.py
-      - ../src/uvfa/supervised.py
-      - ../src/uvfa/training.py
-      - ../src/uvfa/truth.py
+      - ../src/uvfa/core
+      - ../src/uvfa/data
+      - ../src/uvfa/envs
+      - ../src/uvfa/experiments
+      - ../src/uvfa/learn
+      - ../src/uvfa/models
+      - ../src/uvfa/plots
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/world_report.py

@@ -1,12 +1,12 @@
-# Params of the paper-figure experiments (experiments/dvc.yaml). Lists are sweeps: one DVC
-# stage (cell) per value, cached on its own, so widening a list runs only the new cells.
+# Every key, its meaning and default: docs/params.md (generated from the config dataclasses).
+# Paper-figure experiments (experiments/dvc.yaml). Lists are sweeps: one DVC cell per value.
 fig5_rank:
   ranks: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20]
-  sparsity: 0.5          # fraction of (s, a, g) entries hidden
-  seeds: 10              # seeds 0..9 in every cell
-  method: optspace       # optspace | masked_sgd | svd_zero_fill
-  iterations: 50         # iteration budget of the method (50: the reference OptSpace code's default)
-  tau: 0.05              # policy-quality temperature
+  sparsity: 0.5
+  seeds: 10
+  method: optspace
+  iterations: 50
+  tau: 0.05
 fig6_sparsity:
   sparsities: [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8]
   rank: 7
@@ -18,24 +18,24 @@ fig4_factors:
   rank: 3
   goals: 5
 fig7_interpolation:
-  samples: [100, 300, 1000, 3000, 10000, 30000, 100000]  # regression samples (steps x batch_size)
+  samples: [100, 300, 1000, 3000, 10000, 30000, 100000]
   train_goal_fraction: 0.5
   rank: 7
   seeds: 10
-  state_features: onehot   # phi input: onehot | coords
-  goal_features: coords    # psi input: coords | onehot
+  state_features: onehot
+  goal_features: coords
   lr: 0.005
   batch_size: 20
   hidden: 128
   tau: 0.05
 fig8_extrapolation:
   seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
-  test_room: 3             # 0 top-left, 1 top-right, 2 bottom-left, 3 bottom-right
-  arch: partially_symmetric  # partially_symmetric | two_stream
-  features: coords         # shared input of states and goals: coords | onehot
+  test_room: 3
+  arch: partially_symmetric
+  features: coords
   rank: 7
-  steps: 10000             # two-stage regression updates
-  fine_tune_steps: 0       # optional third stage: e2e fine-tuning updates
+  steps: 10000
+  fine_tune_steps: 0
   lr: 0.005
   batch_size: 20
   hidden: 128
@@ -55,11 +55,9 @@ fig3_learning_curves:
   hidden: 128
   tau: 0.05
 
-# Experiments that build their own environment (stages/world_cell.py, world_report.py): LavaWorld
-# (issue: LavaWorld and pixel observations) and direct bootstrapping (section 5.3, supplement D).
-# lava_fig3_learning_curves and lava_fig7_interpolation are the LavaWorld halves of fig3 and fig7
-# (make fig3_learning_curves runs both halves). Each key is documented on its config class in
-# uvfa.lava_experiments / uvfa.bootstrap_experiments and in README.md.
+# Experiments that build their own environment (stages/world_cell.py, world_report.py): LavaWorld and
+# direct bootstrapping (section 5.3, supplement D). lava_fig3_learning_curves and lava_fig7_interpolation
+# are the LavaWorld halves of fig3 and fig7 (make fig3_learning_curves runs both halves).
 fig2_embeddings:
   env: one_room_7x7
   gamma: 0.9
@@ -86,7 +84,7 @@ lava_fig3_learning_curves:
   train_goal_fraction: 0.5
   rank: 7
   seeds: 10
-  steps: 4000
+  steps: 4000                  # below the paper's budget, so that make experiments fits 2 cores
   eval_every: 200
   lr: 0.005
   batch_size: 20

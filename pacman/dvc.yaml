@@ -12,24 +12,12 @@ stages:
       --out data/experience.mcap
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/architectures.py
-      - ../src/uvfa/bootstrap.py
-      - ../src/uvfa/config.py
-      - ../src/uvfa/envs.py
-      - ../src/uvfa/errors.py
-      - ../src/uvfa/experience.py
-      - ../src/uvfa/factorise.py
-      - ../src/uvfa/goals.py
-      - ../src/uvfa/gridworld.py
-      - ../src/uvfa/io.py
-      - ../src/uvfa/lava_layouts
-      - ../src/uvfa/lavaworld.py
-      - ../src/uvfa/ms_pacman.py
-      - ../src/uvfa/networks.py
-      - ../src/uvfa/neural_horde.py
-      - ../src/uvfa/pacman_log.py
-      - ../src/uvfa/pacman_uvfa.py
-      - ../src/uvfa/training.py
+      - ../src/uvfa/core
+      - ../src/uvfa/data
+      - ../src/uvfa/envs
+      - ../src/uvfa/experiments
+      - ../src/uvfa/learn
+      - ../src/uvfa/models
       - ../stages/_common.py
       - ../stages/pacman_generate.py
     params:
@@ -51,25 +39,13 @@ stages:
       --loss-figure ../reports/pacman/figures/horde_loss.png
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/architectures.py
-      - ../src/uvfa/bootstrap.py
-      - ../src/uvfa/config.py
-      - ../src/uvfa/envs.py
-      - ../src/uvfa/errors.py
-      - ../src/uvfa/experience.py
-      - ../src/uvfa/factorise.py
-      - ../src/uvfa/goals.py
-      - ../src/uvfa/gridworld.py
-      - ../src/uvfa/io.py
-      - ../src/uvfa/lava_layouts
-      - ../src/uvfa/lavaworld.py
-      - ../src/uvfa/ms_pacman.py
-      - ../src/uvfa/networks.py
-      - ../src/uvfa/neural_horde.py
-      - ../src/uvfa/pacman_log.py
-      - ../src/uvfa/pacman_uvfa.py
-      - ../src/uvfa/plots.py
-      - ../src/uvfa/training.py
+      - ../src/uvfa/core
+      - ../src/uvfa/data
+      - ../src/uvfa/envs
+      - ../src/uvfa/experiments
+      - ../src/uvfa/learn
+      - ../src/uvfa/models
+      - ../src/uvfa/plots
       - ../stages/_common.py
       - ../stages/_pacman.py
       - ../stages/pacman_horde.py
@@ -113,25 +89,13 @@ stages:
       --loss-figure ../reports/pacman/figures/reference_loss.png
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/architectures.py
-      - ../src/uvfa/bootstrap.py
-      - ../src/uvfa/config.py
-      - ../src/uvfa/envs.py
-      - ../src/uvfa/errors.py
-      - ../src/uvfa/experience.py
-      - ../src/uvfa/factorise.py
-      - ../src/uvfa/goals.py
-      - ../src/uvfa/gridworld.py
-      - ../src/uvfa/io.py
-      - ../src/uvfa/lava_layouts
-      - ../src/uvfa/lavaworld.py
-      - ../src/uvfa/ms_pacman.py
-      - ../src/uvfa/networks.py
-      - ../src/uvfa/neural_horde.py
-      - ../src/uvfa/pacman_log.py
-      - ../src/uvfa/pacman_uvfa.py
-      - ../src/uvfa/plots.py
-      - ../src/uvfa/training.py
+      - ../src/uvfa/core
+      - ../src/uvfa/data
+      - ../src/uvfa/envs
+      - ../src/uvfa/experiments
+      - ../src/uvfa/learn
+      - ../src/uvfa/models
+      - ../src/uvfa/plots
       - ../stages/_common.py
       - ../stages/_pacman.py
       - ../stages/pacman_horde.py
@@ -169,24 +133,12 @@ stages:
       --out data/matrix/values.parquet
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/architectures.py
-      - ../src/uvfa/bootstrap.py
-      - ../src/uvfa/config.py
-      - ../src/uvfa/envs.py
-      - ../src/uvfa/errors.py
-      - ../src/uvfa/experience.py
-      - ../src/uvfa/factorise.py
-      - ../src/uvfa/goals.py
-      - ../src/uvfa/gridworld.py
-      - ../src/uvfa/io.py
-      - ../src/uvfa/lava_layouts
-      - ../src/uvfa/lavaworld.py
-      - ../src/uvfa/ms_pacman.py
-      - ../src/uvfa/networks.py
-      - ../src/uvfa/neural_horde.py
-      - ../src/uvfa/pacman_log.py
-      - ../src/uvfa/pacman_uvfa.py
-      - ../src/uvfa/training.py
+      - ../src/uvfa/core
+      - ../src/uvfa/data
+      - ../src/uvfa/envs
+      - ../src/uvfa/experiments
+      - ../src/uvfa/learn
+      - ../src/uvfa/models
       - ../stages/_common.py
       - ../stages/pacman_matrix.py
       - data/experience.mcap
@@ -208,25 +160,12 @@ stages:
       --singular-values ../reports/pacman/factorise/singular_values.csv
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/architectures.py
-      - ../src/uvfa/bootstrap.py
-      - ../src/uvfa/config.py
-      - ../src/uvfa/envs.py
-      - ../src/uvfa/errors.py
-      - ../src/uvfa/experience.py
-      - ../src/uvfa/factorise.py
-      - ../src/uvfa/goals.py
-      - ../src/uvfa/gridworld.py
-      - ../src/uvfa/io.py
-      - ../src/uvfa/lava_layouts
-      - ../src/uvfa/lavaworld.py
-      - ../src/uvfa/matrix.py
-      - ../src/uvfa/ms_pacman.py
-      - ../src/uvfa/networks.py
-      - ../src/uvfa/neural_horde.py
-      - ../src/uvfa/pacman_log.py
-      - ../src/uvfa/pacman_uvfa.py
-      - ../src/uvfa/training.py
+      - ../src/uvfa/core
+      - ../src/uvfa/data
+      - ../src/uvfa/envs
+      - ../src/uvfa/experiments
+      - ../src/uvfa/learn
+      - ../src/uvfa/models
       - ../stages/_common.py
       - ../stages/pacman_factorise.py
       - data/matrix/values.parquet
@@ -256,25 +195,13 @@ stages:
       --loss-figure ../reports/pacman/figures/regress_loss.png
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/architectures.py
-      - ../src/uvfa/bootstrap.py
-      - ../src/uvfa/config.py
-      - ../src/uvfa/envs.py
-      - ../src/uvfa/errors.py
-      - ../src/uvfa/experience.py
-      - ../src/uvfa/factorise.py
-      - ../src/uvfa/goals.py
-      - ../src/uvfa/gridworld.py
-      - ../src/uvfa/io.py
-      - ../src/uvfa/lava_layouts
-      - ../src/uvfa/lavaworld.py
-      - ../src/uvfa/ms_pacman.py
-      - ../src/uvfa/networks.py
-      - ../src/uvfa/neural_horde.py
-      - ../src/uvfa/pacman_log.py
-      - ../src/uvfa/pacman_uvfa.py
-      - ../src/uvfa/plots.py
-      - ../src/uvfa/training.py
+      - ../src/uvfa/core
+      - ../src/uvfa/data
+      - ../src/uvfa/envs
+      - ../src/uvfa/experiments
+      - ../src/uvfa/learn
+      - ../src/uvfa/models
+      - ../src/uvfa/plots
       - ../stages/_common.py
       - ../stages/pacman_regress.py
       - data/experience.mcap
@@ -326,26 +253,13 @@ stages:
       --reference-config models/reference.json
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/architectures.py
-      - ../src/uvfa/bootstrap.py
-      - ../src/uvfa/config.py
-      - ../src/uvfa/envs.py
-      - ../src/uvfa/errors.py
-      - ../src/uvfa/experience.py
-      - ../src/uvfa/factorise.py
-      - ../src/uvfa/goals.py
-      - ../src/uvfa/gridworld.py
-      - ../src/uvfa/io.py
-      - ../src/uvfa/lava_layouts
-      - ../src/uvfa/lavaworld.py
-      - ../src/uvfa/ms_pacman.py
-      - ../src/uvfa/networks.py
-      - ../src/uvfa/neural_horde.py
-      - ../src/uvfa/pacman_log.py
-      - ../src/uvfa/pacman_plots.py
-      - ../src/uvfa/pacman_uvfa.py
-      - ../src/uvfa/plots.py
-      - ../src/uvfa/training.py
+      - ../src/uvfa/core
+      - ../src/uvfa/data
+      - ../src/uvfa/envs
+      - ../src/uvfa/experiments
+      - ../src/uvfa/learn
+      - ../src/uvfa/models
+      - ../src/uvfa/plots
       - ../stages/_common.py
       - ../stages/_pacman.py
       - ../stages/pacman_evaluate.py

@@ -1,3 +1,4 @@
+# Every key, its meaning and default: docs/params.md (generated from the config dataclasses).
 # Ms Pacman, the paper preset (section 5.2, supplement C): a Horde of 150 demons (29 seed the UVFA,
 # the other 121 are the held-out pellets' own demons, the "larger Horde" of Fig. 10), one DQN per
 # demon (mode: separate), on a GPU. Not run here; expected cost in pacman/README.md ("Presets").
@@ -7,14 +8,14 @@ generate:
   episode_length: 100
   seed: 0
 pellets:
-  train: 29                   # section 5.2: 29 training demons seed the matrix
+  train: 29
   test: 121                   # all the other pellets: 29 + 121 = the paper's 150 demons
   seed: 3
 compute:
   device: cuda
   threads: 8
 horde:
-  mode: separate              # one DQN (conv 16 8x8 s4, conv 32 4x4 s2, fc 256) per demon, as the paper
+  mode: separate              # one DQN per demon, as the paper
   updates: 200000
   batch_size: 32
   lr: 0.00025

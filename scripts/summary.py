@@ -13,7 +13,6 @@ import sys
 from pathlib import Path
 
 import yaml
-
 from verify import numbers  # scripts/ is on sys.path when a script here runs
 
 

@@ -41,7 +41,9 @@ def main() -> int:
     p.add_argument("--rev", default="HEAD")
     args = p.parse_args()
     spec = yaml.safe_load((ROOT / "dvc.yaml").read_text())
-    paths = [m if isinstance(m, str) else next(iter(m)) for s in spec["stages"].values() for m in s.get("metrics") or []]
+    paths = [
+        m if isinstance(m, str) else next(iter(m)) for s in spec["stages"].values() for m in s.get("metrics") or []
+    ]
     bad, checked = [], 0
     for path in paths:
         committed = subprocess.run(["git", "show", f"{args.rev}:{path}"], cwd=ROOT, capture_output=True, text=True)
@@ -59,8 +61,10 @@ def main() -> int:
                 bad.append(f"{path}: {key} committed {a}, now {b}")
     for line in bad:
         print(line)
-    print(f"verify: {checked} numbers in {len(paths)} metrics files, {len(bad)} outside "
-          f"atol {args.atol} + rtol {args.rtol}")
+    print(
+        f"verify: {checked} numbers in {len(paths)} metrics files, {len(bad)} outside "
+        f"atol {args.atol} + rtol {args.rtol}"
+    )
     return 1 if bad else 0
 
 

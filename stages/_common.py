@@ -46,7 +46,8 @@ def _audit(event: str, args: tuple) -> None:
         mode = args[1] if len(args) > 1 else "r"
         flags = args[2] if len(args) > 2 else 0
         written = (isinstance(mode, str) and any(c in mode for c in "wax+")) or (
-            isinstance(flags, int) and bool(flags & (os.O_WRONLY | os.O_RDWR | os.O_CREAT)))
+            isinstance(flags, int) and bool(flags & (os.O_WRONLY | os.O_RDWR | os.O_CREAT))
+        )
         _AUDITED.append((os.fsdecode(args[0]), written))
 
 
@@ -64,14 +65,17 @@ from typing import Any, Callable, Mapping  # noqa: E402
 import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 
-from uvfa.config import SECTIONS, EnvConfig, from_mapping  # noqa: E402
-from uvfa.envs import World, make_world, world_from_text  # noqa: E402
-from uvfa.errors import ConfigError, InputError, UvfaError  # noqa: E402
-from uvfa.gridworld import Layout, TabularMDP, parse_layout  # noqa: E402
-from uvfa.io import read_parquet, read_parquet_metadata  # noqa: E402
+from uvfa.core.config import SECTIONS, EnvConfig, from_mapping  # noqa: E402
+from uvfa.core.errors import ConfigError, InputError, UvfaError  # noqa: E402
+from uvfa.core.mdp import TabularMDP  # noqa: E402
+from uvfa.data.io import read_parquet, read_parquet_metadata  # noqa: E402
+from uvfa.envs.gridworld import Layout, parse_layout  # noqa: E402
+from uvfa.envs.world import World, make_world, world_from_text  # noqa: E402
 
 LAYOUTS_DIR = "layouts"
-_YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml where present: the contract check reads three files
+_YAML_LOADER = getattr(
+    yaml, "CSafeLoader", yaml.SafeLoader
+)  # libyaml where present: the contract check reads three files
 
 
 def parser(description: str, params: str = "params.yaml") -> argparse.ArgumentParser:
@@ -101,8 +105,10 @@ class Params:
         self.read: set[str] = set()
         for section, values in self.raw.items():
             if section not in self.schema:
-                raise ConfigError(f"{self.path}: unknown section '{section}'{nearest(section, self.schema)}; "
-                                  f"the sections are {', '.join(self.schema)}")
+                raise ConfigError(
+                    f"{self.path}: unknown section '{section}'{nearest(section, self.schema)}; "
+                    f"the sections are {', '.join(self.schema)}"
+                )
             if values is None:
                 continue
             if not isinstance(values, Mapping):
@@ -110,9 +116,11 @@ class Params:
             fields = [f.name for f in dataclasses.fields(self.schema[section])]
             for key in values:
                 if key not in fields:
-                    raise ConfigError(f"{section}.{key}: unknown key{nearest(key, fields)}; "
-                                      f"allowed keys of '{section}' are {', '.join(fields)}")
-        _LOADED.append(self)
+                    raise ConfigError(
+                        f"{section}.{key}: unknown key{nearest(key, fields)}; "
+                        f"allowed keys of '{section}' are {', '.join(fields)}"
+                    )
+        LOADED.append(self)
 
     def config(self, section: str, exclude: tuple[str, ...] = ()):
         """The validated typed config of ``section``; records every field but ``exclude`` as read.
@@ -121,19 +129,23 @@ class Params:
         cells exist), still validated.
         """
         if section not in self.schema:
-            raise ConfigError(f"{section}: unknown section{nearest(section, self.schema)}; "
-                              f"the sections of {self.path} are {', '.join(self.schema)}")
+            raise ConfigError(
+                f"{section}: unknown section{nearest(section, self.schema)}; "
+                f"the sections of {self.path} are {', '.join(self.schema)}"
+            )
         cls = self.schema[section]
         self.read.update(f"{section}.{f.name}" for f in dataclasses.fields(cls) if f.name not in exclude)
         return from_mapping(cls, section, self.raw.get(section))
 
     def sweep(self, section: str, key: str) -> list:
         """The values of the sweep list ``section.key`` (a report collects the cells of exactly these)."""
-        cfg = self.config(section, exclude=tuple(f.name for f in dataclasses.fields(self.schema[section]) if f.name != key))
+        cfg = self.config(
+            section, exclude=tuple(f.name for f in dataclasses.fields(self.schema[section]) if f.name != key)
+        )
         return list(getattr(cfg, key))
 
 
-_LOADED: list[Params] = []
+LOADED: list[Params] = []
 
 
 def load_params(path: str | Path, schema: Mapping[str, type] | None = None) -> Params:
@@ -170,14 +182,9 @@ def params_done() -> None:
 def params_read() -> dict[str, list[str]]:
     """params file -> the sorted ``section.key`` names this process read."""
     read: dict[str, set[str]] = {}
-    for params in _LOADED:
+    for params in LOADED:
         read.setdefault(params.path, set()).update(params.read)
     return {path: sorted(keys) for path, keys in read.items()}
-
-
-def config(params: Params, name: str):
-    """The validated typed config of section ``name`` (as :meth:`Params.config`)."""
-    return params.config(name)
 
 
 def as_dict(cfg) -> dict:
@@ -198,8 +205,16 @@ def env_world(cfg: EnvConfig) -> World:
 
 def world_metadata(world: World, gamma: float) -> dict:
     """What read_world needs to rebuild the world, for the truth stage's table metadata."""
-    return {"kind": world.kind, "layout": world.text, "gamma": gamma, "height": world.height, "width": world.width,
-            "n_rooms": world.n_rooms, "n_actions": world.n_actions, "channels": ",".join(world.channels)}
+    return {
+        "kind": world.kind,
+        "layout": world.text,
+        "gamma": gamma,
+        "height": world.height,
+        "width": world.width,
+        "n_rooms": world.n_rooms,
+        "n_actions": world.n_actions,
+        "channels": ",".join(world.channels),
+    }
 
 
 def read_world(states_path: str, dynamics_path: str | None = None) -> World:
@@ -307,7 +322,7 @@ def stage_entry(root: Path, addressing: str, script: str) -> tuple[Path, str, di
     return path, base, entry, item
 
 
-def _resolve(text: str, item: dict) -> str:
+def resolve_item(text: str, item: dict) -> str:
     return re.sub(r"\$\{item\.(\w+)\}", lambda m: str(item[m.group(1)]), text)
 
 
@@ -333,16 +348,18 @@ def declared_params(entry: dict, dvc_file: Path, root: Path) -> dict[str, set[st
 def declared_paths(entry: dict, dvc_file: Path, root: Path, item: dict) -> tuple[set[Path], set[Path]]:
     """Absolute deps and outs (outs, metrics, plots) of a stage definition, matrix items resolved."""
     wdir = (dvc_file.parent / entry.get("wdir", ".")).resolve()
+
     def paths(keys):
         found = set()
         for key in keys:
             for x in entry.get(key) or []:
-                found.add((wdir / _resolve(x if isinstance(x, str) else next(iter(x)), item)).resolve())
+                found.add((wdir / resolve_item(x if isinstance(x, str) else next(iter(x)), item)).resolve())
         return found
+
     return paths(["deps"]), paths(["outs", "metrics", "plots"])
 
 
-def _covered(path: Path, declared: set[Path]) -> bool:
+def covered(path: Path, declared: set[Path]) -> bool:
     return any(path == d or d in path.parents for d in declared)
 
 
@@ -350,7 +367,7 @@ def _source_of(path: Path) -> Path:
     """The file an opened path stands for: a module's .py for its __pycache__ .pyc, a target for its temp file."""
     if path.parent.name == "__pycache__" and path.suffix == ".pyc":
         return path.parent.parent / (path.name.split(".")[0] + ".py")
-    m = re.fullmatch(r"\.(.+)\.[^.]+\.tmp", path.name)  # uvfa.io.atomic_path's temp file beside the target
+    m = re.fullmatch(r"\.(.+)\.[^.]+\.tmp", path.name)  # uvfa.data.io.atomic_path's temp file beside the target
     return path.with_name(m.group(1)) if m else path
 
 
@@ -362,24 +379,27 @@ def check_contract(addressing: str) -> None:
     where = f"{os.path.relpath(dvc_file, root)}: stage '{name}'"
     listed = declared_params(entry, dvc_file, root)
     read: dict[str, set[str]] = {}
-    for params in _LOADED:
+    for params in LOADED:
         read.setdefault(os.path.relpath(Path(params.path).resolve(), root), set()).update(params.read)
     for file in sorted(set(listed) | set(read)):
-        missing, extra = read.get(file, set()) - listed.get(file, set()), listed.get(file, set()) - read.get(file, set())
+        missing, extra = (
+            read.get(file, set()) - listed.get(file, set()),
+            listed.get(file, set()) - read.get(file, set()),
+        )
         if missing:
             raise ConfigError(f"{where} reads {', '.join(sorted(missing))} of {file}, which its params do not list")
         if extra:
             raise ConfigError(f"{where} lists params {', '.join(sorted(extra))} of {file}, which it does not read")
     deps, outs = declared_paths(entry, dvc_file, root, item)
     skip = {root / ".venv", root / ".git", root / ".dvc", *(root / f for f in DVC_FILES)}
-    skip |= {Path(p.path).resolve() for p in _LOADED}
+    skip |= {Path(p.path).resolve() for p in LOADED}
     for raw, written in _AUDITED:
         path = _source_of(Path(os.path.abspath(raw)))
-        if root not in path.parents or _covered(path, skip) or path == Path(sys.argv[0]).resolve():
+        if root not in path.parents or covered(path, skip) or path == Path(sys.argv[0]).resolve():
             continue
-        if written and not _covered(path, outs):
+        if written and not covered(path, outs):
             raise ConfigError(f"{where} wrote {os.path.relpath(path, root)}, which is not one of its outs")
-        if not written and not _covered(path, deps | outs):
+        if not written and not covered(path, deps | outs):
             raise ConfigError(f"{where} opened {os.path.relpath(path, root)}, which is not one of its deps")
 
 

@@ -11,10 +11,10 @@ from pathlib import Path
 
 import pandas as pd
 
-from uvfa import bootstrap_experiments as boot
-from uvfa import experiments
-from uvfa import lava_experiments as lava
-from uvfa.errors import InputError
+from uvfa.core.errors import InputError
+from uvfa.experiments import bootstrap as boot
+from uvfa.experiments import four_rooms as experiments
+from uvfa.experiments import lavaworld as lava
 
 SECTIONS: dict[str, type] = {
     **experiments.EXPERIMENTS,

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from uvfa import ms_pacman as mp
-from uvfa.errors import InputError
-from uvfa.io import read_parquet
+from uvfa.core.errors import InputError
+from uvfa.data.io import read_parquet
+from uvfa.envs import ms_pacman as mp
 
 
 def read_goals(path: str) -> pd.DataFrame:

@@ -1,11 +1,11 @@
 """Stage bootstrap: a UVFA learned straight from the MCAP history by direct bootstrapping (section 5.3, Equation 1).
 
 No Horde, no factorisation: for a random transition (s_t, a_t, s_{t+1}) and a random goal g,
-Q(s_t, a_t, g) moves toward r_g + gamma_g(s_{t+1}) max_a' Q(s_{t+1}, a', g) (uvfa.bootstrap).
+Q(s_t, a_t, g) moves toward r_g + gamma_g(s_{t+1}) max_a' Q(s_{t+1}, a', g) (uvfa.learn.bootstrap).
 Goals are all states; a seeded fraction of (s, g) pairs is held out of every update.
 
 Outputs:
-  models/bootstrap.pt                state dict of the uvfa.architectures two-stream Q-form UVFA
+  models/bootstrap.pt                state dict of the uvfa.models.architectures two-stream Q-form UVFA
   models/bootstrap.json              its architecture, features and params
   data/bootstrap/held_out.parquet    state, goal: the (s, g) pairs held out of the updates
   reports/bootstrap/loss.csv         step, loss (DVC plot)
@@ -18,18 +18,17 @@ from __future__ import annotations
 
 import _common  # first: it pins the CPU kernels before numpy and torch load
 
-import io
-
 import numpy as np
 import pandas as pd
 import torch
 
-from uvfa.architectures import build_uvfa
-from uvfa.bootstrap import BootstrapConfig, DivergenceError, held_out_pairs, train_bootstrap
-from uvfa.bootstrap_experiments import scores
-from uvfa.experience import read_mcap
-from uvfa.io import atomic_path, provenance, write_csv, write_json, write_parquet
-from uvfa.networks import resolve_device
+from uvfa.data.experience import read_mcap
+from uvfa.data.io import provenance, write_csv, write_json, write_parquet
+from uvfa.experiments.bootstrap import scores
+from uvfa.learn.bootstrap import BootstrapConfig, DivergenceError, held_out_pairs, train_bootstrap
+from uvfa.models.architectures import build_uvfa
+from uvfa.models.networks import resolve_device
+from uvfa.models.state import save_state
 
 
 def main() -> None:
@@ -45,7 +44,7 @@ def main() -> None:
     p.add_argument("--metrics", required=True)
     p.add_argument("--divergence", required=True)
     args = p.parse_args()
-    cfg = _common.config(_common.load_params(args.params), "bootstrap")
+    cfg = _common.load_params(args.params).config("bootstrap")
     _common.params_done()
     device = resolve_device(cfg.device, "bootstrap.device")
     if device.type == "cpu":
@@ -64,47 +63,83 @@ def main() -> None:
     x_states = world.features(cfg.state_features, goals)
     x_goals = world.features(cfg.goal_features, goals)
     generator = torch.Generator().manual_seed(cfg.seed)
-    model = build_uvfa("two_stream", "Q", cfg.h, x_states.shape[1], x_goals.shape[1], n_a, cfg.rank, cfg.hidden,
-                       gamma=cfg.gamma_h, generator=generator).to(device)
+    model = build_uvfa(
+        "two_stream",
+        "Q",
+        cfg.h,
+        x_states.shape[1],
+        x_goals.shape[1],
+        n_a,
+        cfg.rank,
+        cfg.hidden,
+        gamma=cfg.gamma_h,
+        generator=generator,
+    ).to(device)
     held_out = held_out_pairs(n_s, n_s, cfg.held_out_fraction, generator)  # (S, G)
-    boot = BootstrapConfig(steps=cfg.steps, batch_size=cfg.batch_size, goal_batch=cfg.goal_batch, lr=cfg.lr,
-                           target_update_every=cfg.target_update_every, held_out_fraction=cfg.held_out_fraction,
-                           seed=cfg.seed)
+    boot = BootstrapConfig(
+        steps=cfg.steps,
+        batch_size=cfg.batch_size,
+        goal_batch=cfg.goal_batch,
+        lr=cfg.lr,
+        target_update_every=cfg.target_update_every,
+        held_out_fraction=cfg.held_out_fraction,
+        seed=cfg.seed,
+    )
     try:
-        curve = train_bootstrap(model, history, x_states, x_goals, goals, boot, generator, held_out=held_out,
-                                eval_every=cfg.log_every)
+        curve = train_bootstrap(
+            model, history, x_states, x_goals, goals, boot, generator, held_out=held_out, eval_every=cfg.log_every
+        )
     except DivergenceError as exc:
-        write_json(args.divergence, {"step": exc.step, "loss_history": [float(x) for x in exc.loss_history],
-                                     "bootstrap": _common.as_dict(cfg)})
+        write_json(
+            args.divergence,
+            {"step": exc.step, "loss_history": [float(x) for x in exc.loss_history], "bootstrap": _common.as_dict(cfg)},
+        )
         raise _common.InputError(
             f"bootstrap diverged at update {exc.step} (last loss {exc.loss_history[-1] if exc.loss_history else float('nan')}) "
             f"with bootstrap.lr={cfg.lr}, batch_size={cfg.batch_size}, target_update_every={cfg.target_update_every}, "
-            f"h={cfg.h}; no model written; loss history in {args.divergence}") from None
+            f"h={cfg.h}; no model written; loss history in {args.divergence}"
+        ) from None
 
     model = model.cpu().eval()
     with torch.no_grad():
         q_hat = model.table(torch.from_numpy(x_states), torch.from_numpy(x_goals)).double().numpy()  # (G, S, A)
     held = held_out.numpy()
     result = scores(q_hat, q_star, world.mdp, goals, cfg.tau, held_out=held)
-    state = {k: v.detach().cpu() for k, v in model.state_dict().items()}
-    buffer = io.BytesIO()  # torch names the zip's root folder after the file: save to memory so it is fixed
-    torch.save(state, buffer)
-    with atomic_path(args.model) as tmp:
-        tmp.write_bytes(buffer.getvalue())
-    write_json(args.model_config, {
-        "builder": "uvfa.architectures.build_uvfa", "arch": "two_stream", "form": "Q", "h": cfg.h,
-        "gamma_h": cfg.gamma_h, "rank": cfg.rank, "hidden": cfg.hidden, "n_state_in": int(x_states.shape[1]),
-        "n_goal_in": int(x_goals.shape[1]), "n_actions": n_a, "state_features": cfg.state_features,
-        "goal_features": cfg.goal_features, "bootstrap": _common.as_dict(cfg)})
+    save_state(args.model, model)
+    write_json(
+        args.model_config,
+        {
+            "builder": "uvfa.models.architectures.build_uvfa",
+            "arch": "two_stream",
+            "form": "Q",
+            "h": cfg.h,
+            "gamma_h": cfg.gamma_h,
+            "rank": cfg.rank,
+            "hidden": cfg.hidden,
+            "n_state_in": int(x_states.shape[1]),
+            "n_goal_in": int(x_goals.shape[1]),
+            "n_actions": n_a,
+            "state_features": cfg.state_features,
+            "goal_features": cfg.goal_features,
+            "bootstrap": _common.as_dict(cfg),
+        },
+    )
     s_idx, g_idx = np.nonzero(held)
-    write_parquet(args.held_out, {"state": s_idx, "goal": g_idx},
-                  {"state": "state s of a held-out pair", "goal": "goal g of a held-out pair (never updated)"},
-                  provenance("bootstrap", {"bootstrap": _common.as_dict(cfg)}, [args.transitions, args.states]))
+    write_parquet(
+        args.held_out,
+        {"state": s_idx, "goal": g_idx},
+        {"state": "state s of a held-out pair", "goal": "goal g of a held-out pair (never updated)"},
+        provenance("bootstrap", {"bootstrap": _common.as_dict(cfg)}, [args.transitions, args.states]),
+    )
     write_csv(args.loss, pd.DataFrame({"step": curve.step, "loss": curve.loss}))
-    write_json(args.metrics, {**result, "held_out_pairs": int(held.sum()), "pairs": int(held.size),
-                              "updates": cfg.steps, "tau": cfg.tau})
-    print(f"bootstrap: {cfg.steps} updates; policy quality {result['policy_quality_trained']:.3f} on trained pairs, "
-          f"{result['policy_quality_held_out']:.3f} on held-out pairs -> {args.model}")
+    write_json(
+        args.metrics,
+        {**result, "held_out_pairs": int(held.sum()), "pairs": int(held.size), "updates": cfg.steps, "tau": cfg.tau},
+    )
+    print(
+        f"bootstrap: {cfg.steps} updates; policy quality {result['policy_quality_trained']:.3f} on trained pairs, "
+        f"{result['policy_quality_held_out']:.3f} on held-out pairs -> {args.model}"
+    )
 
 
 if __name__ == "__main__":

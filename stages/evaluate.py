@@ -16,12 +16,13 @@ import numpy as np
 import pandas as pd
 import torch
 
-from uvfa.config import FEATURES
-from uvfa.errors import InputError
-from uvfa.evaluate import per_goal_metrics, summarise
-from uvfa.io import provenance, read_json, write_csv, write_json, write_parquet
-from uvfa.networks import TwoStreamUVFA, resolve_device, state_action_features
-from uvfa.plots import embedding_maps, value_maps
+from uvfa.core.config import FEATURES
+from uvfa.core.errors import InputError
+from uvfa.core.metrics import per_goal_metrics, summarise
+from uvfa.data.io import provenance, read_json, write_csv, write_json, write_parquet
+from uvfa.models.networks import TwoStreamUVFA, resolve_device, state_action_features
+from uvfa.models.state import load_state
+from uvfa.plots.pipeline import embedding_maps, value_maps
 
 
 def load_model(path: str, config_path: str, device: torch.device) -> tuple[TwoStreamUVFA, dict]:
@@ -36,13 +37,11 @@ def load_model(path: str, config_path: str, device: torch.device) -> tuple[TwoSt
         if config.get(key) not in FEATURES:
             raise InputError(f"{config_path}: '{key}' must be one of {', '.join(FEATURES)}, got {config.get(key)!r}")
     model = TwoStreamUVFA(config["n_phi_in"], config["n_psi_in"], config["rank"], config["hidden"])
+    state = load_state(path)
     try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
         model.load_state_dict(state)
-    except FileNotFoundError:
-        raise InputError(f"{path}: missing input file (run the stage that writes it: dvc repro)") from None
-    except Exception as exc:  # torch raises RuntimeError, pickle and zip errors on corrupt files
-        raise InputError(f"{path}: not a readable model state dict ({type(exc).__name__}: {exc})".splitlines()[0]) from None
+    except RuntimeError as exc:  # the weights do not fit the config's shapes
+        raise InputError(f"{path}: does not fit {config_path} ({exc})".splitlines()[0]) from None
     return model.to(device).eval(), config
 
 
@@ -59,7 +58,7 @@ def main() -> None:
     p.add_argument("--per-goal", required=True)
     p.add_argument("--figures", required=True)
     args = p.parse_args()
-    cfg = _common.config(_common.load_params(args.params), "evaluate")
+    cfg = _common.load_params(args.params).config("evaluate")
     _common.params_done()
     device = resolve_device(cfg.device, "evaluate.device")
 
@@ -90,31 +89,63 @@ def main() -> None:
     per_goal = per_goal_metrics(q_hat, q_star, mdp, goals, cfg.tau)
     summary = summarise(per_goal["mse"], per_goal["policy_quality"], split)
 
-    meta = provenance("evaluate", {"evaluate": _common.as_dict(cfg)},
-                      [args.model, args.model_config, args.states, args.dynamics, args.q_star, args.goals])
+    meta = provenance(
+        "evaluate",
+        {"evaluate": _common.as_dict(cfg)},
+        [args.model, args.model_config, args.states, args.dynamics, args.q_star, args.goals],
+    )
     g, s, a = np.meshgrid(goals, np.arange(mdp.n_states), np.arange(mdp.n_actions), indexing="ij")
     write_parquet(
         args.predictions,
-        {"goal": g.ravel(), "state": s.ravel(), "action": a.ravel(), "value": q_hat.ravel(),
-         "split": np.repeat(split, mdp.n_states * mdp.n_actions)},
-        {"goal": "goal state g", "state": "state s", "action": "action a",
-         "value": "Q_hat(s, a, g) = phi(s, a) . psi(g)", "split": "train (a demon's goal) or test (unseen goal)"},
+        {
+            "goal": g.ravel(),
+            "state": s.ravel(),
+            "action": a.ravel(),
+            "value": q_hat.ravel(),
+            "split": np.repeat(split, mdp.n_states * mdp.n_actions),
+        },
+        {
+            "goal": "goal state g",
+            "state": "state s",
+            "action": "action a",
+            "value": "Q_hat(s, a, g) = phi(s, a) . psi(g)",
+            "split": "train (a demon's goal) or test (unseen goal)",
+        },
         meta,
     )
     write_json(args.metrics, {**summary, "tau": cfg.tau})
-    write_csv(args.per_goal, pd.DataFrame({
-        "goal": goals, "room": world.cells[goals, 0], "row": world.cells[goals, 1], "col": world.cells[goals, 2], "split": split,
-        "mse": per_goal["mse"], "policy_quality": per_goal["policy_quality"]}))
+    write_csv(
+        args.per_goal,
+        pd.DataFrame(
+            {
+                "goal": goals,
+                "room": world.cells[goals, 0],
+                "row": world.cells[goals, 1],
+                "col": world.cells[goals, 2],
+                "split": split,
+                "mse": per_goal["mse"],
+                "policy_quality": per_goal["policy_quality"],
+            }
+        ),
+    )
 
     test = goals[split == "test"]
     pick = test[np.unique(np.linspace(0, len(test) - 1, min(cfg.figure_goals, len(test))).round().astype(int))]
     view = world.map_view()  # rooms side by side
-    value_maps(f"{args.figures}/value_maps.png", view, pick, q_hat[pick], q_star[pick],
-               "Test goals (never given a demon): UVFA (top) vs ground truth Q* (bottom)")
+    value_maps(
+        f"{args.figures}/value_maps.png",
+        view,
+        pick,
+        q_hat[pick],
+        q_star[pick],
+        "Test goals (never given a demon): UVFA (top) vs ground truth Q* (bottom)",
+    )
     embedding_maps(f"{args.figures}/embeddings.png", view, phi_states, psi_goals, goals)
     tr, te = summary.get("train", {}), summary.get("test", {})
-    print(f"evaluate: train mse {tr.get('mse', float('nan')):.4g} quality {tr.get('policy_quality', float('nan')):.3f}; "
-          f"test mse {te.get('mse', float('nan')):.4g} quality {te.get('policy_quality', float('nan')):.3f}")
+    print(
+        f"evaluate: train mse {tr.get('mse', float('nan')):.4g} quality {tr.get('policy_quality', float('nan')):.3f}; "
+        f"test mse {te.get('mse', float('nan')):.4g} quality {te.get('policy_quality', float('nan')):.3f}"
+    )
 
 
 if __name__ == "__main__":

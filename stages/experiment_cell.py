@@ -14,10 +14,11 @@ import _common  # first: it pins the CPU kernels before numpy and torch load
 import numpy as np
 import pandas as pd
 
+from uvfa.core.errors import ConfigError
+from uvfa.data.io import write_csv
+from uvfa.experiments import four_rooms as experiments
+
 import _experiments
-from uvfa import experiments
-from uvfa.errors import ConfigError
-from uvfa.io import write_csv
 
 # name -> type of the sweep value
 CELLS = {
@@ -67,8 +68,18 @@ def main() -> None:
         rows, picture = experiments.fig8_cell(cfg, q_star, mdp, layout, value)
         k, s, a = picture["q_hat"].shape
         g_idx, s_idx, a_idx = np.meshgrid(picture["goals"], np.arange(s), np.arange(a), indexing="ij")
-        write_csv(args.values_out, pd.DataFrame({"seed": value, "goal": g_idx.ravel(), "state": s_idx.ravel(),
-                                                 "action": a_idx.ravel(), "value": picture["q_hat"].ravel()}))
+        write_csv(
+            args.values_out,
+            pd.DataFrame(
+                {
+                    "seed": value,
+                    "goal": g_idx.ravel(),
+                    "state": s_idx.ravel(),
+                    "action": a_idx.ravel(),
+                    "value": picture["q_hat"].ravel(),
+                }
+            ),
+        )
     else:
         rows, timings = experiments.fig3_cell(cfg, q_star, mdp, layout, value)
         write_csv(args.timings_out, pd.DataFrame(timings))

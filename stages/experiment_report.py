@@ -12,14 +12,20 @@ from pathlib import Path
 
 import pandas as pd
 
+from uvfa.core.errors import ConfigError
+from uvfa.data.io import write_csv
+from uvfa.plots import four_rooms as experiment_plots
+
 import _experiments
 from _experiments import read_cells, sweep_paths, sweep_values
-from uvfa.errors import ConfigError
-from uvfa.io import write_csv
-from uvfa import experiment_plots
 
-SWEEPS = {"fig5_rank": "rank", "fig6_sparsity": "sparsity", "fig7_interpolation": "samples",
-          "fig8_extrapolation": "seed", "fig3_learning_curves": "method"}
+SWEEPS = {
+    "fig5_rank": "rank",
+    "fig6_sparsity": "sparsity",
+    "fig7_interpolation": "samples",
+    "fig8_extrapolation": "seed",
+    "fig3_learning_curves": "method",
+}
 SINGLE = ("fig4_factors",)
 # the cell file of one value of each sweep (named as experiments/dvc.yaml names it); only the cells
 # of the list in experiments/params.yaml now are collected
@@ -40,15 +46,19 @@ def cell_paths(values: list, experiment: str, cells_dir: Path, suffix: str = "")
 def fig8(args, out: Path, results: pd.DataFrame) -> None:
     import numpy as np
 
-    from uvfa.io import write_json
-    from uvfa.plots import value_maps
+    from uvfa.data.io import write_json
+    from uvfa.plots.pipeline import value_maps
 
     test = results["policy_quality_test"].to_numpy()
-    summary = {"seeds": int(len(test)), "policy_quality_test_mean": float(test.mean()),
-               "policy_quality_test_std": float(test.std(ddof=1)) if len(test) > 1 else 0.0,
-               "policy_quality_train_mean": float(results["policy_quality_train"].mean()),
-               "mse_test_mean": float(results["mse_test"].mean()), "mse_train_mean": float(results["mse_train"].mean()),
-               "paper": "policy quality 24% +- 8% on the test room"}
+    summary = {
+        "seeds": int(len(test)),
+        "policy_quality_test_mean": float(test.mean()),
+        "policy_quality_test_std": float(test.std(ddof=1)) if len(test) > 1 else 0.0,
+        "policy_quality_train_mean": float(results["policy_quality_train"].mean()),
+        "mse_test_mean": float(results["mse_test"].mean()),
+        "mse_train_mean": float(results["mse_train"].mean()),
+        "paper": "policy quality 24% +- 8% on the test room",
+    }
     write_json(out / "summary.json", summary)
     first = int(results["seed"].min())
     values = read_cells([out / "cells" / f"seed_{first}_values.csv"])
@@ -58,16 +68,22 @@ def fig8(args, out: Path, results: pd.DataFrame) -> None:
     gi = np.searchsorted(goals, values["goal"].to_numpy())
     q_hat[gi, values["state"].to_numpy(), values["action"].to_numpy()] = values["value"].to_numpy()
     q_star = _common.read_table_q(args.q_star, goals, mdp.n_states, mdp.n_actions)
-    value_maps(out / "fig8_extrapolation.png", layout, goals, q_hat, q_star,
-               f"Test goals in the held-out room (seed {first}): UVFA (top) vs ground truth (bottom)\n"
-               f"test policy quality {summary['policy_quality_test_mean']:.2f} +- {summary['policy_quality_test_std']:.2f} "
-               f"over {summary['seeds']} seeds")
+    value_maps(
+        out / "fig8_extrapolation.png",
+        layout,
+        goals,
+        q_hat,
+        q_star,
+        f"Test goals in the held-out room (seed {first}): UVFA (top) vs ground truth (bottom)\n"
+        f"test policy quality {summary['policy_quality_test_mean']:.2f} +- {summary['policy_quality_test_std']:.2f} "
+        f"over {summary['seeds']} seeds",
+    )
 
 
 def fig4(args, out: Path) -> None:
     import numpy as np
 
-    from uvfa import experiments
+    from uvfa.experiments import four_rooms as experiments
 
     cfg = _common.load_params(args.params, _experiments.SECTIONS).config("fig4_factors")
     _common.params_done()
@@ -77,16 +93,30 @@ def fig4(args, out: Path) -> None:
         raise ConfigError(f"fig4_factors.rank: must lie in [1, {layout.n_states}], got {cfg.rank}")
     res = experiments.fig4_factors(cfg, q_star, layout)
     k, s = res["v_star"].shape
-    rows = pd.DataFrame({
-        "goal": np.repeat(res["goals"], s), "state": np.tile(np.arange(s), k),
-        "row": np.tile(layout.cells[:, 0], k), "col": np.tile(layout.cells[:, 1], k),
-        "v_star": res["v_star"].ravel(), "v_rank": res["v_rank"].ravel(), "rank": cfg.rank,
-    })
+    rows = pd.DataFrame(
+        {
+            "goal": np.repeat(res["goals"], s),
+            "state": np.tile(np.arange(s), k),
+            "row": np.tile(layout.cells[:, 0], k),
+            "col": np.tile(layout.cells[:, 1], k),
+            "v_star": res["v_star"].ravel(),
+            "v_rank": res["v_rank"].ravel(),
+            "rank": cfg.rank,
+        }
+    )
     write_csv(out / "results.csv", rows)
-    factors = pd.DataFrame({"state": np.arange(s), "row": layout.cells[:, 0], "col": layout.cells[:, 1],
-                            **{f"e{d}": res["factors"][:, d] for d in range(cfg.rank)}})
+    factors = pd.DataFrame(
+        {
+            "state": np.arange(s),
+            "row": layout.cells[:, 0],
+            "col": layout.cells[:, 1],
+            **{f"e{d}": res["factors"][:, d] for d in range(cfg.rank)},
+        }
+    )
     write_csv(out / "factors.csv", factors)
-    experiment_plots.factor_maps(out / "fig4_factors.png", layout, res["goals"], res["v_star"], res["v_rank"], res["factors"])
+    experiment_plots.factor_maps(
+        out / "fig4_factors.png", layout, res["goals"], res["v_star"], res["v_rank"], res["factors"]
+    )
     print(f"fig4_factors: rank {cfg.rank}, goals {res['goals'].tolist()} -> {out}")
 
 
@@ -100,12 +130,16 @@ def main() -> None:
     p.add_argument("--q-star")
     args = p.parse_args()
     out = Path(args.root) / args.experiment
-    if args.experiment in ("fig4_factors", "fig8_extrapolation") and not (args.states and args.dynamics and args.q_star):
+    if args.experiment in ("fig4_factors", "fig8_extrapolation") and not (
+        args.states and args.dynamics and args.q_star
+    ):
         raise ConfigError(f"--states, --dynamics, --q-star: required for {args.experiment}")
     if args.experiment in SINGLE:
         return fig4(args, out)
     if args.experiment not in SWEEPS:
-        raise ConfigError(f"experiment: unknown experiment {args.experiment!r}; known are {', '.join([*SWEEPS, *SINGLE])}")
+        raise ConfigError(
+            f"experiment: unknown experiment {args.experiment!r}; known are {', '.join([*SWEEPS, *SINGLE])}"
+        )
     values = sweep_values(_common.load_params(args.params, _experiments.SECTIONS), args.experiment)
     _common.params_done()
     cells = cell_paths(values, args.experiment, out / "cells")

@@ -14,10 +14,10 @@ import _common  # first: it pins the CPU kernels before numpy and torch load
 import numpy as np
 import pandas as pd
 
-from uvfa.errors import ConfigError
-from uvfa.factorise import reconstruction_error, svd_factorise
-from uvfa.io import provenance, write_csv, write_json, write_parquet
-from uvfa.matrix import from_long
+from uvfa.core.errors import ConfigError
+from uvfa.core.factorise import reconstruction_error, svd_factorise
+from uvfa.core.matrix import from_long
+from uvfa.data.io import provenance, write_csv, write_json, write_parquet
 
 
 def main() -> None:
@@ -28,7 +28,7 @@ def main() -> None:
     p.add_argument("--metrics", required=True)
     p.add_argument("--singular-values", required=True)
     args = p.parse_args()
-    cfg = _common.config(_common.load_params(args.params), "factorise")
+    cfg = _common.load_params(args.params).config("factorise")
     _common.params_done()
     long = _common.read_parquet(args.matrix, ["t", "state", "action", "goal", "value"])
     if len(long) == 0:
@@ -47,8 +47,12 @@ def main() -> None:
     emb = {f"e{i}": "embedding dimension %d" % i for i in range(cfg.rank)}
     write_parquet(
         args.state_embeddings,
-        {"t": t_values, "state": first["state"].to_numpy(), "action": first["action"].to_numpy(),
-         **{f"e{i}": factors.phi_hat[:, i] for i in range(cfg.rank)}},
+        {
+            "t": t_values,
+            "state": first["state"].to_numpy(),
+            "action": first["action"].to_numpy(),
+            **{f"e{i}": factors.phi_hat[:, i] for i in range(cfg.rank)},
+        },
         {"t": "transition index", "state": "s_t", "action": "a_t", **{k: f"phi_hat_t, {v}" for k, v in emb.items()}},
         meta,
     )
@@ -61,8 +65,16 @@ def main() -> None:
     errors = reconstruction_error(matrix, factors)
     write_json(args.metrics, {"rank": cfg.rank, "rows": matrix.shape[0], "goals": matrix.shape[1], **errors})
     s = factors.singular_values
-    write_csv(args.singular_values, pd.DataFrame({
-        "index": np.arange(1, len(s) + 1), "singular_value": s, "cumulative_energy": np.cumsum(s**2) / np.sum(s**2)}))
+    write_csv(
+        args.singular_values,
+        pd.DataFrame(
+            {
+                "index": np.arange(1, len(s) + 1),
+                "singular_value": s,
+                "cumulative_energy": np.cumsum(s**2) / np.sum(s**2),
+            }
+        ),
+    )
     print(f"factorise: rank {cfg.rank}, rmse {errors['rmse']:.3g}, relative error {errors['relative_error']:.3g}")
 
 

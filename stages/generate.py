@@ -1,7 +1,7 @@
 """Stage generate: the uniform random behaviour policy's history as MCAP (Algorithm 1, lines 2-5).
 
 Output: data/experience/transitions.mcap, topic /transitions with each transition's pixel
-observations, and /observation with the observation of s_t as a foxglove.RawImage (see uvfa.experience).
+observations, and /observation with the observation of s_t as a foxglove.RawImage (see uvfa.data.experience).
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import _common  # first: it pins the CPU kernels before numpy and torch load
 
 import numpy as np
 
-from uvfa.experience import random_walk, with_observations, write_mcap
+from uvfa.data.experience import random_walk, with_observations, write_mcap
 
 
 def main() -> None:
@@ -18,14 +18,22 @@ def main() -> None:
     p.add_argument("--out", required=True)
     args = p.parse_args()
     params = _common.load_params(args.params)
-    env = _common.config(params, "env")
-    gen = _common.config(params, "generate")
+    env = params.config("env")
+    gen = params.config("generate")
     _common.params_done()
     world = _common.env_world(env)
     history = random_walk(world.mdp, world, gen.steps, gen.episode_length, np.random.default_rng(gen.seed))
     history = with_observations(history, world.observations, world.channels)
-    write_mcap(args.out, history, {"stage": "generate", "env": _common.as_dict(env), "generate": _common.as_dict(gen),
-                                   "behaviour": "uniform random"})
+    write_mcap(
+        args.out,
+        history,
+        {
+            "stage": "generate",
+            "env": _common.as_dict(env),
+            "generate": _common.as_dict(gen),
+            "behaviour": "uniform random",
+        },
+    )
     print(f"generate: {len(history)} transitions in {int(history.episode[-1]) + 1} episodes -> {args.out}")
 
 

@@ -14,40 +14,64 @@ import _common  # first: it pins the CPU kernels before numpy and torch load
 
 import numpy as np
 
-from uvfa.experience import read_mcap
-from uvfa.horde import draw_updates, split_goals, train_horde
-from uvfa.io import provenance, write_parquet
+from uvfa.data.experience import read_mcap
+from uvfa.data.io import provenance, write_parquet
+from uvfa.learn.horde import draw_updates, split_goals, train_horde
 
 
 def neural_demons(cfg, history, world, goals: np.ndarray, path: str) -> np.ndarray:
     """Neural demons trained on the logged observations; returns their Q (G, S, A) at every state's observation."""
     import torch
 
-    from uvfa.neural_horde import (NeuralHordeConfig, SharedTorsoHorde, demon_values, goal_reward_discount,
-                                   indexed_observer, mlp_torso, train_neural_horde)
-    from uvfa.networks import resolve_device
+    from uvfa.learn.neural_horde import (
+        NeuralHordeConfig,
+        SharedTorsoHorde,
+        demon_values,
+        goal_reward_discount,
+        indexed_observer,
+        mlp_torso,
+        train_neural_horde,
+    )
+    from uvfa.models.networks import resolve_device
 
     if history.observation is None:
         raise _common.InputError(f"{path}: has no observations (rerun the generate stage)")
     if history.observation.shape[1:] != world.observations.shape[1:]:
-        raise _common.InputError(f"{path}: observations of shape {history.observation.shape[1:]} do not fit the env's "
-                                 f"{world.observations.shape[1:]}")
+        raise _common.InputError(
+            f"{path}: observations of shape {history.observation.shape[1:]} do not fit the env's "
+            f"{world.observations.shape[1:]}"
+        )
     device = resolve_device(cfg.device, "horde.device")
     if device.type == "cpu":
         torch.set_num_threads(1)  # small MLPs: threads cost more than they give
-    net_cfg = NeuralHordeConfig(updates=cfg.neural_updates, batch_size=cfg.neural_batch_size, lr=cfg.neural_lr,
-                                loss=cfg.neural_loss, target_update_every=cfg.neural_target_update_every,
-                                seed=cfg.seed)
+    net_cfg = NeuralHordeConfig(
+        updates=cfg.neural_updates,
+        batch_size=cfg.neural_batch_size,
+        lr=cfg.neural_lr,
+        loss=cfg.neural_loss,
+        target_update_every=cfg.neural_target_update_every,
+        seed=cfg.seed,
+    )
     generator = torch.Generator().manual_seed(cfg.seed)
     n_in = int(np.prod(world.observations.shape[1:]))
-    model = SharedTorsoHorde(mlp_torso(n_in, cfg.neural_hidden), cfg.neural_hidden, len(goals), world.n_actions,
-                             generator=generator).to(device)
+    model = SharedTorsoHorde(
+        mlp_torso(n_in, cfg.neural_hidden), cfg.neural_hidden, len(goals), world.n_actions, generator=generator
+    ).to(device)
     t = np.arange(len(history))
     reward, discount = goal_reward_discount(history, goals)
-    train_neural_horde(model, indexed_observer(history.observation, t), indexed_observer(history.next_observation, t),
-                       history.action, reward, discount, net_cfg, generator)
-    values = demon_values(model, indexed_observer(world.observations, np.arange(world.n_states)),
-                          np.arange(world.n_states))  # (S, G, A)
+    train_neural_horde(
+        model,
+        indexed_observer(history.observation, t),
+        indexed_observer(history.next_observation, t),
+        history.action,
+        reward,
+        discount,
+        net_cfg,
+        generator,
+    )
+    values = demon_values(
+        model, indexed_observer(world.observations, np.arange(world.n_states)), np.arange(world.n_states)
+    )  # (S, G, A)
     return values.transpose(1, 0, 2).astype(np.float64)
 
 
@@ -58,7 +82,7 @@ def main() -> None:
     p.add_argument("--goals", required=True)
     p.add_argument("--demons", required=True)
     args = p.parse_args()
-    cfg = _common.config(_common.load_params(args.params), "horde")
+    cfg = _common.load_params(args.params).config("horde")
     _common.params_done()
     world = _common.read_world(args.states)
     n_states, n_actions = world.n_states, world.n_actions
@@ -83,16 +107,25 @@ def main() -> None:
     write_parquet(
         args.goals,
         {"goal": goals[order], "split": split[order], "room": cells[:, 0], "row": cells[:, 1], "col": cells[:, 2]},
-        {"goal": "goal state g", "split": "train: a demon learns it (G_T); test: held out for generalisation",
-         "room": "room of g", "row": "grid row of g", "col": "grid column of g"},
+        {
+            "goal": "goal state g",
+            "split": "train: a demon learns it (G_T); test: held out for generalisation",
+            "room": "room of g",
+            "row": "grid row of g",
+            "col": "grid column of g",
+        },
         meta,
     )
     g, s, a = np.meshgrid(train, np.arange(n_states), np.arange(n_actions), indexing="ij")
     write_parquet(
         args.demons,
         {"goal": g.ravel(), "state": s.ravel(), "action": a.ravel(), "value": q.ravel()},
-        {"goal": "training goal g", "state": "state s", "action": "action a",
-         "value": "Q_g(s, a) of goal g's demon after b2 off-policy Q-learning updates"},
+        {
+            "goal": "training goal g",
+            "state": "state s",
+            "action": "action a",
+            "value": "Q_g(s, a) of goal g's demon after b2 off-policy Q-learning updates",
+        },
         meta,
     )
     print(f"horde: {len(train)} {cfg.demons} demons, {budget} on {len(history)} transitions -> {args.demons}")

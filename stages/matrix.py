@@ -10,9 +10,9 @@ import _common  # first: it pins the CPU kernels before numpy and torch load
 
 import numpy as np
 
-from uvfa.experience import read_mcap
-from uvfa.io import provenance, write_parquet
-from uvfa.matrix import to_long, value_matrix
+from uvfa.core.matrix import to_long, value_matrix
+from uvfa.data.experience import read_mcap
+from uvfa.data.io import provenance, write_parquet
 
 
 def main() -> None:
@@ -42,8 +42,13 @@ def main() -> None:
     write_parquet(
         args.out,
         to_long(matrix, history.t, history.state, history.action, goals),
-        {"t": "transition index in the history", "state": "s_t", "action": "a_t",
-         "goal": "training goal g", "value": "M[t, g] = Q_g(s_t, a_t)"},
+        {
+            "t": "transition index in the history",
+            "state": "s_t",
+            "action": "a_t",
+            "goal": "training goal g",
+            "value": "M[t, g] = Q_g(s_t, a_t)",
+        },
         meta,
     )
     print(f"matrix: {matrix.shape[0]} x {matrix.shape[1]} -> {args.out}")

@@ -25,14 +25,30 @@ import numpy as np
 import pandas as pd
 import torch
 
+from uvfa.data.io import provenance, read_json, write_csv, write_json, write_parquet
+from uvfa.envs import ms_pacman as mp
+from uvfa.experiments.pacman import (
+    SECTIONS,
+    ConvPhi,
+    PsiMLP,
+    as_dict,
+    conv_phi_table,
+    demon_maps,
+    draw_starts,
+    load_horde,
+    map_mse,
+    nearest,
+    network_policy,
+    random_policy,
+    reach_runs,
+    table_policy,
+    uvfa_q,
+)
+from uvfa.models.networks import resolve_device
+from uvfa.models.state import load_state
+from uvfa.plots.pacman import state_factors, value_maps
+
 from _pacman import read_goals
-from uvfa import ms_pacman as mp
-from uvfa.io import provenance, read_json, write_csv, write_json, write_parquet
-from uvfa.networks import resolve_device
-from uvfa.pacman_plots import state_factors, value_maps
-from uvfa.pacman_uvfa import (SECTIONS, ConvPhi, PsiMLP, as_dict, conv_phi_table, demon_maps, draw_starts,
-                              load_horde, load_state, map_mse, nearest, network_policy, random_policy, reach_runs,
-                              table_policy, uvfa_q)
 
 POLICIES = ("uvfa", "random", "demon")
 FIGURE_PELLETS = 5  # test pellets drawn in value_maps.png (Fig. 10 shows five); the metrics cover all of them
@@ -123,60 +139,124 @@ def main() -> None:
     for j, g in enumerate(test):
         starts = draw_starts(env, int(g), cfg.starts, np.random.default_rng([cfg.seed, int(g)]), cells)
         policies = {
-            "uvfa": table_policy(q_test[j], cfg.tau) if kind == "tabular" else network_policy(
-                lambda x, g=g: torch.einsum("ban,n->ba", phi.all_actions(x), torch.as_tensor(psi_all[g], dtype=torch.float32, device=device)),
-                cfg.tau, device),
+            "uvfa": table_policy(q_test[j], cfg.tau)
+            if kind == "tabular"
+            else network_policy(
+                lambda x, g=g: torch.einsum(
+                    "ban,n->ba", phi.all_actions(x), torch.as_tensor(psi_all[g], dtype=torch.float32, device=device)
+                ),
+                cfg.tau,
+                device,
+            ),
             "random": random_policy(),
             "demon": network_policy(lambda x, j=j: reference(x)[:, j, :], cfg.tau, device),
         }
         for k, name in enumerate(POLICIES):
-            runs = reach_runs(env, policies[name], int(g), starts, cfg.max_steps, np.random.default_rng([cfg.seed, int(g), k + 1]))
+            runs = reach_runs(
+                env, policies[name], int(g), starts, cfg.max_steps, np.random.default_rng([cfg.seed, int(g), k + 1])
+            )
             rates[j, k] = runs.rate
-            rows.append(pd.DataFrame({"pellet": int(g), "policy": name, "run": np.arange(len(starts)),
-                                      "start_x": starts[:, 0], "start_y": starts[:, 1], "reached": runs.reached,
-                                      "steps": runs.steps, "lost": runs.lost}))
+            rows.append(
+                pd.DataFrame(
+                    {
+                        "pellet": int(g),
+                        "policy": name,
+                        "run": np.arange(len(starts)),
+                        "start_x": starts[:, 0],
+                        "start_y": starts[:, 1],
+                        "reached": runs.reached,
+                        "steps": runs.steps,
+                        "lost": runs.lost,
+                    }
+                )
+            )
     reach = pd.concat(rows, ignore_index=True)
 
-    meta = provenance("pacman_evaluate", {"evaluate": as_dict(cfg), "compute": as_dict(compute)},
-                      [args.goals, args.uvfa, args.horde, args.reference])
+    meta = provenance(
+        "pacman_evaluate",
+        {"evaluate": as_dict(cfg), "compute": as_dict(compute)},
+        [args.goals, args.uvfa, args.horde, args.reference],
+    )
     shown = np.concatenate([train, test])
     maps_h, maps_u = np.concatenate([horde_train, horde_test]), np.concatenate([uvfa_train, uvfa_test])
     n_c = len(cells)
-    write_parquet(args.maps, {
-        "pellet": np.repeat(shown, n_c), "split": np.repeat(split[shown], n_c).astype(str),
-        "cell": np.tile(np.arange(n_c), len(shown)), "x": np.tile(cells[:, 0], len(shown)),
-        "y": np.tile(cells[:, 1], len(shown)), "horde": maps_h.reshape(-1), "uvfa": maps_u.reshape(-1),
-    }, {"pellet": "pellet g", "split": "train (training Horde) or test (reference Horde; unseen by the UVFA)",
-        "cell": "legal cell index (uvfa.ms_pacman.legal_cells)", "x": "Pacman x (RAM units)", "y": "Pacman y (RAM units)",
-        "horde": "max_a Q_g(o_c, a) of g's demon at a restart in cell c", "uvfa": "max_a phi(c, a) . psi(g) of the UVFA"},
-        meta)
-    per = pd.DataFrame({
-        "pellet": shown, "split": split[shown], "x": mp.PELLETS[shown, 0], "y": mp.PELLETS[shown, 1],
-        "map_mse": np.concatenate([mse_train, mse_test]),
-        "horde_map_var": maps_h.var(axis=1),
-        "nearest_train": np.concatenate([train, train[near]]),
-        "nearest_train_mse": np.concatenate([np.zeros(len(train)), mse_near]),
-        **{f"reach_{name}": np.concatenate([np.full(len(train), np.nan), rates[:, k]]) for k, name in enumerate(POLICIES)},
-    })
+    write_parquet(
+        args.maps,
+        {
+            "pellet": np.repeat(shown, n_c),
+            "split": np.repeat(split[shown], n_c).astype(str),
+            "cell": np.tile(np.arange(n_c), len(shown)),
+            "x": np.tile(cells[:, 0], len(shown)),
+            "y": np.tile(cells[:, 1], len(shown)),
+            "horde": maps_h.reshape(-1),
+            "uvfa": maps_u.reshape(-1),
+        },
+        {
+            "pellet": "pellet g",
+            "split": "train (training Horde) or test (reference Horde; unseen by the UVFA)",
+            "cell": "legal cell index (uvfa.envs.ms_pacman.legal_cells)",
+            "x": "Pacman x (RAM units)",
+            "y": "Pacman y (RAM units)",
+            "horde": "max_a Q_g(o_c, a) of g's demon at a restart in cell c",
+            "uvfa": "max_a phi(c, a) . psi(g) of the UVFA",
+        },
+        meta,
+    )
+    per = pd.DataFrame(
+        {
+            "pellet": shown,
+            "split": split[shown],
+            "x": mp.PELLETS[shown, 0],
+            "y": mp.PELLETS[shown, 1],
+            "map_mse": np.concatenate([mse_train, mse_test]),
+            "horde_map_var": maps_h.var(axis=1),
+            "nearest_train": np.concatenate([train, train[near]]),
+            "nearest_train_mse": np.concatenate([np.zeros(len(train)), mse_near]),
+            **{
+                f"reach_{name}": np.concatenate([np.full(len(train), np.nan), rates[:, k]])
+                for k, name in enumerate(POLICIES)
+            },
+        }
+    )
     write_csv(args.per_pellet, per)
     write_csv(args.reach, reach)
     metrics = {
-        "test_pellets": [int(g) for g in test], "train_pellets": int(len(train)), "legal_cells": int(n_c),
-        "test_map_mse": float(mse_test.mean()), "train_map_mse": float(mse_train.mean()),
-        "test_nearest_train_map_mse": float(mse_near.mean()), "test_horde_map_var": float(horde_test.var(axis=1).mean()),
+        "test_pellets": [int(g) for g in test],
+        "train_pellets": int(len(train)),
+        "legal_cells": int(n_c),
+        "test_map_mse": float(mse_test.mean()),
+        "train_map_mse": float(mse_train.mean()),
+        "test_nearest_train_map_mse": float(mse_near.mean()),
+        "test_horde_map_var": float(horde_test.var(axis=1).mean()),
         "reach_rate": {name: float(rates[:, k].mean()) for k, name in enumerate(POLICIES)},
-        "reach_starts": cfg.starts, "reach_max_steps": cfg.max_steps, "tau": cfg.tau,
+        "reach_starts": cfg.starts,
+        "reach_max_steps": cfg.max_steps,
+        "tau": cfg.tau,
     }
     write_json(args.metrics, metrics)
     shown_k = slice(0, FIGURE_PELLETS)
-    value_maps(args.figure, cells, train, test[shown_k], horde_test[shown_k], uvfa_test[shown_k], mse_test[shown_k],
-               f"Ms Pacman: UVFA from {len(train)} demons vs demons trained directly on test pellets (Fig. 10)")
-    state_factors(args.factors_figure, cells, table.mean(axis=1),
-                  f"Rank-{table.shape[2]} state factors phi(s) over the maze, mean over actions (Fig. 14)")
+    value_maps(
+        args.figure,
+        cells,
+        train,
+        test[shown_k],
+        horde_test[shown_k],
+        uvfa_test[shown_k],
+        mse_test[shown_k],
+        f"Ms Pacman: UVFA from {len(train)} demons vs demons trained directly on test pellets (Fig. 10)",
+    )
+    state_factors(
+        args.factors_figure,
+        cells,
+        table.mean(axis=1),
+        f"Rank-{table.shape[2]} state factors phi(s) over the maze, mean over actions (Fig. 14)",
+    )
     rr = metrics["reach_rate"]
-    print(f"pacman_evaluate: test map MSE {metrics['test_map_mse']:.4g} (nearest training demon {metrics['test_nearest_train_map_mse']:.4g}, "
-          f"train {metrics['train_map_mse']:.4g}); reach rate uvfa {rr['uvfa']:.2f}, random {rr['random']:.2f}, "
-          f"demon {rr['demon']:.2f} -> {args.metrics}")
+    print(
+        f"pacman_evaluate: test map MSE {metrics['test_map_mse']:.4g} (nearest training demon {metrics['test_nearest_train_map_mse']:.4g}, "
+        f"train {metrics['train_map_mse']:.4g}); reach rate uvfa {rr['uvfa']:.2f}, random {rr['random']:.2f}, "
+        f"demon {rr['demon']:.2f} -> {args.metrics}"
+    )
 
 
 if __name__ == "__main__":

@@ -14,11 +14,11 @@ import _common  # first: it pins the CPU kernels before numpy and torch load
 import numpy as np
 import pandas as pd
 
-from uvfa.errors import ConfigError
-from uvfa.factorise import reconstruction_error, svd_factorise
-from uvfa.io import provenance, read_parquet, write_csv, write_json, write_parquet
-from uvfa.matrix import from_long
-from uvfa.pacman_uvfa import SECTIONS, as_dict
+from uvfa.core.errors import ConfigError
+from uvfa.core.factorise import reconstruction_error, svd_factorise
+from uvfa.core.matrix import from_long
+from uvfa.data.io import provenance, read_parquet, write_csv, write_json, write_parquet
+from uvfa.experiments.pacman import SECTIONS, as_dict
 
 
 def main() -> None:
@@ -40,28 +40,57 @@ def main() -> None:
     except ValueError as exc:
         raise _common.InputError(f"{args.matrix}: {exc}") from None
     if cfg.rank > min(matrix.shape):
-        raise ConfigError(f"factorise.rank: must lie in [1, {min(matrix.shape)}] for the "
-                          f"{matrix.shape[0]} x {matrix.shape[1]} matrix, got {cfg.rank}")
+        raise ConfigError(
+            f"factorise.rank: must lie in [1, {min(matrix.shape)}] for the "
+            f"{matrix.shape[0]} x {matrix.shape[1]} matrix, got {cfg.rank}"
+        )
     factors = svd_factorise(matrix, cfg.rank)
     first = long.drop_duplicates("t").set_index("t").loc[t_values]
     meta = provenance("pacman_factorise", {"factorise": as_dict(cfg)}, [args.matrix])
     emb = {f"e{i}": f"embedding dimension {i}" for i in range(cfg.rank)}
-    write_parquet(args.state_embeddings, {
-        "t": t_values, "cell": first["cell"].to_numpy(), "action": first["action"].to_numpy(),
-        **{f"e{i}": factors.phi_hat[:, i] for i in range(cfg.rank)},
-    }, {"t": "step index", "cell": "Pacman's legal cell in s_t", "action": "a_t",
-        **{k: f"phi_hat_t, {v}" for k, v in emb.items()}}, meta)
-    write_parquet(args.goal_embeddings, {"pellet": pellets, **{f"e{i}": factors.psi_hat[:, i] for i in range(cfg.rank)}},
-                  {"pellet": "training pellet g", **{k: f"psi_hat_g, {v}" for k, v in emb.items()}}, meta)
+    write_parquet(
+        args.state_embeddings,
+        {
+            "t": t_values,
+            "cell": first["cell"].to_numpy(),
+            "action": first["action"].to_numpy(),
+            **{f"e{i}": factors.phi_hat[:, i] for i in range(cfg.rank)},
+        },
+        {
+            "t": "step index",
+            "cell": "Pacman's legal cell in s_t",
+            "action": "a_t",
+            **{k: f"phi_hat_t, {v}" for k, v in emb.items()},
+        },
+        meta,
+    )
+    write_parquet(
+        args.goal_embeddings,
+        {"pellet": pellets, **{f"e{i}": factors.psi_hat[:, i] for i in range(cfg.rank)}},
+        {"pellet": "training pellet g", **{k: f"psi_hat_g, {v}" for k, v in emb.items()}},
+        meta,
+    )
     errors = reconstruction_error(matrix, factors)
     s = factors.singular_values
     energy = np.cumsum(s**2) / max(float(np.sum(s**2)), 1e-300)
-    write_json(args.metrics, {"rank": cfg.rank, "rows": int(matrix.shape[0]), "pellets": int(matrix.shape[1]),
-                              "energy_kept": float(energy[cfg.rank - 1]), **errors})
-    write_csv(args.singular_values, pd.DataFrame({"index": np.arange(1, len(s) + 1), "singular_value": s,
-                                                  "cumulative_energy": energy}))
-    print(f"pacman_factorise: rank {cfg.rank} of {matrix.shape[0]} x {matrix.shape[1]}, rmse {errors['rmse']:.3g}, "
-          f"relative error {errors['relative_error']:.3g}")
+    write_json(
+        args.metrics,
+        {
+            "rank": cfg.rank,
+            "rows": int(matrix.shape[0]),
+            "pellets": int(matrix.shape[1]),
+            "energy_kept": float(energy[cfg.rank - 1]),
+            **errors,
+        },
+    )
+    write_csv(
+        args.singular_values,
+        pd.DataFrame({"index": np.arange(1, len(s) + 1), "singular_value": s, "cumulative_energy": energy}),
+    )
+    print(
+        f"pacman_factorise: rank {cfg.rank} of {matrix.shape[0]} x {matrix.shape[1]}, rmse {errors['rmse']:.3g}, "
+        f"relative error {errors['relative_error']:.3g}"
+    )
 
 
 if __name__ == "__main__":

@@ -2,7 +2,7 @@
 
 Output: pacman/data/experience.mcap (zstd): /pacman/step (JSON uvfa.PacmanStep: action, Pacman's
 position and cell, lives, pellet bitmaps before and after) and /pacman/frame (foxglove.RawImage
-mono8 84 x 84, shown by Foxglove's Image panel). See uvfa.pacman_log. Deterministic bytes.
+mono8 84 x 84, shown by Foxglove's Image panel). See uvfa.data.pacman_log. Deterministic bytes.
 """
 
 from __future__ import annotations
@@ -13,9 +13,9 @@ import time
 
 import numpy as np
 
-from uvfa import pacman_log
-from uvfa.ms_pacman import MsPacmanEnv
-from uvfa.pacman_uvfa import SECTIONS, as_dict
+from uvfa.data import pacman_log
+from uvfa.envs.ms_pacman import MsPacmanEnv
+from uvfa.experiments.pacman import SECTIONS, as_dict
 
 
 def main() -> None:
@@ -27,11 +27,18 @@ def main() -> None:
     _common.params_done()
     start = time.perf_counter()
     env = MsPacmanEnv(episode_length=cfg.episode_length)
-    stats = pacman_log.generate(env, cfg.steps, np.random.default_rng(cfg.seed), args.out,
-                                {"stage": "pacman_generate", "generate": as_dict(cfg)})
+    stats = pacman_log.generate(
+        env,
+        cfg.steps,
+        np.random.default_rng(cfg.seed),
+        args.out,
+        {"stage": "pacman_generate", "generate": as_dict(cfg)},
+    )
     seconds = time.perf_counter() - start
-    print(f"pacman_generate: {stats['steps']} steps ({4 * stats['steps']} emulator frames), {stats['episodes']} episodes, "
-          f"{stats['frames']} logged frames in {seconds:.1f} s -> {args.out}")
+    print(
+        f"pacman_generate: {stats['steps']} steps ({4 * stats['steps']} emulator frames), {stats['episodes']} episodes, "
+        f"{stats['frames']} logged frames in {seconds:.1f} s -> {args.out}"
+    )
 
 
 if __name__ == "__main__":

@@ -7,7 +7,7 @@ torso, seed horde.seed + 1) that the UVFA never sees: the "larger Horde" Fig. 10
 
 Outputs (train | test):
   pacman/data/horde/goals.parquet           pellet, split, x, y, fx, fy, col, row (train only)
-  pacman/models/{horde,reference}.pt        state dict of uvfa.pacman_uvfa.make_horde(mode, G)
+  pacman/models/{horde,reference}.pt        state dict of uvfa.experiments.pacman.make_horde(mode, G)
   pacman/models/{horde,reference}.json      mode, pellets, replay size, settings
   reports/pacman/{horde,reference}/loss.csv step, loss (DVC plot)
   reports/pacman/figures/{horde,reference}_loss.png
@@ -23,12 +23,14 @@ import numpy as np
 import pandas as pd
 import torch
 
-from uvfa import ms_pacman as mp
-from uvfa.io import provenance, write_csv, write_json, write_parquet
-from uvfa.networks import resolve_device
-from uvfa.pacman_uvfa import SECTIONS, as_dict, load_replay, pellet_cell, save_state, split_pellets, train_demons
+from uvfa.data.io import provenance, write_csv, write_json, write_parquet
+from uvfa.envs import ms_pacman as mp
+from uvfa.experiments.pacman import SECTIONS, as_dict, load_replay, pellet_cell, split_pellets, train_demons
+from uvfa.models.networks import resolve_device
+from uvfa.models.state import save_state
+from uvfa.plots.pipeline import loss_curve
+
 from _pacman import read_goals
-from uvfa.plots import loss_curve
 
 
 def main() -> None:
@@ -57,16 +59,30 @@ def main() -> None:
         split = np.full(mp.N_PELLETS, "unused", dtype=object)
         split[train], split[test] = "train", "test"
         feats, rc = mp.pellet_features(), pellet_cell(np.arange(mp.N_PELLETS))
-        write_parquet(args.goals, {
-            "pellet": np.arange(mp.N_PELLETS), "split": split.astype(str), "x": mp.PELLETS[:, 0], "y": mp.PELLETS[:, 1],
-            "fx": feats[:, 0], "fy": feats[:, 1], "col": rc[:, 0], "row": rc[:, 1],
-        }, {
-            "pellet": "goal g: pellet index, row-major over the pellet grid (uvfa.ms_pacman.PELLETS)",
-            "split": "train: has a demon in the training Horde; test: held out (reference Horde only); unused",
-            "x": "screen x of the pellet's 4 x 2 blob (top-left pixel)", "y": "screen y of the blob",
-            "fx": "psi's input: x normalised to [0, 1]", "fy": "psi's input: y normalised to [0, 1]",
-            "col": "column of the 37 x 14 Pacman grid the pellet is eaten from", "row": "row of that grid",
-        }, provenance("pacman_horde", {"pellets": as_dict(pel)}))
+        write_parquet(
+            args.goals,
+            {
+                "pellet": np.arange(mp.N_PELLETS),
+                "split": split.astype(str),
+                "x": mp.PELLETS[:, 0],
+                "y": mp.PELLETS[:, 1],
+                "fx": feats[:, 0],
+                "fy": feats[:, 1],
+                "col": rc[:, 0],
+                "row": rc[:, 1],
+            },
+            {
+                "pellet": "goal g: pellet index, row-major over the pellet grid (uvfa.envs.ms_pacman.PELLETS)",
+                "split": "train: has a demon in the training Horde; test: held out (reference Horde only); unused",
+                "x": "screen x of the pellet's 4 x 2 blob (top-left pixel)",
+                "y": "screen y of the blob",
+                "fx": "psi's input: x normalised to [0, 1]",
+                "fy": "psi's input: y normalised to [0, 1]",
+                "col": "column of the 37 x 14 Pacman grid the pellet is eaten from",
+                "row": "row of that grid",
+            },
+            provenance("pacman_horde", {"pellets": as_dict(pel)}),
+        )
         pellets, seed = train, cfg.seed
     else:
         goals = read_goals(args.goals)
@@ -78,18 +94,30 @@ def main() -> None:
     model, curve = train_demons(replay, pellets, cfg, seed, device)
     trained = time.perf_counter() - start - loaded
     save_state(model_path, model.state_dict())
-    write_json(args.model_config, {
-        "class": f"uvfa.pacman_uvfa.make_horde('{cfg.mode}', {len(pellets)})", "mode": cfg.mode,
-        "pellets": [int(g) for g in pellets], "split": args.split, "seed": int(seed), "n_actions": 4,
-        "transitions": len(replay), "frames": int(len(replay.frames)), "replay_bytes": replay.nbytes,
-        "horde": as_dict(cfg), "compute": as_dict(compute),
-    })
+    write_json(
+        args.model_config,
+        {
+            "class": f"uvfa.experiments.pacman.make_horde('{cfg.mode}', {len(pellets)})",
+            "mode": cfg.mode,
+            "pellets": [int(g) for g in pellets],
+            "split": args.split,
+            "seed": int(seed),
+            "n_actions": 4,
+            "transitions": len(replay),
+            "frames": int(len(replay.frames)),
+            "replay_bytes": replay.nbytes,
+            "horde": as_dict(cfg),
+            "compute": as_dict(compute),
+        },
+    )
     write_csv(loss_path, pd.DataFrame({"step": curve.step, "loss": curve.loss}))
     loss_curve(figure_path, curve.step, {f"{name} ({len(pellets)} demons)": curve.loss}, "TD loss")
-    print(f"pacman_{name}: {len(pellets)} demons ({cfg.mode} torso), {cfg.updates} updates of {cfg.batch_size} on "
-          f"{len(replay)} transitions ({len(replay.frames)} frames, replay {replay.nbytes / 2**20:.1f} MiB uint8); "
-          f"replay read in {loaded:.1f} s, trained in {trained:.1f} s ({1000 * trained / cfg.updates:.1f} ms/update) "
-          f"-> {model_path}")
+    print(
+        f"pacman_{name}: {len(pellets)} demons ({cfg.mode} torso), {cfg.updates} updates of {cfg.batch_size} on "
+        f"{len(replay)} transitions ({len(replay.frames)} frames, replay {replay.nbytes / 2**20:.1f} MiB uint8); "
+        f"replay read in {loaded:.1f} s, trained in {trained:.1f} s ({1000 * trained / cfg.updates:.1f} ms/update) "
+        f"-> {model_path}"
+    )
 
 
 if __name__ == "__main__":

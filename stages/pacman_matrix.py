@@ -12,9 +12,9 @@ import _common  # first: it pins the CPU kernels before numpy and torch load
 import numpy as np
 import torch
 
-from uvfa.io import provenance, read_json, write_parquet
-from uvfa.networks import resolve_device
-from uvfa.pacman_uvfa import SECTIONS, as_dict, load_horde, load_replay, value_matrix
+from uvfa.data.io import provenance, read_json, write_parquet
+from uvfa.experiments.pacman import SECTIONS, as_dict, load_horde, load_replay, value_matrix
+from uvfa.models.networks import resolve_device
 
 
 def main() -> None:
@@ -42,14 +42,26 @@ def main() -> None:
     meta = provenance("pacman_matrix", {"compute": as_dict(compute)}, [args.log, args.model, args.model_config])
     meta["shape"] = [n_t, n_g]
     meta["pivot"] = 'pd.read_parquet(path).pivot(index="t", columns="pellet", values="value")'
-    write_parquet(args.out, {
-        "t": np.repeat(steps.t, n_g), "episode": np.repeat(steps.episode, n_g), "cell": np.repeat(steps.cell, n_g),
-        "action": np.repeat(steps.action, n_g), "pellet": np.tile(pellets, n_t), "value": matrix.reshape(-1),
-    }, {
-        "t": "step index in the log", "episode": "episode of step t", "cell": "Pacman's legal cell in s_t",
-        "action": "a_t (0 up, 1 right, 2 left, 3 down)", "pellet": "training pellet g",
-        "value": "M[t, g] = Q_g(s_t, a_t) of pellet g's demon",
-    }, meta)
+    write_parquet(
+        args.out,
+        {
+            "t": np.repeat(steps.t, n_g),
+            "episode": np.repeat(steps.episode, n_g),
+            "cell": np.repeat(steps.cell, n_g),
+            "action": np.repeat(steps.action, n_g),
+            "pellet": np.tile(pellets, n_t),
+            "value": matrix.reshape(-1),
+        },
+        {
+            "t": "step index in the log",
+            "episode": "episode of step t",
+            "cell": "Pacman's legal cell in s_t",
+            "action": "a_t (0 up, 1 right, 2 left, 3 down)",
+            "pellet": "training pellet g",
+            "value": "M[t, g] = Q_g(s_t, a_t) of pellet g's demon",
+        },
+        meta,
+    )
     print(f"pacman_matrix: {n_t} x {n_g}, values in [{matrix.min():.3g}, {matrix.max():.3g}] -> {args.out}")
 
 

@@ -6,8 +6,8 @@ over (legal cell, action), the exact least-squares fit (the mean of phi_hat per 
 (the DQN torso over the logged frames, regress.phi_*).
 
 Outputs:
-  pacman/models/uvfa.pt                    state dict: psi.<...> (uvfa.pacman_uvfa.PsiMLP) and phi_table (C, A, n)
-                                           (tabular) or phi.<...> (uvfa.pacman_uvfa.ConvPhi)
+  pacman/models/uvfa.pt                    state dict: psi.<...> (uvfa.experiments.pacman.PsiMLP) and phi_table (C, A, n)
+                                           (tabular) or phi.<...> (uvfa.experiments.pacman.ConvPhi)
   pacman/models/uvfa.json                  architecture and settings
   reports/pacman/regress.json              final losses, reconstruction of M by the UVFA (DVC metric)
   reports/pacman/regress/psi_loss.csv      step, loss (DVC plot)
@@ -23,11 +23,12 @@ import numpy as np
 import pandas as pd
 import torch
 
-from uvfa import ms_pacman as mp
-from uvfa.io import read_parquet, write_csv, write_json
-from uvfa.networks import resolve_device
-from uvfa.pacman_uvfa import (SECTIONS, as_dict, fit_conv_phi, fit_psi, load_replay, save_state, tabular_phi)
-from uvfa.plots import loss_curve
+from uvfa.data.io import read_parquet, write_csv, write_json
+from uvfa.envs import ms_pacman as mp
+from uvfa.experiments.pacman import SECTIONS, as_dict, fit_conv_phi, fit_psi, load_replay, tabular_phi
+from uvfa.models.networks import resolve_device
+from uvfa.models.state import save_state
+from uvfa.plots.pipeline import loss_curve
 
 
 def embedding_columns(frame: pd.DataFrame, path: str) -> list[str]:
@@ -61,9 +62,14 @@ def main() -> None:
     e_cols = embedding_columns(phi_frame, args.state_embeddings)
     if embedding_columns(psi_frame, args.goal_embeddings) != e_cols:
         raise _common.InputError(f"{args.goal_embeddings}: rank differs from {args.state_embeddings}")
-    for path, frame, keys in ((args.state_embeddings, phi_frame, ["t", "cell", "action"]), (args.goal_embeddings, psi_frame, ["pellet"])):
+    for path, frame, keys in (
+        (args.state_embeddings, phi_frame, ["t", "cell", "action"]),
+        (args.goal_embeddings, psi_frame, ["pellet"]),
+    ):
         if any(k not in frame.columns for k in keys):
-            raise _common.InputError(f"{path}: missing column(s) {', '.join(k for k in keys if k not in frame.columns)}")
+            raise _common.InputError(
+                f"{path}: missing column(s) {', '.join(k for k in keys if k not in frame.columns)}"
+            )
     rank = len(e_cols)
     n_cells = len(mp.legal_cells())
     pellets = psi_frame["pellet"].to_numpy()
@@ -92,9 +98,18 @@ def main() -> None:
         phi, curve = fit_conv_phi(replay.observe, action, phi_hat, cfg, generator, device)
         phi_curve = (curve.step, curve.loss)
         with torch.no_grad():
-            phi_fit = np.concatenate([phi(replay.observe(np.arange(i, min(i + 256, len(cell)))).to(device),
-                                          torch.as_tensor(action[i:i + 256]).to(device)).cpu().double().numpy()
-                                      for i in range(0, len(cell), 256)])
+            phi_fit = np.concatenate(
+                [
+                    phi(
+                        replay.observe(np.arange(i, min(i + 256, len(cell)))).to(device),
+                        torch.as_tensor(action[i : i + 256]).to(device),
+                    )
+                    .cpu()
+                    .double()
+                    .numpy()
+                    for i in range(0, len(cell), 256)
+                ]
+            )
         state.update({f"phi.{k}": v for k, v in phi.state_dict().items()})
         extra = {}
     with torch.no_grad():
@@ -102,14 +117,28 @@ def main() -> None:
     m_hat = phi_hat @ psi_hat.T  # the rank-n SVD reconstruction of M
     m_uvfa = phi_fit @ psi_fit.T  # the UVFA at the same (s_t, a_t) and training pellets
     save_state(args.model, state)
-    write_json(args.model_config, {
-        "class": "uvfa.pacman_uvfa: Q(s, a, g) = phi(s, a) . PsiMLP(fx, fy)", "h": "dot", "rank": rank,
-        "phi": cfg.phi, "hidden": cfg.hidden, "layers": cfg.layers, "n_cells": n_cells, "n_actions": 4,
-        "pellets": [int(g) for g in pellets], "regress": as_dict(cfg),
-    })
+    write_json(
+        args.model_config,
+        {
+            "class": "uvfa.experiments.pacman: Q(s, a, g) = phi(s, a) . PsiMLP(fx, fy)",
+            "h": "dot",
+            "rank": rank,
+            "phi": cfg.phi,
+            "hidden": cfg.hidden,
+            "layers": cfg.layers,
+            "n_cells": n_cells,
+            "n_actions": 4,
+            "pellets": [int(g) for g in pellets],
+            "regress": as_dict(cfg),
+        },
+    )
     metrics = {
-        "rank": rank, "phi": cfg.phi, "psi_loss": float(psi_curve.loss[-1]), "phi_loss": float(phi_curve[1][-1]),
-        "matrix_mse_uvfa_vs_svd": float(np.mean((m_uvfa - m_hat) ** 2)), **extra,
+        "rank": rank,
+        "phi": cfg.phi,
+        "psi_loss": float(psi_curve.loss[-1]),
+        "phi_loss": float(phi_curve[1][-1]),
+        "matrix_mse_uvfa_vs_svd": float(np.mean((m_uvfa - m_hat) ** 2)),
+        **extra,
     }
     write_json(args.metrics, metrics)
     write_csv(args.psi_loss, pd.DataFrame({"step": psi_curve.step, "loss": psi_curve.loss}))
@@ -118,9 +147,11 @@ def main() -> None:
     if cfg.phi == "conv" and len(phi_curve[0]) == len(psi_curve.step):
         curves["phi"] = phi_curve[1]
     loss_curve(args.loss_figure, psi_curve.step, curves, "MSE to target embeddings")
-    print(f"pacman_regress: rank {rank}, {cfg.phi} phi (MSE {metrics['phi_loss']:.3g}), psi {cfg.layers}x{cfg.hidden} "
-          f"(final MSE {metrics['psi_loss']:.3g}); UVFA vs rank-{rank} SVD on M: MSE {metrics['matrix_mse_uvfa_vs_svd']:.3g} "
-          f"-> {args.model}")
+    print(
+        f"pacman_regress: rank {rank}, {cfg.phi} phi (MSE {metrics['phi_loss']:.3g}), psi {cfg.layers}x{cfg.hidden} "
+        f"(final MSE {metrics['psi_loss']:.3g}); UVFA vs rank-{rank} SVD on M: MSE {metrics['matrix_mse_uvfa_vs_svd']:.3g} "
+        f"-> {args.model}"
+    )
 
 
 if __name__ == "__main__":

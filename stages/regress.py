@@ -1,7 +1,7 @@
 """Stage regress: networks phi(s, a) and psi(g) regressed onto phi_hat and psi_hat (Algorithm 1, lines 18-24).
 
 Outputs:
-  models/uvfa.pt                  state dict of uvfa.networks.TwoStreamUVFA (torch.load(..., weights_only=True))
+  models/uvfa.pt                  state dict of uvfa.models.networks.TwoStreamUVFA (torch.load(..., weights_only=True))
   models/uvfa.json                its architecture and feature config
   reports/regress/loss.csv        step, phi_loss, psi_loss (DVC plot)
   reports/figures/regress_loss.png
@@ -11,16 +11,15 @@ from __future__ import annotations
 
 import _common  # first: it pins the CPU kernels before numpy and torch load
 
-import io
-
 import numpy as np
 import pandas as pd
 import torch
 
-from uvfa.io import atomic_path, write_csv, write_json
-from uvfa.networks import TwoStreamUVFA, init_, resolve_device, state_action_features
-from uvfa.plots import loss_curve
-from uvfa.regress import regress_embeddings
+from uvfa.data.io import write_csv, write_json
+from uvfa.learn.regress import regress_embeddings
+from uvfa.models.networks import TwoStreamUVFA, init_, resolve_device, state_action_features
+from uvfa.models.state import save_state
+from uvfa.plots.pipeline import loss_curve
 
 
 def embedding_columns(frame: pd.DataFrame, path: str) -> list[str]:
@@ -41,7 +40,7 @@ def main() -> None:
     p.add_argument("--loss", required=True)
     p.add_argument("--loss-figure", required=True)
     args = p.parse_args()
-    cfg = _common.config(_common.load_params(args.params), "regress")
+    cfg = _common.load_params(args.params).config("regress")
     _common.params_done()
     device = resolve_device(cfg.device, "regress.device")
     if device.type == "cpu":
@@ -50,9 +49,14 @@ def main() -> None:
     phi_frame = _common.read_parquet(args.state_embeddings, None)
     psi_frame = _common.read_parquet(args.goal_embeddings, None)
     e_cols = embedding_columns(phi_frame, args.state_embeddings)
-    for path, frame, keys in ((args.state_embeddings, phi_frame, ["t", "state", "action"]), (args.goal_embeddings, psi_frame, ["goal"])):
+    for path, frame, keys in (
+        (args.state_embeddings, phi_frame, ["t", "state", "action"]),
+        (args.goal_embeddings, psi_frame, ["goal"]),
+    ):
         if any(k not in frame.columns for k in keys):
-            raise _common.InputError(f"{path}: missing column(s) {', '.join(k for k in keys if k not in frame.columns)}")
+            raise _common.InputError(
+                f"{path}: missing column(s) {', '.join(k for k in keys if k not in frame.columns)}"
+            )
     if embedding_columns(psi_frame, args.goal_embeddings) != e_cols:
         raise _common.InputError(f"{args.goal_embeddings}: rank differs from {args.state_embeddings}")
     world = _common.read_world(args.states)
@@ -74,23 +78,37 @@ def main() -> None:
         torch.from_numpy(np.ascontiguousarray(phi_frame[e_cols].to_numpy(np.float32))),
         torch.from_numpy(x_psi),
         torch.from_numpy(np.ascontiguousarray(psi_frame[e_cols].to_numpy(np.float32))),
-        steps=cfg.steps, lr=cfg.lr, batch_size=cfg.batch_size, generator=generator, log_every=cfg.log_every,
+        steps=cfg.steps,
+        lr=cfg.lr,
+        batch_size=cfg.batch_size,
+        generator=generator,
+        log_every=cfg.log_every,
     )
-    state = {k: v.detach().cpu() for k, v in model.state_dict().items()}
-    buffer = io.BytesIO()  # torch names the zip's root folder after the file: save to memory so it is fixed
-    torch.save(state, buffer)
-    with atomic_path(args.model) as tmp:
-        tmp.write_bytes(buffer.getvalue())
-    write_json(args.model_config, {
-        "class": "uvfa.networks.TwoStreamUVFA", "h": "dot", "rank": rank, "hidden": cfg.hidden,
-        "n_phi_in": int(x_phi.shape[1]), "n_psi_in": int(x_psi.shape[1]), "n_actions": n_actions,
-        "state_features": cfg.state_features, "goal_features": cfg.goal_features,
-        "grid_height": world.height, "grid_width": world.width, "n_rooms": world.n_rooms, "kind": world.kind,
-        "regress": _common.as_dict(cfg),
-    })
+    save_state(args.model, model)
+    write_json(
+        args.model_config,
+        {
+            "class": "uvfa.models.networks.TwoStreamUVFA",
+            "h": "dot",
+            "rank": rank,
+            "hidden": cfg.hidden,
+            "n_phi_in": int(x_phi.shape[1]),
+            "n_psi_in": int(x_psi.shape[1]),
+            "n_actions": n_actions,
+            "state_features": cfg.state_features,
+            "goal_features": cfg.goal_features,
+            "grid_height": world.height,
+            "grid_width": world.width,
+            "n_rooms": world.n_rooms,
+            "kind": world.kind,
+            "regress": _common.as_dict(cfg),
+        },
+    )
     write_csv(args.loss, pd.DataFrame({"step": curve.step, "phi_loss": curve.phi_loss, "psi_loss": curve.psi_loss}))
     loss_curve(args.loss_figure, curve.step, {"phi": curve.phi_loss, "psi": curve.psi_loss}, "MSE to target embeddings")
-    print(f"regress: {cfg.steps} steps, final phi loss {curve.phi_loss[-1]:.3g}, psi loss {curve.psi_loss[-1]:.3g} -> {args.model}")
+    print(
+        f"regress: {cfg.steps} steps, final phi loss {curve.phi_loss[-1]:.3g}, psi loss {curve.psi_loss[-1]:.3g} -> {args.model}"
+    )
 
 
 if __name__ == "__main__":

@@ -13,8 +13,8 @@ import _common  # first: it pins the CPU kernels before numpy and torch load
 
 import numpy as np
 
-from uvfa.io import provenance, write_parquet
-from uvfa.truth import value_iteration
+from uvfa.core.truth import value_iteration
+from uvfa.data.io import provenance, write_parquet
 
 
 def main() -> None:
@@ -24,7 +24,7 @@ def main() -> None:
     p.add_argument("--observations", required=True)
     p.add_argument("--q-star", required=True)
     args = p.parse_args()
-    env = _common.config(_common.load_params(args.params), "env")
+    env = _common.load_params(args.params).config("env")
     _common.params_done()
     world = _common.env_world(env)
     mdp = world.mdp
@@ -35,41 +35,72 @@ def main() -> None:
     env_meta = {**meta, **_common.world_metadata(world, env.gamma)}
     write_parquet(
         args.states,
-        {"state": states, "room": world.cells[:, 0], "row": world.cells[:, 1], "col": world.cells[:, 2],
-         "lava": world.lava, "gamma_ext": mdp.gamma_ext},
-        {"state": "state index: non-wall cells numbered room-major, then row-major from the top-left",
-         "room": "room of the state (0 in a one-room gridworld)", "row": "grid row in its room (0 = top)",
-         "col": "grid column in its room (0 = left)", "lava": "LavaWorld lava cell (absorbing, gamma_ext = 0)",
-         "gamma_ext": "external discount gamma_ext(s)"},
+        {
+            "state": states,
+            "room": world.cells[:, 0],
+            "row": world.cells[:, 1],
+            "col": world.cells[:, 2],
+            "lava": world.lava,
+            "gamma_ext": mdp.gamma_ext,
+        },
+        {
+            "state": "state index: non-wall cells numbered room-major, then row-major from the top-left",
+            "room": "room of the state (0 in a one-room gridworld)",
+            "row": "grid row in its room (0 = top)",
+            "col": "grid column in its room (0 = left)",
+            "lava": "LavaWorld lava cell (absorbing, gamma_ext = 0)",
+            "gamma_ext": "external discount gamma_ext(s)",
+        },
         env_meta,
     )
     s_idx, a_idx = np.meshgrid(states, np.arange(mdp.n_actions), indexing="ij")
     write_parquet(
         args.dynamics,
         {"state": s_idx.ravel(), "action": a_idx.ravel(), "next_state": mdp.next_state.ravel()},
-        {"state": "state s", "action": "action a: 0 up, 1 right, 2 down, 3 left", "next_state": "T(s, a), deterministic"},
+        {
+            "state": "state s",
+            "action": "action a: 0 up, 1 right, 2 down, 3 left",
+            "next_state": "T(s, a), deterministic",
+        },
         env_meta,
     )
     obs = world.observations  # (S, H, W, C)
-    o_s, o_r, o_c, o_k = np.meshgrid(states, np.arange(world.height), np.arange(world.width),
-                                     np.arange(len(world.channels)), indexing="ij")
+    o_s, o_r, o_c, o_k = np.meshgrid(
+        states, np.arange(world.height), np.arange(world.width), np.arange(len(world.channels)), indexing="ij"
+    )
     write_parquet(
         args.observations,
-        {"state": o_s.ravel(), "row": o_r.ravel(), "col": o_c.ravel(),
-         "channel": np.array(world.channels)[o_k.ravel()], "value": obs.ravel()},
-        {"state": "state s", "row": "pixel row of the observed room", "col": "pixel column",
-         "channel": f"one of {', '.join(world.channels)} (section 4.2)", "value": "1 if the pixel shows the channel, else 0"},
+        {
+            "state": o_s.ravel(),
+            "row": o_r.ravel(),
+            "col": o_c.ravel(),
+            "channel": np.array(world.channels)[o_k.ravel()],
+            "value": obs.ravel(),
+        },
+        {
+            "state": "state s",
+            "row": "pixel row of the observed room",
+            "col": "pixel column",
+            "channel": f"one of {', '.join(world.channels)} (section 4.2)",
+            "value": "1 if the pixel shows the channel, else 0",
+        },
         env_meta,
     )
     g, s, a = np.meshgrid(states, states, np.arange(mdp.n_actions), indexing="ij")
     write_parquet(
         args.q_star,
         {"goal": g.ravel(), "state": s.ravel(), "action": a.ravel(), "value": q_star.ravel()},
-        {"goal": "goal state g", "state": "state s", "action": "action a",
-         "value": "Q*_g(s, a) by value iteration with the section 4 pseudo-reward and pseudo-discount"},
+        {
+            "goal": "goal state g",
+            "state": "state s",
+            "action": "action a",
+            "value": "Q*_g(s, a) by value iteration with the section 4 pseudo-reward and pseudo-discount",
+        },
         meta,
     )
-    print(f"truth: {world.kind}, {world.n_rooms} room(s), {world.n_states} states, Q* for {len(states)} goals -> {args.q_star}")
+    print(
+        f"truth: {world.kind}, {world.n_rooms} room(s), {world.n_states} states, Q* for {len(states)} goals -> {args.q_star}"
+    )
 
 
 if __name__ == "__main__":

@@ -13,16 +13,17 @@ from __future__ import annotations
 
 import _common  # first: it pins the CPU kernels before numpy and torch load
 
-import io
-
 import numpy as np
 import pandas as pd
 
+from uvfa.core.errors import ConfigError
+from uvfa.core.validate import check_int
+from uvfa.data.io import write_csv
+from uvfa.experiments import bootstrap as boot
+from uvfa.experiments import lavaworld as lava
+from uvfa.models.state import load_state, save_state
+
 import _experiments
-from uvfa import bootstrap_experiments as boot
-from uvfa import lava_experiments as lava
-from uvfa.errors import ConfigError, InputError
-from uvfa.io import atomic_path, write_csv
 
 # name -> (config class, type of the sweep value)
 CELLS = {
@@ -34,24 +35,6 @@ CELLS = {
     "figD_embeddings": (boot.FigDConfig, str),
 }
 EXTRA = {"lava_fig3_learning_curves": "timings_out", "fig12_transfer": "model_out", "figD_embeddings": "extras_out"}
-
-
-def save_state(path: str, model) -> None:
-    import torch
-
-    buffer = io.BytesIO()  # torch names the zip's root folder after the file: save to memory so it is fixed
-    torch.save({k: v.detach().cpu() for k, v in model.state_dict().items()}, buffer)
-    with atomic_path(path) as tmp:
-        tmp.write_bytes(buffer.getvalue())
-
-
-def load_state(path: str) -> dict:
-    import torch
-
-    try:
-        return torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # torch raises RuntimeError, pickle and zip errors on corrupt files
-        raise InputError(f"{path}: not a readable state dict ({type(exc).__name__}: {exc})".splitlines()[0]) from None
 
 
 def main() -> None:
@@ -88,7 +71,7 @@ def main() -> None:
     elif name == "fig11_bootstrap":
         rows = boot.fig11_cell(cfg, value)
     elif name == "fig12_transfer":
-        boot._int("fig12_transfer.seeds", value, low=0)
+        check_int("fig12_transfer.seeds", value, low=0)
         import torch
 
         torch.set_num_threads(1)
@@ -102,10 +85,20 @@ def main() -> None:
         proj = np.asarray(extras["projection"])  # (seeds, S, 2); empty if every seed diverged
         n_seeds = proj.shape[0] if proj.ndim == 3 else 0
         s = cells.shape[0]
-        write_csv(args.extras_out, pd.DataFrame({
-            "run": value, "seed": np.repeat(np.arange(n_seeds), s), "state": np.tile(np.arange(s), n_seeds),
-            "row": np.tile(cells[:, 0], n_seeds), "col": np.tile(cells[:, 1], n_seeds),
-            "x": proj[..., 0].ravel() if n_seeds else [], "y": proj[..., 1].ravel() if n_seeds else []}))
+        write_csv(
+            args.extras_out,
+            pd.DataFrame(
+                {
+                    "run": value,
+                    "seed": np.repeat(np.arange(n_seeds), s),
+                    "state": np.tile(np.arange(s), n_seeds),
+                    "row": np.tile(cells[:, 0], n_seeds),
+                    "col": np.tile(cells[:, 1], n_seeds),
+                    "x": proj[..., 0].ravel() if n_seeds else [],
+                    "y": proj[..., 1].ravel() if n_seeds else [],
+                }
+            ),
+        )
     write_csv(args.out, pd.DataFrame(rows))
     print(f"{name} cell {value}: {len(rows)} rows -> {args.out}")
 

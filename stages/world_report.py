@@ -15,12 +15,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from uvfa.core.errors import ConfigError
+from uvfa.data.io import write_csv, write_json
+from uvfa.experiments import lavaworld as lava
+from uvfa.plots import bootstrap as bootstrap_plots
+from uvfa.plots import lavaworld as lava_plots
+
 import _experiments
 from _experiments import read_cells, sweep_paths, sweep_values
-from uvfa import bootstrap_plots, lava_plots
-from uvfa import lava_experiments as lava
-from uvfa.errors import ConfigError
-from uvfa.io import write_csv, write_json
 
 # name -> (folder under --root, cell file of one value); the sweep lists: _experiments.SWEEP_KEY
 SWEEPS = {
@@ -43,12 +45,24 @@ def fig2(cfg, out: Path) -> None:
     res = lava.fig2_embeddings(cfg)
     cells = np.asarray(res["cells"])
     s = len(cells)
-    write_csv(out / "results.csv", pd.DataFrame({
-        "state": np.arange(s), "room": cells[:, 0], "row": cells[:, 1], "col": cells[:, 2], "lava": res["lava"],
-        "state_x": res["state_xy"][:, 0], "state_y": res["state_xy"][:, 1],
-        "goal_x": res["goal_xy"][:, 0], "goal_y": res["goal_xy"][:, 1],
-        **{f"phi{d}": res["phi_hat"][:, d] for d in range(res["phi_hat"].shape[1])},
-        **{f"psi{d}": res["psi_hat"][:, d] for d in range(res["psi_hat"].shape[1])}}))
+    write_csv(
+        out / "results.csv",
+        pd.DataFrame(
+            {
+                "state": np.arange(s),
+                "room": cells[:, 0],
+                "row": cells[:, 1],
+                "col": cells[:, 2],
+                "lava": res["lava"],
+                "state_x": res["state_xy"][:, 0],
+                "state_y": res["state_xy"][:, 1],
+                "goal_x": res["goal_xy"][:, 0],
+                "goal_y": res["goal_xy"][:, 1],
+                **{f"phi{d}": res["phi_hat"][:, d] for d in range(res["phi_hat"].shape[1])},
+                **{f"psi{d}": res["psi_hat"][:, d] for d in range(res["psi_hat"].shape[1])},
+            }
+        ),
+    )
     lava_plots.fig2(out / "fig2_embeddings.png", res)
     print(f"fig2_embeddings: {s} states, rank {cfg.rank} -> {out}")
 
@@ -56,11 +70,23 @@ def fig2(cfg, out: Path) -> None:
 def fig13(cfg, out: Path) -> None:
     res = lava.fig13_completion(cfg)
     n_rows, n_goals = res["matrix"].shape
-    write_csv(out / "results.csv", pd.DataFrame({
-        "row": np.repeat(np.arange(n_rows), n_goals), "goal": np.tile(np.arange(n_goals), n_rows),
-        "value": res["matrix"].ravel(), "observed": res["mask"].ravel(), "reconstruction": res["reconstruction"].ravel()}))
-    write_json(out / "summary.json", {k: res[k] for k in ("mse_hidden", "mse_observed", "policy_quality")}
-               | {"rank": cfg.rank, "sparsity": cfg.sparsity, "method": cfg.method, "iterations": cfg.iterations})
+    write_csv(
+        out / "results.csv",
+        pd.DataFrame(
+            {
+                "row": np.repeat(np.arange(n_rows), n_goals),
+                "goal": np.tile(np.arange(n_goals), n_rows),
+                "value": res["matrix"].ravel(),
+                "observed": res["mask"].ravel(),
+                "reconstruction": res["reconstruction"].ravel(),
+            }
+        ),
+    )
+    write_json(
+        out / "summary.json",
+        {k: res[k] for k in ("mse_hidden", "mse_observed", "policy_quality")}
+        | {"rank": cfg.rank, "sparsity": cfg.sparsity, "method": cfg.method, "iterations": cfg.iterations},
+    )
     lava_plots.fig13(out / "fig13_completion.png", res)
     print(f"fig13_completion: hidden MSE {res['mse_hidden']:.4g}, policy quality {res['policy_quality']:.3f} -> {out}")
 
@@ -86,7 +112,9 @@ def main() -> None:
     _common.params_done()
     cells = cell_paths(values, name, out / "cells")
     results = read_cells(cells)
-    order = [c for c in ("method", "run", "held_out_fraction", "samples", "b1", "seed", "step", "b3") if c in results.columns]
+    order = [
+        c for c in ("method", "run", "held_out_fraction", "samples", "b1", "seed", "step", "b3") if c in results.columns
+    ]
     results = results.sort_values(order, kind="stable").reset_index(drop=True)
     write_csv(out / "results.csv", results)
     records = results.to_dict("records")
@@ -112,9 +140,12 @@ def main() -> None:
         pick = grid if len(grid) else projections
         if len(pick):
             first = pick[(pick["run"] == pick["run"].iloc[0]) & (pick["seed"] == pick["seed"].min())]
-            bootstrap_plots.figD_projection(out / "figD_projection.png", first[["row", "col"]].to_numpy(),
-                                            first[["x", "y"]].to_numpy(), title=f"{first['run'].iloc[0]}, seed "
-                                            f"{int(first['seed'].iloc[0])}: PCA of the learned state embeddings")
+            bootstrap_plots.figD_projection(
+                out / "figD_projection.png",
+                first[["row", "col"]].to_numpy(),
+                first[["x", "y"]].to_numpy(),
+                title=f"{first['run'].iloc[0]}, seed {int(first['seed'].iloc[0])}: PCA of the learned state embeddings",
+            )
     print(f"{name}: {len(cells)} cells, {len(results)} rows -> {out / 'results.csv'}")
 
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from uvfa.gridworld import Layout, TabularMDP, grid_mdp, load_layout, parse_layout
+from uvfa.core.mdp import TabularMDP
+from uvfa.envs.gridworld import Layout, grid_mdp, load_layout, parse_layout
 
 
 def corridor_layout(n: int) -> Layout:

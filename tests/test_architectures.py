@@ -1,4 +1,4 @@
-"""uvfa.architectures: every section 3 architecture by name, shapes, sharing, h, determinism."""
+"""uvfa.models.architectures: every section 3 architecture by name, shapes, sharing, h, determinism."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import math
 import pytest
 import torch
 
-from uvfa.architectures import ARCHS, FORMS, HS, build_uvfa, h_distance, h_dot, parameter_groups
+from uvfa.models.architectures import ARCHS, FORMS, HS, build_uvfa, h_distance, h_dot, parameter_groups
 
 F, A, N, HID = 3, 4, 5, 16  # features, actions, rank, hidden width (small for speed)
 
@@ -19,13 +19,15 @@ def allowed():
     for arch, form in itertools.product(ARCHS, FORMS):
         if arch == "symmetric" and form == "Q":
             continue
-        for h in ([None, "dot"] if arch == "concat" else list(HS)):
+        for h in [None, "dot"] if arch == "concat" else list(HS):
             combos.append((arch, form, h))
     return combos
 
 
 def make(arch, form="V", h="dot", seed=0, n_s=F, n_g=F, gamma=0.9):
-    return build_uvfa(arch, form, h, n_s, n_g, A, N, hidden=HID, gamma=gamma, generator=torch.Generator().manual_seed(seed))
+    return build_uvfa(
+        arch, form, h, n_s, n_g, A, N, hidden=HID, gamma=gamma, generator=torch.Generator().manual_seed(seed)
+    )
 
 
 def inputs(k=6, g=4, seed=1):
@@ -165,7 +167,6 @@ def test_parameter_groups():
     assert sorted(id(p) for g in groups.values() for p in g) == sorted(id(p) for p in model.parameters())
     with pytest.raises(ValueError, match="two-stream"):
         parameter_groups(make("concat"))
-
 
 
 # --- symmetric: phi is psi ---------------------------------------------------------------------

@@ -1,4 +1,4 @@
-"""uvfa.bootstrap: direct bootstrapping with the Q-learning form of Equation 1 (section 5.3)."""
+"""uvfa.learn.bootstrap: direct bootstrapping with the Q-learning form of Equation 1 (section 5.3)."""
 
 from __future__ import annotations
 
@@ -6,20 +6,20 @@ import numpy as np
 import pytest
 import torch
 
-from uvfa.architectures import build_uvfa
-from uvfa.bootstrap import (
+from uvfa.core.errors import UvfaError
+from uvfa.core.policy import policy_quality
+from uvfa.core.truth import value_iteration
+from uvfa.data.experience import History, random_walk
+from uvfa.envs.gridworld import grid_mdp, load_layout
+from uvfa.learn.bootstrap import (
     BootstrapConfig,
     DivergenceError,
     bootstrap_targets,
     held_out_pairs,
     train_bootstrap,
 )
-from uvfa.errors import UvfaError
-from uvfa.experience import History, random_walk
-from uvfa.gridworld import grid_mdp, load_layout
-from uvfa.networks import cell_features
-from uvfa.policy import policy_quality
-from uvfa.truth import value_iteration
+from uvfa.models.architectures import build_uvfa
+from uvfa.models.networks import cell_features
 
 GAMMA = 0.9
 RIGHT = 1
@@ -46,8 +46,20 @@ def history(transitions: list[tuple[int, int, int]], gamma_ext=(GAMMA, GAMMA, GA
     g = np.asarray(gamma_ext, dtype=np.float64)
     n = len(s)
     zeros = np.zeros(n, dtype=np.int64)
-    return History(t=np.arange(n), episode=zeros, state=s, row=zeros, col=s, action=a, next_state=s2,
-                   next_row=zeros, next_col=s2, reward=np.zeros(n), discount=g[s2], state_discount=g[s])
+    return History(
+        t=np.arange(n),
+        episode=zeros,
+        state=s,
+        row=zeros,
+        col=s,
+        action=a,
+        next_state=s2,
+        next_row=zeros,
+        next_col=s2,
+        reward=np.zeros(n),
+        discount=g[s2],
+        state_discount=g[s],
+    )
 
 
 def chain_model(h="distance", seed=0):
@@ -86,8 +98,15 @@ def test_update_into_goal_has_target_one():
     """From s=1, right into the goal 2: r_g = 1, gamma_g(2) = 0, so the target is 1."""
     model = chain_model()
     q1 = float(q_of(model, 1)[RIGHT])
-    curve = train_bootstrap(model, history([(1, RIGHT, 2)]), X_CHAIN, X_GOAL, GOAL_STATES,
-                            BootstrapConfig(steps=1, batch_size=1), generator=gen(0))
+    curve = train_bootstrap(
+        model,
+        history([(1, RIGHT, 2)]),
+        X_CHAIN,
+        X_GOAL,
+        GOAL_STATES,
+        BootstrapConfig(steps=1, batch_size=1),
+        generator=gen(0),
+    )
     assert curve.loss[0] == pytest.approx((q1 - 1.0) ** 2, rel=1e-5)
 
 
@@ -97,19 +116,33 @@ def test_update_one_step_away_bootstraps_on_current_q():
     q0 = float(q_of(model, 0)[RIGHT])
     target = GAMMA * float(q_of(model, 1).max())
     assert abs(target) > 0.05  # the bootstrap term is not negligible, so a wrong target shows
-    curve = train_bootstrap(model, history([(0, RIGHT, 1)]), X_CHAIN, X_GOAL, GOAL_STATES,
-                            BootstrapConfig(steps=1, batch_size=1), generator=gen(0))
+    curve = train_bootstrap(
+        model,
+        history([(0, RIGHT, 1)]),
+        X_CHAIN,
+        X_GOAL,
+        GOAL_STATES,
+        BootstrapConfig(steps=1, batch_size=1),
+        generator=gen(0),
+    )
     assert curve.loss[0] == pytest.approx((q0 - target) ** 2, rel=1e-5)
-    assert curve.loss[0] != pytest.approx(q0 ** 2, rel=1e-3)  # not a target of 0
+    assert curve.loss[0] != pytest.approx(q0**2, rel=1e-3)  # not a target of 0
 
 
 def test_no_reward_when_leaving_an_externally_terminal_state():
     """R_g = 0 when gamma_ext(s_t) = 0, even on entering g; gamma_g(g) = 0 still: target 0."""
     model = chain_model()
     q1 = float(q_of(model, 1)[RIGHT])
-    curve = train_bootstrap(model, history([(1, RIGHT, 2)], gamma_ext=(GAMMA, 0.0, GAMMA)), X_CHAIN, X_GOAL,
-                            GOAL_STATES, BootstrapConfig(steps=1, batch_size=1), generator=gen(0))
-    assert curve.loss[0] == pytest.approx(q1 ** 2, rel=1e-5)
+    curve = train_bootstrap(
+        model,
+        history([(1, RIGHT, 2)], gamma_ext=(GAMMA, 0.0, GAMMA)),
+        X_CHAIN,
+        X_GOAL,
+        GOAL_STATES,
+        BootstrapConfig(steps=1, batch_size=1),
+        generator=gen(0),
+    )
+    assert curve.loss[0] == pytest.approx(q1**2, rel=1e-5)
 
 
 def test_target_network_is_frozen_between_copies():
@@ -123,9 +156,16 @@ def test_target_network_is_frozen_between_copies():
     live_target = GAMMA * float(q_of(after_one, 1).max())
     assert abs(frozen_target - live_target) > 1e-4
     for every, target in ((1000, frozen_target), (0, live_target), (1, live_target)):
-        curve = train_bootstrap(chain_model(), hist, X_CHAIN, X_GOAL, GOAL_STATES,
-                                BootstrapConfig(steps=2, target_update_every=every, **cfg), generator=gen(0),
-                                eval_every=1)
+        curve = train_bootstrap(
+            chain_model(),
+            hist,
+            X_CHAIN,
+            X_GOAL,
+            GOAL_STATES,
+            BootstrapConfig(steps=2, target_update_every=every, **cfg),
+            generator=gen(0),
+            eval_every=1,
+        )
         assert curve.loss[1] == pytest.approx((q0_step2 - target) ** 2, rel=1e-4)
 
 
@@ -150,22 +190,48 @@ def test_held_out_pairs_get_no_gradient():
     held[0, 0] = True
     model = chain_model()
     before = params(model)
-    curve = train_bootstrap(model, hist, X_CHAIN, X_GOAL, GOAL_STATES, BootstrapConfig(steps=50, batch_size=4),
-                            generator=gen(0), held_out=held, eval_every=10)
+    curve = train_bootstrap(
+        model,
+        hist,
+        X_CHAIN,
+        X_GOAL,
+        GOAL_STATES,
+        BootstrapConfig(steps=50, batch_size=4),
+        generator=gen(0),
+        held_out=held,
+        eval_every=10,
+    )
     assert all(torch.equal(p, q) for p, q in zip(before, params(model)))
     assert np.all(curve.metrics["kept"] == 0.0)
     # positive control: the same run without the mask changes the model
     control = chain_model()
-    curve = train_bootstrap(control, hist, X_CHAIN, X_GOAL, GOAL_STATES, BootstrapConfig(steps=50, batch_size=4),
-                            generator=gen(0), held_out=None, eval_every=10)
+    curve = train_bootstrap(
+        control,
+        hist,
+        X_CHAIN,
+        X_GOAL,
+        GOAL_STATES,
+        BootstrapConfig(steps=50, batch_size=4),
+        generator=gen(0),
+        held_out=None,
+        eval_every=10,
+    )
     assert any(not torch.equal(p, q) for p, q in zip(before, params(control)))
     assert np.all(curve.metrics["kept"] == 1.0)
     # a mask of other pairs does not stop the updates
     other = np.zeros((3, 1), dtype=bool)
     other[1, 0] = True
     model = chain_model()
-    train_bootstrap(model, hist, X_CHAIN, X_GOAL, GOAL_STATES, BootstrapConfig(steps=50, batch_size=4),
-                    generator=gen(0), held_out=other)
+    train_bootstrap(
+        model,
+        hist,
+        X_CHAIN,
+        X_GOAL,
+        GOAL_STATES,
+        BootstrapConfig(steps=50, batch_size=4),
+        generator=gen(0),
+        held_out=other,
+    )
     assert all(torch.equal(p, q) for p, q in zip(params(control), params(model)))
 
 
@@ -190,12 +256,21 @@ def test_divergence_guard_fires_on_huge_learning_rate():
 # --- config and inputs ---------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("change,field", [
-    (dict(steps=0), "steps"), (dict(steps=2.5), "steps"), (dict(batch_size=0), "batch_size"),
-    (dict(lr=0.0), "lr"), (dict(lr=float("inf")), "lr"), (dict(lr=float("nan")), "lr"),
-    (dict(target_update_every=-1), "target_update_every"), (dict(held_out_fraction=1.0), "held_out_fraction"),
-    (dict(held_out_fraction=-0.1), "held_out_fraction"), (dict(seed=-1), "seed"),
-])
+@pytest.mark.parametrize(
+    "change,field",
+    [
+        (dict(steps=0), "steps"),
+        (dict(steps=2.5), "steps"),
+        (dict(batch_size=0), "batch_size"),
+        (dict(lr=0.0), "lr"),
+        (dict(lr=float("inf")), "lr"),
+        (dict(lr=float("nan")), "lr"),
+        (dict(target_update_every=-1), "target_update_every"),
+        (dict(held_out_fraction=1.0), "held_out_fraction"),
+        (dict(held_out_fraction=-0.1), "held_out_fraction"),
+        (dict(seed=-1), "seed"),
+    ],
+)
 def test_config_validation_names_the_field(change, field):
     kwargs = dict(steps=10)
     kwargs.update(change)
@@ -253,8 +328,9 @@ def test_four_rooms_policy_quality_rises():
 
     model = build_uvfa("two_stream", "Q", "distance", 2, 2, 4, 8, hidden=32, gamma=GAMMA, generator=gen(0))
     before = quality(model)
-    curve = train_bootstrap(model, hist, x, x[goals], goals, BootstrapConfig(steps=2000), generator=gen(0),
-                            eval_fn=quality, eval_every=1000)
+    curve = train_bootstrap(
+        model, hist, x, x[goals], goals, BootstrapConfig(steps=2000), generator=gen(0), eval_fn=quality, eval_every=1000
+    )
     assert abs(before) < 0.05
     assert curve.metrics["eval"][-1] > 0.1
     assert curve.loss[-1] < curve.loss[0]
@@ -270,8 +346,15 @@ def test_goal_batch_gives_the_same_hand_computed_target():
     """goal_batch = 1 with one goal: the B pairs are (s_t, goal 2) as before; target 1 into the goal."""
     model = chain_model()
     q1 = float(q_of(model, 1)[RIGHT])
-    curve = train_bootstrap(model, history([(1, RIGHT, 2)]), X_CHAIN, X_GOAL, GOAL_STATES,
-                            BootstrapConfig(steps=1, batch_size=1, goal_batch=1), generator=gen(0))
+    curve = train_bootstrap(
+        model,
+        history([(1, RIGHT, 2)]),
+        X_CHAIN,
+        X_GOAL,
+        GOAL_STATES,
+        BootstrapConfig(steps=1, batch_size=1, goal_batch=1),
+        generator=gen(0),
+    )
     assert curve.loss[0] == pytest.approx((q1 - 1.0) ** 2, rel=1e-5)
 
 
@@ -285,8 +368,15 @@ def test_goal_batch_all_goals_loss_by_hand():
         q = model.table(torch.as_tensor(X_CHAIN), torch.as_tensor(xg))  # (2, 3, A)
     targets = [1.0, GAMMA * float(q[1, 1].max())]
     expected = np.mean([(float(q[i, 0, RIGHT]) - targets[i]) ** 2 for i in range(2)])
-    curve = train_bootstrap(model, history([(0, RIGHT, 1)]), X_CHAIN, xg, goals,
-                            BootstrapConfig(steps=1, batch_size=1, goal_batch=5), generator=gen(0))
+    curve = train_bootstrap(
+        model,
+        history([(0, RIGHT, 1)]),
+        X_CHAIN,
+        xg,
+        goals,
+        BootstrapConfig(steps=1, batch_size=1, goal_batch=5),
+        generator=gen(0),
+    )
     assert curve.loss[0] == pytest.approx(expected, rel=1e-5)
 
 
@@ -297,13 +387,30 @@ def test_goal_batch_held_out_pairs_get_no_gradient():
     held[0, :] = True  # every pair (s_t = 0, g)
     model = chain_model()
     before = params(model)
-    curve = train_bootstrap(model, hist, X_CHAIN, X_CHAIN[goals], goals, BootstrapConfig(steps=20, batch_size=3, goal_batch=2),
-                            generator=gen(0), held_out=held, eval_every=5)
+    curve = train_bootstrap(
+        model,
+        hist,
+        X_CHAIN,
+        X_CHAIN[goals],
+        goals,
+        BootstrapConfig(steps=20, batch_size=3, goal_batch=2),
+        generator=gen(0),
+        held_out=held,
+        eval_every=5,
+    )
     assert all(torch.equal(p, q) for p, q in zip(before, params(model)))
     assert np.all(curve.metrics["kept"] == 0.0)
     held[0, 0] = False  # one pair trained: the model moves
-    train_bootstrap(model, hist, X_CHAIN, X_CHAIN[goals], goals, BootstrapConfig(steps=5, batch_size=3, goal_batch=2),
-                    generator=gen(0), held_out=held)
+    train_bootstrap(
+        model,
+        hist,
+        X_CHAIN,
+        X_CHAIN[goals],
+        goals,
+        BootstrapConfig(steps=5, batch_size=3, goal_batch=2),
+        generator=gen(0),
+        held_out=held,
+    )
     assert any(not torch.equal(p, q) for p, q in zip(before, params(model)))
 
 
@@ -322,13 +429,29 @@ def test_v_form_with_model_hand_computed_target():
     model = v_chain_model()
     target = GAMMA * max(v_of(model, 1), v_of(model, 2), v_of(model, 0))
     v1 = v_of(model, 1)
-    curve = train_bootstrap(model, history([(0, RIGHT, 1)]), X_CHAIN, X_GOAL, GOAL_STATES,
-                            BootstrapConfig(steps=1, batch_size=1), generator=gen(0), next_state_table=T_CHAIN)
+    curve = train_bootstrap(
+        model,
+        history([(0, RIGHT, 1)]),
+        X_CHAIN,
+        X_GOAL,
+        GOAL_STATES,
+        BootstrapConfig(steps=1, batch_size=1),
+        generator=gen(0),
+        next_state_table=T_CHAIN,
+    )
     assert curve.loss[0] == pytest.approx((v1 - target) ** 2, rel=1e-5)
     model = v_chain_model()
     v2 = v_of(model, 2)
-    curve = train_bootstrap(model, history([(1, RIGHT, 2)]), X_CHAIN, X_GOAL, GOAL_STATES,
-                            BootstrapConfig(steps=1, batch_size=1, goal_batch=1), generator=gen(0), next_state_table=T_CHAIN)
+    curve = train_bootstrap(
+        model,
+        history([(1, RIGHT, 2)]),
+        X_CHAIN,
+        X_GOAL,
+        GOAL_STATES,
+        BootstrapConfig(steps=1, batch_size=1, goal_batch=1),
+        generator=gen(0),
+        next_state_table=T_CHAIN,
+    )
     assert curve.loss[0] == pytest.approx((v2 - 1.0) ** 2, rel=1e-5)
 
 
@@ -340,15 +463,33 @@ def test_v_form_needs_a_model_and_masks_the_entered_state():
     held[1, 0] = True  # the trained pair is (s_{t+1} = 1, g)
     model = v_chain_model()
     before = params(model)
-    train_bootstrap(model, hist, X_CHAIN, X_GOAL, GOAL_STATES, BootstrapConfig(steps=10), generator=gen(0),
-                    held_out=held, next_state_table=T_CHAIN)
+    train_bootstrap(
+        model,
+        hist,
+        X_CHAIN,
+        X_GOAL,
+        GOAL_STATES,
+        BootstrapConfig(steps=10),
+        generator=gen(0),
+        held_out=held,
+        next_state_table=T_CHAIN,
+    )
     assert all(torch.equal(p, q) for p, q in zip(before, params(model)))
 
 
 def test_eval_at_points():
     hist = history([(0, RIGHT, 1), (1, RIGHT, 2)])
-    curve = train_bootstrap(chain_model(), hist, X_CHAIN, X_GOAL, GOAL_STATES, BootstrapConfig(steps=12, batch_size=2),
-                            generator=gen(0), eval_at=[1, 3, 7, 50], eval_fn=lambda m: 0.0)
+    curve = train_bootstrap(
+        chain_model(),
+        hist,
+        X_CHAIN,
+        X_GOAL,
+        GOAL_STATES,
+        BootstrapConfig(steps=12, batch_size=2),
+        generator=gen(0),
+        eval_at=[1, 3, 7, 50],
+        eval_fn=lambda m: 0.0,
+    )
     assert list(curve.step) == [1, 3, 7, 12]
 
 

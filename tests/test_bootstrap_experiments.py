@@ -1,4 +1,4 @@
-"""uvfa.bootstrap_experiments: configs, cells (tiny sizes), transfer start, aggregation."""
+"""uvfa.experiments.bootstrap: configs, cells (tiny sizes), transfer start, aggregation."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import torch
 
-from uvfa import bootstrap_experiments as bx
-from uvfa.errors import ConfigError
+from uvfa.core.errors import ConfigError
+from uvfa.experiments import bootstrap as bx
 
 
 @pytest.fixture(autouse=True)
@@ -25,23 +25,26 @@ F12 = bx.Fig12Config(layout="one_room_7x7", seeds=(0,), pretrain_steps=15, max_s
 FD = bx.FigDConfig(seeds=1, steps=10, eval_every=5, **TINY)
 
 
-@pytest.mark.parametrize("cfg,change,param", [
-    (F11, dict(held_out_fractions=(0.1, 1.0)), "fig11_bootstrap.held_out_fractions"),
-    (F11, dict(seeds=0), "fig11_bootstrap.seeds"),
-    (F11, dict(h="cosine"), "fig11_bootstrap.h"),
-    (F11, dict(lr=0.0), "fig11_bootstrap.lr"),
-    (F11, dict(gamma=1.0), "fig11_bootstrap.gamma"),
-    (F11, dict(goal_batch=-1), "fig11_bootstrap.goal_batch"),
-    (F11, dict(layout="nowhere"), "fig11_bootstrap.layout"),
-    (F12, dict(seeds=(0, -1)), "fig12_transfer.seeds"),
-    (F12, dict(train_goal_fraction=1.0), "fig12_transfer.train_goal_fraction"),
-    (F12, dict(max_samples=0), "fig12_transfer.max_samples"),
-    (F12, dict(target_update_every=-2), "fig12_transfer.target_update_every"),
-    (FD, dict(runs=("four_rooms_8x8/dq",)), "figD_embeddings.runs"),
-    (FD, dict(runs=("mars/q",)), "figD_embeddings.runs"),
-    (FD, dict(grid_features="pixels"), "figD_embeddings.grid_features"),
-    (FD, dict(eval_every=0), "figD_embeddings.eval_every"),
-])
+@pytest.mark.parametrize(
+    "cfg,change,param",
+    [
+        (F11, dict(held_out_fractions=(0.1, 1.0)), "fig11_bootstrap.held_out_fractions"),
+        (F11, dict(seeds=0), "fig11_bootstrap.seeds"),
+        (F11, dict(h="cosine"), "fig11_bootstrap.h"),
+        (F11, dict(lr=0.0), "fig11_bootstrap.lr"),
+        (F11, dict(gamma=1.0), "fig11_bootstrap.gamma"),
+        (F11, dict(goal_batch=-1), "fig11_bootstrap.goal_batch"),
+        (F11, dict(layout="nowhere"), "fig11_bootstrap.layout"),
+        (F12, dict(seeds=(0, -1)), "fig12_transfer.seeds"),
+        (F12, dict(train_goal_fraction=1.0), "fig12_transfer.train_goal_fraction"),
+        (F12, dict(max_samples=0), "fig12_transfer.max_samples"),
+        (F12, dict(target_update_every=-2), "fig12_transfer.target_update_every"),
+        (FD, dict(runs=("four_rooms_8x8/dq",)), "figD_embeddings.runs"),
+        (FD, dict(runs=("mars/q",)), "figD_embeddings.runs"),
+        (FD, dict(grid_features="pixels"), "figD_embeddings.grid_features"),
+        (FD, dict(eval_every=0), "figD_embeddings.eval_every"),
+    ],
+)
 def test_bad_values_name_the_param(cfg, change, param):
     cfg.validate()
     with pytest.raises(ConfigError, match=f"^{param.replace('.', '[.]')}:"):
@@ -72,12 +75,12 @@ def test_fig11_cell_rows_and_determinism():
 def test_fig11_cell_records_divergence():
     cfg = replace(F11, seeds=1)
     object.__setattr__(cfg, "lr", 1e38)
-    import uvfa.bootstrap_experiments as mod
+    import uvfa.experiments.bootstrap as mod
 
     orig = mod._boot_config
     try:
         mod._boot_config = lambda c, steps: _planted(orig(replace(c, lr=0.005), steps))
-        row, = bx.fig11_cell(cfg, 0.2)
+        (row,) = bx.fig11_cell(cfg, 0.2)
     finally:
         mod._boot_config = orig
     assert row["diverged_at"] == 1 and math.isnan(row["policy_quality"])

@@ -9,12 +9,12 @@ import pytest
 import torch
 from scipy.spatial.distance import cdist
 
-from uvfa.completion import (
+from uvfa.core.completion import (
     DistanceFactors,
     _gradient,
     _incoherence,
-    _objective,
     _incoherence_grad,
+    _objective,
     _Observed,
     _trim,
     complete,
@@ -24,7 +24,7 @@ from uvfa.completion import (
     optspace,
     svd_zero_fill,
 )
-from uvfa.factorise import Factors, svd_factorise
+from uvfa.core.factorise import Factors, svd_factorise
 
 
 @pytest.fixture(autouse=True)
@@ -174,7 +174,9 @@ def test_gradient_matches_reference_and_descends():
     np.testing.assert_allclose(x.T @ w, 0.0, atol=1e-10)
     np.testing.assert_allclose(y.T @ z, 0.0, atol=1e-10)
     h = 1e-6
-    slope = (_objective(obs, x + h * w, s, y + h * z, 0.0, 1e4) - _objective(obs, x - h * w, s, y - h * z, 0.0, 1e4)) / (2 * h)
+    slope = (
+        _objective(obs, x + h * w, s, y + h * z, 0.0, 1e4) - _objective(obs, x - h * w, s, y - h * z, 0.0, 1e4)
+    ) / (2 * h)
     assert slope == pytest.approx(np.sum(w**2) + np.sum(z**2), rel=1e-6)
 
 
@@ -213,10 +215,10 @@ def optimal_s_entry_loop(x, y, m, mask):
     """The same least squares, one feature row per observed entry."""
     rows, features, targets = [], [], []
     for k in range(m.shape[0]):
-        for l in range(m.shape[1]):
-            if mask[k, l]:
-                features.append([x[k, i] * y[l, j] for i in range(x.shape[1]) for j in range(y.shape[1])])
-                targets.append(m[k, l])
+        for g in range(m.shape[1]):
+            if mask[k, g]:
+                features.append([x[k, i] * y[g, j] for i in range(x.shape[1]) for j in range(y.shape[1])])
+                targets.append(m[k, g])
                 rows.append(k)
     sol, *_ = np.linalg.lstsq(np.array(features), np.array(targets), rcond=None)
     return sol.reshape(x.shape[1], y.shape[1])
@@ -233,9 +235,11 @@ def test_optimal_s_matches_loops():
     assert s.shape == (2, 2)
     np.testing.assert_allclose(s, optimal_s_loop(x, y, m, mask), rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(s, optimal_s_entry_loop(x, y, m, mask), rtol=1e-10, atol=1e-12)
+
     # and S is the least-squares optimum: perturbing it raises the observed error
     def loss(s_):
         return np.sum(((x @ s_ @ y.T - m) * mask) ** 2)
+
     for _ in range(5):
         assert loss(s + 1e-3 * rng.normal(size=(2, 2))) > loss(s)
 
@@ -303,7 +307,9 @@ def unit_interval(m: np.ndarray) -> np.ndarray:
 @pytest.mark.parametrize(
     "prepare, fit",
     [
-        pytest.param(None, lambda m, mask: optspace(m, mask, 3, np.random.default_rng(0), iterations=50), id="optspace"),
+        pytest.param(
+            None, lambda m, mask: optspace(m, mask, 3, np.random.default_rng(0), iterations=50), id="optspace"
+        ),
         pytest.param(None, lambda m, mask: svd_zero_fill(m, mask, 3), id="svd_zero_fill"),
         pytest.param(None, lambda m, mask: svd_zero_fill(m, mask, 3, rescale=False), id="svd_zero_fill_raw"),
         pytest.param(None, lambda m, mask: sgd(m, mask, 3, steps=100), id="masked_sgd_dot"),
@@ -479,8 +485,15 @@ ALL = ["svd_zero_fill", "optspace", "masked_sgd"]
 
 
 def run(method, matrix, mask, rank):
-    return complete(method, matrix, mask, rank, rng=np.random.default_rng(0), generator=torch.Generator().manual_seed(0),
-                    **({"iterations": 2} if method == "optspace" else {"steps": 2} if method == "masked_sgd" else {}))
+    return complete(
+        method,
+        matrix,
+        mask,
+        rank,
+        rng=np.random.default_rng(0),
+        generator=torch.Generator().manual_seed(0),
+        **({"iterations": 2} if method == "optspace" else {"steps": 2} if method == "masked_sgd" else {}),
+    )
 
 
 @pytest.mark.parametrize("method", ALL)
@@ -530,13 +543,17 @@ def test_complete_dispatch():
     full = np.ones(m.shape, dtype=bool)
     mask = random_mask(117, m.shape, 0.6)
     np.testing.assert_array_equal(complete("svd", m, full, 2).phi_hat, svd_factorise(m, 2).phi_hat)
-    np.testing.assert_array_equal(complete("svd_zero_fill", m, mask, 2, rescale=False).phi_hat,
-                                  svd_zero_fill(m, mask, 2, rescale=False).phi_hat)
-    np.testing.assert_array_equal(complete("optspace", m, mask, 2, rng=np.random.default_rng(3), iterations=7).phi_hat,
-                                  optspace(m, mask, 2, np.random.default_rng(3), iterations=7).phi_hat)
+    np.testing.assert_array_equal(
+        complete("svd_zero_fill", m, mask, 2, rescale=False).phi_hat, svd_zero_fill(m, mask, 2, rescale=False).phi_hat
+    )
+    np.testing.assert_array_equal(
+        complete("optspace", m, mask, 2, rng=np.random.default_rng(3), iterations=7).phi_hat,
+        optspace(m, mask, 2, np.random.default_rng(3), iterations=7).phi_hat,
+    )
     np.testing.assert_array_equal(
         complete("masked_sgd", m, mask, 2, generator=torch.Generator().manual_seed(4), steps=9).phi_hat,
-        sgd(m, mask, 2, seed=4, steps=9).phi_hat)
+        sgd(m, mask, 2, seed=4, steps=9).phi_hat,
+    )
 
 
 def test_complete_errors():

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from uvfa.config import (
+from uvfa.core.config import (
     SECTIONS,
     EnvConfig,
     EvaluateConfig,
@@ -17,7 +17,7 @@ from uvfa.config import (
     RegressConfig,
     from_mapping,
 )
-from uvfa.errors import ConfigError
+from uvfa.core.errors import ConfigError
 
 
 @pytest.mark.parametrize("section", sorted(SECTIONS))
@@ -51,7 +51,9 @@ def test_values_set_and_coerced():
     h = from_mapping(HordeConfig, "horde", {"lr": 1})
     assert h.lr == 1.0 and isinstance(h.lr, float)
     assert from_mapping(GenerateConfig, "generate", {"steps": 1, "seed": 0}).steps == 1
-    r = from_mapping(RegressConfig, "regress", {"device": "cuda", "state_features": "coords", "goal_features": "onehot"})
+    r = from_mapping(
+        RegressConfig, "regress", {"device": "cuda", "state_features": "coords", "goal_features": "onehot"}
+    )
     assert (r.device, r.state_features, r.goal_features) == ("cuda", "coords", "onehot")
 
 

@@ -32,10 +32,11 @@ STAGES = ROOT / "stages"
 sys.path.insert(0, str(STAGES))
 import _common  # noqa: E402
 
-DVC_FILES = sorted(p for p in ROOT.glob("**/dvc.yaml")
-                   if not any(part.startswith(".") for part in p.relative_to(ROOT).parts))
+DVC_FILES = sorted(
+    p for p in ROOT.glob("**/dvc.yaml") if not any(part.startswith(".") for part in p.relative_to(ROOT).parts)
+)
 #: Files that project modules read at run time (found by __file__ / importlib.resources in the module).
-DATA = {"src/uvfa/lavaworld.py": ["src/uvfa/lava_layouts"]}
+DATA = {"src/uvfa/envs/lavaworld.py": ["src/uvfa/envs/lava_layouts"]}
 #: Options whose value is not a path of the stage's deps or outs: --divergence is written only when the
 #: bootstrap stage fails (DVC then records nothing), so it cannot be a declared out.
 NOT_PATHS = {"--params", "--value", "--split", "--divergence"}
@@ -69,7 +70,7 @@ def first_item(file: Path, entry: dict) -> dict:
 
 def command(file: Path, entry: dict) -> list[str]:
     """The stage's cmd as argv, the first matrix value substituted."""
-    argv = shlex.split(_common._resolve(entry["cmd"], first_item(file, entry)))
+    argv = shlex.split(_common.resolve_item(entry["cmd"], first_item(file, entry)))
     assert argv[0] == "python" and argv[1].endswith(".py"), f"cmd must be `python <script> ...`, got {entry['cmd']!r}"
     return argv[1:]
 
@@ -143,9 +144,18 @@ def test_data_files_of_modules_are_known():
 def test_deps_cover_the_import_closure(case):
     file, name, entry = case
     deps, _ = _common.declared_paths(entry, file, ROOT, first_item(file, entry))
-    missing = sorted(p.relative_to(ROOT).as_posix() for p in required_deps(script_of(file, entry))
-                     if not _common._covered(p, deps))
+    missing = sorted(
+        p.relative_to(ROOT).as_posix() for p in required_deps(script_of(file, entry)) if not _common.covered(p, deps)
+    )
     assert not missing, f"{file.relative_to(ROOT)}: stage '{name}' imports or reads, without declaring: {missing}"
+    # and no more than that: a package folder is declared only when the stage imports a module of it
+    needed = required_deps(script_of(file, entry))
+    extra = sorted(
+        d.relative_to(ROOT).as_posix()
+        for d in deps
+        if SRC / "uvfa" in d.parents and not any(d == p or d in p.parents for p in needed)
+    )
+    assert not extra, f"{file.relative_to(ROOT)}: stage '{name}' declares package folders it does not import: {extra}"
 
 
 # --- (a) params: what the script reads, by a probe -------------------------------------------------
@@ -159,7 +169,7 @@ def probe(file: Path, entry: dict, tmp_path: Path, monkeypatch) -> dict[str, lis
     monkeypatch.setenv("UVFA_PARAMS_PROBE", str(out))
     monkeypatch.delenv("DVC_STAGE", raising=False)
     monkeypatch.setattr(sys, "argv", argv)
-    _common._LOADED.clear()
+    _common.LOADED.clear()
     try:
         runpy.run_path(argv[0], run_name="__main__")
     except SystemExit as exc:
@@ -175,7 +185,8 @@ def test_params_listed_are_the_params_read(case, tmp_path, monkeypatch):
     read = probe(file, entry, tmp_path, monkeypatch)
     listed = _common.declared_params(entry, file, ROOT)
     assert {f: sorted(k) for f, k in listed.items()} == read, (
-        f"{file.relative_to(ROOT)}: stage '{name}' lists params {listed} but reads {read}")
+        f"{file.relative_to(ROOT)}: stage '{name}' lists params {listed} but reads {read}"
+    )
 
 
 # --- (c) paths: named once, in dvc.yaml ------------------------------------------------------------
@@ -197,30 +208,40 @@ def test_cmd_paths_are_deps_or_outs(case):
             assert inside, f"stage '{name}': {flag} {value} is neither a dep nor an out (nor a folder of outs)"
     code = required_deps(script_of(file, entry)) | {ROOT / "layouts"}
     for path in sorted(deps | outs):
-        if path in code or path.suffix == ".py":
+        if path in code or path.suffix == ".py" or SRC / "uvfa" in path.parents:
             continue
         assert any(path == n or n in path.parents for n in named), (
-            f"stage '{name}': {path.relative_to(ROOT)} is declared but not passed in the cmd (paths live in dvc.yaml)")
+            f"stage '{name}': {path.relative_to(ROOT)} is declared but not passed in the cmd (paths live in dvc.yaml)"
+        )
 
 
-@pytest.mark.parametrize("script", sorted(p for p in STAGES.glob("*.py") if not p.name.startswith("_")),
-                         ids=lambda p: p.name)
+@pytest.mark.parametrize(
+    "script", sorted(p for p in STAGES.glob("*.py") if not p.name.startswith("_")), ids=lambda p: p.name
+)
 def test_stage_scripts_import_common_first_and_default_no_paths(script):
     tree = ast.parse(script.read_text())
-    imports = [n for n in tree.body if isinstance(n, (ast.Import, ast.ImportFrom))
-               and not (isinstance(n, ast.ImportFrom) and n.module == "__future__")]
+    imports = [
+        n
+        for n in tree.body
+        if isinstance(n, (ast.Import, ast.ImportFrom))
+        and not (isinstance(n, ast.ImportFrom) and n.module == "__future__")
+    ]
     first = imports[0]
     assert isinstance(first, ast.Import) and first.names[0].name == "_common", (
-        f"{script.name}: the first import must be `import _common` (it pins the CPU kernels before numpy/torch load)")
+        f"{script.name}: the first import must be `import _common` (it pins the CPU kernels before numpy/torch load)"
+    )
     for node in ast.walk(tree):
         if isinstance(node, ast.Call) and getattr(node.func, "attr", None) == "add_argument" and node.args:
             flag = getattr(node.args[0], "value", "")
             if isinstance(flag, str) and flag.startswith("--") and flag not in NOT_PATHS:
                 assert not any(k.arg == "default" for k in node.keywords), (
-                    f"{script.name}: {flag} has a default path; paths come from dvc.yaml's cmd only")
-    assert not any(isinstance(n, ast.ImportFrom) and module_file(n.module or "") in
-                   {p for p in STAGES.glob("*.py") if not p.name.startswith("_")} for n in ast.walk(tree)), (
-        f"{script.name}: imports another stage script; shared code goes in a stages/_*.py helper")
+                    f"{script.name}: {flag} has a default path; paths come from dvc.yaml's cmd only"
+                )
+    assert not any(
+        isinstance(n, ast.ImportFrom)
+        and module_file(n.module or "") in {p for p in STAGES.glob("*.py") if not p.name.startswith("_")}
+        for n in ast.walk(tree)
+    ), f"{script.name}: imports another stage script; shared code goes in a stages/_*.py helper"
 
 
 def test_every_dvc_file_is_checked():
@@ -245,8 +266,9 @@ print(json.dumps({"env": {k: os.environ.get(k) for k in _common.KERNEL_PINS},
 def test_kernel_pins_are_in_force_in_a_stage_process():
     env = {k: v for k, v in os.environ.items() if k not in _common.KERNEL_PINS}
     env["ATEN_CPU_CAPABILITY"] = "avx512"  # a user's setting is overridden by the pin
-    proc = subprocess.run([sys.executable, "-c", PIN_REPORT], cwd=ROOT, env=env, capture_output=True, text=True,
-                          check=True)
+    proc = subprocess.run(
+        [sys.executable, "-c", PIN_REPORT], cwd=ROOT, env=env, capture_output=True, text=True, check=True
+    )
     got = json.loads(proc.stdout.strip().splitlines()[-1])
     assert got["env"] == _common.KERNEL_PINS
     assert got["torch_threads"] == 1

@@ -1,4 +1,4 @@
-"""uvfa.envs: one World over gridworlds and LavaWorld; observations in the MCAP log."""
+"""uvfa.envs.world: one World over gridworlds and LavaWorld; observations in the MCAP log."""
 
 from __future__ import annotations
 
@@ -6,9 +6,8 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from uvfa.envs import ENV_NAMES, LAVA_NAMES, make_world, world_from_text
-from uvfa.errors import ConfigError, InputError
-from uvfa.experience import (
+from uvfa.core.errors import ConfigError, InputError
+from uvfa.data.experience import (
     IMAGE_TOPIC,
     TOPIC,
     observation_image,
@@ -17,8 +16,9 @@ from uvfa.experience import (
     with_observations,
     write_mcap,
 )
-from uvfa.gridworld import grid_mdp, load_layout
-from uvfa.networks import cell_features
+from uvfa.envs.gridworld import grid_mdp, load_layout
+from uvfa.envs.world import ENV_NAMES, LAVA_NAMES, make_world, world_from_text
+from uvfa.models.networks import cell_features
 
 BUILTIN = [n for n in ENV_NAMES if n not in ("file", "lava_file")]
 
@@ -62,7 +62,9 @@ def test_gridworld_features_match_cell_features():
     world = make_world("four_rooms", None, 0.9)
     s = np.arange(world.n_states)
     for kind in ("coords", "onehot"):
-        np.testing.assert_array_equal(world.features(kind, s), cell_features(kind, layout.cells, layout.height, layout.width))
+        np.testing.assert_array_equal(
+            world.features(kind, s), cell_features(kind, layout.cells, layout.height, layout.width)
+        )
     np.testing.assert_array_equal(world.mdp.next_state, grid_mdp(layout, 0.9).next_state)
     assert world.features("observation", s).shape == (68, layout.height * layout.width * 2)
 

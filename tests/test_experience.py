@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from uvfa.errors import InputError
-from uvfa.experience import (
+from uvfa.core.errors import InputError
+from uvfa.core.mdp import TabularMDP
+from uvfa.data.experience import (
     LOG_PERIOD_NS,
     SCHEMA_NAME,
     TOPIC,
@@ -20,7 +21,6 @@ from uvfa.experience import (
     read_mcap,
     write_mcap,
 )
-from uvfa.gridworld import TabularMDP
 
 
 @pytest.fixture(scope="module")
@@ -162,7 +162,7 @@ def test_mcap_readable_by_mcap_library(mcap_file, history):
     with open(mcap_file, "rb") as stream:
         reader = make_reader(stream)
         summary = reader.get_summary()
-        assert summary is not None
+        assert summary.statistics.message_count == len(history.state)
         (channel,) = summary.channels.values()
         assert channel.topic == TOPIC == "/transitions"
         assert channel.message_encoding == "json"

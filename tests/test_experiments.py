@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from uvfa import experiments as E
-from uvfa.config import from_mapping
-from uvfa.errors import ConfigError
-from uvfa.gridworld import grid_mdp, load_layout
-from uvfa.truth import value_iteration
+from uvfa.core.config import from_mapping
+from uvfa.core.errors import ConfigError
+from uvfa.core.truth import value_iteration
+from uvfa.envs.gridworld import grid_mdp, load_layout
+from uvfa.experiments import four_rooms as E
 
 
 @pytest.fixture(scope="module")
@@ -125,10 +125,12 @@ def test_report_collects_only_the_listed_cells(tmp_path, monkeypatch):
 
     monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "stages"))
     import _common
-    import _experiments
+
     import experiment_report
 
-    from uvfa.errors import InputError
+    from uvfa.core.errors import InputError
+
+    import _experiments
 
     cells = tmp_path / "cells"
     cells.mkdir()

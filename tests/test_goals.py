@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from uvfa.goals import pseudo_discount, pseudo_reward
+from uvfa.core.goals import pseudo_discount, pseudo_reward
 
 
 @pytest.mark.parametrize(

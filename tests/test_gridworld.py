@@ -7,15 +7,15 @@ import subprocess
 import sys
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import yaml
 from gymnasium.utils.env_checker import check_env
 
-import gymnasium as gym
-from uvfa import gridworld
-from uvfa.errors import ConfigError, InputError
-from uvfa.gridworld import (
+from uvfa.core.errors import ConfigError, InputError
+from uvfa.envs import gridworld
+from uvfa.envs.gridworld import (
     ACTION_DELTAS,
     ENV_IDS,
     FOUR_ROOMS,
@@ -124,21 +124,13 @@ def test_outside_grid_is_wall():
 
 
 #: 11 columns; line 3 is two short (9 columns).
-RAGGED = (
-    "wwwwwwwwwww\n"
-    "w    w    w\n"
-    "w        w\n"
-    "w    w    w\n"
-    "wwwwwwwwwww\n"
-)
+RAGGED = "wwwwwwwwwww\nw    w    w\nw        w\nw    w    w\nwwwwwwwwwww\n"
 
 
 def test_parse_layout_ragged_rows_refused_naming_the_lines():
     with pytest.raises(ConfigError) as info:
         parse_layout(RAGGED, source="layouts/x.txt")
-    assert str(info.value) == (
-        "layouts/x.txt: line 3 has 10 columns, line 1 has 11 (rows must all be the same length)"
-    )
+    assert str(info.value) == ("layouts/x.txt: line 3 has 10 columns, line 1 has 11 (rows must all be the same length)")
 
 
 @pytest.mark.parametrize(
@@ -171,12 +163,7 @@ def test_parse_layout_unknown_character_reported_before_ragged_rows():
 
 
 #: Two rooms with no doorway: the right room (from line 2, column 7) is cut off.
-TWO_ROOMS_NO_DOOR = (
-    "wwwwwwwwwww\n"
-    "w    w    w\n"
-    "w    w    w\n"
-    "wwwwwwwwwww\n"
-)
+TWO_ROOMS_NO_DOOR = "wwwwwwwwwww\nw    w    w\nw    w    w\nwwwwwwwwwww\n"
 
 
 def test_parse_layout_unreachable_cell_refused_naming_line_and_column():
@@ -333,8 +320,11 @@ ROOT = Path(__file__).resolve().parents[1]
     "layout, message",
     [
         (RAGGED, "layouts/bad.txt: line 3 has 10 columns, line 1 has 11 (rows must all be the same length)"),
-        (TWO_ROOMS_NO_DOOR, "layouts/bad.txt: free cell at line 2, column 7 cannot be reached from the free cell "
-                            "at line 2, column 2 (every free cell must reach every other)"),
+        (
+            TWO_ROOMS_NO_DOOR,
+            "layouts/bad.txt: free cell at line 2, column 7 cannot be reached from the free cell "
+            "at line 2, column 2 (every free cell must reach every other)",
+        ),
     ],
     ids=["ragged", "unreachable"],
 )
@@ -345,16 +335,26 @@ def test_truth_stage_refuses_bad_layout_file_with_one_error_line(tmp_path, layou
     (tmp_path / "layouts" / "bad.txt").write_text(layout)
     params = {"env": {"name": "file", "layout_file": "layouts/bad.txt", "gamma": 0.9}}
     (tmp_path / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
-    outputs = {"--states": "data/env/states.parquet", "--dynamics": "data/env/dynamics.parquet",
-               "--observations": "data/env/observations.parquet", "--q-star": "data/truth/q_star.parquet"}
+    outputs = {
+        "--states": "data/env/states.parquet",
+        "--dynamics": "data/env/dynamics.parquet",
+        "--observations": "data/env/observations.parquet",
+        "--q-star": "data/truth/q_star.parquet",
+    }
     args = ["--params", str(tmp_path / "params.yaml")]
     for opt, rel in outputs.items():
         args += [opt, str(tmp_path / rel)]
     pythonpath = os.pathsep.join(filter(None, [str(ROOT / "stages"), str(ROOT / "src"), os.environ.get("PYTHONPATH")]))
     env = {**os.environ, "PYTHONPATH": pythonpath, "MPLBACKEND": "Agg"}
     before = sorted(p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*"))
-    proc = subprocess.run([sys.executable, str(ROOT / "stages" / "truth.py"), *args], cwd=tmp_path, env=env,
-                          capture_output=True, text=True, timeout=180)
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "stages" / "truth.py"), *args],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
     detail = f"exit status {proc.returncode}\nstderr:\n{proc.stderr}\nstdout:\n{proc.stdout}"
     assert "Traceback" not in proc.stderr, detail
     assert proc.returncode == 2, detail

@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import uvfa.horde as horde
-from uvfa.errors import ConfigError
-from uvfa.experience import History, random_walk
-from uvfa.gridworld import TabularMDP, grid_mdp
-from uvfa.horde import draw_updates, split_goals, train_horde, train_horde_loop
-from uvfa.truth import value_iteration
+import uvfa.learn.horde as horde
+from uvfa.core.errors import ConfigError
+from uvfa.core.truth import value_iteration
+from uvfa.data.experience import History, random_walk
+from uvfa.envs.gridworld import grid_mdp
+from uvfa.learn.horde import draw_updates, split_goals, train_horde, train_horde_loop
 
 
 def _history_from_arrays(state, action, next_state, episode, discount, state_discount=None) -> History:
@@ -172,7 +172,9 @@ def test_split_goals_deterministic_per_seed():
     assert not np.array_equal(a[0], c[0])
 
 
-@pytest.mark.parametrize("n_states, fraction", [(68, 0.001), (68, 0.999), (2, 0.1), (2, 0.9), (1, 0.5), (10, 0.0), (10, 1.0)])
+@pytest.mark.parametrize(
+    "n_states, fraction", [(68, 0.001), (68, 0.999), (2, 0.1), (2, 0.9), (1, 0.5), (10, 0.0), (10, 1.0)]
+)
 def test_split_goals_needs_train_and_test(n_states, fraction):
     with pytest.raises(ConfigError, match="horde.train_goal_fraction"):
         split_goals(n_states, fraction, np.random.default_rng(0))

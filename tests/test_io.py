@@ -8,8 +8,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from uvfa.errors import InputError
-from uvfa.io import (
+from uvfa.core.errors import InputError
+from uvfa.data.io import (
     atomic_path,
     provenance,
     read_json,

@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from uvfa import lava_experiments as L
-from uvfa import lava_plots as P
-from uvfa.config import from_mapping
-from uvfa.errors import ConfigError
-from uvfa.lavaworld import parse_lava_layout
+from uvfa.core.config import from_mapping
+from uvfa.core.errors import ConfigError
+from uvfa.envs.lavaworld import parse_lava_layout
+from uvfa.experiments import lavaworld as L
+from uvfa.plots import lavaworld as P
 
 TINY3 = dict(seeds=1, steps=20, eval_every=10, hidden=8)
 TINY9 = dict(b1=(300,), seeds=1, b2=20000, b3_min=10, b3_max=40, b3_points=3, hidden=8)
@@ -110,7 +110,7 @@ def test_fig9_goals_disjoint_non_lava_and_fixed_per_seed():
 
 def test_fig9_horde_pipeline_improves_with_experience():
     """Lines 2-17 on a tiny case: demons and their rank-n matrix get closer to Q* as b1 grows."""
-    from uvfa.factorise import svd_factorise
+    from uvfa.core.factorise import svd_factorise
 
     world = L.lava_world("one_room_7x7", 0.9)
     train, _ = L.fig9_goals(world.layout, 4, 4, 0)
@@ -166,16 +166,37 @@ def test_plots_write_pngs(tmp_path):
     for method in ("e2e_dot", "two_stage_dot"):
         for seed in range(2):
             for step in (10, 20):
-                rows3.append({"env": "two_rooms_7x7", "method": method, "seed": seed, "step": step,
-                              "mse_test": rng.uniform(0.01, 0.1), "policy_quality_test": rng.uniform()})
+                rows3.append(
+                    {
+                        "env": "two_rooms_7x7",
+                        "method": method,
+                        "seed": seed,
+                        "step": step,
+                        "mse_test": rng.uniform(0.01, 0.1),
+                        "policy_quality_test": rng.uniform(),
+                    }
+                )
                 times3.append({"method": method, "seed": seed, "step": step, "seconds": step * 0.01})
     P.fig3(tmp_path / "fig3.png", rows3, times3)
-    rows7 = [{"samples": n, "seed": s, "mse_train": rng.uniform(0.01, 0.1), "mse_test": rng.uniform(0.01, 0.1),
-              "policy_quality_train": rng.uniform(), "policy_quality_test": rng.uniform()}
-             for n in (100, 1000) for s in range(2)]
+    rows7 = [
+        {
+            "samples": n,
+            "seed": s,
+            "mse_train": rng.uniform(0.01, 0.1),
+            "mse_test": rng.uniform(0.01, 0.1),
+            "policy_quality_train": rng.uniform(),
+            "policy_quality_test": rng.uniform(),
+        }
+        for n in (100, 1000)
+        for s in range(2)
+    ]
     P.fig7(tmp_path / "fig7.png", rows7)
-    rows9 = [{"b1": b1, "b3": b3, "seed": s, "mse_train": rng.uniform(0.01, 0.1), "mse_test": rng.uniform(0.01, 0.1)}
-             for b1 in (1000, 10000) for b3 in (100, 1000, 10000) for s in range(2)]
+    rows9 = [
+        {"b1": b1, "b3": b3, "seed": s, "mse_train": rng.uniform(0.01, 0.1), "mse_test": rng.uniform(0.01, 0.1)}
+        for b1 in (1000, 10000)
+        for b3 in (100, 1000, 10000)
+        for s in range(2)
+    ]
     P.fig9(tmp_path / "fig9.png", rows9)
     P.fig13(tmp_path / "fig13.png", L.fig13_completion(L.Fig13Config(method="svd_zero_fill")))
     for name in ("fig2", "fig3", "fig7", "fig9", "fig13"):

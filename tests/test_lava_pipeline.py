@@ -15,11 +15,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+import torch
 import yaml
+from PIL import Image
 
-from uvfa.envs import make_world
-from uvfa.experience import read_mcap
-from uvfa.lavaworld import LAVA_LAYOUTS
+from uvfa.data.experience import read_mcap
+from uvfa.envs.lavaworld import LAVA_LAYOUTS
+from uvfa.envs.world import make_world
 
 pytestmark = pytest.mark.slow  # end to end: stage processes or whole pipelines
 
@@ -28,19 +30,40 @@ STAGES = ["truth", "generate", "horde", "matrix", "factorise", "regress", "evalu
 
 TINY = {
     "generate": {"steps": 600, "episode_length": 40, "seed": 0},
-    "horde": {"updates": 30000, "seed": 1, "neural_updates": 60, "neural_batch_size": 16, "neural_hidden": 32,
-              "neural_target_update_every": 20},
+    "horde": {
+        "updates": 30000,
+        "seed": 1,
+        "neural_updates": 60,
+        "neural_batch_size": 16,
+        "neural_hidden": 32,
+        "neural_target_update_every": 20,
+    },
     "factorise": {"rank": 4},
-    "regress": {"steps": 40, "log_every": 10, "hidden": 32, "state_features": "observation",
-                "goal_features": "observation"},
+    "regress": {
+        "steps": 40,
+        "log_every": 10,
+        "hidden": 32,
+        "state_features": "observation",
+        "goal_features": "observation",
+    },
     "evaluate": {"figure_goals": 2},
-    "bootstrap": {"steps": 30, "batch_size": 8, "hidden": 16, "rank": 4, "log_every": 10,
-                  "state_features": "observation", "goal_features": "observation"},
+    "bootstrap": {
+        "steps": 30,
+        "batch_size": 8,
+        "hidden": 16,
+        "rank": 4,
+        "log_every": 10,
+        "state_features": "observation",
+        "goal_features": "observation",
+    },
 }
 
 
 #: Each stage's argv, as dvc.yaml's cmd gives it (the paths live there only).
-COMMANDS = {name: shlex.split(entry["cmd"])[1:] for name, entry in yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"].items()}
+COMMANDS = {
+    name: shlex.split(entry["cmd"])[1:]
+    for name, entry in yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"].items()
+}
 
 
 def run_stage(folder: Path, name: str, monkeypatch) -> None:
@@ -81,7 +104,10 @@ def test_pipeline_runs_on_every_lavaworld(tmp_path, monkeypatch, name):
         assert np.isfinite(metrics[split]["mse"]) and np.isfinite(metrics[split]["policy_quality"])
     per_goal = pd.read_csv(folder / "reports/per_goal.csv")
     assert set(per_goal["room"]) == set(range(world.n_rooms))
-    assert (folder / "reports/figures/value_maps.png").stat().st_size > 0
+    with Image.open(folder / "reports/figures/value_maps.png") as image:  # a real figure, not an empty file
+        assert image.format == "PNG" and min(image.size) >= 200
+        pixels = np.asarray(image.convert("RGB")).reshape(-1, 3)
+    assert len(np.unique(pixels, axis=0)) > 16  # maps drawn in a colour scale, not a blank canvas
 
 
 def test_neural_demons_see_only_observations(tmp_path, monkeypatch):
@@ -89,8 +115,12 @@ def test_neural_demons_see_only_observations(tmp_path, monkeypatch):
     layouts = tmp_path / "layouts"
     layouts.mkdir()
     (layouts / "twins.txt").write_text("E..\n.L.\n..D\n\nE..\n.L.\n..D\n")
-    folder = pipeline(tmp_path, monkeypatch, {"name": "lava_file", "layout_file": "layouts/twins.txt", "gamma": 0.9},
-                      horde={"demons": "neural", "train_goal_fraction": 0.5})
+    folder = pipeline(
+        tmp_path,
+        monkeypatch,
+        {"name": "lava_file", "layout_file": "layouts/twins.txt", "gamma": 0.9},
+        horde={"demons": "neural", "train_goal_fraction": 0.5},
+    )
     demons = pd.read_parquet(folder / "data/horde/demons.parquet")
     world = make_world("lava_file", str(layouts / "twins.txt"), 0.9)
     q = demons.pivot_table(index=["goal", "state"], columns="action", values="value")
@@ -108,10 +138,24 @@ def test_neural_demons_see_only_observations(tmp_path, monkeypatch):
 
 def test_lava_pipeline_is_deterministic(tmp_path, monkeypatch):
     env = {"name": "two_rooms_7x7", "gamma": 0.9}
-    a = pipeline(tmp_path / "a", monkeypatch, env, horde={"demons": "neural"}) if (tmp_path / "a").mkdir() is None else None
-    b = pipeline(tmp_path / "b", monkeypatch, env, horde={"demons": "neural"}) if (tmp_path / "b").mkdir() is None else None
-    for rel in ("data/experience/transitions.mcap", "data/horde/demons.parquet", "data/matrix/values.parquet",
-                "models/uvfa.pt", "reports/metrics.json", "reports/figures/value_maps.png"):
+    a = (
+        pipeline(tmp_path / "a", monkeypatch, env, horde={"demons": "neural"})
+        if (tmp_path / "a").mkdir() is None
+        else None
+    )
+    b = (
+        pipeline(tmp_path / "b", monkeypatch, env, horde={"demons": "neural"})
+        if (tmp_path / "b").mkdir() is None
+        else None
+    )
+    for rel in (
+        "data/experience/transitions.mcap",
+        "data/horde/demons.parquet",
+        "data/matrix/values.parquet",
+        "models/uvfa.pt",
+        "reports/metrics.json",
+        "reports/figures/value_maps.png",
+    ):
         assert (a / rel).read_bytes() == (b / rel).read_bytes(), rel
 
 
@@ -121,13 +165,14 @@ def test_bootstrap_stage_on_lavaworld(tmp_path, monkeypatch):
     run_stage(folder, "bootstrap", monkeypatch)
     metrics = json.loads((folder / "reports/bootstrap.json").read_text())
     world = make_world("two_rooms_7x7", None, 0.9)
-    assert metrics["pairs"] == world.n_states ** 2
-    assert metrics["held_out_pairs"] == round(0.25 * world.n_states ** 2)
+    assert metrics["pairs"] == world.n_states**2
+    assert metrics["held_out_pairs"] == round(0.25 * world.n_states**2)
     held = pd.read_parquet(folder / "data/bootstrap/held_out.parquet")
     assert len(held) == metrics["held_out_pairs"]
     for key in ("policy_quality_held_out", "policy_quality_trained", "mse_held_out", "mse_trained"):
         assert np.isfinite(metrics[key]), key
-    assert (folder / "models/bootstrap.pt").stat().st_size > 0
+    state = torch.load(folder / "models/bootstrap.pt", weights_only=True)
+    assert state and all(torch.isfinite(v).all() for v in state.values() if v.is_floating_point())
 
 
 def test_bootstrap_divergence_writes_no_model(tmp_path, monkeypatch, capsys):

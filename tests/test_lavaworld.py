@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import gymnasium as gym
-from uvfa.errors import ConfigError, InputError
-from uvfa.lavaworld import (
+from uvfa.core.errors import ConfigError, InputError
+from uvfa.core.policy import policy_quality
+from uvfa.core.truth import value_iteration
+from uvfa.envs.lavaworld import (
     LAVA_ENV_IDS,
     LAVA_LAYOUTS,
     LavaWorldEnv,
@@ -19,8 +21,6 @@ from uvfa.lavaworld import (
     parse_lava_layout,
     register_lavaworlds,
 )
-from uvfa.policy import policy_quality
-from uvfa.truth import value_iteration
 
 UP, RIGHT, DOWN, LEFT = 0, 1, 2, 3
 

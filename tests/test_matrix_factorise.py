@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from uvfa.factorise import Factors, reconstruction_error, svd_factorise
-from uvfa.matrix import from_long, to_long, value_matrix
+from uvfa.core.factorise import Factors, reconstruction_error, svd_factorise
+from uvfa.core.matrix import from_long, to_long, value_matrix
 
 # --------------------------------------------------------------------------- matrix
 
@@ -36,7 +36,9 @@ def test_value_matrix_by_hand():
 
 def test_to_long_by_hand():
     m = np.array([[1.0, 2.0], [3.0, 4.0], [5.0, 6.0]])
-    long = to_long(m, t=np.array([10, 11, 12]), state=np.array([4, 5, 6]), action=np.array([0, 1, 2]), goals=np.array([7, 9]))
+    long = to_long(
+        m, t=np.array([10, 11, 12]), state=np.array([4, 5, 6]), action=np.array([0, 1, 2]), goals=np.array([7, 9])
+    )
     np.testing.assert_array_equal(long["t"], [10, 10, 11, 11, 12, 12])
     np.testing.assert_array_equal(long["state"], [4, 4, 5, 5, 6, 6])
     np.testing.assert_array_equal(long["action"], [0, 0, 1, 1, 2, 2])
@@ -171,7 +173,9 @@ def test_reconstruction_error_hand_cases():
     zero = Factors(phi_hat=np.zeros((2, 1)), psi_hat=np.zeros((2, 1)), singular_values=np.array([4.0, 3.0]))
     assert reconstruction_error(m, zero) == {"rmse": 2.5, "max_abs_error": 4.0, "relative_error": 1.0}
     # reconstruct [[3, 0], [0, 0]]: residual [[0, 0], [0, 4]]
-    part = Factors(phi_hat=np.array([[3.0], [0.0]]), psi_hat=np.array([[1.0], [0.0]]), singular_values=np.array([4.0, 3.0]))
+    part = Factors(
+        phi_hat=np.array([[3.0], [0.0]]), psi_hat=np.array([[1.0], [0.0]]), singular_values=np.array([4.0, 3.0])
+    )
     err = reconstruction_error(m, part)
     assert err["rmse"] == pytest.approx(2.0)
     assert err["max_abs_error"] == 4.0

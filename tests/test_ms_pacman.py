@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from uvfa import ms_pacman as mp
+from uvfa.envs import ms_pacman as mp
 
 PACMAN_RGB = (210, 164, 74)
 
@@ -27,7 +27,11 @@ def test_layout_matches_the_frame_260_screen(env):
     found = np.zeros((mp.PELLET_ROWS, mp.PELLET_COLS), bool)
     for i, y in enumerate(mp.PELLET_ROW_Y):
         for j, x in enumerate(mp.PELLET_COLUMN_X):
-            found[i, j] = wall[y : y + 2, x : x + 4].all() and not wall[y - 1, x : x + 4].any() and not wall[y + 2, x : x + 4].any()
+            found[i, j] = (
+                wall[y : y + 2, x : x + 4].all()
+                and not wall[y - 1, x : x + 4].any()
+                and not wall[y + 2, x : x + 4].any()
+            )
     assert found.sum() == 150
     assert [("".join("P" if v else "." for v in row)) for row in found] == list(mp.MAZE1_PELLET_LAYOUT)
 
@@ -87,7 +91,7 @@ def test_eating_a_pellet_clears_exactly_its_bit_on_the_reward_step(env):
 
 def test_teleport_lands_where_asked(env):
     cells = mp.legal_cells()
-    for x, y in cells[:: 37]:
+    for x, y in cells[::37]:
         obs, info = env.reset(options={"cell": (int(x), int(y))})
         assert (info["x"], info["y"]) == (x, y)
         assert (mp.legal_cells()[info["cell"]] == (x, y)).all()

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import torch
 
-from uvfa.errors import ConfigError
-from uvfa.networks import MLP, TwoStreamUVFA, cell_features, init_, resolve_device, state_action_features
-from uvfa.regress import regress_embeddings
+from uvfa.core.errors import ConfigError
+from uvfa.learn.regress import regress_embeddings
+from uvfa.models.networks import MLP, TwoStreamUVFA, cell_features, init_, resolve_device, state_action_features
 
 
 def test_cell_features_coords(four_rooms):
@@ -47,15 +47,13 @@ def test_state_action_features():
     sf = np.array([[0.5, 0.25], [1.0, 0.0], [0.0, 0.0]], dtype=np.float64)
     x = state_action_features(sf, np.array([3, 0, 1]), 4)
     assert x.shape == (3, 6) and x.dtype == np.float32
-    np.testing.assert_array_equal(
-        x, [[0.5, 0.25, 0, 0, 0, 1], [1.0, 0.0, 1, 0, 0, 0], [0.0, 0.0, 0, 1, 0, 0]]
-    )
+    np.testing.assert_array_equal(x, [[0.5, 0.25, 0, 0, 0, 1], [1.0, 0.0, 1, 0, 0, 0], [0.0, 0.0, 0, 1, 0, 0]])
 
 
 def test_mlp_architecture():
     mlp = MLP(5, 3, hidden=128)
     linears = [m for m in mlp if isinstance(m, torch.nn.Linear)]
-    assert [(l.in_features, l.out_features) for l in linears] == [(5, 128), (128, 128), (128, 3)]
+    assert [(lin.in_features, lin.out_features) for lin in linears] == [(5, 128), (128, 128), (128, 3)]
     assert sum(isinstance(m, torch.nn.ReLU) for m in mlp) == 2
     assert not isinstance(list(mlp)[-1], torch.nn.ReLU)  # linear output
 
@@ -134,8 +132,17 @@ def _regress(seed, steps=300):
     model = _model(seed)
     x_phi, phi_hat, x_psi, psi_hat = _regression_problem()
     curve = regress_embeddings(
-        model, x_phi, phi_hat, x_psi, psi_hat, steps=steps, lr=0.01, batch_size=4,
-        generator=torch.Generator().manual_seed(seed), log_every=50, progress=False,
+        model,
+        x_phi,
+        phi_hat,
+        x_psi,
+        psi_hat,
+        steps=steps,
+        lr=0.01,
+        batch_size=4,
+        generator=torch.Generator().manual_seed(seed),
+        log_every=50,
+        progress=False,
     )
     return model, curve
 
@@ -171,8 +178,17 @@ def test_regress_log_every_not_dividing_steps():
     model = _model(0)
     x_phi, phi_hat, x_psi, psi_hat = _regression_problem()
     curve = regress_embeddings(
-        model, x_phi, phi_hat, x_psi, psi_hat, steps=7, lr=0.01, batch_size=2,
-        generator=torch.Generator().manual_seed(0), log_every=3, progress=False,
+        model,
+        x_phi,
+        phi_hat,
+        x_psi,
+        psi_hat,
+        steps=7,
+        lr=0.01,
+        batch_size=2,
+        generator=torch.Generator().manual_seed(0),
+        log_every=3,
+        progress=False,
     )
     np.testing.assert_array_equal(curve.step, [3, 6, 7])
     assert np.all(np.isfinite(curve.phi_loss)) and np.all(curve.phi_loss > 0)
@@ -184,8 +200,17 @@ def test_regress_matches_reference_loop():
     steps, lr, batch = 40, 0.01, 3
     model = _model(7)
     curve = regress_embeddings(
-        model, x_phi, phi_hat, x_psi, psi_hat, steps=steps, lr=lr, batch_size=batch,
-        generator=torch.Generator().manual_seed(11), log_every=10, progress=False,
+        model,
+        x_phi,
+        phi_hat,
+        x_psi,
+        psi_hat,
+        steps=steps,
+        lr=lr,
+        batch_size=batch,
+        generator=torch.Generator().manual_seed(11),
+        log_every=10,
+        progress=False,
     )
     ref = _model(7)
     opt_phi = torch.optim.Adam(ref.phi.parameters(), lr=lr)

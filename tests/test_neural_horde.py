@@ -11,12 +11,13 @@ import pytest
 import torch
 from torch import nn
 
-from uvfa.bootstrap import DivergenceError
-from uvfa.config import from_mapping
-from uvfa.errors import ConfigError, UvfaError
-from uvfa.experience import History
-from uvfa.gridworld import TabularMDP
-from uvfa.neural_horde import (
+from uvfa.core.config import from_mapping
+from uvfa.core.errors import ConfigError, UvfaError
+from uvfa.core.mdp import TabularMDP
+from uvfa.core.truth import value_iteration
+from uvfa.data.experience import History
+from uvfa.learn.bootstrap import DivergenceError
+from uvfa.learn.neural_horde import (
     NeuralHordeConfig,
     SeparateHorde,
     SharedTorsoHorde,
@@ -29,7 +30,6 @@ from uvfa.neural_horde import (
     td_loss,
     train_neural_horde,
 )
-from uvfa.truth import value_iteration
 
 
 @pytest.fixture(autouse=True)
@@ -46,10 +46,20 @@ def _history(state, action, next_state, gamma_ext) -> History:
     gamma_ext = np.asarray(gamma_ext, dtype=np.float64)
     n = len(state)
     zeros = np.zeros(n, dtype=np.int64)
-    return History(t=np.arange(n), episode=zeros, state=state, row=zeros, col=zeros,
-                   action=np.asarray(action, dtype=np.int64), next_state=next_state, next_row=zeros,
-                   next_col=zeros, reward=np.zeros(n), discount=gamma_ext[next_state],
-                   state_discount=gamma_ext[state])
+    return History(
+        t=np.arange(n),
+        episode=zeros,
+        state=state,
+        row=zeros,
+        col=zeros,
+        action=np.asarray(action, dtype=np.int64),
+        next_state=next_state,
+        next_row=zeros,
+        next_col=zeros,
+        reward=np.zeros(n),
+        discount=gamma_ext[next_state],
+        state_discount=gamma_ext[state],
+    )
 
 
 def _gen(seed: int) -> torch.Generator:
@@ -269,8 +279,9 @@ def test_converges_to_value_iteration_on_a_tabular_chain(kind):
         model = SeparateHorde(lambda: mlp_torso(5, 32), 32, 2, 2, generator=_gen(0))
     # The frozen target matters here: without it the MLP demons plateau short of Q* on some seeds.
     config = NeuralHordeConfig(updates=1000, batch_size=32, lr=0.01, loss="mse", target_update_every=20)
-    curve = train_neural_horde(model, observe, observe_next, history.action, reward, discount, config, _gen(1),
-                               eval_every=500)
+    curve = train_neural_horde(
+        model, observe, observe_next, history.action, reward, discount, config, _gen(1), eval_every=500
+    )
     assert curve.step.tolist() == [500, 1000]
     q_star = value_iteration(mdp, goals)  # (G, S, A)
     values = demon_values(model, observe, np.arange(len(history)), chunk=3)  # (T, G, A)
@@ -289,8 +300,9 @@ def test_equal_seeds_give_bit_identical_weights(kind):
             model = SharedTorsoHorde(mlp_torso(6, 8), 8, 3, 2, generator=_gen(model_seed))
         else:
             model = SeparateHorde(lambda: mlp_torso(6, 8), 8, 3, 2, generator=_gen(model_seed))
-        train_neural_horde(model, lambda i: obs[i], lambda i: obs_next[i], action, reward, discount, config,
-                           _gen(draw_seed))
+        train_neural_horde(
+            model, lambda i: obs[i], lambda i: obs_next[i], action, reward, discount, config, _gen(draw_seed)
+        )
         return _weights(model)
 
     a, b, c = run(0, 1), run(0, 1), run(0, 2)
@@ -319,8 +331,18 @@ def test_learning_curve_and_eval_fn():
         return {"q0": float(m(obs[:1])[0, 0, 0])}
 
     config = NeuralHordeConfig(updates=25, batch_size=4)
-    curve = train_neural_horde(model, lambda i: obs[i], lambda i: obs_next[i], action, reward, discount, config,
-                               _gen(0), eval_fn=eval_fn, eval_every=10)
+    curve = train_neural_horde(
+        model,
+        lambda i: obs[i],
+        lambda i: obs_next[i],
+        action,
+        reward,
+        discount,
+        config,
+        _gen(0),
+        eval_fn=eval_fn,
+        eval_every=10,
+    )
     assert calls == [False, False, False]  # under no_grad
     assert curve.step.tolist() == [10, 20, 25]
     assert curve.loss.shape == (3,) and np.isfinite(curve.loss).all() and curve.metrics["q0"].shape == (3,)
@@ -337,11 +359,23 @@ def test_divergence_guard_on_a_huge_lr():
     assert 1 <= err.step < 50 and len(err.loss_history) == err.step
 
 
-@pytest.mark.parametrize("key, value", [
-    ("updates", 0), ("updates", 1.5), ("batch_size", 0), ("lr", 0.0), ("lr", float("nan")), ("lr", True),
-    ("optimiser", "adagrad"), ("loss", "l1"), ("target_update_every", -1), ("grad_clip", -1.0),
-    ("grad_clip", float("inf")), ("seed", -1),
-])
+@pytest.mark.parametrize(
+    "key, value",
+    [
+        ("updates", 0),
+        ("updates", 1.5),
+        ("batch_size", 0),
+        ("lr", 0.0),
+        ("lr", float("nan")),
+        ("lr", True),
+        ("optimiser", "adagrad"),
+        ("loss", "l1"),
+        ("target_update_every", -1),
+        ("grad_clip", -1.0),
+        ("grad_clip", float("inf")),
+        ("seed", -1),
+    ],
+)
 def test_bad_config_values_name_the_param(key, value):
     with pytest.raises(ConfigError, match=rf"^horde\.{key}: "):
         NeuralHordeConfig(**{key: value})
@@ -356,30 +390,44 @@ def test_config_from_mapping():
 
 def _bad_call(**overrides):
     obs, obs_next, action, reward, discount = _random_problem(np.random.default_rng(11))
-    args = dict(model=SharedTorsoHorde(mlp_torso(6, 8), 8, 3, 2), observe=lambda i: obs[i],
-                observe_next=lambda i: obs_next[i], action=action, reward=reward, discount=discount,
-                config=NeuralHordeConfig(updates=2, batch_size=4), generator=_gen(0))
-    args.update({k: (v(args) if callable(v) and k not in ("observe", "observe_next") else v)
-                 for k, v in overrides.items()})
+    args = dict(
+        model=SharedTorsoHorde(mlp_torso(6, 8), 8, 3, 2),
+        observe=lambda i: obs[i],
+        observe_next=lambda i: obs_next[i],
+        action=action,
+        reward=reward,
+        discount=discount,
+        config=NeuralHordeConfig(updates=2, batch_size=4),
+        generator=_gen(0),
+    )
+    args.update(
+        {k: (v(args) if callable(v) and k not in ("observe", "observe_next") else v) for k, v in overrides.items()}
+    )
     return train_neural_horde(**args)
 
 
-@pytest.mark.parametrize("overrides, message", [
-    ({"reward": lambda a: a["reward"][:, :2]}, r"reward must be \(T, G\) = \(12, 3\)"),
-    ({"discount": lambda a: a["discount"][:5]}, r"discount must be \(T, G\)"),
-    ({"reward": lambda a: a["reward"].astype(np.int64)}, "reward must hold floats"),
-    ({"discount": lambda a: a["discount"] * 2}, r"discount must lie in \[0, 1\]"),
-    ({"reward": lambda a: np.where(a["reward"] > 0, np.nan, 0).astype(np.float32)}, "NaN or infinite"),
-    ({"action": lambda a: a["action"] + 5}, r"action must lie in \[0, 2\)"),
-    ({"action": lambda a: a["action"].astype(np.float32)}, r"action must be a \(T,\) integer array"),
-    ({"action": lambda a: a["action"][:0]}, "history is empty"),
-    ({"observe": lambda i: torch.zeros(len(i) + 1, 6)}, "observe must return one observation per index"),
-    ({"observe_next": lambda i: np.zeros((len(i), 6), dtype=np.float32)}, "observe_next must return a torch.Tensor"),
-    ({"observe": lambda i: torch.zeros(len(i), 7)}, r"mat1 and mat2|shapes cannot be multiplied"),
-    ({"model": lambda a: nn.Linear(6, 6)}, "model must be a SharedTorsoHorde or SeparateHorde"),
-    ({"config": lambda a: {"updates": 2}}, "config must be a NeuralHordeConfig"),
-    ({"generator": lambda a: np.random.default_rng(0)}, "generator must be a torch.Generator"),
-])
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        ({"reward": lambda a: a["reward"][:, :2]}, r"reward must be \(T, G\) = \(12, 3\)"),
+        ({"discount": lambda a: a["discount"][:5]}, r"discount must be \(T, G\)"),
+        ({"reward": lambda a: a["reward"].astype(np.int64)}, "reward must hold floats"),
+        ({"discount": lambda a: a["discount"] * 2}, r"discount must lie in \[0, 1\]"),
+        ({"reward": lambda a: np.where(a["reward"] > 0, np.nan, 0).astype(np.float32)}, "NaN or infinite"),
+        ({"action": lambda a: a["action"] + 5}, r"action must lie in \[0, 2\)"),
+        ({"action": lambda a: a["action"].astype(np.float32)}, r"action must be a \(T,\) integer array"),
+        ({"action": lambda a: a["action"][:0]}, "history is empty"),
+        ({"observe": lambda i: torch.zeros(len(i) + 1, 6)}, "observe must return one observation per index"),
+        (
+            {"observe_next": lambda i: np.zeros((len(i), 6), dtype=np.float32)},
+            "observe_next must return a torch.Tensor",
+        ),
+        ({"observe": lambda i: torch.zeros(len(i), 7)}, r"mat1 and mat2|shapes cannot be multiplied"),
+        ({"model": lambda a: nn.Linear(6, 6)}, "model must be a SharedTorsoHorde or SeparateHorde"),
+        ({"config": lambda a: {"updates": 2}}, "config must be a NeuralHordeConfig"),
+        ({"generator": lambda a: np.random.default_rng(0)}, "generator must be a torch.Generator"),
+    ],
+)
 def test_bad_inputs_raise_clear_errors(overrides, message):
     with pytest.raises((ValueError, RuntimeError), match=message):
         _bad_call(**overrides)

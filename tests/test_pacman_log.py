@@ -7,9 +7,9 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from uvfa import ms_pacman as mp
-from uvfa import pacman_log as pl
-from uvfa.errors import InputError
+from uvfa.core.errors import InputError
+from uvfa.data import pacman_log as pl
+from uvfa.envs import ms_pacman as mp
 
 STEPS = 240
 
@@ -74,10 +74,25 @@ def test_round_trip_equals_what_the_env_returned(logged):
             (obs0, info0), action, reward, terminated, truncated, (obs1, info1) = rec.steps[t]
             assert c.t[i] == t and c.action[i] == action and c.reward[i] == reward
             assert (c.terminated[i], c.truncated[i]) == (terminated, truncated)
-            assert (c.x[i], c.y[i], c.cell[i], c.lives[i], c.step[i]) == (info0["x"], info0["y"], info0["cell"], info0["lives"], info0["step"])
-            assert (c.next_x[i], c.next_y[i], c.next_cell[i], c.next_lives[i]) == (info1["x"], info1["y"], info1["cell"], info1["lives"])
-            assert np.array_equal(c.pellets_before[i], info0["pellets"]) and np.array_equal(c.pellets_after[i], info1["pellets"])
-            assert np.array_equal(obs[i], obs0) and np.array_equal(next_obs[i], obs1) and np.array_equal(new[i], obs1[-1])
+            assert (c.x[i], c.y[i], c.cell[i], c.lives[i], c.step[i]) == (
+                info0["x"],
+                info0["y"],
+                info0["cell"],
+                info0["lives"],
+                info0["step"],
+            )
+            assert (c.next_x[i], c.next_y[i], c.next_cell[i], c.next_lives[i]) == (
+                info1["x"],
+                info1["y"],
+                info1["cell"],
+                info1["lives"],
+            )
+            assert np.array_equal(c.pellets_before[i], info0["pellets"]) and np.array_equal(
+                c.pellets_after[i], info1["pellets"]
+            )
+            assert (
+                np.array_equal(obs[i], obs0) and np.array_equal(next_obs[i], obs1) and np.array_equal(new[i], obs1[-1])
+            )
             t += 1
     assert t == STEPS
     episode = np.concatenate([c.episode for c in chunks])
@@ -118,7 +133,9 @@ def test_frames_are_foxglove_raw_images(logged):
     with open(path, "rb") as f:
         reader = make_reader(f)
         summary = reader.get_summary()
-        names = {summary.channels[c].topic: summary.schemas[summary.channels[c].schema_id].name for c in summary.channels}
+        names = {
+            summary.channels[c].topic: summary.schemas[summary.channels[c].schema_id].name for c in summary.channels
+        }
         assert names == {pl.STEP_TOPIC: pl.STEP_SCHEMA_NAME, pl.FRAME_TOPIC: "foxglove.RawImage"}
         _, channel, message = next(reader.iter_messages(topics=[pl.FRAME_TOPIC]))
     assert channel.message_encoding == "json"
@@ -160,7 +177,7 @@ def test_missing_truncated_and_corrupt_files(logged, tmp_path):
 
 
 def test_other_schema_is_refused(tmp_path):
-    from uvfa.experience import History, write_mcap
+    from uvfa.data.experience import History, write_mcap
 
     n = 3
     z = np.zeros(n, np.int64)

@@ -18,12 +18,25 @@ import pytest
 import torch
 import yaml
 
-from uvfa import ms_pacman as mp
-from uvfa.errors import ConfigError
-from uvfa.neural_horde import SharedTorsoHorde, mlp_torso
-from uvfa.pacman_uvfa import (HordeConfig, PelletsConfig, config_from, load_replay, pellet_cell, pellet_targets,
-                              random_policy, reach_runs, softmax_sample, split_pellets, tabular_phi, uvfa_maps,
-                              uvfa_q, value_matrix)
+from uvfa.core.errors import ConfigError
+from uvfa.envs import ms_pacman as mp
+from uvfa.experiments.pacman import (
+    HordeConfig,
+    PelletsConfig,
+    config_from,
+    load_replay,
+    pellet_cell,
+    pellet_targets,
+    random_policy,
+    reach_runs,
+    softmax_sample,
+    split_pellets,
+    tabular_phi,
+    uvfa_maps,
+    uvfa_q,
+    value_matrix,
+)
+from uvfa.learn.neural_horde import SharedTorsoHorde, mlp_torso
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -53,17 +66,19 @@ def test_value_matrix_matches_a_loop():
     m = value_matrix(model, lambda idx: obs[torch.as_tensor(idx)], action, chunk=4)
     assert m.shape == (11, 3)
     with torch.no_grad():
-        loop = np.array([[float(model(obs[t:t + 1])[0, g, action[t]]) for g in range(3)] for t in range(11)])
+        loop = np.array([[float(model(obs[t : t + 1])[0, g, action[t]]) for g in range(3)] for t in range(11)])
     np.testing.assert_allclose(m, loop, rtol=1e-6, atol=1e-7)
 
 
 def test_pellet_targets_per_goal():
     before = np.ones((4, mp.N_PELLETS), dtype=bool)
     after = before.copy()
-    after[0, 5] = False            # pellet 5 eaten on step 0
+    after[0, 5] = False  # pellet 5 eaten on step 0
     before[1, 5] = after[1, 5] = False  # ... and gone after
-    after[2, 7] = False            # pellet 7 eaten on step 2, a life lost on the same step
-    steps = SimpleNamespace(pellets_before=before, pellets_after=after, terminated=np.array([False, False, True, False]))
+    after[2, 7] = False  # pellet 7 eaten on step 2, a life lost on the same step
+    steps = SimpleNamespace(
+        pellets_before=before, pellets_after=after, terminated=np.array([False, False, True, False])
+    )
     r, d = pellet_targets(steps, np.array([5, 7, 9]), 0.95)
     assert r.dtype == d.dtype == np.float32
     np.testing.assert_array_equal(r, [[1, 0, 0], [0, 0, 0], [0, 1, 0], [0, 0, 0]])
@@ -92,7 +107,7 @@ def test_tabular_phi_is_the_mean_per_cell_action():
     np.testing.assert_allclose(table[0, 1], [2.0, 3.0])
     np.testing.assert_allclose(table[0, 3], [5.0, 6.0])
     np.testing.assert_allclose(table[0, 0], np.mean(phi_hat[:3], axis=0))  # unvisited action: the cell's mean
-    np.testing.assert_allclose(table[1, 2], phi_hat.mean(axis=0))          # unvisited cell: the overall mean
+    np.testing.assert_allclose(table[1, 2], phi_hat.mean(axis=0))  # unvisited cell: the overall mean
     np.testing.assert_allclose(table[2, 0], [8.0, 9.0])
 
 
@@ -146,23 +161,26 @@ def test_reach_runs_count_pellets_eaten_in_time():
     assert runs.rate == pytest.approx(0.4)
 
 
-@pytest.mark.parametrize("section, values, param", [
-    ("horde", {"updates": 0}, "horde.updates"),
-    ("horde", {"loss": "l1"}, "horde.loss"),
-    ("horde", {"mode": "tiny"}, "horde.mode"),
-    ("horde", {"gamma": 1.0}, "horde.gamma"),
-    ("horde", {"target_update_every": -1}, "horde.target_update_every"),
-    ("horde", {"bogus": 1}, "horde.bogus"),
-    ("pellets", {"train": 149, "test": 5}, "pellets.test"),
-    ("pellets", {"train": 0}, "pellets.train"),
-    ("generate", {"steps": "many"}, "generate.steps"),
-    ("compute", {"device": "tpu"}, "compute.device"),
-    ("factorise", {"rank": 0}, "factorise.rank"),
-    ("regress", {"phi": "onehot"}, "regress.phi"),
-    ("regress", {"lr": -1.0}, "regress.lr"),
-    ("evaluate", {"tau": 0}, "evaluate.tau"),
-    ("evaluate", {"starts": 1.5}, "evaluate.starts"),
-])
+@pytest.mark.parametrize(
+    "section, values, param",
+    [
+        ("horde", {"updates": 0}, "horde.updates"),
+        ("horde", {"loss": "l1"}, "horde.loss"),
+        ("horde", {"mode": "tiny"}, "horde.mode"),
+        ("horde", {"gamma": 1.0}, "horde.gamma"),
+        ("horde", {"target_update_every": -1}, "horde.target_update_every"),
+        ("horde", {"bogus": 1}, "horde.bogus"),
+        ("pellets", {"train": 149, "test": 5}, "pellets.test"),
+        ("pellets", {"train": 0}, "pellets.train"),
+        ("generate", {"steps": "many"}, "generate.steps"),
+        ("compute", {"device": "tpu"}, "compute.device"),
+        ("factorise", {"rank": 0}, "factorise.rank"),
+        ("regress", {"phi": "onehot"}, "regress.phi"),
+        ("regress", {"lr": -1.0}, "regress.lr"),
+        ("evaluate", {"tau": 0}, "evaluate.tau"),
+        ("evaluate", {"starts": 1.5}, "evaluate.starts"),
+    ],
+)
 def test_bad_params_name_the_param(section, values, param):
     with pytest.raises(ConfigError, match=re.escape(param)):
         config_from({section: values}, section)
@@ -182,10 +200,22 @@ def test_configs_validate_when_built_directly_and_sections_are_checked():
 def test_a_bad_param_is_one_line_and_exit_2(tmp_path):
     params = tmp_path / "params.yaml"
     params.write_text(yaml.safe_dump({"horde": {"updates": -3}}))
-    proc = subprocess.run([sys.executable, str(ROOT / "stages/pacman_horde.py"), "--params", str(params),
-                           "--log", str(tmp_path / "missing.mcap"), "--goals", str(tmp_path / "g.parquet"),
-                           *[x for o in ("model", "model-config", "loss", "loss-figure") for x in (f"--{o}", str(tmp_path / o))]],
-                          capture_output=True, text=True, cwd=tmp_path)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "stages/pacman_horde.py"),
+            "--params",
+            str(params),
+            "--log",
+            str(tmp_path / "missing.mcap"),
+            "--goals",
+            str(tmp_path / "g.parquet"),
+            *[x for o in ("model", "model-config", "loss", "loss-figure") for x in (f"--{o}", str(tmp_path / o))],
+        ],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
     assert proc.returncode == 2
     assert proc.stderr.strip().splitlines() == [proc.stderr.strip()]
     assert proc.stderr.startswith("error: horde.updates:")
@@ -195,12 +225,18 @@ def test_a_bad_param_is_one_line_and_exit_2(tmp_path):
 # End to end
 # ---------------------------------------------------------------------------------------------
 
-needs_dvc = pytest.mark.skipif(shutil.which("dvc", path=str(BIN)) is None, reason="dvc is not installed in this environment")
+needs_dvc = pytest.mark.skipif(
+    shutil.which("dvc", path=str(BIN)) is None, reason="dvc is not installed in this environment"
+)
 
 
 def _project_files() -> list[str]:
-    out = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
-                         cwd=ROOT, capture_output=True, check=True).stdout.decode()
+    out = subprocess.run(
+        ["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
+        cwd=ROOT,
+        capture_output=True,
+        check=True,
+    ).stdout.decode()
     return [p for p in out.split("\0") if p and (ROOT / p).is_file()]
 
 
@@ -217,8 +253,12 @@ def _ran(output: str) -> list[str]:
 
 def _outputs(repo: Path, stages: list[str]) -> dict[str, str]:
     spec = yaml.safe_load((repo / "pacman/dvc.yaml").read_text())["stages"]
-    paths = [item if isinstance(item, str) else next(iter(item))
-             for name in stages for key in ("outs", "metrics") for item in spec[name].get(key, [])]
+    paths = [
+        item if isinstance(item, str) else next(iter(item))
+        for name in stages
+        for key in ("outs", "metrics")
+        for item in spec[name].get(key, [])
+    ]
     return {p: hashlib.sha256((repo / "pacman" / p).read_bytes()).hexdigest() for p in paths}
 
 
@@ -267,7 +307,7 @@ def test_tiny_repro_runs_every_stage_then_nothing(repo):
 @pytest.mark.slow
 @needs_dvc
 def test_replay_streams_the_log_into_uint8_frames(repo):
-    from uvfa.pacman_log import iter_chunks
+    from uvfa.data.pacman_log import iter_chunks
 
     replay = load_replay(repo / "pacman/data/experience.mcap", chunk_size=64)
     assert len(replay) == 300 and replay.frames.dtype == np.uint8

@@ -25,14 +25,18 @@ TINY = {
     "bootstrap": {"steps": 40, "log_every": 10, "hidden": 16},
 }
 
-pytestmark = [pytest.mark.slow,
-              pytest.mark.skipif(shutil.which("dvc", path=str(BIN)) is None, reason="dvc is not installed in this environment")]
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.skipif(shutil.which("dvc", path=str(BIN)) is None, reason="dvc is not installed in this environment"),
+]
 
 
 def _project_files() -> list[str]:
     out = subprocess.run(
         ["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
-        cwd=ROOT, capture_output=True, check=True,
+        cwd=ROOT,
+        capture_output=True,
+        check=True,
     ).stdout.decode()
     return [p for p in out.split("\0") if p and (ROOT / p).is_file()]
 

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from uvfa.gridworld import grid_mdp
-from uvfa.policy import evaluate_policy, mean_return, policy_quality, softmax_policy
-from uvfa.truth import value_iteration
+from uvfa.core.policy import evaluate_policy, mean_return, policy_quality, softmax_policy
+from uvfa.core.truth import value_iteration
+from uvfa.envs.gridworld import grid_mdp
 
 UP, RIGHT, DOWN, LEFT = 0, 1, 2, 3
 
@@ -145,6 +145,7 @@ def test_policy_quality_two_cell_corridor_by_hand(make_corridor):
     tau = 0.1
     q_star = value_iteration(mdp, goals)
     np.testing.assert_allclose(q_star[0, 0], [0.9, 1.0, 0.9, 0.9], atol=1e-12)
+
     # From state 0 only the policy's probability p of "right" matters (entering g ends the return):
     #   v0 = p + 0.9 (1 - p) v0  ->  v0 = p / (1 - 0.9 (1 - p)).
     def v0(p):
@@ -171,7 +172,7 @@ def test_policy_quality_two_cell_corridor_by_hand(make_corridor):
 
 
 def test_policy_quality_nan_when_no_policy_beats_random():
-    from uvfa.gridworld import TabularMDP
+    from uvfa.core.mdp import TabularMDP
 
     # every action leads to the same state: all policies are equal
     mdp = TabularMDP(next_state=np.array([[1, 1], [1, 1]]), gamma_ext=np.array([0.9, 0.9]))
@@ -189,11 +190,11 @@ def test_policy_quality_shape_mismatch(corridor4_mdp):
         policy_quality(np.zeros((1, 4, 3)), q, corridor4_mdp, np.array([0]), 0.05)
 
 
-# --------------------------------------------------------------------------- evaluate (uvfa.evaluate)
+# --------------------------------------------------------------------------- evaluate (uvfa.core.metrics)
 
 
 def test_per_goal_metrics_hand_case(make_corridor):
-    from uvfa.evaluate import per_goal_metrics
+    from uvfa.core.metrics import per_goal_metrics
 
     mdp = grid_mdp(make_corridor(2), 0.9)
     goals = np.array([1, 0])
@@ -216,7 +217,7 @@ def test_per_goal_metrics_hand_case(make_corridor):
 
 
 def test_summarise_hand_case():
-    from uvfa.evaluate import summarise
+    from uvfa.core.metrics import summarise
 
     mse = np.array([1.0, 2.0, 3.0, 4.0, 10.0])
     quality = np.array([0.5, np.nan, 1.0, 0.0, 0.2])

@@ -1,4 +1,4 @@
-"""uvfa.reachability: supplement D's distance-based UVFAs, h = gamma ** D."""
+"""uvfa.models.reachability: supplement D's distance-based UVFAs, h = gamma ** D."""
 
 from __future__ import annotations
 
@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import torch
 
-from uvfa.bootstrap import BootstrapConfig, train_bootstrap
-from uvfa.experience import History
-from uvfa.reachability import MODELS, ReachabilityUVFA, build_model, build_reachability
+from uvfa.data.experience import History
+from uvfa.learn.bootstrap import BootstrapConfig, train_bootstrap
+from uvfa.models.reachability import MODELS, ReachabilityUVFA, build_model, build_reachability
 
 GAMMA = 0.9
 
@@ -33,7 +33,9 @@ def test_shapes_and_range(name):
     a = () if model.form == "V" else (4,)
     assert out.shape == (6, *a) and tab.shape == (4, 6, *a)
     assert torch.all(out > 0) and torch.all(out <= 1) and torch.all(tab > 0) and torch.all(tab <= 1)
-    assert torch.allclose(tab.transpose(0, 1)[torch.arange(4), torch.arange(4)], out[:4], atol=1e-6)  # paired = diagonal
+    assert torch.allclose(
+        tab.transpose(0, 1)[torch.arange(4), torch.arange(4)], out[:4], atol=1e-6
+    )  # paired = diagonal
     n_goal = 6 if MODELS[name][0] == "asymmetric" else 3
     assert model.embed_goal(X).shape == (6, n_goal)
     assert model.embed_state(X).shape == ((6, 3) if model.form == "V" else (6, 4, 3))
@@ -44,7 +46,7 @@ def test_asymmetric_distance_by_hand():
     with torch.no_grad():
         e_s, e_g = model.phi(X), model.psi(X)
         d = torch.linalg.vector_norm(torch.sigmoid(e_g[:, :3]) * (e_s - e_g[:, 3:]), dim=1)
-        assert torch.allclose(model(X, X), GAMMA ** d, rtol=1e-5)
+        assert torch.allclose(model(X, X), GAMMA**d, rtol=1e-5)
         # not symmetric in general
         assert not torch.allclose(model.table(X, X), model.table(X, X).T, atol=1e-4)
 
@@ -91,13 +93,33 @@ def test_trains_with_train_bootstrap_both_forms():
     a = np.array([1, 1, 3, 3])
     s2 = t_chain[s, a]
     z = np.zeros(4, dtype=np.int64)
-    hist = History(t=np.arange(4), episode=z, state=s, row=z, col=s, action=a, next_state=s2, next_row=z,
-                   next_col=s2, reward=np.zeros(4), discount=np.full(4, GAMMA), state_discount=np.full(4, GAMMA))
+    hist = History(
+        t=np.arange(4),
+        episode=z,
+        state=s,
+        row=z,
+        col=s,
+        action=a,
+        next_state=s2,
+        next_row=z,
+        next_col=s2,
+        reward=np.zeros(4),
+        discount=np.full(4, GAMMA),
+        state_discount=np.full(4, GAMMA),
+    )
     for name in MODELS:
         model = build_model(name, 1, 4, rank=2, hidden=8, gamma=GAMMA, generator=gen(0))
         before = [p.detach().clone() for p in model.parameters()]
-        curve = train_bootstrap(model, hist, x, x, np.arange(3), BootstrapConfig(steps=300, batch_size=4, goal_batch=3,
-                                lr=0.01), generator=gen(0), next_state_table=t_chain if model.form == "V" else None,
-                                eval_every=100)
+        curve = train_bootstrap(
+            model,
+            hist,
+            x,
+            x,
+            np.arange(3),
+            BootstrapConfig(steps=300, batch_size=4, goal_batch=3, lr=0.01),
+            generator=gen(0),
+            next_state_table=t_chain if model.form == "V" else None,
+            eval_every=100,
+        )
         assert np.all(np.isfinite(curve.loss)) and list(curve.step) == [100, 200, 300], name
         assert any(not torch.equal(p, q) for p, q in zip(before, model.parameters())), name

@@ -53,8 +53,17 @@ TINY = {
     "generate": {"steps": 500, "episode_length": 100, "seed": 0},
     "horde": {"train_goal_fraction": 0.5, "updates": 20000, "lr": 0.5, "seed": 1},
     "factorise": {"rank": 7},
-    "regress": {"steps": 50, "lr": 0.005, "batch_size": 20, "hidden": 16, "state_features": "onehot",
-                "goal_features": "coords", "seed": 2, "device": "cpu", "log_every": 10},
+    "regress": {
+        "steps": 50,
+        "lr": 0.005,
+        "batch_size": 20,
+        "hidden": 16,
+        "state_features": "onehot",
+        "goal_features": "coords",
+        "seed": 2,
+        "device": "cpu",
+        "log_every": 10,
+    },
     "evaluate": {"tau": 0.05, "figure_goals": 1, "device": "cpu"},
 }
 N_STATES = 68  # four_rooms
@@ -87,17 +96,37 @@ ART = {
 
 #: Each stage's path options: inputs (read from the pipeline) and outputs (written to the case folder).
 IO = {
-    "truth": ({}, {"--states": "states", "--dynamics": "dynamics", "--observations": "observations", "--q-star": "q_star"}),
+    "truth": (
+        {},
+        {"--states": "states", "--dynamics": "dynamics", "--observations": "observations", "--q-star": "q_star"},
+    ),
     "generate": ({}, {"--out": "transitions"}),
     "horde": ({"--transitions": "transitions", "--states": "states"}, {"--goals": "goals", "--demons": "demons"}),
     "matrix": ({"--transitions": "transitions", "--demons": "demons"}, {"--out": "values"}),
-    "factorise": ({"--matrix": "values"}, {"--state-embeddings": "state_emb", "--goal-embeddings": "goal_emb",
-                                          "--metrics": "factorise_metrics", "--singular-values": "singular_values"}),
-    "regress": ({"--state-embeddings": "state_emb", "--goal-embeddings": "goal_emb", "--states": "states"},
-                {"--model": "model", "--model-config": "model_config", "--loss": "loss", "--loss-figure": "loss_figure"}),
-    "evaluate": ({"--model": "model", "--model-config": "model_config", "--states": "states", "--dynamics": "dynamics",
-                  "--q-star": "q_star", "--goals": "goals"},
-                 {"--predictions": "predictions", "--metrics": "metrics", "--per-goal": "per_goal", "--figures": "figures"}),
+    "factorise": (
+        {"--matrix": "values"},
+        {
+            "--state-embeddings": "state_emb",
+            "--goal-embeddings": "goal_emb",
+            "--metrics": "factorise_metrics",
+            "--singular-values": "singular_values",
+        },
+    ),
+    "regress": (
+        {"--state-embeddings": "state_emb", "--goal-embeddings": "goal_emb", "--states": "states"},
+        {"--model": "model", "--model-config": "model_config", "--loss": "loss", "--loss-figure": "loss_figure"},
+    ),
+    "evaluate": (
+        {
+            "--model": "model",
+            "--model-config": "model_config",
+            "--states": "states",
+            "--dynamics": "dynamics",
+            "--q-star": "q_star",
+            "--goals": "goals",
+        },
+        {"--predictions": "predictions", "--metrics": "metrics", "--per-goal": "per_goal", "--figures": "figures"},
+    ),
 }
 ORDER = ["truth", "generate", "horde", "matrix", "factorise", "regress", "evaluate"]
 
@@ -126,7 +155,9 @@ def pipeline(tmp_path_factory) -> Path:
         ins, outs = IO[stage]
         args = {"--params": str(base / "params.yaml")}
         args.update({opt: str(base / ART[art]) for opt, art in {**ins, **outs}.items()})
-        proc = subprocess.run(_stage_cmd(stage, args), cwd=base, env=ENV, capture_output=True, text=True, timeout=TIMEOUT_S)
+        proc = subprocess.run(
+            _stage_cmd(stage, args), cwd=base, env=ENV, capture_output=True, text=True, timeout=TIMEOUT_S
+        )
         assert proc.returncode == 0, f"{stage} failed on valid tiny input:\n{proc.stdout}\n{proc.stderr}"
     return base
 
@@ -138,33 +169,40 @@ Content = bytes | str | Callable[[Path], bytes]  # a callable gets the pipeline 
 
 def truncated(art: str) -> Callable[[Path], bytes]:
     """The pipeline's artefact cut to half its bytes."""
+
     def make(base: Path) -> bytes:
         data = (base / ART[art]).read_bytes()
         return data[: len(data) // 2]
+
     return make
 
 
 def corrupt(art: str) -> Callable[[Path], bytes]:
     """Seeded random bytes, as many as the pipeline's artefact has."""
+
     def make(base: Path) -> bytes:
         return random.Random(art).randbytes((base / ART[art]).stat().st_size)
+
     return make
 
 
 def edited_parquet(art: str, edit: Callable) -> Callable[[Path], bytes]:
     """The pipeline's Parquet artefact with ``edit(table) -> table`` applied."""
+
     def make(base: Path) -> bytes:
         import pyarrow.parquet as pq
 
         buffer = io.BytesIO()
         pq.write_table(edit(pq.read_table(base / ART[art])), buffer)
         return buffer.getvalue()
+
     return make
 
 
 def edited_json(art: str, edit: Callable[[dict], dict]) -> Callable[[Path], bytes]:
     def make(base: Path) -> bytes:
         return json.dumps(edit(json.loads((base / ART[art]).read_text()))).encode()
+
     return make
 
 
@@ -223,8 +261,13 @@ class Case:
 
 
 def _unknown_key(section: str, stage: str, some_key: str) -> Case:
-    return Case(f"{section}-unknown-key", stage, {f"{section}.bogus": 1},
-                expect=(f"{section}.bogus", "unknown key", f"allowed keys of '{section}'", some_key), early=True)
+    return Case(
+        f"{section}-unknown-key",
+        stage,
+        {f"{section}.bogus": 1},
+        expect=(f"{section}.bogus", "unknown key", f"allowed keys of '{section}'", some_key),
+        early=True,
+    )
 
 
 def _layout(file: str, content: Content | None = None, **kw) -> dict:
@@ -240,146 +283,388 @@ GOOD_LAYOUT = "wwwww\nw   w\nw w w\nwwwww\n"  # 5 free cells
 
 CASES: list[Case] = [
     # ---- the params file ----
-    Case("params-file-missing", "truth", paths={"--params": "no_such_params.yaml"},
-         expect=("no_such_params.yaml", "params file not found")),
-    Case("params-file-bad-yaml", "truth", raw_params="env: [oops\n  gamma: :\n", expect=("params.yaml", "not valid YAML")),
+    Case(
+        "params-file-missing",
+        "truth",
+        paths={"--params": "no_such_params.yaml"},
+        expect=("no_such_params.yaml", "params file not found"),
+    ),
+    Case(
+        "params-file-bad-yaml", "truth", raw_params="env: [oops\n  gamma: :\n", expect=("params.yaml", "not valid YAML")
+    ),
     Case("params-section-not-mapping", "horde", {"horde": 5}, expect=("horde:", "mapping"), early=True),
     # ---- env (truth and generate read it; neither has other inputs) ----
     Case("env-name-unknown", "truth", {"env.name": "nope"}, expect=("env.name", "'nope'", "four_rooms", "file")),
     Case("env-name-not-string", "truth", {"env.name": 3}, expect=("env.name", "must be a string")),
-    Case("env-layout-file-missing", "truth", **_layout("layouts/missing.txt", dirs=("layouts",)),
-         expect=("env.layout_file", "layouts/missing.txt")),
-    Case("env-layout-no-free-cell", "truth", **_layout("layouts/walls.txt", "wwww\nwwww\nwwww\n"),
-         expect=("layouts/walls.txt", "no free cell")),
+    Case(
+        "env-layout-file-missing",
+        "truth",
+        **_layout("layouts/missing.txt", dirs=("layouts",)),
+        expect=("env.layout_file", "layouts/missing.txt"),
+    ),
+    Case(
+        "env-layout-no-free-cell",
+        "truth",
+        **_layout("layouts/walls.txt", "wwww\nwwww\nwwww\n"),
+        expect=("layouts/walls.txt", "no free cell"),
+    ),
     Case("env-layout-empty", "truth", **_layout("layouts/empty.txt", "\n\n"), expect=("layouts/empty.txt", "empty")),
-    Case("env-layout-unknown-char", "generate", **_layout("layouts/bad.txt", "wwwww\nw x w\nwwwww\n"),
-         expect=("layouts/bad.txt", "line 2, column 3", "'x'", "'w' (wall)", "' ' (free)")),
-    Case("env-layout-not-utf8", "truth", **_layout("layouts/binary.txt", b"www\n\xff\xfe \n"), expect=("layouts/binary.txt",)),
+    Case(
+        "env-layout-unknown-char",
+        "generate",
+        **_layout("layouts/bad.txt", "wwwww\nw x w\nwwwww\n"),
+        expect=("layouts/bad.txt", "line 2, column 3", "'x'", "'w' (wall)", "' ' (free)"),
+    ),
+    Case(
+        "env-layout-not-utf8",
+        "truth",
+        **_layout("layouts/binary.txt", b"www\n\xff\xfe \n"),
+        expect=("layouts/binary.txt",),
+    ),
     # the file exists and is a good layout: only its place is wrong
-    Case("env-layout-absolute-path-refused", "truth", **_layout("{dir}/layouts/ok.txt", GOOD_LAYOUT),
-         expect=("env.layout_file", "under layouts/", "/layouts/ok.txt")),
-    Case("env-layout-outside-layouts-refused", "truth", **_layout("elsewhere/ok.txt", GOOD_LAYOUT),
-         expect=("env.layout_file", "under layouts/", "elsewhere/ok.txt")),
-    Case("env-layout-dotdot-escape-refused", "truth",
-         **_layout("layouts/../elsewhere/ok.txt", files={"elsewhere/ok.txt": GOOD_LAYOUT}), expect=("env.layout_file", "under layouts/", "layouts/../elsewhere/ok.txt")),
+    Case(
+        "env-layout-absolute-path-refused",
+        "truth",
+        **_layout("{dir}/layouts/ok.txt", GOOD_LAYOUT),
+        expect=("env.layout_file", "under layouts/", "/layouts/ok.txt"),
+    ),
+    Case(
+        "env-layout-outside-layouts-refused",
+        "truth",
+        **_layout("elsewhere/ok.txt", GOOD_LAYOUT),
+        expect=("env.layout_file", "under layouts/", "elsewhere/ok.txt"),
+    ),
+    Case(
+        "env-layout-dotdot-escape-refused",
+        "truth",
+        **_layout("layouts/../elsewhere/ok.txt", files={"elsewhere/ok.txt": GOOD_LAYOUT}),
+        expect=("env.layout_file", "under layouts/", "layouts/../elsewhere/ok.txt"),
+    ),
     Case("env-gamma-0", "truth", {"env.gamma": 0}, expect=("env.gamma", "(0, 1)", "got 0")),
     Case("env-gamma-1", "generate", {"env.gamma": 1}, expect=("env.gamma", "(0, 1)", "got 1")),
     Case("env-gamma-1.2", "truth", {"env.gamma": 1.2}, expect=("env.gamma", "(0, 1)", "got 1.2")),
     Case("env-gamma-string", "truth", {"env.gamma": "0.9"}, expect=("env.gamma", "must be a number", "'0.9'")),
-    Case("env-gamma-before-missing-layout", "truth", **_layout("layouts/missing.txt", params={"env.gamma": 1.2}),
-         expect=("env.gamma", "(0, 1)")),
+    Case(
+        "env-gamma-before-missing-layout",
+        "truth",
+        **_layout("layouts/missing.txt", params={"env.gamma": 1.2}),
+        expect=("env.gamma", "(0, 1)"),
+    ),
     _unknown_key("env", "truth", "gamma"),
     # ---- generate ----
     Case("generate-steps-0", "generate", {"generate.steps": 0}, expect=("generate.steps", "positive integer", "got 0")),
-    Case("generate-steps-negative", "generate", {"generate.steps": -3}, expect=("generate.steps", "positive integer", "got -3")),
-    Case("generate-steps-string", "generate", {"generate.steps": "many"}, expect=("generate.steps", "integer", "'many'")),
+    Case(
+        "generate-steps-negative",
+        "generate",
+        {"generate.steps": -3},
+        expect=("generate.steps", "positive integer", "got -3"),
+    ),
+    Case(
+        "generate-steps-string", "generate", {"generate.steps": "many"}, expect=("generate.steps", "integer", "'many'")
+    ),
     Case("generate-seed-bool", "generate", {"generate.seed": True}, expect=("generate.seed", "integer", "True")),
-    Case("generate-steps-0-before-missing-layout", "generate",
-         **_layout("layouts/missing.txt", params={"generate.steps": 0}), expect=("generate.steps", "positive integer")),
+    Case(
+        "generate-steps-0-before-missing-layout",
+        "generate",
+        **_layout("layouts/missing.txt", params={"generate.steps": 0}),
+        expect=("generate.steps", "positive integer"),
+    ),
     _unknown_key("generate", "generate", "steps"),
     # ---- horde (early: with its MCAP and states.parquet absent, the param is still what is reported) ----
-    Case("horde-fraction-0", "horde", {"horde.train_goal_fraction": 0}, expect=("horde.train_goal_fraction", "(0, 1)"), early=True),
-    Case("horde-fraction-1", "horde", {"horde.train_goal_fraction": 1}, expect=("horde.train_goal_fraction", "(0, 1)"), early=True),
-    Case("horde-fraction-1.5", "horde", {"horde.train_goal_fraction": 1.5}, expect=("horde.train_goal_fraction", "(0, 1)"),
-         early=True),
+    Case(
+        "horde-fraction-0",
+        "horde",
+        {"horde.train_goal_fraction": 0},
+        expect=("horde.train_goal_fraction", "(0, 1)"),
+        early=True,
+    ),
+    Case(
+        "horde-fraction-1",
+        "horde",
+        {"horde.train_goal_fraction": 1},
+        expect=("horde.train_goal_fraction", "(0, 1)"),
+        early=True,
+    ),
+    Case(
+        "horde-fraction-1.5",
+        "horde",
+        {"horde.train_goal_fraction": 1.5},
+        expect=("horde.train_goal_fraction", "(0, 1)"),
+        early=True,
+    ),
     # a fraction in (0, 1) that rounds to no training (or no test) goal needs the number of states, not the MCAP
-    Case("horde-fraction-rounds-to-no-goal-before-missing-mcap", "horde", {"horde.train_goal_fraction": 0.001},
-         paths={"--transitions": "missing/transitions.mcap"},
-         expect=("horde.train_goal_fraction", "0 training goals", "at least one training and one test goal")),
-    Case("horde-fraction-rounds-to-no-test-goal", "horde", {"horde.train_goal_fraction": 0.995},
-         expect=("horde.train_goal_fraction", f"{N_STATES} training goals", "at least one training and one test goal")),
-    Case("horde-updates-0", "horde", {"horde.updates": 0}, expect=("horde.updates", "positive integer", "got 0"), early=True),
-    Case("horde-updates-float", "horde", {"horde.updates": 1.5}, expect=("horde.updates", "integer", "1.5"), early=True),
+    Case(
+        "horde-fraction-rounds-to-no-goal-before-missing-mcap",
+        "horde",
+        {"horde.train_goal_fraction": 0.001},
+        paths={"--transitions": "missing/transitions.mcap"},
+        expect=("horde.train_goal_fraction", "0 training goals", "at least one training and one test goal"),
+    ),
+    Case(
+        "horde-fraction-rounds-to-no-test-goal",
+        "horde",
+        {"horde.train_goal_fraction": 0.995},
+        expect=("horde.train_goal_fraction", f"{N_STATES} training goals", "at least one training and one test goal"),
+    ),
+    Case(
+        "horde-updates-0",
+        "horde",
+        {"horde.updates": 0},
+        expect=("horde.updates", "positive integer", "got 0"),
+        early=True,
+    ),
+    Case(
+        "horde-updates-float", "horde", {"horde.updates": 1.5}, expect=("horde.updates", "integer", "1.5"), early=True
+    ),
     Case("horde-lr-0", "horde", {"horde.lr": 0}, expect=("horde.lr", "(0, 1]"), early=True),
     _unknown_key("horde", "horde", "train_goal_fraction"),
     # ---- factorise ----
-    Case("factorise-rank-0", "factorise", {"factorise.rank": 0}, expect=("factorise.rank", ">= 1", "got 0"), early=True),
-    Case("factorise-rank-string", "factorise", {"factorise.rank": "7"}, expect=("factorise.rank", "integer", "'7'"), early=True),
-    Case("factorise-rank-too-large", "factorise", {"factorise.rank": N_TRAIN + 1},
-         expect=("factorise.rank", f"[1, {N_TRAIN}]", f"{N_TRANSITIONS} x {N_TRAIN}", f"got {N_TRAIN + 1}")),
+    Case(
+        "factorise-rank-0", "factorise", {"factorise.rank": 0}, expect=("factorise.rank", ">= 1", "got 0"), early=True
+    ),
+    Case(
+        "factorise-rank-string",
+        "factorise",
+        {"factorise.rank": "7"},
+        expect=("factorise.rank", "integer", "'7'"),
+        early=True,
+    ),
+    Case(
+        "factorise-rank-too-large",
+        "factorise",
+        {"factorise.rank": N_TRAIN + 1},
+        expect=("factorise.rank", f"[1, {N_TRAIN}]", f"{N_TRANSITIONS} x {N_TRAIN}", f"got {N_TRAIN + 1}"),
+    ),
     _unknown_key("factorise", "factorise", "rank"),
     # ---- regress (each run imports torch: ~2 s) ----
-    Case("regress-steps-0", "regress", {"regress.steps": 0}, expect=("regress.steps", "positive integer", "got 0"), early=True),
-    Case("regress-device-cuda-unavailable", "regress", {"regress.device": "cuda"},
-         expect=("regress.device", "cuda", "available"), needs_no_cuda=True, early=True),
+    Case(
+        "regress-steps-0",
+        "regress",
+        {"regress.steps": 0},
+        expect=("regress.steps", "positive integer", "got 0"),
+        early=True,
+    ),
+    Case(
+        "regress-device-cuda-unavailable",
+        "regress",
+        {"regress.device": "cuda"},
+        expect=("regress.device", "cuda", "available"),
+        needs_no_cuda=True,
+        early=True,
+    ),
     _unknown_key("regress", "regress", "batch_size"),
     # ---- evaluate (each run imports torch: ~2 s) ----
     Case("evaluate-tau-0", "evaluate", {"evaluate.tau": 0}, expect=("evaluate.tau", "> 0", "got 0"), early=True),
-    Case("evaluate-tau-negative", "evaluate", {"evaluate.tau": -1}, expect=("evaluate.tau", "> 0", "got -1"), early=True),
-    Case("evaluate-device-cuda-unavailable", "evaluate", {"evaluate.device": "cuda"},
-         expect=("evaluate.device", "cuda", "available"), needs_no_cuda=True, early=True),
+    Case(
+        "evaluate-tau-negative", "evaluate", {"evaluate.tau": -1}, expect=("evaluate.tau", "> 0", "got -1"), early=True
+    ),
+    Case(
+        "evaluate-device-cuda-unavailable",
+        "evaluate",
+        {"evaluate.device": "cuda"},
+        expect=("evaluate.device", "cuda", "available"),
+        needs_no_cuda=True,
+        early=True,
+    ),
     _unknown_key("evaluate", "evaluate", "tau"),
     # ---- MCAP input (horde, matrix) ----
-    Case("horde-mcap-missing", "horde", paths={"--transitions": "in/transitions.mcap"},
-         names_file=("--transitions",), expect=("missing input file",)),
-    Case("horde-mcap-truncated", "horde", paths={"--transitions": "in/transitions.mcap"},
-         files={"in/transitions.mcap": truncated("transitions")}, names_file=("--transitions",), expect=("MCAP",)),
+    Case(
+        "horde-mcap-missing",
+        "horde",
+        paths={"--transitions": "in/transitions.mcap"},
+        names_file=("--transitions",),
+        expect=("missing input file",),
+    ),
+    Case(
+        "horde-mcap-truncated",
+        "horde",
+        paths={"--transitions": "in/transitions.mcap"},
+        files={"in/transitions.mcap": truncated("transitions")},
+        names_file=("--transitions",),
+        expect=("MCAP",),
+    ),
     # atomic outputs: the output folder exists and the stage fails on its input: nothing may appear in it
-    Case("horde-mcap-corrupt-output-dir-stays-empty", "horde", paths={"--transitions": "in/transitions.mcap"},
-         files={"in/transitions.mcap": corrupt("transitions")}, dirs=("data/horde",),
-         names_file=("--transitions",), expect=("MCAP",)),
-    Case("horde-mcap-empty-file", "horde", paths={"--transitions": "in/transitions.mcap"},
-         files={"in/transitions.mcap": b""}, names_file=("--transitions",)),
-    Case("matrix-mcap-corrupt-output-dir-stays-empty", "matrix", paths={"--transitions": "in/transitions.mcap"},
-         files={"in/transitions.mcap": corrupt("transitions")}, dirs=("data/matrix",), names_file=("--transitions",)),
+    Case(
+        "horde-mcap-corrupt-output-dir-stays-empty",
+        "horde",
+        paths={"--transitions": "in/transitions.mcap"},
+        files={"in/transitions.mcap": corrupt("transitions")},
+        dirs=("data/horde",),
+        names_file=("--transitions",),
+        expect=("MCAP",),
+    ),
+    Case(
+        "horde-mcap-empty-file",
+        "horde",
+        paths={"--transitions": "in/transitions.mcap"},
+        files={"in/transitions.mcap": b""},
+        names_file=("--transitions",),
+    ),
+    Case(
+        "matrix-mcap-corrupt-output-dir-stays-empty",
+        "matrix",
+        paths={"--transitions": "in/transitions.mcap"},
+        files={"in/transitions.mcap": corrupt("transitions")},
+        dirs=("data/matrix",),
+        names_file=("--transitions",),
+    ),
     # ---- Parquet inputs ----
-    Case("horde-states-missing", "horde", paths={"--states": "in/states.parquet"},
-         names_file=("--states",), expect=("missing input file",)),
-    Case("horde-states-truncated", "horde", paths={"--states": "in/states.parquet"},
-         files={"in/states.parquet": truncated("states")}, names_file=("--states",), expect=("Parquet",)),
-    Case("horde-states-corrupt", "horde", paths={"--states": "in/states.parquet"},
-         files={"in/states.parquet": corrupt("states")}, names_file=("--states",), expect=("Parquet",)),
-    Case("factorise-values-missing", "factorise", paths={"--matrix": "in/values.parquet"},
-         names_file=("--matrix",), expect=("missing input file",)),
-    Case("factorise-values-truncated", "factorise", paths={"--matrix": "in/values.parquet"},
-         files={"in/values.parquet": truncated("values")}, names_file=("--matrix",), expect=("Parquet",)),
-    Case("factorise-values-corrupt-output-dirs-stay-empty", "factorise", paths={"--matrix": "in/values.parquet"},
-         files={"in/values.parquet": corrupt("values")}, dirs=("data/factors", "reports/factorise"),
-         names_file=("--matrix",), expect=("Parquet",)),
-    Case("matrix-demons-truncated", "matrix", paths={"--demons": "in/demons.parquet"},
-         files={"in/demons.parquet": truncated("demons")}, names_file=("--demons",)),
+    Case(
+        "horde-states-missing",
+        "horde",
+        paths={"--states": "in/states.parquet"},
+        names_file=("--states",),
+        expect=("missing input file",),
+    ),
+    Case(
+        "horde-states-truncated",
+        "horde",
+        paths={"--states": "in/states.parquet"},
+        files={"in/states.parquet": truncated("states")},
+        names_file=("--states",),
+        expect=("Parquet",),
+    ),
+    Case(
+        "horde-states-corrupt",
+        "horde",
+        paths={"--states": "in/states.parquet"},
+        files={"in/states.parquet": corrupt("states")},
+        names_file=("--states",),
+        expect=("Parquet",),
+    ),
+    Case(
+        "factorise-values-missing",
+        "factorise",
+        paths={"--matrix": "in/values.parquet"},
+        names_file=("--matrix",),
+        expect=("missing input file",),
+    ),
+    Case(
+        "factorise-values-truncated",
+        "factorise",
+        paths={"--matrix": "in/values.parquet"},
+        files={"in/values.parquet": truncated("values")},
+        names_file=("--matrix",),
+        expect=("Parquet",),
+    ),
+    Case(
+        "factorise-values-corrupt-output-dirs-stay-empty",
+        "factorise",
+        paths={"--matrix": "in/values.parquet"},
+        files={"in/values.parquet": corrupt("values")},
+        dirs=("data/factors", "reports/factorise"),
+        names_file=("--matrix",),
+        expect=("Parquet",),
+    ),
+    Case(
+        "matrix-demons-truncated",
+        "matrix",
+        paths={"--demons": "in/demons.parquet"},
+        files={"in/demons.parquet": truncated("demons")},
+        names_file=("--demons",),
+    ),
     # ---- the model state dict of evaluate ----
-    Case("evaluate-model-corrupt-output-dirs-stay-empty", "evaluate", paths={"--model": "in/uvfa.pt"},
-         files={"in/uvfa.pt": corrupt("model")}, dirs=("data/eval", "reports/figures"),
-         names_file=("--model",), expect=("model state dict",)),
+    Case(
+        "evaluate-model-corrupt-output-dirs-stay-empty",
+        "evaluate",
+        paths={"--model": "in/uvfa.pt"},
+        files={"in/uvfa.pt": corrupt("model")},
+        dirs=("data/eval", "reports/figures"),
+        names_file=("--model",),
+        expect=("model state dict",),
+    ),
     # ---- bugs found while writing this suite: these fail until fixed (see the report) ----
     # uvfa/config.py _seed accepts any int >= 0, but torch.Generator().manual_seed overflows from 2**64.
     Case("regress-seed-too-large-for-torch", "regress", {"regress.seed": 2**64}, expect=("regress.seed",)),
     # stages/matrix.py: int(demons["state"].max()) of an empty table is int(nan).
-    Case("matrix-demons-empty-table", "matrix", paths={"--demons": "in/demons.parquet"},
-         files={"in/demons.parquet": edited_parquet("demons", lambda t: t.slice(0, 0))}, names_file=("--demons",)),
+    Case(
+        "matrix-demons-empty-table",
+        "matrix",
+        paths={"--demons": "in/demons.parquet"},
+        files={"in/demons.parquet": edited_parquet("demons", lambda t: t.slice(0, 0))},
+        names_file=("--demons",),
+    ),
     # stages/matrix.py: demons over fewer states than the MCAP visits -> IndexError in value_matrix.
-    Case("matrix-demons-fewer-states-than-mcap", "matrix", paths={"--demons": "in/demons.parquet"},
-         files={"in/demons.parquet": edited_parquet("demons", lambda t: t.filter(t["state"].to_numpy() < 10))},
-         names_file=("--demons",)),
+    Case(
+        "matrix-demons-fewer-states-than-mcap",
+        "matrix",
+        paths={"--demons": "in/demons.parquet"},
+        files={"in/demons.parquet": edited_parquet("demons", lambda t: t.filter(t["state"].to_numpy() < 10))},
+        names_file=("--demons",),
+    ),
     # stages/factorise.py: an empty matrix is blamed on factorise.rank ("[1, 0] for the 0 x 0 matrix").
-    Case("factorise-values-empty-table-names-file", "factorise", paths={"--matrix": "in/values.parquet"},
-         files={"in/values.parquet": edited_parquet("values", lambda t: t.slice(0, 0))}, names_file=("--matrix",)),
+    Case(
+        "factorise-values-empty-table-names-file",
+        "factorise",
+        paths={"--matrix": "in/values.parquet"},
+        files={"in/values.parquet": edited_parquet("values", lambda t: t.slice(0, 0))},
+        names_file=("--matrix",),
+    ),
     # stages/evaluate.py load_model checks only four keys of models/uvfa.json, and not their values.
-    Case("evaluate-model-config-without-state-features", "evaluate", paths={"--model-config": "in/uvfa.json"},
-         files={"in/uvfa.json": edited_json("model_config", _without("state_features"))}, names_file=("--model-config",)),
-    Case("evaluate-model-config-negative-rank", "evaluate", paths={"--model-config": "in/uvfa.json"},
-         files={"in/uvfa.json": edited_json("model_config", _with(rank=-1))}, names_file=("--model-config",)),
-    Case("evaluate-model-config-unknown-features-names-file", "evaluate", paths={"--model-config": "in/uvfa.json"},
-         files={"in/uvfa.json": edited_json("model_config", _with(state_features="bogus"))}, names_file=("--model-config",)),
+    Case(
+        "evaluate-model-config-without-state-features",
+        "evaluate",
+        paths={"--model-config": "in/uvfa.json"},
+        files={"in/uvfa.json": edited_json("model_config", _without("state_features"))},
+        names_file=("--model-config",),
+    ),
+    Case(
+        "evaluate-model-config-negative-rank",
+        "evaluate",
+        paths={"--model-config": "in/uvfa.json"},
+        files={"in/uvfa.json": edited_json("model_config", _with(rank=-1))},
+        names_file=("--model-config",),
+    ),
+    Case(
+        "evaluate-model-config-unknown-features-names-file",
+        "evaluate",
+        paths={"--model-config": "in/uvfa.json"},
+        files={"in/uvfa.json": edited_json("model_config", _with(state_features="bogus"))},
+        names_file=("--model-config",),
+    ),
     # stages/regress.py: a states.parquet that does not match the embeddings, or lacks its shape metadata.
-    Case("regress-states-fewer-than-embeddings", "regress", paths={"--states": "in/states.parquet"},
-         files={"in/states.parquet": edited_parquet("states", lambda t: t.slice(0, 2))}, names_file=("--states",)),
-    Case("regress-states-metadata-without-shape", "regress", paths={"--states": "in/states.parquet"},
-         files={"in/states.parquet": edited_parquet("states", _states_meta_without_shape)}, names_file=("--states",)),
-    # an output path that cannot be written (an existing folder): OSError traceback from uvfa.io.atomic_path
+    Case(
+        "regress-states-fewer-than-embeddings",
+        "regress",
+        paths={"--states": "in/states.parquet"},
+        files={"in/states.parquet": edited_parquet("states", lambda t: t.slice(0, 2))},
+        names_file=("--states",),
+    ),
+    Case(
+        "regress-states-metadata-without-shape",
+        "regress",
+        paths={"--states": "in/states.parquet"},
+        files={"in/states.parquet": edited_parquet("states", _states_meta_without_shape)},
+        names_file=("--states",),
+    ),
+    # an output path that cannot be written (an existing folder): OSError traceback from uvfa.data.io.atomic_path
     # (the temp file is cleaned up, which this case checks too).
-    Case("generate-output-path-is-a-folder", "generate", paths={"--out": "data/experience/transitions.mcap"},
-         dirs=("data/experience/transitions.mcap",), names_file=("--out",)),
+    Case(
+        "generate-output-path-is-a-folder",
+        "generate",
+        paths={"--out": "data/experience/transitions.mcap"},
+        dirs=("data/experience/transitions.mcap",),
+        names_file=("--out",),
+    ),
 ]
 
 OK_CASES: list[Case] = [
     # A layout under layouts/ relative to the cwd (a temp folder), the stage given by absolute path;
     # its output folder exists beforehand; the run must leave exactly its outputs, no temp file.
-    Case("truth-layout-file-in-tmp-cwd", "truth", **_layout("layouts/ok.txt", GOOD_LAYOUT, dirs=("data/env",)),
-         expect=("5 states",), ok=True),
-    Case("generate-layout-file-in-tmp-cwd", "generate", **_layout("layouts/ok.txt", GOOD_LAYOUT, dirs=("data/experience",)),
-         expect=("generate: 500 transitions",), ok=True),
+    Case(
+        "truth-layout-file-in-tmp-cwd",
+        "truth",
+        **_layout("layouts/ok.txt", GOOD_LAYOUT, dirs=("data/env",)),
+        expect=("5 states",),
+        ok=True,
+    ),
+    Case(
+        "generate-layout-file-in-tmp-cwd",
+        "generate",
+        **_layout("layouts/ok.txt", GOOD_LAYOUT, dirs=("data/experience",)),
+        expect=("generate: 500 transitions",),
+        ok=True,
+    ),
 ]
 
 assert len({c.id for c in CASES + OK_CASES}) == len(CASES + OK_CASES), "case ids must be unique"
@@ -438,8 +723,9 @@ def _run_case(case: Case, pipeline: Path | None, folder: Path) -> Result:
     args.update({opt: str(folder / ART[art]) for opt, art in outs.items()})
     args.update({opt: str(folder / rel) for opt, rel in case.paths.items()})
     before = _files(folder)
-    proc = subprocess.run(_stage_cmd(case.stage, args), cwd=folder, env=ENV, capture_output=True, text=True,
-                          timeout=TIMEOUT_S)
+    proc = subprocess.run(
+        _stage_cmd(case.stage, args), cwd=folder, env=ENV, capture_output=True, text=True, timeout=TIMEOUT_S
+    )
     return Result(case, folder, args, proc.returncode, proc.stdout, proc.stderr, before, _files(folder))
 
 
@@ -455,7 +741,9 @@ def results(request, tmp_path_factory) -> dict[str, Result]:
         for item in request.session.items
         if hasattr(item, "callspec") and isinstance(item.callspec.params.get("case"), Case)
     }
-    todo = sorted((c for c in CASES + OK_CASES if c.id in selected), key=lambda c: c.stage not in ("regress", "evaluate"))
+    todo = sorted(
+        (c for c in CASES + OK_CASES if c.id in selected), key=lambda c: c.stage not in ("regress", "evaluate")
+    )
     root = tmp_path_factory.mktemp("cases")
     workers = max(2, min(8, os.cpu_count() or 2))
     with concurrent.futures.ThreadPoolExecutor(workers) as pool:

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from uvfa.errors import ConfigError
-from uvfa.gridworld import load_layout, parse_layout
-from uvfa.supervised import doorways, observation_mask, q_from_matrix, q_matrix, rooms, split_by_room
+from uvfa.core.errors import ConfigError
+from uvfa.envs.gridworld import load_layout, parse_layout
+from uvfa.learn.supervised import doorways, observation_mask, q_from_matrix, q_matrix, rooms, split_by_room
 
 
 def test_q_matrix_rows_are_state_action_pairs():

@@ -1,4 +1,4 @@
-"""uvfa.training: e2e, two-stage (stage 1 targets + stage 2 regression), fine-tuning, data checks."""
+"""uvfa.learn.training: e2e, two-stage (stage 1 targets + stage 2 regression), fine-tuning, data checks."""
 
 from __future__ import annotations
 
@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from uvfa.architectures import build_uvfa
-from uvfa.training import (
+from uvfa.learn.training import (
     LearningCurve,
     SupervisedData,
     data_from_table,
@@ -19,6 +18,7 @@ from uvfa.training import (
     train_e2e,
     train_two_stage,
 )
+from uvfa.models.architectures import build_uvfa
 
 A, HID = 3, 32
 
@@ -58,7 +58,9 @@ def test_data_from_table_entries():
     mask[1, 2, 0] = mask[0, 1, 2] = True
     qd = data_from_table(q, np.zeros((3, 2)), np.zeros((2, 2)), mask=mask)
     assert sorted(zip(qd.goal_idx.tolist(), qd.state_idx.tolist(), qd.action_idx.tolist(), qd.target.tolist())) == [
-        (0, 1, 2, 5.0), (1, 2, 0, 15.0)]  # q[g, s, a] = 9 g + 3 s + a
+        (0, 1, 2, 5.0),
+        (1, 2, 0, 15.0),
+    ]  # q[g, s, a] = 9 g + 3 s + a
 
 
 @pytest.mark.parametrize(
@@ -90,7 +92,9 @@ def test_data_validation_errors(change, match):
 def test_data_must_fit_the_model():
     data = v_data()
     with pytest.raises(ValueError, match="V form: the data must not have action_idx"):
-        q_like = SupervisedData(data.state_idx, data.goal_idx, data.target, X_S, X_G, action_idx=torch.zeros(30, dtype=torch.long))
+        q_like = SupervisedData(
+            data.state_idx, data.goal_idx, data.target, X_S, X_G, action_idx=torch.zeros(30, dtype=torch.long)
+        )
         train_e2e(model_for(), q_like, 1, generator=gen(0))
     with pytest.raises(ValueError, match="Q form: the data needs action_idx"):
         train_e2e(model_for(form="Q"), data, 1, generator=gen(0))
@@ -292,4 +296,5 @@ def test_cuda_runs_and_matches_shapes():
     assert curve.step.tolist() == [10, 20]
     t = factor_targets(V_TABLE.T, 2)
     train_two_stage(model, X_S, t.phi, X_G, t.psi, 20, generator=gen(0))
-    assert mse(model, data) >= 0
+    on_cuda = mse(model, data)
+    assert np.isclose(on_cuda, mse(model.cpu(), data), rtol=1e-4, atol=1e-7)  # the same model scores the same on both

@@ -5,17 +5,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from uvfa.gridworld import TabularMDP, grid_mdp
-from uvfa.truth import goal_tables, value_iteration
+from uvfa.core.mdp import TabularMDP
+from uvfa.core.truth import goal_tables, value_iteration
+from uvfa.envs.gridworld import grid_mdp
 
 UP, RIGHT, DOWN, LEFT = 0, 1, 2, 3
 
 
 def test_corridor_mdp_by_hand(corridor4_mdp):
     # 1 x 4 corridor, states 0..3 left to right; up/down always stay put
-    np.testing.assert_array_equal(
-        corridor4_mdp.next_state, [[0, 1, 0, 0], [1, 2, 1, 0], [2, 3, 2, 1], [3, 3, 3, 2]]
-    )
+    np.testing.assert_array_equal(corridor4_mdp.next_state, [[0, 1, 0, 0], [1, 2, 1, 0], [2, 3, 2, 1], [3, 3, 3, 2]])
 
 
 def test_value_iteration_corridor_goal_right_end(corridor4_mdp):
@@ -124,9 +123,7 @@ def test_goal_tables_vs_loop(make_random_mdp):
 def test_goal_tables_corridor_by_hand(corridor4_mdp):
     reward, discount = goal_tables(corridor4_mdp, np.array([3]))
     np.testing.assert_array_equal(reward[0], [[0, 0, 0, 0], [0, 0, 0, 0], [0, 1, 0, 0], [1, 1, 1, 0]])
-    np.testing.assert_allclose(
-        discount[0], [[0.9] * 4, [0.9] * 4, [0.9, 0.0, 0.9, 0.9], [0.0, 0.0, 0.0, 0.9]]
-    )
+    np.testing.assert_allclose(discount[0], [[0.9] * 4, [0.9] * 4, [0.9, 0.0, 0.9, 0.9], [0.0, 0.0, 0.0, 0.9]])
 
 
 def test_value_iteration_matches_loop_on_random_mdp(make_random_mdp):

@@ -16,21 +16,38 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def _run(tmp_path: Path, script: str, *args: str, params: dict | None = None):
     path = tmp_path / "params.yaml"
-    path.write_text(yaml.safe_dump(params if params is not None else yaml.safe_load((ROOT / "experiments/params.yaml").read_text())))
-    return subprocess.run([sys.executable, str(ROOT / "stages" / script), *args, "--params", str(path)],
-                          cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    path.write_text(
+        yaml.safe_dump(params if params is not None else yaml.safe_load((ROOT / "experiments/params.yaml").read_text()))
+    )
+    return subprocess.run(
+        [sys.executable, str(ROOT / "stages" / script), *args, "--params", str(path)],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
 
 
-@pytest.mark.parametrize("script, args, expect", [
-    ("world_cell.py", ["fig99", "--value", "1", "--out", "x.csv"], "unknown sweep 'fig99'"),
-    ("world_cell.py", ["fig9_horde", "--value", "many", "--out", "x.csv"], "--value: must be a int"),
-    ("world_cell.py", ["lava_fig3_learning_curves", "--value", "e2e_dot", "--out", "x.csv"], "--timings-out: required"),
-    ("world_cell.py", ["fig12_transfer", "--value", "0", "--out", "x.csv"], "--model-out: required"),
-    ("world_cell.py", ["figD_embeddings", "--value", "moon-q", "--out", "x.csv", "--extras-out", "y.csv"],
-     "figD_embeddings"),
-    ("world_report.py", ["fig11_bootstrap", "--root", "reports/experiments"], "missing cell"),
-    ("world_report.py", ["fig77", "--root", "reports/experiments"], "unknown experiment 'fig77'"),
-])
+@pytest.mark.parametrize(
+    "script, args, expect",
+    [
+        ("world_cell.py", ["fig99", "--value", "1", "--out", "x.csv"], "unknown sweep 'fig99'"),
+        ("world_cell.py", ["fig9_horde", "--value", "many", "--out", "x.csv"], "--value: must be a int"),
+        (
+            "world_cell.py",
+            ["lava_fig3_learning_curves", "--value", "e2e_dot", "--out", "x.csv"],
+            "--timings-out: required",
+        ),
+        ("world_cell.py", ["fig12_transfer", "--value", "0", "--out", "x.csv"], "--model-out: required"),
+        (
+            "world_cell.py",
+            ["figD_embeddings", "--value", "moon-q", "--out", "x.csv", "--extras-out", "y.csv"],
+            "figD_embeddings",
+        ),
+        ("world_report.py", ["fig11_bootstrap", "--root", "reports/experiments"], "missing cell"),
+        ("world_report.py", ["fig77", "--root", "reports/experiments"], "unknown experiment 'fig77'"),
+    ],
+)
 def test_bad_input_is_one_error_line(tmp_path, script, args, expect):
     proc = _run(tmp_path, script, *args)
     lines = proc.stderr.strip().splitlines()
@@ -53,8 +70,18 @@ def test_bad_param_names_the_param(tmp_path):
 def test_a_tiny_cell_writes_its_rows(tmp_path):
     params = yaml.safe_load((ROOT / "experiments/params.yaml").read_text())
     params["fig12_transfer"].update(pretrain_steps=5, max_samples=200, history_steps=500, hidden=16)
-    proc = _run(tmp_path, "world_cell.py", "fig12_transfer", "--value", "1", "--out", "cells/seed_1.csv",
-                "--model-out", "models/pre.pt", params=params)
+    proc = _run(
+        tmp_path,
+        "world_cell.py",
+        "fig12_transfer",
+        "--value",
+        "1",
+        "--out",
+        "cells/seed_1.csv",
+        "--model-out",
+        "models/pre.pt",
+        params=params,
+    )
     assert proc.returncode == 0, proc.stderr
     import pandas as pd
     import torch

@@ -1,0 +1,103 @@
+"""The paper's definitions on arrays: pseudo-reward and pseudo-discount (section 2), the tabular MDP, ground truth
+by value iteration, soft-max policy quality (supplement A), the state-by-goal matrix, its factorisation and completion
+(section 3.1), per-goal metrics, and the one config mechanism with its validators. Imports nothing above it.
+"""
+
+from __future__ import annotations
+
+from uvfa.core.completion import (
+    METHODS,
+    DistanceFactors,
+    complete,
+    heldout_rmse,
+    masked_sgd,
+    optimal_s,
+    optspace,
+    svd_zero_fill,
+)
+from uvfa.core.config import (
+    DEVICES,
+    FEATURES,
+    BootstrapStageConfig,
+    C,
+    EnvConfig,
+    EvaluateConfig,
+    FactoriseConfig,
+    GenerateConfig,
+    HordeConfig,
+    RegressConfig,
+    from_mapping,
+)
+from uvfa.core.errors import ConfigError, InputError, OutputError, UvfaError
+from uvfa.core.factorise import Factors, reconstruction_error, svd_factorise
+from uvfa.core.goals import pseudo_discount, pseudo_reward
+from uvfa.core.matrix import from_long, to_long, value_matrix
+from uvfa.core.mdp import TabularMDP
+from uvfa.core.metrics import per_goal_metrics, summarise
+from uvfa.core.policy import evaluate_policy, mean_return, policy_quality, softmax_policy
+from uvfa.core.truth import goal_tables, value_iteration
+from uvfa.core.validate import (
+    MAX_SEED,
+    check_choice,
+    check_half_open_unit,
+    check_int,
+    check_number,
+    check_open_unit,
+    check_positive,
+    check_positive_int,
+    check_seed,
+    is_int,
+)
+
+__all__ = [
+    "BootstrapStageConfig",
+    "C",
+    "ConfigError",
+    "DEVICES",
+    "DistanceFactors",
+    "EnvConfig",
+    "EvaluateConfig",
+    "FEATURES",
+    "FactoriseConfig",
+    "Factors",
+    "GenerateConfig",
+    "HordeConfig",
+    "InputError",
+    "MAX_SEED",
+    "METHODS",
+    "OutputError",
+    "RegressConfig",
+    "TabularMDP",
+    "UvfaError",
+    "check_choice",
+    "check_half_open_unit",
+    "check_int",
+    "check_number",
+    "check_open_unit",
+    "check_positive",
+    "check_positive_int",
+    "check_seed",
+    "complete",
+    "evaluate_policy",
+    "from_long",
+    "from_mapping",
+    "goal_tables",
+    "heldout_rmse",
+    "is_int",
+    "masked_sgd",
+    "mean_return",
+    "optimal_s",
+    "optspace",
+    "per_goal_metrics",
+    "policy_quality",
+    "pseudo_discount",
+    "pseudo_reward",
+    "reconstruction_error",
+    "softmax_policy",
+    "summarise",
+    "svd_factorise",
+    "svd_zero_fill",
+    "to_long",
+    "value_iteration",
+    "value_matrix",
+]

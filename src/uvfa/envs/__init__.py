@@ -1,0 +1,97 @@
+"""The worlds: one tabular goal-env base for the gridworld (four-rooms, section 4) and LavaWorld (section 5), the
+`World` view every stage uses, and Gymnasium registration of the `uvfa/*` ids. Ms Pacman (section 6) lives in
+:mod:`uvfa.envs.ms_pacman`, imported on demand because it loads the Arcade Learning Environment.
+"""
+
+from __future__ import annotations
+
+from uvfa.envs.gridworld import (
+    ACTION_DELTAS,
+    ACTION_NAMES,
+    ENV_IDS,
+    FOUR_ROOMS,
+    GridWorldEnv,
+    Layout,
+    grid_mdp,
+    load_layout,
+    parse_layout,
+    register_envs,
+)
+from uvfa.envs.lavaworld import (
+    CHANNELS,
+    CHARS,
+    LAVA_ENV_IDS,
+    LAYOUT_DIR,
+    LavaLayout,
+    LavaWorldEnv,
+    builtin_lava_layout,
+    lava_mdp,
+    load_lava_layout,
+    observations,
+    parse_lava_layout,
+    register_lavaworlds,
+    room_pixels,
+)
+from uvfa.envs.world import (
+    ENV_NAMES,
+    FEATURE_KINDS,
+    GRID_CHANNELS,
+    GRID_NAMES,
+    KINDS,
+    LAVA_NAMES,
+    World,
+    make_world,
+    world_from_text,
+)
+
+
+def register_all_envs() -> tuple[str, ...]:
+    """Register every ``uvfa/*`` world with gymnasium (idempotent); returns their ids, sorted.
+
+    Ms Pacman is registered too (this imports the Arcade Learning Environment, about 0.1 s).
+    """
+    import gymnasium as gym
+
+    from uvfa.envs import ms_pacman  # on demand: it loads ale_py
+
+    register_envs()
+    register_lavaworlds()
+    ms_pacman.register_ms_pacman()
+    return tuple(sorted(env_id for env_id in gym.registry if env_id.startswith("uvfa/")))
+
+
+__all__ = [
+    "ACTION_DELTAS",
+    "ACTION_NAMES",
+    "CHANNELS",
+    "CHARS",
+    "ENV_IDS",
+    "ENV_NAMES",
+    "FEATURE_KINDS",
+    "FOUR_ROOMS",
+    "GRID_CHANNELS",
+    "GRID_NAMES",
+    "GridWorldEnv",
+    "KINDS",
+    "LAVA_ENV_IDS",
+    "LAVA_NAMES",
+    "LAYOUT_DIR",
+    "LavaLayout",
+    "LavaWorldEnv",
+    "Layout",
+    "World",
+    "builtin_lava_layout",
+    "grid_mdp",
+    "lava_mdp",
+    "load_lava_layout",
+    "load_layout",
+    "make_world",
+    "observations",
+    "parse_lava_layout",
+    "parse_layout",
+    "register_all_envs",
+    "register_envs",
+    "register_lavaworlds",
+    "room_pixels",
+    "world_from_text",
+]

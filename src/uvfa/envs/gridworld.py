@@ -1,0 +1,276 @@
+"""Goal-conditioned gridworlds built from ASCII layouts, and their tabular model.
+
+Layout format: one text row per grid row, ``w`` is a wall, a space is a free cell.
+Every row must have the same length: a space is a cell, so trailing spaces count (a
+row of spaces is a row of free cells), and only empty lines at the end of the text are
+dropped (a trailing newline is fine). Cells outside the grid count as walls, so a
+layout need not draw its outer wall. Every free cell must be reachable from every
+other (one connected region of free cells). States are the free cells numbered
+row-major (top-left first).
+
+A layout is refused (:class:`uvfa.core.errors.ConfigError`, naming the source and the line
+and column at fault, 1-based) when it is empty, has an unknown character, has rows of
+different lengths, has no free cell, or has a free cell that cannot be reached.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from uvfa.core.errors import ConfigError, InputError
+from uvfa.core.goals import pseudo_discount, pseudo_reward
+from uvfa.core.mdp import TabularMDP
+
+#: The four-rooms layout of the paper's Figs. 4 and 8 (supplement, as drawn):
+#: 11 x 11 with the outer wall, four rooms, four one-cell doorways, 68 free cells.
+FOUR_ROOMS = """\
+wwwwwwwwwww
+w    w    w
+w         w
+w    w    w
+w    w    w
+ww wwwww ww
+w    w    w
+w    w    w
+w         w
+w    w    w
+wwwwwwwwwww
+"""
+
+LAYOUTS: dict[str, str] = {"four_rooms": FOUR_ROOMS}
+
+#: Action a moves by ACTION_DELTAS[a] = (d_row, d_col): 0 up, 1 right, 2 down, 3 left.
+ACTION_DELTAS = np.array([[-1, 0], [0, 1], [1, 0], [0, -1]], dtype=np.int64)
+ACTION_NAMES = ("up", "right", "down", "left")
+
+
+@dataclass(frozen=True)
+class Layout:
+    """A parsed layout. ``walls``: (H, W) bool; ``cells``: (S, 2) int (row, col) of each state."""
+
+    walls: np.ndarray
+    cells: np.ndarray
+
+    @property
+    def height(self) -> int:
+        return int(self.walls.shape[0])
+
+    @property
+    def width(self) -> int:
+        return int(self.walls.shape[1])
+
+    @property
+    def n_states(self) -> int:
+        return int(self.cells.shape[0])
+
+    def state_index(self) -> np.ndarray:
+        """(H, W) int: the state of each cell, -1 on walls."""
+        index = np.full(self.walls.shape, -1, dtype=np.int64)
+        index[self.cells[:, 0], self.cells[:, 1]] = np.arange(self.n_states)
+        return index
+
+    def to_text(self) -> str:
+        return "\n".join("".join("w" if w else " " for w in row) for row in self.walls) + "\n"
+
+
+def parse_layout(text: str, source: str = "layout") -> Layout:
+    """Parse an ASCII layout; ``source`` names it in errors."""
+    rows = text.splitlines()
+    while rows and rows[-1] == "":  # a row of spaces is a row of free cells: drop only empty lines
+        rows.pop()
+    if not rows:
+        raise ConfigError(f"{source}: the layout is empty; draw rows of 'w' (wall) and ' ' (free)")
+    for r, row in enumerate(rows):
+        for c, ch in enumerate(row):
+            if ch not in "w ":
+                raise ConfigError(
+                    f"{source}: line {r + 1}, column {c + 1}: unknown character {ch!r}; "
+                    "allowed are 'w' (wall) and ' ' (free)"
+                )
+    width = len(rows[0])
+    for r, row in enumerate(rows):
+        if len(row) != width:
+            raise ConfigError(
+                f"{source}: line {r + 1} has {_columns(len(row))}, line 1 has {width} "
+                "(rows must all be the same length)"
+            )
+    walls = np.array([[ch == "w" for ch in row] for row in rows], dtype=bool).reshape(len(rows), width)
+    if width == 0 or walls.all():
+        raise ConfigError(f"{source}: the layout has no free cell; mark free cells with ' '")
+    cells = np.argwhere(~walls).astype(np.int64)  # row-major, top-left first
+    _check_connected(walls, cells, source)
+    return Layout(walls=walls, cells=cells)
+
+
+def _columns(n: int) -> str:
+    return f"{n} column" if n == 1 else f"{n} columns"
+
+
+def _check_connected(walls: np.ndarray, cells: np.ndarray, source: str) -> None:
+    """A ConfigError naming the first free cell (row-major) that the first free cell cannot reach.
+
+    Moves are reversible (a step back undoes a step), so one flood fill from the first free cell
+    decides whether every free cell reaches every other.
+    """
+    height, width = walls.shape
+    start = (int(cells[0, 0]), int(cells[0, 1]))
+    reached = np.zeros(walls.shape, dtype=bool)
+    reached[start] = True
+    stack = [start]
+    while stack:
+        r, c = stack.pop()
+        for dr, dc in ACTION_DELTAS:
+            rr, cc = r + int(dr), c + int(dc)
+            if 0 <= rr < height and 0 <= cc < width and not walls[rr, cc] and not reached[rr, cc]:
+                reached[rr, cc] = True
+                stack.append((rr, cc))
+    unreached = np.argwhere(~walls & ~reached)
+    if len(unreached):
+        r, c = (int(v) for v in unreached[0])
+        raise ConfigError(
+            f"{source}: free cell at line {r + 1}, column {c + 1} cannot be reached from the free cell at "
+            f"line {start[0] + 1}, column {start[1] + 1} (every free cell must reach every other)"
+        )
+
+
+def load_layout(name: str, layout_file: str | Path | None = None) -> Layout:
+    """A built-in layout by ``name``, or the file ``layout_file`` when ``name == "file"``."""
+    if name == "file":
+        if not layout_file:
+            raise ConfigError("env.layout_file: must name a layout file when env.name is 'file'")
+        path = Path(layout_file)
+        try:
+            text = path.read_text()
+        except FileNotFoundError:
+            raise ConfigError(f"env.layout_file: no such layout file: {path}") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise InputError(f"{path}: cannot read layout file ({exc})") from None
+        return parse_layout(text, source=str(path))
+    if name not in LAYOUTS:
+        allowed = ", ".join([*LAYOUTS, "file"])
+        raise ConfigError(f"env.name: unknown environment {name!r}; allowed are {allowed}")
+    return parse_layout(LAYOUTS[name], source=name)
+
+
+def grid_mdp(layout: Layout, gamma: float) -> TabularMDP:
+    """The gridworld's model: moves by ACTION_DELTAS, a move into a wall stays put; gamma_ext = gamma everywhere."""
+    target = layout.cells[:, None, :] + ACTION_DELTAS[None, :, :]  # (S, A, 2)
+    inside = (
+        (target[..., 0] >= 0)
+        & (target[..., 0] < layout.height)
+        & (target[..., 1] >= 0)
+        & (target[..., 1] < layout.width)
+    )
+    r = np.clip(target[..., 0], 0, layout.height - 1)
+    c = np.clip(target[..., 1], 0, layout.width - 1)
+    free = inside & ~layout.walls[r, c]
+    index = layout.state_index()
+    here = np.broadcast_to(np.arange(layout.n_states)[:, None], free.shape)
+    next_state = np.where(free, index[r, c], here).astype(np.int64)
+    gamma_ext = np.full(layout.n_states, float(gamma))
+    return TabularMDP(next_state=next_state, gamma_ext=gamma_ext)
+
+
+class GridWorldEnv(gym.Env):
+    """Goal-conditioned gridworld (section 4 of the paper).
+
+    Layout: an ASCII grid (``w`` wall, space free); ``four_rooms`` is the paper's
+    11 x 11 four-rooms maze with 68 free cells. States are the free cells numbered
+    row-major from the top-left.
+
+    Actions: ``Discrete(4)``: 0 up, 1 right, 2 down, 3 left. Deterministic; a move into
+    a wall (or off the grid) leaves the agent in place.
+
+    Observation: ``Dict(state=Discrete(S), goal=Discrete(S))``, the agent's state and the
+    goal state. ``info`` carries ``row``, ``col`` and ``discount`` = gamma_ext(s).
+
+    Goals: states. ``reset(options={"goal": g, "state": s})`` fixes them; otherwise the
+    goal is drawn uniformly and the start uniformly among the other states.
+
+    Reward: the pseudo-reward R_g(s, a, s') = 1 iff s' = g and gamma_ext(s) != 0.
+
+    Termination: when the pseudo-discount gamma_g(s') = 0, i.e. on entering the goal.
+    No truncation here: wrap in ``gymnasium.wrappers.TimeLimit`` for episodes of fixed length.
+    """
+
+    metadata = {"render_modes": ["ansi"]}
+
+    def __init__(self, layout: Layout | str = "four_rooms", gamma: float = 0.9, render_mode: str | None = None):
+        self.layout = load_layout(layout) if isinstance(layout, str) else layout
+        if not 0.0 < gamma < 1.0:
+            raise ConfigError(f"env.gamma: must lie in (0, 1), got {gamma}")
+        self.gamma = float(gamma)
+        self.mdp = grid_mdp(self.layout, self.gamma)
+        n = self.layout.n_states
+        self.observation_space = spaces.Dict({"state": spaces.Discrete(n), "goal": spaces.Discrete(n)})
+        self.action_space = spaces.Discrete(len(ACTION_DELTAS))
+        self.render_mode = render_mode
+        self._state = 0
+        self._goal = 0
+
+    def _obs(self) -> dict:
+        return {"state": int(self._state), "goal": int(self._goal)}
+
+    def _info(self) -> dict:
+        row, col = self.layout.cells[self._state]
+        return {"row": int(row), "col": int(col), "discount": float(self.mdp.gamma_ext[self._state])}
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        options = options or {}
+        n = self.layout.n_states
+        goal = options.get("goal")
+        self._goal = int(self.np_random.integers(n)) if goal is None else self._check_state("goal", goal)
+        state = options.get("state")
+        if state is None:
+            if n == 1:
+                self._state = self._goal
+            else:
+                s = int(self.np_random.integers(n - 1))
+                self._state = s + (s >= self._goal)
+        else:
+            self._state = self._check_state("state", state)
+        return self._obs(), self._info()
+
+    def _check_state(self, what: str, value) -> int:
+        if not (isinstance(value, (int, np.integer)) and 0 <= int(value) < self.layout.n_states):
+            raise ValueError(f"options[{what!r}] must be a state index in [0, {self.layout.n_states}), got {value!r}")
+        return int(value)
+
+    def step(self, action):
+        if not self.action_space.contains(action):
+            raise ValueError(f"action must be in {{0, 1, 2, 3}}, got {action!r}")
+        s = self._state
+        s_next = int(self.mdp.next_state[s, int(action)])
+        reward = float(pseudo_reward(np.array(s_next), np.array(self._goal), self.mdp.gamma_ext[s]))
+        terminated = bool(pseudo_discount(np.array(s_next), np.array(self._goal), self.mdp.gamma_ext[s_next]) == 0)
+        self._state = s_next
+        return self._obs(), reward, terminated, False, self._info()
+
+    def render(self):
+        if self.render_mode != "ansi":
+            return None
+        chars = np.where(self.layout.walls, "w", " ").astype("<U1")
+        gr, gc = self.layout.cells[self._goal]
+        sr, sc = self.layout.cells[self._state]
+        chars[gr, gc] = "G"
+        chars[sr, sc] = "A"
+        return "\n".join("".join(row) for row in chars) + "\n"
+
+
+def _make_four_rooms(**kwargs) -> GridWorldEnv:
+    return GridWorldEnv("four_rooms", **kwargs)
+
+
+ENV_IDS = ("uvfa/FourRooms-v0",)
+
+
+def register_envs() -> None:
+    """Register the built-in gridworlds with gymnasium (idempotent)."""
+    if "uvfa/FourRooms-v0" not in gym.registry:
+        gym.register(id="uvfa/FourRooms-v0", entry_point=_make_four_rooms)

@@ -1,0 +1,771 @@
+"""Direct-bootstrapping experiments (section 5.3, Figs. 11 and 12, supplement D), one function per sweep cell.
+
+Each cell builds its environment from the built-in layouts, draws its own behaviour history with
+uvfa.data.experience.random_walk (seeded), computes Q* with uvfa.core.truth.value_iteration and trains with
+uvfa.learn.bootstrap.train_bootstrap (Equation 1). Rows are plain dicts of the params that made them and
+the measured numbers; no timings, so equal configs give equal rows.
+
+Inputs. LavaWorld: states and goals are the flattened pixel observations (H * W * 4, section 4.2):
+the learner sees observations only, never the state index. Gridworlds (supplement D's 8x8
+four-rooms and open grid): one-hot cells (``grid_features``; 'coords' possible), the same for goals.
+Goals are states (G = S in figD and fig11; a split of S in fig12).
+
+Seeds. For seed ``k``: history ``np.random.default_rng([k, 11])``; model init
+``torch.Generator().manual_seed(k)``; held-out mask / goal split ``manual_seed(10_000 + k)`` /
+``default_rng([k, 12])``; training draws ``manual_seed(20_000 + k)`` (fig12's continuation:
+``30_000 + k``, the same for transfer and scratch).
+
+Sweeps (tuple fields; one DVC cell per value): fig11 ``held_out_fractions``; fig12 ``seeds``;
+figD ``runs``, "env/model" strings (env in :data:`FIGD_ENVS`, model in uvfa.models.reachability.MODELS).
+
+Threads: each cell sets torch.set_num_threads(1) (as uvfa.experiments.four_rooms does): with minibatches of 20
+on 128-wide MLPs a second thread slows training down, badly so on a shared machine.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import torch
+
+from uvfa.core.errors import ConfigError
+from uvfa.core.mdp import TabularMDP
+from uvfa.core.policy import evaluate_policy, policy_quality, softmax_policy
+from uvfa.core.truth import value_iteration
+from uvfa.core.validate import check_choice, check_int, check_number
+from uvfa.data.experience import History, random_walk
+from uvfa.envs.gridworld import grid_mdp, parse_layout
+from uvfa.envs.lavaworld import builtin_lava_layout, lava_mdp, observations
+from uvfa.learn.bootstrap import BootstrapConfig, DivergenceError, held_out_pairs, train_bootstrap
+
+#: Supplement D's 8 x 8 four-rooms (the supplement does not draw it; ours): an 8 x 8 grid, outer
+#: wall not drawn, a wall cross at row 4 and column 4 (rooms 4x4, 4x3, 3x4, 3x3), one doorway in
+#: each of the four wall segments; 53 free cells.
+FOUR_ROOMS_8X8 = "    w   \n    w   \n        \n    w   \nw wwww w\n    w   \n        \n    w   \n"
+
+#: An open 8 x 8 grid (64 cells), for the 2-D projection of the learned embeddings.
+OPEN_GRID_8X8 = "\n".join(["        "] * 8) + "\n"
+
+#: figD environments: name -> (kind, layout).
+FIGD_ENVS = {
+    "four_rooms_8x8": ("grid", FOUR_ROOMS_8X8),
+    "lava_2x10": ("lava", "two_rooms_10x10"),
+    "open_grid_8x8": ("grid", OPEN_GRID_8X8),
+}
+
+ARCHS = ("two_stream", "partially_symmetric", "concat")
+HS = ("distance", "dot")
+GRID_FEATURES = ("onehot", "coords")
+
+
+# ------------------------------------------------------------------------------------------
+# Validation helpers (messages name ``<experiment>.<key>``)
+# ------------------------------------------------------------------------------------------
+
+
+def _common(section: str, cfg) -> None:
+    """The learner settings every config shares."""
+    check_number(f"{section}.gamma", cfg.gamma, 0.0, 1.0)
+    check_int(f"{section}.rank", cfg.rank)
+    check_int(f"{section}.hidden", cfg.hidden)
+    check_int(f"{section}.batch_size", cfg.batch_size)
+    check_int(f"{section}.goal_batch", cfg.goal_batch, low=0)
+    check_number(f"{section}.lr", cfg.lr, 0.0, math.inf)
+    check_int(f"{section}.target_update_every", cfg.target_update_every, low=0)
+    check_int(f"{section}.history_steps", cfg.history_steps)
+    check_int(f"{section}.episode_length", cfg.episode_length)
+    check_number(f"{section}.tau", cfg.tau, 0.0, math.inf)
+
+
+def row_params(cfg) -> dict:
+    """The scalar params of a config (sweep tuples left out: each row carries its own sweep value)."""
+    return {k: v for k, v in asdict(cfg).items() if not isinstance(v, tuple)}
+
+
+# ------------------------------------------------------------------------------------------
+# Configs
+# ------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Fig11Config:
+    """``fig11_bootstrap``: direct bootstrapping (Equation 1) on the 2-room 10x10 LavaWorld, G = S, policy quality
+    against the fraction of (s, g) pairs held out (Fig. 11).
+    """
+
+    held_out_fractions: tuple = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
+    """the sweep: fractions of the (s, g) pairs never updated, each in [0, 1); one DVC cell each."""
+    seeds: int = 5
+    """seeds 0..seeds-1 in every cell."""
+    layout: str = "two_rooms_10x10"
+    """built-in LavaWorld layout: ``one_room_7x7`` | ``two_rooms_7x7`` | ``three_rooms_7x7`` | ``two_rooms_10x10``."""
+    gamma: float = 0.9
+    """external discount gamma_ext, in (0, 1); also the base of h = gamma ** distance."""
+    arch: str = "two_stream"
+    """UVFA architecture: ``two_stream`` | ``partially_symmetric`` | ``concat``."""
+    h: str = "distance"
+    """``distance`` (h = gamma ** ||phi(s, a) - psi(g)||_2) | ``dot``."""
+    rank: int = 7
+    """n, the embedding dimension."""
+    hidden: int = 128
+    """width of the two hidden ReLU layers of the MLPs."""
+    steps: int = 10000
+    """updates (the paper: 10^4)."""
+    batch_size: int = 20
+    """transitions per update."""
+    goal_batch: int = 0
+    """goals per transition and update: 0 = one random goal per transition, k = k random goals shared by the batch,
+    >= G = all goals (see uvfa.learn.bootstrap.BootstrapConfig)."""
+    lr: float = 0.005
+    """Adam learning rate."""
+    target_update_every: int = 0
+    """0 = bootstrap on the current model; k = targets from a copy refreshed every k updates."""
+    history_steps: int = 100000
+    """transitions of the seeded random-walk history (Algorithm 1, lines 2-5) that the updates draw from."""
+    episode_length: int = 100
+    """steps per episode of the random-walk history."""
+    tau: float = 0.05
+    """policy-quality temperature."""
+
+    def validate(self) -> None:
+        s = "fig11_bootstrap"
+        if not self.held_out_fractions:
+            raise ConfigError(f"{s}.held_out_fractions: must list at least one fraction")
+        for f in self.held_out_fractions:
+            check_number(f"{s}.held_out_fractions", f, 0.0, 1.0, low_open=False)
+        check_int(f"{s}.seeds", self.seeds)
+        check_choice(
+            f"{s}.layout", self.layout, ("two_rooms_10x10", "two_rooms_7x7", "one_room_7x7", "three_rooms_7x7")
+        )
+        check_choice(f"{s}.arch", self.arch, ARCHS)
+        check_choice(f"{s}.h", self.h, HS)
+        check_int(f"{s}.steps", self.steps)
+        _common(s, self)
+
+
+@dataclass(frozen=True)
+class Fig12Config:
+    """``fig12_transfer``: 3-room 7x7 LavaWorld, rank 15 (Fig. 12). A UVFA is trained by direct bootstrapping on the
+    training goals (``pretrain_steps`` updates), then trained further on the test goals ('transfer', from the
+    pre-trained weights), against the same architecture and initial weights trained on the test goals from scratch
+    ('scratch'); policy quality and MSE on the test goals against the added samples: (transition, goal) pairs of the
+    continuation, ``steps * batch_size * max(goal_batch, 1)`` (capped at the number of test goals), measured at 0 and
+    at log-spaced points up to ``max_samples`` (:func:`fig12_schedule`).
+    """
+
+    seeds: tuple = (0, 1, 2, 3, 4)
+    """the sweep: one DVC cell per seed."""
+    layout: str = "three_rooms_7x7"
+    """built-in LavaWorld layout: ``one_room_7x7`` | ``two_rooms_7x7`` | ``three_rooms_7x7`` | ``two_rooms_10x10``."""
+    gamma: float = 0.9
+    """external discount gamma_ext, in (0, 1); also the base of h = gamma ** distance."""
+    train_goal_fraction: float = 0.5
+    """fraction of the states drawn (per seed) as training goals, in (0, 1); the rest are test goals (section 4.2: a
+    random half)."""
+    arch: str = "two_stream"
+    """UVFA architecture: ``two_stream`` | ``partially_symmetric`` | ``concat``."""
+    h: str = "distance"
+    """``distance`` (h = gamma ** ||phi(s, a) - psi(g)||_2) | ``dot``."""
+    rank: int = 15
+    """n, the embedding dimension."""
+    hidden: int = 128
+    """width of the two hidden ReLU layers of the MLPs."""
+    pretrain_steps: int = 10000
+    """updates of the pre-training on the training goals."""
+    max_samples: int = 100000
+    """added samples (the continuation's (transition, goal) pairs) at the last point."""
+    points_per_decade: int = 2
+    """log-spaced measurement points per decade of added samples, up to max_samples."""
+    batch_size: int = 20
+    """transitions per update."""
+    goal_batch: int = 0
+    """goals per transition and update: 0 = one random goal per transition, k = k random goals shared by the batch,
+    >= G = all goals (see uvfa.learn.bootstrap.BootstrapConfig)."""
+    lr: float = 0.005
+    """Adam learning rate."""
+    target_update_every: int = 0
+    """0 = bootstrap on the current model; k = targets from a copy refreshed every k updates."""
+    history_steps: int = 100000
+    """transitions of the seeded random-walk history (Algorithm 1, lines 2-5) that the updates draw from."""
+    episode_length: int = 100
+    """steps per episode of the random-walk history."""
+    tau: float = 0.05
+    """policy-quality temperature."""
+
+    def validate(self) -> None:
+        s = "fig12_transfer"
+        if not self.seeds:
+            raise ConfigError(f"{s}.seeds: must list at least one seed")
+        for k in self.seeds:
+            check_int(f"{s}.seeds", k, low=0)
+        check_choice(
+            f"{s}.layout", self.layout, ("three_rooms_7x7", "two_rooms_7x7", "one_room_7x7", "two_rooms_10x10")
+        )
+        check_number(f"{s}.train_goal_fraction", self.train_goal_fraction, 0.0, 1.0)
+        check_choice(f"{s}.arch", self.arch, ARCHS)
+        check_choice(f"{s}.h", self.h, HS)
+        check_int(f"{s}.pretrain_steps", self.pretrain_steps)
+        check_int(f"{s}.max_samples", self.max_samples)
+        check_int(f"{s}.points_per_decade", self.points_per_decade)
+        _common(s, self)
+
+
+@dataclass(frozen=True)
+class FigDConfig:
+    """``figD_embeddings``: supplement D, G = S, h = gamma ** D; learning curves of policy quality.
+
+    V models learn by V-only bootstrapping with the model T (uvfa.learn.bootstrap, supplement D), Q by Equation 1.
+    """
+
+    runs: tuple = (
+        "four_rooms_8x8-ds_shared",
+        "four_rooms_8x8-ds_unshared",
+        "four_rooms_8x8-da",
+        "four_rooms_8x8-q",
+        "lava_2x10-ds_shared",
+        "lava_2x10-ds_unshared",
+        "lava_2x10-da",
+        "lava_2x10-q",
+        "open_grid_8x8-ds_shared",
+    )
+    """the sweep, "env-model", one DVC cell each: env one of ``four_rooms_8x8`` (:data:`FOUR_ROOMS_8X8`),
+    ``lava_2x10`` (the 2-room 10x10 LavaWorld, pixels) or ``open_grid_8x8`` (for the embedding projection); model
+    one of ``ds_shared`` (V, D_S, phi = psi), ``ds_unshared`` (V, D_S), ``da`` (V, D_A), ``q`` (Q, D_S, phi(s,
+    a))."""
+    seeds: int = 3
+    """seeds 0..seeds-1 in every cell."""
+    gamma: float = 0.9
+    """external discount gamma_ext, in (0, 1); also the base of h = gamma ** D."""
+    rank: int = 7
+    """n, the embedding dimension."""
+    hidden: int = 128
+    """width of the two hidden ReLU layers of the MLPs."""
+    steps: int = 10000
+    """updates per run."""
+    eval_every: int = 500
+    """updates per curve point."""
+    batch_size: int = 20
+    """transitions per update."""
+    goal_batch: int = 0
+    """goals per transition and update: 0 = one random goal per transition, k = k random goals shared by the batch,
+    >= G = all goals (see uvfa.learn.bootstrap.BootstrapConfig)."""
+    lr: float = 0.005
+    """Adam learning rate."""
+    target_update_every: int = 0
+    """0 = bootstrap on the current model; k = targets from a copy refreshed every k updates."""
+    history_steps: int = 100000
+    """transitions of the seeded random-walk history (Algorithm 1, lines 2-5) that the updates draw from."""
+    episode_length: int = 100
+    """steps per episode of the random-walk history."""
+    grid_features: str = "onehot"
+    """inputs on the gridworlds: ``onehot`` | ``coords``."""
+    tau: float = 0.05
+    """policy-quality temperature."""
+
+    def validate(self) -> None:
+        s = "figD_embeddings"
+        if not self.runs:
+            raise ConfigError(f"{s}.runs: must list at least one env/model run")
+        for run in self.runs:
+            parse_run(run, param=f"{s}.runs")
+        check_int(f"{s}.seeds", self.seeds)
+        check_int(f"{s}.steps", self.steps)
+        check_int(f"{s}.eval_every", self.eval_every)
+        check_choice(f"{s}.grid_features", self.grid_features, GRID_FEATURES)
+        _common(s, self)
+
+
+EXPERIMENTS = {"fig11_bootstrap": Fig11Config, "fig12_transfer": Fig12Config, "figD_embeddings": FigDConfig}
+
+
+def parse_run(run: str, param: str = "figD_embeddings.runs") -> tuple[str, str]:
+    """'env-model' (or 'env/model') -> (env, model); a ConfigError naming ``param`` otherwise.
+
+    The params use '-' so that each run names a DVC matrix cell (figD_embeddings_cell@env-model).
+    """
+    from uvfa.models.reachability import MODELS
+
+    parts = run.replace("/", "-", 1).split("-") if isinstance(run, str) else []
+    if len(parts) != 2 or parts[0] not in FIGD_ENVS or parts[1] not in MODELS:
+        raise ConfigError(
+            f"{param}: each run must be 'env/model' with env one of {', '.join(FIGD_ENVS)} and model "
+            f"one of {', '.join(MODELS)}, got {run!r}"
+        )
+    return parts[0], parts[1]
+
+
+# ------------------------------------------------------------------------------------------
+# Environments, ground truth and scores
+# ------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Env:
+    """A tabular world as the learner sees it: ``x`` (S, F) float32 state (= goal) features,
+    ``cells`` (S, 2) or (S, 3) (room,) row, col; ``q_star`` (S, S, A) Q*_g(s, a) for every goal g = s."""
+
+    name: str
+    layout: object
+    mdp: TabularMDP
+    x: np.ndarray
+    cells: np.ndarray
+    q_star: np.ndarray
+
+    @property
+    def n_states(self) -> int:
+        return self.mdp.n_states
+
+
+def lava_env(name: str, gamma: float) -> Env:
+    """A built-in LavaWorld with flattened pixel observations (S, H * W * 4) as features."""
+    layout = builtin_lava_layout(name)
+    mdp = lava_mdp(layout, gamma)
+    x = observations(layout).reshape(layout.n_states, -1).astype(np.float32)
+    return Env(name, layout, mdp, x, layout.cells, value_iteration(mdp, np.arange(layout.n_states)))
+
+
+def grid_env(name: str, text: str, gamma: float, features: str = "onehot") -> Env:
+    """A gridworld from layout text, cells as one-hot or coords features."""
+    from uvfa.models.networks import cell_features
+
+    layout = parse_layout(text, source=name)
+    mdp = grid_mdp(layout, gamma)
+    x = cell_features(features, layout.cells, layout.height, layout.width)
+    return Env(name, layout, mdp, x, layout.cells, value_iteration(mdp, np.arange(layout.n_states)))
+
+
+def history_for(env: Env, steps: int, episode_length: int, seed: int) -> History:
+    """The seeded random-walk history (Algorithm 1, lines 2-5)."""
+    return random_walk(env.mdp, env.layout, steps, episode_length, np.random.default_rng([seed, 11]))
+
+
+def q_table(model, x_states: np.ndarray, x_goals: np.ndarray) -> np.ndarray:
+    """model.table as float64: (G, S, A) for a Q-form model, (G, S) for a V-form one (use
+    :func:`model_q` for the Q a V model's policy acts on)."""
+    with torch.no_grad():
+        return model.table(torch.from_numpy(x_states), torch.from_numpy(x_goals)).double().numpy()
+
+
+def q_from_afterstate(v: np.ndarray, mdp: TabularMDP) -> np.ndarray:
+    """Q(s, a, g) = [gamma_ext(s) != 0] V(T_a(s), g) from the arrival value V (G, S): (G, S, A).
+
+    Exact for the optimum: Q*_g(s, a) = R_g + gamma_g(s') V*_g(s') = W*_g(T_a(s)) with W* the value
+    of arriving (1 at the goal), 0 from an externally terminal s (supplement D, V with a model).
+    """
+    return v[:, mdp.next_state] * (mdp.gamma_ext != 0)[None, :, None]
+
+
+def model_q(model, x_states: np.ndarray, x_goals: np.ndarray, mdp: TabularMDP) -> np.ndarray:
+    """(G, S, A): the Q the model's policy acts on, for either form."""
+    out = q_table(model, x_states, x_goals)
+    return q_from_afterstate(out, mdp) if model.form == "V" else out
+
+
+def pair_policy_quality(
+    q_hat: np.ndarray, q_star: np.ndarray, mdp: TabularMDP, goals: np.ndarray, tau: float, pairs: np.ndarray
+) -> float:
+    """Policy quality restricted to start pairs: (sum J_hat - J_rand) / (sum J_star - J_rand) over the
+    (g, s) entries where ``pairs`` (G, S) is True and s != goals[g] (supplement A's normalisation,
+    taken over the pairs jointly so that pairs whose optimum equals random weigh nothing). NaN if empty.
+    """
+    goals = np.asarray(goals, dtype=np.int64)
+    pairs = np.asarray(pairs, dtype=bool).copy()
+    pairs[np.arange(len(goals)), goals] = False
+    if not pairs.any():
+        return math.nan
+    uniform = np.full_like(q_star, 1.0 / q_star.shape[-1])
+    v_hat = evaluate_policy(mdp, goals, softmax_policy(q_hat, tau))
+    v_star = evaluate_policy(mdp, goals, softmax_policy(q_star, tau))
+    v_rand = evaluate_policy(mdp, goals, uniform)
+    denom = float((v_star - v_rand)[pairs].sum())
+    return float((v_hat - v_rand)[pairs].sum() / denom) if denom != 0 else math.nan
+
+
+def scores(
+    q_hat: np.ndarray,
+    q_star: np.ndarray,
+    mdp: TabularMDP,
+    goals: np.ndarray,
+    tau: float,
+    held_out: np.ndarray | None = None,
+) -> dict:
+    """policy_quality (mean over goals, supplement A) and mse (over all (g, s, a)); with ``held_out``
+    (S, G) also both on the held-out pairs and on the rest (trained)."""
+    out = {
+        "policy_quality": float(np.nanmean(policy_quality(q_hat, q_star, mdp, goals, tau))),
+        "mse": float(((q_hat - q_star) ** 2).mean()),
+    }
+    if held_out is not None:
+        held = np.asarray(held_out, dtype=bool).T  # (G, S)
+        err = ((q_hat - q_star) ** 2).mean(axis=2)
+        for name, mask in (("held_out", held), ("trained", ~held)):
+            out[f"policy_quality_{name}"] = pair_policy_quality(q_hat, q_star, mdp, goals, tau, mask)
+            out[f"mse_{name}"] = float(err[mask].mean()) if mask.any() else math.nan
+    return out
+
+
+def _boot_config(cfg, steps: int) -> BootstrapConfig:
+    return BootstrapConfig(
+        steps=steps,
+        batch_size=cfg.batch_size,
+        lr=cfg.lr,
+        target_update_every=cfg.target_update_every,
+        goal_batch=cfg.goal_batch,
+    )
+
+
+def build_model_for(cfg, n_in: int, n_actions: int, seed: int):
+    from uvfa.models.architectures import build_uvfa
+
+    h = None if cfg.arch == "concat" else cfg.h
+    return build_uvfa(
+        cfg.arch,
+        "Q",
+        h,
+        n_in,
+        n_in,
+        n_actions,
+        cfg.rank,
+        cfg.hidden,
+        gamma=cfg.gamma,
+        generator=torch.Generator().manual_seed(seed),
+    )
+
+
+# ------------------------------------------------------------------------------------------
+# Fig. 11
+# ------------------------------------------------------------------------------------------
+
+
+def fig11_cell(cfg: Fig11Config, fraction: float) -> list[dict]:
+    """One held-out fraction, every seed: train for ``cfg.steps`` updates with the (s, g) pairs of
+    uvfa.learn.bootstrap.held_out_pairs never updated, then score. One row per seed: params,
+    ``held_out_fraction``, ``seed``, policy_quality / mse (all pairs), ``*_held_out`` and
+    ``*_trained`` (see :func:`scores`), ``final_loss`` and ``diverged_at`` (0 = did not diverge;
+    a diverged run has NaN scores)."""
+    check_number("fig11_bootstrap.held_out_fractions", fraction, 0.0, 1.0, low_open=False)
+    torch.set_num_threads(1)  # small MLPs, minibatch 20: extra threads cost more than they give
+    env = lava_env(cfg.layout, cfg.gamma)
+    goals = np.arange(env.n_states)
+    rows = []
+    for seed in range(cfg.seeds):
+        hist = history_for(env, cfg.history_steps, cfg.episode_length, seed)
+        held = held_out_pairs(env.n_states, env.n_states, float(fraction), torch.Generator().manual_seed(10_000 + seed))
+        model = build_model_for(cfg, env.x.shape[1], env.mdp.n_actions, seed)
+        base = {"experiment": "fig11_bootstrap", **row_params(cfg), "held_out_fraction": float(fraction), "seed": seed}
+        try:
+            curve = train_bootstrap(
+                model,
+                hist,
+                env.x,
+                env.x,
+                goals,
+                _boot_config(cfg, cfg.steps),
+                generator=torch.Generator().manual_seed(20_000 + seed),
+                held_out=held,
+                eval_every=cfg.steps,
+            )
+        except DivergenceError as err:
+            nan = {
+                k: math.nan
+                for k in (
+                    "policy_quality",
+                    "mse",
+                    "policy_quality_held_out",
+                    "mse_held_out",
+                    "policy_quality_trained",
+                    "mse_trained",
+                )
+            }
+            rows.append({**base, **nan, "final_loss": math.nan, "diverged_at": int(err.step)})
+            continue
+        q_hat = q_table(model, env.x, env.x)
+        rows.append(
+            {
+                **base,
+                **scores(q_hat, env.q_star, env.mdp, goals, cfg.tau, held.numpy()),
+                "final_loss": float(curve.loss[-1]),
+                "diverged_at": 0,
+            }
+        )
+    return rows
+
+
+# ------------------------------------------------------------------------------------------
+# Fig. 12
+# ------------------------------------------------------------------------------------------
+
+
+def fig12_split(cfg: Fig12Config, n_states: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """(train goals, test goals), sorted state indices: a random ``train_goal_fraction`` of S."""
+    from uvfa.learn.horde import split_goals
+
+    return split_goals(
+        n_states, cfg.train_goal_fraction, np.random.default_rng([seed, 12]), param="fig12_transfer.train_goal_fraction"
+    )
+
+
+def fig12_schedule(cfg: Fig12Config, n_test_goals: int) -> tuple[np.ndarray, int]:
+    """(steps (P,) at which to measure, 0 first; pairs per update). Samples = steps * pairs per update."""
+    per_update = cfg.batch_size * (min(cfg.goal_batch, n_test_goals) if cfg.goal_batch else 1)
+    top = math.log10(cfg.max_samples)
+    samples = 10 ** (np.arange(0, math.floor(top * cfg.points_per_decade) + 1) / cfg.points_per_decade)
+    steps = np.unique(np.ceil(np.append(samples, cfg.max_samples) / per_update).astype(np.int64))
+    return np.concatenate([[0], steps[steps >= 1]]), per_update
+
+
+def fig12_pretrain(cfg: Fig12Config, seed: int, env: Env | None = None):
+    """The UVFA trained by direct bootstrapping on the training goals (``pretrain_steps`` updates)."""
+    env = env or lava_env(cfg.layout, cfg.gamma)
+    train, _ = fig12_split(cfg, env.n_states, seed)
+    hist = history_for(env, cfg.history_steps, cfg.episode_length, seed)
+    model = build_model_for(cfg, env.x.shape[1], env.mdp.n_actions, seed)
+    train_bootstrap(
+        model,
+        hist,
+        env.x,
+        env.x[train],
+        train,
+        _boot_config(cfg, cfg.pretrain_steps),
+        generator=torch.Generator().manual_seed(20_000 + seed),
+        eval_every=cfg.pretrain_steps,
+    )
+    return model
+
+
+def fig12_start_model(cfg: Fig12Config, env: Env, seed: int, start: dict | None):
+    """The model the continuation starts from: the seed's initial weights, overwritten by an exact copy
+    of ``start`` (a state_dict, e.g. the saved pre-trained UVFA) when given."""
+    model = build_model_for(cfg, env.x.shape[1], env.mdp.n_actions, seed)
+    if start is not None:
+        model.load_state_dict(copy.deepcopy(start), strict=True)
+    return model
+
+
+def fig12_continue(cfg: Fig12Config, seed: int, start: dict | None, env: Env | None = None) -> list[dict]:
+    """Train on the test goals from ``start`` ('transfer') or from scratch (start None), measuring at
+    :func:`fig12_schedule`. Rows: params, seed, method, samples, steps, and the scores on the test
+    goals (policy_quality_test, mse_test) and on the training goals (policy_quality_train, mse_train)."""
+    env = env or lava_env(cfg.layout, cfg.gamma)
+    train, test = fig12_split(cfg, env.n_states, seed)
+    hist = history_for(env, cfg.history_steps, cfg.episode_length, seed)
+    model = fig12_start_model(cfg, env, seed, start)
+    steps, per_update = fig12_schedule(cfg, len(test))
+    method = "transfer" if start is not None else "scratch"
+
+    def evaluate(m) -> dict:
+        out = {}
+        for split, goals in (("test", test), ("train", train)):
+            s = scores(q_table(m, env.x, env.x[goals]), env.q_star[goals], env.mdp, goals, cfg.tau)
+            out.update({f"policy_quality_{split}": s["policy_quality"], f"mse_{split}": s["mse"]})
+        return out
+
+    points = [(0, evaluate(model))]
+    curve = train_bootstrap(
+        model,
+        hist,
+        env.x,
+        env.x[test],
+        test,
+        _boot_config(cfg, int(steps[-1])),
+        generator=torch.Generator().manual_seed(30_000 + seed),
+        eval_fn=evaluate,
+        eval_at=steps[1:],
+    )
+    names = list(points[0][1])
+    points += [(int(st), {n: float(curve.metrics[n][i]) for n in names}) for i, st in enumerate(curve.step)]
+    base = {"experiment": "fig12_transfer", **row_params(cfg), "seed": int(seed), "method": method}
+    return [{**base, "samples": st * per_update, "steps": st, **vals} for st, vals in points]
+
+
+def fig12_cell(cfg: Fig12Config, seed: int) -> list[dict]:
+    """One seed: pre-train on the training goals, then transfer (from an exact state_dict copy of the
+    pre-trained UVFA) and scratch on the test goals. Rows of :func:`fig12_continue`, transfer first."""
+    check_int("fig12_transfer.seeds", seed, low=0)
+    torch.set_num_threads(1)
+    env = lava_env(cfg.layout, cfg.gamma)
+    pre = fig12_pretrain(cfg, seed, env)
+    saved = copy.deepcopy(pre.state_dict())
+    return fig12_continue(cfg, seed, saved, env) + fig12_continue(cfg, seed, None, env)
+
+
+# ------------------------------------------------------------------------------------------
+# Supplement D
+# ------------------------------------------------------------------------------------------
+
+
+def figd_env(name: str, cfg: FigDConfig) -> Env:
+    kind, layout = FIGD_ENVS[name]
+    return lava_env(layout, cfg.gamma) if kind == "lava" else grid_env(name, layout, cfg.gamma, cfg.grid_features)
+
+
+def state_embeddings(model, x: np.ndarray) -> np.ndarray:
+    """phi(s) (S, n); for a Q model the mean over actions of phi(s, a)."""
+    with torch.no_grad():
+        e = model.embed_state(torch.from_numpy(x)).double().numpy()
+    return e.mean(axis=1) if e.ndim == 3 else e
+
+
+def pca_2d(e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(S, 2) projection on the top two principal axes (signs fixed: largest |entry| positive) and
+    the fraction of variance each explains (2,)."""
+    c = e - e.mean(axis=0)
+    u, sv, vt = np.linalg.svd(c, full_matrices=False)
+    axes = vt[:2]
+    flip = np.sign(axes[np.arange(len(axes)), np.abs(axes).argmax(axis=1)])
+    proj = c @ (axes * flip[:, None]).T
+    var = sv**2
+    frac = var[:2] / var.sum() if var.sum() > 0 else np.zeros(2)
+    if proj.shape[1] < 2:
+        proj = np.pad(proj, ((0, 0), (0, 2 - proj.shape[1])))
+        frac = np.pad(frac, (0, 2 - len(frac)))
+    return proj, frac
+
+
+def plane_r2(projection: np.ndarray, cells: np.ndarray) -> float:
+    """How well a 2-D projection recovers the grid's plane: R^2 of the least-squares affine map from
+    the projection (S, 2) to the (row, col) of each cell (S, 2), pooled over both coordinates."""
+    target = np.asarray(cells, dtype=np.float64)[:, -2:]
+    design = np.column_stack([projection, np.ones(len(projection))])
+    coef, *_ = np.linalg.lstsq(design, target, rcond=None)
+    resid = ((target - design @ coef) ** 2).sum()
+    total = ((target - target.mean(axis=0)) ** 2).sum()
+    return float(1.0 - resid / total) if total > 0 else math.nan
+
+
+def figD_cell(cfg: FigDConfig, run: str) -> tuple[list[dict], dict]:
+    """One 'env/model' run, every seed: learning curve rows (params, env, model, seed, step, samples,
+    loss, policy_quality, mse against Q*, and ``plane_r2`` of the final embeddings on the last row,
+    NaN before) and extras for the figure: ``cells`` (S, 2|3), ``embeddings`` (seeds, S, n),
+    ``projection`` (seeds, S, 2) PCA of each seed's final phi(s), ``explained`` (seeds, 2)."""
+    from uvfa.models.reachability import build_model
+
+    env_name, model_name = parse_run(run)
+    torch.set_num_threads(1)
+    env = figd_env(env_name, cfg)
+    goals = np.arange(env.n_states)
+    rows, embeddings, projections, explained = [], [], [], []
+    for seed in range(cfg.seeds):
+        hist = history_for(env, cfg.history_steps, cfg.episode_length, seed)
+        model = build_model(
+            model_name,
+            env.x.shape[1],
+            env.mdp.n_actions,
+            cfg.rank,
+            cfg.hidden,
+            cfg.gamma,
+            generator=torch.Generator().manual_seed(seed),
+        )
+
+        def evaluate(m) -> dict:
+            return scores(model_q(m, env.x, env.x, env.mdp), env.q_star, env.mdp, goals, cfg.tau)
+
+        base = {
+            "experiment": "figD_embeddings",
+            **row_params(cfg),
+            "run": run,
+            "env": env_name,
+            "model": model_name,
+            "seed": seed,
+        }
+        pairs = cfg.batch_size * (min(cfg.goal_batch, env.n_states) if cfg.goal_batch else 1)
+        first = evaluate(model)
+        rows.append({**base, "step": 0, "samples": 0, "loss": math.nan, **first, "plane_r2": math.nan})
+        try:
+            curve = train_bootstrap(
+                model,
+                hist,
+                env.x,
+                env.x,
+                goals,
+                _boot_config(cfg, cfg.steps),
+                generator=torch.Generator().manual_seed(20_000 + seed),
+                eval_fn=evaluate,
+                eval_every=cfg.eval_every,
+                next_state_table=env.mdp.next_state if model.form == "V" else None,
+            )
+        except DivergenceError as err:
+            rows.append(
+                {
+                    **base,
+                    "step": int(err.step),
+                    "samples": int(err.step) * pairs,
+                    "loss": math.nan,
+                    **{k: math.nan for k in first},
+                    "plane_r2": math.nan,
+                }
+            )
+            continue
+        e = state_embeddings(model, env.x)
+        proj, frac = pca_2d(e)
+        for i, step in enumerate(curve.step):
+            last = i == len(curve.step) - 1
+            rows.append(
+                {
+                    **base,
+                    "step": int(step),
+                    "samples": int(step) * pairs,
+                    "loss": float(curve.loss[i]),
+                    **{k: float(curve.metrics[k][i]) for k in first},
+                    "plane_r2": plane_r2(proj, env.cells) if last else math.nan,
+                }
+            )
+        embeddings.append(e)
+        projections.append(proj)
+        explained.append(frac)
+    extras = {
+        "env": env_name,
+        "model": model_name,
+        "cells": np.asarray(env.cells),
+        "embeddings": np.array(embeddings),
+        "projection": np.array(projections),
+        "explained": np.array(explained),
+    }
+    return rows, extras
+
+
+# ------------------------------------------------------------------------------------------
+# Report-side aggregation
+# ------------------------------------------------------------------------------------------
+
+
+def _series(rows: list[dict], key: str, columns: tuple[str, ...], group: str | None = None) -> dict:
+    """{group value: {key: (P,), col: {'mean', 'min', 'max'} (P,)}} over seeds, NaN-aware."""
+    out: dict = {}
+    groups = sorted({r[group] for r in rows}) if group else [None]
+    for gv in groups:
+        sub = [r for r in rows if group is None or r[group] == gv]
+        xs = sorted({r[key] for r in sub})
+        entry: dict = {key: np.array(xs, dtype=float)}
+        for col in columns:
+            vals = [np.array([r[col] for r in sub if r[key] == x], dtype=float) for x in xs]
+            with np.errstate(all="ignore"):
+                entry[col] = {
+                    stat: np.array([getattr(np, "nan" + stat)(v) if np.isfinite(v).any() else np.nan for v in vals])
+                    for stat in ("mean", "min", "max")
+                }
+        out[gv] = entry
+    return out
+
+
+def fig11_series(rows: list[dict]) -> dict:
+    """Fig. 11's series: {'held_out_fraction': (P,), col: {mean, min, max}} for policy quality and MSE
+    (all, held-out, trained pairs), over seeds."""
+    cols = ("policy_quality", "policy_quality_held_out", "policy_quality_trained", "mse", "mse_held_out", "mse_trained")
+    return _series(rows, "held_out_fraction", cols)[None]
+
+
+def fig12_series(rows: list[dict]) -> dict:
+    """Fig. 12's series per method ('transfer', 'scratch'): samples and {mean, min, max} of the test
+    (and train) goals' policy quality and MSE over seeds."""
+    return _series(rows, "samples", ("policy_quality_test", "mse_test", "policy_quality_train", "mse_train"), "method")
+
+
+def figD_series(rows: list[dict]) -> dict:
+    """Supplement D's learning curves per run ('env/model'): step, samples and {mean, min, max} of
+    policy quality and MSE over seeds."""
+    out = _series(rows, "step", ("policy_quality", "mse", "samples"), "run")
+    return out

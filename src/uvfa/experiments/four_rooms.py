@@ -1,0 +1,610 @@
+"""The paper's four-rooms experiments (sections 3-4), one function per sweep cell.
+
+Each cell function takes the ground truth (Q*, the MDP, the layout), its typed config and the
+sweep value, and returns one row per seed: plain dicts of the params that made the row and the
+measured numbers (no timings, so the same params and seed give the same row). The stage scripts
+``stages/experiment_cell.py`` and ``stages/experiment_report.py`` do the file work.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from uvfa.core.errors import ConfigError
+from uvfa.core.factorise import svd_factorise
+from uvfa.core.mdp import TabularMDP
+from uvfa.core.policy import policy_quality
+from uvfa.core.validate import check_positive, check_positive_int
+from uvfa.envs.gridworld import Layout
+from uvfa.learn.supervised import observation_mask, q_from_matrix, q_matrix
+
+COMPLETION_METHODS = ("optspace", "masked_sgd", "svd_zero_fill")
+
+
+def check_sparsity(param: str, value: float) -> None:
+    if not 0.0 <= value < 1.0:
+        raise ConfigError(f"{param}: must lie in [0, 1), got {value}")
+
+
+def check_method(param: str, value: str) -> None:
+    if value not in COMPLETION_METHODS:
+        raise ConfigError(f"{param}: must be one of {', '.join(COMPLETION_METHODS)}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class Fig5Config:
+    """``fig5_rank``: tabular completion of the (s, a) x g matrix of Q* against the rank (Fig. 5)."""
+
+    ranks: tuple = tuple(range(1, 21))
+    """the sweep: completion ranks n, one DVC cell each."""
+    sparsity: float = 0.5
+    """fraction of the (s, a, g) entries hidden, in [0, 1)."""
+    seeds: int = 10
+    """seeds 0..seeds-1 in every cell."""
+    method: str = "optspace"
+    """completion method: ``optspace`` | ``masked_sgd`` | ``svd_zero_fill``."""
+    iterations: int = 50
+    """iteration budget of the method (50 is the reference OptSpace code's default)."""
+    tau: float = 0.05
+    """policy-quality temperature."""
+
+    def validate(self) -> None:
+        for r in self.ranks:
+            check_positive_int("fig5_rank.ranks", int(r), what="a list of integers >= 1")
+        check_sparsity("fig5_rank.sparsity", self.sparsity)
+        check_positive_int("fig5_rank.seeds", self.seeds)
+        check_method("fig5_rank.method", self.method)
+        check_positive_int("fig5_rank.iterations", self.iterations)
+        check_positive("fig5_rank.tau", self.tau)
+
+
+@dataclass(frozen=True)
+class Fig6Config:
+    """``fig6_sparsity``: tabular completion against the fraction of hidden entries (Fig. 6), at one rank."""
+
+    sparsities: tuple = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
+    """the sweep: fractions of the (s, a, g) entries hidden, each in [0, 1); one DVC cell each."""
+    rank: int = 7
+    """n, the completion rank."""
+    seeds: int = 10
+    """seeds 0..seeds-1 in every cell."""
+    method: str = "optspace"
+    """completion method: ``optspace`` | ``masked_sgd`` | ``svd_zero_fill``."""
+    iterations: int = 50
+    """iteration budget of the method (50 is the reference OptSpace code's default)."""
+    tau: float = 0.05
+    """policy-quality temperature."""
+
+    def validate(self) -> None:
+        for p in self.sparsities:
+            check_sparsity("fig6_sparsity.sparsities", float(p))
+        check_positive_int("fig6_sparsity.rank", self.rank, what="an integer >= 1")
+        check_positive_int("fig6_sparsity.seeds", self.seeds)
+        check_method("fig6_sparsity.method", self.method)
+        check_positive_int("fig6_sparsity.iterations", self.iterations)
+        check_positive("fig6_sparsity.tau", self.tau)
+
+
+@dataclass(frozen=True)
+class Fig4Config:
+    """``fig4_factors``: V* for a few goals, its rank-n reconstruction, and the n state factors (Fig. 4)."""
+
+    rank: int = 3
+    """n of the truncated SVD of the S x G matrix V*(s, g) = max_a Q*_g(s, a)."""
+    goals: int = 5
+    """number of goals shown, spread evenly over the goal indices."""
+
+    def validate(self) -> None:
+        check_positive_int("fig4_factors.rank", self.rank, what="an integer >= 1")
+        check_positive_int("fig4_factors.goals", self.goals, what="an integer >= 1")
+
+
+def row_params(cfg) -> dict:
+    """The scalar params of a config, for every result row (the sweep lists are left out: each row
+    carries its own sweep value)."""
+    return {k: v for k, v in asdict(cfg).items() if not isinstance(v, tuple)}
+
+
+def _complete(method: str, matrix: np.ndarray, mask: np.ndarray, rank: int, seed: int, iterations: int) -> np.ndarray:
+    """Reconstruction (same shape as ``matrix``) from the observed entries only."""
+    from uvfa.core import completion
+
+    observed = np.where(mask, matrix, np.nan)  # missing is missing: nothing of the hidden values reaches the method
+    if method == "optspace":
+        factors = completion.optspace(observed, mask, rank, np.random.default_rng([seed, 1]), iterations=iterations)
+    elif method == "svd_zero_fill":
+        factors = completion.svd_zero_fill(observed, mask, rank)
+    else:
+        import torch
+
+        torch.set_num_threads(1)  # full-batch Adam on a 272 x 68 matrix: threads cost more than they give
+        factors = completion.masked_sgd(
+            observed, mask, rank, h="dot", steps=iterations, generator=torch.Generator().manual_seed(seed)
+        )
+    return factors.reconstruct()
+
+
+def _scores(
+    recon: np.ndarray,
+    matrix: np.ndarray,
+    mask: np.ndarray,
+    q_star: np.ndarray,
+    mdp: TabularMDP,
+    goals: np.ndarray,
+    tau: float,
+) -> dict:
+    q_hat = q_from_matrix(recon, mdp.n_states, mdp.n_actions)
+    hidden = ~mask
+    err = (recon - matrix) ** 2
+    return {
+        "policy_quality": float(np.nanmean(policy_quality(q_hat, q_star, mdp, goals, tau))),
+        "mse_hidden": float(err[hidden].mean()) if hidden.any() else math.nan,
+        "mse_observed": float(err[mask].mean()),
+        "mse_all": float(err.mean()),
+    }
+
+
+def completion_rows(
+    experiment: str,
+    q_star: np.ndarray,
+    mdp: TabularMDP,
+    rank: int,
+    sparsity: float,
+    seeds: int,
+    method: str,
+    iterations: int,
+    tau: float,
+    rank_param: str = "rank",
+    sparsity_param: str = "sparsity",
+    params: dict | None = None,
+) -> list[dict]:
+    """Tabular completion (section 4.1): hide ``sparsity`` of the (s, a) x g entries of Q*, complete at
+    ``rank`` from the rest, and score; beside it the rank-n SVD of the full matrix, the upper bound.
+
+    q_star: (G, S, A) for goals 0..G-1. Returns two rows per seed (``method`` and ``svd_full``).
+    """
+    goals = np.arange(q_star.shape[0])
+    matrix = q_matrix(q_star)
+    if rank > min(matrix.shape):
+        raise ConfigError(
+            f"{experiment}.{rank_param}: rank {rank} exceeds the {matrix.shape[0]} x {matrix.shape[1]} matrix"
+        )
+    bound = svd_factorise(matrix, rank).reconstruct()
+    rows = []
+    for seed in range(seeds):
+        mask = observation_mask(
+            matrix.shape, sparsity, np.random.default_rng(seed), param=f"{experiment}.{sparsity_param}"
+        )
+        dof = rank * (sum(matrix.shape) - rank)
+        if mask.sum() < dof:
+            raise ConfigError(
+                f"{experiment}.{rank_param}: rank {rank} has {dof} degrees of freedom but only {int(mask.sum())} "
+                "entries are observed; lower the rank or the sparsity"
+            )
+        base = {"experiment": experiment, **(params or {}), "rank": rank, "sparsity": sparsity, "seed": seed}
+        recon = _complete(method, matrix, mask, rank, seed, iterations)
+        rows.append({**base, "method": method, **_scores(recon, matrix, mask, q_star, mdp, goals, tau)})
+        rows.append({**base, "method": "svd_full", **_scores(bound, matrix, mask, q_star, mdp, goals, tau)})
+    return rows
+
+
+def fig5_cell(cfg: Fig5Config, q_star: np.ndarray, mdp: TabularMDP, rank: int) -> list[dict]:
+    return completion_rows(
+        "fig5_rank",
+        q_star,
+        mdp,
+        rank,
+        cfg.sparsity,
+        cfg.seeds,
+        cfg.method,
+        cfg.iterations,
+        cfg.tau,
+        rank_param="ranks",
+        params=row_params(cfg),
+    )
+
+
+def fig6_cell(cfg: Fig6Config, q_star: np.ndarray, mdp: TabularMDP, sparsity: float) -> list[dict]:
+    return completion_rows(
+        "fig6_sparsity",
+        q_star,
+        mdp,
+        cfg.rank,
+        sparsity,
+        cfg.seeds,
+        cfg.method,
+        cfg.iterations,
+        cfg.tau,
+        sparsity_param="sparsities",
+        params=row_params(cfg),
+    )
+
+
+def fig4_factors(cfg: Fig4Config, q_star: np.ndarray, layout: Layout) -> dict:
+    """V*(s, g) = max_a Q*_g(s, a) as an S x G matrix, its rank-n SVD, and ``goals`` goals spread over the map.
+
+    Returns ``goals`` (K,), ``v_star`` (K, S), ``v_rank`` (K, S) and ``factors`` (S, n) (phi_hat).
+    """
+    v = q_star.max(axis=2).T  # (S, G)
+    factors = svd_factorise(v, cfg.rank)
+    recon = factors.reconstruct()
+    k = min(cfg.goals, v.shape[1])
+    goals = np.unique(np.linspace(0, v.shape[1] - 1, k).round().astype(int))
+    return {"goals": goals, "v_star": v[:, goals].T, "v_rank": recon[:, goals].T, "factors": factors.phi_hat}
+
+
+EXPERIMENTS = {"fig5_rank": Fig5Config, "fig6_sparsity": Fig6Config, "fig4_factors": Fig4Config}
+
+
+# ------------------------------------------------------------------------------------------
+# Neural UVFAs on four-rooms: interpolation (Fig. 7), extrapolation (Fig. 8), learning curves (Fig. 3)
+# ------------------------------------------------------------------------------------------
+
+FEATURE_KINDS = ("coords", "onehot")
+FIG3_METHODS = ("e2e_concat", "e2e_dot", "two_stage_dot")
+
+
+def _features(param: str, value: str) -> None:
+    if value not in FEATURE_KINDS:
+        raise ConfigError(f"{param}: must be one of {', '.join(FEATURE_KINDS)}, got {value!r}")
+
+
+def _validate_supervised(section: str, cfg) -> None:
+    """The settings Fig7Config and Fig3Config share: goal split, rank, seeds, features, optimiser, tau."""
+    if not 0.0 < cfg.train_goal_fraction < 1.0:
+        raise ConfigError(f"{section}.train_goal_fraction: must lie in (0, 1), got {cfg.train_goal_fraction}")
+    check_positive_int(f"{section}.rank", cfg.rank, what="an integer >= 1")
+    check_positive_int(f"{section}.seeds", cfg.seeds)
+    _features(f"{section}.state_features", cfg.state_features)
+    _features(f"{section}.goal_features", cfg.goal_features)
+    check_positive(f"{section}.lr", cfg.lr)
+    check_positive_int(f"{section}.batch_size", cfg.batch_size)
+    check_positive_int(f"{section}.hidden", cfg.hidden)
+    check_positive(f"{section}.tau", cfg.tau)
+
+
+@dataclass(frozen=True)
+class Fig7Config:
+    """``fig7_interpolation``: two-stream Q UVFA, two-stage training, goals a random half (Fig. 7)."""
+
+    samples: tuple = (100, 300, 1000, 3000, 10000, 30000, 100000)
+    """the sweep: regression samples seen (steps = ceil(samples / batch_size)); one DVC cell each."""
+    train_goal_fraction: float = 0.5
+    """fraction of states drawn (per seed) as training goals, in (0, 1); the rest are test goals."""
+    rank: int = 7
+    """n, the embedding dimension."""
+    seeds: int = 10
+    """seeds 0..seeds-1 in every cell."""
+    state_features: str = "onehot"
+    """phi's state input: ``onehot`` | ``coords``."""
+    goal_features: str = "coords"
+    """psi's goal input: ``coords`` | ``onehot``."""
+    lr: float = 0.005
+    """Adam learning rate (supplement B)."""
+    batch_size: int = 20
+    """minibatch size (supplement B)."""
+    hidden: int = 128
+    """width of the two hidden ReLU layers of phi and of psi (supplement B)."""
+    tau: float = 0.05
+    """policy-quality temperature."""
+
+    def validate(self) -> None:
+        for n in self.samples:
+            check_positive_int("fig7_interpolation.samples", int(n), what="a list of integers >= 1")
+        _validate_supervised("fig7_interpolation", self)
+
+
+@dataclass(frozen=True)
+class Fig8Config:
+    """``fig8_extrapolation``: training goals in three rooms, test goals in the fourth (Fig. 8, section 4.3)."""
+
+    seeds: tuple = tuple(range(10))
+    """the sweep: one DVC cell per seed."""
+    test_room: int = 3
+    """room of the test goals: 0 top-left, 1 top-right, 2 bottom-left, 3 bottom-right."""
+    arch: str = "partially_symmetric"
+    """``partially_symmetric`` (the paper's) | ``two_stream``."""
+    features: str = "coords"
+    """the shared input of states and goals: ``coords`` | ``onehot``."""
+    rank: int = 7
+    """n, the embedding dimension."""
+    steps: int = 10000
+    """two-stage regression updates."""
+    fine_tune_steps: int = 0
+    """updates of the optional third stage, end-to-end fine-tuning (0 = none)."""
+    lr: float = 0.005
+    """Adam learning rate (supplement B)."""
+    batch_size: int = 20
+    """minibatch size (supplement B)."""
+    hidden: int = 128
+    """width of the two hidden ReLU layers of phi and of psi (supplement B)."""
+    tau: float = 0.05
+    """policy-quality temperature."""
+    figure_goals: int = 3
+    """number of test goals drawn in the figure."""
+
+    def validate(self) -> None:
+        for s in self.seeds:
+            if int(s) != s or s < 0:
+                raise ConfigError(f"fig8_extrapolation.seeds: must be a list of integers >= 0, got {list(self.seeds)}")
+        if self.test_room < 0:
+            raise ConfigError(f"fig8_extrapolation.test_room: must be >= 0, got {self.test_room}")
+        if self.arch not in ("partially_symmetric", "two_stream"):
+            raise ConfigError(
+                f"fig8_extrapolation.arch: must be one of partially_symmetric, two_stream, got {self.arch!r}"
+            )
+        _features("fig8_extrapolation.features", self.features)
+        check_positive_int("fig8_extrapolation.rank", self.rank, what="an integer >= 1")
+        check_positive_int("fig8_extrapolation.steps", self.steps)
+        if self.fine_tune_steps < 0:
+            raise ConfigError(f"fig8_extrapolation.fine_tune_steps: must be >= 0, got {self.fine_tune_steps}")
+        check_positive("fig8_extrapolation.lr", self.lr)
+        check_positive_int("fig8_extrapolation.batch_size", self.batch_size)
+        check_positive_int("fig8_extrapolation.hidden", self.hidden)
+        check_positive("fig8_extrapolation.tau", self.tau)
+        check_positive_int("fig8_extrapolation.figure_goals", self.figure_goals, what="an integer >= 1")
+
+
+@dataclass(frozen=True)
+class Fig3Config:
+    """``fig3_learning_curves``: e2e concat, e2e two-stream dot and two-stage dot on the same data (Fig. 3).
+
+    Data: Q* of the training goals (a random half, per seed), all (s, a) entries; curves on training and test goals.
+    """
+
+    methods: tuple = FIG3_METHODS
+    """the sweep: ``e2e_concat``, ``e2e_dot``, ``two_stage_dot``; one DVC cell each."""
+    train_goal_fraction: float = 0.5
+    """fraction of states drawn (per seed) as training goals, in (0, 1); the rest are test goals."""
+    rank: int = 7
+    """n of the two-stream models."""
+    seeds: int = 10
+    """seeds 0..seeds-1 in every cell."""
+    steps: int = 4000
+    """training updates (minibatches)."""
+    eval_every: int = 200
+    """updates per curve point."""
+    state_features: str = "onehot"
+    """phi's state input: ``onehot`` | ``coords``."""
+    goal_features: str = "coords"
+    """psi's goal input: ``coords`` | ``onehot``."""
+    lr: float = 0.005
+    """Adam learning rate (supplement B)."""
+    batch_size: int = 20
+    """minibatch size (supplement B)."""
+    hidden: int = 128
+    """width of the two hidden ReLU layers of phi and of psi (supplement B)."""
+    tau: float = 0.05
+    """policy-quality temperature."""
+
+    def validate(self) -> None:
+        for m in self.methods:
+            if m not in FIG3_METHODS:
+                raise ConfigError(
+                    f"fig3_learning_curves.methods: each must be one of {', '.join(FIG3_METHODS)}, got {m!r}"
+                )
+        _validate_supervised("fig3_learning_curves", self)
+        check_positive_int("fig3_learning_curves.steps", self.steps)
+        check_positive_int("fig3_learning_curves.eval_every", self.eval_every)
+
+
+def _cell_features(kind: str, layout: Layout) -> np.ndarray:
+    from uvfa.models.networks import cell_features
+
+    return cell_features(kind, layout.cells, layout.height, layout.width)
+
+
+def split_metrics(
+    q_hat: np.ndarray, q_star: np.ndarray, mdp: TabularMDP, train: np.ndarray, test: np.ndarray, tau: float
+) -> dict:
+    """MSE over all (s, a) and mean policy quality, on the training and on the test goals."""
+    out = {}
+    for name, goals in (("train", train), ("test", test)):
+        out[f"mse_{name}"] = float(((q_hat[goals] - q_star[goals]) ** 2).mean())
+        out[f"policy_quality_{name}"] = float(np.nanmean(policy_quality(q_hat[goals], q_star[goals], mdp, goals, tau)))
+    return out
+
+
+def q_table(model, x_states: np.ndarray, x_goals: np.ndarray) -> np.ndarray:
+    import torch
+
+    with torch.no_grad():
+        return model.table(torch.from_numpy(x_states), torch.from_numpy(x_goals)).double().numpy()  # (G, S, A)
+
+
+def two_stage_model(arch: str, x_states, x_goals, q_star, train, rank, hidden, seed, mdp):
+    """Stage 1 (SVD of the training goals' columns) and an initialised model for stage 2."""
+    import torch
+
+    from uvfa.learn.training import factor_targets
+    from uvfa.models.architectures import build_uvfa
+
+    matrix = q_matrix(q_star[train])  # (S * A, G_T)
+    if rank > min(matrix.shape):
+        raise ConfigError(
+            f"rank: {rank} exceeds the {matrix.shape[0]} x {matrix.shape[1]} matrix of the training goals "
+            "(set a smaller rank in experiments/params.yaml)"
+        )
+    targets = factor_targets(matrix, rank, n_actions=mdp.n_actions)
+    generator = torch.Generator().manual_seed(seed)
+    model = build_uvfa(
+        arch, "Q", "dot", x_states.shape[1], x_goals.shape[1], mdp.n_actions, rank, hidden, generator=generator
+    )
+    return model, targets, generator
+
+
+def fig7_cell(cfg: Fig7Config, q_star: np.ndarray, mdp: TabularMDP, layout: Layout, samples: int) -> list[dict]:
+    """Interpolation (section 4.2): two-stage training on a random half of the goals, ``samples`` regression samples."""
+    import torch
+
+    from uvfa.learn.horde import split_goals
+    from uvfa.learn.training import train_two_stage
+
+    torch.set_num_threads(1)
+    x_states = _cell_features(cfg.state_features, layout)
+    x_goals = _cell_features(cfg.goal_features, layout)
+    steps = -(-int(samples) // cfg.batch_size)
+    rows = []
+    for seed in range(cfg.seeds):
+        train, test = split_goals(
+            layout.n_states,
+            cfg.train_goal_fraction,
+            np.random.default_rng(seed),
+            param="fig7_interpolation.train_goal_fraction",
+        )
+        model, targets, generator = two_stage_model(
+            "two_stream", x_states, x_goals, q_star, train, cfg.rank, cfg.hidden, seed, mdp
+        )
+        train_two_stage(
+            model,
+            x_states,
+            targets.phi,
+            x_goals[train],
+            targets.psi,
+            steps,
+            generator=generator,
+            lr=cfg.lr,
+            batch_size=cfg.batch_size,
+            eval_every=steps,
+        )
+        q_hat = q_table(model, x_states, x_goals)
+        rows.append(
+            {
+                "experiment": "fig7_interpolation",
+                **row_params(cfg),
+                "samples": int(samples),
+                "steps": steps,
+                "seed": seed,
+                **split_metrics(q_hat, q_star, mdp, train, test, cfg.tau),
+            }
+        )
+    return rows
+
+
+def fig8_cell(
+    cfg: Fig8Config, q_star: np.ndarray, mdp: TabularMDP, layout: Layout, seed: int
+) -> tuple[list[dict], dict]:
+    """Extrapolation (section 4.3): train on goals in three rooms, test on the fourth.
+
+    Returns the seed's row and, for the figure, ``goals`` (K,) test goals with ``q_hat`` (K, S, A).
+    """
+    import torch
+
+    from uvfa.learn.supervised import split_by_room
+    from uvfa.learn.training import data_from_table, train_e2e, train_two_stage
+
+    torch.set_num_threads(1)
+    x = _cell_features(cfg.features, layout)
+    train, test = split_by_room(layout, cfg.test_room, param="fig8_extrapolation.test_room")
+    model, targets, generator = two_stage_model(cfg.arch, x, x, q_star, train, cfg.rank, cfg.hidden, seed, mdp)
+    train_two_stage(
+        model,
+        x,
+        targets.phi,
+        x[train],
+        targets.psi,
+        cfg.steps,
+        generator=generator,
+        lr=cfg.lr,
+        batch_size=cfg.batch_size,
+        eval_every=cfg.steps,
+    )
+    if cfg.fine_tune_steps:
+        data = data_from_table(q_star[train], x, x[train])
+        train_e2e(
+            model,
+            data,
+            cfg.fine_tune_steps,
+            generator=generator,
+            lr=cfg.lr,
+            batch_size=cfg.batch_size,
+            eval_every=cfg.fine_tune_steps,
+        )
+    q_hat = q_table(model, x, x)
+    row = {
+        "experiment": "fig8_extrapolation",
+        **row_params(cfg),
+        "seed": int(seed),
+        **split_metrics(q_hat, q_star, mdp, train, test, cfg.tau),
+    }
+    pick = test[np.unique(np.linspace(0, len(test) - 1, min(cfg.figure_goals, len(test))).round().astype(int))]
+    return [row], {"goals": pick, "q_hat": q_hat[pick]}
+
+
+def fig3_cell(
+    cfg: Fig3Config, q_star: np.ndarray, mdp: TabularMDP, layout: Layout, method: str
+) -> tuple[list[dict], list[dict]]:
+    """Learning curves of one method for every seed (Fig. 3): metric rows (deterministic) and timing rows."""
+    import torch
+
+    from uvfa.learn.horde import split_goals
+    from uvfa.learn.training import data_from_table, train_e2e, train_two_stage
+    from uvfa.models.architectures import build_uvfa
+
+    if method not in FIG3_METHODS:
+        raise ConfigError(
+            f"fig3_learning_curves.methods: each must be one of {', '.join(FIG3_METHODS)}, got {method!r}"
+        )
+    torch.set_num_threads(1)
+    x_states = _cell_features(cfg.state_features, layout)
+    x_goals = _cell_features(cfg.goal_features, layout)
+    rows, timings = [], []
+    for seed in range(cfg.seeds):
+        train, test = split_goals(
+            layout.n_states,
+            cfg.train_goal_fraction,
+            np.random.default_rng(seed),
+            param="fig3_learning_curves.train_goal_fraction",
+        )
+
+        def eval_fn(model):
+            return split_metrics(q_table(model, x_states, x_goals), q_star, mdp, train, test, cfg.tau)
+
+        common = dict(lr=cfg.lr, batch_size=cfg.batch_size, eval_fn=eval_fn, eval_every=cfg.eval_every)
+        if method == "two_stage_dot":
+            model, targets, generator = two_stage_model(
+                "two_stream", x_states, x_goals, q_star, train, cfg.rank, cfg.hidden, seed, mdp
+            )
+            curve = train_two_stage(
+                model, x_states, targets.phi, x_goals[train], targets.psi, cfg.steps, generator=generator, **common
+            )
+        else:
+            generator = torch.Generator().manual_seed(seed)
+            arch = "concat" if method == "e2e_concat" else "two_stream"
+            model = build_uvfa(
+                arch,
+                "Q",
+                None if arch == "concat" else "dot",
+                x_states.shape[1],
+                x_goals.shape[1],
+                mdp.n_actions,
+                cfg.rank,
+                cfg.hidden,
+                generator=generator,
+            )
+            data = data_from_table(q_star[train], x_states, x_goals[train])
+            curve = train_e2e(model, data, cfg.steps, generator=generator, **common)
+        names = ("mse_train", "mse_test", "policy_quality_train", "policy_quality_test")
+        for i, step in enumerate(curve.step):
+            rows.append(
+                {
+                    "experiment": "fig3_learning_curves",
+                    **row_params(cfg),
+                    "method": method,
+                    "seed": seed,
+                    "step": int(step),
+                    "samples": int(step) * cfg.batch_size,
+                    "loss": float(curve.loss[i]),
+                    **{n: float(curve.metrics[n][i]) for n in names},
+                }
+            )
+            timings.append({"method": method, "seed": seed, "step": int(step), "seconds": float(curve.seconds[i])})
+    return rows, timings
+
+
+EXPERIMENTS.update(
+    {"fig7_interpolation": Fig7Config, "fig8_extrapolation": Fig8Config, "fig3_learning_curves": Fig3Config}
+)

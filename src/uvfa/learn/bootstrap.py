@@ -1,0 +1,364 @@
+"""Direct bootstrapping of a Q-form UVFA from a transition history (section 5.3, Equation 1).
+
+Equation 1 is a Q-learning update applied at a random transition (s_t, a_t, s_{t+1}) and a
+random goal g:
+
+    Q(s_t, a_t, g) <- alpha (r_g + gamma_g(s_{t+1}) max_a' Q(s_{t+1}, a', g)) + (1 - alpha) Q(s_t, a_t, g)
+
+with r_g = R_g(s_t, a_t, s_{t+1}) and the goal's pseudo-discount of the state entered
+(section 4, :mod:`uvfa.core.goals`):
+
+    R_g(s, a, s') = 1 iff s' = g and gamma_ext(s) != 0;   gamma_g(s') = 0 at s' = g, else gamma_ext(s').
+
+With function approximation the tabular step of size alpha becomes a semi-gradient step: an
+Adam update on the squared TD error (Q(s_t, a_t, g) - y)^2, the target y held fixed (no gradient
+flows through it). y is computed with the current model, or, with ``target_update_every = k > 0``,
+with a frozen copy of the model whose weights are refreshed every k updates.
+
+Held-out pairs (Figure 11): a (S, G) bool mask of (s, g) pairs that are never updated. A drawn
+pair (s_t, g) that is held out is *dropped* from the minibatch: its weight in the loss is 0, so it
+gives no gradient (the loss is the mean over the kept pairs; a minibatch with no kept pair makes
+no optimiser step at all, so Adam's moments do not move the model either). Held-out pairs may
+still appear as the bootstrap state (s_{t+1}, g) of a kept pair's target: they are read, never
+written, as in the paper's generalisation experiment.
+
+Pure functions: every draw comes from a seeded torch.Generator; nothing here reads global state.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from uvfa.core.errors import UvfaError
+from uvfa.core.goals import pseudo_discount, pseudo_reward
+from uvfa.core.validate import is_int
+from uvfa.data.experience import History
+from uvfa.learn.training import LearningCurve
+from uvfa.models.architectures import UVFA
+
+
+class DivergenceError(UvfaError):
+    """Bootstrapping diverged: the loss or a parameter became NaN or infinite.
+
+    Attributes: ``step`` (the 1-based update at which it was seen), ``loss_history`` (list of the
+    minibatch loss of every update up to and including ``step``) and ``config`` (the
+    :class:`BootstrapConfig`). The caller should write no model.
+    """
+
+    def __init__(self, message: str, step: int, loss_history: list[float], config: "BootstrapConfig"):
+        super().__init__(message)
+        self.step = step
+        self.loss_history = loss_history
+        self.config = config
+
+
+@dataclass(frozen=True)
+class BootstrapConfig:
+    """Settings of :func:`train_bootstrap` (section 5.3).
+
+    steps: number of updates (>= 1); batch_size: B, transitions (each with its own goal) per
+    update; lr: Adam's learning rate (> 0, finite); target_update_every: 0 = targets from the
+    current model, k > 0 = from a target network copied from the model every k updates;
+    held_out_fraction: the fraction of (s, g) pairs :func:`held_out_pairs` holds out, in [0, 1);
+    seed: seeds the generator when :func:`train_bootstrap` is given none; goal_batch: 0 = one
+    random goal per transition (B pairs per update), k > 0 = k distinct random goals shared by the
+    B transitions (B * k pairs per update; k >= G means every goal): vectorised over goals, and
+    every update then sees the reward of each transition's goal s_{t+1} when it is drawn.
+    """
+
+    steps: int
+    batch_size: int = 20
+    lr: float = 0.005
+    target_update_every: int = 0
+    held_out_fraction: float = 0.0
+    seed: int = 0
+    goal_batch: int = 0
+
+    def __post_init__(self) -> None:
+        if not is_int(self.steps) or self.steps < 1:
+            raise ValueError(f"steps must be an integer >= 1, got {self.steps!r}")
+        if not is_int(self.batch_size) or self.batch_size < 1:
+            raise ValueError(f"batch_size must be an integer >= 1, got {self.batch_size!r}")
+        if (
+            isinstance(self.lr, bool)
+            or not isinstance(self.lr, (int, float))
+            or not (math.isfinite(self.lr) and self.lr > 0)
+        ):
+            raise ValueError(f"lr must be a finite number > 0, got {self.lr!r}")
+        if not is_int(self.target_update_every) or self.target_update_every < 0:
+            raise ValueError(
+                f"target_update_every must be an integer >= 0 (0 = no target network), got {self.target_update_every!r}"
+            )
+        f = self.held_out_fraction
+        if isinstance(f, bool) or not isinstance(f, (int, float)) or not (0.0 <= f < 1.0):
+            raise ValueError(f"held_out_fraction must be a number in [0, 1), got {f!r}")
+        if not is_int(self.seed) or self.seed < 0:
+            raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+        if not is_int(self.goal_batch) or self.goal_batch < 0:
+            raise ValueError(
+                f"goal_batch must be an integer >= 0 (0 = one goal per transition), got {self.goal_batch!r}"
+            )
+
+
+def bootstrap_targets(q_next: torch.Tensor, reward: torch.Tensor, discount: torch.Tensor) -> torch.Tensor:
+    """The Q-learning target of Equation 1: r_g + gamma_g(s_{t+1}) max_a' Q(s_{t+1}, a', g).
+
+    q_next: (B, A) Q(s_{t+1}, ., g); reward: (B,) r_g; discount: (B,) gamma_g(s_{t+1}).
+    Returns (B,). Pure; gradients flow only if the inputs carry them (the trainer passes
+    detached values).
+    """
+    if q_next.ndim != 2:
+        raise ValueError(f"q_next must be (B, A), got shape {tuple(q_next.shape)}")
+    b = q_next.shape[0]
+    if reward.shape != (b,) or discount.shape != (b,):
+        raise ValueError(f"reward and discount must be ({b},), got {tuple(reward.shape)} and {tuple(discount.shape)}")
+    return reward + discount * q_next.max(dim=1).values
+
+
+def held_out_pairs(n_states: int, n_goals: int, fraction: float, rng: torch.Generator) -> torch.Tensor:
+    """(S, G) bool mask, True at the (s, g) pairs never used for updates (Figure 11).
+
+    Exactly round(fraction * S * G) pairs, chosen uniformly without replacement from ``rng``.
+    """
+    if not is_int(n_states) or n_states < 1:
+        raise ValueError(f"n_states must be an integer >= 1, got {n_states!r}")
+    if not is_int(n_goals) or n_goals < 1:
+        raise ValueError(f"n_goals must be an integer >= 1, got {n_goals!r}")
+    if isinstance(fraction, bool) or not isinstance(fraction, (int, float)) or not (0.0 <= fraction <= 1.0):
+        raise ValueError(f"fraction must be a number in [0, 1], got {fraction!r}")
+    if not isinstance(rng, torch.Generator):
+        raise ValueError("rng must be a torch.Generator (e.g. torch.Generator().manual_seed(seed))")
+    total = n_states * n_goals
+    k = int(round(fraction * total))
+    mask = torch.zeros(total, dtype=torch.bool)
+    mask[torch.randperm(total, generator=rng)[:k]] = True
+    return mask.reshape(n_states, n_goals)
+
+
+def _params_finite(model: torch.nn.Module) -> bool:
+    return bool(torch.stack([p.isfinite().all() for p in model.parameters()]).all())
+
+
+def _check_inputs(model, history, x_states, x_goals, goal_states, held_out, eval_every, generator, next_state_table):
+    form = getattr(model, "form", None)
+    if not isinstance(model, UVFA) or form not in ("Q", "V"):
+        raise ValueError(
+            f"model must be a Q-form UVFA from build_uvfa (or a V-form one with next_state_table), got "
+            f"{getattr(model, 'form', type(model).__name__)!r}"
+        )
+    if form == "V" and next_state_table is None:
+        raise ValueError(
+            "a V-form model needs next_state_table (S, A), the model T used by V-only bootstrapping; "
+            "pass mdp.next_state, or train a Q-form UVFA"
+        )
+    if not isinstance(history, History) or len(history) == 0:
+        raise ValueError("history must be a non-empty History")
+    if x_states.ndim != 2 or x_states.shape[1] != model.n_state_in:
+        raise ValueError(f"x_states must be (S, {model.n_state_in}), got shape {tuple(x_states.shape)}")
+    if x_goals.ndim != 2 or x_goals.shape[1] != model.n_goal_in:
+        raise ValueError(f"x_goals must be (G, {model.n_goal_in}), got shape {tuple(x_goals.shape)}")
+    n_s, n_g = x_states.shape[0], x_goals.shape[0]
+    if goal_states.shape != (n_g,):
+        raise ValueError(
+            f"goal_states must be ({n_g},), one state per row of x_goals, got shape {tuple(goal_states.shape)}"
+        )
+    checks = [
+        ("goal_states", goal_states, n_s),
+        ("history.state", history.state, n_s),
+        ("history.next_state", history.next_state, n_s),
+    ]
+    if form == "Q":
+        checks.append(("history.action", history.action, model.n_actions))
+    else:
+        if next_state_table.ndim != 2 or next_state_table.shape[0] != n_s:
+            raise ValueError(f"next_state_table must be (S, A) = ({n_s}, A), got shape {tuple(next_state_table.shape)}")
+        checks.append(("next_state_table", next_state_table, n_s))
+    for name, idx, n in checks:
+        idx = np.asarray(idx)
+        if idx.min() < 0 or idx.max() >= n:
+            raise ValueError(f"{name} must lie in [0, {n}), got range [{idx.min()}, {idx.max()}]")
+    if held_out is not None and tuple(held_out.shape) != (n_s, n_g):
+        raise ValueError(f"held_out must be an (S, G) = ({n_s}, {n_g}) bool mask, got shape {tuple(held_out.shape)}")
+    if not is_int(eval_every) or eval_every < 1:
+        raise ValueError(f"eval_every must be an integer >= 1, got {eval_every!r}")
+    if generator is not None and not isinstance(generator, torch.Generator):
+        raise ValueError("generator must be a torch.Generator or None (None: seeded from config.seed)")
+
+
+def _values(net: UVFA, x_s: torch.Tensor, x_g: torch.Tensor, table: bool) -> torch.Tensor:
+    """Paired (B,)[, A] when ``table`` is False, else all pairs (K, B)[, A] (K = rows of x_g)."""
+    return net.table(x_s, x_g) if table else net(x_s, x_g)
+
+
+def train_bootstrap(
+    model: UVFA,
+    history: History,
+    x_states,
+    x_goals,
+    goal_states,
+    config: BootstrapConfig,
+    generator: torch.Generator | None = None,
+    held_out=None,
+    eval_fn: Callable[[UVFA], float | dict] | None = None,
+    eval_every: int = 100,
+    eval_at=None,
+    next_state_table=None,
+    progress: bool | None = None,
+) -> LearningCurve:
+    """Train ``model`` in place by direct bootstrapping (section 5.3, Equation 1, Q-learning form).
+
+    model: a Q-form UVFA (build_uvfa(..., form='Q', ...), or any UVFA subclass such as
+    uvfa.models.reachability's); history: T transitions; x_states: (S, F_s) features of every state;
+    x_goals: (G, F_g) features of each goal; goal_states: (G,) the state index of each goal;
+    held_out: None or (S, G) bool, pairs that are dropped (no gradient; see the module doc).
+
+    Each update draws B transitions uniformly with replacement and, with ``config.goal_batch``
+    = 0, one goal per transition (uniformly, with replacement: B pairs); with goal_batch = k > 0,
+    k distinct goals shared by the B transitions (B * k pairs, computed with model.table: k
+    goal embeddings, 2B state embeddings). All draws come from ``generator`` (default seeded
+    with ``config.seed``). Targets y = r_g + gamma_g(s_{t+1}) max_a' Q(s_{t+1}, a', g) are formed
+    without gradient; one Adam step on the mean over kept pairs of (Q(s_t, a_t, g) - y)^2.
+
+    V form (supplement D, "with a model"): pass ``next_state_table`` (S, A), the model T. Then
+    Q(s', a', g) is replaced by V(T_a'(s'), g): V is the value of *arriving* at a state (V = 1
+    at s = g, where gamma_g = 0), the trained pair is (s_{t+1}, g) and its target
+    y = r_g + gamma_g(s_{t+1}) max_a' V(T_a'(s_{t+1}), g); held_out masks (s_{t+1}, g).
+
+    Returns a LearningCurve with one point every ``eval_every`` updates (or, if ``eval_at`` is
+    given, at those 1-based steps) and at the last: ``loss`` the mean minibatch loss since the
+    previous point, metrics 'kept' (mean fraction of drawn pairs not held out) and eval_fn's
+    (called under no_grad). Raises DivergenceError as soon as a loss or a parameter is non-finite
+    (checked every update); the model is then left diverged, so the caller should write no model.
+    progress: a tqdm bar on stderr (None: only when stderr is a terminal).
+    """
+    x_states = torch.as_tensor(np.asarray(x_states, dtype=np.float32))
+    x_goals = torch.as_tensor(np.asarray(x_goals, dtype=np.float32))
+    goal_states = torch.as_tensor(np.asarray(goal_states, dtype=np.int64))
+    if held_out is not None:
+        held_out = torch.as_tensor(np.asarray(held_out, dtype=bool))
+    if next_state_table is not None:
+        next_state_table = np.asarray(next_state_table, dtype=np.int64)
+    _check_inputs(model, history, x_states, x_goals, goal_states, held_out, eval_every, generator, next_state_table)
+    if not isinstance(config, BootstrapConfig):
+        raise ValueError(f"config must be a BootstrapConfig, got {type(config).__name__}")
+    if generator is None:
+        generator = torch.Generator().manual_seed(config.seed)
+    v_form = model.form == "V"
+    points = None
+    if eval_at is not None:
+        points = {int(p) for p in eval_at if 1 <= int(p) <= config.steps}
+
+    state = torch.as_tensor(history.state, dtype=torch.long)
+    action = torch.as_tensor(history.action, dtype=torch.long)
+    next_state = torch.as_tensor(history.next_state, dtype=torch.long)
+    goal_np = goal_states.numpy()
+    n_t, n_g, b = len(history), x_goals.shape[0], config.batch_size
+    k = min(config.goal_batch, n_g)
+    table = k > 0
+    if v_form:
+        model_next = torch.as_tensor(next_state_table)  # (S, A)
+        n_a = model_next.shape[1]
+
+    target_model = None
+    if config.target_update_every > 0:
+        target_model = copy.deepcopy(model).requires_grad_(False)
+    opt = torch.optim.Adam(model.parameters(), lr=config.lr)
+
+    steps_at, seconds, losses, metrics = [], [], [], {}
+    loss_history: list[float] = []
+    window_loss, window_kept, window = 0.0, 0.0, 0
+    trained, resumed = 0.0, time.perf_counter()
+    bar = tqdm(
+        range(1, config.steps + 1),
+        desc="bootstrap",
+        unit="upd",
+        mininterval=1.0,
+        disable=None if progress is None else not progress,
+    )
+    for step in bar:
+        t = torch.randint(n_t, (b,), generator=generator)
+        g = torch.randperm(n_g, generator=generator)[:k] if table else torch.randint(n_g, (b,), generator=generator)
+        s, a, s2 = state[t], action[t], next_state[t]
+        xg = x_goals[g]
+        t_np = t.numpy()
+        g_states = goal_np[g.numpy()][:, None] if table else goal_np[g.numpy()]  # (k, 1) or (B,)
+        reward = torch.from_numpy(
+            pseudo_reward(history.next_state[t_np], g_states, history.state_discount[t_np])
+        ).float()
+        discount = torch.from_numpy(pseudo_discount(history.next_state[t_np], g_states, history.discount[t_np])).float()
+        net = target_model if target_model is not None else model
+        with torch.no_grad():
+            if v_form:
+                nxt = model_next[s2].reshape(-1)  # (B * A,) T_a'(s_{t+1})
+                if table:
+                    v_next = net.table(x_states[nxt], xg).reshape(k, b, n_a)
+                else:
+                    v_next = net(x_states[nxt], xg.repeat_interleave(n_a, dim=0)).reshape(b, n_a)
+            else:
+                v_next = _values(net, x_states[s2], xg, table)  # (B, A) or (k, B, A)
+            y = reward + discount * v_next.max(dim=-1).values
+        trained_state = s2 if v_form else s
+        if held_out is None:
+            keep = torch.ones(y.shape)
+        else:
+            keep = (~(held_out[trained_state][:, g].T if table else held_out[trained_state, g])).float()
+        n_keep = keep.sum()
+        out = _values(model, x_states[trained_state], xg, table)
+        if v_form:
+            q = out
+        elif table:
+            q = out.gather(2, a[None, :, None].expand(k, b, 1)).squeeze(2)  # (k, B)
+        else:
+            q = out.gather(1, a[:, None]).squeeze(1)  # (B,)
+        loss = (keep * (q - y) ** 2).sum() / n_keep.clamp_min(1.0)
+        loss_value = float(loss.detach())
+        loss_history.append(loss_value)
+        if not math.isfinite(loss_value):
+            raise DivergenceError(
+                f"direct bootstrapping diverged at step {step}: the TD loss is {loss_value}", step, loss_history, config
+            )
+        if n_keep > 0:
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            if not _params_finite(model):
+                raise DivergenceError(
+                    f"direct bootstrapping diverged at step {step}: a parameter became non-finite (NaN or inf)",
+                    step,
+                    loss_history,
+                    config,
+                )
+        if target_model is not None and step % config.target_update_every == 0:
+            target_model.load_state_dict(model.state_dict())
+        window_loss += loss_value
+        window_kept += float(n_keep) / keep.numel()
+        window += 1
+        due = (step in points) if points is not None else (step % eval_every == 0)
+        if due or step == config.steps:
+            trained += time.perf_counter() - resumed
+            steps_at.append(step)
+            seconds.append(trained)
+            losses.append(window_loss / window)
+            values = {"kept": window_kept / window}
+            if eval_fn is not None:
+                with torch.no_grad():
+                    out = eval_fn(model)
+                values.update(out if isinstance(out, dict) else {"eval": out})
+            for name, value in values.items():
+                metrics.setdefault(name, []).append(float(value))
+            window_loss, window_kept, window = 0.0, 0.0, 0
+            resumed = time.perf_counter()
+    return LearningCurve(
+        np.array(steps_at, dtype=np.int64),
+        np.array(seconds),
+        np.array(losses),
+        {name: np.array(v) for name, v in metrics.items()},
+    )

@@ -1,0 +1,51 @@
+"""Networks: input features, MLPs, the UVFA architectures of section 3 (concatenated, two-stream, symmetric) and
+the reachability models of supplement D.
+"""
+
+from __future__ import annotations
+
+from uvfa.models.architectures import (
+    ARCHS,
+    FORMS,
+    HS,
+    TWO_STREAM_ARCHS,
+    UVFA,
+    ConcatUVFA,
+    PartiallySymmetricUVFA,
+    SymmetricUVFA,
+    TwoStreamBase,
+    build_uvfa,
+    h_distance,
+    h_dot,
+    parameter_groups,
+)
+from uvfa.models.networks import MLP, cell_features, init_, resolve_device, state_action_features
+from uvfa.models.reachability import DISTANCES, ReachabilityUVFA, build_model, build_reachability
+from uvfa.models.state import load_state, save_state
+
+__all__ = [
+    "ARCHS",
+    "ConcatUVFA",
+    "DISTANCES",
+    "FORMS",
+    "HS",
+    "MLP",
+    "PartiallySymmetricUVFA",
+    "ReachabilityUVFA",
+    "SymmetricUVFA",
+    "TWO_STREAM_ARCHS",
+    "TwoStreamBase",
+    "UVFA",
+    "build_model",
+    "build_reachability",
+    "build_uvfa",
+    "cell_features",
+    "h_distance",
+    "h_dot",
+    "init_",
+    "load_state",
+    "parameter_groups",
+    "resolve_device",
+    "save_state",
+    "state_action_features",
+]

@@ -1,0 +1,193 @@
+"""Figures of the LavaWorld experiments (uvfa.experiments.lavaworld), drawn like the paper's Figs. 2, 3, 7, 9 and 13.
+
+Each function takes the rows (a list of dicts or a DataFrame) or the dict an experiment returns, and a PNG
+path; PNGs carry no timestamp or Software metadata (uvfa.plots.pipeline.save_figure), so equal inputs give equal bytes.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from uvfa.envs.lavaworld import DOOR, LAVA, WALL
+from uvfa.plots.four_rooms import band
+from uvfa.plots.pipeline import plt, save_figure
+
+
+def _frame(rows) -> pd.DataFrame:
+    return rows if isinstance(rows, pd.DataFrame) else pd.DataFrame(list(rows))
+
+
+# ------------------------------------------------------------------------------------------ Fig. 2
+
+
+def _draw_layout(ax, terrain: np.ndarray, cells: np.ndarray, colours: np.ndarray) -> None:
+    """The rooms side by side: walls dark grey, the door white with a 'D', each state in its colour, lava hatched."""
+    n_rooms, height, width = terrain.shape
+    img = np.ones((height, n_rooms * (width + 1) - 1, 3))
+    for k in range(n_rooms):
+        block = img[:, k * (width + 1) : k * (width + 1) + width]
+        block[terrain[k] == WALL] = 0.25
+    for s, (k, r, c) in enumerate(cells):
+        img[r, k * (width + 1) + c] = colours[s, :3]
+    ax.imshow(img, interpolation="nearest")
+    for k in range(n_rooms):
+        for r, c in np.argwhere(terrain[k] == DOOR):
+            ax.text(k * (width + 1) + c, r, "D", ha="center", va="center", fontsize=9, weight="bold")
+        for r, c in np.argwhere(terrain[k] == LAVA):
+            ax.text(k * (width + 1) + c, r, "L", ha="center", va="center", fontsize=8, color="orange")
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
+def _draw_tsne(ax, xy: np.ndarray, colours: np.ndarray, lava: np.ndarray, edges: np.ndarray) -> None:
+    for s, t in edges:
+        ax.plot(xy[[s, t], 0], xy[[s, t], 1], color="0.75", linewidth=0.6, zorder=1)
+    shown = np.isfinite(xy).all(axis=1)
+    free, hot = shown & ~lava, shown & lava
+    ax.scatter(xy[free, 0], xy[free, 1], c=colours[free], s=40, edgecolors="k", linewidths=0.4, zorder=2)
+    if hot.any():
+        ax.scatter(xy[hot, 0], xy[hot, 1], c=colours[hot], s=40, marker="X", zorder=2, label="lava")
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
+def fig2(path: str | Path, result: dict) -> None:
+    """Fig. 2: the layout (left), t-SNE of the state embeddings (centre) and of the goal embeddings (right).
+
+    ``result`` is uvfa.experiments.lavaworld.fig2_embeddings's dict. A state and the goal that is that state
+    share a colour; grey lines join states one move apart, so cycles and dead ends show in the maps.
+    """
+    colours, lava, edges = result["colours"], np.asarray(result["lava"], dtype=bool), result["edges"]
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4.4))
+    _draw_layout(axes[0], result["terrain"], result["cells"], colours)
+    axes[0].set_title("room layout (colour: state)")
+    _draw_tsne(axes[1], result["state_xy"], colours, lava, edges)
+    axes[1].set_title("state embeddings phi_hat(s), t-SNE (lava left out)")
+    _draw_tsne(axes[2], result["goal_xy"], colours, lava, edges)
+    axes[2].set_title("goal embeddings psi_hat(g), t-SNE")
+    if lava.any():
+        axes[2].legend(fontsize=8, loc="best")
+    n = result["phi_hat"].shape[1]
+    fig.suptitle(f"LavaWorld: rank-{n} embeddings of V* and their t-SNE maps (colours correspond; lines: one move)")
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+# ------------------------------------------------------------------------------------------ Fig. 3
+
+
+def fig3(path: str | Path, rows, timings) -> None:
+    """Fig. 3: MSE and policy quality on the test goals against training steps (left) and training
+    seconds (right, mean over seeds); solid: mean over seeds, dotted: min and max."""
+    results, timings = _frame(rows), _frame(timings)
+    merged = results.merge(timings[["method", "seed", "step", "seconds"]], on=["method", "seed", "step"], how="left")
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7))
+    for method, frame in merged.groupby("method", sort=True):
+        seconds = frame.groupby("step")["seconds"].mean().to_numpy()
+        for i, (col, log_y) in enumerate((("mse_test", True), ("policy_quality_test", False))):
+            band(axes[i, 0], None, frame, "step", col, method, log_y=log_y, dotted_minmax=True)
+            band(axes[i, 1], seconds, frame, "step", col, method, log_y=log_y, dotted_minmax=True)
+    axes[0, 0].set_ylabel("MSE on test goals")
+    axes[1, 0].set_ylabel("policy quality on test goals")
+    axes[1, 0].set_xlabel("training steps")
+    axes[1, 1].set_xlabel("training seconds (mean over seeds; factorisation omitted)")
+    for ax in axes.ravel():
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=8)
+    env = results["env"].iloc[0] if "env" in results else "LavaWorld"
+    fig.suptitle(f"LavaWorld {env}: e2e concat, e2e dot, two-stage dot (dotted: min and max over seeds)")
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+# ------------------------------------------------------------------------------------------ Fig. 7
+
+
+def fig7(path: str | Path, rows) -> None:
+    """Fig. 7: policy quality (top) and MSE (bottom) against training samples (log), training goals (left)
+    and test goals (right); mean over seeds with the min-max band."""
+    results = _frame(rows)
+    fig, axes = plt.subplots(2, 2, figsize=(9, 7), sharex=True)
+    for j, split in enumerate(("train", "test")):
+        band(axes[0, j], None, results, "samples", f"policy_quality_{split}", "two-stream, two-stage")
+        band(axes[1, j], None, results, "samples", f"mse_{split}", "two-stream, two-stage", log_y=True)
+        axes[0, j].set_title(f"{split} goals")
+        axes[1, j].set_xlabel("training samples")
+        for i in range(2):
+            axes[i, j].set_xscale("log")
+            axes[i, j].grid(alpha=0.3)
+    axes[0, 0].set_ylabel("policy quality")
+    axes[1, 0].set_ylabel("MSE")
+    env = results["env"].iloc[0] if "env" in results else "LavaWorld"
+    fig.suptitle(f"LavaWorld {env}: interpolation to unseen pixel goals (mean; band: min-max over seeds)")
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+# ------------------------------------------------------------------------------------------ Fig. 9
+
+
+def fig9(path: str | Path, rows) -> None:
+    """Fig. 9: heatmaps of the mean MSE over seeds, (log) experience b1 on the vertical axis and (log)
+    regression updates b3 on the horizontal; training goals (left), test goals (right). Warmer is better
+    (lower MSE); both panels share one colour scale."""
+    results = _frame(rows)
+    grids = {
+        split: results.pivot_table(index="b1", columns="b3", values=f"mse_{split}", aggfunc="mean")
+        for split in ("train", "test")
+    }
+    vmin = min(float(np.nanmin(g.to_numpy())) for g in grids.values())
+    vmax = max(float(np.nanmax(g.to_numpy())) for g in grids.values())
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.6))
+    for ax, (split, grid) in zip(axes, grids.items()):
+        values = grid.to_numpy()
+        im = ax.imshow(values, origin="lower", cmap="RdYlBu", vmin=vmin, vmax=vmax, aspect="auto")
+        ax.set_xticks(range(values.shape[1]), [f"{int(v):g}" for v in grid.columns])
+        ax.set_yticks(range(values.shape[0]), [f"{int(v):g}" for v in grid.index])
+        for (i, j), v in np.ndenumerate(values):
+            ax.text(j, i, f"{v:.3g}", ha="center", va="center", fontsize=7)
+        ax.set_xlabel("learning updates b3 (log-spaced)")
+        ax.set_title(f"MSE on {split} goals")
+    axes[0].set_ylabel("experience b1 (transitions, log-spaced)")
+    fig.subplots_adjust(left=0.08, right=0.86, wspace=0.18, top=0.86)
+    fig.colorbar(im, cax=fig.add_axes([0.88, 0.15, 0.015, 0.65]), label="MSE against Q* (warmer is better)")
+    env = results["env"].iloc[0] if "env" in results else "LavaWorld"
+    fig.suptitle(f"LavaWorld {env}: UVFA from a Horde (Algorithm 1), mean over seeds")
+    save_figure(fig, path)
+
+
+# ------------------------------------------------------------------------------------------ Fig. 13
+
+
+def fig13(path: str | Path, result: dict) -> None:
+    """Fig. 13: ground-truth M (rows (s, a), columns g), the observed subset (hidden entries grey),
+    phi_hat, psi_hat (transposed, n x G) and the reconstruction phi_hat psi_hat^T, side by side."""
+    matrix, mask = result["matrix"], np.asarray(result["mask"], dtype=bool)
+    phi, psi, recon = result["phi_hat"], result["psi_hat"], result["reconstruction"]
+    n = phi.shape[1]
+    vmax = float(max(matrix.max(), recon.max(), 1e-12))
+    fig, axes = plt.subplots(1, 5, figsize=(16, 6), gridspec_kw={"width_ratios": [4, 4, 1.2, 4, 4]})
+    cmap = plt.get_cmap("viridis").with_extremes(bad="0.8")
+    axes[0].imshow(matrix, cmap=cmap, vmin=0.0, vmax=vmax, aspect="auto", interpolation="nearest")
+    axes[0].set_title("ground truth Q*\nrows (s, a), columns g", fontsize=10)
+    axes[1].imshow(
+        np.ma.masked_array(matrix, ~mask), cmap=cmap, vmin=0.0, vmax=vmax, aspect="auto", interpolation="nearest"
+    )
+    axes[1].set_title(f"observed subset\n({mask.mean():.0%}; grey: hidden)", fontsize=10)
+    for ax, values, title in ((axes[2], phi, f"phi_hat\n(s, a) x {n}"), (axes[3], psi.T, f"psi_hat^T\n{n} x g")):
+        lim = float(max(np.abs(values).max(), 1e-12))
+        ax.imshow(values, cmap="coolwarm", vmin=-lim, vmax=lim, aspect="auto", interpolation="nearest")
+        ax.set_title(title, fontsize=10)
+    im = axes[4].imshow(recon, cmap=cmap, vmin=0.0, vmax=vmax, aspect="auto", interpolation="nearest")
+    axes[4].set_title("reconstruction\nphi_hat psi_hat^T", fontsize=10)
+    for ax in axes:
+        ax.set_xticks([])
+        ax.set_yticks([])
+    fig.subplots_adjust(left=0.02, right=0.92, top=0.84, bottom=0.03, wspace=0.15)
+    fig.colorbar(im, cax=fig.add_axes([0.935, 0.15, 0.012, 0.6]), label="Q (phi_hat, psi_hat: own symmetric scales)")
+    extra = f"; MSE on hidden entries {result['mse_hidden']:.2g}" if "mse_hidden" in result else ""
+    fig.suptitle(f"LavaWorld: completion of Q* from an observed subset at rank {n}{extra}")
+    save_figure(fig, path)
