@@ -18,12 +18,45 @@ stages:
       --q-star ../data/truth/q_star.parquet
     deps: &id001
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/core
-      - ../src/uvfa/data
-      - ../src/uvfa/envs
-      - ../src/uvfa/experiments
-      - ../src/uvfa/learn
-      - ../src/uvfa/models
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/four_rooms.py
+      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/regress.py
+      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/experiment_cell.py
@@ -48,13 +81,51 @@ stages:
       - fig5_rank.ranks
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/core
-      - ../src/uvfa/data
-      - ../src/uvfa/envs
-      - ../src/uvfa/experiments
-      - ../src/uvfa/learn
-      - ../src/uvfa/models
-      - ../src/uvfa/plots
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/four_rooms.py
+      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/regress.py
+      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
+      - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/bootstrap.py
+      - ../src/uvfa/plots/four_rooms.py
+      - ../src/uvfa/plots/lavaworld.py
+      - ../src/uvfa/plots/pacman.py
+      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/experiment_report.py
@@ -95,13 +166,51 @@ stages:
       - fig6_sparsity.sparsities
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/core
-      - ../src/uvfa/data
-      - ../src/uvfa/envs
-      - ../src/uvfa/experiments
-      - ../src/uvfa/learn
-      - ../src/uvfa/models
-      - ../src/uvfa/plots
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/four_rooms.py
+      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/regress.py
+      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
+      - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/bootstrap.py
+      - ../src/uvfa/plots/four_rooms.py
+      - ../src/uvfa/plots/lavaworld.py
+      - ../src/uvfa/plots/pacman.py
+      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/experiment_report.py
@@ -122,13 +231,51 @@ stages:
       --q-star ../data/truth/q_star.parquet
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/core
-      - ../src/uvfa/data
-      - ../src/uvfa/envs
-      - ../src/uvfa/experiments
-      - ../src/uvfa/learn
-      - ../src/uvfa/models
-      - ../src/uvfa/plots
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/four_rooms.py
+      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/regress.py
+      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
+      - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/bootstrap.py
+      - ../src/uvfa/plots/four_rooms.py
+      - ../src/uvfa/plots/lavaworld.py
+      - ../src/uvfa/plots/pacman.py
+      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/experiment_report.py
@@ -179,13 +326,51 @@ stages:
       - fig7_interpolation.samples
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/core
-      - ../src/uvfa/data
-      - ../src/uvfa/envs
-      - ../src/uvfa/experiments
-      - ../src/uvfa/learn
-      - ../src/uvfa/models
-      - ../src/uvfa/plots
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/four_rooms.py
+      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/regress.py
+      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
+      - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/bootstrap.py
+      - ../src/uvfa/plots/four_rooms.py
+      - ../src/uvfa/plots/lavaworld.py
+      - ../src/uvfa/plots/pacman.py
+      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/experiment_report.py
@@ -238,13 +423,51 @@ stages:
       - fig8_extrapolation.seeds
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/core
-      - ../src/uvfa/data
-      - ../src/uvfa/envs
-      - ../src/uvfa/experiments
-      - ../src/uvfa/learn
-      - ../src/uvfa/models
-      - ../src/uvfa/plots
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/four_rooms.py
+      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/regress.py
+      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
+      - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/bootstrap.py
+      - ../src/uvfa/plots/four_rooms.py
+      - ../src/uvfa/plots/lavaworld.py
+      - ../src/uvfa/plots/pacman.py
+      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/experiment_report.py
@@ -300,13 +523,51 @@ stages:
       - fig3_learning_curves.methods
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/core
-      - ../src/uvfa/data
-      - ../src/uvfa/envs
-      - ../src/uvfa/experiments
-      - ../src/uvfa/learn
-      - ../src/uvfa/models
-      - ../src/uvfa/plots
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/four_rooms.py
+      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/regress.py
+      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
+      - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/bootstrap.py
+      - ../src/uvfa/plots/four_rooms.py
+      - ../src/uvfa/plots/lavaworld.py
+      - ../src/uvfa/plots/pacman.py
+      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/experiment_report.py
@@ -328,13 +589,51 @@ stages:
       --root ../reports/experiments
     deps: &id002
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/core
-      - ../src/uvfa/data
-      - ../src/uvfa/envs
-      - ../src/uvfa/experiments
-      - ../src/uvfa/learn
-      - ../src/uvfa/models
-      - ../src/uvfa/plots
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/four_rooms.py
+      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/regress.py
+      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
+      - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/bootstrap.py
+      - ../src/uvfa/plots/four_rooms.py
+      - ../src/uvfa/plots/lavaworld.py
+      - ../src/uvfa/plots/pacman.py
+      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/world_report.py
@@ -383,12 +682,45 @@ stages:
       --timings-out ../reports/experiments/fig3_learning_curves/lavaworld/cells/${item.method}_timings.csv
     deps: &id003
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/core
-      - ../src/uvfa/data
-      - ../src/uvfa/envs
-      - ../src/uvfa/experiments
-      - ../src/uvfa/learn
-      - ../src/uvfa/models
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/four_rooms.py
+      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/regress.py
+      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/world_cell.py
@@ -418,13 +750,51 @@ stages:
       - lava_fig3_learning_curves.methods
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/core
-      - ../src/uvfa/data
-      - ../src/uvfa/envs
-      - ../src/uvfa/experiments
-      - ../src/uvfa/learn
-      - ../src/uvfa/models
-      - ../src/uvfa/plots
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/four_rooms.py
+      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/regress.py
+      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
+      - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/bootstrap.py
+      - ../src/uvfa/plots/four_rooms.py
+      - ../src/uvfa/plots/lavaworld.py
+      - ../src/uvfa/plots/pacman.py
+      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/world_report.py
@@ -467,13 +837,51 @@ stages:
       - lava_fig7_interpolation.samples
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/core
-      - ../src/uvfa/data
-      - ../src/uvfa/envs
-      - ../src/uvfa/experiments
-      - ../src/uvfa/learn
-      - ../src/uvfa/models
-      - ../src/uvfa/plots
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/four_rooms.py
+      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/regress.py
+      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
+      - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/bootstrap.py
+      - ../src/uvfa/plots/four_rooms.py
+      - ../src/uvfa/plots/lavaworld.py
+      - ../src/uvfa/plots/pacman.py
+      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/world_report.py
@@ -522,13 +930,51 @@ stages:
       - fig9_horde.b1
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/core
-      - ../src/uvfa/data
-      - ../src/uvfa/envs
-      - ../src/uvfa/experiments
-      - ../src/uvfa/learn
-      - ../src/uvfa/models
-      - ../src/uvfa/plots
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/four_rooms.py
+      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/regress.py
+      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
+      - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/bootstrap.py
+      - ../src/uvfa/plots/four_rooms.py
+      - ../src/uvfa/plots/lavaworld.py
+      - ../src/uvfa/plots/pacman.py
+      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/world_report.py
@@ -575,13 +1021,51 @@ stages:
       - fig11_bootstrap.held_out_fractions
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/core
-      - ../src/uvfa/data
-      - ../src/uvfa/envs
-      - ../src/uvfa/experiments
-      - ../src/uvfa/learn
-      - ../src/uvfa/models
-      - ../src/uvfa/plots
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/four_rooms.py
+      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/regress.py
+      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
+      - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/bootstrap.py
+      - ../src/uvfa/plots/four_rooms.py
+      - ../src/uvfa/plots/lavaworld.py
+      - ../src/uvfa/plots/pacman.py
+      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/world_report.py
@@ -633,13 +1117,51 @@ stages:
       - fig12_transfer.seeds
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/core
-      - ../src/uvfa/data
-      - ../src/uvfa/envs
-      - ../src/uvfa/experiments
-      - ../src/uvfa/learn
-      - ../src/uvfa/models
-      - ../src/uvfa/plots
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/four_rooms.py
+      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/regress.py
+      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
+      - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/bootstrap.py
+      - ../src/uvfa/plots/four_rooms.py
+      - ../src/uvfa/plots/lavaworld.py
+      - ../src/uvfa/plots/pacman.py
+      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/world_report.py
@@ -688,13 +1210,51 @@ stages:
       - figD_embeddings.runs
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/core
-      - ../src/uvfa/data
-      - ../src/uvfa/envs
-      - ../src/uvfa/experiments
-      - ../src/uvfa/learn
-      - ../src/uvfa/models
-      - ../src/uvfa/plots
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/four_rooms.py
+      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/regress.py
+      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
+      - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/bootstrap.py
+      - ../src/uvfa/plots/four_rooms.py
+      - ../src/uvfa/plots/lavaworld.py
+      - ../src/uvfa/plots/pacman.py
+      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/world_report.py

@@ -12,12 +12,45 @@ stages:
       --out data/experience.mcap
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/core
-      - ../src/uvfa/data
-      - ../src/uvfa/envs
-      - ../src/uvfa/experiments
-      - ../src/uvfa/learn
-      - ../src/uvfa/models
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/four_rooms.py
+      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/regress.py
+      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
       - ../stages/_common.py
       - ../stages/pacman_generate.py
     params:
@@ -39,13 +72,51 @@ stages:
       --loss-figure ../reports/pacman/figures/horde_loss.png
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/core
-      - ../src/uvfa/data
-      - ../src/uvfa/envs
-      - ../src/uvfa/experiments
-      - ../src/uvfa/learn
-      - ../src/uvfa/models
-      - ../src/uvfa/plots
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/four_rooms.py
+      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/regress.py
+      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
+      - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/bootstrap.py
+      - ../src/uvfa/plots/four_rooms.py
+      - ../src/uvfa/plots/lavaworld.py
+      - ../src/uvfa/plots/pacman.py
+      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_pacman.py
       - ../stages/pacman_horde.py
@@ -89,13 +160,51 @@ stages:
       --loss-figure ../reports/pacman/figures/reference_loss.png
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/core
-      - ../src/uvfa/data
-      - ../src/uvfa/envs
-      - ../src/uvfa/experiments
-      - ../src/uvfa/learn
-      - ../src/uvfa/models
-      - ../src/uvfa/plots
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/four_rooms.py
+      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/regress.py
+      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
+      - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/bootstrap.py
+      - ../src/uvfa/plots/four_rooms.py
+      - ../src/uvfa/plots/lavaworld.py
+      - ../src/uvfa/plots/pacman.py
+      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_pacman.py
       - ../stages/pacman_horde.py
@@ -133,12 +242,45 @@ stages:
       --out data/matrix/values.parquet
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/core
-      - ../src/uvfa/data
-      - ../src/uvfa/envs
-      - ../src/uvfa/experiments
-      - ../src/uvfa/learn
-      - ../src/uvfa/models
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/four_rooms.py
+      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/regress.py
+      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
       - ../stages/_common.py
       - ../stages/pacman_matrix.py
       - data/experience.mcap
@@ -160,12 +302,45 @@ stages:
       --singular-values ../reports/pacman/factorise/singular_values.csv
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/core
-      - ../src/uvfa/data
-      - ../src/uvfa/envs
-      - ../src/uvfa/experiments
-      - ../src/uvfa/learn
-      - ../src/uvfa/models
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/four_rooms.py
+      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/regress.py
+      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
       - ../stages/_common.py
       - ../stages/pacman_factorise.py
       - data/matrix/values.parquet
@@ -195,13 +370,51 @@ stages:
       --loss-figure ../reports/pacman/figures/regress_loss.png
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/core
-      - ../src/uvfa/data
-      - ../src/uvfa/envs
-      - ../src/uvfa/experiments
-      - ../src/uvfa/learn
-      - ../src/uvfa/models
-      - ../src/uvfa/plots
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/four_rooms.py
+      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/regress.py
+      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
+      - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/bootstrap.py
+      - ../src/uvfa/plots/four_rooms.py
+      - ../src/uvfa/plots/lavaworld.py
+      - ../src/uvfa/plots/pacman.py
+      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/pacman_regress.py
       - data/experience.mcap
@@ -253,13 +466,51 @@ stages:
       --reference-config models/reference.json
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/core
-      - ../src/uvfa/data
-      - ../src/uvfa/envs
-      - ../src/uvfa/experiments
-      - ../src/uvfa/learn
-      - ../src/uvfa/models
-      - ../src/uvfa/plots
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/four_rooms.py
+      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/regress.py
+      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
+      - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/bootstrap.py
+      - ../src/uvfa/plots/four_rooms.py
+      - ../src/uvfa/plots/lavaworld.py
+      - ../src/uvfa/plots/pacman.py
+      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_pacman.py
       - ../stages/pacman_evaluate.py

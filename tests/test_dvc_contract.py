@@ -283,3 +283,14 @@ if __name__ == "__main__":
         print(f"{file.relative_to(ROOT)}:{name}")
         for path in sorted(required_deps(script_of(file, entry))):
             print(f"      - {path.relative_to(wdir_of(file, entry)) if wdir_of(file, entry) in path.parents else path}")
+
+
+@pytest.mark.parametrize(
+    "case", [c for c in CASES if c[0].parent != ROOT], ids=[i for c, i in zip(CASES, IDS) if c[0].parent != ROOT]
+)
+def test_subproject_code_deps_are_files(case):
+    """A sub-project's .dvcignore does not reach ../src, so a package folder dep would change with __pycache__."""
+    file, name, entry = case
+    deps, _ = _common.declared_paths(entry, file, ROOT, first_item(file, entry))
+    folders = sorted(d.relative_to(ROOT).as_posix() for d in deps if d.is_dir() and any(d.rglob("*.py")))
+    assert not folders, f"{file.relative_to(ROOT)}: stage '{name}' lists code folders outside its project: {folders}"
