@@ -9,7 +9,7 @@ stages:
     matrix:
       rank: ${fig5_rank.ranks}
     cmd: >-
-      python ../stages/experiment_cell.py fig5_rank
+      python ../stages/cell.py fig5_rank
       --params params.yaml
       --value ${item.rank}
       --out ../reports/experiments/fig5_rank/cells/rank_${item.rank}.csv
@@ -39,12 +39,14 @@ stages:
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
       - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/experiments/registry.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
@@ -59,7 +61,7 @@ stages:
       - ../src/uvfa/models/state.py
       - ../stages/_common.py
       - ../stages/_experiments.py
-      - ../stages/experiment_cell.py
+      - ../stages/cell.py
       - ../data/env/states.parquet
       - ../data/env/dynamics.parquet
       - ../data/truth/q_star.parquet
@@ -102,12 +104,14 @@ stages:
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
       - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/experiments/registry.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
@@ -140,7 +144,7 @@ stages:
     matrix:
       sparsity: ${fig6_sparsity.sparsities}
     cmd: >-
-      python ../stages/experiment_cell.py fig6_sparsity
+      python ../stages/cell.py fig6_sparsity
       --params params.yaml
       --value ${item.sparsity}
       --out ../reports/experiments/fig6_sparsity/cells/sparsity_${item.sparsity}.csv
@@ -187,12 +191,14 @@ stages:
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
       - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/experiments/registry.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
@@ -252,12 +258,14 @@ stages:
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
       - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/experiments/registry.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
@@ -296,7 +304,7 @@ stages:
     matrix:
       samples: ${fig7_interpolation.samples}
     cmd: >-
-      python ../stages/experiment_cell.py fig7_interpolation
+      python ../stages/cell.py fig7_interpolation
       --params params.yaml
       --value ${item.samples}
       --out ../reports/experiments/fig7_interpolation/cells/samples_${item.samples}.csv
@@ -347,12 +355,14 @@ stages:
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
       - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/experiments/registry.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
@@ -385,7 +395,7 @@ stages:
     matrix:
       seed: ${fig8_extrapolation.seeds}
     cmd: >-
-      python ../stages/experiment_cell.py fig8_extrapolation
+      python ../stages/cell.py fig8_extrapolation
       --params params.yaml
       --value ${item.seed}
       --out ../reports/experiments/fig8_extrapolation/cells/seed_${item.seed}.csv
@@ -444,12 +454,14 @@ stages:
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
       - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/experiments/registry.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
@@ -488,7 +500,7 @@ stages:
     matrix:
       method: ${fig3_learning_curves.methods}
     cmd: >-
-      python ../stages/experiment_cell.py fig3_learning_curves
+      python ../stages/cell.py fig3_learning_curves
       --params params.yaml
       --value ${item.method}
       --out ../reports/experiments/fig3_learning_curves/cells/${item.method}.csv
@@ -544,12 +556,14 @@ stages:
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
       - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/experiments/registry.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
@@ -581,7 +595,7 @@ stages:
           cache: false
 
 
-  # ---- experiments that build their own environment (stages/world_cell.py, stages/world_report.py) ----
+  # ---- experiments that build their own environment (stages/cell.py, stages/world_report.py) ----
   fig2_embeddings:
     cmd: >-
       python ../stages/world_report.py fig2_embeddings
@@ -610,12 +624,14 @@ stages:
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
       - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/experiments/registry.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
@@ -675,7 +691,7 @@ stages:
     matrix:
       method: ${lava_fig3_learning_curves.methods}
     cmd: >-
-      python ../stages/world_cell.py lava_fig3_learning_curves
+      python ../stages/cell.py lava_fig3_learning_curves
       --params params.yaml
       --value ${item.method}
       --out ../reports/experiments/fig3_learning_curves/lavaworld/cells/${item.method}.csv
@@ -703,12 +719,14 @@ stages:
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
       - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/experiments/registry.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
@@ -723,7 +741,7 @@ stages:
       - ../src/uvfa/models/state.py
       - ../stages/_common.py
       - ../stages/_experiments.py
-      - ../stages/world_cell.py
+      - ../stages/cell.py
     params:
       - lava_fig3_learning_curves.env
       - lava_fig3_learning_curves.gamma
@@ -771,12 +789,14 @@ stages:
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
       - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/experiments/registry.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
@@ -810,7 +830,7 @@ stages:
     matrix:
       samples: ${lava_fig7_interpolation.samples}
     cmd: >-
-      python ../stages/world_cell.py lava_fig7_interpolation
+      python ../stages/cell.py lava_fig7_interpolation
       --params params.yaml
       --value ${item.samples}
       --out ../reports/experiments/fig7_interpolation/lavaworld/cells/samples_${item.samples}.csv
@@ -858,12 +878,14 @@ stages:
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
       - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/experiments/registry.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
@@ -895,7 +917,7 @@ stages:
     matrix:
       b1: ${fig9_horde.b1}
     cmd: >-
-      python ../stages/world_cell.py fig9_horde
+      python ../stages/cell.py fig9_horde
       --params params.yaml
       --value ${item.b1}
       --out ../reports/experiments/fig9_horde/cells/b1_${item.b1}.csv
@@ -951,12 +973,14 @@ stages:
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
       - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/experiments/registry.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
@@ -988,7 +1012,7 @@ stages:
     matrix:
       fraction: ${fig11_bootstrap.held_out_fractions}
     cmd: >-
-      python ../stages/world_cell.py fig11_bootstrap
+      python ../stages/cell.py fig11_bootstrap
       --params params.yaml
       --value ${item.fraction}
       --out ../reports/experiments/fig11_bootstrap/cells/fraction_${item.fraction}.csv
@@ -1042,12 +1066,14 @@ stages:
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
       - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/experiments/registry.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
@@ -1079,7 +1105,7 @@ stages:
     matrix:
       seed: ${fig12_transfer.seeds}
     cmd: >-
-      python ../stages/world_cell.py fig12_transfer
+      python ../stages/cell.py fig12_transfer
       --params params.yaml
       --value ${item.seed}
       --out ../reports/experiments/fig12_transfer/cells/seed_${item.seed}.csv
@@ -1138,12 +1164,14 @@ stages:
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
       - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/experiments/registry.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
@@ -1175,7 +1203,7 @@ stages:
     matrix:
       run: ${figD_embeddings.runs}
     cmd: >-
-      python ../stages/world_cell.py figD_embeddings
+      python ../stages/cell.py figD_embeddings
       --params params.yaml
       --value ${item.run}
       --out ../reports/experiments/figD_embeddings/cells/${item.run}.csv
@@ -1231,12 +1259,14 @@ stages:
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
       - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/experiments/registry.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py

@@ -33,6 +33,7 @@ stages:
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
@@ -93,6 +94,7 @@ stages:
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
@@ -181,6 +183,7 @@ stages:
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
@@ -263,6 +266,7 @@ stages:
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
@@ -323,6 +327,7 @@ stages:
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
@@ -391,6 +396,7 @@ stages:
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
@@ -487,6 +493,7 @@ stages:
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py

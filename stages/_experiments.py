@@ -1,4 +1,4 @@
-"""The sections of experiments/params.yaml, shared by the cell and report stages of experiments/dvc.yaml.
+"""What the cell and report stages of experiments/dvc.yaml share, from :mod:`uvfa.experiments.registry`.
 
 SECTIONS: section -> config dataclass (every section of the file: an unknown one is refused).
 SWEEP_KEY: section -> the list that the section's matrix stage sweeps. A cell reads every other key of
@@ -12,35 +12,11 @@ from pathlib import Path
 import pandas as pd
 
 from uvfa.core.errors import InputError
-from uvfa.experiments import bootstrap as boot
-from uvfa.experiments import four_rooms as experiments
-from uvfa.experiments import lavaworld as lava
+from uvfa.experiments.registry import SECTIONS, SWEEPS
 
-SECTIONS: dict[str, type] = {
-    **experiments.EXPERIMENTS,
-    "lava_fig3_learning_curves": lava.LavaFig3Config,
-    "lava_fig7_interpolation": lava.LavaFig7Config,
-    "fig9_horde": lava.Fig9Config,
-    "fig2_embeddings": lava.Fig2Config,
-    "fig13_completion": lava.Fig13Config,
-    "fig11_bootstrap": boot.Fig11Config,
-    "fig12_transfer": boot.Fig12Config,
-    "figD_embeddings": boot.FigDConfig,
-}
+__all__ = ["SECTIONS", "SWEEP_KEY", "cell_config", "sweep_values", "sweep_paths", "read_cells"]
 
-SWEEP_KEY: dict[str, str] = {
-    "fig5_rank": "ranks",
-    "fig6_sparsity": "sparsities",
-    "fig7_interpolation": "samples",
-    "fig8_extrapolation": "seeds",
-    "fig3_learning_curves": "methods",
-    "lava_fig3_learning_curves": "methods",
-    "lava_fig7_interpolation": "samples",
-    "fig9_horde": "b1",
-    "fig11_bootstrap": "held_out_fractions",
-    "fig12_transfer": "seeds",
-    "figD_embeddings": "runs",
-}
+SWEEP_KEY: dict[str, str] = {name: sweep.key for name, sweep in SWEEPS.items()}
 
 
 def cell_config(params, name: str):

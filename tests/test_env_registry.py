@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from uvfa.envs import register_all_envs
+from uvfa.envs import TabularGoalEnv, register_all_envs
 
 ENV_IDS = register_all_envs()
 STEPS = 60
@@ -62,3 +62,14 @@ def test_same_seed_same_trajectory(env_id):
     for (oa, ra, da), (ob, rb, db) in zip(a, b):
         np.testing.assert_array_equal(oa, ob)
         assert ra == rb and da == db
+
+
+@pytest.mark.parametrize("env_id", [i for i in ENV_IDS if isinstance(gym.make(i).unwrapped, TabularGoalEnv)])
+@pytest.mark.parametrize("bad", [True, -1, 1.0, "0", 10**6])
+def test_tabular_envs_refuse_what_is_not_a_state_index(env_id, bad):
+    """One base, one rule: the gridworld used to take True as state 1, LavaWorld refused it."""
+    env = gym.make(env_id)
+    with pytest.raises(ValueError, match="must be a state index"):
+        env.reset(options={"state": bad})
+    with pytest.raises(ValueError, match="must be a state index"):
+        env.reset(options={"goal": bad})

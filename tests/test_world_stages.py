@@ -1,4 +1,4 @@
-"""stages/world_cell.py and world_report.py: bad input is one `error:` line and exit status 2."""
+"""stages/cell.py and world_report.py: bad input is one `error:` line and exit status 2."""
 
 from __future__ import annotations
 
@@ -31,16 +31,16 @@ def _run(tmp_path: Path, script: str, *args: str, params: dict | None = None):
 @pytest.mark.parametrize(
     "script, args, expect",
     [
-        ("world_cell.py", ["fig99", "--value", "1", "--out", "x.csv"], "unknown sweep 'fig99'"),
-        ("world_cell.py", ["fig9_horde", "--value", "many", "--out", "x.csv"], "--value: must be a int"),
+        ("cell.py", ["fig99", "--value", "1", "--out", "x.csv"], "unknown sweep 'fig99'"),
+        ("cell.py", ["fig9_horde", "--value", "many", "--out", "x.csv"], "--value: must be a int"),
         (
-            "world_cell.py",
+            "cell.py",
             ["lava_fig3_learning_curves", "--value", "e2e_dot", "--out", "x.csv"],
             "--timings-out: required",
         ),
-        ("world_cell.py", ["fig12_transfer", "--value", "0", "--out", "x.csv"], "--model-out: required"),
+        ("cell.py", ["fig12_transfer", "--value", "0", "--out", "x.csv"], "--model-out: required"),
         (
-            "world_cell.py",
+            "cell.py",
             ["figD_embeddings", "--value", "moon-q", "--out", "x.csv", "--extras-out", "y.csv"],
             "figD_embeddings",
         ),
@@ -59,11 +59,11 @@ def test_bad_input_is_one_error_line(tmp_path, script, args, expect):
 def test_bad_param_names_the_param(tmp_path):
     params = yaml.safe_load((ROOT / "experiments/params.yaml").read_text())
     params["fig11_bootstrap"]["seeds"] = 0
-    proc = _run(tmp_path, "world_cell.py", "fig11_bootstrap", "--value", "0.5", "--out", "x.csv", params=params)
+    proc = _run(tmp_path, "cell.py", "fig11_bootstrap", "--value", "0.5", "--out", "x.csv", params=params)
     assert proc.returncode == 2 and "fig11_bootstrap.seeds" in proc.stderr, proc.stderr
     params["fig11_bootstrap"]["seeds"] = 1
     params["fig11_bootstrap"]["wobble"] = 3
-    proc = _run(tmp_path, "world_cell.py", "fig11_bootstrap", "--value", "0.5", "--out", "x.csv", params=params)
+    proc = _run(tmp_path, "cell.py", "fig11_bootstrap", "--value", "0.5", "--out", "x.csv", params=params)
     assert proc.returncode == 2 and "fig11_bootstrap.wobble: unknown key" in proc.stderr, proc.stderr
 
 
@@ -72,7 +72,7 @@ def test_a_tiny_cell_writes_its_rows(tmp_path):
     params["fig12_transfer"].update(pretrain_steps=5, max_samples=200, history_steps=500, hidden=16)
     proc = _run(
         tmp_path,
-        "world_cell.py",
+        "cell.py",
         "fig12_transfer",
         "--value",
         "1",

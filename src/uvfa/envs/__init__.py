@@ -32,6 +32,7 @@ from uvfa.envs.lavaworld import (
     register_lavaworlds,
     room_pixels,
 )
+from uvfa.envs.tabular import TabularGoalEnv
 from uvfa.envs.world import (
     ENV_NAMES,
     FEATURE_KINDS,
@@ -61,6 +62,7 @@ def register_all_envs() -> tuple[str, ...]:
 
 
 __all__ = [
+    "TabularGoalEnv",
     "ACTION_DELTAS",
     "ACTION_NAMES",
     "CHANNELS",

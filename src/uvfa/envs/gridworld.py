@@ -23,8 +23,8 @@ import numpy as np
 from gymnasium import spaces
 
 from uvfa.core.errors import ConfigError, InputError
-from uvfa.core.goals import pseudo_discount, pseudo_reward
 from uvfa.core.mdp import TabularMDP
+from uvfa.envs.tabular import TabularGoalEnv
 
 #: The four-rooms layout of the paper's Figs. 4 and 8 (supplement, as drawn):
 #: 11 x 11 with the outer wall, four rooms, four one-cell doorways, 68 free cells.
@@ -176,7 +176,7 @@ def grid_mdp(layout: Layout, gamma: float) -> TabularMDP:
     return TabularMDP(next_state=next_state, gamma_ext=gamma_ext)
 
 
-class GridWorldEnv(gym.Env):
+class GridWorldEnv(TabularGoalEnv):
     """Goal-conditioned gridworld (section 4 of the paper).
 
     Layout: an ASCII grid (``w`` wall, space free); ``four_rooms`` is the paper's
@@ -198,20 +198,14 @@ class GridWorldEnv(gym.Env):
     No truncation here: wrap in ``gymnasium.wrappers.TimeLimit`` for episodes of fixed length.
     """
 
-    metadata = {"render_modes": ["ansi"]}
-
     def __init__(self, layout: Layout | str = "four_rooms", gamma: float = 0.9, render_mode: str | None = None):
         self.layout = load_layout(layout) if isinstance(layout, str) else layout
         if not 0.0 < gamma < 1.0:
             raise ConfigError(f"env.gamma: must lie in (0, 1), got {gamma}")
         self.gamma = float(gamma)
-        self.mdp = grid_mdp(self.layout, self.gamma)
+        super().__init__(grid_mdp(self.layout, self.gamma), render_mode)
         n = self.layout.n_states
         self.observation_space = spaces.Dict({"state": spaces.Discrete(n), "goal": spaces.Discrete(n)})
-        self.action_space = spaces.Discrete(len(ACTION_DELTAS))
-        self.render_mode = render_mode
-        self._state = 0
-        self._goal = 0
 
     def _obs(self) -> dict:
         return {"state": int(self._state), "goal": int(self._goal)}
@@ -220,37 +214,13 @@ class GridWorldEnv(gym.Env):
         row, col = self.layout.cells[self._state]
         return {"row": int(row), "col": int(col), "discount": float(self.mdp.gamma_ext[self._state])}
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
-        super().reset(seed=seed)
-        options = options or {}
+    def _draw_start(self, goal: int) -> int:
+        """Uniform among the states other than the goal (the goal itself in a one-state world)."""
         n = self.layout.n_states
-        goal = options.get("goal")
-        self._goal = int(self.np_random.integers(n)) if goal is None else self._check_state("goal", goal)
-        state = options.get("state")
-        if state is None:
-            if n == 1:
-                self._state = self._goal
-            else:
-                s = int(self.np_random.integers(n - 1))
-                self._state = s + (s >= self._goal)
-        else:
-            self._state = self._check_state("state", state)
-        return self._obs(), self._info()
-
-    def _check_state(self, what: str, value) -> int:
-        if not (isinstance(value, (int, np.integer)) and 0 <= int(value) < self.layout.n_states):
-            raise ValueError(f"options[{what!r}] must be a state index in [0, {self.layout.n_states}), got {value!r}")
-        return int(value)
-
-    def step(self, action):
-        if not self.action_space.contains(action):
-            raise ValueError(f"action must be in {{0, 1, 2, 3}}, got {action!r}")
-        s = self._state
-        s_next = int(self.mdp.next_state[s, int(action)])
-        reward = float(pseudo_reward(np.array(s_next), np.array(self._goal), self.mdp.gamma_ext[s]))
-        terminated = bool(pseudo_discount(np.array(s_next), np.array(self._goal), self.mdp.gamma_ext[s_next]) == 0)
-        self._state = s_next
-        return self._obs(), reward, terminated, False, self._info()
+        if n == 1:
+            return goal
+        s = int(self.np_random.integers(n - 1))
+        return s + (s >= goal)
 
     def render(self):
         if self.render_mode != "ansi":

@@ -41,9 +41,9 @@ import numpy as np
 from gymnasium import spaces
 
 from uvfa.core.errors import ConfigError, InputError
-from uvfa.core.goals import pseudo_discount, pseudo_reward
 from uvfa.core.mdp import TabularMDP
 from uvfa.envs.gridworld import ACTION_DELTAS
+from uvfa.envs.tabular import TabularGoalEnv
 
 #: Cell codes of :attr:`LavaLayout.terrain`.
 WALL, FREE, LAVA, DOOR = 0, 1, 2, 3
@@ -306,7 +306,7 @@ def observations(layout: LavaLayout) -> np.ndarray:
     return obs
 
 
-class LavaWorldEnv(gym.Env):
+class LavaWorldEnv(TabularGoalEnv):
     """Goal-conditioned LavaWorld (section 4 of the paper; pixels of section 4.2).
 
     Layout: several square rooms drawn in ASCII (format in :mod:`uvfa.envs.lavaworld`); each
@@ -339,8 +339,6 @@ class LavaWorldEnv(gym.Env):
     terminates again. No truncation: wrap in ``gymnasium.wrappers.TimeLimit``.
     """
 
-    metadata = {"render_modes": ["ansi"]}
-
     def __init__(
         self,
         layout: LavaLayout | str | os.PathLike = "one_room_7x7",
@@ -355,13 +353,11 @@ class LavaWorldEnv(gym.Env):
             self.layout = load_lava_layout(layout)
         _check_gamma(gamma)
         self.gamma = float(gamma)
-        self.mdp = lava_mdp(self.layout, self.gamma)
+        super().__init__(lava_mdp(self.layout, self.gamma), render_mode)
         self._observations = observations(self.layout)
         self._lava = self.layout.lava
         box = spaces.Box(0, 1, shape=self._observations.shape[1:], dtype=np.uint8)
         self.observation_space = spaces.Dict({"observation": box, "desired_goal": box})
-        self.action_space = spaces.Discrete(len(ACTION_DELTAS))
-        self.render_mode = render_mode
         self._state = int(self.layout.entry_states()[0])
         self._goal = self._state
 
@@ -387,39 +383,10 @@ class LavaWorldEnv(gym.Env):
             "discount": float(self.mdp.gamma_ext[self._state]),
         }
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
-        super().reset(seed=seed)
-        options = options or {}
-        goal = options.get("goal")
-        self._goal = (
-            int(self.np_random.integers(self.layout.n_states)) if goal is None else self._check_state("goal", goal)
-        )
-        state = options.get("state")
-        if state is None:
-            starts = np.flatnonzero(~self._lava & (np.arange(self.layout.n_states) != self._goal))
-            self._state = self._goal if len(starts) == 0 else int(starts[self.np_random.integers(len(starts))])
-        else:
-            self._state = self._check_state("state", state)
-        return self._obs(), self._info()
-
-    def _check_state(self, what: str, value) -> int:
-        if not (
-            isinstance(value, (int, np.integer))
-            and not isinstance(value, bool)
-            and 0 <= int(value) < self.layout.n_states
-        ):
-            raise ValueError(f"options[{what!r}] must be a state index in [0, {self.layout.n_states}), got {value!r}")
-        return int(value)
-
-    def step(self, action):
-        if not self.action_space.contains(action):
-            raise ValueError(f"action must be in {{0, 1, 2, 3}}, got {action!r}")
-        s = self._state
-        s_next = int(self.mdp.next_state[s, int(action)])
-        reward = float(pseudo_reward(np.array(s_next), np.array(self._goal), self.mdp.gamma_ext[s]))
-        terminated = bool(pseudo_discount(np.array(s_next), np.array(self._goal), self.mdp.gamma_ext[s_next]) == 0)
-        self._state = s_next
-        return self._obs(), reward, terminated, False, self._info()
+    def _draw_start(self, goal: int) -> int:
+        """Uniform among the non-lava states other than the goal (the goal itself when there is none)."""
+        starts = np.flatnonzero(~self._lava & (np.arange(self.layout.n_states) != goal))
+        return goal if len(starts) == 0 else int(starts[self.np_random.integers(len(starts))])
 
     def render(self):
         """ansi: the current room ('A' agent, 'G' goal when in this room), then the room index."""

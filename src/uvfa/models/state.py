@@ -37,5 +37,5 @@ def load_state(path: str | Path) -> dict[str, torch.Tensor]:
         return torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises RuntimeError, pickle and zip errors on corrupt files
         raise InputError(
-            f"{path}: not a readable torch state dict ({type(exc).__name__}: {exc})".splitlines()[0]
+            f"{path}: not a readable model state dict ({type(exc).__name__}: {exc})".splitlines()[0]
         ) from None

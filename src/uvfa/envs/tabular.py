@@ -1,0 +1,71 @@
+"""The one tabular goal-env base: a Gymnasium env over a deterministic :class:`TabularMDP` whose goals are states.
+
+Section 2 of the paper: a goal g is a state; the pseudo-reward R_g(s, a, s') = 1 iff s' = g and gamma_ext(s) != 0,
+and the pseudo-discount gamma_g(s') = 0 on entering g (or an externally terminal state), which ends the episode.
+The gridworld and LavaWorld envs differ only in how they observe a state and draw a start; they subclass this.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+
+from uvfa.core.goals import pseudo_discount, pseudo_reward
+from uvfa.core.mdp import TabularMDP
+
+__all__ = ["TabularGoalEnv"]
+
+
+class TabularGoalEnv(gym.Env):
+    """Base class: subclasses set ``observation_space`` and define ``_obs``, ``_info`` and ``_draw_start``.
+
+    ``reset(options={"goal": g, "state": s})`` fixes the goal and the start (state indices); otherwise the goal is
+    drawn uniformly among all states and the start by ``_draw_start(goal)``. ``step`` moves by ``mdp.next_state``
+    and pays the pseudo-reward; it terminates when the pseudo-discount of the next state is 0. No truncation.
+    """
+
+    metadata = {"render_modes": ["ansi"]}
+
+    def __init__(self, mdp: TabularMDP, render_mode: str | None = None):
+        self.mdp = mdp
+        self.n_states = mdp.n_states
+        self.action_space = gym.spaces.Discrete(mdp.n_actions)
+        self.render_mode = render_mode
+        self._state = 0
+        self._goal = 0
+
+    def _obs(self) -> dict:  # pragma: no cover - every subclass defines it
+        raise NotImplementedError
+
+    def _info(self) -> dict:  # pragma: no cover - every subclass defines it
+        raise NotImplementedError
+
+    def _draw_start(self, goal: int) -> int:  # pragma: no cover - every subclass defines it
+        raise NotImplementedError
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        options = options or {}
+        goal = options.get("goal")
+        self._goal = int(self.np_random.integers(self.n_states)) if goal is None else self._check_state("goal", goal)
+        state = options.get("state")
+        self._state = self._draw_start(self._goal) if state is None else self._check_state("state", state)
+        return self._obs(), self._info()
+
+    def _check_state(self, what: str, value) -> int:
+        """A state index in [0, S); a bool is refused although Python counts it as an int."""
+        if not (
+            isinstance(value, (int, np.integer)) and not isinstance(value, bool) and 0 <= int(value) < self.n_states
+        ):
+            raise ValueError(f"options[{what!r}] must be a state index in [0, {self.n_states}), got {value!r}")
+        return int(value)
+
+    def step(self, action):
+        if not self.action_space.contains(action):
+            raise ValueError(f"action must be in {{0, 1, 2, 3}}, got {action!r}")
+        s = self._state
+        s_next = int(self.mdp.next_state[s, int(action)])
+        reward = float(pseudo_reward(np.array(s_next), np.array(self._goal), self.mdp.gamma_ext[s]))
+        terminated = bool(pseudo_discount(np.array(s_next), np.array(self._goal), self.mdp.gamma_ext[s_next]) == 0)
+        self._state = s_next
+        return self._obs(), reward, terminated, False, self._info()

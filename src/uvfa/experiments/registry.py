@@ -1,0 +1,150 @@
+"""The one registry of the paper-figure experiments (experiments/dvc.yaml).
+
+``SECTIONS``: every section of experiments/params.yaml and its config dataclass (an unknown one is refused).
+``SWEEPS``: the experiments run as a sweep of cells, each with its swept list, the type of one value, the cell
+function, whether it reads the root pipeline's four-rooms truth tables, and the extra outputs a cell writes.
+The cell stage (stages/cell.py) and the report stages dispatch through this table, so a new sweep is one entry.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from uvfa.core.mdp import TabularMDP
+from uvfa.core.validate import check_int
+from uvfa.envs.gridworld import Layout
+from uvfa.experiments import bootstrap as boot
+from uvfa.experiments import four_rooms
+from uvfa.experiments import lavaworld as lava
+
+__all__ = ["SECTIONS", "SWEEPS", "CellResult", "Sweep", "Truth", "EXTRA_OUTPUTS"]
+
+
+@dataclass(frozen=True)
+class Truth:
+    """The root pipeline's four-rooms tables: the layout, its MDP and Q* (G = S, S, A) of every goal."""
+
+    layout: Layout
+    mdp: TabularMDP
+    q_star: np.ndarray
+
+
+@dataclass(frozen=True)
+class CellResult:
+    """A cell's rows (the cell CSV) and its extra outputs: name -> DataFrame (a CSV) or state dict (``model``)."""
+
+    rows: list[dict]
+    extras: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """config: the section's dataclass; key: the list swept; value: the type of one item of it;
+    run(cfg, value, truth) -> CellResult; truth: the cell reads the four-rooms truth tables (else None is passed);
+    extras: the names of the extra outputs (``--<name>-out`` of the cell stage)."""
+
+    config: type
+    key: str
+    value: type
+    run: Callable[[Any, Any, Truth | None], CellResult]
+    truth: bool
+    extras: tuple[str, ...] = ()
+
+
+def _fig8(cfg, seed: int, t: Truth) -> CellResult:
+    rows, picture = four_rooms.fig8_cell(cfg, t.q_star, t.mdp, t.layout, seed)
+    k, s, a = picture["q_hat"].shape
+    g_idx, s_idx, a_idx = np.meshgrid(picture["goals"], np.arange(s), np.arange(a), indexing="ij")
+    values = pd.DataFrame(
+        {
+            "seed": seed,
+            "goal": g_idx.ravel(),
+            "state": s_idx.ravel(),
+            "action": a_idx.ravel(),
+            "value": picture["q_hat"].ravel(),
+        }
+    )
+    return CellResult(rows, {"values": values})
+
+
+def _fig3(cfg, method: str, t: Truth) -> CellResult:
+    rows, timings = four_rooms.fig3_cell(cfg, t.q_star, t.mdp, t.layout, method)
+    return CellResult(rows, {"timings": pd.DataFrame(timings)})
+
+
+def _lava_fig3(cfg, method: str, _t) -> CellResult:
+    rows, timings = lava.lava_fig3_cell(cfg, method)
+    return CellResult(rows, {"timings": pd.DataFrame(timings)})
+
+
+def _fig12(cfg, seed: int, _t) -> CellResult:
+    """Pre-train, then transfer from an exact copy of the pre-trained weights (also written: ``model``) and scratch."""
+    check_int("fig12_transfer.seeds", seed, low=0)
+    env = boot.lava_env(cfg.layout, cfg.gamma)
+    saved = copy.deepcopy(boot.fig12_pretrain(cfg, seed, env).state_dict())
+    rows = boot.fig12_continue(cfg, seed, saved, env) + boot.fig12_continue(cfg, seed, None, env)
+    return CellResult(rows, {"model": saved})
+
+
+def _figd(cfg, run: str, _t) -> CellResult:
+    rows, extras = boot.figD_cell(cfg, run)
+    cells = np.asarray(extras["cells"])[:, -2:]
+    proj = np.asarray(extras["projection"])  # (seeds, S, 2); empty if every seed diverged
+    n_seeds = proj.shape[0] if proj.ndim == 3 else 0
+    s = cells.shape[0]
+    frame = pd.DataFrame(
+        {
+            "run": run,
+            "seed": np.repeat(np.arange(n_seeds), s),
+            "state": np.tile(np.arange(s), n_seeds),
+            "row": np.tile(cells[:, 0], n_seeds),
+            "col": np.tile(cells[:, 1], n_seeds),
+            "x": proj[..., 0].ravel() if n_seeds else [],
+            "y": proj[..., 1].ravel() if n_seeds else [],
+        }
+    )
+    return CellResult(rows, {"extras": frame})
+
+
+def _rows(fn: Callable, with_truth: str | None = None) -> Callable[[Any, Any, Truth | None], CellResult]:
+    """A cell whose function returns only rows: fn(cfg, value) or, with truth, fn(cfg, q_star, mdp[, layout], value)."""
+    if with_truth == "mdp":
+        return lambda cfg, v, t: CellResult(fn(cfg, t.q_star, t.mdp, v))
+    if with_truth == "layout":
+        return lambda cfg, v, t: CellResult(fn(cfg, t.q_star, t.mdp, t.layout, v))
+    return lambda cfg, v, _t: CellResult(fn(cfg, v))
+
+
+SWEEPS: dict[str, Sweep] = {
+    "fig5_rank": Sweep(four_rooms.Fig5Config, "ranks", int, _rows(four_rooms.fig5_cell, "mdp"), True),
+    "fig6_sparsity": Sweep(four_rooms.Fig6Config, "sparsities", float, _rows(four_rooms.fig6_cell, "mdp"), True),
+    "fig7_interpolation": Sweep(four_rooms.Fig7Config, "samples", int, _rows(four_rooms.fig7_cell, "layout"), True),
+    "fig8_extrapolation": Sweep(four_rooms.Fig8Config, "seeds", int, _fig8, True, ("values",)),
+    "fig3_learning_curves": Sweep(four_rooms.Fig3Config, "methods", str, _fig3, True, ("timings",)),
+    "lava_fig3_learning_curves": Sweep(lava.LavaFig3Config, "methods", str, _lava_fig3, False, ("timings",)),
+    "lava_fig7_interpolation": Sweep(lava.LavaFig7Config, "samples", int, _rows(lava.lava_fig7_cell), False),
+    "fig9_horde": Sweep(lava.Fig9Config, "b1", int, _rows(lava.fig9_cell), False),
+    "fig11_bootstrap": Sweep(boot.Fig11Config, "held_out_fractions", float, _rows(boot.fig11_cell), False),
+    "fig12_transfer": Sweep(boot.Fig12Config, "seeds", int, _fig12, False, ("model",)),
+    "figD_embeddings": Sweep(boot.FigDConfig, "runs", str, _figd, False, ("extras",)),
+}
+
+#: every extra output name some sweep writes (the cell stage's ``--<name>-out`` options)
+EXTRA_OUTPUTS: tuple[str, ...] = tuple(sorted({name for s in SWEEPS.values() for name in s.extras}))
+
+SECTIONS: dict[str, type] = {
+    **four_rooms.EXPERIMENTS,
+    "lava_fig3_learning_curves": lava.LavaFig3Config,
+    "lava_fig7_interpolation": lava.LavaFig7Config,
+    "fig9_horde": lava.Fig9Config,
+    "fig2_embeddings": lava.Fig2Config,
+    "fig13_completion": lava.Fig13Config,
+    **boot.EXPERIMENTS,
+}
+assert all(SECTIONS[name] is s.config for name, s in SWEEPS.items())  # one config per section
