@@ -76,7 +76,7 @@ stages:
           cache: false
   fig5_rank:
     cmd: >-
-      python ../stages/experiment_report.py fig5_rank
+      python ../stages/report.py fig5_rank
       --params params.yaml
       --root ../reports/experiments
     params:
@@ -132,7 +132,7 @@ stages:
       - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
-      - ../stages/experiment_report.py
+      - ../stages/report.py
       - ../reports/experiments/fig5_rank/cells
     outs:
       - ../reports/experiments/fig5_rank/results.csv:
@@ -163,7 +163,7 @@ stages:
           cache: false
   fig6_sparsity:
     cmd: >-
-      python ../stages/experiment_report.py fig6_sparsity
+      python ../stages/report.py fig6_sparsity
       --params params.yaml
       --root ../reports/experiments
     params:
@@ -219,7 +219,7 @@ stages:
       - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
-      - ../stages/experiment_report.py
+      - ../stages/report.py
       - ../reports/experiments/fig6_sparsity/cells
     outs:
       - ../reports/experiments/fig6_sparsity/results.csv:
@@ -229,7 +229,7 @@ stages:
 
   fig4_factors:
     cmd: >-
-      python ../stages/experiment_report.py fig4_factors
+      python ../stages/report.py fig4_factors
       --params params.yaml
       --root ../reports/experiments
       --states ../data/env/states.parquet
@@ -286,7 +286,7 @@ stages:
       - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
-      - ../stages/experiment_report.py
+      - ../stages/report.py
       - ../data/env/states.parquet
       - ../data/env/dynamics.parquet
       - ../data/truth/q_star.parquet
@@ -327,7 +327,7 @@ stages:
           cache: false
   fig7_interpolation:
     cmd: >-
-      python ../stages/experiment_report.py fig7_interpolation
+      python ../stages/report.py fig7_interpolation
       --params params.yaml
       --root ../reports/experiments
     params:
@@ -383,7 +383,7 @@ stages:
       - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
-      - ../stages/experiment_report.py
+      - ../stages/report.py
       - ../reports/experiments/fig7_interpolation/cells
     outs:
       - ../reports/experiments/fig7_interpolation/results.csv:
@@ -423,7 +423,7 @@ stages:
           cache: false
   fig8_extrapolation:
     cmd: >-
-      python ../stages/experiment_report.py fig8_extrapolation
+      python ../stages/report.py fig8_extrapolation
       --params params.yaml
       --root ../reports/experiments
       --states ../data/env/states.parquet
@@ -482,7 +482,7 @@ stages:
       - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
-      - ../stages/experiment_report.py
+      - ../stages/report.py
       - ../reports/experiments/fig8_extrapolation/cells
       - ../data/env/states.parquet
       - ../data/env/dynamics.parquet
@@ -528,7 +528,7 @@ stages:
           cache: false
   fig3_learning_curves:
     cmd: >-
-      python ../stages/experiment_report.py fig3_learning_curves
+      python ../stages/report.py fig3_learning_curves
       --params params.yaml
       --root ../reports/experiments
     params:
@@ -584,7 +584,7 @@ stages:
       - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
-      - ../stages/experiment_report.py
+      - ../stages/report.py
       - ../reports/experiments/fig3_learning_curves/cells
     outs:
       - ../reports/experiments/fig3_learning_curves/results.csv:
@@ -595,10 +595,10 @@ stages:
           cache: false
 
 
-  # ---- experiments that build their own environment (stages/cell.py, stages/world_report.py) ----
+  # ---- experiments that build their own environment (stages/cell.py, stages/report.py) ----
   fig2_embeddings:
     cmd: >-
-      python ../stages/world_report.py fig2_embeddings
+      python ../stages/report.py fig2_embeddings
       --params params.yaml
       --root ../reports/experiments
     deps: &id002
@@ -652,7 +652,7 @@ stages:
       - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
-      - ../stages/world_report.py
+      - ../stages/report.py
     params:
       - fig2_embeddings.env
       - fig2_embeddings.gamma
@@ -667,7 +667,7 @@ stages:
           cache: false
   fig13_completion:
     cmd: >-
-      python ../stages/world_report.py fig13_completion
+      python ../stages/report.py fig13_completion
       --params params.yaml
       --root ../reports/experiments
     deps: *id002
@@ -761,7 +761,7 @@ stages:
           cache: false
   lava_fig3_learning_curves:
     cmd: >-
-      python ../stages/world_report.py lava_fig3_learning_curves
+      python ../stages/report.py lava_fig3_learning_curves
       --params params.yaml
       --root ../reports/experiments
     params:
@@ -817,7 +817,7 @@ stages:
       - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
-      - ../stages/world_report.py
+      - ../stages/report.py
       - ../reports/experiments/fig3_learning_curves/lavaworld/cells
     outs:
       - ../reports/experiments/fig3_learning_curves/lavaworld/results.csv:
@@ -850,7 +850,7 @@ stages:
           cache: false
   lava_fig7_interpolation:
     cmd: >-
-      python ../stages/world_report.py lava_fig7_interpolation
+      python ../stages/report.py lava_fig7_interpolation
       --params params.yaml
       --root ../reports/experiments
     params:
@@ -906,7 +906,7 @@ stages:
       - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
-      - ../stages/world_report.py
+      - ../stages/report.py
       - ../reports/experiments/fig7_interpolation/lavaworld/cells
     outs:
       - ../reports/experiments/fig7_interpolation/lavaworld/results.csv:
@@ -945,7 +945,7 @@ stages:
           cache: false
   fig9_horde:
     cmd: >-
-      python ../stages/world_report.py fig9_horde
+      python ../stages/report.py fig9_horde
       --params params.yaml
       --root ../reports/experiments
     params:
@@ -1001,7 +1001,7 @@ stages:
       - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
-      - ../stages/world_report.py
+      - ../stages/report.py
       - ../reports/experiments/fig9_horde/cells
     outs:
       - ../reports/experiments/fig9_horde/results.csv:
@@ -1038,7 +1038,7 @@ stages:
           cache: false
   fig11_bootstrap:
     cmd: >-
-      python ../stages/world_report.py fig11_bootstrap
+      python ../stages/report.py fig11_bootstrap
       --params params.yaml
       --root ../reports/experiments
     params:
@@ -1094,7 +1094,7 @@ stages:
       - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
-      - ../stages/world_report.py
+      - ../stages/report.py
       - ../reports/experiments/fig11_bootstrap/cells
     outs:
       - ../reports/experiments/fig11_bootstrap/results.csv:
@@ -1136,7 +1136,7 @@ stages:
           cache: false
   fig12_transfer:
     cmd: >-
-      python ../stages/world_report.py fig12_transfer
+      python ../stages/report.py fig12_transfer
       --params params.yaml
       --root ../reports/experiments
     params:
@@ -1192,7 +1192,7 @@ stages:
       - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
-      - ../stages/world_report.py
+      - ../stages/report.py
       - ../reports/experiments/fig12_transfer/cells
     outs:
       - ../reports/experiments/fig12_transfer/results.csv:
@@ -1231,7 +1231,7 @@ stages:
           cache: false
   figD_embeddings:
     cmd: >-
-      python ../stages/world_report.py figD_embeddings
+      python ../stages/report.py figD_embeddings
       --params params.yaml
       --root ../reports/experiments
     params:
@@ -1287,7 +1287,7 @@ stages:
       - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
-      - ../stages/world_report.py
+      - ../stages/report.py
       - ../reports/experiments/figD_embeddings/cells
     outs:
       - ../reports/experiments/figD_embeddings/results.csv:

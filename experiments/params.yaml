@@ -55,7 +55,7 @@ fig3_learning_curves:
   hidden: 128
   tau: 0.05
 
-# Experiments that build their own environment (stages/cell.py, world_report.py): LavaWorld and
+# Experiments that build their own environment (stages/cell.py, report.py): LavaWorld and
 # direct bootstrapping (section 5.3, supplement D). lava_fig3_learning_curves and lava_fig7_interpolation
 # are the LavaWorld halves of fig3 and fig7 (make fig3_learning_curves runs both halves).
 fig2_embeddings:

@@ -126,7 +126,7 @@ def test_report_collects_only_the_listed_cells(tmp_path, monkeypatch):
     monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "stages"))
     import _common
 
-    import experiment_report
+    import report as experiment_report
 
     from uvfa.core.errors import InputError
 

@@ -1,4 +1,4 @@
-"""stages/cell.py and world_report.py: bad input is one `error:` line and exit status 2."""
+"""stages/cell.py and report.py: bad input is one `error:` line and exit status 2."""
 
 from __future__ import annotations
 
@@ -44,8 +44,8 @@ def _run(tmp_path: Path, script: str, *args: str, params: dict | None = None):
             ["figD_embeddings", "--value", "moon-q", "--out", "x.csv", "--extras-out", "y.csv"],
             "figD_embeddings",
         ),
-        ("world_report.py", ["fig11_bootstrap", "--root", "reports/experiments"], "missing cell"),
-        ("world_report.py", ["fig77", "--root", "reports/experiments"], "unknown experiment 'fig77'"),
+        ("report.py", ["fig11_bootstrap", "--root", "reports/experiments"], "missing cell"),
+        ("report.py", ["fig77", "--root", "reports/experiments"], "unknown experiment 'fig77'"),
     ],
 )
 def test_bad_input_is_one_error_line(tmp_path, script, args, expect):

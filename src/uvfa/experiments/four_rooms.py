@@ -3,7 +3,7 @@
 Each cell function takes the ground truth (Q*, the MDP, the layout), its typed config and the
 sweep value, and returns one row per seed: plain dicts of the params that made the row and the
 measured numbers (no timings, so the same params and seed give the same row). The stage scripts
-``stages/cell.py`` (through :mod:`uvfa.experiments.registry`) and ``stages/experiment_report.py`` do the file work.
+``stages/cell.py`` (through :mod:`uvfa.experiments.registry`) and ``stages/report.py`` do the file work.
 """
 
 from __future__ import annotations

@@ -23,7 +23,7 @@ from uvfa.experiments import bootstrap as boot
 from uvfa.experiments import four_rooms
 from uvfa.experiments import lavaworld as lava
 
-__all__ = ["SECTIONS", "SWEEPS", "CellResult", "Sweep", "Truth", "EXTRA_OUTPUTS"]
+__all__ = ["EXTRA_OUTPUTS", "SECTIONS", "SWEEPS", "WORLD_ORDER", "CellResult", "Sweep", "Truth"]
 
 
 @dataclass(frozen=True)
@@ -45,15 +45,24 @@ class CellResult:
 
 @dataclass(frozen=True)
 class Sweep:
-    """config: the section's dataclass; key: the list swept; value: the type of one item of it;
+    """One sweep of experiments/dvc.yaml.
+
+    config: the section's dataclass; key: the params list swept; value: the type of one item of it;
     run(cfg, value, truth) -> CellResult; truth: the cell reads the four-rooms truth tables (else None is passed);
-    extras: the names of the extra outputs (``--<name>-out`` of the cell stage)."""
+    column: the rows' column that holds the swept value; cell_file: a cell's CSV name, ``{}`` the value;
+    folder: under the report root; sort_by: the results' row order (the columns present, first to last);
+    extras: the names of the extra outputs (``--<name>-out`` of the cell stage).
+    """
 
     config: type
     key: str
     value: type
     run: Callable[[Any, Any, Truth | None], CellResult]
     truth: bool
+    column: str
+    cell_file: str
+    folder: str
+    sort_by: tuple[str, ...]
     extras: tuple[str, ...] = ()
 
 
@@ -121,18 +130,79 @@ def _rows(fn: Callable, with_truth: str | None = None) -> Callable[[Any, Any, Tr
     return lambda cfg, v, _t: CellResult(fn(cfg, v))
 
 
+def _four_rooms(config, key, value, run, column, cell_file, name, extras=()) -> Sweep:
+    return Sweep(config, key, value, run, True, column, cell_file, name, (column, "method", "seed", "step"), extras)
+
+
+# the LavaWorld and supplement-D sweeps build their own world and share one row order
+WORLD_ORDER = ("method", "run", "held_out_fraction", "samples", "b1", "seed", "step", "b3")
+
+
+def _world(config, key, value, run, column, cell_file, folder, extras=()) -> Sweep:
+    return Sweep(config, key, value, run, False, column, cell_file, folder, WORLD_ORDER, extras)
+
+
 SWEEPS: dict[str, Sweep] = {
-    "fig5_rank": Sweep(four_rooms.Fig5Config, "ranks", int, _rows(four_rooms.fig5_cell, "mdp"), True),
-    "fig6_sparsity": Sweep(four_rooms.Fig6Config, "sparsities", float, _rows(four_rooms.fig6_cell, "mdp"), True),
-    "fig7_interpolation": Sweep(four_rooms.Fig7Config, "samples", int, _rows(four_rooms.fig7_cell, "layout"), True),
-    "fig8_extrapolation": Sweep(four_rooms.Fig8Config, "seeds", int, _fig8, True, ("values",)),
-    "fig3_learning_curves": Sweep(four_rooms.Fig3Config, "methods", str, _fig3, True, ("timings",)),
-    "lava_fig3_learning_curves": Sweep(lava.LavaFig3Config, "methods", str, _lava_fig3, False, ("timings",)),
-    "lava_fig7_interpolation": Sweep(lava.LavaFig7Config, "samples", int, _rows(lava.lava_fig7_cell), False),
-    "fig9_horde": Sweep(lava.Fig9Config, "b1", int, _rows(lava.fig9_cell), False),
-    "fig11_bootstrap": Sweep(boot.Fig11Config, "held_out_fractions", float, _rows(boot.fig11_cell), False),
-    "fig12_transfer": Sweep(boot.Fig12Config, "seeds", int, _fig12, False, ("model",)),
-    "figD_embeddings": Sweep(boot.FigDConfig, "runs", str, _figd, False, ("extras",)),
+    "fig5_rank": _four_rooms(
+        four_rooms.Fig5Config, "ranks", int, _rows(four_rooms.fig5_cell, "mdp"), "rank", "rank_{}.csv", "fig5_rank"
+    ),
+    "fig6_sparsity": _four_rooms(
+        four_rooms.Fig6Config,
+        "sparsities",
+        float,
+        _rows(four_rooms.fig6_cell, "mdp"),
+        "sparsity",
+        "sparsity_{}.csv",
+        "fig6_sparsity",
+    ),
+    "fig7_interpolation": _four_rooms(
+        four_rooms.Fig7Config,
+        "samples",
+        int,
+        _rows(four_rooms.fig7_cell, "layout"),
+        "samples",
+        "samples_{}.csv",
+        "fig7_interpolation",
+    ),
+    "fig8_extrapolation": _four_rooms(
+        four_rooms.Fig8Config, "seeds", int, _fig8, "seed", "seed_{}.csv", "fig8_extrapolation", ("values",)
+    ),
+    "fig3_learning_curves": _four_rooms(
+        four_rooms.Fig3Config, "methods", str, _fig3, "method", "{}.csv", "fig3_learning_curves", ("timings",)
+    ),
+    "lava_fig3_learning_curves": _world(
+        lava.LavaFig3Config,
+        "methods",
+        str,
+        _lava_fig3,
+        "method",
+        "{}.csv",
+        "fig3_learning_curves/lavaworld",
+        ("timings",),
+    ),
+    "lava_fig7_interpolation": _world(
+        lava.LavaFig7Config,
+        "samples",
+        int,
+        _rows(lava.lava_fig7_cell),
+        "samples",
+        "samples_{}.csv",
+        "fig7_interpolation/lavaworld",
+    ),
+    "fig9_horde": _world(lava.Fig9Config, "b1", int, _rows(lava.fig9_cell), "b1", "b1_{}.csv", "fig9_horde"),
+    "fig11_bootstrap": _world(
+        boot.Fig11Config,
+        "held_out_fractions",
+        float,
+        _rows(boot.fig11_cell),
+        "held_out_fraction",
+        "fraction_{}.csv",
+        "fig11_bootstrap",
+    ),
+    "fig12_transfer": _world(
+        boot.Fig12Config, "seeds", int, _fig12, "seed", "seed_{}.csv", "fig12_transfer", ("model",)
+    ),
+    "figD_embeddings": _world(boot.FigDConfig, "runs", str, _figd, "run", "{}.csv", "figD_embeddings", ("extras",)),
 }
 
 #: every extra output name some sweep writes (the cell stage's ``--<name>-out`` options)
