@@ -127,7 +127,6 @@ stages:
       - src/uvfa/core
       - src/uvfa/data
       - src/uvfa/envs
-      - src/uvfa/experiments
       - src/uvfa/learn
       - src/uvfa/models
       - src/uvfa/plots
@@ -164,8 +163,6 @@ stages:
       - src/uvfa/core
       - src/uvfa/data
       - src/uvfa/envs
-      - src/uvfa/experiments
-      - src/uvfa/learn
       - src/uvfa/models
       - src/uvfa/plots
       - stages/_common.py

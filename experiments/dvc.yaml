@@ -45,7 +45,6 @@ stages:
       - ../src/uvfa/experiments/bootstrap.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
-      - ../src/uvfa/experiments/pacman.py
       - ../src/uvfa/experiments/registry.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
@@ -110,7 +109,6 @@ stages:
       - ../src/uvfa/experiments/bootstrap.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
-      - ../src/uvfa/experiments/pacman.py
       - ../src/uvfa/experiments/registry.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
@@ -128,7 +126,6 @@ stages:
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pacman.py
       - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
@@ -197,7 +194,6 @@ stages:
       - ../src/uvfa/experiments/bootstrap.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
-      - ../src/uvfa/experiments/pacman.py
       - ../src/uvfa/experiments/registry.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
@@ -215,7 +211,6 @@ stages:
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pacman.py
       - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
@@ -264,7 +259,6 @@ stages:
       - ../src/uvfa/experiments/bootstrap.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
-      - ../src/uvfa/experiments/pacman.py
       - ../src/uvfa/experiments/registry.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
@@ -282,7 +276,6 @@ stages:
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pacman.py
       - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
@@ -361,7 +354,6 @@ stages:
       - ../src/uvfa/experiments/bootstrap.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
-      - ../src/uvfa/experiments/pacman.py
       - ../src/uvfa/experiments/registry.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
@@ -379,7 +371,6 @@ stages:
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pacman.py
       - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
@@ -460,7 +451,6 @@ stages:
       - ../src/uvfa/experiments/bootstrap.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
-      - ../src/uvfa/experiments/pacman.py
       - ../src/uvfa/experiments/registry.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
@@ -478,7 +468,6 @@ stages:
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pacman.py
       - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
@@ -562,7 +551,6 @@ stages:
       - ../src/uvfa/experiments/bootstrap.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
-      - ../src/uvfa/experiments/pacman.py
       - ../src/uvfa/experiments/registry.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
@@ -580,7 +568,6 @@ stages:
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pacman.py
       - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
@@ -630,7 +617,6 @@ stages:
       - ../src/uvfa/experiments/bootstrap.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
-      - ../src/uvfa/experiments/pacman.py
       - ../src/uvfa/experiments/registry.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
@@ -648,7 +634,6 @@ stages:
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pacman.py
       - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
@@ -725,7 +710,6 @@ stages:
       - ../src/uvfa/experiments/bootstrap.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
-      - ../src/uvfa/experiments/pacman.py
       - ../src/uvfa/experiments/registry.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
@@ -795,7 +779,6 @@ stages:
       - ../src/uvfa/experiments/bootstrap.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
-      - ../src/uvfa/experiments/pacman.py
       - ../src/uvfa/experiments/registry.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
@@ -813,7 +796,6 @@ stages:
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pacman.py
       - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
@@ -884,7 +866,6 @@ stages:
       - ../src/uvfa/experiments/bootstrap.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
-      - ../src/uvfa/experiments/pacman.py
       - ../src/uvfa/experiments/registry.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
@@ -902,7 +883,6 @@ stages:
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pacman.py
       - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
@@ -979,7 +959,6 @@ stages:
       - ../src/uvfa/experiments/bootstrap.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
-      - ../src/uvfa/experiments/pacman.py
       - ../src/uvfa/experiments/registry.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
@@ -997,7 +976,6 @@ stages:
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pacman.py
       - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
@@ -1072,7 +1050,6 @@ stages:
       - ../src/uvfa/experiments/bootstrap.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
-      - ../src/uvfa/experiments/pacman.py
       - ../src/uvfa/experiments/registry.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
@@ -1090,7 +1067,6 @@ stages:
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pacman.py
       - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
@@ -1170,7 +1146,6 @@ stages:
       - ../src/uvfa/experiments/bootstrap.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
-      - ../src/uvfa/experiments/pacman.py
       - ../src/uvfa/experiments/registry.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
@@ -1188,7 +1163,6 @@ stages:
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pacman.py
       - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
@@ -1265,7 +1239,6 @@ stages:
       - ../src/uvfa/experiments/bootstrap.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
-      - ../src/uvfa/experiments/pacman.py
       - ../src/uvfa/experiments/registry.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
@@ -1283,7 +1256,6 @@ stages:
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pacman.py
       - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py

@@ -4,11 +4,14 @@
 
 from __future__ import annotations
 
-from uvfa.experiments import bootstrap, four_rooms, lavaworld, pacman
+import importlib
 
-__all__ = [
-    "bootstrap",
-    "four_rooms",
-    "lavaworld",
-    "pacman",
-]
+__all__ = ["bootstrap", "four_rooms", "lavaworld", "pacman", "registry"]
+
+
+def __getattr__(name: str):
+    """The family modules load on first use (PEP 562): a stage that needs one family does not load, and so does not
+    depend on, the others (its DVC deps are the modules it really runs)."""
+    if name in __all__:
+        return importlib.import_module(f"uvfa.experiments.{name}")
+    raise AttributeError(f"module 'uvfa.experiments' has no attribute {name!r}")
