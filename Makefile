@@ -29,11 +29,15 @@ lint: $(STAMP)
 	$(RUN) ruff format --check .
 
 # Every test tier (CI runs this) after the lint; test-fast leaves out the end-to-end tests marked slow.
+# -n auto --dist loadfile: one worker per core (pytest-xdist), each test file in one worker (its session fixtures
+# are built once).
+PYTEST := python -m pytest -n auto --dist loadfile
+
 test: lint
-	$(RUN) python -m pytest
+	$(RUN) $(PYTEST)
 
 test-fast: $(STAMP)
-	$(RUN) python -m pytest -m "not slow"
+	$(RUN) $(PYTEST) -m "not slow"
 
 bench: $(STAMP)
 	$(RUN) python benchmarks/horde.py

@@ -2,11 +2,19 @@
 
 from __future__ import annotations
 
-import numpy as np
-import pytest
+import sys
+from pathlib import Path
 
-from uvfa.core.mdp import TabularMDP
-from uvfa.envs.gridworld import Layout, grid_mdp, load_layout, parse_layout
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "stages"))
+# The kernel pins of every stage (one thread per process, one instruction set), before numpy and torch load: the
+# tests then compute as the stages do, and two pytest-xdist workers on two cores do not oversubscribe them.
+import _common  # noqa: E402, F401
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from uvfa.core.mdp import TabularMDP  # noqa: E402
+from uvfa.envs.gridworld import Layout, grid_mdp, load_layout, parse_layout  # noqa: E402
 
 
 def corridor_layout(n: int) -> Layout:

@@ -24,13 +24,11 @@ at all in its folder (no output, no ``.*.tmp`` left behind).
 
 from __future__ import annotations
 
-import concurrent.futures
 import copy
 import io
 import json
 import os
 import random
-import subprocess
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,6 +36,7 @@ from typing import Callable
 
 import pytest
 import yaml
+from stage_runner import run_stage
 
 pytestmark = pytest.mark.slow  # end to end: stage processes or whole pipelines
 
@@ -131,8 +130,9 @@ IO = {
 ORDER = ["truth", "generate", "horde", "matrix", "factorise", "regress", "evaluate"]
 
 
-def _stage_cmd(stage: str, args: dict[str, str]) -> list[str]:
-    return [sys.executable, str(STAGES / f"{stage}.py"), *[x for kv in args.items() for x in kv]]
+def _stage_cmd(stage: str, args: dict[str, str]) -> tuple[Path, list[str]]:
+    """The stage script and its argv (run by stage_runner.run_stage: a fork of this process)."""
+    return STAGES / f"{stage}.py", [x for kv in args.items() for x in kv]
 
 
 def _files(folder: Path) -> set[str]:
@@ -155,9 +155,7 @@ def pipeline(tmp_path_factory) -> Path:
         ins, outs = IO[stage]
         args = {"--params": str(base / "params.yaml")}
         args.update({opt: str(base / ART[art]) for opt, art in {**ins, **outs}.items()})
-        proc = subprocess.run(
-            _stage_cmd(stage, args), cwd=base, env=ENV, capture_output=True, text=True, timeout=TIMEOUT_S
-        )
+        proc = run_stage(*_stage_cmd(stage, args), cwd=base, env=ENV, timeout=TIMEOUT_S)
         assert proc.returncode == 0, f"{stage} failed on valid tiny input:\n{proc.stdout}\n{proc.stderr}"
     return base
 
@@ -723,9 +721,7 @@ def _run_case(case: Case, pipeline: Path | None, folder: Path) -> Result:
     args.update({opt: str(folder / ART[art]) for opt, art in outs.items()})
     args.update({opt: str(folder / rel) for opt, rel in case.paths.items()})
     before = _files(folder)
-    proc = subprocess.run(
-        _stage_cmd(case.stage, args), cwd=folder, env=ENV, capture_output=True, text=True, timeout=TIMEOUT_S
-    )
+    proc = run_stage(*_stage_cmd(case.stage, args), cwd=folder, env=ENV, timeout=TIMEOUT_S)
     return Result(case, folder, args, proc.returncode, proc.stdout, proc.stderr, before, _files(folder))
 
 
@@ -745,14 +741,13 @@ def results(request, tmp_path_factory) -> dict[str, Result]:
         (c for c in CASES + OK_CASES if c.id in selected), key=lambda c: c.stage not in ("regress", "evaluate")
     )
     root = tmp_path_factory.mktemp("cases")
-    workers = max(2, min(8, os.cpu_count() or 2))
-    with concurrent.futures.ThreadPoolExecutor(workers) as pool:
-        futures = {c.id: pool.submit(_run_case, c, None, root / c.id) for c in todo if not c.needs_pipeline}
-        later = [c for c in todo if c.needs_pipeline]
-        if later:
-            pipeline = request.getfixturevalue("pipeline")
-            futures.update({c.id: pool.submit(_run_case, c, pipeline, root / c.id) for c in later})
-        return {cid: f.result() for cid, f in futures.items()}
+    # One after another: each case is a fork of this process (stage_runner), which must not fork from threads.
+    found = {c.id: _run_case(c, None, root / c.id) for c in todo if not c.needs_pipeline}
+    later = [c for c in todo if c.needs_pipeline]
+    if later:
+        pipeline = request.getfixturevalue("pipeline")
+        found.update({c.id: _run_case(c, pipeline, root / c.id) for c in later})
+    return found
 
 
 def _cuda_available() -> bool:

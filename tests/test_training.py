@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 import torch
 
+from uvfa.learn import training as training_module
 from uvfa.learn.training import (
     LearningCurve,
     SupervisedData,
@@ -165,18 +164,26 @@ def test_e2e_deterministic_for_a_seed():
     assert not np.array_equal(runs[0][0], runs[2][0])
 
 
-def test_curve_points_and_clock_exclude_eval():
+def test_curve_points_and_clock_exclude_eval(monkeypatch):
+    """The curve's clock counts training only: each evaluation moves a fake clock by 100 s, none of it counted."""
     data, model = v_data(), model_for()
+    now = [0.0]
+
+    def clock() -> float:  # advances a little at every read, so training time is > 0
+        now[0] += 0.001
+        return now[0]
+
+    monkeypatch.setattr(training_module.time, "perf_counter", clock)
 
     def slow_eval(m):
-        time.sleep(0.3)
+        now[0] += 100.0
         return {"a": 1.0, "b": 2.0}
 
     curve = train_e2e(model, data, 25, generator=gen(0), eval_fn=slow_eval, eval_every=10)
     assert isinstance(curve, LearningCurve)
     assert curve.step.tolist() == [10, 20, 25]
     assert np.all(np.diff(curve.seconds) >= 0) and curve.seconds[0] > 0
-    assert curve.seconds[-1] < 0.3  # three 0.3 s evaluations are not counted
+    assert curve.seconds[-1] < 1.0  # three evaluations of 100 s each are not counted
     assert curve.metrics["a"].tolist() == [1.0, 1.0, 1.0] and set(curve.metrics) == {"a", "b"}
 
 

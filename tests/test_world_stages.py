@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
+import os
 from pathlib import Path
 
 import pytest
 import yaml
+from stage_runner import run_stage
 
 pytestmark = pytest.mark.slow  # end to end: stage processes or whole pipelines
 
@@ -19,13 +19,8 @@ def _run(tmp_path: Path, script: str, *args: str, params: dict | None = None):
     path.write_text(
         yaml.safe_dump(params if params is not None else yaml.safe_load((ROOT / "experiments/params.yaml").read_text()))
     )
-    return subprocess.run(
-        [sys.executable, str(ROOT / "stages" / script), *args, "--params", str(path)],
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    return run_stage(ROOT / "stages" / script, [*args, "--params", str(path)], cwd=tmp_path, env=env, timeout=120)
 
 
 @pytest.mark.parametrize(
