@@ -33,6 +33,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 import torch
 from torch import nn
+from tqdm import tqdm
 
 from uvfa.core.config import from_mapping
 from uvfa.core.errors import ConfigError, InputError
@@ -715,7 +716,7 @@ def reach_runs(
     reached = np.zeros(n, dtype=bool)
     lost = np.zeros(n, dtype=bool)
     taken = np.zeros(n, dtype=np.int64)
-    for i, (x, y) in enumerate(np.asarray(starts)):
+    for i, (x, y) in enumerate(tqdm(np.asarray(starts), desc="reach", unit="start", disable=None, leave=False)):
         obs, info = env.reset(options={"cell": (int(x), int(y))})
         if not info["pellets"][pellet]:
             raise ValueError(f"start {(int(x), int(y))} eats pellet {pellet} in its restart; use draw_starts")

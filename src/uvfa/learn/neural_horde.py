@@ -40,6 +40,7 @@ from typing import Callable
 import numpy as np
 import torch
 from torch import nn
+from tqdm import tqdm
 
 from uvfa.core.errors import ConfigError
 from uvfa.core.goals import pseudo_discount, pseudo_reward
@@ -459,7 +460,8 @@ def train_neural_horde(
     record = Recorder(device, eval_fn, model)
     loss_history: list[float] = []
     window_loss, window = 0.0, 0
-    for step in range(1, config.updates + 1):
+    # a progress bar on stderr only when it is a terminal (disable=None), so logs and tests see none
+    for step in tqdm(range(1, config.updates + 1), desc="horde", unit="update", disable=None, mininterval=1.0):
         idx_t = torch.randint(n_t, (b,), generator=generator)  # line 7
         idx = idx_t.numpy()
         x = _observe_batch(observe, "observe", idx, device)

@@ -26,6 +26,7 @@ from typing import Callable
 
 import numpy as np
 import torch
+from tqdm import tqdm
 
 from uvfa.core.factorise import Factors, svd_factorise
 from uvfa.models.architectures import UVFA, TwoStreamBase
@@ -266,7 +267,8 @@ def train_e2e(
 
     record = Recorder(device, eval_fn, model)
     window_loss, window = torch.zeros((), device=device), 0
-    for step in range(1, steps + 1):
+    # a progress bar on stderr only when it is a terminal (disable=None), so logs and tests see none
+    for step in tqdm(range(1, steps + 1), desc="e2e", unit="step", disable=None, mininterval=1.0, leave=False):
         batch = torch.randint(n_entries, (batch_size,), generator=generator).to(device)
         pred = model(x_states[state_idx[batch]], x_goals[goal_idx[batch]])  # (B,) or (B, A)
         if action_idx is not None:
@@ -414,7 +416,7 @@ def train_two_stage(
 
     record = Recorder(device, eval_fn, model)
     phi_sum, psi_sum, window = torch.zeros((), device=device), torch.zeros((), device=device), 0
-    for step in range(1, steps + 1):
+    for step in tqdm(range(1, steps + 1), desc="two-stage", unit="step", disable=None, mininterval=1.0, leave=False):
         rows = torch.randint(n_rows, (batch_size,), generator=generator).to(device)  # line 20
         loss_phi = torch.mean((model.embed_state(x_s[rows]) - t_phi[rows]) ** 2)  # line 21
         cols = torch.randint(n_cols, (batch_size,), generator=generator).to(device)  # line 22
