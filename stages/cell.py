@@ -23,6 +23,7 @@ import pandas as pd
 from uvfa.core.errors import ConfigError
 from uvfa.data.io import write_csv
 from uvfa.experiments.registry import EXTRA_OUTPUTS, SWEEPS, Truth
+from uvfa.models.state import save_state
 
 import _experiments
 
@@ -65,8 +66,6 @@ def main() -> None:
         if isinstance(extra, pd.DataFrame):
             write_csv(out, extra)
         else:  # a state dict
-            from uvfa.models.state import save_state
-
             save_state(out, extra)
     write_csv(args.out, pd.DataFrame(result.rows))
     print(f"{args.experiment} cell {value}: {len(result.rows)} rows -> {args.out}")

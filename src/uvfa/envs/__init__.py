@@ -5,6 +5,8 @@
 
 from __future__ import annotations
 
+import gymnasium as gym
+
 from uvfa.envs.gridworld import (
     ACTION_DELTAS,
     ACTION_NAMES,
@@ -51,8 +53,6 @@ def register_all_envs() -> tuple[str, ...]:
 
     Ms Pacman is registered too (this imports the Arcade Learning Environment, about 0.1 s).
     """
-    import gymnasium as gym
-
     from uvfa.envs import ms_pacman  # on demand: it loads ale_py
 
     register_envs()

@@ -581,15 +581,20 @@ def fig12_continue(cfg: Fig12Config, seed: int, start: dict | None, env: Env | N
     return [{**base, "samples": st * per_update, "steps": st, **vals} for st, vals in points]
 
 
-def fig12_cell(cfg: Fig12Config, seed: int) -> list[dict]:
+def fig12_run(cfg: Fig12Config, seed: int) -> tuple[list[dict], dict]:
     """One seed: pre-train on the training goals, then transfer (from an exact state_dict copy of the
-    pre-trained UVFA) and scratch on the test goals. Rows of :func:`fig12_continue`, transfer first."""
+    pre-trained UVFA) and scratch on the test goals. Returns the rows of :func:`fig12_continue`, transfer
+    first, and that state_dict (the cell stage writes it beside the rows)."""
     check_int("fig12_transfer.seeds", seed, low=0)
     torch.set_num_threads(1)
     env = lava_env(cfg.layout, cfg.gamma)
-    pre = fig12_pretrain(cfg, seed, env)
-    saved = copy.deepcopy(pre.state_dict())
-    return fig12_continue(cfg, seed, saved, env) + fig12_continue(cfg, seed, None, env)
+    saved = copy.deepcopy(fig12_pretrain(cfg, seed, env).state_dict())
+    return fig12_continue(cfg, seed, saved, env) + fig12_continue(cfg, seed, None, env), saved
+
+
+def fig12_cell(cfg: Fig12Config, seed: int) -> list[dict]:
+    """The rows of :func:`fig12_run`."""
+    return fig12_run(cfg, seed)[0]
 
 
 # ------------------------------------------------------------------------------------------

@@ -8,7 +8,6 @@ The cell stage (stages/cell.py) and the report stages dispatch through this tabl
 
 from __future__ import annotations
 
-import copy
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -17,7 +16,6 @@ import numpy as np
 import pandas as pd
 
 from uvfa.core.mdp import TabularMDP
-from uvfa.core.validate import check_int
 from uvfa.envs.gridworld import Layout
 from uvfa.experiments import bootstrap as boot
 from uvfa.experiments import four_rooms
@@ -93,11 +91,7 @@ def _lava_fig3(cfg, method: str, _t) -> CellResult:
 
 
 def _fig12(cfg, seed: int, _t) -> CellResult:
-    """Pre-train, then transfer from an exact copy of the pre-trained weights (also written: ``model``) and scratch."""
-    check_int("fig12_transfer.seeds", seed, low=0)
-    env = boot.lava_env(cfg.layout, cfg.gamma)
-    saved = copy.deepcopy(boot.fig12_pretrain(cfg, seed, env).state_dict())
-    rows = boot.fig12_continue(cfg, seed, saved, env) + boot.fig12_continue(cfg, seed, None, env)
+    rows, saved = boot.fig12_run(cfg, seed)
     return CellResult(rows, {"model": saved})
 
 
