@@ -98,6 +98,9 @@ stages:
       - src/uvfa/core
       - src/uvfa/data
       - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
       - stages/_common.py
       - stages/factorise.py
       - data/matrix/values.parquet

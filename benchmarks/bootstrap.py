@@ -40,16 +40,16 @@ def config(name: str):
 
 def updates_per_second(updates: int, goal_batch: int) -> float:
     cfg = config("fig11_bootstrap")
-    env = bx.lava_env(cfg.layout, cfg.gamma)
+    env = bx.lava_problem(cfg.layout, cfg.gamma)
     hist = bx.history_for(env, cfg.history_steps, cfg.episode_length, 0)
-    model = bx.build_model_for(cfg, env.x.shape[1], env.mdp.n_actions, 0)
+    model = bx.build_model_for(cfg, env.x.shape[1], env.world.n_actions, 0)
     boot = BootstrapConfig(steps=updates, batch_size=cfg.batch_size, lr=cfg.lr, goal_batch=goal_batch)
     curve = train_bootstrap(
         model,
         hist,
         env.x,
         env.x,
-        np.arange(env.n_states),
+        np.arange(env.world.n_states),
         boot,
         generator=torch.Generator().manual_seed(0),
         eval_every=updates,

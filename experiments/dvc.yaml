@@ -50,8 +50,8 @@ stages:
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/regress.py
       - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
@@ -114,8 +114,8 @@ stages:
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/regress.py
       - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
@@ -199,8 +199,8 @@ stages:
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/regress.py
       - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
@@ -264,8 +264,8 @@ stages:
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/regress.py
       - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
@@ -359,8 +359,8 @@ stages:
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/regress.py
       - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
@@ -456,8 +456,8 @@ stages:
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/regress.py
       - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
@@ -556,8 +556,8 @@ stages:
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/regress.py
       - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
@@ -622,8 +622,8 @@ stages:
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/regress.py
       - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
@@ -715,8 +715,8 @@ stages:
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/regress.py
       - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
@@ -784,8 +784,8 @@ stages:
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/regress.py
       - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
@@ -871,8 +871,8 @@ stages:
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/regress.py
       - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
@@ -964,8 +964,8 @@ stages:
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/regress.py
       - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
@@ -1055,8 +1055,8 @@ stages:
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/regress.py
       - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
@@ -1151,8 +1151,8 @@ stages:
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/regress.py
       - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
@@ -1244,8 +1244,8 @@ stages:
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/regress.py
       - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py

@@ -41,8 +41,8 @@ stages:
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/regress.py
       - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
@@ -99,8 +99,8 @@ stages:
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/regress.py
       - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
@@ -181,8 +181,8 @@ stages:
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/regress.py
       - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
@@ -257,8 +257,8 @@ stages:
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/regress.py
       - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
@@ -277,8 +277,17 @@ stages:
       - data/matrix/values.parquet
   factorise:
     cmd: >-
-      python ../stages/pacman_factorise.py
+      python ../stages/factorise.py
       --params params.yaml
+      --sections pacman
+      --stage-name pacman_factorise
+      --state-column cell
+      --goal-column pellet
+      --t-description "step index"
+      --state-description "Pacman's legal cell in s_t"
+      --goal-description "training pellet g"
+      --goals-key pellets
+      --energy-key energy_kept
       --matrix data/matrix/values.parquet
       --state-embeddings data/factors/state_embeddings.parquet
       --goal-embeddings data/factors/goal_embeddings.parquet
@@ -315,8 +324,8 @@ stages:
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/regress.py
       - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
@@ -324,7 +333,7 @@ stages:
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
       - ../stages/_common.py
-      - ../stages/pacman_factorise.py
+      - ../stages/factorise.py
       - data/matrix/values.parquet
     params:
       - factorise.rank
@@ -381,8 +390,8 @@ stages:
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/regress.py
       - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
@@ -471,8 +480,8 @@ stages:
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/regress.py
       - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py

@@ -300,7 +300,8 @@ def stage_entry(root: Path, addressing: str, script: str) -> tuple[Path, str, di
     """(dvc.yaml path, stage name, its raw definition, matrix item) of the stage DVC names ``addressing``.
 
     DVC names a stage ``name``, ``file:name`` or ``file:name@value`` (a matrix cell) relative to where
-    ``dvc repro`` was started; the file is matched by its ending and, if still ambiguous, by the script.
+    ``dvc repro`` was started; the file is matched by its ending and, if still ambiguous, by the script,
+    then by the project DVC runs (``DVC_ROOT``: a stage name and script both pipelines use, e.g. factorise).
     """
     file_part, _, name = addressing.rpartition(":")
     base, _, value = name.partition("@")
@@ -312,6 +313,8 @@ def stage_entry(root: Path, addressing: str, script: str) -> tuple[Path, str, di
         stages = (yaml.load(path.read_text(), Loader=_YAML_LOADER) or {}).get("stages") or {}
         if base in stages and script in str(stages[base].get("cmd", "")):
             found.append((path, base, stages[base]))
+    if len(found) > 1 and os.environ.get("DVC_ROOT"):  # one script, one stage name, two projects: the running one
+        found = [f for f in found if f[0].parent == Path(os.environ["DVC_ROOT"]).resolve()]
     if len(found) != 1:
         raise ConfigError(f"dvc.yaml contract: {len(found)} stages match DVC_STAGE={addressing!r} running {script}")
     path, base, entry = found[0]

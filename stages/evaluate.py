@@ -20,12 +20,13 @@ from uvfa.core.config import FEATURES
 from uvfa.core.errors import InputError
 from uvfa.core.metrics import per_goal_metrics, summarise
 from uvfa.data.io import provenance, read_json, write_csv, write_json, write_parquet
-from uvfa.models.networks import TwoStreamUVFA, resolve_device, state_action_features
+from uvfa.models.architectures import UVFA, build_uvfa
+from uvfa.models.networks import resolve_device, state_action_features
 from uvfa.models.state import load_state
 from uvfa.plots.pipeline import embedding_maps, value_maps
 
 
-def load_model(path: str, config_path: str, device: torch.device) -> tuple[TwoStreamUVFA, dict]:
+def load_model(path: str, config_path: str, device: torch.device) -> tuple[UVFA, dict]:
     config = read_json(config_path)
     if not isinstance(config, dict):
         raise InputError(f"{config_path}: not a uvfa model config (expected a JSON object)")
@@ -36,7 +37,10 @@ def load_model(path: str, config_path: str, device: torch.device) -> tuple[TwoSt
     for key in ("state_features", "goal_features"):
         if config.get(key) not in FEATURES:
             raise InputError(f"{config_path}: '{key}' must be one of {', '.join(FEATURES)}, got {config.get(key)!r}")
-    model = TwoStreamUVFA(config["n_phi_in"], config["n_psi_in"], config["rank"], config["hidden"])
+    # phi over (s, a) rows, psi over goals: the model stages/regress.py builds (its weights replace the init)
+    model = build_uvfa(
+        "two_stream", "V", "dot", config["n_phi_in"], config["n_psi_in"], None, config["rank"], config["hidden"]
+    )
     state = load_state(path)
     try:
         model.load_state_dict(state)
@@ -82,9 +86,10 @@ def main() -> None:
         )
     with torch.no_grad():
         xp, xg = torch.from_numpy(x_phi).to(device), torch.from_numpy(x_psi).to(device)
-        q_hat = model.q_table(xp, xg).cpu().double().numpy().reshape(len(goals), mdp.n_states, mdp.n_actions)
-        phi_states = model.phi(xp).cpu().double().numpy().reshape(mdp.n_states, mdp.n_actions, -1).mean(axis=1)
-        psi_goals = model.psi(xg).cpu().double().numpy()
+        q_hat = model.table(xp, xg).cpu().double().numpy().reshape(len(goals), mdp.n_states, mdp.n_actions)
+        phi_sa = model.embed_state(xp).cpu().double().numpy()  # (S * A, n), row s * A + a
+        phi_states = phi_sa.reshape(mdp.n_states, mdp.n_actions, -1).mean(axis=1)
+        psi_goals = model.embed_goal(xg).cpu().double().numpy()
 
     per_goal = per_goal_metrics(q_hat, q_star, mdp, goals, cfg.tau)
     summary = summarise(per_goal["mse"], per_goal["policy_quality"], split)

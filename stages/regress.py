@@ -1,7 +1,7 @@
 """Stage regress: networks phi(s, a) and psi(g) regressed onto phi_hat and psi_hat (Algorithm 1, lines 18-24).
 
 Outputs:
-  models/uvfa.pt                  state dict of uvfa.models.networks.TwoStreamUVFA (torch.load(..., weights_only=True))
+  models/uvfa.pt                  state dict of uvfa.models.architectures.TwoStreamUVFA (torch.load(..., weights_only=True))
   models/uvfa.json                its architecture and feature config
   reports/regress/loss.csv        step, phi_loss, psi_loss (DVC plot)
   reports/figures/regress_loss.png
@@ -16,8 +16,9 @@ import pandas as pd
 import torch
 
 from uvfa.data.io import write_csv, write_json
-from uvfa.learn.regress import regress_embeddings
-from uvfa.models.networks import TwoStreamUVFA, init_, resolve_device, state_action_features
+from uvfa.learn.training import train_two_stage
+from uvfa.models.architectures import build_uvfa
+from uvfa.models.networks import resolve_device, state_action_features
 from uvfa.models.state import save_state
 from uvfa.plots.pipeline import loss_curve
 
@@ -71,24 +72,32 @@ def main() -> None:
     x_psi = world.features(cfg.goal_features, psi_frame["goal"].to_numpy())
     rank = len(e_cols)
     generator = torch.Generator().manual_seed(cfg.seed)
-    model = init_(TwoStreamUVFA(x_phi.shape[1], x_psi.shape[1], rank, cfg.hidden), generator).to(device)
-    curve = regress_embeddings(
+    # Algorithm 1's phi(s_t, a_t) takes the action as an input: to the architecture a row is an (s, a)
+    # pair with features [x_s, one-hot a], so it is the two-stream model over such rows (as fig9_horde builds it).
+    model = build_uvfa(
+        "two_stream", "V", "dot", x_phi.shape[1], x_psi.shape[1], None, rank, cfg.hidden, generator=generator
+    ).to(device)
+    curve = train_two_stage(
         model,
-        torch.from_numpy(x_phi),
-        torch.from_numpy(np.ascontiguousarray(phi_frame[e_cols].to_numpy(np.float32))),
-        torch.from_numpy(x_psi),
-        torch.from_numpy(np.ascontiguousarray(psi_frame[e_cols].to_numpy(np.float32))),
-        steps=cfg.steps,
+        x_phi,
+        np.ascontiguousarray(phi_frame[e_cols].to_numpy(np.float32)),
+        x_psi,
+        np.ascontiguousarray(psi_frame[e_cols].to_numpy(np.float32)),
+        cfg.steps,
+        generator=generator,
         lr=cfg.lr,
         batch_size=cfg.batch_size,
-        generator=generator,
-        log_every=cfg.log_every,
+        eval_every=cfg.log_every,
     )
+    phi_loss, psi_loss = curve.metrics["phi_loss"], curve.metrics["psi_loss"]
     save_state(args.model, model)
     write_json(
         args.model_config,
         {
-            "class": "uvfa.models.networks.TwoStreamUVFA",
+            "class": "uvfa.models.architectures.TwoStreamUVFA",
+            "arch": "two_stream",
+            "form": "V",
+            "rows": "state_action",
             "h": "dot",
             "rank": rank,
             "hidden": cfg.hidden,
@@ -104,11 +113,9 @@ def main() -> None:
             "regress": _common.as_dict(cfg),
         },
     )
-    write_csv(args.loss, pd.DataFrame({"step": curve.step, "phi_loss": curve.phi_loss, "psi_loss": curve.psi_loss}))
-    loss_curve(args.loss_figure, curve.step, {"phi": curve.phi_loss, "psi": curve.psi_loss}, "MSE to target embeddings")
-    print(
-        f"regress: {cfg.steps} steps, final phi loss {curve.phi_loss[-1]:.3g}, psi loss {curve.psi_loss[-1]:.3g} -> {args.model}"
-    )
+    write_csv(args.loss, pd.DataFrame({"step": curve.step, "phi_loss": phi_loss, "psi_loss": psi_loss}))
+    loss_curve(args.loss_figure, curve.step, {"phi": phi_loss, "psi": psi_loss}, "MSE to target embeddings")
+    print(f"regress: {cfg.steps} steps, final phi loss {phi_loss[-1]:.3g}, psi loss {psi_loss[-1]:.3g} -> {args.model}")
 
 
 if __name__ == "__main__":

@@ -11,6 +11,7 @@ from uvfa.core.policy import policy_quality
 from uvfa.core.truth import value_iteration
 from uvfa.data.experience import History, random_walk
 from uvfa.envs.gridworld import grid_mdp, load_layout
+from uvfa.envs.world import make_world
 from uvfa.learn.bootstrap import (
     BootstrapConfig,
     DivergenceError,
@@ -19,7 +20,6 @@ from uvfa.learn.bootstrap import (
     train_bootstrap,
 )
 from uvfa.models.architectures import build_uvfa
-from uvfa.models.networks import cell_features
 
 GAMMA = 0.9
 RIGHT = 1
@@ -86,6 +86,8 @@ def test_bootstrap_targets_by_hand():
     out = bootstrap_targets(q_next, reward, discount)
     assert torch.allclose(out, torch.tensor([0.9 * 0.7, 1.0, 0.5 * 0.9]))
     with pytest.raises(ValueError, match="q_next must be"):
+        bootstrap_targets(q_next[0, 0], reward[0], discount[0])
+    with pytest.raises(ValueError, match="reward and discount"):
         bootstrap_targets(q_next[0], reward, discount)
     with pytest.raises(ValueError, match="reward and discount"):
         bootstrap_targets(q_next, reward[:2], discount)
@@ -318,7 +320,7 @@ def test_four_rooms_policy_quality_rises():
     layout = load_layout("four_rooms")
     mdp = grid_mdp(layout, GAMMA)
     hist = random_walk(mdp, layout, 5000, 50, np.random.default_rng(0))
-    x = cell_features("coords", layout.cells, layout.height, layout.width)
+    x = make_world("four_rooms", None, GAMMA).features("coords")
     goals = np.array([0, layout.n_states - 1])
     q_star = value_iteration(mdp, goals)
 

@@ -11,6 +11,8 @@ import pytest
 import torch
 
 from uvfa.core.errors import ConfigError
+from uvfa.core.truth import value_iteration
+from uvfa.envs.world import World
 from uvfa.experiments import bootstrap as bx
 
 
@@ -91,21 +93,38 @@ def _planted(boot):
     return boot
 
 
+def test_experiment_worlds_are_worlds_with_hand_computed_inputs():
+    text = " w\n  \n"  # 2 x 2, wall top right: states (0, 0), (1, 0), (1, 1)
+    onehot = bx.grid_problem("tiny", text, 0.9)
+    assert isinstance(onehot.world, World) and onehot.world.kind == "gridworld"
+    np.testing.assert_array_equal(onehot.x, np.array([[1, 0, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], dtype=np.float32))
+    coords = bx.grid_problem("tiny", text, 0.9, "coords")
+    np.testing.assert_array_equal(coords.x, np.array([[0, 0], [1, 0], [1, 1]], dtype=np.float32))
+    assert onehot.x.dtype == coords.x.dtype == np.float32
+    np.testing.assert_array_equal(onehot.q_star, value_iteration(onehot.world.mdp, np.arange(3)))
+    lava = bx.lava_problem("one_room_7x7", 0.9)
+    assert isinstance(lava.world, World) and lava.world.kind == "lavaworld"
+    np.testing.assert_array_equal(lava.x, lava.world.observations.reshape(lava.world.n_states, -1))
+    assert lava.x.dtype == np.float32
+    for name in bx.FIGD_ENVS:
+        assert isinstance(bx.figd_problem(name, FD).world, World)
+
+
 def test_pair_policy_quality_of_q_star_is_one():
-    env = bx.grid_env("open", bx.OPEN_GRID_8X8, 0.9)
-    goals = np.arange(env.n_states)
-    mask = np.random.default_rng(0).random((env.n_states, env.n_states)) < 0.3
-    assert bx.pair_policy_quality(env.q_star, env.q_star, env.mdp, goals, 0.05, mask) == pytest.approx(1.0)
-    flat = np.zeros_like(env.q_star)
-    assert bx.pair_policy_quality(flat, env.q_star, env.mdp, goals, 0.05, mask) == pytest.approx(0.0, abs=1e-9)
+    prob = bx.grid_problem("open", bx.OPEN_GRID_8X8, 0.9)
+    n, mdp = prob.world.n_states, prob.world.mdp
+    goals = np.arange(n)
+    mask = np.random.default_rng(0).random((n, n)) < 0.3
+    assert bx.pair_policy_quality(prob.q_star, prob.q_star, mdp, goals, 0.05, mask) == pytest.approx(1.0)
+    flat = np.zeros_like(prob.q_star)
+    assert bx.pair_policy_quality(flat, prob.q_star, mdp, goals, 0.05, mask) == pytest.approx(0.0, abs=1e-9)
 
 
 def test_afterstate_q_is_exact_for_the_optimum():
-    env = bx.lava_env("one_room_7x7", 0.9)
-    goals = np.arange(env.n_states)
-    w = np.where(np.eye(env.n_states, dtype=bool), 1.0, env.mdp.gamma_ext[None, :] * env.q_star.max(axis=2))
-    assert np.allclose(bx.q_from_afterstate(w, env.mdp), env.q_star)
-    assert goals.shape == (env.n_states,)
+    prob = bx.lava_problem("one_room_7x7", 0.9)
+    n, mdp = prob.world.n_states, prob.world.mdp
+    w = np.where(np.eye(n, dtype=bool), 1.0, mdp.gamma_ext[None, :] * prob.q_star.max(axis=2))
+    assert np.allclose(bx.q_from_afterstate(w, mdp), prob.q_star)
 
 
 def test_fig12_schedule():
@@ -115,20 +134,20 @@ def test_fig12_schedule():
 
 
 def test_transfer_starts_from_the_saved_exact_weights():
-    env = bx.lava_env(F12.layout, F12.gamma)
-    pre = bx.fig12_pretrain(F12, 0, env)
+    prob = bx.lava_problem(F12.layout, F12.gamma)
+    pre = bx.fig12_pretrain(F12, 0, prob)
     buf = io.BytesIO()
     torch.save(pre.state_dict(), buf)  # as a stage would save the UVFA
     buf.seek(0)
     saved = torch.load(buf)
-    start = bx.fig12_start_model(F12, env, 0, saved)
+    start = bx.fig12_start_model(F12, prob, 0, saved)
     for (k, p), (k2, q) in zip(pre.state_dict().items(), start.state_dict().items()):
         assert k == k2 and torch.equal(p, q)
-    scratch = bx.fig12_start_model(F12, env, 0, None)
+    scratch = bx.fig12_start_model(F12, prob, 0, None)
     assert any(not torch.equal(p, q) for p, q in zip(pre.state_dict().values(), scratch.state_dict().values()))
-    rows = bx.fig12_continue(F12, 0, saved, env)
-    _, test = bx.fig12_split(F12, env.n_states, 0)
-    zero = bx.scores(bx.q_table(pre, env.x, env.x[test]), env.q_star[test], env.mdp, test, F12.tau)
+    rows = bx.fig12_continue(F12, 0, saved, prob)
+    _, test = bx.fig12_split(F12, prob.world.n_states, 0)
+    zero = bx.scores(bx.q_table(pre, prob.x, prob.x[test]), prob.q_star[test], prob.world.mdp, test, F12.tau)
     assert rows[0]["samples"] == 0 and rows[0]["method"] == "transfer"
     assert rows[0]["policy_quality_test"] == zero["policy_quality"] and rows[0]["mse_test"] == zero["mse"]
 
@@ -147,7 +166,7 @@ def test_figD_cell_rows_extras_and_determinism():
     assert [r["step"] for r in rows] == [0, 5, 10]
     assert math.isnan(rows[0]["plane_r2"]) and math.isfinite(rows[-1]["plane_r2"])
     assert extras["embeddings"].shape == (1, 53, 3) and extras["projection"].shape == (1, 53, 2)
-    assert extras["cells"].shape == (53, 2)
+    assert extras["cells"].shape == (53, 3)  # room, row, col
     rows2, extras2 = bx.figD_cell(FD, "four_rooms_8x8/da")
     assert rows == rows2 and np.array_equal(extras["projection"], extras2["projection"])
     rows_q, extras_q = bx.figD_cell(FD, "open_grid_8x8/q")
@@ -156,8 +175,8 @@ def test_figD_cell_rows_extras_and_determinism():
 
 
 def test_plane_r2_and_pca():
-    env = bx.grid_env("open", bx.OPEN_GRID_8X8, 0.9)
-    cells = env.cells.astype(float)
+    prob = bx.grid_problem("open", bx.OPEN_GRID_8X8, 0.9)
+    cells = prob.world.cells[:, 1:].astype(float)
     rot = np.array([[0.6, -0.8], [0.8, 0.6]])
     e = np.column_stack([cells @ rot.T * 3.0, 0.01 * np.random.default_rng(0).standard_normal((64, 2))])
     proj, frac = bx.pca_2d(e)
@@ -167,6 +186,6 @@ def test_plane_r2_and_pca():
 
 
 def test_four_rooms_8x8_layout():
-    env = bx.grid_env("fr", bx.FOUR_ROOMS_8X8, 0.9)
-    assert env.layout.walls.shape == (8, 8) and env.n_states == 53
-    assert np.all(env.q_star.max(axis=2) > 0)  # every state reaches every goal
+    prob = bx.grid_problem("fr", bx.FOUR_ROOMS_8X8, 0.9)
+    assert prob.world.terrain.shape == (1, 8, 8) and prob.world.n_states == 53
+    assert np.all(prob.q_star.max(axis=2) > 0)  # every state reaches every goal

@@ -17,6 +17,7 @@ from uvfa.core.completion import (
     _objective,
     _Observed,
     _trim,
+    als,
     complete,
     heldout_rmse,
     masked_sgd,
@@ -311,6 +312,17 @@ def unit_interval(m: np.ndarray) -> np.ndarray:
             None, lambda m, mask: optspace(m, mask, 3, np.random.default_rng(0), iterations=50), id="optspace"
         ),
         pytest.param(None, lambda m, mask: svd_zero_fill(m, mask, 3), id="svd_zero_fill"),
+        pytest.param(None, lambda m, mask: als(m, mask, 3, iterations=20), id="als"),
+        pytest.param(
+            None,
+            lambda m, mask: als(m, mask, 3, np.random.default_rng(0), iterations=20, init="random"),
+            id="als_random_init",
+        ),
+        pytest.param(
+            None,
+            lambda m, mask: optspace(m, mask, 3, np.random.default_rng(0), iterations=50, precondition=False),
+            id="optspace_reference",
+        ),
         pytest.param(None, lambda m, mask: svd_zero_fill(m, mask, 3, rescale=False), id="svd_zero_fill_raw"),
         pytest.param(None, lambda m, mask: sgd(m, mask, 3, steps=100), id="masked_sgd_dot"),
         pytest.param(unit_interval, lambda m, mask: sgd(m, mask, 3, h="distance", steps=100), id="masked_sgd_distance"),
@@ -481,7 +493,7 @@ def test_svd_zero_fill_by_definition():
 # --------------------------------------------------------------------------- validation
 
 
-ALL = ["svd_zero_fill", "optspace", "masked_sgd"]
+ALL = ["svd_zero_fill", "optspace", "als", "masked_sgd"]
 
 
 def run(method, matrix, mask, rank):
@@ -492,7 +504,7 @@ def run(method, matrix, mask, rank):
         rank,
         rng=np.random.default_rng(0),
         generator=torch.Generator().manual_seed(0),
-        **({"iterations": 2} if method == "optspace" else {"steps": 2} if method == "masked_sgd" else {}),
+        **({"iterations": 2} if method in ("optspace", "als") else {"steps": 2} if method == "masked_sgd" else {}),
     )
 
 
@@ -551,6 +563,10 @@ def test_complete_dispatch():
         optspace(m, mask, 2, np.random.default_rng(3), iterations=7).phi_hat,
     )
     np.testing.assert_array_equal(
+        complete("als", m, mask, 2, rng=np.random.default_rng(3), iterations=7).phi_hat,
+        als(m, mask, 2, iterations=7).phi_hat,
+    )
+    np.testing.assert_array_equal(
         complete("masked_sgd", m, mask, 2, generator=torch.Generator().manual_seed(4), steps=9).phi_hat,
         sgd(m, mask, 2, seed=4, steps=9).phi_hat,
     )
@@ -587,3 +603,123 @@ def test_heldout_rmse_by_hand():
         heldout_rmse(m, mask, recon[:1])
     with pytest.raises(ValueError, match="bool"):
         heldout_rmse(m, mask.astype(int), recon)
+
+
+# --------------------------------------------------------------------------- alternating least squares
+
+
+def als_loop(matrix, mask, rank, ridge, iterations):
+    """Plain reference: one ridge regression per row, then per column, with np.linalg.lstsq on the observed entries."""
+    v = svd_zero_fill(matrix, mask, rank).psi_hat
+
+    def rows_given(other, m, w):
+        out = np.zeros((m.shape[0], rank))
+        for r in range(m.shape[0]):
+            seen = np.flatnonzero(w[r])
+            a = np.vstack([other[seen], math.sqrt(ridge) * np.eye(rank)])
+            b = np.concatenate([m[r, seen], np.zeros(rank)])
+            out[r] = np.linalg.lstsq(a, b, rcond=None)[0]
+        return out
+
+    u = rows_given(v, matrix, mask)
+    for _ in range(iterations):
+        v = rows_given(u, matrix.T, mask.T)
+        u = rows_given(v, matrix, mask)
+    return u @ v.T
+
+
+def test_als_matches_plain_loop():
+    m = low_rank(20, 12, 9, 2) + 0.01 * np.random.default_rng(1).normal(size=(12, 9))
+    mask = random_mask(120, m.shape, 0.6)
+    fast = als(m, mask, 2, ridge=0.05, iterations=6, tol=0.0)
+    np.testing.assert_allclose(fast.reconstruct(), als_loop(m, mask, 2, 0.05, 6), rtol=1e-8, atol=1e-10)
+
+
+def test_als_one_entry_by_hand():
+    # rank 1, a 1 x 1 matrix [[m]]: u = m v / (v^2 + ridge) and v = m u / (u^2 + ridge) at the fixed point
+    m, ridge = 3.0, 0.5
+    f = als(np.array([[m]]), np.array([[True]]), 1, ridge=ridge, iterations=200, tol=0.0)
+    # the fixed point u = v = sqrt(m - ridge) (both positive up to sign): u v = m - ridge
+    assert f.reconstruct()[0, 0] == pytest.approx(m - ridge, rel=1e-7)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_als_recovers_rank3_from_half_the_entries(seed):
+    m = low_rank(seed)
+    mask = random_mask(100 + seed, m.shape, 0.5)
+    f = als(m, mask, 3, ridge=1e-9)
+    assert relative_error(f.reconstruct(), m) < 1e-5
+
+
+def test_als_bad_options():
+    m = low_rank(21, 8, 6, 2)
+    mask = random_mask(121, m.shape, 0.6)
+    with pytest.raises(ValueError, match="ridge must be a number > 0"):
+        als(m, mask, 2, ridge=0.0)
+    with pytest.raises(ValueError, match="iterations must be an integer >= 0"):
+        als(m, mask, 2, iterations=-1)
+    with pytest.raises(ValueError, match="init must be"):
+        als(m, mask, 2, init="zeros")
+    with pytest.raises(TypeError, match="needs rng"):
+        als(m, mask, 2, init="random")
+
+
+# --------------------------------------------------------------------------- convergence against the full-data SVD
+
+
+def ill_conditioned(seed: int, sigma: tuple[float, ...], rows: int = 60, cols: int = 40) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    u, _ = np.linalg.qr(rng.normal(size=(rows, len(sigma))))
+    v, _ = np.linalg.qr(rng.normal(size=(cols, len(sigma))))
+    return (u * np.array(sigma)) @ v.T
+
+
+def observed_mse(recon, m, mask):
+    return float(((recon - m)[mask] ** 2).mean())
+
+
+def test_reference_optspace_stalls_on_an_ill_conditioned_matrix():
+    """What makes the published method stall: its plain gradient step. On an exactly rank-3 matrix with
+    sigma_1 / sigma_3 = 30 (four-rooms' Q* at rank 7 has 31) the reference code's 200 iterations leave a
+    large error, while the preconditioned (scaled) gradient, same line search, recovers the matrix; with
+    sigma_1 / sigma_3 = 1 both do."""
+    mask = random_mask(130, (60, 40), 0.5)
+    hard = ill_conditioned(0, (30.0, 5.0, 1.0))
+    easy = ill_conditioned(0, (1.0, 1.0, 1.0))
+    fit = lambda m, pre: optspace(m, mask, 3, np.random.default_rng(0), iterations=200, precondition=pre)  # noqa: E731
+    assert relative_error(fit(easy, False).reconstruct(), easy) < 1e-6
+    assert relative_error(fit(easy, True).reconstruct(), easy) < 1e-6
+    assert relative_error(fit(hard, False).reconstruct(), hard) > 1e-3
+    assert relative_error(fit(hard, True).reconstruct(), hard) < 1e-6
+
+
+def noisy_rank3():
+    return low_rank(40) + 0.05 * np.random.default_rng(41).normal(size=(60, 40))
+
+
+def four_rooms_v_star(four_rooms, four_rooms_mdp):
+    from uvfa.core.truth import value_iteration
+
+    return value_iteration(four_rooms_mdp, np.arange(four_rooms_mdp.n_states)).max(axis=2).T  # (S, G)
+
+
+@pytest.mark.slow  # a few seconds of completion per method
+@pytest.mark.parametrize("which, rank", [("rank3", 3), ("four_rooms_v", 7)])
+@pytest.mark.parametrize("method", ["optspace", "als", "masked_sgd"])
+def test_each_method_fits_observed_entries_as_well_as_the_full_svd(which, rank, method, four_rooms, four_rooms_mdp):
+    """Issue 12's bar: at half the entries observed, each method's MSE on the observed entries is within 1.2x
+    that of the rank-n SVD of the full matrix on the same entries (a converged completion fits them at least as
+    well, since it fits nothing else). svd_zero_fill is the naive baseline and is not held to it."""
+    m = noisy_rank3() if which == "rank3" else four_rooms_v_star(four_rooms, four_rooms_mdp)
+    mask = random_mask(140, m.shape, 0.5)
+    bound = observed_mse(svd_factorise(m, rank).reconstruct(), m, mask)
+    f = complete(
+        method,
+        np.where(mask, m, np.nan),
+        mask,
+        rank,
+        rng=np.random.default_rng(0),
+        generator=torch.Generator().manual_seed(0),
+        **({"iterations": 200} if method == "optspace" else {"steps": 4000} if method == "masked_sgd" else {}),
+    )
+    assert observed_mse(f.reconstruct(), m, mask) <= 1.2 * bound

@@ -177,3 +177,125 @@ def test_good_edge_values(section, key, value):
 def test_first_bad_value_is_reported_with_its_param():
     with pytest.raises(ConfigError, match="^regress.batch_size"):
         from_mapping(RegressConfig, "regress", {"steps": 10, "batch_size": "20"})
+
+
+# --- one declarative mechanism: every config a Config, its checks declared on its fields ---------------------
+
+
+def _registered_configs():
+    from uvfa.experiments import pacman, registry
+    from uvfa.learn.neural_horde import NeuralHordeConfig
+
+    out = [("params", s, c) for s, c in SECTIONS.items()]
+    out += [("experiments", s, c) for s, c in registry.SECTIONS.items()]
+    out += [("pacman", s, c) for s, c in pacman.SECTIONS.items()]
+    return out + [("neural_horde", "horde", NeuralHordeConfig)]
+
+
+REGISTERED = _registered_configs()
+
+
+@pytest.mark.parametrize("where, section, cls", REGISTERED, ids=[f"{w}:{s}" for w, s, _ in REGISTERED])
+def test_every_registered_config_is_a_declared_config(where, section, cls):
+    from uvfa.core.validate import Config
+
+    assert issubclass(cls, Config) and dataclasses.is_dataclass(cls) and cls.__dataclass_params__.frozen
+    assert cls.section == section
+    own = [k.__qualname__ for k in cls.__mro__ if k is not Config and "validate" in vars(k)]
+    assert own == [], f"{cls.__qualname__} writes its own validate(); declare the checks on the fields"
+    for f in dataclasses.fields(cls):  # a declared check is a callable with its extra arguments
+        if "check" in f.metadata:
+            check, args, kwargs = f.metadata["check"]
+            assert callable(check) and isinstance(args, tuple) and isinstance(kwargs, dict), f.name
+    cls()  # the defaults pass every check
+
+
+def test_check_together_only_where_fields_are_tied():
+    from uvfa.core.validate import Config
+
+    tied = sorted(
+        {f"{c.__module__}.{c.__qualname__}" for _, _, c in REGISTERED if c.check_together is not Config.check_together}
+    )
+    assert tied == [
+        "uvfa.experiments.lavaworld.Fig9Config",  # rank <= n_demons, b3_max vs b3_min, goals vs the layout's states
+        "uvfa.experiments.pacman.HordeConfig",  # the training settings, as NeuralHordeConfig checks them
+        "uvfa.experiments.pacman.PelletsConfig",  # train + test <= 150
+    ]
+
+
+def test_direct_construction_validates_with_the_params_messages():
+    from uvfa.experiments import bootstrap, four_rooms, lavaworld
+    from uvfa.learn.neural_horde import NeuralHordeConfig
+
+    cases = [
+        (
+            lambda: four_rooms.Fig8Config(seeds=(0, -1)),
+            "fig8_extrapolation.seeds: must be a list of integers >= 0, got [0, -1]",
+        ),
+        (lambda: four_rooms.Fig8Config(test_room=-1), "fig8_extrapolation.test_room: must be >= 0, got -1"),
+        (
+            lambda: four_rooms.Fig3Config(methods=("sgd",)),
+            "fig3_learning_curves.methods: each must be one of e2e_concat, e2e_dot, two_stage_dot, got 'sgd'",
+        ),
+        (lambda: four_rooms.Fig5Config(sparsity=1.0), "fig5_rank.sparsity: must lie in [0, 1), got 1.0"),
+        (
+            lambda: lavaworld.Fig2Config(tsne_iterations=10),
+            "fig2_embeddings.tsne_iterations: must be >= 250 (sklearn's minimum), got 10",
+        ),
+        (
+            lambda: lavaworld.Fig9Config(rank=13),
+            "fig9_horde.rank: rank 13 exceeds the 12 columns (n_demons) of the data matrix; lower it",
+        ),
+        (lambda: lavaworld.Fig9Config(b3_max=250), "fig9_horde.b3_max: must be a multiple of b3_min = 100, got 250"),
+        (
+            lambda: lavaworld.LavaFig7Config(samples=(100, 0)),
+            "lava_fig7_interpolation.samples: must be a list of integers >= 1, got [100, 0]",
+        ),
+        (lambda: lavaworld.Fig13Config(env="four_rooms"), "fig13_completion.env: must be one of "),
+        (
+            lambda: bootstrap.Fig11Config(held_out_fractions=()),
+            "fig11_bootstrap.held_out_fractions: must list at least one fraction",
+        ),
+        (lambda: bootstrap.Fig12Config(seeds=()), "fig12_transfer.seeds: must list at least one seed"),
+        (lambda: bootstrap.FigDConfig(runs=()), "figD_embeddings.runs: must list at least one env/model run"),
+        (lambda: bootstrap.FigDConfig(runs=("mars/q",)), "figD_embeddings.runs: each run must be 'env/model'"),
+        (lambda: NeuralHordeConfig(lr=0.0), "horde.lr: must be a finite number > 0, got 0.0"),
+        (
+            lambda: NeuralHordeConfig(grad_clip=-1.0),
+            "horde.grad_clip: must be a finite number >= 0 (0 = no clipping), got -1.0",
+        ),
+        (
+            lambda: NeuralHordeConfig(target_update_every=-1),
+            "horde.target_update_every: must be an integer >= 0 (0 = no target network), got -1",
+        ),
+        (lambda: NeuralHordeConfig(updates=1.5), "horde.updates: must be an integer >= 1, got 1.5"),
+    ]
+    for build, message in cases:
+        with pytest.raises(ConfigError) as info:
+            build()
+        assert str(info.value).startswith(message), str(info.value)
+
+
+def test_list_and_bound_validators():
+    import numpy as np
+
+    from uvfa.core.validate import check_at_least, check_finite, check_int_list, check_nonempty, check_number
+
+    check_nonempty("s.k", (0.5,), "fraction", check_number, 0.0, 1.0, low_open=False)
+    with pytest.raises(ConfigError, match=r"^s\.k: must list at least one fraction$"):
+        check_nonempty("s.k", (), "fraction")
+    with pytest.raises(ConfigError, match=r"^s\.k: must be a number in \[0.0, 1.0\), got 1.0$"):
+        check_nonempty("s.k", (0.0, 1.0), "fraction", check_number, 0.0, 1.0, low_open=False)
+    check_int_list("s.k", (1, 2.0, np.int64(3)))
+    check_int_list("s.k", (0,), 0)
+    for bad in [(1, 0), (1.5,), ("1",), (float("nan"),), (True,)]:
+        with pytest.raises(ConfigError, match=r"^s\.k: must be a list of integers >= 1, got "):
+            check_int_list("s.k", bad)
+    check_at_least("s.k", 250, 250)
+    with pytest.raises(ConfigError, match=r"^s\.k: must be >= 250 \(why\), got 249$"):
+        check_at_least("s.k", 249, 250, why="why")
+    check_finite("s.k", np.float32(0.1))
+    check_finite("s.k", 0, inclusive=True)
+    for bad in [0, -1.0, float("inf"), float("nan"), True, "1"]:
+        with pytest.raises(ConfigError, match=r"^s\.k: must be a finite number > 0, got "):
+            check_finite("s.k", bad)

@@ -39,7 +39,18 @@ DVC_FILES = sorted(
 DATA = {"src/uvfa/envs/lavaworld.py": ["src/uvfa/envs/lava_layouts"]}
 #: Options whose value is not a path of the stage's deps or outs: --divergence is written only when the
 #: bootstrap stage fails (DVC then records nothing), so it cannot be a declared out.
-NOT_PATHS = {"--params", "--value", "--split", "--divergence"}
+#: The factorise stage's names of what differs between the root and the Ms Pacman pipelines are not paths either.
+NOT_PATHS = {"--params", "--value", "--split", "--divergence"} | {
+    "--sections",
+    "--stage-name",
+    "--state-column",
+    "--goal-column",
+    "--t-description",
+    "--state-description",
+    "--goal-description",
+    "--goals-key",
+    "--energy-key",
+}
 
 
 def stage_definitions() -> list[tuple[Path, str, dict]]:

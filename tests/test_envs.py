@@ -18,7 +18,6 @@ from uvfa.data.experience import (
 )
 from uvfa.envs.gridworld import grid_mdp, load_layout
 from uvfa.envs.world import ENV_NAMES, LAVA_NAMES, make_world, world_from_text
-from uvfa.models.networks import cell_features
 
 BUILTIN = [n for n in ENV_NAMES if n not in ("file", "lava_file")]
 
@@ -57,14 +56,16 @@ def test_world_from_text_round_trip(name):
     np.testing.assert_array_equal(again.observations, world.observations)
 
 
-def test_gridworld_features_match_cell_features():
+def test_gridworld_features_are_the_cells():
     layout = load_layout("four_rooms")
     world = make_world("four_rooms", None, 0.9)
     s = np.arange(world.n_states)
-    for kind in ("coords", "onehot"):
-        np.testing.assert_array_equal(
-            world.features(kind, s), cell_features(kind, layout.cells, layout.height, layout.width)
-        )
+    # one room: coords are (row / (H - 1), col / (W - 1)); onehot lights cell row * W + col of the H x W grid
+    expected = (layout.cells / np.array([layout.height - 1, layout.width - 1])).astype(np.float32)
+    np.testing.assert_array_equal(world.features("coords", s), expected)
+    onehot = np.zeros((world.n_states, layout.height * layout.width), dtype=np.float32)
+    onehot[s, layout.cells[:, 0] * layout.width + layout.cells[:, 1]] = 1.0
+    np.testing.assert_array_equal(world.features("onehot", s), onehot)
     np.testing.assert_array_equal(world.mdp.next_state, grid_mdp(layout, 0.9).next_state)
     assert world.features("observation", s).shape == (68, layout.height * layout.width * 2)
 

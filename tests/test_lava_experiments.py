@@ -8,7 +8,7 @@ import pytest
 
 from uvfa.core.config import from_mapping
 from uvfa.core.errors import ConfigError
-from uvfa.envs.lavaworld import parse_lava_layout
+from uvfa.envs.world import World, world_from_text
 from uvfa.experiments import lavaworld as L
 from uvfa.plots import lavaworld as P
 
@@ -55,22 +55,48 @@ def test_default_configs_validate():
 
 def test_rooms_that_look_alike_get_equal_inputs():
     room = "E..\n.L.\n..D\n"
-    layout = parse_lava_layout(room + "\n" + room)
-    x = L.pixel_inputs(layout)
-    half = layout.n_states // 2
-    assert x.shape == (layout.n_states, 3 * 3 * 4)
+    world = world_from_text("lavaworld", room + "\n" + room, 0.9)
+    x = world.features("observation")  # what every cell function feeds phi and psi
+    half = world.n_states // 2
+    assert x.shape == (world.n_states, 3 * 3 * 4)
     np.testing.assert_array_equal(x[:half], x[half:])  # room 1 state k == room 0 state k, pixel for pixel
     assert len(np.unique(x[:half], axis=0)) == half  # within a room, every state is told apart
-    assert (layout.cells[:half, 0] == 0).all() and (layout.cells[half:, 0] == 1).all()  # distinct true states
-    world_x = L.pixel_inputs(layout)  # what every cell function feeds phi and psi
-    np.testing.assert_array_equal(world_x, x)
+    assert (world.cells[:half, 0] == 0).all() and (world.cells[half:, 0] == 1).all()  # distinct true states
 
 
-def test_built_in_inputs_carry_no_room_index():
-    world = L.lava_world("two_rooms_7x7", 0.9)
-    assert world.x.shape == (world.layout.n_states, 7 * 7 * 4)
-    assert set(np.unique(world.x)) <= {0.0, 1.0}
-    assert (world.x.reshape(-1, 49, 4)[:, :, 0].sum(axis=1) == 1).all()  # one agent pixel per observation
+def test_pixel_inputs_of_a_tiny_room_by_hand():
+    world = world_from_text("lavaworld", "E..\n.L.\n..D\n", 0.9)
+    x = world.features("observation")
+    a, lv, e, d = np.eye(4, dtype=np.float32)  # channels agent, lava, empty, door
+    agent_top_left = np.stack([a, e, e, e, lv, e, e, e, d])  # state 0: the agent on the entry cell
+    agent_bottom = np.stack([e, e, e, e, lv, e, e, a, d])  # state 7: the agent left of the door
+    assert x.dtype == np.float32 and x.shape == (8, 36)
+    np.testing.assert_array_equal(x[0], agent_top_left.ravel())
+    np.testing.assert_array_equal(x[7], agent_bottom.ravel())
+    np.testing.assert_array_equal(world.lava, [False] * 4 + [True] + [False] * 3)
+
+
+@pytest.mark.parametrize("name", ["one_room_7x7", "two_rooms_7x7", "three_rooms_7x7"])
+def test_experiment_worlds_are_worlds_with_pixel_inputs(name):
+    world = L.lava_world(name, 0.9)
+    assert isinstance(world, World) and world.kind == "lavaworld"
+    x = world.features("observation")
+    assert x.shape == (world.n_states, 7 * 7 * 4) and x.dtype == np.float32
+    # by hand from the layout text: each state's room, drawn with the agent on its cell
+    rooms = [r.splitlines() for r in world.text.strip("\n").split("\n\n")]
+    channel = {".": 2, "E": 2, "L": 1, "D": 3}
+    for s in (0, world.n_states // 2, world.n_states - 1):
+        room, row, col = world.cells[s]
+        want = np.zeros((7, 7, 4), dtype=np.float32)
+        for i, line in enumerate(rooms[room]):
+            for j, ch in enumerate(line):
+                if (i, j) == (row, col):
+                    want[i, j, 0] = 1.0
+                elif ch in channel:
+                    want[i, j, channel[ch]] = 1.0
+        np.testing.assert_array_equal(x[s], want.ravel())
+    assert (x.reshape(-1, 49, 4)[:, :, 0].sum(axis=1) == 1).all()  # one agent pixel per observation
+    assert L.all_goals_q_star(world).shape == (world.n_states, world.n_states, world.n_actions)
 
 
 @pytest.mark.parametrize("method", L.FIG3_METHODS)
@@ -100,11 +126,11 @@ def test_fig9_cell_reproducible_rows_per_checkpoint():
 
 
 def test_fig9_goals_disjoint_non_lava_and_fixed_per_seed():
-    layout = L.lava_world("three_rooms_7x7", 0.9).layout
-    train, test = L.fig9_goals(layout, 12, 25, 3)
+    world = L.lava_world("three_rooms_7x7", 0.9)
+    train, test = L.fig9_goals(world, 12, 25, 3)
     assert len(train) == 12 and len(test) == 25 and not set(train) & set(test)
-    assert not layout.lava[train].any() and not layout.lava[test].any()
-    again = L.fig9_goals(layout, 12, 25, 3)
+    assert not world.lava[train].any() and not world.lava[test].any()
+    again = L.fig9_goals(world, 12, 25, 3)
     np.testing.assert_array_equal(train, again[0])
 
 
@@ -113,17 +139,18 @@ def test_fig9_horde_pipeline_improves_with_experience():
     from uvfa.core.factorise import svd_factorise
 
     world = L.lava_world("one_room_7x7", 0.9)
-    train, _ = L.fig9_goals(world.layout, 4, 4, 0)
-    free = ~world.layout.lava
+    q_star = L.all_goals_q_star(world)
+    train, _ = L.fig9_goals(world, 4, 4, 0)
+    free = ~world.lava
     errors = []
     for b1 in (30, 3000):
         horde = L.horde_stage(world, train, b1, 40000, 1.0, 50, 0)
         assert horde.matrix.shape == (b1, 4)
         np.testing.assert_array_equal(horde.matrix, horde.q[:, horde.history.state, horde.history.action].T)
-        demon = ((horde.q[:, free] - world.q_star[train][:, free]) ** 2).mean()
+        demon = ((horde.q[:, free] - q_star[train][:, free]) ** 2).mean()
         h = horde.history
         recon = svd_factorise(horde.matrix, 3).reconstruct()
-        factor = ((recon - world.q_star[train][:, h.state, h.action].T) ** 2).mean()
+        factor = ((recon - q_star[train][:, h.state, h.action].T) ** 2).mean()
         errors.append((demon, factor))
     (demon_small, factor_small), (demon_big, factor_big) = errors
     assert demon_big < 0.5 * demon_small and factor_big < factor_small

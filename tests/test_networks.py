@@ -1,4 +1,5 @@
-"""Input features, the two-stream UVFA, seeded initialisation, devices and the embedding regression."""
+"""Input features, the two-stream UVFA of the main pipeline (phi over (s, a) rows), seeded initialisation, devices
+and the embedding regression of Algorithm 1, lines 18-24 (uvfa.learn.training.train_two_stage)."""
 
 from __future__ import annotations
 
@@ -7,28 +8,27 @@ import pytest
 import torch
 
 from uvfa.core.errors import ConfigError
-from uvfa.learn.regress import regress_embeddings
-from uvfa.models.networks import MLP, TwoStreamUVFA, cell_features, init_, resolve_device, state_action_features
+from uvfa.envs.world import grid_world
+from uvfa.learn.training import train_two_stage
+from uvfa.models.architectures import build_uvfa
+from uvfa.models.networks import MLP, init_, resolve_device, state_action_features
 
 
-def test_cell_features_coords(four_rooms):
-    f = cell_features("coords", four_rooms.cells, four_rooms.height, four_rooms.width)
+@pytest.fixture(scope="module")
+def four_rooms_world(four_rooms, four_rooms_mdp):
+    return grid_world(four_rooms, four_rooms_mdp)
+
+
+def test_world_features_coords(four_rooms_world):
+    f = four_rooms_world.features("coords")
     assert f.shape == (68, 2) and f.dtype == np.float32
     assert f.min() >= 0.0 and f.max() <= 1.0
     np.testing.assert_allclose(f[0], [0.1, 0.1])  # (1, 1) / 10
     np.testing.assert_allclose(f[-1], [0.9, 0.9])  # (9, 9) / 10
-    corners = cell_features("coords", np.array([[0, 0], [10, 10], [0, 10]]), 11, 11)
-    np.testing.assert_array_equal(corners, [[0, 0], [1, 1], [0, 1]])
 
 
-def test_cell_features_coords_degenerate_grid():
-    f = cell_features("coords", np.array([[0, 0], [0, 3]]), 1, 4)
-    np.testing.assert_allclose(f, [[0, 0], [0, 1]])
-    assert np.isfinite(f).all()
-
-
-def test_cell_features_onehot(four_rooms):
-    f = cell_features("onehot", four_rooms.cells, four_rooms.height, four_rooms.width)
+def test_world_features_onehot(four_rooms_world, four_rooms):
+    f = four_rooms_world.features("onehot")
     assert f.shape == (68, 121) and f.dtype == np.float32
     np.testing.assert_array_equal(f.sum(axis=1), 1.0)
     assert set(np.unique(f)) == {0.0, 1.0}
@@ -38,9 +38,9 @@ def test_cell_features_onehot(four_rooms):
     assert not f[:, four_rooms.walls.reshape(-1)].any()
 
 
-def test_cell_features_unknown_kind():
+def test_world_features_unknown_kind(four_rooms_world):
     with pytest.raises(ConfigError, match="pixels"):
-        cell_features("pixels", np.zeros((1, 2), int), 3, 3)
+        four_rooms_world.features("pixels", np.zeros(1, int))
 
 
 def test_state_action_features():
@@ -59,8 +59,10 @@ def test_mlp_architecture():
 
 
 def _model(seed, n_phi=6, n_psi=3, rank=4, hidden=16):
-    model = TwoStreamUVFA(n_phi, n_psi, rank, hidden)
-    return init_(model, torch.Generator().manual_seed(seed))
+    # the main pipeline's model (stages/regress.py): two_stream over (s, a) rows of n_phi features
+    return build_uvfa(
+        "two_stream", "V", "dot", n_phi, n_psi, None, rank, hidden, generator=torch.Generator().manual_seed(seed)
+    )
 
 
 def test_forward_equals_q_table_diagonal_and_dot():
@@ -70,14 +72,14 @@ def test_forward_equals_q_table_diagonal_and_dot():
     x_psi = torch.rand(7, 3, generator=g, dtype=torch.float64)
     with torch.no_grad():
         q = model(x_phi, x_psi)
-        table = model.q_table(x_phi, x_psi)
+        table = model.table(x_phi, x_psi)
         phi, psi = model.phi(x_phi), model.psi(x_psi)
     assert q.shape == (7,) and table.shape == (7, 7) and phi.shape == (7, 4)
     torch.testing.assert_close(q, torch.diagonal(table), rtol=1e-12, atol=1e-12)
     for i in range(7):
         torch.testing.assert_close(q[i], torch.dot(phi[i], psi[i]), rtol=1e-12, atol=1e-12)
-    # q_table[g, k] = psi(g) . phi(k), for unequal K and G
-    table = model.q_table(x_phi[:5], x_psi[:2]).detach()
+    # table[g, k] = psi(g) . phi(k), for unequal K and G
+    table = model.table(x_phi[:5], x_psi[:2]).detach()
     assert table.shape == (2, 5)
     torch.testing.assert_close(table[1, 3], torch.dot(psi[1], phi[3]), rtol=1e-12, atol=1e-12)
 
@@ -94,7 +96,7 @@ def test_init_seeded():
 
 
 def test_init_does_not_touch_global_rng():
-    model = TwoStreamUVFA(6, 3, 4, 16)  # construction itself draws from the global RNG
+    model = MLP(6, 4, 16)  # construction itself draws from the global RNG
     torch.manual_seed(0)
     expected = torch.rand(3)
     torch.manual_seed(0)
@@ -131,18 +133,17 @@ def _regression_problem():
 def _regress(seed, steps=300):
     model = _model(seed)
     x_phi, phi_hat, x_psi, psi_hat = _regression_problem()
-    curve = regress_embeddings(
+    curve = train_two_stage(
         model,
         x_phi,
         phi_hat,
         x_psi,
         psi_hat,
-        steps=steps,
+        steps,
         lr=0.01,
         batch_size=4,
         generator=torch.Generator().manual_seed(seed),
-        log_every=50,
-        progress=False,
+        eval_every=50,
     )
     return model, curve
 
@@ -150,9 +151,9 @@ def _regress(seed, steps=300):
 def test_regress_reduces_loss():
     model, curve = _regress(3)
     np.testing.assert_array_equal(curve.step, [50, 100, 150, 200, 250, 300])
-    assert curve.phi_loss.shape == curve.psi_loss.shape == (6,)
-    assert curve.phi_loss[-1] < 0.5 * curve.phi_loss[0]
-    assert curve.psi_loss[-1] < 0.5 * curve.psi_loss[0]
+    assert curve.metrics["phi_loss"].shape == curve.metrics["psi_loss"].shape == (6,)
+    assert curve.metrics["phi_loss"][-1] < 0.5 * curve.metrics["phi_loss"][0]
+    assert curve.metrics["psi_loss"][-1] < 0.5 * curve.metrics["psi_loss"][0]
     # the full-batch error is small at the end, against the targets
     x_phi, phi_hat, x_psi, psi_hat = _regression_problem()
     with torch.no_grad():
@@ -166,32 +167,31 @@ def test_regress_reduces_loss():
 def test_regress_deterministic_per_seed():
     m1, c1 = _regress(4, steps=120)
     m2, c2 = _regress(4, steps=120)
-    np.testing.assert_array_equal(c1.phi_loss, c2.phi_loss)
-    np.testing.assert_array_equal(c1.psi_loss, c2.psi_loss)
+    np.testing.assert_array_equal(c1.metrics["phi_loss"], c2.metrics["phi_loss"])
+    np.testing.assert_array_equal(c1.metrics["psi_loss"], c2.metrics["psi_loss"])
     for p1, p2 in zip(m1.parameters(), m2.parameters()):
         assert torch.equal(p1, p2)
     _, c3 = _regress(5, steps=120)
-    assert not np.array_equal(c1.phi_loss, c3.phi_loss)
+    assert not np.array_equal(c1.metrics["phi_loss"], c3.metrics["phi_loss"])
 
 
 def test_regress_log_every_not_dividing_steps():
     model = _model(0)
     x_phi, phi_hat, x_psi, psi_hat = _regression_problem()
-    curve = regress_embeddings(
+    curve = train_two_stage(
         model,
         x_phi,
         phi_hat,
         x_psi,
         psi_hat,
-        steps=7,
+        7,
         lr=0.01,
         batch_size=2,
         generator=torch.Generator().manual_seed(0),
-        log_every=3,
-        progress=False,
+        eval_every=3,
     )
     np.testing.assert_array_equal(curve.step, [3, 6, 7])
-    assert np.all(np.isfinite(curve.phi_loss)) and np.all(curve.phi_loss > 0)
+    assert np.all(np.isfinite(curve.metrics["phi_loss"])) and np.all(curve.metrics["phi_loss"] > 0)
 
 
 def test_regress_matches_reference_loop():
@@ -199,18 +199,17 @@ def test_regress_matches_reference_loop():
     x_phi, phi_hat, x_psi, psi_hat = _regression_problem()
     steps, lr, batch = 40, 0.01, 3
     model = _model(7)
-    curve = regress_embeddings(
+    curve = train_two_stage(
         model,
         x_phi,
         phi_hat,
         x_psi,
         psi_hat,
-        steps=steps,
+        steps,
         lr=lr,
         batch_size=batch,
         generator=torch.Generator().manual_seed(11),
-        log_every=10,
-        progress=False,
+        eval_every=10,
     )
     ref = _model(7)
     opt_phi = torch.optim.Adam(ref.phi.parameters(), lr=lr)
@@ -232,5 +231,5 @@ def test_regress_matches_reference_loop():
     for p, q in zip(model.parameters(), ref.parameters()):
         torch.testing.assert_close(p, q, rtol=1e-5, atol=1e-6)
     losses = np.array(losses).reshape(4, 10, 2).mean(axis=1)
-    np.testing.assert_allclose(curve.phi_loss, losses[:, 0], rtol=1e-5)
-    np.testing.assert_allclose(curve.psi_loss, losses[:, 1], rtol=1e-5)
+    np.testing.assert_allclose(curve.metrics["phi_loss"], losses[:, 0], rtol=1e-5)
+    np.testing.assert_allclose(curve.metrics["psi_loss"], losses[:, 1], rtol=1e-5)

@@ -212,6 +212,12 @@ def _with(**changes) -> Callable[[dict], dict]:
     return lambda d: {**d, **changes}
 
 
+def _zero_values(table):
+    import pyarrow as pa
+
+    return table.set_column(table.schema.get_field_index("value"), "value", pa.array([0.0] * len(table)))
+
+
 def _states_meta_without_shape(table):
     meta = json.loads(table.schema.metadata[b"uvfa"])
     for key in ("kind", "layout", "gamma"):
@@ -234,6 +240,7 @@ class Case:
     dirs: folders (relative to the case folder) created before the run, e.g. an output's folder.
     expect: substrings of the error line.
     names_file: options whose path must appear in the error line.
+    options: option -> value, passed as given (options that are not paths).
     ok: the run must succeed instead (and leave only its outputs, no temp file).
     early: the stage must fail on its params before it reads any input, so the case runs with
         every input path absent (and does not wait for the session pipeline): a stage that read
@@ -249,6 +256,7 @@ class Case:
     dirs: tuple = ()
     expect: tuple = ()
     names_file: tuple = ()
+    options: dict = field(default_factory=dict)
     ok: bool = False
     needs_no_cuda: bool = False
     early: bool = False
@@ -434,6 +442,49 @@ CASES: list[Case] = [
         expect=("factorise.rank", f"[1, {N_TRAIN}]", f"{N_TRANSITIONS} x {N_TRAIN}", f"got {N_TRAIN + 1}"),
     ),
     _unknown_key("factorise", "factorise", "rank"),
+    # the names that differ between the root and the Ms Pacman pipelines (pacman/dvc.yaml passes them)
+    Case(
+        "factorise-state-column-clashes",
+        "factorise",
+        options={"--state-column": "t"},
+        expect=("--state-column", "'t'"),
+        early=True,
+    ),
+    Case(
+        "factorise-columns-equal",
+        "factorise",
+        options={"--state-column": "cell", "--goal-column": "cell"},
+        expect=("--state-column", "--goal-column", "must differ"),
+        early=True,
+    ),
+    Case(
+        "factorise-goals-key-clashes",
+        "factorise",
+        options={"--goals-key": "rank"},
+        expect=("--goals-key", "'rank'"),
+        early=True,
+    ),
+    Case(
+        "factorise-energy-key-is-goals-key",
+        "factorise",
+        options={"--energy-key": "goals"},
+        expect=("--goals-key", "--energy-key", "must differ"),
+        early=True,
+    ),
+    Case(
+        "factorise-pacman-sections-of-root-params",
+        "factorise",
+        options={"--sections": "pacman"},
+        expect=("unknown section 'env'", "pellets"),
+        early=True,
+    ),
+    Case(
+        "factorise-state-column-not-in-matrix",
+        "factorise",
+        options={"--state-column": "cell"},
+        expect=("cell",),
+        names_file=("--matrix",),
+    ),
     # ---- regress (each run imports torch: ~2 s) ----
     Case(
         "regress-steps-0",
@@ -663,6 +714,15 @@ OK_CASES: list[Case] = [
         expect=("generate: 500 transitions",),
         ok=True,
     ),
+    # An all-zero matrix (every value 0): the cumulative energy is 0, not 0/0 (NaN, and a RuntimeWarning).
+    Case(
+        "factorise-all-zero-matrix",
+        "factorise",
+        paths={"--matrix": "in/values.parquet"},
+        files={"in/values.parquet": edited_parquet("values", _zero_values)},
+        expect=("factorise: rank 7",),
+        ok=True,
+    ),
 ]
 
 assert len({c.id for c in CASES + OK_CASES}) == len(CASES + OK_CASES), "case ids must be unique"
@@ -720,6 +780,7 @@ def _run_case(case: Case, pipeline: Path | None, folder: Path) -> Result:
     args.update({opt: str(inputs / ART[art]) for opt, art in ins.items()})
     args.update({opt: str(folder / ART[art]) for opt, art in outs.items()})
     args.update({opt: str(folder / rel) for opt, rel in case.paths.items()})
+    args.update(case.options)
     before = _files(folder)
     proc = run_stage(*_stage_cmd(case.stage, args), cwd=folder, env=ENV, timeout=TIMEOUT_S)
     return Result(case, folder, args, proc.returncode, proc.stdout, proc.stderr, before, _files(folder))
@@ -785,6 +846,16 @@ def test_good_run_leaves_its_outputs_and_no_temp_file(case: Case, results):
     assert not _temp_files(r.folder), _temp_files(r.folder)
     outputs = {ART[art] for art in IO[case.stage][1].values()}
     assert r.after - r.before == outputs
+
+
+@pytest.mark.parametrize("case", [c for c in OK_CASES if c.id == "factorise-all-zero-matrix"], ids=lambda c: c.id)
+def test_factorise_energy_of_an_all_zero_matrix_is_zero(case: Case, results):
+    import pandas as pd
+
+    r = results[case.id]
+    assert r.returncode == 0 and "RuntimeWarning" not in r.stderr, r.describe()
+    energy = pd.read_csv(r.folder / ART["singular_values"])["cumulative_energy"]
+    assert energy.notna().all() and (energy == 0).all(), energy.tolist()
 
 
 def test_pipeline_leaves_no_temp_file(pipeline):

@@ -8,6 +8,7 @@ from __future__ import annotations
 from uvfa.core.completion import (
     METHODS,
     DistanceFactors,
+    als,
     complete,
     heldout_rmse,
     masked_sgd,
@@ -33,12 +34,16 @@ from uvfa.core.factorise import Factors, reconstruction_error, svd_factorise
 from uvfa.core.goals import pseudo_discount, pseudo_reward
 from uvfa.core.matrix import from_long, to_long, value_matrix
 from uvfa.core.mdp import TabularMDP
-from uvfa.core.metrics import per_goal_metrics, summarise
+from uvfa.core.metrics import FORMS, floors, per_goal_metrics, q_of_form, split_floors, summarise
 from uvfa.core.policy import evaluate_policy, mean_return, policy_quality, softmax_policy
-from uvfa.core.truth import goal_tables, value_iteration
+from uvfa.core.truth import goal_tables, lookahead_q, value_iteration
 from uvfa.core.validate import (
     MAX_SEED,
+    Config,
     check_choice,
+    check_each,
+    check_fields,
+    check_fraction,
     check_half_open_unit,
     check_int,
     check_number,
@@ -47,17 +52,20 @@ from uvfa.core.validate import (
     check_positive_int,
     check_seed,
     is_int,
+    param,
 )
 
 __all__ = [
     "BootstrapStageConfig",
     "C",
+    "Config",
     "ConfigError",
     "DEVICES",
     "DistanceFactors",
     "EnvConfig",
     "EvaluateConfig",
     "FEATURES",
+    "FORMS",
     "FactoriseConfig",
     "Factors",
     "GenerateConfig",
@@ -69,7 +77,11 @@ __all__ = [
     "RegressConfig",
     "TabularMDP",
     "UvfaError",
+    "als",
     "check_choice",
+    "check_each",
+    "check_fields",
+    "check_fraction",
     "check_half_open_unit",
     "check_int",
     "check_number",
@@ -79,21 +91,26 @@ __all__ = [
     "check_seed",
     "complete",
     "evaluate_policy",
+    "floors",
     "from_long",
     "from_mapping",
     "goal_tables",
     "heldout_rmse",
     "is_int",
+    "lookahead_q",
     "masked_sgd",
     "mean_return",
     "optimal_s",
     "optspace",
+    "param",
     "per_goal_metrics",
     "policy_quality",
     "pseudo_discount",
     "pseudo_reward",
+    "q_of_form",
     "reconstruction_error",
     "softmax_policy",
+    "split_floors",
     "summarise",
     "svd_factorise",
     "svd_zero_fill",

@@ -9,6 +9,8 @@ This module provides, all for a matrix with a boolean ``mask`` (True = observed)
 - :func:`svd_zero_fill`: the naive baseline, a truncated SVD of the zero-filled matrix.
 - :func:`optspace`: trimming, rank-n projection and Grassmann-manifold cleaning, after the
   paper above and its reference MATLAB code (``OptSpace.m``, 2009).
+- :func:`als`: masked alternating least squares (ridge-regularised), the default of the
+  paper-figure experiments: it converges where OptSpace's plain gradient stalls.
 - :func:`masked_sgd`: Adam on the squared error over the observed entries, for h = dot
   product or h = distance.
 - :func:`complete`: one dispatcher over these and the plain truncated SVD.
@@ -36,6 +38,7 @@ from uvfa.core.factorise import Factors, svd_factorise
 __all__ = [
     "DistanceFactors",
     "METHODS",
+    "als",
     "complete",
     "heldout_rmse",
     "masked_sgd",
@@ -45,7 +48,7 @@ __all__ = [
 ]
 
 #: The methods :func:`complete` dispatches over.
-METHODS = ("svd", "svd_zero_fill", "optspace", "masked_sgd")
+METHODS = ("svd", "svd_zero_fill", "optspace", "als", "masked_sgd")
 
 
 @dataclass(frozen=True)
@@ -272,6 +275,7 @@ def optspace(
     rho: float = 0.0,
     m0: float = 1e4,
     return_history: bool = False,
+    precondition: bool = True,
 ):
     """OptSpace matrix completion (Keshavan, Oh & Montanari 2009; their MATLAB ``OptSpace.m``).
 
@@ -302,6 +306,17 @@ def optspace(
        step 0 (so ``tol`` is relative to an entry RMS of sqrt(n)), or after ``iterations``.
        rho = 0 (the reference default) switches the incoherence regulariser G off; m0 is
        its scale (reference default 1e4).
+
+    ``precondition`` (default True; False is the reference code). The plain Grassmann gradient
+    stalls on an ill-conditioned matrix: the line search can only accept a step that is safe for
+    the largest singular direction, so the error along the n-th shrinks by about
+    1 - (sigma_n / sigma_1)^2 per iteration. Four-rooms' Q* at rank 7 has sigma_1 / sigma_7 = 31:
+    after 500 iterations the fit to the observed entries is still 2.4x that of the rank-7 SVD of
+    the full matrix (tests/test_completion.py shows the stall on a synthetic matrix). With
+    ``precondition`` the directions are W (S S^T)^-1 ||S||^2 and Z (S^T S)^-1 ||S||^2 (the scaled
+    gradient of Tong, Ma & Chi 2021, "Accelerating ill-conditioned low-rank matrix estimation via
+    scaled gradient descent"), which makes the step size independent of the conditioning; the
+    Armijo test then uses the slope <(W, Z), direction>. Same fixed point, same line search.
 
     Output: M_hat = X S Y^T / a. Instead of the reference's X, S, Y (whose split depends on
     the scaling of X and Y) this returns the balanced split of M_hat, i.e. its truncated
@@ -343,21 +358,96 @@ def optspace(
         if history[-1] < tol:
             break
         w, z = _gradient(obs, x, s, y, residual, rho, m0)
-        norm2 = float(np.sum(w**2) + np.sum(z**2))
+        if precondition:
+            c = float(np.linalg.norm(s, 2)) ** 2  # keeps the reference's step scale for a well-conditioned S
+            dw = w @ np.linalg.pinv(s @ s.T) * c
+            dz = z @ np.linalg.pinv(s.T @ s) * c
+        else:
+            dw, dz = w, z
+        slope = float(np.sum(w * dw) + np.sum(z * dz))  # ||(W, Z)||^2 without preconditioning
         f0 = _objective(obs, x, s, y, rho, m0)
         t = -0.1
         for _ in range(20):
-            if _objective(obs, x + t * w, s, y + t * z, rho, m0) - f0 <= 0.5 * t * norm2:
+            if _objective(obs, x + t * dw, s, y + t * dz, rho, m0) - f0 <= 0.5 * t * slope:
                 break
             t /= 2
-        x = x + t * w
-        y = y + t * z
+        x = x + t * dw
+        y = y + t * dz
         s = optimal_s(x, y, obs.rows, obs.cols, obs.values)
         residual = obs.predict(x, s, y) - obs.values
         history.append(float(np.linalg.norm(residual)) / root_e)
 
     factors = _balanced(x, s / scale, y)
     return (factors, history) if return_history else factors
+
+
+# --------------------------------------------------------------------------- alternating least squares
+
+
+def _ridge_rows(weights: np.ndarray, filled: np.ndarray, other: np.ndarray, ridge: float) -> np.ndarray:
+    """argmin_u sum_c w[r, c] (filled[r, c] - u_r . other_c)^2 + ridge ||u_r||^2 for every row r at once.
+
+    weights: (R, C) 0/1; filled: (R, C), 0 where not observed; other: (C, n). Returns (R, n).
+    """
+    n = other.shape[1]
+    outer = (other[:, :, None] * other[:, None, :]).reshape(other.shape[0], n * n)
+    gram = (weights @ outer).reshape(-1, n, n) + ridge * np.eye(n)
+    return np.linalg.solve(gram, (filled @ other)[..., None])[..., 0]
+
+
+def als(
+    matrix: np.ndarray,
+    mask: np.ndarray,
+    rank: int,
+    rng: np.random.Generator | None = None,
+    iterations: int = 500,
+    ridge: float = 0.01,
+    tol: float = 1e-9,
+    init: str = "svd",
+) -> Factors:
+    """Masked alternating least squares: M ~ phi_hat psi_hat^T fitted on the observed entries only.
+
+    matrix: (R, C), read only where ``mask`` (R, C bool) is True; rank n in [1, min(R, C)].
+    Minimises sum_{(r, c) in E} (M[r, c] - u_r . v_c)^2 + ridge (||U||_F^2 + ||V||_F^2) by exact
+    ridge regressions, all rows of U given V, then all rows of V given U (each a batch of n x n
+    systems), until the objective improves by less than ``tol`` (relative) or ``iterations``
+    sweeps. ``ridge`` > 0 keeps every system solvable (a row with fewer than n observed entries);
+    it also shrinks the embeddings, which matters at a rank near the number of observed entries
+    per row: on four-rooms' Q* at half the entries hidden and rank 20 (34 observed entries per row),
+    ridge 1e-6 fits the observed entries to MSE 4e-5 but the hidden ones only to 0.15, ridge 0.01
+    to 0.0009 (values lie in [0, 1]; at rank 7 the two differ by under 1%). ``init`` 'svd': V from the rank-n SVD of the rescaled zero-filled matrix
+    (:func:`svd_zero_fill`, deterministic; ``rng`` unused); 'random': V ~ N(0, 1/n) from ``rng``.
+    Returns the balanced split of U V^T (as :func:`optspace`), singular_values (n,).
+    """
+    matrix, rows, cols, values = _validate(matrix, mask, rank)
+    if isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer)) or iterations < 0:
+        raise ValueError(f"iterations must be an integer >= 0, got {iterations!r}")
+    if not (isinstance(ridge, (int, float)) and math.isfinite(ridge) and ridge > 0):
+        raise ValueError(f"ridge must be a number > 0, got {ridge!r}")
+    if init not in ("svd", "random"):
+        raise ValueError(f"init must be 'svd' or 'random', got {init!r}")
+    n = int(rank)
+    weights = np.zeros(matrix.shape)
+    weights[rows, cols] = 1.0
+    filled = np.zeros(matrix.shape)
+    filled[rows, cols] = values  # missing entries stay 0 and have weight 0: never read
+    if init == "svd":
+        v = svd_zero_fill(matrix, mask, n).psi_hat
+    else:
+        if not isinstance(rng, np.random.Generator):
+            raise TypeError(f"init 'random' needs rng, a numpy.random.Generator, got {type(rng).__name__}")
+        v = rng.normal(0.0, 1.0 / math.sqrt(n), size=(matrix.shape[1], n))
+    u = _ridge_rows(weights, filled, v, ridge)
+    previous = math.inf
+    for _ in range(iterations):
+        v = _ridge_rows(weights.T, filled.T, u, ridge)
+        u = _ridge_rows(weights, filled, v, ridge)
+        fit = np.einsum("ej,ej->e", u[rows], v[cols]) - values
+        objective = float(fit @ fit) + ridge * float(np.sum(u * u) + np.sum(v * v))
+        if previous - objective <= tol * max(objective, 1e-300):
+            break
+        previous = objective
+    return _balanced(u, np.eye(n), v)
 
 
 # --------------------------------------------------------------------------- masked SGD
@@ -481,6 +571,7 @@ def complete(
     - 'svd': uvfa.core.factorise.svd_factorise; only for a full mask (else ValueError).
     - 'svd_zero_fill': :func:`svd_zero_fill` (option ``rescale``).
     - 'optspace': :func:`optspace`; needs ``rng`` (numpy Generator).
+    - 'als': :func:`als` (``rng`` is passed on; used only by ``init='random'``).
     - 'masked_sgd': :func:`masked_sgd`; needs ``generator`` (torch Generator).
     """
     if method not in METHODS:
@@ -501,6 +592,8 @@ def complete(
         if rng is None:
             raise ValueError("method 'optspace' needs rng=np.random.Generator (it seeds the trimming step)")
         return optspace(matrix, mask, rank, rng, **options)
+    if method == "als":
+        return als(matrix, mask, rank, rng, **options)
     if generator is None:
         raise ValueError("method 'masked_sgd' needs generator=torch.Generator (it seeds the initialisation)")
     return masked_sgd(matrix, mask, rank, generator=generator, **options)

@@ -1,7 +1,8 @@
 """Typed configs: one frozen dataclass per ``params.yaml`` section.
 
-Each field's meaning is its attribute docstring (the string right below it); docs/params.md is
-generated from these by scripts/params_doc.py.
+Each field declares its default and its check (``param(default, check, ...)``, uvfa.core.validate), and
+its meaning is its attribute docstring (the string right below it); docs/params.md is generated from
+these by scripts/params_doc.py.
 
 ``from_mapping`` builds a config from a plain mapping, refusing unknown keys and
 values outside their allowed range with a :class:`~uvfa.core.errors.ConfigError` that
@@ -12,16 +13,20 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Any, Mapping, TypeVar
+from typing import Any, ClassVar, Mapping, TypeVar
 
 from uvfa.core.errors import ConfigError
 from uvfa.core.validate import (
+    Config,
     check_choice,
+    check_fraction,
     check_half_open_unit,
+    check_int,
     check_open_unit,
     check_positive,
     check_positive_int,
     check_seed,
+    param,
 )
 
 C = TypeVar("C")
@@ -31,8 +36,10 @@ FEATURES = ("coords", "onehot", "observation")
 
 
 @dataclass(frozen=True)
-class EnvConfig:
+class EnvConfig(Config):
     """``env``: which gridworld, and its external discount."""
+
+    section: ClassVar[str] = "env"
 
     name: str = "four_rooms"
     """``four_rooms``; ``file`` (a gridworld layout file, ``env.layout_file``); a built-in LavaWorld:
@@ -41,210 +48,155 @@ class EnvConfig:
     layout_file: str = "layouts/example.txt"
     """layout file under ``layouts/``, used when ``name`` is ``file`` (gridworld: ``w`` wall, space free) or
     ``lava_file`` (LavaWorld: ``w . L D E``, see uvfa.envs.lavaworld)."""
-    gamma: float = 0.9
+    gamma: float = param(0.9, check_open_unit)
     """external discount gamma_ext, in (0, 1); the paper does not state it for gridworlds (0.95 only for Ms Pacman)."""
 
-    def validate(self) -> None:
-        check_open_unit("env.gamma", self.gamma)
-
 
 @dataclass(frozen=True)
-class GenerateConfig:
+class GenerateConfig(Config):
     """``generate``: the behaviour policy's history (Algorithm 1, lines 2-5)."""
 
-    steps: int = 20000
+    section: ClassVar[str] = "generate"
+
+    steps: int = param(20000, check_positive_int)
     """b1: transitions logged by the uniform random behaviour policy."""
-    episode_length: int = 100
+    episode_length: int = param(100, check_positive_int)
     """steps before the episode is cut and the agent restarts at a uniformly drawn state."""
-    seed: int = 0
+    seed: int = param(0, check_seed)
     """seed of the behaviour policy's actions and of the restarts."""
 
-    def validate(self) -> None:
-        check_positive_int("generate.steps", self.steps)
-        check_positive_int("generate.episode_length", self.episode_length)
-        check_seed("generate.seed", self.seed)
-
 
 @dataclass(frozen=True)
-class HordeConfig:
+class HordeConfig(Config):
     """``horde``: one tabular or neural Q-learning demon per training goal (Algorithm 1, lines 6-10)."""
 
-    train_goal_fraction: float = 0.5
+    section: ClassVar[str] = "horde"
+
+    train_goal_fraction: float = param(0.5, check_open_unit)
     """fraction of states drawn (seeded) as training goals G_T, one demon each; the rest are test goals; in (0, 1)."""
-    demons: str = "tabular"
+    demons: str = param("tabular", check_choice, ("tabular", "neural"))
     """``tabular`` (one table per goal over state indices) or ``neural`` (Q-networks over the logged pixel
     observations: one shared MLP torso with a 4-action head per demon; uvfa.learn.neural_horde)."""
-    updates: int = 1000000
+    updates: int = param(1000000, check_positive_int)
     """b2 of tabular demons: demon updates, each on a random transition and a random training goal."""
-    lr: float = 0.5
+    lr: float = param(0.5, check_half_open_unit)
     """tabular Q-learning step size alpha, in (0, 1] (the paper does not state it)."""
-    seed: int = 1
+    seed: int = param(1, check_seed)
     """seed of the goal split, the update draws and the neural demons' initialisation."""
-    neural_updates: int = 5000
+    neural_updates: int = param(5000, check_positive_int)
     """b2 of neural demons: minibatch updates, each updating every demon on ``neural_batch_size`` transitions."""
-    neural_batch_size: int = 32
+    neural_batch_size: int = param(32, check_positive_int)
     """B: transitions per neural update."""
-    neural_lr: float = 0.001
+    neural_lr: float = param(0.001, check_positive)
     """Adam learning rate of the neural demons."""
-    neural_hidden: int = 128
+    neural_hidden: int = param(128, check_positive_int)
     """width of the two hidden ReLU layers of the neural demons' shared torso."""
-    neural_loss: str = "huber"
+    neural_loss: str = param("huber", check_choice, ("huber", "mse"))
     """TD loss of the neural demons: ``huber`` | ``mse``."""
-    neural_target_update_every: int = 500
+    neural_target_update_every: int = param(500, check_int, 0)
     """0 = no target network; k = targets from a copy refreshed every k updates (neural demons)."""
-    device: str = "cpu"
+    device: str = param("cpu", check_choice, DEVICES)
     """``cpu`` | ``cuda``, for the neural demons."""
 
-    def validate(self) -> None:
-        check_open_unit("horde.train_goal_fraction", self.train_goal_fraction)
-        check_choice("horde.demons", self.demons, ("tabular", "neural"))
-        check_positive_int("horde.updates", self.updates)
-        check_half_open_unit("horde.lr", self.lr)
-        check_seed("horde.seed", self.seed)
-        check_positive_int("horde.neural_updates", self.neural_updates)
-        check_positive_int("horde.neural_batch_size", self.neural_batch_size)
-        check_positive("horde.neural_lr", self.neural_lr)
-        check_positive_int("horde.neural_hidden", self.neural_hidden)
-        check_choice("horde.neural_loss", self.neural_loss, ("huber", "mse"))
-        if isinstance(self.neural_target_update_every, bool) or self.neural_target_update_every < 0:
-            raise ConfigError(
-                f"horde.neural_target_update_every: must be an integer >= 0, got {self.neural_target_update_every!r}"
-            )
-        check_choice("horde.device", self.device, DEVICES)
-
 
 @dataclass(frozen=True)
-class FactoriseConfig:
+class FactoriseConfig(Config):
     """``factorise``: rank-n factorisation M ~ phi_hat^T psi_hat (Algorithm 1, line 17)."""
 
-    rank: int = 7
-    """n: the embedding dimension, 1 <= n <= min(#transitions, #training goals)."""
+    section: ClassVar[str] = "factorise"
 
-    def validate(self) -> None:
-        check_positive_int("factorise.rank", self.rank, what="an integer >= 1")
+    rank: int = param(7, check_positive_int, what="an integer >= 1")
+    """n: the embedding dimension, 1 <= n <= min(#transitions, #training goals)."""
 
 
 @dataclass(frozen=True)
-class RegressConfig:
+class RegressConfig(Config):
     """``regress``: embedding networks phi(s, a), psi(g) regressed onto phi_hat, psi_hat (lines 18-24)."""
 
-    steps: int = 10000
+    section: ClassVar[str] = "regress"
+
+    steps: int = param(10000, check_positive_int)
     """b3: regression updates, each a minibatch for phi and one for psi."""
-    lr: float = 0.005
+    lr: float = param(0.005, check_positive)
     """Adam learning rate (supplement B: 0.005)."""
-    batch_size: int = 20
+    batch_size: int = param(20, check_positive_int)
     """minibatch size (supplement B: 20)."""
-    hidden: int = 128
+    hidden: int = param(128, check_positive_int)
     """width of each of the two hidden ReLU layers of phi and of psi (supplement B: 128)."""
-    state_features: str = "onehot"
+    state_features: str = param("onehot", check_choice, FEATURES)
     """state input of phi: ``onehot`` (of the cell), ``coords`` (row, col scaled to [0, 1], and the room in
     multi-room worlds) or ``observation`` (the flattened pixel observation, section 4.2); joined with a one-hot of
     the action (uvfa.envs.world.World.features)."""
-    goal_features: str = "coords"
+    goal_features: str = param("coords", check_choice, FEATURES)
     """goal input of psi, the same kinds: ``onehot``, ``coords`` or ``observation`` (the goal as a desired state
     grid)."""
-    seed: int = 2
+    seed: int = param(2, check_seed)
     """seed of initialisation and minibatch draws."""
-    device: str = "cpu"
+    device: str = param("cpu", check_choice, DEVICES)
     """``cpu`` | ``cuda`` (an error if no CUDA device is present)."""
-    log_every: int = 100
+    log_every: int = param(100, check_positive_int)
     """steps per point of the loss curve."""
 
-    def validate(self) -> None:
-        check_positive_int("regress.steps", self.steps)
-        check_positive("regress.lr", self.lr)
-        check_positive_int("regress.batch_size", self.batch_size)
-        check_positive_int("regress.hidden", self.hidden)
-        check_choice("regress.state_features", self.state_features, FEATURES)
-        check_choice("regress.goal_features", self.goal_features, FEATURES)
-        check_seed("regress.seed", self.seed)
-        check_choice("regress.device", self.device, DEVICES)
-        check_positive_int("regress.log_every", self.log_every)
-
 
 @dataclass(frozen=True)
-class EvaluateConfig:
+class EvaluateConfig(Config):
     """``evaluate``: MSE against Q* and policy quality (supplement A)."""
 
-    tau: float = 0.05
-    """soft-max temperature of the policy-quality criterion, > 0 (supplement A: 0.05)."""
-    figure_goals: int = 3
-    """number of test goals drawn in the value-map figure (reports/figures/value_maps.png)."""
-    device: str = "cpu"
-    """``cpu`` | ``cuda``."""
+    section: ClassVar[str] = "evaluate"
 
-    def validate(self) -> None:
-        check_positive("evaluate.tau", self.tau)
-        check_positive_int("evaluate.figure_goals", self.figure_goals, what="an integer >= 1")
-        check_choice("evaluate.device", self.device, DEVICES)
+    tau: float = param(0.05, check_positive)
+    """soft-max temperature of the policy-quality criterion, > 0 (supplement A: 0.05)."""
+    figure_goals: int = param(3, check_positive_int, what="an integer >= 1")
+    """number of test goals drawn in the value-map figure (reports/figures/value_maps.png)."""
+    device: str = param("cpu", check_choice, DEVICES)
+    """``cpu`` | ``cuda``."""
 
 
 @dataclass(frozen=True)
-class BootstrapStageConfig:
+class BootstrapStageConfig(Config):
     """``bootstrap``: a Q-form UVFA learned straight from the MCAP history by Equation 1 (section 5.3).
 
     No Horde: for a random transition and a random goal, Q(s_t, a_t, g) moves toward
     r_g + gamma_g(s_{t+1}) max_a' Q(s_{t+1}, a', g) (uvfa.learn.bootstrap.train_bootstrap). Goals are all states.
     """
 
-    steps: int = 10000
+    section: ClassVar[str] = "bootstrap"
+
+    steps: int = param(10000, check_positive_int)
     """updates (the paper: 10^4 for Fig. 11)."""
-    batch_size: int = 16
+    batch_size: int = param(16, check_positive_int)
     """transitions per update."""
-    goal_batch: int = 1000
+    goal_batch: int = param(1000, check_int, 0)
     """0 = one random goal per transition (Equation 1's sampling taken literally); k >= 1 = k distinct random goals
     shared by the batch's transitions, capped at the number of goals. The default 1000 means all goals: every
     transition then carries the reward of the goal it reached, which the literal sampling almost never draws
     (measured in the README)."""
-    lr: float = 0.001
+    lr: float = param(0.001, check_positive)
     """Adam learning rate."""
-    target_update_every: int = 0
+    target_update_every: int = param(0, check_int, 0)
     """0 = targets from the model itself; k = from a copy refreshed every k updates."""
-    held_out_fraction: float = 0.25
+    held_out_fraction: float = param(0.25, check_fraction)
     """seeded fraction of (s, g) pairs never updated, in [0, 1)."""
-    h: str = "distance"
+    h: str = param("distance", check_choice, ("distance", "dot"))
     """``distance`` (h = gamma_h ** ||phi(s, a) - psi(g)||_2, in (0, 1]) | ``dot``."""
-    gamma_h: float = 0.9
+    gamma_h: float = param(0.9, check_open_unit)
     """base of the distance h, in (0, 1)."""
-    rank: int = 15
+    rank: int = param(15, check_positive_int)
     """n: the embedding size."""
-    hidden: int = 128
+    hidden: int = param(128, check_positive_int)
     """width of the two hidden ReLU layers of phi and psi."""
-    state_features: str = "onehot"
+    state_features: str = param("onehot", check_choice, FEATURES)
     """state input of phi: ``onehot`` | ``coords`` | ``observation``, as in ``regress``."""
-    goal_features: str = "onehot"
+    goal_features: str = param("onehot", check_choice, FEATURES)
     """goal input of psi: ``onehot`` | ``coords`` | ``observation``, as in ``regress``."""
-    tau: float = 0.05
+    tau: float = param(0.05, check_positive)
     """policy-quality temperature."""
-    seed: int = 3
+    seed: int = param(3, check_seed)
     """seed of initialisation, the held-out pairs and the minibatches."""
-    device: str = "cpu"
+    device: str = param("cpu", check_choice, DEVICES)
     """``cpu`` | ``cuda``."""
-    log_every: int = 100
+    log_every: int = param(100, check_positive_int)
     """updates per point of the loss curve (reports/bootstrap/loss.csv)."""
-
-    def validate(self) -> None:
-        check_positive_int("bootstrap.steps", self.steps)
-        check_positive_int("bootstrap.batch_size", self.batch_size)
-        if isinstance(self.goal_batch, bool) or self.goal_batch < 0:
-            raise ConfigError(f"bootstrap.goal_batch: must be an integer >= 0, got {self.goal_batch!r}")
-        check_positive("bootstrap.lr", self.lr)
-        if isinstance(self.target_update_every, bool) or self.target_update_every < 0:
-            raise ConfigError(
-                f"bootstrap.target_update_every: must be an integer >= 0, got {self.target_update_every!r}"
-            )
-        if not 0.0 <= self.held_out_fraction < 1.0:
-            raise ConfigError(f"bootstrap.held_out_fraction: must lie in [0, 1), got {self.held_out_fraction}")
-        check_choice("bootstrap.h", self.h, ("distance", "dot"))
-        check_open_unit("bootstrap.gamma_h", self.gamma_h)
-        check_positive_int("bootstrap.rank", self.rank)
-        check_positive_int("bootstrap.hidden", self.hidden)
-        check_choice("bootstrap.state_features", self.state_features, FEATURES)
-        check_choice("bootstrap.goal_features", self.goal_features, FEATURES)
-        check_positive("bootstrap.tau", self.tau)
-        check_seed("bootstrap.seed", self.seed)
-        check_choice("bootstrap.device", self.device, DEVICES)
-        check_positive_int("bootstrap.log_every", self.log_every)
 
 
 SECTIONS: dict[str, type] = {
@@ -271,9 +223,7 @@ def from_mapping(cls: type[C], section: str, values: Mapping[str, Any] | None) -
     kwargs = {}
     for name, value in values.items():
         kwargs[name] = _coerce(f"{section}.{name}", value, type(getattr(cls(), name)))
-    config = cls(**kwargs)
-    config.validate()
-    return config
+    return cls(**kwargs)  # a Config validates itself on construction
 
 
 def _coerce(param: str, value: Any, kind: type) -> Any:

@@ -5,6 +5,11 @@ pseudo-discount (the discount is that of the state the transition enters, as in
 Equation 1's target r_g + gamma_g(s') max_a' Q(s', a', g)):
 
     Q*_g(s, a) = R_g(s, a, s') + gamma_g(s') max_a' Q*_g(s', a')
+
+The same backup turns a state-value table V(s, g) into action values through the world's
+deterministic model (:func:`lookahead_q`): the V(s, g) form of section 4.1 acts on
+Q_hat(s, a, g) = R_g(s, a, T(s, a)) + gamma_g(T(s, a)) V_hat(T(s, a), g), as supplement D's
+V(T_a(s), g) does with a model.
 """
 
 from __future__ import annotations
@@ -28,6 +33,27 @@ def goal_tables(mdp: TabularMDP, goals: np.ndarray) -> tuple[np.ndarray, np.ndar
     return reward, discount
 
 
+def _backup(reward: np.ndarray, discount: np.ndarray, v: np.ndarray, next_state: np.ndarray) -> np.ndarray:
+    """R + gamma_g(s') v(s'), s' = T(s, a): reward, discount (G, S, A), v (G, S) -> (G, S, A)."""
+    return reward + discount * np.take_along_axis(v, next_state.reshape(1, -1), axis=1).reshape(reward.shape)
+
+
+def lookahead_q(v: np.ndarray, mdp: TabularMDP, goals: np.ndarray) -> np.ndarray:
+    """Q_hat(s, a, g) = R_g(s, a, s') + gamma_g(s') V(s', g), s' = T(s, a) (section 4.1's V form, acted on
+    through the model as in supplement D).
+
+    v: (G, S), v[i, s] = V(s, goals[i]); goals: (G,). Returns (G, S, A) float64. With V = V* it is Q*.
+    """
+    v = np.asarray(v, dtype=np.float64)
+    goals = np.asarray(goals, dtype=np.int64)
+    if goals.ndim != 1:
+        raise ValueError(f"goals must be 1-D state indices, got shape {goals.shape}")
+    if v.shape != (goals.size, mdp.n_states):
+        raise ValueError(f"v must be (G, S) = ({goals.size}, {mdp.n_states}) for {goals.size} goals, got {v.shape}")
+    reward, discount = goal_tables(mdp, goals)
+    return _backup(reward, discount, v, mdp.next_state)
+
+
 def value_iteration(mdp: TabularMDP, goals: np.ndarray, tol: float = 1e-12, max_iterations: int = 100000) -> np.ndarray:
     """Q*_g for each goal in ``goals`` (G,), iterated until the largest change is <= ``tol``.
 
@@ -37,7 +63,7 @@ def value_iteration(mdp: TabularMDP, goals: np.ndarray, tol: float = 1e-12, max_
     q = np.zeros_like(reward)
     for _ in range(max_iterations):
         v = q.max(axis=2)  # (G, S)
-        q_new = reward + discount * np.take_along_axis(v, mdp.next_state.reshape(1, -1), axis=1).reshape(q.shape)
+        q_new = _backup(reward, discount, v, mdp.next_state)
         delta = np.abs(q_new - q).max(initial=0.0)
         q = q_new
         if delta <= tol:

@@ -43,6 +43,7 @@ from uvfa.envs.world import (
     KINDS,
     LAVA_NAMES,
     World,
+    grid_world,
     make_world,
     world_from_text,
 )
@@ -84,6 +85,7 @@ __all__ = [
     "World",
     "builtin_lava_layout",
     "grid_mdp",
+    "grid_world",
     "lava_mdp",
     "load_lava_layout",
     "load_layout",

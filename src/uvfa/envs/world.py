@@ -5,6 +5,10 @@ ground truth and policy quality), each state's (room, row, col), the pixel obser
 state (section 4.2; what a learner over observations sees), input features for phi and psi, and
 a flat map for figures (rooms drawn side by side).
 
+It is the one world type: the pipeline's stages and the experiments (uvfa.experiments) all build theirs
+here, by name (:func:`make_world`), from layout text (:func:`world_from_text`) or from a parsed gridworld
+layout and its model (:func:`grid_world`), and take their network inputs from :meth:`World.features`.
+
 ``env.name`` selects the world (see :func:`make_world`):
 
     four_rooms                    the paper's four-rooms gridworld (supplement, Fig. 4)
@@ -27,7 +31,7 @@ import numpy as np
 
 from uvfa.core.errors import ConfigError, InputError
 from uvfa.core.mdp import TabularMDP
-from uvfa.envs.gridworld import grid_mdp, load_layout, parse_layout
+from uvfa.envs.gridworld import Layout, grid_mdp, load_layout, parse_layout
 from uvfa.envs.lavaworld import (
     CHANNELS as LAVA_CHANNELS,
 )
@@ -99,15 +103,15 @@ class World:
         """(S,) bool: lava states."""
         return self.terrain[self.cells[:, 0], self.cells[:, 1], self.cells[:, 2]] == LAVA
 
-    def features(self, kind: str, states: np.ndarray) -> np.ndarray:
-        """Inputs of phi (state part) or psi for ``states`` (K,). Returns float32 (K, F).
+    def features(self, kind: str, states: np.ndarray | None = None) -> np.ndarray:
+        """Inputs of phi (state part) or psi for ``states`` (K,; None: every state, in order). Returns float32 (K, F).
 
         ``onehot``: one-hot of the cell over R * H * W (tabular); ``coords``: (row / (H - 1),
         col / (W - 1)), and room / (R - 1) when R > 1 (reveals the true state);
         ``observation``: the flattened pixel observation (H * W * C), all the learner of
         section 4.2 sees: states that look alike get equal inputs.
         """
-        states = np.asarray(states, dtype=np.int64)
+        states = np.arange(self.n_states) if states is None else np.asarray(states, dtype=np.int64)
         cells = self.cells[states]
         if kind == "onehot":
             out = np.zeros((len(states), self.n_rooms * self.height * self.width), dtype=np.float32)
@@ -138,8 +142,8 @@ class World:
         return SimpleNamespace(walls=walls, cells=cells, n_states=self.n_states, lava=self.lava)
 
 
-def _grid_world(layout, gamma: float) -> World:
-    mdp = grid_mdp(layout, gamma)
+def grid_world(layout: Layout, mdp: TabularMDP) -> World:
+    """The World of a parsed gridworld ``layout`` with its model ``mdp`` (e.g. grid_mdp's, or the truth stage's tables)."""
     terrain = np.where(layout.walls, WALL, FREE).astype(np.uint8)[None]
     cells = np.concatenate([np.zeros((layout.n_states, 1), dtype=np.int64), layout.cells], axis=1)
     obs = np.zeros((layout.n_states, layout.height, layout.width, 2), dtype=np.uint8)
@@ -166,7 +170,8 @@ def _lava_world(layout, gamma: float) -> World:
 def make_world(name: str, layout_file: str | None, gamma: float) -> World:
     """The world ``env.name`` selects (see the module doc); ``layout_file`` is read for ``file`` and ``lava_file``."""
     if name in GRID_NAMES:
-        return _grid_world(load_layout(name, layout_file), gamma)
+        layout = load_layout(name, layout_file)
+        return grid_world(layout, grid_mdp(layout, gamma))
     if name == "lava_file":
         if not layout_file:
             raise ConfigError("env.layout_file: required when env.name is lava_file")
@@ -179,7 +184,8 @@ def make_world(name: str, layout_file: str | None, gamma: float) -> World:
 def world_from_text(kind: str, text: str, gamma: float, source: str = "layout") -> World:
     """Rebuild a World from the layout text and kind a stage stored in its metadata."""
     if kind == "gridworld":
-        return _grid_world(parse_layout(text, source=source), gamma)
+        layout = parse_layout(text, source=source)
+        return grid_world(layout, grid_mdp(layout, gamma))
     if kind == "lavaworld":
         return _lava_world(parse_lava_layout(text, source=source), gamma)
     raise InputError(f"{source}: unknown world kind {kind!r}; expected one of {', '.join(KINDS)}")

@@ -1,13 +1,15 @@
 """Direct-bootstrapping experiments (section 5.3, Figs. 11 and 12, supplement D), one function per sweep cell.
 
-Each cell builds its environment from the built-in layouts, draws its own behaviour history with
+Each cell builds its :class:`uvfa.envs.world.World` from the built-in layouts (:func:`lava_problem`,
+:func:`grid_problem`), draws its own behaviour history with
 uvfa.data.experience.random_walk (seeded), computes Q* with uvfa.core.truth.value_iteration and trains with
 uvfa.learn.bootstrap.train_bootstrap (Equation 1). Rows are plain dicts of the params that made them and
 the measured numbers; no timings, so equal configs give equal rows.
 
 Inputs. LavaWorld: states and goals are the flattened pixel observations (H * W * 4, section 4.2):
 the learner sees observations only, never the state index. Gridworlds (supplement D's 8x8
-four-rooms and open grid): one-hot cells (``grid_features``; 'coords' possible), the same for goals.
+four-rooms and open grid): one-hot cells (``grid_features``; 'coords' possible), the same for goals; both
+are ``World.features``.
 Goals are states (G = S in figD and fig11; a split of S in fig12).
 
 Seeds. For seed ``k``: history ``np.random.default_rng([k, 11])``; model init
@@ -27,6 +29,7 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import asdict, dataclass
+from typing import ClassVar
 
 import numpy as np
 import torch
@@ -35,10 +38,9 @@ from uvfa.core.errors import ConfigError
 from uvfa.core.mdp import TabularMDP
 from uvfa.core.policy import evaluate_policy, policy_quality, softmax_policy
 from uvfa.core.truth import value_iteration
-from uvfa.core.validate import check_choice, check_int, check_number
+from uvfa.core.validate import Config, check_choice, check_int, check_nonempty, check_number, param
 from uvfa.data.experience import History, random_walk
-from uvfa.envs.gridworld import grid_mdp, parse_layout
-from uvfa.envs.lavaworld import builtin_lava_layout, lava_mdp, observations
+from uvfa.envs.world import World, make_world, world_from_text
 from uvfa.learn.bootstrap import BootstrapConfig, DivergenceError, held_out_pairs, train_bootstrap
 
 #: Supplement D's 8 x 8 four-rooms (the supplement does not draw it; ours): an 8 x 8 grid, outer
@@ -61,23 +63,9 @@ HS = ("distance", "dot")
 GRID_FEATURES = ("onehot", "coords")
 
 
-# ------------------------------------------------------------------------------------------
-# Validation helpers (messages name ``<experiment>.<key>``)
-# ------------------------------------------------------------------------------------------
-
-
-def _common(section: str, cfg) -> None:
-    """The learner settings every config shares."""
-    check_number(f"{section}.gamma", cfg.gamma, 0.0, 1.0)
-    check_int(f"{section}.rank", cfg.rank)
-    check_int(f"{section}.hidden", cfg.hidden)
-    check_int(f"{section}.batch_size", cfg.batch_size)
-    check_int(f"{section}.goal_batch", cfg.goal_batch, low=0)
-    check_number(f"{section}.lr", cfg.lr, 0.0, math.inf)
-    check_int(f"{section}.target_update_every", cfg.target_update_every, low=0)
-    check_int(f"{section}.history_steps", cfg.history_steps)
-    check_int(f"{section}.episode_length", cfg.episode_length)
-    check_number(f"{section}.tau", cfg.tau, 0.0, math.inf)
+def check_run(param: str, run: str) -> None:
+    """One figD run, 'env-model' (or 'env/model'), as :func:`parse_run` reads it."""
+    parse_run(run, param=param)
 
 
 def row_params(cfg) -> dict:
@@ -91,63 +79,60 @@ def row_params(cfg) -> dict:
 
 
 @dataclass(frozen=True)
-class Fig11Config:
+class Fig11Config(Config):
     """``fig11_bootstrap``: direct bootstrapping (Equation 1) on the 2-room 10x10 LavaWorld, G = S, policy quality
     against the fraction of (s, g) pairs held out (Fig. 11).
     """
 
-    held_out_fractions: tuple = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
+    section: ClassVar[str] = "fig11_bootstrap"
+
+    held_out_fractions: tuple = param(
+        (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9),
+        check_nonempty,
+        "fraction",
+        check_number,
+        0.0,
+        1.0,
+        low_open=False,
+    )
     """the sweep: fractions of the (s, g) pairs never updated, each in [0, 1); one DVC cell each."""
-    seeds: int = 5
+    seeds: int = param(5, check_int)
     """seeds 0..seeds-1 in every cell."""
-    layout: str = "two_rooms_10x10"
+    layout: str = param(
+        "two_rooms_10x10", check_choice, ("two_rooms_10x10", "two_rooms_7x7", "one_room_7x7", "three_rooms_7x7")
+    )
     """built-in LavaWorld layout: ``one_room_7x7`` | ``two_rooms_7x7`` | ``three_rooms_7x7`` | ``two_rooms_10x10``."""
-    gamma: float = 0.9
+    gamma: float = param(0.9, check_number, 0.0, 1.0)
     """external discount gamma_ext, in (0, 1); also the base of h = gamma ** distance."""
-    arch: str = "two_stream"
+    arch: str = param("two_stream", check_choice, ARCHS)
     """UVFA architecture: ``two_stream`` | ``partially_symmetric`` | ``concat``."""
-    h: str = "distance"
+    h: str = param("distance", check_choice, HS)
     """``distance`` (h = gamma ** ||phi(s, a) - psi(g)||_2) | ``dot``."""
-    rank: int = 7
+    rank: int = param(7, check_int)
     """n, the embedding dimension."""
-    hidden: int = 128
+    hidden: int = param(128, check_int)
     """width of the two hidden ReLU layers of the MLPs."""
-    steps: int = 10000
+    steps: int = param(10000, check_int)
     """updates (the paper: 10^4)."""
-    batch_size: int = 20
+    batch_size: int = param(20, check_int)
     """transitions per update."""
-    goal_batch: int = 0
+    goal_batch: int = param(0, check_int, 0)
     """goals per transition and update: 0 = one random goal per transition, k = k random goals shared by the batch,
     >= G = all goals (see uvfa.learn.bootstrap.BootstrapConfig)."""
-    lr: float = 0.005
+    lr: float = param(0.005, check_number, 0.0, math.inf)
     """Adam learning rate."""
-    target_update_every: int = 0
+    target_update_every: int = param(0, check_int, 0)
     """0 = bootstrap on the current model; k = targets from a copy refreshed every k updates."""
-    history_steps: int = 100000
+    history_steps: int = param(100000, check_int)
     """transitions of the seeded random-walk history (Algorithm 1, lines 2-5) that the updates draw from."""
-    episode_length: int = 100
+    episode_length: int = param(100, check_int)
     """steps per episode of the random-walk history."""
-    tau: float = 0.05
+    tau: float = param(0.05, check_number, 0.0, math.inf)
     """policy-quality temperature."""
-
-    def validate(self) -> None:
-        s = "fig11_bootstrap"
-        if not self.held_out_fractions:
-            raise ConfigError(f"{s}.held_out_fractions: must list at least one fraction")
-        for f in self.held_out_fractions:
-            check_number(f"{s}.held_out_fractions", f, 0.0, 1.0, low_open=False)
-        check_int(f"{s}.seeds", self.seeds)
-        check_choice(
-            f"{s}.layout", self.layout, ("two_rooms_10x10", "two_rooms_7x7", "one_room_7x7", "three_rooms_7x7")
-        )
-        check_choice(f"{s}.arch", self.arch, ARCHS)
-        check_choice(f"{s}.h", self.h, HS)
-        check_int(f"{s}.steps", self.steps)
-        _common(s, self)
 
 
 @dataclass(frozen=True)
-class Fig12Config:
+class Fig12Config(Config):
     """``fig12_transfer``: 3-room 7x7 LavaWorld, rank 15 (Fig. 12). A UVFA is trained by direct bootstrapping on the
     training goals (``pretrain_steps`` updates), then trained further on the test goals ('transfer', from the
     pre-trained weights), against the same architecture and initial weights trained on the test goals from scratch
@@ -156,126 +141,108 @@ class Fig12Config:
     at log-spaced points up to ``max_samples`` (:func:`fig12_schedule`).
     """
 
-    seeds: tuple = (0, 1, 2, 3, 4)
+    section: ClassVar[str] = "fig12_transfer"
+
+    seeds: tuple = param((0, 1, 2, 3, 4), check_nonempty, "seed", check_int, low=0)
     """the sweep: one DVC cell per seed."""
-    layout: str = "three_rooms_7x7"
+    layout: str = param(
+        "three_rooms_7x7", check_choice, ("three_rooms_7x7", "two_rooms_7x7", "one_room_7x7", "two_rooms_10x10")
+    )
     """built-in LavaWorld layout: ``one_room_7x7`` | ``two_rooms_7x7`` | ``three_rooms_7x7`` | ``two_rooms_10x10``."""
-    gamma: float = 0.9
+    gamma: float = param(0.9, check_number, 0.0, 1.0)
     """external discount gamma_ext, in (0, 1); also the base of h = gamma ** distance."""
-    train_goal_fraction: float = 0.5
+    train_goal_fraction: float = param(0.5, check_number, 0.0, 1.0)
     """fraction of the states drawn (per seed) as training goals, in (0, 1); the rest are test goals (section 4.2: a
     random half)."""
-    arch: str = "two_stream"
+    arch: str = param("two_stream", check_choice, ARCHS)
     """UVFA architecture: ``two_stream`` | ``partially_symmetric`` | ``concat``."""
-    h: str = "distance"
+    h: str = param("distance", check_choice, HS)
     """``distance`` (h = gamma ** ||phi(s, a) - psi(g)||_2) | ``dot``."""
-    rank: int = 15
+    rank: int = param(15, check_int)
     """n, the embedding dimension."""
-    hidden: int = 128
+    hidden: int = param(128, check_int)
     """width of the two hidden ReLU layers of the MLPs."""
-    pretrain_steps: int = 10000
+    pretrain_steps: int = param(10000, check_int)
     """updates of the pre-training on the training goals."""
-    max_samples: int = 100000
+    max_samples: int = param(100000, check_int)
     """added samples (the continuation's (transition, goal) pairs) at the last point."""
-    points_per_decade: int = 2
+    points_per_decade: int = param(2, check_int)
     """log-spaced measurement points per decade of added samples, up to max_samples."""
-    batch_size: int = 20
+    batch_size: int = param(20, check_int)
     """transitions per update."""
-    goal_batch: int = 0
+    goal_batch: int = param(0, check_int, 0)
     """goals per transition and update: 0 = one random goal per transition, k = k random goals shared by the batch,
     >= G = all goals (see uvfa.learn.bootstrap.BootstrapConfig)."""
-    lr: float = 0.005
+    lr: float = param(0.005, check_number, 0.0, math.inf)
     """Adam learning rate."""
-    target_update_every: int = 0
+    target_update_every: int = param(0, check_int, 0)
     """0 = bootstrap on the current model; k = targets from a copy refreshed every k updates."""
-    history_steps: int = 100000
+    history_steps: int = param(100000, check_int)
     """transitions of the seeded random-walk history (Algorithm 1, lines 2-5) that the updates draw from."""
-    episode_length: int = 100
+    episode_length: int = param(100, check_int)
     """steps per episode of the random-walk history."""
-    tau: float = 0.05
+    tau: float = param(0.05, check_number, 0.0, math.inf)
     """policy-quality temperature."""
-
-    def validate(self) -> None:
-        s = "fig12_transfer"
-        if not self.seeds:
-            raise ConfigError(f"{s}.seeds: must list at least one seed")
-        for k in self.seeds:
-            check_int(f"{s}.seeds", k, low=0)
-        check_choice(
-            f"{s}.layout", self.layout, ("three_rooms_7x7", "two_rooms_7x7", "one_room_7x7", "two_rooms_10x10")
-        )
-        check_number(f"{s}.train_goal_fraction", self.train_goal_fraction, 0.0, 1.0)
-        check_choice(f"{s}.arch", self.arch, ARCHS)
-        check_choice(f"{s}.h", self.h, HS)
-        check_int(f"{s}.pretrain_steps", self.pretrain_steps)
-        check_int(f"{s}.max_samples", self.max_samples)
-        check_int(f"{s}.points_per_decade", self.points_per_decade)
-        _common(s, self)
 
 
 @dataclass(frozen=True)
-class FigDConfig:
+class FigDConfig(Config):
     """``figD_embeddings``: supplement D, G = S, h = gamma ** D; learning curves of policy quality.
 
     V models learn by V-only bootstrapping with the model T (uvfa.learn.bootstrap, supplement D), Q by Equation 1.
     """
 
-    runs: tuple = (
-        "four_rooms_8x8-ds_shared",
-        "four_rooms_8x8-ds_unshared",
-        "four_rooms_8x8-da",
-        "four_rooms_8x8-q",
-        "lava_2x10-ds_shared",
-        "lava_2x10-ds_unshared",
-        "lava_2x10-da",
-        "lava_2x10-q",
-        "open_grid_8x8-ds_shared",
+    section: ClassVar[str] = "figD_embeddings"
+
+    runs: tuple = param(
+        (
+            "four_rooms_8x8-ds_shared",
+            "four_rooms_8x8-ds_unshared",
+            "four_rooms_8x8-da",
+            "four_rooms_8x8-q",
+            "lava_2x10-ds_shared",
+            "lava_2x10-ds_unshared",
+            "lava_2x10-da",
+            "lava_2x10-q",
+            "open_grid_8x8-ds_shared",
+        ),
+        check_nonempty,
+        "env/model run",
+        check_run,
     )
     """the sweep, "env-model", one DVC cell each: env one of ``four_rooms_8x8`` (:data:`FOUR_ROOMS_8X8`),
     ``lava_2x10`` (the 2-room 10x10 LavaWorld, pixels) or ``open_grid_8x8`` (for the embedding projection); model
     one of ``ds_shared`` (V, D_S, phi = psi), ``ds_unshared`` (V, D_S), ``da`` (V, D_A), ``q`` (Q, D_S, phi(s,
     a))."""
-    seeds: int = 3
+    seeds: int = param(3, check_int)
     """seeds 0..seeds-1 in every cell."""
-    gamma: float = 0.9
+    gamma: float = param(0.9, check_number, 0.0, 1.0)
     """external discount gamma_ext, in (0, 1); also the base of h = gamma ** D."""
-    rank: int = 7
+    rank: int = param(7, check_int)
     """n, the embedding dimension."""
-    hidden: int = 128
+    hidden: int = param(128, check_int)
     """width of the two hidden ReLU layers of the MLPs."""
-    steps: int = 10000
+    steps: int = param(10000, check_int)
     """updates per run."""
-    eval_every: int = 500
+    eval_every: int = param(500, check_int)
     """updates per curve point."""
-    batch_size: int = 20
+    batch_size: int = param(20, check_int)
     """transitions per update."""
-    goal_batch: int = 0
+    goal_batch: int = param(0, check_int, 0)
     """goals per transition and update: 0 = one random goal per transition, k = k random goals shared by the batch,
     >= G = all goals (see uvfa.learn.bootstrap.BootstrapConfig)."""
-    lr: float = 0.005
+    lr: float = param(0.005, check_number, 0.0, math.inf)
     """Adam learning rate."""
-    target_update_every: int = 0
+    target_update_every: int = param(0, check_int, 0)
     """0 = bootstrap on the current model; k = targets from a copy refreshed every k updates."""
-    history_steps: int = 100000
+    history_steps: int = param(100000, check_int)
     """transitions of the seeded random-walk history (Algorithm 1, lines 2-5) that the updates draw from."""
-    episode_length: int = 100
+    episode_length: int = param(100, check_int)
     """steps per episode of the random-walk history."""
-    grid_features: str = "onehot"
+    grid_features: str = param("onehot", check_choice, GRID_FEATURES)
     """inputs on the gridworlds: ``onehot`` | ``coords``."""
-    tau: float = 0.05
+    tau: float = param(0.05, check_number, 0.0, math.inf)
     """policy-quality temperature."""
-
-    def validate(self) -> None:
-        s = "figD_embeddings"
-        if not self.runs:
-            raise ConfigError(f"{s}.runs: must list at least one env/model run")
-        for run in self.runs:
-            parse_run(run, param=f"{s}.runs")
-        check_int(f"{s}.seeds", self.seeds)
-        check_int(f"{s}.steps", self.steps)
-        check_int(f"{s}.eval_every", self.eval_every)
-        check_choice(f"{s}.grid_features", self.grid_features, GRID_FEATURES)
-        _common(s, self)
 
 
 EXPERIMENTS = {"fig11_bootstrap": Fig11Config, "fig12_transfer": Fig12Config, "figD_embeddings": FigDConfig}
@@ -303,43 +270,33 @@ def parse_run(run: str, param: str = "figD_embeddings.runs") -> tuple[str, str]:
 
 
 @dataclass(frozen=True)
-class Env:
-    """A tabular world as the learner sees it: ``x`` (S, F) float32 state (= goal) features,
-    ``cells`` (S, 2) or (S, 3) (room,) row, col; ``q_star`` (S, S, A) Q*_g(s, a) for every goal g = s."""
+class Problem:
+    """A World with what the cells compute from it once: ``x`` (S, F) float32, the inputs of states and goals
+    (``world.features``, goals are states), and ``q_star`` (S, S, A), Q*_g(s, a) for every goal g = s."""
 
-    name: str
-    layout: object
-    mdp: TabularMDP
+    world: World
     x: np.ndarray
-    cells: np.ndarray
     q_star: np.ndarray
 
-    @property
-    def n_states(self) -> int:
-        return self.mdp.n_states
+
+def problem(world: World, features: str) -> Problem:
+    """``world`` with ``world.features(features)`` as inputs and Q* of every goal (uvfa.core.truth.value_iteration)."""
+    return Problem(world, world.features(features), value_iteration(world.mdp, np.arange(world.n_states)))
 
 
-def lava_env(name: str, gamma: float) -> Env:
-    """A built-in LavaWorld with flattened pixel observations (S, H * W * 4) as features."""
-    layout = builtin_lava_layout(name)
-    mdp = lava_mdp(layout, gamma)
-    x = observations(layout).reshape(layout.n_states, -1).astype(np.float32)
-    return Env(name, layout, mdp, x, layout.cells, value_iteration(mdp, np.arange(layout.n_states)))
+def lava_problem(name: str, gamma: float) -> Problem:
+    """A built-in LavaWorld with flattened pixel observations (S, H * W * 4) as inputs."""
+    return problem(make_world(name, None, gamma), "observation")
 
 
-def grid_env(name: str, text: str, gamma: float, features: str = "onehot") -> Env:
-    """A gridworld from layout text, cells as one-hot or coords features."""
-    from uvfa.models.networks import cell_features
-
-    layout = parse_layout(text, source=name)
-    mdp = grid_mdp(layout, gamma)
-    x = cell_features(features, layout.cells, layout.height, layout.width)
-    return Env(name, layout, mdp, x, layout.cells, value_iteration(mdp, np.arange(layout.n_states)))
+def grid_problem(name: str, text: str, gamma: float, features: str = "onehot") -> Problem:
+    """A gridworld from layout text (``name`` in errors), cells as ``onehot`` or ``coords`` inputs."""
+    return problem(world_from_text("gridworld", text, gamma, source=name), features)
 
 
-def history_for(env: Env, steps: int, episode_length: int, seed: int) -> History:
+def history_for(p: Problem, steps: int, episode_length: int, seed: int) -> History:
     """The seeded random-walk history (Algorithm 1, lines 2-5)."""
-    return random_walk(env.mdp, env.layout, steps, episode_length, np.random.default_rng([seed, 11]))
+    return random_walk(p.world.mdp, p.world, steps, episode_length, np.random.default_rng([seed, 11]))
 
 
 def q_table(model, x_states: np.ndarray, x_goals: np.ndarray) -> np.ndarray:
@@ -448,20 +405,22 @@ def fig11_cell(cfg: Fig11Config, fraction: float) -> list[dict]:
     a diverged run has NaN scores)."""
     check_number("fig11_bootstrap.held_out_fractions", fraction, 0.0, 1.0, low_open=False)
     torch.set_num_threads(1)  # small MLPs, minibatch 20: extra threads cost more than they give
-    env = lava_env(cfg.layout, cfg.gamma)
-    goals = np.arange(env.n_states)
+    prob = lava_problem(cfg.layout, cfg.gamma)
+    goals = np.arange(prob.world.n_states)
     rows = []
     for seed in range(cfg.seeds):
-        hist = history_for(env, cfg.history_steps, cfg.episode_length, seed)
-        held = held_out_pairs(env.n_states, env.n_states, float(fraction), torch.Generator().manual_seed(10_000 + seed))
-        model = build_model_for(cfg, env.x.shape[1], env.mdp.n_actions, seed)
+        hist = history_for(prob, cfg.history_steps, cfg.episode_length, seed)
+        held = held_out_pairs(
+            prob.world.n_states, prob.world.n_states, float(fraction), torch.Generator().manual_seed(10_000 + seed)
+        )
+        model = build_model_for(cfg, prob.x.shape[1], prob.world.mdp.n_actions, seed)
         base = {"experiment": "fig11_bootstrap", **row_params(cfg), "held_out_fraction": float(fraction), "seed": seed}
         try:
             curve = train_bootstrap(
                 model,
                 hist,
-                env.x,
-                env.x,
+                prob.x,
+                prob.x,
                 goals,
                 _boot_config(cfg, cfg.steps),
                 generator=torch.Generator().manual_seed(20_000 + seed),
@@ -482,11 +441,11 @@ def fig11_cell(cfg: Fig11Config, fraction: float) -> list[dict]:
             }
             rows.append({**base, **nan, "final_loss": math.nan, "diverged_at": int(err.step)})
             continue
-        q_hat = q_table(model, env.x, env.x)
+        q_hat = q_table(model, prob.x, prob.x)
         rows.append(
             {
                 **base,
-                **scores(q_hat, env.q_star, env.mdp, goals, cfg.tau, held.numpy()),
+                **scores(q_hat, prob.q_star, prob.world.mdp, goals, cfg.tau, held.numpy()),
                 "final_loss": float(curve.loss[-1]),
                 "diverged_at": 0,
             }
@@ -517,17 +476,17 @@ def fig12_schedule(cfg: Fig12Config, n_test_goals: int) -> tuple[np.ndarray, int
     return np.concatenate([[0], steps[steps >= 1]]), per_update
 
 
-def fig12_pretrain(cfg: Fig12Config, seed: int, env: Env | None = None):
+def fig12_pretrain(cfg: Fig12Config, seed: int, prob: Problem | None = None):
     """The UVFA trained by direct bootstrapping on the training goals (``pretrain_steps`` updates)."""
-    env = env or lava_env(cfg.layout, cfg.gamma)
-    train, _ = fig12_split(cfg, env.n_states, seed)
-    hist = history_for(env, cfg.history_steps, cfg.episode_length, seed)
-    model = build_model_for(cfg, env.x.shape[1], env.mdp.n_actions, seed)
+    prob = prob or lava_problem(cfg.layout, cfg.gamma)
+    train, _ = fig12_split(cfg, prob.world.n_states, seed)
+    hist = history_for(prob, cfg.history_steps, cfg.episode_length, seed)
+    model = build_model_for(cfg, prob.x.shape[1], prob.world.mdp.n_actions, seed)
     train_bootstrap(
         model,
         hist,
-        env.x,
-        env.x[train],
+        prob.x,
+        prob.x[train],
         train,
         _boot_config(cfg, cfg.pretrain_steps),
         generator=torch.Generator().manual_seed(20_000 + seed),
@@ -536,30 +495,30 @@ def fig12_pretrain(cfg: Fig12Config, seed: int, env: Env | None = None):
     return model
 
 
-def fig12_start_model(cfg: Fig12Config, env: Env, seed: int, start: dict | None):
+def fig12_start_model(cfg: Fig12Config, prob: Problem, seed: int, start: dict | None):
     """The model the continuation starts from: the seed's initial weights, overwritten by an exact copy
     of ``start`` (a state_dict, e.g. the saved pre-trained UVFA) when given."""
-    model = build_model_for(cfg, env.x.shape[1], env.mdp.n_actions, seed)
+    model = build_model_for(cfg, prob.x.shape[1], prob.world.mdp.n_actions, seed)
     if start is not None:
         model.load_state_dict(copy.deepcopy(start), strict=True)
     return model
 
 
-def fig12_continue(cfg: Fig12Config, seed: int, start: dict | None, env: Env | None = None) -> list[dict]:
+def fig12_continue(cfg: Fig12Config, seed: int, start: dict | None, prob: Problem | None = None) -> list[dict]:
     """Train on the test goals from ``start`` ('transfer') or from scratch (start None), measuring at
     :func:`fig12_schedule`. Rows: params, seed, method, samples, steps, and the scores on the test
     goals (policy_quality_test, mse_test) and on the training goals (policy_quality_train, mse_train)."""
-    env = env or lava_env(cfg.layout, cfg.gamma)
-    train, test = fig12_split(cfg, env.n_states, seed)
-    hist = history_for(env, cfg.history_steps, cfg.episode_length, seed)
-    model = fig12_start_model(cfg, env, seed, start)
+    prob = prob or lava_problem(cfg.layout, cfg.gamma)
+    train, test = fig12_split(cfg, prob.world.n_states, seed)
+    hist = history_for(prob, cfg.history_steps, cfg.episode_length, seed)
+    model = fig12_start_model(cfg, prob, seed, start)
     steps, per_update = fig12_schedule(cfg, len(test))
     method = "transfer" if start is not None else "scratch"
 
     def evaluate(m) -> dict:
         out = {}
         for split, goals in (("test", test), ("train", train)):
-            s = scores(q_table(m, env.x, env.x[goals]), env.q_star[goals], env.mdp, goals, cfg.tau)
+            s = scores(q_table(m, prob.x, prob.x[goals]), prob.q_star[goals], prob.world.mdp, goals, cfg.tau)
             out.update({f"policy_quality_{split}": s["policy_quality"], f"mse_{split}": s["mse"]})
         return out
 
@@ -567,8 +526,8 @@ def fig12_continue(cfg: Fig12Config, seed: int, start: dict | None, env: Env | N
     curve = train_bootstrap(
         model,
         hist,
-        env.x,
-        env.x[test],
+        prob.x,
+        prob.x[test],
         test,
         _boot_config(cfg, int(steps[-1])),
         generator=torch.Generator().manual_seed(30_000 + seed),
@@ -587,9 +546,9 @@ def fig12_run(cfg: Fig12Config, seed: int) -> tuple[list[dict], dict]:
     first, and that state_dict (the cell stage writes it beside the rows)."""
     check_int("fig12_transfer.seeds", seed, low=0)
     torch.set_num_threads(1)
-    env = lava_env(cfg.layout, cfg.gamma)
-    saved = copy.deepcopy(fig12_pretrain(cfg, seed, env).state_dict())
-    return fig12_continue(cfg, seed, saved, env) + fig12_continue(cfg, seed, None, env), saved
+    prob = lava_problem(cfg.layout, cfg.gamma)
+    saved = copy.deepcopy(fig12_pretrain(cfg, seed, prob).state_dict())
+    return fig12_continue(cfg, seed, saved, prob) + fig12_continue(cfg, seed, None, prob), saved
 
 
 def fig12_cell(cfg: Fig12Config, seed: int) -> list[dict]:
@@ -602,9 +561,11 @@ def fig12_cell(cfg: Fig12Config, seed: int) -> list[dict]:
 # ------------------------------------------------------------------------------------------
 
 
-def figd_env(name: str, cfg: FigDConfig) -> Env:
+def figd_problem(name: str, cfg: FigDConfig) -> Problem:
     kind, layout = FIGD_ENVS[name]
-    return lava_env(layout, cfg.gamma) if kind == "lava" else grid_env(name, layout, cfg.gamma, cfg.grid_features)
+    return (
+        lava_problem(layout, cfg.gamma) if kind == "lava" else grid_problem(name, layout, cfg.gamma, cfg.grid_features)
+    )
 
 
 def state_embeddings(model, x: np.ndarray) -> np.ndarray:
@@ -632,7 +593,8 @@ def pca_2d(e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def plane_r2(projection: np.ndarray, cells: np.ndarray) -> float:
     """How well a 2-D projection recovers the grid's plane: R^2 of the least-squares affine map from
-    the projection (S, 2) to the (row, col) of each cell (S, 2), pooled over both coordinates."""
+    the projection (S, 2) to the (row, col) of each cell (``cells`` (S, 2) or (S, 3): the last two columns),
+    pooled over both coordinates."""
     target = np.asarray(cells, dtype=np.float64)[:, -2:]
     design = np.column_stack([projection, np.ones(len(projection))])
     coef, *_ = np.linalg.lstsq(design, target, rcond=None)
@@ -644,21 +606,21 @@ def plane_r2(projection: np.ndarray, cells: np.ndarray) -> float:
 def figD_cell(cfg: FigDConfig, run: str) -> tuple[list[dict], dict]:
     """One 'env/model' run, every seed: learning curve rows (params, env, model, seed, step, samples,
     loss, policy_quality, mse against Q*, and ``plane_r2`` of the final embeddings on the last row,
-    NaN before) and extras for the figure: ``cells`` (S, 2|3), ``embeddings`` (seeds, S, n),
+    NaN before) and extras for the figure: ``cells`` (S, 3) (room, row, col), ``embeddings`` (seeds, S, n),
     ``projection`` (seeds, S, 2) PCA of each seed's final phi(s), ``explained`` (seeds, 2)."""
     from uvfa.models.reachability import build_model
 
     env_name, model_name = parse_run(run)
     torch.set_num_threads(1)
-    env = figd_env(env_name, cfg)
-    goals = np.arange(env.n_states)
+    prob = figd_problem(env_name, cfg)
+    goals = np.arange(prob.world.n_states)
     rows, embeddings, projections, explained = [], [], [], []
     for seed in range(cfg.seeds):
-        hist = history_for(env, cfg.history_steps, cfg.episode_length, seed)
+        hist = history_for(prob, cfg.history_steps, cfg.episode_length, seed)
         model = build_model(
             model_name,
-            env.x.shape[1],
-            env.mdp.n_actions,
+            prob.x.shape[1],
+            prob.world.mdp.n_actions,
             cfg.rank,
             cfg.hidden,
             cfg.gamma,
@@ -666,7 +628,7 @@ def figD_cell(cfg: FigDConfig, run: str) -> tuple[list[dict], dict]:
         )
 
         def evaluate(m) -> dict:
-            return scores(model_q(m, env.x, env.x, env.mdp), env.q_star, env.mdp, goals, cfg.tau)
+            return scores(model_q(m, prob.x, prob.x, prob.world.mdp), prob.q_star, prob.world.mdp, goals, cfg.tau)
 
         base = {
             "experiment": "figD_embeddings",
@@ -676,21 +638,21 @@ def figD_cell(cfg: FigDConfig, run: str) -> tuple[list[dict], dict]:
             "model": model_name,
             "seed": seed,
         }
-        pairs = cfg.batch_size * (min(cfg.goal_batch, env.n_states) if cfg.goal_batch else 1)
+        pairs = cfg.batch_size * (min(cfg.goal_batch, prob.world.n_states) if cfg.goal_batch else 1)
         first = evaluate(model)
         rows.append({**base, "step": 0, "samples": 0, "loss": math.nan, **first, "plane_r2": math.nan})
         try:
             curve = train_bootstrap(
                 model,
                 hist,
-                env.x,
-                env.x,
+                prob.x,
+                prob.x,
                 goals,
                 _boot_config(cfg, cfg.steps),
                 generator=torch.Generator().manual_seed(20_000 + seed),
                 eval_fn=evaluate,
                 eval_every=cfg.eval_every,
-                next_state_table=env.mdp.next_state if model.form == "V" else None,
+                next_state_table=prob.world.mdp.next_state if model.form == "V" else None,
             )
         except DivergenceError as err:
             rows.append(
@@ -704,7 +666,7 @@ def figD_cell(cfg: FigDConfig, run: str) -> tuple[list[dict], dict]:
                 }
             )
             continue
-        e = state_embeddings(model, env.x)
+        e = state_embeddings(model, prob.x)
         proj, frac = pca_2d(e)
         for i, step in enumerate(curve.step):
             last = i == len(curve.step) - 1
@@ -715,7 +677,7 @@ def figD_cell(cfg: FigDConfig, run: str) -> tuple[list[dict], dict]:
                     "samples": int(step) * pairs,
                     "loss": float(curve.loss[i]),
                     **{k: float(curve.metrics[k][i]) for k in first},
-                    "plane_r2": plane_r2(proj, env.cells) if last else math.nan,
+                    "plane_r2": plane_r2(proj, prob.world.cells) if last else math.nan,
                 }
             )
         embeddings.append(e)
@@ -724,7 +686,7 @@ def figD_cell(cfg: FigDConfig, run: str) -> tuple[list[dict], dict]:
     extras = {
         "env": env_name,
         "model": model_name,
-        "cells": np.asarray(env.cells),
+        "cells": np.asarray(prob.world.cells),
         "embeddings": np.array(embeddings),
         "projection": np.array(projections),
         "explained": np.array(explained),

@@ -1,8 +1,9 @@
 """The paper's four-rooms experiments (sections 3-4), one function per sweep cell.
 
-Each cell function takes the ground truth (Q*, the MDP, the layout), its typed config and the
-sweep value, and returns one row per seed: plain dicts of the params that made the row and the
-measured numbers (no timings, so the same params and seed give the same row). The stage scripts
+Each cell function takes its typed config, the ground truth (Q*, and the MDP or, for the neural cells, the
+:class:`uvfa.envs.world.World` whose ``features`` are the networks' inputs) and the sweep value, and returns one
+row per seed: plain dicts of the params that made the row and the measured numbers (no timings, so the same
+params and seed give the same row). The stage scripts
 ``stages/cell.py`` (through :mod:`uvfa.experiments.registry`) and ``stages/report.py`` do the file work.
 """
 
@@ -10,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -17,89 +19,77 @@ from uvfa.core.errors import ConfigError
 from uvfa.core.factorise import svd_factorise
 from uvfa.core.mdp import TabularMDP
 from uvfa.core.policy import policy_quality
-from uvfa.core.validate import check_positive, check_positive_int
-from uvfa.envs.gridworld import Layout
+from uvfa.core.validate import (
+    Config,
+    check_at_least,
+    check_choice,
+    check_each,
+    check_fraction,
+    check_int_list,
+    check_open_unit,
+    check_positive,
+    check_positive_int,
+    param,
+)
+from uvfa.envs.gridworld import Layout, parse_layout
+from uvfa.envs.world import World
 from uvfa.learn.supervised import observation_mask, q_from_matrix, q_matrix
 
 COMPLETION_METHODS = ("optspace", "masked_sgd", "svd_zero_fill")
 
 
-def check_sparsity(param: str, value: float) -> None:
-    if not 0.0 <= value < 1.0:
-        raise ConfigError(f"{param}: must lie in [0, 1), got {value}")
-
-
-def check_method(param: str, value: str) -> None:
-    if value not in COMPLETION_METHODS:
-        raise ConfigError(f"{param}: must be one of {', '.join(COMPLETION_METHODS)}, got {value!r}")
-
-
 @dataclass(frozen=True)
-class Fig5Config:
+class Fig5Config(Config):
     """``fig5_rank``: tabular completion of the (s, a) x g matrix of Q* against the rank (Fig. 5)."""
 
-    ranks: tuple = tuple(range(1, 21))
-    """the sweep: completion ranks n, one DVC cell each."""
-    sparsity: float = 0.5
-    """fraction of the (s, a, g) entries hidden, in [0, 1)."""
-    seeds: int = 10
-    """seeds 0..seeds-1 in every cell."""
-    method: str = "optspace"
-    """completion method: ``optspace`` | ``masked_sgd`` | ``svd_zero_fill``."""
-    iterations: int = 50
-    """iteration budget of the method (50 is the reference OptSpace code's default)."""
-    tau: float = 0.05
-    """policy-quality temperature."""
+    section: ClassVar[str] = "fig5_rank"
 
-    def validate(self) -> None:
-        for r in self.ranks:
-            check_positive_int("fig5_rank.ranks", int(r), what="a list of integers >= 1")
-        check_sparsity("fig5_rank.sparsity", self.sparsity)
-        check_positive_int("fig5_rank.seeds", self.seeds)
-        check_method("fig5_rank.method", self.method)
-        check_positive_int("fig5_rank.iterations", self.iterations)
-        check_positive("fig5_rank.tau", self.tau)
+    ranks: tuple = param(
+        tuple(range(1, 21)), check_each, check_positive_int, what="a list of integers >= 1", convert=int
+    )
+    """the sweep: completion ranks n, one DVC cell each."""
+    sparsity: float = param(0.5, check_fraction)
+    """fraction of the (s, a, g) entries hidden, in [0, 1)."""
+    seeds: int = param(10, check_positive_int)
+    """seeds 0..seeds-1 in every cell."""
+    method: str = param("optspace", check_choice, COMPLETION_METHODS)
+    """completion method: ``optspace`` | ``masked_sgd`` | ``svd_zero_fill``."""
+    iterations: int = param(50, check_positive_int)
+    """iteration budget of the method (50 is the reference OptSpace code's default)."""
+    tau: float = param(0.05, check_positive)
+    """policy-quality temperature."""
 
 
 @dataclass(frozen=True)
-class Fig6Config:
+class Fig6Config(Config):
     """``fig6_sparsity``: tabular completion against the fraction of hidden entries (Fig. 6), at one rank."""
 
-    sparsities: tuple = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
-    """the sweep: fractions of the (s, a, g) entries hidden, each in [0, 1); one DVC cell each."""
-    rank: int = 7
-    """n, the completion rank."""
-    seeds: int = 10
-    """seeds 0..seeds-1 in every cell."""
-    method: str = "optspace"
-    """completion method: ``optspace`` | ``masked_sgd`` | ``svd_zero_fill``."""
-    iterations: int = 50
-    """iteration budget of the method (50 is the reference OptSpace code's default)."""
-    tau: float = 0.05
-    """policy-quality temperature."""
+    section: ClassVar[str] = "fig6_sparsity"
 
-    def validate(self) -> None:
-        for p in self.sparsities:
-            check_sparsity("fig6_sparsity.sparsities", float(p))
-        check_positive_int("fig6_sparsity.rank", self.rank, what="an integer >= 1")
-        check_positive_int("fig6_sparsity.seeds", self.seeds)
-        check_method("fig6_sparsity.method", self.method)
-        check_positive_int("fig6_sparsity.iterations", self.iterations)
-        check_positive("fig6_sparsity.tau", self.tau)
+    sparsities: tuple = param((0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8), check_each, check_fraction, convert=float)
+    """the sweep: fractions of the (s, a, g) entries hidden, each in [0, 1); one DVC cell each."""
+    rank: int = param(7, check_positive_int, what="an integer >= 1")
+    """n, the completion rank."""
+    seeds: int = param(10, check_positive_int)
+    """seeds 0..seeds-1 in every cell."""
+    method: str = param("optspace", check_choice, COMPLETION_METHODS)
+    """completion method: ``optspace`` | ``masked_sgd`` | ``svd_zero_fill``."""
+    iterations: int = param(50, check_positive_int)
+    """iteration budget of the method (50 is the reference OptSpace code's default)."""
+    tau: float = param(0.05, check_positive)
+    """policy-quality temperature."""
 
 
 @dataclass(frozen=True)
-class Fig4Config:
+class Fig4Config(Config):
     """``fig4_factors``: V* for a few goals, its rank-n reconstruction, and the n state factors (Fig. 4)."""
 
-    rank: int = 3
-    """n of the truncated SVD of the S x G matrix V*(s, g) = max_a Q*_g(s, a)."""
-    goals: int = 5
-    """number of goals shown, spread evenly over the goal indices."""
+    section: ClassVar[str] = "fig4_factors"
 
-    def validate(self) -> None:
-        check_positive_int("fig4_factors.rank", self.rank, what="an integer >= 1")
-        check_positive_int("fig4_factors.goals", self.goals, what="an integer >= 1")
+    rank: int = param(3, check_positive_int, what="an integer >= 1")
+    """n of the truncated SVD of the S x G matrix V*(s, g) = max_a Q*_g(s, a)."""
+    goals: int = param(5, check_positive_int, what="an integer >= 1")
+    """number of goals shown, spread evenly over the goal indices."""
 
 
 def row_params(cfg) -> dict:
@@ -245,156 +235,114 @@ EXPERIMENTS = {"fig5_rank": Fig5Config, "fig6_sparsity": Fig6Config, "fig4_facto
 
 FEATURE_KINDS = ("coords", "onehot")
 FIG3_METHODS = ("e2e_concat", "e2e_dot", "two_stage_dot")
+FIG8_ARCHS = ("partially_symmetric", "two_stream")
 
 
-def _features(param: str, value: str) -> None:
-    if value not in FEATURE_KINDS:
-        raise ConfigError(f"{param}: must be one of {', '.join(FEATURE_KINDS)}, got {value!r}")
-
-
-def _validate_supervised(section: str, cfg) -> None:
-    """The settings Fig7Config and Fig3Config share: goal split, rank, seeds, features, optimiser, tau."""
-    if not 0.0 < cfg.train_goal_fraction < 1.0:
-        raise ConfigError(f"{section}.train_goal_fraction: must lie in (0, 1), got {cfg.train_goal_fraction}")
-    check_positive_int(f"{section}.rank", cfg.rank, what="an integer >= 1")
-    check_positive_int(f"{section}.seeds", cfg.seeds)
-    _features(f"{section}.state_features", cfg.state_features)
-    _features(f"{section}.goal_features", cfg.goal_features)
-    check_positive(f"{section}.lr", cfg.lr)
-    check_positive_int(f"{section}.batch_size", cfg.batch_size)
-    check_positive_int(f"{section}.hidden", cfg.hidden)
-    check_positive(f"{section}.tau", cfg.tau)
+def check_fig3_method(param: str, value: str) -> None:
+    """One method of the Fig. 3 sweep (:data:`FIG3_METHODS`)."""
+    if value not in FIG3_METHODS:
+        raise ConfigError(f"{param}: each must be one of {', '.join(FIG3_METHODS)}, got {value!r}")
 
 
 @dataclass(frozen=True)
-class Fig7Config:
+class Fig7Config(Config):
     """``fig7_interpolation``: two-stream Q UVFA, two-stage training, goals a random half (Fig. 7)."""
 
-    samples: tuple = (100, 300, 1000, 3000, 10000, 30000, 100000)
-    """the sweep: regression samples seen (steps = ceil(samples / batch_size)); one DVC cell each."""
-    train_goal_fraction: float = 0.5
-    """fraction of states drawn (per seed) as training goals, in (0, 1); the rest are test goals."""
-    rank: int = 7
-    """n, the embedding dimension."""
-    seeds: int = 10
-    """seeds 0..seeds-1 in every cell."""
-    state_features: str = "onehot"
-    """phi's state input: ``onehot`` | ``coords``."""
-    goal_features: str = "coords"
-    """psi's goal input: ``coords`` | ``onehot``."""
-    lr: float = 0.005
-    """Adam learning rate (supplement B)."""
-    batch_size: int = 20
-    """minibatch size (supplement B)."""
-    hidden: int = 128
-    """width of the two hidden ReLU layers of phi and of psi (supplement B)."""
-    tau: float = 0.05
-    """policy-quality temperature."""
+    section: ClassVar[str] = "fig7_interpolation"
 
-    def validate(self) -> None:
-        for n in self.samples:
-            check_positive_int("fig7_interpolation.samples", int(n), what="a list of integers >= 1")
-        _validate_supervised("fig7_interpolation", self)
+    samples: tuple = param(
+        (100, 300, 1000, 3000, 10000, 30000, 100000),
+        check_each,
+        check_positive_int,
+        what="a list of integers >= 1",
+        convert=int,
+    )
+    """the sweep: regression samples seen (steps = ceil(samples / batch_size)); one DVC cell each."""
+    train_goal_fraction: float = param(0.5, check_open_unit)
+    """fraction of states drawn (per seed) as training goals, in (0, 1); the rest are test goals."""
+    rank: int = param(7, check_positive_int, what="an integer >= 1")
+    """n, the embedding dimension."""
+    seeds: int = param(10, check_positive_int)
+    """seeds 0..seeds-1 in every cell."""
+    state_features: str = param("onehot", check_choice, FEATURE_KINDS)
+    """phi's state input: ``onehot`` | ``coords``."""
+    goal_features: str = param("coords", check_choice, FEATURE_KINDS)
+    """psi's goal input: ``coords`` | ``onehot``."""
+    lr: float = param(0.005, check_positive)
+    """Adam learning rate (supplement B)."""
+    batch_size: int = param(20, check_positive_int)
+    """minibatch size (supplement B)."""
+    hidden: int = param(128, check_positive_int)
+    """width of the two hidden ReLU layers of phi and of psi (supplement B)."""
+    tau: float = param(0.05, check_positive)
+    """policy-quality temperature."""
 
 
 @dataclass(frozen=True)
-class Fig8Config:
+class Fig8Config(Config):
     """``fig8_extrapolation``: training goals in three rooms, test goals in the fourth (Fig. 8, section 4.3)."""
 
-    seeds: tuple = tuple(range(10))
-    """the sweep: one DVC cell per seed."""
-    test_room: int = 3
-    """room of the test goals: 0 top-left, 1 top-right, 2 bottom-left, 3 bottom-right."""
-    arch: str = "partially_symmetric"
-    """``partially_symmetric`` (the paper's) | ``two_stream``."""
-    features: str = "coords"
-    """the shared input of states and goals: ``coords`` | ``onehot``."""
-    rank: int = 7
-    """n, the embedding dimension."""
-    steps: int = 10000
-    """two-stage regression updates."""
-    fine_tune_steps: int = 0
-    """updates of the optional third stage, end-to-end fine-tuning (0 = none)."""
-    lr: float = 0.005
-    """Adam learning rate (supplement B)."""
-    batch_size: int = 20
-    """minibatch size (supplement B)."""
-    hidden: int = 128
-    """width of the two hidden ReLU layers of phi and of psi (supplement B)."""
-    tau: float = 0.05
-    """policy-quality temperature."""
-    figure_goals: int = 3
-    """number of test goals drawn in the figure."""
+    section: ClassVar[str] = "fig8_extrapolation"
 
-    def validate(self) -> None:
-        for s in self.seeds:
-            if int(s) != s or s < 0:
-                raise ConfigError(f"fig8_extrapolation.seeds: must be a list of integers >= 0, got {list(self.seeds)}")
-        if self.test_room < 0:
-            raise ConfigError(f"fig8_extrapolation.test_room: must be >= 0, got {self.test_room}")
-        if self.arch not in ("partially_symmetric", "two_stream"):
-            raise ConfigError(
-                f"fig8_extrapolation.arch: must be one of partially_symmetric, two_stream, got {self.arch!r}"
-            )
-        _features("fig8_extrapolation.features", self.features)
-        check_positive_int("fig8_extrapolation.rank", self.rank, what="an integer >= 1")
-        check_positive_int("fig8_extrapolation.steps", self.steps)
-        if self.fine_tune_steps < 0:
-            raise ConfigError(f"fig8_extrapolation.fine_tune_steps: must be >= 0, got {self.fine_tune_steps}")
-        check_positive("fig8_extrapolation.lr", self.lr)
-        check_positive_int("fig8_extrapolation.batch_size", self.batch_size)
-        check_positive_int("fig8_extrapolation.hidden", self.hidden)
-        check_positive("fig8_extrapolation.tau", self.tau)
-        check_positive_int("fig8_extrapolation.figure_goals", self.figure_goals, what="an integer >= 1")
+    seeds: tuple = param(tuple(range(10)), check_int_list, 0)
+    """the sweep: one DVC cell per seed."""
+    test_room: int = param(3, check_at_least, 0)
+    """room of the test goals: 0 top-left, 1 top-right, 2 bottom-left, 3 bottom-right."""
+    arch: str = param("partially_symmetric", check_choice, FIG8_ARCHS)
+    """``partially_symmetric`` (the paper's) | ``two_stream``."""
+    features: str = param("coords", check_choice, FEATURE_KINDS)
+    """the shared input of states and goals: ``coords`` | ``onehot``."""
+    rank: int = param(7, check_positive_int, what="an integer >= 1")
+    """n, the embedding dimension."""
+    steps: int = param(10000, check_positive_int)
+    """two-stage regression updates."""
+    fine_tune_steps: int = param(0, check_at_least, 0)
+    """updates of the optional third stage, end-to-end fine-tuning (0 = none)."""
+    lr: float = param(0.005, check_positive)
+    """Adam learning rate (supplement B)."""
+    batch_size: int = param(20, check_positive_int)
+    """minibatch size (supplement B)."""
+    hidden: int = param(128, check_positive_int)
+    """width of the two hidden ReLU layers of phi and of psi (supplement B)."""
+    tau: float = param(0.05, check_positive)
+    """policy-quality temperature."""
+    figure_goals: int = param(3, check_positive_int, what="an integer >= 1")
+    """number of test goals drawn in the figure."""
 
 
 @dataclass(frozen=True)
-class Fig3Config:
+class Fig3Config(Config):
     """``fig3_learning_curves``: e2e concat, e2e two-stream dot and two-stage dot on the same data (Fig. 3).
 
     Data: Q* of the training goals (a random half, per seed), all (s, a) entries; curves on training and test goals.
     """
 
-    methods: tuple = FIG3_METHODS
+    section: ClassVar[str] = "fig3_learning_curves"
+
+    methods: tuple = param(FIG3_METHODS, check_each, check_fig3_method)
     """the sweep: ``e2e_concat``, ``e2e_dot``, ``two_stage_dot``; one DVC cell each."""
-    train_goal_fraction: float = 0.5
+    train_goal_fraction: float = param(0.5, check_open_unit)
     """fraction of states drawn (per seed) as training goals, in (0, 1); the rest are test goals."""
-    rank: int = 7
+    rank: int = param(7, check_positive_int, what="an integer >= 1")
     """n of the two-stream models."""
-    seeds: int = 10
+    seeds: int = param(10, check_positive_int)
     """seeds 0..seeds-1 in every cell."""
-    steps: int = 4000
+    steps: int = param(4000, check_positive_int)
     """training updates (minibatches)."""
-    eval_every: int = 200
+    eval_every: int = param(200, check_positive_int)
     """updates per curve point."""
-    state_features: str = "onehot"
+    state_features: str = param("onehot", check_choice, FEATURE_KINDS)
     """phi's state input: ``onehot`` | ``coords``."""
-    goal_features: str = "coords"
+    goal_features: str = param("coords", check_choice, FEATURE_KINDS)
     """psi's goal input: ``coords`` | ``onehot``."""
-    lr: float = 0.005
+    lr: float = param(0.005, check_positive)
     """Adam learning rate (supplement B)."""
-    batch_size: int = 20
+    batch_size: int = param(20, check_positive_int)
     """minibatch size (supplement B)."""
-    hidden: int = 128
+    hidden: int = param(128, check_positive_int)
     """width of the two hidden ReLU layers of phi and of psi (supplement B)."""
-    tau: float = 0.05
+    tau: float = param(0.05, check_positive)
     """policy-quality temperature."""
-
-    def validate(self) -> None:
-        for m in self.methods:
-            if m not in FIG3_METHODS:
-                raise ConfigError(
-                    f"fig3_learning_curves.methods: each must be one of {', '.join(FIG3_METHODS)}, got {m!r}"
-                )
-        _validate_supervised("fig3_learning_curves", self)
-        check_positive_int("fig3_learning_curves.steps", self.steps)
-        check_positive_int("fig3_learning_curves.eval_every", self.eval_every)
-
-
-def _cell_features(kind: str, layout: Layout) -> np.ndarray:
-    from uvfa.models.networks import cell_features
-
-    return cell_features(kind, layout.cells, layout.height, layout.width)
 
 
 def split_metrics(
@@ -436,7 +384,7 @@ def two_stage_model(arch: str, x_states, x_goals, q_star, train, rank, hidden, s
     return model, targets, generator
 
 
-def fig7_cell(cfg: Fig7Config, q_star: np.ndarray, mdp: TabularMDP, layout: Layout, samples: int) -> list[dict]:
+def fig7_cell(cfg: Fig7Config, q_star: np.ndarray, world: World, samples: int) -> list[dict]:
     """Interpolation (section 4.2): two-stage training on a random half of the goals, ``samples`` regression samples."""
     import torch
 
@@ -444,13 +392,12 @@ def fig7_cell(cfg: Fig7Config, q_star: np.ndarray, mdp: TabularMDP, layout: Layo
     from uvfa.learn.training import train_two_stage
 
     torch.set_num_threads(1)
-    x_states = _cell_features(cfg.state_features, layout)
-    x_goals = _cell_features(cfg.goal_features, layout)
+    mdp, x_states, x_goals = world.mdp, world.features(cfg.state_features), world.features(cfg.goal_features)
     steps = -(-int(samples) // cfg.batch_size)
     rows = []
     for seed in range(cfg.seeds):
         train, test = split_goals(
-            layout.n_states,
+            world.n_states,
             cfg.train_goal_fraction,
             np.random.default_rng(seed),
             param="fig7_interpolation.train_goal_fraction",
@@ -484,10 +431,8 @@ def fig7_cell(cfg: Fig7Config, q_star: np.ndarray, mdp: TabularMDP, layout: Layo
     return rows
 
 
-def fig8_cell(
-    cfg: Fig8Config, q_star: np.ndarray, mdp: TabularMDP, layout: Layout, seed: int
-) -> tuple[list[dict], dict]:
-    """Extrapolation (section 4.3): train on goals in three rooms, test on the fourth.
+def fig8_cell(cfg: Fig8Config, q_star: np.ndarray, world: World, seed: int) -> tuple[list[dict], dict]:
+    """Extrapolation (section 4.3): train on goals in three rooms (of the gridworld ``world``), test on the fourth.
 
     Returns the seed's row and, for the figure, ``goals`` (K,) test goals with ``q_hat`` (K, S, A).
     """
@@ -497,7 +442,8 @@ def fig8_cell(
     from uvfa.learn.training import data_from_table, train_e2e, train_two_stage
 
     torch.set_num_threads(1)
-    x = _cell_features(cfg.features, layout)
+    mdp, x = world.mdp, world.features(cfg.features)
+    layout = parse_layout(world.text, source="fig8_extrapolation")  # the rooms are the gridworld's
     train, test = split_by_room(layout, cfg.test_room, param="fig8_extrapolation.test_room")
     model, targets, generator = two_stage_model(cfg.arch, x, x, q_star, train, cfg.rank, cfg.hidden, seed, mdp)
     train_two_stage(
@@ -534,9 +480,7 @@ def fig8_cell(
     return [row], {"goals": pick, "q_hat": q_hat[pick]}
 
 
-def fig3_cell(
-    cfg: Fig3Config, q_star: np.ndarray, mdp: TabularMDP, layout: Layout, method: str
-) -> tuple[list[dict], list[dict]]:
+def fig3_cell(cfg: Fig3Config, q_star: np.ndarray, world: World, method: str) -> tuple[list[dict], list[dict]]:
     """Learning curves of one method for every seed (Fig. 3): metric rows (deterministic) and timing rows."""
     import torch
 
@@ -544,17 +488,13 @@ def fig3_cell(
     from uvfa.learn.training import data_from_table, train_e2e, train_two_stage
     from uvfa.models.architectures import build_uvfa
 
-    if method not in FIG3_METHODS:
-        raise ConfigError(
-            f"fig3_learning_curves.methods: each must be one of {', '.join(FIG3_METHODS)}, got {method!r}"
-        )
+    check_fig3_method("fig3_learning_curves.methods", method)
     torch.set_num_threads(1)
-    x_states = _cell_features(cfg.state_features, layout)
-    x_goals = _cell_features(cfg.goal_features, layout)
+    mdp, x_states, x_goals = world.mdp, world.features(cfg.state_features), world.features(cfg.goal_features)
     rows, timings = [], []
     for seed in range(cfg.seeds):
         train, test = split_goals(
-            layout.n_states,
+            world.n_states,
             cfg.train_goal_fraction,
             np.random.default_rng(seed),
             param="fig3_learning_curves.train_goal_fraction",

@@ -1,12 +1,12 @@
 """The paper's LavaWorld experiments (sections 3-5; Figs. 2, 3, 7, 9 and 13), one function per cell.
 
-Each function builds its own world from a built-in layout name (:func:`uvfa.envs.lavaworld.builtin_lava_layout`),
+Each function builds its own :class:`uvfa.envs.world.World` from a built-in layout name (:func:`lava_world`),
 its own ground truth Q* (:func:`uvfa.core.truth.value_iteration`, every state a goal) and, where the experiment
 needs one, its own seeded history. Rows are plain dicts of the params that made them and the measured
 numbers, with no timings, so equal configs give equal rows; wall-clock timings come back separately.
 
 What the learner sees (section 4.2): phi takes the state's pixel observation, the current room only,
-(H, W, 4) one-hot over (agent, lava, empty, door), flattened to H * W * 4 (:func:`pixel_inputs`); psi
+(H, W, 4) one-hot over (agent, lava, empty, door), flattened to H * W * 4 (``World.features("observation")``); psi
 takes the goal's pixel observation, the goal drawn as a desired state grid, which is the observation of
 the goal state. The room index is never an input: states of rooms that look alike get equal inputs.
 Q forms: phi(s) has one head of n outputs per action (uvfa.models.architectures, Figs. 3 and 7), or, for the
@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -31,12 +32,26 @@ from uvfa.core.errors import ConfigError
 from uvfa.core.mdp import TabularMDP
 from uvfa.core.policy import policy_quality
 from uvfa.core.truth import value_iteration
-from uvfa.core.validate import check_half_open_unit, check_open_unit, check_positive, check_positive_int, check_seed
-from uvfa.envs.lavaworld import LAVA_LAYOUTS, LavaLayout, builtin_lava_layout, lava_mdp, observations
+from uvfa.core.validate import (
+    Config,
+    check_at_least,
+    check_choice,
+    check_each,
+    check_fraction,
+    check_half_open_unit,
+    check_int_list,
+    check_open_unit,
+    check_positive,
+    check_positive_int,
+    check_seed,
+    param,
+)
+from uvfa.envs.lavaworld import LAVA_LAYOUTS, builtin_lava_layout
+from uvfa.envs.world import World, make_world
 from uvfa.experiments.four_rooms import (
+    COMPLETION_METHODS,
     FIG3_METHODS,
-    check_method,
-    check_sparsity,
+    check_fig3_method,
     q_table,
     row_params,
     split_metrics,
@@ -51,59 +66,21 @@ METRIC_NAMES = ("mse_train", "mse_test", "policy_quality_train", "policy_quality
 # ------------------------------------------------------------------------------------------
 
 
-def pixel_inputs(layout: LavaLayout) -> np.ndarray:
-    """(S, H * W * 4) float32: each state's pixel observation (section 4.2), flattened.
-
-    Row s is the input of phi for state s and of psi for goal s (a goal is a desired state grid).
-    No room index: states in rooms that look alike have equal rows.
-    """
-    obs = observations(layout)
-    return obs.reshape(obs.shape[0], -1).astype(np.float32)
+def lava_world(name: str, gamma: float, param: str = "env") -> World:
+    """The World of the built-in layout ``name`` (a key of uvfa.envs.lavaworld.LAVA_LAYOUTS); ``param`` names it
+    in errors."""
+    check_lava_env(param, name)
+    return make_world(name, None, gamma)
 
 
-@dataclass(frozen=True)
-class LavaWorld:
-    """A built-in LavaWorld with its ground truth.
-
-    layout: the LavaLayout; mdp: its TabularMDP; q_star: (S, S, A) Q*_g(s, a) for every goal g = state;
-    x: (S, H * W * 4) pixel inputs (:func:`pixel_inputs`).
-    """
-
-    layout: LavaLayout
-    mdp: TabularMDP
-    q_star: np.ndarray
-    x: np.ndarray
+def all_goals_q_star(world: World) -> np.ndarray:
+    """(S, S, A): Q*_g(s, a) of every goal g = state (uvfa.core.truth.value_iteration)."""
+    return value_iteration(world.mdp, np.arange(world.n_states))
 
 
-def lava_world(name: str, gamma: float, param: str = "env") -> LavaWorld:
-    """Build the layout ``name`` (a key of uvfa.envs.lavaworld.LAVA_LAYOUTS), its MDP and Q* for every goal."""
-    _env(param, name)
-    layout = builtin_lava_layout(name)
-    mdp = lava_mdp(layout, gamma)
-    return LavaWorld(layout, mdp, value_iteration(mdp, np.arange(layout.n_states)), pixel_inputs(layout))
-
-
-def _env(param: str, name: str) -> None:
-    if name not in LAVA_LAYOUTS:
-        raise ConfigError(f"{param}: must be one of {', '.join(LAVA_LAYOUTS)}, got {name!r}")
-
-
-def _int_list(param: str, values) -> None:
-    for v in values:
-        if int(v) != v or v < 1:
-            raise ConfigError(f"{param}: must be a list of integers >= 1, got {list(values)}")
-
-
-def _validate_common(section: str, cfg) -> None:
-    """env, gamma and the network settings every neural config has."""
-    _env(f"{section}.env", cfg.env)
-    check_open_unit(f"{section}.gamma", cfg.gamma)
-    check_positive_int(f"{section}.rank", cfg.rank, what="an integer >= 1")
-    check_positive_int(f"{section}.seeds", cfg.seeds)
-    check_positive(f"{section}.lr", cfg.lr)
-    check_positive_int(f"{section}.batch_size", cfg.batch_size)
-    check_positive_int(f"{section}.hidden", cfg.hidden)
-    check_positive(f"{section}.tau", cfg.tau)
+def check_lava_env(param: str, name: str) -> None:
+    """A built-in LavaWorld layout name (a key of uvfa.envs.lavaworld.LAVA_LAYOUTS)."""
+    check_choice(param, name, tuple(LAVA_LAYOUTS))
 
 
 def _split(section: str, cfg, n_states: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -126,46 +103,38 @@ def _check_rank(param: str, rank: int, rows: int, cols: int) -> None:
 
 
 @dataclass(frozen=True)
-class LavaFig3Config:
+class LavaFig3Config(Config):
     """``lava_fig3_learning_curves``: e2e concat, e2e two-stream dot and two-stage dot (Fig. 3, section 3.1).
 
     The data are Q* of every (s, a) for the training goals; curves on training and test goals.
     """
 
-    env: str = "two_rooms_7x7"
-    """built-in LavaWorld layout (the paper: two rooms of 7x7)."""
-    gamma: float = 0.9
-    """external discount gamma_ext, in (0, 1)."""
-    methods: tuple = FIG3_METHODS
-    """the sweep: ``e2e_concat``, ``e2e_dot``, ``two_stage_dot``; one DVC cell each."""
-    train_goal_fraction: float = 0.5
-    """fraction of the states drawn (per seed) as training goals, in (0, 1); the rest are test goals."""
-    rank: int = 7
-    """n of the two-stream models."""
-    seeds: int = 10
-    """seeds 0..seeds-1 in every cell (the paper: 10, min and max shown)."""
-    steps: int = 10000
-    """training updates (minibatches)."""
-    eval_every: int = 250
-    """updates per curve point."""
-    lr: float = 0.005
-    """Adam learning rate (supplement B)."""
-    batch_size: int = 20
-    """minibatch size (supplement B)."""
-    hidden: int = 128
-    """width of the two hidden ReLU layers of phi and of psi (supplement B)."""
-    tau: float = 0.05
-    """policy-quality temperature."""
+    section: ClassVar[str] = "lava_fig3_learning_curves"
 
-    def validate(self) -> None:
-        s = "lava_fig3_learning_curves"
-        for m in self.methods:
-            if m not in FIG3_METHODS:
-                raise ConfigError(f"{s}.methods: each must be one of {', '.join(FIG3_METHODS)}, got {m!r}")
-        check_open_unit(f"{s}.train_goal_fraction", self.train_goal_fraction)
-        _validate_common(s, self)
-        check_positive_int(f"{s}.steps", self.steps)
-        check_positive_int(f"{s}.eval_every", self.eval_every)
+    env: str = param("two_rooms_7x7", check_lava_env)
+    """built-in LavaWorld layout (the paper: two rooms of 7x7)."""
+    gamma: float = param(0.9, check_open_unit)
+    """external discount gamma_ext, in (0, 1)."""
+    methods: tuple = param(FIG3_METHODS, check_each, check_fig3_method)
+    """the sweep: ``e2e_concat``, ``e2e_dot``, ``two_stage_dot``; one DVC cell each."""
+    train_goal_fraction: float = param(0.5, check_open_unit)
+    """fraction of the states drawn (per seed) as training goals, in (0, 1); the rest are test goals."""
+    rank: int = param(7, check_positive_int, what="an integer >= 1")
+    """n of the two-stream models."""
+    seeds: int = param(10, check_positive_int)
+    """seeds 0..seeds-1 in every cell (the paper: 10, min and max shown)."""
+    steps: int = param(10000, check_positive_int)
+    """training updates (minibatches)."""
+    eval_every: int = param(250, check_positive_int)
+    """updates per curve point."""
+    lr: float = param(0.005, check_positive)
+    """Adam learning rate (supplement B)."""
+    batch_size: int = param(20, check_positive_int)
+    """minibatch size (supplement B)."""
+    hidden: int = param(128, check_positive_int)
+    """width of the two hidden ReLU layers of phi and of psi (supplement B)."""
+    tau: float = param(0.05, check_positive)
+    """policy-quality temperature."""
 
 
 def lava_fig3_cell(cfg: LavaFig3Config, method: str) -> tuple[list[dict], list[dict]]:
@@ -182,14 +151,13 @@ def lava_fig3_cell(cfg: LavaFig3Config, method: str) -> tuple[list[dict], list[d
     from uvfa.models.architectures import build_uvfa
 
     section = "lava_fig3_learning_curves"
-    if method not in FIG3_METHODS:
-        raise ConfigError(f"{section}.methods: each must be one of {', '.join(FIG3_METHODS)}, got {method!r}")
+    check_fig3_method(f"{section}.methods", method)
     torch.set_num_threads(1)
     world = lava_world(cfg.env, cfg.gamma, param=f"{section}.env")
-    mdp, q_star, x = world.mdp, world.q_star, world.x
+    mdp, q_star, x = world.mdp, all_goals_q_star(world), world.features("observation")  # x: pixels, section 4.2
     rows, timings = [], []
     for seed in range(cfg.seeds):
-        train, test = _split(section, cfg, world.layout.n_states, seed)
+        train, test = _split(section, cfg, world.n_states, seed)
 
         def eval_fn(model):
             return split_metrics(q_table(model, x, x), q_star, mdp, train, test, cfg.tau)
@@ -254,35 +222,31 @@ def lava_fig3_cell(cfg: LavaFig3Config, method: str) -> tuple[list[dict], list[d
 
 
 @dataclass(frozen=True)
-class LavaFig7Config:
+class LavaFig7Config(Config):
     """``lava_fig7_interpolation``: two-stream Q UVFA, two-stage training, pixel goals (Fig. 7, section 4.2)."""
 
-    env: str = "one_room_7x7"
-    """built-in LavaWorld layout (the paper: one room of 7x7)."""
-    gamma: float = 0.9
-    """external discount gamma_ext, in (0, 1)."""
-    samples: tuple = (100, 300, 1000, 3000, 10000, 30000, 100000)
-    """the sweep: regression samples seen (steps = ceil(samples / batch_size)); one DVC cell each."""
-    train_goal_fraction: float = 0.5
-    """fraction of all states drawn (per seed) as training goals, in (0, 1); the rest are test goals."""
-    rank: int = 7
-    """n, the embedding dimension (the paper: 7)."""
-    seeds: int = 10
-    """seeds 0..seeds-1 in every cell."""
-    lr: float = 0.005
-    """Adam learning rate (supplement B)."""
-    batch_size: int = 20
-    """minibatch size (supplement B)."""
-    hidden: int = 128
-    """width of the two hidden ReLU layers of phi and of psi (supplement B)."""
-    tau: float = 0.05
-    """policy-quality temperature."""
+    section: ClassVar[str] = "lava_fig7_interpolation"
 
-    def validate(self) -> None:
-        s = "lava_fig7_interpolation"
-        _int_list(f"{s}.samples", self.samples)
-        check_open_unit(f"{s}.train_goal_fraction", self.train_goal_fraction)
-        _validate_common(s, self)
+    env: str = param("one_room_7x7", check_lava_env)
+    """built-in LavaWorld layout (the paper: one room of 7x7)."""
+    gamma: float = param(0.9, check_open_unit)
+    """external discount gamma_ext, in (0, 1)."""
+    samples: tuple = param((100, 300, 1000, 3000, 10000, 30000, 100000), check_int_list)
+    """the sweep: regression samples seen (steps = ceil(samples / batch_size)); one DVC cell each."""
+    train_goal_fraction: float = param(0.5, check_open_unit)
+    """fraction of all states drawn (per seed) as training goals, in (0, 1); the rest are test goals."""
+    rank: int = param(7, check_positive_int, what="an integer >= 1")
+    """n, the embedding dimension (the paper: 7)."""
+    seeds: int = param(10, check_positive_int)
+    """seeds 0..seeds-1 in every cell."""
+    lr: float = param(0.005, check_positive)
+    """Adam learning rate (supplement B)."""
+    batch_size: int = param(20, check_positive_int)
+    """minibatch size (supplement B)."""
+    hidden: int = param(128, check_positive_int)
+    """width of the two hidden ReLU layers of phi and of psi (supplement B)."""
+    tau: float = param(0.05, check_positive)
+    """policy-quality temperature."""
 
 
 def lava_fig7_cell(cfg: LavaFig7Config, samples: int) -> list[dict]:
@@ -297,11 +261,11 @@ def lava_fig7_cell(cfg: LavaFig7Config, samples: int) -> list[dict]:
     section = "lava_fig7_interpolation"
     torch.set_num_threads(1)
     world = lava_world(cfg.env, cfg.gamma, param=f"{section}.env")
-    mdp, q_star, x = world.mdp, world.q_star, world.x
+    mdp, q_star, x = world.mdp, all_goals_q_star(world), world.features("observation")  # x: pixels, section 4.2
     steps = -(-int(samples) // cfg.batch_size)
     rows = []
     for seed in range(cfg.seeds):
-        train, test = _split(section, cfg, world.layout.n_states, seed)
+        train, test = _split(section, cfg, world.n_states, seed)
         _check_rank(f"{section}.rank", cfg.rank, mdp.n_states * mdp.n_actions, len(train))
         model, targets, generator = two_stage_model("two_stream", x, x, q_star, train, cfg.rank, cfg.hidden, seed, mdp)
         train_two_stage(
@@ -335,71 +299,64 @@ def lava_fig7_cell(cfg: LavaFig7Config, samples: int) -> list[dict]:
 
 
 @dataclass(frozen=True)
-class Fig9Config:
+class Fig9Config(Config):
     """``fig9_horde``: a Horde of demons seeds the data matrix, a rank-n UVFA generalises (Fig. 9, Algorithm 1)."""
 
-    env: str = "three_rooms_7x7"
+    section: ClassVar[str] = "fig9_horde"
+
+    env: str = param("three_rooms_7x7", check_lava_env)
     """built-in LavaWorld layout (the paper: three rooms of 7x7)."""
-    gamma: float = 0.9
+    gamma: float = param(0.9, check_open_unit)
     """external discount gamma_ext, in (0, 1)."""
-    b1: tuple = (1000, 3000, 10000, 30000, 100000)
+    b1: tuple = param((1000, 3000, 10000, 30000, 100000), check_int_list)
     """the sweep: transitions of the uniform random behaviour policy (Algorithm 1, lines 2-5); one DVC cell each."""
-    episode_length: int = 100
+    episode_length: int = param(100, check_positive_int)
     """steps per episode of the behaviour policy (episodes also end on entering lava)."""
-    n_demons: int = 12
+    n_demons: int = param(12, check_positive_int)
     """training goals G_T, one tabular demon each (the paper: 12); drawn per seed among the non-lava states, disjoint
     from the test goals, the same for every b1 cell of a seed."""
-    test_goals: int = 25
+    test_goals: int = param(25, check_positive_int)
     """unseen test goals (the paper: 25), drawn per seed like the training goals."""
-    b2: int = 1000000
+    b2: int = param(1000000, check_positive_int)
     """demon updates (Algorithm 1, lines 6-10), each on a random transition and a random training goal."""
-    horde_lr: float = 0.5
+    horde_lr: float = param(0.5, check_half_open_unit)
     """the demons' tabular Q-learning step size, in (0, 1]."""
-    rank: int = 6
+    rank: int = param(6, check_positive_int, what="an integer >= 1")
     """n (the paper: 6), at most n_demons."""
     balance: bool = True
     """scale the SVD factors (line 17) so that phi_hat and psi_hat have the same RMS whatever b1: phi_hat * (T /
     G)^(1/4) and psi_hat / (T / G)^(1/4) for M (T, G) (the product is unchanged; without it phi_hat shrinks as 1 /
     sqrt(b1) and psi_hat grows)."""
-    b3_min: int = 100
+    b3_min: int = param(100, check_positive_int)
     """smallest b3 checkpoint, in regression steps. The b3 checkpoints are b3_points step counts log-spaced from
     b3_min to b3_max and rounded to multiples of b3_min; they are not a sweep: one training run per seed is scored
     at every checkpoint."""
     b3_max: int = 10000
     """largest b3 checkpoint (the length of the training run), a multiple of b3_min."""
-    b3_points: int = 5
+    b3_points: int = param(5, check_positive_int)
     """number of b3 checkpoints, log-spaced from b3_min to b3_max."""
-    seeds: int = 3
+    seeds: int = param(3, check_positive_int)
     """seeds 0..seeds-1 in every cell."""
-    lr: float = 0.005
+    lr: float = param(0.005, check_positive)
     """Adam learning rate (supplement B)."""
-    batch_size: int = 20
+    batch_size: int = param(20, check_positive_int)
     """minibatch size (supplement B)."""
-    hidden: int = 128
+    hidden: int = param(128, check_positive_int)
     """width of the two hidden ReLU layers of phi and of psi (supplement B)."""
-    tau: float = 0.05
+    tau: float = param(0.05, check_positive)
     """policy-quality temperature."""
 
-    def validate(self) -> None:
-        s = "fig9_horde"
-        _int_list(f"{s}.b1", self.b1)
-        check_positive_int(f"{s}.episode_length", self.episode_length)
-        check_positive_int(f"{s}.n_demons", self.n_demons)
-        check_positive_int(f"{s}.test_goals", self.test_goals)
-        check_positive_int(f"{s}.b2", self.b2)
-        check_half_open_unit(f"{s}.horde_lr", self.horde_lr)
-        _validate_common(s, self)
+    def check_together(self) -> None:
+        s = self.section
         if self.rank > self.n_demons:
             raise ConfigError(
                 f"{s}.rank: rank {self.rank} exceeds the {self.n_demons} columns (n_demons) of the "
                 "data matrix; lower it"
             )
-        check_positive_int(f"{s}.b3_min", self.b3_min)
         if self.b3_max < self.b3_min:
             raise ConfigError(f"{s}.b3_max: must be >= b3_min = {self.b3_min}, got {self.b3_max}")
         if self.b3_max % self.b3_min:
             raise ConfigError(f"{s}.b3_max: must be a multiple of b3_min = {self.b3_min}, got {self.b3_max}")
-        check_positive_int(f"{s}.b3_points", self.b3_points)
         n_free = int((~builtin_lava_layout(self.env).lava).sum())
         if self.n_demons + self.test_goals > n_free:
             raise ConfigError(
@@ -413,9 +370,9 @@ class Fig9Config:
         return np.unique(points.astype(np.int64))
 
 
-def fig9_goals(layout: LavaLayout, n_demons: int, n_test: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+def fig9_goals(world: World, n_demons: int, n_test: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """Seeded, disjoint training goals (n_demons,) and test goals (n_test,) among the non-lava states, each sorted."""
-    free = np.flatnonzero(~layout.lava)
+    free = np.flatnonzero(~world.lava)
     if n_demons + n_test > len(free):
         raise ConfigError(
             f"fig9_horde.test_goals: n_demons + test_goals = {n_demons + n_test} exceeds the "
@@ -435,7 +392,7 @@ class HordeResult:
 
 
 def horde_stage(
-    world: LavaWorld, goals: np.ndarray, b1: int, b2: int, horde_lr: float, episode_length: int, seed: int
+    world: World, goals: np.ndarray, b1: int, b2: int, horde_lr: float, episode_length: int, seed: int
 ) -> HordeResult:
     """Lines 2-16 of Algorithm 1: a seeded random-walk history, one *tabular* demon per goal trained
     off-policy on b2 random (transition, goal) draws (uvfa.learn.horde.train_horde, over true states: the
@@ -444,7 +401,7 @@ def horde_stage(
     from uvfa.data.experience import random_walk
     from uvfa.learn.horde import draw_updates, train_horde
 
-    history = random_walk(world.mdp, world.layout, int(b1), episode_length, np.random.default_rng([seed, 1]))
+    history = random_walk(world.mdp, world, int(b1), episode_length, np.random.default_rng([seed, 1]))
     t_draws, g_draws = draw_updates(len(history), len(goals), b2, np.random.default_rng([seed, 2]))
     q = train_horde(history, goals, world.mdp.n_states, world.mdp.n_actions, horde_lr, t_draws, g_draws, progress=False)
     return HordeResult(history, q, value_matrix(q, history.state, history.action))
@@ -484,16 +441,16 @@ def fig9_cell(cfg: Fig9Config, b1: int) -> list[dict]:
         raise ConfigError(f"{section}.b1: must be a list of integers >= 1, got {b1!r}")
     torch.set_num_threads(1)
     world = lava_world(cfg.env, cfg.gamma, param=f"{section}.env")
-    layout, mdp, q_star, x = world.layout, world.mdp, world.q_star, world.x
+    mdp, q_star, x = world.mdp, all_goals_q_star(world), world.features("observation")  # x: pixels, section 4.2
     n_s, n_a = mdp.n_states, mdp.n_actions
-    free = np.flatnonzero(~layout.lava)
+    free = np.flatnonzero(~world.lava)
     x_sa_all = state_action_features(np.repeat(x, n_a, axis=0), np.tile(np.arange(n_a), n_s), n_a)  # (S * A, F + A)
     checkpoints = cfg.checkpoints()
     b3 = int(checkpoints[-1])
     every = math.gcd(*checkpoints.tolist())  # curve points fall on every checkpoint
     rows = []
     for seed in range(cfg.seeds):
-        train, test = fig9_goals(layout, cfg.n_demons, cfg.test_goals, seed)
+        train, test = fig9_goals(world, cfg.n_demons, cfg.test_goals, seed)
         horde = horde_stage(world, train, int(b1), cfg.b2, cfg.horde_lr, cfg.episode_length, seed)
         h = horde.history
         _check_rank(f"{section}.rank", cfg.rank, *horde.matrix.shape)
@@ -571,43 +528,35 @@ def fig9_cell(cfg: Fig9Config, b1: int) -> list[dict]:
 
 
 @dataclass(frozen=True)
-class Fig2Config:
+class Fig2Config(Config):
     """``fig2_embeddings``: low-rank embeddings of V* and their t-SNE maps (Fig. 2, section 4.1)."""
 
-    env: str = "one_room_7x7"
+    section: ClassVar[str] = "fig2_embeddings"
+
+    env: str = param("one_room_7x7", check_lava_env)
     """built-in LavaWorld layout (the paper: one room)."""
-    gamma: float = 0.9
+    gamma: float = param(0.9, check_open_unit)
     """external discount gamma_ext, in (0, 1)."""
-    rank: int = 7
+    rank: int = param(7, check_positive_int, what="an integer >= 1")
     """n of the truncated SVD of the S x G matrix V*(s, g) = max_a Q*_g(s, a) (every state a goal)."""
-    perplexity: float = 5.0
+    perplexity: float = param(5.0, check_positive)
     """sklearn t-SNE perplexity (capped at (points - 1) / 3)."""
-    tsne_iterations: int = 2000
+    tsne_iterations: int = param(2000, check_at_least, 250, why="sklearn's minimum")
     """sklearn t-SNE iterations (max_iter), >= 250."""
-    tsne_seed: int = 0
+    tsne_seed: int = param(0, check_seed)
     """t-SNE seed (exact method, so the map is a fixed function of the seed)."""
 
-    def validate(self) -> None:
-        s = "fig2_embeddings"
-        _env(f"{s}.env", self.env)
-        check_open_unit(f"{s}.gamma", self.gamma)
-        check_positive_int(f"{s}.rank", self.rank, what="an integer >= 1")
-        check_positive(f"{s}.perplexity", self.perplexity)
-        if self.tsne_iterations < 250:
-            raise ConfigError(f"{s}.tsne_iterations: must be >= 250 (sklearn's minimum), got {self.tsne_iterations}")
-        check_seed(f"{s}.tsne_seed", self.tsne_seed)
 
-
-def state_colours(layout: LavaLayout) -> np.ndarray:
+def state_colours(world: World) -> np.ndarray:
     """(S, 4) RGBA: a colour per state from its position (row: red, column: blue, room: green); lava black.
 
     The same array colours a state and the goal that is that state, so the panels of Fig. 2 correspond."""
-    rooms, r, c = (layout.cells[:, i].astype(np.float64) for i in range(3))
-    red = 0.1 + 0.8 * r / max(layout.height - 1, 1)
-    blue = 0.1 + 0.8 * c / max(layout.width - 1, 1)
-    green = 0.2 + 0.6 * rooms / max(layout.n_rooms - 1, 1) if layout.n_rooms > 1 else np.full_like(r, 0.55)
+    rooms, r, c = (world.cells[:, i].astype(np.float64) for i in range(3))
+    red = 0.1 + 0.8 * r / max(world.height - 1, 1)
+    blue = 0.1 + 0.8 * c / max(world.width - 1, 1)
+    green = 0.2 + 0.6 * rooms / max(world.n_rooms - 1, 1) if world.n_rooms > 1 else np.full_like(r, 0.55)
     rgba = np.stack([red, green, blue, np.ones_like(r)], axis=1)
-    rgba[layout.lava, :3] = 0.0
+    rgba[world.lava, :3] = 0.0
     return rgba
 
 
@@ -639,27 +588,27 @@ def fig2_embeddings(cfg: Fig2Config) -> dict:
 
     section = "fig2_embeddings"
     world = lava_world(cfg.env, cfg.gamma, param=f"{section}.env")
-    layout, mdp = world.layout, world.mdp
-    v = world.q_star.max(axis=2).T  # (S, G): V*_g(s)
+    mdp, q_star = world.mdp, all_goals_q_star(world)
+    v = q_star.max(axis=2).T  # (S, G): V*_g(s)
     _check_rank(f"{section}.rank", cfg.rank, *v.shape)
     factors = svd_factorise(v, cfg.rank)
     src = np.repeat(np.arange(mdp.n_states), mdp.n_actions)
     dst = mdp.next_state.reshape(-1)
     pairs = np.stack([np.minimum(src, dst), np.maximum(src, dst)], axis=1)
-    lava = layout.lava
+    lava = world.lava
     edges = np.unique(pairs[(src != dst) & ~lava[src] & ~lava[dst]], axis=0)
-    state_xy = np.full((layout.n_states, 2), np.nan)
+    state_xy = np.full((world.n_states, 2), np.nan)
     state_xy[~lava] = _tsne(factors.phi_hat[~lava], cfg)  # lava rows of V* are all 0: one point, left out
     return {
-        "terrain": layout.terrain,
-        "cells": layout.cells,
+        "terrain": world.terrain,
+        "cells": world.cells,
         "lava": lava,
         "v_star": v,
         "phi_hat": factors.phi_hat,
         "psi_hat": factors.psi_hat,
         "state_xy": state_xy,
         "goal_xy": _tsne(factors.psi_hat, cfg),
-        "colours": state_colours(layout),
+        "colours": state_colours(world),
         "edges": edges,
         "singular_values": factors.singular_values,
     }
@@ -671,36 +620,27 @@ def fig2_embeddings(cfg: Fig2Config) -> dict:
 
 
 @dataclass(frozen=True)
-class Fig13Config:
+class Fig13Config(Config):
     """``fig13_completion``: the (s, a) x g matrix of Q*, an observed subset, and its rank-n completion (Fig. 13)."""
 
-    env: str = "two_rooms_7x7"
-    """built-in LavaWorld layout (two rooms of 7x7)."""
-    gamma: float = 0.9
-    """external discount gamma_ext, in (0, 1)."""
-    rank: int = 7
-    """n, the completion rank."""
-    sparsity: float = 0.5
-    """fraction of the entries hidden, in [0, 1)."""
-    method: str = "optspace"
-    """completion method: ``optspace`` | ``masked_sgd`` | ``svd_zero_fill``."""
-    iterations: int = 200
-    """iteration budget of the method (OptSpace at 50, the four-rooms default, has not converged here: 200)."""
-    seed: int = 0
-    """seed of the mask and the method."""
-    tau: float = 0.05
-    """policy-quality temperature."""
+    section: ClassVar[str] = "fig13_completion"
 
-    def validate(self) -> None:
-        s = "fig13_completion"
-        _env(f"{s}.env", self.env)
-        check_open_unit(f"{s}.gamma", self.gamma)
-        check_positive_int(f"{s}.rank", self.rank, what="an integer >= 1")
-        check_sparsity(f"{s}.sparsity", self.sparsity)
-        check_method(f"{s}.method", self.method)
-        check_positive_int(f"{s}.iterations", self.iterations)
-        check_seed(f"{s}.seed", self.seed)
-        check_positive(f"{s}.tau", self.tau)
+    env: str = param("two_rooms_7x7", check_lava_env)
+    """built-in LavaWorld layout (two rooms of 7x7)."""
+    gamma: float = param(0.9, check_open_unit)
+    """external discount gamma_ext, in (0, 1)."""
+    rank: int = param(7, check_positive_int, what="an integer >= 1")
+    """n, the completion rank."""
+    sparsity: float = param(0.5, check_fraction)
+    """fraction of the entries hidden, in [0, 1)."""
+    method: str = param("optspace", check_choice, COMPLETION_METHODS)
+    """completion method: ``optspace`` | ``masked_sgd`` | ``svd_zero_fill``."""
+    iterations: int = param(200, check_positive_int)
+    """iteration budget of the method (OptSpace at 50, the four-rooms default, has not converged here: 200)."""
+    seed: int = param(0, check_seed)
+    """seed of the mask and the method."""
+    tau: float = param(0.05, check_positive)
+    """policy-quality temperature."""
 
 
 def fig13_completion(cfg: Fig13Config) -> dict:
@@ -717,8 +657,8 @@ def fig13_completion(cfg: Fig13Config) -> dict:
 
     section = "fig13_completion"
     world = lava_world(cfg.env, cfg.gamma, param=f"{section}.env")
-    mdp = world.mdp
-    matrix = q_matrix(world.q_star)
+    mdp, q_star = world.mdp, all_goals_q_star(world)
+    matrix = q_matrix(q_star)
     _check_rank(f"{section}.rank", cfg.rank, *matrix.shape)
     mask = observation_mask(matrix.shape, cfg.sparsity, np.random.default_rng(cfg.seed), param=f"{section}.sparsity")
     observed = np.where(mask, matrix, np.nan)  # nothing of the hidden values reaches the method
@@ -745,7 +685,7 @@ def fig13_completion(cfg: Fig13Config) -> dict:
         "reconstruction": recon,
         "mse_hidden": float(err[~mask].mean()) if (~mask).any() else math.nan,
         "mse_observed": float(err[mask].mean()),
-        "policy_quality": float(np.nanmean(policy_quality(q_hat, world.q_star, mdp, goals, cfg.tau))),
+        "policy_quality": float(np.nanmean(policy_quality(q_hat, q_star, mdp, goals, cfg.tau))),
     }
 
 

@@ -28,7 +28,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, ClassVar, Mapping
 
 import numpy as np
 import torch
@@ -37,7 +37,7 @@ from tqdm import tqdm
 
 from uvfa.core.config import from_mapping
 from uvfa.core.errors import ConfigError, InputError
-from uvfa.core.validate import check_choice, check_int, check_positive, check_seed
+from uvfa.core.validate import Config, check_choice, check_int, check_open_unit, check_positive, check_seed, param
 from uvfa.data import pacman_log
 from uvfa.data.io import check_input_file
 from uvfa.envs import ms_pacman as mp
@@ -65,76 +65,63 @@ PHI_KINDS = ("tabular", "conv")
 
 
 @dataclass(frozen=True)
-class GenerateConfig:
+class GenerateConfig(Config):
     """``generate``: the uniform random behaviour policy's log (Algorithm 1, lines 2-5)."""
 
-    steps: int = 25000
+    section: ClassVar[str] = "generate"
+
+    steps: int = param(25000, check_int)
     """b1: agent steps logged (4 emulator frames each)."""
-    episode_length: int = 100
+    episode_length: int = param(100, check_int)
     """steps before a restart at a random legal cell (a lost life restarts too; supplement C's random restarts)."""
-    seed: int = 0
+    seed: int = param(0, check_seed)
     """seed of the actions and the restart cells."""
-
-    def __post_init__(self) -> None:
-        self.validate()
-
-    def validate(self) -> None:
-        check_int("generate.steps", self.steps)
-        check_int("generate.episode_length", self.episode_length)
-        check_seed("generate.seed", self.seed)
 
 
 @dataclass(frozen=True)
-class PelletsConfig:
+class PelletsConfig(Config):
     """``pellets``: which of the 150 pellets get a demon (train) and which are held out (test)."""
 
-    train: int = 29
+    section: ClassVar[str] = "pellets"
+
+    train: int = param(29, check_int, 1, mp.N_PELLETS - 1)
     """training pellets, drawn uniformly, each with a demon in the training Horde (section 5.2: 29); 1..149."""
-    test: int = 5
+    test: int = param(5, check_int, 1, mp.N_PELLETS - 1)
     """test pellets, drawn from the rest (section 5.2: 5), each also given a demon in a separate reference Horde (the
     "larger Horde" of Fig. 10) that the UVFA never sees; train + test <= 150."""
-    seed: int = 3
+    seed: int = param(3, check_seed)
     """seed of the draw."""
 
-    def __post_init__(self) -> None:
-        self.validate()
-
-    def validate(self) -> None:
-        check_int("pellets.train", self.train, 1, mp.N_PELLETS - 1)
-        check_int("pellets.test", self.test, 1, mp.N_PELLETS - 1)
+    def check_together(self) -> None:
         if self.train + self.test > mp.N_PELLETS:
             raise ConfigError(
                 f"pellets.test: train + test must be at most {mp.N_PELLETS}, got {self.train} + {self.test}"
             )
-        check_seed("pellets.seed", self.seed)
 
 
 @dataclass(frozen=True)
-class ComputeConfig:
+class ComputeConfig(Config):
     """``compute``: where the conv work runs."""
 
-    device: str = "cpu"
+    section: ClassVar[str] = "compute"
+
+    device: str = param("cpu", check_choice, DEVICES)
     """``cpu`` | ``cuda``, for all conv work."""
-    threads: int = 2
+    threads: int = param(2, check_int)
     """torch CPU threads for the conv work (pacman/README.md, "Threads")."""
-
-    def __post_init__(self) -> None:
-        self.validate()
-
-    def validate(self) -> None:
-        check_choice("compute.device", self.device, DEVICES)
-        check_int("compute.threads", self.threads)
 
 
 @dataclass(frozen=True)
-class HordeConfig:
+class HordeConfig(Config):
     """``horde``: the DQN demons (supplement C), both the training Horde and the reference Horde.
 
     The training settings are those of :class:`uvfa.learn.neural_horde.NeuralHordeConfig`; the paper states none of them
     for its demons, the defaults are DQN-like.
     """
 
-    mode: str = "shared"
+    section: ClassVar[str] = "horde"
+
+    mode: str = param("shared", check_choice, MODES)
     """``shared`` (one conv torso, conv 16 8x8 s4, conv 32 4x4 s2, fc 256, with a 4-action head per demon; for a CPU)
     | ``separate`` (one such DQN per demon, the paper's; for a GPU)."""
     updates: int = 6000
@@ -151,22 +138,15 @@ class HordeConfig:
     """0 = no target network; k = targets from a frozen copy refreshed every k updates."""
     grad_clip: float = 10.0
     """max global L2 norm of the gradient (over all demons together); 0 = none."""
-    gamma: float = 0.95
+    gamma: float = param(0.95, check_open_unit)
     """gamma_ext of the pseudo-discount (supplement C: 0.95)."""
     seed: int = 1
     """seed of the weights and the minibatches (the reference Horde uses seed + 1)."""
-    log_every: int = 250
+    log_every: int = param(250, check_int)
     """updates per point of the loss curve."""
 
-    def __post_init__(self) -> None:
-        self.validate()
-
-    def validate(self) -> None:
-        check_choice("horde.mode", self.mode, MODES)
-        if not (isinstance(self.gamma, (int, float)) and not isinstance(self.gamma, bool) and 0 < self.gamma < 1):
-            raise ConfigError(f"horde.gamma: must lie in (0, 1), got {self.gamma!r}")
-        check_int("horde.log_every", self.log_every)
-        self.neural(self.seed)  # NeuralHordeConfig names horde.<key> itself
+    def check_together(self) -> None:
+        self.neural(self.seed)  # NeuralHordeConfig checks the training settings, naming horde.<key> itself
 
     def neural(self, seed: int) -> NeuralHordeConfig:
         """The :class:`NeuralHordeConfig` of these settings with ``seed``."""
@@ -183,84 +163,64 @@ class HordeConfig:
 
 
 @dataclass(frozen=True)
-class FactoriseConfig:
+class FactoriseConfig(Config):
     """``factorise``: the truncated SVD of the value matrix M (Algorithm 1, line 17)."""
 
-    rank: int = 10
+    section: ClassVar[str] = "factorise"
+
+    rank: int = param(10, check_int)
     """n, the embedding dimension (supplement C: 10)."""
-
-    def __post_init__(self) -> None:
-        self.validate()
-
-    def validate(self) -> None:
-        check_int("factorise.rank", self.rank)
 
 
 @dataclass(frozen=True)
-class RegressConfig:
+class RegressConfig(Config):
     """``regress``: psi(g) and phi(s, a) regressed onto the SVD's embeddings (lines 18-24).
 
     psi is an MLP on the pellet's (x, y) in [0, 1]; its defaults are supplement C's (4 x 100 ReLU, 10,000 minibatches of
     20, Adam 0.001).
     """
 
-    phi: str = "tabular"
+    section: ClassVar[str] = "regress"
+
+    phi: str = param("tabular", check_choice, PHI_KINDS)
     """``tabular`` (exact least squares per (cell, action): the mean of phi_hat over the transitions there) |
     ``conv`` (the DQN torso over the 4 stacked frames and a linear layer to n per action)."""
-    hidden: int = 100
+    hidden: int = param(100, check_int)
     """width of psi's hidden ReLU layers (supplement C: 100)."""
-    layers: int = 4
+    layers: int = param(4, check_int)
     """number of psi's hidden layers (supplement C: 4)."""
-    steps: int = 10000
+    steps: int = param(10000, check_int)
     """psi's minibatch updates (supplement C: 10,000)."""
-    batch_size: int = 20
+    batch_size: int = param(20, check_int)
     """pellets per psi minibatch (supplement C: 20)."""
-    lr: float = 0.001
+    lr: float = param(0.001, check_positive)
     """psi's Adam learning rate (supplement C: 0.001)."""
-    phi_steps: int = 5000
+    phi_steps: int = param(5000, check_int)
     """minibatch updates of conv phi (conv only)."""
-    phi_batch_size: int = 32
+    phi_batch_size: int = param(32, check_int)
     """transitions per conv-phi minibatch (conv only)."""
-    phi_lr: float = 0.0005
+    phi_lr: float = param(0.0005, check_positive)
     """Adam learning rate of conv phi (conv only)."""
-    seed: int = 2
+    seed: int = param(2, check_seed)
     """seed of initialisation and minibatches."""
-    log_every: int = 100
+    log_every: int = param(100, check_int)
     """steps per point of the loss curves."""
-
-    def __post_init__(self) -> None:
-        self.validate()
-
-    def validate(self) -> None:
-        check_choice("regress.phi", self.phi, PHI_KINDS)
-        for key in ("hidden", "layers", "steps", "batch_size", "phi_steps", "phi_batch_size", "log_every"):
-            check_int(f"regress.{key}", getattr(self, key))
-        check_positive("regress.lr", self.lr)
-        check_positive("regress.phi_lr", self.phi_lr)
-        check_seed("regress.seed", self.seed)
 
 
 @dataclass(frozen=True)
-class EvaluateConfig:
+class EvaluateConfig(Config):
     """``evaluate``: value maps and reach rates of the test pellets."""
 
-    starts: int = 20
+    section: ClassVar[str] = "evaluate"
+
+    starts: int = param(20, check_int)
     """random legal start cells per test pellet (ghosts active)."""
-    max_steps: int = 200
+    max_steps: int = param(200, check_int)
     """steps a run may take to eat the pellet."""
-    tau: float = 0.01
+    tau: float = param(0.01, check_positive)
     """soft-max temperature of the UVFA's and the demons' policies."""
-    seed: int = 4
+    seed: int = param(4, check_seed)
     """seed of the start cells and the policies' draws."""
-
-    def __post_init__(self) -> None:
-        self.validate()
-
-    def validate(self) -> None:
-        check_int("evaluate.starts", self.starts)
-        check_int("evaluate.max_steps", self.max_steps)
-        check_positive("evaluate.tau", self.tau)
-        check_seed("evaluate.seed", self.seed)
 
 
 SECTIONS: dict[str, type] = {

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -17,6 +18,7 @@ import pandas as pd
 
 from uvfa.core.mdp import TabularMDP
 from uvfa.envs.gridworld import Layout
+from uvfa.envs.world import World, grid_world
 from uvfa.experiments import bootstrap as boot
 from uvfa.experiments import four_rooms
 from uvfa.experiments import lavaworld as lava
@@ -26,11 +28,16 @@ __all__ = ["EXTRA_OUTPUTS", "SECTIONS", "SWEEPS", "WORLD_ORDER", "CellResult", "
 
 @dataclass(frozen=True)
 class Truth:
-    """The root pipeline's four-rooms tables: the layout, its MDP and Q* (G = S, S, A) of every goal."""
+    """The root pipeline's four-rooms tables as stages/cell.py reads them: the layout, its MDP and Q* (G = S, S, A)
+    of every goal; ``world`` is the World they make, what the neural four-rooms cells take."""
 
     layout: Layout
     mdp: TabularMDP
     q_star: np.ndarray
+
+    @cached_property
+    def world(self) -> World:
+        return grid_world(self.layout, self.mdp)
 
 
 @dataclass(frozen=True)
@@ -65,7 +72,7 @@ class Sweep:
 
 
 def _fig8(cfg, seed: int, t: Truth) -> CellResult:
-    rows, picture = four_rooms.fig8_cell(cfg, t.q_star, t.mdp, t.layout, seed)
+    rows, picture = four_rooms.fig8_cell(cfg, t.q_star, t.world, seed)
     k, s, a = picture["q_hat"].shape
     g_idx, s_idx, a_idx = np.meshgrid(picture["goals"], np.arange(s), np.arange(a), indexing="ij")
     values = pd.DataFrame(
@@ -81,7 +88,7 @@ def _fig8(cfg, seed: int, t: Truth) -> CellResult:
 
 
 def _fig3(cfg, method: str, t: Truth) -> CellResult:
-    rows, timings = four_rooms.fig3_cell(cfg, t.q_star, t.mdp, t.layout, method)
+    rows, timings = four_rooms.fig3_cell(cfg, t.q_star, t.world, method)
     return CellResult(rows, {"timings": pd.DataFrame(timings)})
 
 
@@ -116,11 +123,11 @@ def _figd(cfg, run: str, _t) -> CellResult:
 
 
 def _rows(fn: Callable, with_truth: str | None = None) -> Callable[[Any, Any, Truth | None], CellResult]:
-    """A cell whose function returns only rows: fn(cfg, value) or, with truth, fn(cfg, q_star, mdp[, layout], value)."""
+    """A cell whose function returns only rows: fn(cfg, value) or, with truth, fn(cfg, q_star, mdp | world, value)."""
     if with_truth == "mdp":
         return lambda cfg, v, t: CellResult(fn(cfg, t.q_star, t.mdp, v))
-    if with_truth == "layout":
-        return lambda cfg, v, t: CellResult(fn(cfg, t.q_star, t.mdp, t.layout, v))
+    if with_truth == "world":
+        return lambda cfg, v, t: CellResult(fn(cfg, t.q_star, t.world, v))
     return lambda cfg, v, _t: CellResult(fn(cfg, v))
 
 
@@ -153,7 +160,7 @@ SWEEPS: dict[str, Sweep] = {
         four_rooms.Fig7Config,
         "samples",
         int,
-        _rows(four_rooms.fig7_cell, "layout"),
+        _rows(four_rooms.fig7_cell, "world"),
         "samples",
         "samples_{}.csv",
         "fig7_interpolation",

@@ -1,11 +1,11 @@
 """Learners: the Horde of demons (Algorithm 1, lines 6-11), neural demons (section 5.1), the two-stage regression
 (section 3.1, Algorithm 1, lines 20-26), end-to-end training, direct bootstrapping (section 5.3) and the
-supervised masks of section 4.
+supervised masks of section 4. The three TD learners share one TD core, uvfa.learn.td.
 """
 
 from __future__ import annotations
 
-from uvfa.learn.bootstrap import BootstrapConfig, DivergenceError, bootstrap_targets, held_out_pairs, train_bootstrap
+from uvfa.learn.bootstrap import BootstrapConfig, bootstrap_targets, held_out_pairs, train_bootstrap
 from uvfa.learn.horde import CHUNK, draw_updates, split_goals, train_horde, train_horde_loop
 from uvfa.learn.neural_horde import (
     AtariTorso,
@@ -19,11 +19,18 @@ from uvfa.learn.neural_horde import (
     indexed_observer,
     init_horde_,
     mlp_torso,
-    td_loss,
     train_neural_horde,
 )
-from uvfa.learn.regress import LossCurve, regress_embeddings
 from uvfa.learn.supervised import doorways, observation_mask, q_from_matrix, q_matrix, rooms, split_by_room
+from uvfa.learn.td import (
+    TD_LOSSES,
+    DivergenceError,
+    DivergenceGuard,
+    TargetNetwork,
+    params_finite,
+    q_learning_target,
+    td_loss,
+)
 from uvfa.learn.training import (
     FactorTargets,
     LearningCurve,
@@ -41,14 +48,16 @@ __all__ = [
     "BootstrapConfig",
     "CHUNK",
     "DivergenceError",
+    "DivergenceGuard",
     "FactorTargets",
     "LearningCurve",
-    "LossCurve",
     "NeuralHordeConfig",
     "Recorder",
     "SeparateHorde",
     "SharedTorsoHorde",
     "SupervisedData",
+    "TD_LOSSES",
+    "TargetNetwork",
     "action_values",
     "atari_torso",
     "bootstrap_targets",
@@ -64,9 +73,10 @@ __all__ = [
     "mlp_torso",
     "mse",
     "observation_mask",
+    "params_finite",
     "q_from_matrix",
+    "q_learning_target",
     "q_matrix",
-    "regress_embeddings",
     "rooms",
     "split_by_room",
     "split_goals",

@@ -13,7 +13,8 @@ with r_g = R_g(s_t, a_t, s_{t+1}) and the goal's pseudo-discount of the state en
 With function approximation the tabular step of size alpha becomes a semi-gradient step: an
 Adam update on the squared TD error (Q(s_t, a_t, g) - y)^2, the target y held fixed (no gradient
 flows through it). y is computed with the current model, or, with ``target_update_every = k > 0``,
-with a frozen copy of the model whose weights are refreshed every k updates.
+with a frozen copy of the model whose weights are refreshed every k updates. The target, the loss,
+the target network and the divergence guard are uvfa.learn.td's, shared with the Hordes.
 
 Held-out pairs (Figure 11): a (S, G) bool mask of (s, g) pairs that are never updated. A drawn
 pair (s_t, g) that is held out is *dropped* from the minibatch: its weight in the loss is 0, so it
@@ -27,9 +28,7 @@ Pure functions: every draw comes from a seeded torch.Generator; nothing here rea
 
 from __future__ import annotations
 
-import copy
 import math
-import time
 from dataclasses import dataclass
 from typing import Callable
 
@@ -37,27 +36,14 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from uvfa.core.errors import UvfaError
 from uvfa.core.goals import pseudo_discount, pseudo_reward
 from uvfa.core.validate import is_int
 from uvfa.data.experience import History
-from uvfa.learn.training import LearningCurve
+from uvfa.learn.td import DivergenceError, DivergenceGuard, TargetNetwork, q_learning_target, td_loss
+from uvfa.learn.training import LearningCurve, Recorder
 from uvfa.models.architectures import UVFA
 
-
-class DivergenceError(UvfaError):
-    """Bootstrapping diverged: the loss or a parameter became NaN or infinite.
-
-    Attributes: ``step`` (the 1-based update at which it was seen), ``loss_history`` (list of the
-    minibatch loss of every update up to and including ``step``) and ``config`` (the
-    :class:`BootstrapConfig`). The caller should write no model.
-    """
-
-    def __init__(self, message: str, step: int, loss_history: list[float], config: "BootstrapConfig"):
-        super().__init__(message)
-        self.step = step
-        self.loss_history = loss_history
-        self.config = config
+__all__ = ["BootstrapConfig", "DivergenceError", "bootstrap_targets", "held_out_pairs", "train_bootstrap"]
 
 
 @dataclass(frozen=True)
@@ -108,19 +94,9 @@ class BootstrapConfig:
             )
 
 
-def bootstrap_targets(q_next: torch.Tensor, reward: torch.Tensor, discount: torch.Tensor) -> torch.Tensor:
-    """The Q-learning target of Equation 1: r_g + gamma_g(s_{t+1}) max_a' Q(s_{t+1}, a', g).
-
-    q_next: (B, A) Q(s_{t+1}, ., g); reward: (B,) r_g; discount: (B,) gamma_g(s_{t+1}).
-    Returns (B,). Pure; gradients flow only if the inputs carry them (the trainer passes
-    detached values).
-    """
-    if q_next.ndim != 2:
-        raise ValueError(f"q_next must be (B, A), got shape {tuple(q_next.shape)}")
-    b = q_next.shape[0]
-    if reward.shape != (b,) or discount.shape != (b,):
-        raise ValueError(f"reward and discount must be ({b},), got {tuple(reward.shape)} and {tuple(discount.shape)}")
-    return reward + discount * q_next.max(dim=1).values
+#: The Q-learning target of Equation 1, r_g + gamma_g(s_{t+1}) max_a' Q(s_{t+1}, a', g), under the
+#: name this module has always given it: uvfa.learn.td.q_learning_target itself.
+bootstrap_targets = q_learning_target
 
 
 def held_out_pairs(n_states: int, n_goals: int, fraction: float, rng: torch.Generator) -> torch.Tensor:
@@ -141,10 +117,6 @@ def held_out_pairs(n_states: int, n_goals: int, fraction: float, rng: torch.Gene
     mask = torch.zeros(total, dtype=torch.bool)
     mask[torch.randperm(total, generator=rng)[:k]] = True
     return mask.reshape(n_states, n_goals)
-
-
-def _params_finite(model: torch.nn.Module) -> bool:
-    return bool(torch.stack([p.isfinite().all() for p in model.parameters()]).all())
 
 
 def _check_inputs(model, history, x_states, x_goals, goal_states, held_out, eval_every, generator, next_state_table):
@@ -267,15 +239,13 @@ def train_bootstrap(
         model_next = torch.as_tensor(next_state_table)  # (S, A)
         n_a = model_next.shape[1]
 
-    target_model = None
-    if config.target_update_every > 0:
-        target_model = copy.deepcopy(model).requires_grad_(False)
+    target = TargetNetwork(model, config.target_update_every)
     opt = torch.optim.Adam(model.parameters(), lr=config.lr)
+    params = list(model.parameters())
 
-    steps_at, seconds, losses, metrics = [], [], [], {}
-    loss_history: list[float] = []
+    record = Recorder(params[0].device, eval_fn, model)
+    guard = DivergenceGuard("direct bootstrapping", config, unit="step")
     window_loss, window_kept, window = 0.0, 0.0, 0
-    trained, resumed = 0.0, time.perf_counter()
     bar = tqdm(
         range(1, config.steps + 1),
         desc="bootstrap",
@@ -294,7 +264,7 @@ def train_bootstrap(
             pseudo_reward(history.next_state[t_np], g_states, history.state_discount[t_np])
         ).float()
         discount = torch.from_numpy(pseudo_discount(history.next_state[t_np], g_states, history.discount[t_np])).float()
-        net = target_model if target_model is not None else model
+        net = target.net
         with torch.no_grad():
             if v_form:
                 nxt = model_next[s2].reshape(-1)  # (B * A,) T_a'(s_{t+1})
@@ -304,7 +274,7 @@ def train_bootstrap(
                     v_next = net(x_states[nxt], xg.repeat_interleave(n_a, dim=0)).reshape(b, n_a)
             else:
                 v_next = _values(net, x_states[s2], xg, table)  # (B, A) or (k, B, A)
-            y = reward + discount * v_next.max(dim=-1).values
+            y = q_learning_target(v_next, reward, discount)  # (B,) or (k, B)
         trained_state = s2 if v_form else s
         if held_out is None:
             keep = torch.ones(y.shape)
@@ -318,47 +288,19 @@ def train_bootstrap(
             q = out.gather(2, a[None, :, None].expand(k, b, 1)).squeeze(2)  # (k, B)
         else:
             q = out.gather(1, a[:, None]).squeeze(1)  # (B,)
-        loss = (keep * (q - y) ** 2).sum() / n_keep.clamp_min(1.0)
-        loss_value = float(loss.detach())
-        loss_history.append(loss_value)
-        if not math.isfinite(loss_value):
-            raise DivergenceError(
-                f"direct bootstrapping diverged at step {step}: the TD loss is {loss_value}", step, loss_history, config
-            )
+        loss = (keep * td_loss(q - y, "squared")).sum() / n_keep.clamp_min(1.0)
+        loss_value = guard.loss(step, loss)
         if n_keep > 0:
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
-            if not _params_finite(model):
-                raise DivergenceError(
-                    f"direct bootstrapping diverged at step {step}: a parameter became non-finite (NaN or inf)",
-                    step,
-                    loss_history,
-                    config,
-                )
-        if target_model is not None and step % config.target_update_every == 0:
-            target_model.load_state_dict(model.state_dict())
+            guard.params(step, params)
+        target.refresh(step)
         window_loss += loss_value
         window_kept += float(n_keep) / keep.numel()
         window += 1
         due = (step in points) if points is not None else (step % eval_every == 0)
         if due or step == config.steps:
-            trained += time.perf_counter() - resumed
-            steps_at.append(step)
-            seconds.append(trained)
-            losses.append(window_loss / window)
-            values = {"kept": window_kept / window}
-            if eval_fn is not None:
-                with torch.no_grad():
-                    out = eval_fn(model)
-                values.update(out if isinstance(out, dict) else {"eval": out})
-            for name, value in values.items():
-                metrics.setdefault(name, []).append(float(value))
+            record.record(step, window_loss / window, {"kept": window_kept / window})
             window_loss, window_kept, window = 0.0, 0.0, 0
-            resumed = time.perf_counter()
-    return LearningCurve(
-        np.array(steps_at, dtype=np.int64),
-        np.array(seconds),
-        np.array(losses),
-        {name: np.array(v) for name, v in metrics.items()},
-    )
+    return record.curve()

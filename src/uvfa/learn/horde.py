@@ -5,10 +5,11 @@ Each update picks a random transition t of the history and a random training goa
 
     R_g(s_t, a_t, s_{t+1}) + gamma_g(s_{t+1}) max_a' Q_g(s_{t+1}, a')
 
-with the pseudo-reward and pseudo-discount of section 4. Demons never read each other's
-values, so updates of different goals commute: :func:`train_horde` applies the draws
-goal-parallel, one round per position in each goal's own sequence of draws, which gives
-exactly the result of the sequential loop :func:`train_horde_loop` on the same draws.
+with the pseudo-reward and pseudo-discount of section 4 (:func:`uvfa.learn.td.q_learning_target`,
+the target of every TD learner here). Demons never read each other's values, so updates of
+different goals commute: :func:`train_horde` applies the draws goal-parallel, one round per
+position in each goal's own sequence of draws, which gives exactly the result of the sequential
+loop :func:`train_horde_loop` on the same draws.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from tqdm import tqdm
 from uvfa.core.errors import ConfigError
 from uvfa.core.goals import pseudo_discount, pseudo_reward
 from uvfa.data.experience import History
+from uvfa.learn.td import q_learning_target
 
 #: Draws processed per chunk, bounding memory for any number of updates b2.
 CHUNK = 1 << 20
@@ -96,7 +98,7 @@ def train_horde(
             alpha_tab = np.where(active, lr, 0.0)
             for k in range(k_max):
                 s, a, sn = s_tab[k], a_tab[k], sn_tab[k]
-                target = r_tab[k] + d_tab[k] * q[rows, sn].max(axis=1)
+                target = q_learning_target(q[rows, sn], r_tab[k], d_tab[k], validate=k == 0)  # (G,), line 9
                 old = q[rows, s, a]
                 q[rows, s, a] = old + alpha_tab[k] * (target - old)
             bar.update(len(t_c))
@@ -114,12 +116,13 @@ def train_horde_loop(
 ) -> np.ndarray:
     """The straightforward version of lines 6-10: one Python iteration per update. Returns (G, S, A)."""
     s_all, a_all, sn_all, disc_all, gstart_all = _targets_inputs(history, goals)
+    sn_draws, goal_draws = sn_all[t_draws], goals[g_draws]
+    reward = pseudo_reward(sn_draws, goal_draws, gstart_all[t_draws])  # (b2,) r_g of each update
+    discount = pseudo_discount(sn_draws, goal_draws, disc_all[t_draws])  # (b2,) gamma_g(s_{t+1})
     q = np.zeros((len(goals), n_states, n_actions))
-    for t, gi in zip(t_draws.tolist(), g_draws.tolist()):
-        s, a, sn, g = s_all[t], a_all[t], sn_all[t], goals[gi]
-        r = 1.0 if (sn == g and gstart_all[t] != 0) else 0.0
-        d = 0.0 if sn == g else disc_all[t]
-        target = r + d * q[gi, sn].max()
+    for i, (t, gi) in enumerate(zip(t_draws.tolist(), g_draws.tolist())):
+        s, a, sn = s_all[t], a_all[t], sn_all[t]
+        target = q_learning_target(q[gi, sn], reward[i], discount[i], validate=i == 0)  # line 9
         old = q[gi, s, a]
         q[gi, s, a] = old + lr * (target - old)
     return q

@@ -12,7 +12,8 @@ with r_g = R_g(s_t, a_t, s_{t+1}) and gamma_g = gamma_g(s_{t+1}) given as data, 
 (section 4's pseudo-reward and pseudo-discount; :func:`goal_reward_discount` builds them for a
 tabular history). Q^target is the model itself, or a frozen copy refreshed every k updates. The
 step is a semi-gradient one (no gradient through y) on the Huber or halved squared TD error,
-averaged over the batch and the goals.
+averaged over the batch and the goals. The target, the loss, the target network and the
+divergence guard are uvfa.learn.td's, shared with the tabular Horde and direct bootstrapping.
 
 Two model layouts, both mapping observations (B, ...) to Q (B, G, A):
 
@@ -35,7 +36,7 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, ClassVar
 
 import numpy as np
 import torch
@@ -44,11 +45,12 @@ from tqdm import tqdm
 
 from uvfa.core.errors import ConfigError
 from uvfa.core.goals import pseudo_discount, pseudo_reward
-from uvfa.core.validate import MAX_SEED, is_int
-from uvfa.learn.bootstrap import DivergenceError
+from uvfa.core.validate import Config, check_choice, check_finite, check_int, check_seed, is_int, param
+from uvfa.learn.td import DivergenceError, DivergenceGuard, TargetNetwork, q_learning_target, td_loss
 from uvfa.learn.training import LearningCurve, Recorder
 
 OPTIMISERS = ("adam", "rmsprop", "sgd")
+#: The kinds of uvfa.learn.td.td_loss a NeuralHordeConfig may name.
 LOSSES = ("huber", "mse")
 
 __all__ = [
@@ -74,12 +76,14 @@ __all__ = [
 # ---------------------------------------------------------------------------------------------
 
 
-def _is_number(value) -> bool:
-    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+def check_target_update_every(param: str, value: int) -> None:
+    """0 (no target network) or a refresh period k >= 1."""
+    if not is_int(value) or value < 0:
+        raise ConfigError(f"{param}: must be an integer >= 0 (0 = no target network), got {value!r}")
 
 
 @dataclass(frozen=True)
-class NeuralHordeConfig:
+class NeuralHordeConfig(Config):
     """Settings of :func:`train_neural_horde` (section 5.1; supplement C).
 
     updates: b2, minibatch updates (>= 1); batch_size: B transitions per update (DQN's 32);
@@ -91,43 +95,19 @@ class NeuralHordeConfig:
     refreshed after every k-th update; grad_clip: 0 = none, else the max global L2 norm of the
     gradient (over all demons together); seed: seeds the minibatch generator when none is given.
     The paper states none of these for its demons; the defaults are DQN-like.
+    Construction raises a ConfigError naming ``horde.<key>`` for the first value out of range.
     """
 
-    updates: int = 10000
-    batch_size: int = 32
-    lr: float = 0.001
-    optimiser: str = "adam"
-    loss: str = "huber"
-    target_update_every: int = 1000
-    grad_clip: float = 0.0
-    seed: int = 0
+    section: ClassVar[str] = "horde"
 
-    def __post_init__(self) -> None:
-        self.validate()
-
-    def validate(self) -> None:
-        """Raise ConfigError naming ``horde.<key>`` for the first value out of range."""
-        for key in ("updates", "batch_size"):
-            value = getattr(self, key)
-            if not is_int(value) or value < 1:
-                raise ConfigError(f"horde.{key}: must be an integer >= 1, got {value!r}")
-        if not _is_number(self.lr) or not (math.isfinite(self.lr) and self.lr > 0):
-            raise ConfigError(f"horde.lr: must be a finite number > 0, got {self.lr!r}")
-        if self.optimiser not in OPTIMISERS:
-            raise ConfigError(f"horde.optimiser: must be one of {', '.join(OPTIMISERS)}, got {self.optimiser!r}")
-        if self.loss not in LOSSES:
-            raise ConfigError(f"horde.loss: must be one of {', '.join(LOSSES)}, got {self.loss!r}")
-        if not is_int(self.target_update_every) or self.target_update_every < 0:
-            raise ConfigError(
-                f"horde.target_update_every: must be an integer >= 0 (0 = no target network), "
-                f"got {self.target_update_every!r}"
-            )
-        if not _is_number(self.grad_clip) or not (math.isfinite(self.grad_clip) and self.grad_clip >= 0):
-            raise ConfigError(
-                f"horde.grad_clip: must be a finite number >= 0 (0 = no clipping), got {self.grad_clip!r}"
-            )
-        if not is_int(self.seed) or not 0 <= self.seed <= MAX_SEED:
-            raise ConfigError(f"horde.seed: must be an integer in [0, 2**63 - 1], got {self.seed!r}")
+    updates: int = param(10000, check_int)
+    batch_size: int = param(32, check_int)
+    lr: float = param(0.001, check_finite)
+    optimiser: str = param("adam", check_choice, OPTIMISERS)
+    loss: str = param("huber", check_choice, LOSSES)
+    target_update_every: int = param(1000, check_target_update_every)
+    grad_clip: float = param(0.0, check_finite, inclusive=True, why="0 = no clipping")
+    seed: int = param(0, check_seed)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -372,27 +352,10 @@ def _observe_batch(fn, name: str, idx: np.ndarray, device: torch.device) -> torc
 # ---------------------------------------------------------------------------------------------
 
 
-def td_loss(delta: torch.Tensor, kind: str) -> torch.Tensor:
-    """Elementwise loss of TD errors delta = Q - y: 'mse' 0.5 delta^2; 'huber' equal to it for
-    |delta| <= 1 and |delta| - 0.5 beyond (DQN's error clipping). Same shape as delta."""
-    if kind == "mse":
-        return 0.5 * delta * delta
-    if kind == "huber":
-        return nn.functional.huber_loss(delta, torch.zeros_like(delta), reduction="none", delta=1.0)
-    raise ValueError(f"loss must be one of {', '.join(LOSSES)}, got {kind!r}")
-
-
 def _optimiser(name: str, params, lr: float) -> torch.optim.Optimizer:
     # foreach: torch's default on CUDA only; on a CPU it halves Adam's step for the Atari torso.
     cls = {"adam": torch.optim.Adam, "rmsprop": torch.optim.RMSprop, "sgd": torch.optim.SGD}[name]
     return cls(params, lr=lr, foreach=True)
-
-
-def _params_finite(params: list[torch.Tensor]) -> bool:
-    # One sum per tensor is ~20x cheaper than isfinite().all() on the Atari torso. A sum is
-    # non-finite if any weight is NaN or inf, or if the weights are so large (~1e32) that it
-    # overflows: diverged either way.
-    return bool(torch.stack([p.detach().sum() for p in params]).sum().isfinite())
 
 
 def train_neural_horde(
@@ -423,9 +386,9 @@ def train_neural_horde(
 
     Returns a LearningCurve with a point every ``eval_every`` updates and at the last (``loss``:
     mean minibatch loss since the previous point; eval_fn(model) under no_grad, off the clock).
-    Raises DivergenceError (uvfa.learn.bootstrap's; ``config`` is this config) at the first update
-    whose loss, or whose resulting weights, are non-finite (or beyond ~1e32, see _params_finite);
-    the model is then left diverged, so the caller should write no model.
+    Raises DivergenceError (uvfa.learn.td's; ``config`` is this config) at the first update whose
+    loss, or whose resulting weights, are non-finite (NaN or inf); the model is then left
+    diverged, so the caller should write no model.
     """
     n_goals, n_actions = _model_dims(model)
     if not isinstance(config, NeuralHordeConfig):
@@ -453,12 +416,12 @@ def train_neural_horde(
     device = next(model.parameters()).device
     action_t = torch.from_numpy(action_np.astype(np.int64)).to(device)
     b = config.batch_size
-    target_model = copy.deepcopy(model).requires_grad_(False) if config.target_update_every > 0 else None
+    target = TargetNetwork(model, config.target_update_every)
     opt = _optimiser(config.optimiser, model.parameters(), config.lr)
     params = list(model.parameters())
 
     record = Recorder(device, eval_fn, model)
-    loss_history: list[float] = []
+    guard = DivergenceGuard("neural horde", config)
     window_loss, window = 0.0, 0
     # a progress bar on stderr only when it is a terminal (disable=None), so logs and tests see none
     for step in tqdm(range(1, config.updates + 1), desc="horde", unit="update", disable=None, mininterval=1.0):
@@ -469,13 +432,13 @@ def train_neural_horde(
         r = torch.from_numpy(np.asarray(reward[idx], dtype=np.float32)).to(device)
         d = torch.from_numpy(np.asarray(discount[idx], dtype=np.float32)).to(device)
         with torch.no_grad():
-            q_next = (target_model if target_model is not None else model)(x_next)  # (B, G, A)
+            q_next = target.net(x_next)  # (B, G, A)
             if step == 1 and tuple(q_next.shape) != (b, n_goals, n_actions):
                 raise ValueError(
                     f"the model must map observe_next's batch to (B, G, A) = {(b, n_goals, n_actions)}, "
                     f"got {tuple(q_next.shape)}"
                 )
-            y = r + d * q_next.amax(dim=2)  # (B, G)
+            y = q_learning_target(q_next, r, d)  # (B, G), line 9
         q = model(x)  # (B, G, A)
         if step == 1 and tuple(q.shape) != (b, n_goals, n_actions):
             raise ValueError(
@@ -484,26 +447,14 @@ def train_neural_horde(
         a = action_t[idx_t.to(device)]
         q_sa = q.gather(2, a.view(b, 1, 1).expand(b, n_goals, 1)).squeeze(2)  # (B, G)
         loss = td_loss(q_sa - y, config.loss).mean()
-        loss_value = float(loss.detach())
-        loss_history.append(loss_value)
-        if not math.isfinite(loss_value):
-            raise DivergenceError(
-                f"neural horde diverged at update {step}: the TD loss is {loss_value}", step, loss_history, config
-            )
+        loss_value = guard.loss(step, loss)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         if config.grad_clip > 0:
             nn.utils.clip_grad_norm_(params, config.grad_clip)
         opt.step()
-        if not _params_finite(params):
-            raise DivergenceError(
-                f"neural horde diverged at update {step}: a weight became non-finite (NaN or inf)",
-                step,
-                loss_history,
-                config,
-            )
-        if target_model is not None and step % config.target_update_every == 0:
-            target_model.load_state_dict(model.state_dict())
+        guard.params(step, params)
+        target.refresh(step)
         window_loss += loss_value
         window += 1
         if step % eval_every == 0 or step == config.updates:

@@ -19,7 +19,7 @@ from uvfa.models.architectures import (
     h_dot,
     parameter_groups,
 )
-from uvfa.models.networks import MLP, cell_features, init_, resolve_device, state_action_features
+from uvfa.models.networks import MLP, init_, resolve_device, state_action_features
 from uvfa.models.reachability import DISTANCES, ReachabilityUVFA, build_model, build_reachability
 from uvfa.models.state import load_state, save_state
 
@@ -39,7 +39,6 @@ __all__ = [
     "build_model",
     "build_reachability",
     "build_uvfa",
-    "cell_features",
     "h_distance",
     "h_dot",
     "init_",
