@@ -43,6 +43,7 @@ stages:
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/completion.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
       - ../src/uvfa/experiments/registry.py
@@ -107,6 +108,7 @@ stages:
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/completion.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
       - ../src/uvfa/experiments/registry.py
@@ -192,6 +194,7 @@ stages:
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/completion.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
       - ../src/uvfa/experiments/registry.py
@@ -257,6 +260,7 @@ stages:
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/completion.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
       - ../src/uvfa/experiments/registry.py
@@ -352,6 +356,7 @@ stages:
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/completion.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
       - ../src/uvfa/experiments/registry.py
@@ -449,6 +454,7 @@ stages:
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/completion.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
       - ../src/uvfa/experiments/registry.py
@@ -549,6 +555,7 @@ stages:
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/completion.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
       - ../src/uvfa/experiments/registry.py
@@ -615,6 +622,7 @@ stages:
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/completion.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
       - ../src/uvfa/experiments/registry.py
@@ -708,6 +716,7 @@ stages:
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/completion.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
       - ../src/uvfa/experiments/registry.py
@@ -777,6 +786,7 @@ stages:
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/completion.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
       - ../src/uvfa/experiments/registry.py
@@ -864,6 +874,7 @@ stages:
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/completion.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
       - ../src/uvfa/experiments/registry.py
@@ -957,6 +968,7 @@ stages:
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/completion.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
       - ../src/uvfa/experiments/registry.py
@@ -1048,6 +1060,7 @@ stages:
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/completion.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
       - ../src/uvfa/experiments/registry.py
@@ -1144,6 +1157,7 @@ stages:
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/completion.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
       - ../src/uvfa/experiments/registry.py
@@ -1237,6 +1251,7 @@ stages:
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
       - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/completion.py
       - ../src/uvfa/experiments/four_rooms.py
       - ../src/uvfa/experiments/lavaworld.py
       - ../src/uvfa/experiments/registry.py

@@ -224,7 +224,7 @@ def test_check_together_only_where_fields_are_tied():
 
 
 def test_direct_construction_validates_with_the_params_messages():
-    from uvfa.experiments import bootstrap, four_rooms, lavaworld
+    from uvfa.experiments import bootstrap, completion, four_rooms, lavaworld
     from uvfa.learn.neural_horde import NeuralHordeConfig
 
     cases = [
@@ -237,7 +237,7 @@ def test_direct_construction_validates_with_the_params_messages():
             lambda: four_rooms.Fig3Config(methods=("sgd",)),
             "fig3_learning_curves.methods: each must be one of e2e_concat, e2e_dot, two_stage_dot, got 'sgd'",
         ),
-        (lambda: four_rooms.Fig5Config(sparsity=1.0), "fig5_rank.sparsity: must lie in [0, 1), got 1.0"),
+        (lambda: completion.Fig5Config(sparsity=1.0), "fig5_rank.sparsity: must lie in [0, 1), got 1.0"),
         (
             lambda: lavaworld.Fig2Config(tsne_iterations=10),
             "fig2_embeddings.tsne_iterations: must be >= 250 (sklearn's minimum), got 10",

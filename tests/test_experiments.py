@@ -10,6 +10,7 @@ from uvfa.core.errors import ConfigError
 from uvfa.core.truth import value_iteration
 from uvfa.envs.gridworld import grid_mdp, load_layout
 from uvfa.envs.world import World
+from uvfa.experiments import completion
 from uvfa.experiments import four_rooms as E
 from uvfa.experiments.registry import Truth
 
@@ -39,8 +40,8 @@ def test_four_rooms_world_is_a_world_with_the_cell_features(world):
 @pytest.mark.parametrize("method", ["svd_zero_fill", "optspace", "masked_sgd"])
 def test_completion_rows_are_reproducible(world, method):
     _, mdp, q, _ = world
-    a = E.completion_rows("fig5_rank", q, mdp, 3, 0.5, 2, method, 5, 0.05)
-    b = E.completion_rows("fig5_rank", q, mdp, 3, 0.5, 2, method, 5, 0.05)
+    a = completion.completion_rows("fig5_rank", q, mdp, 3, 0.5, 2, method, 5, 0.05)
+    b = completion.completion_rows("fig5_rank", q, mdp, 3, 0.5, 2, method, 5, 0.05)
     assert a == b
     assert [r["method"] for r in a] == [method, "svd_full"] * 2
     assert {r["seed"] for r in a} == {0, 1}
@@ -48,7 +49,7 @@ def test_completion_rows_are_reproducible(world, method):
 
 def test_full_rank_svd_bound_is_exact(world):
     _, mdp, q, _ = world
-    rows = E.completion_rows("fig6_sparsity", q, mdp, 68, 0.0, 1, "svd_zero_fill", 5, 0.05)
+    rows = completion.completion_rows("fig6_sparsity", q, mdp, 68, 0.0, 1, "svd_zero_fill", 5, 0.05)
     bound = [r for r in rows if r["method"] == "svd_full"][0]
     assert bound["mse_all"] < 1e-20
     assert bound["policy_quality"] == pytest.approx(1.0, abs=1e-9)
@@ -58,7 +59,7 @@ def test_full_rank_svd_bound_is_exact(world):
 def test_rank_beyond_observed_degrees_of_freedom_is_refused(world):
     _, mdp, q, _ = world
     with pytest.raises(ConfigError, match=r"fig5_rank\.rank: .*degrees of freedom"):
-        E.completion_rows("fig5_rank", q, mdp, 60, 0.8, 1, "svd_zero_fill", 5, 0.05)
+        completion.completion_rows("fig5_rank", q, mdp, 60, 0.8, 1, "svd_zero_fill", 5, 0.05)
 
 
 def test_fig4_factors_shapes_and_full_rank(world):
@@ -118,7 +119,7 @@ def test_fig3_cell_rows_reproducible(world, method):
 )
 def test_bad_experiment_params_name_the_param(section, values, param):
     with pytest.raises(ConfigError, match=param.replace(".", r"\.")):
-        from_mapping(E.EXPERIMENTS[section], section, values)
+        from_mapping({**completion.EXPERIMENTS, **E.EXPERIMENTS}[section], section, values)
 
 
 def test_room_split_refuses_an_unknown_room(world):
@@ -133,7 +134,7 @@ def test_rows_carry_the_params_that_made_them(world):
     (row,) = E.fig7_cell(cfg, q, w, 100)
     assert row["lr"] == 0.01 and row["hidden"] == 16 and row["goal_features"] == "coords" and row["samples"] == 100
     assert "samples" in row and not isinstance(row["samples"], tuple)
-    rows = E.fig5_cell(E.Fig5Config(seeds=1, method="svd_zero_fill", iterations=7), q, mdp, 2)
+    rows = completion.fig5_cell(completion.Fig5Config(seeds=1, method="svd_zero_fill", iterations=7), q, mdp, 2)
     assert all(r["iterations"] == 7 and r["rank"] == 2 and r["sparsity"] == 0.5 for r in rows)
 
 

@@ -1,12 +1,13 @@
-"""The experiments of the paper's figures, one module per family: four_rooms (Figs. 2-8), lavaworld
-(Figs. 7, 9, 13), bootstrap (Figs. 11-12, supplement D) and pacman (section 6).
+"""The experiments of the paper's figures, one module per family: completion (Figs. 5-6, tabular completion),
+four_rooms (Figs. 3, 4, 7, 8), lavaworld (Figs. 2, 3, 7, 9, 13), bootstrap (Figs. 11-12, supplement D) and pacman
+(section 5.2); registry holds the one table of sweeps.
 """
 
 from __future__ import annotations
 
 import importlib
 
-__all__ = ["bootstrap", "four_rooms", "lavaworld", "pacman", "registry"]
+__all__ = ["bootstrap", "completion", "four_rooms", "lavaworld", "pacman", "registry"]
 
 
 def __getattr__(name: str):

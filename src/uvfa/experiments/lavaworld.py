@@ -48,8 +48,8 @@ from uvfa.core.validate import (
 )
 from uvfa.envs.lavaworld import LAVA_LAYOUTS, builtin_lava_layout
 from uvfa.envs.world import World, make_world
+from uvfa.experiments.completion import COMPLETION_METHODS
 from uvfa.experiments.four_rooms import (
-    COMPLETION_METHODS,
     FIG3_METHODS,
     check_fig3_method,
     q_table,

@@ -20,7 +20,7 @@ from uvfa.core.mdp import TabularMDP
 from uvfa.envs.gridworld import Layout
 from uvfa.envs.world import World, grid_world
 from uvfa.experiments import bootstrap as boot
-from uvfa.experiments import four_rooms
+from uvfa.experiments import completion, four_rooms
 from uvfa.experiments import lavaworld as lava
 
 __all__ = ["EXTRA_OUTPUTS", "SECTIONS", "SWEEPS", "WORLD_ORDER", "CellResult", "Sweep", "Truth"]
@@ -145,13 +145,13 @@ def _world(config, key, value, run, column, cell_file, folder, extras=()) -> Swe
 
 SWEEPS: dict[str, Sweep] = {
     "fig5_rank": _four_rooms(
-        four_rooms.Fig5Config, "ranks", int, _rows(four_rooms.fig5_cell, "mdp"), "rank", "rank_{}.csv", "fig5_rank"
+        completion.Fig5Config, "ranks", int, _rows(completion.fig5_cell, "mdp"), "rank", "rank_{}.csv", "fig5_rank"
     ),
     "fig6_sparsity": _four_rooms(
-        four_rooms.Fig6Config,
+        completion.Fig6Config,
         "sparsities",
         float,
-        _rows(four_rooms.fig6_cell, "mdp"),
+        _rows(completion.fig6_cell, "mdp"),
         "sparsity",
         "sparsity_{}.csv",
         "fig6_sparsity",
@@ -210,6 +210,7 @@ SWEEPS: dict[str, Sweep] = {
 EXTRA_OUTPUTS: tuple[str, ...] = tuple(sorted({name for s in SWEEPS.values() for name in s.extras}))
 
 SECTIONS: dict[str, type] = {
+    **completion.EXPERIMENTS,
     **four_rooms.EXPERIMENTS,
     "lava_fig3_learning_curves": lava.LavaFig3Config,
     "lava_fig7_interpolation": lava.LavaFig7Config,
