@@ -45,7 +45,8 @@ def uvfa_imports(tree: ast.AST):
 def test_the_layers_are_the_subpackages():
     found = {p.name for p in SRC.iterdir() if p.is_dir() and (p / "__init__.py").is_file()}
     assert found == set(LAYERS)
-    assert {p.name for p in SRC.glob("*.py")} == {"__init__.py"}, "every module lives in a layer's subpackage"
+    # every module lives in a layer's subpackage; cli.py (the `uvfa` command) sits above them all
+    assert {p.name for p in SRC.glob("*.py")} == {"__init__.py", "cli.py"}, "every module lives in a layer's subpackage"
 
 
 @pytest.mark.parametrize("path", MODULES, ids=rel)
