@@ -13,9 +13,6 @@ stages:
       --params params.yaml
       --value ${item.rank}
       --out ../reports/experiments/fig5_rank/cells/rank_${item.rank}.csv
-      --states ../data/env/states.parquet
-      --dynamics ../data/env/dynamics.parquet
-      --q-star ../data/truth/q_star.parquet
     deps: &id001
       - ../src/uvfa/__init__.py
       - ../src/uvfa/core/__init__.py
@@ -62,14 +59,19 @@ stages:
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/cell.py
-      - ../data/env/states.parquet
-      - ../data/env/dynamics.parquet
-      - ../data/truth/q_star.parquet
+      - ../layouts
     params:
+      - fig5_rank.envs
+      - fig5_rank.layout_file
+      - fig5_rank.gamma
+      - fig5_rank.forms
+      - fig5_rank.lava_goals
       - fig5_rank.sparsity
       - fig5_rank.seeds
       - fig5_rank.method
       - fig5_rank.iterations
+      - fig5_rank.ridge
+      - fig5_rank.steps
       - fig5_rank.tau
     outs:
       - ../reports/experiments/fig5_rank/cells/rank_${item.rank}.csv:
@@ -147,15 +149,19 @@ stages:
       --params params.yaml
       --value ${item.sparsity}
       --out ../reports/experiments/fig6_sparsity/cells/sparsity_${item.sparsity}.csv
-      --states ../data/env/states.parquet
-      --dynamics ../data/env/dynamics.parquet
-      --q-star ../data/truth/q_star.parquet
     deps: *id001
     params:
+      - fig6_sparsity.envs
+      - fig6_sparsity.layout_file
+      - fig6_sparsity.gamma
+      - fig6_sparsity.forms
+      - fig6_sparsity.lava_goals
       - fig6_sparsity.rank
       - fig6_sparsity.seeds
       - fig6_sparsity.method
       - fig6_sparsity.iterations
+      - fig6_sparsity.ridge
+      - fig6_sparsity.steps
       - fig6_sparsity.tau
     outs:
       - ../reports/experiments/fig6_sparsity/cells/sparsity_${item.sparsity}.csv:
@@ -299,28 +305,32 @@ stages:
 
   fig7_interpolation_cell:
     matrix:
-      samples: ${fig7_interpolation.samples}
+      arch: ${fig7_interpolation.archs}
     cmd: >-
       python ../stages/cell.py fig7_interpolation
       --params params.yaml
-      --value ${item.samples}
-      --out ../reports/experiments/fig7_interpolation/cells/samples_${item.samples}.csv
-      --states ../data/env/states.parquet
-      --dynamics ../data/env/dynamics.parquet
-      --q-star ../data/truth/q_star.parquet
+      --value ${item.arch}
+      --out ../reports/experiments/fig7_interpolation/cells/${item.arch}.csv
     deps: *id001
     params:
+      - fig7_interpolation.env
+      - fig7_interpolation.layout_file
+      - fig7_interpolation.gamma
+      - fig7_interpolation.lava_goals
+      - fig7_interpolation.forms
+      - fig7_interpolation.samples
       - fig7_interpolation.train_goal_fraction
       - fig7_interpolation.rank
       - fig7_interpolation.seeds
       - fig7_interpolation.state_features
       - fig7_interpolation.goal_features
+      - fig7_interpolation.shared_features
       - fig7_interpolation.lr
       - fig7_interpolation.batch_size
       - fig7_interpolation.hidden
       - fig7_interpolation.tau
     outs:
-      - ../reports/experiments/fig7_interpolation/cells/samples_${item.samples}.csv:
+      - ../reports/experiments/fig7_interpolation/cells/${item.arch}.csv:
           cache: false
   fig7_interpolation:
     cmd: >-
@@ -328,7 +338,7 @@ stages:
       --params params.yaml
       --root ../reports/experiments
     params:
-      - fig7_interpolation.samples
+      - fig7_interpolation.archs
     deps:
       - ../src/uvfa/__init__.py
       - ../src/uvfa/core/__init__.py
@@ -396,18 +406,20 @@ stages:
       --value ${item.seed}
       --out ../reports/experiments/fig8_extrapolation/cells/seed_${item.seed}.csv
       --values-out ../reports/experiments/fig8_extrapolation/cells/seed_${item.seed}_values.csv
-      --states ../data/env/states.parquet
-      --dynamics ../data/env/dynamics.parquet
-      --q-star ../data/truth/q_star.parquet
     deps: *id001
     params:
+      - fig8_extrapolation.env
+      - fig8_extrapolation.layout_file
+      - fig8_extrapolation.gamma
       - fig8_extrapolation.test_room
       - fig8_extrapolation.arch
+      - fig8_extrapolation.forms
       - fig8_extrapolation.features
       - fig8_extrapolation.rank
       - fig8_extrapolation.steps
       - fig8_extrapolation.fine_tune_steps
       - fig8_extrapolation.lr
+      - fig8_extrapolation.fine_tune_lr
       - fig8_extrapolation.batch_size
       - fig8_extrapolation.hidden
       - fig8_extrapolation.tau
@@ -422,9 +434,6 @@ stages:
       python ../stages/report.py fig8_extrapolation
       --params params.yaml
       --root ../reports/experiments
-      --states ../data/env/states.parquet
-      --dynamics ../data/env/dynamics.parquet
-      --q-star ../data/truth/q_star.parquet
     params:
       - fig8_extrapolation.seeds
     deps:
@@ -479,13 +488,12 @@ stages:
       - ../stages/_experiments.py
       - ../stages/report.py
       - ../reports/experiments/fig8_extrapolation/cells
-      - ../data/env/states.parquet
-      - ../data/env/dynamics.parquet
-      - ../data/truth/q_star.parquet
     outs:
       - ../reports/experiments/fig8_extrapolation/results.csv:
           cache: false
       - ../reports/experiments/fig8_extrapolation/fig8_extrapolation.png:
+          cache: false
+      - ../reports/experiments/fig8_extrapolation/fig8_policy_quality.png:
           cache: false
     metrics:
       - ../reports/experiments/fig8_extrapolation/summary.json:
@@ -500,11 +508,13 @@ stages:
       --value ${item.method}
       --out ../reports/experiments/fig3_learning_curves/cells/${item.method}.csv
       --timings-out ../reports/experiments/fig3_learning_curves/cells/${item.method}_timings.csv
-      --states ../data/env/states.parquet
-      --dynamics ../data/env/dynamics.parquet
-      --q-star ../data/truth/q_star.parquet
     deps: *id001
     params:
+      - fig3_learning_curves.env
+      - fig3_learning_curves.layout_file
+      - fig3_learning_curves.gamma
+      - fig3_learning_curves.lava_goals
+      - fig3_learning_curves.forms
       - fig3_learning_curves.train_goal_fraction
       - fig3_learning_curves.rank
       - fig3_learning_curves.seeds
@@ -663,14 +673,70 @@ stages:
       python ../stages/report.py fig13_completion
       --params params.yaml
       --root ../reports/experiments
-    deps: *id002
+    deps:
+      - ../src/uvfa/__init__.py
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/completion.py
+      - ../src/uvfa/experiments/four_rooms.py
+      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/td.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
+      - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/bootstrap.py
+      - ../src/uvfa/plots/four_rooms.py
+      - ../src/uvfa/plots/lavaworld.py
+      - ../src/uvfa/plots/pipeline.py
+      - ../stages/_common.py
+      - ../stages/_experiments.py
+      - ../stages/report.py
+      - ../layouts
     params:
       - fig13_completion.env
+      - fig13_completion.layout_file
       - fig13_completion.gamma
+      - fig13_completion.form
+      - fig13_completion.lava_goals
       - fig13_completion.rank
       - fig13_completion.sparsity
       - fig13_completion.method
       - fig13_completion.iterations
+      - fig13_completion.ridge
+      - fig13_completion.steps
       - fig13_completion.seed
       - fig13_completion.tau
     outs:
@@ -689,7 +755,7 @@ stages:
       --value ${item.method}
       --out ../reports/experiments/fig3_learning_curves/lavaworld/cells/${item.method}.csv
       --timings-out ../reports/experiments/fig3_learning_curves/lavaworld/cells/${item.method}_timings.csv
-    deps: &id003
+    deps:
       - ../src/uvfa/__init__.py
       - ../src/uvfa/core/__init__.py
       - ../src/uvfa/core/completion.py
@@ -735,6 +801,7 @@ stages:
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/cell.py
+      - ../layouts
     params:
       - lava_fig3_learning_curves.env
       - lava_fig3_learning_curves.gamma
@@ -747,6 +814,10 @@ stages:
       - lava_fig3_learning_curves.batch_size
       - lava_fig3_learning_curves.hidden
       - lava_fig3_learning_curves.tau
+      - lava_fig3_learning_curves.layout_file
+      - lava_fig3_learning_curves.forms
+      - lava_fig3_learning_curves.features
+      - lava_fig3_learning_curves.lava_goals
     outs:
       - ../reports/experiments/fig3_learning_curves/lavaworld/cells/${item.method}.csv:
           cache: false
@@ -826,7 +897,53 @@ stages:
       --params params.yaml
       --value ${item.samples}
       --out ../reports/experiments/fig7_interpolation/lavaworld/cells/samples_${item.samples}.csv
-    deps: *id003
+    deps:
+      - ../src/uvfa/__init__.py
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/completion.py
+      - ../src/uvfa/experiments/four_rooms.py
+      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/td.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
+      - ../stages/_common.py
+      - ../stages/_experiments.py
+      - ../stages/cell.py
+      - ../layouts
     params:
       - lava_fig7_interpolation.env
       - lava_fig7_interpolation.gamma
@@ -837,6 +954,12 @@ stages:
       - lava_fig7_interpolation.batch_size
       - lava_fig7_interpolation.hidden
       - lava_fig7_interpolation.tau
+      - lava_fig7_interpolation.layout_file
+      - lava_fig7_interpolation.archs
+      - lava_fig7_interpolation.forms
+      - lava_fig7_interpolation.features
+      - lava_fig7_interpolation.lava_goals
+      - lava_fig7_interpolation.fine_tune_steps
     outs:
       - ../reports/experiments/fig7_interpolation/lavaworld/cells/samples_${item.samples}.csv:
           cache: false
@@ -912,7 +1035,52 @@ stages:
       --params params.yaml
       --value ${item.b1}
       --out ../reports/experiments/fig9_horde/cells/b1_${item.b1}.csv
-    deps: *id003
+    deps: &id003
+      - ../src/uvfa/__init__.py
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/completion.py
+      - ../src/uvfa/experiments/four_rooms.py
+      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/td.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
+      - ../stages/_common.py
+      - ../stages/_experiments.py
+      - ../stages/cell.py
     params:
       - fig9_horde.env
       - fig9_horde.gamma

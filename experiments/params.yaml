@@ -2,52 +2,83 @@
 # Paper-figure experiments (experiments/dvc.yaml). Lists are sweeps: one DVC cell per value.
 fig5_rank:
   ranks: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20]
+  envs: [four_rooms, one_room_7x7]
+  layout_file: ''
+  gamma: 0.9
+  forms: [V, Q]
+  lava_goals: false
   sparsity: 0.5
   seeds: 10
-  method: optspace
+  method: als
   iterations: 50
+  ridge: 0.05
+  steps: 2000
   tau: 0.05
 fig6_sparsity:
   sparsities: [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8]
+  envs: [four_rooms, one_room_7x7]
+  layout_file: ''
+  gamma: 0.9
+  forms: [V, Q]
+  lava_goals: false
   rank: 7
   seeds: 10
-  method: optspace
+  method: als
   iterations: 50
+  ridge: 0.05
+  steps: 2000
   tau: 0.05
 fig4_factors:
   rank: 3
   goals: 5
 fig7_interpolation:
-  samples: [100, 300, 1000, 3000, 10000, 30000, 100000]
+  archs: [two_stream, partially_symmetric]
+  env: four_rooms
+  layout_file: ''
+  gamma: 0.9
+  lava_goals: false
+  forms: [V, Q]
+  samples: [100, 300, 1000, 3000, 10000, 30000]
   train_goal_fraction: 0.5
   rank: 7
   seeds: 10
   state_features: onehot
   goal_features: coords
+  shared_features: observation
   lr: 0.005
   batch_size: 20
   hidden: 128
   tau: 0.05
 fig8_extrapolation:
   seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
+  env: four_rooms
+  layout_file: ''
+  gamma: 0.9
   test_room: 3
   arch: partially_symmetric
-  features: coords
+  forms: [V]
+  features: [observation, onehot]
   rank: 7
-  steps: 10000
-  fine_tune_steps: 0
+  steps: 2000
+  fine_tune_steps: 1000
   lr: 0.005
+  fine_tune_lr: 0.0005
   batch_size: 20
   hidden: 128
   tau: 0.05
   figure_goals: 3
 fig3_learning_curves:
   methods: [e2e_concat, e2e_dot, two_stage_dot]
+  env: four_rooms
+  layout_file: ''
+  gamma: 0.9
+  lava_goals: false
+  forms: [V, Q]
   train_goal_fraction: 0.5
   rank: 7
   seeds: 10
-  steps: 4000
-  eval_every: 200
+  steps: 1000
+  eval_every: 100
   state_features: onehot
   goal_features: coords
   lr: 0.005
@@ -67,31 +98,43 @@ fig2_embeddings:
   tsne_seed: 0
 fig13_completion:
   env: two_rooms_7x7
+  layout_file: ''
   gamma: 0.9
+  form: V
+  lava_goals: false
   rank: 7
   sparsity: 0.5
-  method: optspace
-  iterations: 200
+  method: als
+  iterations: 50
+  ridge: 0.05
+  steps: 2000
   seed: 0
   tau: 0.05
 lava_fig3_learning_curves:
-  env: two_rooms_7x7
+  env: two_rooms_7x7           # a built-in LavaWorld, or lava_file (file: a gridworld) with layout_file
+  layout_file: ''              # e.g. ../layouts/example.txt (relative to experiments/)
   gamma: 0.9
   methods:
   - e2e_concat
   - e2e_dot
   - two_stage_dot
+  forms:                       # every cell trains each form (a form column)
+  - V
+  - Q
+  features: observation
+  lava_goals: false            # lava cells are neither training nor test goals
   train_goal_fraction: 0.5
   rank: 7
   seeds: 10
-  steps: 4000                  # below the paper's budget, so that make experiments fits 2 cores
-  eval_every: 200
+  steps: 1000                  # 10 seeds x 2 forms per cell: the figure within ~8 min of one core
+  eval_every: 100
   lr: 0.005
   batch_size: 20
   hidden: 128
   tau: 0.05
 lava_fig7_interpolation:
-  env: one_room_7x7
+  env: one_room_7x7            # a built-in LavaWorld, or lava_file (file: a gridworld) with layout_file
+  layout_file: ''              # e.g. ../layouts/example.txt (relative to experiments/)
   gamma: 0.9
   samples:
   - 100
@@ -99,11 +142,19 @@ lava_fig7_interpolation:
   - 1000
   - 3000
   - 10000
-  - 30000
-  - 100000
+  - 20000                      # the paper's axis runs to 1e5; 2e4 keeps the figure within ~8 min of one core
+  archs:                       # every cell trains each arch and form (arch and form columns)
+  - two_stream
+  - partially_symmetric
+  forms:
+  - V
+  - Q
+  features: observation
+  lava_goals: false            # lava cells are neither training nor test goals
   train_goal_fraction: 0.5
   rank: 7
   seeds: 10
+  fine_tune_steps: 0
   lr: 0.005
   batch_size: 20
   hidden: 128

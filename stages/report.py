@@ -1,13 +1,13 @@
 """Collect an experiment's cells into results.csv and draw its figure (see experiments/dvc.yaml).
 
-  python stages/report.py fig5_rank --root reports/experiments --states ... --dynamics ... --q-star ...
+  python stages/report.py fig5_rank --root reports/experiments
   python stages/report.py fig11_bootstrap --root reports/experiments
 
 Writes <root>/<folder>/results.csv and <folder>/<name>.png, where the folder is the sweep's
 (uvfa.experiments.registry.SWEEPS; the LavaWorld halves of Figs. 3 and 7 go to
 fig3_learning_curves/lavaworld/ and fig7_interpolation/lavaworld/). Only the cells of the list in
 experiments/params.yaml now are collected. fig4_factors, fig2_embeddings and fig13_completion are single
-runs computed here (no cells); fig4_factors and fig8_extrapolation read the root pipeline's truth tables.
+runs computed here (no cells); fig4_factors reads the root pipeline's truth tables.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ from __future__ import annotations
 import _common  # first: it pins the CPU kernels before numpy and torch load
 
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
@@ -33,7 +34,7 @@ import _experiments
 from _experiments import read_cells, sweep_paths, sweep_values
 
 SINGLE = ("fig4_factors", "fig2_embeddings", "fig13_completion")
-TRUTH = ("fig4_factors", "fig8_extrapolation")  # read the truth stage's tables
+TRUTH = ("fig4_factors",)  # reads the truth stage's tables
 
 
 def cell_paths(values: list, experiment: str, cells_dir: Path, suffix: str = "") -> list[Path]:
@@ -41,36 +42,55 @@ def cell_paths(values: list, experiment: str, cells_dir: Path, suffix: str = "")
     return sweep_paths(values, experiment, SWEEPS[experiment].cell_file, cells_dir, suffix)
 
 
-def fig8(args, out: Path, results: pd.DataFrame) -> None:
-    test = results["policy_quality_test"].to_numpy()
-    summary = {
-        "seeds": int(len(test)),
-        "policy_quality_test_mean": float(test.mean()),
-        "policy_quality_test_std": float(test.std(ddof=1)) if len(test) > 1 else 0.0,
-        "policy_quality_train_mean": float(results["policy_quality_train"].mean()),
-        "mse_test_mean": float(results["mse_test"].mean()),
-        "mse_train_mean": float(results["mse_train"].mean()),
-        "paper": "policy quality 24% +- 8% on the test room",
-    }
-    write_json(out / "summary.json", summary)
+def fig8(out: Path, results: pd.DataFrame) -> None:
+    """summary.json (per form, features and fine-tuning budget; the top-level keys for the setting drawn), the
+    value maps of the first seed's first setting (its cell's values table carries the map and Q*) and the
+    policy-quality bars with the floors."""
     first = int(results["seed"].min())
     values = read_cells([out / "cells" / f"seed_{first}_values.csv"])
-    layout, mdp = _common.read_env(args.states, args.dynamics)
-    goals = np.unique(values["goal"].to_numpy())
-    q_hat = np.zeros((len(goals), mdp.n_states, mdp.n_actions))
-    gi = np.searchsorted(goals, values["goal"].to_numpy())
-    q_hat[gi, values["state"].to_numpy(), values["action"].to_numpy()] = values["value"].to_numpy()
-    q_star = _common.read_table_q(args.q_star, goals, mdp.n_states, mdp.n_actions)
+    drawn = values.iloc[0][["form", "features", "fine_tune"]].to_dict()
+    settings = []
+    for (form, features, fine_tune), frame in results.groupby(["form", "features", "fine_tune"], sort=True):
+        test = frame["policy_quality_test"].to_numpy()
+        entry = {"form": form, "features": features, "fine_tune": int(fine_tune), "seeds": int(len(test))}
+        entry["policy_quality_test_mean"] = float(test.mean())
+        entry["policy_quality_test_std"] = float(test.std(ddof=1)) if len(test) > 1 else 0.0
+        for col in ("policy_quality_train", "mse_test", "mse_train"):
+            entry[f"{col}_mean"] = float(frame[col].mean())
+        for col in [c for c in frame.columns if c.startswith("floor_") and c.endswith("_test")]:
+            entry[f"{col}_mean"] = float(frame[col].mean()) if frame[col].notna().any() else None
+        settings.append(entry)
+    key = (drawn["form"], drawn["features"], int(drawn["fine_tune"]))
+    head = next(e for e in settings if (e["form"], e["features"], e["fine_tune"]) == key)
+    summary = {**head, "settings": settings, "paper": "policy quality 24% +- 8% on the test room"}
+    write_json(out / "summary.json", summary)
+    pick = values[(values["form"] == drawn["form"]) & (values["features"] == drawn["features"])]
+    pick = pick[pick["fine_tune"] == drawn["fine_tune"]]
+    goals = np.unique(pick["goal"].to_numpy())
+    states = pick.drop_duplicates("state").sort_values("state")
+    cells = states[["row", "col"]].to_numpy()
+    walls = np.ones((cells[:, 0].max() + 2, cells[:, 1].max() + 2), dtype=bool)  # off the state cells
+    walls[cells[:, 0], cells[:, 1]] = False
+    grid = SimpleNamespace(walls=walls, cells=cells, n_states=len(cells))
+    n_actions = int(pick["action"].max()) + 1
+    shape = (len(goals), len(cells), n_actions)
+    gi = np.searchsorted(goals, pick["goal"].to_numpy())
+    q_hat, q_star = np.zeros(shape), np.zeros(shape)
+    where = (gi, pick["state"].to_numpy(), pick["action"].to_numpy())
+    q_hat[where], q_star[where] = pick["value"].to_numpy(), pick["q_star"].to_numpy()
+    acted = " (one-step lookahead of V)" if drawn["form"] == "V" else ""
     value_maps(
         out / "fig8_extrapolation.png",
-        layout,
+        grid,
         goals,
         q_hat,
         q_star,
-        f"Test goals in the held-out room (seed {first}): UVFA (top) vs ground truth (bottom)\n"
-        f"test policy quality {summary['policy_quality_test_mean']:.2f} +- {summary['policy_quality_test_std']:.2f} "
-        f"over {summary['seeds']} seeds",
+        f"Test goals in the held-out room: UVFA (top) vs ground truth (bottom)\nseed {first}, {drawn['form']} form{acted},\n"
+        f"{drawn['features']} features, fine-tune {int(drawn['fine_tune'])}; "
+        f"test policy quality {head['policy_quality_test_mean']:.2f} +- {head['policy_quality_test_std']:.2f} "
+        f"over {head['seeds']} seeds",
     )
+    experiment_plots.extrapolation_quality(out / "fig8_policy_quality.png", results)
 
 
 def fig4(cfg, args, out: Path) -> None:
@@ -136,12 +156,17 @@ def fig2(cfg, out: Path) -> None:
 def fig13(cfg, out: Path) -> None:
     res = lava.fig13_completion(cfg)
     n_rows, n_goals = res["matrix"].shape
+    row = np.repeat(np.arange(n_rows), n_goals)
+    per_state = res["n_actions"] if res["form"] == "Q" else 1  # Q rows are s * A + a
     write_csv(
         out / "results.csv",
         pd.DataFrame(
             {
-                "row": np.repeat(np.arange(n_rows), n_goals),
-                "goal": np.tile(np.arange(n_goals), n_rows),
+                "form": res["form"],
+                "row": row,
+                "state": row // per_state,
+                "action": row % per_state if res["form"] == "Q" else -1,  # -1: a V row has no action
+                "goal": np.tile(res["goals"], n_rows),  # the goal's state index
                 "value": res["matrix"].ravel(),
                 "observed": res["mask"].ravel(),
                 "reconstruction": res["reconstruction"].ravel(),
@@ -150,8 +175,10 @@ def fig13(cfg, out: Path) -> None:
     )
     write_json(
         out / "summary.json",
-        {k: res[k] for k in ("mse_hidden", "mse_observed", "policy_quality")}
-        | {"rank": cfg.rank, "sparsity": cfg.sparsity, "method": cfg.method, "iterations": cfg.iterations},
+        {k: res[k] for k in ("mse_hidden", "mse_observed", "mse_all", "mse_q_all", "policy_quality")}
+        | res["floors"]
+        | {k: getattr(cfg, k) for k in ("env", "form", "lava_goals", "rank", "sparsity", "method", "iterations")}
+        | {"ridge": cfg.ridge, "steps": cfg.steps, "goals": int(n_goals)},
     )
     lava_plots.fig13(out / "fig13_completion.png", res)
     print(f"fig13_completion: hidden MSE {res['mse_hidden']:.4g}, policy quality {res['policy_quality']:.3f} -> {out}")
@@ -166,14 +193,15 @@ def figure(name: str, args, out: Path, values: list, results: pd.DataFrame) -> N
     elif name == "fig7_interpolation":
         experiment_plots.interpolation(png, results)
     elif name == "fig8_extrapolation":
-        fig8(args, out, results)
+        fig8(out, results)
     elif name == "fig3_learning_curves":
         timings = read_cells(cell_paths(values, name, out / "cells", suffix="_timings"))
-        write_csv(out / "timings.csv", timings.sort_values(["method", "seed", "step"], kind="stable"))
+        order = [c for c in ("method", "form", "seed", "step") if c in timings.columns]
+        write_csv(out / "timings.csv", timings.sort_values(order, kind="stable"))
         experiment_plots.learning_curves(png, results, timings)
     elif name == "lava_fig3_learning_curves":
         timings = read_cells(cell_paths(values, name, out / "cells", suffix="_timings"))
-        write_csv(out / "timings.csv", timings)
+        write_csv(out / "timings.csv", timings.sort_values(["method", "form", "seed", "step"], kind="stable"))
         lava_plots.fig3(png, results, timings)
     elif name == "lava_fig7_interpolation":
         lava_plots.fig7(png, results)
@@ -204,7 +232,7 @@ def main() -> None:
     p.set_defaults(params="experiments/params.yaml")
     p.add_argument("experiment", help=", ".join([*SWEEPS, *SINGLE]))
     p.add_argument("--root", required=True)
-    p.add_argument("--states", help="fig4_factors, fig8_extrapolation: the truth stage's tables")
+    p.add_argument("--states", help="fig4_factors: the truth stage's tables")
     p.add_argument("--dynamics")
     p.add_argument("--q-star")
     args = p.parse_args()

@@ -217,7 +217,16 @@ def test_check_together_only_where_fields_are_tied():
         {f"{c.__module__}.{c.__qualname__}" for _, _, c in REGISTERED if c.check_together is not Config.check_together}
     )
     assert tied == [
+        # layout_file is needed exactly when the env is a layout file (file, lava_file)
+        "uvfa.experiments.completion.Fig5Config",
+        "uvfa.experiments.completion.Fig6Config",
+        "uvfa.experiments.four_rooms.Fig3Config",
+        "uvfa.experiments.four_rooms.Fig7Config",
+        "uvfa.experiments.four_rooms.Fig8Config",
+        "uvfa.experiments.lavaworld.Fig13Config",
         "uvfa.experiments.lavaworld.Fig9Config",  # rank <= n_demons, b3_max vs b3_min, goals vs the layout's states
+        "uvfa.experiments.lavaworld.LavaFig3Config",
+        "uvfa.experiments.lavaworld.LavaFig7Config",
         "uvfa.experiments.pacman.HordeConfig",  # the training settings, as NeuralHordeConfig checks them
         "uvfa.experiments.pacman.PelletsConfig",  # train + test <= 150
     ]

@@ -37,31 +37,6 @@ def test_four_rooms_world_is_a_world_with_the_cell_features(world):
     np.testing.assert_array_equal(coords[s], np.array([row / 10, col / 10], dtype=np.float32))
 
 
-@pytest.mark.parametrize("method", ["svd_zero_fill", "optspace", "masked_sgd"])
-def test_completion_rows_are_reproducible(world, method):
-    _, mdp, q, _ = world
-    a = completion.completion_rows("fig5_rank", q, mdp, 3, 0.5, 2, method, 5, 0.05)
-    b = completion.completion_rows("fig5_rank", q, mdp, 3, 0.5, 2, method, 5, 0.05)
-    assert a == b
-    assert [r["method"] for r in a] == [method, "svd_full"] * 2
-    assert {r["seed"] for r in a} == {0, 1}
-
-
-def test_full_rank_svd_bound_is_exact(world):
-    _, mdp, q, _ = world
-    rows = completion.completion_rows("fig6_sparsity", q, mdp, 68, 0.0, 1, "svd_zero_fill", 5, 0.05)
-    bound = [r for r in rows if r["method"] == "svd_full"][0]
-    assert bound["mse_all"] < 1e-20
-    assert bound["policy_quality"] == pytest.approx(1.0, abs=1e-9)
-    assert np.isnan(bound["mse_hidden"])  # nothing hidden at sparsity 0
-
-
-def test_rank_beyond_observed_degrees_of_freedom_is_refused(world):
-    _, mdp, q, _ = world
-    with pytest.raises(ConfigError, match=r"fig5_rank\.rank: .*degrees of freedom"):
-        completion.completion_rows("fig5_rank", q, mdp, 60, 0.8, 1, "svd_zero_fill", 5, 0.05)
-
-
 def test_fig4_factors_shapes_and_full_rank(world):
     layout, _, q, _ = world
     res = E.fig4_factors(E.Fig4Config(rank=3, goals=5), q, layout)
@@ -72,33 +47,166 @@ def test_fig4_factors_shapes_and_full_rank(world):
     np.testing.assert_allclose(full["v_rank"], full["v_star"], atol=1e-10)
 
 
-def test_fig7_cell_reproducible(world):
-    _, _, q, w = world
-    cfg = E.Fig7Config(seeds=1, hidden=16)
-    a, b = E.fig7_cell(cfg, q, w, 100), E.fig7_cell(cfg, q, w, 100)
-    assert a == b and a[0]["steps"] == 5 and a[0]["samples"] == 100
+def same_rows(a: list[dict], b: list[dict]) -> bool:
+    """Equal rows, NaN equal to NaN (form Q rows have NaN lookahead floors)."""
+    import pandas as pd
+
+    return len(a) == len(b) and pd.DataFrame(a).equals(pd.DataFrame(b))
 
 
-def test_fig8_cell_reproducible_and_tests_on_the_fourth_room(world):
-    layout, _, q, w = world
+CORRIDOR = "wwwww\nw   w\nwwwww\n"  # three free cells in a row: states 0, 1, 2
+
+
+@pytest.fixture()
+def corridor(tmp_path, monkeypatch):
+    """A user's layout file, named relative to the working directory as the cells (in experiments/) name theirs."""
+    (tmp_path / "layouts").mkdir()
+    (tmp_path / "layouts" / "corridor.txt").write_text(CORRIDOR)
+    monkeypatch.chdir(tmp_path)
+    return "layouts/corridor.txt"
+
+
+def test_v_form_two_stage_reproduces_v_star_at_full_rank(corridor):
+    """By hand, gamma 0.9: entering the goal pays 1, so V*_g(s) = 0.9 ** (d(s, g) - 1) and V*_g(g) = 1 (a move
+    into the wall re-enters g). The S x G matrix has rank 3: stage 1 is exact, stage 2 fits it."""
+    from uvfa.learn.training import train_two_stage
+
+    ew = E.world_and_truth("fig7_interpolation", E.Fig7Config(env="file", layout_file=corridor))
+    v_star = np.array([[1.0, 1.0, 0.9], [1.0, 1.0, 1.0], [0.9, 1.0, 1.0]])  # [g, s]
+    np.testing.assert_allclose(ew.q_star.max(axis=2), v_star, atol=1e-12)
+    x, goals = ew.world.features("onehot"), np.arange(3)
+    model, targets, generator = E.two_stage_model(
+        "two_stream", x, x, ew.q_star, goals, 3, 16, 0, ew.world.mdp, form="V"
+    )
+    np.testing.assert_allclose(targets.phi @ targets.psi.T, v_star.T, atol=1e-12)  # M[s, g] = phi_s . psi_g
+    assert targets.phi.shape == (3, 3) and model.form == "V"
+    exact = E.split_metrics(v_star, ew.q_star, ew.world.mdp, goals, goals, 0.05, form="V")
+    assert exact["mse_train"] == 0.0 and exact["policy_quality_train"] == pytest.approx(1.0, abs=1e-12)
+    train_two_stage(model, x, targets.phi, x, targets.psi, 300, generator=generator, lr=0.01, eval_every=300)
+    v_hat = E.q_table(model, x, x)
+    assert v_hat.shape == (3, 3)  # (G, S): a V-form table
+    np.testing.assert_allclose(v_hat, v_star, atol=1e-4)  # float32 networks
+    learned = E.split_metrics(v_hat, ew.q_star, ew.world.mdp, goals, goals, 0.05, form="V")
+    assert learned["policy_quality_train"] == pytest.approx(1.0, abs=1e-5) and learned["mse_train"] < 1e-8
+
+
+def test_fig7_cell_rows_reproducible_per_seed_and_per_point():
+    cfg = E.Fig7Config(seeds=1, hidden=16, samples=(100, 300), forms=("V", "Q"))
+    a, b = E.fig7_cell(cfg, "two_stream"), E.fig7_cell(cfg, "two_stream")
+    assert same_rows(a, b)
+    assert [(r["form"], r["samples"], r["steps"]) for r in a] == [
+        ("V", 100, 5),
+        ("V", 300, 15),
+        ("Q", 100, 5),
+        ("Q", 300, 15),
+    ]
+    assert (
+        {r["arch"] for r in a} == {"two_stream"} and a[0]["state_input"] == "onehot" and a[0]["goal_input"] == "coords"
+    )
+    # a curve point is the same training as a run that stops there; a seed's rows do not depend on the others
+    alone = E.fig7_cell(E.Fig7Config(seeds=1, hidden=16, samples=(100,), forms=("V",)), "two_stream")
+    keep = ("mse_train", "mse_test", "policy_quality_train", "policy_quality_test")
+    assert {k: alone[0][k] for k in keep} == {k: a[0][k] for k in keep}
+    two = E.fig7_cell(E.Fig7Config(seeds=2, hidden=16, samples=(100,), forms=("V",)), "two_stream")
+    assert {k: two[0][k] for k in keep} == {k: alone[0][k] for k in keep} and two[1]["seed"] == 1
+    # every row carries the floors of its splits; the lookahead floor exists in form V only
+    v_row, q_row = a[0], a[2]
+    for split in ("train", "test"):
+        assert v_row[f"floor_random_{split}"] == pytest.approx(0.0, abs=1e-12)
+        assert 0 < v_row[f"floor_goal_blind_{split}"] < 0.5 and 0 < v_row[f"floor_lookahead_zero_{split}"] < 0.5
+        assert np.isnan(q_row[f"floor_lookahead_zero_{split}"])
+
+
+def test_fig7_partially_symmetric_shares_the_features():
+    cfg = E.Fig7Config(seeds=1, hidden=16, samples=(100,), forms=("V",), shared_features="onehot")
+    (row,) = E.fig7_cell(cfg, "partially_symmetric")
+    assert row["state_input"] == row["goal_input"] == "onehot" and row["arch"] == "partially_symmetric"
+
+
+def test_partially_symmetric_refuses_different_state_and_goal_features(world):
+    _, mdp, q, w = world
+    x_s, x_g = w.features("onehot"), w.features("coords")
+    with pytest.raises(
+        ConfigError,
+        match=r"fig7_interpolation\.archs: partially_symmetric shares the first layer.*"
+        r"121 state and 2 goal features",
+    ):
+        E.two_stage_model(
+            "partially_symmetric", x_s, x_g, q, np.arange(30), 7, 16, 0, mdp, form="V", param="fig7_interpolation.archs"
+        )
+    with pytest.raises(ConfigError, match=r"fig7_interpolation\.rank: 40 exceeds the 68 x 30 matrix"):
+        E.two_stage_model(
+            "two_stream", x_s, x_g, q, np.arange(30), 40, 16, 0, mdp, form="V", rank_param="fig7_interpolation.rank"
+        )
+
+
+def test_fig8_cell_reproducible_and_tests_on_the_fourth_room():
+    layout = load_layout("four_rooms")
     cfg = E.Fig8Config(steps=30, hidden=16, fine_tune_steps=10)
-    (row_a,), pic_a = E.fig8_cell(cfg, q, w, 4)
-    (row_b,), pic_b = E.fig8_cell(cfg, q, w, 4)
-    assert row_a == row_b
-    np.testing.assert_array_equal(pic_a["q_hat"], pic_b["q_hat"])
-    assert (layout.cells[pic_a["goals"]] >= 6).all()  # test goals lie in the bottom-right room
-    assert pic_a["q_hat"].shape == (3, 68, 4)
+    rows_a, values_a = E.fig8_cell(cfg, 4)
+    rows_b, values_b = E.fig8_cell(cfg, 4)
+    assert same_rows(rows_a, rows_b)
+    for k in values_a:
+        np.testing.assert_array_equal(values_a[k], values_b[k])
+    assert [(r["form"], r["features"], r["fine_tune"]) for r in rows_a] == [
+        ("V", "observation", 0),
+        ("V", "observation", 10),
+        ("V", "onehot", 0),
+        ("V", "onehot", 10),
+    ]
+    goals = np.unique(values_a["goal"])
+    assert len(goals) == 3 and (layout.cells[goals] >= 6).all()  # test goals lie in the bottom-right room
+    assert len(values_a["value"]) == 4 * 3 * 68 * 4  # settings x goals x states x actions
+    first = slice(0, 3 * 68 * 4)  # the cell's first setting, the one the figure draws
+    assert set(values_a["features"][first]) == {"observation"} and set(values_a["fine_tune"][first]) == {0}
+    q = value_iteration(grid_mdp(layout, 0.9), goals).ravel()
+    np.testing.assert_allclose(values_a["q_star"][first], q)
+    np.testing.assert_array_equal(values_a["row"][:4], [layout.cells[0, 0]] * 4)
+    assert all(0 <= r["floor_goal_blind_test"] < 1 and r["floor_random_test"] == pytest.approx(0) for r in rows_a)
+
+
+def test_fig8_q_form_and_a_user_layout(tmp_path, monkeypatch):
+    """Fig. 8 on a user's gridworld (layouts/example.txt): two 3 x 3 rooms joined by a door, test goals in the right."""
+    (tmp_path / "two.txt").write_text("wwwwwwwww\nw   w   w\nw       w\nw   w   w\nwwwwwwwww\n")
+    monkeypatch.chdir(tmp_path)
+    cfg = E.Fig8Config(
+        env="file",
+        layout_file="two.txt",
+        test_room=1,
+        forms=("Q",),
+        features=("onehot",),
+        steps=20,
+        hidden=8,
+        fine_tune_steps=0,
+    )
+    (row,), values = E.fig8_cell(cfg, 0)
+    assert row["form"] == "Q" and row["fine_tune"] == 0 and np.isnan(row["floor_lookahead_zero_test"])
+    goals = np.unique(values["goal"])
+    assert len(goals) == 3 and (values["col"][np.isin(values["goal"], goals)] >= 0).all()
+    assert row["policy_quality_test"] <= 1.0 and (np.unique(values["row"]) == [1, 2, 3]).all()
 
 
 @pytest.mark.parametrize("method", E.FIG3_METHODS)
-def test_fig3_cell_rows_reproducible(world, method):
-    _, _, q, w = world
+def test_fig3_cell_rows_reproducible(method):
     cfg = E.Fig3Config(seeds=1, steps=40, eval_every=20, hidden=16)
-    rows_a, times_a = E.fig3_cell(cfg, q, w, method)
-    rows_b, _ = E.fig3_cell(cfg, q, w, method)
-    assert rows_a == rows_b
-    assert [r["step"] for r in rows_a] == [20, 40]
-    assert [t["step"] for t in times_a] == [20, 40] and all(t["seconds"] >= 0 for t in times_a)
+    rows_a, times_a = E.fig3_cell(cfg, method)
+    rows_b, _ = E.fig3_cell(cfg, method)
+    assert same_rows(rows_a, rows_b)
+    assert [(r["form"], r["step"]) for r in rows_a] == [("V", 20), ("V", 40), ("Q", 20), ("Q", 40)]
+    assert [t["step"] for t in times_a] == [20, 40, 20, 40] and all(t["seconds"] >= 0 for t in times_a)
+    assert all("floor_goal_blind_test" in r for r in rows_a)
+
+
+def test_goal_candidates_leave_out_lava_unless_asked():
+    from uvfa.envs.world import make_world
+
+    lava = make_world("one_room_7x7", None, 0.9)
+    assert lava.lava.any()
+    np.testing.assert_array_equal(E.goal_candidates(lava, False), np.flatnonzero(~lava.lava))
+    np.testing.assert_array_equal(E.goal_candidates(lava, True), np.arange(lava.n_states))
+    train, test = E.split_candidates(E.goal_candidates(lava, False), 0.5, 0, "p")
+    assert not lava.lava[train].any() and not lava.lava[test].any()
+    assert len(train) + len(test) == int((~lava.lava).sum())
 
 
 @pytest.mark.parametrize(
@@ -111,10 +219,27 @@ def test_fig3_cell_rows_reproducible(world, method):
         ("fig6_sparsity", {"sparsities": [0.2, 1.2]}, "fig6_sparsity.sparsities"),
         ("fig7_interpolation", {"goal_features": "pixels"}, "fig7_interpolation.goal_features"),
         ("fig7_interpolation", {"train_goal_fraction": 0.0}, "fig7_interpolation.train_goal_fraction"),
+        ("fig7_interpolation", {"archs": ["concat"]}, "fig7_interpolation.archs"),
+        ("fig7_interpolation", {"forms": ["V", "V"]}, "fig7_interpolation.forms"),
+        ("fig7_interpolation", {"forms": []}, "fig7_interpolation.forms"),
+        ("fig7_interpolation", {"forms": ["W"]}, "fig7_interpolation.forms"),
+        ("fig7_interpolation", {"samples": [100, 100]}, "fig7_interpolation.samples"),
+        ("fig7_interpolation", {"env": "five_rooms"}, "fig7_interpolation.env"),
+        ("fig7_interpolation", {"env": "file"}, "fig7_interpolation.layout_file"),
+        ("fig7_interpolation", {"layout_file": "../layouts/example.txt"}, "fig7_interpolation.layout_file"),
+        ("fig7_interpolation", {"lava_goals": "no"}, "fig7_interpolation.lava_goals"),
+        ("fig7_interpolation", {"shared_features": "pixels"}, "fig7_interpolation.shared_features"),
         ("fig8_extrapolation", {"arch": "concat"}, "fig8_extrapolation.arch"),
         ("fig8_extrapolation", {"fine_tune_steps": -1}, "fig8_extrapolation.fine_tune_steps"),
+        ("fig8_extrapolation", {"env": "one_room_7x7"}, "fig8_extrapolation.env"),
+        ("fig8_extrapolation", {"features": ["onehot", "onehot"]}, "fig8_extrapolation.features"),
+        ("fig8_extrapolation", {"features": ["pixels"]}, "fig8_extrapolation.features"),
+        ("fig8_extrapolation", {"forms": ["Q", "X"]}, "fig8_extrapolation.forms"),
+        ("fig8_extrapolation", {"fine_tune_lr": 0}, "fig8_extrapolation.fine_tune_lr"),
         ("fig3_learning_curves", {"methods": ["e2e_dot", "sgd"]}, "fig3_learning_curves.methods"),
         ("fig3_learning_curves", {"bogus": 1}, "fig3_learning_curves.bogus"),
+        ("fig3_learning_curves", {"gamma": 1.0}, "fig3_learning_curves.gamma"),
+        ("fig3_learning_curves", {"env": "lava_file"}, "fig3_learning_curves.layout_file"),
     ],
 )
 def test_bad_experiment_params_name_the_param(section, values, param):
@@ -122,20 +247,63 @@ def test_bad_experiment_params_name_the_param(section, values, param):
         from_mapping({**completion.EXPERIMENTS, **E.EXPERIMENTS}[section], section, values)
 
 
-def test_room_split_refuses_an_unknown_room(world):
-    _, _, q, w = world
+def test_a_missing_layout_file_names_the_param(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    cfg = E.Fig3Config(env="file", layout_file="../layouts/nowhere.txt", seeds=1, steps=2, eval_every=1)
+    with pytest.raises(ConfigError, match=r"fig3_learning_curves\.layout_file: .*nowhere\.txt"):
+        E.fig3_cell(cfg, "e2e_dot")
+
+
+def test_room_split_refuses_an_unknown_room():
     with pytest.raises(ConfigError, match=r"fig8_extrapolation\.test_room"):
-        E.fig8_cell(E.Fig8Config(test_room=7, steps=5, hidden=8), q, w, 0)
+        E.fig8_cell(E.Fig8Config(test_room=7, steps=5, hidden=8), 0)
 
 
-def test_rows_carry_the_params_that_made_them(world):
-    _, mdp, q, w = world
-    cfg = E.Fig7Config(seeds=1, hidden=16, lr=0.01)
-    (row,) = E.fig7_cell(cfg, q, w, 100)
+def test_rows_carry_the_params_that_made_them():
+    cfg = E.Fig7Config(seeds=1, hidden=16, lr=0.01, samples=(100,), forms=("Q",))
+    (row,) = E.fig7_cell(cfg, "two_stream")
     assert row["lr"] == 0.01 and row["hidden"] == 16 and row["goal_features"] == "coords" and row["samples"] == 100
-    assert "samples" in row and not isinstance(row["samples"], tuple)
-    rows = completion.fig5_cell(completion.Fig5Config(seeds=1, method="svd_zero_fill", iterations=7), q, mdp, 2)
-    assert all(r["iterations"] == 7 and r["rank"] == 2 and r["sparsity"] == 0.5 for r in rows)
+    assert row["env"] == "four_rooms" and row["lava_goals"] is False and "forms" not in row and "archs" not in row
+
+
+def test_fig8_report_draws_and_summarises_the_cells(tmp_path, monkeypatch):
+    from pathlib import Path
+
+    import pandas as pd
+
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "stages"))
+    import report as experiment_report
+
+    cells = tmp_path / "cells"
+    cells.mkdir()
+    frames = []
+    for seed in (0, 1):
+        rows, values = E.fig8_cell(E.Fig8Config(steps=10, hidden=8, fine_tune_steps=5, features=("onehot",)), seed)
+        pd.DataFrame(values).to_csv(cells / f"seed_{seed}_values.csv", index=False)
+        frames.append(pd.DataFrame(rows))
+    results = pd.concat(frames, ignore_index=True)
+    experiment_report.fig8(tmp_path, results)
+    import json
+
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert (summary["form"], summary["features"], summary["fine_tune"], summary["seeds"]) == ("V", "onehot", 0, 2)
+    assert [(s["fine_tune"]) for s in summary["settings"]] == [0, 5]
+    head = results[results["fine_tune"] == 0]["policy_quality_test"]
+    assert summary["policy_quality_test_mean"] == pytest.approx(head.mean())
+    assert (tmp_path / "fig8_extrapolation.png").stat().st_size > 0
+    assert (tmp_path / "fig8_policy_quality.png").stat().st_size > 0
+
+
+def test_fig7_and_fig3_figures_draw(tmp_path):
+    import pandas as pd
+
+    from uvfa.plots import four_rooms as plots
+
+    rows = E.fig7_cell(E.Fig7Config(seeds=1, hidden=8, samples=(100, 200)), "two_stream")
+    plots.interpolation(tmp_path / "fig7.png", pd.DataFrame(rows))
+    rows, timings = E.fig3_cell(E.Fig3Config(seeds=1, steps=20, eval_every=10, hidden=8), "two_stage_dot")
+    plots.learning_curves(tmp_path / "fig3.png", pd.DataFrame(rows), pd.DataFrame(timings))
+    assert (tmp_path / "fig7.png").stat().st_size > 0 and (tmp_path / "fig3.png").stat().st_size > 0
 
 
 def test_report_collects_only_the_listed_cells(tmp_path, monkeypatch):

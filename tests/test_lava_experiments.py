@@ -101,10 +101,10 @@ def test_experiment_worlds_are_worlds_with_pixel_inputs(name):
 
 @pytest.mark.parametrize("method", L.FIG3_METHODS)
 def test_fig3_cell_reproducible(method):
-    cfg = L.LavaFig3Config(**TINY3)
+    cfg = L.LavaFig3Config(**TINY3, forms=("Q",))
     rows_a, times_a = L.lava_fig3_cell(cfg, method)
     rows_b, _ = L.lava_fig3_cell(cfg, method)
-    assert rows_a == rows_b
+    assert same_rows(rows_a, rows_b)
     assert [r["step"] for r in rows_a] == [10, 20] and rows_a[0]["env"] == "two_rooms_7x7"
     assert all(np.isfinite(r["mse_test"]) for r in rows_a)
     assert [t["step"] for t in times_a] == [10, 20] and all(t["seconds"] >= 0 for t in times_a)
@@ -112,9 +112,9 @@ def test_fig3_cell_reproducible(method):
 
 
 def test_fig7_cell_reproducible():
-    cfg = L.LavaFig7Config(seeds=2, hidden=8)
+    cfg = L.LavaFig7Config(seeds=2, hidden=8, archs=("two_stream",), forms=("Q",))
     a, b = L.lava_fig7_cell(cfg, 100), L.lava_fig7_cell(cfg, 100)
-    assert a == b and [r["seed"] for r in a] == [0, 1] and a[0]["steps"] == 5 and a[0]["samples"] == 100
+    assert same_rows(a, b) and [r["seed"] for r in a] == [0, 1] and a[0]["steps"] == 5 and a[0]["samples"] == 100
 
 
 def test_fig9_cell_reproducible_rows_per_checkpoint():
@@ -166,17 +166,6 @@ def test_fig2_embeddings_deterministic_and_consistent():
     assert a["state_xy"].shape == a["goal_xy"].shape == (s, 2) and a["colours"].shape == (s, 4)
     np.testing.assert_allclose(a["phi_hat"] @ a["psi_hat"].T, a["v_star"], atol=0.2)
     assert (a["colours"][a["lava"], :3] == 0).all()
-
-
-@pytest.mark.parametrize("method", ["optspace", "svd_zero_fill"])
-def test_fig13_reconstruction_is_the_factor_product(method):
-    res = L.fig13_completion(L.Fig13Config(method=method, iterations=5))
-    np.testing.assert_allclose(res["reconstruction"], res["phi_hat"] @ res["psi_hat"].T)
-    assert res["matrix"].shape == res["mask"].shape == res["reconstruction"].shape == (75 * 4, 75)
-    assert res["phi_hat"].shape == (300, 7) and res["psi_hat"].shape == (75, 7)
-    assert 0.45 < 1 - res["mask"].mean() < 0.55 and np.isfinite(res["mse_hidden"])
-    again = L.fig13_completion(L.Fig13Config(method=method, iterations=5))
-    np.testing.assert_array_equal(res["reconstruction"], again["reconstruction"])
 
 
 def _is_png(path) -> bool:
@@ -231,3 +220,135 @@ def test_plots_write_pngs(tmp_path):
     first = (tmp_path / "fig9.png").read_bytes()
     P.fig9(tmp_path / "fig9.png", rows9)
     assert (tmp_path / "fig9.png").read_bytes() == first  # no timestamp: same input, same bytes
+
+
+# --- Figs. 3 and 7 (LavaWorld): forms, architectures, floors, lava goals, user layouts ---------------------
+
+TINY_LAVA = "E.L\n...\n..D\n"  # 3x3: the door is no state; states 0 1 2(lava) 3 4 5 6 7, row-major
+
+
+def same_rows(a: list[dict], b: list[dict]) -> bool:
+    """Equal rows, NaN equal to NaN (the Q form's lookahead floor is NaN)."""
+    same = lambda x, y: x == y or (isinstance(x, float) and isinstance(y, float) and np.isnan(x) and np.isnan(y))  # noqa: E731
+    return len(a) == len(b) and all(r.keys() == s.keys() and all(same(r[k], s[k]) for k in r) for r, s in zip(a, b))
+
+
+def _tiny_layout(tmp_path) -> str:
+    path = tmp_path / "tiny_lava.txt"
+    path.write_text(TINY_LAVA)
+    return str(path)
+
+
+@pytest.mark.parametrize(
+    "section, values, param",
+    [
+        ("lava_fig7_interpolation", {"archs": ["concat"]}, "lava_fig7_interpolation.archs"),
+        ("lava_fig7_interpolation", {"forms": ["V", "W"]}, "lava_fig7_interpolation.forms"),
+        ("lava_fig7_interpolation", {"features": "pixels"}, "lava_fig7_interpolation.features"),
+        ("lava_fig7_interpolation", {"lava_goals": 1}, "lava_fig7_interpolation.lava_goals"),
+        ("lava_fig7_interpolation", {"fine_tune_steps": -1}, "lava_fig7_interpolation.fine_tune_steps"),
+        ("lava_fig7_interpolation", {"env": "moon"}, "lava_fig7_interpolation.env"),
+        ("lava_fig7_interpolation", {"env": "lava_file"}, "lava_fig7_interpolation.layout_file"),
+        ("lava_fig7_interpolation", {"layout_file": "../layouts/x.txt"}, "lava_fig7_interpolation.layout_file"),
+        ("lava_fig3_learning_curves", {"forms": ["q"]}, "lava_fig3_learning_curves.forms"),
+        ("lava_fig3_learning_curves", {"lava_goals": "no"}, "lava_fig3_learning_curves.lava_goals"),
+        ("lava_fig3_learning_curves", {"env": "file"}, "lava_fig3_learning_curves.layout_file"),
+    ],
+)
+def test_lava_fig3_fig7_bad_params_name_the_param(section, values, param):
+    with pytest.raises(ConfigError, match=param.replace(".", r"\.")):
+        from_mapping(L.LAVA_EXPERIMENTS[section], section, values)
+
+
+def test_lava_fig7_empty_lists_and_bad_cell_inputs_name_the_param(tmp_path):
+    with pytest.raises(ConfigError, match=r"lava_fig7_interpolation\.forms"):
+        L.LavaFig7Config(forms=())
+    with pytest.raises(ConfigError, match=r"lava_fig7_interpolation\.archs"):
+        L.LavaFig7Config(archs=())
+    with pytest.raises(ConfigError, match=r"lava_fig7_interpolation\.layout_file: .*no such layout file"):
+        L.lava_fig7_cell(L.LavaFig7Config(env="lava_file", layout_file=str(tmp_path / "none.txt"), seeds=1), 20)
+    bad = tmp_path / "bad.txt"
+    bad.write_text("E.X\n..D\n")
+    with pytest.raises(ConfigError, match=r"lava_fig3_learning_curves\.layout_file: .*unknown character"):
+        L.lava_fig3_cell(L.LavaFig3Config(env="lava_file", layout_file=str(bad), seeds=1, steps=2), "e2e_dot")
+    with pytest.raises(ConfigError, match=r"lava_fig7_interpolation\.rank"):
+        L.lava_fig7_cell(L.LavaFig7Config(env="lava_file", layout_file=_tiny_layout(tmp_path), seeds=1), 20)
+    with pytest.raises(ConfigError, match=r"lava_fig7_interpolation\.samples"):
+        L.lava_fig7_cell(L.LavaFig7Config(seeds=1, hidden=8), 0)
+
+
+def test_lava_goals_are_excluded_by_hand(tmp_path):
+    world = L.experiment_world("lava_fig7_interpolation", "lava_file", _tiny_layout(tmp_path), 0.9)
+    assert world.n_states == 8 and world.lava.tolist() == [False, False, True] + [False] * 5
+    np.testing.assert_array_equal(L.goal_states(world, lava_goals=False), [0, 1, 3, 4, 5, 6, 7])
+    np.testing.assert_array_equal(L.goal_states(world, lava_goals=True), np.arange(8))
+    for seed in range(5):
+        train, test = L.goal_split("s", world, 0.5, False, seed)
+        assert len(train) == 4 and len(test) == 3  # round(0.5 * 7) = 4 of the 7 non-lava states
+        assert sorted([*train, *test]) == [0, 1, 3, 4, 5, 6, 7] and 2 not in train and 2 not in test
+        # lava goals counted: the split of every state, seeded as before (np.random.default_rng(seed))
+        train_all, _ = L.goal_split("s", world, 0.5, True, seed)
+        np.testing.assert_array_equal(train_all, np.sort(np.random.default_rng(seed).permutation(8)[:4]))
+    cfg = L.LavaFig7Config(env="lava_file", layout_file=_tiny_layout(tmp_path), rank=2, seeds=2, hidden=8)
+    rows = L.lava_fig7_cell(cfg, 40)
+    assert all(r["n_train_goals"] == 4 and r["n_test_goals"] == 3 for r in rows)
+    rows_lava = L.lava_fig7_cell(L.LavaFig7Config(**{**cfg.__dict__, "lava_goals": True}), 40)
+    assert all(r["n_train_goals"] == 4 and r["n_test_goals"] == 4 for r in rows_lava)
+
+
+def test_lava_fig7_rows_per_seed_form_arch_reproducible_with_floors():
+    cfg = L.LavaFig7Config(seeds=2, hidden=8)
+    a, b = L.lava_fig7_cell(cfg, 100), L.lava_fig7_cell(cfg, 100)
+    assert len(a) == 2 * 2 * 2 and same_rows(a, b)
+    assert [(r["seed"], r["form"], r["arch"]) for r in a] == [
+        (s, f, arch) for s in (0, 1) for f in ("V", "Q") for arch in ("two_stream", "partially_symmetric")
+    ]
+    for r in a:
+        assert r["samples"] == 100 and r["steps"] == 5 and r["lava_goals"] is False
+        assert r["n_train_goals"] + r["n_test_goals"] == 27  # the 27 non-lava states of one_room_7x7
+        for split in ("train", "test"):
+            assert r[f"floor_random_{split}"] == pytest.approx(0.0, abs=1e-9)
+            assert np.isfinite(r[f"floor_goal_blind_{split}"]) and np.isfinite(r[f"policy_quality_{split}"])
+            assert np.isnan(r[f"floor_lookahead_zero_{split}"]) == (r["form"] == "Q")
+            if r["form"] == "Q":
+                assert r[f"mse_q_{split}"] == r[f"mse_{split}"]
+    # a seed's rows do not depend on the other seeds: the same seed alone gives the same row
+    solo = L.lava_fig7_cell(L.LavaFig7Config(seeds=1, hidden=8), 100)
+    drop = lambda rows: [{k: v for k, v in r.items() if k != "seeds"} for r in rows]  # noqa: E731
+    assert same_rows(drop(solo), drop(a[:4]))
+
+
+def test_form_scores_of_the_truth_are_perfect():
+    world = L.lava_world("one_room_7x7", 0.9)
+    q_star = L.all_goals_q_star(world)
+    goals = L.goal_states(world, False)
+    splits = {"all": goals}
+    for form in ("V", "Q"):
+        s = L.form_scores(L.form_values(q_star, form), form, q_star, world.mdp, splits, 0.05)
+        assert s["mse_all"] == 0.0 and s["mse_q_all"] == pytest.approx(0.0, abs=1e-20)
+        assert s["policy_quality_all"] == pytest.approx(1.0)
+    assert L.form_matrix(q_star, goals[:3], "V").shape == (world.n_states, 3)
+    assert L.form_matrix(q_star, goals[:3], "Q").shape == (world.n_states * 4, 3)
+
+
+def test_lava_fig3_forms_reproducible_with_floors(tmp_path):
+    cfg = L.LavaFig3Config(**TINY3)
+    rows_a, times_a = L.lava_fig3_cell(cfg, "two_stage_dot")
+    rows_b, _ = L.lava_fig3_cell(cfg, "two_stage_dot")
+    assert same_rows(rows_a, rows_b)
+    assert [(r["form"], r["step"]) for r in rows_a] == [("V", 10), ("V", 20), ("Q", 10), ("Q", 20)]
+    assert [(t["form"], t["step"]) for t in times_a] == [("V", 10), ("V", 20), ("Q", 10), ("Q", 20)]
+    assert all(np.isfinite(r["floor_goal_blind_test"]) and "seconds" not in r for r in rows_a)
+    # a user's LavaWorld layout as the world
+    user = L.LavaFig3Config(**{**TINY3, "forms": ("V",)}, env="lava_file", layout_file=_tiny_layout(tmp_path), rank=2)
+    rows, _ = L.lava_fig3_cell(user, "e2e_concat")
+    assert rows[0]["env"] == "lava_file" and rows[0]["n_train_goals"] == 4 and rows[0]["n_test_goals"] == 3
+
+
+def test_lava_fig3_fig7_plots_draw_forms_archs_and_floors(tmp_path):
+    rows7 = L.lava_fig7_cell(L.LavaFig7Config(seeds=2, hidden=8), 40)
+    rows7 += L.lava_fig7_cell(L.LavaFig7Config(seeds=2, hidden=8), 100)
+    P.fig7(tmp_path / "fig7.png", rows7)
+    rows3, times3 = L.lava_fig3_cell(L.LavaFig3Config(**TINY3), "e2e_dot")
+    P.fig3(tmp_path / "fig3.png", rows3, times3)
+    assert _is_png(tmp_path / "fig7.png") and _is_png(tmp_path / "fig3.png")

@@ -1,8 +1,24 @@
 """Tabular completion (section 4.1): Figs. 5 and 6, one function per sweep cell.
 
-Hide a fraction of the entries of a state-by-goal value matrix, complete it at rank n from the rest
-(uvfa.core.completion), and score the completed values' soft-max policy (supplement A); beside it the rank-n
-SVD of the full matrix, the upper bound.
+Section 4.1 represents "the data as a sparse matrix M of (s, g) pairs", completes it "such that
+M ~ phi_hat^T psi_hat, reconstructing V(s, g; theta) := phi_hat_s^T psi_hat_g", and scores the completed values'
+soft-max policy (supplement A). Both forms of section 3 are run in every cell (a ``form`` column):
+
+- ``V``: M[s, g] = V*_g(s) = max_a Q*_g(s, a), an S x G matrix (the paper's words); the policy acts on the
+  model's one-step lookahead Q_hat(s, a, g) = R_g(s, a, s') + gamma_g(s') V_hat(s', g), s' = T(s, a)
+  (uvfa.core.metrics.q_of_form; supplement D's V(T_a(s), g) with a model).
+- ``Q``: M[s * A + a, g] = Q*_g(s, a), an (S * A) x G matrix (Algorithm 1's M_{t, g} = Q_g(s_t, a_t)); the
+  policy acts on Q_hat itself.
+
+Hide ``sparsity`` of M's entries (drawn uniformly per seed), complete at rank n from the rest
+(uvfa.core.completion), and score; beside it the rank-n SVD of the full matrix (method ``svd_full``), the upper
+bound, and the floors of uvfa.core.metrics.split_floors (split ``all``: the uniform policy, a goal-blind psi, the
+lookahead with V_hat = 0), so a reader sees what the completion adds. Each cell runs every world of ``envs``
+(an ``env`` column), built by uvfa.envs.world.make_world: a built-in name or a user's layout file.
+
+Goals are the states (section 4: G subset of S, every goal a column of M); in a LavaWorld ``lava_goals`` false
+(the default; the paper does not say) drops the lava cells from the goals, i.e. from M's columns and from the
+policy-quality average. Lava cells stay states (rows of M, start states of the policy evaluation).
 """
 
 from __future__ import annotations
@@ -14,27 +30,103 @@ from typing import ClassVar
 import numpy as np
 
 from uvfa.core.errors import ConfigError
-from uvfa.core.factorise import svd_factorise
+from uvfa.core.factorise import Factors, svd_factorise
 from uvfa.core.mdp import TabularMDP
+from uvfa.core.metrics import FORMS, q_of_form, split_floors
 from uvfa.core.policy import policy_quality
+from uvfa.core.truth import value_iteration
 from uvfa.core.validate import (
     Config,
     check_choice,
     check_each,
     check_fraction,
+    check_open_unit,
     check_positive,
     check_positive_int,
     param,
 )
-from uvfa.experiments.four_rooms import row_params
+from uvfa.envs.world import ENV_NAMES
+from uvfa.experiments.four_rooms import FILE_ENVS, check_flag, experiment_world, goal_candidates, row_params
 from uvfa.learn.supervised import observation_mask, q_from_matrix, q_matrix
 
-COMPLETION_METHODS = ("optspace", "masked_sgd", "svd_zero_fill")
+#: the completion methods of the cells (uvfa.core.completion); ``svd_full`` rows are the bound, not a method.
+COMPLETION_METHODS = ("als", "optspace", "masked_sgd", "svd_zero_fill")
+#: how often a mask is redrawn when a draw leaves a row or column of M with no observed entry
+MASK_DRAWS = 100
+
+
+def check_names(param: str, values, allowed: tuple[str, ...]) -> None:
+    """A non-empty list of names, each one of ``allowed``, none repeated."""
+    if not values:
+        raise ConfigError(f"{param}: must list at least one of {', '.join(allowed)}")
+    for value in values:
+        check_choice(param, value, allowed)
+    if len(set(values)) != len(values):
+        raise ConfigError(f"{param}: has repeated values {list(values)!r}")
+
+
+def check_layout_files(section: str, envs, layout_file: str) -> None:
+    """``layout_file`` names a file exactly when ``envs`` lists ``file`` or ``lava_file`` (at most one of them: the
+    one file is read as that kind)."""
+    listed = [e for e in envs if e in FILE_ENVS]
+    if len(listed) > 1:
+        raise ConfigError(f"{section}.envs: lists both {listed[0]} and {listed[1]}, but there is one layout_file")
+    if listed and not layout_file:
+        raise ConfigError(
+            f"{section}.layout_file: required when envs lists {listed[0]} (a path relative to experiments/, where "
+            "the cells run, e.g. ../layouts/example.txt)"
+        )
+    if layout_file and not listed:
+        raise ConfigError(
+            f"{section}.layout_file: read only when envs lists file or lava_file, but envs is {list(envs)!r}; "
+            "set layout_file to '' or add file / lava_file to envs"
+        )
 
 
 @dataclass(frozen=True)
-class Fig5Config(Config):
-    """``fig5_rank``: tabular completion of the (s, a) x g matrix of Q* against the rank (Fig. 5)."""
+class _CompletionConfig(Config):
+    """The fields Figs. 5 and 6 share; each config adds its sweep and the one setting it holds fixed."""
+
+    envs: tuple = param(("four_rooms", "one_room_7x7"), check_names, ENV_NAMES)
+    """worlds run in every cell (an ``env`` column), each a uvfa.envs.world.make_world name: ``four_rooms``, a
+    built-in LavaWorld (``one_room_7x7``, ``two_rooms_7x7``, ``three_rooms_7x7``, ``two_rooms_10x10``), or
+    ``file`` / ``lava_file`` (a gridworld / LavaWorld layout file, ``layout_file``)."""
+    layout_file: str = ""
+    """the layout file of a ``file`` or ``lava_file`` entry of ``envs``: a path relative to experiments/ (where the
+    cells run), e.g. ``../layouts/example.txt``; empty when no such entry is listed."""
+    gamma: float = param(0.9, check_open_unit)
+    """external discount gamma_ext of every world, in (0, 1) (the paper does not state it for gridworlds)."""
+    forms: tuple = param(FORMS, check_names, FORMS)
+    """UVFA forms run in every cell (a ``form`` column): ``V`` completes the S x G matrix of V*(s, g) and acts
+    through the world's model (one-step lookahead), ``Q`` the (S * A) x G matrix of Q*(s, a, g)."""
+    lava_goals: bool = param(False, check_flag)
+    """whether lava cells count as goals in a LavaWorld (the paper does not say); false: they are not columns of the
+    matrix nor in the policy-quality average (they stay states)."""
+    seeds: int = param(10, check_positive_int)
+    """seeds 0..seeds-1 in every cell (the seed draws the hidden entries and the method's randomness)."""
+    method: str = param("als", check_choice, COMPLETION_METHODS)
+    """completion method (uvfa.core.completion): ``als`` (masked alternating least squares, the default: it converges
+    best), ``optspace`` (the paper's, Keshavan et al. 2009; preconditioned), ``masked_sgd`` (Adam on the observed
+    entries) or ``svd_zero_fill`` (naive baseline)."""
+    iterations: int = param(50, check_positive_int)
+    """iteration budget of ``als`` (sweeps; it also stops when the objective stalls) and ``optspace`` (cleaning
+    steps); not read by ``masked_sgd`` (``steps``) nor ``svd_zero_fill``. 50 ALS sweeps score within 0.005 of 500 in
+    policy quality (four-rooms, rank 7 V and rank 20 Q, half hidden) at a tenth of the time."""
+    ridge: float = param(0.05, check_positive)
+    """``als``'s ridge penalty on the embeddings (the paper's OptSpace has none). 0.05 measured best over ranks
+    3-20 on both default worlds in form V (0.01: rank-7 V quality on the 7x7 LavaWorld 0.75 +- 0.12, 0.05: 0.84)."""
+    steps: int = param(2000, check_positive_int)
+    """Adam steps of ``masked_sgd`` (full batch; its own budget, not ``iterations``)."""
+    tau: float = param(0.05, check_positive)
+    """policy-quality temperature (supplement A)."""
+
+    def check_together(self) -> None:
+        check_layout_files(self.section, self.envs, self.layout_file)
+
+
+@dataclass(frozen=True)
+class Fig5Config(_CompletionConfig):
+    """``fig5_rank``: tabular completion of V* (and Q*) against the rank, half the entries hidden (Fig. 5)."""
 
     section: ClassVar[str] = "fig5_rank"
 
@@ -43,73 +135,110 @@ class Fig5Config(Config):
     )
     """the sweep: completion ranks n, one DVC cell each."""
     sparsity: float = param(0.5, check_fraction)
-    """fraction of the (s, a, g) entries hidden, in [0, 1)."""
-    seeds: int = param(10, check_positive_int)
-    """seeds 0..seeds-1 in every cell."""
-    method: str = param("optspace", check_choice, COMPLETION_METHODS)
-    """completion method: ``optspace`` | ``masked_sgd`` | ``svd_zero_fill``."""
-    iterations: int = param(50, check_positive_int)
-    """iteration budget of the method (50 is the reference OptSpace code's default)."""
-    tau: float = param(0.05, check_positive)
-    """policy-quality temperature."""
+    """fraction of the matrix's entries hidden, in [0, 1) ((s, g) entries in form V, (s, a, g) in form Q)."""
 
 
 @dataclass(frozen=True)
-class Fig6Config(Config):
-    """``fig6_sparsity``: tabular completion against the fraction of hidden entries (Fig. 6), at one rank."""
+class Fig6Config(_CompletionConfig):
+    """``fig6_sparsity``: tabular completion against the fraction of hidden entries, at one rank (Fig. 6)."""
 
     section: ClassVar[str] = "fig6_sparsity"
 
     sparsities: tuple = param((0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8), check_each, check_fraction, convert=float)
-    """the sweep: fractions of the (s, a, g) entries hidden, each in [0, 1); one DVC cell each."""
+    """the sweep: fractions of the matrix's entries hidden, each in [0, 1); one DVC cell each."""
     rank: int = param(7, check_positive_int, what="an integer >= 1")
-    """n, the completion rank."""
-    seeds: int = param(10, check_positive_int)
-    """seeds 0..seeds-1 in every cell."""
-    method: str = param("optspace", check_choice, COMPLETION_METHODS)
-    """completion method: ``optspace`` | ``masked_sgd`` | ``svd_zero_fill``."""
-    iterations: int = param(50, check_positive_int)
-    """iteration budget of the method (50 is the reference OptSpace code's default)."""
-    tau: float = param(0.05, check_positive)
-    """policy-quality temperature."""
+    """n, the completion rank (the paper's 7)."""
 
 
-def _complete(method: str, matrix: np.ndarray, mask: np.ndarray, rank: int, seed: int, iterations: int) -> np.ndarray:
-    """Reconstruction (same shape as ``matrix``) from the observed entries only."""
+# ------------------------------------------------------------------------------------------ the world and its matrix
+
+
+def completion_matrix(q_star: np.ndarray, goals: np.ndarray, form: str) -> np.ndarray:
+    """The data matrix of ``goals``' columns: M[s, j] = V*_{goals[j]}(s) (S, G) in form V (section 4.1's matrix of
+    (s, g) pairs), M[s * A + a, j] = Q*_{goals[j]}(s, a) (S * A, G) in form Q. q_star: (S, S, A), every goal."""
+    if form == "V":
+        return q_star[goals].max(axis=2).T.copy()
+    if form == "Q":
+        return q_matrix(q_star[goals])
+    raise ValueError(f"form must be one of {', '.join(FORMS)}, got {form!r}")
+
+
+def acted_values(matrix: np.ndarray, form: str, mdp: TabularMDP, goals: np.ndarray) -> np.ndarray:
+    """(G, S, A): the action values the soft-max policy acts on for a (completed) matrix of ``form``."""
+    values = matrix.T if form == "V" else q_from_matrix(matrix, mdp.n_states, mdp.n_actions)
+    return q_of_form(values, form, mdp, goals)
+
+
+def draw_mask(shape: tuple[int, int], sparsity: float, seed: int, param: str) -> np.ndarray:
+    """Hide round(sparsity * size) entries uniformly (uvfa.learn.supervised.observation_mask, True = observed),
+    redrawn from the same seeded stream while a draw leaves a row or column with no observed entry (at most
+    :data:`MASK_DRAWS` draws; the first draw is the seed's plain draw). So the mask is uniform among the masks that
+    observe every row and column; ConfigError naming ``param`` if none is found."""
+    rng = np.random.default_rng(seed)
+    for _ in range(MASK_DRAWS):
+        try:
+            return observation_mask(shape, sparsity, rng, param=param)
+        except ConfigError as exc:
+            error = exc
+    raise ConfigError(f"{error} (in {MASK_DRAWS} draws)")
+
+
+def complete_factors(
+    method: str,
+    matrix: np.ndarray,
+    mask: np.ndarray,
+    rank: int,
+    seed: int,
+    iterations: int = 50,
+    ridge: float = 0.05,
+    steps: int = 2000,
+) -> Factors:
+    """Rank-n factors phi_hat (R, n), psi_hat (C, n) of ``matrix`` (R, C) from its observed entries only
+    (uvfa.core.completion); ``.reconstruct()`` is phi_hat psi_hat^T, the paper's phi_hat^T psi_hat.
+
+    Each method gets its own budget: ``als`` ``iterations`` sweeps at ``ridge``; ``optspace`` ``iterations``
+    cleaning steps (trimming seeded by [seed, 1]); ``masked_sgd`` ``steps`` Adam steps (h = dot product,
+    initialisation seeded by ``seed``); ``svd_zero_fill`` none.
+    """
     from uvfa.core import completion
 
+    if method not in COMPLETION_METHODS:
+        raise ValueError(f"method must be one of {', '.join(COMPLETION_METHODS)}, got {method!r}")
     observed = np.where(mask, matrix, np.nan)  # missing is missing: nothing of the hidden values reaches the method
-    if method == "optspace":
-        factors = completion.optspace(observed, mask, rank, np.random.default_rng([seed, 1]), iterations=iterations)
+    if method == "als":
+        factors = completion.complete("als", observed, mask, rank, iterations=iterations, ridge=ridge)
+    elif method == "optspace":
+        factors = completion.complete(
+            "optspace", observed, mask, rank, rng=np.random.default_rng([seed, 1]), iterations=iterations
+        )
     elif method == "svd_zero_fill":
-        factors = completion.svd_zero_fill(observed, mask, rank)
+        factors = completion.complete("svd_zero_fill", observed, mask, rank)
     else:
         import torch
 
-        torch.set_num_threads(1)  # full-batch Adam on a 272 x 68 matrix: threads cost more than they give
-        factors = completion.masked_sgd(
-            observed, mask, rank, h="dot", steps=iterations, generator=torch.Generator().manual_seed(seed)
+        torch.set_num_threads(1)  # full-batch Adam on a small matrix: threads cost more than they give
+        factors = completion.complete(
+            "masked_sgd", observed, mask, rank, generator=torch.Generator().manual_seed(seed), h="dot", steps=steps
         )
-    return factors.reconstruct()
+    return factors
 
 
-def _scores(
-    recon: np.ndarray,
-    matrix: np.ndarray,
-    mask: np.ndarray,
-    q_star: np.ndarray,
-    mdp: TabularMDP,
-    goals: np.ndarray,
-    tau: float,
+def completion_scores(
+    recon: np.ndarray, matrix: np.ndarray, mask: np.ndarray, q_star: np.ndarray, mdp: TabularMDP, goals, form, tau
 ) -> dict:
-    q_hat = q_from_matrix(recon, mdp.n_states, mdp.n_actions)
-    hidden = ~mask
+    """The columns of one completion: ``policy_quality`` (mean over ``goals`` of the soft-max policy's quality,
+    supplement A), ``mse_hidden`` / ``mse_observed`` / ``mse_all`` (the matrix's own entries: V in form V, Q in form
+    Q; NaN hidden when nothing is hidden) and ``mse_q_all`` (the MSE of the action values the policy acts on against
+    Q*, so both forms compare on one scale). q_star: (S, S, A), every goal."""
+    q_hat = acted_values(recon, form, mdp, goals)
     err = (recon - matrix) ** 2
+    hidden = ~mask
     return {
-        "policy_quality": float(np.nanmean(policy_quality(q_hat, q_star, mdp, goals, tau))),
+        "policy_quality": float(np.nanmean(policy_quality(q_hat, q_star[goals], mdp, goals, tau))),
         "mse_hidden": float(err[hidden].mean()) if hidden.any() else math.nan,
         "mse_observed": float(err[mask].mean()),
         "mse_all": float(err.mean()),
+        "mse_q_all": float(((q_hat - q_star[goals]) ** 2).mean()),
     }
 
 
@@ -121,72 +250,109 @@ def completion_rows(
     sparsity: float,
     seeds: int,
     method: str,
-    iterations: int,
-    tau: float,
+    *,
+    form: str = "V",
+    goals: np.ndarray | None = None,
+    iterations: int = 50,
+    ridge: float = 0.05,
+    steps: int = 2000,
+    tau: float = 0.05,
     rank_param: str = "rank",
     sparsity_param: str = "sparsity",
     params: dict | None = None,
 ) -> list[dict]:
-    """Tabular completion (section 4.1): hide ``sparsity`` of the (s, a) x g entries of Q*, complete at
-    ``rank`` from the rest, and score; beside it the rank-n SVD of the full matrix, the upper bound.
+    """Tabular completion (section 4.1) of one world in one form: hide ``sparsity`` of the matrix's entries,
+    complete at ``rank`` from the rest, and score; beside it the rank-n SVD of the full matrix, the upper bound.
 
-    q_star: (G, S, A) for goals 0..G-1. Returns two rows per seed (``method`` and ``svd_full``).
+    q_star: (S, S, A), Q* of every goal g = state; goals: the goal states (columns; default every state).
+    Returns two rows per seed (``method`` and ``svd_full``), each with the floors of the goals (split ``all``,
+    uvfa.core.metrics.split_floors; the goal-blind psi predicts the mean over every goal), ``observed_entries``
+    and ``degrees_of_freedom`` = rank (R + C - rank) of the factorisation (above the observed entries the
+    completion is underdetermined and only the method's regularisation picks one). A rank above min(R, C) is a
+    ConfigError naming ``<experiment>.<rank_param>``.
     """
-    goals = np.arange(q_star.shape[0])
-    matrix = q_matrix(q_star)
+    if form not in FORMS:
+        raise ConfigError(f"{experiment}.forms: must be one of {', '.join(FORMS)}, got {form!r}")
+    goals = np.arange(q_star.shape[0]) if goals is None else np.asarray(goals, dtype=np.int64)
+    matrix = completion_matrix(q_star, goals, form)
     if rank > min(matrix.shape):
         raise ConfigError(
-            f"{experiment}.{rank_param}: rank {rank} exceeds the {matrix.shape[0]} x {matrix.shape[1]} matrix"
+            f"{experiment}.{rank_param}: rank {rank} exceeds the {matrix.shape[0]} x {matrix.shape[1]} "
+            f"matrix of form {form}; lower it"
         )
+    floors = split_floors(q_star, mdp, {"all": goals}, goals, form, tau)
     bound = svd_factorise(matrix, rank).reconstruct()
+    bound_quality = None
     rows = []
     for seed in range(seeds):
-        mask = observation_mask(
-            matrix.shape, sparsity, np.random.default_rng(seed), param=f"{experiment}.{sparsity_param}"
-        )
-        dof = rank * (sum(matrix.shape) - rank)
-        if mask.sum() < dof:
-            raise ConfigError(
-                f"{experiment}.{rank_param}: rank {rank} has {dof} degrees of freedom but only {int(mask.sum())} "
-                "entries are observed; lower the rank or the sparsity"
-            )
-        base = {"experiment": experiment, **(params or {}), "rank": rank, "sparsity": sparsity, "seed": seed}
-        recon = _complete(method, matrix, mask, rank, seed, iterations)
-        rows.append({**base, "method": method, **_scores(recon, matrix, mask, q_star, mdp, goals, tau)})
-        rows.append({**base, "method": "svd_full", **_scores(bound, matrix, mask, q_star, mdp, goals, tau)})
+        mask = draw_mask(matrix.shape, sparsity, seed, param=f"{experiment}.{sparsity_param}")
+        base = {
+            "experiment": experiment,
+            **(params or {}),
+            "form": form,
+            "rank": rank,
+            "sparsity": sparsity,
+            "seed": seed,
+            "n_goals": int(goals.size),
+            "observed_entries": int(mask.sum()),
+            "degrees_of_freedom": int(rank * (sum(matrix.shape) - rank)),
+        }
+        recon = complete_factors(
+            method, matrix, mask, rank, seed, iterations=iterations, ridge=ridge, steps=steps
+        ).reconstruct()
+        rows.append({**base, "method": method, **completion_scores(recon, matrix, mask, q_star, mdp, goals, form, tau)})
+        if bound_quality is None:  # the bound's policy does not depend on the mask: scored once
+            bound_quality = completion_scores(bound, matrix, mask, q_star, mdp, goals, form, tau)
+        err = (bound - matrix) ** 2
+        scores = {
+            **bound_quality,
+            "mse_hidden": float(err[~mask].mean()) if (~mask).any() else math.nan,
+            "mse_observed": float(err[mask].mean()),
+        }
+        rows.append({**base, "method": "svd_full", **scores})
+    for row in rows:
+        row.update(floors)
     return rows
 
 
-def fig5_cell(cfg: Fig5Config, q_star: np.ndarray, mdp: TabularMDP, rank: int) -> list[dict]:
-    return completion_rows(
-        "fig5_rank",
-        q_star,
-        mdp,
-        rank,
-        cfg.sparsity,
-        cfg.seeds,
-        cfg.method,
-        cfg.iterations,
-        cfg.tau,
-        rank_param="ranks",
-        params=row_params(cfg),
-    )
+def _cell(experiment: str, cfg, rank: int, sparsity: float, rank_param: str, sparsity_param: str) -> list[dict]:
+    """Every world of ``cfg.envs`` and form of ``cfg.forms``, in that order, at one rank and sparsity."""
+    rows = []
+    for env in cfg.envs:
+        # the one layout_file is the file of the envs' file / lava_file entry (uvfa.envs.world.make_world)
+        world = experiment_world(experiment, env, cfg.layout_file if env in FILE_ENVS else "", cfg.gamma)
+        q_star = value_iteration(world.mdp, np.arange(world.n_states))  # supplement A: every state a goal
+        goals = goal_candidates(world, cfg.lava_goals)  # without lava_goals, the non-lava states
+        for form in cfg.forms:
+            rows += completion_rows(
+                experiment,
+                q_star,
+                world.mdp,
+                rank,
+                sparsity,
+                cfg.seeds,
+                cfg.method,
+                form=form,
+                goals=goals,
+                iterations=cfg.iterations,
+                ridge=cfg.ridge,
+                steps=cfg.steps,
+                tau=cfg.tau,
+                rank_param=rank_param,
+                sparsity_param=sparsity_param,
+                params={**row_params(cfg), "env": env},
+            )
+    return rows
 
 
-def fig6_cell(cfg: Fig6Config, q_star: np.ndarray, mdp: TabularMDP, sparsity: float) -> list[dict]:
-    return completion_rows(
-        "fig6_sparsity",
-        q_star,
-        mdp,
-        cfg.rank,
-        sparsity,
-        cfg.seeds,
-        cfg.method,
-        cfg.iterations,
-        cfg.tau,
-        sparsity_param="sparsities",
-        params=row_params(cfg),
-    )
+def fig5_cell(cfg: Fig5Config, rank: int) -> list[dict]:
+    """Fig. 5's cell of one rank: every env, form and seed at ``cfg.sparsity`` (rows of :func:`completion_rows`)."""
+    return _cell("fig5_rank", cfg, rank, cfg.sparsity, "ranks", "sparsity")
+
+
+def fig6_cell(cfg: Fig6Config, sparsity: float) -> list[dict]:
+    """Fig. 6's cell of one sparsity: every env, form and seed at ``cfg.rank`` (rows of :func:`completion_rows`)."""
+    return _cell("fig6_sparsity", cfg, cfg.rank, sparsity, "rank", "sparsities")
 
 
 EXPERIMENTS = {"fig5_rank": Fig5Config, "fig6_sparsity": Fig6Config}

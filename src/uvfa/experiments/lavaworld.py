@@ -30,6 +30,7 @@ import numpy as np
 
 from uvfa.core.errors import ConfigError
 from uvfa.core.mdp import TabularMDP
+from uvfa.core.metrics import FORMS, q_of_form, split_floors
 from uvfa.core.policy import policy_quality
 from uvfa.core.truth import value_iteration
 from uvfa.core.validate import (
@@ -40,6 +41,7 @@ from uvfa.core.validate import (
     check_fraction,
     check_half_open_unit,
     check_int_list,
+    check_nonempty,
     check_open_unit,
     check_positive,
     check_positive_int,
@@ -47,15 +49,13 @@ from uvfa.core.validate import (
     param,
 )
 from uvfa.envs.lavaworld import LAVA_LAYOUTS, builtin_lava_layout
-from uvfa.envs.world import World, make_world
+from uvfa.envs.world import ENV_NAMES, FEATURE_KINDS, World, make_world
 from uvfa.experiments.completion import COMPLETION_METHODS
 from uvfa.experiments.four_rooms import (
     FIG3_METHODS,
     check_fig3_method,
     q_table,
     row_params,
-    split_metrics,
-    two_stage_model,
 )
 
 METRIC_NAMES = ("mse_train", "mse_test", "policy_quality_train", "policy_quality_test")
@@ -83,18 +83,112 @@ def check_lava_env(param: str, name: str) -> None:
     check_choice(param, name, tuple(LAVA_LAYOUTS))
 
 
-def _split(section: str, cfg, n_states: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """Training goals a random half (train_goal_fraction) of all states, seeded as the four-rooms cells are."""
-    from uvfa.learn.horde import split_goals
-
-    return split_goals(
-        n_states, cfg.train_goal_fraction, np.random.default_rng(seed), param=f"{section}.train_goal_fraction"
-    )
-
-
 def _check_rank(param: str, rank: int, rows: int, cols: int) -> None:
     if rank > min(rows, cols):
         raise ConfigError(f"{param}: rank {rank} exceeds the {rows} x {cols} data matrix; lower it")
+
+
+# ------------------------------------------------------------------------------------------
+# Figs. 3 and 7: the world, the goals and the two forms of the UVFA (sections 3, 4)
+# ------------------------------------------------------------------------------------------
+
+#: the files a user draws: env ``lava_file`` (a LavaWorld layout) or ``file`` (a gridworld layout) with ``layout_file``
+FILE_ENVS = ("lava_file", "file")
+#: Fig. 7's architectures, the two-stream kinds that two-stage training fits with separate phi and psi targets
+FIG7_ARCHS = ("two_stream", "partially_symmetric")
+
+
+def check_world_env(param: str, name: str) -> None:
+    """A world of uvfa.envs.world.make_world: a built-in LavaWorld or gridworld name, or ``lava_file`` / ``file``."""
+    check_choice(param, name, ENV_NAMES)
+
+
+def check_flag(param: str, value) -> None:
+    """A boolean (YAML ``true`` / ``false``)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ConfigError(f"{param}: must be true or false, got {value!r}")
+
+
+def check_layout_file(section: str, env: str, layout_file: str) -> None:
+    """``layout_file`` names a file exactly when ``env`` is one of :data:`FILE_ENVS`."""
+    if env in FILE_ENVS and not layout_file:
+        raise ConfigError(
+            f"{section}.layout_file: required when env is {env} (a path relative to experiments/, "
+            "e.g. ../layouts/example.txt)"
+        )
+    if env not in FILE_ENVS and layout_file:
+        raise ConfigError(
+            f"{section}.layout_file: read only when env is lava_file or file, but env is {env!r}; "
+            "set layout_file to '' or env to lava_file / file"
+        )
+
+
+def experiment_world(section: str, env: str, layout_file: str, gamma: float) -> World:
+    """The World ``env`` names (uvfa.envs.world.make_world; ``layout_file`` read for lava_file and file);
+    errors name ``<section>.env``, ``<section>.layout_file`` or ``<section>.gamma``."""
+    check_layout_file(section, env, layout_file)
+    try:
+        return make_world(env, layout_file or None, gamma)
+    except ConfigError as exc:
+        message = str(exc)
+        for key, field in (("env.layout_file", "layout_file"), ("env.name", "env"), ("env.gamma", "gamma")):
+            if message.startswith(f"{key}:"):
+                raise ConfigError(f"{section}.{field}:{message[len(key) + 1 :]}") from None
+        raise ConfigError(f"{section}.layout_file: {message}") from None  # a layout file's own error
+
+
+def goal_states(world: World, lava_goals: bool) -> np.ndarray:
+    """(K,) sorted: the states that may be goals (section 4: G subset of S). Every state with ``lava_goals``;
+    else the non-lava states only: a lava cell is then neither a training nor a test goal."""
+    return np.arange(world.n_states) if lava_goals else np.flatnonzero(~world.lava)
+
+
+def goal_split(
+    section: str, world: World, fraction: float, lava_goals: bool, seed: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Training goals a random ``fraction`` of :func:`goal_states` (seeded by ``seed``, as the four-rooms cells
+    are), the rest test goals (section 4.2). Returns (train, test), each sorted state indices."""
+    from uvfa.learn.horde import split_goals
+
+    candidates = goal_states(world, lava_goals)
+    train, test = split_goals(
+        len(candidates), fraction, np.random.default_rng(seed), param=f"{section}.train_goal_fraction"
+    )
+    return candidates[train], candidates[test]
+
+
+def form_values(q_star: np.ndarray, form: str) -> np.ndarray:
+    """The ground truth a UVFA of ``form`` regresses: V*_g(s) = max_a Q*_g(s, a) (G, S) for V, Q* (G, S, A) for Q."""
+    return q_star.max(axis=2) if form == "V" else q_star
+
+
+def form_matrix(q_star: np.ndarray, goals: np.ndarray, form: str) -> np.ndarray:
+    """Stage 1's data matrix (section 3.1) of ``goals``' columns: M[s, g] = V*_g(s) (S, G) for V (section 4.1's
+    matrix of (s, g) pairs), M[s * A + a, g] = Q*_g(s, a) (S * A, G) for Q."""
+    from uvfa.learn.supervised import q_matrix
+
+    return q_star[goals].max(axis=2).T.copy() if form == "V" else q_matrix(q_star[goals])
+
+
+def form_scores(values: np.ndarray, form: str, q_star: np.ndarray, mdp: TabularMDP, splits: dict, tau: float) -> dict:
+    """Scores of a learned table ``values`` of every goal = state ((S, S) for V, (S, S, A) for Q, as
+    ``model.table`` lays it out) on each goal split (name -> goal indices), as result columns:
+    ``mse_<split>`` the MSE of the values in their own form (over all s for V, all (s, a) for Q);
+    ``mse_q_<split>`` the MSE of the action values the policy acts on (for V the model's one-step lookahead,
+    uvfa.core.metrics.q_of_form; the same as mse for Q), so that both forms compare on one scale;
+    ``policy_quality_<split>`` the mean over the split's goals of the soft-max policy's quality (supplement A)."""
+    truth = form_values(q_star, form)
+    out = {}
+    for name, goals in splits.items():
+        q_hat = q_of_form(values[goals], form, mdp, goals)
+        out[f"mse_{name}"] = float(((values[goals] - truth[goals]) ** 2).mean())
+        out[f"mse_q_{name}"] = float(((q_hat - q_star[goals]) ** 2).mean())
+        out[f"policy_quality_{name}"] = float(np.nanmean(policy_quality(q_hat, q_star[goals], mdp, goals, tau)))
+    return out
+
+
+def _check_forms(param: str, values) -> None:
+    check_nonempty(param, values, "form", check_choice, FORMS)
 
 
 # ------------------------------------------------------------------------------------------
@@ -106,26 +200,41 @@ def _check_rank(param: str, rank: int, rows: int, cols: int) -> None:
 class LavaFig3Config(Config):
     """``lava_fig3_learning_curves``: e2e concat, e2e two-stream dot and two-stage dot (Fig. 3, section 3.1).
 
-    The data are Q* of every (s, a) for the training goals; curves on training and test goals.
+    The data are the ground truth of every state (V*, or Q* of every (s, a)) for the training goals; curves on
+    training and test goals, for each form.
     """
 
     section: ClassVar[str] = "lava_fig3_learning_curves"
 
-    env: str = param("two_rooms_7x7", check_lava_env)
-    """built-in LavaWorld layout (the paper: two rooms of 7x7)."""
+    env: str = param("two_rooms_7x7", check_world_env)
+    """the world: a built-in LavaWorld layout (the paper: ``two_rooms_7x7``), ``lava_file`` (a LavaWorld layout file,
+    ``layout_file``), or a gridworld (``four_rooms``, ``file``)."""
+    layout_file: str = ""
+    """the layout file when env is ``lava_file`` or ``file``: a path relative to experiments/ (where the cells run),
+    e.g. ``../layouts/example.txt``; empty otherwise."""
     gamma: float = param(0.9, check_open_unit)
     """external discount gamma_ext, in (0, 1)."""
     methods: tuple = param(FIG3_METHODS, check_each, check_fig3_method)
     """the sweep: ``e2e_concat``, ``e2e_dot``, ``two_stage_dot``; one DVC cell each."""
+    forms: tuple = param(FORMS, _check_forms)
+    """UVFA forms trained in every cell (a ``form`` column): ``V`` = V(s, g), acted on through the world's
+    deterministic model (one-step lookahead, uvfa.core.metrics.q_of_form), ``Q`` = Q(s, a, g) (phi has A heads)."""
+    features: str = param("observation", check_choice, FEATURE_KINDS)
+    """the input of phi and psi, the same for states and goals: ``observation`` (pixels, section 4.2: the paper's),
+    ``onehot`` or ``coords``."""
+    lava_goals: bool = param(False, check_flag)
+    """whether lava states count as goals (the paper does not say); false: lava cells are neither training nor test
+    goals (they stay states, rows of the data)."""
     train_goal_fraction: float = param(0.5, check_open_unit)
-    """fraction of the states drawn (per seed) as training goals, in (0, 1); the rest are test goals."""
+    """fraction of the goal states drawn (per seed) as training goals, in (0, 1); the rest are test goals."""
     rank: int = param(7, check_positive_int, what="an integer >= 1")
     """n of the two-stream models."""
     seeds: int = param(10, check_positive_int)
     """seeds 0..seeds-1 in every cell (the paper: 10, min and max shown)."""
-    steps: int = param(10000, check_positive_int)
-    """training updates (minibatches)."""
-    eval_every: int = param(250, check_positive_int)
+    steps: int = param(1000, check_positive_int)
+    """training updates (minibatches) of every run (10 seeds x 2 forms per method cell: 1000 keeps the whole figure
+    within ~8 minutes of one core; two-stage training has levelled off by then, end-to-end has not)."""
+    eval_every: int = param(100, check_positive_int)
     """updates per curve point."""
     lr: float = param(0.005, check_positive)
     """Adam learning rate (supplement B)."""
@@ -136,83 +245,105 @@ class LavaFig3Config(Config):
     tau: float = param(0.05, check_positive)
     """policy-quality temperature."""
 
+    def check_together(self) -> None:
+        check_layout_file(self.section, self.env, self.layout_file)
+
 
 def lava_fig3_cell(cfg: LavaFig3Config, method: str) -> tuple[list[dict], list[dict]]:
-    """Learning curves of one method for every seed on pixel observations (Fig. 3).
+    """Learning curves of one method for every seed and form (Fig. 3; section 3.1's V(s, g) and Q(s, a, g)).
 
-    Returns metric rows (deterministic; one per seed and curve point: step, samples, loss, MSE over all
-    (s, a) and mean policy quality on training and test goals) and timing rows (method, seed, step,
-    seconds of training up to the point, evaluation excluded; for two_stage_dot the SVD of stage 1 is
-    timed apart in ``factorise_seconds``, as the paper omits it from its plots).
+    Returns metric rows (deterministic; one per seed, form and curve point: step, samples, loss, MSE and mean
+    policy quality on training and test goals (:func:`form_scores`), and the floors of those splits,
+    uvfa.core.metrics.split_floors) and timing rows (method, form, seed, step, seconds of training up to the
+    point, evaluation excluded; for two_stage_dot the SVD of stage 1 is timed apart in ``factorise_seconds``,
+    as the paper omits it from its plots).
     """
     import torch
 
-    from uvfa.learn.training import data_from_table, train_e2e, train_two_stage
+    from uvfa.learn.training import data_from_table, factor_targets, train_e2e, train_two_stage
     from uvfa.models.architectures import build_uvfa
 
     section = "lava_fig3_learning_curves"
     check_fig3_method(f"{section}.methods", method)
     torch.set_num_threads(1)
-    world = lava_world(cfg.env, cfg.gamma, param=f"{section}.env")
-    mdp, q_star, x = world.mdp, all_goals_q_star(world), world.features("observation")  # x: pixels, section 4.2
+    world = experiment_world(section, cfg.env, cfg.layout_file, cfg.gamma)
+    mdp, q_star, x = world.mdp, all_goals_q_star(world), world.features(cfg.features)
     rows, timings = [], []
     for seed in range(cfg.seeds):
-        train, test = _split(section, cfg, world.n_states, seed)
+        train, test = goal_split(section, world, cfg.train_goal_fraction, cfg.lava_goals, seed)
+        splits = {"train": train, "test": test}
+        for form in cfg.forms:
+            floors = split_floors(q_star, mdp, splits, train, form, cfg.tau)
 
-        def eval_fn(model):
-            return split_metrics(q_table(model, x, x), q_star, mdp, train, test, cfg.tau)
+            def eval_fn(model, form=form):
+                return form_scores(q_table(model, x, x), form, q_star, mdp, splits, cfg.tau)
 
-        common = dict(lr=cfg.lr, batch_size=cfg.batch_size, eval_fn=eval_fn, eval_every=cfg.eval_every)
-        factor_seconds = 0.0
-        if method == "two_stage_dot":
-            _check_rank(f"{section}.rank", cfg.rank, mdp.n_states * mdp.n_actions, len(train))
-            start = time.perf_counter()
-            model, targets, generator = two_stage_model(
-                "two_stream", x, x, q_star, train, cfg.rank, cfg.hidden, seed, mdp
-            )
-            factor_seconds = time.perf_counter() - start
-            curve = train_two_stage(
-                model, x, targets.phi, x[train], targets.psi, cfg.steps, generator=generator, **common
-            )
-        else:
+            common = dict(lr=cfg.lr, batch_size=cfg.batch_size, eval_fn=eval_fn, eval_every=cfg.eval_every)
+            factor_seconds = 0.0
             generator = torch.Generator().manual_seed(seed)
-            arch = "concat" if method == "e2e_concat" else "two_stream"
-            model = build_uvfa(
-                arch,
-                "Q",
-                None if arch == "concat" else "dot",
-                x.shape[1],
-                x.shape[1],
-                mdp.n_actions,
-                cfg.rank,
-                cfg.hidden,
-                generator=generator,
-            )
-            curve = train_e2e(
-                model, data_from_table(q_star[train], x, x[train]), cfg.steps, generator=generator, **common
-            )
-        for i, step in enumerate(curve.step):
-            rows.append(
-                {
-                    "experiment": section,
-                    **row_params(cfg),
-                    "method": method,
-                    "seed": seed,
-                    "step": int(step),
-                    "samples": int(step) * cfg.batch_size,
-                    "loss": float(curve.loss[i]),
-                    **{n: float(curve.metrics[n][i]) for n in METRIC_NAMES},
-                }
-            )
-            timings.append(
-                {
-                    "method": method,
-                    "seed": seed,
-                    "step": int(step),
-                    "seconds": float(curve.seconds[i]),
-                    "factorise_seconds": factor_seconds,
-                }
-            )
+            if method == "two_stage_dot":
+                start = time.perf_counter()
+                matrix = form_matrix(q_star, train, form)
+                _check_rank(f"{section}.rank", cfg.rank, *matrix.shape)
+                targets = factor_targets(matrix, cfg.rank, n_actions=None if form == "V" else mdp.n_actions)
+                factor_seconds = time.perf_counter() - start
+                model = build_uvfa(
+                    "two_stream",
+                    form,
+                    "dot",
+                    x.shape[1],
+                    x.shape[1],
+                    mdp.n_actions,
+                    cfg.rank,
+                    cfg.hidden,
+                    generator=generator,
+                )
+                curve = train_two_stage(
+                    model, x, targets.phi, x[train], targets.psi, cfg.steps, generator=generator, **common
+                )
+            else:
+                arch = "concat" if method == "e2e_concat" else "two_stream"
+                model = build_uvfa(
+                    arch,
+                    form,
+                    None if arch == "concat" else "dot",
+                    x.shape[1],
+                    x.shape[1],
+                    mdp.n_actions,
+                    cfg.rank,
+                    cfg.hidden,
+                    generator=generator,
+                )
+                data = data_from_table(form_values(q_star, form)[train], x, x[train])
+                curve = train_e2e(model, data, cfg.steps, generator=generator, **common)
+            names = [n for n in curve.metrics if n not in ("phi_loss", "psi_loss")]
+            for i, step in enumerate(curve.step):
+                rows.append(
+                    {
+                        "experiment": section,
+                        **row_params(cfg),
+                        "method": method,
+                        "form": form,
+                        "seed": seed,
+                        "step": int(step),
+                        "samples": int(step) * cfg.batch_size,
+                        "loss": float(curve.loss[i]),
+                        **{n: float(curve.metrics[n][i]) for n in names},
+                        "n_train_goals": len(train),
+                        "n_test_goals": len(test),
+                        **floors,
+                    }
+                )
+                timings.append(
+                    {
+                        "method": method,
+                        "form": form,
+                        "seed": seed,
+                        "step": int(step),
+                        "seconds": float(curve.seconds[i]),
+                        "factorise_seconds": factor_seconds,
+                    }
+                )
     return rows, timings
 
 
@@ -223,22 +354,48 @@ def lava_fig3_cell(cfg: LavaFig3Config, method: str) -> tuple[list[dict], list[d
 
 @dataclass(frozen=True)
 class LavaFig7Config(Config):
-    """``lava_fig7_interpolation``: two-stream Q UVFA, two-stage training, pixel goals (Fig. 7, section 4.2)."""
+    """``lava_fig7_interpolation``: two-stream UVFAs, two-stage training, pixel goals (Fig. 7, section 4.2).
+
+    Every cell trains each form (``forms``) with each architecture (``archs``): the paper's separate MLPs for phi
+    and psi, and section 3's partially symmetric one (phi and psi share their first layer), which section 4.3 names
+    as what carries what phi learns of states over to psi's unseen goals.
+    """
 
     section: ClassVar[str] = "lava_fig7_interpolation"
 
-    env: str = param("one_room_7x7", check_lava_env)
-    """built-in LavaWorld layout (the paper: one room of 7x7)."""
+    env: str = param("one_room_7x7", check_world_env)
+    """the world: a built-in LavaWorld layout (the paper: ``one_room_7x7``), ``lava_file`` (a LavaWorld layout file,
+    ``layout_file``), or a gridworld (``four_rooms``, ``file``)."""
+    layout_file: str = ""
+    """the layout file when env is ``lava_file`` or ``file``: a path relative to experiments/ (where the cells run),
+    e.g. ``../layouts/example.txt``; empty otherwise."""
     gamma: float = param(0.9, check_open_unit)
     """external discount gamma_ext, in (0, 1)."""
-    samples: tuple = param((100, 300, 1000, 3000, 10000, 30000, 100000), check_int_list)
-    """the sweep: regression samples seen (steps = ceil(samples / batch_size)); one DVC cell each."""
+    samples: tuple = param((100, 300, 1000, 3000, 10000, 20000), check_int_list)
+    """the sweep: regression samples seen (steps = ceil(samples / batch_size)); one DVC cell each (the paper's axis
+    runs to 1e5; 2e4 keeps the whole figure, 4 models x 10 seeds per cell, within ~8 minutes of one core)."""
+    archs: tuple = param(FIG7_ARCHS, check_nonempty, "architecture", check_choice, FIG7_ARCHS)
+    """architectures trained in every cell (an ``arch`` column): ``two_stream`` (separate three-layer MLPs, the
+    paper's Fig. 7), ``partially_symmetric`` (phi and psi share their first layer, section 3)."""
+    forms: tuple = param(FORMS, _check_forms)
+    """UVFA forms trained in every cell (a ``form`` column): ``V`` = V(s, g), stage 1 the S x G matrix of V*
+    (section 4.1), acted on through the world's deterministic model (one-step lookahead,
+    uvfa.core.metrics.q_of_form); ``Q`` = Q(s, a, g), stage 1 the (S * A) x G matrix of Q*, phi has A heads."""
+    features: str = param("observation", check_choice, FEATURE_KINDS)
+    """the input of phi and psi, the same for states and goals (partially_symmetric needs that): ``observation``
+    (pixels; goals drawn as the desired state's grid, section 4.2: the paper's), ``onehot`` or ``coords``."""
+    lava_goals: bool = param(False, check_flag)
+    """whether lava states count as goals (the paper does not say); false: lava cells are neither training nor test
+    goals (they stay states, rows of the data matrix)."""
     train_goal_fraction: float = param(0.5, check_open_unit)
-    """fraction of all states drawn (per seed) as training goals, in (0, 1); the rest are test goals."""
+    """fraction of the goal states drawn (per seed) as training goals, in (0, 1); the rest are test goals."""
     rank: int = param(7, check_positive_int, what="an integer >= 1")
     """n, the embedding dimension (the paper: 7)."""
     seeds: int = param(10, check_positive_int)
     """seeds 0..seeds-1 in every cell."""
+    fine_tune_steps: int = param(0, check_at_least, 0)
+    """updates of section 3.1's optional third stage, end-to-end fine-tuning on the training goals' values after
+    stage 2 (0 = none, the paper's Fig. 7)."""
     lr: float = param(0.005, check_positive)
     """Adam learning rate (supplement B)."""
     batch_size: int = param(20, check_positive_int)
@@ -248,48 +405,111 @@ class LavaFig7Config(Config):
     tau: float = param(0.05, check_positive)
     """policy-quality temperature."""
 
+    def check_together(self) -> None:
+        check_layout_file(self.section, self.env, self.layout_file)
 
-def lava_fig7_cell(cfg: LavaFig7Config, samples: int) -> list[dict]:
-    """Interpolation (section 4.2): stage 1 the rank-n SVD of the (s, a) x g matrix of Q* on all states and
-    the training goals; stage 2 phi (state pixels -> A x n) and psi (goal pixels -> n) regressed for
-    ceil(samples / batch_size) steps. One row per seed: MSE over all (s, a) and mean policy quality, on
-    training and on test goals."""
+
+def fig7_train(
+    cfg: LavaFig7Config,
+    x: np.ndarray,
+    targets,
+    train: np.ndarray,
+    values,
+    form: str,
+    arch: str,
+    steps: int,
+    seed: int,
+    n_actions: int,
+    eval_fn=None,
+    eval_every: int | None = None,
+):
+    """Stage 2 of two-stage training (section 3.1, Algorithm 1 lines 18-24) of a fresh ``arch`` model of ``form``
+    (torch seed ``seed``): phi regressed onto ``targets.phi`` from every state's input ``x``, psi onto
+    ``targets.psi`` from the training goals' inputs, ``steps`` updates; then ``cfg.fine_tune_steps`` of end-to-end
+    fine-tuning on ``values`` (the form's ground truth, (G, S[, A]) of every goal) of the training goals.
+    Returns the model and the stage-2 curve (``eval_fn`` scored every ``eval_every`` updates, default: at the end)."""
     import torch
 
-    from uvfa.learn.training import train_two_stage
+    from uvfa.learn.training import data_from_table, train_e2e, train_two_stage
+    from uvfa.models.architectures import build_uvfa
 
-    section = "lava_fig7_interpolation"
-    torch.set_num_threads(1)
-    world = lava_world(cfg.env, cfg.gamma, param=f"{section}.env")
-    mdp, q_star, x = world.mdp, all_goals_q_star(world), world.features("observation")  # x: pixels, section 4.2
-    steps = -(-int(samples) // cfg.batch_size)
-    rows = []
-    for seed in range(cfg.seeds):
-        train, test = _split(section, cfg, world.n_states, seed)
-        _check_rank(f"{section}.rank", cfg.rank, mdp.n_states * mdp.n_actions, len(train))
-        model, targets, generator = two_stage_model("two_stream", x, x, q_star, train, cfg.rank, cfg.hidden, seed, mdp)
-        train_two_stage(
+    generator = torch.Generator().manual_seed(seed)
+    model = build_uvfa(arch, form, "dot", x.shape[1], x.shape[1], n_actions, cfg.rank, cfg.hidden, generator=generator)
+    curve = train_two_stage(
+        model,
+        x,
+        targets.phi,
+        x[train],
+        targets.psi,
+        steps,
+        generator=generator,
+        lr=cfg.lr,
+        batch_size=cfg.batch_size,
+        eval_fn=eval_fn,
+        eval_every=eval_every or max(steps, 1),
+    )
+    if cfg.fine_tune_steps:
+        data = data_from_table(values[train], x, x[train])
+        train_e2e(
             model,
-            x,
-            targets.phi,
-            x[train],
-            targets.psi,
-            steps,
+            data,
+            cfg.fine_tune_steps,
             generator=generator,
             lr=cfg.lr,
             batch_size=cfg.batch_size,
-            eval_every=steps,
+            eval_every=cfg.fine_tune_steps,
         )
-        rows.append(
-            {
-                "experiment": section,
-                **row_params(cfg),
-                "samples": int(samples),
-                "steps": steps,
-                "seed": seed,
-                **split_metrics(q_table(model, x, x), q_star, mdp, train, test, cfg.tau),
-            }
-        )
+    return model, curve
+
+
+def lava_fig7_cell(cfg: LavaFig7Config, samples: int) -> list[dict]:
+    """Interpolation (section 4.2). Per seed, training goals a random half of the goal states (:func:`goal_split`);
+    per form, stage 1 the rank-n SVD of the data matrix of all states and the training goals (:func:`form_matrix`:
+    V* as (s, g) for V, Q* as ((s, a), g) for Q); per architecture, stage 2 phi (state input -> n, or A x n for Q)
+    and psi (goal input -> n) regressed for ceil(samples / batch_size) steps (:func:`fig7_train`).
+
+    One row per seed, form and architecture: MSE and mean policy quality on training and on test goals
+    (:func:`form_scores`), and the floors of both splits (uvfa.core.metrics.split_floors: the uniform policy, a
+    goal-blind psi, and for V the lookahead of V_hat = 0).
+    """
+    import torch
+
+    from uvfa.learn.training import factor_targets
+
+    section = "lava_fig7_interpolation"
+    if int(samples) != samples or samples < 1:
+        raise ConfigError(f"{section}.samples: must be a list of integers >= 1, got {samples!r}")
+    torch.set_num_threads(1)
+    world = experiment_world(section, cfg.env, cfg.layout_file, cfg.gamma)
+    mdp, q_star, x = world.mdp, all_goals_q_star(world), world.features(cfg.features)
+    steps = -(-int(samples) // cfg.batch_size)
+    rows = []
+    for seed in range(cfg.seeds):
+        train, test = goal_split(section, world, cfg.train_goal_fraction, cfg.lava_goals, seed)
+        splits = {"train": train, "test": test}
+        for form in cfg.forms:
+            matrix = form_matrix(q_star, train, form)
+            _check_rank(f"{section}.rank", cfg.rank, *matrix.shape)
+            targets = factor_targets(matrix, cfg.rank, n_actions=None if form == "V" else mdp.n_actions)
+            floors = split_floors(q_star, mdp, splits, train, form, cfg.tau)
+            values = form_values(q_star, form)
+            for arch in cfg.archs:
+                model, _ = fig7_train(cfg, x, targets, train, values, form, arch, steps, seed, mdp.n_actions)
+                rows.append(
+                    {
+                        "experiment": section,
+                        **row_params(cfg),
+                        "samples": int(samples),
+                        "steps": steps,
+                        "seed": seed,
+                        "arch": arch,
+                        "form": form,
+                        **form_scores(q_table(model, x, x), form, q_star, mdp, splits, cfg.tau),
+                        "n_train_goals": len(train),
+                        "n_test_goals": len(test),
+                        **floors,
+                    }
+                )
     return rows
 
 
@@ -615,77 +835,88 @@ def fig2_embeddings(cfg: Fig2Config) -> dict:
 
 
 # ------------------------------------------------------------------------------------------
-# Fig. 13: matrix completion of Q* on the 2-room LavaWorld (section 4.1, appendix)
+# Fig. 13: matrix completion of V* (or Q*) on the 2-room LavaWorld (section 4.1, appendix)
 # ------------------------------------------------------------------------------------------
+
+#: Fig. 13's worlds: a built-in LavaWorld or ``lava_file`` (a LavaWorld layout file)
+FIG13_ENVS = (*LAVA_LAYOUTS, "lava_file")
 
 
 @dataclass(frozen=True)
 class Fig13Config(Config):
-    """``fig13_completion``: the (s, a) x g matrix of Q*, an observed subset, and its rank-n completion (Fig. 13)."""
+    """``fig13_completion``: the data matrix of V* (or Q*), an observed subset, and its rank-n completion (Fig. 13)."""
 
     section: ClassVar[str] = "fig13_completion"
 
-    env: str = param("two_rooms_7x7", check_lava_env)
-    """built-in LavaWorld layout (two rooms of 7x7)."""
+    env: str = param("two_rooms_7x7", check_choice, FIG13_ENVS)
+    """the LavaWorld: a built-in layout (``two_rooms_7x7``, two rooms of 7x7, the default; ``one_room_7x7``,
+    ``three_rooms_7x7``, ``two_rooms_10x10``) or ``lava_file`` (a LavaWorld layout file, ``layout_file``)."""
+    layout_file: str = ""
+    """the layout file when env is ``lava_file``: a path relative to experiments/ (where the stage runs), e.g.
+    ``../layouts/lava.txt``; empty otherwise."""
     gamma: float = param(0.9, check_open_unit)
     """external discount gamma_ext, in (0, 1)."""
+    form: str = param("V", check_choice, FORMS)
+    """``V``: the S x G matrix of V*(s, g) (section 4.1's matrix of (s, g) pairs), acted on through the world's model
+    (one-step lookahead); ``Q``: the (S * A) x G matrix of Q*(s, a, g)."""
+    lava_goals: bool = param(False, check_flag)
+    """whether lava cells count as goals (columns of the matrix, and in the policy-quality average); the paper does
+    not say; false: they are not goals (they stay states, rows)."""
     rank: int = param(7, check_positive_int, what="an integer >= 1")
     """n, the completion rank."""
     sparsity: float = param(0.5, check_fraction)
-    """fraction of the entries hidden, in [0, 1)."""
-    method: str = param("optspace", check_choice, COMPLETION_METHODS)
-    """completion method: ``optspace`` | ``masked_sgd`` | ``svd_zero_fill``."""
-    iterations: int = param(200, check_positive_int)
-    """iteration budget of the method (OptSpace at 50, the four-rooms default, has not converged here: 200)."""
+    """fraction of the matrix's entries hidden, in [0, 1)."""
+    method: str = param("als", check_choice, COMPLETION_METHODS)
+    """completion method (uvfa.experiments.completion.complete_factors): ``als`` (the default), ``optspace``,
+    ``masked_sgd`` or ``svd_zero_fill``."""
+    iterations: int = param(50, check_positive_int)
+    """iteration budget of ``als`` (sweeps) and ``optspace`` (cleaning steps); not read by ``masked_sgd``."""
+    ridge: float = param(0.05, check_positive)
+    """``als``'s ridge penalty on the embeddings (as Figs. 5 and 6)."""
+    steps: int = param(2000, check_positive_int)
+    """Adam steps of ``masked_sgd`` (its own budget, not ``iterations``)."""
     seed: int = param(0, check_seed)
     """seed of the mask and the method."""
     tau: float = param(0.05, check_positive)
     """policy-quality temperature."""
 
+    def check_together(self) -> None:
+        check_layout_file(self.section, self.env, self.layout_file)
+
 
 def fig13_completion(cfg: Fig13Config) -> dict:
-    """Hide ``sparsity`` of M[(s, a), g] = Q*_g(s, a) (row s * A + a) and complete it at rank n from the rest.
+    """Hide ``sparsity`` of the matrix of ``cfg.form`` (uvfa.experiments.completion.completion_matrix: V form
+    M[s, g] = V*_g(s); Q form M[s * A + a, g] = Q*_g(s, a)) and complete it at rank n from the rest.
 
-    Returns: matrix (S * A, G), mask (S * A, G) bool (True = observed), phi_hat (S * A, n), psi_hat (G, n),
-    reconstruction = phi_hat @ psi_hat.T (the paper's phi_hat^T psi_hat), and the scalars mse_hidden,
-    mse_observed and policy_quality (mean over goals of the completed Q's soft-max policy).
+    Returns: matrix (R, G), mask (R, G) bool (True = observed), phi_hat (R, n), psi_hat (G, n), reconstruction =
+    phi_hat @ psi_hat.T (the paper's phi_hat^T psi_hat), goals (G,) the goal states of the columns, form, n_actions,
+    the scalars of uvfa.experiments.completion.completion_scores (policy_quality, mse_hidden, mse_observed, mse_all,
+    mse_q_all) and floors (the ``floor_<name>_all`` columns of uvfa.core.metrics.split_floors).
     """
-    import torch
-
-    from uvfa.core import completion
-    from uvfa.learn.supervised import observation_mask, q_from_matrix, q_matrix
+    from uvfa.experiments.completion import complete_factors, completion_matrix, completion_scores, draw_mask
 
     section = "fig13_completion"
-    world = lava_world(cfg.env, cfg.gamma, param=f"{section}.env")
+    world = experiment_world(section, cfg.env, cfg.layout_file, cfg.gamma)
     mdp, q_star = world.mdp, all_goals_q_star(world)
-    matrix = q_matrix(q_star)
+    goals = goal_states(world, cfg.lava_goals)
+    matrix = completion_matrix(q_star, goals, cfg.form)
     _check_rank(f"{section}.rank", cfg.rank, *matrix.shape)
-    mask = observation_mask(matrix.shape, cfg.sparsity, np.random.default_rng(cfg.seed), param=f"{section}.sparsity")
-    observed = np.where(mask, matrix, np.nan)  # nothing of the hidden values reaches the method
-    if cfg.method == "optspace":
-        factors = completion.optspace(
-            observed, mask, cfg.rank, np.random.default_rng([cfg.seed, 1]), iterations=cfg.iterations
-        )
-    elif cfg.method == "svd_zero_fill":
-        factors = completion.svd_zero_fill(observed, mask, cfg.rank)
-    else:
-        torch.set_num_threads(1)
-        factors = completion.masked_sgd(
-            observed, mask, cfg.rank, h="dot", steps=cfg.iterations, generator=torch.Generator().manual_seed(cfg.seed)
-        )
-    recon = factors.phi_hat @ factors.psi_hat.T
-    err = (recon - matrix) ** 2
-    goals = np.arange(matrix.shape[1])
-    q_hat = q_from_matrix(recon, mdp.n_states, mdp.n_actions)
+    mask = draw_mask(matrix.shape, cfg.sparsity, cfg.seed, param=f"{section}.sparsity")
+    factors = complete_factors(
+        cfg.method, matrix, mask, cfg.rank, cfg.seed, iterations=cfg.iterations, ridge=cfg.ridge, steps=cfg.steps
+    )
+    recon = factors.reconstruct()
     return {
         "matrix": matrix,
         "mask": mask,
         "phi_hat": factors.phi_hat,
         "psi_hat": factors.psi_hat,
         "reconstruction": recon,
-        "mse_hidden": float(err[~mask].mean()) if (~mask).any() else math.nan,
-        "mse_observed": float(err[mask].mean()),
-        "policy_quality": float(np.nanmean(policy_quality(q_hat, q_star, mdp, goals, cfg.tau))),
+        "goals": goals,
+        "form": cfg.form,
+        "n_actions": mdp.n_actions,
+        **completion_scores(recon, matrix, mask, q_star, mdp, goals, cfg.form, cfg.tau),
+        "floors": split_floors(q_star, mdp, {"all": goals}, goals, cfg.form, cfg.tau),
     }
 
 

@@ -71,24 +71,13 @@ class Sweep:
     extras: tuple[str, ...] = ()
 
 
-def _fig8(cfg, seed: int, t: Truth) -> CellResult:
-    rows, picture = four_rooms.fig8_cell(cfg, t.q_star, t.world, seed)
-    k, s, a = picture["q_hat"].shape
-    g_idx, s_idx, a_idx = np.meshgrid(picture["goals"], np.arange(s), np.arange(a), indexing="ij")
-    values = pd.DataFrame(
-        {
-            "seed": seed,
-            "goal": g_idx.ravel(),
-            "state": s_idx.ravel(),
-            "action": a_idx.ravel(),
-            "value": picture["q_hat"].ravel(),
-        }
-    )
-    return CellResult(rows, {"values": values})
+def _fig8(cfg, seed: int, _t) -> CellResult:
+    rows, values = four_rooms.fig8_cell(cfg, seed)
+    return CellResult(rows, {"values": pd.DataFrame(values)})
 
 
-def _fig3(cfg, method: str, t: Truth) -> CellResult:
-    rows, timings = four_rooms.fig3_cell(cfg, t.q_star, t.world, method)
+def _fig3(cfg, method: str, _t) -> CellResult:
+    rows, timings = four_rooms.fig3_cell(cfg, method)
     return CellResult(rows, {"timings": pd.DataFrame(timings)})
 
 
@@ -144,51 +133,87 @@ def _world(config, key, value, run, column, cell_file, folder, extras=()) -> Swe
 
 
 SWEEPS: dict[str, Sweep] = {
-    "fig5_rank": _four_rooms(
-        completion.Fig5Config, "ranks", int, _rows(completion.fig5_cell, "mdp"), "rank", "rank_{}.csv", "fig5_rank"
+    # the tabular completion sweeps build their own worlds (envs, layout_file): no truth tables
+    "fig5_rank": Sweep(
+        completion.Fig5Config,
+        "ranks",
+        int,
+        _rows(completion.fig5_cell),
+        False,
+        "rank",
+        "rank_{}.csv",
+        "fig5_rank",
+        ("env", "form", "rank", "method", "seed"),
     ),
-    "fig6_sparsity": _four_rooms(
+    "fig6_sparsity": Sweep(
         completion.Fig6Config,
         "sparsities",
         float,
-        _rows(completion.fig6_cell, "mdp"),
+        _rows(completion.fig6_cell),
+        False,
         "sparsity",
         "sparsity_{}.csv",
         "fig6_sparsity",
+        ("env", "form", "sparsity", "method", "seed"),
     ),
-    "fig7_interpolation": _four_rooms(
+    # the neural four-rooms sweeps build their own world (env, layout_file; default the paper's four-rooms)
+    "fig7_interpolation": Sweep(
         four_rooms.Fig7Config,
-        "samples",
-        int,
-        _rows(four_rooms.fig7_cell, "world"),
-        "samples",
-        "samples_{}.csv",
+        "archs",
+        str,
+        _rows(four_rooms.fig7_cell),
+        False,
+        "arch",
+        "{}.csv",
         "fig7_interpolation",
+        ("arch", "form", "samples", "seed"),
     ),
-    "fig8_extrapolation": _four_rooms(
-        four_rooms.Fig8Config, "seeds", int, _fig8, "seed", "seed_{}.csv", "fig8_extrapolation", ("values",)
+    "fig8_extrapolation": Sweep(
+        four_rooms.Fig8Config,
+        "seeds",
+        int,
+        _fig8,
+        False,
+        "seed",
+        "seed_{}.csv",
+        "fig8_extrapolation",
+        ("form", "features", "fine_tune", "seed"),
+        ("values",),
     ),
-    "fig3_learning_curves": _four_rooms(
-        four_rooms.Fig3Config, "methods", str, _fig3, "method", "{}.csv", "fig3_learning_curves", ("timings",)
+    "fig3_learning_curves": Sweep(
+        four_rooms.Fig3Config,
+        "methods",
+        str,
+        _fig3,
+        False,
+        "method",
+        "{}.csv",
+        "fig3_learning_curves",
+        ("method", "form", "seed", "step"),
+        ("timings",),
     ),
-    "lava_fig3_learning_curves": _world(
+    "lava_fig3_learning_curves": Sweep(
         lava.LavaFig3Config,
         "methods",
         str,
         _lava_fig3,
+        False,
         "method",
         "{}.csv",
         "fig3_learning_curves/lavaworld",
+        ("method", "form", "seed", "step"),
         ("timings",),
     ),
-    "lava_fig7_interpolation": _world(
+    "lava_fig7_interpolation": Sweep(
         lava.LavaFig7Config,
         "samples",
         int,
         _rows(lava.lava_fig7_cell),
+        False,
         "samples",
         "samples_{}.csv",
         "fig7_interpolation/lavaworld",
+        ("samples", "form", "arch", "seed"),
     ),
     "fig9_horde": _world(lava.Fig9Config, "b1", int, _rows(lava.fig9_cell), "b1", "b1_{}.csv", "fig9_horde"),
     "fig11_bootstrap": _world(

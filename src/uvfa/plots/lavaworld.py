@@ -78,25 +78,67 @@ def fig2(path: str | Path, result: dict) -> None:
 
 # ------------------------------------------------------------------------------------------ Fig. 3
 
+#: the floor columns of uvfa.core.metrics.split_floors, as the figures label them (dashed lines)
+FLOORS = (
+    ("random", "uniform random policy (0)"),
+    ("goal_blind", "goal-blind psi (mean training-goal values)"),
+    ("lookahead_zero", "lookahead with V_hat = 0"),
+)
+FLOOR_STYLES = {"random": (0, (2, 2)), "goal_blind": (0, (6, 3)), "lookahead_zero": (0, (1, 1))}
+
+
+def _with_defaults(frame: pd.DataFrame) -> pd.DataFrame:
+    """Rows of before the forms and archs (Q form, two-stream MLPs) read as such."""
+    frame = frame.copy()
+    if "form" not in frame:
+        frame["form"] = "Q"
+    if "arch" not in frame:
+        frame["arch"] = "two_stream"
+    return frame
+
+
+def _draw_floors(ax, frame: pd.DataFrame, split: str, suffix: str = "") -> None:
+    """The floors of ``split`` (mean over the rows) as labelled grey dashed horizontal lines."""
+    for name, label in FLOORS:
+        col = f"floor_{name}_{split}"
+        if col in frame and frame[col].notna().any():
+            ax.axhline(
+                float(frame[col].mean()),
+                color="0.35",
+                linestyle=FLOOR_STYLES[name],
+                linewidth=1.1,
+                label=f"floor: {label}{suffix}",
+            )
+
 
 def fig3(path: str | Path, rows, timings) -> None:
-    """Fig. 3: MSE and policy quality on the test goals against training steps (left) and training
-    seconds (right, mean over seeds); solid: mean over seeds, dotted: min and max."""
-    results, timings = _frame(rows), _frame(timings)
-    merged = results.merge(timings[["method", "seed", "step", "seconds"]], on=["method", "seed", "step"], how="left")
-    fig, axes = plt.subplots(2, 2, figsize=(10, 7))
-    for method, frame in merged.groupby("method", sort=True):
-        seconds = frame.groupby("step")["seconds"].mean().to_numpy()
-        for i, (col, log_y) in enumerate((("mse_test", True), ("policy_quality_test", False))):
-            band(axes[i, 0], None, frame, "step", col, method, log_y=log_y, dotted_minmax=True)
-            band(axes[i, 1], seconds, frame, "step", col, method, log_y=log_y, dotted_minmax=True)
-    axes[0, 0].set_ylabel("MSE on test goals")
-    axes[1, 0].set_ylabel("policy quality on test goals")
-    axes[1, 0].set_xlabel("training steps")
-    axes[1, 1].set_xlabel("training seconds (mean over seeds; factorisation omitted)")
+    """Fig. 3: MSE and policy quality on the test goals against training steps and training seconds (mean over
+    seeds), one pair of columns per form (V: values acted on through the model's lookahead; Q); solid: mean over
+    seeds, dotted: min and max; grey dashed: the floors of the test goals (uvfa.core.metrics.split_floors)."""
+    results, timings = _with_defaults(_frame(rows)), _with_defaults(_frame(timings))
+    keys = ["method", "form", "seed", "step"]
+    merged = results.merge(timings[[*keys, "seconds"]], on=keys, how="left")
+    forms = [f for f in ("V", "Q") if f in set(merged["form"])]
+    fig, axes = plt.subplots(2, 2 * len(forms), figsize=(5.2 * 2 * len(forms), 7.5), squeeze=False)
+    for k, form in enumerate(forms):
+        by_form = merged[merged["form"] == form]
+        for method, frame in by_form.groupby("method", sort=True):
+            seconds = frame.groupby("step")["seconds"].mean().to_numpy()
+            for i, (col, log_y) in enumerate((("mse_test", True), ("policy_quality_test", False))):
+                band(axes[i, 2 * k], None, frame, "step", col, method, log_y=log_y, dotted_minmax=True)
+                band(axes[i, 2 * k + 1], seconds, frame, "step", col, method, log_y=log_y, dotted_minmax=True)
+        for j in (2 * k, 2 * k + 1):
+            _draw_floors(axes[1, j], by_form, "test")
+        what = "V(s, g), lookahead policy" if form == "V" else "Q(s, a, g)"
+        axes[0, 2 * k].set_title(f"form {form}: {what}", fontsize=10)
+        axes[0, 2 * k].set_ylabel(f"MSE of {form} on test goals")
+        axes[1, 2 * k].set_ylabel("policy quality on test goals")
+        axes[1, 2 * k].set_xlabel("training steps")
+        axes[1, 2 * k + 1].set_xlabel("training seconds (mean over seeds; factorisation omitted)")
     for ax in axes.ravel():
         ax.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=8)
+    axes[1, 0].legend(fontsize=7, loc="best")
     env = results["env"].iloc[0] if "env" in results else "LavaWorld"
     fig.suptitle(f"LavaWorld {env}: e2e concat, e2e dot, two-stage dot (dotted: min and max over seeds)")
     fig.tight_layout()
@@ -105,24 +147,46 @@ def fig3(path: str | Path, rows, timings) -> None:
 
 # ------------------------------------------------------------------------------------------ Fig. 7
 
+ARCH_LABELS = {
+    "two_stream": "two-stream (separate MLPs)",
+    "partially_symmetric": "partially symmetric (shared layer 1)",
+}
+
 
 def fig7(path: str | Path, rows) -> None:
-    """Fig. 7: policy quality (top) and MSE (bottom) against training samples (log), training goals (left)
-    and test goals (right); mean over seeds with the min-max band."""
-    results = _frame(rows)
-    fig, axes = plt.subplots(2, 2, figsize=(9, 7), sharex=True)
-    for j, split in enumerate(("train", "test")):
-        band(axes[0, j], None, results, "samples", f"policy_quality_{split}", "two-stream, two-stage")
-        band(axes[1, j], None, results, "samples", f"mse_{split}", "two-stream, two-stage", log_y=True)
-        axes[0, j].set_title(f"{split} goals")
-        axes[1, j].set_xlabel("training samples")
-        for i in range(2):
-            axes[i, j].set_xscale("log")
-            axes[i, j].grid(alpha=0.3)
-    axes[0, 0].set_ylabel("policy quality")
-    axes[1, 0].set_ylabel("MSE")
+    """Fig. 7: policy quality (top) and MSE (bottom) against training samples (log), training and test goals,
+    one pair of columns per form (V: acted on through the model's lookahead; Q), one curve per architecture
+    (two-stage training); mean over seeds with the min-max band; grey dashed: the floors of the split
+    (uvfa.core.metrics.split_floors, mean over seeds)."""
+    results = _with_defaults(_frame(rows))
+    forms = [f for f in ("V", "Q") if f in set(results["form"])]
+    fig, axes = plt.subplots(2, 2 * len(forms), figsize=(4.8 * 2 * len(forms), 7.5), sharex=True, squeeze=False)
+    for k, form in enumerate(forms):
+        by_form = results[results["form"] == form]
+        for j, split in enumerate(("train", "test")):
+            col = 2 * k + j
+            for arch, frame in by_form.groupby("arch", sort=True):
+                label = ARCH_LABELS.get(arch, arch)
+                band(axes[0, col], None, frame, "samples", f"policy_quality_{split}", label)
+                band(axes[1, col], None, frame, "samples", f"mse_{split}", label, log_y=True)
+            _draw_floors(axes[0, col], by_form, split)
+            axes[0, col].set_title(f"form {form}, {split} goals", fontsize=10)
+            axes[1, col].set_xlabel("training samples")
+            axes[1, col].set_ylabel(f"MSE of {form}" if j == 0 else "")
+            for i in range(2):
+                axes[i, col].set_xscale("log")
+                axes[i, col].grid(alpha=0.3)
+        axes[0, 2 * k].set_ylabel("policy quality")
+    axes[0, 0].legend(fontsize=7, loc="best")
     env = results["env"].iloc[0] if "env" in results else "LavaWorld"
-    fig.suptitle(f"LavaWorld {env}: interpolation to unseen pixel goals (mean; band: min-max over seeds)")
+    lava = ""
+    if "lava_goals" in results:
+        lava = "; lava cells are goals" if bool(results["lava_goals"].iloc[0]) else "; lava cells are not goals"
+    features = f", {results['features'].iloc[0]} inputs" if "features" in results else ""
+    fig.suptitle(
+        f"LavaWorld {env}: interpolation to unseen goals, two-stage training{features}\n"
+        f"(mean; band: min-max over seeds{lava})"
+    )
     fig.tight_layout()
     save_figure(fig, path)
 
@@ -163,21 +227,24 @@ def fig9(path: str | Path, rows) -> None:
 
 
 def fig13(path: str | Path, result: dict) -> None:
-    """Fig. 13: ground-truth M (rows (s, a), columns g), the observed subset (hidden entries grey),
-    phi_hat, psi_hat (transposed, n x G) and the reconstruction phi_hat psi_hat^T, side by side."""
+    """Fig. 13: ground-truth M (rows s in form V, (s, a) in form Q; columns g), the observed subset (hidden entries
+    grey), phi_hat, psi_hat (transposed, n x G) and the reconstruction phi_hat psi_hat^T, side by side; the title
+    gives the completion's policy quality beside its floors (uvfa.core.metrics.split_floors)."""
     matrix, mask = result["matrix"], np.asarray(result["mask"], dtype=bool)
     phi, psi, recon = result["phi_hat"], result["psi_hat"], result["reconstruction"]
     n = phi.shape[1]
+    form = result.get("form", "Q")
+    rows, truth = ("s", "V*") if form == "V" else ("(s, a)", "Q*")
     vmax = float(max(matrix.max(), recon.max(), 1e-12))
     fig, axes = plt.subplots(1, 5, figsize=(16, 6), gridspec_kw={"width_ratios": [4, 4, 1.2, 4, 4]})
     cmap = plt.get_cmap("viridis").with_extremes(bad="0.8")
     axes[0].imshow(matrix, cmap=cmap, vmin=0.0, vmax=vmax, aspect="auto", interpolation="nearest")
-    axes[0].set_title("ground truth Q*\nrows (s, a), columns g", fontsize=10)
+    axes[0].set_title(f"ground truth {truth}\nrows {rows}, columns g", fontsize=10)
     axes[1].imshow(
         np.ma.masked_array(matrix, ~mask), cmap=cmap, vmin=0.0, vmax=vmax, aspect="auto", interpolation="nearest"
     )
     axes[1].set_title(f"observed subset\n({mask.mean():.0%}; grey: hidden)", fontsize=10)
-    for ax, values, title in ((axes[2], phi, f"phi_hat\n(s, a) x {n}"), (axes[3], psi.T, f"psi_hat^T\n{n} x g")):
+    for ax, values, title in ((axes[2], phi, f"phi_hat\n{rows} x {n}"), (axes[3], psi.T, f"psi_hat^T\n{n} x g")):
         lim = float(max(np.abs(values).max(), 1e-12))
         ax.imshow(values, cmap="coolwarm", vmin=-lim, vmax=lim, aspect="auto", interpolation="nearest")
         ax.set_title(title, fontsize=10)
@@ -186,8 +253,17 @@ def fig13(path: str | Path, result: dict) -> None:
     for ax in axes:
         ax.set_xticks([])
         ax.set_yticks([])
-    fig.subplots_adjust(left=0.02, right=0.92, top=0.84, bottom=0.03, wspace=0.15)
-    fig.colorbar(im, cax=fig.add_axes([0.935, 0.15, 0.012, 0.6]), label="Q (phi_hat, psi_hat: own symmetric scales)")
+    axes[0].set_xlabel("goal g")
+    axes[0].set_ylabel(f"row {rows}")
+    fig.subplots_adjust(left=0.03, right=0.92, top=0.82, bottom=0.04, wspace=0.15)
+    fig.colorbar(
+        im, cax=fig.add_axes([0.935, 0.15, 0.012, 0.6]), label=f"{truth[0]} (phi_hat, psi_hat: own symmetric scales)"
+    )
     extra = f"; MSE on hidden entries {result['mse_hidden']:.2g}" if "mse_hidden" in result else ""
-    fig.suptitle(f"LavaWorld: completion of Q* from an observed subset at rank {n}{extra}")
+    if "policy_quality" in result:
+        floors = result.get("floors", {})
+        named = [(k, floors.get(f"floor_{k}_all", np.nan)) for k in ("goal_blind", "lookahead_zero")]
+        beside = ", ".join(f"{k.replace('_', '-')} {v:.2f}" for k, v in named if np.isfinite(v))
+        extra += f"\npolicy quality {result['policy_quality']:.2f} (floors: uniform random 0{', ' + beside if beside else ''})"
+    fig.suptitle(f"LavaWorld: completion of {truth} from an observed subset at rank {n}{extra}")
     save_figure(fig, path)
