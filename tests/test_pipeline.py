@@ -133,12 +133,14 @@ def _set_experiment_params(repo: Path, changes: dict) -> None:
 
 
 def test_widening_a_sweep_runs_only_the_new_cells(repo):
-    _set_experiment_params(repo, {"fig5_rank": {"ranks": [1], "seeds": 2, "iterations": 5}})
+    _set_experiment_params(
+        repo, {"fig5_rank": {"ranks": [1], "seeds": 2, "iterations": 5, "envs": ["four_rooms"], "forms": ["V"]}}
+    )
     _dvc(repo, "repro", "truth")  # experiments/ is a DVC project of its own: the root's truth tables first
     first = _ran(_dvc(repo / "experiments", "repro", "fig5_rank"))
     assert sorted(first) == ["fig5_rank", "fig5_rank_cell@1"]
     results = (repo / "reports/experiments/fig5_rank/results.csv").read_text().splitlines()
-    assert len(results) == 1 + 1 * 2 * 2  # header + (ranks x seeds x {optspace, svd_full})
+    assert len(results) == 1 + 1 * 2 * 2  # header + (ranks x seeds x {als, svd_full}), one env, one form
     _set_experiment_params(repo, {"fig5_rank": {"ranks": [1, 2]}})
     second = _ran(_dvc(repo / "experiments", "repro", "fig5_rank"))
     assert sorted(second) == ["fig5_rank", "fig5_rank_cell@2"]
