@@ -10,6 +10,7 @@ from uvfa.core.config import from_mapping
 from uvfa.core.errors import ConfigError
 from uvfa.envs.world import World, world_from_text
 from uvfa.experiments import lavaworld as L
+from uvfa.experiments.four_rooms import experiment_world, goal_candidates
 from uvfa.plots import lavaworld as P
 
 TINY3 = dict(seeds=1, steps=20, eval_every=10, hidden=8)
@@ -278,10 +279,10 @@ def test_lava_fig7_empty_lists_and_bad_cell_inputs_name_the_param(tmp_path):
 
 
 def test_lava_goals_are_excluded_by_hand(tmp_path):
-    world = L.experiment_world("lava_fig7_interpolation", "lava_file", _tiny_layout(tmp_path), 0.9)
+    world = experiment_world("lava_fig7_interpolation", "lava_file", _tiny_layout(tmp_path), 0.9)
     assert world.n_states == 8 and world.lava.tolist() == [False, False, True] + [False] * 5
-    np.testing.assert_array_equal(L.goal_states(world, lava_goals=False), [0, 1, 3, 4, 5, 6, 7])
-    np.testing.assert_array_equal(L.goal_states(world, lava_goals=True), np.arange(8))
+    np.testing.assert_array_equal(goal_candidates(world, lava_goals=False), [0, 1, 3, 4, 5, 6, 7])
+    np.testing.assert_array_equal(goal_candidates(world, lava_goals=True), np.arange(8))
     for seed in range(5):
         train, test = L.goal_split("s", world, 0.5, False, seed)
         assert len(train) == 4 and len(test) == 3  # round(0.5 * 7) = 4 of the 7 non-lava states
@@ -321,7 +322,7 @@ def test_lava_fig7_rows_per_seed_form_arch_reproducible_with_floors():
 def test_form_scores_of_the_truth_are_perfect():
     world = L.lava_world("one_room_7x7", 0.9)
     q_star = L.all_goals_q_star(world)
-    goals = L.goal_states(world, False)
+    goals = goal_candidates(world, False)
     splits = {"all": goals}
     for form in ("V", "Q"):
         s = L.form_scores(L.form_values(q_star, form), form, q_star, world.mdp, splits, 0.05)

@@ -31,6 +31,7 @@ __all__ = [
     "check_finite",
     "check_fraction",
     "check_fields",
+    "check_flag",
     "check_choice",
     "check_half_open_unit",
     "check_int",
@@ -100,6 +101,12 @@ def check_fraction(param: str, value: float) -> None:
     """A fraction in [0, 1) (a share hidden or held out: 0 is none, 1 would be all)."""
     if not 0.0 <= value < 1.0:
         raise ConfigError(f"{param}: must lie in [0, 1), got {value}")
+
+
+def check_flag(param: str, value: Any) -> None:
+    """A boolean (YAML ``true`` / ``false``)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ConfigError(f"{param}: must be true or false, got {value!r}")
 
 
 def check_seed(param: str, value: Any) -> None:

@@ -39,6 +39,7 @@ from uvfa.core.validate import (
     Config,
     check_choice,
     check_each,
+    check_flag,
     check_fraction,
     check_open_unit,
     check_positive,
@@ -46,7 +47,7 @@ from uvfa.core.validate import (
     param,
 )
 from uvfa.envs.world import ENV_NAMES
-from uvfa.experiments.four_rooms import FILE_ENVS, check_flag, experiment_world, goal_candidates, row_params
+from uvfa.experiments.four_rooms import FILE_ENVS, experiment_world, goal_candidates, row_params
 from uvfa.learn.supervised import observation_mask, q_from_matrix, q_matrix
 
 #: the completion methods of the cells (uvfa.core.completion); ``svd_full`` rows are the bound, not a method.

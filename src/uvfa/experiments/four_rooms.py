@@ -27,6 +27,7 @@ from uvfa.core.validate import (
     check_at_least,
     check_choice,
     check_each,
+    check_flag,
     check_int_list,
     check_nonempty,
     check_open_unit,
@@ -136,12 +137,6 @@ def check_grid_env(param: str, name: str) -> None:
     check_choice(param, name, GRID_NAMES)
 
 
-def check_flag(param: str, value) -> None:
-    """A boolean (YAML ``true`` / ``false``)."""
-    if not isinstance(value, (bool, np.bool_)):
-        raise ConfigError(f"{param}: must be true or false, got {value!r}")
-
-
 def check_layout_file(section: str, env: str, layout_file: str) -> None:
     """``layout_file`` names a file exactly when ``env`` is one of :data:`FILE_ENVS`."""
     if env in FILE_ENVS and not layout_file:
@@ -158,16 +153,17 @@ def check_layout_file(section: str, env: str, layout_file: str) -> None:
 
 def experiment_world(section: str, env: str, layout_file: str, gamma: float) -> World:
     """The World ``env`` names (uvfa.envs.world.make_world; ``layout_file`` read for file and lava_file, a path
-    relative to the working directory: experiments/ for the cell stages); errors name ``<section>.env`` or
-    ``<section>.layout_file``."""
+    relative to the working directory: experiments/ for the cell stages); errors name ``<section>.env``,
+    ``<section>.layout_file`` or ``<section>.gamma``."""
     check_layout_file(section, env, layout_file)
     try:
         return make_world(env, layout_file or None, gamma)
     except ConfigError as exc:  # make_world and load_layout name the root pipeline's env.* keys
         message = str(exc)
-        for key, field in (("env.layout_file", "layout_file"), ("env.name", "env")):
-            message = message.replace(f"{key}:", f"{section}.{field}:")
-        raise ConfigError(message) from None
+        for key, field in (("env.layout_file", "layout_file"), ("env.name", "env"), ("env.gamma", "gamma")):
+            if message.startswith(f"{key}:"):
+                raise ConfigError(f"{section}.{field}:{message[len(key) + 1 :]}") from None
+        raise ConfigError(f"{section}.layout_file: {message}") from None  # a layout file's own error
 
 
 class WorldConfig(Config):

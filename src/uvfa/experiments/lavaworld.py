@@ -38,6 +38,7 @@ from uvfa.core.validate import (
     check_at_least,
     check_choice,
     check_each,
+    check_flag,
     check_fraction,
     check_half_open_unit,
     check_int_list,
@@ -49,13 +50,18 @@ from uvfa.core.validate import (
     param,
 )
 from uvfa.envs.lavaworld import LAVA_LAYOUTS, builtin_lava_layout
-from uvfa.envs.world import ENV_NAMES, FEATURE_KINDS, World, make_world
+from uvfa.envs.world import FEATURE_KINDS, World, make_world
 from uvfa.experiments.completion import COMPLETION_METHODS
 from uvfa.experiments.four_rooms import (
     FIG3_METHODS,
+    WorldConfig,
+    check_env,
     check_fig3_method,
+    experiment_world,
+    goal_candidates,
     q_table,
     row_params,
+    split_candidates,
 )
 
 METRIC_NAMES = ("mse_train", "mse_test", "policy_quality_train", "policy_quality_test")
@@ -92,69 +98,16 @@ def _check_rank(param: str, rank: int, rows: int, cols: int) -> None:
 # Figs. 3 and 7: the world, the goals and the two forms of the UVFA (sections 3, 4)
 # ------------------------------------------------------------------------------------------
 
-#: the files a user draws: env ``lava_file`` (a LavaWorld layout) or ``file`` (a gridworld layout) with ``layout_file``
-FILE_ENVS = ("lava_file", "file")
 #: Fig. 7's architectures, the two-stream kinds that two-stage training fits with separate phi and psi targets
 FIG7_ARCHS = ("two_stream", "partially_symmetric")
-
-
-def check_world_env(param: str, name: str) -> None:
-    """A world of uvfa.envs.world.make_world: a built-in LavaWorld or gridworld name, or ``lava_file`` / ``file``."""
-    check_choice(param, name, ENV_NAMES)
-
-
-def check_flag(param: str, value) -> None:
-    """A boolean (YAML ``true`` / ``false``)."""
-    if not isinstance(value, (bool, np.bool_)):
-        raise ConfigError(f"{param}: must be true or false, got {value!r}")
-
-
-def check_layout_file(section: str, env: str, layout_file: str) -> None:
-    """``layout_file`` names a file exactly when ``env`` is one of :data:`FILE_ENVS`."""
-    if env in FILE_ENVS and not layout_file:
-        raise ConfigError(
-            f"{section}.layout_file: required when env is {env} (a path relative to experiments/, "
-            "e.g. ../layouts/example.txt)"
-        )
-    if env not in FILE_ENVS and layout_file:
-        raise ConfigError(
-            f"{section}.layout_file: read only when env is lava_file or file, but env is {env!r}; "
-            "set layout_file to '' or env to lava_file / file"
-        )
-
-
-def experiment_world(section: str, env: str, layout_file: str, gamma: float) -> World:
-    """The World ``env`` names (uvfa.envs.world.make_world; ``layout_file`` read for lava_file and file);
-    errors name ``<section>.env``, ``<section>.layout_file`` or ``<section>.gamma``."""
-    check_layout_file(section, env, layout_file)
-    try:
-        return make_world(env, layout_file or None, gamma)
-    except ConfigError as exc:
-        message = str(exc)
-        for key, field in (("env.layout_file", "layout_file"), ("env.name", "env"), ("env.gamma", "gamma")):
-            if message.startswith(f"{key}:"):
-                raise ConfigError(f"{section}.{field}:{message[len(key) + 1 :]}") from None
-        raise ConfigError(f"{section}.layout_file: {message}") from None  # a layout file's own error
-
-
-def goal_states(world: World, lava_goals: bool) -> np.ndarray:
-    """(K,) sorted: the states that may be goals (section 4: G subset of S). Every state with ``lava_goals``;
-    else the non-lava states only: a lava cell is then neither a training nor a test goal."""
-    return np.arange(world.n_states) if lava_goals else np.flatnonzero(~world.lava)
 
 
 def goal_split(
     section: str, world: World, fraction: float, lava_goals: bool, seed: int
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Training goals a random ``fraction`` of :func:`goal_states` (seeded by ``seed``, as the four-rooms cells
-    are), the rest test goals (section 4.2). Returns (train, test), each sorted state indices."""
-    from uvfa.learn.horde import split_goals
-
-    candidates = goal_states(world, lava_goals)
-    train, test = split_goals(
-        len(candidates), fraction, np.random.default_rng(seed), param=f"{section}.train_goal_fraction"
-    )
-    return candidates[train], candidates[test]
+    """Training goals a random ``fraction`` of the goal candidates (uvfa.experiments.four_rooms.goal_candidates,
+    split as the four-rooms cells are), the rest test goals (section 4.2). Returns (train, test), sorted states."""
+    return split_candidates(goal_candidates(world, lava_goals), fraction, seed, f"{section}.train_goal_fraction")
 
 
 def form_values(q_star: np.ndarray, form: str) -> np.ndarray:
@@ -197,7 +150,7 @@ def _check_forms(param: str, values) -> None:
 
 
 @dataclass(frozen=True)
-class LavaFig3Config(Config):
+class LavaFig3Config(WorldConfig):
     """``lava_fig3_learning_curves``: e2e concat, e2e two-stream dot and two-stage dot (Fig. 3, section 3.1).
 
     The data are the ground truth of every state (V*, or Q* of every (s, a)) for the training goals; curves on
@@ -206,7 +159,7 @@ class LavaFig3Config(Config):
 
     section: ClassVar[str] = "lava_fig3_learning_curves"
 
-    env: str = param("two_rooms_7x7", check_world_env)
+    env: str = param("two_rooms_7x7", check_env)
     """the world: a built-in LavaWorld layout (the paper: ``two_rooms_7x7``), ``lava_file`` (a LavaWorld layout file,
     ``layout_file``), or a gridworld (``four_rooms``, ``file``)."""
     layout_file: str = ""
@@ -244,9 +197,6 @@ class LavaFig3Config(Config):
     """width of the two hidden ReLU layers of phi and of psi (supplement B)."""
     tau: float = param(0.05, check_positive)
     """policy-quality temperature."""
-
-    def check_together(self) -> None:
-        check_layout_file(self.section, self.env, self.layout_file)
 
 
 def lava_fig3_cell(cfg: LavaFig3Config, method: str) -> tuple[list[dict], list[dict]]:
@@ -353,7 +303,7 @@ def lava_fig3_cell(cfg: LavaFig3Config, method: str) -> tuple[list[dict], list[d
 
 
 @dataclass(frozen=True)
-class LavaFig7Config(Config):
+class LavaFig7Config(WorldConfig):
     """``lava_fig7_interpolation``: two-stream UVFAs, two-stage training, pixel goals (Fig. 7, section 4.2).
 
     Every cell trains each form (``forms``) with each architecture (``archs``): the paper's separate MLPs for phi
@@ -363,7 +313,7 @@ class LavaFig7Config(Config):
 
     section: ClassVar[str] = "lava_fig7_interpolation"
 
-    env: str = param("one_room_7x7", check_world_env)
+    env: str = param("one_room_7x7", check_env)
     """the world: a built-in LavaWorld layout (the paper: ``one_room_7x7``), ``lava_file`` (a LavaWorld layout file,
     ``layout_file``), or a gridworld (``four_rooms``, ``file``)."""
     layout_file: str = ""
@@ -404,9 +354,6 @@ class LavaFig7Config(Config):
     """width of the two hidden ReLU layers of phi and of psi (supplement B)."""
     tau: float = param(0.05, check_positive)
     """policy-quality temperature."""
-
-    def check_together(self) -> None:
-        check_layout_file(self.section, self.env, self.layout_file)
 
 
 def fig7_train(
@@ -843,7 +790,7 @@ FIG13_ENVS = (*LAVA_LAYOUTS, "lava_file")
 
 
 @dataclass(frozen=True)
-class Fig13Config(Config):
+class Fig13Config(WorldConfig):
     """``fig13_completion``: the data matrix of V* (or Q*), an observed subset, and its rank-n completion (Fig. 13)."""
 
     section: ClassVar[str] = "fig13_completion"
@@ -880,9 +827,6 @@ class Fig13Config(Config):
     tau: float = param(0.05, check_positive)
     """policy-quality temperature."""
 
-    def check_together(self) -> None:
-        check_layout_file(self.section, self.env, self.layout_file)
-
 
 def fig13_completion(cfg: Fig13Config) -> dict:
     """Hide ``sparsity`` of the matrix of ``cfg.form`` (uvfa.experiments.completion.completion_matrix: V form
@@ -898,7 +842,7 @@ def fig13_completion(cfg: Fig13Config) -> dict:
     section = "fig13_completion"
     world = experiment_world(section, cfg.env, cfg.layout_file, cfg.gamma)
     mdp, q_star = world.mdp, all_goals_q_star(world)
-    goals = goal_states(world, cfg.lava_goals)
+    goals = goal_candidates(world, cfg.lava_goals)
     matrix = completion_matrix(q_star, goals, cfg.form)
     _check_rank(f"{section}.rank", cfg.rank, *matrix.shape)
     mask = draw_mask(matrix.shape, cfg.sparsity, cfg.seed, param=f"{section}.sparsity")
