@@ -1,0 +1,48 @@
+"""End to end in the experiments sub-project: widening a sweep list runs only the new cells (DVC matrix stages).
+
+A file of its own so that it runs beside tests/test_pipeline.py (pytest -n auto --dist loadfile)."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+import yaml
+from dvc_repo import BIN, copy_project
+from dvc_repo import dvc as _dvc
+from dvc_repo import ran as _ran
+
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.skipif(shutil.which("dvc", path=str(BIN)) is None, reason="dvc is not installed in this environment"),
+]
+
+
+@pytest.fixture(scope="module")
+def repo(tmp_path_factory) -> Path:
+    return copy_project(tmp_path_factory.mktemp("repo"))
+
+
+def _set_experiment_params(repo: Path, changes: dict) -> None:
+    path = repo / "experiments" / "params.yaml"
+    params = yaml.safe_load(path.read_text())
+    for section, values in changes.items():
+        params[section].update(values)
+    path.write_text(yaml.safe_dump(params, sort_keys=False))
+
+
+def test_widening_a_sweep_runs_only_the_new_cells(repo):
+    _set_experiment_params(
+        repo, {"fig5_rank": {"ranks": [1], "seeds": 2, "iterations": 5, "envs": ["four_rooms"], "forms": ["V"]}}
+    )
+    first = _ran(_dvc(repo / "experiments", "repro", "fig5_rank"))
+    assert sorted(first) == ["fig5_rank", "fig5_rank_cell@1"]
+    results = (repo / "reports/experiments/fig5_rank/results.csv").read_text().splitlines()
+    assert len(results) == 1 + 1 * 2 * 2  # header + (ranks x seeds x {als, svd_full}), one env, one form
+    _set_experiment_params(repo, {"fig5_rank": {"ranks": [1, 2]}})
+    second = _ran(_dvc(repo / "experiments", "repro", "fig5_rank"))
+    assert sorted(second) == ["fig5_rank", "fig5_rank_cell@2"]
+    widened = (repo / "reports/experiments/fig5_rank/results.csv").read_text().splitlines()
+    assert len(widened) == 1 + 2 * 2 * 2
+    assert set(results) <= set(widened)  # the old cells' rows are kept as they were
