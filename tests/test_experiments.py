@@ -7,6 +7,7 @@ import pytest
 
 from uvfa.core.config import from_mapping
 from uvfa.core.errors import ConfigError
+from uvfa.core.metrics import split_scores
 from uvfa.core.truth import value_iteration
 from uvfa.envs.gridworld import grid_mdp, load_layout
 from uvfa.envs.world import World
@@ -80,13 +81,13 @@ def test_v_form_two_stage_reproduces_v_star_at_full_rank(corridor):
     )
     np.testing.assert_allclose(targets.phi @ targets.psi.T, v_star.T, atol=1e-12)  # M[s, g] = phi_s . psi_g
     assert targets.phi.shape == (3, 3) and model.form == "V"
-    exact = E.split_metrics(v_star, ew.q_star, ew.world.mdp, goals, goals, 0.05, form="V")
+    exact = split_scores(v_star, "V", ew.q_star, ew.world.mdp, {"train": goals}, 0.05)
     assert exact["mse_train"] == 0.0 and exact["policy_quality_train"] == pytest.approx(1.0, abs=1e-12)
     train_two_stage(model, x, targets.phi, x, targets.psi, 300, generator=generator, lr=0.01, eval_every=300)
     v_hat = E.q_table(model, x, x)
     assert v_hat.shape == (3, 3)  # (G, S): a V-form table
     np.testing.assert_allclose(v_hat, v_star, atol=1e-4)  # float32 networks
-    learned = E.split_metrics(v_hat, ew.q_star, ew.world.mdp, goals, goals, 0.05, form="V")
+    learned = split_scores(v_hat, "V", ew.q_star, ew.world.mdp, {"train": goals}, 0.05)
     assert learned["policy_quality_train"] == pytest.approx(1.0, abs=1e-5) and learned["mse_train"] < 1e-8
 
 

@@ -8,8 +8,10 @@ import pytest
 
 from uvfa.core.config import from_mapping
 from uvfa.core.errors import ConfigError
+from uvfa.core.metrics import split_scores, values_of_form
 from uvfa.envs.world import World, world_from_text
 from uvfa.experiments import lavaworld as L
+from uvfa.experiments.completion import completion_matrix
 from uvfa.experiments.four_rooms import experiment_world, goal_candidates
 from uvfa.plots import lavaworld as P
 
@@ -319,17 +321,17 @@ def test_lava_fig7_rows_per_seed_form_arch_reproducible_with_floors():
     assert same_rows(drop(solo), drop(a[:4]))
 
 
-def test_form_scores_of_the_truth_are_perfect():
+def test_scores_of_the_truth_are_perfect():
     world = L.lava_world("one_room_7x7", 0.9)
     q_star = L.all_goals_q_star(world)
     goals = goal_candidates(world, False)
     splits = {"all": goals}
     for form in ("V", "Q"):
-        s = L.form_scores(L.form_values(q_star, form), form, q_star, world.mdp, splits, 0.05)
+        s = split_scores(values_of_form(q_star, form), form, q_star, world.mdp, splits, 0.05, acted_mse=True)
         assert s["mse_all"] == 0.0 and s["mse_q_all"] == pytest.approx(0.0, abs=1e-20)
         assert s["policy_quality_all"] == pytest.approx(1.0)
-    assert L.form_matrix(q_star, goals[:3], "V").shape == (world.n_states, 3)
-    assert L.form_matrix(q_star, goals[:3], "Q").shape == (world.n_states * 4, 3)
+    assert completion_matrix(q_star, goals[:3], "V").shape == (world.n_states, 3)
+    assert completion_matrix(q_star, goals[:3], "Q").shape == (world.n_states * 4, 3)
 
 
 def test_lava_fig3_forms_reproducible_with_floors(tmp_path):

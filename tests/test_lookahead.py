@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from uvfa.core.mdp import TabularMDP
-from uvfa.core.metrics import floors, q_of_form, split_floors
+from uvfa.core.metrics import floors, q_of_form, split_floors, split_scores, values_of_form
 from uvfa.core.policy import policy_quality
 from uvfa.core.truth import lookahead_q, value_iteration
 
@@ -95,3 +95,37 @@ def test_split_floors_columns_and_values(four_rooms_mdp):
     )
     q = split_floors(q_star, four_rooms_mdp, {"all": goals}, goals, "Q", 0.05)
     assert np.isnan(q["floor_lookahead_zero_all"]) and q["floor_random_all"] == 0.0
+
+
+def test_values_of_form():
+    q = np.arange(12.0).reshape(1, 3, 4)
+    np.testing.assert_array_equal(values_of_form(q, "V"), [[3.0, 7.0, 11.0]])  # max over the last axis
+    assert values_of_form(q, "Q") is q
+    with pytest.raises(ValueError, match="form must be one of V, Q"):
+        values_of_form(q, "W")
+
+
+def test_split_scores_by_hand():
+    # SWITCH, goals = states: from either state one action enters g, which pays 1 and ends, so V*_g(s) = 1
+    q_star = value_iteration(SWITCH, np.arange(2))
+    v_star = values_of_form(q_star, "V")
+    np.testing.assert_allclose(v_star, 1.0, rtol=0, atol=1e-12)
+    half = v_star * 0.5  # off by 0.5 * V*
+    for form, table in (("V", half), ("Q", q_star * 0.5)):
+        out = split_scores(table, form, q_star, SWITCH, {"a": [0], "b": [1]}, 0.05, acted_mse=True)
+        assert list(out) == [f"{c}_{s}" for s in ("a", "b") for c in ("mse", "mse_q", "policy_quality")]
+        truth = values_of_form(q_star, form)
+        assert out["mse_a"] == pytest.approx(float(((table[0] - truth[0]) ** 2).mean()), rel=1e-15)
+        if form == "V":
+            assert out["mse_a"] == pytest.approx(0.25, rel=1e-12)  # (0.5 - 1)^2 in both states
+        acted = q_of_form(table[[1]], form, SWITCH, np.array([1]))
+        assert out["mse_q_b"] == pytest.approx(float(((acted - q_star[[1]]) ** 2).mean()), rel=1e-15)
+    exact = split_scores(v_star, "V", q_star, SWITCH, {"all": [0, 1]}, 0.05)
+    assert list(exact) == ["mse_all", "policy_quality_all"]  # no mse_q without acted_mse
+    assert exact["mse_all"] == 0.0 and exact["policy_quality_all"] == pytest.approx(1.0, abs=1e-12)
+
+
+def test_split_scores_bad_shape(four_rooms_mdp):
+    q_star = value_iteration(four_rooms_mdp, np.arange(four_rooms_mdp.n_states))
+    with pytest.raises(ValueError, match=r"values must be \(68, 68\) for form V"):
+        split_scores(q_star, "V", q_star, four_rooms_mdp, {"all": [0]}, 0.05)

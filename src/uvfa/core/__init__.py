@@ -34,7 +34,16 @@ from uvfa.core.factorise import Factors, reconstruction_error, svd_factorise
 from uvfa.core.goals import pseudo_discount, pseudo_reward
 from uvfa.core.matrix import from_long, to_long, value_matrix
 from uvfa.core.mdp import TabularMDP
-from uvfa.core.metrics import FORMS, floors, per_goal_metrics, q_of_form, split_floors, summarise
+from uvfa.core.metrics import (
+    FORMS,
+    floors,
+    per_goal_metrics,
+    q_of_form,
+    split_floors,
+    split_scores,
+    summarise,
+    values_of_form,
+)
 from uvfa.core.policy import evaluate_policy, mean_return, policy_quality, softmax_policy
 from uvfa.core.truth import goal_tables, lookahead_q, value_iteration
 from uvfa.core.validate import (
@@ -111,10 +120,12 @@ __all__ = [
     "reconstruction_error",
     "softmax_policy",
     "split_floors",
+    "split_scores",
     "summarise",
     "svd_factorise",
     "svd_zero_fill",
     "to_long",
     "value_iteration",
     "value_matrix",
+    "values_of_form",
 ]

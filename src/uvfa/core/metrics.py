@@ -43,6 +43,51 @@ def q_of_form(values: np.ndarray, form: str, mdp: TabularMDP, goals: np.ndarray)
     raise ValueError(f"form must be one of {', '.join(FORMS)}, got {form!r}")
 
 
+def values_of_form(q_star: np.ndarray, form: str) -> np.ndarray:
+    """The values a UVFA of ``form`` regresses (section 3): V*_g(s) = max_a Q*_g(s, a) (..., S) for V, Q* itself
+    (..., S, A) for Q. q_star: (..., S, A)."""
+    q_star = np.asarray(q_star)
+    if form == "V":
+        return q_star.max(axis=-1)
+    if form == "Q":
+        return q_star
+    raise ValueError(f"form must be one of {', '.join(FORMS)}, got {form!r}")
+
+
+def split_scores(
+    values: np.ndarray,
+    form: str,
+    q_star: np.ndarray,
+    mdp: TabularMDP,
+    splits: dict,
+    tau: float,
+    *,
+    acted_mse: bool = False,
+) -> dict:
+    """MSE and mean policy quality of a learned table on each goal split, as result columns (section 4).
+
+    values: the table of every goal g = state in its own form, (S, S) V_hat for V or (S, S, A) Q_hat for Q;
+    q_star: (S, S, A); splits: split name -> goal indices (e.g. {"train": ..., "test": ...}). Per split, in order:
+    ``mse_<split>`` of ``values`` against :func:`values_of_form` (over all s for V, all (s, a) for Q); with
+    ``acted_mse`` also ``mse_q_<split>``, the MSE of the action values the policy acts on (:func:`q_of_form`: for
+    V the model's one-step lookahead) against Q*, so that both forms compare on one scale; ``policy_quality_<split>``
+    the mean over the split's goals of the soft-max policy's quality (supplement A).
+    """
+    target = values_of_form(q_star, form)
+    values = np.asarray(values)
+    if values.shape != target.shape:
+        raise ValueError(f"values must be {target.shape} for form {form}, got {values.shape}")
+    out = {}
+    for name, goals in splits.items():
+        goals = np.asarray(goals, dtype=np.int64)
+        acted = q_of_form(values[goals], form, mdp, goals)
+        out[f"mse_{name}"] = float(((values[goals] - target[goals]) ** 2).mean())
+        if acted_mse:
+            out[f"mse_q_{name}"] = float(((acted - q_star[goals]) ** 2).mean())
+        out[f"policy_quality_{name}"] = float(np.nanmean(policy_quality(acted, q_star[goals], mdp, goals, tau)))
+    return out
+
+
 def floors(q_star: np.ndarray, mdp: TabularMDP, goals: np.ndarray, train: np.ndarray, form: str, tau: float) -> dict:
     """Policy quality (G,) per goal of the references drawn beside every learned UVFA's.
 
@@ -63,7 +108,7 @@ def floors(q_star: np.ndarray, mdp: TabularMDP, goals: np.ndarray, train: np.nda
         raise ValueError("train marks no goal: the goal-blind floor is the mean over the training goals")
     if form not in FORMS:
         raise ValueError(f"form must be one of {', '.join(FORMS)}, got {form!r}")
-    values = q_star if form == "Q" else q_star.max(axis=2)
+    values = values_of_form(q_star, form)
     blind = np.broadcast_to(values[train].mean(axis=0), values.shape)
     out = {
         "random": policy_quality(np.zeros_like(q_star), q_star, mdp, goals, tau),

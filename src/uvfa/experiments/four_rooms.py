@@ -20,8 +20,7 @@ import numpy as np
 from uvfa.core.errors import ConfigError
 from uvfa.core.factorise import svd_factorise
 from uvfa.core.mdp import TabularMDP
-from uvfa.core.metrics import FORMS, q_of_form, split_floors
-from uvfa.core.policy import policy_quality
+from uvfa.core.metrics import FORMS, q_of_form, split_floors, split_scores, values_of_form
 from uvfa.core.validate import (
     Config,
     check_at_least,
@@ -210,11 +209,6 @@ def world_and_truth(section: str, cfg, grid_only: bool = False) -> ExperimentWor
     return ExperimentWorld(world, q_star, candidates)
 
 
-def values_of_form(q_star: np.ndarray, form: str) -> np.ndarray:
-    """The regression targets of a form: V*_g(s) = max_a Q*_g(s, a) (G, S) for ``V``, Q* (G, S, A) for ``Q``."""
-    return q_star.max(axis=2) if form == "V" else q_star
-
-
 @dataclass(frozen=True)
 class Fig7Config(WorldConfig):
     """``fig7_interpolation``: two-stage training on a random half of the goals, test on the rest (Fig. 7,
@@ -363,33 +357,6 @@ class Fig3Config(WorldConfig):
     """policy-quality temperature."""
 
 
-def split_metrics(
-    q_hat: np.ndarray,
-    q_star: np.ndarray,
-    mdp: TabularMDP,
-    train: np.ndarray,
-    test: np.ndarray,
-    tau: float,
-    form: str = "Q",
-) -> dict:
-    """MSE and mean policy quality on the training and on the test goals (section 4).
-
-    q_hat: the model's table over every goal g = state (:func:`q_table`): (S, S, A) Q_hat for form ``Q``, (S, S)
-    V_hat for form ``V``; q_star: (S, S, A). The MSE is over every state of a goal: in form Q of Q_hat against Q*
-    (over all (s, a)), in form V of V_hat against V* = max_a Q*. Policy quality is that of the soft-max policy
-    over Q_hat, for form V the model's one-step lookahead of V_hat (uvfa.core.metrics.q_of_form).
-    """
-    target = values_of_form(q_star, form)
-    if q_hat.shape != target.shape:
-        raise ValueError(f"q_hat must be {target.shape} for form {form}, got {q_hat.shape}")
-    out = {}
-    for name, goals in (("train", train), ("test", test)):
-        out[f"mse_{name}"] = float(((q_hat[goals] - target[goals]) ** 2).mean())
-        acted = q_of_form(q_hat[goals], form, mdp, goals)
-        out[f"policy_quality_{name}"] = float(np.nanmean(policy_quality(acted, q_star[goals], mdp, goals, tau)))
-    return out
-
-
 def floor_columns(q_star: np.ndarray, mdp: TabularMDP, train: np.ndarray, test: np.ndarray, form: str, tau: float):
     """The floors of a row (uvfa.core.metrics.split_floors): ``floor_<random|goal_blind|lookahead_zero>_<train|
     test>``, what a learner scores without the embedding (the goal-blind psi predicts the training goals' mean)."""
@@ -529,7 +496,9 @@ def fig7_cell(cfg: Fig7Config, arch: str) -> list[dict]:
             )
             points = PointEvaluator(
                 steps_of.values(),
-                lambda m: split_metrics(q_table(m, x_states, x_goals), q_star, mdp, train, test, cfg.tau, form),
+                lambda m: split_scores(
+                    q_table(m, x_states, x_goals), form, q_star, mdp, {"train": train, "test": test}, cfg.tau
+                ),
             )
             train_two_stage(
                 model,
@@ -622,7 +591,7 @@ def fig8_cell(cfg: Fig8Config, seed: int) -> tuple[list[dict], dict]:
                         "features": kind,
                         "fine_tune": int(fine_tune),
                         "seed": int(seed),
-                        **split_metrics(table, q_star, mdp, train, test, cfg.tau, form),
+                        **split_scores(table, form, q_star, mdp, {"train": train, "test": test}, cfg.tau),
                         **floors,
                     }
                 )
@@ -679,7 +648,8 @@ def fig3_cell(cfg: Fig3Config, method: str) -> tuple[list[dict], list[dict]]:
             )
 
             def eval_fn(model, train=train, test=test, form=form):
-                return split_metrics(q_table(model, x_states, x_goals), q_star, mdp, train, test, cfg.tau, form)
+                splits = {"train": train, "test": test}
+                return split_scores(q_table(model, x_states, x_goals), form, q_star, mdp, splits, cfg.tau)
 
             common = dict(lr=cfg.lr, batch_size=cfg.batch_size, eval_fn=eval_fn, eval_every=cfg.eval_every)
             if method == "two_stage_dot":

@@ -30,7 +30,7 @@ import numpy as np
 
 from uvfa.core.errors import ConfigError
 from uvfa.core.mdp import TabularMDP
-from uvfa.core.metrics import FORMS, q_of_form, split_floors
+from uvfa.core.metrics import FORMS, split_floors, split_scores, values_of_form
 from uvfa.core.policy import policy_quality
 from uvfa.core.truth import value_iteration
 from uvfa.core.validate import (
@@ -51,7 +51,13 @@ from uvfa.core.validate import (
 )
 from uvfa.envs.lavaworld import LAVA_LAYOUTS, builtin_lava_layout
 from uvfa.envs.world import FEATURE_KINDS, World, make_world
-from uvfa.experiments.completion import COMPLETION_METHODS
+from uvfa.experiments.completion import (
+    COMPLETION_METHODS,
+    complete_factors,
+    completion_matrix,
+    completion_scores,
+    draw_mask,
+)
 from uvfa.experiments.four_rooms import (
     FIG3_METHODS,
     WorldConfig,
@@ -108,36 +114,6 @@ def goal_split(
     """Training goals a random ``fraction`` of the goal candidates (uvfa.experiments.four_rooms.goal_candidates,
     split as the four-rooms cells are), the rest test goals (section 4.2). Returns (train, test), sorted states."""
     return split_candidates(goal_candidates(world, lava_goals), fraction, seed, f"{section}.train_goal_fraction")
-
-
-def form_values(q_star: np.ndarray, form: str) -> np.ndarray:
-    """The ground truth a UVFA of ``form`` regresses: V*_g(s) = max_a Q*_g(s, a) (G, S) for V, Q* (G, S, A) for Q."""
-    return q_star.max(axis=2) if form == "V" else q_star
-
-
-def form_matrix(q_star: np.ndarray, goals: np.ndarray, form: str) -> np.ndarray:
-    """Stage 1's data matrix (section 3.1) of ``goals``' columns: M[s, g] = V*_g(s) (S, G) for V (section 4.1's
-    matrix of (s, g) pairs), M[s * A + a, g] = Q*_g(s, a) (S * A, G) for Q."""
-    from uvfa.learn.supervised import q_matrix
-
-    return q_star[goals].max(axis=2).T.copy() if form == "V" else q_matrix(q_star[goals])
-
-
-def form_scores(values: np.ndarray, form: str, q_star: np.ndarray, mdp: TabularMDP, splits: dict, tau: float) -> dict:
-    """Scores of a learned table ``values`` of every goal = state ((S, S) for V, (S, S, A) for Q, as
-    ``model.table`` lays it out) on each goal split (name -> goal indices), as result columns:
-    ``mse_<split>`` the MSE of the values in their own form (over all s for V, all (s, a) for Q);
-    ``mse_q_<split>`` the MSE of the action values the policy acts on (for V the model's one-step lookahead,
-    uvfa.core.metrics.q_of_form; the same as mse for Q), so that both forms compare on one scale;
-    ``policy_quality_<split>`` the mean over the split's goals of the soft-max policy's quality (supplement A)."""
-    truth = form_values(q_star, form)
-    out = {}
-    for name, goals in splits.items():
-        q_hat = q_of_form(values[goals], form, mdp, goals)
-        out[f"mse_{name}"] = float(((values[goals] - truth[goals]) ** 2).mean())
-        out[f"mse_q_{name}"] = float(((q_hat - q_star[goals]) ** 2).mean())
-        out[f"policy_quality_{name}"] = float(np.nanmean(policy_quality(q_hat, q_star[goals], mdp, goals, tau)))
-    return out
 
 
 def _check_forms(param: str, values) -> None:
@@ -203,7 +179,7 @@ def lava_fig3_cell(cfg: LavaFig3Config, method: str) -> tuple[list[dict], list[d
     """Learning curves of one method for every seed and form (Fig. 3; section 3.1's V(s, g) and Q(s, a, g)).
 
     Returns metric rows (deterministic; one per seed, form and curve point: step, samples, loss, MSE and mean
-    policy quality on training and test goals (:func:`form_scores`), and the floors of those splits,
+    policy quality on training and test goals (uvfa.core.metrics.split_scores), and the floors of those splits,
     uvfa.core.metrics.split_floors) and timing rows (method, form, seed, step, seconds of training up to the
     point, evaluation excluded; for two_stage_dot the SVD of stage 1 is timed apart in ``factorise_seconds``,
     as the paper omits it from its plots).
@@ -226,14 +202,14 @@ def lava_fig3_cell(cfg: LavaFig3Config, method: str) -> tuple[list[dict], list[d
             floors = split_floors(q_star, mdp, splits, train, form, cfg.tau)
 
             def eval_fn(model, form=form):
-                return form_scores(q_table(model, x, x), form, q_star, mdp, splits, cfg.tau)
+                return split_scores(q_table(model, x, x), form, q_star, mdp, splits, cfg.tau, acted_mse=True)
 
             common = dict(lr=cfg.lr, batch_size=cfg.batch_size, eval_fn=eval_fn, eval_every=cfg.eval_every)
             factor_seconds = 0.0
             generator = torch.Generator().manual_seed(seed)
             if method == "two_stage_dot":
                 start = time.perf_counter()
-                matrix = form_matrix(q_star, train, form)
+                matrix = completion_matrix(q_star, train, form)
                 _check_rank(f"{section}.rank", cfg.rank, *matrix.shape)
                 targets = factor_targets(matrix, cfg.rank, n_actions=None if form == "V" else mdp.n_actions)
                 factor_seconds = time.perf_counter() - start
@@ -264,7 +240,7 @@ def lava_fig3_cell(cfg: LavaFig3Config, method: str) -> tuple[list[dict], list[d
                     cfg.hidden,
                     generator=generator,
                 )
-                data = data_from_table(form_values(q_star, form)[train], x, x[train])
+                data = data_from_table(values_of_form(q_star, form)[train], x, x[train])
                 curve = train_e2e(model, data, cfg.steps, generator=generator, **common)
             names = [n for n in curve.metrics if n not in ("phi_loss", "psi_loss")]
             for i, step in enumerate(curve.step):
@@ -411,12 +387,12 @@ def fig7_train(
 
 def lava_fig7_cell(cfg: LavaFig7Config, samples: int) -> list[dict]:
     """Interpolation (section 4.2). Per seed, training goals a random half of the goal states (:func:`goal_split`);
-    per form, stage 1 the rank-n SVD of the data matrix of all states and the training goals (:func:`form_matrix`:
+    per form, stage 1 the rank-n SVD of the data matrix of all states and the training goals (uvfa.experiments.completion.completion_matrix:
     V* as (s, g) for V, Q* as ((s, a), g) for Q); per architecture, stage 2 phi (state input -> n, or A x n for Q)
     and psi (goal input -> n) regressed for ceil(samples / batch_size) steps (:func:`fig7_train`).
 
     One row per seed, form and architecture: MSE and mean policy quality on training and on test goals
-    (:func:`form_scores`), and the floors of both splits (uvfa.core.metrics.split_floors: the uniform policy, a
+    (uvfa.core.metrics.split_scores), and the floors of both splits (uvfa.core.metrics.split_floors: the uniform policy, a
     goal-blind psi, and for V the lookahead of V_hat = 0).
     """
     import torch
@@ -435,11 +411,11 @@ def lava_fig7_cell(cfg: LavaFig7Config, samples: int) -> list[dict]:
         train, test = goal_split(section, world, cfg.train_goal_fraction, cfg.lava_goals, seed)
         splits = {"train": train, "test": test}
         for form in cfg.forms:
-            matrix = form_matrix(q_star, train, form)
+            matrix = completion_matrix(q_star, train, form)
             _check_rank(f"{section}.rank", cfg.rank, *matrix.shape)
             targets = factor_targets(matrix, cfg.rank, n_actions=None if form == "V" else mdp.n_actions)
             floors = split_floors(q_star, mdp, splits, train, form, cfg.tau)
-            values = form_values(q_star, form)
+            values = values_of_form(q_star, form)
             for arch in cfg.archs:
                 model, _ = fig7_train(cfg, x, targets, train, values, form, arch, steps, seed, mdp.n_actions)
                 rows.append(
@@ -451,7 +427,7 @@ def lava_fig7_cell(cfg: LavaFig7Config, samples: int) -> list[dict]:
                         "seed": seed,
                         "arch": arch,
                         "form": form,
-                        **form_scores(q_table(model, x, x), form, q_star, mdp, splits, cfg.tau),
+                        **split_scores(q_table(model, x, x), form, q_star, mdp, splits, cfg.tau, acted_mse=True),
                         "n_train_goals": len(train),
                         "n_test_goals": len(test),
                         **floors,
@@ -837,8 +813,6 @@ def fig13_completion(cfg: Fig13Config) -> dict:
     the scalars of uvfa.experiments.completion.completion_scores (policy_quality, mse_hidden, mse_observed, mse_all,
     mse_q_all) and floors (the ``floor_<name>_all`` columns of uvfa.core.metrics.split_floors).
     """
-    from uvfa.experiments.completion import complete_factors, completion_matrix, completion_scores, draw_mask
-
     section = "fig13_completion"
     world = experiment_world(section, cfg.env, cfg.layout_file, cfg.gamma)
     mdp, q_star = world.mdp, all_goals_q_star(world)
