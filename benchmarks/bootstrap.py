@@ -79,7 +79,7 @@ def main() -> int:
     status = 0
     cells = {
         "fig11": lambda: bx.fig11_cell(config("fig11_bootstrap"), 0.5),
-        "fig12": lambda: bx.fig12_cell(config("fig12_transfer"), 0),
+        "fig12": lambda: bx.fig12_cell(config("fig12_bootstrap"), 0),
         "figD": lambda: bx.figD_cell(config("figD_embeddings"), config("figD_embeddings").runs[0])[0],
     }
     for name in [c for c in args.cells.split(",") if c]:

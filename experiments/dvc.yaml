@@ -1179,6 +1179,7 @@ stages:
       - fig11_bootstrap.seeds
       - fig11_bootstrap.layout
       - fig11_bootstrap.gamma
+      - fig11_bootstrap.models
       - fig11_bootstrap.arch
       - fig11_bootstrap.h
       - fig11_bootstrap.rank
@@ -1269,22 +1270,22 @@ stages:
       --model-out ../models/experiments/fig12_transfer/pretrained_seed_${item.seed}.pt
     deps: *id003
     params:
-      - fig12_transfer.layout
+      - fig12_transfer.env
+      - fig12_transfer.layout_file
       - fig12_transfer.gamma
-      - fig12_transfer.train_goal_fraction
+      - fig12_transfer.form
       - fig12_transfer.arch
-      - fig12_transfer.h
+      - fig12_transfer.features
+      - fig12_transfer.lava_goals
+      - fig12_transfer.train_goal_fraction
       - fig12_transfer.rank
-      - fig12_transfer.hidden
       - fig12_transfer.pretrain_steps
       - fig12_transfer.max_samples
       - fig12_transfer.points_per_decade
-      - fig12_transfer.batch_size
-      - fig12_transfer.goal_batch
       - fig12_transfer.lr
-      - fig12_transfer.target_update_every
-      - fig12_transfer.history_steps
-      - fig12_transfer.episode_length
+      - fig12_transfer.transfer_lr
+      - fig12_transfer.batch_size
+      - fig12_transfer.hidden
       - fig12_transfer.tau
     outs:
       - ../reports/experiments/fig12_transfer/cells/seed_${item.seed}.csv:
@@ -1354,6 +1355,103 @@ stages:
       - ../reports/experiments/fig12_transfer/results.csv:
           cache: false
       - ../reports/experiments/fig12_transfer/fig12_transfer.png:
+          cache: false
+  fig12_bootstrap_cell:
+    matrix:
+      seed: ${fig12_bootstrap.seeds}
+    cmd: >-
+      python ../stages/cell.py fig12_bootstrap
+      --params params.yaml
+      --value ${item.seed}
+      --out ../reports/experiments/fig12_bootstrap/cells/seed_${item.seed}.csv
+      --model-out ../models/experiments/fig12_bootstrap/pretrained_seed_${item.seed}.pt
+    deps: *id003
+    params:
+      - fig12_bootstrap.layout
+      - fig12_bootstrap.gamma
+      - fig12_bootstrap.train_goal_fraction
+      - fig12_bootstrap.arch
+      - fig12_bootstrap.h
+      - fig12_bootstrap.rank
+      - fig12_bootstrap.hidden
+      - fig12_bootstrap.pretrain_steps
+      - fig12_bootstrap.max_samples
+      - fig12_bootstrap.points_per_decade
+      - fig12_bootstrap.batch_size
+      - fig12_bootstrap.goal_batch
+      - fig12_bootstrap.lr
+      - fig12_bootstrap.target_update_every
+      - fig12_bootstrap.history_steps
+      - fig12_bootstrap.episode_length
+      - fig12_bootstrap.tau
+    outs:
+      - ../reports/experiments/fig12_bootstrap/cells/seed_${item.seed}.csv:
+          cache: false
+      - ../models/experiments/fig12_bootstrap/pretrained_seed_${item.seed}.pt:
+          cache: false
+  fig12_bootstrap:
+    cmd: >-
+      python ../stages/report.py fig12_bootstrap
+      --params params.yaml
+      --root ../reports/experiments
+    params:
+      - fig12_bootstrap.seeds
+    deps:
+      - ../src/uvfa/__init__.py
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/completion.py
+      - ../src/uvfa/experiments/four_rooms.py
+      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/td.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
+      - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/bootstrap.py
+      - ../src/uvfa/plots/four_rooms.py
+      - ../src/uvfa/plots/lavaworld.py
+      - ../src/uvfa/plots/pipeline.py
+      - ../stages/_common.py
+      - ../stages/_experiments.py
+      - ../stages/report.py
+      - ../reports/experiments/fig12_bootstrap/cells
+    outs:
+      - ../reports/experiments/fig12_bootstrap/results.csv:
+          cache: false
+      - ../reports/experiments/fig12_bootstrap/fig12_bootstrap.png:
           cache: false
   figD_embeddings_cell:
     matrix:

@@ -190,22 +190,49 @@ fig11_bootstrap:
   - 0.5
   - 0.75
   - 0.9
-  seeds: 5
+  seeds: 2
   layout: two_rooms_10x10
   gamma: 0.9
+  models:
+  - da_shared
+  - literal
   arch: two_stream
   h: distance
   rank: 7
   hidden: 128
   steps: 10000
   batch_size: 24
-  goal_batch: 1000
+  goal_batch: 64
   lr: 0.001
   target_update_every: 0
   history_steps: 20000
   episode_length: 100
   tau: 0.05
 fig12_transfer:
+  seeds:
+  - 0
+  - 1
+  - 2
+  - 3
+  - 4
+  env: three_rooms_7x7
+  layout_file: ''
+  gamma: 0.9
+  form: V
+  arch: partially_symmetric
+  features: observation
+  lava_goals: false
+  train_goal_fraction: 0.5
+  rank: 15
+  pretrain_steps: 10000
+  max_samples: 100000
+  points_per_decade: 2
+  lr: 0.005
+  transfer_lr: 0.0005
+  batch_size: 20
+  hidden: 128
+  tau: 0.05
+fig12_bootstrap:
   seeds:
   - 0
   - 1
@@ -230,23 +257,25 @@ fig12_transfer:
 figD_embeddings:
   runs:
   - four_rooms_8x8-ds_shared
+  - four_rooms_8x8-da_shared
   - four_rooms_8x8-ds_unshared
-  - four_rooms_8x8-da
+  - four_rooms_8x8-da_unshared
   - four_rooms_8x8-q
   - lava_2x10-ds_shared
+  - lava_2x10-da_shared
   - lava_2x10-ds_unshared
-  - lava_2x10-da
+  - lava_2x10-da_unshared
   - lava_2x10-q
   - open_grid_8x8-ds_shared
   seeds: 2
   gamma: 0.9
   rank: 7
   hidden: 128
-  steps: 5000
-  eval_every: 500
+  steps: 10000
+  eval_every: 1000
   batch_size: 8
-  goal_batch: 16
-  lr: 0.001
+  goal_batch: 64
+  lr: 0.003
   target_update_every: 0
   history_steps: 20000
   episode_length: 100

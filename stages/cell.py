@@ -9,7 +9,7 @@ root pipeline's truth tables (--states, --dynamics, --q-star); the LavaWorld and
 own world from a layout name. Extra outputs (kept out of the rows, so the same params and seed give the same rows):
   fig8_extrapolation                               --values-out   learned Q of the figure's test goals
   fig3_learning_curves, lava_fig3_learning_curves  --timings-out  wall-clock seconds per curve point
-  fig12_transfer                                   --model-out    the pre-trained UVFA (state dict) transfer starts from
+  fig12_transfer, fig12_bootstrap                  --model-out    the pre-trained UVFA (state dict) transfer starts from
   figD_embeddings                                  --extras-out   2-D PCA projection of each seed's state embeddings
 """
 

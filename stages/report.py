@@ -209,7 +209,7 @@ def figure(name: str, args, out: Path, values: list, results: pd.DataFrame) -> N
         lava_plots.fig9(png, results)
     elif name == "fig11_bootstrap":
         bootstrap_plots.fig11(png, records)
-    elif name == "fig12_transfer":
+    elif name in ("fig12_transfer", "fig12_bootstrap"):
         bootstrap_plots.fig12(png, records)
     else:  # figD_embeddings
         bootstrap_plots.figD_curves(png, records)

@@ -271,6 +271,7 @@ def test_divergence_guard_fires_on_huge_learning_rate():
         (dict(held_out_fraction=1.0), "held_out_fraction"),
         (dict(held_out_fraction=-0.1), "held_out_fraction"),
         (dict(seed=-1), "seed"),
+        (dict(check_every=0), "check_every"),
     ],
 )
 def test_config_validation_names_the_field(change, field):
@@ -498,7 +499,7 @@ def test_eval_at_points():
 def test_divergence_guard_fires_on_planted_infinite_learning_rate():
     """BootstrapConfig refuses lr = inf, so plant it past the check: the first Adam step makes the
     weights non-finite and the guard stops at step 1 with the loss history and the params."""
-    cfg = BootstrapConfig(steps=50, batch_size=3)
+    cfg = BootstrapConfig(steps=50, batch_size=3, check_every=1)
     object.__setattr__(cfg, "lr", float("inf"))
     hist = history([(0, RIGHT, 1), (1, RIGHT, 2), (1, 3, 0)])
     with pytest.raises(DivergenceError) as info:
@@ -506,7 +507,13 @@ def test_divergence_guard_fires_on_planted_infinite_learning_rate():
     err = info.value
     assert err.step == 1 and len(err.loss_history) == 1 and np.isfinite(err.loss_history[0])
     assert err.config is cfg and err.config.lr == float("inf")
-    assert "non-finite" in str(err)
+    assert "a parameter became non-finite" in str(err)
+    # checking the parameters every 50 updates: the next update's loss is non-finite, reported at step 2
+    lazy = BootstrapConfig(steps=50, batch_size=3)
+    object.__setattr__(lazy, "lr", float("inf"))
+    with pytest.raises(DivergenceError, match="diverged at step 2: the TD loss is nan") as info:
+        train_bootstrap(chain_model(), hist, X_CHAIN, X_GOAL, GOAL_STATES, lazy, generator=gen(0))
+    assert len(info.value.loss_history) == 2
 
 
 def test_goal_batch_validation():

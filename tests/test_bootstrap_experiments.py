@@ -22,8 +22,8 @@ def one_thread():
 
 
 TINY = dict(hidden=8, rank=3, history_steps=300, episode_length=30)
-F11 = bx.Fig11Config(layout="one_room_7x7", seeds=2, steps=15, **TINY)
-F12 = bx.Fig12Config(layout="one_room_7x7", seeds=(0,), pretrain_steps=15, max_samples=100, **TINY)
+F11 = bx.Fig11Config(layout="one_room_7x7", seeds=2, steps=15, models=("literal",), **TINY)
+F12 = bx.Fig12BootstrapConfig(layout="one_room_7x7", seeds=(0,), pretrain_steps=15, max_samples=100, **TINY)
 FD = bx.FigDConfig(seeds=1, steps=10, eval_every=5, **TINY)
 
 
@@ -37,10 +37,10 @@ FD = bx.FigDConfig(seeds=1, steps=10, eval_every=5, **TINY)
         (F11, dict(gamma=1.0), "fig11_bootstrap.gamma"),
         (F11, dict(goal_batch=-1), "fig11_bootstrap.goal_batch"),
         (F11, dict(layout="nowhere"), "fig11_bootstrap.layout"),
-        (F12, dict(seeds=(0, -1)), "fig12_transfer.seeds"),
-        (F12, dict(train_goal_fraction=1.0), "fig12_transfer.train_goal_fraction"),
-        (F12, dict(max_samples=0), "fig12_transfer.max_samples"),
-        (F12, dict(target_update_every=-2), "fig12_transfer.target_update_every"),
+        (F12, dict(seeds=(0, -1)), "fig12_bootstrap.seeds"),
+        (F12, dict(train_goal_fraction=1.0), "fig12_bootstrap.train_goal_fraction"),
+        (F12, dict(max_samples=0), "fig12_bootstrap.max_samples"),
+        (F12, dict(target_update_every=-2), "fig12_bootstrap.target_update_every"),
         (FD, dict(runs=("four_rooms_8x8/dq",)), "figD_embeddings.runs"),
         (FD, dict(runs=("mars/q",)), "figD_embeddings.runs"),
         (FD, dict(grid_features="pixels"), "figD_embeddings.grid_features"),
@@ -58,7 +58,7 @@ def test_defaults_validate_and_match_the_paper():
         cls().validate()
     assert bx.Fig11Config().steps == 10_000 and bx.Fig11Config().seeds >= 5
     assert bx.Fig11Config().held_out_fractions[0] == 0.0 and bx.Fig11Config().held_out_fractions[-1] == 0.9
-    assert bx.Fig12Config().rank == 15 and bx.Fig12Config().layout == "three_rooms_7x7"
+    assert bx.Fig12BootstrapConfig().rank == 15 and bx.Fig12BootstrapConfig().layout == "three_rooms_7x7"
 
 
 def test_fig11_cell_rows_and_determinism():
@@ -70,8 +70,24 @@ def test_fig11_cell_rows_and_determinism():
     assert "held_out_fractions" not in rows[0]
     assert rows == bx.fig11_cell(F11, 0.5)
     series = bx.fig11_series(rows + bx.fig11_cell(F11, 0.0))
-    assert list(series["held_out_fraction"]) == [0.0, 0.5]
-    assert np.isnan(series["mse_held_out"]["mean"][0])  # nothing held out at 0
+    assert list(series) == ["literal"]
+    assert list(series["literal"]["held_out_fraction"]) == [0.0, 0.5]
+    assert np.isnan(series["literal"]["mse_held_out"]["mean"][0])  # nothing held out at 0
+
+
+def test_fig11_cell_trains_every_model_on_the_same_pairs():
+    both = replace(F11, seeds=1, models=("da_shared", "literal"))
+    rows = bx.fig11_cell(both, 0.5)
+    assert [r["model"] for r in rows] == ["da_shared", "literal"] and "models" not in rows[0]
+    # the literal model's row is the one a literal-only cell gives: the models do not share draws
+    (alone,) = bx.fig11_cell(replace(F11, seeds=1), 0.5)
+    assert rows[1] == {**alone, "model": "literal"}
+    # the shared D_A model acts through the model, Q(s, a, g) = V(T_a(s), g): scores from model_q
+    assert all(math.isfinite(r["policy_quality_held_out"]) for r in rows)
+    series = bx.fig11_series(rows)
+    assert sorted(series) == ["da_shared", "literal"]
+    with pytest.raises(ConfigError, match="fig11_bootstrap.models"):
+        replace(F11, models=("da",))
 
 
 def test_fig11_cell_records_divergence():
@@ -85,7 +101,9 @@ def test_fig11_cell_records_divergence():
         (row,) = bx.fig11_cell(cfg, 0.2)
     finally:
         mod._boot_config = orig
-    assert row["diverged_at"] == 1 and math.isnan(row["policy_quality"])
+    # the first update makes the weights non-finite; the parameters are checked every check_every (50) updates,
+    # so the second update's non-finite loss is what reports it
+    assert row["diverged_at"] == 2 and math.isnan(row["policy_quality"])
 
 
 def _planted(boot):
@@ -128,7 +146,7 @@ def test_afterstate_q_is_exact_for_the_optimum():
 
 
 def test_fig12_schedule():
-    steps, per = bx.fig12_schedule(bx.Fig12Config(), 40)
+    steps, per = bx.fig12_schedule(bx.Fig12BootstrapConfig(), 40)
     assert per == 20 and steps[0] == 0 and steps[-1] * per == 100_000
     assert np.all(np.diff(steps) > 0)
 
@@ -162,16 +180,16 @@ def test_fig12_cell_rows_and_determinism():
 
 
 def test_figD_cell_rows_extras_and_determinism():
-    rows, extras = bx.figD_cell(FD, "four_rooms_8x8/da")
+    rows, extras = bx.figD_cell(FD, "four_rooms_8x8/da_shared")
     assert [r["step"] for r in rows] == [0, 5, 10]
     assert math.isnan(rows[0]["plane_r2"]) and math.isfinite(rows[-1]["plane_r2"])
     assert extras["embeddings"].shape == (1, 53, 3) and extras["projection"].shape == (1, 53, 2)
     assert extras["cells"].shape == (53, 3)  # room, row, col
-    rows2, extras2 = bx.figD_cell(FD, "four_rooms_8x8/da")
+    rows2, extras2 = bx.figD_cell(FD, "four_rooms_8x8/da_shared")
     assert rows == rows2 and np.array_equal(extras["projection"], extras2["projection"])
     rows_q, extras_q = bx.figD_cell(FD, "open_grid_8x8/q")
     assert extras_q["embeddings"].shape == (1, 64, 3) and all(r["model"] == "q" for r in rows_q)
-    assert set(bx.figD_series(rows + rows_q)) == {"four_rooms_8x8/da", "open_grid_8x8/q"}
+    assert set(bx.figD_series(rows + rows_q)) == {"four_rooms_8x8/da_shared", "open_grid_8x8/q"}
 
 
 def test_plane_r2_and_pca():

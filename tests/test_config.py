@@ -223,6 +223,7 @@ def test_check_together_only_where_fields_are_tied():
         "uvfa.experiments.four_rooms.Fig3Config",
         "uvfa.experiments.four_rooms.Fig7Config",
         "uvfa.experiments.four_rooms.Fig8Config",
+        "uvfa.experiments.lavaworld.Fig12Config",
         "uvfa.experiments.lavaworld.Fig13Config",
         "uvfa.experiments.lavaworld.Fig9Config",  # rank <= n_demons, b3_max vs b3_min, goals vs the layout's states
         "uvfa.experiments.lavaworld.LavaFig3Config",
@@ -265,7 +266,7 @@ def test_direct_construction_validates_with_the_params_messages():
             lambda: bootstrap.Fig11Config(held_out_fractions=()),
             "fig11_bootstrap.held_out_fractions: must list at least one fraction",
         ),
-        (lambda: bootstrap.Fig12Config(seeds=()), "fig12_transfer.seeds: must list at least one seed"),
+        (lambda: bootstrap.Fig12BootstrapConfig(seeds=()), "fig12_bootstrap.seeds: must list at least one seed"),
         (lambda: bootstrap.FigDConfig(runs=()), "figD_embeddings.runs: must list at least one env/model run"),
         (lambda: bootstrap.FigDConfig(runs=("mars/q",)), "figD_embeddings.runs: each run must be 'env/model'"),
         (lambda: NeuralHordeConfig(lr=0.0), "horde.lr: must be a finite number > 0, got 0.0"),

@@ -1,4 +1,4 @@
-"""LavaWorld experiments (Figs. 2, 3, 7, 9, 13): param validation, reproducible rows, the Horde pipeline,
+"""LavaWorld experiments (Figs. 2, 3, 7, 9, 12, 13): param validation, reproducible rows, the Horde pipeline,
 observation-only inputs, and the figures. Tiny configs throughout."""
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from uvfa.experiments.four_rooms import experiment_world, goal_candidates
 from uvfa.plots import lavaworld as P
 
 TINY3 = dict(seeds=1, steps=20, eval_every=10, hidden=8)
+TINY12 = dict(env="one_room_7x7", seeds=(0,), rank=3, hidden=8, pretrain_steps=30, max_samples=200)
 TINY9 = dict(b1=(300,), seeds=1, b2=20000, b3_min=10, b3_max=40, b3_points=3, hidden=8)
 
 
@@ -39,6 +40,11 @@ TINY9 = dict(b1=(300,), seeds=1, b2=20000, b3_min=10, b3_max=40, b3_points=3, hi
         ("fig9_horde", {"b3_min": 100, "b3_max": 50}, "fig9_horde.b3_max"),
         ("fig9_horde", {"b3_min": 100, "b3_max": 250}, "fig9_horde.b3_max"),
         ("fig9_horde", {"balance": 1}, "fig9_horde.balance"),
+        ("fig12_transfer", {"seeds": [0, -1]}, "fig12_transfer.seeds"),
+        ("fig12_transfer", {"form": "W"}, "fig12_transfer.form"),
+        ("fig12_transfer", {"arch": "concat"}, "fig12_transfer.arch"),
+        ("fig12_transfer", {"pretrain_steps": 0}, "fig12_transfer.pretrain_steps"),
+        ("fig12_transfer", {"env": "file"}, "fig12_transfer.layout_file"),
         ("fig13_completion", {"sparsity": 1.0}, "fig13_completion.sparsity"),
         ("fig13_completion", {"method": "nmf"}, "fig13_completion.method"),
         ("fig13_completion", {"seed": -1}, "fig13_completion.seed"),
@@ -128,6 +134,19 @@ def test_fig9_cell_reproducible_rows_per_checkpoint():
     assert all(np.isfinite(r[k]) for r in a for k in ("mse_train", "mse_test", "policy_quality_train", "phi_loss"))
 
 
+def test_fig9_nmse_is_mse_over_the_variance_of_q_star():
+    cfg = L.Fig9Config(**TINY9)
+    rows = L.fig9_cell(cfg, 300)
+    world = L.lava_world(cfg.env, cfg.gamma)
+    q_star, free = L.all_goals_q_star(world), ~world.lava
+    train, test = L.fig9_goals(world, cfg.n_demons, cfg.test_goals, 0)
+    for split, goals in (("train", train), ("test", test)):
+        var = float(q_star[goals][:, free].var())  # over the same (g, non-lava s, a) entries as the MSE
+        assert 0.0 < var < 1.0
+        for r in rows:
+            assert r[f"nmse_{split}"] == pytest.approx(r[f"mse_{split}"] / var, rel=1e-12)
+
+
 def test_fig9_goals_disjoint_non_lava_and_fixed_per_seed():
     world = L.lava_world("three_rooms_7x7", 0.9)
     train, test = L.fig9_goals(world, 12, 25, 3)
@@ -211,7 +230,12 @@ def test_plots_write_pngs(tmp_path):
     ]
     P.fig7(tmp_path / "fig7.png", rows7)
     rows9 = [
-        {"b1": b1, "b3": b3, "seed": s, "mse_train": rng.uniform(0.01, 0.1), "mse_test": rng.uniform(0.01, 0.1)}
+        {
+            "b1": b1,
+            "b3": b3,
+            "seed": s,
+            **{f"{m}_{split}": rng.uniform(0.01, 0.1) for m in ("mse", "nmse") for split in ("train", "test")},
+        }
         for b1 in (1000, 10000)
         for b3 in (100, 1000, 10000)
         for s in range(2)
@@ -355,3 +379,51 @@ def test_lava_fig3_fig7_plots_draw_forms_archs_and_floors(tmp_path):
     rows3, times3 = L.lava_fig3_cell(L.LavaFig3Config(**TINY3), "e2e_dot")
     P.fig3(tmp_path / "fig3.png", rows3, times3)
     assert _is_png(tmp_path / "fig7.png") and _is_png(tmp_path / "fig3.png")
+
+
+def test_fig12_schedule():
+    # samples 10, 31.6, ..., 1e5 (two points a decade) -> ceil(samples / 20) updates, 0 first
+    assert L.fig12_schedule(L.Fig12Config()).tolist() == [0, 1, 2, 5, 16, 50, 159, 500, 1582, 5000]
+    assert L.fig12_schedule(L.Fig12Config(max_samples=200, batch_size=20)).tolist() == [0, 1, 2, 5, 10]
+
+
+def test_fig12_transfer_starts_from_the_pretrained_uvfa_and_scratch_from_its_initial_weights():
+    import torch
+
+    from uvfa.learn.training import factor_targets, train_two_stage
+    from uvfa.models.architectures import build_uvfa
+
+    cfg = L.Fig12Config(**TINY12)
+    rows, pretrained = L.fig12_cell(cfg, 0)
+    schedule = L.fig12_schedule(cfg)
+    assert [(r["method"], r["steps"]) for r in rows] == [
+        (m, int(st)) for m in ("transfer", "scratch") for st in schedule
+    ]
+    assert all(r["samples"] == r["steps"] * cfg.batch_size for r in rows)
+    assert same_rows(rows, L.fig12_cell(cfg, 0)[0])  # deterministic
+    # rebuild both starting points by hand: the pre-trained state dict is the two-stage model of the training goals
+    world = L.lava_world(cfg.env, cfg.gamma)
+    q_star, x = L.all_goals_q_star(world), world.features("observation")
+    train, test = L.goal_split("fig12_transfer", world, cfg.train_goal_fraction, False, 0)
+    splits = {"test": test, "train": train}
+    gen = torch.Generator().manual_seed(0)
+    model = build_uvfa("partially_symmetric", "V", "dot", x.shape[1], x.shape[1], 4, 3, 8, generator=gen)
+    init = {k: v.clone() for k, v in model.state_dict().items()}
+    targets = factor_targets(completion_matrix(q_star, train, "V"), 3)
+    train_two_stage(model, x, targets.phi, x[train], targets.psi, 30, generator=gen, lr=cfg.lr, eval_every=30)
+    for k, v in model.state_dict().items():
+        assert torch.equal(v, pretrained[k]), k
+    first = {r["method"]: r for r in rows if r["steps"] == 0}
+    for method, state in (("transfer", pretrained), ("scratch", init)):
+        model.load_state_dict(state)
+        expected = split_scores(L.q_table(model, x, x), "V", q_star, world.mdp, splits, cfg.tau, acted_mse=True)
+        for k, v in expected.items():
+            assert first[method][k] == pytest.approx(v, rel=1e-12), (method, k)
+    # the floors are the same for both methods, and the goal-blind one is below what pre-training gives train goals
+    assert first["transfer"]["floor_goal_blind_test"] == first["scratch"]["floor_goal_blind_test"]
+    assert rows[-1]["mse_test"] < first["scratch"]["mse_test"]  # scratch learns from the test goals' values
+
+
+def test_fig12_bad_seed():
+    with pytest.raises(ConfigError, match=r"fig12_transfer\.seeds"):
+        L.fig12_cell(L.Fig12Config(**TINY12), -1)

@@ -71,6 +71,11 @@ def test_asymmetric_shared_uses_second_half_as_phi():
     with torch.no_grad():
         assert torch.equal(model.embed_state(X), model.psi(X)[:, 3:])
         assert torch.all(torch.diagonal(model.table(X, X)) == 1.0)
+    # figD's main D_A model is this one; da_unshared is the ablation with two networks
+    named = build_model("da_shared", 5, 4, rank=3, hidden=8, generator=gen(0))
+    assert named.distance == "asymmetric" and named.shared and named.phi is named.psi
+    ablation = build_model("da_unshared", 5, 4, rank=3, hidden=8, generator=gen(0))
+    assert ablation.distance == "asymmetric" and not ablation.shared and ablation.phi is not ablation.psi
 
 
 def test_bad_combinations():
@@ -82,6 +87,8 @@ def test_bad_combinations():
         build_reachability("manhattan", "V", False, 5, 5, None, 3)
     with pytest.raises(ValueError, match="model must be"):
         build_model("dx", 5, 4, 3)
+    with pytest.raises(ValueError, match="model must be one of ds_shared, da_shared"):
+        build_model("da", 5, 4, 3)  # the unshared D_A is named da_unshared
 
 
 @pytest.mark.slow  # trains to convergence or starts a process: the full tier only

@@ -235,6 +235,22 @@ def test_guard_raises_on_nan_params():
     assert info.value.step == 1 and info.value.loss_history == [0.125] and info.value.config is config
 
 
+def test_guard_checks_params_every_k_updates_and_at_the_last():
+    model = nn.Linear(2, 2)
+    with torch.no_grad():
+        model.weight[0, 1] = float("nan")
+    guard = DivergenceGuard("direct bootstrapping", object(), unit="step", check_every=4)
+    for step in (1, 2, 3, 5):
+        guard.params(step, model.parameters())  # not a multiple of 4: not checked
+    with pytest.raises(DivergenceError, match="diverged at step 4: a parameter"):
+        guard.params(4, model.parameters())
+    with pytest.raises(DivergenceError, match="diverged at step 7: a parameter"):
+        guard.params(7, model.parameters(), last=True)
+    for bad in (0, 1.5, True):
+        with pytest.raises(ValueError, match="check_every must be an integer >= 1"):
+            DivergenceGuard("x", None, check_every=bad)
+
+
 # --- one definition, re-exported -----------------------------------------------------------------
 
 

@@ -33,7 +33,7 @@ def _run(tmp_path: Path, script: str, *args: str, params: dict | None = None):
             ["lava_fig3_learning_curves", "--value", "e2e_dot", "--out", "x.csv"],
             "--timings-out: required",
         ),
-        ("cell.py", ["fig12_transfer", "--value", "0", "--out", "x.csv"], "--model-out: required"),
+        ("cell.py", ["fig12_bootstrap", "--value", "0", "--out", "x.csv"], "--model-out: required"),
         (
             "cell.py",
             ["figD_embeddings", "--value", "moon-q", "--out", "x.csv", "--extras-out", "y.csv"],
@@ -64,11 +64,11 @@ def test_bad_param_names_the_param(tmp_path):
 
 def test_a_tiny_cell_writes_its_rows(tmp_path):
     params = yaml.safe_load((ROOT / "experiments/params.yaml").read_text())
-    params["fig12_transfer"].update(pretrain_steps=5, max_samples=200, history_steps=500, hidden=16)
+    params["fig12_bootstrap"].update(pretrain_steps=5, max_samples=200, history_steps=500, hidden=16)
     proc = _run(
         tmp_path,
         "cell.py",
-        "fig12_transfer",
+        "fig12_bootstrap",
         "--value",
         "1",
         "--out",

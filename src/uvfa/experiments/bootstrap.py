@@ -27,6 +27,7 @@ on 128-wide MLPs a second thread slows training down, badly so on a shared machi
 from __future__ import annotations
 
 import copy
+import itertools
 import math
 from dataclasses import asdict, dataclass
 from typing import ClassVar
@@ -42,6 +43,7 @@ from uvfa.core.validate import Config, check_choice, check_int, check_nonempty, 
 from uvfa.data.experience import History, random_walk
 from uvfa.envs.world import World, make_world, world_from_text
 from uvfa.learn.bootstrap import BootstrapConfig, DivergenceError, held_out_pairs, train_bootstrap
+from uvfa.models.reachability import MODELS as REACHABILITY_MODELS
 
 #: Supplement D's 8 x 8 four-rooms (the supplement does not draw it; ours): an 8 x 8 grid, outer
 #: wall not drawn, a wall cross at row 4 and column 4 (rooms 4x4, 4x3, 3x4, 3x3), one doorway in
@@ -59,6 +61,8 @@ FIGD_ENVS = {
 }
 
 ARCHS = ("two_stream", "partially_symmetric", "concat")
+#: Fig. 11's models: the paper's literal Q-form UVFA, or one of supplement D's reachability models.
+FIG11_MODELS = ("literal", *REACHABILITY_MODELS)
 HS = ("distance", "dot")
 GRID_FEATURES = ("onehot", "coords")
 
@@ -104,6 +108,13 @@ class Fig11Config(Config):
     """built-in LavaWorld layout: ``one_room_7x7`` | ``two_rooms_7x7`` | ``three_rooms_7x7`` | ``two_rooms_10x10``."""
     gamma: float = param(0.9, check_number, 0.0, 1.0)
     """external discount gamma_ext, in (0, 1); also the base of h = gamma ** distance."""
+    models: tuple = param(("da_shared", "literal"), check_nonempty, "model", check_choice, FIG11_MODELS)
+    """the models every cell trains (a ``model`` column): ``literal``, the paper's Q(s, a, g) UVFA of ``arch`` and
+    ``h`` trained by Equation 1 (section 5.3), kept as the ablation; or a supplement D model
+    (uvfa.models.reachability.MODELS), e.g. ``da_shared``: V(s, g) = gamma ** D_A with phi = psi_2, so every state
+    is its own goal at distance 0, acting through the world's model, Q(s, a, g) = V(T_a(s), g), and trained by
+    V-only bootstrapping with that model (held-out pairs masked as (s_{t+1}, g)). ``arch`` and ``h`` apply to
+    ``literal`` only."""
     arch: str = param("two_stream", check_choice, ARCHS)
     """UVFA architecture: ``two_stream`` | ``partially_symmetric`` | ``concat``."""
     h: str = param("distance", check_choice, HS)
@@ -132,8 +143,10 @@ class Fig11Config(Config):
 
 
 @dataclass(frozen=True)
-class Fig12Config(Config):
-    """``fig12_transfer``: 3-room 7x7 LavaWorld, rank 15 (Fig. 12). A UVFA is trained by direct bootstrapping on the
+class Fig12BootstrapConfig(Config):
+    """``fig12_bootstrap``: Fig. 12's protocol with direct bootstrapping (section 5.3) in place of the paper's supervised
+    training (that one is ``fig12_transfer``, uvfa.experiments.lavaworld): 3-room 7x7 LavaWorld, rank 15. A UVFA is
+    trained by direct bootstrapping on the
     training goals (``pretrain_steps`` updates), then trained further on the test goals ('transfer', from the
     pre-trained weights), against the same architecture and initial weights trained on the test goals from scratch
     ('scratch'); policy quality and MSE on the test goals against the added samples: (transition, goal) pairs of the
@@ -141,7 +154,7 @@ class Fig12Config(Config):
     at log-spaced points up to ``max_samples`` (:func:`fig12_schedule`).
     """
 
-    section: ClassVar[str] = "fig12_transfer"
+    section: ClassVar[str] = "fig12_bootstrap"
 
     seeds: tuple = param((0, 1, 2, 3, 4), check_nonempty, "seed", check_int, low=0)
     """the sweep: one DVC cell per seed."""
@@ -197,12 +210,14 @@ class FigDConfig(Config):
     runs: tuple = param(
         (
             "four_rooms_8x8-ds_shared",
+            "four_rooms_8x8-da_shared",
             "four_rooms_8x8-ds_unshared",
-            "four_rooms_8x8-da",
+            "four_rooms_8x8-da_unshared",
             "four_rooms_8x8-q",
             "lava_2x10-ds_shared",
+            "lava_2x10-da_shared",
             "lava_2x10-ds_unshared",
-            "lava_2x10-da",
+            "lava_2x10-da_unshared",
             "lava_2x10-q",
             "open_grid_8x8-ds_shared",
         ),
@@ -212,8 +227,8 @@ class FigDConfig(Config):
     )
     """the sweep, "env-model", one DVC cell each: env one of ``four_rooms_8x8`` (:data:`FOUR_ROOMS_8X8`),
     ``lava_2x10`` (the 2-room 10x10 LavaWorld, pixels) or ``open_grid_8x8`` (for the embedding projection); model
-    one of ``ds_shared`` (V, D_S, phi = psi), ``ds_unshared`` (V, D_S), ``da`` (V, D_A), ``q`` (Q, D_S, phi(s,
-    a))."""
+    one of ``ds_shared`` (V, D_S, phi = psi) and ``da_shared`` (V, D_A, phi = psi_2), supplement D's main models;
+    ``ds_unshared`` and ``da_unshared`` (separate phi and psi networks, the ablation); ``q`` (Q, D_S, phi(s, a))."""
     seeds: int = param(3, check_int)
     """seeds 0..seeds-1 in every cell."""
     gamma: float = param(0.9, check_number, 0.0, 1.0)
@@ -245,7 +260,7 @@ class FigDConfig(Config):
     """policy-quality temperature."""
 
 
-EXPERIMENTS = {"fig11_bootstrap": Fig11Config, "fig12_transfer": Fig12Config, "figD_embeddings": FigDConfig}
+EXPERIMENTS = {"fig11_bootstrap": Fig11Config, "fig12_bootstrap": Fig12BootstrapConfig, "figD_embeddings": FigDConfig}
 
 
 def parse_run(run: str, param: str = "figD_embeddings.runs") -> tuple[str, str]:
@@ -397,10 +412,21 @@ def build_model_for(cfg, n_in: int, n_actions: int, seed: int):
 # ------------------------------------------------------------------------------------------
 
 
+def fig11_model(cfg: Fig11Config, name: str, prob: Problem, seed: int):
+    """The seed's initial UVFA of model ``name`` (:data:`FIG11_MODELS`), states and goals with the same inputs."""
+    from uvfa.models.reachability import build_model
+
+    n_in, n_actions = prob.x.shape[1], prob.world.mdp.n_actions
+    if name == "literal":
+        return build_model_for(cfg, n_in, n_actions, seed)
+    generator = torch.Generator().manual_seed(seed)
+    return build_model(name, n_in, n_actions, cfg.rank, cfg.hidden, cfg.gamma, generator=generator)
+
+
 def fig11_cell(cfg: Fig11Config, fraction: float) -> list[dict]:
     """One held-out fraction, every seed: train for ``cfg.steps`` updates with the (s, g) pairs of
     uvfa.learn.bootstrap.held_out_pairs never updated, then score. One row per seed: params,
-    ``held_out_fraction``, ``seed``, policy_quality / mse (all pairs), ``*_held_out`` and
+    ``model``, ``held_out_fraction``, ``seed``, policy_quality / mse (all pairs), ``*_held_out`` and
     ``*_trained`` (see :func:`scores`), ``final_loss`` and ``diverged_at`` (0 = did not diverge;
     a diverged run has NaN scores)."""
     check_number("fig11_bootstrap.held_out_fractions", fraction, 0.0, 1.0, low_open=False)
@@ -408,13 +434,19 @@ def fig11_cell(cfg: Fig11Config, fraction: float) -> list[dict]:
     prob = lava_problem(cfg.layout, cfg.gamma)
     goals = np.arange(prob.world.n_states)
     rows = []
-    for seed in range(cfg.seeds):
+    for name, seed in itertools.product(cfg.models, range(cfg.seeds)):  # every model sees the same pairs per seed
         hist = history_for(prob, cfg.history_steps, cfg.episode_length, seed)
         held = held_out_pairs(
             prob.world.n_states, prob.world.n_states, float(fraction), torch.Generator().manual_seed(10_000 + seed)
         )
-        model = build_model_for(cfg, prob.x.shape[1], prob.world.mdp.n_actions, seed)
-        base = {"experiment": "fig11_bootstrap", **row_params(cfg), "held_out_fraction": float(fraction), "seed": seed}
+        model = fig11_model(cfg, name, prob, seed)
+        base = {
+            "experiment": "fig11_bootstrap",
+            **row_params(cfg),
+            "model": name,
+            "held_out_fraction": float(fraction),
+            "seed": seed,
+        }
         try:
             curve = train_bootstrap(
                 model,
@@ -426,6 +458,7 @@ def fig11_cell(cfg: Fig11Config, fraction: float) -> list[dict]:
                 generator=torch.Generator().manual_seed(20_000 + seed),
                 held_out=held,
                 eval_every=cfg.steps,
+                next_state_table=prob.world.mdp.next_state if model.form == "V" else None,
             )
         except DivergenceError as err:
             nan = {
@@ -441,7 +474,7 @@ def fig11_cell(cfg: Fig11Config, fraction: float) -> list[dict]:
             }
             rows.append({**base, **nan, "final_loss": math.nan, "diverged_at": int(err.step)})
             continue
-        q_hat = q_table(model, prob.x, prob.x)
+        q_hat = model_q(model, prob.x, prob.x, prob.world.mdp)  # (G, S, A); a V model through T
         rows.append(
             {
                 **base,
@@ -458,16 +491,19 @@ def fig11_cell(cfg: Fig11Config, fraction: float) -> list[dict]:
 # ------------------------------------------------------------------------------------------
 
 
-def fig12_split(cfg: Fig12Config, n_states: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+def fig12_split(cfg: Fig12BootstrapConfig, n_states: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """(train goals, test goals), sorted state indices: a random ``train_goal_fraction`` of S."""
     from uvfa.learn.horde import split_goals
 
     return split_goals(
-        n_states, cfg.train_goal_fraction, np.random.default_rng([seed, 12]), param="fig12_transfer.train_goal_fraction"
+        n_states,
+        cfg.train_goal_fraction,
+        np.random.default_rng([seed, 12]),
+        param="fig12_bootstrap.train_goal_fraction",
     )
 
 
-def fig12_schedule(cfg: Fig12Config, n_test_goals: int) -> tuple[np.ndarray, int]:
+def fig12_schedule(cfg: Fig12BootstrapConfig, n_test_goals: int) -> tuple[np.ndarray, int]:
     """(steps (P,) at which to measure, 0 first; pairs per update). Samples = steps * pairs per update."""
     per_update = cfg.batch_size * (min(cfg.goal_batch, n_test_goals) if cfg.goal_batch else 1)
     top = math.log10(cfg.max_samples)
@@ -476,7 +512,7 @@ def fig12_schedule(cfg: Fig12Config, n_test_goals: int) -> tuple[np.ndarray, int
     return np.concatenate([[0], steps[steps >= 1]]), per_update
 
 
-def fig12_pretrain(cfg: Fig12Config, seed: int, prob: Problem | None = None):
+def fig12_pretrain(cfg: Fig12BootstrapConfig, seed: int, prob: Problem | None = None):
     """The UVFA trained by direct bootstrapping on the training goals (``pretrain_steps`` updates)."""
     prob = prob or lava_problem(cfg.layout, cfg.gamma)
     train, _ = fig12_split(cfg, prob.world.n_states, seed)
@@ -495,7 +531,7 @@ def fig12_pretrain(cfg: Fig12Config, seed: int, prob: Problem | None = None):
     return model
 
 
-def fig12_start_model(cfg: Fig12Config, prob: Problem, seed: int, start: dict | None):
+def fig12_start_model(cfg: Fig12BootstrapConfig, prob: Problem, seed: int, start: dict | None):
     """The model the continuation starts from: the seed's initial weights, overwritten by an exact copy
     of ``start`` (a state_dict, e.g. the saved pre-trained UVFA) when given."""
     model = build_model_for(cfg, prob.x.shape[1], prob.world.mdp.n_actions, seed)
@@ -504,7 +540,7 @@ def fig12_start_model(cfg: Fig12Config, prob: Problem, seed: int, start: dict | 
     return model
 
 
-def fig12_continue(cfg: Fig12Config, seed: int, start: dict | None, prob: Problem | None = None) -> list[dict]:
+def fig12_continue(cfg: Fig12BootstrapConfig, seed: int, start: dict | None, prob: Problem | None = None) -> list[dict]:
     """Train on the test goals from ``start`` ('transfer') or from scratch (start None), measuring at
     :func:`fig12_schedule`. Rows: params, seed, method, samples, steps, and the scores on the test
     goals (policy_quality_test, mse_test) and on the training goals (policy_quality_train, mse_train)."""
@@ -536,22 +572,22 @@ def fig12_continue(cfg: Fig12Config, seed: int, start: dict | None, prob: Proble
     )
     names = list(points[0][1])
     points += [(int(st), {n: float(curve.metrics[n][i]) for n in names}) for i, st in enumerate(curve.step)]
-    base = {"experiment": "fig12_transfer", **row_params(cfg), "seed": int(seed), "method": method}
+    base = {"experiment": "fig12_bootstrap", **row_params(cfg), "seed": int(seed), "method": method}
     return [{**base, "samples": st * per_update, "steps": st, **vals} for st, vals in points]
 
 
-def fig12_run(cfg: Fig12Config, seed: int) -> tuple[list[dict], dict]:
+def fig12_run(cfg: Fig12BootstrapConfig, seed: int) -> tuple[list[dict], dict]:
     """One seed: pre-train on the training goals, then transfer (from an exact state_dict copy of the
     pre-trained UVFA) and scratch on the test goals. Returns the rows of :func:`fig12_continue`, transfer
     first, and that state_dict (the cell stage writes it beside the rows)."""
-    check_int("fig12_transfer.seeds", seed, low=0)
+    check_int("fig12_bootstrap.seeds", seed, low=0)
     torch.set_num_threads(1)
     prob = lava_problem(cfg.layout, cfg.gamma)
     saved = copy.deepcopy(fig12_pretrain(cfg, seed, prob).state_dict())
     return fig12_continue(cfg, seed, saved, prob) + fig12_continue(cfg, seed, None, prob), saved
 
 
-def fig12_cell(cfg: Fig12Config, seed: int) -> list[dict]:
+def fig12_cell(cfg: Fig12BootstrapConfig, seed: int) -> list[dict]:
     """The rows of :func:`fig12_run`."""
     return fig12_run(cfg, seed)[0]
 
@@ -719,10 +755,10 @@ def _series(rows: list[dict], key: str, columns: tuple[str, ...], group: str | N
 
 
 def fig11_series(rows: list[dict]) -> dict:
-    """Fig. 11's series: {'held_out_fraction': (P,), col: {mean, min, max}} for policy quality and MSE
-    (all, held-out, trained pairs), over seeds."""
+    """Fig. 11's series per model: {model: {'held_out_fraction': (P,), col: {mean, min, max}}} for policy quality
+    and MSE (all, held-out, trained pairs), over seeds (rows without a ``model`` column count as ``literal``)."""
     cols = ("policy_quality", "policy_quality_held_out", "policy_quality_trained", "mse", "mse_held_out", "mse_trained")
-    return _series(rows, "held_out_fraction", cols)[None]
+    return _series([{"model": "literal", **r} for r in rows], "held_out_fraction", cols, "model")
 
 
 def fig12_series(rows: list[dict]) -> dict:

@@ -1,4 +1,4 @@
-"""The paper's LavaWorld experiments (sections 3-5; Figs. 2, 3, 7, 9 and 13), one function per cell.
+"""The paper's LavaWorld experiments (sections 3-5; Figs. 2, 3, 7, 9, 12 and 13), one function per cell.
 
 Each function builds its own :class:`uvfa.envs.world.World` from a built-in layout name (:func:`lava_world`),
 its own ground truth Q* (:func:`uvfa.core.truth.value_iteration`, every state a goal) and, where the experiment
@@ -14,7 +14,7 @@ Horde experiment (Algorithm 1, line 21, phi(s_t, a_t)), phi's input is the obser
 one-hot of the action (uvfa.models.networks.state_action_features).
 
 Sections (the params.yaml names; errors name ``<section>.<key>``): ``fig2_embeddings``,
-``lava_fig3_learning_curves``, ``lava_fig7_interpolation``, ``fig9_horde``, ``fig13_completion``
+``lava_fig3_learning_curves``, ``lava_fig7_interpolation``, ``fig9_horde``, ``fig12_transfer``, ``fig13_completion``
 (:data:`LAVA_EXPERIMENTS`). The four-rooms Figs. 3 and 7 keep ``fig3_learning_curves`` and
 ``fig7_interpolation`` (uvfa.experiments.four_rooms).
 """
@@ -60,6 +60,7 @@ from uvfa.experiments.completion import (
 )
 from uvfa.experiments.four_rooms import (
     FIG3_METHODS,
+    PointEvaluator,
     WorldConfig,
     check_env,
     check_fig3_method,
@@ -70,7 +71,7 @@ from uvfa.experiments.four_rooms import (
     split_candidates,
 )
 
-METRIC_NAMES = ("mse_train", "mse_test", "policy_quality_train", "policy_quality_test")
+METRIC_NAMES = ("mse_train", "mse_test", "nmse_train", "nmse_test", "policy_quality_train", "policy_quality_test")
 
 
 # ------------------------------------------------------------------------------------------
@@ -437,6 +438,171 @@ def lava_fig7_cell(cfg: LavaFig7Config, samples: int) -> list[dict]:
 
 
 # ------------------------------------------------------------------------------------------
+# Fig. 12: transfer to unseen goals from a two-stage UVFA (section 4.2)
+# ------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Fig12Config(WorldConfig):
+    """``fig12_transfer``: transfer to unseen goals (Fig. 12, cited from section 4.2), supervised.
+
+    Per seed: a UVFA pre-trained two-stage (stage 1 the rank-n SVD of the training goals' matrix, stage 2 phi and
+    psi regressed onto its factors, section 3.1) on a random half of the goals; then trained end to end on the
+    test goals' ground truth from those weights ('transfer'), against the same architecture from its initial
+    weights ('scratch', the caption's "training on the test set from scratch (end-to-end)"). The bootstrapping
+    variant of the same protocol is ``fig12_bootstrap`` (uvfa.experiments.bootstrap).
+    """
+
+    section: ClassVar[str] = "fig12_transfer"
+
+    seeds: tuple = param((0, 1, 2, 3, 4), check_int_list, 0)
+    """the sweep: one DVC cell per seed."""
+    env: str = param("three_rooms_7x7", check_env)
+    """the world: a built-in LavaWorld layout (the paper: ``three_rooms_7x7``), ``lava_file`` (a LavaWorld layout
+    file, ``layout_file``), or a gridworld (``four_rooms``, ``file``)."""
+    layout_file: str = ""
+    """the layout file when env is ``lava_file`` or ``file``: a path relative to experiments/ (where the cells run);
+    empty otherwise."""
+    gamma: float = param(0.9, check_open_unit)
+    """external discount gamma_ext, in (0, 1)."""
+    form: str = param("V", check_choice, FORMS)
+    """``V`` = V(s, g) (the paper's V(s, g; theta) of section 4), acted on through the world's deterministic model
+    (one-step lookahead, uvfa.core.metrics.q_of_form); ``Q`` = Q(s, a, g), phi has A heads."""
+    arch: str = param("partially_symmetric", check_choice, FIG7_ARCHS)
+    """``partially_symmetric`` (phi and psi share their first layer, section 3: what carries state knowledge over
+    to unseen goals, Fig. 7) or ``two_stream`` (separate MLPs)."""
+    features: str = param("observation", check_choice, FEATURE_KINDS)
+    """the input of phi and psi, the same for states and goals: ``observation`` (pixels, the paper's), ``onehot``
+    or ``coords``."""
+    lava_goals: bool = param(False, check_flag)
+    """whether lava states count as goals (the paper does not say); false: they are neither training nor test
+    goals."""
+    train_goal_fraction: float = param(0.5, check_open_unit)
+    """fraction of the goal states drawn (per seed) as training goals, in (0, 1); the rest are test goals."""
+    rank: int = param(15, check_positive_int, what="an integer >= 1")
+    """n, the embedding dimension (the paper: 15)."""
+    pretrain_steps: int = param(10000, check_positive_int)
+    """stage-2 regression updates of the pre-training on the training goals."""
+    max_samples: int = param(100000, check_positive_int)
+    """test-goal samples (drawn (s, g) entries of the continuation, ``batch_size`` per update) at the last point
+    (the paper's axis: 1e5)."""
+    points_per_decade: int = param(2, check_positive_int)
+    """log-spaced measurement points per decade of samples, from 10 up to max_samples (and 0)."""
+    lr: float = param(0.005, check_positive)
+    """Adam learning rate of the pre-training and of scratch's training (supplement B)."""
+    transfer_lr: float = param(0.0005, check_positive)
+    """Adam learning rate of the transfer's continuation from the pre-trained weights (the paper does not say; a
+    fine-tuning rate, as Fig. 8's third stage: at ``lr`` the first updates undo much of what pre-training gave the
+    test goals)."""
+    batch_size: int = param(20, check_positive_int)
+    """minibatch size (supplement B)."""
+    hidden: int = param(128, check_positive_int)
+    """width of the two hidden ReLU layers of phi and of psi (supplement B)."""
+    tau: float = param(0.05, check_positive)
+    """policy-quality temperature."""
+
+
+def fig12_schedule(cfg: Fig12Config) -> np.ndarray:
+    """The continuation's measurement points in updates (P,), 0 first: ceil(samples / batch_size) for samples at
+    ``points_per_decade`` log-spaced points per decade from 10 to ``max_samples`` (max_samples itself last)."""
+    top = math.log10(cfg.max_samples)
+    samples = 10 ** (
+        np.arange(cfg.points_per_decade, math.floor(top * cfg.points_per_decade) + 1) / cfg.points_per_decade
+    )
+    steps = np.unique(np.ceil(np.append(samples, cfg.max_samples) / cfg.batch_size).astype(np.int64))
+    return np.concatenate([[0], steps[steps >= 1]])
+
+
+def fig12_cell(cfg: Fig12Config, seed: int) -> tuple[list[dict], dict]:
+    """One seed of Fig. 12 (supervised, section 4.2): pre-train two-stage on the training goals, then 'transfer'
+    (end-to-end on the test goals' ground truth, from an exact copy of the pre-trained weights) and 'scratch' (the
+    same from the seed's initial weights, the same minibatches). Rows: params, seed, method, samples (updates x
+    batch_size), steps, uvfa.core.metrics.split_scores on the test and the training goals (mse, mse_q,
+    policy_quality) and the floors of both splits (split_floors: uniform, goal-blind psi, V's lookahead of 0).
+    Returns the rows (transfer first) and the pre-trained state dict."""
+    import copy
+
+    import torch
+
+    from uvfa.learn.training import data_from_table, factor_targets, train_e2e, train_two_stage
+    from uvfa.models.architectures import build_uvfa
+
+    section = "fig12_transfer"
+    if int(seed) != seed or seed < 0:
+        raise ConfigError(f"{section}.seeds: must be a list of integers >= 0, got {seed!r}")
+    seed = int(seed)
+    torch.set_num_threads(1)
+    world = experiment_world(section, cfg.env, cfg.layout_file, cfg.gamma)
+    mdp, q_star, x = world.mdp, all_goals_q_star(world), world.features(cfg.features)
+    train, test = goal_split(section, world, cfg.train_goal_fraction, cfg.lava_goals, seed)
+    splits = {"test": test, "train": train}
+    matrix = completion_matrix(q_star, train, cfg.form)
+    _check_rank(f"{section}.rank", cfg.rank, *matrix.shape)
+    targets = factor_targets(matrix, cfg.rank, n_actions=None if cfg.form == "V" else mdp.n_actions)
+
+    def fresh():  # the seed's initial weights, the same for pre-training and scratch
+        generator = torch.Generator().manual_seed(seed)
+        dims = (x.shape[1], x.shape[1], mdp.n_actions, cfg.rank, cfg.hidden)
+        return build_uvfa(cfg.arch, cfg.form, "dot", *dims, generator=generator), generator
+
+    model, generator = fresh()
+    train_two_stage(
+        model,
+        x,
+        targets.phi,
+        x[train],
+        targets.psi,
+        cfg.pretrain_steps,
+        generator=generator,
+        lr=cfg.lr,
+        batch_size=cfg.batch_size,
+        eval_every=cfg.pretrain_steps,
+    )
+    pretrained = copy.deepcopy(model.state_dict())
+    data = data_from_table(values_of_form(q_star, cfg.form)[test], x, x[test])
+    floors = split_floors(q_star, mdp, splits, train, cfg.form, cfg.tau)
+    schedule = fig12_schedule(cfg)
+
+    def measure(m) -> dict:
+        return split_scores(q_table(m, x, x), cfg.form, q_star, mdp, splits, cfg.tau, acted_mse=True)
+
+    rows = []
+    for method in ("transfer", "scratch"):
+        model, _ = fresh()
+        if method == "transfer":
+            model.load_state_dict(copy.deepcopy(pretrained), strict=True)
+        points = PointEvaluator(schedule[1:], measure)
+        results = {0: measure(model)}
+        train_e2e(
+            model,
+            data,
+            int(schedule[-1]),
+            generator=torch.Generator().manual_seed(30_000 + seed),  # the same minibatches for both methods
+            lr=cfg.transfer_lr if method == "transfer" else cfg.lr,
+            batch_size=cfg.batch_size,
+            eval_fn=points,
+            eval_every=points.every,
+        )
+        results.update(points.results)
+        for steps in schedule:
+            rows.append(
+                {
+                    "experiment": section,
+                    **row_params(cfg),
+                    "seed": seed,
+                    "method": method,
+                    "samples": int(steps) * cfg.batch_size,
+                    "steps": int(steps),
+                    **results[int(steps)],
+                    "n_train_goals": len(train),
+                    "n_test_goals": len(test),
+                    **floors,
+                }
+            )
+    return rows, pretrained
+
+
+# ------------------------------------------------------------------------------------------
 # Fig. 9: Algorithm 1 end to end on the 3-room 7x7 LavaWorld (section 5.1)
 # ------------------------------------------------------------------------------------------
 
@@ -552,10 +718,19 @@ def horde_stage(
 
 def _goal_scores(
     q_hat: np.ndarray, q_star: np.ndarray, mdp: TabularMDP, goals: np.ndarray, free: np.ndarray, tau: float
-) -> tuple[float, float]:
-    """MSE over the non-lava states' (s, a) and mean policy quality of q_hat (G, S, A) for ``goals`` (G,)."""
-    mse = float(((q_hat[:, free] - q_star[goals][:, free]) ** 2).mean())
-    return mse, float(np.nanmean(policy_quality(q_hat, q_star[goals], mdp, goals, tau)))
+) -> dict:
+    """Scores of q_hat (G, S, A) for ``goals`` (G,): ``mse`` over the non-lava states' (s, a) against Q*;
+    ``nmse`` that MSE over the variance of Q* on the same entries (1 = no better than their mean, so the paper's
+    Fig. 9 scale of 0.4-0.6 reads as a fraction of the variance; an absolute MSE of values in [0, 1] cannot be
+    that large); ``policy_quality`` the mean over the goals."""
+    truth = q_star[goals][:, free]
+    mse = float(((q_hat[:, free] - truth) ** 2).mean())
+    var = float(truth.var())
+    return {
+        "mse": mse,
+        "nmse": mse / var if var > 0 else math.nan,
+        "policy_quality": float(np.nanmean(policy_quality(q_hat, q_star[goals], mdp, goals, tau))),
+    }
 
 
 def fig9_cell(cfg: Fig9Config, b1: int) -> list[dict]:
@@ -566,7 +741,8 @@ def fig9_cell(cfg: Fig9Config, b1: int) -> list[dict]:
     observation of s_t joined with a one-hot of a_t) onto phi_hat_t for random transitions t, and of
     psi(g) (the goal's pixels) onto psi_hat_g for random training goals; line 25 Q = phi . psi.
     One row per seed and checkpoint b3: mse_train / mse_test (over the (s, a) of non-lava states, against
-    Q*, on the n_demons training and the test goals), policy_quality_train / _test, and diagnostics:
+    Q*, on the n_demons training and the test goals), nmse_train / nmse_test (those MSEs over the variance of Q*
+    on the same entries), policy_quality_train / _test, and diagnostics:
     demon_mse_train (the demons themselves against Q*), factor_mse_train (the rank-n reconstruction of M
     against Q*, over the history's transitions), coverage (fraction of the non-lava (s, a) pairs in the
     history), phi_loss / psi_loss (mean regression losses since the previous checkpoint).
@@ -617,14 +793,11 @@ def fig9_cell(cfg: Fig9Config, b1: int) -> list[dict]:
             if calls[0] * every not in wanted:
                 return dict.fromkeys(METRIC_NAMES, math.nan)
             q_hat = q_table(model, x_sa_all, x[goals]).reshape(len(goals), n_s, n_a)
-            mse_tr, pq_tr = _goal_scores(q_hat[: len(train)], q_star, mdp, train, free, cfg.tau)
-            mse_te, pq_te = _goal_scores(q_hat[len(train) :], q_star, mdp, test, free, cfg.tau)
-            return {
-                "mse_train": mse_tr,
-                "mse_test": mse_te,
-                "policy_quality_train": pq_tr,
-                "policy_quality_test": pq_te,
+            scored = {
+                "train": _goal_scores(q_hat[: len(train)], q_star, mdp, train, free, cfg.tau),
+                "test": _goal_scores(q_hat[len(train) :], q_star, mdp, test, free, cfg.tau),
             }
+            return {f"{m}_{split}": scored[split][m] for m in ("mse", "nmse", "policy_quality") for split in scored}
 
         generator = torch.Generator().manual_seed(seed)
         model = build_uvfa(
@@ -844,5 +1017,6 @@ LAVA_EXPERIMENTS = {
     "lava_fig3_learning_curves": LavaFig3Config,
     "lava_fig7_interpolation": LavaFig7Config,
     "fig9_horde": Fig9Config,
+    "fig12_transfer": Fig12Config,
     "fig13_completion": Fig13Config,
 }

@@ -87,6 +87,11 @@ def _lava_fig3(cfg, method: str, _t) -> CellResult:
 
 
 def _fig12(cfg, seed: int, _t) -> CellResult:
+    rows, saved = lava.fig12_cell(cfg, seed)
+    return CellResult(rows, {"model": saved})
+
+
+def _fig12_bootstrap(cfg, seed: int, _t) -> CellResult:
     rows, saved = boot.fig12_run(cfg, seed)
     return CellResult(rows, {"model": saved})
 
@@ -226,7 +231,10 @@ SWEEPS: dict[str, Sweep] = {
         "fig11_bootstrap",
     ),
     "fig12_transfer": _world(
-        boot.Fig12Config, "seeds", int, _fig12, "seed", "seed_{}.csv", "fig12_transfer", ("model",)
+        lava.Fig12Config, "seeds", int, _fig12, "seed", "seed_{}.csv", "fig12_transfer", ("model",)
+    ),
+    "fig12_bootstrap": _world(
+        boot.Fig12BootstrapConfig, "seeds", int, _fig12_bootstrap, "seed", "seed_{}.csv", "fig12_bootstrap", ("model",)
     ),
     "figD_embeddings": _world(boot.FigDConfig, "runs", str, _figd, "run", "{}.csv", "figD_embeddings", ("extras",)),
 }
@@ -240,6 +248,7 @@ SECTIONS: dict[str, type] = {
     "lava_fig3_learning_curves": lava.LavaFig3Config,
     "lava_fig7_interpolation": lava.LavaFig7Config,
     "fig9_horde": lava.Fig9Config,
+    "fig12_transfer": lava.Fig12Config,
     "fig2_embeddings": lava.Fig2Config,
     "fig13_completion": lava.Fig13Config,
     **boot.EXPERIMENTS,

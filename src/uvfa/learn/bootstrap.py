@@ -58,6 +58,8 @@ class BootstrapConfig:
     random goal per transition (B pairs per update), k > 0 = k distinct random goals shared by the
     B transitions (B * k pairs per update; k >= G means every goal): vectorised over goals, and
     every update then sees the reward of each transition's goal s_{t+1} when it is drawn.
+    check_every: the parameters are checked for NaN / inf after every k-th update and the last (the loss at every
+    update; uvfa.learn.td.DivergenceGuard): a run that does not diverge gives the same result for any k.
     """
 
     steps: int
@@ -67,6 +69,7 @@ class BootstrapConfig:
     held_out_fraction: float = 0.0
     seed: int = 0
     goal_batch: int = 0
+    check_every: int = 50
 
     def __post_init__(self) -> None:
         if not is_int(self.steps) or self.steps < 1:
@@ -88,6 +91,8 @@ class BootstrapConfig:
             raise ValueError(f"held_out_fraction must be a number in [0, 1), got {f!r}")
         if not is_int(self.seed) or self.seed < 0:
             raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+        if not is_int(self.check_every) or self.check_every < 1:
+            raise ValueError(f"check_every must be an integer >= 1, got {self.check_every!r}")
         if not is_int(self.goal_batch) or self.goal_batch < 0:
             raise ValueError(
                 f"goal_batch must be an integer >= 0 (0 = one goal per transition), got {self.goal_batch!r}"
@@ -207,8 +212,8 @@ def train_bootstrap(
     Returns a LearningCurve with one point every ``eval_every`` updates (or, if ``eval_at`` is
     given, at those 1-based steps) and at the last: ``loss`` the mean minibatch loss since the
     previous point, metrics 'kept' (mean fraction of drawn pairs not held out) and eval_fn's
-    (called under no_grad). Raises DivergenceError as soon as a loss or a parameter is non-finite
-    (checked every update); the model is then left diverged, so the caller should write no model.
+    (called under no_grad). Raises DivergenceError as soon as a loss (checked every update) or a parameter
+    (every ``config.check_every`` updates and at the last) is non-finite; the model is then left diverged, so the caller should write no model.
     progress: a tqdm bar on stderr (None: only when stderr is a terminal).
     """
     x_states = torch.as_tensor(np.asarray(x_states, dtype=np.float32))
@@ -244,7 +249,7 @@ def train_bootstrap(
     params = list(model.parameters())
 
     record = Recorder(params[0].device, eval_fn, model)
-    guard = DivergenceGuard("direct bootstrapping", config, unit="step")
+    guard = DivergenceGuard("direct bootstrapping", config, unit="step", check_every=config.check_every)
     window_loss, window_kept, window = 0.0, 0.0, 0
     bar = tqdm(
         range(1, config.steps + 1),
@@ -294,7 +299,7 @@ def train_bootstrap(
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
-            guard.params(step, params)
+            guard.params(step, params, last=step == config.steps)
         target.refresh(step)
         window_loss += loss_value
         window_kept += float(n_keep) / keep.numel()

@@ -197,14 +197,20 @@ def params_finite(params: Iterable[torch.Tensor]) -> bool:
 
 
 class DivergenceGuard:
-    """The divergence check of a TD learner, run at every update.
+    """The divergence check of a TD learner: the loss at every update, the parameters every ``check_every``.
 
     learner: its name in the message ('neural horde'); unit: what a step is called ('update');
-    config: carried by the DivergenceError. ``loss_history`` holds every update's loss.
+    config: carried by the DivergenceError. ``loss_history`` holds every update's loss. check_every: the
+    parameters are checked after every ``check_every``-th update and after the last (``params(..., last=True)``);
+    a parameter that turns non-finite in between makes the next loss non-finite, which the every-update loss check
+    reports, so k > 1 only moves the report by at most k updates and the result of a run that does not diverge
+    is the same.
     """
 
-    def __init__(self, learner: str, config, unit: str = "update"):
-        self.learner, self.config, self.unit = learner, config, unit
+    def __init__(self, learner: str, config, unit: str = "update", check_every: int = 1):
+        if isinstance(check_every, bool) or not isinstance(check_every, int) or check_every < 1:
+            raise ValueError(f"check_every must be an integer >= 1, got {check_every!r}")
+        self.learner, self.config, self.unit, self.check_every = learner, config, unit, check_every
         self.loss_history: list[float] = []
 
     def _fail(self, step: int, what: str) -> DivergenceError:
@@ -221,7 +227,9 @@ class DivergenceGuard:
             raise self._fail(step, f"the TD loss is {value}")
         return value
 
-    def params(self, step: int, params: Iterable[torch.Tensor]) -> None:
-        """After update ``step``'s optimiser step: raise DivergenceError unless :func:`params_finite`."""
-        if not params_finite(params):
-            raise self._fail(step, "a parameter became non-finite (NaN or inf)")
+    def params(self, step: int, params: Iterable[torch.Tensor], last: bool = False) -> None:
+        """After update ``step``'s optimiser step, when ``step`` is a multiple of ``check_every`` or ``last``:
+        raise DivergenceError unless :func:`params_finite`."""
+        if (step % self.check_every and not last) or params_finite(params):
+            return
+        raise self._fail(step, "a parameter became non-finite (NaN or inf)")

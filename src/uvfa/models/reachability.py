@@ -13,7 +13,7 @@ network f (F -> 2n) gives psi(g) = f(g) and phi(s) = f(s)[n:] (= psi_2(s)), so a
 goal at distance 0 as with D_S. V models are trained by V-only bootstrapping with a model
 (uvfa.learn.bootstrap.train_bootstrap with next_state_table), Q models by Equation 1.
 
-:data:`MODELS` names the four settings of the figD experiment.
+:data:`MODELS` names the five settings of the figD experiment.
 """
 
 from __future__ import annotations
@@ -27,11 +27,14 @@ from uvfa.models.networks import MLP, init_
 
 DISTANCES = ("symmetric", "asymmetric")
 
-#: figD's model names -> (distance, form, shared).
+#: figD's model names -> (distance, form, shared). The shared ones are supplement D's D_S with phi = psi and D_A
+#: with phi = psi_2 ("the two halves of g's embedding"), where every state is its own goal at distance 0; the
+#: unshared ones are the ablation (two networks whose embedding clouds need not meet).
 MODELS: dict[str, tuple[str, str, bool]] = {
     "ds_shared": ("symmetric", "V", True),
+    "da_shared": ("asymmetric", "V", True),
     "ds_unshared": ("symmetric", "V", False),
-    "da": ("asymmetric", "V", False),
+    "da_unshared": ("asymmetric", "V", False),
     "q": ("symmetric", "Q", False),
 }
 

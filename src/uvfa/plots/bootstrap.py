@@ -21,32 +21,54 @@ def _line(ax, x, stats: dict, label: str, **kw):
 
 
 def fig11(path: str | Path, rows: list[dict]) -> None:
-    """Fig. 11: policy quality after training against the held-out fraction of (s, g) pairs: all pairs,
-    held-out and trained pairs; mean over seeds, band min-max."""
-    s = fig11_series(rows)
-    x = s["held_out_fraction"]
-    fig, ax = plt.subplots(figsize=(6, 4))
-    _line(ax, x, s["policy_quality"], "all pairs (policy quality)")
-    _line(ax, x, s["policy_quality_held_out"], "held-out pairs", linestyle="--")
-    _line(ax, x, s["policy_quality_trained"], "trained pairs", linestyle=":")
-    ax.set_xlabel("fraction of (s, g) pairs held out")
-    ax.set_ylabel("policy quality")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    ax.set_title("Direct bootstrapping, 2-room 10x10 LavaWorld (mean; band min-max over seeds)", fontsize=9)
+    """Fig. 11: policy quality after training against the held-out fraction of (s, g) pairs, one panel per model:
+    all pairs, held-out and trained pairs; mean over seeds, band min-max; the uniform policy's 0 drawn."""
+    series = fig11_series(rows)
+    fig, axes = plt.subplots(1, len(series), figsize=(6 * len(series), 4), squeeze=False, sharey=True)
+    for ax, (model, s) in zip(axes[0], series.items()):
+        x = s["held_out_fraction"]
+        _line(ax, x, s["policy_quality"], "all pairs (policy quality)")
+        _line(ax, x, s["policy_quality_held_out"], "held-out pairs", linestyle="--")
+        _line(ax, x, s["policy_quality_trained"], "trained pairs", linestyle=":")
+        ax.axhline(0.0, color="0.6", linewidth=0.8, label="floor: uniform random (0)")
+        ax.set_xlabel("fraction of (s, g) pairs held out")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        ax.set_title(f"model {model}", fontsize=9)
+    axes[0, 0].set_ylabel("policy quality")
+    fig.suptitle("Direct bootstrapping, 2-room 10x10 LavaWorld (mean; band min-max over seeds)", fontsize=9)
     fig.tight_layout()
     save_figure(fig, path)
 
 
+#: Fig. 12's floors, where the rows carry them (fig12_transfer): column -> legend label
+FIG12_FLOORS = {
+    "floor_goal_blind_test": "floor: goal-blind psi",
+    "floor_lookahead_zero_test": "floor: lookahead of V = 0",
+}
+
+
 def fig12(path: str | Path, rows: list[dict]) -> None:
     """Fig. 12: policy quality (left) and MSE (right) on the test goals against added samples (log x),
-    transfer vs scratch; samples 0 drawn at the left edge (x = 1)."""
+    transfer vs scratch; samples 0 drawn at the left edge (x = 1). Where the rows carry floors (the supervised
+    ``fig12_transfer``), the left panel draws them as horizontal lines beside the uniform policy's 0."""
     s = fig12_series(rows)
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
     for method in sorted(s):
         x = np.maximum(s[method]["samples"], 1.0)
         _line(axes[0], x, s[method]["policy_quality_test"], method)
         _line(axes[1], x, s[method]["mse_test"], method)
+    for column, label in FIG12_FLOORS.items():
+        values = np.array([r.get(column, np.nan) for r in rows], dtype=float)
+        if np.isfinite(values).any():
+            axes[0].axhline(
+                float(np.nanmean(values)),
+                color="0.4",
+                linestyle="--" if "blind" in column else ":",
+                linewidth=1,
+                label=label,
+            )
+    axes[0].axhline(0.0, color="0.6", linewidth=0.8, label="floor: uniform random (0)")
     axes[0].set_ylabel("policy quality (test goals)")
     axes[1].set_ylabel("MSE (test goals)")
     axes[1].set_yscale("log")
@@ -54,8 +76,14 @@ def fig12(path: str | Path, rows: list[dict]) -> None:
         ax.set_xscale("log")
         ax.set_xlabel("added samples on the test goals (0 drawn at 1)")
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
-    fig.suptitle("Transfer to new goals, 3-room 7x7 LavaWorld, n = 15 (mean; band min-max over seeds)")
+    axes[0].legend(fontsize=7)
+    experiment = rows[0].get("experiment", "fig12_transfer") if rows else "fig12_transfer"
+    how = "direct bootstrapping" if experiment == "fig12_bootstrap" else "supervised, two-stage pre-training"
+    env = rows[0].get("env", rows[0].get("layout", "three_rooms_7x7")) if rows else ""
+    rank = rows[0].get("rank", "") if rows else ""
+    fig.suptitle(
+        f"Transfer to new goals ({how}), LavaWorld {env}, n = {rank} (mean; band min-max over seeds)", fontsize=9
+    )
     fig.tight_layout()
     save_figure(fig, path)
 

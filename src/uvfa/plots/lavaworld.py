@@ -194,30 +194,40 @@ def fig7(path: str | Path, rows) -> None:
 # ------------------------------------------------------------------------------------------ Fig. 9
 
 
+#: Fig. 9's measures: column prefix -> (panel title, colour-bar label).
+FIG9_MEASURES = {
+    "mse": ("MSE", "MSE against Q* (warmer is better)"),
+    "nmse": ("MSE / Var(Q*)", "MSE / Var(Q*) on the same entries (warmer is better)"),
+}
+
+
 def fig9(path: str | Path, rows) -> None:
-    """Fig. 9: heatmaps of the mean MSE over seeds, (log) experience b1 on the vertical axis and (log)
-    regression updates b3 on the horizontal; training goals (left), test goals (right). Warmer is better
-    (lower MSE); both panels share one colour scale."""
+    """Fig. 9: heatmaps of the mean over seeds, (log) experience b1 on the vertical axis and (log) regression
+    updates b3 on the horizontal; training goals (left), test goals (right). Top row the MSE against Q*, bottom
+    row (where the rows have it) the MSE over the variance of Q* on the same entries, the scale on which the
+    paper's 0.6 / 0.4 can be read. Warmer is better (lower); the two panels of a row share one colour scale."""
     results = _frame(rows)
-    grids = {
-        split: results.pivot_table(index="b1", columns="b3", values=f"mse_{split}", aggfunc="mean")
-        for split in ("train", "test")
-    }
-    vmin = min(float(np.nanmin(g.to_numpy())) for g in grids.values())
-    vmax = max(float(np.nanmax(g.to_numpy())) for g in grids.values())
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.6))
-    for ax, (split, grid) in zip(axes, grids.items()):
-        values = grid.to_numpy()
-        im = ax.imshow(values, origin="lower", cmap="RdYlBu", vmin=vmin, vmax=vmax, aspect="auto")
-        ax.set_xticks(range(values.shape[1]), [f"{int(v):g}" for v in grid.columns])
-        ax.set_yticks(range(values.shape[0]), [f"{int(v):g}" for v in grid.index])
-        for (i, j), v in np.ndenumerate(values):
-            ax.text(j, i, f"{v:.3g}", ha="center", va="center", fontsize=7)
-        ax.set_xlabel("learning updates b3 (log-spaced)")
-        ax.set_title(f"MSE on {split} goals")
-    axes[0].set_ylabel("experience b1 (transitions, log-spaced)")
-    fig.subplots_adjust(left=0.08, right=0.86, wspace=0.18, top=0.86)
-    fig.colorbar(im, cax=fig.add_axes([0.88, 0.15, 0.015, 0.65]), label="MSE against Q* (warmer is better)")
+    measures = [m for m in FIG9_MEASURES if f"{m}_train" in results]
+    fig, axes = plt.subplots(len(measures), 2, figsize=(11, 4.6 * len(measures)), squeeze=False)
+    for row, measure in enumerate(measures):
+        title, label = FIG9_MEASURES[measure]
+        grids = {
+            split: results.pivot_table(index="b1", columns="b3", values=f"{measure}_{split}", aggfunc="mean")
+            for split in ("train", "test")
+        }
+        vmin = min(float(np.nanmin(g.to_numpy())) for g in grids.values())
+        vmax = max(float(np.nanmax(g.to_numpy())) for g in grids.values())
+        for ax, (split, grid) in zip(axes[row], grids.items()):
+            values = grid.to_numpy()
+            im = ax.imshow(values, origin="lower", cmap="RdYlBu", vmin=vmin, vmax=vmax, aspect="auto")
+            ax.set_xticks(range(values.shape[1]), [f"{int(v):g}" for v in grid.columns])
+            ax.set_yticks(range(values.shape[0]), [f"{int(v):g}" for v in grid.index])
+            for (i, j), v in np.ndenumerate(values):
+                ax.text(j, i, f"{v:.3g}", ha="center", va="center", fontsize=7)
+            ax.set_xlabel("learning updates b3 (log-spaced)")
+            ax.set_title(f"{title} on {split} goals")
+        axes[row, 0].set_ylabel("experience b1 (transitions, log-spaced)")
+        fig.colorbar(im, ax=axes[row].tolist(), label=label, fraction=0.04, pad=0.02)
     env = results["env"].iloc[0] if "env" in results else "LavaWorld"
     fig.suptitle(f"LavaWorld {env}: UVFA from a Horde (Algorithm 1), mean over seeds")
     save_figure(fig, path)
