@@ -42,19 +42,21 @@ test-fast: $(STAMP)
 bench: $(STAMP)
 	$(RUN) python benchmarks/horde.py
 
-# The paper's four-rooms figures: `make experiments`, or one of them: `make fig5_rank`.
-# experiments/ is a DVC project of its own: the figures need the root pipeline's truth tables first.
+# The paper's figures: `make experiments`, or one of them: `make fig5_rank`. experiments/ is a DVC project of its
+# own; its cells build their own worlds, only fig4_factors reads the root pipeline's truth tables.
 experiments: $(STAMP)
 	$(RUN) dvc repro truth
 	cd experiments && $(RUN) dvc repro
 
+fig4_factors: $(STAMP)
+	$(RUN) dvc repro truth
+	cd experiments && $(RUN) dvc repro $@
+
 # fig3 and fig7 have a four-rooms half and a LavaWorld half (lava_fig3_learning_curves, lava_fig7_interpolation).
 fig3_learning_curves fig7_interpolation: $(STAMP)
-	$(RUN) dvc repro truth
 	cd experiments && $(RUN) dvc repro $@ lava_$@
 
 fig%: $(STAMP)
-	$(RUN) dvc repro truth
 	cd experiments && $(RUN) dvc repro fig$*
 
 # Ms Pacman (section 5.2, Fig. 10): pacman/ is a DVC project of its own (see pacman/README.md).
