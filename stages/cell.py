@@ -1,12 +1,10 @@
 """One cell of a sweep of experiments/dvc.yaml: its rows as CSV, and the extra outputs its sweep declares.
 
-  python stages/cell.py fig5_rank --value 7 --out reports/experiments/fig5_rank/cells/rank_7.csv \
-      --states data/env/states.parquet --dynamics data/env/dynamics.parquet --q-star data/truth/q_star.parquet
+  python stages/cell.py fig5_rank --value 7 --out reports/experiments/fig5_rank/cells/rank_7.csv
   python stages/cell.py fig11_bootstrap --value 0.5 --out reports/experiments/fig11_bootstrap/cells/fraction_0.5.csv
 
-Which sweeps exist, what each reads and writes: uvfa.experiments.registry.SWEEPS. The four-rooms sweeps read the
-root pipeline's truth tables (--states, --dynamics, --q-star); the LavaWorld and supplement-D sweeps build their
-own world from a layout name. Extra outputs (kept out of the rows, so the same params and seed give the same rows):
+Which sweeps exist, what each reads and writes: uvfa.experiments.registry.SWEEPS. Every cell builds its own world
+(its section's env and layout_file) and ground truth, so it reads no pipeline artefact. Extra outputs (kept out of the rows, so the same params and seed give the same rows):
   fig8_extrapolation                               --values-out   learned Q of the figure's test goals
   fig3_learning_curves, lava_fig3_learning_curves  --timings-out  wall-clock seconds per curve point
   fig12_transfer, fig12_bootstrap                  --model-out    the pre-trained UVFA (state dict) transfer starts from
@@ -17,12 +15,11 @@ from __future__ import annotations
 
 import _common  # first: it pins the CPU kernels before numpy and torch load
 
-import numpy as np
 import pandas as pd
 
 from uvfa.core.errors import ConfigError
 from uvfa.data.io import write_csv
-from uvfa.experiments.registry import EXTRA_OUTPUTS, SWEEPS, Truth
+from uvfa.experiments.registry import EXTRA_OUTPUTS, SWEEPS
 from uvfa.models.state import save_state
 
 import _experiments
@@ -36,9 +33,6 @@ def main() -> None:
     p.add_argument("--out", required=True, help="CSV of the cell's rows")
     for name in EXTRA_OUTPUTS:
         p.add_argument(f"--{name}-out", help=f"the cell's '{name}' output, for the sweeps that write one")
-    p.add_argument("--states", help="the four-rooms sweeps: the truth stage's tables")
-    p.add_argument("--dynamics")
-    p.add_argument("--q-star")
     args = p.parse_args()
     sweep = SWEEPS.get(args.experiment)
     if sweep is None:
@@ -46,21 +40,13 @@ def main() -> None:
     for name in sweep.extras:
         if not getattr(args, f"{name}_out"):
             raise ConfigError(f"--{name}-out: required for {args.experiment}")
-    if sweep.truth and not (args.states and args.dynamics and args.q_star):
-        raise ConfigError(f"--states, --dynamics, --q-star: required for {args.experiment}")
     cfg = _experiments.cell_config(_common.load_params(args.params, _experiments.SECTIONS), args.experiment)
     _common.params_done()
     try:
         value = sweep.value(args.value)
     except ValueError:
         raise ConfigError(f"--value: must be a {sweep.value.__name__}, got {args.value!r}") from None
-    truth = None
-    if sweep.truth:
-        layout, mdp = _common.read_env(args.states, args.dynamics)
-        q_star = _common.read_table_q(args.q_star, np.arange(layout.n_states), mdp.n_states, mdp.n_actions)
-        truth = Truth(layout, mdp, q_star)
-
-    result = sweep.run(cfg, value, truth)
+    result = sweep.run(cfg, value)
     for name in sweep.extras:
         out, extra = getattr(args, f"{name}_out"), result.extras[name]
         if isinstance(extra, pd.DataFrame):

@@ -10,19 +10,18 @@ from uvfa.core.errors import ConfigError
 from uvfa.core.metrics import split_scores
 from uvfa.core.truth import value_iteration
 from uvfa.envs.gridworld import grid_mdp, load_layout
-from uvfa.envs.world import World
+from uvfa.envs.world import World, grid_world
 from uvfa.experiments import completion
 from uvfa.experiments import four_rooms as E
-from uvfa.experiments.registry import Truth
 
 
 @pytest.fixture(scope="module")
 def world():
-    """(layout, mdp, q_star, World) of four-rooms, the World as the cell stage makes it (registry.Truth.world)."""
+    """(layout, mdp, q_star, World) of four-rooms."""
     layout = load_layout("four_rooms")
     mdp = grid_mdp(layout, 0.9)
     q = value_iteration(mdp, np.arange(layout.n_states))
-    return layout, mdp, q, Truth(layout, mdp, q).world
+    return layout, mdp, q, grid_world(layout, mdp)
 
 
 def test_four_rooms_world_is_a_world_with_the_cell_features(world):

@@ -2,7 +2,7 @@
 
 ``SECTIONS``: every section of experiments/params.yaml and its config dataclass (an unknown one is refused).
 ``SWEEPS``: the experiments run as a sweep of cells, each with its swept list, the type of one value, the cell
-function, whether it reads the root pipeline's four-rooms truth tables, and the extra outputs a cell writes.
+function and the extra outputs a cell writes. Every cell builds its own world (``env``, ``layout_file``).
 The cell stage (stages/cell.py) and the report stages dispatch through this table, so a new sweep is one entry.
 """
 
@@ -10,34 +10,16 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from functools import cached_property
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from uvfa.core.mdp import TabularMDP
-from uvfa.envs.gridworld import Layout
-from uvfa.envs.world import World, grid_world
 from uvfa.experiments import bootstrap as boot
 from uvfa.experiments import completion, four_rooms
 from uvfa.experiments import lavaworld as lava
 
-__all__ = ["EXTRA_OUTPUTS", "SECTIONS", "SWEEPS", "WORLD_ORDER", "CellResult", "Sweep", "Truth"]
-
-
-@dataclass(frozen=True)
-class Truth:
-    """The root pipeline's four-rooms tables as stages/cell.py reads them: the layout, its MDP and Q* (G = S, S, A)
-    of every goal; ``world`` is the World they make, what the neural four-rooms cells take."""
-
-    layout: Layout
-    mdp: TabularMDP
-    q_star: np.ndarray
-
-    @cached_property
-    def world(self) -> World:
-        return grid_world(self.layout, self.mdp)
+__all__ = ["EXTRA_OUTPUTS", "SECTIONS", "SWEEPS", "WORLD_ORDER", "CellResult", "Sweep"]
 
 
 @dataclass(frozen=True)
@@ -53,7 +35,7 @@ class Sweep:
     """One sweep of experiments/dvc.yaml.
 
     config: the section's dataclass; key: the params list swept; value: the type of one item of it;
-    run(cfg, value, truth) -> CellResult; truth: the cell reads the four-rooms truth tables (else None is passed);
+    run(cfg, value) -> CellResult;
     column: the rows' column that holds the swept value; cell_file: a cell's CSV name, ``{}`` the value;
     folder: under the report root; sort_by: the results' row order (the columns present, first to last);
     extras: the names of the extra outputs (``--<name>-out`` of the cell stage).
@@ -62,8 +44,7 @@ class Sweep:
     config: type
     key: str
     value: type
-    run: Callable[[Any, Any, Truth | None], CellResult]
-    truth: bool
+    run: Callable[[Any, Any], CellResult]
     column: str
     cell_file: str
     folder: str
@@ -71,32 +52,32 @@ class Sweep:
     extras: tuple[str, ...] = ()
 
 
-def _fig8(cfg, seed: int, _t) -> CellResult:
+def _fig8(cfg, seed: int) -> CellResult:
     rows, values = four_rooms.fig8_cell(cfg, seed)
     return CellResult(rows, {"values": pd.DataFrame(values)})
 
 
-def _fig3(cfg, method: str, _t) -> CellResult:
+def _fig3(cfg, method: str) -> CellResult:
     rows, timings = four_rooms.fig3_cell(cfg, method)
     return CellResult(rows, {"timings": pd.DataFrame(timings)})
 
 
-def _lava_fig3(cfg, method: str, _t) -> CellResult:
+def _lava_fig3(cfg, method: str) -> CellResult:
     rows, timings = lava.lava_fig3_cell(cfg, method)
     return CellResult(rows, {"timings": pd.DataFrame(timings)})
 
 
-def _fig12(cfg, seed: int, _t) -> CellResult:
+def _fig12(cfg, seed: int) -> CellResult:
     rows, saved = lava.fig12_cell(cfg, seed)
     return CellResult(rows, {"model": saved})
 
 
-def _fig12_bootstrap(cfg, seed: int, _t) -> CellResult:
+def _fig12_bootstrap(cfg, seed: int) -> CellResult:
     rows, saved = boot.fig12_run(cfg, seed)
     return CellResult(rows, {"model": saved})
 
 
-def _figd(cfg, run: str, _t) -> CellResult:
+def _figd(cfg, run: str) -> CellResult:
     rows, extras = boot.figD_cell(cfg, run)
     cells = np.asarray(extras["cells"])[:, -2:]
     proj = np.asarray(extras["projection"])  # (seeds, S, 2); empty if every seed diverged
@@ -116,17 +97,9 @@ def _figd(cfg, run: str, _t) -> CellResult:
     return CellResult(rows, {"extras": frame})
 
 
-def _rows(fn: Callable, with_truth: str | None = None) -> Callable[[Any, Any, Truth | None], CellResult]:
-    """A cell whose function returns only rows: fn(cfg, value) or, with truth, fn(cfg, q_star, mdp | world, value)."""
-    if with_truth == "mdp":
-        return lambda cfg, v, t: CellResult(fn(cfg, t.q_star, t.mdp, v))
-    if with_truth == "world":
-        return lambda cfg, v, t: CellResult(fn(cfg, t.q_star, t.world, v))
-    return lambda cfg, v, _t: CellResult(fn(cfg, v))
-
-
-def _four_rooms(config, key, value, run, column, cell_file, name, extras=()) -> Sweep:
-    return Sweep(config, key, value, run, True, column, cell_file, name, (column, "method", "seed", "step"), extras)
+def _rows(fn: Callable) -> Callable[[Any, Any], CellResult]:
+    """A cell whose function returns only rows: fn(cfg, value)."""
+    return lambda cfg, v: CellResult(fn(cfg, v))
 
 
 # the LavaWorld and supplement-D sweeps build their own world and share one row order
@@ -134,17 +107,16 @@ WORLD_ORDER = ("method", "run", "held_out_fraction", "samples", "b1", "seed", "s
 
 
 def _world(config, key, value, run, column, cell_file, folder, extras=()) -> Sweep:
-    return Sweep(config, key, value, run, False, column, cell_file, folder, WORLD_ORDER, extras)
+    return Sweep(config, key, value, run, column, cell_file, folder, WORLD_ORDER, extras)
 
 
 SWEEPS: dict[str, Sweep] = {
-    # the tabular completion sweeps build their own worlds (envs, layout_file): no truth tables
+    # the tabular completion sweeps (envs, layout_file)
     "fig5_rank": Sweep(
         completion.Fig5Config,
         "ranks",
         int,
         _rows(completion.fig5_cell),
-        False,
         "rank",
         "rank_{}.csv",
         "fig5_rank",
@@ -155,7 +127,6 @@ SWEEPS: dict[str, Sweep] = {
         "sparsities",
         float,
         _rows(completion.fig6_cell),
-        False,
         "sparsity",
         "sparsity_{}.csv",
         "fig6_sparsity",
@@ -167,7 +138,6 @@ SWEEPS: dict[str, Sweep] = {
         "archs",
         str,
         _rows(four_rooms.fig7_cell),
-        False,
         "arch",
         "{}.csv",
         "fig7_interpolation",
@@ -178,7 +148,6 @@ SWEEPS: dict[str, Sweep] = {
         "seeds",
         int,
         _fig8,
-        False,
         "seed",
         "seed_{}.csv",
         "fig8_extrapolation",
@@ -190,7 +159,6 @@ SWEEPS: dict[str, Sweep] = {
         "methods",
         str,
         _fig3,
-        False,
         "method",
         "{}.csv",
         "fig3_learning_curves",
@@ -202,7 +170,6 @@ SWEEPS: dict[str, Sweep] = {
         "methods",
         str,
         _lava_fig3,
-        False,
         "method",
         "{}.csv",
         "fig3_learning_curves/lavaworld",
@@ -214,7 +181,6 @@ SWEEPS: dict[str, Sweep] = {
         "samples",
         int,
         _rows(lava.lava_fig7_cell),
-        False,
         "samples",
         "samples_{}.csv",
         "fig7_interpolation/lavaworld",
