@@ -3,10 +3,11 @@ and the wall time of each direct-bootstrapping experiment's default cell.
 
 Configs come from experiments/params.yaml (the experiments' defaults), as the DVC cells read them.
 
-Updates/s: the fig11_bootstrap setting (2-room 10x10 LavaWorld, pixel inputs, two-stream Q UVFA
-with h = gamma ** distance, its minibatch and goal_batch), ``--updates`` updates (default 2,000),
-training time only (LearningCurve.seconds), torch.set_num_threads(``--threads``, default 2); also
-with goal_batch = all goals (B transitions x G goals per update) for comparison.
+Updates/s and (transition, goal) pairs/s: the fig11_bootstrap setting (2-room 10x10 LavaWorld, pixel inputs,
+each model of its ``models``, its minibatch), one goal per transition, its goal_batch and all goals,
+``--updates`` updates (default 2,000), training time only (LearningCurve.seconds),
+torch.set_num_threads(``--threads``, default 2); side by side in one run, the straightforward learner
+(parameters checked every update, psi computed twice) and today's (check_every 50, psi once).
 
 Default cells (each run once, params as the config defaults): fig11_cell at held-out fraction 0.5,
 fig12_cell at seed 0, figD_cell at its first run (four_rooms_8x8/ds_shared); ``--cells`` picks
@@ -38,12 +39,14 @@ def config(name: str):
     return from_mapping(bx.EXPERIMENTS[name], name, PARAMS.get(name))
 
 
-def updates_per_second(updates: int, goal_batch: int) -> float:
+def updates_per_second(updates: int, goal_batch: int, model_name: str = "literal", **learner) -> float:
+    """Updates/s of train_bootstrap in the fig11 setting with ``model_name`` (bx.FIG11_MODELS); ``learner``
+    overrides BootstrapConfig fields (check_every, reuse_psi)."""
     cfg = config("fig11_bootstrap")
     env = bx.lava_problem(cfg.layout, cfg.gamma)
     hist = bx.history_for(env, cfg.history_steps, cfg.episode_length, 0)
-    model = bx.build_model_for(cfg, env.x.shape[1], env.world.n_actions, 0)
-    boot = BootstrapConfig(steps=updates, batch_size=cfg.batch_size, lr=cfg.lr, goal_batch=goal_batch)
+    model = bx.fig11_model(cfg, model_name, env, 0)
+    boot = BootstrapConfig(steps=updates, batch_size=cfg.batch_size, lr=cfg.lr, goal_batch=goal_batch, **learner)
     curve = train_bootstrap(
         model,
         hist,
@@ -53,8 +56,13 @@ def updates_per_second(updates: int, goal_batch: int) -> float:
         boot,
         generator=torch.Generator().manual_seed(0),
         eval_every=updates,
+        next_state_table=env.world.mdp.next_state if model.form == "V" else None,
     )
     return updates / float(curve.seconds[-1])
+
+
+#: the straightforward learner: parameters checked after every update, psi computed for the target and again
+STRAIGHTFORWARD = {"check_every": 1, "reuse_psi": False}
 
 
 def main() -> int:
@@ -68,12 +76,21 @@ def main() -> int:
     print(f"torch {torch.__version__}, {platform.processor() or platform.machine()}, threads {torch.get_num_threads()}")
     cfg = config("fig11_bootstrap")
     b = cfg.batch_size
-    for gb, name in (
-        (0, f"one goal per transition ({b} pairs)"),
-        (cfg.goal_batch, f"goal_batch {cfg.goal_batch}, the default ({b} x min({cfg.goal_batch}, G) pairs)"),
-        (10_000, f"all goals per transition ({b} x G pairs)"),
-    ):
-        print(f"train_bootstrap, fig11 setting, {name}: {updates_per_second(args.updates, gb):,.0f} updates/s")
+    n_goals = bx.lava_problem(cfg.layout, cfg.gamma).world.n_states
+    for model_name in cfg.models:
+        for gb, name in (
+            (0, f"one goal per transition ({b} pairs)"),
+            (cfg.goal_batch, f"goal_batch {cfg.goal_batch}, the default ({b} x min({cfg.goal_batch}, G) pairs)"),
+            (10_000, f"all goals per transition ({b} x G pairs)"),
+        ):
+            pairs = b * (min(gb, n_goals) if gb else 1)
+            before = updates_per_second(args.updates, gb, model_name, **STRAIGHTFORWARD)
+            after = updates_per_second(args.updates, gb, model_name)
+            print(
+                f"train_bootstrap, fig11 setting, model {model_name}, {name}: straightforward {before:,.0f} updates/s "
+                f"({before * pairs:,.0f} pairs/s), now {after:,.0f} updates/s ({after * pairs:,.0f} pairs/s), "
+                f"x{after / before:.2f}"
+            )
     if args.skip_cells:
         return 0
     status = 0

@@ -60,6 +60,9 @@ class BootstrapConfig:
     every update then sees the reward of each transition's goal s_{t+1} when it is drawn.
     check_every: the parameters are checked for NaN / inf after every k-th update and the last (the loss at every
     update; uvfa.learn.td.DivergenceGuard): a run that does not diverge gives the same result for any k.
+    reuse_psi: with goal_batch > 0 and targets from the model itself (target_update_every = 0), psi of the k goals
+    is computed once per update and serves both the target (detached) and the trained values; False computes it
+    twice, the straightforward form (the same numbers, bit for bit; tests/test_bootstrap.py holds that).
     """
 
     steps: int
@@ -70,6 +73,7 @@ class BootstrapConfig:
     seed: int = 0
     goal_batch: int = 0
     check_every: int = 50
+    reuse_psi: bool = True
 
     def __post_init__(self) -> None:
         if not is_int(self.steps) or self.steps < 1:
@@ -91,6 +95,8 @@ class BootstrapConfig:
             raise ValueError(f"held_out_fraction must be a number in [0, 1), got {f!r}")
         if not is_int(self.seed) or self.seed < 0:
             raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+        if not isinstance(self.reuse_psi, bool):
+            raise ValueError(f"reuse_psi must be true or false, got {self.reuse_psi!r}")
         if not is_int(self.check_every) or self.check_every < 1:
             raise ValueError(f"check_every must be an integer >= 1, got {self.check_every!r}")
         if not is_int(self.goal_batch) or self.goal_batch < 0:
@@ -245,6 +251,8 @@ def train_bootstrap(
         n_a = model_next.shape[1]
 
     target = TargetNetwork(model, config.target_update_every)
+    # one psi pass per update: table updates whose targets come from the model itself, on a two-stream model
+    reuse = config.reuse_psi and table and target.net is model and hasattr(model, "combine_table")
     opt = torch.optim.Adam(model.parameters(), lr=config.lr)
     params = list(model.parameters())
 
@@ -270,13 +278,19 @@ def train_bootstrap(
         ).float()
         discount = torch.from_numpy(pseudo_discount(history.next_state[t_np], g_states, history.discount[t_np])).float()
         net = target.net
+        # psi of the k goals once: the target's (detached) and the trained values' (with gradient) are the same
+        e_g = model.embed_goal(xg) if reuse else None
         with torch.no_grad():
             if v_form:
                 nxt = model_next[s2].reshape(-1)  # (B * A,) T_a'(s_{t+1})
-                if table:
+                if reuse:
+                    v_next = net.combine_table(net.embed_state(x_states[nxt]), e_g.detach()).reshape(k, b, n_a)
+                elif table:
                     v_next = net.table(x_states[nxt], xg).reshape(k, b, n_a)
                 else:
                     v_next = net(x_states[nxt], xg.repeat_interleave(n_a, dim=0)).reshape(b, n_a)
+            elif reuse:
+                v_next = net.combine_table(net.embed_state(x_states[s2]), e_g.detach())  # (k, B, A)
             else:
                 v_next = _values(net, x_states[s2], xg, table)  # (B, A) or (k, B, A)
             y = q_learning_target(v_next, reward, discount)  # (B,) or (k, B)
@@ -286,7 +300,10 @@ def train_bootstrap(
         else:
             keep = (~(held_out[trained_state][:, g].T if table else held_out[trained_state, g])).float()
         n_keep = keep.sum()
-        out = _values(model, x_states[trained_state], xg, table)
+        if reuse:
+            out = model.combine_table(model.embed_state(x_states[trained_state]), e_g)
+        else:
+            out = _values(model, x_states[trained_state], xg, table)
         if v_form:
             q = out
         elif table:

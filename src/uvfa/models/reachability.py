@@ -99,13 +99,16 @@ class ReachabilityUVFA(UVFA):
         e_s, e_g = self.embed_state(x_s), self.embed_goal(x_g)
         return self.value(self.dist(e_s, e_g if self.form == "V" else e_g[:, None, :]))
 
-    def table(self, x_s: torch.Tensor, x_g: torch.Tensor) -> torch.Tensor:
-        """All pairs, [g, k] (K + G network passes)."""
-        self._check_inputs(x_s, x_g, paired=False)
-        e_s, e_g = self.embed_state(x_s), self.embed_goal(x_g)
+    def combine_table(self, e_s: torch.Tensor, e_g: torch.Tensor) -> torch.Tensor:
+        """h on all pairs of embeddings: e_s (K, n) or (K, A, n), e_g (G, n | 2n) -> (G, K) or (G, K, A)."""
         if self.form == "V":
             return self.value(self.dist(e_s[None, :, :], e_g[:, None, :]))
         return self.value(self.dist(e_s[None, :, :, :], e_g[:, None, None, :]))
+
+    def table(self, x_s: torch.Tensor, x_g: torch.Tensor) -> torch.Tensor:
+        """All pairs, [g, k] (K + G network passes)."""
+        self._check_inputs(x_s, x_g, paired=False)
+        return self.combine_table(self.embed_state(x_s), self.embed_goal(x_g))
 
 
 def build_reachability(
