@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from uvfa.experiments.bootstrap import fig11_series, fig12_series, figD_series
+from uvfa.experiments.bootstrap import fig11_series, fig12_series, figD_series, parse_run
 from uvfa.plots.pipeline import plt, save_figure
 
 
@@ -91,11 +91,12 @@ def fig12(path: str | Path, rows: list[dict]) -> None:
 def figD_curves(path: str | Path, rows: list[dict]) -> None:
     """Supplement D: policy quality against updates, one panel per environment, one line per model."""
     s = figD_series(rows)
-    envs = sorted({run.split("/")[0] for run in s})
+    parsed = {run: parse_run(run) for run in s}  # 'env-model' or 'env/model' -> (env, model)
+    envs = sorted({env for env, _ in parsed.values()})
     fig, axes = plt.subplots(1, len(envs), figsize=(5 * len(envs), 4), squeeze=False)
     for ax, env in zip(axes[0], envs):
-        for run in sorted(r for r in s if r.startswith(env + "/")):
-            _line(ax, s[run]["step"], s[run]["policy_quality"], run.split("/")[1])
+        for run in sorted(r for r, (e, _) in parsed.items() if e == env):
+            _line(ax, s[run]["step"], s[run]["policy_quality"], parsed[run][1])
         ax.set_title(env, fontsize=9)
         ax.set_xlabel("updates")
         ax.grid(alpha=0.3)
