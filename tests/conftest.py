@@ -63,3 +63,16 @@ def make_random_mdp():
 def make_corridor():
     """The :func:`corridor_layout` factory, as a fixture."""
     return corridor_layout
+
+
+#: A user's layout file's text: three free cells in a row, states 0, 1, 2.
+CORRIDOR_TEXT = "wwwww\nw   w\nwwwww\n"
+
+
+@pytest.fixture()
+def corridor(tmp_path, monkeypatch):
+    """A user's layout file, named relative to the working directory as the cells (in experiments/) name theirs."""
+    (tmp_path / "layouts").mkdir()
+    (tmp_path / "layouts" / "corridor.txt").write_text(CORRIDOR_TEXT)
+    monkeypatch.chdir(tmp_path)
+    return "layouts/corridor.txt"

@@ -34,9 +34,12 @@ def ran(output: str) -> list[str]:
     return re.findall(r"Running stage '(?:[^':]*:)?([^']+)'", output)
 
 
-def copy_project(dst: Path) -> Path:
-    """The tracked and untracked-but-not-ignored files of the project, copied to ``dst`` (a git repo of its own)."""
+def copy_project(dst: Path, skip: tuple[str, ...] = ()) -> Path:
+    """The tracked and untracked-but-not-ignored files of the project, copied to ``dst`` (a git repo of its own);
+    paths that start with one of ``skip`` are left out."""
     for rel in project_files():
+        if rel.startswith(skip):
+            continue
         target = dst / rel
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(ROOT / rel, target)

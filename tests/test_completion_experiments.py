@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import CORRIDOR_TEXT
 
 from uvfa.core.config import from_mapping
 from uvfa.core.errors import ConfigError
@@ -14,7 +15,6 @@ from uvfa.envs.world import make_world
 from uvfa.experiments import completion as C
 from uvfa.experiments import lavaworld as L
 
-CORRIDOR = "wwwww\nw   w\nwwwww\n"  # three free cells in a row: states 0, 1, 2
 #: by hand, gamma 0.9: entering the goal pays 1, so V*_g(s) = 0.9 ** (d(s, g) - 1), and V*_g(g) = 1 (a move into
 #: the wall re-enters g); as M[s, g] (symmetric here)
 V_CORRIDOR = np.array([[1.0, 1.0, 0.9], [1.0, 1.0, 1.0], [0.9, 1.0, 1.0]])
@@ -25,19 +25,10 @@ def same(a: list[dict], b: list[dict]) -> None:
     pd.testing.assert_frame_equal(pd.DataFrame(a), pd.DataFrame(b), check_exact=True)
 
 
-@pytest.fixture()
-def corridor(tmp_path, monkeypatch):
-    """A user's layout file, named relative to the working directory as the cells (in experiments/) name theirs."""
-    (tmp_path / "layouts").mkdir()
-    (tmp_path / "layouts" / "corridor.txt").write_text(CORRIDOR)
-    monkeypatch.chdir(tmp_path)
-    return "layouts/corridor.txt"
-
-
 @pytest.fixture(scope="module")
 def corridor_truth(tmp_path_factory):
     path = tmp_path_factory.mktemp("layouts") / "corridor.txt"
-    path.write_text(CORRIDOR)
+    path.write_text(CORRIDOR_TEXT)
     world = make_world("file", str(path), 0.9)
     return world, value_iteration(world.mdp, np.arange(world.n_states))
 

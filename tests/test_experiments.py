@@ -54,18 +54,6 @@ def same_rows(a: list[dict], b: list[dict]) -> bool:
     return len(a) == len(b) and pd.DataFrame(a).equals(pd.DataFrame(b))
 
 
-CORRIDOR = "wwwww\nw   w\nwwwww\n"  # three free cells in a row: states 0, 1, 2
-
-
-@pytest.fixture()
-def corridor(tmp_path, monkeypatch):
-    """A user's layout file, named relative to the working directory as the cells (in experiments/) name theirs."""
-    (tmp_path / "layouts").mkdir()
-    (tmp_path / "layouts" / "corridor.txt").write_text(CORRIDOR)
-    monkeypatch.chdir(tmp_path)
-    return "layouts/corridor.txt"
-
-
 def test_v_form_two_stage_reproduces_v_star_at_full_rank(corridor):
     """By hand, gamma 0.9: entering the goal pays 1, so V*_g(s) = 0.9 ** (d(s, g) - 1) and V*_g(g) = 1 (a move
     into the wall re-enters g). The S x G matrix has rank 3: stage 1 is exact, stage 2 fits it."""

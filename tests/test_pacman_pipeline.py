@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import re
 import shutil
 import subprocess
@@ -17,6 +16,7 @@ import numpy as np
 import pytest
 import torch
 import yaml
+from dvc_repo import BIN, ROOT, copy_project, dvc, ran
 
 from uvfa.core.errors import ConfigError
 from uvfa.envs import ms_pacman as mp
@@ -38,8 +38,6 @@ from uvfa.experiments.pacman import (
 )
 from uvfa.learn.neural_horde import SharedTorsoHorde, mlp_torso
 
-ROOT = Path(__file__).resolve().parents[1]
-BIN = Path(sys.executable).parent
 STAGES = ["generate", "horde", "reference", "matrix", "factorise", "regress", "evaluate"]
 
 TINY = {
@@ -230,27 +228,6 @@ needs_dvc = pytest.mark.skipif(
 )
 
 
-def _project_files() -> list[str]:
-    out = subprocess.run(
-        ["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
-        cwd=ROOT,
-        capture_output=True,
-        check=True,
-    ).stdout.decode()
-    return [p for p in out.split("\0") if p and (ROOT / p).is_file()]
-
-
-def _dvc(repo: Path, *args: str) -> str:
-    env = {**os.environ, "PATH": f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}", "DVC_NO_ANALYTICS": "1"}
-    proc = subprocess.run([str(BIN / "dvc"), *args], cwd=repo, env=env, capture_output=True, text=True)
-    assert proc.returncode == 0, f"dvc {' '.join(args)} failed:\n{proc.stdout}\n{proc.stderr}"
-    return proc.stdout + proc.stderr
-
-
-def _ran(output: str) -> list[str]:
-    return re.findall(r"Running stage '(?:[^':]*:)?([^']+)'", output)
-
-
 def _outputs(repo: Path, stages: list[str]) -> dict[str, str]:
     spec = yaml.safe_load((repo / "pacman/dvc.yaml").read_text())["stages"]
     paths = [
@@ -264,15 +241,8 @@ def _outputs(repo: Path, stages: list[str]) -> dict[str, str]:
 
 @pytest.fixture(scope="module")
 def repo(tmp_path_factory) -> Path:
-    dst = tmp_path_factory.mktemp("pacman_repo")
-    for rel in _project_files():
-        if rel.startswith(("reports/", "tests/")):
-            continue
-        target = dst / rel
-        target.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy2(ROOT / rel, target)
+    dst = copy_project(tmp_path_factory.mktemp("pacman_repo"), skip=("reports/", "tests/"))
     (dst / "pacman/dvc.lock").unlink(missing_ok=True)
-    subprocess.run(["git", "init", "-q"], cwd=dst, check=True)
     params = yaml.safe_load((dst / "pacman/params.yaml").read_text())  # DVC needs every listed key present
     for section, values in TINY.items():
         params[section].update(values)
@@ -283,9 +253,9 @@ def repo(tmp_path_factory) -> Path:
 @pytest.mark.slow
 @needs_dvc
 def test_tiny_repro_runs_every_stage_then_nothing(repo):
-    first = _ran(_dvc(repo / "pacman", "repro"))
+    first = ran(dvc(repo / "pacman", "repro"))
     assert sorted(first) == sorted(STAGES)
-    assert _ran(_dvc(repo / "pacman", "repro")) == []
+    assert ran(dvc(repo / "pacman", "repro")) == []
     metrics = json.loads((repo / "reports/pacman/metrics.json").read_text())
     assert set(metrics["reach_rate"]) == {"uvfa", "random", "demon"}
     assert all(0.0 <= v <= 1.0 for v in metrics["reach_rate"].values())
@@ -326,7 +296,7 @@ def test_forced_rerun_is_byte_identical(repo):
     stages = ["generate", "horde"]
     before = _outputs(repo, stages)
     for name in stages:
-        assert _ran(_dvc(repo / "pacman", "repro", "--force", "--single-item", name)) == [name]
+        assert ran(dvc(repo / "pacman", "repro", "--force", "--single-item", name)) == [name]
     assert _outputs(repo, stages) == before
 
 
@@ -336,4 +306,4 @@ def test_changing_tau_reruns_only_evaluate(repo):
     params = yaml.safe_load((repo / "pacman/params.yaml").read_text())
     params["evaluate"]["tau"] = 0.5
     (repo / "pacman/params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
-    assert _ran(_dvc(repo / "pacman", "repro")) == ["evaluate"]
+    assert ran(dvc(repo / "pacman", "repro")) == ["evaluate"]
