@@ -7,7 +7,13 @@ Updates/s and (transition, goal) pairs/s: the fig11_bootstrap setting (2-room 10
 each model of its ``models``, its minibatch), one goal per transition, its goal_batch and all goals,
 ``--updates`` updates (default 2,000), training time only (LearningCurve.seconds),
 torch.set_num_threads(``--threads``, default 2); side by side in one run, the straightforward learner
-(parameters checked every update, psi computed twice) and today's (check_every 50, psi once).
+(parameters checked every update, psi computed twice, Adam's per-parameter loop) and today's (check_every 50, psi
+once, fused Adam), at one goal per transition, the default goal_batch, every goal, and 10x the transitions with
+every goal; each row's pairs/s also against the reference setting issue 13 was measured in (the literal model,
+24 transitions x every goal, the straightforward learner).
+
+Seed stacking: the core of one update for 2 and 5 separate models against the same models stacked into one
+(torch.func.stack_module_state and vmap), seed-updates/s side by side.
 
 Default cells (each run once, params as the config defaults): fig11_cell at held-out fraction 0.5,
 fig12_cell at seed 0, figD_cell at its first run (four_rooms_8x8/ds_shared); ``--cells`` picks
@@ -39,14 +45,19 @@ def config(name: str):
     return from_mapping(bx.EXPERIMENTS[name], name, PARAMS.get(name))
 
 
-def updates_per_second(updates: int, goal_batch: int, model_name: str = "literal", **learner) -> float:
-    """Updates/s of train_bootstrap in the fig11 setting with ``model_name`` (bx.FIG11_MODELS); ``learner``
-    overrides BootstrapConfig fields (check_every, reuse_psi)."""
+def setting(model_name: str, seed: int = 0):
+    """(cfg, problem, history, model) of the fig11 setting for ``model_name`` (bx.FIG11_MODELS) and ``seed``."""
     cfg = config("fig11_bootstrap")
     env = bx.lava_problem(cfg.layout, cfg.gamma)
-    hist = bx.history_for(env, cfg.history_steps, cfg.episode_length, 0)
-    model = bx.fig11_model(cfg, model_name, env, 0)
-    boot = BootstrapConfig(steps=updates, batch_size=cfg.batch_size, lr=cfg.lr, goal_batch=goal_batch, **learner)
+    hist = bx.history_for(env, cfg.history_steps, cfg.episode_length, seed)
+    return cfg, env, hist, bx.fig11_model(cfg, model_name, env, seed)
+
+
+def updates_per_second(updates: int, goal_batch: int, model_name: str, batch_size: int, **learner) -> float:
+    """Updates/s of train_bootstrap in the fig11 setting with ``model_name``, ``batch_size`` transitions and
+    ``goal_batch`` goals per update; ``learner`` overrides BootstrapConfig fields (check_every, reuse_psi, fused_adam)."""
+    cfg, env, hist, model = setting(model_name)
+    boot = BootstrapConfig(steps=updates, batch_size=batch_size, lr=cfg.lr, goal_batch=goal_batch, **learner)
     curve = train_bootstrap(
         model,
         hist,
@@ -61,8 +72,72 @@ def updates_per_second(updates: int, goal_batch: int, model_name: str = "literal
     return updates / float(curve.seconds[-1])
 
 
-#: the straightforward learner: parameters checked after every update, psi computed for the target and again
-STRAIGHTFORWARD = {"check_every": 1, "reuse_psi": False}
+class _Table(torch.nn.Module):
+    """model.table as a forward, for torch.func.functional_call."""
+
+    def __init__(self, model):
+        super().__init__()
+        self.m = model
+
+    def forward(self, x_s, x_g):
+        return self.m.table(x_s, x_g)
+
+
+def stacking(model_name: str, n_seeds: int, updates: int, batch_size: int, goal_batch: int) -> tuple[float, float]:
+    """Seed-updates/s of the core of one update (table values of the trained states, a no-grad target table of the
+    next states, squared error, backward, fused Adam) for ``n_seeds`` separate models run one after another, and
+    for the same models stacked into one (torch.func.stack_module_state, vmap over the seeds, one Adam)."""
+    from torch.func import functional_call, stack_module_state, vmap
+
+    cfg, env, _, _ = setting(model_name)
+    x = torch.as_tensor(np.asarray(env.x, dtype=np.float32))
+    n, k, b = x.shape[0], goal_batch, batch_size
+    models = [_Table(bx.fig11_model(cfg, model_name, env, seed)) for seed in range(n_seeds)]
+    gen = torch.Generator().manual_seed(0)
+
+    def draw(*lead):
+        return torch.randint(n, (*lead, b), generator=gen), torch.randint(n, (*lead, k), generator=gen)
+
+    def separate():
+        for m, opt in zip(models, opts):
+            s, g = draw()
+            with torch.no_grad():
+                y = 0.9 * m(x[s], x[g]).flatten(1).amax(1, keepdim=True)
+            loss = ((m(x[s], x[g]).flatten(1) - y) ** 2).mean()
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+
+    params, _ = stack_module_state(models)
+    params = {key: v.detach().requires_grad_() for key, v in params.items()}
+    base = models[0]
+    values = vmap(lambda p, x_s, x_g: functional_call(base, p, (x_s, x_g)))
+
+    def stacked():
+        s, g = draw(n_seeds)
+        with torch.no_grad():
+            y = 0.9 * values({key: v.detach() for key, v in params.items()}, x[s], x[g]).flatten(2).amax(2, keepdim=True)
+        loss = ((values(params, x[s], x[g]).flatten(2) - y) ** 2).mean((1, 2)).sum()  # seeds' losses never mix
+        stacked_opt.zero_grad(set_to_none=True)
+        loss.backward()
+        stacked_opt.step()
+
+    opts = [torch.optim.Adam(m.parameters(), lr=1e-3, fused=True) for m in models]
+    stacked_opt = torch.optim.Adam(list(params.values()), lr=1e-3, fused=True)
+    rates = []
+    for fn in (separate, stacked):
+        for _ in range(10):
+            fn()
+        t0 = time.perf_counter()
+        for _ in range(updates):
+            fn()
+        rates.append(n_seeds * updates / (time.perf_counter() - t0))
+    return rates[0], rates[1]
+
+
+#: the straightforward learner: parameters checked after every update, psi computed for the target and again,
+#: Adam's per-parameter loop
+STRAIGHTFORWARD = {"check_every": 1, "reuse_psi": False, "fused_adam": False}
 
 
 def main() -> int:
@@ -77,19 +152,30 @@ def main() -> int:
     cfg = config("fig11_bootstrap")
     b = cfg.batch_size
     n_goals = bx.lava_problem(cfg.layout, cfg.gamma).world.n_states
+    # the setting issue 13 was measured in: the literal model, every goal for each of 24 transitions, the
+    # straightforward learner; each row's pairs/s is set against it
+    reference = updates_per_second(args.updates, n_goals, "literal", b, **STRAIGHTFORWARD) * b * n_goals
+    print(f"reference: literal model, {b} x G = {b * n_goals} pairs per update, straightforward: {reference:,.0f} pairs/s")
     for model_name in cfg.models:
-        for gb, name in (
-            (0, f"one goal per transition ({b} pairs)"),
-            (cfg.goal_batch, f"goal_batch {cfg.goal_batch}, the default ({b} x min({cfg.goal_batch}, G) pairs)"),
-            (10_000, f"all goals per transition ({b} x G pairs)"),
+        for batch, gb, name in (
+            (b, 0, f"one goal per transition ({b} pairs)"),
+            (b, cfg.goal_batch, f"goal_batch {cfg.goal_batch}, the default ({b} x min({cfg.goal_batch}, G) pairs)"),
+            (b, n_goals, f"all goals per transition ({b} x G pairs)"),
+            (10 * b, n_goals, f"10x the transitions, all goals ({10 * b} x G pairs)"),
         ):
-            pairs = b * (min(gb, n_goals) if gb else 1)
-            before = updates_per_second(args.updates, gb, model_name, **STRAIGHTFORWARD)
-            after = updates_per_second(args.updates, gb, model_name)
+            pairs = batch * (min(gb, n_goals) if gb else 1)
+            before = updates_per_second(args.updates, gb, model_name, batch, **STRAIGHTFORWARD)
+            after = updates_per_second(args.updates, gb, model_name, batch)
             print(
                 f"train_bootstrap, fig11 setting, model {model_name}, {name}: straightforward {before:,.0f} updates/s "
                 f"({before * pairs:,.0f} pairs/s), now {after:,.0f} updates/s ({after * pairs:,.0f} pairs/s), "
-                f"x{after / before:.2f}"
+                f"x{after / before:.2f}; pairs/s x{after * pairs / reference:.2f} the reference"
+            )
+        for n_seeds in (2, 5):
+            sep, st = stacking(model_name, n_seeds, max(args.updates // 10, 20), b, cfg.goal_batch)
+            print(
+                f"seed stacking, model {model_name}, {n_seeds} seeds, {b} x {cfg.goal_batch} pairs: separate "
+                f"{sep:,.0f} seed-updates/s, stacked (vmap) {st:,.0f} seed-updates/s, x{st / sep:.2f}"
             )
     if args.skip_cells:
         return 0

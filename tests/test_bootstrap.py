@@ -272,6 +272,8 @@ def test_divergence_guard_fires_on_huge_learning_rate():
         (dict(held_out_fraction=-0.1), "held_out_fraction"),
         (dict(seed=-1), "seed"),
         (dict(check_every=0), "check_every"),
+        (dict(fused_adam=1), "fused_adam"),
+        (dict(reuse_psi="yes"), "reuse_psi"),
     ],
 )
 def test_config_validation_names_the_field(change, field):

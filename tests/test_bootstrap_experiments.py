@@ -209,32 +209,42 @@ def test_four_rooms_8x8_layout():
     assert np.all(prob.q_star.max(axis=2) > 0)  # every state reaches every goal
 
 
-@pytest.mark.parametrize("name", ["da_shared", "ds_unshared", "q", "literal"])
-def test_one_psi_pass_per_update_gives_the_same_model_bit_for_bit(name):
-    """reuse_psi (psi of the k goals once per update, its detached copy for the target) is the straightforward
-    two-pass update's arithmetic: the same weights and curve, compared exactly."""
+def _lava_run(name: str, **learner):
+    """30 updates of model ``name`` on the 1-room LavaWorld (a quarter of the pairs held out); (state dict, losses)."""
     from uvfa.learn.bootstrap import BootstrapConfig, held_out_pairs, train_bootstrap
 
     prob = bx.lava_problem("one_room_7x7", 0.9)
     hist = bx.history_for(prob, 500, 50, 0)
     held = held_out_pairs(prob.world.n_states, prob.world.n_states, 0.25, torch.Generator().manual_seed(1))
-    goals = np.arange(prob.world.n_states)
-    cfg = replace(F11, hidden=16, rank=3)
-    out = []
-    for reuse in (True, False):
-        model = bx.fig11_model(cfg, name, prob, 0)
-        curve = train_bootstrap(
-            model,
-            hist,
-            prob.x,
-            prob.x,
-            goals,
-            BootstrapConfig(steps=30, batch_size=6, lr=0.003, goal_batch=8, reuse_psi=reuse),
-            generator=torch.Generator().manual_seed(2),
-            held_out=held,
-            eval_every=10,
-            next_state_table=prob.world.mdp.next_state if model.form == "V" else None,
-        )
-        out.append((model.state_dict(), curve.loss))
-    (a, loss_a), (b, loss_b) = out
+    model = bx.fig11_model(replace(F11, hidden=16, rank=3), name, prob, 0)
+    curve = train_bootstrap(
+        model,
+        hist,
+        prob.x,
+        prob.x,
+        np.arange(prob.world.n_states),
+        BootstrapConfig(steps=30, batch_size=6, lr=0.003, goal_batch=8, **learner),
+        generator=torch.Generator().manual_seed(2),
+        held_out=held,
+        eval_every=10,
+        next_state_table=prob.world.mdp.next_state if model.form == "V" else None,
+    )
+    return model.state_dict(), curve.loss
+
+
+@pytest.mark.parametrize("name", ["da_shared", "literal"])
+def test_fused_adam_is_the_per_parameter_loop_to_rounding(name):
+    """fused_adam changes the kernel, not the update rule: after 30 updates every weight agrees with the loop's
+    to float rounding (not bit for bit: the kernels round differently), and the losses too."""
+    (a, loss_a), (b, loss_b) = (_lava_run(name, fused_adam=f) for f in (True, False))
+    for k in a:
+        torch.testing.assert_close(a[k], b[k], rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(loss_a, loss_b, rtol=1e-4, atol=1e-7)
+
+
+@pytest.mark.parametrize("name", ["da_shared", "ds_unshared", "q", "literal"])
+def test_one_psi_pass_per_update_gives_the_same_model_bit_for_bit(name):
+    """reuse_psi (psi of the k goals once per update, its detached copy for the target) is the straightforward
+    two-pass update's arithmetic: the same weights and curve, compared exactly."""
+    (a, loss_a), (b, loss_b) = (_lava_run(name, reuse_psi=r) for r in (True, False))
     assert all(torch.equal(a[k], b[k]) for k in a) and np.array_equal(loss_a, loss_b)

@@ -63,6 +63,9 @@ class BootstrapConfig:
     reuse_psi: with goal_batch > 0 and targets from the model itself (target_update_every = 0), psi of the k goals
     is computed once per update and serves both the target (detached) and the trained values; False computes it
     twice, the straightforward form (the same numbers, bit for bit; tests/test_bootstrap.py holds that).
+    fused_adam: Adam's fused kernel (one call per step over all parameters; torch.optim.Adam(fused=True)), the same
+    update rule as the per-parameter loop (False) to float rounding (about 1 ulp per step, not bit for bit), at a
+    quarter to a third of its cost on small models.
     """
 
     steps: int
@@ -74,6 +77,7 @@ class BootstrapConfig:
     goal_batch: int = 0
     check_every: int = 50
     reuse_psi: bool = True
+    fused_adam: bool = True
 
     def __post_init__(self) -> None:
         if not is_int(self.steps) or self.steps < 1:
@@ -95,8 +99,9 @@ class BootstrapConfig:
             raise ValueError(f"held_out_fraction must be a number in [0, 1), got {f!r}")
         if not is_int(self.seed) or self.seed < 0:
             raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
-        if not isinstance(self.reuse_psi, bool):
-            raise ValueError(f"reuse_psi must be true or false, got {self.reuse_psi!r}")
+        for name in ("reuse_psi", "fused_adam"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
         if not is_int(self.check_every) or self.check_every < 1:
             raise ValueError(f"check_every must be an integer >= 1, got {self.check_every!r}")
         if not is_int(self.goal_batch) or self.goal_batch < 0:
@@ -253,7 +258,7 @@ def train_bootstrap(
     target = TargetNetwork(model, config.target_update_every)
     # one psi pass per update: table updates whose targets come from the model itself, on a two-stream model
     reuse = config.reuse_psi and table and target.net is model and hasattr(model, "combine_table")
-    opt = torch.optim.Adam(model.parameters(), lr=config.lr)
+    opt = torch.optim.Adam(model.parameters(), lr=config.lr, fused=config.fused_adam)
     params = list(model.parameters())
 
     record = Recorder(params[0].device, eval_fn, model)
