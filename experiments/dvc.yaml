@@ -1477,6 +1477,7 @@ stages:
       - figD_embeddings.history_steps
       - figD_embeddings.episode_length
       - figD_embeddings.grid_features
+      - figD_embeddings.lava_goals
       - figD_embeddings.tau
     outs:
       - ../reports/experiments/figD_embeddings/cells/${item.run}.csv:

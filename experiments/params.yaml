@@ -280,4 +280,5 @@ figD_embeddings:
   history_steps: 20000
   episode_length: 100
   grid_features: onehot
+  lava_goals: false
   tau: 0.05

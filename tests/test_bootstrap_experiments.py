@@ -192,6 +192,27 @@ def test_figD_cell_rows_extras_and_determinism():
     assert set(bx.figD_series(rows + rows_q)) == {"four_rooms_8x8/da_shared", "open_grid_8x8/q"}
 
 
+def test_figD_lava_goals_decides_which_goals_are_trained_and_scored():
+    """lava_goals false: the goals are the 130 non-lava states of the 2-room 10x10 LavaWorld (every one drawn each
+    update at goal_batch >= G, so samples = step x batch x 130), and the step-0 score is the policy quality of the
+    initial model over those goals alone; true: all 159 states."""
+    from uvfa.core.policy import policy_quality
+    from uvfa.models.reachability import build_model
+
+    prob = bx.figd_problem("lava_2x10", FD)
+    non_lava = np.flatnonzero(~prob.world.lava)
+    assert (len(non_lava), prob.world.n_states) == (130, 159)
+    for lava_goals, n_goals in ((False, 130), (True, 159)):
+        cfg = replace(FD, steps=2, eval_every=2, goal_batch=1000, batch_size=3, lava_goals=lava_goals)
+        rows, _ = bx.figD_cell(cfg, "lava_2x10-ds_shared")
+        assert [r["samples"] for r in rows] == [0, 2 * 3 * n_goals]
+        goals = non_lava if not lava_goals else np.arange(159)
+        model = build_model("ds_shared", prob.x.shape[1], 4, cfg.rank, cfg.hidden, cfg.gamma, torch.Generator().manual_seed(0))
+        q_hat = bx.model_q(model, prob.x, prob.x[goals], prob.world.mdp)
+        expected = np.nanmean(policy_quality(q_hat, prob.q_star[goals], prob.world.mdp, goals, cfg.tau))
+        assert rows[0]["policy_quality"] == pytest.approx(expected, rel=1e-9)
+
+
 def test_plane_r2_and_pca():
     prob = bx.grid_problem("open", bx.OPEN_GRID_8X8, 0.9)
     cells = prob.world.cells[:, 1:].astype(float)

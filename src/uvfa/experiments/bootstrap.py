@@ -39,9 +39,10 @@ from uvfa.core.errors import ConfigError
 from uvfa.core.mdp import TabularMDP
 from uvfa.core.policy import evaluate_policy, policy_quality, softmax_policy
 from uvfa.core.truth import value_iteration
-from uvfa.core.validate import Config, check_choice, check_int, check_nonempty, check_number, param
+from uvfa.core.validate import Config, check_choice, check_flag, check_int, check_nonempty, check_number, param
 from uvfa.data.experience import History, random_walk
 from uvfa.envs.world import World, make_world, world_from_text
+from uvfa.experiments.four_rooms import goal_candidates
 from uvfa.learn.bootstrap import BootstrapConfig, DivergenceError, held_out_pairs, train_bootstrap
 from uvfa.models.reachability import MODELS as REACHABILITY_MODELS
 
@@ -200,7 +201,8 @@ class Fig12BootstrapConfig(Config):
 
 @dataclass(frozen=True)
 class FigDConfig(Config):
-    """``figD_embeddings``: supplement D, G = S, h = gamma ** D; learning curves of policy quality.
+    """``figD_embeddings``: supplement D, goals are states (all of them, or all but lava: ``lava_goals``), h = gamma
+    ** D; learning curves of policy quality.
 
     V models learn by V-only bootstrapping with the model T (uvfa.learn.bootstrap, supplement D), Q by Equation 1.
     """
@@ -256,6 +258,11 @@ class FigDConfig(Config):
     """steps per episode of the random-walk history."""
     grid_features: str = param("onehot", check_choice, GRID_FEATURES)
     """inputs on the gridworlds: ``onehot`` | ``coords``."""
+    lava_goals: bool = param(False, check_flag)
+    """whether the lava cells of ``lava_2x10`` are goals (supplement D says G = S; the paper does not say whether a
+    deadly cell is a goal); false: goals are the other states, trained on and scored (the lava cells stay states).
+    A lava goal asks the agent to die on one cell, and an arrival value that is 0 on entering lava everywhere but at
+    that one goal is what a distance cannot express (see docs/results.md)."""
     tau: float = param(0.05, check_number, 0.0, math.inf)
     """policy-quality temperature."""
 
@@ -649,7 +656,8 @@ def figD_cell(cfg: FigDConfig, run: str) -> tuple[list[dict], dict]:
     env_name, model_name = parse_run(run)
     torch.set_num_threads(1)
     prob = figd_problem(env_name, cfg)
-    goals = np.arange(prob.world.n_states)
+    goals = goal_candidates(prob.world, cfg.lava_goals)
+    x_goals, q_star = prob.x[goals], prob.q_star[goals]
     rows, embeddings, projections, explained = [], [], [], []
     for seed in range(cfg.seeds):
         hist = history_for(prob, cfg.history_steps, cfg.episode_length, seed)
@@ -664,7 +672,7 @@ def figD_cell(cfg: FigDConfig, run: str) -> tuple[list[dict], dict]:
         )
 
         def evaluate(m) -> dict:
-            return scores(model_q(m, prob.x, prob.x, prob.world.mdp), prob.q_star, prob.world.mdp, goals, cfg.tau)
+            return scores(model_q(m, prob.x, x_goals, prob.world.mdp), q_star, prob.world.mdp, goals, cfg.tau)
 
         base = {
             "experiment": "figD_embeddings",
@@ -674,7 +682,7 @@ def figD_cell(cfg: FigDConfig, run: str) -> tuple[list[dict], dict]:
             "model": model_name,
             "seed": seed,
         }
-        pairs = cfg.batch_size * (min(cfg.goal_batch, prob.world.n_states) if cfg.goal_batch else 1)
+        pairs = cfg.batch_size * (min(cfg.goal_batch, len(goals)) if cfg.goal_batch else 1)
         first = evaluate(model)
         rows.append({**base, "step": 0, "samples": 0, "loss": math.nan, **first, "plane_r2": math.nan})
         try:
@@ -682,7 +690,7 @@ def figD_cell(cfg: FigDConfig, run: str) -> tuple[list[dict], dict]:
                 model,
                 hist,
                 prob.x,
-                prob.x,
+                x_goals,
                 goals,
                 _boot_config(cfg, cfg.steps),
                 generator=torch.Generator().manual_seed(20_000 + seed),
