@@ -116,7 +116,9 @@ def stacking(model_name: str, n_seeds: int, updates: int, batch_size: int, goal_
     def stacked():
         s, g = draw(n_seeds)
         with torch.no_grad():
-            y = 0.9 * values({key: v.detach() for key, v in params.items()}, x[s], x[g]).flatten(2).amax(2, keepdim=True)
+            y = 0.9 * values({key: v.detach() for key, v in params.items()}, x[s], x[g]).flatten(2).amax(
+                2, keepdim=True
+            )
         loss = ((values(params, x[s], x[g]).flatten(2) - y) ** 2).mean((1, 2)).sum()  # seeds' losses never mix
         stacked_opt.zero_grad(set_to_none=True)
         loss.backward()
@@ -155,7 +157,9 @@ def main() -> int:
     # the setting issue 13 was measured in: the literal model, every goal for each of 24 transitions, the
     # straightforward learner; each row's pairs/s is set against it
     reference = updates_per_second(args.updates, n_goals, "literal", b, **STRAIGHTFORWARD) * b * n_goals
-    print(f"reference: literal model, {b} x G = {b * n_goals} pairs per update, straightforward: {reference:,.0f} pairs/s")
+    print(
+        f"reference: literal model, {b} x G = {b * n_goals} pairs per update, straightforward: {reference:,.0f} pairs/s"
+    )
     for model_name in cfg.models:
         for batch, gb, name in (
             (b, 0, f"one goal per transition ({b} pairs)"),

@@ -1,28 +1,26 @@
-"""Benchmark: demon updates per second of the vectorised Horde against the per-update Python loop.
+"""Benchmark: demon updates per second of the tabular Horde: plain loop, numpy rounds and numba, side by side.
 
-Both functions do the same work (Algorithm 1, lines 6-10): the same history (uvfa.data.experience.random_walk
+The three do the same work (Algorithm 1, lines 6-10): the same history (uvfa.data.experience.random_walk
 on four_rooms), the same training goals (uvfa.learn.horde.split_goals) and the same update draws
 (uvfa.learn.horde.draw_updates), seeded as the horde stage seeds them.
 
-    uvfa.learn.horde.train_horde        goal-parallel: one numpy round per position in each goal's draws
-    uvfa.learn.horde.train_horde_loop   one Python iteration per update
+    uvfa.learn.horde.train_horde_loop   the straightforward version: one Python iteration per update
+    train_horde_rounds (below)          the earlier train_horde: one numpy round per position in each goal's draws
+    uvfa.learn.horde.train_horde        the loop compiled with numba (cache=True), today's
 
-Choice of work sizes: the loop's cost per update does not depend on how many updates it runs (each
-iteration touches one (goal, state, action) entry), so it runs on a prefix of the draws,
-``--loop-updates`` (default 200,000, ~1-2 s), and is reported per update; the vectorised version
-runs the full ``--updates`` (default 1,000,000, as horde.updates in params.yaml). For a like-for-like
-row the vectorised version also runs that same prefix, and its result on the prefix must equal the
-loop's exactly (np.array_equal): the two are the same computation, in a different order of
-commuting updates. Pass ``--loop-updates`` equal to ``--updates`` to time the loop on all of it.
+The loop's cost per update does not depend on how many updates it runs, so it runs on a prefix of the
+draws, ``--loop-updates`` (default 200,000), and is reported per update; the others run the full
+``--updates`` (default 1,000,000, as horde.updates in params.yaml). On that prefix both other results
+must equal the loop's exactly (np.array_equal). "drawing the updates" times draw_updates for all the
+updates (the stage draws them once before training).
 
-Timings are the best of ``--repeats`` runs (wall clock, time.perf_counter), setup excluded. The
-vectorised version's rate grows with the number of demons (each numpy round updates every goal
-at once, and there are about updates / goals rounds); the loop's does not. ``--sweep 0.25,0.5,0.9``
-repeats the comparison at several training-goal fractions to show this (``--goals-count 8,17,34,61``
-does the same by number of demons).
+Timings are the best of ``--repeats`` runs (wall clock, time.perf_counter), setup and the numba compile
+excluded (the kernel is loaded before timing; cache=True keeps it on disk between runs). ``--sweep
+0.25,0.5,0.9`` repeats the comparison at several training-goal fractions (``--goals-count 8,17,34,61`` by
+number of demons).
 
 Run from the repository root:  python benchmarks/horde.py [--sweep 0.25,0.5,0.9]
-Exit status 1 when a result differs between the two versions.
+Exit status 1 when a result differs from the loop's.
 """
 
 from __future__ import annotations
@@ -34,10 +32,67 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from tqdm import tqdm
 
+from uvfa.core.goals import pseudo_discount, pseudo_reward
 from uvfa.data.experience import History, random_walk
 from uvfa.envs.gridworld import grid_mdp, load_layout
-from uvfa.learn.horde import draw_updates, split_goals, train_horde, train_horde_loop
+from uvfa.learn.horde import CHUNK, draw_updates, split_goals, train_horde, train_horde_loop
+from uvfa.learn.td import q_learning_target
+
+
+def train_horde_rounds(
+    history: History,
+    goals: np.ndarray,
+    n_states: int,
+    n_actions: int,
+    lr: float,
+    t_draws: np.ndarray,
+    g_draws: np.ndarray,
+    progress: bool | None = None,
+) -> np.ndarray:
+    """The earlier uvfa.learn.horde.train_horde (kept here to time against): one demon per goal, goal-parallel.
+
+    Demons never read each other's values, so updates of different goals commute: one numpy round per position
+    in each goal's own sequence of draws gives exactly the sequential loop's result.
+
+    goals: (G,) training goal states; t_draws, g_draws: (b2,) transition and goal-index draws.
+    Returns Q: (G, S, A), initialised to 0. Equal, entry for entry, to train_horde_loop.
+    """
+    s_all, a_all, sn_all = history.state, history.action, history.next_state
+    disc_all, gstart_all = history.discount, history.state_discount
+    q = np.zeros((len(goals), n_states, n_actions))
+    rows = np.arange(len(goals))
+    n = len(t_draws)
+    with tqdm(
+        total=n, desc="horde", unit="upd", disable=None if progress is None else not progress, mininterval=1.0
+    ) as bar:
+        for lo in range(0, n, CHUNK):
+            t_c, g_c = t_draws[lo : lo + CHUNK], g_draws[lo : lo + CHUNK]
+            # Lay the chunk's draws out as a (K, G) table: column g holds goal g's draws in order.
+            order = np.argsort(g_c, kind="stable")
+            counts = np.bincount(g_c, minlength=len(goals))
+            starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+            g_sorted = g_c[order]
+            position = np.arange(len(g_c)) - starts[g_sorted]
+            k_max = int(counts.max(initial=0))
+            table = np.full((k_max, len(goals)), -1, dtype=np.int64)
+            table[position, g_sorted] = t_c[order]
+            active = table >= 0
+            t_tab = np.where(active, table, 0)
+            # Everything that does not depend on Q, computed for the whole table at once.
+            s_tab, a_tab, sn_tab = s_all[t_tab], a_all[t_tab], sn_all[t_tab]
+            goal_states = goals[None, :]
+            r_tab = pseudo_reward(sn_tab, goal_states, gstart_all[t_tab])
+            d_tab = pseudo_discount(sn_tab, goal_states, disc_all[t_tab])
+            alpha_tab = np.where(active, lr, 0.0)
+            for k in range(k_max):
+                s, a, sn = s_tab[k], a_tab[k], sn_tab[k]
+                target = q_learning_target(q[rows, sn], r_tab[k], d_tab[k], validate=k == 0)  # (G,), line 9
+                old = q[rows, s, a]
+                q[rows, s, a] = old + alpha_tab[k] * (target - old)
+            bar.update(len(t_c))
+    return q
 
 
 @dataclass
@@ -55,10 +110,11 @@ class Row:
 class Comparison:
     fraction: float
     n_goals: int
+    draw: Row  # drawing the updates (uvfa.learn.horde.draw_updates)
     loop: Row
-    vec_prefix: Row
-    vec_full: Row
-    equal: bool
+    rounds: Row
+    compiled: Row
+    equal: bool  # the compiled and the numpy rounds' results on the loop's prefix equal the loop's
 
 
 def best_of(repeats: int, fn) -> tuple[float, np.ndarray]:
@@ -74,56 +130,61 @@ def best_of(repeats: int, fn) -> tuple[float, np.ndarray]:
 def compare(history: History, n_states: int, n_actions: int, fraction: float, args: argparse.Namespace) -> Comparison:
     rng = np.random.default_rng(args.seed)  # as the horde stage: one generator for the split and the draws
     train, _ = split_goals(n_states, fraction, rng)
+    state = rng.bit_generator.state
+    draw_s, (t_draws, g_draws) = best_of(
+        args.repeats, lambda: draw_updates(len(history), len(train), args.updates, rng)
+    )
+    rng.bit_generator.state = state  # the draws the stage would make
     t_draws, g_draws = draw_updates(len(history), len(train), args.updates, rng)
     n_loop = min(args.loop_updates, args.updates)
     t_pre, g_pre = t_draws[:n_loop], g_draws[:n_loop]
+    train_horde(history, train, n_states, n_actions, args.lr, t_pre[:1], g_pre[:1], progress=False)  # load the kernel
 
-    def vec(t, g):
-        return lambda: train_horde(history, train, n_states, n_actions, args.lr, t, g, progress=False)
+    def run(fn, t, g):
+        return lambda: fn(history, train, n_states, n_actions, args.lr, t, g, progress=False)
 
     loop_s, q_loop = best_of(
         args.repeats, lambda: train_horde_loop(history, train, n_states, n_actions, args.lr, t_pre, g_pre)
     )
-    pre_s, q_pre = best_of(args.repeats, vec(t_pre, g_pre))
-    if n_loop == args.updates:
-        full_s = pre_s
-    else:
-        full_s, _ = best_of(args.repeats, vec(t_draws, g_draws))
+    rounds_s, _ = best_of(args.repeats, run(train_horde_rounds, t_draws, g_draws))
+    compiled_s, _ = best_of(args.repeats, run(train_horde, t_draws, g_draws))
+    equal = all(np.array_equal(q_loop, run(fn, t_pre, g_pre)()) for fn in (train_horde, train_horde_rounds))
     return Comparison(
         fraction=fraction,
         n_goals=len(train),
-        loop=Row("loop (train_horde_loop)", n_loop, loop_s),
-        vec_prefix=Row("vectorised, same prefix", n_loop, pre_s),
-        vec_full=Row("vectorised (train_horde)", args.updates, full_s),
-        equal=bool(np.array_equal(q_loop, q_pre)),
+        draw=Row("drawing the updates", args.updates, draw_s),
+        loop=Row("plain loop (train_horde_loop)", n_loop, loop_s),
+        rounds=Row("numpy rounds (earlier)", args.updates, rounds_s),
+        compiled=Row("numba (train_horde)", args.updates, compiled_s),
+        equal=equal,
     )
 
 
 def print_comparison(c: Comparison) -> None:
-    print(f"{'method':<26} {'updates':>11} {'seconds':>9} {'updates/s':>12} {'us/update':>10}")
-    rows = (c.loop, c.vec_full) if c.loop.updates == c.vec_full.updates else (c.loop, c.vec_prefix, c.vec_full)
-    for row in rows:
-        print(f"{row.name:<26} {row.updates:>11,} {row.seconds:>9.3f} {row.rate:>12,.0f} {1e6 / row.rate:>10.3f}")
-    print(f"equal on the common {c.loop.updates:,}-update prefix (np.array_equal): {'yes' if c.equal else 'NO'}")
+    print(f"{'method':<30} {'updates':>11} {'seconds':>9} {'updates/s':>14} {'ns/update':>10} {'x loop':>8}")
+    for row in (c.loop, c.rounds, c.compiled, c.draw):
+        print(
+            f"{row.name:<30} {row.updates:>11,} {row.seconds:>9.4f} {row.rate:>14,.0f} {1e9 / row.rate:>10.1f} "
+            f"{row.rate / c.loop.rate:>7.1f}x"
+        )
     print(
-        f"ratio of updates/s, vectorised / loop: {c.vec_full.rate / c.loop.rate:.1f}x "
-        f"({c.vec_prefix.rate / c.loop.rate:.1f}x on the same prefix)"
+        f"numba and numpy rounds equal the loop on its {c.loop.updates:,}-update prefix (np.array_equal): "
+        f"{'yes' if c.equal else 'NO'}"
     )
 
 
 def print_sweep(rows: list[Comparison], updates: int) -> None:
     print(
-        f"{'fraction':>8} {'goals':>5} {'loop upd/s':>12} {'vec upd/s':>12} {'ratio':>7} {'ratio prefix':>12} {'equal':>5}"
+        f"{'fraction':>8} {'goals':>5} {'loop upd/s':>12} {'rounds upd/s':>13} {'numba upd/s':>13} "
+        f"{'rounds/loop':>11} {'numba/loop':>10} {'draw s':>8} {'equal':>5}"
     )
     for c in rows:
         print(
-            f"{c.fraction:>8.2f} {c.n_goals:>5} {c.loop.rate:>12,.0f} {c.vec_full.rate:>12,.0f} "
-            f"{c.vec_full.rate / c.loop.rate:>6.1f}x {c.vec_prefix.rate / c.loop.rate:>11.1f}x {'yes' if c.equal else 'NO':>5}"
+            f"{c.fraction:>8.2f} {c.n_goals:>5} {c.loop.rate:>12,.0f} {c.rounds.rate:>13,.0f} {c.compiled.rate:>13,.0f} "
+            f"{c.rounds.rate / c.loop.rate:>10.1f}x {c.compiled.rate / c.loop.rate:>9.1f}x {c.draw.seconds:>8.4f} "
+            f"{'yes' if c.equal else 'NO':>5}"
         )
-    print(
-        f"(vectorised on {updates:,} updates, loop on the first {rows[0].loop.updates:,}; "
-        "'ratio prefix': both on that prefix)"
-    )
+    print(f"(rounds and numba on {updates:,} updates, the loop on the first {rows[0].loop.updates:,})")
 
 
 def fractions(text: str) -> list[float]:
@@ -224,7 +285,7 @@ def main() -> int:
         results = [compare(history, mdp.n_states, mdp.n_actions, f, args) for f in args.sweep]
         print_sweep(results, args.updates)
     if not all(c.equal for c in results):
-        print("error: train_horde and train_horde_loop differ on the same draws", file=sys.stderr)
+        print("error: train_horde or the numpy rounds differ from train_horde_loop on the same draws", file=sys.stderr)
         return 1
     return 0
 

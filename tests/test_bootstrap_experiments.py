@@ -207,7 +207,9 @@ def test_figD_lava_goals_decides_which_goals_are_trained_and_scored():
         rows, _ = bx.figD_cell(cfg, "lava_2x10-ds_shared")
         assert [r["samples"] for r in rows] == [0, 2 * 3 * n_goals]
         goals = non_lava if not lava_goals else np.arange(159)
-        model = build_model("ds_shared", prob.x.shape[1], 4, cfg.rank, cfg.hidden, cfg.gamma, torch.Generator().manual_seed(0))
+        model = build_model(
+            "ds_shared", prob.x.shape[1], 4, cfg.rank, cfg.hidden, cfg.gamma, torch.Generator().manual_seed(0)
+        )
         q_hat = bx.model_q(model, prob.x, prob.x[goals], prob.world.mdp)
         expected = np.nanmean(policy_quality(q_hat, prob.q_star[goals], prob.world.mdp, goals, cfg.tau))
         assert rows[0]["policy_quality"] == pytest.approx(expected, rel=1e-9)

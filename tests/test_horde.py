@@ -96,6 +96,27 @@ def test_train_horde_equals_loop_across_chunks(four_rooms_history, monkeypatch, 
     np.testing.assert_array_equal(unchunked, expected)
 
 
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (dict(t_draws=np.array([0, 3000])), r"t_draws must lie in \[0, 3000\)"),
+        (dict(g_draws=np.array([0, -1])), r"g_draws must lie in \[0, 2\)"),
+        (dict(goals=np.array([1, 68])), r"goals must lie in \[0, 68\)"),
+        (dict(g_draws=np.array([0])), "t_draws, g_draws"),
+        (dict(lr=float("nan")), "lr must be a finite number"),
+        (dict(n_actions=3), r"history.action must lie in \[0, 3\)"),
+    ],
+)
+def test_train_horde_refuses_out_of_range_input(four_rooms_history, change, message):
+    """The compiled kernel does not check bounds: train_horde checks every index before it runs."""
+    kwargs = dict(
+        goals=np.array([1, 2]), n_states=68, n_actions=4, lr=0.5, t_draws=np.array([0, 1]), g_draws=np.array([0, 1])
+    )
+    kwargs.update(change)
+    with pytest.raises(ValueError, match=message):
+        train_horde(four_rooms_history, progress=False, **kwargs)
+
+
 def test_train_horde_no_draws(four_rooms_history):
     empty = np.zeros(0, dtype=np.int64)
     q = train_horde(four_rooms_history, np.array([1, 2]), 68, 4, 0.5, empty, empty, progress=False)

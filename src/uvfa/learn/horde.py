@@ -6,13 +6,18 @@ Each update picks a random transition t of the history and a random training goa
     R_g(s_t, a_t, s_{t+1}) + gamma_g(s_{t+1}) max_a' Q_g(s_{t+1}, a')
 
 with the pseudo-reward and pseudo-discount of section 4 (:func:`uvfa.learn.td.q_learning_target`,
-the target of every TD learner here). Demons never read each other's values, so updates of
-different goals commute: :func:`train_horde` applies the draws goal-parallel, one round per
-position in each goal's own sequence of draws, which gives exactly the result of the sequential
-loop :func:`train_horde_loop` on the same draws.
+the target of every TD learner here). :func:`train_horde` is that sequential loop compiled with
+numba (``cache=True``: the compiled kernel is kept on disk, so a stage pays the compile once), one
+update after another in the order drawn; it does the plain loop's arithmetic in the same order
+(float64, no fast-math, so no reassociation and no fused multiply-add), and its result equals
+:func:`train_horde_loop`'s, the straightforward Python loop, entry for entry (np.array_equal:
+tests/test_horde.py). benchmarks/horde.py times both beside the earlier goal-parallel numpy rounds.
 """
 
 from __future__ import annotations
+
+import functools
+import math
 
 import numpy as np
 from tqdm import tqdm
@@ -22,7 +27,7 @@ from uvfa.core.goals import pseudo_discount, pseudo_reward
 from uvfa.data.experience import History
 from uvfa.learn.td import q_learning_target
 
-#: Draws processed per chunk, bounding memory for any number of updates b2.
+#: Draws per call of the compiled kernel (the progress bar moves between calls); memory does not grow with b2.
 CHUNK = 1 << 20
 
 
@@ -55,6 +60,59 @@ def _targets_inputs(history: History, goals: np.ndarray):
     return history.state, history.action, history.next_state, history.discount, history.state_discount
 
 
+def _horde_updates(q, goals, s_all, a_all, sn_all, disc_all, gstart_all, lr, t_draws, g_draws):
+    """Lines 7-10 for each draw in order, in place on q (G, S, A): the plain loop's arithmetic (compiled by
+    :func:`_kernel`)."""
+    n_actions = q.shape[2]
+    for i in range(t_draws.shape[0]):
+        t, gi = t_draws[i], g_draws[i]
+        s, a, sn = s_all[t], a_all[t], sn_all[t]
+        if sn == goals[gi]:  # section 4: R_g = 1 on entering g (from a state of gamma_ext != 0), gamma_g(g) = 0
+            reward = 1.0 if gstart_all[t] != 0 else 0.0
+            discount = 0.0
+        else:
+            reward = 0.0
+            discount = disc_all[t]
+        best = q[gi, sn, 0]
+        for b in range(1, n_actions):
+            if q[gi, sn, b] > best:
+                best = q[gi, sn, b]
+        target = reward + discount * best  # line 9 (uvfa.learn.td.q_learning_target)
+        old = q[gi, s, a]
+        q[gi, s, a] = old + lr * (target - old)
+
+
+@functools.cache
+def _kernel():
+    """_horde_updates compiled (numba imported on first use: stages that train no Horde do not pay its import)."""
+    import numba
+
+    return numba.njit(cache=True, nogil=True)(_horde_updates)
+
+
+def _check_horde_inputs(history: History, goals, n_states: int, n_actions: int, lr, t_draws, g_draws):
+    """Index arrays as the kernel reads them (int64, in range: it does not check bounds), or a ValueError."""
+    if not isinstance(history, History):
+        raise ValueError(f"history must be a History, got {type(history).__name__}")
+    if isinstance(lr, bool) or not isinstance(lr, (int, float, np.floating)) or not math.isfinite(lr):
+        raise ValueError(f"lr must be a finite number, got {lr!r}")
+    goals, t_draws, g_draws = (np.ascontiguousarray(x, dtype=np.int64) for x in (goals, t_draws, g_draws))
+    if goals.ndim != 1 or t_draws.ndim != 1 or t_draws.shape != g_draws.shape:
+        raise ValueError(
+            f"goals must be (G,) and t_draws, g_draws (b2,) each, got shapes {goals.shape}, {t_draws.shape}, "
+            f"{g_draws.shape}"
+        )
+    arrays = {"state": history.state, "next_state": history.next_state, "action": history.action}
+    limits = {"goals": (goals, n_states), "t_draws": (t_draws, len(history)), "g_draws": (g_draws, len(goals))}
+    limits.update(
+        {f"history.{k}": (np.asarray(v), n_actions if k == "action" else n_states) for k, v in arrays.items()}
+    )
+    for name, (x, n) in limits.items():
+        if x.size and (x.min() < 0 or x.max() >= n):
+            raise ValueError(f"{name} must lie in [0, {n}), got range [{x.min()}, {x.max()}]")
+    return goals, t_draws, g_draws
+
+
 def train_horde(
     history: History,
     goals: np.ndarray,
@@ -65,43 +123,25 @@ def train_horde(
     g_draws: np.ndarray,
     progress: bool | None = None,
 ) -> np.ndarray:
-    """Train one tabular demon per goal on the given draws, goal-parallel.
+    """Train one tabular demon per goal on the given draws, in the order drawn (compiled).
 
     goals: (G,) training goal states; t_draws, g_draws: (b2,) transition and goal-index draws.
     Returns Q: (G, S, A), initialised to 0. Equal, entry for entry, to :func:`train_horde_loop`.
     """
-    s_all, a_all, sn_all, disc_all, gstart_all = _targets_inputs(history, goals)
+    goals, t_draws, g_draws = _check_horde_inputs(history, goals, n_states, n_actions, lr, t_draws, g_draws)
+    s_all, a_all, sn_all, disc_all, gstart_all = (
+        np.ascontiguousarray(x, dtype=dt)
+        for x, dt in zip(_targets_inputs(history, goals), (np.int64, np.int64, np.int64, np.float64, np.float64))
+    )
     q = np.zeros((len(goals), n_states, n_actions))
-    rows = np.arange(len(goals))
     n = len(t_draws)
     with tqdm(
         total=n, desc="horde", unit="upd", disable=None if progress is None else not progress, mininterval=1.0
     ) as bar:
         for lo in range(0, n, CHUNK):
-            t_c, g_c = t_draws[lo : lo + CHUNK], g_draws[lo : lo + CHUNK]
-            # Lay the chunk's draws out as a (K, G) table: column g holds goal g's draws in order.
-            order = np.argsort(g_c, kind="stable")
-            counts = np.bincount(g_c, minlength=len(goals))
-            starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-            g_sorted = g_c[order]
-            position = np.arange(len(g_c)) - starts[g_sorted]
-            k_max = int(counts.max(initial=0))
-            table = np.full((k_max, len(goals)), -1, dtype=np.int64)
-            table[position, g_sorted] = t_c[order]
-            active = table >= 0
-            t_tab = np.where(active, table, 0)
-            # Everything that does not depend on Q, computed for the whole table at once.
-            s_tab, a_tab, sn_tab = s_all[t_tab], a_all[t_tab], sn_all[t_tab]
-            goal_states = goals[None, :]
-            r_tab = pseudo_reward(sn_tab, goal_states, gstart_all[t_tab])
-            d_tab = pseudo_discount(sn_tab, goal_states, disc_all[t_tab])
-            alpha_tab = np.where(active, lr, 0.0)
-            for k in range(k_max):
-                s, a, sn = s_tab[k], a_tab[k], sn_tab[k]
-                target = q_learning_target(q[rows, sn], r_tab[k], d_tab[k], validate=k == 0)  # (G,), line 9
-                old = q[rows, s, a]
-                q[rows, s, a] = old + alpha_tab[k] * (target - old)
-            bar.update(len(t_c))
+            hi = min(lo + CHUNK, n)
+            _kernel()(q, goals, s_all, a_all, sn_all, disc_all, gstart_all, float(lr), t_draws[lo:hi], g_draws[lo:hi])
+            bar.update(hi - lo)
     return q
 
 
