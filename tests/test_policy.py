@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -70,14 +71,39 @@ def _evaluate_loop(mdp, goals, pi, sweeps=3000):
     return out
 
 
-def test_evaluate_policy_matches_loop_random_mdp(make_random_mdp):
+@pytest.mark.parametrize("method", ["auto", "dense", "sparse"])
+def test_evaluate_policy_matches_loop_random_mdp(make_random_mdp, method):
     rng = np.random.default_rng(2)
     mdp = make_random_mdp(rng, n_states=6, n_actions=3, terminal=1)
     goals = np.array([0, 2, 5])
     pi = rng.dirichlet(np.ones(3), size=(3, 6))
-    v = evaluate_policy(mdp, goals, pi)
+    v = evaluate_policy(mdp, goals, pi, method)
     assert v.shape == (3, 6)
     np.testing.assert_allclose(v, _evaluate_loop(mdp, goals, pi), atol=1e-10)
+
+
+def test_sparse_and_dense_solves_agree_on_a_rooms_world(monkeypatch):
+    """The 32 x 32 rooms layout (1,048 states, above DENSE_MAX_STATES: auto is sparse), goals in two blocks."""
+    from uvfa.core import policy
+    from uvfa.envs.gridworld import load_layout
+
+    mdp = grid_mdp(load_layout("file", Path(__file__).parents[1] / "layouts" / "rooms_32x32.txt"), 0.9)
+    assert mdp.n_states == 1048 > policy.DENSE_MAX_STATES
+    rng = np.random.default_rng(4)
+    goals = np.array([0, 500, 1047])
+    pi = rng.dirichlet(np.ones(4), size=(3, mdp.n_states))
+    monkeypatch.setattr(policy, "SPARSE_BLOCK_ENTRIES", 2 * mdp.n_states * 4)  # blocks of 2 goals, then 1
+    sparse, dense = evaluate_policy(mdp, goals, pi), evaluate_policy(mdp, goals, pi, "dense")
+    np.testing.assert_allclose(sparse, dense, rtol=0, atol=1e-12)
+    assert sparse.min() > 0  # every state reaches every goal with some probability: not a vacuous comparison
+
+
+def test_evaluate_policy_bad_input(corridor4_mdp):
+    pi = np.full((1, 4, 4), 0.25)
+    with pytest.raises(ValueError, match="method must be one of auto, dense, sparse"):
+        evaluate_policy(corridor4_mdp, np.array([1]), pi, "lu")
+    with pytest.raises(ValueError, match=r"pi must be \(G, S, A\) = \(2, 4, 4\)"):
+        evaluate_policy(corridor4_mdp, np.array([1, 2]), pi)
 
 
 def test_evaluate_policy_matches_loop_corridor(make_corridor):

@@ -9,9 +9,20 @@ uniform random policy 0; per goal, then the mean over goals.
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sparse
+import scipy.sparse.linalg as sparse_linalg
 
 from uvfa.core.mdp import TabularMDP
 from uvfa.core.truth import goal_tables
+
+#: evaluate_policy's ``method="auto"``: the dense solve up to this many states, the sparse one above. The two
+#: cross near 100-150 states (16 goals: 3.1 vs 10.7 ms at 64 states, 35 vs 22 ms at 144, 98 vs 42 ms at 256);
+#: 160 keeps every world of the paper's figures (at most 159 states) on the dense solve that produced the
+#: recorded results, bit for bit, at most 1.6x off the sparse one there.
+DENSE_MAX_STATES = 160
+#: the sparse solve factorises goals in blocks of at most this many (goal, state, action) entries
+SPARSE_BLOCK_ENTRIES = 1 << 24
+METHODS = ("auto", "dense", "sparse")
 
 
 def softmax_policy(q: np.ndarray, tau: float) -> np.ndarray:
@@ -23,20 +34,46 @@ def softmax_policy(q: np.ndarray, tau: float) -> np.ndarray:
     return e / e.sum(axis=-1, keepdims=True)
 
 
-def evaluate_policy(mdp: TabularMDP, goals: np.ndarray, pi: np.ndarray) -> np.ndarray:
+def evaluate_policy(mdp: TabularMDP, goals: np.ndarray, pi: np.ndarray, method: str = "auto") -> np.ndarray:
     """Exact value v_pi,g(s) of a stochastic policy for each goal.
 
     pi: (G, S, A), pi[i, s, a] = pi(a | s, goals[i]). Solves, per goal, the linear system
     (I - P) v = r with P[s, s'] = sum_a pi(a|s) gamma_g(s') [T(s, a) = s'] and
     r[s] = sum_a pi(a|s) R_g(s, a, T(s, a)). Returns (G, S).
+
+    P has at most A entries a row, written by scatter (never an (S, A, S) one-hot). method: ``dense`` solves
+    each goal's (S, S) system with LAPACK (G S^2 floats); ``sparse`` factorises a block-diagonal sparse matrix
+    of many goals at once with SuperLU (memory about G S A plus the factors' fill); ``auto`` is dense up to
+    :data:`DENSE_MAX_STATES` states (the small worlds) and sparse above. Both are direct solves: no
+    tolerance, the same values to rounding.
     """
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    goals = np.asarray(goals, dtype=np.int64)
+    n_states, n_actions = mdp.n_states, mdp.n_actions
+    if pi.shape != (len(goals), n_states, n_actions):
+        raise ValueError(f"pi must be (G, S, A) = ({len(goals)}, {n_states}, {n_actions}), got {pi.shape}")
     reward, discount = goal_tables(mdp, goals)
-    n_states = mdp.n_states
-    onehot = np.eye(n_states)[mdp.next_state]  # (S, A, S)
-    p = np.einsum("gsa,sat->gst", pi * discount, onehot)
+    weight = pi * discount  # (G, S, A): P's entries before duplicates (two actions to one s') are summed
     r = (pi * reward).sum(axis=2)
-    lhs = np.eye(n_states)[None] - p
-    return np.linalg.solve(lhs, r[..., None])[..., 0]
+    if method == "dense" or (method == "auto" and n_states <= DENSE_MAX_STATES):
+        lhs = np.zeros((len(goals), n_states, n_states))
+        g, s = np.ogrid[: len(goals), :n_states]
+        for a in range(n_actions):  # within one action each (s, T(s, a)) is one entry: no index repeats
+            lhs[g, s, mdp.next_state[None, :, a]] -= weight[:, :, a]
+        lhs[:, np.arange(n_states), np.arange(n_states)] += 1.0
+        return np.linalg.solve(lhs, r[..., None])[..., 0]
+    out = np.empty((len(goals), n_states))
+    block = max(1, SPARSE_BLOCK_ENTRIES // (n_states * n_actions))
+    for lo in range(0, len(goals), block):
+        hi = min(lo + block, len(goals))
+        k = hi - lo
+        rows = np.repeat(np.arange(k * n_states), n_actions)
+        cols = (np.arange(k)[:, None, None] * n_states + mdp.next_state[None]).ravel()
+        p = sparse.csc_matrix((weight[lo:hi].ravel(), (rows, cols)), shape=(k * n_states, k * n_states))
+        lhs = sparse.identity(k * n_states, format="csc") - p  # block-diagonal: SuperLU factorises each block
+        out[lo:hi] = sparse_linalg.spsolve(lhs, r[lo:hi].ravel()).reshape(k, n_states)
+    return out
 
 
 def mean_return(mdp: TabularMDP, goals: np.ndarray, pi: np.ndarray) -> np.ndarray:
