@@ -32,6 +32,7 @@ regress:
   seed: 2
   device: cpu
   log_every: 100
+  fused_adam: true
 evaluate:
   tau: 0.05
   figure_goals: 3

@@ -88,6 +88,7 @@ def main() -> None:
         lr=cfg.lr,
         batch_size=cfg.batch_size,
         eval_every=cfg.log_every,
+        fused_adam=cfg.fused_adam,
     )
     phi_loss, psi_loss = curve.metrics["phi_loss"], curve.metrics["psi_loss"]
     save_state(args.model, model)

@@ -252,6 +252,23 @@ def test_two_stage_deterministic():
     assert all(torch.equal(a, b) for a, b in zip(*params))
 
 
+def test_fused_adam_is_the_per_parameter_loop_to_rounding():
+    """fused_adam changes Adam's kernel, not its rule: 30 two-stage steps and 30 e2e steps land on the loop's weights
+    to float rounding (not bit for bit), and a non-bool is refused."""
+    t = factor_targets(V_TABLE.T, 2)
+    data = data_from_table(V_TABLE, X_S, X_G)
+    out = {}
+    for fused in (False, True):
+        a, b = model_for(), model_for()
+        train_two_stage(a, X_S, t.phi, X_G, t.psi, 30, generator=gen(7), fused_adam=fused)
+        train_e2e(b, data, 30, generator=gen(7), fused_adam=fused)
+        out[fused] = [p.detach().clone() for p in (*a.parameters(), *b.parameters())]
+    for loop, fused in zip(out[False], out[True]):
+        torch.testing.assert_close(fused, loop, rtol=1e-4, atol=1e-6)
+    with pytest.raises(ValueError, match="fused_adam must be true or false"):
+        train_e2e(model_for(), data, 1, generator=gen(0), fused_adam=1)
+
+
 def test_two_stage_partially_symmetric_trains_shared_layer():
     t = factor_targets(V_TABLE.T, 2)
     model = model_for(arch="partially_symmetric")

@@ -19,6 +19,7 @@ from uvfa.core.errors import ConfigError
 from uvfa.core.validate import (
     Config,
     check_choice,
+    check_flag,
     check_fraction,
     check_half_open_unit,
     check_int,
@@ -136,6 +137,9 @@ class RegressConfig(Config):
     """``cpu`` | ``cuda`` (an error if no CUDA device is present)."""
     log_every: int = param(100, check_positive_int)
     """steps per point of the loss curve."""
+    fused_adam: bool = param(True, check_flag)
+    """Adam's fused kernel (uvfa.learn.training.adam): the same update rule as the per-parameter loop (false) to
+    float rounding, at about half the stage's time; the section-4 experiments keep the loop they were recorded with."""
 
 
 @dataclass(frozen=True)

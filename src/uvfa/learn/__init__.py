@@ -36,6 +36,7 @@ from uvfa.learn.training import (
     LearningCurve,
     Recorder,
     SupervisedData,
+    adam,
     data_from_table,
     factor_targets,
     mse,
@@ -45,6 +46,7 @@ from uvfa.learn.training import (
 
 __all__ = [
     "AtariTorso",
+    "adam",
     "BootstrapConfig",
     "CHUNK",
     "DivergenceError",

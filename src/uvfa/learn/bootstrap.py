@@ -40,7 +40,7 @@ from uvfa.core.goals import pseudo_discount, pseudo_reward
 from uvfa.core.validate import is_int
 from uvfa.data.experience import History
 from uvfa.learn.td import DivergenceError, DivergenceGuard, TargetNetwork, q_learning_target, td_loss
-from uvfa.learn.training import LearningCurve, Recorder
+from uvfa.learn.training import LearningCurve, Recorder, adam
 from uvfa.models.architectures import UVFA
 
 __all__ = ["BootstrapConfig", "DivergenceError", "bootstrap_targets", "held_out_pairs", "train_bootstrap"]
@@ -258,7 +258,7 @@ def train_bootstrap(
     target = TargetNetwork(model, config.target_update_every)
     # one psi pass per update: table updates whose targets come from the model itself, on a two-stream model
     reuse = config.reuse_psi and table and target.net is model and hasattr(model, "combine_table")
-    opt = torch.optim.Adam(model.parameters(), lr=config.lr, fused=config.fused_adam)
+    opt = adam(model.parameters(), config.lr, config.fused_adam)
     params = list(model.parameters())
 
     record = Recorder(params[0].device, eval_fn, model)

@@ -211,6 +211,15 @@ class Recorder:
         )
 
 
+def adam(params, lr: float, fused: bool) -> torch.optim.Adam:
+    """The optimiser of supplement B (Adam). fused=False: torch's per-parameter loop, which every recorded
+    section-4 experiment used; fused=True: its fused kernel (one call per step for all parameters), the same
+    update rule to float rounding (not bit for bit) at a fraction of the per-step cost on small networks."""
+    if not isinstance(fused, bool):
+        raise ValueError(f"fused_adam must be true or false, got {fused!r}")
+    return torch.optim.Adam(params, lr=lr, fused=fused)
+
+
 def _check_loop_args(steps: int, lr: float, batch_size: int, eval_every: int, generator) -> None:
     if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
         raise ValueError(f"steps must be an integer >= 0, got {steps!r}")
@@ -245,13 +254,14 @@ def train_e2e(
     eval_every: int = 100,
     stop_fn: Callable[[dict], bool] | None = None,
     device: str | torch.device | None = None,
+    fused_adam: bool = False,
 ) -> LearningCurve:
     """``steps`` Adam updates, each on the MSE (V(s, g) - V*_g(s))^2 of ``batch_size`` entries
     drawn uniformly with replacement (for Q, of the entry's action's output). In place on
     ``model``, which is moved to ``device`` (default: where it is). ``eval_fn(model)`` is called
     under no_grad at each curve point (outside the training clock); ``stop_fn(point)``, if given,
     is called after it with the point's values ({'step', 'loss', eval_fn's names}) and ends
-    training early when it returns True (the curve then ends at that point).
+    training early when it returns True (the curve then ends at that point). ``fused_adam``: see :func:`adam`.
     """
     _check_loop_args(steps, lr, batch_size, eval_every, generator)
     if not isinstance(data, SupervisedData):
@@ -262,7 +272,7 @@ def train_e2e(
     x_states, x_goals = data.x_states.to(device), data.x_goals.to(device)
     state_idx, goal_idx, target = data.state_idx.to(device), data.goal_idx.to(device), data.target.to(device)
     action_idx = data.action_idx.to(device) if data.action_idx is not None else None
-    opt = torch.optim.Adam(model.parameters(), lr=lr)
+    opt = adam(model.parameters(), lr, fused_adam)
     n_entries = len(data)
 
     record = Recorder(device, eval_fn, model)
@@ -358,6 +368,7 @@ def train_two_stage(
     stop_fn: Callable[[dict], bool] | None = None,
     device: str | torch.device | None = None,
     targets_match_h: bool = False,
+    fused_adam: bool = False,
 ) -> LearningCurve:
     """Stage 2: ``steps`` updates, each a regression of phi on ``batch_size`` random state rows
     toward their targets and of psi on ``batch_size`` random goal rows toward theirs (lines 20-23).
@@ -374,7 +385,7 @@ def train_two_stage(
     Only for two-stream kinds. The regression is the same for every h, but factor_targets gives
     targets for h = 'dot'; a model with h = 'distance' raises ValueError unless
     ``targets_match_h=True`` says the targets come from a factorisation with M ~ gamma ** ||phi - psi||.
-    ``eval_fn``, ``stop_fn`` and the curve are as in train_e2e (the point's values also hold
+    ``eval_fn``, ``stop_fn``, ``fused_adam`` and the curve are as in train_e2e (the point's values also hold
     'phi_loss' and 'psi_loss').
     """
     _check_loop_args(steps, lr, batch_size, eval_every, generator)
@@ -411,7 +422,7 @@ def train_two_stage(
     device = _device(model, device)
     model.to(device)
     x_s, x_g, t_phi, t_psi = x_s.to(device), x_g.to(device), t_phi.to(device), t_psi.to(device)
-    opt = torch.optim.Adam(model.parameters(), lr=lr)
+    opt = adam(model.parameters(), lr, fused_adam)
     n_rows, n_cols = x_s.shape[0], x_g.shape[0]
 
     record = Recorder(device, eval_fn, model)
