@@ -1,37 +1,124 @@
-"""Wall-clock seconds of each pipeline stage with the current params.yaml (a benchmark, not a test).
+"""Wall-clock seconds and peak memory of each root pipeline stage, per world (a benchmark, not a test).
 
-Runs every stage of dvc.yaml in order with `dvc repro --force --single-item <stage>` and prints
-the seconds each took (process start and torch import included), then the total.
-Usage: python benchmarks/stage_times.py
+For each world of ``--worlds`` (default ``four_rooms``): a temporary copy of the project (its tracked and
+untracked-but-not-ignored files, as tests/dvc_repo.py copies it) with params.yaml sized to the world (PRESETS),
+then every stage of dvc.yaml in order with ``dvc repro --force --single-item <stage>`` (process start and imports
+included; DVC's own time too). Peak memory is the largest resident set of the stage's processes (the stage
+script, run by dvc), from getrusage(RUSAGE_CHILDREN) in a fresh wrapper process per stage. A stage that fails is
+reported with the end of its error, and the world stops there.
+
+Worlds (params beyond the defaults in PRESETS):
+    four_rooms      the default params.yaml (68 states)
+    rooms_32x32     layouts/rooms_32x32.txt (1,048 states)
+    rooms_100x100   layouts/rooms_100x100.txt (10,040 states)
+
+Prints one table: world, S, stage, seconds, peak MB, and each world's total; ``--json PATH`` writes it too.
+Usage: python benchmarks/stage_times.py [--worlds four_rooms,rooms_32x32] [--keep DIR]
 """
 
 from __future__ import annotations
 
+import argparse
+import json
+import os
+import shutil
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+from dvc_repo import copy_project  # noqa: E402  (the one way the project is copied for a temp run)
+
+#: params.yaml overrides per world: section -> {key: value}
+PRESETS: dict[str, dict[str, dict]] = {
+    "four_rooms": {},
+    "rooms_32x32": {
+        "env": {"name": "file", "layout_file": "layouts/rooms_32x32.txt"},
+        "generate": {"steps": 200_000},
+        "horde": {"train_goal_fraction": 0.2, "updates": 20_000_000},
+    },
+    "rooms_100x100": {
+        "env": {"name": "file", "layout_file": "layouts/rooms_100x100.txt"},
+        "generate": {"steps": 2_000_000},
+        "horde": {"train_goal_fraction": 0.02, "updates": 100_000_000},
+    },
+}
+STATES = {"four_rooms": 68, "rooms_32x32": 1048, "rooms_100x100": 10040}
+
+#: run in a fresh process per stage: its RUSAGE_CHILDREN peak is that stage's (dvc and the stage script)
+WRAPPER = (
+    "import resource, subprocess, sys; "
+    "p = subprocess.run(sys.argv[1:], capture_output=True, text=True); "
+    "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss); "
+    "sys.stderr.write(p.stdout[-2000:] + p.stderr[-2000:]); sys.exit(p.returncode)"
+)
 
 
-def main() -> None:
-    stages = list(yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"])
+def sized_params(world: str) -> dict:
+    params = yaml.safe_load((ROOT / "params.yaml").read_text())
+    for section, values in PRESETS[world].items():
+        params[section].update(values)
+    return params
+
+
+def run_world(world: str, keep: Path | None) -> list[dict]:
+    tmp = Path(tempfile.mkdtemp(prefix=f"stage_times_{world}_")) if keep is None else keep / world
+    tmp.mkdir(parents=True, exist_ok=True)
+    copy_project(tmp, skip=("experiments/", "pacman/", "reports/experiments/"))
+    (tmp / "params.yaml").write_text(yaml.safe_dump(sized_params(world), sort_keys=False))
     dvc = str(Path(sys.executable).parent / "dvc")
-    total = 0.0
-    print(f"{'stage':<10} {'seconds':>8}")
-    for name in stages:
-        start = time.perf_counter()
-        subprocess.run(
-            [dvc, "repro", "--force", "--single-item", "--quiet", name], cwd=ROOT, check=True, stdout=subprocess.DEVNULL
-        )
-        seconds = time.perf_counter() - start
-        total += seconds
-        print(f"{name:<10} {seconds:8.2f}")
-    print(f"{'total':<10} {total:8.2f}")
+    # the copy's own src/ (not whichever checkout the environment's editable install points at)
+    env = {**os.environ, "DVC_NO_ANALYTICS": "1", "PYTHONPATH": str(tmp / "src")}
+    rows = []
+    try:
+        for name in yaml.safe_load((tmp / "dvc.yaml").read_text())["stages"]:
+            start = time.perf_counter()
+            proc = subprocess.run(
+                [sys.executable, "-c", WRAPPER, dvc, "repro", "--force", "--single-item", "--quiet", name],
+                cwd=tmp,
+                env=env,
+                capture_output=True,
+                text=True,
+            )
+            seconds = time.perf_counter() - start
+            peak_mb = int(proc.stdout.split()[-1]) / 1024 if proc.stdout.split() else float("nan")
+            row = {"world": world, "states": STATES[world], "stage": name, "seconds": round(seconds, 2)}
+            row["peak_mb"] = round(peak_mb, 1)
+            row["ok"] = proc.returncode == 0
+            rows.append(row)
+            print(f"{world:<14} {STATES[world]:>6} {name:<10} {seconds:>9.2f} {peak_mb:>9.1f}", flush=True)
+            if proc.returncode != 0:
+                print(f"  {name} failed:\n  " + proc.stderr.strip()[-1500:].replace("\n", "\n  "), flush=True)
+                break
+    finally:
+        if keep is None:
+            shutil.rmtree(tmp, ignore_errors=True)
+    total = sum(r["seconds"] for r in rows)
+    print(f"{world:<14} {STATES[world]:>6} {'total':<10} {total:>9.2f} {max(r['peak_mb'] for r in rows):>9.1f}")
+    return rows
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--worlds", default="four_rooms", help=f"comma-separated, of {', '.join(PRESETS)}")
+    ap.add_argument("--json", type=Path, default=None, help="also write the rows here")
+    ap.add_argument("--keep", type=Path, default=None, help="run in DIR/<world> and keep it (default: a temp dir)")
+    args = ap.parse_args()
+    worlds = [w for w in args.worlds.split(",") if w]
+    unknown = [w for w in worlds if w not in PRESETS]
+    if unknown:
+        ap.error(f"unknown world {unknown[0]!r}; one of {', '.join(PRESETS)}")
+    print(f"{'world':<14} {'S':>6} {'stage':<10} {'seconds':>9} {'peak MB':>9}")
+    rows = [row for w in worlds for row in run_world(w, args.keep)]
+    if args.json:
+        args.json.write_text(json.dumps(rows, indent=2) + "\n")
+    return 0 if all(r["ok"] for r in rows) else 1
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
