@@ -37,6 +37,11 @@ KERNEL_PINS: dict[str, str] = {
     "OPENBLAS_NUM_THREADS": "1",
 }
 os.environ.update(KERNEL_PINS)
+# numba's on-disk cache of compiled kernels (uvfa.learn.horde, cache=True) outside the repository: a stage writes
+# only its outs (check_contract), and a compiled kernel is a cache of this machine, not an artefact
+os.environ.setdefault(
+    "NUMBA_CACHE_DIR", os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "uvfa", "numba")
+)
 
 _AUDITED: list[tuple[str, bool]] = []  # (path, written) of every file opened, when under dvc repro
 
