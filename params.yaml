@@ -33,6 +33,7 @@ regress:
   device: cpu
   log_every: 100
   fused_adam: true
+  stacked: true
 evaluate:
   tau: 0.05
   figure_goals: 3

@@ -189,6 +189,22 @@ def test_losing_a_life_terminates(env):
     pytest.fail("no life lost in 2000 random steps")
 
 
+def test_frozen_ghosts_take_no_life_and_stay_off_the_maze():
+    """ghosts='frozen' parks the 4 ghosts at RAM (0, 0) before every frame: random play that loses lives with active
+    ghosts (the test above) loses none, and after each step the ghosts are still at (0, 0) or within a frame's move."""
+    env = mp.MsPacmanEnv(episode_length=10**6, ghosts="frozen")
+    env.reset(seed=3)
+    rng = np.random.default_rng(0)
+    for _ in range(1500):
+        _, _, terminated, _, info = env.step(int(rng.integers(4)))
+        assert not terminated and info["lives"] == 3
+        ram = env.ale.getRAM()
+        ghosts = ram[np.r_[mp.RAM_GHOST_X : mp.RAM_GHOST_X + 4, mp.RAM_GHOST_Y : mp.RAM_GHOST_Y + 4]].astype(int)
+        assert np.minimum(ghosts, 256 - ghosts).max() <= 4  # (0, 0) give or take one frame's move (mod 256)
+    with pytest.raises(ValueError, match="ghosts must be one of active, frozen"):
+        mp.MsPacmanEnv(ghosts="gone")
+
+
 def test_observe_at_equals_reset_observation(env):
     cell = tuple(int(v) for v in mp.legal_cells()[100])
     obs, _ = env.reset(options={"cell": cell})

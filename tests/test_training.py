@@ -269,6 +269,73 @@ def test_fused_adam_is_the_per_parameter_loop_to_rounding():
         train_e2e(model_for(), data, 1, generator=gen(0), fused_adam=1)
 
 
+@pytest.mark.parametrize("form", ["V", "Q"])
+@pytest.mark.parametrize("fused", [False, True])
+def test_stacked_two_stage_is_the_autograd_loop_to_rounding(form, fused):
+    """stacked=True (one batched pass over phi and psi, a written-out backward) makes the same draws and updates as
+    the autograd loop: after 40 steps the weights and the curve agree to float rounding. The streams differ in input
+    width (9 vs 2) and, for Q, in output width (A * n vs n), so the zero padding is exercised both ways."""
+    rng = np.random.default_rng(3)
+    x_s, x_g = rng.random((7, 9)).astype(np.float32), X_G
+    t_phi = rng.standard_normal((7, 2) if form == "V" else (7, A, 2)).astype(np.float32)
+    t_psi = rng.standard_normal((5, 2)).astype(np.float32)
+    out = {}
+    for stacked in (False, True):
+        model = model_for(form=form, n_s=9)
+        curve = train_two_stage(
+            model, x_s, t_phi, x_g, t_psi, 40, generator=gen(5), eval_every=10, fused_adam=fused, stacked=stacked
+        )
+        out[stacked] = model, curve
+    (loop, c_loop), (stack, c_stack) = out[False], out[True]
+    for a, b in zip(loop.parameters(), stack.parameters()):
+        torch.testing.assert_close(b, a, rtol=1e-4, atol=1e-6)
+    for name in ("phi_loss", "psi_loss"):
+        np.testing.assert_allclose(c_stack.metrics[name], c_loop.metrics[name], rtol=1e-4)
+    np.testing.assert_array_equal(c_stack.step, c_loop.step)
+
+
+def test_stacked_gradient_is_autograds():
+    """One step of StackedMLPs.step_grads against torch.autograd on the model's own phi and psi."""
+    model = model_for(form="Q", n_s=4, rank=3)
+    x_s, x_g = torch.rand(6, 4, generator=gen(1)), torch.rand(6, 2, generator=gen(2))
+    y_s, y_g = torch.rand(6, A * 3, generator=gen(3)), torch.rand(6, 3, generator=gen(4))
+    loss = torch.mean((model.phi(x_s) - y_s) ** 2) + torch.mean((model.psi(x_g) - y_g) ** 2)
+    loss.backward()
+    stack = training_module.StackedMLPs(model)
+    scale = torch.tensor([2.0 / y_s.numel(), 2.0 / y_g.numel()]).reshape(2, 1, 1)
+    sse = stack.step_grads(stack.pad(x_s, x_g, 4), stack.pad(y_s, y_g, A * 3), scale)
+    expected = [((model.phi(x_s) - y_s) ** 2).sum(), ((model.psi(x_g) - y_g) ** 2).sum()]
+    torch.testing.assert_close(sse, torch.stack(expected).detach())
+    layers = [(model.phi[i], model.psi[i]) for i in (0, 2, 4)]
+    for (a, b), w, c in zip(layers, stack.params[0::2], stack.params[1::2]):
+        for k, layer in enumerate((a, b)):
+            torch.testing.assert_close(w.grad[k, : layer.in_features, : layer.out_features], layer.weight.grad.T)
+            torch.testing.assert_close(c.grad[k, 0, : layer.out_features], layer.bias.grad)
+        # the padding's gradient is exactly zero, so Adam leaves it at zero
+        assert float(w.grad[1, b.in_features :].abs().sum()) == 0.0 and float(w.grad[1, :, b.out_features :].abs().sum()) == 0.0
+
+
+def test_stacked_needs_separate_streams_and_a_flag():
+    t = factor_targets(V_TABLE.T, 2)
+    with pytest.raises(ValueError, match="stacked=True needs the two_stream architecture"):
+        train_two_stage(model_for(arch="partially_symmetric"), X_S, t.phi, X_G, t.psi, 5, generator=gen(0), stacked=True)
+    with pytest.raises(ValueError, match="stacked must be true or false"):
+        train_two_stage(model_for(), X_S, t.phi, X_G, t.psi, 5, generator=gen(0), stacked="yes")
+
+
+def test_stacked_eval_fn_sees_the_current_weights():
+    """eval_fn is called on the model itself, so the stack writes its weights back before each curve point."""
+    t = factor_targets(V_TABLE.T, 2)
+    seen = []
+    model = model_for()
+    train_two_stage(
+        model, X_S, t.phi, X_G, t.psi, 20, generator=gen(0), eval_every=10, stacked=True,
+        eval_fn=lambda m: seen.append(m.psi[0].weight.detach().clone()) or 0.0,
+    )
+    assert len(seen) == 2 and not torch.equal(seen[0], seen[1])
+    assert torch.equal(seen[1], model.psi[0].weight.detach())
+
+
 def test_two_stage_partially_symmetric_trains_shared_layer():
     t = factor_targets(V_TABLE.T, 2)
     model = model_for(arch="partially_symmetric")

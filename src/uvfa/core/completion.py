@@ -26,14 +26,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import torch
 from scipy import sparse
 from scipy.spatial.distance import cdist
 
 from uvfa.core.factorise import Factors, svd_factorise
+
+if TYPE_CHECKING:
+    import torch
 
 __all__ = [
     "DistanceFactors",
@@ -489,6 +491,8 @@ def masked_sgd(
     torch's thread count is left alone; for tensors this small one thread
     (torch.set_num_threads(1), as stages/regress.py does) is several times faster on a busy CPU.
     """
+    import torch  # here, not at the top: the stages that complete by SVD or ALS do not pay torch's import (~4 s)
+
     matrix, rows, cols, values = _validate(matrix, mask, rank)
     if h not in ("dot", "distance"):
         raise ValueError(f"h must be 'dot' or 'distance', got {h!r}")

@@ -140,6 +140,10 @@ class RegressConfig(Config):
     fused_adam: bool = param(True, check_flag)
     """Adam's fused kernel (uvfa.learn.training.adam): the same update rule as the per-parameter loop (false) to
     float rounding, at about half the stage's time; the section-4 experiments keep the loop they were recorded with."""
+    stacked: bool = param(True, check_flag)
+    """phi and psi regressed as one batched computation with a written-out backward (uvfa.learn.training.StackedMLPs):
+    the same draws, loss and Adam as false (autograd over the two networks) to float rounding, at about a third of
+    the per-step cost (per-op overhead, not arithmetic, dominates minibatches of 20)."""
 
 
 @dataclass(frozen=True)

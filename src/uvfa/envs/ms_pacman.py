@@ -8,6 +8,8 @@ Facts used here were measured on ale-py 0.12.1 (``shared/paper/PACMAN.md``):
   row i (0..13) is drawn at screen y = 7 + 12 i, column j (0..17) at screen x =
   :data:`PELLET_COLUMN_X` [j], each a 4 x 2 blob in the walls' colour. The RAM bitmap
   ram[59..100] holds three bytes per pellet row (:func:`decode_pellets`).
+- Ghosts: x = ram[6..9], y = ram[12..15]. Written to (0, 0) before every frame they stay off the
+  maze and take no life (0 lives lost in 3,000 random steps, against 21 with ghosts active).
 - Teleport: ``setRAM(10, x); setRAM(16, y)``; the screen shows Pacman there from the second
   frame on. The game accepts positions inside walls, so legal cells are found from the
   maze picture (:func:`legal_cells`).
@@ -41,6 +43,9 @@ GAMMA_EXT = 0.95  # supplement C
 
 SCREEN_H, SCREEN_W = 210, 160
 RAM_X, RAM_Y = 10, 16
+RAM_GHOST_X, RAM_GHOST_Y = 6, 12  # ram[6..9], ram[12..15]: the 4 ghosts' x and y
+#: ``ghosts`` of :class:`MsPacmanEnv`: as in the game, or parked at RAM (0, 0), off the maze, before every frame
+GHOSTS = ("active", "frozen")
 RAM_PELLETS = 59  # ram[59 .. 100]: 3 bytes per pellet row
 
 #: The walls' (and pellets') colour on the maze-1 screen, RGB.
@@ -277,6 +282,10 @@ class MsPacmanEnv(gym.Env):
     then plays one NOOP step of 4 frames so the screen shows him there (its reward is
     dropped; a pellet under the new position may be eaten in it). Ghosts play as in the game.
 
+    Ghosts (``ghosts``): ``active`` plays them as the game does (the paper's setting); ``frozen`` writes all four to
+    RAM (0, 0), off the maze, before every frame, so no ghost takes a life or blocks a corridor: navigation without
+    survival, to tell the two apart in an evaluation (not a setting of the paper).
+
     Termination: ``terminated`` when a life is lost or the game is over; ``truncated`` after
     ``episode_length`` steps. Stepping on after either continues the emulator as is.
 
@@ -287,7 +296,7 @@ class MsPacmanEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 15}
 
-    def __init__(self, episode_length: int = 1000, render_mode: str | None = None):
+    def __init__(self, episode_length: int = 1000, render_mode: str | None = None, ghosts: str = "active"):
         if not (
             isinstance(episode_length, (int, np.integer))
             and not isinstance(episode_length, bool)
@@ -296,6 +305,9 @@ class MsPacmanEnv(gym.Env):
             raise ValueError(f"episode_length must be an int >= 1, got {episode_length!r}")
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        if ghosts not in GHOSTS:
+            raise ValueError(f"ghosts must be one of {', '.join(GHOSTS)}, got {ghosts!r}")
+        self.ghosts = ghosts
         self.episode_length = int(episode_length)
         self.render_mode = render_mode
         self.observation_space = spaces.Box(0, 255, shape=(STACK, OBS_SIZE, OBS_SIZE), dtype=np.uint8)
@@ -318,6 +330,10 @@ class MsPacmanEnv(gym.Env):
         """Play one agent step (4 frames); preprocess its last 2 into the newest stack frame."""
         reward = 0
         for k in range(FRAME_SKIP):
+            if self.ghosts == "frozen":
+                for i in range(4):
+                    self.ale.setRAM(RAM_GHOST_X + i, 0)
+                    self.ale.setRAM(RAM_GHOST_Y + i, 0)
             reward += self.ale.act(action)
             if k >= FRAME_SKIP - 2:
                 self.ale.getScreenGrayscale(self._screens[k - (FRAME_SKIP - 2)])

@@ -5,44 +5,112 @@ supervised masks of section 4. The three TD learners share one TD core, uvfa.lea
 
 from __future__ import annotations
 
-from uvfa.learn.bootstrap import BootstrapConfig, bootstrap_targets, held_out_pairs, train_bootstrap
-from uvfa.learn.horde import CHUNK, draw_updates, split_goals, train_horde, train_horde_loop
-from uvfa.learn.neural_horde import (
-    AtariTorso,
-    NeuralHordeConfig,
-    SeparateHorde,
-    SharedTorsoHorde,
-    action_values,
-    atari_torso,
-    demon_values,
-    goal_reward_discount,
-    indexed_observer,
-    init_horde_,
-    mlp_torso,
-    train_neural_horde,
-)
-from uvfa.learn.supervised import doorways, observation_mask, q_from_matrix, q_matrix, rooms, split_by_room
-from uvfa.learn.td import (
-    TD_LOSSES,
-    DivergenceError,
-    DivergenceGuard,
-    TargetNetwork,
-    params_finite,
-    q_learning_target,
-    td_loss,
-)
-from uvfa.learn.training import (
-    FactorTargets,
-    LearningCurve,
-    Recorder,
-    SupervisedData,
-    adam,
-    data_from_table,
-    factor_targets,
-    mse,
-    train_e2e,
-    train_two_stage,
-)
+# Loaded on first use (PEP 562), not at import: the tabular Horde (uvfa.learn.horde) needs numpy and numba only,
+# and a stage that uses just it should not pay torch's import (~4 s on a 2-core machine) through this package.
+import importlib
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # what the names are, for type checkers and readers; at run time __getattr__ loads them
+    from uvfa.learn.bootstrap import BootstrapConfig, bootstrap_targets, held_out_pairs, train_bootstrap
+    from uvfa.learn.horde import CHUNK, draw_updates, split_goals, train_horde, train_horde_loop
+    from uvfa.learn.neural_horde import (
+        AtariTorso,
+        NeuralHordeConfig,
+        SeparateHorde,
+        SharedTorsoHorde,
+        action_values,
+        atari_torso,
+        demon_values,
+        goal_reward_discount,
+        indexed_observer,
+        init_horde_,
+        mlp_torso,
+        train_neural_horde,
+    )
+    from uvfa.learn.supervised import doorways, observation_mask, q_from_matrix, q_matrix, rooms, split_by_room
+    from uvfa.learn.td import (
+        TD_LOSSES,
+        DivergenceError,
+        DivergenceGuard,
+        TargetNetwork,
+        params_finite,
+        q_learning_target,
+        td_loss,
+    )
+    from uvfa.learn.training import (
+        FactorTargets,
+        LearningCurve,
+        Recorder,
+        SupervisedData,
+        adam,
+        data_from_table,
+        factor_targets,
+        mse,
+        train_e2e,
+        train_two_stage,
+    )
+
+#: public name -> the module of uvfa.learn that defines it
+_EXPORTS: dict[str, str] = {
+    "action_values": "neural_horde",
+    "adam": "training",
+    "atari_torso": "neural_horde",
+    "AtariTorso": "neural_horde",
+    "bootstrap_targets": "bootstrap",
+    "BootstrapConfig": "bootstrap",
+    "CHUNK": "horde",
+    "data_from_table": "training",
+    "demon_values": "neural_horde",
+    "DivergenceError": "td",
+    "DivergenceGuard": "td",
+    "doorways": "supervised",
+    "draw_updates": "horde",
+    "factor_targets": "training",
+    "FactorTargets": "training",
+    "goal_reward_discount": "neural_horde",
+    "held_out_pairs": "bootstrap",
+    "indexed_observer": "neural_horde",
+    "init_horde_": "neural_horde",
+    "LearningCurve": "training",
+    "mlp_torso": "neural_horde",
+    "mse": "training",
+    "NeuralHordeConfig": "neural_horde",
+    "observation_mask": "supervised",
+    "params_finite": "td",
+    "q_from_matrix": "supervised",
+    "q_learning_target": "td",
+    "q_matrix": "supervised",
+    "Recorder": "training",
+    "rooms": "supervised",
+    "SeparateHorde": "neural_horde",
+    "SharedTorsoHorde": "neural_horde",
+    "split_by_room": "supervised",
+    "split_goals": "horde",
+    "SupervisedData": "training",
+    "TargetNetwork": "td",
+    "td_loss": "td",
+    "TD_LOSSES": "td",
+    "train_bootstrap": "bootstrap",
+    "train_e2e": "training",
+    "train_horde": "horde",
+    "train_horde_loop": "horde",
+    "train_neural_horde": "neural_horde",
+    "train_two_stage": "training",
+}
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value  # later lookups skip __getattr__
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))
+
 
 __all__ = [
     "AtariTorso",

@@ -26,13 +26,18 @@ from __future__ import annotations
 
 import copy
 import math
-from typing import Iterable
+import sys
+from typing import TYPE_CHECKING, Iterable
 
 import numpy as np
-import torch
-from torch import nn
 
 from uvfa.core.errors import UvfaError
+
+# torch is imported where a tensor is handled, not here: the tabular Horde uses q_learning_target on numpy arrays,
+# and a stage that runs only it should not pay torch's import (~4 s on a 2-core machine).
+if TYPE_CHECKING:
+    import torch
+    from torch import nn
 
 #: The kinds of :func:`td_loss`.
 TD_LOSSES = ("huber", "mse", "squared")
@@ -71,16 +76,22 @@ def q_learning_target(q_next, reward, discount, validate: bool = True):
     skips these checks (not the formula), for a hot loop that calls it on inputs of one shape and
     dtype and validated the first call (the tabular Horde: ~10 us a round). Pure.
     """
-    is_tensor = isinstance(q_next, torch.Tensor)
+    is_tensor = _is_tensor(q_next)
     if validate:
         _check_target_inputs(is_tensor, q_next, reward, discount)
     best = q_next.amax(dim=-1) if is_tensor else q_next.max(axis=-1)
     return reward + discount * best
 
 
+def _is_tensor(x) -> bool:
+    """isinstance(x, torch.Tensor), without importing torch: if no module has imported it, x is no tensor."""
+    torch = sys.modules.get("torch")
+    return torch is not None and isinstance(x, torch.Tensor)
+
+
 def _check_target_inputs(is_tensor: bool, q_next, reward, discount) -> None:
     for name, x in (("q_next", q_next), ("reward", reward), ("discount", discount)):
-        if isinstance(x, torch.Tensor) is not is_tensor:
+        if _is_tensor(x) is not is_tensor:
             raise ValueError(
                 "q_next, reward and discount must be all torch tensors or all numpy arrays, got "
                 f"{type(q_next).__name__}, {type(reward).__name__} and {type(discount).__name__}"
@@ -121,6 +132,8 @@ def td_loss(delta: torch.Tensor, kind: str) -> torch.Tensor:
     """
     if kind not in TD_LOSSES:
         raise ValueError(f"loss must be one of {', '.join(TD_LOSSES)}, got {kind!r}")
+    import torch
+
     if not isinstance(delta, torch.Tensor) or not delta.is_floating_point():
         raise ValueError(
             f"delta must be a floating torch tensor, got {type(delta).__name__} {getattr(delta, 'dtype', '')}"
@@ -129,7 +142,7 @@ def td_loss(delta: torch.Tensor, kind: str) -> torch.Tensor:
         return 0.5 * delta * delta
     if kind == "squared":
         return delta**2
-    return nn.functional.huber_loss(delta, torch.zeros_like(delta), reduction="none", delta=1.0)
+    return torch.nn.functional.huber_loss(delta, torch.zeros_like(delta), reduction="none", delta=1.0)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -190,6 +203,8 @@ def params_finite(params: Iterable[torch.Tensor]) -> bool:
     torso): a finite total means every entry is finite. Only a non-finite total (a NaN or inf
     entry, or finite entries whose sum overflows) is checked entry by entry.
     """
+    import torch
+
     params = [p.detach() for p in params]
     if not params or bool(torch.stack([p.sum() for p in params]).sum().isfinite()):
         return True
