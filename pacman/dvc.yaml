@@ -55,6 +55,7 @@ stages:
       - generate.steps
       - generate.episode_length
       - generate.seed
+      - generate.persistence
     outs:
       - data/experience.mcap
   horde:
@@ -119,6 +120,9 @@ stages:
       - pellets.seed
       - compute.device
       - compute.threads
+      - horde.demons
+      - horde.tabular_updates
+      - horde.tabular_lr
       - horde.mode
       - horde.updates
       - horde.batch_size
@@ -199,6 +203,9 @@ stages:
     params:
       - compute.device
       - compute.threads
+      - horde.demons
+      - horde.tabular_updates
+      - horde.tabular_lr
       - horde.mode
       - horde.updates
       - horde.batch_size
@@ -508,6 +515,7 @@ stages:
       - evaluate.max_steps
       - evaluate.tau
       - evaluate.seed
+      - evaluate.workers
     outs:
       - data/eval/value_maps.parquet
       - ../reports/pacman/per_pellet.csv:

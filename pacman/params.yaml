@@ -1,9 +1,10 @@
 # Every key, its meaning and default: docs/params.md (generated from the config dataclasses).
 # Ms Pacman, the CPU default preset; the paper preset is pacman/params_paper.yaml (pacman/README.md, "Presets").
 generate:
-  steps: 40000
-  episode_length: 100
+  steps: 120000
+  episode_length: 10          # short episodes: restarts land on fresh pellets (pacman/README.md, "Presets")
   seed: 0
+  persistence: 0.75
 pellets:
   train: 29
   test: 5
@@ -12,6 +13,9 @@ compute:
   device: cpu
   threads: 1                  # 1: see pacman/README.md, "Threads"
 horde:
+  demons: tabular             # Q tables over Pacman's cell (RAM); neural: DQN demons on frames (the paper's)
+  tabular_updates: 3000000
+  tabular_lr: 0.1
   mode: shared
   updates: 10000
   batch_size: 32
@@ -38,7 +42,8 @@ regress:
   seed: 2
   log_every: 100
 evaluate:
-  starts: 20
+  starts: 100
   max_steps: 200
   tau: 0.01
   seed: 4
+  workers: 2

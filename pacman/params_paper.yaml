@@ -7,6 +7,7 @@ generate:
   steps: 500000               # 2,000,000 emulator frames; the uint8 frame store is 3.5 GB
   episode_length: 100
   seed: 0
+  persistence: 0.0
 pellets:
   train: 29
   test: 121                   # all the other pellets: 29 + 121 = the paper's 150 demons
@@ -15,6 +16,9 @@ compute:
   device: cuda
   threads: 8
 horde:
+  demons: neural
+  tabular_updates: 3000000
+  tabular_lr: 0.1
   mode: separate              # one DQN per demon, as the paper
   updates: 200000
   batch_size: 32
@@ -45,3 +49,4 @@ evaluate:
   max_steps: 200
   tau: 0.01
   seed: 4
+  workers: 2

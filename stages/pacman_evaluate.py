@@ -4,14 +4,17 @@
 supplement C places him by editing memory): the UVFA's beside the reference Horde's demon
 trained directly on g, their MSE, and for scale the MSE of the nearest training pellet's demon
 map. The same for the training pellets (UVFA vs training Horde).
-(b) Reach rate: from evaluate.starts random legal starts (ghosts active), the fraction of runs
-that eat g within evaluate.max_steps steps, for the UVFA's soft-max policy, the uniform random
-policy and g's own demon's soft-max policy (temperature evaluate.tau); same starts for all three.
+(b) Reach rate: from evaluate.starts random legal starts, the fraction of runs that eat g within
+evaluate.max_steps steps, for the UVFA's soft-max policy, the uniform random policy, g's own demon's
+soft-max policy and the nearest training pellet's demon's (temperature evaluate.tau); the same starts
+for all four, once with the ghosts active (the game) and once frozen off the maze (navigation alone),
+with 95% Wilson intervals over the runs pooled across test pellets. With tabular demons
+(horde.demons: tabular) the demons' maps and policies are their Q tables over the legal cells.
 
 Outputs:
   pacman/data/eval/value_maps.parquet     pellet, split, cell, x, y, horde, uvfa
   reports/pacman/per_pellet.csv           pellet, split, x, y, map_mse, nearest_train, nearest_train_mse, reach_* (DVC plot)
-  reports/pacman/reach.csv                pellet, policy, run, start_x, start_y, reached, steps, lost
+  reports/pacman/reach.csv                pellet, policy, ghosts, run, start_x, start_y, reached, steps, lost
   reports/pacman/metrics.json             means over test (and training) pellets (DVC metric)
   reports/pacman/figures/value_maps.png   Fig. 10: training / test pellets, Horde and UVFA maps (first 5 test pellets)
   reports/pacman/figures/state_factors.png  Fig. 14: the rank-n state factors over the maze
@@ -31,18 +34,21 @@ from uvfa.experiments.pacman import (
     SECTIONS,
     ConvPhi,
     PsiMLP,
+    ReachJob,
     as_dict,
     conv_phi_table,
     demon_maps,
     draw_starts,
     load_horde,
+    load_tabular_horde,
+    map_correlation,
     map_mse,
     nearest,
     network_policy,
-    random_policy,
     reach_runs,
-    table_policy,
+    run_reach_jobs,
     uvfa_q,
+    wilson_interval,
 )
 from uvfa.models.networks import resolve_device
 from uvfa.models.state import load_state
@@ -50,16 +56,39 @@ from uvfa.plots.pacman import state_factors, value_maps
 
 from _pacman import read_goals
 
-POLICIES = ("uvfa", "random", "demon")
+POLICIES = ("uvfa", "random", "demon", "nearest")
+GHOSTS = mp.GHOSTS  # active (the game), frozen (parked off the maze: navigation without survival)
 FIGURE_PELLETS = 5  # test pellets drawn in value_maps.png (Fig. 10 shows five); the metrics cover all of them
 
 
-def horde_spec(path: str) -> tuple[np.ndarray, str]:
+def horde_spec(path: str) -> tuple[np.ndarray, str, str]:
+    """pellets, mode and demon kind (tabular | neural) of a horde stage's JSON."""
     spec = read_json(path)
     try:
-        return np.array(spec["pellets"], dtype=np.int64), str(spec["mode"])
+        return np.array(spec["pellets"], dtype=np.int64), str(spec["mode"]), str(spec.get("demons", "neural"))
     except (KeyError, TypeError, ValueError):
         raise _common.InputError(f"{path}: lacks pellets or mode (rerun its horde stage)") from None
+
+
+def demons(path: str, mode: str, kind: str, n: int, device):
+    """(Q tables (G, C, A) or None, network or None) of a saved Horde."""
+    if kind == "tabular":
+        return load_tabular_horde(path, n), None
+    return None, load_horde(path, mode, n, device)
+
+
+def ratio(a: float, b: float) -> float | None:
+    return float(a / b) if b > 0 else None
+
+
+def reach_intervals(reach: pd.DataFrame) -> dict:
+    """{ghosts: {policy: {rate, low, high, runs}}}: runs pooled over the test pellets, 95% Wilson interval."""
+    out: dict = {}
+    for (ghosts, policy), runs in reach.groupby(["ghosts", "policy"], sort=False):
+        k, n = int(runs["reached"].sum()), len(runs)
+        low, high = wilson_interval(k, n)
+        out.setdefault(ghosts, {})[policy] = {"rate": k / n, "low": float(low), "high": float(high), "runs": n}
+    return out
 
 
 def load_uvfa(path: str, config_path: str, device):
@@ -113,15 +142,16 @@ def main() -> None:
     goals = read_goals(args.goals)
     split = goals["split"].to_numpy()
     train, test = np.flatnonzero(split == "train"), np.flatnonzero(split == "test")
-    train_h, mode_h = horde_spec(args.horde_config)
-    test_h, mode_r = horde_spec(args.reference_config)
+    train_h, mode_h, kind_h = horde_spec(args.horde_config)
+    test_h, mode_r, kind_r = horde_spec(args.reference_config)
     if not np.array_equal(train_h, train) or not np.array_equal(test_h, test):
         raise _common.InputError(f"{args.horde} / {args.reference}: pellets differ from the split in {args.goals}")
-    horde = load_horde(args.horde, mode_h, len(train), device)
-    reference = load_horde(args.reference, mode_r, len(test), device)
+    q_horde, horde = demons(args.horde, mode_h, kind_h, len(train), device)
+    q_ref, reference = demons(args.reference, mode_r, kind_r, len(test), device)
     psi, phi, kind = load_uvfa(args.uvfa, args.uvfa_config, device)
 
-    env = mp.MsPacmanEnv(episode_length=cfg.max_steps)
+    envs = {ghosts: mp.MsPacmanEnv(episode_length=cfg.max_steps, ghosts=ghosts) for ghosts in GHOSTS}
+    env = envs["active"]
     cells = mp.legal_cells()
     obs = env.observe_cells()  # (C, 4, 84, 84) uint8: a restart at every legal cell
     table = phi if kind == "tabular" else conv_phi_table(phi, obs, device)  # (C, A, n)
@@ -130,16 +160,29 @@ def main() -> None:
         psi_all = psi(torch.as_tensor(feats, dtype=torch.float32)).double().numpy()  # (150, n)
     q_test = uvfa_q(table, psi_all[test])  # (K, C, A)
     uvfa_test, uvfa_train = q_test.max(axis=2), uvfa_q(table, psi_all[train]).max(axis=2)
-    horde_test, horde_train = demon_maps(reference, obs, device), demon_maps(horde, obs, device)
+    horde_test = q_ref.max(axis=2) if q_ref is not None else demon_maps(reference, obs, device)
+    horde_train = q_horde.max(axis=2) if q_horde is not None else demon_maps(horde, obs, device)
     mse_test, mse_train = map_mse(uvfa_test, horde_test), map_mse(uvfa_train, horde_train)
+    corr_test, corr_train = map_correlation(uvfa_test, horde_test), map_correlation(uvfa_train, horde_train)
     near = nearest(feats[test], feats[train])
     mse_near = map_mse(horde_train[near], horde_test)
+    corr_near = map_correlation(horde_train[near], horde_test)
 
-    rows, rates = [], np.zeros((len(test), len(POLICIES)))
+    def network_demon(net, k):
+        return network_policy(lambda x, k=k: net(x)[:, k, :], cfg.tau, device)
+
+    # Tabular and random policies are data (ReachJob) and play on cfg.workers processes; network policies play here.
+    jobs, plan = [], []  # plan: (pellet index, policy index, ghost index, starts, job index or ReachRuns)
     for j, g in enumerate(test):
         starts = draw_starts(env, int(g), cfg.starts, np.random.default_rng([cfg.seed, int(g)]), cells)
-        policies = {
-            "uvfa": table_policy(q_test[j], cfg.tau)
+        tables = {
+            "uvfa": q_test[j] if kind == "tabular" else None,
+            "random": None,
+            "demon": q_ref[j] if q_ref is not None else None,
+            "nearest": q_horde[int(near[j])] if q_horde is not None else None,
+        }
+        networks = {
+            "uvfa": None
             if kind == "tabular"
             else network_policy(
                 lambda x, g=g: torch.einsum(
@@ -148,28 +191,42 @@ def main() -> None:
                 cfg.tau,
                 device,
             ),
-            "random": random_policy(),
-            "demon": network_policy(lambda x, j=j: reference(x)[:, j, :], cfg.tau, device),
+            "random": None,
+            "demon": None if q_ref is not None else network_demon(reference, j),
+            "nearest": None if q_horde is not None else network_demon(horde, int(near[j])),
         }
-        for k, name in enumerate(POLICIES):
-            runs = reach_runs(
-                env, policies[name], int(g), starts, cfg.max_steps, np.random.default_rng([cfg.seed, int(g), k + 1])
-            )
-            rates[j, k] = runs.rate
-            rows.append(
-                pd.DataFrame(
-                    {
-                        "pellet": int(g),
-                        "policy": name,
-                        "run": np.arange(len(starts)),
-                        "start_x": starts[:, 0],
-                        "start_y": starts[:, 1],
-                        "reached": runs.reached,
-                        "steps": runs.steps,
-                        "lost": runs.lost,
-                    }
+        for (k, name), (m, ghosts) in ((kn, gm) for kn in enumerate(POLICIES) for gm in enumerate(GHOSTS)):
+            seed = (cfg.seed, int(g), k + 1, m)
+            if networks[name] is None:
+                jobs.append(ReachJob(int(g), starts, tables[name], cfg.tau, cfg.max_steps, seed, ghosts))
+                plan.append((j, k, m, starts, len(jobs) - 1))
+            else:
+                runs = reach_runs(
+                    envs[ghosts], networks[name], int(g), starts, cfg.max_steps, np.random.default_rng(list(seed))
                 )
+                plan.append((j, k, m, starts, runs))
+    played = run_reach_jobs(jobs, cfg.workers)
+
+    rows = []
+    rates = np.zeros((len(test), len(POLICIES), len(GHOSTS)))
+    for j, k, m, starts, runs in plan:
+        runs = played[runs] if isinstance(runs, int) else runs
+        rates[j, k, m] = runs.rate
+        rows.append(
+            pd.DataFrame(
+                {
+                    "pellet": int(test[j]),
+                    "policy": POLICIES[k],
+                    "ghosts": GHOSTS[m],
+                    "run": np.arange(len(starts)),
+                    "start_x": starts[:, 0],
+                    "start_y": starts[:, 1],
+                    "reached": runs.reached,
+                    "steps": runs.steps,
+                    "lost": runs.lost,
+                }
             )
+        )
     reach = pd.concat(rows, ignore_index=True)
 
     meta = provenance(
@@ -212,8 +269,13 @@ def main() -> None:
             "horde_map_var": maps_h.var(axis=1),
             "nearest_train": np.concatenate([train, train[near]]),
             "nearest_train_mse": np.concatenate([np.zeros(len(train)), mse_near]),
+            "map_corr": np.concatenate([corr_train, corr_test]),
+            "nearest_train_corr": np.concatenate([np.ones(len(train)), corr_near]),
             **{
-                f"reach_{name}": np.concatenate([np.full(len(train), np.nan), rates[:, k]])
+                f"reach_{name}{'' if ghosts == 'active' else '_' + ghosts}": np.concatenate(
+                    [np.full(len(train), np.nan), rates[:, k, m]]
+                )
+                for m, ghosts in enumerate(GHOSTS)
                 for k, name in enumerate(POLICIES)
             },
         }
@@ -228,7 +290,21 @@ def main() -> None:
         "train_map_mse": float(mse_train.mean()),
         "test_nearest_train_map_mse": float(mse_near.mean()),
         "test_horde_map_var": float(horde_test.var(axis=1).mean()),
-        "reach_rate": {name: float(rates[:, k].mean()) for k, name in enumerate(POLICIES)},
+        "test_map_corr": float(np.nanmean(corr_test)),
+        "test_map_corr_per_pellet": [float(c) for c in corr_test],
+        "train_map_corr": float(np.nanmean(corr_train)),
+        "test_nearest_train_map_corr": float(np.nanmean(corr_near)),
+        "reach_rate": {name: float(rates[:, k, 0].mean()) for k, name in enumerate(POLICIES)},
+        "reach_rate_frozen": {name: float(rates[:, k, 1].mean()) for k, name in enumerate(POLICIES)},
+        "reach_ci95": reach_intervals(reach),
+        "reach_ratio": {
+            ghosts: {
+                "uvfa_over_random": ratio(rates[:, 0, m].mean(), rates[:, 1, m].mean()),
+                "uvfa_over_demon": ratio(rates[:, 0, m].mean(), rates[:, 2, m].mean()),
+            }
+            for m, ghosts in enumerate(GHOSTS)
+        },
+        "demons": kind_h,
         "reach_starts": cfg.starts,
         "reach_max_steps": cfg.max_steps,
         "tau": cfg.tau,
@@ -251,11 +327,12 @@ def main() -> None:
         table.mean(axis=1),
         f"Rank-{table.shape[2]} state factors phi(s) over the maze, mean over actions (Fig. 14)",
     )
-    rr = metrics["reach_rate"]
+    rr, rf = metrics["reach_rate"], metrics["reach_rate_frozen"]
     print(
         f"pacman_evaluate: test map MSE {metrics['test_map_mse']:.4g} (nearest training demon {metrics['test_nearest_train_map_mse']:.4g}, "
-        f"train {metrics['train_map_mse']:.4g}); reach rate uvfa {rr['uvfa']:.2f}, random {rr['random']:.2f}, "
-        f"demon {rr['demon']:.2f} -> {args.metrics}"
+        f"train {metrics['train_map_mse']:.4g}), map correlation {metrics['test_map_corr']:.3f}; reach rate (ghosts "
+        f"active / frozen) uvfa {rr['uvfa']:.3f} / {rf['uvfa']:.3f}, random {rr['random']:.3f} / {rf['random']:.3f}, "
+        f"demon {rr['demon']:.3f} / {rf['demon']:.3f}, nearest {rr['nearest']:.3f} / {rf['nearest']:.3f} -> {args.metrics}"
     )
 
 

@@ -33,6 +33,7 @@ def main() -> None:
         np.random.default_rng(cfg.seed),
         args.out,
         {"stage": "pacman_generate", "generate": as_dict(cfg)},
+        persistence=cfg.persistence,
     )
     seconds = time.perf_counter() - start
     print(

@@ -23,9 +23,19 @@ import numpy as np
 import pandas as pd
 import torch
 
+from uvfa.data import pacman_log
 from uvfa.data.io import provenance, write_csv, write_json, write_parquet
 from uvfa.envs import ms_pacman as mp
-from uvfa.experiments.pacman import SECTIONS, as_dict, load_replay, pellet_cell, split_pellets, train_demons
+from uvfa.experiments.pacman import (
+    SECTIONS,
+    as_dict,
+    load_replay,
+    pellet_cell,
+    pellet_eats,
+    split_pellets,
+    train_demons,
+    train_tabular_demons,
+)
 from uvfa.models.networks import resolve_device
 from uvfa.models.state import save_state
 from uvfa.plots.pipeline import loss_curve
@@ -89,34 +99,55 @@ def main() -> None:
         pellets, seed = goals["pellet"].to_numpy()[goals["split"].to_numpy() == "test"], cfg.seed + 1
 
     start = time.perf_counter()
-    replay = load_replay(args.log)
-    loaded = time.perf_counter() - start
-    model, curve = train_demons(replay, pellets, cfg, seed, device)
-    trained = time.perf_counter() - start - loaded
-    save_state(model_path, model.state_dict())
+    if cfg.demons == "tabular":  # the cells and pellet bits of the log suffice: no frames are read
+        steps = pacman_log.read_index(args.log)
+        loaded = time.perf_counter() - start
+        q, curve = train_tabular_demons(steps, pellets, cfg, seed)
+        trained = time.perf_counter() - start - loaded
+        save_state(model_path, {"q": torch.from_numpy(q)})
+        described = {
+            "class": "tabular demons: {'q': (G, C, 4) float64} over uvfa.envs.ms_pacman.legal_cells()",
+            "frames": 0,
+            "replay_bytes": 0,
+        }
+        budget = f"{cfg.tabular_updates} transition draws"
+    else:
+        replay = load_replay(args.log)
+        steps = replay.steps
+        loaded = time.perf_counter() - start
+        model, curve = train_demons(replay, pellets, cfg, seed, device)
+        trained = time.perf_counter() - start - loaded
+        save_state(model_path, model.state_dict())
+        described = {
+            "class": f"uvfa.experiments.pacman.make_horde('{cfg.mode}', {len(pellets)})",
+            "frames": int(len(replay.frames)),
+            "replay_bytes": replay.nbytes,
+        }
+        budget = f"{cfg.updates} updates of {cfg.batch_size}"
+    eats = pellet_eats(steps, pellets)
     write_json(
         args.model_config,
         {
-            "class": f"uvfa.experiments.pacman.make_horde('{cfg.mode}', {len(pellets)})",
+            **described,
+            "demons": cfg.demons,
             "mode": cfg.mode,
             "pellets": [int(g) for g in pellets],
+            "eats": [int(n) for n in eats],  # logged steps on which each pellet is eaten, pellet by pellet
             "split": args.split,
             "seed": int(seed),
             "n_actions": 4,
-            "transitions": len(replay),
-            "frames": int(len(replay.frames)),
-            "replay_bytes": replay.nbytes,
+            "transitions": len(steps),
             "horde": as_dict(cfg),
             "compute": as_dict(compute),
         },
     )
     write_csv(loss_path, pd.DataFrame({"step": curve.step, "loss": curve.loss}))
     loss_curve(figure_path, curve.step, {f"{name} ({len(pellets)} demons)": curve.loss}, "TD loss")
+    kind = "tabular" if cfg.demons == "tabular" else f"{cfg.mode} torso"
     print(
-        f"pacman_{name}: {len(pellets)} demons ({cfg.mode} torso), {cfg.updates} updates of {cfg.batch_size} on "
-        f"{len(replay)} transitions ({len(replay.frames)} frames, replay {replay.nbytes / 2**20:.1f} MiB uint8); "
-        f"replay read in {loaded:.1f} s, trained in {trained:.1f} s ({1000 * trained / cfg.updates:.1f} ms/update) "
-        f"-> {model_path}"
+        f"pacman_{name}: {len(pellets)} {kind} demons, {budget} on {len(steps)} transitions (pellets eaten "
+        f"{eats.min()}-{eats.max()} times, median {int(np.median(eats))}); log read in {loaded:.1f} s, trained in "
+        f"{trained:.1f} s -> {model_path}"
     )
 
 

@@ -12,8 +12,9 @@ import _common  # first: it pins the CPU kernels before numpy and torch load
 import numpy as np
 import torch
 
+from uvfa.data import pacman_log
 from uvfa.data.io import provenance, read_json, write_parquet
-from uvfa.experiments.pacman import SECTIONS, as_dict, load_horde, load_replay, value_matrix
+from uvfa.experiments.pacman import SECTIONS, as_dict, load_horde, load_replay, load_tabular_horde, value_matrix
 from uvfa.models.networks import resolve_device
 
 
@@ -34,10 +35,15 @@ def main() -> None:
         pellets, mode = np.array(spec["pellets"], dtype=np.int64), str(spec["mode"])
     except (KeyError, TypeError, ValueError):
         raise _common.InputError(f"{args.model_config}: lacks pellets or mode (rerun pacman_horde)") from None
-    model = load_horde(args.model, mode, len(pellets), device)
-    replay = load_replay(args.log)
-    steps = replay.steps
-    matrix = value_matrix(model, replay.observe, steps.action)  # (T, G)
+    if spec.get("demons", "neural") == "tabular":
+        q = load_tabular_horde(args.model, len(pellets))  # (G, C, A)
+        steps = pacman_log.read_index(args.log)
+        matrix = q[:, steps.cell, steps.action].T.astype(np.float32)  # (T, G): Q_g(c_t, a_t)
+    else:
+        model = load_horde(args.model, mode, len(pellets), device)
+        replay = load_replay(args.log)
+        steps = replay.steps
+        matrix = value_matrix(model, replay.observe, steps.action)  # (T, G)
     n_t, n_g = matrix.shape
     meta = provenance("pacman_matrix", {"compute": as_dict(compute)}, [args.log, args.model, args.model_config])
     meta["shape"] = [n_t, n_g]

@@ -231,3 +231,35 @@ def test_no_pseudo_reward_when_leaving_an_externally_terminal_state():
         q_paid = fn(history, goals, 2, 1, 1.0, np.array([1]), np.array([0]), **kwargs)
         assert q_blocked[0, 0, 0] == 0.0
         assert q_paid[0, 0, 0] == 1.0
+
+
+def test_given_rewards_horde_equals_a_plain_loop_and_skips_invalid_pairs():
+    """train_horde_given (compiled) against the update written out in Python, on a 3-state, 2-goal history with
+    hand-set rewards, discounts and a validity mask: every demon learns from each drawn transition, in goal order,
+    and an invalid (t, g) pair changes nothing."""
+    from uvfa.learn.horde import train_horde_given
+
+    rng = np.random.default_rng(0)
+    state, action, nxt = np.array([0, 1, 2, 1]), np.array([1, 0, 1, 0]), np.array([1, 2, 0, 0])
+    reward = np.array([[0.0, 1.0], [1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
+    discount = np.array([[0.9, 0.0], [0.0, 0.9], [0.9, 0.9], [0.9, 0.0]])
+    valid = np.array([[True, True], [True, False], [True, True], [False, True]])
+    t_draws = rng.integers(4, size=500)
+    q, sq, made = train_horde_given(state, action, nxt, reward, discount, valid, 3, 2, 0.3, t_draws, chunk=200)
+    expect, n, total = np.zeros((2, 3, 2)), 0, 0.0
+    for t in t_draws:
+        for g in range(2):
+            if valid[t, g]:
+                target = reward[t, g] + discount[t, g] * expect[g, nxt[t]].max()
+                total += (target - expect[g, state[t], action[t]]) ** 2
+                expect[g, state[t], action[t]] += 0.3 * (target - expect[g, state[t], action[t]])
+                n += 1
+    assert np.array_equal(q, expect)
+    assert made.sum() == n == valid[t_draws].sum() and len(made) == 3
+    np.testing.assert_allclose(sq.sum(), total, rtol=1e-12)
+    # hand-computed: goal 1 from state 0 with action 1 pays 1 and stops (discount 0), so Q -> 1
+    assert abs(q[1, 0, 1] - 1.0) < 1e-9
+    with pytest.raises(ValueError, match="t_draws must lie in"):
+        train_horde_given(state, action, nxt, reward, discount, valid, 3, 2, 0.3, np.array([4]))
+    with pytest.raises(ValueError, match="equal \\(T, G\\)"):
+        train_horde_given(state, action, nxt, reward, discount[:, :1], valid, 3, 2, 0.3, t_draws)

@@ -44,7 +44,7 @@ TINY = {
     "generate": {"steps": 300, "episode_length": 60, "seed": 0},
     "pellets": {"train": 2, "test": 1, "seed": 3},
     "compute": {"device": "cpu", "threads": 1},
-    "horde": {"updates": 8, "batch_size": 4, "target_update_every": 4, "log_every": 4},
+    "horde": {"updates": 8, "batch_size": 4, "target_update_every": 4, "log_every": 4, "tabular_updates": 2000},
     "factorise": {"rank": 2},
     "regress": {"steps": 40, "log_every": 10},
     "evaluate": {"starts": 2, "max_steps": 10},
@@ -159,6 +159,45 @@ def test_reach_runs_count_pellets_eaten_in_time():
     assert runs.rate == pytest.approx(0.4)
 
 
+def test_wilson_interval_and_map_correlation_hand_computed():
+    from uvfa.experiments.pacman import map_correlation, wilson_interval
+
+    low, high = wilson_interval(5, 10)  # p = 0.5, n = 10: 0.5 -+ 1.96 * sqrt(0.25/10 + 1.96^2/400) / (1 + 1.96^2/10)
+    assert abs(low - 0.2366) < 1e-4 and abs(high - 0.7634) < 1e-4
+    low, high = wilson_interval(0, 100)
+    assert abs(low) < 1e-12 and abs(high - 0.0370) < 1e-4
+    with pytest.raises(ValueError):
+        wilson_interval(3, 2)
+    a = np.array([[1.0, 2.0, 3.0], [1.0, 1.0, 1.0]])
+    b = np.array([[2.0, 4.0, 6.0], [0.0, 1.0, 2.0]])
+    corr = map_correlation(a, b)
+    assert corr[0] == pytest.approx(1.0) and np.isnan(corr[1])
+    assert map_correlation(a[:1], -b[:1])[0] == pytest.approx(-1.0)
+
+
+def test_tabular_demons_learn_a_corridor_from_a_logged_history():
+    """train_tabular_demons on a hand-made log: cells 0 -> 1 -> 2 along action 1, pellet eaten on entering cell 2.
+    Q of the eating step converges to 1 and of the step before to gamma; a step logged after the pellet is gone
+    (pellets_before False) is left out, so it does not pull Q toward 0; pellet_eats counts the eating steps."""
+    from uvfa.experiments.pacman import HordeConfig, pellet_eats, train_tabular_demons
+
+    n_pel = mp.N_PELLETS
+    before = np.ones((3, n_pel), dtype=bool)
+    after = np.ones((3, n_pel), dtype=bool)
+    after[1, 7] = False  # step 1 (cell 1 -> 2) eats pellet 7
+    before[2, 7] = after[2, 7] = False  # step 2: pellet 7 already gone
+    steps = SimpleNamespace(
+        cell=np.array([0, 1, 1]), next_cell=np.array([1, 2, 2]), action=np.array([1, 1, 1]),
+        pellets_before=before, pellets_after=after, terminated=np.zeros(3, dtype=bool),
+    )  # fmt: skip
+    cfg = HordeConfig(demons="tabular", tabular_updates=3000, tabular_lr=0.2)
+    q, curve = train_tabular_demons(steps, np.array([7]), cfg, seed=0)
+    assert q.shape == (1, len(mp.legal_cells()), 4)
+    assert abs(q[0, 1, 1] - 1.0) < 1e-9 and abs(q[0, 0, 1] - 0.95) < 1e-6
+    assert len(curve.step) == 100 and curve.step[-1] == 3000 and curve.loss[-1] < 1e-12
+    assert pellet_eats(steps, np.array([7, 8])).tolist() == [1, 0]
+
+
 @pytest.mark.parametrize(
     "section, values, param",
     [
@@ -257,8 +296,10 @@ def test_tiny_repro_runs_every_stage_then_nothing(repo):
     assert sorted(first) == sorted(STAGES)
     assert ran(dvc(repo / "pacman", "repro")) == []
     metrics = json.loads((repo / "reports/pacman/metrics.json").read_text())
-    assert set(metrics["reach_rate"]) == {"uvfa", "random", "demon"}
+    assert set(metrics["reach_rate"]) == set(metrics["reach_rate_frozen"]) == {"uvfa", "random", "demon", "nearest"}
     assert all(0.0 <= v <= 1.0 for v in metrics["reach_rate"].values())
+    ci = metrics["reach_ci95"]["frozen"]["uvfa"]
+    assert ci["runs"] == 2 and 0.0 <= ci["low"] <= ci["rate"] <= ci["high"] <= 1.0
     assert np.isfinite(metrics["test_map_mse"]) and metrics["train_pellets"] == 2
     factorise = json.loads((repo / "reports/pacman/factorise.json").read_text())
     assert (factorise["rows"], factorise["pellets"], factorise["rank"]) == (300, 2, 2)
@@ -269,7 +310,10 @@ def test_tiny_repro_runs_every_stage_then_nothing(repo):
     maps = pd.read_parquet(repo / "pacman/data/eval/value_maps.parquet")
     assert len(maps) == 3 * len(mp.legal_cells())
     reach = pd.read_csv(repo / "reports/pacman/reach.csv")
-    assert len(reach) == 1 * 3 * 2  # test pellets x policies x starts
+    assert len(reach) == 1 * 4 * 2 * 2  # test pellets x policies x ghost settings x starts
+    assert set(reach["ghosts"]) == {"active", "frozen"}
+    horde = json.loads((repo / "pacman/models/horde.json").read_text())
+    assert horde["demons"] == "tabular" and len(horde["eats"]) == 2
     assert (repo / "reports/pacman/figures/value_maps.png").read_bytes()[:4] == b"\x89PNG"
     assert b"Software" not in (repo / "reports/pacman/figures/state_factors.png").read_bytes()
 
@@ -307,3 +351,25 @@ def test_changing_tau_reruns_only_evaluate(repo):
     params["evaluate"]["tau"] = 0.5
     (repo / "pacman/params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
     assert ran(dvc(repo / "pacman", "repro")) == ["evaluate"]
+
+
+@pytest.mark.slow  # spawns two worker processes
+def test_reach_jobs_do_not_depend_on_the_number_of_workers():
+    from uvfa.experiments.pacman import ReachJob, run_reach_jobs
+
+    cells = mp.legal_cells()
+    rng = np.random.default_rng(0)
+    q = rng.random((len(cells), 4))
+    starts = cells[[10, 50, 120]]
+    jobs = [
+        ReachJob(60, starts, q, 0.05, 15, (1, 2), "active"),
+        ReachJob(60, starts, None, 0.05, 15, (1, 3), "frozen"),
+        ReachJob(61, starts, q, 0.05, 15, (1, 4), "frozen"),
+    ]
+    here, there = run_reach_jobs(jobs, 1), run_reach_jobs(jobs, 2)
+    for a, b in zip(here, there):
+        assert (
+            np.array_equal(a.reached, b.reached) and np.array_equal(a.steps, b.steps) and np.array_equal(a.lost, b.lost)
+        )
+    with pytest.raises(ValueError, match="workers must be an integer >= 1"):
+        run_reach_jobs(jobs, 0)

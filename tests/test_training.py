@@ -312,13 +312,18 @@ def test_stacked_gradient_is_autograds():
             torch.testing.assert_close(w.grad[k, : layer.in_features, : layer.out_features], layer.weight.grad.T)
             torch.testing.assert_close(c.grad[k, 0, : layer.out_features], layer.bias.grad)
         # the padding's gradient is exactly zero, so Adam leaves it at zero
-        assert float(w.grad[1, b.in_features :].abs().sum()) == 0.0 and float(w.grad[1, :, b.out_features :].abs().sum()) == 0.0
+        assert (
+            float(w.grad[1, b.in_features :].abs().sum()) == 0.0
+            and float(w.grad[1, :, b.out_features :].abs().sum()) == 0.0
+        )
 
 
 def test_stacked_needs_separate_streams_and_a_flag():
     t = factor_targets(V_TABLE.T, 2)
     with pytest.raises(ValueError, match="stacked=True needs the two_stream architecture"):
-        train_two_stage(model_for(arch="partially_symmetric"), X_S, t.phi, X_G, t.psi, 5, generator=gen(0), stacked=True)
+        train_two_stage(
+            model_for(arch="partially_symmetric"), X_S, t.phi, X_G, t.psi, 5, generator=gen(0), stacked=True
+        )
     with pytest.raises(ValueError, match="stacked must be true or false"):
         train_two_stage(model_for(), X_S, t.phi, X_G, t.psi, 5, generator=gen(0), stacked="yes")
 
@@ -329,7 +334,15 @@ def test_stacked_eval_fn_sees_the_current_weights():
     seen = []
     model = model_for()
     train_two_stage(
-        model, X_S, t.phi, X_G, t.psi, 20, generator=gen(0), eval_every=10, stacked=True,
+        model,
+        X_S,
+        t.phi,
+        X_G,
+        t.psi,
+        20,
+        generator=gen(0),
+        eval_every=10,
+        stacked=True,
         eval_fn=lambda m: seen.append(m.psi[0].weight.detach().clone()) or 0.0,
     )
     assert len(seen) == 2 and not torch.equal(seen[0], seen[1])

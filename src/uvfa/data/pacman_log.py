@@ -145,13 +145,18 @@ def _frame_message(frame: np.ndarray, log_time: int) -> bytes:
     ).encode()
 
 
-def generate(env, steps: int, rng: np.random.Generator, path: str | Path, metadata: Mapping[str, Any]) -> dict:
-    """Play ``steps`` steps of the uniform random behaviour policy and log them to ``path`` (module doc).
+def generate(
+    env, steps: int, rng: np.random.Generator, path: str | Path, metadata: Mapping[str, Any], persistence: float = 0.0
+) -> dict:
+    """Play ``steps`` steps of the random behaviour policy and log them to ``path`` (module doc).
 
     ``env``: a :class:`uvfa.envs.ms_pacman.MsPacmanEnv` (or a wrapper of one); its ``episode_length``
     truncates episodes. Every episode (the first, and after each termination or truncation)
     restarts at a legal cell drawn uniformly by ``rng`` (supplement C's random restarts);
-    each action is drawn uniformly from the 4 by ``rng``, so ``rng`` alone fixes the file.
+    each action is drawn uniformly from the 4 by ``rng``, so ``rng`` alone fixes the file. ``persistence`` p > 0:
+    after an episode's first step the previous action is kept with probability p, else drawn uniformly (a random
+    walk that reverses less often and so covers more corridor per step; the paper does not state its behaviour
+    policy). p = 0 draws exactly as the uniform policy always did.
     Written as it goes: memory does not grow with ``steps``. ``metadata`` goes, JSON-encoded,
     in a ``uvfa`` metadata record. Returns ``{"steps", "episodes", "frames"}``.
     """
@@ -159,11 +164,14 @@ def generate(env, steps: int, rng: np.random.Generator, path: str | Path, metada
 
     if not (isinstance(steps, (int, np.integer)) and steps >= 1):
         raise ValueError(f"steps must be an int >= 1, got {steps!r}")
+    if isinstance(persistence, bool) or not isinstance(persistence, (int, float)) or not 0 <= persistence < 1:
+        raise ValueError(f"persistence must be a number in [0, 1), got {persistence!r}")
     cells = mp.legal_cells()
     episode_length = int(getattr(env.unwrapped, "episode_length", 0))
     fmt = {
         "format": FORMAT_VERSION,
-        "behaviour": "uniform random over the 4 actions; restarts uniform over legal cells",
+        "behaviour": "uniform random over the 4 actions; restarts uniform over legal cells"
+        + (f"; the previous action kept with probability {persistence}" if persistence else ""),
         "episode_length": episode_length,
         "frame_skip": mp.FRAME_SKIP,
         "start_frame": mp.START_FRAME,
@@ -205,7 +213,8 @@ def generate(env, steps: int, rng: np.random.Generator, path: str | Path, metada
                 obs, info = env.reset(options={"cell": (int(x), int(y))})
                 k += 1
                 log_frame(obs, k, t_ns)
-            action = int(rng.integers(len(mp.ACTIONS)))
+            if done or not persistence or rng.random() >= persistence:
+                action = int(rng.integers(len(mp.ACTIONS)))
             obs, reward, terminated, truncated, next_info = env.step(action)
             record = {
                 "t": t, "episode": episode, "step": info["step"], "action": action, "reward": float(reward),

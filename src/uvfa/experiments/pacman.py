@@ -26,6 +26,7 @@ generators (the stages read the params):
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Callable, ClassVar, Mapping
@@ -37,10 +38,20 @@ from tqdm import tqdm
 
 from uvfa.core.config import from_mapping
 from uvfa.core.errors import ConfigError, InputError
-from uvfa.core.validate import Config, check_choice, check_int, check_open_unit, check_positive, check_seed, param
+from uvfa.core.validate import (
+    Config,
+    check_choice,
+    check_fraction,
+    check_int,
+    check_open_unit,
+    check_positive,
+    check_seed,
+    param,
+)
 from uvfa.data import pacman_log
 from uvfa.data.io import check_input_file
 from uvfa.envs import ms_pacman as mp
+from uvfa.learn.horde import train_horde_given
 from uvfa.learn.neural_horde import (
     NeuralHordeConfig,
     SeparateHorde,
@@ -56,6 +67,7 @@ from uvfa.models.state import load_state
 N_ACTIONS = len(mp.ACTIONS)
 DEVICES = ("cpu", "cuda")
 MODES = ("shared", "separate")
+DEMON_KINDS = ("tabular", "neural")
 PHI_KINDS = ("tabular", "conv")
 
 
@@ -66,7 +78,7 @@ PHI_KINDS = ("tabular", "conv")
 
 @dataclass(frozen=True)
 class GenerateConfig(Config):
-    """``generate``: the uniform random behaviour policy's log (Algorithm 1, lines 2-5)."""
+    """``generate``: the random behaviour policy's log (Algorithm 1, lines 2-5)."""
 
     section: ClassVar[str] = "generate"
 
@@ -76,6 +88,9 @@ class GenerateConfig(Config):
     """steps before a restart at a random legal cell (a lost life restarts too; supplement C's random restarts)."""
     seed: int = param(0, check_seed)
     """seed of the actions and the restart cells."""
+    persistence: float = param(0.0, check_fraction)
+    """probability of keeping the previous action after an episode's first step (0: the uniform random policy; the
+    paper does not state its behaviour policy): fewer reversals, more corridor per step."""
 
 
 @dataclass(frozen=True)
@@ -121,6 +136,15 @@ class HordeConfig(Config):
 
     section: ClassVar[str] = "horde"
 
+    demons: str = param("neural", check_choice, DEMON_KINDS)
+    """``neural`` (DQN demons on the frames, supplement C; the keys below up to ``log_every``) | ``tabular`` (a
+    Q table per pellet over Pacman's legal cell and action, read from RAM in the log: ``tabular_updates``,
+    ``tabular_lr``; for a CPU: it sees no ghosts and no pixels, pacman/README.md "Presets")."""
+    tabular_updates: int = param(3_000_000, check_int)
+    """tabular demons: transitions drawn uniformly from the log (line 7), each updating every demon whose pellet
+    is present in s_t."""
+    tabular_lr: float = param(0.1, check_positive)
+    """tabular demons: step size of the Q-learning update (line 10)."""
     mode: str = param("shared", check_choice, MODES)
     """``shared`` (one conv torso, conv 16 8x8 s4, conv 32 4x4 s2, fc 256, with a 4-action head per demon; for a CPU)
     | ``separate`` (one such DQN per demon, the paper's; for a GPU)."""
@@ -221,6 +245,9 @@ class EvaluateConfig(Config):
     """soft-max temperature of the UVFA's and the demons' policies."""
     seed: int = param(4, check_seed)
     """seed of the start cells and the policies' draws."""
+    workers: int = param(2, check_int)
+    """processes that play the reach runs of tabular and random policies (results do not depend on it: every run
+    set has its own seed); 1 plays them in the stage's process. Runs of network policies always play there."""
 
 
 SECTIONS: dict[str, type] = {
@@ -275,6 +302,52 @@ def pellet_targets(steps, pellets: np.ndarray, gamma: float) -> tuple[np.ndarray
     pellets = np.asarray(pellets, dtype=np.int64)
     r, d = mp.pseudo_rewards(steps.pellets_before[:, pellets], steps.pellets_after[:, pellets], gamma, steps.terminated)
     return r.astype(np.float32), d.astype(np.float32)
+
+
+def pellet_eats(steps, pellets: np.ndarray) -> np.ndarray:
+    """(G,) int64: the logged steps on which each of ``pellets`` is eaten (its bit goes from set to clear)."""
+    pellets = np.asarray(pellets, dtype=np.int64)
+    return (steps.pellets_before[:, pellets] & ~steps.pellets_after[:, pellets]).sum(axis=0).astype(np.int64)
+
+
+#: points on the learning curve of the tabular demons (one per 1% of the updates)
+TABULAR_POINTS = 100
+
+
+def train_tabular_demons(steps, pellets: np.ndarray, cfg: HordeConfig, seed: int) -> tuple[np.ndarray, Curve]:
+    """One tabular Q-learning demon per pellet over (Pacman's legal cell, action), off-policy from the log.
+
+    Algorithm 1, lines 6-10, with :func:`uvfa.learn.horde.train_horde_given`: ``cfg.tabular_updates`` transitions
+    drawn uniformly (np.random.default_rng(seed)), each updating every demon whose pellet is present in s_t, toward
+    r_g + gamma_g(s_{t+1}) max_a' Q_g(c_{t+1}, a') with supplement C's pseudo-reward and pseudo-discount
+    (:func:`pellet_targets`; gamma_ext = ``cfg.gamma``, a lost life terminal), step size ``cfg.tabular_lr``. The
+    state is the cell alone (ghosts, fruit and the other pellets are not in it), so Q_g is the value of the cell
+    averaged over what the log's ghosts did there. steps: a :class:`uvfa.data.pacman_log.Steps` (frames not
+    needed). Returns Q (G, C, 4) float64 over the C legal cells, and its curve (mean squared TD error of the
+    updates in each 1% of the draws).
+    """
+    pellets = np.asarray(pellets, dtype=np.int64)
+    reward, discount = pellet_targets(steps, pellets, cfg.gamma)
+    valid = steps.pellets_before[:, pellets]
+    t_draws = np.random.default_rng(int(seed)).integers(len(steps.cell), size=cfg.tabular_updates)
+    chunk = max(1, -(-cfg.tabular_updates // TABULAR_POINTS))
+    q, sq, made = train_horde_given(
+        steps.cell, steps.action, steps.next_cell, reward, discount, valid, len(mp.legal_cells()), N_ACTIONS,
+        cfg.tabular_lr, t_draws, chunk=chunk,
+    )  # fmt: skip
+    ends = np.minimum(np.arange(1, len(sq) + 1) * chunk, cfg.tabular_updates)
+    return q, Curve(step=ends.astype(np.int64), loss=sq / np.maximum(made, 1))
+
+
+def load_tabular_horde(path: str | Path, n_goals: int) -> np.ndarray:
+    """The (G, C, 4) float64 Q tables saved by the horde stage with ``horde.demons: tabular`` (state dict {'q'})."""
+    state = load_state(path)
+    shape = (n_goals, len(mp.legal_cells()), N_ACTIONS)
+    q = state.get("q")
+    if q is None or tuple(q.shape) != shape:
+        got = "no 'q'" if q is None else f"'q' of shape {tuple(q.shape)}"
+        raise InputError(f"{path}: expected tabular demons, a 'q' table of shape {shape}, found {got}")
+    return q.double().numpy()
 
 
 # ---------------------------------------------------------------------------------------------
@@ -586,6 +659,28 @@ def map_mse(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return ((a - b) ** 2).mean(axis=1)
 
 
+def map_correlation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Pearson correlation over cells of two (G, C) value maps, per goal: (G,) (nan where a map is constant)."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    if a.shape != b.shape or a.ndim != 2:
+        raise ValueError(f"maps must be equal (G, C) arrays, got {a.shape} and {b.shape}")
+    da, db = a - a.mean(axis=1, keepdims=True), b - b.mean(axis=1, keepdims=True)
+    den = np.sqrt((da * da).sum(axis=1) * (db * db).sum(axis=1))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(den > 0, (da * db).sum(axis=1) / den, np.nan)
+
+
+def wilson_interval(successes, n, z: float = 1.959963984540054) -> tuple[np.ndarray, np.ndarray]:
+    """Wilson score interval of a binomial proportion, 95% by default: (low, high), each shaped like successes."""
+    k, n = np.asarray(successes, dtype=np.float64), np.asarray(n, dtype=np.float64)
+    if np.any(n < 1) or np.any(k < 0) or np.any(k > n):
+        raise ValueError("need n >= 1 and 0 <= successes <= n")
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return centre - half, centre + half
+
+
 def nearest(features: np.ndarray, among: np.ndarray) -> np.ndarray:
     """(G,) index into ``among`` (K, F) of the row nearest (Euclidean) each row of ``features`` (G, F)."""
     d = ((np.asarray(features)[:, None, :] - np.asarray(among)[None, :, :]) ** 2).sum(axis=2)
@@ -690,6 +785,51 @@ def reach_runs(
                 lost[i] = True
                 break
     return ReachRuns(reached, taken, lost)
+
+
+@dataclass(frozen=True)
+class ReachJob:
+    """One set of reach runs whose policy is data, so that it can play in another process.
+
+    pellet: the goal; starts (n, 2): start cells (x, y); q_cells (C, A): the soft-max policy's Q over the legal
+    cells (:func:`table_policy`, temperature ``tau``), or None for the uniform random policy; max_steps; seed: the
+    seed sequence of the runs' draws (np.random.default_rng(seed)); ghosts: ``active`` | ``frozen``
+    (:class:`uvfa.envs.ms_pacman.MsPacmanEnv`).
+    """
+
+    pellet: int
+    starts: np.ndarray
+    q_cells: np.ndarray | None
+    tau: float
+    max_steps: int
+    seed: tuple[int, ...]
+    ghosts: str
+
+
+@functools.cache
+def _reach_env(max_steps: int, ghosts: str) -> mp.MsPacmanEnv:
+    return mp.MsPacmanEnv(episode_length=max_steps, ghosts=ghosts)  # one per process and setting: ALE start-up
+
+
+def run_reach_job(job: ReachJob) -> ReachRuns:
+    """:func:`reach_runs` of ``job`` in an env of this process (made once per (max_steps, ghosts))."""
+    policy = random_policy() if job.q_cells is None else table_policy(job.q_cells, job.tau)
+    env = _reach_env(job.max_steps, job.ghosts)
+    return reach_runs(env, policy, job.pellet, job.starts, job.max_steps, np.random.default_rng(list(job.seed)))
+
+
+def run_reach_jobs(jobs: list[ReachJob], workers: int) -> list[ReachRuns]:
+    """Every job's runs, in job order, on ``workers`` processes (spawned: each imports the library afresh and
+    makes its own emulators); 1 plays them here. The result does not depend on ``workers``."""
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
+    if workers == 1 or len(jobs) <= 1:
+        return [run_reach_job(job) for job in jobs]
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=multiprocessing.get_context("spawn")) as pool:
+        return list(pool.map(run_reach_job, jobs))
 
 
 # ---------------------------------------------------------------------------------------------

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # what the names are, for type checkers and readers; at run time __getattr__ loads them
     from uvfa.learn.bootstrap import BootstrapConfig, bootstrap_targets, held_out_pairs, train_bootstrap
-    from uvfa.learn.horde import CHUNK, draw_updates, split_goals, train_horde, train_horde_loop
+    from uvfa.learn.horde import CHUNK, draw_updates, split_goals, train_horde, train_horde_given, train_horde_loop
     from uvfa.learn.neural_horde import (
         AtariTorso,
         NeuralHordeConfig,
@@ -93,6 +93,7 @@ _EXPORTS: dict[str, str] = {
     "train_bootstrap": "bootstrap",
     "train_e2e": "training",
     "train_horde": "horde",
+    "train_horde_given": "horde",
     "train_horde_loop": "horde",
     "train_neural_horde": "neural_horde",
     "train_two_stage": "training",
@@ -154,6 +155,7 @@ __all__ = [
     "train_bootstrap",
     "train_e2e",
     "train_horde",
+    "train_horde_given",
     "train_horde_loop",
     "train_neural_horde",
     "train_two_stage",

@@ -83,11 +83,16 @@ def _horde_updates(q, goals, s_all, a_all, sn_all, disc_all, gstart_all, lr, t_d
 
 
 @functools.cache
-def _kernel():
-    """_horde_updates compiled (numba imported on first use: stages that train no Horde do not pay its import)."""
+def _compiled(fn):
+    """``fn`` compiled by numba (imported on first use: stages that train no Horde do not pay its import)."""
     import numba
 
-    return numba.njit(cache=True, nogil=True)(_horde_updates)
+    return numba.njit(cache=True, nogil=True)(fn)
+
+
+def _kernel():
+    """_horde_updates compiled."""
+    return _compiled(_horde_updates)
 
 
 def _check_horde_inputs(history: History, goals, n_states: int, n_actions: int, lr, t_draws, g_draws):
@@ -166,3 +171,97 @@ def train_horde_loop(
         old = q[gi, s, a]
         q[gi, s, a] = old + lr * (target - old)
     return q
+
+
+# ---------------------------------------------------------------------------------------------
+# Demons of goals that are not states: pseudo-rewards and pseudo-discounts given as data
+# ---------------------------------------------------------------------------------------------
+
+
+def _given_updates(q, s_all, a_all, sn_all, reward, discount, valid, lr, t_draws):
+    """Lines 7-10 for each drawn transition in order, every demon g in turn (in place on q (G, S, A)), with r_g and
+    gamma_g(s_{t+1}) read from (T, G) arrays; a demon whose ``valid[t, g]`` is False is not updated. Returns the sum
+    of squared TD errors of the updates made and their count (compiled by :func:`_compiled`)."""
+    n_goals, n_actions = q.shape[0], q.shape[2]
+    sq, made = 0.0, 0
+    for i in range(t_draws.shape[0]):
+        t = t_draws[i]
+        s, a, sn = s_all[t], a_all[t], sn_all[t]
+        for gi in range(n_goals):
+            if not valid[t, gi]:
+                continue
+            best = q[gi, sn, 0]
+            for b in range(1, n_actions):
+                if q[gi, sn, b] > best:
+                    best = q[gi, sn, b]
+            target = reward[t, gi] + discount[t, gi] * best  # line 9 (uvfa.learn.td.q_learning_target)
+            old = q[gi, s, a]
+            q[gi, s, a] = old + lr * (target - old)
+            sq += (target - old) * (target - old)
+            made += 1
+    return sq, made
+
+
+def train_horde_given(
+    state: np.ndarray,
+    action: np.ndarray,
+    next_state: np.ndarray,
+    reward: np.ndarray,
+    discount: np.ndarray,
+    valid: np.ndarray,
+    n_states: int,
+    n_actions: int,
+    lr: float,
+    t_draws: np.ndarray,
+    chunk: int = CHUNK,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Tabular demons (Algorithm 1, lines 6-10) for goals that are not states, e.g. Ms Pacman's pellets (section 5.2).
+
+    state, action, next_state: (T,) the history's s_t (a table index: Pacman's cell), a_t and s_{t+1};
+    reward, discount: (T, G) r_g(s_t, a_t, s_{t+1}) and gamma_g(s_{t+1}) of every transition and goal (for a
+    pellet: :func:`uvfa.envs.ms_pacman.pseudo_rewards`); valid: (T, G) bool, whether s_t is a state of demon g's
+    problem at all (a pellet already eaten in s_t is not: a table over cells cannot tell "pellet gone" from "pellet
+    there", so those transitions are left out rather than pulling Q_g toward 0). t_draws: (b2,) transition draws
+    (line 7), in order; every demon learns from each drawn transition, as a Horde's demons all learn from the one
+    stream of experience (so line 8's goal draw is "every goal"). Compiled like :func:`train_horde` (float64, no
+    fast-math). Returns Q (G, S, A) from 0, and per ``chunk`` of draws the sum of squared TD errors (K,) and the
+    number of demon updates made (K,).
+    """
+    if isinstance(lr, bool) or not isinstance(lr, (int, float, np.floating)) or not math.isfinite(lr):
+        raise ValueError(f"lr must be a finite number, got {lr!r}")
+    s_all, a_all, sn_all, t_draws = (
+        np.ascontiguousarray(x, dtype=np.int64) for x in (state, action, next_state, t_draws)
+    )
+    reward, discount = (np.ascontiguousarray(x, dtype=np.float64) for x in (reward, discount))
+    valid = np.ascontiguousarray(valid, dtype=np.bool_)
+    n_t = len(s_all)
+    if not (a_all.shape == sn_all.shape == (n_t,)) or reward.ndim != 2 or reward.shape[0] != n_t:
+        raise ValueError(
+            f"state, action, next_state must be (T,) and reward (T, G), got {s_all.shape}, {a_all.shape}, "
+            f"{sn_all.shape}, {reward.shape}"
+        )
+    if discount.shape != reward.shape or valid.shape != reward.shape:
+        raise ValueError(
+            f"reward, discount and valid must be equal (T, G), got {reward.shape}, {discount.shape}, {valid.shape}"
+        )
+    if t_draws.ndim != 1:
+        raise ValueError(f"t_draws must be (b2,), got {t_draws.shape}")
+    limits = {
+        "state": (s_all, n_states),
+        "next_state": (sn_all, n_states),
+        "action": (a_all, n_actions),
+        "t_draws": (t_draws, n_t),
+    }
+    for name, (x, n) in limits.items():
+        if x.size and (x.min() < 0 or x.max() >= n):
+            raise ValueError(f"{name} must lie in [0, {n}), got range [{x.min()}, {x.max()}]")
+    if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
+        raise ValueError(f"chunk must be a positive integer, got {chunk!r}")
+    q = np.zeros((reward.shape[1], n_states, n_actions))
+    kernel = _compiled(_given_updates)
+    sq, made = [], []
+    for lo in range(0, len(t_draws), chunk):
+        a, b = kernel(q, s_all, a_all, sn_all, reward, discount, valid, float(lr), t_draws[lo : lo + chunk])
+        sq.append(a)
+        made.append(b)
+    return q, np.array(sq), np.array(made, dtype=np.int64)

@@ -438,7 +438,19 @@ def train_two_stage(
     x_s, x_g, t_phi, t_psi = x_s.to(device), x_g.to(device), t_phi.to(device), t_psi.to(device)
     if stacked:
         return _two_stage_stacked(
-            model, x_s, t_phi, x_g, t_psi, steps, generator, lr, batch_size, eval_fn, eval_every, stop_fn, device,
+            model,
+            x_s,
+            t_phi,
+            x_g,
+            t_psi,
+            steps,
+            generator,
+            lr,
+            batch_size,
+            eval_fn,
+            eval_every,
+            stop_fn,
+            device,
             fused_adam,
         )
     opt = adam(model.parameters(), lr, fused_adam)
@@ -555,8 +567,20 @@ def _two_stage_stacked(
     exp_avg_sqs = [torch.zeros_like(p) for p in stack.params]
     state_steps = [torch.zeros((), device=device if fused_adam else "cpu") for _ in stack.params]
     adam_options = dict(
-        foreach=False, fused=fused_adam, lr=lr, beta1=0.9, beta2=0.999, eps=1e-8, weight_decay=0.0, amsgrad=False,
-        maximize=False, capturable=False, differentiable=False, grad_scale=None, found_inf=None, has_complex=False,
+        foreach=False,
+        fused=fused_adam,
+        lr=lr,
+        beta1=0.9,
+        beta2=0.999,
+        eps=1e-8,
+        weight_decay=0.0,
+        amsgrad=False,
+        maximize=False,
+        capturable=False,
+        differentiable=False,
+        grad_scale=None,
+        found_inf=None,
+        has_complex=False,
     )
     params = [p.detach() for p in stack.params]
 
