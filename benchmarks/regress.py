@@ -9,7 +9,8 @@ random targets (the cost does not depend on their values). Rows, each the same s
     stacked         StackedMLPs: one batched pass over both streams, written-out backward (regress.stacked: true)
     stacked + FTZ   the same with subnormals flushed to zero, as the regress stage runs it
 
-Also prints the largest weight difference of each row against ``loop`` (same draws: float rounding only).
+Also prints the largest weight difference of each row against ``loop`` after 50 steps (same draws and initial
+weights: float rounding only; over thousands of steps training amplifies it until the runs are unrelated).
 Usage: python benchmarks/regress.py [--steps 2000]
 """
 
@@ -69,12 +70,13 @@ def main() -> None:
         "stacked": (True, True, False),
         "stacked + FTZ": (True, True, True),
     }
-    results = {name: run(args.steps, *flags) for name, flags in rows.items()}
-    base_s, base_w = results["loop"]
-    print(f"{'row':<15}{'ms/step':>10}{'x loop':>9}{'max |w - w_loop|':>19}")
-    for name, (seconds, weights) in results.items():
-        diff = max(float((a - b).abs().max()) for a, b in zip(weights, base_w))
-        print(f"{name:<15}{1e3 * seconds / args.steps:>10.3f}{base_s / seconds:>9.2f}{diff:>19.2e}")
+    results = {name: run(args.steps, *flags)[0] for name, flags in rows.items()}
+    short = {name: run(50, *flags)[1] for name, flags in rows.items()}
+    base_s, base_w = results["loop"], short["loop"]
+    print(f"{'row':<15}{'ms/step':>10}{'x loop':>9}{'max |w - w_loop| at 50 steps':>31}")
+    for name, seconds in results.items():
+        diff = max(float((a - b).abs().max()) for a, b in zip(short[name], base_w))
+        print(f"{name:<15}{1e3 * seconds / args.steps:>10.3f}{base_s / seconds:>9.2f}{diff:>31.2e}")
 
 
 if __name__ == "__main__":

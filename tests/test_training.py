@@ -349,6 +349,26 @@ def test_stacked_eval_fn_sees_the_current_weights():
     assert torch.equal(seen[1], model.psi[0].weight.detach())
 
 
+@pytest.mark.parametrize("fused", [False, True])
+def test_adam_is_torch_optim_adam_bit_for_bit(fused):
+    """uvfa.learn.training.Adam (torch's functional Adam on state kept here) gives torch.optim.Adam's weights exactly,
+    with a parameter whose grad is None on some steps (skipped, as torch skips it)."""
+    weights = [torch.randn(5, 3, generator=gen(0)), torch.randn(3, generator=gen(1))]
+    grads = [[torch.randn(5, 3, generator=gen(10 + k)), torch.randn(3, generator=gen(20 + k))] for k in range(25)]
+    ours = [w.clone().requires_grad_() for w in weights]
+    theirs = [w.clone().requires_grad_() for w in weights]
+    a, b = training_module.adam(ours, 0.01, fused), torch.optim.Adam(theirs, lr=0.01, fused=fused)
+    for k, (g0, g1) in enumerate(grads):
+        for opt, ps in ((a, ours), (b, theirs)):
+            opt.zero_grad(set_to_none=True)
+            ps[0].grad = g0.clone()
+            ps[1].grad = None if k % 3 == 1 else g1.clone()
+            opt.step()
+    assert all(torch.equal(x, y) for x, y in zip(ours, theirs))
+    with pytest.raises(ValueError, match="fused_adam must be true or false"):
+        training_module.adam(ours, 0.01, "yes")
+
+
 def test_two_stage_partially_symmetric_trains_shared_layer():
     t = factor_targets(V_TABLE.T, 2)
     model = model_for(arch="partially_symmetric")

@@ -212,13 +212,72 @@ class Recorder:
         )
 
 
-def adam(params, lr: float, fused: bool) -> torch.optim.Adam:
-    """The optimiser of supplement B (Adam). fused=False: torch's per-parameter loop, which every recorded
-    section-4 experiment used; fused=True: its fused kernel (one call per step for all parameters), the same
-    update rule to float rounding (not bit for bit) at a fraction of the per-step cost on small networks."""
-    if not isinstance(fused, bool):
-        raise ValueError(f"fused_adam must be true or false, got {fused!r}")
-    return torch.optim.Adam(params, lr=lr, fused=fused)
+class Adam:
+    """The optimiser of supplement B: torch.optim.Adam's update (betas 0.9, 0.999, eps 1e-8, no weight decay) through
+    its functional form, torch.optim.adam.adam, on moments kept here.
+
+    The same calls torch.optim.Adam(params, lr=lr, fused=fused).step() makes, with the same state (moments zeros_like
+    each parameter, step counters as torch keeps them), so the weights are bit for bit torch's (tests/test_training.py);
+    what it leaves out is the optimizer object's per-step bookkeeping (grouping, state lookup, hooks, profiler
+    records), which cost as much as the update on networks this small. A parameter whose grad is None is skipped
+    that step, as torch does. fused=False: torch's per-parameter loop, which every recorded section-4 experiment
+    used; fused=True: its fused kernel, the same rule to float rounding.
+    """
+
+    def __init__(self, params, lr: float, fused: bool):
+        if not isinstance(fused, bool):
+            raise ValueError(f"fused_adam must be true or false, got {fused!r}")
+        if not (isinstance(lr, (int, float)) and not isinstance(lr, bool) and lr >= 0):  # torch's check (inf passes)
+            raise ValueError(f"lr must be a number >= 0, got {lr!r}")
+        self.params = list(params)
+        self.lr, self.fused = float(lr), fused
+        self.exp_avgs = [torch.zeros_like(p, memory_format=torch.preserve_format) for p in self.params]
+        self.exp_avg_sqs = [torch.zeros_like(p, memory_format=torch.preserve_format) for p in self.params]
+        # torch.optim.Adam's step counters: on the parameter's device when fused, else a CPU scalar of the default dtype
+        scalar = torch.float32 if fused or torch.get_default_dtype() != torch.float64 else torch.float64
+        self.steps = [torch.zeros((), dtype=scalar, device=p.device if fused else "cpu") for p in self.params]
+
+    def zero_grad(self, set_to_none: bool = True) -> None:
+        """Drop every parameter's gradient (set_to_none, torch's default) or zero it in place."""
+        for p in self.params:
+            if set_to_none:
+                p.grad = None
+            elif p.grad is not None:
+                p.grad.zero_()
+
+    @torch.no_grad()
+    def step(self) -> None:
+        """One Adam update of every parameter that has a gradient."""
+        live = [i for i, p in enumerate(self.params) if p.grad is not None]
+        if not live:
+            return
+        adam_step(
+            [self.params[i] for i in live],
+            [self.params[i].grad for i in live],
+            [self.exp_avgs[i] for i in live],
+            [self.exp_avg_sqs[i] for i in live],
+            [],
+            [self.steps[i] for i in live],
+            foreach=None,
+            fused=self.fused,
+            lr=self.lr,
+            beta1=0.9,
+            beta2=0.999,
+            eps=1e-8,
+            weight_decay=0.0,
+            amsgrad=False,
+            maximize=False,
+            capturable=False,
+            differentiable=False,
+            grad_scale=None,
+            found_inf=None,
+            has_complex=False,
+        )
+
+
+def adam(params, lr: float, fused: bool) -> Adam:
+    """:class:`Adam` over ``params`` (the one optimiser of the supervised and bootstrapping learners)."""
+    return Adam(params, lr, fused)
 
 
 def _check_loop_args(steps: int, lr: float, batch_size: int, eval_every: int, generator) -> None:
@@ -559,30 +618,7 @@ def _two_stage_stacked(
     entries = torch.tensor([batch_size * stack.n_out[0], batch_size * stack.n_out[1]], dtype=xs.dtype, device=device)
     scale = (2.0 / entries).reshape(2, 1, 1)  # d MSE / d error = 2 error / entries
     streams = torch.arange(2, device=device)[:, None]
-    # Adam's functional form (torch.optim.adam.adam: the update of torch.optim.Adam, fused or the single-tensor
-    # loop as ``fused_adam`` says) on state kept here: the optimizer object's per-step bookkeeping (grouping,
-    # state lookup, hooks) costs as much as the update itself on networks this small.
-    grads = [p.grad for p in stack.params]
-    exp_avgs = [torch.zeros_like(p) for p in stack.params]
-    exp_avg_sqs = [torch.zeros_like(p) for p in stack.params]
-    state_steps = [torch.zeros((), device=device if fused_adam else "cpu") for _ in stack.params]
-    adam_options = dict(
-        foreach=False,
-        fused=fused_adam,
-        lr=lr,
-        beta1=0.9,
-        beta2=0.999,
-        eps=1e-8,
-        weight_decay=0.0,
-        amsgrad=False,
-        maximize=False,
-        capturable=False,
-        differentiable=False,
-        grad_scale=None,
-        found_inf=None,
-        has_complex=False,
-    )
-    params = [p.detach() for p in stack.params]
+    opt = adam(stack.params, lr, fused_adam)  # its grads are filled in place by step_grads, never set to None
 
     record = Recorder(device, eval_fn, model)
     sse_sum, window = torch.zeros(2, device=device), 0
@@ -591,7 +627,7 @@ def _two_stage_stacked(
         cols = torch.randint(n_cols, (batch_size,), generator=generator)  # line 22
         pick = torch.stack((rows, cols)).to(device)
         sse_sum += stack.step_grads(xs[streams, pick], ys[streams, pick], scale)  # lines 21 and 23
-        adam_step(params, grads, exp_avgs, exp_avg_sqs, [], state_steps, **adam_options)
+        opt.step()
         window += 1
         if step % eval_every == 0 or step == steps:
             phi_loss, psi_loss = (float(v) for v in sse_sum / (entries * window))
