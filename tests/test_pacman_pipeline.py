@@ -373,3 +373,37 @@ def test_reach_jobs_do_not_depend_on_the_number_of_workers():
         )
     with pytest.raises(ValueError, match="workers must be an integer >= 1"):
         run_reach_jobs(jobs, 0)
+
+
+@pytest.mark.slow
+@needs_dvc
+def test_neural_demons_still_run_through_the_horde_and_matrix_stages(repo, tmp_path):
+    """horde.demons: neural (the paper's kind, no longer the default) on the tiny repo's log: the horde stage trains
+    DQN demons and the matrix stage reads them back through the frames, beside the tabular default."""
+    params = yaml.safe_load((repo / "pacman/params.yaml").read_text())
+    params["horde"]["demons"] = "neural"
+    neural = tmp_path / "params.yaml"
+    neural.write_text(yaml.safe_dump(params, sort_keys=False))
+    out = {name: tmp_path / name for name in ("horde.pt", "horde.json", "loss.csv", "loss.png", "m.parquet")}
+
+    def stage(script: str, *args: str) -> None:
+        proc = subprocess.run(
+            [sys.executable, str(repo / "stages" / script), "--params", str(neural), *args],
+            capture_output=True,
+            text=True,
+            cwd=repo / "pacman",
+            env={**__import__("os").environ, "PYTHONPATH": str(repo / "src")},
+        )
+        assert proc.returncode == 0, proc.stderr[-2000:]
+
+    log, goals = "data/experience.mcap", str(tmp_path / "goals.parquet")
+    stage("pacman_horde.py", "--split", "train", "--log", log, "--goals", goals, "--model", str(out["horde.pt"]),
+          "--model-config", str(out["horde.json"]), "--loss", str(out["loss.csv"]), "--loss-figure", str(out["loss.png"]))  # fmt: skip
+    spec = json.loads(out["horde.json"].read_text())
+    assert spec["demons"] == "neural" and spec["frames"] > 0 and len(spec["eats"]) == 2
+    stage("pacman_matrix.py", "--log", log, "--model", str(out["horde.pt"]), "--model-config", str(out["horde.json"]),
+          "--out", str(out["m.parquet"]))  # fmt: skip
+    import pandas as pd
+
+    m = pd.read_parquet(out["m.parquet"])
+    assert len(m) == 300 * 2 and np.isfinite(m["value"]).all()
