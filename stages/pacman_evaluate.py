@@ -45,6 +45,7 @@ from uvfa.experiments.pacman import (
     map_mse,
     nearest,
     network_policy,
+    reach_env,
     reach_runs,
     run_reach_jobs,
     uvfa_q,
@@ -150,10 +151,10 @@ def main() -> None:
     q_ref, reference = demons(args.reference, mode_r, kind_r, len(test), device)
     psi, phi, kind = load_uvfa(args.uvfa, args.uvfa_config, device)
 
-    envs = {ghosts: mp.MsPacmanEnv(episode_length=cfg.max_steps, ghosts=ghosts) for ghosts in GHOSTS}
-    env = envs["active"]
+    env = reach_env(cfg.max_steps, "active")
     cells = mp.legal_cells()
-    obs = env.observe_cells()  # (C, 4, 84, 84) uint8: a restart at every legal cell
+    # (C, 4, 84, 84) uint8, a restart at every legal cell: only network demons and conv phi read observations
+    obs = env.observe_cells() if kind != "tabular" or q_ref is None or q_horde is None else None
     table = phi if kind == "tabular" else conv_phi_table(phi, obs, device)  # (C, A, n)
     feats = mp.pellet_features()
     with torch.no_grad():
@@ -202,7 +203,12 @@ def main() -> None:
                 plan.append((j, k, m, starts, len(jobs) - 1))
             else:
                 runs = reach_runs(
-                    envs[ghosts], networks[name], int(g), starts, cfg.max_steps, np.random.default_rng(list(seed))
+                    reach_env(cfg.max_steps, ghosts),
+                    networks[name],
+                    int(g),
+                    starts,
+                    cfg.max_steps,
+                    np.random.default_rng(list(seed)),
                 )
                 plan.append((j, k, m, starts, runs))
     played = run_reach_jobs(jobs, cfg.workers)

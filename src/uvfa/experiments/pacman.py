@@ -305,9 +305,11 @@ def pellet_targets(steps, pellets: np.ndarray, gamma: float) -> tuple[np.ndarray
 
 
 def pellet_eats(steps, pellets: np.ndarray) -> np.ndarray:
-    """(G,) int64: the logged steps on which each of ``pellets`` is eaten (its bit goes from set to clear)."""
+    """(G,) int64: the logged steps on which each of ``pellets`` is eaten: those whose pseudo-reward is 1
+    (:func:`uvfa.envs.ms_pacman.pseudo_rewards`, the bit going from set to clear)."""
     pellets = np.asarray(pellets, dtype=np.int64)
-    return (steps.pellets_before[:, pellets] & ~steps.pellets_after[:, pellets]).sum(axis=0).astype(np.int64)
+    reward, _ = mp.pseudo_rewards(steps.pellets_before[:, pellets], steps.pellets_after[:, pellets])
+    return reward.sum(axis=0).astype(np.int64)
 
 
 #: points on the learning curve of the tabular demons (one per 1% of the updates)
@@ -807,14 +809,16 @@ class ReachJob:
 
 
 @functools.cache
-def _reach_env(max_steps: int, ghosts: str) -> mp.MsPacmanEnv:
-    return mp.MsPacmanEnv(episode_length=max_steps, ghosts=ghosts)  # one per process and setting: ALE start-up
+def reach_env(max_steps: int, ghosts: str) -> mp.MsPacmanEnv:
+    """The :class:`uvfa.envs.ms_pacman.MsPacmanEnv` of reach runs (episode_length = max_steps), one per process and
+    setting (each costs an ALE start-up). Every reset restores the frame-260 state, so sharing it changes no run."""
+    return mp.MsPacmanEnv(episode_length=max_steps, ghosts=ghosts)
 
 
 def run_reach_job(job: ReachJob) -> ReachRuns:
     """:func:`reach_runs` of ``job`` in an env of this process (made once per (max_steps, ghosts))."""
     policy = random_policy() if job.q_cells is None else table_policy(job.q_cells, job.tau)
-    env = _reach_env(job.max_steps, job.ghosts)
+    env = reach_env(job.max_steps, job.ghosts)
     return reach_runs(env, policy, job.pellet, job.starts, job.max_steps, np.random.default_rng(list(job.seed)))
 
 

@@ -62,7 +62,7 @@ def _targets_inputs(history: History, goals: np.ndarray):
 
 def _horde_updates(q, goals, s_all, a_all, sn_all, disc_all, gstart_all, lr, t_draws, g_draws):
     """Lines 7-10 for each draw in order, in place on q (G, S, A): the plain loop's arithmetic (compiled by
-    :func:`_kernel`)."""
+    :func:`_compiled`)."""
     n_actions = q.shape[2]
     for i in range(t_draws.shape[0]):
         t, gi = t_draws[i], g_draws[i]
@@ -90,11 +90,6 @@ def _compiled(fn):
     return numba.njit(cache=True, nogil=True)(fn)
 
 
-def _kernel():
-    """_horde_updates compiled."""
-    return _compiled(_horde_updates)
-
-
 def _check_horde_inputs(history: History, goals, n_states: int, n_actions: int, lr, t_draws, g_draws):
     """Index arrays as the kernel reads them (int64, in range: it does not check bounds), or a ValueError."""
     if not isinstance(history, History):
@@ -112,10 +107,16 @@ def _check_horde_inputs(history: History, goals, n_states: int, n_actions: int, 
     limits.update(
         {f"history.{k}": (np.asarray(v), n_actions if k == "action" else n_states) for k, v in arrays.items()}
     )
+    _check_ranges(limits)
+    return goals, t_draws, g_draws
+
+
+def _check_ranges(limits: dict) -> None:
+    """ValueError unless every index array lies in [0, n): limits maps a name to (array, n). The kernels read
+    indices unchecked."""
     for name, (x, n) in limits.items():
         if x.size and (x.min() < 0 or x.max() >= n):
             raise ValueError(f"{name} must lie in [0, {n}), got range [{x.min()}, {x.max()}]")
-    return goals, t_draws, g_draws
 
 
 def train_horde(
@@ -145,7 +146,9 @@ def train_horde(
     ) as bar:
         for lo in range(0, n, CHUNK):
             hi = min(lo + CHUNK, n)
-            _kernel()(q, goals, s_all, a_all, sn_all, disc_all, gstart_all, float(lr), t_draws[lo:hi], g_draws[lo:hi])
+            _compiled(_horde_updates)(
+                q, goals, s_all, a_all, sn_all, disc_all, gstart_all, float(lr), t_draws[lo:hi], g_draws[lo:hi]
+            )
             bar.update(hi - lo)
     return q
 
@@ -252,9 +255,7 @@ def train_horde_given(
         "action": (a_all, n_actions),
         "t_draws": (t_draws, n_t),
     }
-    for name, (x, n) in limits.items():
-        if x.size and (x.min() < 0 or x.max() >= n):
-            raise ValueError(f"{name} must lie in [0, {n}), got range [{x.min()}, {x.max()}]")
+    _check_ranges(limits)
     if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
         raise ValueError(f"chunk must be a positive integer, got {chunk!r}")
     q = np.zeros((reward.shape[1], n_states, n_actions))

@@ -555,7 +555,7 @@ class StackedMLPs:
         psi = [m for m in model.psi if isinstance(m, torch.nn.Linear)]
         if len(phi) != 3 or len(psi) != 3:
             raise ValueError("StackedMLPs needs phi and psi of three Linear layers each (uvfa.models.networks.MLP)")
-        self.model, self.layers = model, list(zip(phi, psi))
+        self.layers = list(zip(phi, psi))
         self.n_in = max(phi[0].in_features, psi[0].in_features)
         self.n_out = (phi[2].out_features, psi[2].out_features)
         self.params: list[torch.Tensor] = []
