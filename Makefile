@@ -6,7 +6,7 @@ BIN := $(abspath $(VENV))/bin
 STAMP := $(VENV)/.installed
 RUN := PATH="$(BIN):$$PATH"
 
-.PHONY: setup repro verify lint test test-fast bench experiments pacman clean
+.PHONY: setup repro verify lint test test-fast bench experiments ray-experiments pacman clean
 
 setup: $(STAMP)
 
@@ -47,6 +47,12 @@ bench: $(STAMP)
 experiments: $(STAMP)
 	$(RUN) dvc repro truth
 	cd experiments && $(RUN) dvc repro
+
+# The same cells on Ray (docs/cluster.md): the stale ones at once, one per core, or over the cluster at RAY_ADDRESS;
+# recorded in experiments/dvc.lock as dvc repro records them. One figure: make ray-experiments EXPERIMENT=fig5_rank.
+ray-experiments: $(STAMP)
+	$(RUN) dvc repro truth
+	$(RUN) uvfa ray-repro -C experiments $(EXPERIMENT)
 
 fig4_factors: $(STAMP)
 	$(RUN) dvc repro truth

@@ -52,6 +52,7 @@ stages:
       --demons data/horde/demons.parquet
     deps:
       - src/uvfa/__init__.py
+      - src/uvfa/cluster
       - src/uvfa/core
       - src/uvfa/data
       - src/uvfa/envs
@@ -95,6 +96,7 @@ stages:
       --singular-values reports/factorise/singular_values.csv
     deps:
       - src/uvfa/__init__.py
+      - src/uvfa/cluster
       - src/uvfa/core
       - src/uvfa/data
       - src/uvfa/envs

@@ -12,6 +12,9 @@ stages:
       --out data/experience.mcap
     deps:
       - ../src/uvfa/__init__.py
+      - ../src/uvfa/cluster/__init__.py
+      - ../src/uvfa/cluster/cells.py
+      - ../src/uvfa/cluster/horde.py
       - ../src/uvfa/core/__init__.py
       - ../src/uvfa/core/completion.py
       - ../src/uvfa/core/config.py
@@ -71,6 +74,9 @@ stages:
       --loss-figure ../reports/pacman/figures/horde_loss.png
     deps:
       - ../src/uvfa/__init__.py
+      - ../src/uvfa/cluster/__init__.py
+      - ../src/uvfa/cluster/cells.py
+      - ../src/uvfa/cluster/horde.py
       - ../src/uvfa/core/__init__.py
       - ../src/uvfa/core/completion.py
       - ../src/uvfa/core/config.py
@@ -123,6 +129,7 @@ stages:
       - horde.demons
       - horde.tabular_updates
       - horde.tabular_lr
+      - horde.workers
       - horde.mode
       - horde.updates
       - horde.batch_size
@@ -156,6 +163,9 @@ stages:
       --loss-figure ../reports/pacman/figures/reference_loss.png
     deps:
       - ../src/uvfa/__init__.py
+      - ../src/uvfa/cluster/__init__.py
+      - ../src/uvfa/cluster/cells.py
+      - ../src/uvfa/cluster/horde.py
       - ../src/uvfa/core/__init__.py
       - ../src/uvfa/core/completion.py
       - ../src/uvfa/core/config.py
@@ -206,6 +216,7 @@ stages:
       - horde.demons
       - horde.tabular_updates
       - horde.tabular_lr
+      - horde.workers
       - horde.mode
       - horde.updates
       - horde.batch_size
@@ -235,6 +246,9 @@ stages:
       --out data/matrix/values.parquet
     deps:
       - ../src/uvfa/__init__.py
+      - ../src/uvfa/cluster/__init__.py
+      - ../src/uvfa/cluster/cells.py
+      - ../src/uvfa/cluster/horde.py
       - ../src/uvfa/core/__init__.py
       - ../src/uvfa/core/completion.py
       - ../src/uvfa/core/config.py
@@ -302,6 +316,9 @@ stages:
       --singular-values ../reports/pacman/factorise/singular_values.csv
     deps:
       - ../src/uvfa/__init__.py
+      - ../src/uvfa/cluster/__init__.py
+      - ../src/uvfa/cluster/cells.py
+      - ../src/uvfa/cluster/horde.py
       - ../src/uvfa/core/__init__.py
       - ../src/uvfa/core/completion.py
       - ../src/uvfa/core/config.py
@@ -368,6 +385,9 @@ stages:
       --loss-figure ../reports/pacman/figures/regress_loss.png
     deps:
       - ../src/uvfa/__init__.py
+      - ../src/uvfa/cluster/__init__.py
+      - ../src/uvfa/cluster/cells.py
+      - ../src/uvfa/cluster/horde.py
       - ../src/uvfa/core/__init__.py
       - ../src/uvfa/core/completion.py
       - ../src/uvfa/core/config.py
@@ -458,6 +478,9 @@ stages:
       --reference-config models/reference.json
     deps:
       - ../src/uvfa/__init__.py
+      - ../src/uvfa/cluster/__init__.py
+      - ../src/uvfa/cluster/cells.py
+      - ../src/uvfa/cluster/horde.py
       - ../src/uvfa/core/__init__.py
       - ../src/uvfa/core/completion.py
       - ../src/uvfa/core/config.py

@@ -88,18 +88,31 @@ def main() -> None:
     n_states, n_actions = world.n_states, world.n_actions
     rng = np.random.default_rng(cfg.seed)
     train, test = split_goals(n_states, cfg.train_goal_fraction, rng)  # checks the param before any work
+    if cfg.workers > len(train):
+        raise _common.ConfigError(f"horde.workers: {cfg.workers} shards of {len(train)} training goals leave one empty")
+    if cfg.workers > 1 and cfg.demons != "tabular":
+        raise _common.ConfigError("horde.workers: only tabular demons are split over Ray tasks; use 1 with neural")
     history = read_mcap(args.transitions)
     if history.state.max() >= n_states or history.next_state.max() >= n_states:
         raise _common.InputError(f"{args.transitions}: states beyond the {n_states} of {args.states}")
     if cfg.demons == "tabular":
         t_draws, g_draws = draw_updates(len(history), len(train), cfg.updates, rng)
-        q = train_horde(history, train, n_states, n_actions, cfg.lr, t_draws, g_draws)
+        if cfg.workers > 1:  # the same tables, split by goal over Ray tasks that each read the log
+            from uvfa.cluster import connect, train_horde_sharded
+
+            connect(workers=cfg.workers)
+            q = train_horde_sharded(args.transitions, train, n_states, n_actions, cfg.lr, t_draws, g_draws, cfg.workers)
+        else:
+            q = train_horde(history, train, n_states, n_actions, cfg.lr, t_draws, g_draws)
         budget = f"{cfg.updates} updates"
     else:
         q = neural_demons(cfg, history, world, train, args.transitions)
         budget = f"{cfg.neural_updates} minibatch updates of {cfg.neural_batch_size}"
 
-    meta = provenance("horde", {"horde": _common.as_dict(cfg)}, [args.transitions, args.states])
+    # workers is left out of the provenance: the tables do not depend on it, so the file's bytes do not either and
+    # DVC reruns nothing downstream when only the worker count changes
+    settings = {k: v for k, v in _common.as_dict(cfg).items() if k != "workers"}
+    meta = provenance("horde", {"horde": settings}, [args.transitions, args.states])
     goals = np.concatenate([train, test])
     split = np.array(["train"] * len(train) + ["test"] * len(test))
     order = np.argsort(goals)

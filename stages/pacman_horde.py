@@ -98,11 +98,23 @@ def main() -> None:
         goals = read_goals(args.goals)
         pellets, seed = goals["pellet"].to_numpy()[goals["split"].to_numpy() == "test"], cfg.seed + 1
 
+    if cfg.workers > 1 and (cfg.demons != "tabular" or cfg.workers > len(pellets)):
+        raise _common.ConfigError(
+            f"horde.workers: {cfg.workers} shards need tabular demons and at most one shard per pellet "
+            f"({len(pellets)} pellets); use 1 with neural demons"
+        )
     start = time.perf_counter()
     if cfg.demons == "tabular":  # the cells and pellet bits of the log suffice: no frames are read
         steps = pacman_log.read_index(args.log)
         loaded = time.perf_counter() - start
-        q, curve = train_tabular_demons(steps, pellets, cfg, seed)
+        if cfg.workers > 1:  # the same tables, split by pellet over Ray tasks that each read the log
+            from uvfa.cluster import connect
+            from uvfa.experiments.pacman import train_tabular_demons_sharded
+
+            connect(workers=cfg.workers)
+            q, curve = train_tabular_demons_sharded(args.log, pellets, cfg, seed, cfg.workers)
+        else:
+            q, curve = train_tabular_demons(steps, pellets, cfg, seed)
         trained = time.perf_counter() - start - loaded
         save_state(model_path, {"q": torch.from_numpy(q)})
         described = {
@@ -137,7 +149,8 @@ def main() -> None:
             "seed": int(seed),
             "n_actions": 4,
             "transitions": len(steps),
-            "horde": as_dict(cfg),
+            # not workers: the tables do not depend on it, so neither do these bytes (nothing downstream reruns)
+            "horde": {k: v for k, v in as_dict(cfg).items() if k != "workers"},
             "compute": as_dict(compute),
         },
     )

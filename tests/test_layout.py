@@ -13,7 +13,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src" / "uvfa"
-LAYERS = ("core", "envs", "data", "models", "learn", "experiments", "plots")
+LAYERS = ("core", "envs", "data", "models", "learn", "cluster", "experiments", "plots")
 MODULES = sorted(p for p in SRC.rglob("*.py"))
 CLIENTS = sorted(
     [*MODULES, *(ROOT / "stages").glob("*.py"), *(ROOT / "scripts").glob("*.py"), *(ROOT / "benchmarks").glob("*.py")]

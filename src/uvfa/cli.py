@@ -2,11 +2,15 @@
 
 uvfa envs      the registered ``uvfa/*`` Gymnasium environments: id, observation and action spaces
 uvfa sweeps    the paper-figure sweeps of experiments/dvc.yaml: name, swept key, config class
+uvfa ray-repro the stale stages of a DVC project (default: experiments/) as Ray tasks, recorded in its dvc.lock
+               as `dvc repro` records them: `uvfa ray-repro fig5_rank --workers 2`, `--address HOST:PORT`
+               (or RAY_ADDRESS) for a cluster that shares the repository (docs/cluster.md)
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 
@@ -31,10 +35,45 @@ def _sweeps() -> list[str]:
     return [f"{name}\tsweeps {s.key}\t{s.config.__module__}.{s.config.__name__}" for name, s in SWEEPS.items()]
 
 
+def _ray_repro(args: argparse.Namespace) -> int:
+    from uvfa.cluster import connect, run_stages
+
+    project = args.project
+    if not (os.path.isfile(os.path.join(project, "dvc.yaml")) and os.path.isdir(os.path.join(project, ".dvc"))):
+        print(f"uvfa ray-repro: {project!r} is not a DVC project (no dvc.yaml and .dvc there)", file=sys.stderr)
+        return 2
+    address = connect(args.address, args.workers)
+    print(f"ray: {address}", flush=True)
+    report = run_stages(project, args.targets, force=args.force, retries=args.retries)
+    counts = {s: len(report.by_status(s)) for s in ("ran", "restored", "unchanged", "failed", "skipped")}
+    print(f"{report.seconds:.1f} s: " + ", ".join(f"{n} {s}" for s, n in counts.items()), flush=True)
+    for r in report.failed:
+        print(f"failed: {r.stage}", file=sys.stderr)
+    return 1 if report.failed else 0
+
+
+def _positive(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="uvfa", description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    parser.add_argument("what", choices=("envs", "sweeps"), help="what to list")
+    sub = parser.add_subparsers(dest="what", required=True, metavar="{envs,sweeps,ray-repro}")
+    sub.add_parser("envs", help="the registered uvfa/* environments")
+    sub.add_parser("sweeps", help="the paper-figure sweeps")
+    ray = sub.add_parser("ray-repro", help="the stale stages of a DVC project as Ray tasks")
+    ray.add_argument("targets", nargs="*", help="stages or experiments, as dvc repro takes them (default: all)")
+    ray.add_argument("-C", "--project", default="experiments", help="the DVC project's folder (default: experiments)")
+    ray.add_argument("--address", help="a Ray cluster to join (default: RAY_ADDRESS, else a local Ray)")
+    ray.add_argument("--workers", type=_positive, help="CPUs of a local Ray (default: one per core)")
+    ray.add_argument("--retries", type=int, default=1, help="tries again after a lost worker (default 1)")
+    ray.add_argument("--force", action="store_true", help="run every planned stage, as dvc repro --force")
     args = parser.parse_args(argv)
+    if args.what == "ray-repro":
+        return _ray_repro(args)
     lines = _envs() if args.what == "envs" else _sweeps()
     print("\n".join(lines))
     return 0

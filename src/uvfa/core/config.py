@@ -98,6 +98,9 @@ class HordeConfig(Config):
     """0 = no target network; k = targets from a copy refreshed every k updates (neural demons)."""
     device: str = param("cpu", check_choice, DEVICES)
     """``cpu`` | ``cuda``, for the neural demons."""
+    workers: int = param(1, check_positive_int)
+    """tabular demons: Ray tasks the Horde is split into by goal (uvfa.cluster.horde; the same tables as 1, entry
+    for entry); 1 = one process, no Ray. A local Ray with that many CPUs, or the cluster at RAY_ADDRESS."""
 
 
 @dataclass(frozen=True)

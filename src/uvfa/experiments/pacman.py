@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import os
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Callable, ClassVar, Mapping
@@ -145,6 +146,9 @@ class HordeConfig(Config):
     is present in s_t."""
     tabular_lr: float = param(0.1, check_positive)
     """tabular demons: step size of the Q-learning update (line 10)."""
+    workers: int = param(1, check_int)
+    """tabular demons: Ray tasks the Horde is split into by pellet (uvfa.cluster.horde; the same tables as 1, entry
+    for entry); 1 = one process, no Ray. A local Ray with that many CPUs, or the cluster at RAY_ADDRESS."""
     mode: str = param("shared", check_choice, MODES)
     """``shared`` (one conv torso, conv 16 8x8 s4, conv 32 4x4 s2, fc 256, with a 4-action head per demon; for a CPU)
     | ``separate`` (one such DQN per demon, the paper's; for a GPU)."""
@@ -328,17 +332,58 @@ def train_tabular_demons(steps, pellets: np.ndarray, cfg: HordeConfig, seed: int
     needed). Returns Q (G, C, 4) float64 over the C legal cells, and its curve (mean squared TD error of the
     updates in each 1% of the draws).
     """
+    q, sq, made = tabular_demon_sums(steps, pellets, cfg, seed)
+    return q, tabular_curve(sq, made, cfg.tabular_updates)
+
+
+def tabular_demon_sums(steps, pellets: np.ndarray, cfg: HordeConfig, seed: int):
+    """:func:`train_tabular_demons` before its curve: Q (G, C, 4), and per 1% of the draws the sum of squared TD
+    errors (K,) and the number of demon updates made (K,). The demons of a subset of ``pellets`` (same seed, so
+    the same draws) get the same tables; the sums of a split into subsets add up to the whole's (up to rounding):
+    the sharded Horde (uvfa.cluster.horde) merges them so."""
     pellets = np.asarray(pellets, dtype=np.int64)
     reward, discount = pellet_targets(steps, pellets, cfg.gamma)
     valid = steps.pellets_before[:, pellets]
     t_draws = np.random.default_rng(int(seed)).integers(len(steps.cell), size=cfg.tabular_updates)
-    chunk = max(1, -(-cfg.tabular_updates // TABULAR_POINTS))
     q, sq, made = train_horde_given(
         steps.cell, steps.action, steps.next_cell, reward, discount, valid, len(mp.legal_cells()), N_ACTIONS,
-        cfg.tabular_lr, t_draws, chunk=chunk,
+        cfg.tabular_lr, t_draws, chunk=_tabular_chunk(cfg.tabular_updates),
     )  # fmt: skip
-    ends = np.minimum(np.arange(1, len(sq) + 1) * chunk, cfg.tabular_updates)
-    return q, Curve(step=ends.astype(np.int64), loss=sq / np.maximum(made, 1))
+    return q, sq, made
+
+
+def _tabular_shard(log: str, pellets: np.ndarray, cfg: HordeConfig, seed: int):
+    return tabular_demon_sums(pacman_log.read_index(log), pellets, cfg, seed)
+
+
+def train_tabular_demons_sharded(log, pellets: np.ndarray, cfg: HordeConfig, seed: int, shards: int):
+    """:func:`train_tabular_demons` split by pellet over ``shards`` Ray tasks (uvfa.cluster.horde's rule), each
+    reading the MCAP log at ``log`` and training one block of pellets with the same seed, so the same draws.
+
+    Returns (Q (G, C, 4), curve) like it. Q equals the one-process tables entry for entry; the curve's squared TD
+    errors are the shards' sums added, so they may differ from one process's in the last bits (summation order).
+    Ray must be initialised (uvfa.cluster.connect).
+    """
+    from uvfa.cluster.horde import map_goal_blocks
+
+    pellets = np.asarray(pellets, dtype=np.int64)
+    path = os.path.abspath(log)
+    parts = map_goal_blocks(_tabular_shard, len(pellets), shards, lambda block: (path, pellets[block], cfg, seed))
+    q = np.concatenate([p[0] for p in parts], axis=0)
+    sq = np.sum([p[1] for p in parts], axis=0)
+    made = np.sum([p[2] for p in parts], axis=0)
+    return q, tabular_curve(sq, made, cfg.tabular_updates)
+
+
+def _tabular_chunk(updates: int) -> int:
+    return max(1, -(-updates // TABULAR_POINTS))
+
+
+def tabular_curve(sq: np.ndarray, made: np.ndarray, updates: int) -> Curve:
+    """The curve of :func:`train_tabular_demons` from its sums: mean squared TD error per 1% of ``updates`` draws."""
+    sq, made = np.asarray(sq, dtype=np.float64), np.asarray(made)
+    ends = np.minimum(np.arange(1, len(sq) + 1) * _tabular_chunk(updates), updates)
+    return Curve(step=ends.astype(np.int64), loss=sq / np.maximum(made, 1))
 
 
 def load_tabular_horde(path: str | Path, n_goals: int) -> np.ndarray:

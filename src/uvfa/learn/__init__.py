@@ -12,7 +12,16 @@ from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # what the names are, for type checkers and readers; at run time __getattr__ loads them
     from uvfa.learn.bootstrap import BootstrapConfig, bootstrap_targets, held_out_pairs, train_bootstrap
-    from uvfa.learn.horde import CHUNK, draw_updates, split_goals, train_horde, train_horde_given, train_horde_loop
+    from uvfa.learn.horde import (
+        CHUNK,
+        draw_updates,
+        goal_shards,
+        shard_draws,
+        split_goals,
+        train_horde,
+        train_horde_given,
+        train_horde_loop,
+    )
     from uvfa.learn.neural_horde import (
         AtariTorso,
         NeuralHordeConfig,
@@ -68,6 +77,7 @@ _EXPORTS: dict[str, str] = {
     "factor_targets": "training",
     "FactorTargets": "training",
     "goal_reward_discount": "neural_horde",
+    "goal_shards": "horde",
     "held_out_pairs": "bootstrap",
     "indexed_observer": "neural_horde",
     "init_horde_": "neural_horde",
@@ -85,6 +95,7 @@ _EXPORTS: dict[str, str] = {
     "SeparateHorde": "neural_horde",
     "SharedTorsoHorde": "neural_horde",
     "split_by_room": "supervised",
+    "shard_draws": "horde",
     "split_goals": "horde",
     "SupervisedData": "training",
     "TargetNetwork": "td",
@@ -138,6 +149,7 @@ __all__ = [
     "draw_updates",
     "factor_targets",
     "goal_reward_discount",
+    "goal_shards",
     "held_out_pairs",
     "indexed_observer",
     "init_horde_",
@@ -150,6 +162,7 @@ __all__ = [
     "q_matrix",
     "rooms",
     "split_by_room",
+    "shard_draws",
     "split_goals",
     "td_loss",
     "train_bootstrap",

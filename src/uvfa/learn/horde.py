@@ -56,6 +56,28 @@ def draw_updates(
     return rng.integers(n_transitions, size=updates), rng.integers(n_goals, size=updates)
 
 
+def goal_shards(n_goals: int, shards: int) -> list[np.ndarray]:
+    """The sharding rule of a tabular Horde: the goal indices 0..G-1 in ``shards`` contiguous blocks of near-equal
+    size (np.array_split), each (G_k,) int64; a demon's updates touch only its own table, so each block trains
+    apart and the blocks concatenated in order are the whole Horde (uvfa.cluster.horde runs them on Ray)."""
+    if isinstance(n_goals, bool) or not isinstance(n_goals, (int, np.integer)) or n_goals < 1:
+        raise ValueError(f"n_goals must be an integer >= 1, got {n_goals!r}")
+    if isinstance(shards, bool) or not isinstance(shards, (int, np.integer)) or not 1 <= shards <= n_goals:
+        raise ValueError(f"shards must be an integer in [1, {n_goals}] (one goal at least per shard), got {shards!r}")
+    return [block.astype(np.int64) for block in np.array_split(np.arange(n_goals), int(shards))]
+
+
+def shard_draws(t_draws: np.ndarray, g_draws: np.ndarray, block: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """One shard's part of lines 7-8: the (transition, goal) draws whose goal lies in ``block`` (a contiguous
+    (G_k,) block of :func:`goal_shards`), in the order drawn, with the goal renumbered 0..G_k-1 into the block."""
+    block = np.asarray(block, dtype=np.int64)
+    if block.ndim != 1 or len(block) == 0 or np.any(np.diff(block) != 1):
+        raise ValueError(f"block must be a non-empty contiguous (G_k,) range of goal indices, got {block!r}")
+    g_draws = np.asarray(g_draws)
+    keep = (g_draws >= block[0]) & (g_draws <= block[-1])
+    return np.asarray(t_draws)[keep], g_draws[keep] - block[0]
+
+
 def _targets_inputs(history: History, goals: np.ndarray):
     return history.state, history.action, history.next_state, history.discount, history.state_discount
 

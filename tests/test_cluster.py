@@ -1,0 +1,228 @@
+"""Past one machine (uvfa.cluster): experiment cells and a sharded tabular Horde on a real 2-node Ray cluster.
+
+The cluster is started on loopback inside the tests (ray.cluster_utils.Cluster: a head and a second node, 1 CPU
+each, as separate raylet processes), so two cells run on two nodes at once. Checked against a sequential
+``dvc repro`` of the same cells in another copy of the project: byte-identical outputs and dvc.lock, a clean
+``dvc status`` and a following ``dvc repro`` that runs nothing; a failing cell (reported, no output, no lock entry,
+its report skipped, the other cell kept); a worker killed mid-cell (retried, or with no retries left reported, and
+nothing half-written recorded); the sharded Horde against one process (np.array_equal).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import psutil
+import pytest
+import yaml
+from dvc_repo import BIN, copy_project
+from dvc_repo import dvc as _dvc
+from dvc_repo import ran as _ran
+
+ray = pytest.importorskip("ray")
+
+from uvfa.cluster import run_stages, train_horde_sharded  # noqa: E402
+from uvfa.data.experience import random_walk, write_mcap  # noqa: E402
+from uvfa.learn.horde import train_horde  # noqa: E402
+
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.skipif(shutil.which("dvc", path=str(BIN)) is None, reason="dvc is not installed in this environment"),
+]
+
+SWEEP = {"seeds": 1, "iterations": 5, "steps": 200, "envs": ["four_rooms"], "forms": ["V"]}
+OUTS = "reports/experiments/fig5_rank"
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    from ray.cluster_utils import Cluster
+
+    c = Cluster(initialize_head=True, head_node_args={"num_cpus": 1})
+    c.add_node(num_cpus=1)
+    ray.init(address=c.address, include_dashboard=False, logging_level="warning", log_to_driver=False)
+    c.wait_for_nodes()
+    yield c
+    ray.shutdown()
+    c.shutdown()
+
+
+def _project(dst: Path, ranks: list[int]) -> Path:
+    """A copy of the project whose experiments/dvc.yaml holds only the fig5_rank sweep (its stages exactly as
+    committed) with a small sweep of ``ranks`` and no lock yet: the same cells, without DVC parsing 100 stages
+    and rewriting a 22,000-line lock for each."""
+    copy_project(dst)
+    exp = dst / "experiments"
+    stages = yaml.safe_load((exp / "dvc.yaml").read_text())["stages"]
+    (exp / "dvc.yaml").write_text(
+        yaml.safe_dump({"stages": {k: stages[k] for k in ("fig5_rank_cell", "fig5_rank")}}, sort_keys=False)
+    )
+    (exp / "dvc.lock").unlink()
+    params = yaml.safe_load((exp / "params.yaml").read_text())
+    params["fig5_rank"].update(SWEEP, ranks=ranks)
+    (exp / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+    return dst
+
+
+def _files(root: Path) -> dict[str, bytes]:
+    return {p.relative_to(root).as_posix(): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def sequential(tmp_path_factory) -> Path:
+    """The reference: `dvc repro fig5_rank` of ranks 1 and 2, one stage after another."""
+    repo = _project(tmp_path_factory.mktemp("sequential"), [1, 2])
+    assert sorted(_ran(_dvc(repo / "experiments", "repro", "fig5_rank"))) == [
+        "fig5_rank",
+        "fig5_rank_cell@1",
+        "fig5_rank_cell@2",
+    ]
+    return repo
+
+
+def test_two_cells_on_two_nodes_equal_a_sequential_dvc_repro(cluster, sequential, tmp_path):
+    repo = _project(tmp_path / "repo", [1, 2])
+    report = run_stages(repo / "experiments", ["fig5_rank"], log=lambda _: None)
+    assert [(r.stage, r.status) for r in report.results] == [
+        ("fig5_rank_cell@1", "ran"),
+        ("fig5_rank_cell@2", "ran"),
+        ("fig5_rank", "ran"),
+    ]
+    cells = report.results[:2]
+    assert cells[0].node.split()[2] != cells[1].node.split()[2], "the two cells should run on the two nodes at once"
+    assert _files(repo / OUTS) == _files(sequential / OUTS) and len(_files(repo / OUTS)) >= 3
+    assert (repo / "experiments/dvc.lock").read_bytes() == (sequential / "experiments/dvc.lock").read_bytes()
+    assert "up to date" in _dvc(repo / "experiments", "status")
+    assert _ran(_dvc(repo / "experiments", "repro", "fig5_rank")) == []
+    again = run_stages(repo / "experiments", ["fig5_rank"], log=lambda _: None)
+    assert again.by_status("unchanged") == ["fig5_rank_cell@1", "fig5_rank_cell@2", "fig5_rank"]
+
+
+def test_a_failing_cell_is_reported_and_leaves_no_output_and_no_lock_entry(cluster, tmp_path):
+    repo = _project(tmp_path / "repo", [1, 1000])  # rank 1000 exceeds the 68 x 68 matrix: the cell exits 2
+    lines: list[str] = []
+    report = run_stages(repo / "experiments", ["fig5_rank"], log=lines.append)
+    status = {r.stage: r.status for r in report.results}
+    assert status == {"fig5_rank_cell@1": "ran", "fig5_rank_cell@1000": "failed", "fig5_rank": "skipped"}
+    (failed,) = report.failed
+    assert "rank 1000 exceeds the 68 x 68 matrix" in failed.error
+    assert any("fig5_rank_cell@1000: FAILED (exit 2)" in line for line in lines)
+    assert not (repo / OUTS / "cells/rank_1000.csv").exists()
+    assert (repo / OUTS / "cells/rank_1.csv").is_file()  # the other cell's result is kept ...
+    lock = yaml.safe_load((repo / "experiments/dvc.lock").read_text())["stages"]
+    assert set(lock) == {"fig5_rank_cell@1"}  # ... and recorded; the failed cell and the skipped report are not
+    assert _ran(_dvc(repo / "experiments", "repro", "fig5_rank_cell@1")) == []
+
+
+class _WorkerKiller(threading.Thread):
+    """SIGKILLs the Ray worker that runs the first cell command seen under ``repo``; records the cell's pid."""
+
+    def __init__(self, repo: Path):
+        super().__init__(daemon=True)
+        self.repo, self.killed, self.cell_pid, self.stop = str(repo), None, None, threading.Event()
+
+    def run(self) -> None:
+        while not self.stop.is_set() and self.killed is None:
+            for proc in psutil.process_iter(["cmdline", "cwd"]):
+                cmd = " ".join(proc.info["cmdline"] or [])
+                if "stages/cell.py" in cmd and (proc.info["cwd"] or "").startswith(self.repo):
+                    time.sleep(0.5)  # mid-cell: it has started (and may have begun writing)
+                    worker = proc.parent()
+                    while (
+                        worker is not None
+                        and "ray::" not in " ".join(worker.cmdline())
+                        and ("default_worker" not in " ".join(worker.cmdline()))
+                    ):
+                        worker = worker.parent()  # past a shell that did not exec the command
+                    assert worker is not None, "no Ray worker above the cell"
+                    self.cell_pid, self.killed = proc.pid, worker.pid
+                    worker.send_signal(signal.SIGKILL)
+                    return
+            time.sleep(0.05)
+
+
+@pytest.mark.parametrize("retries", [1, 0])
+def test_a_worker_killed_mid_cell_is_retried_or_reported(cluster, sequential, tmp_path, retries):
+    repo = _project(tmp_path / "repo", [1, 2])
+    killer = _WorkerKiller(repo)
+    killer.start()
+    try:
+        report = run_stages(repo / "experiments", ["fig5_rank_cell@1"], retries=retries, log=lambda _: None)
+    finally:
+        killer.stop.set()
+        killer.join()
+    assert killer.killed is not None, "no cell process was seen"
+    assert not psutil.pid_exists(killer.cell_pid) or psutil.Process(killer.cell_pid).status() == psutil.STATUS_ZOMBIE
+    (result,) = report.results
+    cell = "cells/rank_1.csv"
+    if retries:
+        assert result.status == "ran" and int(result.node.split()[-1]) != killer.killed
+        assert (repo / OUTS / cell).read_bytes() == (sequential / OUTS / cell).read_bytes()
+        assert "fig5_rank_cell@1" in yaml.safe_load((repo / "experiments/dvc.lock").read_text())["stages"]
+    else:
+        assert result.status == "failed" and ("Worker" in result.error or "died" in result.error), result.error
+        assert not (repo / OUTS / cell).exists()
+        assert not (repo / "experiments/dvc.lock").exists()
+
+
+def test_a_sharded_tabular_horde_on_two_nodes_equals_one_process(cluster, tmp_path, four_rooms, four_rooms_mdp):
+    rng = np.random.default_rng(3)
+    history = random_walk(four_rooms_mdp, four_rooms, 2000, 50, rng)
+    path = tmp_path / "transitions.mcap"
+    write_mcap(path, history, {"note": "test"})
+    goals = np.array([0, 2, 3, 5, 17, 30, 41, 67])
+    t_draws, g_draws = rng.integers(len(history), size=50000), rng.integers(len(goals), size=50000)
+    whole = train_horde(history, goals, 68, 4, 0.5, t_draws, g_draws, progress=False)
+    assert np.abs(whole).max() > 0.1
+    for shards in (2, 3, 8):
+        assert np.array_equal(train_horde_sharded(path, goals, 68, 4, 0.5, t_draws, g_draws, shards), whole)
+
+
+def test_the_horde_stage_with_two_workers_writes_the_same_demons(cluster, tmp_path):
+    """stages/horde.py with horde.workers 2 (joining the test's cluster through RAY_ADDRESS) against 1, on the
+    truth and generate stages' outputs of four-rooms. Fresh interpreters, not tests/stage_runner.py's forks: a fork
+    of a process connected to Ray inherits its gRPC threads half-alive and hangs."""
+    root = Path(__file__).resolve().parents[1]
+    params = yaml.safe_load((root / "params.yaml").read_text())
+    params["generate"].update(steps=2000)
+    params["horde"].update(updates=50000)
+    env = {k: v for k, v in os.environ.items() if k != "DVC_STAGE"}
+    env["RAY_ADDRESS"] = cluster.address
+
+    def stage(name: str, folder: Path, **paths: str) -> None:
+        args = ["--params", str(folder / "params.yaml")]
+        for key, value in paths.items():
+            args += [f"--{key.replace('_', '-')}", str(tmp_path / value)]
+        script = str(root / f"stages/{name}.py")
+        proc = subprocess.run([sys.executable, script, *args], cwd=root, env=env, capture_output=True, text=True)
+        assert proc.returncode == 0, proc.stderr
+
+    (tmp_path / "params.yaml").write_text(yaml.safe_dump(params))
+    stage(
+        "truth", tmp_path, states="states.parquet", dynamics="d.parquet", observations="o.parquet", q_star="q.parquet"
+    )
+    stage("generate", tmp_path, out="transitions.mcap")
+    written = {}
+    for workers in (1, 2):
+        folder = tmp_path / f"w{workers}"
+        folder.mkdir()
+        params["horde"].update(workers=workers)
+        (folder / "params.yaml").write_text(yaml.safe_dump(params))
+        stage(
+            "horde",
+            folder,
+            transitions="transitions.mcap",
+            states="states.parquet",
+            goals=f"w{workers}/goals.parquet",
+            demons=f"w{workers}/demons.parquet",
+        )
+        written[workers] = (folder / "demons.parquet").read_bytes()
+    assert written[1] == written[2]
