@@ -45,3 +45,17 @@ def copy_project(dst: Path, skip: tuple[str, ...] = ()) -> Path:
         shutil.copy2(ROOT / rel, target)
     subprocess.run(["git", "init", "-q"], cwd=dst, check=True)
     return dst
+
+
+def trim_experiments(repo: Path, keep: tuple[str, ...]) -> Path:
+    """Leave only the stages ``keep`` (exactly as committed) in the copy's experiments/dvc.yaml, and no lock.
+
+    The same cells, without DVC parsing 100 stages and rewriting the 22,000-line experiments/dvc.lock for each
+    stage it runs (about 10 s a write on a 2-core machine)."""
+    import yaml
+
+    exp = repo / "experiments"
+    stages = yaml.safe_load((exp / "dvc.yaml").read_text())["stages"]
+    (exp / "dvc.yaml").write_text(yaml.safe_dump({"stages": {k: stages[k] for k in keep}}, sort_keys=False))
+    (exp / "dvc.lock").unlink()
+    return repo

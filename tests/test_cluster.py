@@ -23,7 +23,7 @@ import numpy as np
 import psutil
 import pytest
 import yaml
-from dvc_repo import BIN, copy_project
+from dvc_repo import BIN, copy_project, trim_experiments
 from dvc_repo import dvc as _dvc
 from dvc_repo import ran as _ran
 
@@ -57,15 +57,9 @@ def cluster():
 
 def _project(dst: Path, ranks: list[int]) -> Path:
     """A copy of the project whose experiments/dvc.yaml holds only the fig5_rank sweep (its stages exactly as
-    committed) with a small sweep of ``ranks`` and no lock yet: the same cells, without DVC parsing 100 stages
-    and rewriting a 22,000-line lock for each."""
-    copy_project(dst)
+    committed, no lock yet), with a small sweep of ``ranks``."""
+    trim_experiments(copy_project(dst), ("fig5_rank_cell", "fig5_rank"))
     exp = dst / "experiments"
-    stages = yaml.safe_load((exp / "dvc.yaml").read_text())["stages"]
-    (exp / "dvc.yaml").write_text(
-        yaml.safe_dump({"stages": {k: stages[k] for k in ("fig5_rank_cell", "fig5_rank")}}, sort_keys=False)
-    )
-    (exp / "dvc.lock").unlink()
     params = yaml.safe_load((exp / "params.yaml").read_text())
     params["fig5_rank"].update(SWEEP, ranks=ranks)
     (exp / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from dvc_repo import BIN, copy_project
+from dvc_repo import BIN, copy_project, trim_experiments
 from dvc_repo import dvc as _dvc
 from dvc_repo import ran as _ran
 
@@ -21,7 +21,8 @@ pytestmark = [
 
 @pytest.fixture(scope="module")
 def repo(tmp_path_factory) -> Path:
-    return copy_project(tmp_path_factory.mktemp("repo"))
+    # only the fig5_rank sweep's stages, as committed: the same cells without 100 stages and a 22,000-line lock
+    return trim_experiments(copy_project(tmp_path_factory.mktemp("repo")), ("fig5_rank_cell", "fig5_rank"))
 
 
 def _set_experiment_params(repo: Path, changes: dict) -> None:
