@@ -20,7 +20,7 @@ horde:
   neural_loss: huber
   neural_target_update_every: 500
   device: cpu
-  workers: 1                  # tabular demons split by goal over Ray tasks (1: one process, no Ray)
+  workers: 1                  # the Horde split by goal over Ray tasks (1: one process, no Ray)
 factorise:
   rank: 7
 regress:

@@ -20,18 +20,14 @@ from uvfa.learn.horde import draw_updates, split_goals, train_horde
 
 
 def neural_demons(cfg, history, world, goals: np.ndarray, path: str) -> np.ndarray:
-    """Neural demons trained on the logged observations; returns their Q (G, S, A) at every state's observation."""
+    """Neural demons trained on the logged observations; returns their Q (G, S, A) at every state's observation.
+
+    With horde.workers = k > 1 the goals are split into k blocks (uvfa.learn.horde.goal_shards), each its own
+    shared-torso Horde seeded horde.seed + its block's index, trained on a Ray task that reads the log itself
+    (uvfa.cluster.horde.neural_horde_sharded; docs/cluster.md): a different model from k = 1, by rule."""
     import torch
 
-    from uvfa.learn.neural_horde import (
-        NeuralHordeConfig,
-        SharedTorsoHorde,
-        demon_values,
-        goal_reward_discount,
-        indexed_observer,
-        mlp_torso,
-        train_neural_horde,
-    )
+    from uvfa.learn.neural_horde import NeuralHordeConfig, observation_demons
     from uvfa.models.networks import resolve_device
 
     if history.observation is None:
@@ -52,27 +48,14 @@ def neural_demons(cfg, history, world, goals: np.ndarray, path: str) -> np.ndarr
         target_update_every=cfg.neural_target_update_every,
         seed=cfg.seed,
     )
-    generator = torch.Generator().manual_seed(cfg.seed)
-    n_in = int(np.prod(world.observations.shape[1:]))
-    model = SharedTorsoHorde(
-        mlp_torso(n_in, cfg.neural_hidden), cfg.neural_hidden, len(goals), world.n_actions, generator=generator
-    ).to(device)
-    t = np.arange(len(history))
-    reward, discount = goal_reward_discount(history, goals)
-    train_neural_horde(
-        model,
-        indexed_observer(history.observation, t),
-        indexed_observer(history.next_observation, t),
-        history.action,
-        reward,
-        discount,
-        net_cfg,
-        generator,
-    )
-    values = demon_values(
-        model, indexed_observer(world.observations, np.arange(world.n_states)), np.arange(world.n_states)
-    )  # (S, G, A)
-    return values.transpose(1, 0, 2).astype(np.float64)
+    if cfg.workers > 1:
+        from uvfa.cluster import connect, neural_horde_sharded
+
+        connect(workers=cfg.workers)
+        return neural_horde_sharded(
+            path, goals, world.observations, world.n_actions, net_cfg, cfg.neural_hidden, str(device), cfg.workers
+        )
+    return observation_demons(history, goals, world.observations, world.n_actions, net_cfg, cfg.neural_hidden, device)
 
 
 def main() -> None:
@@ -90,8 +73,6 @@ def main() -> None:
     train, test = split_goals(n_states, cfg.train_goal_fraction, rng)  # checks the param before any work
     if cfg.workers > len(train):
         raise _common.ConfigError(f"horde.workers: {cfg.workers} shards of {len(train)} training goals leave one empty")
-    if cfg.workers > 1 and cfg.demons != "tabular":
-        raise _common.ConfigError("horde.workers: only tabular demons are split over Ray tasks; use 1 with neural")
     history = read_mcap(args.transitions)
     if history.state.max() >= n_states or history.next_state.max() >= n_states:
         raise _common.InputError(f"{args.transitions}: states beyond the {n_states} of {args.states}")

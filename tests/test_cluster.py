@@ -10,6 +10,7 @@ nothing half-written recorded); the sharded Horde against one process (np.array_
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import shutil
 import signal
@@ -30,7 +31,7 @@ from dvc_repo import ran as _ran
 ray = pytest.importorskip("ray")
 
 from uvfa.cluster import run_stages, train_horde_sharded  # noqa: E402
-from uvfa.data.experience import random_walk, write_mcap  # noqa: E402
+from uvfa.data.experience import random_walk, read_mcap, write_mcap  # noqa: E402
 from uvfa.learn.horde import train_horde  # noqa: E402
 
 pytestmark = [
@@ -182,7 +183,8 @@ def test_a_sharded_tabular_horde_on_two_nodes_equals_one_process(cluster, tmp_pa
 
 def test_the_horde_stage_with_two_workers_writes_the_same_demons(cluster, tmp_path):
     """stages/horde.py with horde.workers 2 (joining the test's cluster through RAY_ADDRESS) against 1, on the
-    truth and generate stages' outputs of four-rooms. Fresh interpreters, not tests/stage_runner.py's forks: a fork
+    truth and generate stages' outputs of four-rooms: the same tabular demons' bytes; neural demons by the sharding
+    rule, each block equal to its own Horde trained in this process. Fresh interpreters, not tests/stage_runner.py's forks: a fork
     of a process connected to Ray inherits its gRPC threads half-alive and hangs."""
     root = Path(__file__).resolve().parents[1]
     params = yaml.safe_load((root / "params.yaml").read_text())
@@ -220,3 +222,39 @@ def test_the_horde_stage_with_two_workers_writes_the_same_demons(cluster, tmp_pa
         )
         written[workers] = (folder / "demons.parquet").read_bytes()
     assert written[1] == written[2]
+
+    # neural demons by the shared-torso rule: block b is a Horde of its own seeded horde.seed + b
+    import _common
+
+    import pandas as pd
+    import torch
+
+    from uvfa.learn.horde import goal_shards
+    from uvfa.learn.neural_horde import NeuralHordeConfig, observation_demons
+
+    folder = tmp_path / "neural"
+    folder.mkdir()
+    params["horde"].update(workers=2, demons="neural", neural_updates=50)
+    (folder / "params.yaml").write_text(yaml.safe_dump(params))
+    stage(
+        "horde", folder, transitions="transitions.mcap", states="states.parquet", goals="n.parquet", demons="nd.parquet"
+    )
+    sharded = pd.read_parquet(tmp_path / "nd.parquet")
+    h = params["horde"]
+    cfg = NeuralHordeConfig(
+        updates=50,
+        batch_size=h["neural_batch_size"],
+        lr=h["neural_lr"],
+        loss=h["neural_loss"],
+        target_update_every=h["neural_target_update_every"],
+        seed=h["seed"],
+    )
+    world = _common.read_world(str(tmp_path / "states.parquet"))
+    history = read_mcap(tmp_path / "transitions.mcap")
+    goals = np.sort(sharded["goal"].unique())
+    torch.set_num_threads(1)
+    blocks = [
+        observation_demons(history, goals[b], world.observations, 4, dataclasses.replace(cfg, seed=cfg.seed + i), 128)
+        for i, b in enumerate(goal_shards(len(goals), 2))
+    ]
+    assert np.array_equal(np.concatenate(blocks).ravel(), sharded["value"].to_numpy())

@@ -8,13 +8,14 @@ repository (and its .venv) on one file system at the same path on every node: do
 from __future__ import annotations
 
 from uvfa.cluster.cells import RunReport, StageResult, connect, run_command, run_stages
-from uvfa.cluster.horde import map_goal_blocks, train_horde_sharded
+from uvfa.cluster.horde import map_goal_blocks, neural_horde_sharded, train_horde_sharded
 
 __all__ = [
     "RunReport",
     "StageResult",
     "connect",
     "map_goal_blocks",
+    "neural_horde_sharded",
     "run_command",
     "run_stages",
     "train_horde_sharded",

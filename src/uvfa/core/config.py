@@ -99,8 +99,10 @@ class HordeConfig(Config):
     device: str = param("cpu", check_choice, DEVICES)
     """``cpu`` | ``cuda``, for the neural demons."""
     workers: int = param(1, check_positive_int)
-    """tabular demons: Ray tasks the Horde is split into by goal (uvfa.cluster.horde; the same tables as 1, entry
-    for entry); 1 = one process, no Ray. A local Ray with that many CPUs, or the cluster at RAY_ADDRESS."""
+    """Ray tasks the Horde is split into by goal (uvfa.cluster.horde); 1 = one process, no Ray. Tabular demons:
+    the same tables as 1, entry for entry. Neural demons: each block of goals a shared-torso Horde of its own
+    seeded seed + its index, another model than 1's (docs/cluster.md). A local Ray with that many CPUs, or the
+    cluster at RAY_ADDRESS."""
 
 
 @dataclass(frozen=True)

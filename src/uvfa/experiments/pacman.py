@@ -368,7 +368,7 @@ def train_tabular_demons_sharded(log, pellets: np.ndarray, cfg: HordeConfig, see
 
     pellets = np.asarray(pellets, dtype=np.int64)
     path = os.path.abspath(log)
-    parts = map_goal_blocks(_tabular_shard, len(pellets), shards, lambda block: (path, pellets[block], cfg, seed))
+    parts = map_goal_blocks(_tabular_shard, len(pellets), shards, lambda b, block: (path, pellets[block], cfg, seed))
     q = np.concatenate([p[0] for p in parts], axis=0)
     sq = np.sum([p[1] for p in parts], axis=0)
     made = np.sum([p[2] for p in parts], axis=0)

@@ -34,6 +34,7 @@ if TYPE_CHECKING:  # what the names are, for type checkers and readers; at run t
         indexed_observer,
         init_horde_,
         mlp_torso,
+        observation_demons,
         train_neural_horde,
     )
     from uvfa.learn.supervised import doorways, observation_mask, q_from_matrix, q_matrix, rooms, split_by_room
@@ -85,6 +86,7 @@ _EXPORTS: dict[str, str] = {
     "mlp_torso": "neural_horde",
     "mse": "training",
     "NeuralHordeConfig": "neural_horde",
+    "observation_demons": "neural_horde",
     "observation_mask": "supervised",
     "params_finite": "td",
     "q_from_matrix": "supervised",
@@ -154,6 +156,7 @@ __all__ = [
     "indexed_observer",
     "init_horde_",
     "mlp_torso",
+    "observation_demons",
     "mse",
     "observation_mask",
     "params_finite",

@@ -66,6 +66,7 @@ __all__ = [
     "td_loss",
     "train_neural_horde",
     "demon_values",
+    "observation_demons",
     "action_values",
     "DivergenceError",
 ]
@@ -492,6 +493,43 @@ def demon_values(
             )
         out[lo : lo + len(idx)] = q.float().cpu().numpy()
     return out
+
+
+def observation_demons(
+    history,
+    goals: np.ndarray,
+    observations: np.ndarray,
+    n_actions: int,
+    config: NeuralHordeConfig,
+    hidden: int,
+    device="cpu",
+) -> np.ndarray:
+    """The root pipeline's neural Horde: one :class:`SharedTorsoHorde` (an :func:`mlp_torso` of width ``hidden``,
+    a 4-action head per demon) trained on the history's logged pixel observations (:func:`train_neural_horde`,
+    weights and minibatches from torch.Generator().manual_seed(config.seed)), then read out at every state.
+
+    history: a uvfa.data.experience.History with observations; goals: (G,) goal states; observations: (S, ...)
+    every state's observation (the env's); n_actions: A. Returns Q (G, S, A) float64. The demons never see a state index: only
+    R_g and gamma_g come from the log (:func:`goal_reward_discount`).
+    """
+    generator = torch.Generator().manual_seed(config.seed)
+    n_in = int(np.prod(observations.shape[1:]))
+    model = SharedTorsoHorde(mlp_torso(n_in, hidden), hidden, len(goals), n_actions, generator=generator).to(device)
+    t = np.arange(len(history))
+    reward, discount = goal_reward_discount(history, goals)
+    train_neural_horde(
+        model,
+        indexed_observer(history.observation, t),
+        indexed_observer(history.next_observation, t),
+        history.action,
+        reward,
+        discount,
+        config,
+        generator,
+    )
+    states = np.arange(len(observations))
+    values = demon_values(model, indexed_observer(observations, states), states)
+    return values.transpose(1, 0, 2).astype(np.float64)  # (S, G, A) -> (G, S, A)
 
 
 def action_values(values: np.ndarray, action) -> np.ndarray:
