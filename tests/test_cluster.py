@@ -258,3 +258,29 @@ def test_the_horde_stage_with_two_workers_writes_the_same_demons(cluster, tmp_pa
         for i, b in enumerate(goal_shards(len(goals), 2))
     ]
     assert np.array_equal(np.concatenate(blocks).ravel(), sharded["value"].to_numpy())
+
+
+def test_sharded_pellet_demons_on_two_nodes_equal_one_process(cluster, tmp_path):
+    """Ms Pacman's tabular demons (uvfa.experiments.pacman) in 2 and 3 shards, each reading a tiny MCAP log."""
+    from uvfa.data import pacman_log
+    from uvfa.envs import ms_pacman as mp
+    from uvfa.experiments.pacman import HordeConfig, train_tabular_demons, train_tabular_demons_sharded
+
+    env = mp.MsPacmanEnv(episode_length=50)
+    try:
+        path = tmp_path / "pacman.mcap"
+        pacman_log.generate(env, 400, np.random.default_rng(8), path, {"seed": 8, "stage": "test"})
+    finally:
+        env.close()
+    steps = pacman_log.read_index(path)
+    eaten = np.flatnonzero((steps.pellets_before & ~steps.pellets_after).any(axis=0))
+    assert len(eaten) >= 3
+    pellets = eaten[:6]
+    cfg = HordeConfig(demons="tabular", tabular_updates=20000)
+    q, curve = train_tabular_demons(steps, pellets, cfg, 3)
+    assert np.abs(q).max() > 0
+    for shards in (2, 3):
+        q_k, curve_k = train_tabular_demons_sharded(path, pellets, cfg, 3, shards)
+        assert np.array_equal(q_k, q)
+        assert np.array_equal(curve_k.step, curve.step)
+        np.testing.assert_allclose(curve_k.loss, curve.loss, rtol=1e-12)  # the shards' sums, added: rounding only
