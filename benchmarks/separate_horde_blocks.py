@@ -1,0 +1,60 @@
+"""A probe for sharding separate-network demons (issue 16; docs/cluster.md): does a block of a SeparateHorde
+compute the same bits as the same demons inside the whole Horde?
+
+  python benchmarks/separate_horde_blocks.py
+
+For an MLP torso (6 demons, block 2..4) and the Atari torso (3 demons, block 1..2): a SeparateHorde of the block,
+its weights copied from the whole's, against the whole's slice, for the forward pass (vmap), the gradient of a
+per-demon loss (mean over the batch, summed over demons: each demon's own gradient, no 1/G) and one foreach Adam
+step. One thread, the stages' kernel pins. Prints True/False per check; exit status 1 if any is False.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "stages"))
+import _common  # noqa: E402,F401  (the kernel pins, before torch loads)
+
+import torch  # noqa: E402
+
+from uvfa.learn.neural_horde import SeparateHorde, atari_torso, mlp_torso  # noqa: E402
+
+
+def probe(make, n_features: int, x: torch.Tensor, n_goals: int, block: slice) -> dict[str, bool]:
+    whole = SeparateHorde(make, n_features, n_goals, 4, generator=torch.Generator().manual_seed(0))
+    part = SeparateHorde(make, n_features, block.stop - block.start, 4)
+    with torch.no_grad():
+        for name, p in whole.named_parameters():
+            getattr(part, name).copy_(p[block])
+    q_whole, q_part = whole(x), part(x)
+    forward = torch.equal(q_whole[:, block], q_part)
+    (q_whole**2).mean(0).sum().backward()
+    (q_part**2).mean(0).sum().backward()
+    pairs = list(zip(whole.parameters(), part.parameters()))
+    grad = all(torch.equal(pw.grad[block], pp.grad) for pw, pp in pairs)
+    torch.optim.Adam(whole.parameters(), lr=1e-3, foreach=True).step()
+    torch.optim.Adam(part.parameters(), lr=1e-3, foreach=True).step()
+    adam = all(torch.equal(pw[block], pp) for pw, pp in pairs)
+    return {"forward": forward, "per-demon gradient": grad, "Adam step": adam}
+
+
+def main() -> int:
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    rows = {
+        "MLP torso, 6 demons, block 2..4": probe(lambda: mlp_torso(17, 64), 64, torch.rand(32, 17), 6, slice(2, 5)),
+        "Atari torso, 3 demons, block 1..2": probe(
+            atari_torso, 256, torch.randint(0, 256, (8, 4, 84, 84), dtype=torch.uint8), 3, slice(1, 3)
+        ),
+    }
+    ok = True
+    for name, checks in rows.items():
+        print(f"{name}: " + ", ".join(f"{k} {'equal' if v else 'DIFFERENT'}" for k, v in checks.items()))
+        ok &= all(checks.values())
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
