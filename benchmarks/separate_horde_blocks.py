@@ -5,8 +5,9 @@ compute the same bits as the same demons inside the whole Horde?
 
 For an MLP torso (6 demons, block 2..4) and the Atari torso (3 demons, block 1..2): a SeparateHorde of the block,
 its weights copied from the whole's, against the whole's slice, for the forward pass (vmap), the gradient of a
-per-demon loss (mean over the batch, summed over demons: each demon's own gradient, no 1/G) and one foreach Adam
-step. One thread, the stages' kernel pins. Prints True/False per check; exit status 1 if any is False.
+per-demon loss (mean over the batch, summed over demons: each demon's own gradient, no 1/G), one foreach Adam
+step, and 3 training steps with each demon's gradient clipped to its own norm (clip_per_demon below). One thread,
+the stages' kernel pins. Prints True/False per check; exit status 1 if any is False.
 """
 
 from __future__ import annotations
@@ -20,6 +21,15 @@ import _common  # noqa: E402,F401  (the kernel pins, before torch loads)
 import torch  # noqa: E402
 
 from uvfa.learn.neural_horde import SeparateHorde, atari_torso, mlp_torso  # noqa: E402
+
+
+def clip_per_demon(params: list[torch.Tensor], max_norm: float) -> None:
+    """Each demon's gradient (the leading axis of every stacked parameter) scaled to L2 norm <= max_norm, with
+    torch.nn.utils.clip_grad_norm_'s coefficient max_norm / (norm + 1e-6), clamped to 1."""
+    sq = sum(p.grad.pow(2).flatten(1).sum(1) for p in params)
+    coef = (max_norm / (sq.sqrt() + 1e-6)).clamp(max=1.0)
+    for p in params:
+        p.grad.mul_(coef.view(-1, *([1] * (p.grad.dim() - 1))))
 
 
 def probe(make, n_features: int, x: torch.Tensor, n_goals: int, block: slice) -> dict[str, bool]:
@@ -37,7 +47,15 @@ def probe(make, n_features: int, x: torch.Tensor, n_goals: int, block: slice) ->
     torch.optim.Adam(whole.parameters(), lr=1e-3, foreach=True).step()
     torch.optim.Adam(part.parameters(), lr=1e-3, foreach=True).step()
     adam = all(torch.equal(pw[block], pp) for pw, pp in pairs)
-    return {"forward": forward, "per-demon gradient": grad, "Adam step": adam}
+    optimisers = [torch.optim.Adam(m.parameters(), lr=1e-3, foreach=True) for m in (whole, part)]
+    for _ in range(3):
+        for model, opt in zip((whole, part), optimisers):
+            opt.zero_grad()
+            (model(x) ** 2).mean(0).sum().backward()
+            clip_per_demon(list(model.parameters()), 0.5)
+            opt.step()
+    trained = all(torch.equal(pw[block], pp) for pw, pp in pairs)
+    return {"forward": forward, "per-demon gradient": grad, "Adam step": adam, "3 clipped steps": trained}
 
 
 def main() -> int:
