@@ -7,7 +7,8 @@ For an MLP torso (6 demons, block 2..4) and the Atari torso (3 demons, block 1..
 its weights copied from the whole's, against the whole's slice, for the forward pass (vmap), the gradient of a
 per-demon loss (mean over the batch, summed over demons: each demon's own gradient, no 1/G), one foreach Adam
 step, and 3 training steps with each demon's gradient clipped to its own norm (clip_per_demon below). One thread,
-the stages' kernel pins. Prints True/False per check; exit status 1 if any is False.
+the stages' kernel pins. Prints equal/DIFFERENT per check; exit status 1 if any of the first two rows differs. A
+third row shows a block of one demon, whose gradient differs (kept out of the exit status).
 """
 
 from __future__ import annotations
@@ -71,6 +72,13 @@ def main() -> int:
     for name, checks in rows.items():
         print(f"{name}: " + ", ".join(f"{k} {'equal' if v else 'DIFFERENT'}" for k, v in checks.items()))
         ok &= all(checks.values())
+    # not in the exit status: a block of one demon (vmap over a batch of one) sums its output bias's gradient in
+    # another order, so uvfa.experiments.pacman.train_demons_sharded keeps every block at 2 demons or more
+    one = probe(lambda: mlp_torso(17, 64), 64, torch.rand(32, 17), 6, slice(3, 4))
+    print(
+        "MLP torso, 6 demons, block 3..3 (one demon; blocks are kept >= 2): "
+        + ", ".join(f"{k} {'equal' if v else 'DIFFERENT'}" for k, v in one.items())
+    )
     return 0 if ok else 1
 
 

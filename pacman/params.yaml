@@ -16,7 +16,7 @@ horde:
   demons: tabular             # Q tables over Pacman's cell (RAM); neural: DQN demons on frames (the paper's)
   tabular_updates: 3000000
   tabular_lr: 0.1
-  workers: 1                  # tabular demons split by pellet over Ray tasks (1: one process, no Ray)
+  workers: 1                  # the Horde split by pellet over Ray tasks (1: one process, no Ray)
   mode: shared
   updates: 10000
   batch_size: 32

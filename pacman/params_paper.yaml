@@ -19,7 +19,7 @@ horde:
   demons: neural
   tabular_updates: 3000000
   tabular_lr: 0.1
-  workers: 1                  # tabular demons split by pellet over Ray tasks (1: one process, no Ray)
+  workers: 1                  # the Horde split by pellet over Ray tasks (1: one process, no Ray)
   mode: separate              # one DQN per demon, as the paper
   updates: 200000
   batch_size: 32

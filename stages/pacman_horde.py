@@ -98,10 +98,13 @@ def main() -> None:
         goals = read_goals(args.goals)
         pellets, seed = goals["pellet"].to_numpy()[goals["split"].to_numpy() == "test"], cfg.seed + 1
 
-    if cfg.workers > 1 and (cfg.demons != "tabular" or cfg.workers > len(pellets)):
+    per_shard = 2 if cfg.demons == "neural" else 1  # separate demons: blocks of 2 or more (train_demons_sharded)
+    if cfg.workers > 1 and (
+        cfg.workers * per_shard > len(pellets) or (cfg.demons == "neural" and cfg.mode != "separate")
+    ):
         raise _common.ConfigError(
-            f"horde.workers: {cfg.workers} shards need tabular demons and at most one shard per pellet "
-            f"({len(pellets)} pellets); use 1 with neural demons"
+            f"horde.workers: {cfg.workers} shards need at least {per_shard} pellet(s) each ({len(pellets)} pellets), "
+            f"and neural demons need horde.mode: separate (a shared torso is one network for all demons)"
         )
     start = time.perf_counter()
     if cfg.demons == "tabular":  # the cells and pellet bits of the log suffice: no frames are read
@@ -127,7 +130,16 @@ def main() -> None:
         replay = load_replay(args.log)
         steps = replay.steps
         loaded = time.perf_counter() - start
-        model, curve = train_demons(replay, pellets, cfg, seed, device)
+        if cfg.workers > 1:  # separate demons split by pellet over Ray tasks: the same per-demon weights
+            from uvfa.cluster import connect
+            from uvfa.experiments.pacman import train_demons_sharded
+
+            if device.type != "cpu":
+                raise _common.ConfigError("horde.workers: the split Horde trains on the CPU; use compute.device: cpu")
+            connect(workers=cfg.workers)
+            model, curve = train_demons_sharded(args.log, pellets, cfg, seed, cfg.workers, compute.threads)
+        else:
+            model, curve = train_demons(replay, pellets, cfg, seed, device)
         trained = time.perf_counter() - start - loaded
         save_state(model_path, model.state_dict())
         described = {

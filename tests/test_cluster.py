@@ -261,7 +261,8 @@ def test_the_horde_stage_with_two_workers_writes_the_same_demons(cluster, tmp_pa
 
 
 def test_sharded_pellet_demons_on_two_nodes_equal_one_process(cluster, tmp_path):
-    """Ms Pacman's tabular demons (uvfa.experiments.pacman) in 2 and 3 shards, each reading a tiny MCAP log."""
+    """Ms Pacman's tabular demons (uvfa.experiments.pacman) in 2 and 3 shards, and its separate DQN demons in 2,
+    each shard reading a tiny MCAP log."""
     from uvfa.data import pacman_log
     from uvfa.envs import ms_pacman as mp
     from uvfa.experiments.pacman import HordeConfig, train_tabular_demons, train_tabular_demons_sharded
@@ -274,7 +275,7 @@ def test_sharded_pellet_demons_on_two_nodes_equal_one_process(cluster, tmp_path)
         env.close()
     steps = pacman_log.read_index(path)
     eaten = np.flatnonzero((steps.pellets_before & ~steps.pellets_after).any(axis=0))
-    assert len(eaten) >= 3
+    assert len(eaten) >= 4
     pellets = eaten[:6]
     cfg = HordeConfig(demons="tabular", tabular_updates=20000)
     q, curve = train_tabular_demons(steps, pellets, cfg, 3)
@@ -284,3 +285,21 @@ def test_sharded_pellet_demons_on_two_nodes_equal_one_process(cluster, tmp_path)
         assert np.array_equal(q_k, q)
         assert np.array_equal(curve_k.step, curve.step)
         np.testing.assert_allclose(curve_k.loss, curve.loss, rtol=1e-12)  # the shards' sums, added: rounding only
+
+    # separate DQN demons (the paper's): 2 shards give the one-process Horde's per-demon weights, bit for bit
+    import torch
+
+    from uvfa.experiments.pacman import load_replay, train_demons, train_demons_sharded
+
+    neural = HordeConfig(demons="neural", mode="separate", updates=3, batch_size=8, log_every=1)
+    torch.set_num_threads(1)
+    assert len(pellets) >= 4
+    whole, whole_curve = train_demons(load_replay(path), pellets[:4], neural, 5, torch.device("cpu"))
+    split, split_curve = train_demons_sharded(path, pellets[:4], neural, 5, 2, threads=1)
+    expected = whole.state_dict()
+    assert all(torch.equal(split.state_dict()[k], expected[k]) for k in expected)
+    np.testing.assert_allclose(split_curve.loss, whole_curve.loss, rtol=1e-6)
+    with pytest.raises(Exception, match="horde.mode: separate"):
+        train_demons_sharded(path, pellets[:4], dataclasses.replace(neural, mode="shared"), 5, 2)
+    with pytest.raises(Exception, match="blocks of 2 or more, so at most 1 shards for 3 pellets"):
+        train_demons_sharded(path, pellets[:3], neural, 5, 2)

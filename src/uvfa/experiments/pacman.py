@@ -147,8 +147,9 @@ class HordeConfig(Config):
     tabular_lr: float = param(0.1, check_positive)
     """tabular demons: step size of the Q-learning update (line 10)."""
     workers: int = param(1, check_int)
-    """tabular demons: Ray tasks the Horde is split into by pellet (uvfa.cluster.horde; the same tables as 1, entry
-    for entry); 1 = one process, no Ray. A local Ray with that many CPUs, or the cluster at RAY_ADDRESS."""
+    """Ray tasks the Horde is split into by pellet (uvfa.cluster.horde); 1 = one process, no Ray. Tabular demons:
+    the same tables as 1, entry for entry; neural demons with ``mode: separate``: the same per-demon weights, in
+    blocks of 2 demons or more (docs/cluster.md). A local Ray with that many CPUs, or the cluster at RAY_ADDRESS."""
     mode: str = param("shared", check_choice, MODES)
     """``shared`` (one conv torso, conv 16 8x8 s4, conv 32 4x4 s2, fc 256, with a 4-action head per demon; for a CPU)
     | ``separate`` (one such DQN per demon, the paper's; for a GPU)."""
@@ -367,6 +368,13 @@ def train_tabular_demons_sharded(log, pellets: np.ndarray, cfg: HordeConfig, see
     from uvfa.cluster.horde import map_goal_blocks
 
     pellets = np.asarray(pellets, dtype=np.int64)
+    if not 1 <= shards <= len(pellets) // 2:
+        # a block of one demon sums its output bias's gradient in another order (vmap over a batch of one):
+        # 3e-8 apart after one backward pass (benchmarks/separate_horde_blocks.py), so every block holds 2 or more
+        raise ConfigError(
+            f"horde.workers: separate demons split into blocks of 2 or more, so at most {len(pellets) // 2} shards "
+            f"for {len(pellets)} pellets, got {shards}"
+        )
     path = os.path.abspath(log)
     parts = map_goal_blocks(_tabular_shard, len(pellets), shards, lambda b, block: (path, pellets[block], cfg, seed))
     q = np.concatenate([p[0] for p in parts], axis=0)
@@ -507,6 +515,71 @@ def train_demons(
         cfg.neural(int(seed)),
         generator,
         eval_every=cfg.log_every,
+    )
+    return model, curve
+
+
+def _demons_shard(log: str, pellets: np.ndarray, block: np.ndarray, cfg: HordeConfig, seed: int, threads: int):
+    torch.set_num_threads(threads)
+    replay = load_replay(log)
+    generator = torch.Generator().manual_seed(int(seed))
+    # the whole Horde's initialisation, then this block's demons: their weights, and the generator's state after
+    # it (so the same minibatches), are the one-process Horde's
+    model = make_horde("separate", len(pellets), generator).select(block)
+    reward, discount = pellet_targets(replay.steps, pellets[block], cfg.gamma)
+    curve = train_neural_horde(
+        model,
+        replay.observe,
+        replay.observe_next,
+        replay.steps.action,
+        reward,
+        discount,
+        cfg.neural(int(seed)),
+        generator,
+        eval_every=cfg.log_every,
+    )
+    return model.state_dict(), curve
+
+
+def train_demons_sharded(
+    log, pellets: np.ndarray, cfg: HordeConfig, seed: int, shards: int, threads: int = 1
+) -> tuple[nn.Module, LearningCurve]:
+    """:func:`train_demons` with separate networks (``cfg.mode`` 'separate') split by pellet over ``shards`` Ray
+    tasks (uvfa.cluster.horde's blocks), each reading the MCAP log at ``log`` (frames included) on the CPU.
+
+    A separate demon's step depends on no other demon (uvfa.learn.neural_horde.train_neural_horde), and each
+    block starts from the whole Horde's initialisation and generator state, so the merged model has the
+    one-process Horde's per-demon weights (tests/test_cluster.py; benchmarks/separate_horde_blocks.py measures
+    the kernels' part of it). Returns the whole model (CPU) and the curve, its loss the shards' means weighted by
+    their demons (equal to one process's up to rounding; ``seconds`` the slowest shard's). Every block holds at
+    least 2 demons (shards <= G // 2): a block of one demon computes its output bias's gradient in another order.
+    A shared torso is one network for all demons and is not split. Either is a ConfigError.
+    """
+    from uvfa.cluster.horde import map_goal_blocks
+    from uvfa.learn.horde import goal_shards
+
+    if cfg.mode != "separate":
+        raise ConfigError(f"horde.workers: only separate demons (horde.mode: separate) are split, got {cfg.mode!r}")
+    pellets = np.asarray(pellets, dtype=np.int64)
+    if not 1 <= shards <= len(pellets) // 2:
+        # a block of one demon sums its output bias's gradient in another order (vmap over a batch of one):
+        # 3e-8 apart after one backward pass (benchmarks/separate_horde_blocks.py), so every block holds 2 or more
+        raise ConfigError(
+            f"horde.workers: separate demons split into blocks of 2 or more, so at most {len(pellets) // 2} shards "
+            f"for {len(pellets)} pellets, got {shards}"
+        )
+    path = os.path.abspath(log)
+    parts = map_goal_blocks(
+        _demons_shard, len(pellets), shards, lambda b, block: (path, pellets, block, cfg, seed, threads)
+    )
+    model = make_horde("separate", len(pellets))
+    model.load_state_dict({k: torch.cat([p[0][k] for p in parts]) for k in parts[0][0]})
+    weights = np.array([len(b) for b in goal_shards(len(pellets), shards)], dtype=np.float64) / len(pellets)
+    curves = [p[1] for p in parts]
+    curve = LearningCurve(
+        step=curves[0].step,
+        seconds=np.max([c.seconds for c in curves], axis=0),
+        loss=np.sum([w * c.loss for w, c in zip(weights, curves)], axis=0),
     )
     return model, curve
 

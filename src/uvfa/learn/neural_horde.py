@@ -93,8 +93,8 @@ class NeuralHordeConfig(Config):
     error clipping: 0.5 d^2 for |d| <= 1, |d| - 0.5 beyond) or 'mse' (0.5 d^2, so a step of plain
     SGD on a one-hot tabular demon is Q <- Q + lr d, the tabular update of uvfa.learn.horde);
     target_update_every: 0 = targets from the current model, k > 0 = from a frozen copy
-    refreshed after every k-th update; grad_clip: 0 = none, else the max global L2 norm of the
-    gradient (over all demons together); seed: seeds the minibatch generator when none is given.
+    refreshed after every k-th update; grad_clip: 0 = none, else the max L2 norm of the gradient
+    (over all demons together for a shared torso; each demon's own for separate networks); seed: seeds the minibatch generator when none is given.
     The paper states none of these for its demons; the defaults are DQN-like.
     Construction raises a ConfigError naming ``horde.<key>`` for the first value out of range.
     """
@@ -205,6 +205,31 @@ class SeparateHorde(nn.Module):
         # A weightless template to call functionally; kept outside the module tree so it is not a
         # submodule (no parameters, not in the state dict).
         object.__setattr__(self, "_template", copy.deepcopy(demons[0]).to("meta"))
+
+    def clip_grad_norm_(self, max_norm: float) -> None:
+        """Each demon's gradient (the leading G axis of every parameter) scaled to L2 norm <= max_norm, with
+        torch.nn.utils.clip_grad_norm_'s coefficient max_norm / (norm + 1e-6) clamped to 1, demon by demon."""
+        grads = [p.grad for p in self.parameters() if p.grad is not None]
+        if not grads:
+            return
+        sq = sum(g.pow(2).flatten(1).sum(1) for g in grads)
+        coef = (max_norm / (sq.sqrt() + 1e-6)).clamp(max=1.0)
+        for g in grads:
+            g.mul_(coef.view(-1, *([1] * (g.dim() - 1))))
+
+    def select(self, block) -> SeparateHorde:
+        """A new SeparateHorde of the demons ``block`` ((k,) indices), their weights copied."""
+        block = torch.as_tensor(np.asarray(block, dtype=np.int64))
+        if block.ndim != 1 or len(block) == 0 or block.min() < 0 or block.max() >= self.n_goals:
+            raise ValueError(f"block must be a non-empty (k,) array of demon indices in [0, {self.n_goals})")
+        part = copy.deepcopy(self)
+        part.n_goals = len(block)
+        with torch.no_grad():
+            for name, p in self.named_parameters():
+                setattr(part, name, nn.Parameter(p[block].clone()))
+            for name, b in self.named_buffers():
+                setattr(part, name, b[block].clone())
+        return part
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """x: (B, ...) observations. Returns Q: (B, G, A)."""
@@ -382,8 +407,10 @@ def train_neural_horde(
     config.seed); y (B, G) = reward[idx] + discount[idx] * max_a' Q^target(s_{t+1})[:, :, a']
     under no_grad; loss = mean over (B, G) of td_loss(Q(s_t)[b, g, a_t] - y); one optimiser step
     (after clipping the gradient norm to config.grad_clip if > 0); then, with
-    target_update_every = k > 0 and i % k == 0, Q^target <- Q. Note that with 'sgd' the mean over
-    goals scales each separate demon's step by 1/G (Adam and RMSProp are invariant to it).
+    target_update_every = k > 0 and i % k == 0, Q^target <- Q. A SeparateHorde's demons are separate networks:
+    each minimises its own loss (the gradient is that of the sum over g of the mean over b) and clips its own
+    gradient norm (:meth:`SeparateHorde.clip_grad_norm_`), so no demon's step depends on another's. The curve
+    records the mean over (B, G) for both kinds.
 
     Returns a LearningCurve with a point every ``eval_every`` updates and at the last (``loss``:
     mean minibatch loss since the previous point; eval_fn(model) under no_grad, off the clock).
@@ -420,6 +447,7 @@ def train_neural_horde(
     target = TargetNetwork(model, config.target_update_every)
     opt = _optimiser(config.optimiser, model.parameters(), config.lr)
     params = list(model.parameters())
+    per_demon = isinstance(model, SeparateHorde)
 
     record = Recorder(device, eval_fn, model)
     guard = DivergenceGuard("neural horde", config)
@@ -447,12 +475,21 @@ def train_neural_horde(
             )
         a = action_t[idx_t.to(device)]
         q_sa = q.gather(2, a.view(b, 1, 1).expand(b, n_goals, 1)).squeeze(2)  # (B, G)
-        loss = td_loss(q_sa - y, config.loss).mean()
+        td = td_loss(q_sa - y, config.loss)  # (B, G)
+        loss = td.mean()
         loss_value = guard.loss(step, loss)
         opt.zero_grad(set_to_none=True)
-        loss.backward()
-        if config.grad_clip > 0:
-            nn.utils.clip_grad_norm_(params, config.grad_clip)
+        if per_demon:
+            # separate networks each minimise their own loss and clip their own gradient, as the paper's separate
+            # DQNs do: a demon's step does not depend on the other demons (so a Horde split by goal gets the same
+            # per-demon weights: uvfa.cluster.horde)
+            td.mean(0).sum().backward()
+            if config.grad_clip > 0:
+                model.clip_grad_norm_(config.grad_clip)
+        else:
+            loss.backward()
+            if config.grad_clip > 0:
+                nn.utils.clip_grad_norm_(params, config.grad_clip)
         opt.step()
         guard.params(step, params)
         target.refresh(step)
