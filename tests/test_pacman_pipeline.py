@@ -258,6 +258,33 @@ def test_a_bad_param_is_one_line_and_exit_2(tmp_path):
     assert proc.stderr.startswith("error: horde.updates:")
 
 
+@pytest.mark.slow  # starts a process
+@pytest.mark.parametrize(
+    "horde, message",
+    [
+        ({"demons": "neural", "mode": "shared", "workers": 2}, "neural demons need horde.mode: separate"),
+        ({"demons": "neural", "mode": "separate", "workers": 15}, "15 shards need at least 2 pellet(s) each (29"),
+        ({"demons": "tabular", "workers": 30}, "30 shards need at least 1 pellet(s) each (29 pellets)"),
+    ],
+)
+def test_a_horde_split_it_cannot_make_is_one_line_and_exit_2(tmp_path, horde, message):
+    """horde.workers refusals of the pacman_horde stage, before any log is read (the log path does not exist)."""
+    params = yaml.safe_load((ROOT / "pacman/params.yaml").read_text())
+    params["horde"].update(horde)
+    (tmp_path / "params.yaml").write_text(yaml.safe_dump(params))
+    outs = [x for o in ("model", "model-config", "loss", "loss-figure") for x in (f"--{o}", str(tmp_path / o))]
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "stages/pacman_horde.py"), "--params", str(tmp_path / "params.yaml")]
+        + ["--log", str(tmp_path / "missing.mcap"), "--goals", str(tmp_path / "g.parquet"), *outs],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.strip().splitlines() == [proc.stderr.strip()]
+    assert proc.stderr.startswith("error: horde.workers:") and message in proc.stderr
+
+
 # ---------------------------------------------------------------------------------------------
 # End to end
 # ---------------------------------------------------------------------------------------------
