@@ -17,38 +17,21 @@ import argparse
 import json
 import os
 import re
-import shutil
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-import yaml
-
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
+sys.path.insert(0, str(ROOT / "tests"))
+from dvc_repo import copy_project, trim_experiments  # noqa: E402  (the one way the project is copied for a temp run)
 
 
-def copy_project(dst: Path, experiment: str, trimmed: bool) -> Path:
-    files = subprocess.run(
-        ["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
-        cwd=ROOT,
-        capture_output=True,
-        check=True,
-    ).stdout.decode()
-    for rel in filter(None, files.split("\0")):
-        if (ROOT / rel).is_file():
-            (dst / rel).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(ROOT / rel, dst / rel)
-    subprocess.run(["git", "init", "-q"], cwd=dst, check=True)
-    if trimmed:
-        exp = dst / "experiments"
-        stages = yaml.safe_load((exp / "dvc.yaml").read_text())["stages"]
-        keep = {k: v for k, v in stages.items() if k in (experiment, f"{experiment}_cell")}
-        (exp / "dvc.yaml").write_text(yaml.safe_dump({"stages": keep}, sort_keys=False))
-        (exp / "dvc.lock").unlink()
-    return dst
+def copy(dst: Path, experiment: str, trimmed: bool) -> Path:
+    copy_project(dst)
+    return trim_experiments(dst, (f"{experiment}_cell", experiment)) if trimmed else dst
 
 
 def timed(cmd: list[str], cwd: Path) -> tuple[float, str]:
@@ -73,8 +56,8 @@ def main() -> None:
     p.add_argument("--json", help="write the results there")
     args = p.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        seq = copy_project(Path(tmp) / "sequential", args.experiment, args.trimmed)
-        par = copy_project(Path(tmp) / "ray", args.experiment, args.trimmed)
+        seq = copy(Path(tmp) / "sequential", args.experiment, args.trimmed)
+        par = copy(Path(tmp) / "ray", args.experiment, args.trimmed)
         t_seq, out_seq = timed([str(BIN / "dvc"), "repro", "--force", args.experiment], seq / "experiments")
         cmd = [str(BIN / "uvfa"), "ray-repro", "-C", "experiments", "--force", "--workers", str(args.workers)]
         t_ray, out_ray = timed([*cmd, args.experiment], par)

@@ -495,15 +495,21 @@ def make_horde(mode: str, n_goals: int, generator: torch.Generator | None = None
 
 
 def train_demons(
-    replay: Replay, pellets: np.ndarray, cfg: HordeConfig, seed: int, device: torch.device
+    replay: Replay, pellets: np.ndarray, cfg: HordeConfig, seed: int, device: torch.device, block=None
 ) -> tuple[nn.Module, LearningCurve]:
     """One DQN demon per pellet in ``pellets`` (G,), trained off-policy on the replay (Algorithm 1, lines 6-10).
 
     Weights and minibatches come from torch.Generator().manual_seed(seed). Returns the model
-    (on ``device``) and its learning curve (a point every ``cfg.log_every`` updates).
+    (on ``device``) and its learning curve (a point every ``cfg.log_every`` updates). block: (k,) demon indices
+    of a separate Horde (:func:`train_demons_sharded`): the whole Horde is initialised, then only these demons
+    are kept and trained, so their weights and the generator's state after the initialisation (hence the
+    minibatches) are the whole Horde's.
     """
     generator = torch.Generator().manual_seed(int(seed))
-    model = make_horde(cfg.mode, len(pellets), generator).to(device)
+    model = make_horde(cfg.mode, len(pellets), generator)
+    if block is not None:
+        model, pellets = model.select(block), np.asarray(pellets)[block]
+    model = model.to(device)
     reward, discount = pellet_targets(replay.steps, pellets, cfg.gamma)
     curve = train_neural_horde(
         model,
@@ -521,23 +527,7 @@ def train_demons(
 
 def _demons_shard(log: str, pellets: np.ndarray, block: np.ndarray, cfg: HordeConfig, seed: int, threads: int):
     torch.set_num_threads(threads)
-    replay = load_replay(log)
-    generator = torch.Generator().manual_seed(int(seed))
-    # the whole Horde's initialisation, then this block's demons: their weights, and the generator's state after
-    # it (so the same minibatches), are the one-process Horde's
-    model = make_horde("separate", len(pellets), generator).select(block)
-    reward, discount = pellet_targets(replay.steps, pellets[block], cfg.gamma)
-    curve = train_neural_horde(
-        model,
-        replay.observe,
-        replay.observe_next,
-        replay.steps.action,
-        reward,
-        discount,
-        cfg.neural(int(seed)),
-        generator,
-        eval_every=cfg.log_every,
-    )
+    model, curve = train_demons(load_replay(log), pellets, cfg, seed, torch.device("cpu"), block=block)
     return model.state_dict(), curve
 
 
