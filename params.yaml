@@ -34,7 +34,7 @@ regress:
   device: cpu
   log_every: 100
   fused_adam: true
-  stacked: true
+  compiled: true
 evaluate:
   tau: 0.05
   figure_goals: 3
@@ -56,3 +56,4 @@ bootstrap:
   seed: 3
   device: cpu
   log_every: 100
+  compiled: true              # the updates as one numba kernel (false: autograd; the same rule to float rounding)

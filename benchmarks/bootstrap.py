@@ -20,7 +20,14 @@ fig12_cell at seed 0, figD_cell at its first run (four_rooms_8x8/ds_shared); ``-
 some, ``--skip-cells`` none. fig11's default cell must take under 5 minutes: exit status 1 if not.
 Rows of each cell's results are summarised (mean policy quality) so the numbers can be reported.
 
-Run from the repository root:  python benchmarks/bootstrap.py [--cells fig11,fig12,figD]
+Root stage (first, ``--root-only`` for it alone): the root bootstrap stage's setting (params.yaml: its env, a random
+walk of generate.steps, the bootstrap section's model and minibatch: two_stream Q distance, 16 transitions x all 68
+goals), ms per update of ``--root-updates`` updates (default 2,000) for autograd (the learner of
+bootstrap.compiled: false, fused Adam, psi once) against the compiled kernel (uvfa.learn.kernels.bootstrap_updates,
+bootstrap.compiled: true, compiled before the timed run as a stage finds it in numba's cache), both on one thread
+with subnormals flushed as the stage runs them, and the largest weight difference between the two after 50 updates.
+
+Run from the repository root:  python benchmarks/bootstrap.py [--cells fig11,fig12,figD] [--root-only]
 """
 
 from __future__ import annotations
@@ -29,14 +36,21 @@ import argparse
 import platform
 import sys
 import time
+from pathlib import Path
 
-import numpy as np
-import torch
-import yaml
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "stages"))
+import _common  # noqa: E402,F401  (the kernel pins and numba's cache, before numpy and torch load)
 
-from uvfa.core.config import from_mapping
-from uvfa.experiments import bootstrap as bx
-from uvfa.learn.bootstrap import BootstrapConfig, train_bootstrap
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+import yaml  # noqa: E402
+
+from uvfa.core.config import from_mapping  # noqa: E402
+from uvfa.data.experience import random_walk  # noqa: E402
+from uvfa.envs.world import make_world  # noqa: E402
+from uvfa.experiments import bootstrap as bx  # noqa: E402
+from uvfa.learn.bootstrap import BootstrapConfig, held_out_pairs, train_bootstrap  # noqa: E402
+from uvfa.models.architectures import build_uvfa  # noqa: E402
 
 PARAMS = yaml.safe_load(open("experiments/params.yaml"))
 
@@ -142,15 +156,69 @@ def stacking(model_name: str, n_seeds: int, updates: int, batch_size: int, goal_
 STRAIGHTFORWARD = {"check_every": 1, "reuse_psi": False, "fused_adam": False}
 
 
+def root_stage(updates: int, compiled: bool) -> tuple[float, list[torch.Tensor]]:
+    """(seconds, weights) of ``updates`` updates of the root bootstrap stage's learner (params.yaml)."""
+    params = yaml.safe_load(open("params.yaml"))
+    env, gen, bp = params["env"], params["generate"], params["bootstrap"]
+    world = make_world(env["name"], env["layout_file"], env["gamma"])
+    hist = random_walk(world.mdp, world, gen["steps"], gen["episode_length"], np.random.default_rng(gen["seed"]))
+    goals = np.arange(world.n_states)
+    x_s, x_g = world.features(bp["state_features"], goals), world.features(bp["goal_features"], goals)
+    generator = torch.Generator().manual_seed(bp["seed"])
+    model = build_uvfa(
+        "two_stream",
+        "Q",
+        bp["h"],
+        x_s.shape[1],
+        x_g.shape[1],
+        world.n_actions,
+        bp["rank"],
+        bp["hidden"],
+        gamma=bp["gamma_h"],
+        generator=generator,
+    )
+    held = held_out_pairs(world.n_states, world.n_states, bp["held_out_fraction"], generator)
+    cfg = BootstrapConfig(
+        steps=updates, batch_size=bp["batch_size"], goal_batch=bp["goal_batch"], lr=bp["lr"], compiled=compiled
+    )
+    torch.set_flush_denormal(True)
+    start = time.perf_counter()
+    train_bootstrap(model, hist, x_s, x_g, goals, cfg, generator, held_out=held, eval_every=bp["log_every"])
+    seconds = time.perf_counter() - start
+    torch.set_flush_denormal(False)
+    return seconds, [p.detach().clone() for p in model.parameters()]
+
+
+def root_rows(updates: int) -> None:
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # as the stage runs
+    root_stage(2, True)  # the compile (or the cache load), outside the timing
+    rows = {name: root_stage(updates, compiled)[0] for name, compiled in (("autograd", False), ("compiled", True))}
+    diff = max(float((a - b).abs().max()) for a, b in zip(root_stage(50, False)[1], root_stage(50, True)[1]))
+    base = rows["autograd"]
+    for name, seconds in rows.items():
+        print(
+            f"root bootstrap stage setting, {name}: {1e3 * seconds / updates:.3f} ms/update, x{base / seconds:.2f} "
+            "autograd"
+        )
+    print(f"  max |w_compiled - w_autograd| after 50 updates: {diff:.2e}")
+    torch.set_num_threads(threads)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--updates", type=int, default=2000)
     ap.add_argument("--cells", default="fig11,fig12,figD")
     ap.add_argument("--skip-cells", action="store_true")
+    ap.add_argument("--root-updates", type=int, default=2000)
+    ap.add_argument("--root-only", action="store_true")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     print(f"torch {torch.__version__}, {platform.processor() or platform.machine()}, threads {torch.get_num_threads()}")
+    root_rows(args.root_updates)
+    if args.root_only:
+        return 0
     cfg = config("fig11_bootstrap")
     b = cfg.batch_size
     n_goals = bx.lava_problem(cfg.layout, cfg.gamma).world.n_states

@@ -5,9 +5,11 @@ The regress stage's shapes on four-rooms: phi on (state, action) rows of one-hot
 random targets (the cost does not depend on their values). Rows, each the same steps from the same seed:
 
     loop            train_two_stage, autograd, torch's per-parameter Adam loop (fused_adam=False)
-    fused           autograd, fused Adam (regress.fused_adam: true, regress.stacked: false)
-    stacked         StackedMLPs: one batched pass over both streams, written-out backward (regress.stacked: true)
-    stacked + FTZ   the same with subnormals flushed to zero, as the regress stage runs it
+    fused           autograd, fused Adam (regress.fused_adam: true, regress.compiled: false)
+    fused + FTZ     the same with subnormals flushed to zero, as the regress stage runs it
+    compiled + FTZ  uvfa.learn.kernels.regress_updates: one numba kernel, written-out backward, Adam in its own loop
+                    (regress.compiled: true, as the stage runs it); compiled before the timed run, as a stage finds
+                    it in numba's on-disk cache
 
 Also prints the largest weight difference of each row against ``loop`` after 50 steps (same draws and initial
 weights: float rounding only; over thousands of steps training amplifies it until the runs are unrelated).
@@ -47,13 +49,13 @@ def problem(seed: int = 0):
     )
 
 
-def run(steps: int, fused: bool, stacked: bool, ftz: bool):
+def run(steps: int, fused: bool, compiled: bool, ftz: bool):
     torch.set_flush_denormal(ftz)
     x_phi, t_phi, x_psi, t_psi = problem()
     g = torch.Generator().manual_seed(2)
     model = build_uvfa("two_stream", "V", "dot", x_phi.shape[1], 2, None, RANK, HIDDEN, generator=g)
     start = time.perf_counter()
-    train_two_stage(model, x_phi, t_phi, x_psi, t_psi, steps, generator=g, fused_adam=fused, stacked=stacked)
+    train_two_stage(model, x_phi, t_phi, x_psi, t_psi, steps, generator=g, fused_adam=fused, compiled=compiled)
     seconds = time.perf_counter() - start
     torch.set_flush_denormal(False)
     return seconds, [p.detach().clone() for p in model.parameters()]
@@ -67,16 +69,17 @@ def main() -> None:
     rows = {
         "loop": (False, False, False),
         "fused": (True, False, False),
-        "stacked": (True, True, False),
-        "stacked + FTZ": (True, True, True),
+        "fused + FTZ": (True, False, True),
+        "compiled + FTZ": (True, True, True),
     }
+    run(2, *rows["compiled + FTZ"])  # the compile (or the cache load), outside the timing
     results = {name: run(args.steps, *flags)[0] for name, flags in rows.items()}
     short = {name: run(50, *flags)[1] for name, flags in rows.items()}
     base_s, base_w = results["loop"], short["loop"]
-    print(f"{'row':<15}{'ms/step':>10}{'x loop':>9}{'max |w - w_loop| at 50 steps':>31}")
+    print(f"{'row':<16}{'ms/step':>10}{'x loop':>9}{'max |w - w_loop| at 50 steps':>31}")
     for name, seconds in results.items():
         diff = max(float((a - b).abs().max()) for a, b in zip(short[name], base_w))
-        print(f"{name:<15}{1e3 * seconds / args.steps:>10.3f}{base_s / seconds:>9.2f}{diff:>31.2e}")
+        print(f"{name:<16}{1e3 * seconds / args.steps:>10.3f}{base_s / seconds:>9.2f}{diff:>31.2e}")
 
 
 if __name__ == "__main__":

@@ -47,6 +47,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
@@ -117,6 +118,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
@@ -207,6 +209,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
@@ -273,6 +276,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
@@ -373,6 +377,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
@@ -470,6 +475,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
@@ -572,6 +578,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
@@ -639,6 +646,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
@@ -707,6 +715,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
@@ -789,6 +798,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
@@ -864,6 +874,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
@@ -931,6 +942,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
@@ -1004,6 +1016,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
@@ -1069,6 +1082,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
@@ -1143,6 +1157,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
@@ -1236,6 +1251,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
@@ -1333,6 +1349,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
@@ -1430,6 +1447,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
@@ -1525,6 +1543,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py

@@ -42,6 +42,12 @@ os.environ.update(KERNEL_PINS)
 os.environ.setdefault(
     "NUMBA_CACHE_DIR", os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "uvfa", "numba")
 )
+# ... filed by module name, not by checkout path, so a clone or temp copy of the project reuses them
+# (uvfa.learn.jit_cache; numba's own locators after it for other code)
+os.environ.setdefault(
+    "NUMBA_CACHE_LOCATOR_CLASSES",
+    "uvfa.learn.jit_cache.PackageCacheLocator,UserProvidedCacheLocator,InTreeCacheLocator,UserWideCacheLocator",
+)
 
 _AUDITED: list[tuple[str, bool]] = []  # (path, written) of every file opened, when under dvc repro
 

@@ -47,8 +47,17 @@ def main() -> None:
     cfg = _common.load_params(args.params).config("bootstrap")
     _common.params_done()
     device = resolve_device(cfg.device, "bootstrap.device")
+    if cfg.compiled and (device.type != "cpu" or cfg.target_update_every != 0 or cfg.goal_batch < 1):
+        raise _common.ConfigError(
+            "bootstrap.compiled: true runs on the CPU with targets from the model itself over a goal table; it needs "
+            f"device cpu, target_update_every 0 and goal_batch >= 1 (got device {cfg.device}, target_update_every "
+            f"{cfg.target_update_every}, goal_batch {cfg.goal_batch}); set bootstrap.compiled: false"
+        )
     if device.type == "cpu":
         torch.set_num_threads(1)  # minibatches through small MLPs: threads cost more than they give
+        # Subnormal floats flushed to zero, as in stages/regress.py: arithmetic on them is ~10x slower on x86, and
+        # Adam's moments of weights whose gradient stays 0 sink into them. Changes only values below 1.2e-38.
+        torch.set_flush_denormal(True)
 
     world = _common.read_world(args.states, args.dynamics)
     n_s, n_a = world.n_states, world.n_actions
@@ -84,6 +93,7 @@ def main() -> None:
         target_update_every=cfg.target_update_every,
         held_out_fraction=cfg.held_out_fraction,
         seed=cfg.seed,
+        compiled=cfg.compiled,
     )
     try:
         curve = train_bootstrap(

@@ -44,11 +44,16 @@ def main() -> None:
     cfg = _common.load_params(args.params).config("regress")
     _common.params_done()
     device = resolve_device(cfg.device, "regress.device")
+    if cfg.compiled and device.type != "cpu":
+        raise _common.ConfigError(
+            f"regress.compiled: true runs on the CPU; set regress.device: cpu or regress.compiled: false (got device "
+            f"{cfg.device})"
+        )
     if device.type == "cpu":
         torch.set_num_threads(1)  # minibatches of 20 through 128-wide MLPs: threads cost more than they give
         # Subnormal floats flushed to zero: Adam's first moment of a weight whose gradient stays 0 (a dead ReLU unit's)
         # decays to the smallest subnormal and stays there (0.9 x 1 ulp rounds back to 1 ulp), and arithmetic on
-        # subnormals is ~10x slower on x86, which doubled the stacked regression's step time. Changes only values
+        # subnormals is ~10x slower on x86, which doubled the regression's step time. Changes only values
         # below 1.2e-38 (a process-wide CPU flag, the same on every x86-64 machine).
         torch.set_flush_denormal(True)
 
@@ -94,7 +99,7 @@ def main() -> None:
         batch_size=cfg.batch_size,
         eval_every=cfg.log_every,
         fused_adam=cfg.fused_adam,
-        stacked=cfg.stacked,
+        compiled=cfg.compiled,
     )
     phi_loss, psi_loss = curve.metrics["phi_loss"], curve.metrics["psi_loss"]
     save_state(args.model, model)

@@ -145,10 +145,11 @@ class RegressConfig(Config):
     fused_adam: bool = param(True, check_flag)
     """Adam's fused kernel (uvfa.learn.training.adam): the same update rule as the per-parameter loop (false) to
     float rounding, at about half the stage's time; the section-4 experiments keep the loop they were recorded with."""
-    stacked: bool = param(True, check_flag)
-    """phi and psi regressed as one batched computation with a written-out backward (uvfa.learn.training.StackedMLPs):
-    the same draws, loss and Adam as false (autograd over the two networks) to float rounding, at about a third of
-    the per-step cost (per-op overhead, not arithmetic, dominates minibatches of 20)."""
+    compiled: bool = param(True, check_flag)
+    """phi and psi regressed by one numba kernel with the gradient written out (uvfa.learn.kernels.regress_updates):
+    the same draws, loss and Adam rule as false (autograd over the two networks) to float rounding, at a fraction of
+    the per-step cost (per-op overhead, not arithmetic, dominates minibatches of 20); needs device cpu, and
+    ``fused_adam`` applies only to false."""
 
 
 @dataclass(frozen=True)
@@ -210,6 +211,11 @@ class BootstrapStageConfig(Config):
     """``cpu`` | ``cuda``."""
     log_every: int = param(100, check_positive_int)
     """updates per point of the loss curve (reports/bootstrap/loss.csv)."""
+    compiled: bool = param(True, check_flag)
+    """the updates as one numba kernel with the gradient written out (uvfa.learn.bootstrap.BootstrapConfig.compiled):
+    the same draws, targets, loss and Adam rule as false (autograd) to float rounding, at about a fifth of the
+    per-update cost; it covers this stage's model (two_stream, Q form, all goals, targets from the model itself) on
+    the CPU, so it needs target_update_every 0, goal_batch >= 1 and device cpu."""
 
 
 SECTIONS: dict[str, type] = {

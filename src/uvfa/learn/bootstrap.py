@@ -40,8 +40,8 @@ from uvfa.core.goals import pseudo_discount, pseudo_reward
 from uvfa.core.validate import is_int
 from uvfa.data.experience import History
 from uvfa.learn.td import DivergenceError, DivergenceGuard, TargetNetwork, q_learning_target, td_loss
-from uvfa.learn.training import LearningCurve, Recorder, adam
-from uvfa.models.architectures import UVFA
+from uvfa.learn.training import CompiledState, LearningCurve, Recorder, adam, curve_points
+from uvfa.models.architectures import UVFA, TwoStreamUVFA
 
 __all__ = ["BootstrapConfig", "DivergenceError", "bootstrap_targets", "held_out_pairs", "train_bootstrap"]
 
@@ -66,6 +66,12 @@ class BootstrapConfig:
     fused_adam: Adam's fused kernel (one call per step over all parameters; torch.optim.Adam(fused=True)), the same
     update rule as the per-parameter loop (False) to float rounding (about 1 ulp per step, not bit for bit), at a
     quarter to a third of its cost on small models.
+    compiled: the updates as one numba kernel (:mod:`uvfa.learn.kernels`) with the gradient written out
+    instead of recorded by autograd, for the model this covers: a ``two_stream`` Q-form UVFA (either h), a goal table
+    (goal_batch > 0) and targets from the model itself (target_update_every = 0). The same draws, targets, kept pairs,
+    loss and Adam rule (torch.optim.Adam's, in the kernel's own loop) as False, to float rounding (not bit for bit:
+    tests/test_bootstrap.py bounds the difference), without torch's per-op cost, which is most of an update's time
+    on models this small. Any other model or setting with compiled = True is a ValueError.
     """
 
     steps: int
@@ -78,6 +84,7 @@ class BootstrapConfig:
     check_every: int = 50
     reuse_psi: bool = True
     fused_adam: bool = True
+    compiled: bool = False
 
     def __post_init__(self) -> None:
         if not is_int(self.steps) or self.steps < 1:
@@ -99,7 +106,7 @@ class BootstrapConfig:
             raise ValueError(f"held_out_fraction must be a number in [0, 1), got {f!r}")
         if not is_int(self.seed) or self.seed < 0:
             raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
-        for name in ("reuse_psi", "fused_adam"):
+        for name in ("reuse_psi", "fused_adam", "compiled"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
         if not is_int(self.check_every) or self.check_every < 1:
@@ -244,6 +251,21 @@ def train_bootstrap(
     if eval_at is not None:
         points = {int(p) for p in eval_at if 1 <= int(p) <= config.steps}
 
+    if config.compiled:
+        return _train_compiled(
+            model,
+            history,
+            x_states,
+            x_goals,
+            goal_states.numpy(),
+            config,
+            generator,
+            held_out,
+            eval_fn,
+            eval_every,
+            points,
+            progress,
+        )
     state = torch.as_tensor(history.state, dtype=torch.long)
     action = torch.as_tensor(history.action, dtype=torch.long)
     next_state = torch.as_tensor(history.next_state, dtype=torch.long)
@@ -330,4 +352,86 @@ def train_bootstrap(
         if due or step == config.steps:
             record.record(step, window_loss / window, {"kept": window_kept / window})
             window_loss, window_kept, window = 0.0, 0.0, 0
+    return record.curve()
+
+
+def _check_compiled(model: UVFA, config: BootstrapConfig) -> None:
+    """ValueError unless config.compiled's kernel covers this model and setting."""
+    if type(model) is not TwoStreamUVFA or model.form != "Q":
+        raise ValueError(
+            f"compiled: true covers a two_stream Q-form UVFA (build_uvfa('two_stream', 'Q', ...)), got arch "
+            f"{getattr(model, 'arch', type(model).__name__)!r} form {getattr(model, 'form', None)!r}; "
+            "set compiled: false for this model"
+        )
+    if config.goal_batch < 1 or config.target_update_every != 0:
+        raise ValueError(
+            "compiled: true covers goal_batch >= 1 with targets from the model itself (target_update_every 0), got "
+            f"goal_batch {config.goal_batch}, target_update_every {config.target_update_every}; set compiled: false"
+        )
+
+
+def _train_compiled(
+    model, history, x_states, x_goals, goal_states, config, generator, held_out, eval_fn, eval_every, points, progress
+) -> LearningCurve:
+    """train_bootstrap's updates by uvfa.learn.kernels.bootstrap_updates: the loop's draws from ``generator`` in the
+    loop's order, one kernel call per stretch between curve points; the model's parameters are written back at each
+    point (for eval_fn) and at the end."""
+    from uvfa.learn.kernels import bootstrap_updates  # numba loads here, on first use
+
+    _check_compiled(model, config)
+    state = CompiledState(model)
+    n_t, n_g, b = len(history), x_goals.shape[0], config.batch_size
+    k = min(config.goal_batch, n_g)
+    arrays = (
+        np.ascontiguousarray(x_states.numpy(), dtype=np.float32),
+        np.ascontiguousarray(x_goals.numpy(), dtype=np.float32),
+        np.ascontiguousarray(goal_states, dtype=np.int64),
+        *(np.ascontiguousarray(a, dtype=np.int64) for a in (history.state, history.action, history.next_state)),
+        *(np.ascontiguousarray(a, dtype=np.float64) for a in (history.state_discount, history.discount)),
+        np.zeros((x_states.shape[0], n_g), dtype=np.bool_) if held_out is None else held_out.numpy(),
+    )
+    distance = model.h == "distance"
+    log_gamma = np.float32(math.log(model.gamma) if distance else 0.0)
+    record = Recorder(torch.device("cpu"), eval_fn, model)
+    guard = DivergenceGuard("direct bootstrapping", config, unit="step", check_every=config.check_every)
+    bar = tqdm(
+        total=config.steps,
+        desc="bootstrap",
+        unit="upd",
+        mininterval=1.0,
+        disable=None if progress is None else not progress,
+    )
+    done = 0
+    for end in curve_points(config.steps, eval_every, points):
+        c = end - done
+        t_draws, g_draws = np.empty((c, b), dtype=np.int64), np.empty((c, k), dtype=np.int64)
+        for i in range(c):  # the loop's draws, in its order: B transitions, then k distinct goals
+            t_draws[i] = torch.randint(n_t, (b,), generator=generator).numpy()
+            g_draws[i] = torch.randperm(n_g, generator=generator)[:k].numpy()
+        loss, kept = np.empty(c), np.empty(c)
+        i, code = bootstrap_updates(
+            *state.kernel_args(),
+            float(config.lr),
+            distance,
+            log_gamma,
+            *arrays,
+            t_draws,
+            g_draws,
+            config.check_every,
+            done,
+            config.steps,
+            loss,
+            kept,
+        )
+        guard.loss_history.extend(float(x) for x in loss[: c if code == 0 else i])
+        if code:  # the loop's report of the same update: its loss, or (at a check) its parameters
+            state.write_back()
+            guard.loss(done + i + 1, torch.tensor(loss[i]))
+            guard.params(done + i + 1, state.params, last=True)
+        bar.update(c)
+        done = end
+        if eval_fn is not None or done == config.steps:
+            state.write_back()
+        record.record(done, float(loss.mean()), {"kept": float(kept.mean())})
+    bar.close()
     return record.curve()

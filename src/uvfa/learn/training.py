@@ -429,7 +429,7 @@ def train_two_stage(
     device: str | torch.device | None = None,
     targets_match_h: bool = False,
     fused_adam: bool = False,
-    stacked: bool = False,
+    compiled: bool = False,
 ) -> LearningCurve:
     """Stage 2: ``steps`` updates, each a regression of phi on ``batch_size`` random state rows
     toward their targets and of psi on ``batch_size`` random goal rows toward theirs (lines 20-23).
@@ -449,10 +449,10 @@ def train_two_stage(
     ``eval_fn``, ``stop_fn``, ``fused_adam`` and the curve are as in train_e2e (the point's values also hold
     'phi_loss' and 'psi_loss').
 
-    stacked=True (two_stream only: phi and psi share no parameter): the same draws, initialisation, loss and
-    Adam, computed as one batched pass over both streams (:class:`StackedMLPs`: batched matmuls and a written-out
-    backward instead of autograd's, about a tenth of the torch calls a step). Equal to stacked=False to float
-    rounding, not bit for bit; the per-step cost on small networks is per-op overhead, which this removes.
+    compiled=True (two_stream on the CPU only: phi and psi share no parameter): the same draws, initialisation, loss
+    and Adam rule, as one numba kernel (uvfa.learn.kernels.regress_updates: the gradient written out, Adam in its own
+    loop; ``fused_adam`` does not apply). Equal to compiled=False to float rounding, not bit for bit
+    (tests/test_training.py bounds it); on small networks a torch step's cost is per-op overhead, which this removes.
     """
     _check_loop_args(steps, lr, batch_size, eval_every, generator)
     if not isinstance(model, TwoStreamBase):
@@ -485,32 +485,19 @@ def train_two_stage(
         )
     if x_s.shape[0] == 0 or x_g.shape[0] == 0:
         raise ValueError("two-stage training needs at least one state row and one goal row")
-    if not isinstance(stacked, bool):
-        raise ValueError(f"stacked must be true or false, got {stacked!r}")
-    if stacked and model.arch != "two_stream":
+    if not isinstance(compiled, bool):
+        raise ValueError(f"compiled must be true or false, got {compiled!r}")
+    if compiled and model.arch != "two_stream":
         raise ValueError(
-            f"stacked=True needs the two_stream architecture (separate phi and psi), got {model.arch}: "
+            f"compiled=True needs the two_stream architecture (separate phi and psi), got {model.arch}: "
             "its streams share parameters, so they are not two independent regressions"
         )
     device = _device(model, device)
     model.to(device)
     x_s, x_g, t_phi, t_psi = x_s.to(device), x_g.to(device), t_phi.to(device), t_psi.to(device)
-    if stacked:
-        return _two_stage_stacked(
-            model,
-            x_s,
-            t_phi,
-            x_g,
-            t_psi,
-            steps,
-            generator,
-            lr,
-            batch_size,
-            eval_fn,
-            eval_every,
-            stop_fn,
-            device,
-            fused_adam,
+    if compiled:
+        return _two_stage_compiled(
+            model, x_s, t_phi, x_g, t_psi, steps, generator, lr, batch_size, eval_fn, eval_every, stop_fn
         )
     opt = adam(model.parameters(), lr, fused_adam)
     n_rows, n_cols = x_s.shape[0], x_g.shape[0]
@@ -539,104 +526,80 @@ def train_two_stage(
     return record.curve()
 
 
-class StackedMLPs:
-    """The phi and psi MLPs of a two_stream model (uvfa.models.networks.MLP each: in -> H -> ReLU -> H -> ReLU ->
-    out) held as one stack of two, so a regression step of both is a few batched matmuls (torch.baddbmm / bmm).
-
-    Layer l's weight is (2, in_l, out_l) (stream 0 = phi, 1 = psi, weights transposed to in x out), its bias
-    (2, 1, out_l). The narrower stream's input and output are zero-padded to the wider one's: padded weights
-    start at 0 and their gradient is exactly 0 (a padded input is 0, a padded output has target 0 and prediction
-    0), so Adam leaves them at 0 and the padding changes no real entry. ``step_grads`` is the gradient of
-    MSE(phi) + MSE(psi), written out (the backward of two ReLU MLPs) rather than recorded by autograd.
-    """
+class CompiledState:
+    """The parameters of a two_stream model's phi and psi (uvfa.models.networks.MLP each) as one float32 numpy vector
+    ``flat``, with a view per parameter (``phi``, ``psi``: an MLP's 6 arrays, weights as nn.Linear holds them), a
+    gradient vector of the same layout (``grad``; views ``phi_g``, ``psi_g``), Adam's moments (``m1``, ``m2``) and
+    step count (``adam_t``): the state a kernel of uvfa.learn.kernels updates in place. :meth:`write_back` copies
+    the vector into the model's parameters (which start it)."""
 
     def __init__(self, model: TwoStreamBase):
-        phi = [m for m in model.phi if isinstance(m, torch.nn.Linear)]
-        psi = [m for m in model.psi if isinstance(m, torch.nn.Linear)]
-        if len(phi) != 3 or len(psi) != 3:
-            raise ValueError("StackedMLPs needs phi and psi of three Linear layers each (uvfa.models.networks.MLP)")
-        self.layers = list(zip(phi, psi))
-        self.n_in = max(phi[0].in_features, psi[0].in_features)
-        self.n_out = (phi[2].out_features, psi[2].out_features)
-        self.params: list[torch.Tensor] = []
-        for a, b in self.layers:
-            w = a.weight.new_zeros(2, max(a.in_features, b.in_features), max(a.out_features, b.out_features))
-            c = a.weight.new_zeros(2, 1, w.shape[2])
-            with torch.no_grad():
-                for k, layer in enumerate((a, b)):
-                    w[k, : layer.in_features, : layer.out_features] = layer.weight.T
-                    c[k, 0, : layer.out_features] = layer.bias
-            self.params += [w.requires_grad_(), c.requires_grad_()]
+        kinds = [[type(m).__name__ for m in mlp] for mlp in (model.phi, model.psi)]
+        if kinds != [["Linear", "ReLU", "Linear", "ReLU", "Linear"]] * 2:
+            raise ValueError(f"a compiled learner needs phi and psi as uvfa.models.networks.MLP, got layers {kinds}")
+        self.params = list(model.phi.parameters()) + list(model.psi.parameters())
+        if any(p.device.type != "cpu" or p.dtype != torch.float32 for p in self.params):
+            raise ValueError("a compiled learner runs on the CPU in float32: move the model there (model.cpu())")
+        self.flat = np.concatenate([p.detach().numpy().reshape(-1) for p in self.params])
+        self.grad = np.zeros_like(self.flat)
+        self.m1, self.m2 = np.zeros_like(self.flat), np.zeros_like(self.flat)
+        self.adam_t = np.zeros(1, dtype=np.int64)
+        views, grads, at = [], [], 0
         for p in self.params:
-            p.grad = torch.zeros_like(p)
+            views.append(self.flat[at : at + p.numel()].reshape(p.shape))
+            grads.append(self.grad[at : at + p.numel()].reshape(p.shape))
+            at += p.numel()
+        self.views = views
+        self.phi, self.psi = tuple(views[:6]), tuple(views[6:])
+        self.phi_g, self.psi_g = tuple(grads[:6]), tuple(grads[6:])
 
-    def pad(self, a: torch.Tensor, b: torch.Tensor, width: int) -> torch.Tensor:
-        """(2, max(len), width): rows of a (stream 0) and b (stream 1), zero-padded in rows and columns."""
-        out = a.new_zeros(2, max(a.shape[0], b.shape[0]), width)
-        out[0, : a.shape[0], : a.shape[1]] = a
-        out[1, : b.shape[0], : b.shape[1]] = b
-        return out
-
-    @torch.no_grad()
-    def step_grads(self, x: torch.Tensor, y: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
-        """Fill each param's .grad with d/dparam of sum_k scale[k] / 2 * ||f_k(x[k]) - y[k]||^2 (scale (2, 1, 1)
-        = 2 / entries per stream: the gradient of the two MSEs). x (2, B, n_in), y (2, B, n_out). Returns (2,) the
-        per-stream sums of squared errors (for the curve)."""
-        w1, c1, w2, c2, w3, c3 = self.params
-        h1 = torch.baddbmm(c1, x, w1).clamp_(min=0)
-        h2 = torch.baddbmm(c2, h1, w2).clamp_(min=0)
-        err = torch.baddbmm(c3, h2, w3).sub_(y)
-        sse = (err * err).sum((1, 2))
-        d = err.mul_(scale)  # d loss / d output
-        torch.bmm(h2.transpose(1, 2), d, out=w3.grad)
-        torch.sum(d, 1, keepdim=True, out=c3.grad)
-        d = torch.bmm(d, w3.transpose(1, 2)).mul_(h2 > 0)  # through layer 3 and ReLU
-        torch.bmm(h1.transpose(1, 2), d, out=w2.grad)
-        torch.sum(d, 1, keepdim=True, out=c2.grad)
-        d = torch.bmm(d, w2.transpose(1, 2)).mul_(h1 > 0)  # through layer 2 and ReLU
-        torch.bmm(x.transpose(1, 2), d, out=w1.grad)
-        torch.sum(d, 1, keepdim=True, out=c1.grad)
-        return sse
+    def kernel_args(self) -> tuple:
+        """(phi, psi, phi_g, psi_g, flat, grad, m1, m2, adam_t): the first arguments of every kernel."""
+        return self.phi, self.psi, self.phi_g, self.psi_g, self.flat, self.grad, self.m1, self.m2, self.adam_t
 
     @torch.no_grad()
     def write_back(self) -> None:
-        """Copy the stacked weights into the model's phi and psi layers."""
-        for (a, b), w, c in zip(self.layers, self.params[0::2], self.params[1::2]):
-            for k, layer in enumerate((a, b)):
-                layer.weight.copy_(w[k, : layer.in_features, : layer.out_features].T)
-                layer.bias.copy_(c[k, 0, : layer.out_features])
+        """Copy the vector into the model's parameters."""
+        for p, v in zip(self.params, self.views):
+            p.copy_(torch.from_numpy(v))
 
 
-def _two_stage_stacked(
-    model, x_s, t_phi, x_g, t_psi, steps, generator, lr, batch_size, eval_fn, eval_every, stop_fn, device, fused_adam
+def curve_points(steps: int, eval_every: int, points: set[int] | None = None) -> list[int]:
+    """The 1-based steps at which a learner records its curve, in order: every ``eval_every``-th (or, if given, the
+    ``points``) and the last."""
+    due = sorted(points) if points is not None else list(range(eval_every, steps + 1, eval_every))
+    if not due or due[-1] != steps:
+        due.append(steps)
+    return due
+
+
+def _two_stage_compiled(
+    model, x_s, t_phi, x_g, t_psi, steps, generator, lr, batch_size, eval_fn, eval_every, stop_fn
 ) -> LearningCurve:
-    """train_two_stage's loop with StackedMLPs: the same draws (rows, then columns, from ``generator``)."""
-    stack = StackedMLPs(model)
-    n_rows, n_cols = x_s.shape[0], x_g.shape[0]
-    xs = stack.pad(x_s, x_g, stack.n_in)  # (2, max(S_obs, G_obs), n_in)
-    ys = stack.pad(t_phi.reshape(n_rows, -1), t_psi, max(stack.n_out))
-    entries = torch.tensor([batch_size * stack.n_out[0], batch_size * stack.n_out[1]], dtype=xs.dtype, device=device)
-    scale = (2.0 / entries).reshape(2, 1, 1)  # d MSE / d error = 2 error / entries
-    streams = torch.arange(2, device=device)[:, None]
-    opt = adam(stack.params, lr, fused_adam)  # its grads are filled in place by step_grads, never set to None
+    """train_two_stage's loop by uvfa.learn.kernels.regress_updates: the same draws (rows, then columns, from
+    ``generator``), one kernel call per stretch between curve points."""
+    from uvfa.learn.kernels import regress_updates  # numba loads here, on first use
 
-    record = Recorder(device, eval_fn, model)
-    sse_sum, window = torch.zeros(2, device=device), 0
-    for step in tqdm(range(1, steps + 1), desc="two-stage", unit="step", disable=None, mininterval=1.0, leave=False):
-        rows = torch.randint(n_rows, (batch_size,), generator=generator)  # line 20
-        cols = torch.randint(n_cols, (batch_size,), generator=generator)  # line 22
-        pick = torch.stack((rows, cols)).to(device)
-        sse_sum += stack.step_grads(xs[streams, pick], ys[streams, pick], scale)  # lines 21 and 23
-        opt.step()
-        window += 1
-        if step % eval_every == 0 or step == steps:
-            phi_loss, psi_loss = (float(v) for v in sse_sum / (entries * window))
-            if eval_fn is not None:
-                stack.write_back()
-            point = record.record(step, phi_loss + psi_loss, {"phi_loss": phi_loss, "psi_loss": psi_loss})
-            if stop_fn is not None and stop_fn(point):
-                break
-            sse_sum.zero_()
-            window = 0
-    stack.write_back()
+    state = CompiledState(model)
+    n_rows, n_cols = x_s.shape[0], x_g.shape[0]
+    arrays = [np.ascontiguousarray(a.numpy(), dtype=np.float32) for a in (x_s, t_phi.reshape(n_rows, -1), x_g, t_psi)]
+    entries = (batch_size * arrays[1].shape[1], batch_size * arrays[3].shape[1])
+    record = Recorder(torch.device("cpu"), eval_fn, model)
+    done = 0
+    for end in curve_points(steps, eval_every):
+        c = end - done
+        rows, cols = np.empty((c, batch_size), dtype=np.int64), np.empty((c, batch_size), dtype=np.int64)
+        for i in range(c):
+            rows[i] = torch.randint(n_rows, (batch_size,), generator=generator).numpy()  # line 20
+            cols[i] = torch.randint(n_cols, (batch_size,), generator=generator).numpy()  # line 22
+        sse = np.empty((c, 2))
+        regress_updates(*state.kernel_args(), float(lr), *arrays, rows, cols, sse)  # lines 21 and 23
+        done = end
+        phi_loss, psi_loss = float(sse[:, 0].sum() / (entries[0] * c)), float(sse[:, 1].sum() / (entries[1] * c))
+        if eval_fn is not None:
+            state.write_back()
+        point = record.record(done, phi_loss + psi_loss, {"phi_loss": phi_loss, "psi_loss": psi_loss})
+        if stop_fn is not None and stop_fn(point):
+            break
+    state.write_back()
     return record.curve()
