@@ -12,7 +12,10 @@ Worlds (params beyond the defaults in PRESETS):
     rooms_32x32     layouts/rooms_32x32.txt (1,048 states)
     rooms_100x100   layouts/rooms_100x100.txt (10,040 states)
 
-Prints one table: world, S, stage, seconds, peak MB, and each world's total; ``--json PATH`` writes it too.
+Prints one table: world, S, stage, seconds, peak MB, and each world's total (the sum of the rows: dvc starts once
+per stage); then ``whole``: one ``dvc repro --force`` of the whole pipeline in the same copy, timed the same way,
+the command a user runs (``--no-whole`` skips it). ``--json PATH`` writes the rows too (the whole run as stage
+"whole").
 Usage: python benchmarks/stage_times.py [--worlds four_rooms,rooms_32x32] [--keep DIR]
 """
 
@@ -66,7 +69,7 @@ def sized_params(world: str) -> dict:
     return params
 
 
-def run_world(world: str, keep: Path | None) -> list[dict]:
+def run_world(world: str, keep: Path | None, whole: bool) -> list[dict]:
     tmp = Path(tempfile.mkdtemp(prefix=f"stage_times_{world}_")) if keep is None else keep / world
     tmp.mkdir(parents=True, exist_ok=True)
     copy_project(tmp, skip=("experiments/", "pacman/", "reports/experiments/"))
@@ -95,11 +98,28 @@ def run_world(world: str, keep: Path | None) -> list[dict]:
             if proc.returncode != 0:
                 print(f"  {name} failed:\n  " + proc.stderr.strip()[-1500:].replace("\n", "\n  "), flush=True)
                 break
+        total = sum(r["seconds"] for r in rows)
+        print(f"{world:<14} {STATES[world]:>6} {'total':<10} {total:>9.2f} {max(r['peak_mb'] for r in rows):>9.1f}")
+        if whole and all(r["ok"] for r in rows):
+            # the command a user runs: one dvc process for every stage (the rows above start dvc once per stage)
+            start = time.perf_counter()
+            proc = subprocess.run(
+                [sys.executable, "-c", WRAPPER, dvc, "repro", "--force", "--quiet"],
+                cwd=tmp,
+                env=env,
+                capture_output=True,
+                text=True,
+            )
+            seconds = time.perf_counter() - start
+            peak_mb = int(proc.stdout.split()[-1]) / 1024 if proc.stdout.split() else float("nan")
+            row = {"world": world, "states": STATES[world], "stage": "whole", "seconds": round(seconds, 2)}
+            rows.append({**row, "peak_mb": round(peak_mb, 1), "ok": proc.returncode == 0})
+            print(
+                f"{world:<14} {STATES[world]:>6} {'whole':<10} {seconds:>9.2f} {peak_mb:>9.1f}  (one dvc repro --force)"
+            )
     finally:
         if keep is None:
             shutil.rmtree(tmp, ignore_errors=True)
-    total = sum(r["seconds"] for r in rows)
-    print(f"{world:<14} {STATES[world]:>6} {'total':<10} {total:>9.2f} {max(r['peak_mb'] for r in rows):>9.1f}")
     return rows
 
 
@@ -108,13 +128,14 @@ def main() -> int:
     ap.add_argument("--worlds", default="four_rooms", help=f"comma-separated, of {', '.join(PRESETS)}")
     ap.add_argument("--json", type=Path, default=None, help="also write the rows here")
     ap.add_argument("--keep", type=Path, default=None, help="run in DIR/<world> and keep it (default: a temp dir)")
+    ap.add_argument("--no-whole", action="store_true", help="skip the whole-pipeline run after the per-stage rows")
     args = ap.parse_args()
     worlds = [w for w in args.worlds.split(",") if w]
     unknown = [w for w in worlds if w not in PRESETS]
     if unknown:
         ap.error(f"unknown world {unknown[0]!r}; one of {', '.join(PRESETS)}")
     print(f"{'world':<14} {'S':>6} {'stage':<10} {'seconds':>9} {'peak MB':>9}")
-    rows = [row for w in worlds for row in run_world(w, args.keep)]
+    rows = [row for w in worlds for row in run_world(w, args.keep, not args.no_whole)]
     if args.json:
         args.json.write_text(json.dumps(rows, indent=2) + "\n")
     return 0 if all(r["ok"] for r in rows) else 1

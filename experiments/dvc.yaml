@@ -21,6 +21,7 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
@@ -92,6 +93,7 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
@@ -183,6 +185,7 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
@@ -250,6 +253,7 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
@@ -351,6 +355,7 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
@@ -449,6 +454,7 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
@@ -552,6 +558,7 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
@@ -620,6 +627,7 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
@@ -689,6 +697,7 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
@@ -772,6 +781,7 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
@@ -848,6 +858,7 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
@@ -916,6 +927,7 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
@@ -990,6 +1002,7 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
@@ -1056,6 +1069,7 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
@@ -1131,6 +1145,7 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
@@ -1225,6 +1240,7 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
@@ -1323,6 +1339,7 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
@@ -1421,6 +1438,7 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
@@ -1517,6 +1535,7 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py

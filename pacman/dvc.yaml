@@ -21,6 +21,7 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
@@ -84,6 +85,7 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
@@ -174,6 +176,7 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
@@ -258,6 +261,7 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
@@ -329,6 +333,7 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
@@ -399,6 +404,7 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
@@ -493,6 +499,7 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py

@@ -5,64 +5,139 @@ by value iteration, soft-max policy quality (supplement A), the state-by-goal ma
 
 from __future__ import annotations
 
-from uvfa.core.completion import (
-    METHODS,
-    DistanceFactors,
-    als,
-    complete,
-    heldout_rmse,
-    masked_sgd,
-    optimal_s,
-    optspace,
-    svd_zero_fill,
-)
-from uvfa.core.config import (
-    DEVICES,
-    FEATURES,
-    BootstrapStageConfig,
-    C,
-    EnvConfig,
-    EvaluateConfig,
-    FactoriseConfig,
-    GenerateConfig,
-    HordeConfig,
-    RegressConfig,
-    from_mapping,
-)
-from uvfa.core.errors import ConfigError, InputError, OutputError, UvfaError
-from uvfa.core.factorise import Factors, reconstruction_error, svd_factorise
-from uvfa.core.goals import pseudo_discount, pseudo_reward
-from uvfa.core.matrix import from_long, to_long, value_matrix
-from uvfa.core.mdp import TabularMDP
-from uvfa.core.metrics import (
-    FORMS,
-    floors,
-    per_goal_metrics,
-    q_of_form,
-    split_floors,
-    split_scores,
-    summarise,
-    values_of_form,
-)
-from uvfa.core.policy import evaluate_policy, mean_return, policy_quality, softmax_policy
-from uvfa.core.truth import goal_tables, lookahead_q, value_iteration
-from uvfa.core.validate import (
-    MAX_SEED,
-    Config,
-    check_choice,
-    check_each,
-    check_fields,
-    check_fraction,
-    check_half_open_unit,
-    check_int,
-    check_number,
-    check_open_unit,
-    check_positive,
-    check_positive_int,
-    check_seed,
-    is_int,
-    param,
-)
+# Loaded on first use (uvfa.core.lazy, PEP 562), not at import: a stage pays only for the modules it uses.
+from typing import TYPE_CHECKING
+
+from uvfa.core.lazy import exports
+
+if TYPE_CHECKING:  # what the names are, for type checkers and readers; at run time __getattr__ loads them
+    from uvfa.core.completion import (
+        METHODS,
+        DistanceFactors,
+        als,
+        complete,
+        heldout_rmse,
+        masked_sgd,
+        optimal_s,
+        optspace,
+        svd_zero_fill,
+    )
+    from uvfa.core.config import (
+        DEVICES,
+        FEATURES,
+        BootstrapStageConfig,
+        C,
+        EnvConfig,
+        EvaluateConfig,
+        FactoriseConfig,
+        GenerateConfig,
+        HordeConfig,
+        RegressConfig,
+        from_mapping,
+    )
+    from uvfa.core.errors import ConfigError, InputError, OutputError, UvfaError
+    from uvfa.core.factorise import Factors, reconstruction_error, svd_factorise
+    from uvfa.core.goals import pseudo_discount, pseudo_reward
+    from uvfa.core.matrix import from_long, to_long, value_matrix
+    from uvfa.core.mdp import TabularMDP
+    from uvfa.core.metrics import (
+        FORMS,
+        floors,
+        per_goal_metrics,
+        q_of_form,
+        split_floors,
+        split_scores,
+        summarise,
+        values_of_form,
+    )
+    from uvfa.core.policy import evaluate_policy, mean_return, policy_quality, softmax_policy
+    from uvfa.core.truth import goal_tables, lookahead_q, value_iteration
+    from uvfa.core.validate import (
+        MAX_SEED,
+        Config,
+        check_choice,
+        check_each,
+        check_fields,
+        check_fraction,
+        check_half_open_unit,
+        check_int,
+        check_number,
+        check_open_unit,
+        check_positive,
+        check_positive_int,
+        check_seed,
+        is_int,
+        param,
+    )
+
+#: public name -> the module of uvfa.core that defines it
+_EXPORTS: dict[str, str] = {
+    "als": "completion",
+    "BootstrapStageConfig": "config",
+    "C": "config",
+    "check_choice": "validate",
+    "check_each": "validate",
+    "check_fields": "validate",
+    "check_fraction": "validate",
+    "check_half_open_unit": "validate",
+    "check_int": "validate",
+    "check_number": "validate",
+    "check_open_unit": "validate",
+    "check_positive": "validate",
+    "check_positive_int": "validate",
+    "check_seed": "validate",
+    "complete": "completion",
+    "Config": "validate",
+    "ConfigError": "errors",
+    "DEVICES": "config",
+    "DistanceFactors": "completion",
+    "EnvConfig": "config",
+    "evaluate_policy": "policy",
+    "EvaluateConfig": "config",
+    "FactoriseConfig": "config",
+    "Factors": "factorise",
+    "FEATURES": "config",
+    "floors": "metrics",
+    "FORMS": "metrics",
+    "from_long": "matrix",
+    "from_mapping": "config",
+    "GenerateConfig": "config",
+    "goal_tables": "truth",
+    "heldout_rmse": "completion",
+    "HordeConfig": "config",
+    "InputError": "errors",
+    "is_int": "validate",
+    "lookahead_q": "truth",
+    "masked_sgd": "completion",
+    "MAX_SEED": "validate",
+    "mean_return": "policy",
+    "METHODS": "completion",
+    "optimal_s": "completion",
+    "optspace": "completion",
+    "OutputError": "errors",
+    "param": "validate",
+    "per_goal_metrics": "metrics",
+    "policy_quality": "policy",
+    "pseudo_discount": "goals",
+    "pseudo_reward": "goals",
+    "q_of_form": "metrics",
+    "reconstruction_error": "factorise",
+    "RegressConfig": "config",
+    "softmax_policy": "policy",
+    "split_floors": "metrics",
+    "split_scores": "metrics",
+    "summarise": "metrics",
+    "svd_factorise": "factorise",
+    "svd_zero_fill": "completion",
+    "TabularMDP": "mdp",
+    "to_long": "matrix",
+    "UvfaError": "errors",
+    "value_iteration": "truth",
+    "value_matrix": "matrix",
+    "values_of_form": "metrics",
+}
+
+__getattr__, __dir__ = exports(__name__, _EXPORTS)
 
 __all__ = [
     "BootstrapStageConfig",

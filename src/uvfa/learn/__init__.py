@@ -7,8 +7,9 @@ from __future__ import annotations
 
 # Loaded on first use (PEP 562), not at import: the tabular Horde (uvfa.learn.horde) needs numpy and numba only,
 # and a stage that uses just it should not pay torch's import (~4 s on a 2-core machine) through this package.
-import importlib
 from typing import TYPE_CHECKING
+
+from uvfa.core.lazy import exports
 
 if TYPE_CHECKING:  # what the names are, for type checkers and readers; at run time __getattr__ loads them
     from uvfa.learn.bootstrap import BootstrapConfig, bootstrap_targets, held_out_pairs, train_bootstrap
@@ -113,17 +114,7 @@ _EXPORTS: dict[str, str] = {
 }
 
 
-def __getattr__(name: str):
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
-    globals()[name] = value  # later lookups skip __getattr__
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_EXPORTS))
+__getattr__, __dir__ = exports(__name__, _EXPORTS)
 
 
 __all__ = [

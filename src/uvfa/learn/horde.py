@@ -7,9 +7,10 @@ Each update picks a random transition t of the history and a random training goa
 
 with the pseudo-reward and pseudo-discount of section 4 (:func:`uvfa.learn.td.q_learning_target`,
 the target of every TD learner here). :func:`train_horde` is that sequential loop compiled with
-numba (``cache=True``: the compiled kernel is kept on disk, so a stage pays the compile once), one
-update after another in the order drawn; it does the plain loop's arithmetic in the same order
-(float64, no fast-math, so no reassociation and no fused multiply-add), and its result equals
+numba (``cache=True``: the compiled kernel is kept on disk, so a stage pays the compile once), each
+goal's updates in the order drawn (goal by goal: demons share nothing, so updates of different goals
+commute); it does the plain loop's arithmetic in the same order (float64, no fast-math, so no
+reassociation and no fused multiply-add), and its result equals
 :func:`train_horde_loop`'s, the straightforward Python loop, entry for entry (np.array_equal:
 tests/test_horde.py). benchmarks/horde.py times both beside the earlier goal-parallel numpy rounds.
 """
@@ -82,26 +83,54 @@ def _targets_inputs(history: History, goals: np.ndarray):
     return history.state, history.action, history.next_state, history.discount, history.state_discount
 
 
-def _horde_updates(q, goals, s_all, a_all, sn_all, disc_all, gstart_all, lr, t_draws, g_draws):
-    """Lines 7-10 for each draw in order, in place on q (G, S, A): the plain loop's arithmetic (compiled by
-    :func:`_compiled`)."""
-    n_actions = q.shape[2]
+def _horde_updates(q, goals, sa_all, sn_all, disc_all, gstart_all, lr, t_draws, g_draws):
+    """Lines 7-10 for the draws, in place on q (G, S, A), with the plain loop's arithmetic (compiled by
+    :func:`_compiled`). sa_all: (T,) s_t * A + a_t, the flat index of Q_g(s_t, a_t).
+
+    The draws are taken goal by goal, each goal's in the order drawn: an update of goal g reads and writes Q_g only,
+    so updates of different goals commute and this order gives the sequential loop's result entry for entry; it
+    keeps one demon's table (S x A floats) in the L1 cache while its updates run. The goals' draws are grouped by a
+    stable counting sort, O(b2). Returns -1, or before any update 0 if a t_draws entry is outside [0, T), 1 if a
+    g_draws entry is outside [0, G) (the range check of the draws, done in the sort's passes over them).
+    """
+    n_goals, n_states, n_actions = q.shape
+    starts = np.zeros(n_goals + 1, dtype=np.int64)
+    for i in range(g_draws.shape[0]):
+        if g_draws[i] < 0 or g_draws[i] >= n_goals:
+            return 1
+        if t_draws[i] < 0 or t_draws[i] >= sn_all.shape[0]:
+            return 0
+        starts[g_draws[i] + 1] += 1
+    for gi in range(n_goals):
+        starts[gi + 1] += starts[gi]
+    order = np.empty(t_draws.shape[0], dtype=np.int64)  # the draws' transitions, goal by goal, each in draw order
+    fill = starts[:-1].copy()
     for i in range(t_draws.shape[0]):
-        t, gi = t_draws[i], g_draws[i]
-        s, a, sn = s_all[t], a_all[t], sn_all[t]
-        if sn == goals[gi]:  # section 4: R_g = 1 on entering g (from a state of gamma_ext != 0), gamma_g(g) = 0
-            reward = 1.0 if gstart_all[t] != 0 else 0.0
-            discount = 0.0
-        else:
-            reward = 0.0
-            discount = disc_all[t]
-        best = q[gi, sn, 0]
-        for b in range(1, n_actions):
-            if q[gi, sn, b] > best:
-                best = q[gi, sn, b]
-        target = reward + discount * best  # line 9 (uvfa.learn.td.q_learning_target)
-        old = q[gi, s, a]
-        q[gi, s, a] = old + lr * (target - old)
+        gi = g_draws[i]
+        order[fill[gi]] = t_draws[i]
+        fill[gi] += 1
+    flat = q.reshape(n_goals, n_states * n_actions)
+    for gi in range(n_goals):
+        goal, q_g = goals[gi], flat[gi]
+        for j in range(starts[gi], starts[gi + 1]):
+            t = order[j]
+            sn = sn_all[t]
+            if sn == goal:  # section 4: R_g = 1 on entering g (from a state of gamma_ext != 0), gamma_g(g) = 0
+                reward = 1.0 if gstart_all[t] != 0 else 0.0
+                discount = 0.0
+            else:
+                reward = 0.0
+                discount = disc_all[t]
+            row = sn * n_actions
+            best = q_g[row]
+            for b in range(1, n_actions):
+                if q_g[row + b] > best:
+                    best = q_g[row + b]
+            target = reward + discount * best  # line 9 (uvfa.learn.td.q_learning_target)
+            k = sa_all[t]
+            old = q_g[k]
+            q_g[k] = old + lr * (target - old)
+    return -1
 
 
 @functools.cache
@@ -113,7 +142,8 @@ def _compiled(fn):
 
 
 def _check_horde_inputs(history: History, goals, n_states: int, n_actions: int, lr, t_draws, g_draws):
-    """Index arrays as the kernel reads them (int64, in range: it does not check bounds), or a ValueError."""
+    """Index arrays as the kernel reads them (int64, in range: it does not check bounds), or a ValueError; the draws'
+    range is checked by the kernel itself (:func:`_horde_updates`), in its passes over them."""
     if not isinstance(history, History):
         raise ValueError(f"history must be a History, got {type(history).__name__}")
     if isinstance(lr, bool) or not isinstance(lr, (int, float, np.floating)) or not math.isfinite(lr):
@@ -125,7 +155,7 @@ def _check_horde_inputs(history: History, goals, n_states: int, n_actions: int, 
             f"{g_draws.shape}"
         )
     arrays = {"state": history.state, "next_state": history.next_state, "action": history.action}
-    limits = {"goals": (goals, n_states), "t_draws": (t_draws, len(history)), "g_draws": (g_draws, len(goals))}
+    limits = {"goals": (goals, n_states)}
     limits.update(
         {f"history.{k}": (np.asarray(v), n_actions if k == "action" else n_states) for k, v in arrays.items()}
     )
@@ -162,15 +192,18 @@ def train_horde(
         for x, dt in zip(_targets_inputs(history, goals), (np.int64, np.int64, np.int64, np.float64, np.float64))
     )
     q = np.zeros((len(goals), n_states, n_actions))
+    sa_all = s_all * n_actions + a_all
     n = len(t_draws)
     with tqdm(
         total=n, desc="horde", unit="upd", disable=None if progress is None else not progress, mininterval=1.0
     ) as bar:
         for lo in range(0, n, CHUNK):
             hi = min(lo + CHUNK, n)
-            _compiled(_horde_updates)(
-                q, goals, s_all, a_all, sn_all, disc_all, gstart_all, float(lr), t_draws[lo:hi], g_draws[lo:hi]
+            bad = _compiled(_horde_updates)(
+                q, goals, sa_all, sn_all, disc_all, gstart_all, float(lr), t_draws[lo:hi], g_draws[lo:hi]
             )
+            if bad >= 0:
+                _check_ranges({"t_draws": (t_draws, len(history)), "g_draws": (g_draws, len(goals))})
             bar.update(hi - lo)
     return q
 
