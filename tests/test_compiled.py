@@ -14,7 +14,13 @@ import torch
 from uvfa.data.experience import random_walk
 from uvfa.envs.gridworld import grid_mdp, load_layout
 from uvfa.learn import kernels
-from uvfa.learn.bootstrap import BootstrapConfig, DivergenceError, held_out_pairs, train_bootstrap
+from uvfa.learn.bootstrap import (
+    BootstrapConfig,
+    DivergenceError,
+    held_out_pairs,
+    one_hot_columns,
+    train_bootstrap,
+)
 from uvfa.learn.training import CompiledState, train_two_stage
 from uvfa.models.architectures import build_uvfa
 
@@ -94,9 +100,10 @@ def loop_gradient(model, t, g, held):
 
 
 @pytest.mark.parametrize("h", ["distance", "dot"])
-def test_bootstrap_kernel_gradient_is_autograds(h):
+@pytest.mark.parametrize("hot", [True, False])
+def test_bootstrap_kernel_gradient_is_autograds(h, hot):
     """One update of the kernel, from the model's weights: its loss and the gradient it leaves in CompiledState.grad
-    are autograd's of the loop's loss."""
+    are autograd's of the loop's loss, with the one-hot inputs gathered (hot) or multiplied in full."""
     model = q_model(h, seed=3)
     held = held_out_pairs(N, N, 0.3, gen(9))
     t, g = np.array([0, 5, 17, 17, 40]), np.array([3, 0, 11, 7, 2])
@@ -104,7 +111,9 @@ def test_bootstrap_kernel_gradient_is_autograds(h):
     state = CompiledState(model)
     ints = (np.ascontiguousarray(v, dtype=np.int64) for v in (GOALS, HIST.state, HIST.action, HIST.next_state))
     floats = (np.ascontiguousarray(v, dtype=np.float64) for v in (HIST.state_discount, HIST.discount))
-    arrays = (X, X, *ints, *floats, held.numpy())
+    cols = one_hot_columns(X) if hot else np.empty(0, dtype=np.int64)
+    assert len(cols) == (N if hot else 0)
+    arrays = (X, X, cols, cols, *ints, *floats, held.numpy())
     out_loss, kept = np.empty(1), np.empty(1)
     log_gamma = np.float32(np.log(0.9) if h == "distance" else 0.0)
     i, code = kernels.bootstrap_updates(
@@ -172,6 +181,12 @@ def test_bootstrap_kernel_refuses_what_it_does_not_cover(model, change, match):
     cfg = BootstrapConfig(**{"steps": 2, "batch_size": 5, "goal_batch": 7, "compiled": True, **change})
     with pytest.raises(ValueError, match=match):
         train_bootstrap(model(), HIST, X, X, GOALS, cfg, generator=gen(0))
+
+
+def test_one_hot_columns():
+    np.testing.assert_array_equal(one_hot_columns(np.eye(3)[[2, 0, 0]]), [2, 0, 0])
+    for dense in (np.array([[1.0, 1.0], [0.0, 1.0]]), np.array([[0.5, 0.0]]), np.zeros((2, 2)), np.zeros((0, 2))):
+        assert one_hot_columns(dense).shape == (0,)
 
 
 def test_compiled_flag_is_validated():

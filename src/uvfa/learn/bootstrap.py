@@ -43,7 +43,14 @@ from uvfa.learn.td import DivergenceError, DivergenceGuard, TargetNetwork, q_lea
 from uvfa.learn.training import CompiledState, LearningCurve, Recorder, adam, curve_points
 from uvfa.models.architectures import UVFA, TwoStreamUVFA
 
-__all__ = ["BootstrapConfig", "DivergenceError", "bootstrap_targets", "held_out_pairs", "train_bootstrap"]
+__all__ = [
+    "BootstrapConfig",
+    "DivergenceError",
+    "bootstrap_targets",
+    "held_out_pairs",
+    "one_hot_columns",
+    "train_bootstrap",
+]
 
 
 @dataclass(frozen=True)
@@ -355,6 +362,16 @@ def train_bootstrap(
     return record.curve()
 
 
+def one_hot_columns(x: np.ndarray) -> np.ndarray:
+    """(R,) int64, the column of each row's single 1 when every row of x (R, F) is a one-hot vector, else empty (the
+    compiled kernel then multiplies x in full; with it, a first layer is a gather, the same values)."""
+    x = np.asarray(x)
+    if x.ndim != 2 or x.shape[0] == 0 or not np.array_equal(np.count_nonzero(x, axis=1), np.ones(x.shape[0])):
+        return np.empty(0, dtype=np.int64)
+    hot = np.argmax(x != 0, axis=1).astype(np.int64)
+    return hot if np.all(x[np.arange(x.shape[0]), hot] == 1.0) else np.empty(0, dtype=np.int64)
+
+
 def _check_compiled(model: UVFA, config: BootstrapConfig) -> None:
     """ValueError unless config.compiled's kernel covers this model and setting."""
     if type(model) is not TwoStreamUVFA or model.form != "Q":
@@ -385,6 +402,8 @@ def _train_compiled(
     arrays = (
         np.ascontiguousarray(x_states.numpy(), dtype=np.float32),
         np.ascontiguousarray(x_goals.numpy(), dtype=np.float32),
+        one_hot_columns(x_states.numpy()),
+        one_hot_columns(x_goals.numpy()),
         np.ascontiguousarray(goal_states, dtype=np.int64),
         *(np.ascontiguousarray(a, dtype=np.int64) for a in (history.state, history.action, history.next_state)),
         *(np.ascontiguousarray(a, dtype=np.float64) for a in (history.state_discount, history.discount)),

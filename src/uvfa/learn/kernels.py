@@ -40,9 +40,25 @@ def _linear(x, w, b, relu, out):
 
 
 @_jit
-def _mlp_backward(d_out, x, h1, h2, w2, w3, grads, d2, d1):
+def _first_layer(x, hot, w, b, out):
+    """An MLP's first layer and ReLU, _linear(x, w, b, True, out); or, when ``hot`` (R,) gives each row's one-hot
+    column (x[r] = e_{hot[r]}), the same values by a gather: x[r] @ w.T is w[:, hot[r]] exactly (the other products
+    are zeros)."""
+    if hot.shape[0] == 0:
+        _linear(x, w, b, True, out)
+        return
+    for r in range(out.shape[0]):
+        c = hot[r]
+        for o in range(out.shape[1]):
+            v = w[o, c] + b[o]
+            out[r, o] = v if v > 0.0 else 0.0
+
+
+@_jit
+def _mlp_backward(d_out, x, hot, h1, h2, w2, w3, grads, d2, d1):
     """The gradient of an MLP's three layers (written into ``grads``, its 6 arrays) from d loss / d output
-    ``d_out`` (R, O) of a forward pass on inputs x (R, I) with ReLU outputs h1, h2 (R, H); d2, d1 (R, H) scratch."""
+    ``d_out`` (R, O) of a forward pass on inputs x (R, I) (one-hot at columns ``hot`` (R,), or dense when ``hot`` is
+    empty) with ReLU outputs h1, h2 (R, H); d2, d1 (R, H) scratch."""
     g1, gb1, g2, gb2, g3, gb3 = grads
     np.dot(d_out.T, h2, g3)
     np.dot(d_out, w3, d2)
@@ -56,7 +72,14 @@ def _mlp_backward(d_out, x, h1, h2, w2, w3, grads, d2, d1):
         for o in range(d1.shape[1]):
             if h1[r, o] <= 0.0:
                 d1[r, o] = 0.0
-    np.dot(d1.T, x, g1)
+    if hot.shape[0] == 0:
+        np.dot(d1.T, x, g1)
+    else:  # x one-hot: d1.T @ x adds row r of d1 into column hot[r]
+        g1[:] = 0.0
+        for r in range(d1.shape[0]):
+            c = hot[r]
+            for o in range(d1.shape[1]):
+                g1[o, c] += d1[r, o]
     gb3[:] = 0.0
     gb2[:] = 0.0
     gb1[:] = 0.0
@@ -114,6 +137,8 @@ def bootstrap_updates(
     log_gamma,
     x_states,
     x_goals,
+    hot_s,
+    hot_g,
     goal_states,
     state,
     action,
@@ -160,19 +185,28 @@ def bootstrap_updates(
     d_eg_t = np.empty((n_rank, n_k), dtype=f32)  # d loss / d psi(g), transposed
     scratch_t = (np.empty((n_b, n_hid), dtype=f32), np.empty((n_b, n_hid), dtype=f32))
     scratch_g = (np.empty((n_k, n_hid), dtype=f32), np.empty((n_k, n_hid), dtype=f32))
+    # one-hot inputs (hot_s (S,), hot_g (G,) their columns; empty: dense): the rows' columns, for _first_layer
+    ht = np.empty(n_b if hot_s.shape[0] else 0, dtype=np.int64)
+    hn = np.empty(n_b if hot_s.shape[0] else 0, dtype=np.int64)
+    hg = np.empty(n_k if hot_g.shape[0] else 0, dtype=np.int64)
     for i in range(t_draws.shape[0]):
         for b in range(n_b):
             xt[b] = x_states[state[t_draws[i, b]]]
             xn[b] = x_states[next_state[t_draws[i, b]]]
+            if ht.shape[0]:
+                ht[b] = hot_s[state[t_draws[i, b]]]
+                hn[b] = hot_s[next_state[t_draws[i, b]]]
         for kk in range(n_k):
             xg[kk] = x_goals[g_draws[i, kk]]
-        _linear(xt, w1, b1, True, h1t)
+            if hg.shape[0]:
+                hg[kk] = hot_g[g_draws[i, kk]]
+        _first_layer(xt, ht, w1, b1, h1t)
         _linear(h1t, w2, b2, True, h2t)
         _linear(h2t, w3, b3, False, et)  # (B, A n): row b's phi(s, a) at columns a n ... (a + 1) n - 1
-        _linear(xn, w1, b1, True, h1n)
+        _first_layer(xn, hn, w1, b1, h1n)
         _linear(h1n, w2, b2, True, h2n)
         _linear(h2n, w3, b3, False, en)
-        _linear(xg, v1, c1, True, k1)
+        _first_layer(xg, hg, v1, c1, k1)
         _linear(k1, v2, c2, True, k2)
         _linear(k2, v3, c3, False, eg)
         eg_t[:] = eg.T
@@ -264,8 +298,8 @@ def bootstrap_updates(
                         total += coef[b, kk] * eg_t[j, kk]
                         d_eg_t[j, kk] += coef[b, kk] * u
                 d_es[b, col + j] = total
-        _mlp_backward(d_es, xt, h1t, h2t, w2, w3, phi_g, scratch_t[0], scratch_t[1])
-        _mlp_backward(d_eg_t.T, xg, k1, k2, v2, v3, psi_g, scratch_g[0], scratch_g[1])
+        _mlp_backward(d_es, xt, ht, h1t, h2t, w2, w3, phi_g, scratch_t[0], scratch_t[1])
+        _mlp_backward(d_eg_t.T, xg, hg, k1, k2, v2, v3, psi_g, scratch_g[0], scratch_g[1])
         _adam(flat, grad, m1, m2, adam_t, lr)
         step = step0 + i + 1
         if (step % check_every == 0 or step == last_step) and not _finite(flat):
@@ -289,6 +323,7 @@ def regress_updates(phi, psi, phi_g, psi_g, flat, grad, m1, m2, adam_t, lr, x_s,
     h1g, h2g = np.empty((n_b, n_hid), dtype=f32), np.empty((n_b, n_hid), dtype=f32)
     es, eg = np.empty((n_b, t_phi.shape[1]), dtype=f32), np.empty((n_b, t_psi.shape[1]), dtype=f32)
     scratch = (np.empty((n_b, n_hid), dtype=f32), np.empty((n_b, n_hid), dtype=f32))
+    dense = np.empty(0, dtype=np.int64)  # the inputs are used as they are (no one-hot gather)
     scale_phi = f32(2.0 / (n_b * t_phi.shape[1]))  # d MSE / d error = 2 error / entries
     scale_psi = f32(2.0 / (n_b * t_psi.shape[1]))
     for i in range(rows.shape[0]):
@@ -312,6 +347,6 @@ def regress_updates(phi, psi, phi_g, psi_g, flat, grad, m1, m2, adam_t, lr, x_s,
                 sse_psi += err * err
                 eg[b, o] = err * scale_psi
         sse[i, 0], sse[i, 1] = sse_phi, sse_psi
-        _mlp_backward(es, xs, h1s, h2s, phi[2], phi[4], phi_g, scratch[0], scratch[1])
-        _mlp_backward(eg, xg, h1g, h2g, psi[2], psi[4], psi_g, scratch[0], scratch[1])
+        _mlp_backward(es, xs, dense, h1s, h2s, phi[2], phi[4], phi_g, scratch[0], scratch[1])
+        _mlp_backward(eg, xg, dense, h1g, h2g, psi[2], psi[4], psi_g, scratch[0], scratch[1])
         _adam(flat, grad, m1, m2, adam_t, lr)
