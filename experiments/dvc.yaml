@@ -48,6 +48,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -120,6 +121,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -212,6 +214,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -280,6 +283,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -382,6 +386,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -481,6 +486,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -585,6 +591,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -654,6 +661,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -724,6 +732,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -808,6 +817,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -885,6 +895,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -954,6 +965,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -1029,6 +1041,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -1096,6 +1109,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -1172,6 +1186,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -1222,6 +1237,7 @@ stages:
       - fig11_bootstrap.history_steps
       - fig11_bootstrap.episode_length
       - fig11_bootstrap.tau
+      - fig11_bootstrap.compiled
     outs:
       - ../reports/experiments/fig11_bootstrap/cells/fraction_${item.fraction}.csv:
           cache: false
@@ -1267,6 +1283,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -1366,6 +1383,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -1465,6 +1483,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -1562,6 +1581,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py

@@ -208,6 +208,7 @@ fig11_bootstrap:
   history_steps: 20000
   episode_length: 100
   tau: 0.05
+  compiled: true
 fig12_transfer:
   seeds:
   - 0

@@ -44,6 +44,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -108,6 +109,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -199,6 +201,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -284,6 +287,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -356,6 +360,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -427,6 +432,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -522,6 +528,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py

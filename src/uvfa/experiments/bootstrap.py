@@ -27,6 +27,7 @@ on 128-wide MLPs a second thread slows training down, badly so on a shared machi
 from __future__ import annotations
 
 import copy
+import dataclasses
 import itertools
 import math
 from dataclasses import asdict, dataclass
@@ -141,6 +142,10 @@ class Fig11Config(Config):
     """steps per episode of the random-walk history."""
     tau: float = param(0.05, check_number, 0.0, math.inf)
     """policy-quality temperature."""
+    compiled: bool = param(False, check_flag)
+    """the ``literal`` model's updates by the compiled kernel (uvfa.learn.kernels.bootstrap_updates, the same rule as
+    autograd to float rounding, about half its time here); it covers arch ``two_stream`` with goal_batch >= 1 and
+    target_update_every 0. The reachability models always run autograd."""
 
 
 @dataclass(frozen=True)
@@ -447,6 +452,14 @@ def fig11_cell(cfg: Fig11Config, fraction: float) -> list[dict]:
             prob.world.n_states, prob.world.n_states, float(fraction), torch.Generator().manual_seed(10_000 + seed)
         )
         model = fig11_model(cfg, name, prob, seed)
+        boot = _boot_config(cfg, cfg.steps)
+        if cfg.compiled and name == "literal":
+            if cfg.arch != "two_stream" or cfg.goal_batch < 1 or cfg.target_update_every != 0:
+                raise ConfigError(
+                    "fig11_bootstrap.compiled: true needs arch two_stream, goal_batch >= 1 and target_update_every 0 "
+                    f"(got {cfg.arch}, {cfg.goal_batch}, {cfg.target_update_every}); set compiled: false"
+                )
+            boot = dataclasses.replace(boot, compiled=True)
         base = {
             "experiment": "fig11_bootstrap",
             **row_params(cfg),
@@ -461,7 +474,7 @@ def fig11_cell(cfg: Fig11Config, fraction: float) -> list[dict]:
                 prob.x,
                 prob.x,
                 goals,
-                _boot_config(cfg, cfg.steps),
+                boot,
                 generator=torch.Generator().manual_seed(20_000 + seed),
                 held_out=held,
                 eval_every=cfg.steps,

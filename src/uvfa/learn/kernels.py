@@ -22,6 +22,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from uvfa.learn import jit_cache  # noqa: F401  (numba's cache locator, named by NUMBA_CACHE_LOCATOR_CLASSES)
+
 __all__ = ["bootstrap_updates", "regress_updates"]
 
 #: error_model "numpy": IEEE division (x / 0 is inf or nan, not a ZeroDivisionError), which lets LLVM vectorise the loops
