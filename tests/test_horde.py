@@ -90,7 +90,7 @@ def test_train_horde_equals_loop_across_chunks(four_rooms_history, monkeypatch, 
     t_draws, g_draws = draw_updates(len(four_rooms_history), len(goals), 1500, rng)
     expected = train_horde_loop(four_rooms_history, goals, 68, 4, 0.5, t_draws, g_draws)
     unchunked = train_horde(four_rooms_history, goals, 68, 4, 0.5, t_draws, g_draws, progress=False)
-    monkeypatch.setattr(horde, "CHUNK", chunk)
+    monkeypatch.setattr(horde, "BLOCK", chunk)
     chunked = train_horde(four_rooms_history, goals, 68, 4, 0.5, t_draws, g_draws, progress=False)
     np.testing.assert_array_equal(chunked, expected)
     np.testing.assert_array_equal(unchunked, expected)

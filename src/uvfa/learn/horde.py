@@ -28,8 +28,12 @@ from uvfa.core.goals import pseudo_discount, pseudo_reward
 from uvfa.data.experience import History
 from uvfa.learn.td import q_learning_target
 
-#: Draws per call of the compiled kernel (the progress bar moves between calls); memory does not grow with b2.
+#: Draws per call of the compiled kernel of train_horde_given (one curve point each; the progress bar moves between
+#: calls); memory does not grow with b2.
 CHUNK = 1 << 20
+#: Draws per call of train_horde's kernel: a block's draws and their goal-sorted order (about 1.5 MB) stay in the L2
+#: cache between the kernel's passes over them (benchmarks/horde.py: about 1.1x over blocks of 2^20).
+BLOCK = 1 << 16
 
 
 def split_goals(
@@ -199,8 +203,8 @@ def train_horde(
     with tqdm(
         total=n, desc="horde", unit="upd", disable=None if progress is None else not progress, mininterval=1.0
     ) as bar:
-        for lo in range(0, n, CHUNK):
-            hi = min(lo + CHUNK, n)
+        for lo in range(0, n, BLOCK):
+            hi = min(lo + BLOCK, n)
             bad = _compiled(_horde_updates)(
                 q, goals, sa_all, sn_all, disc_all, gstart_all, float(lr), t_draws[lo:hi], g_draws[lo:hi]
             )
