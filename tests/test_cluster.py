@@ -129,6 +129,9 @@ class _WorkerKiller(threading.Thread):
             for proc in psutil.process_iter(["cmdline", "cwd"]):
                 cmd = " ".join(proc.info["cmdline"] or [])
                 if "stages/cell.py" in cmd and (proc.info["cwd"] or "").startswith(self.repo):
+                    parent = proc.parent()
+                    if parent is not None and "stages/cell.py" in " ".join(parent.cmdline()):
+                        continue  # a child the cell forked (its cmdline until it execs), not the cell
                     time.sleep(0.5)  # mid-cell: it has started (and may have begun writing)
                     worker = proc.parent()
                     while (
