@@ -69,6 +69,16 @@ def sized_params(world: str) -> dict:
     return params
 
 
+def timed(world: str, stage: str, cwd: Path, env: dict, command: list[str]):
+    """(the finished process, its row: world, states, stage, seconds, peak_mb, ok) of ``command`` run under WRAPPER."""
+    start = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-c", WRAPPER, *command], cwd=cwd, env=env, capture_output=True, text=True)
+    seconds = time.perf_counter() - start
+    peak_mb = int(proc.stdout.split()[-1]) / 1024 if proc.stdout.split() else float("nan")
+    row = {"world": world, "states": STATES[world], "stage": stage, "seconds": round(seconds, 2)}
+    return proc, {**row, "peak_mb": round(peak_mb, 1), "ok": proc.returncode == 0}
+
+
 def run_world(world: str, keep: Path | None, whole: bool) -> list[dict]:
     tmp = Path(tempfile.mkdtemp(prefix=f"stage_times_{world}_")) if keep is None else keep / world
     tmp.mkdir(parents=True, exist_ok=True)
@@ -80,21 +90,11 @@ def run_world(world: str, keep: Path | None, whole: bool) -> list[dict]:
     rows = []
     try:
         for name in yaml.safe_load((tmp / "dvc.yaml").read_text())["stages"]:
-            start = time.perf_counter()
-            proc = subprocess.run(
-                [sys.executable, "-c", WRAPPER, dvc, "repro", "--force", "--single-item", "--quiet", name],
-                cwd=tmp,
-                env=env,
-                capture_output=True,
-                text=True,
-            )
-            seconds = time.perf_counter() - start
-            peak_mb = int(proc.stdout.split()[-1]) / 1024 if proc.stdout.split() else float("nan")
-            row = {"world": world, "states": STATES[world], "stage": name, "seconds": round(seconds, 2)}
-            row["peak_mb"] = round(peak_mb, 1)
-            row["ok"] = proc.returncode == 0
+            proc, row = timed(world, name, tmp, env, [dvc, "repro", "--force", "--single-item", "--quiet", name])
             rows.append(row)
-            print(f"{world:<14} {STATES[world]:>6} {name:<10} {seconds:>9.2f} {peak_mb:>9.1f}", flush=True)
+            print(
+                f"{world:<14} {STATES[world]:>6} {name:<10} {row['seconds']:>9.2f} {row['peak_mb']:>9.1f}", flush=True
+            )
             if proc.returncode != 0:
                 print(f"  {name} failed:\n  " + proc.stderr.strip()[-1500:].replace("\n", "\n  "), flush=True)
                 break
@@ -102,20 +102,11 @@ def run_world(world: str, keep: Path | None, whole: bool) -> list[dict]:
         print(f"{world:<14} {STATES[world]:>6} {'total':<10} {total:>9.2f} {max(r['peak_mb'] for r in rows):>9.1f}")
         if whole and all(r["ok"] for r in rows):
             # the command a user runs: one dvc process for every stage (the rows above start dvc once per stage)
-            start = time.perf_counter()
-            proc = subprocess.run(
-                [sys.executable, "-c", WRAPPER, dvc, "repro", "--force", "--quiet"],
-                cwd=tmp,
-                env=env,
-                capture_output=True,
-                text=True,
-            )
-            seconds = time.perf_counter() - start
-            peak_mb = int(proc.stdout.split()[-1]) / 1024 if proc.stdout.split() else float("nan")
-            row = {"world": world, "states": STATES[world], "stage": "whole", "seconds": round(seconds, 2)}
-            rows.append({**row, "peak_mb": round(peak_mb, 1), "ok": proc.returncode == 0})
+            _, row = timed(world, "whole", tmp, env, [dvc, "repro", "--force", "--quiet"])
+            rows.append(row)
             print(
-                f"{world:<14} {STATES[world]:>6} {'whole':<10} {seconds:>9.2f} {peak_mb:>9.1f}  (one dvc repro --force)"
+                f"{world:<14} {STATES[world]:>6} {'whole':<10} {row['seconds']:>9.2f} {row['peak_mb']:>9.1f}"
+                "  (one dvc repro --force)"
             )
     finally:
         if keep is None:

@@ -8,6 +8,7 @@ import pytest
 
 from uvfa.cli import main
 from uvfa.cluster import connect, run_command, run_stages
+from uvfa.core.errors import ConfigError
 from uvfa.data.experience import random_walk
 from uvfa.learn.horde import goal_shards, shard_draws, train_horde
 
@@ -90,3 +91,13 @@ def test_ray_repro_refuses_a_worker_count_below_one(capsys):
     with pytest.raises(SystemExit) as info:
         main(["ray-repro", "--workers", "0"])
     assert info.value.code == 2 and "must be >= 1" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("shards", [0, 4])
+def test_tabular_pellet_shards_refuse_more_blocks_than_pellets(shards):
+    """Tabular demons are exact in any split, down to one pellet a block (unlike separate DQN demons, which need 2):
+    only 1 ... G shards are refused otherwise, before any log is read or Ray is touched."""
+    from uvfa.experiments.pacman import HordeConfig, train_tabular_demons_sharded
+
+    with pytest.raises(ConfigError, match=f"^horde.workers: at most 3 shards for 3 pellets, got {shards}$"):
+        train_tabular_demons_sharded("no-such-log.mcap", np.array([4, 9, 11]), HordeConfig(demons="tabular"), 0, shards)

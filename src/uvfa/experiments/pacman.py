@@ -368,13 +368,8 @@ def train_tabular_demons_sharded(log, pellets: np.ndarray, cfg: HordeConfig, see
     from uvfa.cluster.horde import map_goal_blocks
 
     pellets = np.asarray(pellets, dtype=np.int64)
-    if not 1 <= shards <= len(pellets) // 2:
-        # a block of one demon sums its output bias's gradient in another order (vmap over a batch of one):
-        # 3e-8 apart after one backward pass (benchmarks/separate_horde_blocks.py), so every block holds 2 or more
-        raise ConfigError(
-            f"horde.workers: separate demons split into blocks of 2 or more, so at most {len(pellets) // 2} shards "
-            f"for {len(pellets)} pellets, got {shards}"
-        )
+    if not 1 <= shards <= len(pellets):  # a tabular demon's table is its own: any block, down to one pellet, is exact
+        raise ConfigError(f"horde.workers: at most {len(pellets)} shards for {len(pellets)} pellets, got {shards}")
     path = os.path.abspath(log)
     parts = map_goal_blocks(_tabular_shard, len(pellets), shards, lambda b, block: (path, pellets[block], cfg, seed))
     q = np.concatenate([p[0] for p in parts], axis=0)

@@ -95,6 +95,21 @@ def _mlp_backward(d_out, x, hot, h1, h2, w2, w3, grads, d2, d1):
 
 
 @_jit
+def _against_goals(e, eg_t, distance, acc):
+    """acc[k] = ||e - psi_k||^2 (``distance``) or e . psi_k for one embedding e (n,) against every goal's, eg_t (n, K)
+    (transposed, so the loop over goals runs innermost and vectorises; each sum still adds j = 0 .. n-1 in order)."""
+    acc[:] = 0.0
+    for j in range(e.shape[0]):
+        u = e[j]
+        for kk in range(acc.shape[0]):
+            if distance:
+                diff = u - eg_t[j, kk]
+                acc[kk] += diff * diff
+            else:
+                acc[kk] += u * eg_t[j, kk]
+
+
+@_jit
 def _adam(flat, grad, m1, m2, adam_t, lr):
     """One Adam step of every parameter (flat), from its gradient (grad), moments m1, m2 and step count adam_t (1,):
     torch.optim.Adam's rule with betas 0.9, 0.999, eps 1e-8, bias-corrected (supplement B)."""
@@ -217,15 +232,7 @@ def bootstrap_updates(
         for b in range(n_b):
             t = t_draws[i, b]
             for a2 in range(n_a):
-                acc[:] = 0.0
-                for j in range(n_rank):
-                    u = en[b, a2 * n_rank + j]
-                    for kk in range(n_k):
-                        if distance:
-                            diff = u - eg_t[j, kk]
-                            acc[kk] += diff * diff
-                        else:
-                            acc[kk] += u * eg_t[j, kk]
+                _against_goals(en[b, a2 * n_rank : (a2 + 1) * n_rank], eg_t, distance, acc)
                 for kk in range(n_k):
                     if a2 == 0:
                         best[kk] = acc[kk]
@@ -251,15 +258,7 @@ def bootstrap_updates(
         for b in range(n_b):
             t = t_draws[i, b]
             col = action[t] * n_rank
-            acc[:] = 0.0
-            for j in range(n_rank):
-                u = et[b, col + j]
-                for kk in range(n_k):
-                    if distance:
-                        diff = u - eg_t[j, kk]
-                        acc[kk] += diff * diff
-                    else:
-                        acc[kk] += u * eg_t[j, kk]
+            _against_goals(et[b, col : col + n_rank], eg_t, distance, acc)
             for kk in range(n_k):
                 if held_out[state[t], g_draws[i, kk]]:
                     coef[b, kk] = 0.0  # a held-out pair: dropped from the loss
