@@ -2,20 +2,19 @@
 # Each stage lists the params sections it reads, its paths are passed in its cmd, and its deps cover every
 # module it imports; tests/test_dvc_contract.py checks all three, and every stage checks them again when dvc runs it.
 stages:
-  truth:
+  env:
     cmd: >-
-      python stages/truth.py
+      python stages/env.py
       --states data/env/states.parquet
       --dynamics data/env/dynamics.parquet
       --observations data/env/observations.parquet
-      --q-star data/truth/q_star.parquet
     deps:
       - src/uvfa/__init__.py
       - src/uvfa/core
       - src/uvfa/data
       - src/uvfa/envs
       - stages/_common.py
-      - stages/truth.py
+      - stages/env.py
       - layouts
     params:
       - env
@@ -23,7 +22,6 @@ stages:
       - data/env/states.parquet
       - data/env/dynamics.parquet
       - data/env/observations.parquet
-      - data/truth/q_star.parquet
 
   generate:
     cmd: >-
@@ -68,6 +66,26 @@ stages:
       - data/horde/goals.parquet
       - data/horde/demons.parquet
 
+  truth:
+    cmd: >-
+      python stages/truth.py
+      --states data/env/states.parquet
+      --dynamics data/env/dynamics.parquet
+      --goals data/horde/goals.parquet
+      --q-star data/truth/q_star.parquet
+    deps:
+      - src/uvfa/__init__.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - stages/_common.py
+      - stages/truth.py
+      - data/env/states.parquet
+      - data/env/dynamics.parquet
+      - data/horde/goals.parquet
+    outs:
+      - data/truth/q_star.parquet
+
   matrix:
     cmd: >-
       python stages/matrix.py
@@ -83,6 +101,8 @@ stages:
       - stages/matrix.py
       - data/experience/transitions.mcap
       - data/horde/demons.parquet
+    params:
+      - matrix
     outs:
       - data/matrix/values.parquet
 

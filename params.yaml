@@ -3,6 +3,7 @@ env:
   name: four_rooms
   layout_file: layouts/example.txt
   gamma: 0.9
+  observations: true          # pixel tables and per-transition pixels in the log (the neural demons need them)
 generate:
   steps: 20000
   episode_length: 100
@@ -13,6 +14,7 @@ horde:
   updates: 1000000
   lr: 0.5
   seed: 1
+  test_goals: 0               # test goals scored (0: every non-training state; k: a seeded sample of k)
   neural_updates: 5000
   neural_batch_size: 32
   neural_lr: 0.001
@@ -21,6 +23,8 @@ horde:
   neural_target_update_every: 500
   device: cpu
   workers: 1                  # the Horde split by goal over Ray tasks (1: one process, no Ray)
+matrix:
+  rows: transitions           # distinct: a row per distinct (s, a) of the history (at most S x A rows)
 factorise:
   rank: 7
 regress:

@@ -45,10 +45,15 @@ PRESETS: dict[str, dict[str, dict]] = {
         "generate": {"steps": 200_000},
         "horde": {"train_goal_fraction": 0.2, "updates": 20_000_000},
     },
+    # 201 training goals, 100 scored test goals, no pixel tables, a matrix row per (s, a), and (row, col) features
+    # for phi and psi: one-hot features of 10^4 states are S x S floats a table (S x A x S for phi's (s, a) rows)
     "rooms_100x100": {
-        "env": {"name": "file", "layout_file": "layouts/rooms_100x100.txt"},
+        "env": {"name": "file", "layout_file": "layouts/rooms_100x100.txt", "observations": False},
         "generate": {"steps": 2_000_000},
-        "horde": {"train_goal_fraction": 0.02, "updates": 100_000_000},
+        "horde": {"train_goal_fraction": 0.02, "updates": 100_000_000, "test_goals": 100},
+        "matrix": {"rows": "distinct"},
+        "regress": {"state_features": "coords"},
+        "bootstrap": {"state_features": "coords", "goal_features": "coords"},
     },
 }
 STATES = {"four_rooms": 68, "rooms_32x32": 1048, "rooms_100x100": 10040}

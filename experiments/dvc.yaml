@@ -27,6 +27,7 @@ stages:
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
@@ -48,7 +49,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/jit_cache.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -100,6 +101,7 @@ stages:
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
@@ -121,7 +123,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/jit_cache.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -193,6 +195,7 @@ stages:
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
@@ -214,7 +217,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/jit_cache.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -262,6 +265,7 @@ stages:
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
@@ -283,7 +287,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/jit_cache.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -365,6 +369,7 @@ stages:
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
@@ -386,7 +391,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/jit_cache.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -465,6 +470,7 @@ stages:
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
@@ -486,7 +492,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/jit_cache.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -570,6 +576,7 @@ stages:
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
@@ -591,7 +598,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/jit_cache.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -640,6 +647,7 @@ stages:
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
@@ -661,7 +669,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/jit_cache.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -711,6 +719,7 @@ stages:
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
@@ -732,7 +741,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/jit_cache.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -796,6 +805,7 @@ stages:
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
@@ -817,7 +827,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/jit_cache.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -874,6 +884,7 @@ stages:
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
@@ -895,7 +906,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/jit_cache.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -944,6 +955,7 @@ stages:
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
@@ -965,7 +977,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/jit_cache.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -1020,6 +1032,7 @@ stages:
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
@@ -1041,7 +1054,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/jit_cache.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -1088,6 +1101,7 @@ stages:
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
@@ -1109,7 +1123,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/jit_cache.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -1165,6 +1179,7 @@ stages:
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
@@ -1186,7 +1201,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/jit_cache.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -1262,6 +1277,7 @@ stages:
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
@@ -1283,7 +1299,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/jit_cache.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -1362,6 +1378,7 @@ stages:
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
@@ -1383,7 +1400,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/jit_cache.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -1462,6 +1479,7 @@ stages:
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
@@ -1483,7 +1501,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/jit_cache.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -1560,6 +1578,7 @@ stages:
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
@@ -1581,7 +1600,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/jit_cache.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py

@@ -27,6 +27,7 @@ stages:
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
@@ -44,7 +45,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/jit_cache.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -92,6 +93,7 @@ stages:
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
@@ -109,7 +111,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/jit_cache.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -184,6 +186,7 @@ stages:
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
@@ -201,7 +204,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/jit_cache.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -270,6 +273,7 @@ stages:
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
@@ -287,7 +291,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/jit_cache.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -343,6 +347,7 @@ stages:
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
@@ -360,7 +365,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/jit_cache.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -415,6 +420,7 @@ stages:
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
@@ -432,7 +438,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/jit_cache.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -511,6 +517,7 @@ stages:
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
@@ -528,7 +535,7 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/jit_cache.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py

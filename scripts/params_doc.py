@@ -40,7 +40,7 @@ PARAMS_FILES: tuple[tuple[str, dict[str, type], str], ...] = (
     (
         "params.yaml",
         _common.SECTIONS,
-        "The root pipeline (`dvc.yaml`, `dvc repro`): truth, generate, horde, matrix, factorise, regress, "
+        "The root pipeline (`dvc.yaml`, `dvc repro`): env, generate, horde, truth, matrix, factorise, regress, "
         "evaluate and bootstrap.",
     ),
     (

@@ -43,10 +43,10 @@ os.environ.setdefault(
     "NUMBA_CACHE_DIR", os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "uvfa", "numba")
 )
 # ... filed by module name, not by checkout path, so a clone or temp copy of the project reuses them
-# (uvfa.learn.jit_cache; numba's own locators after it for other code)
+# (uvfa.core.jit_cache; numba's own locators after it for other code)
 os.environ.setdefault(
     "NUMBA_CACHE_LOCATOR_CLASSES",
-    "uvfa.learn.jit_cache.PackageCacheLocator,UserProvidedCacheLocator,InTreeCacheLocator,UserWideCacheLocator",
+    "uvfa.core.jit_cache.PackageCacheLocator,UserProvidedCacheLocator,InTreeCacheLocator,UserWideCacheLocator",
 )
 
 _AUDITED: list[tuple[str, bool]] = []  # (path, written) of every file opened, when under dvc repro
@@ -215,7 +215,7 @@ def env_world(cfg: EnvConfig) -> World:
 
 
 def world_metadata(world: World, gamma: float) -> dict:
-    """What read_world needs to rebuild the world, for the truth stage's table metadata."""
+    """What read_world needs to rebuild the world, for the env stage's table metadata."""
     return {
         "kind": world.kind,
         "layout": world.text,
@@ -229,13 +229,13 @@ def world_metadata(world: World, gamma: float) -> dict:
 
 
 def read_world(states_path: str, dynamics_path: str | None = None) -> World:
-    """The world of the truth stage's tables, rebuilt from the states table's metadata and checked against the tables."""
+    """The world of the env stage's tables, rebuilt from the states table's metadata and checked against the tables."""
     states = read_parquet(states_path, ["state", "room", "row", "col", "gamma_ext"])
     meta = read_parquet_metadata(states_path)
     try:
         kind, text, gamma = meta["kind"], meta["layout"], float(meta["gamma"])
     except (KeyError, TypeError, ValueError):
-        raise InputError(f"{states_path}: metadata lacks kind, layout or gamma (rerun the truth stage)") from None
+        raise InputError(f"{states_path}: metadata lacks kind, layout or gamma (rerun the env stage)") from None
     try:
         world = world_from_text(kind, text, gamma, source=str(states_path))
     except ConfigError as exc:
@@ -261,7 +261,7 @@ def read_world(states_path: str, dynamics_path: str | None = None) -> World:
 
 
 def read_env(states_path: str, dynamics_path: str) -> tuple[Layout, TabularMDP]:
-    """Gridworld layout and tabular model from the truth stage's tables (the four-rooms experiments)."""
+    """Gridworld layout and tabular model from the env stage's tables (the four-rooms experiments)."""
     world = read_world(states_path, dynamics_path)
     if world.kind != "gridworld":
         raise InputError(
@@ -274,6 +274,20 @@ def check_indices(values: np.ndarray, bound: int, what: str, path: str, other: s
     """An InputError unless every value lies in [0, bound)."""
     if len(values) and (values.min() < 0 or values.max() >= bound):
         raise InputError(f"{path}: has {what} outside the {bound} that {other} describes")
+
+
+def check_goals(goals: np.ndarray, n_states: int, path: str, states_path: str) -> None:
+    """An InputError unless ``goals`` are distinct states of the world (a goal table's goal column)."""
+    if len(goals) == 0:
+        raise InputError(f"{path}: lists no goals")
+    check_indices(goals, n_states, "states", path, states_path)
+    if len(np.unique(goals)) != len(goals):
+        raise InputError(f"{path}: lists a goal more than once")
+
+
+def table_goals(path: str) -> np.ndarray:
+    """The sorted distinct goals of a long (goal, state, action, value) table."""
+    return np.unique(read_parquet(path, ["goal"])["goal"].to_numpy())
 
 
 def read_table_q(path: str, goals: np.ndarray, n_states: int, n_actions: int) -> np.ndarray:

@@ -2,14 +2,16 @@
 
 No Horde, no factorisation: for a random transition (s_t, a_t, s_{t+1}) and a random goal g,
 Q(s_t, a_t, g) moves toward r_g + gamma_g(s_{t+1}) max_a' Q(s_{t+1}, a', g) (uvfa.learn.bootstrap).
-Goals are all states; a seeded fraction of (s, g) pairs is held out of every update.
+Goals are all states; a seeded fraction of (s, g) pairs is held out of every update. The scores are over the
+goals the ground truth holds (every state, or the horde stage's training and scored test goals, horde.test_goals).
 
 Outputs:
   models/bootstrap.pt                state dict of the uvfa.models.architectures two-stream Q-form UVFA
   models/bootstrap.json              its architecture, features and params
   data/bootstrap/held_out.parquet    state, goal: the (s, g) pairs held out of the updates
   reports/bootstrap/loss.csv         step, loss (DVC plot)
-  reports/bootstrap.json             policy quality and MSE against Q* on held-out and trained pairs (DVC metrics)
+  reports/bootstrap.json             policy quality and MSE against Q* on held-out and trained pairs of the scored
+                                     goals (DVC metrics)
 On divergence (a non-finite loss or weight) it writes no model and stops with the step and params;
 the loss history goes to reports/bootstrap/divergence.json.
 """
@@ -62,7 +64,9 @@ def main() -> None:
     world = _common.read_world(args.states, args.dynamics)
     n_s, n_a = world.n_states, world.n_actions
     goals = np.arange(n_s)
-    q_star = _common.read_table_q(args.q_star, goals, n_s, n_a)
+    scored = _common.table_goals(args.q_star)
+    _common.check_goals(scored, n_s, args.q_star, args.states)
+    q_star = _common.read_table_q(args.q_star, scored, n_s, n_a)
     history = read_mcap(args.transitions)
     _common.check_indices(history.state, n_s, "states", args.transitions, args.states)
     _common.check_indices(history.next_state, n_s, "states", args.transitions, args.states)
@@ -112,9 +116,9 @@ def main() -> None:
 
     model = model.cpu().eval()
     with torch.no_grad():
-        q_hat = model.table(torch.from_numpy(x_states), torch.from_numpy(x_goals)).double().numpy()  # (G, S, A)
+        q_hat = model.table(torch.from_numpy(x_states), torch.from_numpy(x_goals[scored])).double().numpy()  # (G, S, A)
     held = held_out.numpy()
-    result = scores(q_hat, q_star, world.mdp, goals, cfg.tau, held_out=held)
+    result = scores(q_hat, q_star, world.mdp, scored, cfg.tau, held_out=held[:, scored])
     save_state(args.model, model)
     write_json(
         args.model_config,
@@ -144,7 +148,14 @@ def main() -> None:
     write_csv(args.loss, pd.DataFrame({"step": curve.step, "loss": curve.loss}))
     write_json(
         args.metrics,
-        {**result, "held_out_pairs": int(held.sum()), "pairs": int(held.size), "updates": cfg.steps, "tau": cfg.tau},
+        {
+            **result,
+            "held_out_pairs": int(held.sum()),
+            "pairs": int(held.size),
+            "scored_goals": len(scored),
+            "updates": cfg.steps,
+            "tau": cfg.tau,
+        },
     )
     print(
         f"bootstrap: {cfg.steps} updates; policy quality {result['policy_quality_trained']:.3f} on trained pairs, "

@@ -71,8 +71,7 @@ def main() -> None:
     goal_table = _common.read_parquet(args.goals, ["goal", "split"]).sort_values("goal")
     goals = goal_table["goal"].to_numpy()
     split = goal_table["split"].to_numpy().astype(str)
-    if not np.array_equal(goals, np.arange(world.n_states)):
-        raise InputError(f"{args.goals}: must list every state once as a goal")
+    _common.check_goals(goals, world.n_states, args.goals, args.states)  # the goals scored (horde.test_goals)
     q_star = _common.read_table_q(args.q_star, goals, mdp.n_states, mdp.n_actions)
     model, config = load_model(args.model, args.model_config, device)
 
@@ -141,8 +140,8 @@ def main() -> None:
         f"{args.figures}/value_maps.png",
         view,
         pick,
-        q_hat[pick],
-        q_star[pick],
+        q_hat[np.searchsorted(goals, pick)],  # rows are the goals in sorted order, not indexed by goal
+        q_star[np.searchsorted(goals, pick)],
         "Test goals (never given a demon): UVFA (top) vs ground truth Q* (bottom)",
     )
     embedding_maps(f"{args.figures}/embeddings.png", view, phi_states, psi_goals, goals)

@@ -1,7 +1,8 @@
 """Stage generate: the uniform random behaviour policy's history as MCAP (Algorithm 1, lines 2-5).
 
 Output: data/experience/transitions.mcap, topic /transitions with each transition's pixel
-observations, and /observation with the observation of s_t as a foxglove.RawImage (see uvfa.data.experience).
+observations, and /observation with the observation of s_t as a foxglove.RawImage (see uvfa.data.experience);
+with env.observations: false, /transitions carries state indices only and there is no /observation.
 """
 
 from __future__ import annotations
@@ -23,7 +24,8 @@ def main() -> None:
     _common.params_done()
     world = _common.env_world(env)
     history = random_walk(world.mdp, world, gen.steps, gen.episode_length, np.random.default_rng(gen.seed))
-    history = with_observations(history, world.observations, world.channels)
+    if env.observations:
+        history = with_observations(history, world.observations, world.channels)
     write_mcap(
         args.out,
         history,

@@ -4,7 +4,7 @@ horde.demons: tabular (a table over state indices) or neural (Q-networks over th
 logged in the MCAP file; the demons never see a state index, only R_g and gamma_g come from the log).
 
 Outputs:
-  data/horde/goals.parquet    goal, split, room, row, col    (split: train | test)
+  data/horde/goals.parquet    goal, split, room, row, col    (split: train | test; the goals scored downstream)
   data/horde/demons.parquet   goal, state, action, value
 """
 
@@ -31,7 +31,9 @@ def neural_demons(cfg, history, world, goals: np.ndarray, path: str) -> np.ndarr
     from uvfa.models.networks import resolve_device
 
     if history.observation is None:
-        raise _common.InputError(f"{path}: has no observations (rerun the generate stage)")
+        raise _common.InputError(
+            f"{path}: has no observations; the neural demons learn from them (set env.observations: true)"
+        )
     if history.observation.shape[1:] != world.observations.shape[1:]:
         raise _common.InputError(
             f"{path}: observations of shape {history.observation.shape[1:]} do not fit the env's "
@@ -71,6 +73,13 @@ def main() -> None:
     n_states, n_actions = world.n_states, world.n_actions
     rng = np.random.default_rng(cfg.seed)
     train, test = split_goals(n_states, cfg.train_goal_fraction, rng)  # checks the param before any work
+    if cfg.test_goals > len(test):
+        raise _common.ConfigError(
+            f"horde.test_goals: {cfg.test_goals} test goals asked for, but only {len(test)} states are not training "
+            "goals (0 scores them all)"
+        )
+    if cfg.test_goals:  # its own generator: the demons' draws below do not depend on it
+        test = np.sort(np.random.default_rng([cfg.seed, 1]).choice(test, cfg.test_goals, replace=False))
     if cfg.workers > len(train):
         raise _common.ConfigError(f"horde.workers: {cfg.workers} shards of {len(train)} training goals leave one empty")
     history = read_mcap(args.transitions)
@@ -92,8 +101,12 @@ def main() -> None:
 
     # workers is left out of the provenance: the tables do not depend on it, so the file's bytes do not either and
     # DVC reruns nothing downstream when only the worker count changes
+    # test_goals is left out of the demons' provenance for the same reason (the goal table keeps it)
     settings = {k: v for k, v in _common.as_dict(cfg).items() if k != "workers"}
     meta = provenance("horde", {"horde": settings}, [args.transitions, args.states])
+    demon_meta = provenance(
+        "horde", {"horde": {k: v for k, v in settings.items() if k != "test_goals"}}, [args.transitions, args.states]
+    )
     goals = np.concatenate([train, test])
     split = np.array(["train"] * len(train) + ["test"] * len(test))
     order = np.argsort(goals)
@@ -103,7 +116,7 @@ def main() -> None:
         {"goal": goals[order], "split": split[order], "room": cells[:, 0], "row": cells[:, 1], "col": cells[:, 2]},
         {
             "goal": "goal state g",
-            "split": "train: a demon learns it (G_T); test: held out for generalisation",
+            "split": "train: a demon learns it (G_T); test: held out for generalisation (horde.test_goals of them)",
             "room": "room of g",
             "row": "grid row of g",
             "col": "grid column of g",
@@ -120,7 +133,7 @@ def main() -> None:
             "action": "action a",
             "value": "Q_g(s, a) of goal g's demon after b2 off-policy Q-learning updates",
         },
-        meta,
+        demon_meta,
     )
     print(f"horde: {len(train)} {cfg.demons} demons, {budget} on {len(history)} transitions -> {args.demons}")
 

@@ -1,6 +1,9 @@
 """Stage matrix: M[t, g] = Q_g(s_t, a_t) for every transition and training goal (Algorithm 1, lines 11-16).
 
-Output: data/matrix/values.parquet, long form: t, state, action, goal, value.
+matrix.rows: transitions (a row per transition, as Algorithm 1) or distinct (a row per distinct (s_t, a_t) of
+the history, t its first transition).
+
+Output: data/matrix/values.parquet, long form: t, state, action, goal, value, count (transitions the row stands for).
 Pivot to the T x G matrix with:  pd.read_parquet(path).pivot(index="t", columns="goal", values="value")
 """
 
@@ -10,7 +13,7 @@ import _common  # first: it pins the CPU kernels before numpy and torch load
 
 import numpy as np
 
-from uvfa.core.matrix import to_long, value_matrix
+from uvfa.core.matrix import distinct_rows, to_long, value_matrix
 from uvfa.data.experience import read_mcap
 from uvfa.data.io import provenance, write_parquet
 
@@ -21,7 +24,8 @@ def main() -> None:
     p.add_argument("--demons", required=True)
     p.add_argument("--out", required=True)
     args = p.parse_args()
-    _common.params_done()  # reads no params
+    cfg = _common.load_params(args.params).config("matrix")
+    _common.params_done()
     demons = _common.read_parquet(args.demons, ["goal", "state", "action", "value"])
     if len(demons) == 0:
         raise _common.InputError(f"{args.demons}: has no rows")
@@ -35,19 +39,25 @@ def main() -> None:
             f"{args.transitions}: has states or actions that {args.demons} has no values for "
             f"({n_states} states, {n_actions} actions)"
         )
-    matrix = value_matrix(q, history.state, history.action)  # (T, G)
-    meta = provenance("matrix", {}, [args.transitions, args.demons])
+    if cfg.rows == "distinct":
+        first, count = distinct_rows(history.state, history.action, n_actions)
+    else:
+        first, count = np.arange(len(history)), np.ones(len(history), dtype=np.int64)
+    t, state, action = history.t[first], history.state[first], history.action[first]
+    matrix = value_matrix(q, state, action)  # (rows, G)
+    meta = provenance("matrix", {"matrix": _common.as_dict(cfg)}, [args.transitions, args.demons])
     meta["shape"] = list(matrix.shape)
     meta["pivot"] = 'pd.read_parquet(path).pivot(index="t", columns="goal", values="value")'
     write_parquet(
         args.out,
-        to_long(matrix, history.t, history.state, history.action, goals),
+        to_long(matrix, t, state, action, goals, count),
         {
-            "t": "transition index in the history",
+            "t": "transition index in the history (matrix.rows: distinct, the pair's first transition)",
             "state": "s_t",
             "action": "a_t",
             "goal": "training goal g",
             "value": "M[t, g] = Q_g(s_t, a_t)",
+            "count": "transitions of the history with this (s_t, a_t) that the row stands for (1 with matrix.rows: transitions)",
         },
         meta,
     )

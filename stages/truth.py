@@ -1,10 +1,9 @@
-"""Stage truth: the environment's tables and exact Q*_g(s, a) for every goal (supplement A).
+"""Stage truth: exact Q*_g(s, a) of every goal the goal table lists (supplement A), by value iteration.
 
-Outputs:
-  data/env/states.parquet        state, room, row, col, lava, gamma_ext   (layout, kind, gamma in the metadata)
-  data/env/dynamics.parquet      state, action, next_state
-  data/env/observations.parquet  state, row, col, channel, value   (the pixel observation of every state, long)
-  data/truth/q_star.parquet      goal, state, action, value
+The goals are those of data/horde/goals.parquet (training goals and the test goals scored, horde.test_goals), so a
+large world pays S x A floats for each scored goal, not for every state; the world is the env stage's tables.
+
+Output: data/truth/q_star.parquet   goal, state, action, value
 """
 
 from __future__ import annotations
@@ -21,72 +20,17 @@ def main() -> None:
     p = _common.parser(__doc__)
     p.add_argument("--states", required=True)
     p.add_argument("--dynamics", required=True)
-    p.add_argument("--observations", required=True)
+    p.add_argument("--goals", required=True)
     p.add_argument("--q-star", required=True)
     args = p.parse_args()
-    env = _common.load_params(args.params).config("env")
-    _common.params_done()
-    world = _common.env_world(env)
+    _common.params_done()  # reads no params: gamma and the layout are the env stage's table metadata
+    world = _common.read_world(args.states, args.dynamics)
     mdp = world.mdp
-    states = np.arange(world.n_states)
-    q_star = value_iteration(mdp, states)  # (G, S, A), goals = all states
-
-    meta = provenance("truth", {"env": _common.as_dict(env)})
-    env_meta = {**meta, **_common.world_metadata(world, env.gamma)}
-    write_parquet(
-        args.states,
-        {
-            "state": states,
-            "room": world.cells[:, 0],
-            "row": world.cells[:, 1],
-            "col": world.cells[:, 2],
-            "lava": world.lava,
-            "gamma_ext": mdp.gamma_ext,
-        },
-        {
-            "state": "state index: non-wall cells numbered room-major, then row-major from the top-left",
-            "room": "room of the state (0 in a one-room gridworld)",
-            "row": "grid row in its room (0 = top)",
-            "col": "grid column in its room (0 = left)",
-            "lava": "LavaWorld lava cell (absorbing, gamma_ext = 0)",
-            "gamma_ext": "external discount gamma_ext(s)",
-        },
-        env_meta,
-    )
-    s_idx, a_idx = np.meshgrid(states, np.arange(mdp.n_actions), indexing="ij")
-    write_parquet(
-        args.dynamics,
-        {"state": s_idx.ravel(), "action": a_idx.ravel(), "next_state": mdp.next_state.ravel()},
-        {
-            "state": "state s",
-            "action": "action a: 0 up, 1 right, 2 down, 3 left",
-            "next_state": "T(s, a), deterministic",
-        },
-        env_meta,
-    )
-    obs = world.observations  # (S, H, W, C)
-    o_s, o_r, o_c, o_k = np.meshgrid(
-        states, np.arange(world.height), np.arange(world.width), np.arange(len(world.channels)), indexing="ij"
-    )
-    write_parquet(
-        args.observations,
-        {
-            "state": o_s.ravel(),
-            "row": o_r.ravel(),
-            "col": o_c.ravel(),
-            "channel": np.array(world.channels)[o_k.ravel()],
-            "value": obs.ravel(),
-        },
-        {
-            "state": "state s",
-            "row": "pixel row of the observed room",
-            "col": "pixel column",
-            "channel": f"one of {', '.join(world.channels)} (section 4.2)",
-            "value": "1 if the pixel shows the channel, else 0",
-        },
-        env_meta,
-    )
-    g, s, a = np.meshgrid(states, states, np.arange(mdp.n_actions), indexing="ij")
+    goals = np.sort(_common.read_parquet(args.goals, ["goal"])["goal"].to_numpy())
+    _common.check_goals(goals, world.n_states, args.goals, args.states)
+    q_star = value_iteration(mdp, goals)  # (G, S, A)
+    meta = provenance("truth", {}, [args.states, args.dynamics, args.goals])
+    g, s, a = np.meshgrid(goals, np.arange(mdp.n_states), np.arange(mdp.n_actions), indexing="ij")
     write_parquet(
         args.q_star,
         {"goal": g.ravel(), "state": s.ravel(), "action": a.ravel(), "value": q_star.ravel()},
@@ -98,9 +42,7 @@ def main() -> None:
         },
         meta,
     )
-    print(
-        f"truth: {world.kind}, {world.n_rooms} room(s), {world.n_states} states, Q* for {len(states)} goals -> {args.q_star}"
-    )
+    print(f"truth: Q* of {len(goals)} goals over {world.n_states} states -> {args.q_star}")
 
 
 if __name__ == "__main__":

@@ -257,12 +257,28 @@ def _lava_run(name: str, **learner):
 
 @pytest.mark.parametrize("name", ["da_shared", "literal"])
 def test_fused_adam_is_the_per_parameter_loop_to_rounding(name):
-    """fused_adam changes the kernel, not the update rule: after 30 updates every weight agrees with the loop's
-    to float rounding (not bit for bit: the kernels round differently), and the losses too."""
-    (a, loss_a), (b, loss_b) = (_lava_run(name, fused_adam=f) for f in (True, False))
+    """fused_adam changes the kernel, not the update rule: from the same weights and gradients, five steps of each
+    agree to float rounding (not bit for bit: the kernels round differently), and 30 updates of training give the
+    same losses to within 1%. Trained weights are not compared: Adam divides each step by the gradient's own size,
+    so a rounding-level difference in a near-zero gradient moves that weight by up to 2 lr a step (on an AMD EPYC
+    a bias of da_shared ended 0.00125 apart, 2%, after 30 updates at lr 0.003)."""
+    from uvfa.learn.training import adam
+
+    prob = bx.lava_problem("one_room_7x7", 0.9)
+    models = [bx.fig11_model(replace(F11, hidden=16, rank=3), name, prob, 0) for _ in range(2)]
+    gen = torch.Generator().manual_seed(5)
+    grads = [[torch.randn(p.shape, generator=gen) for p in models[0].parameters()] for _ in range(5)]
+    for model, fused in zip(models, (True, False)):
+        opt = adam(list(model.parameters()), 0.003, fused)
+        for step in grads:
+            for p, g in zip(model.parameters(), step):
+                p.grad = g.clone()
+            opt.step()
+    a, b = (m.state_dict() for m in models)
     for k in a:
-        torch.testing.assert_close(a[k], b[k], rtol=1e-4, atol=1e-5)
-    np.testing.assert_allclose(loss_a, loss_b, rtol=1e-4, atol=1e-7)
+        torch.testing.assert_close(a[k], b[k], rtol=1e-5, atol=1e-7)
+    (_, loss_a), (_, loss_b) = (_lava_run(name, fused_adam=f) for f in (True, False))
+    np.testing.assert_allclose(loss_a, loss_b, rtol=1e-2, atol=1e-7)
 
 
 @pytest.mark.parametrize("name", ["da_shared", "ds_unshared", "q", "literal"])

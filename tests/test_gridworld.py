@@ -329,8 +329,8 @@ ROOT = Path(__file__).resolve().parents[1]
     ids=["ragged", "unreachable"],
 )
 @pytest.mark.slow  # trains to convergence or starts a process: the full tier only
-def test_truth_stage_refuses_bad_layout_file_with_one_error_line(tmp_path, layout, message):
-    """stages/truth.py with env.name file and a bad layouts/ file: exit 2, one ``error:`` line, nothing written."""
+def test_env_stage_refuses_bad_layout_file_with_one_error_line(tmp_path, layout, message):
+    """stages/env.py with env.name file and a bad layouts/ file: exit 2, one ``error:`` line, nothing written."""
     (tmp_path / "layouts").mkdir()
     (tmp_path / "layouts" / "bad.txt").write_text(layout)
     params = {"env": {"name": "file", "layout_file": "layouts/bad.txt", "gamma": 0.9}}
@@ -339,7 +339,6 @@ def test_truth_stage_refuses_bad_layout_file_with_one_error_line(tmp_path, layou
         "--states": "data/env/states.parquet",
         "--dynamics": "data/env/dynamics.parquet",
         "--observations": "data/env/observations.parquet",
-        "--q-star": "data/truth/q_star.parquet",
     }
     args = ["--params", str(tmp_path / "params.yaml")]
     for opt, rel in outputs.items():
@@ -348,7 +347,7 @@ def test_truth_stage_refuses_bad_layout_file_with_one_error_line(tmp_path, layou
     env = {**os.environ, "PYTHONPATH": pythonpath, "MPLBACKEND": "Agg"}
     before = sorted(p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*"))
     proc = subprocess.run(
-        [sys.executable, str(ROOT / "stages" / "truth.py"), *args],
+        [sys.executable, str(ROOT / "stages" / "env.py"), *args],
         cwd=tmp_path,
         env=env,
         capture_output=True,

@@ -26,7 +26,7 @@ from uvfa.envs.world import make_world
 pytestmark = pytest.mark.slow  # end to end: stage processes or whole pipelines
 
 ROOT = Path(__file__).resolve().parents[1]
-STAGES = ["truth", "generate", "horde", "matrix", "factorise", "regress", "evaluate"]
+STAGES = ["env", "generate", "horde", "truth", "matrix", "factorise", "regress", "evaluate"]
 
 TINY = {
     "generate": {"steps": 600, "episode_length": 40, "seed": 0},

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from uvfa.core.factorise import Factors, reconstruction_error, svd_factorise
-from uvfa.core.matrix import from_long, to_long, value_matrix
+from uvfa.core.matrix import distinct_rows, from_long, to_long, value_matrix
 
 # --------------------------------------------------------------------------- matrix
 
@@ -44,6 +44,53 @@ def test_to_long_by_hand():
     np.testing.assert_array_equal(long["action"], [0, 0, 1, 1, 2, 2])
     np.testing.assert_array_equal(long["goal"], [7, 9, 7, 9, 7, 9])
     np.testing.assert_array_equal(long["value"], [1, 2, 3, 4, 5, 6])
+
+
+def test_distinct_rows_by_hand():
+    """(s, a) pairs (2,1) (0,0) (2,1) (1,3) (0,0) (2,1): three distinct, first seen at 0, 1, 3."""
+    state = np.array([2, 0, 2, 1, 0, 2])
+    action = np.array([1, 0, 1, 3, 0, 1])
+    first, count = distinct_rows(state, action, 4)
+    np.testing.assert_array_equal(first, [0, 1, 3])
+    np.testing.assert_array_equal(count, [3, 2, 1])
+
+
+def test_distinct_rows_match_a_loop():
+    rng = np.random.default_rng(0)
+    state, action = rng.integers(9, size=500), rng.integers(4, size=500)
+    seen: dict = {}
+    for t, key in enumerate(zip(state.tolist(), action.tolist())):
+        seen.setdefault(key, [t, 0])[1] += 1
+    first, count = distinct_rows(state, action, 4)
+    assert [tuple(v) for v in seen.values()] == list(zip(first.tolist(), count.tolist()))
+    assert count.sum() == 500
+
+
+def test_distinct_rows_same_state_other_action_is_another_row():
+    """s * A + a keys: (0, 1) and (1, 0) stay apart however A is chosen."""
+    first, count = distinct_rows(np.array([0, 1, 0]), np.array([1, 0, 1]), 2)
+    np.testing.assert_array_equal(first, [0, 1])
+    np.testing.assert_array_equal(count, [2, 1])
+
+
+@pytest.mark.parametrize(
+    "state, action, match",
+    [
+        (np.array([0, 1]), np.array([0]), "one length"),
+        (np.zeros((2, 2), dtype=int), np.zeros((2, 2), dtype=int), r"\(T,\)"),
+        (np.array([0, 1]), np.array([0, 4]), r"\[0, 4\)"),
+        (np.array([0, 1]), np.array([-1, 0]), r"\[0, 4\)"),
+    ],
+)
+def test_distinct_rows_bad_input(state, action, match):
+    with pytest.raises(ValueError, match=match):
+        distinct_rows(state, action, 4)
+
+
+def test_to_long_with_count():
+    long = to_long(np.array([[1.0, 2.0]]), np.array([5]), np.array([3]), np.array([1]), np.array([7, 9]), np.array([4]))
+    np.testing.assert_array_equal(long["count"], [4, 4])
+    assert "count" not in to_long(np.array([[1.0]]), np.array([0]), np.array([0]), np.array([0]), np.array([0]))
 
 
 def test_long_round_trip():

@@ -12,7 +12,7 @@ from dvc_repo import BIN, copy_project
 from dvc_repo import dvc as _dvc
 from dvc_repo import ran as _ran
 
-STAGES = ["truth", "generate", "horde", "matrix", "factorise", "regress", "evaluate", "bootstrap"]
+STAGES = ["env", "generate", "horde", "truth", "matrix", "factorise", "regress", "evaluate", "bootstrap"]
 
 TINY = {
     "generate": {"steps": 400, "episode_length": 50},
@@ -81,6 +81,17 @@ def test_changing_rank_reruns_factorise_regress_evaluate(repo):
     assert _ran(_dvc(repo, "repro")) == ["factorise", "regress", "evaluate"]
     metrics = yaml.safe_load((repo / "reports/factorise.json").read_text())
     assert metrics["rank"] == 3
+
+
+def test_changing_test_goals_reruns_the_scored_stages_not_the_matrix(repo):
+    """horde.test_goals changes the goal table, not the demons (their file is byte for byte the same), so DVC
+    skips matrix, factorise and regress."""
+    _set_params(repo, {"horde": {"test_goals": 5}})
+    assert sorted(_ran(_dvc(repo, "repro"))) == ["bootstrap", "evaluate", "horde", "truth"]
+    assert yaml.safe_load((repo / "reports/bootstrap.json").read_text())["scored_goals"] == 34 + 5
+    _set_params(repo, {"horde": {"test_goals": 0}})  # back (DVC's run cache may restore rather than rerun)
+    _dvc(repo, "repro")
+    assert yaml.safe_load((repo / "reports/bootstrap.json").read_text())["scored_goals"] == 68
 
 
 def test_changing_goal_features_reruns_regress_evaluate(repo):

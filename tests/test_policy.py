@@ -8,7 +8,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from uvfa.core.policy import evaluate_policy, mean_return, policy_quality, softmax_policy
+from uvfa.core.policy import (
+    evaluate_policy,
+    mean_return,
+    policy_quality,
+    policy_values,
+    quality_of_values,
+    softmax_policy,
+)
 from uvfa.core.truth import value_iteration
 from uvfa.envs.gridworld import grid_mdp
 
@@ -195,6 +202,22 @@ def test_policy_quality_two_cell_corridor_by_hand(make_corridor):
     expected_bad = (v0(p_bad) - v0(0.25)) / (v0(p_star) - v0(0.25))
     np.testing.assert_allclose(policy_quality(q_hat, q_star, mdp, goals, tau), [expected_bad], rtol=1e-10)
     assert expected_bad < 0
+
+
+def test_policy_values_are_the_three_solves_behind_policy_quality(four_rooms_mdp):
+    """policy_values + quality_of_values is policy_quality's arithmetic, bit for bit; v_star / v_rand are the
+    soft-max of Q* and the uniform policy evaluated directly."""
+    goals = np.array([0, 17, 40])
+    q_star = value_iteration(four_rooms_mdp, goals)
+    q_hat = q_star + np.random.default_rng(3).normal(0, 0.05, q_star.shape)
+    v_hat, v_star, v_rand = policy_values(q_hat, q_star, four_rooms_mdp, goals, 0.05)
+    np.testing.assert_array_equal(v_star, evaluate_policy(four_rooms_mdp, goals, softmax_policy(q_star, 0.05)))
+    np.testing.assert_array_equal(v_rand, evaluate_policy(four_rooms_mdp, goals, np.full_like(q_star, 0.25)))
+    np.testing.assert_array_equal(
+        quality_of_values(v_hat, v_star, v_rand, goals), policy_quality(q_hat, q_star, four_rooms_mdp, goals, 0.05)
+    )
+    with pytest.raises(ValueError, match="same shape"):
+        policy_values(q_hat[:2], q_star, four_rooms_mdp, goals, 0.05)
 
 
 def test_policy_quality_nan_when_no_policy_beats_random():

@@ -3,7 +3,7 @@
 Each case runs one stage script (``python <repo>/stages/<stage>.py``) as a subprocess with its
 cwd set to a fresh temp folder, a params file written there, and every path option given
 explicitly: inputs point at a valid tiny pipeline built once per session (the ``pipeline``
-fixture runs all seven stages), outputs point into the case's folder. Nothing is written to
+fixture runs all eight stages), outputs point into the case's folder. Nothing is written to
 the repository.
 
 Cases marked ``early`` must fail on a param before any input is read: they run with every
@@ -51,6 +51,7 @@ TINY = {
     "env": {"name": "four_rooms", "layout_file": "layouts/example.txt", "gamma": 0.9},
     "generate": {"steps": 500, "episode_length": 100, "seed": 0},
     "horde": {"train_goal_fraction": 0.5, "updates": 20000, "lr": 0.5, "seed": 1},
+    "matrix": {"rows": "transitions"},
     "factorise": {"rank": 7},
     "regress": {
         "steps": 50,
@@ -95,10 +96,8 @@ ART = {
 
 #: Each stage's path options: inputs (read from the pipeline) and outputs (written to the case folder).
 IO = {
-    "truth": (
-        {},
-        {"--states": "states", "--dynamics": "dynamics", "--observations": "observations", "--q-star": "q_star"},
-    ),
+    "env": ({}, {"--states": "states", "--dynamics": "dynamics", "--observations": "observations"}),
+    "truth": ({"--states": "states", "--dynamics": "dynamics", "--goals": "goals"}, {"--q-star": "q_star"}),
     "generate": ({}, {"--out": "transitions"}),
     "horde": ({"--transitions": "transitions", "--states": "states"}, {"--goals": "goals", "--demons": "demons"}),
     "matrix": ({"--transitions": "transitions", "--demons": "demons"}, {"--out": "values"}),
@@ -127,7 +126,7 @@ IO = {
         {"--predictions": "predictions", "--metrics": "metrics", "--per-goal": "per_goal", "--figures": "figures"},
     ),
 }
-ORDER = ["truth", "generate", "horde", "matrix", "factorise", "regress", "evaluate"]
+ORDER = ["env", "generate", "horde", "truth", "matrix", "factorise", "regress", "evaluate"]
 
 
 def _stage_cmd(stage: str, args: dict[str, str]) -> tuple[Path, list[str]]:
@@ -148,7 +147,7 @@ def _temp_files(folder: Path) -> list[str]:
 
 @pytest.fixture(scope="session")
 def pipeline(tmp_path_factory) -> Path:
-    """A folder holding every artefact of the seven stages, run with TINY params."""
+    """A folder holding every artefact of the eight stages, run with TINY params."""
     base = tmp_path_factory.mktemp("pipeline")
     (base / "params.yaml").write_text(yaml.safe_dump(TINY, sort_keys=False))
     for stage in ORDER:
@@ -210,6 +209,12 @@ def _without(key: str) -> Callable[[dict], dict]:
 
 def _with(**changes) -> Callable[[dict], dict]:
     return lambda d: {**d, **changes}
+
+
+def _goals_beyond_the_states(table):
+    import pyarrow as pa
+
+    return table.set_column(table.schema.get_field_index("goal"), "goal", pa.array(table["goal"].to_numpy() + N_STATES))
 
 
 def _zero_values(table):
@@ -291,30 +296,30 @@ CASES: list[Case] = [
     # ---- the params file ----
     Case(
         "params-file-missing",
-        "truth",
+        "env",
         paths={"--params": "no_such_params.yaml"},
         expect=("no_such_params.yaml", "params file not found"),
     ),
     Case(
-        "params-file-bad-yaml", "truth", raw_params="env: [oops\n  gamma: :\n", expect=("params.yaml", "not valid YAML")
+        "params-file-bad-yaml", "env", raw_params="env: [oops\n  gamma: :\n", expect=("params.yaml", "not valid YAML")
     ),
     Case("params-section-not-mapping", "horde", {"horde": 5}, expect=("horde:", "mapping"), early=True),
-    # ---- env (truth and generate read it; neither has other inputs) ----
-    Case("env-name-unknown", "truth", {"env.name": "nope"}, expect=("env.name", "'nope'", "four_rooms", "file")),
-    Case("env-name-not-string", "truth", {"env.name": 3}, expect=("env.name", "must be a string")),
+    # ---- env (the env and generate stages read it; neither has other inputs) ----
+    Case("env-name-unknown", "env", {"env.name": "nope"}, expect=("env.name", "'nope'", "four_rooms", "file")),
+    Case("env-name-not-string", "env", {"env.name": 3}, expect=("env.name", "must be a string")),
     Case(
         "env-layout-file-missing",
-        "truth",
+        "env",
         **_layout("layouts/missing.txt", dirs=("layouts",)),
         expect=("env.layout_file", "layouts/missing.txt"),
     ),
     Case(
         "env-layout-no-free-cell",
-        "truth",
+        "env",
         **_layout("layouts/walls.txt", "wwww\nwwww\nwwww\n"),
         expect=("layouts/walls.txt", "no free cell"),
     ),
-    Case("env-layout-empty", "truth", **_layout("layouts/empty.txt", "\n\n"), expect=("layouts/empty.txt", "empty")),
+    Case("env-layout-empty", "env", **_layout("layouts/empty.txt", "\n\n"), expect=("layouts/empty.txt", "empty")),
     Case(
         "env-layout-unknown-char",
         "generate",
@@ -323,40 +328,40 @@ CASES: list[Case] = [
     ),
     Case(
         "env-layout-not-utf8",
-        "truth",
+        "env",
         **_layout("layouts/binary.txt", b"www\n\xff\xfe \n"),
         expect=("layouts/binary.txt",),
     ),
     # the file exists and is a good layout: only its place is wrong
     Case(
         "env-layout-absolute-path-refused",
-        "truth",
+        "env",
         **_layout("{dir}/layouts/ok.txt", GOOD_LAYOUT),
         expect=("env.layout_file", "under layouts/", "/layouts/ok.txt"),
     ),
     Case(
         "env-layout-outside-layouts-refused",
-        "truth",
+        "env",
         **_layout("elsewhere/ok.txt", GOOD_LAYOUT),
         expect=("env.layout_file", "under layouts/", "elsewhere/ok.txt"),
     ),
     Case(
         "env-layout-dotdot-escape-refused",
-        "truth",
+        "env",
         **_layout("layouts/../elsewhere/ok.txt", files={"elsewhere/ok.txt": GOOD_LAYOUT}),
         expect=("env.layout_file", "under layouts/", "layouts/../elsewhere/ok.txt"),
     ),
-    Case("env-gamma-0", "truth", {"env.gamma": 0}, expect=("env.gamma", "(0, 1)", "got 0")),
+    Case("env-gamma-0", "env", {"env.gamma": 0}, expect=("env.gamma", "(0, 1)", "got 0")),
     Case("env-gamma-1", "generate", {"env.gamma": 1}, expect=("env.gamma", "(0, 1)", "got 1")),
-    Case("env-gamma-1.2", "truth", {"env.gamma": 1.2}, expect=("env.gamma", "(0, 1)", "got 1.2")),
-    Case("env-gamma-string", "truth", {"env.gamma": "0.9"}, expect=("env.gamma", "must be a number", "'0.9'")),
+    Case("env-gamma-1.2", "env", {"env.gamma": 1.2}, expect=("env.gamma", "(0, 1)", "got 1.2")),
+    Case("env-gamma-string", "env", {"env.gamma": "0.9"}, expect=("env.gamma", "must be a number", "'0.9'")),
     Case(
         "env-gamma-before-missing-layout",
-        "truth",
+        "env",
         **_layout("layouts/missing.txt", params={"env.gamma": 1.2}),
         expect=("env.gamma", "(0, 1)"),
     ),
-    _unknown_key("env", "truth", "gamma"),
+    _unknown_key("env", "env", "gamma"),
     # ---- generate ----
     Case("generate-steps-0", "generate", {"generate.steps": 0}, expect=("generate.steps", "positive integer", "got 0")),
     Case(
@@ -423,6 +428,51 @@ CASES: list[Case] = [
         "horde-updates-float", "horde", {"horde.updates": 1.5}, expect=("horde.updates", "integer", "1.5"), early=True
     ),
     Case("horde-lr-0", "horde", {"horde.lr": 0}, expect=("horde.lr", "(0, 1]"), early=True),
+    Case(
+        "horde-test-goals-negative",
+        "horde",
+        {"horde.test_goals": -1},
+        expect=("horde.test_goals", "integer >= 0", "-1"),
+        early=True,
+    ),
+    Case(
+        "horde-test-goals-more-than-the-test-states",
+        "horde",
+        {"horde.test_goals": N_STATES - N_TRAIN + 1},
+        expect=("horde.test_goals", f"only {N_STATES - N_TRAIN} states"),
+    ),
+    # ---- matrix ----
+    Case(
+        "matrix-rows-unknown",
+        "matrix",
+        {"matrix.rows": "unique"},
+        expect=("matrix.rows", "'unique'", "transitions", "distinct"),
+        early=True,
+    ),
+    # ---- truth: the goal table it solves for ----
+    Case(
+        "truth-goals-repeated",
+        "truth",
+        paths={"--goals": "in/goals.parquet"},
+        files={"in/goals.parquet": edited_parquet("goals", lambda t: t.take([0, 0, 1]))},
+        expect=("more than once",),
+        names_file=("--goals",),
+    ),
+    Case(
+        "truth-goals-beyond-the-states",
+        "truth",
+        paths={"--goals": "in/goals.parquet"},
+        files={"in/goals.parquet": edited_parquet("goals", _goals_beyond_the_states)},
+        names_file=("--goals",),
+    ),
+    Case(
+        "truth-goals-empty",
+        "truth",
+        paths={"--goals": "in/goals.parquet"},
+        files={"in/goals.parquet": edited_parquet("goals", lambda t: t.slice(0, 0))},
+        expect=("lists no goals",),
+        names_file=("--goals",),
+    ),
     _unknown_key("horde", "horde", "train_goal_fraction"),
     # ---- factorise ----
     Case(
@@ -701,8 +751,8 @@ OK_CASES: list[Case] = [
     # A layout under layouts/ relative to the cwd (a temp folder), the stage given by absolute path;
     # its output folder exists beforehand; the run must leave exactly its outputs, no temp file.
     Case(
-        "truth-layout-file-in-tmp-cwd",
-        "truth",
+        "env-layout-file-in-tmp-cwd",
+        "env",
         **_layout("layouts/ok.txt", GOOD_LAYOUT, dirs=("data/env",)),
         expect=("5 states",),
         ok=True,

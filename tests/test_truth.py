@@ -154,3 +154,52 @@ def test_value_iteration_gamma_dependence(corridor4):
         assert q[0, 0, RIGHT] == pytest.approx(gamma**2)
         assert q[0, 0, UP] == pytest.approx(gamma**3)
         assert q[0, 3, LEFT] == pytest.approx(gamma)
+
+
+def test_value_iteration_in_goal_blocks_equals_one_block(four_rooms_mdp):
+    """block_entries bounds the (goal, state, action) entries iterated at once: blocks of 1 and 5 goals give Q*
+    of the same goals as one block, to the iteration's tolerance (each block stops on its own largest change)."""
+    goals = np.array([3, 0, 67, 20, 41, 12, 8])
+    whole = value_iteration(four_rooms_mdp, goals)
+    entries = four_rooms_mdp.n_states * four_rooms_mdp.n_actions
+    for per_block in (1, 5):
+        np.testing.assert_allclose(
+            value_iteration(four_rooms_mdp, goals, block_entries=per_block * entries), whole, rtol=0, atol=1e-11
+        )
+    np.testing.assert_array_equal(value_iteration(four_rooms_mdp, goals[2:3]), whole[2:3])
+
+
+def test_value_iteration_block_smaller_than_one_goal_still_solves(corridor4_mdp):
+    np.testing.assert_allclose(
+        value_iteration(corridor4_mdp, np.arange(4), block_entries=1),
+        value_iteration(corridor4_mdp, np.arange(4)),
+        atol=1e-11,
+    )
+
+
+def _numpy_jacobi(mdp, goals, tol=1e-12):
+    """The straightforward vectorised value iteration the compiled sweeps replace (Q* before session 9)."""
+    reward, discount = goal_tables(mdp, goals)
+    q = np.zeros_like(reward)
+    while True:
+        v = q.max(axis=2)
+        q_new = reward + discount * np.take_along_axis(v, mdp.next_state.reshape(1, -1), axis=1).reshape(reward.shape)
+        delta = np.abs(q_new - q).max(initial=0.0)
+        q = q_new
+        if delta <= tol:
+            return q
+
+
+def test_compiled_sweeps_are_numpys_jacobi_iteration_bit_for_bit(make_random_mdp, four_rooms_mdp):
+    rng = np.random.default_rng(4)
+    for _ in range(10):
+        mdp = make_random_mdp(rng, n_states=int(rng.integers(2, 25)), n_actions=int(rng.integers(1, 5)), terminal=1)
+        goals = rng.integers(mdp.n_states, size=4)
+        np.testing.assert_array_equal(value_iteration(mdp, goals), _numpy_jacobi(mdp, goals))
+    goals = np.arange(four_rooms_mdp.n_states)
+    np.testing.assert_array_equal(value_iteration(four_rooms_mdp, goals), _numpy_jacobi(four_rooms_mdp, goals))
+
+
+def test_value_iteration_that_does_not_converge_says_so(four_rooms_mdp):
+    with pytest.raises(RuntimeError, match="did not converge"):
+        value_iteration(four_rooms_mdp, np.array([0]), max_iterations=3)

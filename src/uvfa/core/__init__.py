@@ -32,13 +32,14 @@ if TYPE_CHECKING:  # what the names are, for type checkers and readers; at run t
         FactoriseConfig,
         GenerateConfig,
         HordeConfig,
+        MatrixConfig,
         RegressConfig,
         from_mapping,
     )
     from uvfa.core.errors import ConfigError, InputError, OutputError, UvfaError
     from uvfa.core.factorise import Factors, reconstruction_error, svd_factorise
     from uvfa.core.goals import pseudo_discount, pseudo_reward
-    from uvfa.core.matrix import from_long, to_long, value_matrix
+    from uvfa.core.matrix import distinct_rows, from_long, to_long, value_matrix
     from uvfa.core.mdp import TabularMDP
     from uvfa.core.metrics import (
         FORMS,
@@ -50,7 +51,14 @@ if TYPE_CHECKING:  # what the names are, for type checkers and readers; at run t
         summarise,
         values_of_form,
     )
-    from uvfa.core.policy import evaluate_policy, mean_return, policy_quality, softmax_policy
+    from uvfa.core.policy import (
+        evaluate_policy,
+        mean_return,
+        policy_quality,
+        policy_values,
+        quality_of_values,
+        softmax_policy,
+    )
     from uvfa.core.truth import goal_tables, lookahead_q, value_iteration
     from uvfa.core.validate import (
         MAX_SEED,
@@ -105,6 +113,8 @@ _EXPORTS: dict[str, str] = {
     "goal_tables": "truth",
     "heldout_rmse": "completion",
     "HordeConfig": "config",
+    "MatrixConfig": "config",
+    "distinct_rows": "matrix",
     "InputError": "errors",
     "is_int": "validate",
     "lookahead_q": "truth",
@@ -118,6 +128,8 @@ _EXPORTS: dict[str, str] = {
     "param": "validate",
     "per_goal_metrics": "metrics",
     "policy_quality": "policy",
+    "policy_values": "policy",
+    "quality_of_values": "policy",
     "pseudo_discount": "goals",
     "pseudo_reward": "goals",
     "q_of_form": "metrics",
@@ -155,6 +167,7 @@ __all__ = [
     "GenerateConfig",
     "HordeConfig",
     "InputError",
+    "MatrixConfig",
     "MAX_SEED",
     "METHODS",
     "OutputError",
@@ -174,6 +187,7 @@ __all__ = [
     "check_positive_int",
     "check_seed",
     "complete",
+    "distinct_rows",
     "evaluate_policy",
     "floors",
     "from_long",
@@ -189,9 +203,11 @@ __all__ = [
     "param",
     "per_goal_metrics",
     "policy_quality",
+    "policy_values",
     "pseudo_discount",
     "pseudo_reward",
     "q_of_form",
+    "quality_of_values",
     "reconstruction_error",
     "softmax_policy",
     "split_floors",

@@ -51,6 +51,12 @@ class EnvConfig(Config):
     ``lava_file`` (LavaWorld: ``w . L D E``, see uvfa.envs.lavaworld)."""
     gamma: float = param(0.9, check_open_unit)
     """external discount gamma_ext, in (0, 1); the paper does not state it for gridworlds (0.95 only for Ms Pacman)."""
+    observations: bool = param(True, check_flag)
+    """write the pixel observations: every state's in ``data/env/observations.parquet`` (env stage) and each
+    transition's in the MCAP log (generate stage), which the neural demons (``horde.demons: neural``) learn from.
+    false: the table has its columns and no rows, and the log state indices only. A 100 x 100 gridworld's
+    observations are S x H x W x C = 3.4 x 10^8 table rows; features the learners compute from the layout
+    (``observation`` included) do not need them."""
 
 
 @dataclass(frozen=True)
@@ -84,6 +90,10 @@ class HordeConfig(Config):
     """tabular Q-learning step size alpha, in (0, 1] (the paper does not state it)."""
     seed: int = param(1, check_seed)
     """seed of the goal split, the update draws and the neural demons' initialisation."""
+    test_goals: int = param(0, check_int, 0)
+    """test goals scored downstream (ground truth, evaluate, bootstrap's scores): 0 = every state that is not a
+    training goal; k > 0 = a seeded sample of k of them (generator [seed, 1]: the demons do not depend on it). A
+    large world needs it: Q* costs S x A floats a goal."""
     neural_updates: int = param(5000, check_positive_int)
     """b2 of neural demons: minibatch updates, each updating every demon on ``neural_batch_size`` transitions."""
     neural_batch_size: int = param(32, check_positive_int)
@@ -103,6 +113,19 @@ class HordeConfig(Config):
     the same tables as 1, entry for entry. Neural demons: each block of goals a shared-torso Horde of its own
     seeded seed + its index, another model than 1's (docs/cluster.md). A local Ray with that many CPUs, or the
     cluster at RAY_ADDRESS."""
+
+
+@dataclass(frozen=True)
+class MatrixConfig(Config):
+    """``matrix``: the rows of the value matrix M (Algorithm 1, lines 11-16)."""
+
+    section: ClassVar[str] = "matrix"
+
+    rows: str = param("transitions", check_choice, ("transitions", "distinct"))
+    """``transitions``: one row per transition of the history, M[t, g] = Q_g(s_t, a_t), as Algorithm 1 writes it
+    (a pair visited k times is k equal rows, so the factorisation and the regression weigh it k times);
+    ``distinct``: one row per distinct (s_t, a_t) of the history, each weighed once (t: its first transition,
+    count: its transitions), so M has at most S x A rows whatever the history's length."""
 
 
 @dataclass(frozen=True)
@@ -222,6 +245,7 @@ SECTIONS: dict[str, type] = {
     "env": EnvConfig,
     "generate": GenerateConfig,
     "horde": HordeConfig,
+    "matrix": MatrixConfig,
     "factorise": FactoriseConfig,
     "regress": RegressConfig,
     "evaluate": EvaluateConfig,

@@ -76,13 +76,42 @@ def evaluate_policy(mdp: TabularMDP, goals: np.ndarray, pi: np.ndarray, method: 
     return out
 
 
-def mean_return(mdp: TabularMDP, goals: np.ndarray, pi: np.ndarray) -> np.ndarray:
-    """Expected return of ``pi`` per goal, averaged over start states other than the goal. (G,)"""
-    goals = np.asarray(goals, dtype=np.int64)
-    v = evaluate_policy(mdp, goals, pi)
+def _mean_over_starts(v: np.ndarray, goals: np.ndarray) -> np.ndarray:
+    """(G,) mean of v (G, S) over the start states other than each goal."""
     others = np.ones_like(v, dtype=bool)
     others[np.arange(len(goals)), goals] = False
     return (v * others).sum(axis=1) / np.maximum(others.sum(axis=1), 1)
+
+
+def mean_return(mdp: TabularMDP, goals: np.ndarray, pi: np.ndarray) -> np.ndarray:
+    """Expected return of ``pi`` per goal, averaged over start states other than the goal. (G,)"""
+    goals = np.asarray(goals, dtype=np.int64)
+    return _mean_over_starts(evaluate_policy(mdp, goals, pi), goals)
+
+
+def policy_values(
+    q_hat: np.ndarray, q_star: np.ndarray, mdp: TabularMDP, goals: np.ndarray, tau: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(v_hat, v_star, v_rand), each (G, S): the exact values of the soft-max policies of ``q_hat`` and ``q_star``
+    (G, S, A) at temperature ``tau`` and of the uniform random policy, per goal and start state (supplement A).
+    The three solves behind :func:`policy_quality`, for callers that score several subsets of start states."""
+    if q_hat.shape != q_star.shape:
+        raise ValueError(f"q_hat {q_hat.shape} and q_star {q_star.shape} must have the same shape")
+    goals = np.asarray(goals, dtype=np.int64)
+    uniform = np.full_like(q_star, 1.0 / q_star.shape[-1])
+    v_hat = evaluate_policy(mdp, goals, softmax_policy(q_hat, tau))
+    v_star = evaluate_policy(mdp, goals, softmax_policy(q_star, tau))
+    return v_hat, v_star, evaluate_policy(mdp, goals, uniform)
+
+
+def quality_of_values(v_hat: np.ndarray, v_star: np.ndarray, v_rand: np.ndarray, goals: np.ndarray) -> np.ndarray:
+    """Per-goal policy quality (G,) from :func:`policy_values`: (J_hat - J_rand) / (J_star - J_rand), J the mean over
+    start states other than the goal; NaN where the denominator is 0."""
+    goals = np.asarray(goals, dtype=np.int64)
+    j_hat, j_star, j_rand = (_mean_over_starts(v, goals) for v in (v_hat, v_star, v_rand))
+    denom = j_star - j_rand
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(denom != 0, (j_hat - j_rand) / denom, np.nan)
 
 
 def policy_quality(q_hat: np.ndarray, q_star: np.ndarray, mdp: TabularMDP, goals: np.ndarray, tau: float) -> np.ndarray:
@@ -93,12 +122,4 @@ def policy_quality(q_hat: np.ndarray, q_star: np.ndarray, mdp: TabularMDP, goals
     return over start states other than the goal. NaN where the denominator is 0
     (a goal no policy can tell apart from random).
     """
-    if q_hat.shape != q_star.shape:
-        raise ValueError(f"q_hat {q_hat.shape} and q_star {q_star.shape} must have the same shape")
-    uniform = np.full_like(q_star, 1.0 / q_star.shape[-1])
-    j_hat = mean_return(mdp, goals, softmax_policy(q_hat, tau))
-    j_star = mean_return(mdp, goals, softmax_policy(q_star, tau))
-    j_rand = mean_return(mdp, goals, uniform)
-    denom = j_star - j_rand
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(denom != 0, (j_hat - j_rand) / denom, np.nan)
+    return quality_of_values(*policy_values(q_hat, q_star, mdp, goals, tau), goals)

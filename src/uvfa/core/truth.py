@@ -54,18 +54,35 @@ def lookahead_q(v: np.ndarray, mdp: TabularMDP, goals: np.ndarray) -> np.ndarray
     return _backup(reward, discount, v, mdp.next_state)
 
 
-def value_iteration(mdp: TabularMDP, goals: np.ndarray, tol: float = 1e-12, max_iterations: int = 100000) -> np.ndarray:
+def value_iteration(
+    mdp: TabularMDP,
+    goals: np.ndarray,
+    tol: float = 1e-12,
+    max_iterations: int = 100000,
+    block_entries: int = 1 << 24,
+) -> np.ndarray:
     """Q*_g for each goal in ``goals`` (G,), iterated until the largest change is <= ``tol``.
 
-    Returns (G, S, A) float64. Vectorised over goals, states and actions.
+    Returns (G, S, A) float64. Vectorised over goals, states and actions, in blocks of goals of at most
+    ``block_entries`` (goal, state, action) entries (at least one goal), so the iteration's temporaries stay
+    within a few such blocks whatever G; each block iterates until its own largest change is <= ``tol``.
     """
-    reward, discount = goal_tables(mdp, goals)
-    q = np.zeros_like(reward)
-    for _ in range(max_iterations):
-        v = q.max(axis=2)  # (G, S)
-        q_new = _backup(reward, discount, v, mdp.next_state)
-        delta = np.abs(q_new - q).max(initial=0.0)
-        q = q_new
-        if delta <= tol:
-            return q
+    goals = np.asarray(goals, dtype=np.int64)
+    per_block = max(1, block_entries // max(1, mdp.n_states * mdp.n_actions))
+    if len(goals) <= per_block:
+        return _iterate(mdp, goals, tol, max_iterations)
+    out = np.empty((len(goals), mdp.n_states, mdp.n_actions))
+    for lo in range(0, len(goals), per_block):
+        out[lo : lo + per_block] = _iterate(mdp, goals[lo : lo + per_block], tol, max_iterations)
+    return out
+
+
+def _iterate(mdp: TabularMDP, goals: np.ndarray, tol: float, max_iterations: int) -> np.ndarray:
+    from uvfa.core.vi_kernel import jacobi_sweeps  # numba loads only where Q* is computed
+
+    reward, discount = (np.ascontiguousarray(x, dtype=np.float64) for x in goal_tables(mdp, goals))
+    next_state = np.ascontiguousarray(mdp.next_state, dtype=np.int64)
+    q, sweeps = jacobi_sweeps(reward, discount, next_state, float(tol), int(max_iterations))
+    if sweeps >= 0:
+        return q
     raise RuntimeError(f"value iteration did not converge to {tol} in {max_iterations} iterations")

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import base64
 import json
+import struct
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Mapping
@@ -243,6 +244,14 @@ def with_observations(history: History, observations: np.ndarray, channels: tupl
     )
 
 
+def _json_floats(values: list[float]) -> list[str]:
+    """json.dumps of each float, character for character: float.__repr__ is what json writes for a finite float
+    (a third of the cost of json.dumps per value); NaN and infinities go through json.dumps."""
+    if np.isfinite(np.asarray(values, dtype=np.float64)).all():
+        return list(map(float.__repr__, values))
+    return [json.dumps(x) for x in values]
+
+
 def write_mcap(path: str | Path, history: History, metadata: Mapping[str, Any]) -> None:
     """Write ``history`` to ``path`` as MCAP (see module doc); ``metadata`` goes in a ``uvfa`` metadata record.
 
@@ -291,7 +300,7 @@ def write_mcap(path: str | Path, history: History, metadata: Mapping[str, Any]) 
         # Messages are formatted from templates: json.dumps per message costs as much as the MCAP writer.
         keys = _INT_FIELDS + _FLOAT_FIELDS + (("observation", "next_observation") if has_obs else ())
         template = "{{" + ",".join(f'"{k}":{{}}' for k in keys) + "}}"
-        values = [ints[k] for k in _INT_FIELDS] + [[json.dumps(x) for x in floats[k]] for k in _FLOAT_FIELDS]
+        values = [ints[k] for k in _INT_FIELDS] + [_json_floats(floats[k]) for k in _FLOAT_FIELDS]
         if has_obs:
             values += [[f'"{x}"' for x in obs_strings], [f'"{x}"' for x in next_strings]]
             image_template = (
@@ -312,6 +321,41 @@ def write_mcap(path: str | Path, history: History, metadata: Mapping[str, Any]) 
                     channel_id=image_channel, log_time=t_ns, publish_time=t_ns, sequence=i, data=image.encode()
                 )
         writer.finish()
+
+
+_RECORD_HEAD = struct.Struct("<BQ")  # an MCAP record: opcode, length of the body
+_CHANNEL_ID = struct.Struct("<H")  # a Message body: channel_id, sequence (4), log_time (8), publish_time (8), data
+_MESSAGE_OPCODE, _MESSAGE_HEAD, _CHUNK_OPCODE = 0x05, 22, 0x06
+
+
+def _topic_payloads(stream, summary, channel_ids: set[int]) -> list[bytes]:
+    """The data of every Message record on ``channel_ids``, chunk by chunk in file order (the writer's t order).
+
+    The chunks are found through the summary's chunk index, read by mcap's ``Chunk.read`` and decompressed by its
+    ``get_chunk_data_stream``; their Message records are cut out by offset here. The reader's ``iter_messages``
+    (record objects, the message indexes, a log-time heap) costs about 50 us a message, 10^2 s for a
+    2 x 10^6-transition log. Messages outside chunks are not read (this module's writer chunks every message; the
+    caller's count against the summary's statistics catches any other file)."""
+    from mcap.data_stream import ReadDataStream
+    from mcap.records import Chunk
+    from mcap.stream_reader import get_chunk_data_stream
+
+    out: list[bytes] = []
+    for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+        stream.seek(index.chunk_start_offset)
+        opcode, _ = _RECORD_HEAD.unpack(stream.read(_RECORD_HEAD.size))
+        if opcode != _CHUNK_OPCODE:
+            raise ValueError(f"the chunk index points at a record of opcode {opcode:#x}, not a chunk")
+        data_stream, size = get_chunk_data_stream(Chunk.read(ReadDataStream(stream)))
+        data = data_stream.read(size)
+        offset = 0
+        while offset < size:
+            opcode, length = _RECORD_HEAD.unpack_from(data, offset)
+            offset += _RECORD_HEAD.size
+            if opcode == _MESSAGE_OPCODE and _CHANNEL_ID.unpack_from(data, offset)[0] in channel_ids:
+                out.append(data[offset + _MESSAGE_HEAD : offset + length])
+            offset += length
+    return out
 
 
 def read_mcap(path: str | Path) -> History:
@@ -335,7 +379,7 @@ def read_mcap(path: str | Path) -> History:
                 for cid, n in (summary.statistics.channel_message_counts if summary.statistics else {}).items()
                 if summary.channels[cid].topic == TOPIC
             )
-            payloads = [message.data for _, _, message in reader.iter_messages(topics=[TOPIC])]
+            payloads = _topic_payloads(stream, summary, {c.id for c in channels})
     except InputError:
         raise
     except Exception as exc:  # the mcap reader raises many kinds (McapError, struct.error, zstd errors...)

@@ -38,7 +38,7 @@ import torch
 
 from uvfa.core.errors import ConfigError
 from uvfa.core.mdp import TabularMDP
-from uvfa.core.policy import evaluate_policy, policy_quality, softmax_policy
+from uvfa.core.policy import policy_values, quality_of_values
 from uvfa.core.truth import value_iteration
 from uvfa.core.validate import Config, check_choice, check_flag, check_int, check_nonempty, check_number, param
 from uvfa.data.experience import History, random_walk
@@ -349,21 +349,26 @@ def model_q(model, x_states: np.ndarray, x_goals: np.ndarray, mdp: TabularMDP) -
 
 
 def pair_policy_quality(
-    q_hat: np.ndarray, q_star: np.ndarray, mdp: TabularMDP, goals: np.ndarray, tau: float, pairs: np.ndarray
+    q_hat: np.ndarray,
+    q_star: np.ndarray,
+    mdp: TabularMDP,
+    goals: np.ndarray,
+    tau: float,
+    pairs: np.ndarray,
+    values: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> float:
     """Policy quality restricted to start pairs: (sum J_hat - J_rand) / (sum J_star - J_rand) over the
     (g, s) entries where ``pairs`` (G, S) is True and s != goals[g] (supplement A's normalisation,
     taken over the pairs jointly so that pairs whose optimum equals random weigh nothing). NaN if empty.
+    ``values``: the (v_hat, v_star, v_rand) of uvfa.core.policy.policy_values for these arguments, when the
+    caller has them (the solves are the cost).
     """
     goals = np.asarray(goals, dtype=np.int64)
     pairs = np.asarray(pairs, dtype=bool).copy()
     pairs[np.arange(len(goals)), goals] = False
     if not pairs.any():
         return math.nan
-    uniform = np.full_like(q_star, 1.0 / q_star.shape[-1])
-    v_hat = evaluate_policy(mdp, goals, softmax_policy(q_hat, tau))
-    v_star = evaluate_policy(mdp, goals, softmax_policy(q_star, tau))
-    v_rand = evaluate_policy(mdp, goals, uniform)
+    v_hat, v_star, v_rand = values if values is not None else policy_values(q_hat, q_star, mdp, goals, tau)
     denom = float((v_star - v_rand)[pairs].sum())
     return float((v_hat - v_rand)[pairs].sum() / denom) if denom != 0 else math.nan
 
@@ -377,16 +382,17 @@ def scores(
     held_out: np.ndarray | None = None,
 ) -> dict:
     """policy_quality (mean over goals, supplement A) and mse (over all (g, s, a)); with ``held_out``
-    (S, G) also both on the held-out pairs and on the rest (trained)."""
+    (S, G) also both on the held-out pairs and on the rest (trained). The three policy solves are made once."""
+    values = policy_values(q_hat, q_star, mdp, goals, tau)
     out = {
-        "policy_quality": float(np.nanmean(policy_quality(q_hat, q_star, mdp, goals, tau))),
+        "policy_quality": float(np.nanmean(quality_of_values(*values, goals))),
         "mse": float(((q_hat - q_star) ** 2).mean()),
     }
     if held_out is not None:
         held = np.asarray(held_out, dtype=bool).T  # (G, S)
         err = ((q_hat - q_star) ** 2).mean(axis=2)
         for name, mask in (("held_out", held), ("trained", ~held)):
-            out[f"policy_quality_{name}"] = pair_policy_quality(q_hat, q_star, mdp, goals, tau, mask)
+            out[f"policy_quality_{name}"] = pair_policy_quality(q_hat, q_star, mdp, goals, tau, mask, values)
             out[f"mse_{name}"] = float(err[mask].mean()) if mask.any() else math.nan
     return out
 

@@ -142,7 +142,7 @@ def _compiled(fn):
     """``fn`` compiled by numba (imported on first use: stages that train no Horde do not pay its import)."""
     import numba
 
-    from uvfa.learn import jit_cache  # noqa: F401  (numba's cache locator, named by NUMBA_CACHE_LOCATOR_CLASSES)
+    from uvfa.core import jit_cache  # noqa: F401  (numba's cache locator, named by NUMBA_CACHE_LOCATOR_CLASSES)
 
     return numba.njit(cache=True, nogil=True)(fn)
 

@@ -10,7 +10,7 @@ model's parameters.
     regress_updates     the two-stage regression, Algorithm 1 lines 20-23 (uvfa.learn.training.train_two_stage,
                         compiled=True)
 
-Compiled with ``cache=True`` (kept on disk under NUMBA_CACHE_DIR, by module name: uvfa.learn.jit_cache; a process
+Compiled with ``cache=True`` (kept on disk under NUMBA_CACHE_DIR, by module name: uvfa.core.jit_cache; a process
 pays the compile, about 15 s for bootstrap_updates, once per machine and source) and without fast-math (IEEE order:
 no reassociation, no fused multiply-add), so the arithmetic is what the source says on every CPU. The matrix
 products go to the BLAS numba links (scipy's OpenBLAS, pinned to one kernel path by stages/_common.py). Adam is
@@ -22,7 +22,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from uvfa.learn import jit_cache  # noqa: F401  (numba's cache locator, named by NUMBA_CACHE_LOCATOR_CLASSES)
+from uvfa.core import jit_cache  # noqa: F401  (numba's cache locator, named by NUMBA_CACHE_LOCATOR_CLASSES)
 
 __all__ = ["bootstrap_updates", "regress_updates"]
 

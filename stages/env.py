@@ -1,0 +1,94 @@
+"""Stage env: the environment's tables, built from the env params (the world every later stage reads back).
+
+Outputs:
+  data/env/states.parquet        state, room, row, col, lava, gamma_ext   (layout, kind, gamma in the metadata)
+  data/env/dynamics.parquet      state, action, next_state
+  data/env/observations.parquet  state, row, col, channel, value   (the pixel observation of every state, long;
+                                 no rows with env.observations: false)
+"""
+
+from __future__ import annotations
+
+import _common  # first: it pins the CPU kernels before numpy and torch load
+
+import numpy as np
+
+from uvfa.data.io import provenance, write_parquet
+
+
+def main() -> None:
+    p = _common.parser(__doc__)
+    p.add_argument("--states", required=True)
+    p.add_argument("--dynamics", required=True)
+    p.add_argument("--observations", required=True)
+    args = p.parse_args()
+    env = _common.load_params(args.params).config("env")
+    _common.params_done()
+    world = _common.env_world(env)
+    mdp = world.mdp
+    states = np.arange(world.n_states)
+
+    meta = provenance("env", {"env": _common.as_dict(env)})
+    env_meta = {**meta, **_common.world_metadata(world, env.gamma)}
+    write_parquet(
+        args.states,
+        {
+            "state": states,
+            "room": world.cells[:, 0],
+            "row": world.cells[:, 1],
+            "col": world.cells[:, 2],
+            "lava": world.lava,
+            "gamma_ext": mdp.gamma_ext,
+        },
+        {
+            "state": "state index: non-wall cells numbered room-major, then row-major from the top-left",
+            "room": "room of the state (0 in a one-room gridworld)",
+            "row": "grid row in its room (0 = top)",
+            "col": "grid column in its room (0 = left)",
+            "lava": "LavaWorld lava cell (absorbing, gamma_ext = 0)",
+            "gamma_ext": "external discount gamma_ext(s)",
+        },
+        env_meta,
+    )
+    s_idx, a_idx = np.meshgrid(states, np.arange(mdp.n_actions), indexing="ij")
+    write_parquet(
+        args.dynamics,
+        {"state": s_idx.ravel(), "action": a_idx.ravel(), "next_state": mdp.next_state.ravel()},
+        {
+            "state": "state s",
+            "action": "action a: 0 up, 1 right, 2 down, 3 left",
+            "next_state": "T(s, a), deterministic",
+        },
+        env_meta,
+    )
+    obs = world.observations if env.observations else world.observations[:0]  # (S or 0, H, W, C)
+    o_s, o_r, o_c, o_k = np.meshgrid(
+        np.arange(len(obs)),
+        np.arange(world.height),
+        np.arange(world.width),
+        np.arange(len(world.channels)),
+        indexing="ij",
+    )
+    write_parquet(
+        args.observations,
+        {
+            "state": o_s.ravel(),
+            "row": o_r.ravel(),
+            "col": o_c.ravel(),
+            "channel": np.array(world.channels)[o_k.ravel()],
+            "value": obs.ravel(),
+        },
+        {
+            "state": "state s",
+            "row": "pixel row of the observed room",
+            "col": "pixel column",
+            "channel": f"one of {', '.join(world.channels)} (section 4.2)",
+            "value": "1 if the pixel shows the channel, else 0",
+        },
+        env_meta,
+    )
+    print(f"env: {world.kind}, {world.n_rooms} room(s), {world.n_states} states -> {args.states}")
+
+
+if __name__ == "__main__":
+    _common.run(main)
