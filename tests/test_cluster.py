@@ -186,7 +186,7 @@ def test_a_sharded_tabular_horde_on_two_nodes_equals_one_process(cluster, tmp_pa
 
 def test_the_horde_stage_with_two_workers_writes_the_same_demons(cluster, tmp_path):
     """stages/horde.py with horde.workers 2 (joining the test's cluster through RAY_ADDRESS) against 1, on the
-    truth and generate stages' outputs of four-rooms: the same tabular demons' bytes; neural demons by the sharding
+    env and generate stages' outputs of four-rooms: the same tabular demons' bytes; neural demons by the sharding
     rule, each block equal to its own Horde trained in this process. Fresh interpreters, not tests/stage_runner.py's forks: a fork
     of a process connected to Ray inherits its gRPC threads half-alive and hangs."""
     root = Path(__file__).resolve().parents[1]
@@ -205,9 +205,7 @@ def test_the_horde_stage_with_two_workers_writes_the_same_demons(cluster, tmp_pa
         assert proc.returncode == 0, proc.stderr
 
     (tmp_path / "params.yaml").write_text(yaml.safe_dump(params))
-    stage(
-        "truth", tmp_path, states="states.parquet", dynamics="d.parquet", observations="o.parquet", q_star="q.parquet"
-    )
+    stage("env", tmp_path, states="states.parquet", dynamics="d.parquet", observations="o.parquet")
     stage("generate", tmp_path, out="transitions.mcap")
     written = {}
     for workers in (1, 2):
