@@ -391,9 +391,15 @@ def covered(path: Path, declared: set[Path]) -> bool:
     return any(path == d or d in path.parents for d in declared)
 
 
+def _bytecode(path: Path) -> bool:
+    """A module's bytecode cache: __pycache__/<name>.<tag>.pyc, or the temp file <...>.pyc.<id> Python writes it
+    through (importlib's atomic write) the first time a module is imported from a fresh checkout."""
+    return path.parent.name == "__pycache__" and re.fullmatch(r"[^.]+\..+\.pyc(\.\d+)?", path.name) is not None
+
+
 def _source_of(path: Path) -> Path:
     """The file an opened path stands for: a module's .py for its __pycache__ .pyc, a target for its temp file."""
-    if path.parent.name == "__pycache__" and path.suffix == ".pyc":
+    if _bytecode(path):
         return path.parent.parent / (path.name.split(".")[0] + ".py")
     m = re.fullmatch(r"\.(.+)\.[^.]+\.tmp", path.name)  # uvfa.data.io.atomic_path's temp file beside the target
     return path.with_name(m.group(1)) if m else path
@@ -422,6 +428,8 @@ def check_contract(addressing: str) -> None:
     skip = {root / ".venv", root / ".git", root / ".dvc", *(root / f for f in DVC_FILES)}
     skip |= {Path(p.path).resolve() for p in LOADED}
     for raw, written in _AUDITED:
+        # writing a module's bytecode is Python caching an import: it stands for reading the module
+        written = written and not _bytecode(Path(os.path.abspath(raw)))
         path = _source_of(Path(os.path.abspath(raw)))
         if root not in path.parents or covered(path, skip) or path == Path(sys.argv[0]).resolve():
             continue

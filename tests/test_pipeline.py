@@ -104,3 +104,18 @@ def test_changing_a_bootstrap_param_reruns_only_bootstrap(repo):
     assert _ran(_dvc(repo, "repro")) == ["bootstrap"]
     metrics = yaml.safe_load((repo / "reports/bootstrap.json").read_text())
     assert metrics["held_out_pairs"] == metrics["pairs"] // 2
+
+
+def test_a_fresh_checkout_writing_its_bytecode_keeps_the_contract(tmp_path):
+    """The first run of a stage in a fresh checkout imports the package from source and Python writes its bytecode
+    (through temp files named <module>.<tag>.pyc.<id>): caching an import, not an undeclared output."""
+    import os
+    import subprocess
+
+    repo = copy_project(tmp_path / "fresh")
+    assert not list((repo / "src").rglob("__pycache__"))
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONDONTWRITEBYTECODE", "PYTHONPYCACHEPREFIX")}
+    env.update(PATH=f"{BIN}{os.pathsep}{env.get('PATH', '')}", DVC_NO_ANALYTICS="1", PYTHONPATH=str(repo / "src"))
+    proc = subprocess.run([str(BIN / "dvc"), "repro", "env"], cwd=repo, env=env, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert list((repo / "src/uvfa/__pycache__").glob("*.pyc"))  # the bytecode was written, by the stage
