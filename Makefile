@@ -43,7 +43,8 @@ bench: $(STAMP)
 	$(RUN) python benchmarks/horde.py
 
 # The paper's figures: `make experiments`, or one of them: `make fig5_rank`. experiments/ is a DVC project of its
-# own; its cells build their own worlds, only fig4_factors reads the root pipeline's truth tables.
+# own; its cells build their own worlds, only fig4_factors reads the root pipeline's env and truth tables
+# (`dvc repro truth` runs env, generate, horde and truth).
 experiments: $(STAMP)
 	$(RUN) dvc repro truth
 	cd experiments && $(RUN) dvc repro
