@@ -158,6 +158,16 @@ def test_a_worker_killed_mid_cell_is_retried_or_reported(cluster, sequential, tm
         killer.stop.set()
         killer.join()
     assert killer.killed is not None, "no cell process was seen"
+    # the cell dies with its worker (PR_SET_PDEATHSIG); the signal reaches it a moment after the driver has seen the
+    # worker's death, so allow it a few seconds (a cell left running would outlive them: a cell takes longer)
+    deadline = time.monotonic() + 5.0
+    while psutil.pid_exists(killer.cell_pid) and time.monotonic() < deadline:
+        try:
+            if psutil.Process(killer.cell_pid).status() == psutil.STATUS_ZOMBIE:
+                break
+        except psutil.NoSuchProcess:
+            break
+        time.sleep(0.05)
     assert not psutil.pid_exists(killer.cell_pid) or psutil.Process(killer.cell_pid).status() == psutil.STATUS_ZOMBIE
     (result,) = report.results
     cell = "cells/rank_1.csv"
