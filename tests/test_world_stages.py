@@ -85,3 +85,40 @@ def test_a_tiny_cell_writes_its_rows(tmp_path):
     assert set(rows["method"]) == {"transfer", "scratch"}
     state = torch.load(tmp_path / "models/pre.pt", weights_only=True)
     assert state and all(torch.isfinite(v).all() for v in state.values())
+
+
+def test_fig4_refuses_a_ground_truth_of_some_goals_only(tmp_path):
+    """The root truth stage solves only the goal table's goals when horde.test_goals > 0; fig4_factors needs every
+    goal's Q* and says which param to set."""
+    import numpy as np
+
+    from uvfa.data.io import write_parquet
+
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    (tmp_path / "root.yaml").write_text(yaml.safe_dump({"env": {"name": "four_rooms"}}))
+    proc = run_stage(
+        ROOT / "stages/env.py",
+        ["--params", "root.yaml", "--states", "s.parquet", "--dynamics", "d.parquet", "--observations", "o.parquet"],
+        cwd=tmp_path,
+        env=env,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    g, s, a = np.meshgrid(np.arange(10), np.arange(68), np.arange(4), indexing="ij")
+    cols = {"goal": g.ravel(), "state": s.ravel(), "action": a.ravel(), "value": np.zeros(g.size)}
+    write_parquet(tmp_path / "q.parquet", cols, {k: k for k in cols}, {"stage": "test"})
+    args = [
+        "fig4_factors",
+        "--root",
+        "out",
+        "--states",
+        "s.parquet",
+        "--dynamics",
+        "d.parquet",
+        "--q-star",
+        "q.parquet",
+    ]
+    proc = _run(tmp_path, "report.py", *args)
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1 and "horde.test_goals: 0" in lines[0], proc.stderr
+    assert "10 of the 68 goals" in lines[0] and not (tmp_path / "out").exists()
