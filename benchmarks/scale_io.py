@@ -1,7 +1,7 @@
 """Benchmark: the two costs that grew with a 10^4-state world, each against its straightforward version.
 
 1. Ground truth: ``uvfa.core.truth.value_iteration`` (compiled sweeps, uvfa.core.vi_kernel) against numpy's
-   vectorised Jacobi iteration (kept here: the truth stage's code before session 9), on ``--goals`` goals of a
+   vectorised Jacobi iteration (uvfa.core.truth.value_iteration_numpy: the truth stage's code before session 9), on ``--goals`` goals of a
    rooms world (default layouts/rooms_32x32.txt); the results must be equal bit for bit.
 2. Reading the MCAP log: ``uvfa.data.experience.read_mcap`` (messages cut out of each chunk) against the mcap
    reader's ``iter_messages`` (log-time order, the reader before session 9), on a random walk of ``--steps``
@@ -27,22 +27,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "stages"))
 import _common  # noqa: E402, F401  (the stages' kernel pins, before numpy's BLAS and numba load)
 
-from uvfa.core.truth import goal_tables, value_iteration  # noqa: E402
+from uvfa.core.truth import value_iteration, value_iteration_numpy  # noqa: E402
 from uvfa.data.experience import TOPIC, random_walk, read_mcap, write_mcap  # noqa: E402
 from uvfa.envs.world import make_world  # noqa: E402
-
-
-def numpy_value_iteration(mdp, goals: np.ndarray, tol: float = 1e-12) -> np.ndarray:
-    """The straightforward version: numpy's Jacobi sweeps over (G, S, A) arrays, about six passes a sweep."""
-    reward, discount = goal_tables(mdp, goals)
-    q = np.zeros_like(reward)
-    while True:
-        v = q.max(axis=2)
-        q_new = reward + discount * np.take_along_axis(v, mdp.next_state.reshape(1, -1), axis=1).reshape(reward.shape)
-        delta = np.abs(q_new - q).max(initial=0.0)
-        q = q_new
-        if delta <= tol:
-            return q
 
 
 def iter_messages_states(path: Path) -> np.ndarray:
@@ -75,7 +62,7 @@ def main() -> int:
     goals = np.linspace(0, world.n_states - 1, min(args.goals, world.n_states)).round().astype(np.int64)
     ok = True
 
-    t_np, q_np = best(lambda: numpy_value_iteration(world.mdp, goals), args.repeats)
+    t_np, q_np = best(lambda: value_iteration_numpy(world.mdp, goals), args.repeats)
     t_nb, q_nb = best(lambda: value_iteration(world.mdp, goals), args.repeats)
     equal = np.array_equal(q_np, q_nb)
     ok &= equal

@@ -285,14 +285,20 @@ def check_goals(goals: np.ndarray, n_states: int, path: str, states_path: str) -
         raise InputError(f"{path}: lists a goal more than once")
 
 
-def table_goals(path: str) -> np.ndarray:
-    """The sorted distinct goals of a long (goal, state, action, value) table."""
-    return np.unique(read_parquet(path, ["goal"])["goal"].to_numpy())
-
-
 def read_table_q(path: str, goals: np.ndarray, n_states: int, n_actions: int) -> np.ndarray:
     """A long (goal, state, action, value) table as (G, S, A) for the given goals."""
+    return _table_q(read_parquet(path, ["goal", "state", "action", "value"]), path, goals, n_states, n_actions)
+
+
+def read_goal_table_q(path: str, n_states: int, n_actions: int) -> tuple[np.ndarray, np.ndarray]:
+    """(goals, Q) of a long (goal, state, action, value) table for every goal it holds: the sorted distinct goals
+    (G,) and (G, S, A), the file read once."""
     frame = read_parquet(path, ["goal", "state", "action", "value"])
+    goals = np.unique(frame["goal"].to_numpy())
+    return goals, _table_q(frame, path, goals, n_states, n_actions)
+
+
+def _table_q(frame, path: str, goals: np.ndarray, n_states: int, n_actions: int) -> np.ndarray:
     goal_pos = {int(g): i for i, g in enumerate(goals)}
     frame = frame[frame["goal"].isin(goal_pos)]
     if len(frame) != len(goals) * n_states * n_actions:

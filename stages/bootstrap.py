@@ -64,9 +64,8 @@ def main() -> None:
     world = _common.read_world(args.states, args.dynamics)
     n_s, n_a = world.n_states, world.n_actions
     goals = np.arange(n_s)
-    scored = _common.table_goals(args.q_star)
+    scored, q_star = _common.read_goal_table_q(args.q_star, n_s, n_a)
     _common.check_goals(scored, n_s, args.q_star, args.states)
-    q_star = _common.read_table_q(args.q_star, scored, n_s, n_a)
     history = read_mcap(args.transitions)
     _common.check_indices(history.state, n_s, "states", args.transitions, args.states)
     _common.check_indices(history.next_state, n_s, "states", args.transitions, args.states)

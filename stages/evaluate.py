@@ -135,13 +135,14 @@ def main() -> None:
 
     test = goals[split == "test"]
     pick = test[np.unique(np.linspace(0, len(test) - 1, min(cfg.figure_goals, len(test))).round().astype(int))]
+    rows = np.searchsorted(goals, pick)  # q_hat's rows are the goals in sorted order, not indexed by goal
     view = world.map_view()  # rooms side by side
     value_maps(
         f"{args.figures}/value_maps.png",
         view,
         pick,
-        q_hat[np.searchsorted(goals, pick)],  # rows are the goals in sorted order, not indexed by goal
-        q_star[np.searchsorted(goals, pick)],
+        q_hat[rows],
+        q_star[rows],
         "Test goals (never given a demon): UVFA (top) vs ground truth Q* (bottom)",
     )
     embedding_maps(f"{args.figures}/embeddings.png", view, phi_states, psi_goals, goals)

@@ -95,13 +95,12 @@ def fig8(out: Path, results: pd.DataFrame) -> None:
 
 def fig4(cfg, args, out: Path) -> None:
     layout, mdp = _common.read_env(args.states, args.dynamics)
-    held = _common.table_goals(args.q_star)
-    if len(held) != layout.n_states:  # the root truth stage solves only the goal table's goals (horde.test_goals)
+    held, q_star = _common.read_goal_table_q(args.q_star, mdp.n_states, mdp.n_actions)
+    if not np.array_equal(held, np.arange(layout.n_states)):  # the root truth solves the goal table's goals only
         raise InputError(
             f"{args.q_star}: holds Q* of {len(held)} of the {layout.n_states} goals; fig4_factors factorises every "
             "goal's values (set horde.test_goals: 0 in the root params.yaml and rerun dvc repro truth)"
         )
-    q_star = _common.read_table_q(args.q_star, np.arange(layout.n_states), mdp.n_states, mdp.n_actions)
     if cfg.rank > layout.n_states:
         raise ConfigError(f"fig4_factors.rank: must lie in [1, {layout.n_states}], got {cfg.rank}")
     res = experiments.fig4_factors(cfg, q_star, layout)

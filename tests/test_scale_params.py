@@ -1,16 +1,17 @@
 """The params that size the root pipeline to a large world (horde.test_goals, matrix.rows, env.observations).
 
-Each test runs the root stages, in dvc.yaml's order and with its commands (forked by stage_runner, in a temp
+Each test runs the root stages, in dvc.yaml's order and with its commands (each a fresh interpreter, in a temp
 folder), on four-rooms with tiny budgets: once with the defaults and once with the large-world settings, and
 compares the artefacts.
 """
 
 from __future__ import annotations
 
-import copy
 import json
 import os
 import shlex
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -48,7 +49,10 @@ def _pipeline(folder: Path, *overrides: dict) -> Path:
     for name, stage in yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"].items():
         words = shlex.split(stage["cmd"])
         assert words[:2] == ["python", f"stages/{name}.py"], words
-        proc = run_stage(ROOT / words[1], words[2:], cwd=folder, env=env, timeout=300)
+        # a fresh interpreter per stage, not stage_runner's fork: a fork of this worker, after the torch and numba
+        # work of other test files in it, once died of SIGSEGV in evaluate
+        cmd = [sys.executable, str(ROOT / words[1]), *words[2:]]
+        proc = subprocess.run(cmd, cwd=folder, env=env, capture_output=True, text=True, timeout=300)
         assert proc.returncode == 0, f"{name}: {proc.stdout}\n{proc.stderr}"
     return folder
 
@@ -142,7 +146,6 @@ def test_observations_off_leaves_an_empty_table_and_a_log_without_pixels(runs):
 def test_neural_demons_ask_for_the_observations(runs, tmp_path):
     _, large = runs
     params = yaml.safe_load((large / "params.yaml").read_text())
-    params = copy.deepcopy(params)
     params["horde"]["demons"] = "neural"
     (tmp_path / "params.yaml").write_text(yaml.safe_dump(params))
     args = [

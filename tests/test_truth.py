@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from uvfa.core.mdp import TabularMDP
-from uvfa.core.truth import goal_tables, value_iteration
+from uvfa.core.truth import goal_tables, value_iteration, value_iteration_numpy
 from uvfa.envs.gridworld import grid_mdp
 
 UP, RIGHT, DOWN, LEFT = 0, 1, 2, 3
@@ -177,27 +177,14 @@ def test_value_iteration_block_smaller_than_one_goal_still_solves(corridor4_mdp)
     )
 
 
-def _numpy_jacobi(mdp, goals, tol=1e-12):
-    """The straightforward vectorised value iteration the compiled sweeps replace (Q* before session 9)."""
-    reward, discount = goal_tables(mdp, goals)
-    q = np.zeros_like(reward)
-    while True:
-        v = q.max(axis=2)
-        q_new = reward + discount * np.take_along_axis(v, mdp.next_state.reshape(1, -1), axis=1).reshape(reward.shape)
-        delta = np.abs(q_new - q).max(initial=0.0)
-        q = q_new
-        if delta <= tol:
-            return q
-
-
 def test_compiled_sweeps_are_numpys_jacobi_iteration_bit_for_bit(make_random_mdp, four_rooms_mdp):
     rng = np.random.default_rng(4)
     for _ in range(10):
         mdp = make_random_mdp(rng, n_states=int(rng.integers(2, 25)), n_actions=int(rng.integers(1, 5)), terminal=1)
         goals = rng.integers(mdp.n_states, size=4)
-        np.testing.assert_array_equal(value_iteration(mdp, goals), _numpy_jacobi(mdp, goals))
+        np.testing.assert_array_equal(value_iteration(mdp, goals), value_iteration_numpy(mdp, goals))
     goals = np.arange(four_rooms_mdp.n_states)
-    np.testing.assert_array_equal(value_iteration(four_rooms_mdp, goals), _numpy_jacobi(four_rooms_mdp, goals))
+    np.testing.assert_array_equal(value_iteration(four_rooms_mdp, goals), value_iteration_numpy(four_rooms_mdp, goals))
 
 
 def test_value_iteration_that_does_not_converge_says_so(four_rooms_mdp):

@@ -59,7 +59,7 @@ if TYPE_CHECKING:  # what the names are, for type checkers and readers; at run t
         quality_of_values,
         softmax_policy,
     )
-    from uvfa.core.truth import goal_tables, lookahead_q, value_iteration
+    from uvfa.core.truth import goal_tables, lookahead_q, value_iteration, value_iteration_numpy
     from uvfa.core.validate import (
         MAX_SEED,
         Config,
@@ -145,6 +145,7 @@ _EXPORTS: dict[str, str] = {
     "to_long": "matrix",
     "UvfaError": "errors",
     "value_iteration": "truth",
+    "value_iteration_numpy": "truth",
     "value_matrix": "matrix",
     "values_of_form": "metrics",
 }
@@ -217,6 +218,7 @@ __all__ = [
     "svd_zero_fill",
     "to_long",
     "value_iteration",
+    "value_iteration_numpy",
     "value_matrix",
     "values_of_form",
 ]

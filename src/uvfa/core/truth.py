@@ -77,6 +77,20 @@ def value_iteration(
     return out
 
 
+def value_iteration_numpy(mdp: TabularMDP, goals: np.ndarray, tol: float = 1e-12) -> np.ndarray:
+    """The straightforward version of :func:`value_iteration`: numpy's Jacobi sweeps over (G, S, A) arrays (about six
+    passes a sweep), the truth stage's code before the compiled sweeps; kept for the tests and
+    benchmarks/scale_io.py, which check the compiled sweeps against it bit for bit. Returns (G, S, A)."""
+    reward, discount = goal_tables(mdp, goals)
+    q = np.zeros_like(reward)
+    while True:
+        q_new = _backup(reward, discount, q.max(axis=2), mdp.next_state)
+        delta = np.abs(q_new - q).max(initial=0.0)
+        q = q_new
+        if delta <= tol:
+            return q
+
+
 def _iterate(mdp: TabularMDP, goals: np.ndarray, tol: float, max_iterations: int) -> np.ndarray:
     from uvfa.core.vi_kernel import jacobi_sweeps  # numba loads only where Q* is computed
 
