@@ -1550,6 +1550,9 @@ stages:
       - figD_embeddings.history_steps
       - figD_embeddings.episode_length
       - figD_embeddings.grid_features
+      - figD_embeddings.inputs
+      - figD_embeddings.lr_decay_from
+      - figD_embeddings.lr_final
       - figD_embeddings.lava_goals
       - figD_embeddings.tau
     outs:

@@ -281,5 +281,8 @@ figD_embeddings:
   history_steps: 20000
   episode_length: 100
   grid_features: onehot
+  inputs: standardised
+  lr_decay_from: 0.5
+  lr_final: 0.1
   lava_goals: false
   tau: 0.05

@@ -17,6 +17,7 @@ from uvfa.learn.bootstrap import (
     DivergenceError,
     bootstrap_targets,
     held_out_pairs,
+    lr_at,
     train_bootstrap,
 )
 from uvfa.models.architectures import build_uvfa
@@ -274,6 +275,12 @@ def test_divergence_guard_fires_on_huge_learning_rate():
         (dict(check_every=0), "check_every"),
         (dict(fused_adam=1), "fused_adam"),
         (dict(reuse_psi="yes"), "reuse_psi"),
+        (dict(lr_decay_from=1.5), "lr_decay_from"),
+        (dict(lr_decay_from=-0.1), "lr_decay_from"),
+        (dict(lr_decay_from=True), "lr_decay_from"),
+        (dict(lr_final=0.0), "lr_final"),
+        (dict(lr_final=1.5), "lr_final"),
+        (dict(lr_final="0.1"), "lr_final"),
     ],
 )
 def test_config_validation_names_the_field(change, field):
@@ -281,6 +288,44 @@ def test_config_validation_names_the_field(change, field):
     kwargs.update(change)
     with pytest.raises(ValueError, match=f"^{field} must"):
         BootstrapConfig(**kwargs)
+
+
+def test_lr_at_by_hand():
+    """lr for the first half of 10 updates, then lr * 0.1 ** ((step / 10 - 0.5) / 0.5): 0.1 ** 0.2 at step 6, 0.1 at
+    the last; constant when either end is 1."""
+    c = BootstrapConfig(steps=10, lr=2.0, lr_decay_from=0.5, lr_final=0.1)
+    assert [lr_at(c, s) for s in (1, 5)] == [2.0, 2.0]
+    assert lr_at(c, 6) == pytest.approx(2.0 * 0.1**0.2, rel=1e-12)
+    assert lr_at(c, 8) == pytest.approx(2.0 * 0.1**0.6, rel=1e-12)
+    assert lr_at(c, 10) == pytest.approx(0.2, rel=1e-12)
+    assert lr_at(BootstrapConfig(steps=4, lr=0.5, lr_decay_from=0.0, lr_final=0.25), 2) == pytest.approx(0.25)
+    for constant in (BootstrapConfig(steps=10, lr=2.0), BootstrapConfig(steps=10, lr=2.0, lr_final=0.1)):
+        assert constant.constant_lr and {lr_at(constant, s) for s in range(1, 11)} == {2.0}
+
+
+def test_adam_steps_with_the_scheduled_learning_rate(monkeypatch):
+    """Each update's Adam step uses lr_at of that update; the default schedule leaves the rate untouched."""
+    from uvfa.learn import training
+
+    seen = []
+    step = training.Adam.step
+    monkeypatch.setattr(training.Adam, "step", lambda self: (seen.append(self.lr), step(self))[1])
+    hist = history([(0, RIGHT, 1), (1, RIGHT, 2)])
+    cfg = BootstrapConfig(steps=4, batch_size=2, lr=0.01, lr_decay_from=0.25, lr_final=0.5)
+    train_bootstrap(chain_model(), hist, X_CHAIN, X_GOAL, GOAL_STATES, cfg, generator=gen(1))
+    assert seen == [lr_at(cfg, s) for s in range(1, 5)] and seen[0] == 0.01 and seen[-1] == pytest.approx(0.005)
+    seen.clear()
+    train_bootstrap(
+        chain_model(), hist, X_CHAIN, X_GOAL, GOAL_STATES, BootstrapConfig(steps=3, lr=0.01), generator=gen(1)
+    )
+    assert seen == [0.01] * 3
+
+
+def test_compiled_refuses_a_learning_rate_schedule():
+    hist = history([(0, RIGHT, 1)])
+    cfg = BootstrapConfig(steps=2, goal_batch=1, compiled=True, lr_final=0.5, lr_decay_from=0.0)
+    with pytest.raises(ValueError, match="compiled: true keeps Adam's learning rate constant"):
+        train_bootstrap(chain_model(), hist, X_CHAIN, X_GOAL, GOAL_STATES, cfg)
 
 
 def test_input_errors():

@@ -45,12 +45,40 @@ FD = bx.FigDConfig(seeds=1, steps=10, eval_every=5, **TINY)
         (FD, dict(runs=("mars/q",)), "figD_embeddings.runs"),
         (FD, dict(grid_features="pixels"), "figD_embeddings.grid_features"),
         (FD, dict(eval_every=0), "figD_embeddings.eval_every"),
+        (FD, dict(inputs="centred"), "figD_embeddings.inputs"),
+        (FD, dict(lr_decay_from=1.5), "figD_embeddings.lr_decay_from"),
+        (FD, dict(lr_final=0.0), "figD_embeddings.lr_final"),
+        (FD, dict(lr_final=2.0), "figD_embeddings.lr_final"),
     ],
 )
 def test_bad_values_name_the_param(cfg, change, param):
     cfg.validate()
     with pytest.raises(ConfigError, match=f"^{param.replace('.', '[.]')}:"):
         replace(cfg, **change).validate()
+
+
+def test_standardised_by_hand():
+    x = np.array([[0.0, 1.0, 2.0], [0.0, 3.0, 2.0], [0.0, 5.0, 2.0]])
+    z = bx.standardised(x)
+    s = np.sqrt(8.0 / 3.0)  # population std of 1, 3, 5
+    np.testing.assert_allclose(z, [[0.0, -2.0 / s, 0.0], [0.0, 0.0, 0.0], [0.0, 2.0 / s, 0.0]], rtol=1e-6)
+    assert z.dtype == np.float32
+    for bad in (np.zeros(3), np.zeros((0, 2))):
+        with pytest.raises(ValueError, match="x must be"):
+            bx.standardised(bad)
+
+
+def test_figd_inputs_raw_or_standardised():
+    """raw: LavaWorld's binary pixel channels as they are; standardised: every column mean 0 and variance 1 over the
+    states (or 0 where constant), the same states and Q*."""
+    raw = bx.figd_problem("lava_2x10", replace(FD, inputs="raw"))
+    std = bx.figd_problem("lava_2x10", FD)
+    assert set(np.unique(raw.x)) == {0.0, 1.0}
+    np.testing.assert_array_equal(std.q_star, raw.q_star)
+    np.testing.assert_allclose(std.x.mean(axis=0), 0.0, atol=1e-5)
+    varying = raw.x.std(axis=0) > 0
+    np.testing.assert_allclose(std.x[:, varying].std(axis=0), 1.0, rtol=1e-4)
+    assert not std.x[:, ~varying].any()
 
 
 def test_defaults_validate_and_match_the_paper():

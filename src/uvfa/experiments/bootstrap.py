@@ -67,6 +67,8 @@ ARCHS = ("two_stream", "partially_symmetric", "concat")
 FIG11_MODELS = ("literal", *REACHABILITY_MODELS)
 HS = ("distance", "dot")
 GRID_FEATURES = ("onehot", "coords")
+#: figD_embeddings.inputs: the networks' inputs as they are, or standardised per feature over the states.
+FIGD_INPUTS = ("raw", "standardised")
 
 
 def check_run(param: str, run: str) -> None:
@@ -263,6 +265,17 @@ class FigDConfig(Config):
     """steps per episode of the random-walk history."""
     grid_features: str = param("onehot", check_choice, GRID_FEATURES)
     """inputs on the gridworlds: ``onehot`` | ``coords``."""
+    inputs: str = param("standardised", check_choice, FIGD_INPUTS)
+    """the networks' inputs: ``raw`` (the features as they are: LavaWorld's binary pixel channels, section 4.2) or
+    ``standardised`` (each input feature shifted and scaled to mean 0 and variance 1 over the world's states, a
+    constant feature set to 0; :func:`standardised`). The paper states no preprocessing. On the 2-room LavaWorld the
+    two rooms' static pixels differ in about 80 inputs against about 2 for a move, and with raw inputs the rooms'
+    embeddings fly apart (docs/results.md)."""
+    lr_decay_from: float = param(0.5, check_number, 0.0, 1.0, False, False)
+    """Adam's learning rate is ``lr`` for this fraction of the updates, then decays geometrically to
+    ``lr * lr_final`` at the last (uvfa.learn.bootstrap.lr_at); 1 = constant. The paper states no schedule."""
+    lr_final: float = param(0.1, check_number, 0.0, 1.0, True, False)
+    """the learning rate at the last update as a fraction of ``lr``, in (0, 1]; 1 = constant."""
     lava_goals: bool = param(False, check_flag)
     """whether the lava cells of ``lava_2x10`` are goals (supplement D says G = S; the paper does not say whether a
     deadly cell is a goal); false: goals are the other states, trained on and scored (the lava cells stay states).
@@ -623,11 +636,24 @@ def fig12_cell(cfg: Fig12BootstrapConfig, seed: int) -> list[dict]:
 # ------------------------------------------------------------------------------------------
 
 
+def standardised(x: np.ndarray) -> np.ndarray:
+    """(S, F) -> (S, F) float32: each column minus its mean over the rows, divided by its standard deviation (the
+    population one); a constant column becomes 0. Computed in float64."""
+    x = np.asarray(x, dtype=np.float64)
+    if x.ndim != 2 or x.shape[0] == 0:
+        raise ValueError(f"x must be (states, features) with at least one row, got shape {x.shape}")
+    mean, std = x.mean(axis=0), x.std(axis=0)
+    z = np.divide(x - mean, std, out=np.zeros_like(x), where=std > 0)
+    return z.astype(np.float32)
+
+
 def figd_problem(name: str, cfg: FigDConfig) -> Problem:
+    """figD environment ``name`` (:data:`FIGD_ENVS`) with its inputs as ``cfg.inputs`` says."""
     kind, layout = FIGD_ENVS[name]
-    return (
+    prob = (
         lava_problem(layout, cfg.gamma) if kind == "lava" else grid_problem(name, layout, cfg.gamma, cfg.grid_features)
     )
+    return dataclasses.replace(prob, x=standardised(prob.x)) if cfg.inputs == "standardised" else prob
 
 
 def state_embeddings(model, x: np.ndarray) -> np.ndarray:
@@ -711,7 +737,9 @@ def figD_cell(cfg: FigDConfig, run: str) -> tuple[list[dict], dict]:
                 prob.x,
                 x_goals,
                 goals,
-                _boot_config(cfg, cfg.steps),
+                dataclasses.replace(
+                    _boot_config(cfg, cfg.steps), lr_decay_from=cfg.lr_decay_from, lr_final=cfg.lr_final
+                ),
                 generator=torch.Generator().manual_seed(20_000 + seed),
                 eval_fn=evaluate,
                 eval_every=cfg.eval_every,

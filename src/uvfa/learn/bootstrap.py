@@ -48,6 +48,7 @@ __all__ = [
     "DivergenceError",
     "bootstrap_targets",
     "held_out_pairs",
+    "lr_at",
     "one_hot_columns",
     "train_bootstrap",
 ]
@@ -79,6 +80,10 @@ class BootstrapConfig:
     loss and Adam rule (torch.optim.Adam's, in the kernel's own loop) as False, to float rounding (not bit for bit:
     tests/test_bootstrap.py bounds the difference), without torch's per-op cost, which is most of an update's time
     on models this small. Any other model or setting with compiled = True is a ValueError.
+    lr_decay_from, lr_final: Adam's learning rate stays ``lr`` for the first fraction ``lr_decay_from`` of the
+    updates, then decays geometrically to ``lr * lr_final`` at the last one (:func:`lr_at`); the defaults (1.0, 1.0)
+    keep it constant, as the paper's Adam (supplement B) does. The paper states no schedule; the figD experiment
+    chooses one (docs/results.md). compiled = True needs the constant rate.
     """
 
     steps: int
@@ -92,6 +97,8 @@ class BootstrapConfig:
     reuse_psi: bool = True
     fused_adam: bool = True
     compiled: bool = False
+    lr_decay_from: float = 1.0
+    lr_final: float = 1.0
 
     def __post_init__(self) -> None:
         if not is_int(self.steps) or self.steps < 1:
@@ -122,6 +129,28 @@ class BootstrapConfig:
             raise ValueError(
                 f"goal_batch must be an integer >= 0 (0 = one goal per transition), got {self.goal_batch!r}"
             )
+        for name, ok, what in (
+            ("lr_decay_from", lambda v: 0.0 <= v <= 1.0, "in [0, 1]"),
+            ("lr_final", lambda v: 0.0 < v <= 1.0, "in (0, 1]"),
+        ):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not ok(v):
+                raise ValueError(f"{name} must be a number {what}, got {v!r}")
+
+    @property
+    def constant_lr(self) -> bool:
+        """True when :func:`lr_at` is ``lr`` at every update."""
+        return self.lr_final == 1.0 or self.lr_decay_from == 1.0
+
+
+def lr_at(config: BootstrapConfig, step: int) -> float:
+    """Adam's learning rate at update ``step`` (1-based) of ``config.steps``: ``lr`` while step / steps <=
+    lr_decay_from, then lr * lr_final ** ((step / steps - lr_decay_from) / (1 - lr_decay_from)), which is
+    lr * lr_final at the last update."""
+    frac = step / config.steps
+    if config.constant_lr or frac <= config.lr_decay_from:
+        return float(config.lr)
+    return float(config.lr * config.lr_final ** ((frac - config.lr_decay_from) / (1.0 - config.lr_decay_from)))
 
 
 #: The Q-learning target of Equation 1, r_g + gamma_g(s_{t+1}) max_a' Q(s_{t+1}, a', g), under the
@@ -349,6 +378,8 @@ def train_bootstrap(
         if n_keep > 0:
             opt.zero_grad(set_to_none=True)
             loss.backward()
+            if not config.constant_lr:
+                opt.lr = lr_at(config, step)
             opt.step()
             guard.params(step, params, last=step == config.steps)
         target.refresh(step)
@@ -379,6 +410,11 @@ def _check_compiled(model: UVFA, config: BootstrapConfig) -> None:
             f"compiled: true covers a two_stream Q-form UVFA (build_uvfa('two_stream', 'Q', ...)), got arch "
             f"{getattr(model, 'arch', type(model).__name__)!r} form {getattr(model, 'form', None)!r}; "
             "set compiled: false for this model"
+        )
+    if not config.constant_lr:
+        raise ValueError(
+            f"compiled: true keeps Adam's learning rate constant, got lr_decay_from {config.lr_decay_from}, lr_final "
+            f"{config.lr_final}; set compiled: false or lr_final: 1"
         )
     if config.goal_batch < 1 or config.target_update_every != 0:
         raise ValueError(
