@@ -1,0 +1,37 @@
+"""scripts/figd_ceiling.py: the arrival values by hand on a corridor, and the script end to end on four-rooms."""
+
+from __future__ import annotations
+
+import importlib.util
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+spec = importlib.util.spec_from_file_location("figd_ceiling", ROOT / "scripts" / "figd_ceiling.py")
+figd_ceiling = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(figd_ceiling)
+
+
+def test_arrival_values_by_hand():
+    """Goal 2 of a 3-state corridor with gamma 0.5: Q*(s, a) maxima 0.5, 1, and 0 at the goal; arriving is worth
+    gamma * max_a Q* away from the goal (0.25 from state 0, 0.5 from state 1) and 1 at the goal; 0 at a terminal."""
+    q_star = np.array([[[0.5, 0.1], [1.0, 0.25], [0.0, 0.0]]])
+    w = figd_ceiling.arrival_values(q_star, np.array([2]), np.array([0.5, 0.5, 0.5]), 0.5)
+    np.testing.assert_allclose(w, [[0.25, 0.5, 1.0]])
+    w = figd_ceiling.arrival_values(q_star, np.array([2]), np.array([0.0, 0.5, 0.5]), 0.5)
+    np.testing.assert_allclose(w, [[0.0, 0.5, 1.0]])
+
+
+def test_four_rooms_is_symmetric_and_the_script_reports_each_fit():
+    out = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "figd_ceiling.py"), "--env", "four_rooms_8x8", "--iterations", "3"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    assert "mean |steps(s -> g) - steps(g -> s)| over goal pairs: 0.00" in out
+    assert " mean (no embedding): policy quality 1.0000" in out  # symmetric steps: symmetrising changes nothing
+    assert "ds table, rank 7, 3 iterations" in out and "da table, rank 7, 3 iterations" in out
