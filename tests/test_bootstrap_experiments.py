@@ -274,7 +274,7 @@ def _lava_run(name: str, **learner):
         prob.x,
         prob.x,
         np.arange(prob.world.n_states),
-        BootstrapConfig(steps=30, batch_size=6, lr=0.003, goal_batch=8, **learner),
+        BootstrapConfig(**{"steps": 30, "batch_size": 6, "lr": 0.003, "goal_batch": 8, **learner}),
         generator=torch.Generator().manual_seed(2),
         held_out=held,
         eval_every=10,
@@ -306,6 +306,19 @@ def test_fused_adam_is_the_per_parameter_loop_to_rounding(name):
     for k in a:
         torch.testing.assert_close(a[k], b[k], rtol=1e-5, atol=1e-7)
     (_, loss_a), (_, loss_b) = (_lava_run(name, fused_adam=f) for f in (True, False))
+    np.testing.assert_allclose(loss_a, loss_b, rtol=1e-2, atol=1e-7)
+
+
+@pytest.mark.parametrize("name", ["da_shared", "q"])
+def test_every_state_once_when_the_minibatch_outnumbers_the_states(name):
+    """A minibatch of 40 transitions passes 40 x 5 (V form, its next states under the model, and the entered ones) or
+    40 x 2 (Q form) state rows, more than the 1-room LavaWorld's states: the update then computes every state's values
+    once and reads its rows, which is the straightforward update's arithmetic to float rounding (the row count of a
+    matrix product can change its rounding): the first loss to 1e-6, 30 updates' losses to 1%."""
+    n_states = bx.lava_problem("one_room_7x7", 0.9).world.n_states
+    assert 40 * 2 > n_states
+    (_, loss_a), (_, loss_b) = (_lava_run(name, batch_size=40, reuse_psi=r) for r in (True, False))
+    np.testing.assert_allclose(loss_a[0], loss_b[0], rtol=1e-6)
     np.testing.assert_allclose(loss_a, loss_b, rtol=1e-2, atol=1e-7)
 
 

@@ -307,6 +307,7 @@ def train_bootstrap(
     next_state = torch.as_tensor(history.next_state, dtype=torch.long)
     goal_np = goal_states.numpy()
     n_t, n_g, b = len(history), x_goals.shape[0], config.batch_size
+    n_s, n_a = x_states.shape[0], 0
     k = min(config.goal_batch, n_g)
     table = k > 0
     if v_form:
@@ -343,27 +344,40 @@ def train_bootstrap(
         net = target.net
         # psi of the k goals once: the target's (detached) and the trained values' (with gradient) are the same
         e_g = model.embed_goal(xg) if reuse else None
+        trained_state = s2 if v_form else s
+        # Every state's values once, with gradient, when the update would pass more state rows through phi than the
+        # world has states (B * A next states and B entered ones under a model, 2B in Q form): the target reads its
+        # detached copy and the trained values its rows, the same values to float rounding for fewer rows of phi and
+        # of the distance table (K = S instead of B * A).
+        every = None
+        if reuse and b * (n_a + 1 if v_form else 2) > n_s:
+            every = model.combine_table(model.embed_state(x_states), e_g)  # (k, S) or (k, S, A)
         with torch.no_grad():
             if v_form:
                 nxt = model_next[s2].reshape(-1)  # (B * A,) T_a'(s_{t+1})
-                if reuse:
+                if every is not None:
+                    v_next = every.detach()[:, nxt].reshape(k, b, n_a)
+                elif reuse:
                     v_next = net.combine_table(net.embed_state(x_states[nxt]), e_g.detach()).reshape(k, b, n_a)
                 elif table:
                     v_next = net.table(x_states[nxt], xg).reshape(k, b, n_a)
                 else:
                     v_next = net(x_states[nxt], xg.repeat_interleave(n_a, dim=0)).reshape(b, n_a)
+            elif every is not None:
+                v_next = every.detach()[:, s2]  # (k, B, A)
             elif reuse:
                 v_next = net.combine_table(net.embed_state(x_states[s2]), e_g.detach())  # (k, B, A)
             else:
                 v_next = _values(net, x_states[s2], xg, table)  # (B, A) or (k, B, A)
             y = q_learning_target(v_next, reward, discount)  # (B,) or (k, B)
-        trained_state = s2 if v_form else s
         if held_out is None:
             keep = torch.ones(y.shape)
         else:
             keep = (~(held_out[trained_state][:, g].T if table else held_out[trained_state, g])).float()
         n_keep = keep.sum()
-        if reuse:
+        if every is not None:
+            out = every[:, trained_state]
+        elif reuse:
             out = model.combine_table(model.embed_state(x_states[trained_state]), e_g)
         else:
             out = _values(model, x_states[trained_state], xg, table)
