@@ -6,8 +6,10 @@ trained directly on g, their MSE, and for scale the MSE of the nearest training 
 map. The same for the training pellets (UVFA vs training Horde).
 (b) Reach rate: from evaluate.starts random legal starts, the fraction of runs that eat g within
 evaluate.max_steps steps, for the UVFA's soft-max policy, the uniform random policy, g's own demon's
-soft-max policy and the nearest training pellet's demon's (temperature evaluate.tau); the same starts
-for all four, once with the ghosts active (the game) and once frozen off the maze (navigation alone),
+soft-max policy, the nearest training pellet's demon's, and span's: g's own demon's Q table replaced by
+its least-squares fit from the training demons' tables (uvfa.experiments.pacman.span_q), the best Q any psi
+gives a UVFA whose state half factorises the training Horde (its ceiling); temperature evaluate.tau; the same
+starts for all five, once with the ghosts active (the game) and once frozen off the maze (navigation alone),
 with 95% Wilson intervals over the runs pooled across test pellets. With tabular demons
 (horde.demons: tabular) the demons' maps and policies are their Q tables over the legal cells.
 
@@ -37,7 +39,7 @@ from uvfa.experiments.pacman import (
     ReachJob,
     as_dict,
     conv_phi_table,
-    demon_maps,
+    demon_q_cells,
     draw_starts,
     load_horde,
     load_tabular_horde,
@@ -48,6 +50,7 @@ from uvfa.experiments.pacman import (
     reach_env,
     reach_runs,
     run_reach_jobs,
+    span_q,
     uvfa_q,
     wilson_interval,
 )
@@ -57,7 +60,7 @@ from uvfa.plots.pacman import state_factors, value_maps
 
 from _pacman import read_goals
 
-POLICIES = ("uvfa", "random", "demon", "nearest")
+POLICIES = ("uvfa", "random", "demon", "nearest", "span")
 GHOSTS = mp.GHOSTS  # active (the game), frozen (parked off the maze: navigation without survival)
 FIGURE_PELLETS = 5  # test pellets drawn in value_maps.png (Fig. 10 shows five); the metrics cover all of them
 
@@ -161,8 +164,11 @@ def main() -> None:
         psi_all = psi(torch.as_tensor(feats, dtype=torch.float32)).double().numpy()  # (150, n)
     q_test = uvfa_q(table, psi_all[test])  # (K, C, A)
     uvfa_test, uvfa_train = q_test.max(axis=2), uvfa_q(table, psi_all[train]).max(axis=2)
-    horde_test = q_ref.max(axis=2) if q_ref is not None else demon_maps(reference, obs, device)
-    horde_train = q_horde.max(axis=2) if q_horde is not None else demon_maps(horde, obs, device)
+    # every demon's Q over the legal cells: (K, C, A) test pellets' own demons, (G, C, A) the training Horde
+    q_ref_cells = q_ref if q_ref is not None else demon_q_cells(reference, obs, device)
+    q_horde_cells = q_horde if q_horde is not None else demon_q_cells(horde, obs, device)
+    q_span = span_q(q_horde_cells, q_ref_cells)
+    horde_test, horde_train = q_ref_cells.max(axis=2), q_horde_cells.max(axis=2)
     mse_test, mse_train = map_mse(uvfa_test, horde_test), map_mse(uvfa_train, horde_train)
     corr_test, corr_train = map_correlation(uvfa_test, horde_test), map_correlation(uvfa_train, horde_train)
     near = nearest(feats[test], feats[train])
@@ -181,6 +187,7 @@ def main() -> None:
             "random": None,
             "demon": q_ref[j] if q_ref is not None else None,
             "nearest": q_horde[int(near[j])] if q_horde is not None else None,
+            "span": q_span[j],
         }
         networks = {
             "uvfa": None
@@ -195,6 +202,7 @@ def main() -> None:
             "random": None,
             "demon": None if q_ref is not None else network_demon(reference, j),
             "nearest": None if q_horde is not None else network_demon(horde, int(near[j])),
+            "span": None,
         }
         for (k, name), (m, ghosts) in ((kn, gm) for kn in enumerate(POLICIES) for gm in enumerate(GHOSTS)):
             seed = (cfg.seed, int(g), k + 1, m)
@@ -307,6 +315,7 @@ def main() -> None:
             ghosts: {
                 "uvfa_over_random": ratio(rates[:, 0, m].mean(), rates[:, 1, m].mean()),
                 "uvfa_over_demon": ratio(rates[:, 0, m].mean(), rates[:, 2, m].mean()),
+                "span_over_demon": ratio(rates[:, 4, m].mean(), rates[:, 2, m].mean()),
             }
             for m, ghosts in enumerate(GHOSTS)
         },
@@ -338,7 +347,8 @@ def main() -> None:
         f"pacman_evaluate: test map MSE {metrics['test_map_mse']:.4g} (nearest training demon {metrics['test_nearest_train_map_mse']:.4g}, "
         f"train {metrics['train_map_mse']:.4g}), map correlation {metrics['test_map_corr']:.3f}; reach rate (ghosts "
         f"active / frozen) uvfa {rr['uvfa']:.3f} / {rf['uvfa']:.3f}, random {rr['random']:.3f} / {rf['random']:.3f}, "
-        f"demon {rr['demon']:.3f} / {rf['demon']:.3f}, nearest {rr['nearest']:.3f} / {rf['nearest']:.3f} -> {args.metrics}"
+        f"demon {rr['demon']:.3f} / {rf['demon']:.3f}, nearest {rr['nearest']:.3f} / {rf['nearest']:.3f}, span "
+        f"{rr['span']:.3f} / {rf['span']:.3f} -> {args.metrics}"
     )
 
 

@@ -159,6 +159,35 @@ def test_reach_runs_count_pellets_eaten_in_time():
     assert runs.rate == pytest.approx(0.4)
 
 
+def test_span_q_by_hand():
+    """Two training tables (C = 2 cells, A = 1): a target in their span comes back as it is (2 t0 - t1); one outside
+    it loses the part orthogonal to both: with t0 = e0 and t1 = e1 of a 3-entry table the fit keeps entries 0 and 1."""
+    from uvfa.experiments.pacman import span_q
+
+    t0, t1 = np.array([[1.0], [0.0]]), np.array([[1.0], [1.0]])
+    np.testing.assert_allclose(span_q(np.stack([t0, t1]), (2 * t0 - t1)[None]), (2 * t0 - t1)[None], atol=1e-12)
+    basis = np.stack([np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]])])  # (G 2, C 1, A 3)
+    np.testing.assert_allclose(span_q(basis, np.array([[[0.3, -0.2, 5.0]]])), [[[0.3, -0.2, 0.0]]], atol=1e-12)
+    with pytest.raises(ValueError, match="must share"):
+        span_q(basis, np.zeros((1, 2, 3)))
+
+
+def test_demon_q_cells_and_maps_are_the_demons_values():
+    """(G, N, A) Q of every demon at N observations, and its max over actions as the value maps, for network demons
+    (observations of any shape the torso takes; uint8 as the frame store holds them)."""
+    from uvfa.experiments.pacman import demon_maps, demon_q_cells
+
+    model = SharedTorsoHorde(mlp_torso(6, 8), 8, 3, 4, generator=torch.Generator().manual_seed(0))
+    obs = np.random.default_rng(0).integers(0, 255, size=(5, 2, 3), dtype=np.uint8)
+    q = demon_q_cells(model, obs, torch.device("cpu"), chunk=2)
+    with torch.no_grad():
+        direct = model(torch.as_tensor(obs)).double().numpy()  # (N, G, A)
+    assert q.shape == (3, 5, 4) and q.dtype == np.float64
+    np.testing.assert_allclose(q, direct.transpose(1, 0, 2), rtol=1e-5)  # chunks of 2 rows round differently
+    maps = demon_maps(model, obs, torch.device("cpu"))
+    np.testing.assert_array_equal(maps, demon_q_cells(model, obs, torch.device("cpu")).max(axis=2))
+
+
 def test_wilson_interval_and_map_correlation_hand_computed():
     from uvfa.experiments.pacman import map_correlation, wilson_interval
 
@@ -323,7 +352,9 @@ def test_tiny_repro_runs_every_stage_then_nothing(repo):
     assert sorted(first) == sorted(STAGES)
     assert ran(dvc(repo / "pacman", "repro")) == []
     metrics = json.loads((repo / "reports/pacman/metrics.json").read_text())
-    assert set(metrics["reach_rate"]) == set(metrics["reach_rate_frozen"]) == {"uvfa", "random", "demon", "nearest"}
+    policies = {"uvfa", "random", "demon", "nearest", "span"}
+    assert set(metrics["reach_rate"]) == set(metrics["reach_rate_frozen"]) == policies
+    assert set(metrics["reach_ratio"]["active"]) == {"uvfa_over_random", "uvfa_over_demon", "span_over_demon"}
     assert all(0.0 <= v <= 1.0 for v in metrics["reach_rate"].values())
     ci = metrics["reach_ci95"]["frozen"]["uvfa"]
     assert ci["runs"] == 2 and 0.0 <= ci["low"] <= ci["rate"] <= ci["high"] <= 1.0
@@ -337,7 +368,8 @@ def test_tiny_repro_runs_every_stage_then_nothing(repo):
     maps = pd.read_parquet(repo / "pacman/data/eval/value_maps.parquet")
     assert len(maps) == 3 * len(mp.legal_cells())
     reach = pd.read_csv(repo / "reports/pacman/reach.csv")
-    assert len(reach) == 1 * 4 * 2 * 2  # test pellets x policies x ghost settings x starts
+    assert len(reach) == 1 * 5 * 2 * 2  # test pellets x policies x ghost settings x starts
+    assert set(reach["policy"]) == {"uvfa", "random", "demon", "nearest", "span"}
     assert set(reach["ghosts"]) == {"active", "frozen"}
     horde = json.loads((repo / "pacman/models/horde.json").read_text())
     assert horde["demons"] == "tabular" and len(horde["eats"]) == 2

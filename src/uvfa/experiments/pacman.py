@@ -749,11 +749,35 @@ def uvfa_maps(phi_table: np.ndarray, psi: np.ndarray) -> np.ndarray:
     return uvfa_q(phi_table, psi).max(axis=2)
 
 
-def demon_maps(model: nn.Module, observations: np.ndarray, device: torch.device, chunk: int = 256) -> np.ndarray:
-    """Value maps max_a Q_g(o_c, a) of every demon at N observations (N, 4, 84, 84) uint8: (G, N) float64."""
+def demon_q_cells(model: nn.Module, observations: np.ndarray, device: torch.device, chunk: int = 256) -> np.ndarray:
+    """Every demon's action values Q_g(o_c, a) at N observations (N, 4, 84, 84) uint8: (G, N, A) float64."""
     table = torch.as_tensor(observations)
     q = demon_values(model, lambda idx: table[torch.as_tensor(idx)], np.arange(len(observations)), chunk=chunk)
-    return q.max(axis=2).T.astype(np.float64)
+    return q.transpose(1, 0, 2).astype(np.float64)
+
+
+def demon_maps(model: nn.Module, observations: np.ndarray, device: torch.device, chunk: int = 256) -> np.ndarray:
+    """Value maps max_a Q_g(o_c, a) of every demon at N observations (N, 4, 84, 84) uint8: (G, N) float64."""
+    return demon_q_cells(model, observations, device, chunk).max(axis=2)
+
+
+def span_q(q_train: np.ndarray, q_target: np.ndarray) -> np.ndarray:
+    """Each target table q_target[k] (C, A) replaced by its least-squares fit sum_i w_ki q_train[i] from the training
+    demons' tables q_train (G, C, A): (K, C, A).
+
+    The state half of the UVFA is the factorisation of the training demons' values (section 4.1, phi_hat = U_n
+    sqrt(S_n)), so for any psi(g) the UVFA's Q(c, a, g) = phi(c, a) . psi(g) lies in the span of the G training
+    demons' Q tables, at every rank n <= G. This is the best such Q for g in squared error over the (cell, action)
+    entries: what the UVFA could reach with a perfect psi, its ceiling on this Horde.
+    """
+    q_train, q_target = np.asarray(q_train, dtype=np.float64), np.asarray(q_target, dtype=np.float64)
+    if q_train.ndim != 3 or q_target.ndim != 3 or q_train.shape[1:] != q_target.shape[1:]:
+        raise ValueError(
+            f"q_train (G, C, A) and q_target (K, C, A) must share (C, A), got {q_train.shape} and {q_target.shape}"
+        )
+    basis = q_train.reshape(len(q_train), -1).T  # (C * A, G)
+    w = np.linalg.lstsq(basis, q_target.reshape(len(q_target), -1).T, rcond=None)[0]  # (G, K)
+    return (basis @ w).T.reshape(q_target.shape)
 
 
 def map_mse(a: np.ndarray, b: np.ndarray) -> np.ndarray:
