@@ -277,7 +277,7 @@ figD_embeddings:
   batch_size: 8
   goal_batch: 64
   lr: 0.003
-  target_update_every: 0
+  target_update_every: 100   # a target network (the paper states none; docs/results.md, figD_embeddings)
   history_steps: 20000
   episode_length: 100
   grid_features: onehot
