@@ -267,6 +267,8 @@ figD_embeddings:
   - lava_2x10-ds_unshared
   - lava_2x10-da_unshared
   - lava_2x10-q
+  - lava_2x10_portal-ds_shared
+  - lava_2x10_portal-da_shared
   - open_grid_8x8-ds_shared
   seeds: 2
   gamma: 0.9

@@ -35,3 +35,22 @@ def test_four_rooms_is_symmetric_and_the_script_reports_each_fit():
     assert "mean |steps(s -> g) - steps(g -> s)| over goal pairs: 0.00" in out
     assert " mean (no embedding): policy quality 1.0000" in out  # symmetric steps: symmetrising changes nothing
     assert "ds table, rank 7, 3 iterations" in out and "da table, rank 7, 3 iterations" in out
+
+
+def test_portal_doors_make_the_lavaworld_steps_symmetric():
+    """lava_2x10's doors lead to the far corner of the next room, so steps between rooms differ by direction;
+    lava_2x10_portal's entry cells sit beside their rooms' own doors, and every pair's steps agree both ways."""
+    from uvfa.experiments.bootstrap import FigDConfig, figd_problem, goal_candidates
+
+    cfg = FigDConfig()
+    asym = {}
+    for env in ("lava_2x10", "lava_2x10_portal"):
+        prob = figd_problem(env, cfg)
+        goals = goal_candidates(prob.world, cfg.lava_goals)
+        w = figd_ceiling.arrival_values(prob.q_star[goals], goals, prob.world.mdp.gamma_ext, cfg.gamma)
+        with np.errstate(divide="ignore"):
+            steps = np.rint(np.log(w[:, goals]) / np.log(cfg.gamma))
+        assert np.isfinite(steps).all()  # every non-lava goal reaches every other
+        asym[env] = np.abs(steps - steps.T)
+    assert asym["lava_2x10_portal"].max() == 0
+    assert asym["lava_2x10"].mean() > 4

@@ -55,10 +55,40 @@ FOUR_ROOMS_8X8 = "    w   \n    w   \n        \n    w   \nw wwww w\n    w   \n  
 #: An open 8 x 8 grid (64 cells), for the 2-D projection of the learned embeddings.
 OPEN_GRID_8X8 = "\n".join(["        "] * 8) + "\n"
 
-#: figD environments: name -> (kind, layout).
+#: Supplement D's 2-room 10x10 LavaWorld with doors that lead both ways alike (ours; the paper gives neither its
+#: doors nor its entry cells): ``two_rooms_10x10`` with each room's entry cell moved beside its own door, room 0's
+#: from (0, 0) to (8, 9) and room 1's from (0, 9) to (9, 1). Going through a door and straight back costs two steps,
+#: so the steps from s to g equal those from g to s, where ``two_rooms_10x10``'s doors lead to the far corner of the
+#: next room (steps 4.35 apart on average over goal pairs: scripts/figd_ceiling.py). A blank line separates rooms.
+LAVA_2X10_PORTAL = (
+    ".....w....\n"
+    ".LL..w.LL.\n"
+    ".LL.......\n"
+    "....wwL.w.\n"
+    "ww.ww...w.\n"
+    "...L..LL..\n"
+    ".w.......w\n"
+    ".w.LLL.w..\n"
+    ".......wLE\n"
+    "Lww.ww..wD\n"
+    "\n"
+    "....L.....\n"
+    ".ww.L.ww..\n"
+    ".w......L.\n"
+    "...LL.w...\n"
+    "Lw.LL.w.w.\n"
+    "....w.....\n"
+    ".LL.w.LLw.\n"
+    ".......L..\n"
+    "ww.ww.....\n"
+    "DE.wL..ww.\n"
+)
+
+#: figD environments: name -> (kind, layout): a gridworld's text, a built-in LavaWorld's name, or a LavaWorld's text.
 FIGD_ENVS = {
     "four_rooms_8x8": ("grid", FOUR_ROOMS_8X8),
     "lava_2x10": ("lava", "two_rooms_10x10"),
+    "lava_2x10_portal": ("lava_text", LAVA_2X10_PORTAL),
     "open_grid_8x8": ("grid", OPEN_GRID_8X8),
 }
 
@@ -228,6 +258,8 @@ class FigDConfig(Config):
             "lava_2x10-ds_unshared",
             "lava_2x10-da_unshared",
             "lava_2x10-q",
+            "lava_2x10_portal-ds_shared",
+            "lava_2x10_portal-da_shared",
             "open_grid_8x8-ds_shared",
         ),
         check_nonempty,
@@ -235,7 +267,9 @@ class FigDConfig(Config):
         check_run,
     )
     """the sweep, "env-model", one DVC cell each: env one of ``four_rooms_8x8`` (:data:`FOUR_ROOMS_8X8`),
-    ``lava_2x10`` (the 2-room 10x10 LavaWorld, pixels) or ``open_grid_8x8`` (for the embedding projection); model
+    ``lava_2x10`` (the 2-room 10x10 LavaWorld, pixels), ``lava_2x10_portal`` (the same with each room's entry cell
+    beside its own door, so that steps are symmetric: :data:`LAVA_2X10_PORTAL`) or ``open_grid_8x8`` (for the
+    embedding projection); model
     one of ``ds_shared`` (V, D_S, phi = psi) and ``da_shared`` (V, D_A, phi = psi_2), supplement D's main models;
     ``ds_unshared`` and ``da_unshared`` (separate phi and psi networks, the ablation); ``q`` (Q, D_S, phi(s, a))."""
     seeds: int = param(3, check_int)
@@ -650,9 +684,12 @@ def standardised(x: np.ndarray) -> np.ndarray:
 def figd_problem(name: str, cfg: FigDConfig) -> Problem:
     """figD environment ``name`` (:data:`FIGD_ENVS`) with its inputs as ``cfg.inputs`` says."""
     kind, layout = FIGD_ENVS[name]
-    prob = (
-        lava_problem(layout, cfg.gamma) if kind == "lava" else grid_problem(name, layout, cfg.gamma, cfg.grid_features)
-    )
+    if kind == "lava":
+        prob = lava_problem(layout, cfg.gamma)
+    elif kind == "lava_text":
+        prob = problem(world_from_text("lavaworld", layout, cfg.gamma, source=name), "observation")
+    else:
+        prob = grid_problem(name, layout, cfg.gamma, cfg.grid_features)
     return dataclasses.replace(prob, x=standardised(prob.x)) if cfg.inputs == "standardised" else prob
 
 

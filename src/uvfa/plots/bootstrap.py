@@ -93,10 +93,12 @@ def figD_curves(path: str | Path, rows: list[dict]) -> None:
     s = figD_series(rows)
     parsed = {run: parse_run(run) for run in s}  # 'env-model' or 'env/model' -> (env, model)
     envs = sorted({env for env, _ in parsed.values()})
+    models = sorted({model for _, model in parsed.values()})
+    colour = {m: f"C{i}" for i, m in enumerate(models)}  # one colour per model in every panel
     fig, axes = plt.subplots(1, len(envs), figsize=(5 * len(envs), 4), squeeze=False)
     for ax, env in zip(axes[0], envs):
         for run in sorted(r for r, (e, _) in parsed.items() if e == env):
-            _line(ax, s[run]["step"], s[run]["policy_quality"], parsed[run][1])
+            _line(ax, s[run]["step"], s[run]["policy_quality"], parsed[run][1], color=colour[parsed[run][1]])
         ax.set_title(env, fontsize=9)
         ax.set_xlabel("updates")
         ax.grid(alpha=0.3)
