@@ -70,7 +70,9 @@ class BootstrapConfig:
     update; uvfa.learn.td.DivergenceGuard): a run that does not diverge gives the same result for any k.
     reuse_psi: with goal_batch > 0 and targets from the model itself (target_update_every = 0), psi of the k goals
     is computed once per update and serves both the target (detached) and the trained values; False computes it
-    twice, the straightforward form (the same numbers, bit for bit; tests/test_bootstrap.py holds that).
+    twice, the straightforward form (the same numbers, bit for bit; tests/test_bootstrap_experiments.py holds that).
+    With reuse_psi, an update that would pass more state rows through phi than there are states computes every
+    state's values once and reads its rows from them: the same values to float rounding, not bit for bit.
     fused_adam: Adam's fused kernel (one call per step over all parameters; torch.optim.Adam(fused=True)), the same
     update rule as the per-parameter loop (False) to float rounding (about 1 ulp per step, not bit for bit), at a
     quarter to a third of its cost on small models.
