@@ -68,6 +68,14 @@ def test_standardised_by_hand():
             bx.standardised(bad)
 
 
+def test_entries_moved_by_hand():
+    text = "E.\n.D\n\n.E\nD.\n"
+    assert bx.entries_moved(text, ((0, 1), (1, 1))) == ".E\n.D\n\n..\nDE\n"
+    for entries, match in ((((0, 1),), "1 entry cells for a layout of 2 rooms"), (((1, 1), (1, 1)), "room 0")):
+        with pytest.raises(ValueError, match=match):
+            bx.entries_moved(text, entries)
+
+
 def test_figd_inputs_raw_or_standardised():
     """raw: LavaWorld's binary pixel channels as they are; standardised: every column mean 0 and variance 1 over the
     states (or 0 where constant), the same states and Q*."""

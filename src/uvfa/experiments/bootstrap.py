@@ -30,6 +30,7 @@ import copy
 import dataclasses
 import itertools
 import math
+import re
 from dataclasses import asdict, dataclass
 from typing import ClassVar
 
@@ -42,6 +43,7 @@ from uvfa.core.policy import policy_values, quality_of_values
 from uvfa.core.truth import value_iteration
 from uvfa.core.validate import Config, check_choice, check_flag, check_int, check_nonempty, check_number, param
 from uvfa.data.experience import History, random_walk
+from uvfa.envs.lavaworld import LAVA_LAYOUTS, LAYOUT_DIR
 from uvfa.envs.world import World, make_world, world_from_text
 from uvfa.experiments.four_rooms import goal_candidates
 from uvfa.learn.bootstrap import BootstrapConfig, DivergenceError, held_out_pairs, train_bootstrap
@@ -57,38 +59,17 @@ OPEN_GRID_8X8 = "\n".join(["        "] * 8) + "\n"
 
 #: Supplement D's 2-room 10x10 LavaWorld with doors that lead both ways alike (ours; the paper gives neither its
 #: doors nor its entry cells): ``two_rooms_10x10`` with each room's entry cell moved beside its own door, room 0's
-#: from (0, 0) to (8, 9) and room 1's from (0, 9) to (9, 1). Going through a door and straight back costs two steps,
-#: so the steps from s to g equal those from g to s, where ``two_rooms_10x10``'s doors lead to the far corner of the
-#: next room (steps 4.35 apart on average over goal pairs: scripts/figd_ceiling.py). A blank line separates rooms.
-LAVA_2X10_PORTAL = (
-    ".....w....\n"
-    ".LL..w.LL.\n"
-    ".LL.......\n"
-    "....wwL.w.\n"
-    "ww.ww...w.\n"
-    "...L..LL..\n"
-    ".w.......w\n"
-    ".w.LLL.w..\n"
-    ".......wLE\n"
-    "Lww.ww..wD\n"
-    "\n"
-    "....L.....\n"
-    ".ww.L.ww..\n"
-    ".w......L.\n"
-    "...LL.w...\n"
-    "Lw.LL.w.w.\n"
-    "....w.....\n"
-    ".LL.w.LLw.\n"
-    ".......L..\n"
-    "ww.ww.....\n"
-    "DE.wL..ww.\n"
-)
+#: from (0, 0) to (8, 9) and room 1's from (0, 9) to (9, 1) (:func:`entries_moved`). Going through a door and
+#: straight back costs two steps, so the steps from s to g equal those from g to s, where ``two_rooms_10x10``'s doors
+#: lead to the far corner of the next room (steps 4.35 apart on average over goal pairs: scripts/figd_ceiling.py).
+LAVA_2X10_PORTAL_ENTRIES = ((8, 9), (9, 1))
 
-#: figD environments: name -> (kind, layout): a gridworld's text, a built-in LavaWorld's name, or a LavaWorld's text.
+#: figD environments: name -> (kind, layout): a gridworld's text, a built-in LavaWorld's name, or a built-in
+#: LavaWorld's name with each room's entry cell moved.
 FIGD_ENVS = {
     "four_rooms_8x8": ("grid", FOUR_ROOMS_8X8),
     "lava_2x10": ("lava", "two_rooms_10x10"),
-    "lava_2x10_portal": ("lava_text", LAVA_2X10_PORTAL),
+    "lava_2x10_portal": ("lava_entries", ("two_rooms_10x10", LAVA_2X10_PORTAL_ENTRIES)),
     "open_grid_8x8": ("grid", OPEN_GRID_8X8),
 }
 
@@ -268,7 +249,7 @@ class FigDConfig(Config):
     )
     """the sweep, "env-model", one DVC cell each: env one of ``four_rooms_8x8`` (:data:`FOUR_ROOMS_8X8`),
     ``lava_2x10`` (the 2-room 10x10 LavaWorld, pixels), ``lava_2x10_portal`` (the same with each room's entry cell
-    beside its own door, so that steps are symmetric: :data:`LAVA_2X10_PORTAL`) or ``open_grid_8x8`` (for the
+    beside its own door, so that steps are symmetric: :data:`LAVA_2X10_PORTAL_ENTRIES`) or ``open_grid_8x8`` (for the
     embedding projection); model
     one of ``ds_shared`` (V, D_S, phi = psi) and ``da_shared`` (V, D_A, phi = psi_2), supplement D's main models;
     ``ds_unshared`` and ``da_unshared`` (separate phi and psi networks, the ablation); ``q`` (Q, D_S, phi(s, a))."""
@@ -681,13 +662,29 @@ def standardised(x: np.ndarray) -> np.ndarray:
     return z.astype(np.float32)
 
 
+def entries_moved(text: str, entries: tuple[tuple[int, int], ...]) -> str:
+    """LavaWorld layout ``text`` (uvfa.envs.lavaworld's format: rooms separated by blank lines) with room k's entry
+    cell 'E' moved to (row, col) ``entries[k]``, which must be a free cell '.'; ValueError otherwise."""
+    rooms = [block.splitlines() for block in re.split(r"\n[ \t]*\n", text.strip("\n"))]
+    if len(rooms) != len(entries):
+        raise ValueError(f"{len(entries)} entry cells for a layout of {len(rooms)} rooms")
+    for k, (room, (r, c)) in enumerate(zip(rooms, entries)):
+        if not (0 <= r < len(room) and 0 <= c < len(room[r]) and room[r][c] == "."):
+            raise ValueError(f"room {k}: ({r}, {c}) is not a free cell '.'")
+        room[:] = [row.replace("E", ".") for row in room]
+        room[r] = room[r][:c] + "E" + room[r][c + 1 :]
+    return "\n\n".join("\n".join(room) for room in rooms) + "\n"
+
+
 def figd_problem(name: str, cfg: FigDConfig) -> Problem:
     """figD environment ``name`` (:data:`FIGD_ENVS`) with its inputs as ``cfg.inputs`` says."""
     kind, layout = FIGD_ENVS[name]
     if kind == "lava":
         prob = lava_problem(layout, cfg.gamma)
-    elif kind == "lava_text":
-        prob = problem(world_from_text("lavaworld", layout, cfg.gamma, source=name), "observation")
+    elif kind == "lava_entries":
+        base, entries = layout
+        text = entries_moved((LAYOUT_DIR / LAVA_LAYOUTS[base][0]).read_text(), entries)
+        prob = problem(world_from_text("lavaworld", text, cfg.gamma, source=name), "observation")
     else:
         prob = grid_problem(name, layout, cfg.gamma, cfg.grid_features)
     return dataclasses.replace(prob, x=standardised(prob.x)) if cfg.inputs == "standardised" else prob
