@@ -25,8 +25,10 @@ import sys
 #: training amplifies. AVX2 is on every x86-64 CPU of the machines this project runs on.
 KERNEL_PINS: dict[str, str] = {
     "ATEN_CPU_CAPABILITY": "avx2",  # torch's vectorised ATen kernels
-    "MKL_CBWR": "AVX2",  # MKL's conditional numerical reproducibility: the AVX2 code path on any CPU
-    "MKL_ENABLE_INSTRUCTIONS": "AVX2",
+    # MKL's conditional numerical reproducibility (CNR): its COMPATIBLE branch gives the same bits on Intel and
+    # AMD CPUs alike. "AVX2" holds only on Intel: on AMD, MKL ignores it and runs CNR:AUTO (MKL_VERBOSE=1 shows the
+    # branch), so torch's SGEMMs round otherwise there and bootstrapping drifts (0.448 vs 0.551 after 10^4 updates)
+    "MKL_CBWR": "COMPATIBLE",
     "ONEDNN_MAX_CPU_ISA": "AVX2",  # oneDNN (torch.backends.mkldnn)
     "DNNL_MAX_CPU_ISA": "AVX2",  # the same, by its older name
     "OPENBLAS_CORETYPE": "Haswell",  # the AVX2 kernels of the OpenBLAS that numpy and scipy ship

@@ -270,6 +270,7 @@ print(json.dumps({"env": {k: os.environ.get(k) for k in _common.KERNEL_PINS},
                   "openblas": sorted({i.get("architecture") for i in threadpoolctl.threadpool_info()
                                       if i.get("internal_api") == "openblas"}),
                   "numpy_avx512": bool(npy.get("X86_V4")), "has_avx2": bool(npy.get("AVX2"))}))
+torch.ones(8, 8) @ torch.ones(8, 8)  # one SGEMM after the report, for MKL_VERBOSE's line of the branch it took
 """
 
 
@@ -277,10 +278,15 @@ print(json.dumps({"env": {k: os.environ.get(k) for k in _common.KERNEL_PINS},
 def test_kernel_pins_are_in_force_in_a_stage_process():
     env = {k: v for k, v in os.environ.items() if k not in _common.KERNEL_PINS}
     env["ATEN_CPU_CAPABILITY"] = "avx512"  # a user's setting is overridden by the pin
+    env["MKL_VERBOSE"] = "1"  # MKL prints each call with its CNR branch
     proc = subprocess.run(
         [sys.executable, "-c", PIN_REPORT], cwd=ROOT, env=env, capture_output=True, text=True, check=True
     )
-    got = json.loads(proc.stdout.strip().splitlines()[-1])
+    lines = proc.stdout.strip().splitlines()
+    got = json.loads(next(line for line in lines if line.startswith("{")))
+    # the bits of torch's SGEMMs are MKL's COMPATIBLE branch on Intel and AMD alike (an AVX2 pin runs AUTO on AMD)
+    sgemm = [line for line in lines if "SGEMM(" in line]
+    assert sgemm and all("CNR:COMPATIBLE" in line for line in sgemm), sgemm or lines[:5]
     assert got["env"] == _common.KERNEL_PINS
     assert got["torch_threads"] == 1
     assert got["numpy_avx512"] is False
