@@ -39,7 +39,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "stages"))
-import _common  # noqa: E402,F401  (the kernel pins and numba's cache, before numpy and torch load)
+import _common  # noqa: E402  (the kernel pins and numba's cache, before numpy and torch load)
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
@@ -215,7 +215,11 @@ def main() -> int:
     ap.add_argument("--root-only", action="store_true")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
-    print(f"torch {torch.__version__}, {platform.processor() or platform.machine()}, threads {torch.get_num_threads()}")
+    # the MKL branch decides torch's SGEMM bits and speed (COMPATIBLE on every CPU: stages/_common.KERNEL_PINS)
+    print(
+        f"torch {torch.__version__}, {platform.processor() or platform.machine()}, threads {torch.get_num_threads()}, "
+        f"MKL_CBWR={_common.KERNEL_PINS['MKL_CBWR']}"
+    )
     root_rows(args.root_updates)
     if args.root_only:
         return 0
