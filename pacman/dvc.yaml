@@ -494,6 +494,8 @@ stages:
       --maps data/eval/value_maps.parquet
       --per-pellet ../reports/pacman/per_pellet.csv
       --reach ../reports/pacman/reach.csv
+      --reach-rates ../reports/pacman/reach_rates.csv
+      --reach-figure ../reports/pacman/figures/reach_rates.png
       --metrics ../reports/pacman/metrics.json
       --figure ../reports/pacman/figures/value_maps.png
       --factors-figure ../reports/pacman/figures/state_factors.png
@@ -573,6 +575,10 @@ stages:
           cache: false
       - ../reports/pacman/reach.csv:
           cache: false
+      - ../reports/pacman/reach_rates.csv:
+          cache: false
+      - ../reports/pacman/figures/reach_rates.png:
+          cache: false
       - ../reports/pacman/figures/value_maps.png:
           cache: false
       - ../reports/pacman/figures/state_factors.png:
@@ -604,5 +610,12 @@ plots:
       y:
         ../reports/pacman/per_pellet.csv: map_mse
       title: Value-map MSE per pellet (UVFA vs demon; split column tells train from test)
+  - reach_rates:
+      template: bar_horizontal
+      x: rate
+      y:
+        ../reports/pacman/reach_rates.csv: policy
+      title: Reach rate of the test pellets per policy (rows for ghosts active and frozen; random is the floor)
+  - ../reports/pacman/figures/reach_rates.png
   - ../reports/pacman/figures/value_maps.png
   - ../reports/pacman/figures/state_factors.png

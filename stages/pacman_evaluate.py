@@ -17,9 +17,11 @@ Outputs:
   pacman/data/eval/value_maps.parquet     pellet, split, cell, x, y, horde, uvfa
   reports/pacman/per_pellet.csv           pellet, split, x, y, map_mse, nearest_train, nearest_train_mse, reach_* (DVC plot)
   reports/pacman/reach.csv                pellet, policy, ghosts, run, start_x, start_y, reached, steps, lost
+  reports/pacman/reach_rates.csv          ghosts, policy, rate, low, high, runs: pooled over test pellets (DVC plot)
   reports/pacman/metrics.json             means over test (and training) pellets (DVC metric)
   reports/pacman/figures/value_maps.png   Fig. 10: training / test pellets, Horde and UVFA maps (first 5 test pellets)
   reports/pacman/figures/state_factors.png  Fig. 14: the rank-n state factors over the maze
+  reports/pacman/figures/reach_rates.png  reach_rates.csv as bars: random the floor, span the UVFA's ceiling
 """
 
 from __future__ import annotations
@@ -56,7 +58,7 @@ from uvfa.experiments.pacman import (
 )
 from uvfa.models.networks import resolve_device
 from uvfa.models.state import load_state
-from uvfa.plots.pacman import state_factors, value_maps
+from uvfa.plots.pacman import reach_rates, state_factors, value_maps
 
 from _pacman import read_goals
 
@@ -85,13 +87,28 @@ def ratio(a: float, b: float) -> float | None:
     return float(a / b) if b > 0 else None
 
 
-def reach_intervals(reach: pd.DataFrame) -> dict:
-    """{ghosts: {policy: {rate, low, high, runs}}}: runs pooled over the test pellets, 95% Wilson interval."""
-    out: dict = {}
+def reach_table(reach: pd.DataFrame) -> pd.DataFrame:
+    """ghosts, policy, rate, low, high, runs: each policy's runs pooled over the test pellets, 95% Wilson interval."""
+    rows = []
     for (ghosts, policy), runs in reach.groupby(["ghosts", "policy"], sort=False):
         k, n = int(runs["reached"].sum()), len(runs)
         low, high = wilson_interval(k, n)
-        out.setdefault(ghosts, {})[policy] = {"rate": k / n, "low": float(low), "high": float(high), "runs": n}
+        rows.append(
+            {"ghosts": ghosts, "policy": policy, "rate": k / n, "low": float(low), "high": float(high), "runs": n}
+        )
+    return pd.DataFrame(rows, columns=["ghosts", "policy", "rate", "low", "high", "runs"])
+
+
+def reach_intervals(table: pd.DataFrame) -> dict:
+    """{ghosts: {policy: {rate, low, high, runs}}} of :func:`reach_table`'s rows."""
+    out: dict = {}
+    for row in table.itertuples(index=False):
+        out.setdefault(row.ghosts, {})[row.policy] = {
+            "rate": row.rate,
+            "low": row.low,
+            "high": row.high,
+            "runs": int(row.runs),
+        }
     return out
 
 
@@ -132,6 +149,8 @@ def main() -> None:
     p.add_argument("--maps", required=True)
     p.add_argument("--per-pellet", required=True)
     p.add_argument("--reach", required=True)
+    p.add_argument("--reach-rates", required=True)
+    p.add_argument("--reach-figure", required=True)
     p.add_argument("--metrics", required=True)
     p.add_argument("--figure", required=True)
     p.add_argument("--factors-figure", required=True)
@@ -242,6 +261,7 @@ def main() -> None:
             )
         )
     reach = pd.concat(rows, ignore_index=True)
+    pooled = reach_table(reach)
 
     meta = provenance(
         "pacman_evaluate",
@@ -310,7 +330,7 @@ def main() -> None:
         "test_nearest_train_map_corr": float(np.nanmean(corr_near)),
         "reach_rate": {name: float(rates[:, k, 0].mean()) for k, name in enumerate(POLICIES)},
         "reach_rate_frozen": {name: float(rates[:, k, 1].mean()) for k, name in enumerate(POLICIES)},
-        "reach_ci95": reach_intervals(reach),
+        "reach_ci95": reach_intervals(pooled),
         "reach_ratio": {
             ghosts: {
                 "uvfa_over_random": ratio(rates[:, 0, m].mean(), rates[:, 1, m].mean()),
@@ -325,6 +345,18 @@ def main() -> None:
         "tau": cfg.tau,
     }
     write_json(args.metrics, metrics)
+    write_csv(args.reach_rates, pooled)
+    shape = (len(GHOSTS), len(POLICIES))
+    grid = {c: pooled.set_index(["ghosts", "policy"])[c].reindex(pd.MultiIndex.from_product([GHOSTS, POLICIES]))
+            for c in ("rate", "low", "high")}  # fmt: skip
+    reach_rates(
+        args.reach_figure,
+        list(GHOSTS),
+        list(POLICIES),
+        *(grid[c].to_numpy().reshape(shape) for c in ("rate", "low", "high")),
+        cfg.max_steps,
+        f"Ms Pacman: reach rate of the {len(test)} test pellets, {cfg.starts} starts each (tau {cfg.tau})",
+    )
     shown_k = slice(0, FIGURE_PELLETS)
     value_maps(
         args.figure,

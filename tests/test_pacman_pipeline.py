@@ -375,6 +375,13 @@ def test_tiny_repro_runs_every_stage_then_nothing(repo):
     horde = json.loads((repo / "pacman/models/horde.json").read_text())
     assert horde["demons"] == "tabular" and len(horde["eats"]) == 2
     assert (repo / "reports/pacman/figures/value_maps.png").read_bytes()[:4] == b"\x89PNG"
+    pooled = pd.read_csv(repo / "reports/pacman/reach_rates.csv")
+    assert list(pooled.columns) == ["ghosts", "policy", "rate", "low", "high", "runs"] and len(pooled) == 2 * 5
+    for row in pooled.itertuples():  # the same numbers as metrics.json's intervals
+        assert metrics["reach_ci95"][row.ghosts][row.policy] == pytest.approx(
+            {"rate": row.rate, "low": row.low, "high": row.high, "runs": row.runs}
+        )
+    assert (repo / "reports/pacman/figures/reach_rates.png").read_bytes()[:4] == b"\x89PNG"
     assert b"Software" not in (repo / "reports/pacman/figures/state_factors.png").read_bytes()
 
 
@@ -505,3 +512,16 @@ def test_the_paper_presets_kinds_run_every_stage_to_the_reach_rates(repo, tmp_pa
     assert len(reach) == 1 * 5 * 2 * 2 and reach["steps"].between(1, 10).all()
     maps = np.isfinite(pd.read_parquet(proj / "pacman/data/eval/value_maps.parquet")[["horde", "uvfa"]].to_numpy())
     assert maps.all() and len(maps) == 3 * len(mp.legal_cells())
+
+
+def test_reach_rates_figure_checks_its_arrays(tmp_path):
+    from uvfa.plots.pacman import reach_rates
+
+    rate = np.array([[0.5, 0.1, 0.8], [0.7, 0.2, 0.9]])
+    path = tmp_path / "reach.png"
+    reach_rates(path, ["active", "frozen"], ["uvfa", "random", "demon"], rate, rate - 0.05, rate + 0.05, 200, "t")
+    assert path.read_bytes()[:4] == b"\x89PNG" and b"Software" not in path.read_bytes()
+    with pytest.raises(ValueError, match="must be \\(ghosts, policies\\) = \\(2, 3\\)"):
+        reach_rates(path, ["active", "frozen"], ["uvfa", "random", "demon"], rate[:1], rate, rate, 200, "t")
+    with pytest.raises(ValueError, match="unknown policies \\['greedy'\\]"):
+        reach_rates(path, ["active", "frozen"], ["uvfa", "random", "greedy"], rate, rate, rate, 200, "t")

@@ -1,4 +1,5 @@
-"""Ms Pacman figures: value maps as in Fig. 10 and rank-n state factors over the maze as in supplement C's Fig. 14.
+"""Ms Pacman figures: value maps as in Fig. 10, rank-n state factors over the maze as in supplement C's Fig. 14, and
+the reach rates of the evaluation's policies with their floor (random) and the UVFA's ceiling (span).
 
 Maps are drawn on the paper's 37 x 14 grid of Pacman positions (:data:`uvfa.envs.ms_pacman.GRID_X`,
 ``GRID_Y``): legal cells coloured by value, the rest (walls) dark. Pellets are marked at the
@@ -62,7 +63,8 @@ def value_maps(
     (K, C) max_a Q over the cells (each pellet's pair on its own colour scale); mse: (K,) their MSE.
     """
     k = len(test)
-    fig, axes = plt.subplots(2, k + 1, figsize=(3.4 * (k + 1), 4.6), squeeze=False)
+    # constrained layout keeps titles, maps and each column's colour bar apart
+    fig, axes = plt.subplots(2, k + 1, figsize=(3.4 * (k + 1), 4.6), squeeze=False, layout="constrained")
     blank = np.zeros(len(cells))
     for row, (name, chosen, colour) in enumerate(
         (("training pellets", train, "deepskyblue"), ("test pellets", test, "red"))
@@ -82,7 +84,7 @@ def value_maps(
             _pellets(ax, [g], s=30, c="red", marker="*", edgecolors="white", linewidths=0.5)
             label = f"{name}, pellet {int(g)}" + (f" (MSE {mse[j]:.2g})" if row == 1 else "")
             ax.set_title(label, fontsize=9)
-        fig.colorbar(im, ax=axes[:, j + 1].tolist(), shrink=0.7, pad=0.02)
+        fig.colorbar(im, ax=axes[:, j + 1].tolist(), shrink=0.8, label="max_a Q(c, a, g)")
     fig.suptitle(title, fontsize=10)
     save_figure(fig, path)
 
@@ -102,4 +104,62 @@ def state_factors(path: str | Path, cells: np.ndarray, factors: np.ndarray, titl
         _draw(ax, cells, factors[:, d], -lim, lim, cmap="coolwarm")
         ax.set_title(f"factor {d + 1}", fontsize=9)
     fig.suptitle(title, fontsize=10)
+    save_figure(fig, path)
+
+
+#: how reach_rates names the evaluation's policies (uvfa.experiments.pacman; pacman_evaluate's POLICIES)
+REACH_LABELS = {
+    "uvfa": "UVFA soft-max",
+    "demon": "own demon",
+    "span": "span: best fit\nfrom the Horde",
+    "nearest": "nearest training\npellet's demon",
+    "random": "uniform random",
+}
+
+
+def reach_rates(
+    path: str | Path,
+    ghosts: list[str],
+    policies: list[str],
+    rate: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+    max_steps: int,
+    title: str,
+) -> None:
+    """Reach rate of each policy within ``max_steps``, one panel per ghost setting, with 95% intervals.
+
+    ghosts: (M,) ghost settings (active, frozen); policies: (P,) keys of :data:`REACH_LABELS`; rate, low, high:
+    (M, P) the pooled rate and its interval. The uniform random policy is the floor, also drawn as a dashed line
+    across its panel; ``span`` (the own demon's Q fitted from the training Horde's) is the most a UVFA built on that
+    Horde can reach in squared error.
+    """
+    rate, low, high = (np.asarray(a, dtype=np.float64) for a in (rate, low, high))
+    shape = (len(ghosts), len(policies))
+    if rate.shape != shape or low.shape != shape or high.shape != shape:
+        raise ValueError(
+            f"rate, low and high must be (ghosts, policies) = {shape}, got {rate.shape}, {low.shape}, {high.shape}"
+        )
+    unknown = [p for p in policies if p not in REACH_LABELS]
+    if unknown:
+        raise ValueError(f"unknown policies {unknown}; expected some of {list(REACH_LABELS)}")
+    colours = {"uvfa": "tab:blue", "demon": "tab:green", "span": "tab:purple", "nearest": "tab:orange"}
+    fig, axes = plt.subplots(1, len(ghosts), figsize=(5.6 * len(ghosts), 4.0), squeeze=False, sharey=True)
+    x = np.arange(len(policies))
+    for m, (ax, g) in enumerate(zip(axes[0], ghosts)):
+        err = np.stack([rate[m] - low[m], high[m] - rate[m]])
+        ax.bar(x, rate[m], color=[colours.get(p, "grey") for p in policies], yerr=err, capsize=3)
+        if "random" in policies:
+            floor = rate[m, list(policies).index("random")]
+            ax.axhline(floor, color="grey", linestyle="--", linewidth=1, label="random (floor)")
+            ax.legend(loc="upper right", fontsize=8)
+        for xi, r, h in zip(x, rate[m], high[m]):
+            ax.text(xi, h + 0.02, f"{r:.3f}", ha="center", va="bottom", fontsize=8)
+        ax.set_xticks(x, [REACH_LABELS[p] for p in policies], fontsize=8)
+        ax.set_ylim(0, 1.1)
+        ax.set_title(f"ghosts {g}", fontsize=10)
+        ax.set_xlabel("policy on the test pellets (bars: 95% Wilson interval)", fontsize=9)
+    axes[0, 0].set_ylabel(f"reach rate within {max_steps} steps")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
     save_figure(fig, path)
