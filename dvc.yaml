@@ -277,3 +277,100 @@ plots:
   - reports/figures/value_maps.png
   - reports/figures/embeddings.png
   - reports/figures/regress_loss.png
+  # the paper-figure experiments (experiments/dvc.yaml writes them): declared here, since DVC reads plots only inside the project whose dvc.yaml declares
+  # them, and these CSVs and PNGs live in reports/, outside experiments/ and pacman/
+  - fig5_policy_quality:
+      template: scatter
+      x: rank
+      y:
+        reports/experiments/fig5_rank/results.csv: policy_quality
+  - fig5_mse_hidden:
+      template: scatter
+      x: rank
+      y:
+        reports/experiments/fig5_rank/results.csv: mse_hidden
+  - fig6_policy_quality:
+      template: scatter
+      x: sparsity
+      y:
+        reports/experiments/fig6_sparsity/results.csv: policy_quality
+  - fig6_mse_hidden:
+      template: scatter
+      x: sparsity
+      y:
+        reports/experiments/fig6_sparsity/results.csv: mse_hidden
+  - fig7_policy_quality_test:
+      template: scatter
+      x: samples
+      y:
+        reports/experiments/fig7_interpolation/results.csv: policy_quality_test
+  - fig8_policy_quality_test:
+      template: bar_horizontal
+      x: policy_quality_test
+      y:
+        reports/experiments/fig8_extrapolation/results.csv: seed
+  - fig3_mse_test:
+      template: scatter
+      x: step
+      y:
+        reports/experiments/fig3_learning_curves/results.csv: mse_test
+  - fig3_policy_quality_test:
+      template: scatter
+      x: step
+      y:
+        reports/experiments/fig3_learning_curves/results.csv: policy_quality_test
+  - fig4_values:
+      template: scatter
+      x: v_star
+      y:
+        reports/experiments/fig4_factors/results.csv: v_rank
+  - reports/experiments/fig11_bootstrap/fig11_bootstrap.png
+  - reports/experiments/fig12_bootstrap/fig12_bootstrap.png
+  - reports/experiments/fig12_transfer/fig12_transfer.png
+  - reports/experiments/fig13_completion/fig13_completion.png
+  - reports/experiments/fig2_embeddings/fig2_embeddings.png
+  - reports/experiments/fig3_learning_curves/fig3_learning_curves.png
+  - reports/experiments/fig3_learning_curves/lavaworld/fig3_learning_curves.png
+  - reports/experiments/fig4_factors/fig4_factors.png
+  - reports/experiments/fig5_rank/fig5_rank.png
+  - reports/experiments/fig6_sparsity/fig6_sparsity.png
+  - reports/experiments/fig7_interpolation/fig7_interpolation.png
+  - reports/experiments/fig7_interpolation/lavaworld/fig7_interpolation.png
+  - reports/experiments/fig8_extrapolation/fig8_extrapolation.png
+  - reports/experiments/fig8_extrapolation/fig8_policy_quality.png
+  - reports/experiments/fig9_horde/fig9_horde.png
+  - reports/experiments/figD_embeddings/figD_embeddings.png
+  - reports/experiments/figD_embeddings/figD_projection.png
+  # Ms Pacman (pacman/dvc.yaml writes them): declared here, since DVC reads plots only inside the project whose dvc.yaml declares
+  # them, and these CSVs and PNGs live in reports/, outside experiments/ and pacman/
+  - pacman_horde_loss:
+      x: step
+      y:
+        reports/pacman/horde/loss.csv: loss
+        reports/pacman/reference/loss.csv: loss
+      title: TD loss of the training Horde and of the reference Horde
+  - pacman_psi_loss:
+      x: step
+      y:
+        reports/pacman/regress/psi_loss.csv: loss
+      title: psi regression loss (MSE to psi_hat)
+  - pacman_singular_values:
+      x: index
+      y:
+        reports/pacman/factorise/singular_values.csv: singular_value
+      title: Singular values of the Ms Pacman matrix M
+  - pacman_per_pellet_map_mse:
+      template: scatter
+      x: pellet
+      y:
+        reports/pacman/per_pellet.csv: map_mse
+      title: Value-map MSE per pellet (UVFA vs demon; split column tells train from test)
+  - pacman_reach_rates:
+      template: bar_horizontal
+      x: rate
+      y:
+        reports/pacman/reach_rates.csv: policy
+      title: Reach rate of the test pellets per policy (rows for ghosts active and frozen; random is the floor)
+  - reports/pacman/figures/reach_rates.png
+  - reports/pacman/figures/value_maps.png
+  - reports/pacman/figures/state_factors.png

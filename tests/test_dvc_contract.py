@@ -311,3 +311,31 @@ def test_subproject_code_deps_are_files(case):
     deps, _ = _common.declared_paths(entry, file, ROOT, first_item(file, entry))
     folders = sorted(d.relative_to(ROOT).as_posix() for d in deps if d.is_dir() and any(d.rglob("*.py")))
     assert not folders, f"{file.relative_to(ROOT)}: stage '{name}' lists code folders outside its project: {folders}"
+
+
+# --- top-level plots -------------------------------------------------------------------------------
+
+
+def plot_paths(entry) -> list[str]:
+    """The files of one top-level ``plots:`` entry: an image path, or an id whose y (and x) name files."""
+    if isinstance(entry, str):
+        return [entry]
+    ((plot_id, props),) = entry.items()
+    files = [f for axis in ("x", "y") if isinstance((props or {}).get(axis), dict) for f in props[axis]]
+    return files or [plot_id]
+
+
+@pytest.mark.parametrize("dvc_file", DVC_FILES, ids=[str(p.relative_to(ROOT)) for p in DVC_FILES])
+def test_top_level_plots_lie_inside_their_project_and_exist(dvc_file):
+    """DVC reads a top-level plot through the filesystem of the project whose dvc.yaml declares it, which cannot reach
+    outside that project: ``../reports/...`` in experiments/ or pacman/ fails in ``dvc plots show`` (a
+    FileNotFoundError per plot). Their plots are declared in the root dvc.yaml instead, with ids unique there."""
+    entries = yaml.safe_load(dvc_file.read_text()).get("plots") or []
+    project = dvc_file.parent
+    ids = [e if isinstance(e, str) else next(iter(e)) for e in entries]
+    assert len(ids) == len(set(ids)), f"{dvc_file.relative_to(ROOT)}: plot ids repeat"
+    for entry in entries:
+        for rel in plot_paths(entry):
+            path = (project / rel).resolve()
+            assert project in path.parents, f"{dvc_file.relative_to(ROOT)}: plot {rel} lies outside {project.name}/"
+            assert path.is_file(), f"{dvc_file.relative_to(ROOT)}: plot {rel} does not exist"
