@@ -346,14 +346,18 @@ def main() -> None:
     }
     write_json(args.metrics, metrics)
     write_csv(args.reach_rates, pooled)
-    shape = (len(GHOSTS), len(POLICIES))
-    grid = {c: pooled.set_index(["ghosts", "policy"])[c].reindex(pd.MultiIndex.from_product([GHOSTS, POLICIES]))
-            for c in ("rate", "low", "high")}  # fmt: skip
+    # (ghosts, policies) arrays of the pooled rate and its interval
+    rate, low, high = (
+        pooled.pivot(index="ghosts", columns="policy", values=c).loc[list(GHOSTS), list(POLICIES)].to_numpy()
+        for c in ("rate", "low", "high")
+    )
     reach_rates(
         args.reach_figure,
         list(GHOSTS),
         list(POLICIES),
-        *(grid[c].to_numpy().reshape(shape) for c in ("rate", "low", "high")),
+        rate,
+        low,
+        high,
         cfg.max_steps,
         f"Ms Pacman: reach rate of the {len(test)} test pellets, {cfg.starts} starts each (tau {cfg.tau})",
     )
