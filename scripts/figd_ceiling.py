@@ -8,7 +8,8 @@ D(s, g) replaced by the mean or the min of the steps s -> g and g -> s. On the 2
 teleport one way (room 0's door to room 1's entry, room 1's door to room 0's entry), so the steps between rooms are
 not symmetric, which D_S = ||phi(s) - phi(g)|| cannot express.
 
-Usage: python scripts/figd_ceiling.py [--env lava_2x10] [--distance ds,da] [--rank 7] [--iterations 6000] [--seed 0]
+Usage: python scripts/figd_ceiling.py [--env lava_2x10] [--distance ds,da] [--sharing shared] [--rank 7]
+       [--iterations 6000] [--seed 0]
 """
 
 from __future__ import annotations
@@ -29,18 +30,32 @@ def arrival_values(q_star: np.ndarray, goals: np.ndarray, gamma_ext: np.ndarray,
     return w
 
 
-def fit(w: np.ndarray, goals: np.ndarray, distance: str, rank: int, gamma: float, iterations: int, seed: int):
+def fit(
+    w: np.ndarray,
+    goals: np.ndarray,
+    distance: str,
+    rank: int,
+    gamma: float,
+    iterations: int,
+    seed: int,
+    shared: bool = True,
+):
     """The fitted values (G, S) and the final loss: a free table phi (S, n) with psi_2(g) = phi(g) (shared, as figD's
-    shared models), and for D_A a free weight table (S, n) through a sigmoid."""
+    shared models), or with psi_2 a free goal table (G, n) of its own (``shared=False``, supplement D's "V without
+    sharing"; it starts equal to phi(g), where the shared fit starts, and can fit steps that differ both ways); for
+    D_A also a free weight table through a sigmoid."""
     gen = torch.Generator().manual_seed(seed)
     s = w.shape[1]
     phi = torch.nn.Parameter(3.0 * torch.randn(s, rank, dtype=torch.float64, generator=gen))
     weight = torch.nn.Parameter(torch.zeros(s, rank, dtype=torch.float64))
-    params = [phi, weight] if distance == "da" else [phi]
+    g = torch.from_numpy(goals)
+    psi_2 = torch.nn.Parameter(phi.detach()[g].clone())
+    params = [phi] + ([weight] if distance == "da" else []) + ([] if shared else [psi_2])
     opt = torch.optim.Adam(params, lr=0.05)
-    target, g = torch.from_numpy(w), torch.from_numpy(goals)
+    target = torch.from_numpy(w)
     for _ in range(iterations):
-        diff = phi[None, :, :] - phi[g][:, None, :]
+        goal_points = phi[g] if shared else psi_2
+        diff = phi[None, :, :] - goal_points[:, None, :]
         if distance == "da":
             diff = diff * torch.sigmoid(weight[g])[:, None, :]
         v = torch.exp(torch.sqrt((diff**2).sum(-1) + 1e-12) * math.log(gamma))
@@ -55,6 +70,7 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--env", default="lava_2x10", choices=sorted(FIGD_ENVS))
     p.add_argument("--distance", default="ds,da", help="comma-separated, of ds and da")
+    p.add_argument("--sharing", default="shared", help="comma-separated, of shared (psi_2 = phi) and unshared")
     p.add_argument("--rank", type=int, default=7)
     p.add_argument("--iterations", type=int, default=6000)
     p.add_argument("--seed", type=int, default=0)
@@ -79,15 +95,22 @@ def main() -> None:
         v = np.where(np.isfinite(d), cfg.gamma**d, 0.0)
         s = scores(q_from_afterstate(v, mdp), q, mdp, goals, cfg.tau)
         print(f"{name:>5s} (no embedding): policy quality {s['policy_quality']:.4f}, mse {s['mse']:.6f}")
-    for distance in args.distance.split(","):
-        if distance not in ("ds", "da"):
-            raise SystemExit(f"--distance: each of ds, da, got {distance!r}")
-        v, loss = fit(w, goals, distance, args.rank, cfg.gamma, args.iterations, args.seed)
-        s = scores(q_from_afterstate(v, mdp), q, mdp, goals, cfg.tau)
-        print(
-            f"{distance} table, rank {args.rank}, {args.iterations} iterations: fit loss {loss:.6f}, "
-            f"policy quality {s['policy_quality']:.4f}, mse {s['mse']:.6f}"
-        )
+    distances, sharings = args.distance.split(","), args.sharing.split(",")
+    for name, given, allowed in (
+        ("--distance", distances, ("ds", "da")),
+        ("--sharing", sharings, ("shared", "unshared")),
+    ):
+        for value in given:
+            if value not in allowed:
+                raise SystemExit(f"{name}: each of {', '.join(allowed)}, got {value!r}")
+    for sharing in sharings:
+        for distance in distances:
+            v, loss = fit(w, goals, distance, args.rank, cfg.gamma, args.iterations, args.seed, sharing == "shared")
+            s = scores(q_from_afterstate(v, mdp), q, mdp, goals, cfg.tau)
+            print(
+                f"{distance} table, {sharing}, rank {args.rank}, {args.iterations} iterations: fit loss {loss:.6f}, "
+                f"policy quality {s['policy_quality']:.4f}, mse {s['mse']:.6f}"
+            )
 
 
 if __name__ == "__main__":

@@ -34,7 +34,29 @@ def test_four_rooms_is_symmetric_and_the_script_reports_each_fit():
     ).stdout
     assert "mean |steps(s -> g) - steps(g -> s)| over goal pairs: 0.00" in out
     assert " mean (no embedding): policy quality 1.0000" in out  # symmetric steps: symmetrising changes nothing
-    assert "ds table, rank 7, 3 iterations" in out and "da table, rank 7, 3 iterations" in out
+    assert "ds table, shared, rank 7, 3 iterations" in out and "da table, shared, rank 7, 3 iterations" in out
+
+
+def test_the_unshared_fit_frees_the_goal_table_and_starts_where_the_shared_one_starts():
+    """With no iteration both fits are the same start; a few iterations move only the unshared goal table apart."""
+    prob_w = np.array([[1.0, 0.5, 0.25], [0.5, 1.0, 0.5]])
+    goals = np.array([0, 1])
+    shared0, _ = figd_ceiling.fit(prob_w, goals, "ds", 2, 0.5, 1, 0, shared=True)
+    unshared0, _ = figd_ceiling.fit(prob_w, goals, "ds", 2, 0.5, 1, 0, shared=False)
+    np.testing.assert_allclose(unshared0, shared0)  # the values of the first iteration, before any step
+    shared, _ = figd_ceiling.fit(prob_w, goals, "ds", 2, 0.5, 50, 0, shared=True)
+    unshared, _ = figd_ceiling.fit(prob_w, goals, "ds", 2, 0.5, 50, 0, shared=False)
+    np.testing.assert_allclose(np.diag(shared[:, goals]), 1.0, atol=1e-4)  # shared: every goal at distance 0
+    assert not np.allclose(unshared, shared)
+
+
+def test_a_bad_sharing_is_refused():
+    run = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "figd_ceiling.py"), "--sharing", "both", "--iterations", "1"],
+        capture_output=True,
+        text=True,
+    )
+    assert run.returncode != 0 and "--sharing: each of shared, unshared, got 'both'" in run.stderr
 
 
 def test_portal_doors_make_the_lavaworld_steps_symmetric():
