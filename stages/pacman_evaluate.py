@@ -6,22 +6,23 @@ trained directly on g, their MSE, and for scale the MSE of the nearest training 
 map. The same for the training pellets (UVFA vs training Horde).
 (b) Reach rate: from evaluate.starts random legal starts, the fraction of runs that eat g within
 evaluate.max_steps steps, for the UVFA's soft-max policy, the uniform random policy, g's own demon's
-soft-max policy, the nearest training pellet's demon's, and span's: g's own demon's Q table replaced by
+soft-max policy, the nearest training pellet's demon's, span's: g's own demon's Q table replaced by
 its least-squares fit from the training demons' tables (uvfa.experiments.pacman.span_q), the best Q any psi
-gives a UVFA whose state half factorises the training Horde (its ceiling); temperature evaluate.tau; the same
-starts for all five, once with the ghosts active (the game) and once frozen off the maze (navigation alone),
+gives a UVFA whose state half factorises the training Horde (its ceiling), and blind's: the UVFA with a goal-blind
+psi, the training pellets' mean embedding for every pellet (uvfa.experiments.pacman.goal_blind_psi), the floor of
+what psi adds; temperature evaluate.tau; the same starts for all six, once with the ghosts active (the game) and once frozen off the maze (navigation alone),
 with 95% Wilson intervals over the runs pooled across test pellets. With tabular demons
 (horde.demons: tabular) the demons' maps and policies are their Q tables over the legal cells.
 
 Outputs:
   pacman/data/eval/value_maps.parquet     pellet, split, cell, x, y, horde, uvfa
-  reports/pacman/per_pellet.csv           pellet, split, x, y, map_mse, nearest_train, nearest_train_mse, reach_* (DVC plot)
+  reports/pacman/per_pellet.csv           pellet, split, x, y, map_mse, ..., blind_mse, blind_corr, reach_* (DVC plot)
   reports/pacman/reach.csv                pellet, policy, ghosts, run, start_x, start_y, reached, steps, lost
   reports/pacman/reach_rates.csv          ghosts, policy, rate, low, high, runs: pooled over test pellets (DVC plot)
   reports/pacman/metrics.json             means over test (and training) pellets (DVC metric)
   reports/pacman/figures/value_maps.png   Fig. 10: training / test pellets, Horde and UVFA maps (first 5 test pellets)
   reports/pacman/figures/state_factors.png  Fig. 14: the rank-n state factors over the maze
-  reports/pacman/figures/reach_rates.png  reach_rates.csv as bars: random the floor, span the UVFA's ceiling
+  reports/pacman/figures/reach_rates.png  reach_rates.csv as bars: random and blind the floors, span the ceiling
 """
 
 from __future__ import annotations
@@ -43,6 +44,7 @@ from uvfa.experiments.pacman import (
     conv_phi_table,
     demon_q_cells,
     draw_starts,
+    goal_blind_psi,
     load_horde,
     load_tabular_horde,
     map_correlation,
@@ -62,7 +64,8 @@ from uvfa.plots.pacman import reach_rates, state_factors, value_maps
 
 from _pacman import read_goals
 
-POLICIES = ("uvfa", "random", "demon", "nearest", "span")
+# "blind" last, so the other policies keep the run seeds (cfg.seed, pellet, policy index + 1, ghosts) of before
+POLICIES = ("uvfa", "random", "demon", "nearest", "span", "blind")
 GHOSTS = mp.GHOSTS  # active (the game), frozen (parked off the maze: navigation without survival)
 FIGURE_PELLETS = 5  # test pellets drawn in value_maps.png (Fig. 10 shows five); the metrics cover all of them
 
@@ -182,6 +185,8 @@ def main() -> None:
     with torch.no_grad():
         psi_all = psi(torch.as_tensor(feats, dtype=torch.float32)).double().numpy()  # (150, n)
     q_test = uvfa_q(table, psi_all[test])  # (K, C, A)
+    psi_blind = goal_blind_psi(psi_all[train])  # (n,): the floor of what psi adds, the same Q for every pellet
+    q_blind = uvfa_q(table, psi_blind[None])[0]  # (C, A)
     uvfa_test, uvfa_train = q_test.max(axis=2), uvfa_q(table, psi_all[train]).max(axis=2)
     # every demon's Q over the legal cells: (K, C, A) test pellets' own demons, (G, C, A) the training Horde
     q_ref_cells = q_ref if q_ref is not None else demon_q_cells(reference, obs, device)
@@ -193,6 +198,16 @@ def main() -> None:
     near = nearest(feats[test], feats[train])
     mse_near = map_mse(horde_train[near], horde_test)
     corr_near = map_correlation(horde_train[near], horde_test)
+
+    def against_blind(maps):  # (G, C) demon maps against the goal-blind map, the same (C,) map for every pellet
+        blind = np.broadcast_to(q_blind.max(axis=1), maps.shape)
+        return map_mse(blind, maps), map_correlation(blind, maps)
+
+    (mse_blind, corr_blind), (mse_blind_train, corr_blind_train) = against_blind(horde_test), against_blind(horde_train)
+
+    def uvfa_network(psi_g: np.ndarray):
+        psi_t = torch.as_tensor(psi_g, dtype=torch.float32, device=device)
+        return network_policy(lambda x: torch.einsum("ban,n->ba", phi.all_actions(x), psi_t), cfg.tau, device)
 
     def network_demon(net, k):
         return network_policy(lambda x, k=k: net(x)[:, k, :], cfg.tau, device)
@@ -207,21 +222,15 @@ def main() -> None:
             "demon": q_ref[j] if q_ref is not None else None,
             "nearest": q_horde[int(near[j])] if q_horde is not None else None,
             "span": q_span[j],
+            "blind": q_blind if kind == "tabular" else None,
         }
         networks = {
-            "uvfa": None
-            if kind == "tabular"
-            else network_policy(
-                lambda x, g=g: torch.einsum(
-                    "ban,n->ba", phi.all_actions(x), torch.as_tensor(psi_all[g], dtype=torch.float32, device=device)
-                ),
-                cfg.tau,
-                device,
-            ),
+            "uvfa": None if kind == "tabular" else uvfa_network(psi_all[g]),
             "random": None,
             "demon": None if q_ref is not None else network_demon(reference, j),
             "nearest": None if q_horde is not None else network_demon(horde, int(near[j])),
             "span": None,
+            "blind": None if kind == "tabular" else uvfa_network(psi_blind),
         }
         for (k, name), (m, ghosts) in ((kn, gm) for kn in enumerate(POLICIES) for gm in enumerate(GHOSTS)):
             seed = (cfg.seed, int(g), k + 1, m)
@@ -305,6 +314,8 @@ def main() -> None:
             "nearest_train_mse": np.concatenate([np.zeros(len(train)), mse_near]),
             "map_corr": np.concatenate([corr_train, corr_test]),
             "nearest_train_corr": np.concatenate([np.ones(len(train)), corr_near]),
+            "blind_mse": np.concatenate([mse_blind_train, mse_blind]),
+            "blind_corr": np.concatenate([corr_blind_train, corr_blind]),
             **{
                 f"reach_{name}{'' if ghosts == 'active' else '_' + ghosts}": np.concatenate(
                     [np.full(len(train), np.nan), rates[:, k, m]]
@@ -328,6 +339,8 @@ def main() -> None:
         "test_map_corr_per_pellet": [float(c) for c in corr_test],
         "train_map_corr": float(np.nanmean(corr_train)),
         "test_nearest_train_map_corr": float(np.nanmean(corr_near)),
+        "test_blind_map_mse": float(mse_blind.mean()),
+        "test_blind_map_corr": float(np.nanmean(corr_blind)),
         "reach_rate": {name: float(rates[:, k, 0].mean()) for k, name in enumerate(POLICIES)},
         "reach_rate_frozen": {name: float(rates[:, k, 1].mean()) for k, name in enumerate(POLICIES)},
         "reach_ci95": reach_intervals(pooled),
@@ -336,6 +349,7 @@ def main() -> None:
                 "uvfa_over_random": ratio(rates[:, 0, m].mean(), rates[:, 1, m].mean()),
                 "uvfa_over_demon": ratio(rates[:, 0, m].mean(), rates[:, 2, m].mean()),
                 "span_over_demon": ratio(rates[:, 4, m].mean(), rates[:, 2, m].mean()),
+                "uvfa_over_blind": ratio(rates[:, 0, m].mean(), rates[:, 5, m].mean()),
             }
             for m, ghosts in enumerate(GHOSTS)
         },
@@ -384,7 +398,7 @@ def main() -> None:
         f"train {metrics['train_map_mse']:.4g}), map correlation {metrics['test_map_corr']:.3f}; reach rate (ghosts "
         f"active / frozen) uvfa {rr['uvfa']:.3f} / {rf['uvfa']:.3f}, random {rr['random']:.3f} / {rf['random']:.3f}, "
         f"demon {rr['demon']:.3f} / {rf['demon']:.3f}, nearest {rr['nearest']:.3f} / {rf['nearest']:.3f}, span "
-        f"{rr['span']:.3f} / {rf['span']:.3f} -> {args.metrics}"
+        f"{rr['span']:.3f} / {rf['span']:.3f}, goal-blind psi {rr['blind']:.3f} / {rf['blind']:.3f} -> {args.metrics}"
     )
 
 

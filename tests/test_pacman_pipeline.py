@@ -160,6 +160,18 @@ def test_reach_runs_count_pellets_eaten_in_time():
     assert runs.rate == pytest.approx(0.4)
 
 
+def test_goal_blind_psi_is_the_training_mean_and_its_q_the_mean_of_the_uvfa_values():
+    from uvfa.experiments.pacman import goal_blind_psi, uvfa_q
+
+    psi = np.array([[1.0, 0.0], [0.0, 2.0], [2.0, 1.0]])
+    np.testing.assert_allclose(goal_blind_psi(psi), [1.0, 1.0])
+    table = np.arange(12, dtype=np.float64).reshape(3, 2, 2)  # (C, A, n)
+    np.testing.assert_allclose(uvfa_q(table, goal_blind_psi(psi)[None])[0], uvfa_q(table, psi).mean(axis=0))
+    for bad in (np.zeros(2), np.zeros((0, 2))):
+        with pytest.raises(ValueError, match="psi_train must be"):
+            goal_blind_psi(bad)
+
+
 def test_span_q_by_hand():
     """Two training tables (C = 2 cells, A = 1): a target in their span comes back as it is (2 t0 - t1); one outside
     it loses the part orthogonal to both: with t0 = e0 and t1 = e1 of a 3-entry table the fit keeps entries 0 and 1."""
@@ -353,9 +365,17 @@ def test_tiny_repro_runs_every_stage_then_nothing(repo):
     assert sorted(first) == sorted(STAGES)
     assert ran(dvc(repo / "pacman", "repro")) == []
     metrics = json.loads((repo / "reports/pacman/metrics.json").read_text())
-    policies = {"uvfa", "random", "demon", "nearest", "span"}
+    policies = {"uvfa", "random", "demon", "nearest", "span", "blind"}
     assert set(metrics["reach_rate"]) == set(metrics["reach_rate_frozen"]) == policies
-    assert set(metrics["reach_ratio"]["active"]) == {"uvfa_over_random", "uvfa_over_demon", "span_over_demon"}
+    assert set(metrics["reach_ratio"]["active"]) == {
+        "uvfa_over_random",
+        "uvfa_over_demon",
+        "span_over_demon",
+        "uvfa_over_blind",
+    }
+    assert metrics["test_blind_map_mse"] >= 0.0
+    # the tiny test demon's map is flat (nan correlation), and so is every correlation with it, the goal-blind one too
+    assert np.isnan(metrics["test_blind_map_corr"]) == np.isnan(metrics["test_map_corr"])
     assert all(0.0 <= v <= 1.0 for v in metrics["reach_rate"].values())
     ci = metrics["reach_ci95"]["frozen"]["uvfa"]
     assert ci["runs"] == 2 and 0.0 <= ci["low"] <= ci["rate"] <= ci["high"] <= 1.0
@@ -369,14 +389,14 @@ def test_tiny_repro_runs_every_stage_then_nothing(repo):
     maps = pd.read_parquet(repo / "pacman/data/eval/value_maps.parquet")
     assert len(maps) == 3 * len(mp.legal_cells())
     reach = pd.read_csv(repo / "reports/pacman/reach.csv")
-    assert len(reach) == 1 * 5 * 2 * 2  # test pellets x policies x ghost settings x starts
-    assert set(reach["policy"]) == {"uvfa", "random", "demon", "nearest", "span"}
+    assert len(reach) == 1 * 6 * 2 * 2  # test pellets x policies x ghost settings x starts
+    assert set(reach["policy"]) == policies
     assert set(reach["ghosts"]) == {"active", "frozen"}
     horde = json.loads((repo / "pacman/models/horde.json").read_text())
     assert horde["demons"] == "tabular" and len(horde["eats"]) == 2
     assert (repo / "reports/pacman/figures/value_maps.png").read_bytes()[:4] == b"\x89PNG"
     pooled = pd.read_csv(repo / "reports/pacman/reach_rates.csv")
-    assert list(pooled.columns) == ["ghosts", "policy", "rate", "low", "high", "runs"] and len(pooled) == 2 * 5
+    assert list(pooled.columns) == ["ghosts", "policy", "rate", "low", "high", "runs"] and len(pooled) == 2 * 6
     for row in pooled.itertuples():  # the same numbers as metrics.json's intervals
         assert metrics["reach_ci95"][row.ghosts][row.policy] == pytest.approx(
             {"rate": row.rate, "low": row.low, "high": row.high, "runs": row.runs}
@@ -509,7 +529,7 @@ def test_the_paper_presets_kinds_run_every_stage_to_the_reach_rates(repo, tmp_pa
         for policy, ci in metrics["reach_ci95"][ghosts].items():
             assert ci["runs"] == 2 and 0.0 <= ci["low"] <= ci["rate"] <= ci["high"] <= 1.0, (ghosts, policy)
     reach = pd.read_csv(proj / "reports/pacman/reach.csv")
-    assert len(reach) == 1 * 5 * 2 * 2 and reach["steps"].between(1, 10).all()
+    assert len(reach) == 1 * 6 * 2 * 2 and reach["steps"].between(1, 10).all()
     maps = np.isfinite(pd.read_parquet(proj / "pacman/data/eval/value_maps.parquet")[["horde", "uvfa"]].to_numpy())
     assert maps.all() and len(maps) == 3 * len(mp.legal_cells())
 

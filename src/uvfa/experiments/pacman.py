@@ -780,6 +780,19 @@ def span_q(q_train: np.ndarray, q_target: np.ndarray) -> np.ndarray:
     return (basis @ w).T.reshape(q_target.shape)
 
 
+def goal_blind_psi(psi_train: np.ndarray) -> np.ndarray:
+    """A psi that knows nothing of the goal: every pellet gets the training pellets' mean embedding, (G, n) -> (n,).
+
+    The floor of what the embedding adds, as :func:`uvfa.core.metrics.split_floors`'s goal-blind psi (which gives
+    every goal the training goals' mean values): phi(c, a) . mean_g psi(g) is the mean over the training pellets of
+    the UVFA's Q(c, a, g) (section 3, h = dot is linear in psi), one Q table for every goal.
+    """
+    psi_train = np.asarray(psi_train, dtype=np.float64)
+    if psi_train.ndim != 2 or psi_train.shape[0] < 1:
+        raise ValueError(f"psi_train must be (G, n) with G >= 1 training pellets, got {psi_train.shape}")
+    return psi_train.mean(axis=0)
+
+
 def map_mse(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Mean over cells of the squared difference of two (G, C) value maps: (G,)."""
     a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)

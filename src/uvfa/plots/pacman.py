@@ -1,5 +1,6 @@
 """Ms Pacman figures: value maps as in Fig. 10, rank-n state factors over the maze as in supplement C's Fig. 14, and
-the reach rates of the evaluation's policies with their floor (random) and the UVFA's ceiling (span).
+the reach rates of the evaluation's policies with their floors (random, a goal-blind psi) and the UVFA's ceiling
+(span).
 
 Maps are drawn on the paper's 37 x 14 grid of Pacman positions (:data:`uvfa.envs.ms_pacman.GRID_X`,
 ``GRID_Y``): legal cells coloured by value, the rest (walls) dark. Pellets are marked at the
@@ -114,7 +115,10 @@ REACH_LABELS = {
     "span": "span: best fit\nfrom the Horde",
     "nearest": "nearest training\npellet's demon",
     "random": "uniform random",
+    "blind": "goal-blind psi\n(training mean)",
 }
+#: The floors drawn across each panel: policy -> (legend label, line style).
+REACH_FLOORS = {"random": ("random (floor)", "--"), "blind": ("goal-blind psi (floor)", "-.")}
 
 
 def reach_rates(
@@ -130,8 +134,9 @@ def reach_rates(
     """Reach rate of each policy within ``max_steps``, one panel per ghost setting, with 95% intervals.
 
     ghosts: (M,) ghost settings (active, frozen); policies: (P,) keys of :data:`REACH_LABELS`; rate, low, high:
-    (M, P) the pooled rate and its interval. The uniform random policy is the floor, also drawn as a dashed line
-    across its panel; ``span`` (the own demon's Q fitted from the training Horde's) is the most a UVFA built on that
+    (M, P) the pooled rate and its interval. The uniform random policy and the goal-blind psi (``blind``: the UVFA
+    with the training pellets' mean embedding for every pellet) are the floors, also drawn as lines across each
+    panel (:data:`REACH_FLOORS`); ``span`` (the own demon's Q fitted from the training Horde's) is the most a UVFA built on that
     Horde can reach in squared error.
     """
     rate, low, high = (np.asarray(a, dtype=np.float64) for a in (rate, low, high))
@@ -143,15 +148,22 @@ def reach_rates(
     unknown = [p for p in policies if p not in REACH_LABELS]
     if unknown:
         raise ValueError(f"unknown policies {unknown}; expected some of {list(REACH_LABELS)}")
-    colours = {"uvfa": "tab:blue", "demon": "tab:green", "span": "tab:purple", "nearest": "tab:orange"}
-    fig, axes = plt.subplots(1, len(ghosts), figsize=(5.6 * len(ghosts), 4.0), squeeze=False, sharey=True)
+    colours = {
+        "uvfa": "tab:blue",
+        "demon": "tab:green",
+        "span": "tab:purple",
+        "nearest": "tab:orange",
+        "blind": "darkgrey",
+    }
+    fig, axes = plt.subplots(1, len(ghosts), figsize=(6.4 * len(ghosts), 4.0), squeeze=False, sharey=True)
     x = np.arange(len(policies))
     for m, (ax, g) in enumerate(zip(axes[0], ghosts)):
         err = np.stack([rate[m] - low[m], high[m] - rate[m]])
         ax.bar(x, rate[m], color=[colours.get(p, "grey") for p in policies], yerr=err, capsize=3)
-        if "random" in policies:
-            floor = rate[m, list(policies).index("random")]
-            ax.axhline(floor, color="grey", linestyle="--", linewidth=1, label="random (floor)")
+        floors = [(p, *REACH_FLOORS[p]) for p in policies if p in REACH_FLOORS]
+        for p, label, style in floors:
+            ax.axhline(rate[m, list(policies).index(p)], color="grey", linestyle=style, linewidth=1, label=label)
+        if floors:
             ax.legend(loc="upper right", fontsize=8)
         for xi, r, h in zip(x, rate[m], high[m]):
             ax.text(xi, h + 0.02, f"{r:.3f}", ha="center", va="bottom", fontsize=8)
