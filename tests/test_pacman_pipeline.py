@@ -534,6 +534,49 @@ def test_the_paper_presets_kinds_run_every_stage_to_the_reach_rates(repo, tmp_pa
     assert maps.all() and len(maps) == 3 * len(mp.legal_cells())
 
 
+@pytest.mark.slow
+@needs_dvc
+def test_the_psi_probe_reproduces_the_stages_uvfa_and_span_rows(repo):
+    """scripts/pacman_psi_probe.py plays uvfa and span on the evaluate stage's starts and run seeds, so on the tiny
+    project its rates are those of reach_rates.csv; psi_ls gets a line per ghost setting too."""
+    dvc(repo / "pacman", "repro")  # up to date with whatever params the earlier tests of this module left
+    out = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "scripts/pacman_psi_probe.py"),
+            "--project",
+            str(repo / "pacman"),
+            "--workers",
+            "1",
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    got = {
+        (m["policy"], m["ghosts"]): float(m["rate"])
+        for m in re.finditer(r"^(?P<policy>\w+), ghosts (?P<ghosts>\w+): reach (?P<rate>[\d.]+) ", out, re.M)
+    }
+    assert set(got) == {(p, g) for p in ("uvfa", "psi_ls", "span") for g in ("active", "frozen")}
+    pooled = pd.read_csv(repo / "reports/pacman/reach_rates.csv").set_index(["policy", "ghosts"])["rate"]
+    for key in [(p, g) for p in ("uvfa", "span") for g in ("active", "frozen")]:
+        assert got[key] == pytest.approx(pooled[key], abs=5e-4), key  # printed to 3 decimals
+
+
+def test_the_psi_probes_least_squares_psi_by_hand():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("pacman_psi_probe", ROOT / "scripts/pacman_psi_probe.py")
+    probe = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(probe)
+    phi = np.array([[[1.0, 0.0], [0.0, 1.0]], [[1.0, 1.0], [2.0, 0.0]]])  # (C = 2, A = 2, n = 2)
+    w = np.array([[0.5, -2.0], [3.0, 1.0]])
+    q = np.einsum("can,kn->kca", phi, w)  # targets in phi's span come back as their weights
+    np.testing.assert_allclose(probe.psi_least_squares(phi, q), w, atol=1e-12)
+    with pytest.raises(ValueError, match="must share"):
+        probe.psi_least_squares(phi, np.zeros((1, 3, 2)))
+
+
 def test_reach_rates_figure_checks_its_arrays(tmp_path):
     from uvfa.plots.pacman import reach_rates
 

@@ -1,0 +1,108 @@
+"""Where a Ms Pacman UVFA falls below its span: psi from (x, y) against psi's best on the same phi (a probe, not a stage).
+
+Over a pacman run's artefacts (goals, both Hordes of tabular demons, the UVFA), plays three soft-max policies on the
+evaluate stage's starts, temperature and run seeds, ghosts active and frozen:
+  uvfa           phi(c, a) . psi(g), psi the regress stage's MLP on the pellet's (x, y): the evaluate stage's `uvfa`;
+  psi_ls         phi(c, a) . w_g, w_g the least-squares fit of g's own demon's Q table on the same rank-n phi table:
+                 the best psi this phi allows, so uvfa -> psi_ls is what psi's regression from (x, y) costs;
+  span           the own demon's Q fitted from the training demons' tables (uvfa.experiments.pacman.span_q): the
+                 evaluate stage's `span`, so psi_ls -> span is what the rank costs.
+`uvfa` and `span` use the stage's run seeds, so they reproduce its `reach_rates.csv` rows exactly. Prints one line
+per (policy, ghosts): the pooled reach rate, its 95% Wilson interval, the runs, and how often the policy's greedy
+action is the own demon's over the legal cells.
+
+Usage: python scripts/pacman_psi_probe.py [--project pacman] [--workers 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "stages"))
+
+import _common  # noqa: E402  first: it pins the CPU kernels before numpy and torch load
+
+import numpy as np  # noqa: E402
+import pacman_evaluate  # noqa: E402
+import torch  # noqa: E402
+
+from uvfa.envs import ms_pacman as mp  # noqa: E402
+from uvfa.experiments import pacman as P  # noqa: E402
+
+from _pacman import read_goals  # noqa: E402
+
+#: policy -> the policy index behind its run seeds (cfg.seed, pellet, index + 1, ghosts): the evaluate stage's for
+#: uvfa and span; for psi_ls 10, an index no stage policy has
+PROBE_POLICIES = {
+    "uvfa": pacman_evaluate.POLICIES.index("uvfa"),
+    "psi_ls": 10,
+    "span": pacman_evaluate.POLICIES.index("span"),
+}
+
+
+def psi_least_squares(phi_table: np.ndarray, q_target: np.ndarray) -> np.ndarray:
+    """(K, n): each target table q_target[k] (C, A) fitted as phi(c, a) . w_k over the (C, A, n) phi table."""
+    phi_table, q_target = np.asarray(phi_table, dtype=np.float64), np.asarray(q_target, dtype=np.float64)
+    if phi_table.ndim != 3 or q_target.ndim != 3 or q_target.shape[1:] != phi_table.shape[:2]:
+        raise ValueError(
+            f"phi_table (C, A, n) and q_target (K, C, A) must share (C, A), got {phi_table.shape} and {q_target.shape}"
+        )
+    w, *_ = np.linalg.lstsq(
+        phi_table.reshape(-1, phi_table.shape[2]), q_target.reshape(len(q_target), -1).T, rcond=None
+    )
+    return w.T
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--project", default=str(ROOT / "pacman"), help="the pacman DVC project whose artefacts to read")
+    p.add_argument("--workers", type=int, default=None, help="reach-run processes (default: evaluate.workers)")
+    args = p.parse_args()
+    proj = Path(args.project)
+    params = _common.load_params(str(proj / "params.yaml"), pacman_evaluate.SECTIONS)
+    cfg = params.config("evaluate")
+    goals = read_goals(str(proj / "data/horde/goals.parquet"))
+    split = goals["split"].to_numpy()
+    train, test = np.flatnonzero(split == "train"), np.flatnonzero(split == "test")
+    specs = [pacman_evaluate.horde_spec(str(proj / f"models/{n}.json")) for n in ("horde", "reference")]
+    if any(kind != "tabular" for _, _, kind in specs):
+        raise SystemExit("error: the probe reads tabular demons (horde.demons: tabular)")
+    q_horde = P.load_tabular_horde(str(proj / "models/horde.pt"), len(train))
+    q_own = P.load_tabular_horde(str(proj / "models/reference.pt"), len(test))
+    psi, phi, kind = pacman_evaluate.load_uvfa(str(proj / "models/uvfa.pt"), str(proj / "models/uvfa.json"), "cpu")
+    if kind != "tabular":
+        raise SystemExit("error: the probe reads a tabular phi (regress.phi: tabular)")
+    with torch.no_grad():
+        psi_test = psi(torch.as_tensor(mp.pellet_features()[test], dtype=torch.float32)).double().numpy()
+    tables = {
+        "uvfa": P.uvfa_q(phi, psi_test),
+        "psi_ls": P.uvfa_q(phi, psi_least_squares(phi, q_own)),
+        "span": P.span_q(q_horde, q_own),
+    }
+    env, cells = P.reach_env(cfg.max_steps, "active"), mp.legal_cells()
+    jobs, plan = [], []
+    for j, g in enumerate(test):
+        starts = P.draw_starts(env, int(g), cfg.starts, np.random.default_rng([cfg.seed, int(g)]), cells)
+        for name, k in PROBE_POLICIES.items():
+            for m, ghosts in enumerate(mp.GHOSTS):
+                seed = (cfg.seed, int(g), k + 1, m)
+                jobs.append(P.ReachJob(int(g), starts, tables[name][j], cfg.tau, cfg.max_steps, seed, ghosts))
+                plan.append((name, ghosts))
+    runs = P.run_reach_jobs(jobs, cfg.workers if args.workers is None else args.workers)
+    for name in PROBE_POLICIES:
+        agree = float((tables[name].argmax(axis=2) == q_own.argmax(axis=2)).mean())
+        for ghosts in mp.GHOSTS:
+            got = [r for r, key in zip(runs, plan) if key == (name, ghosts)]
+            k, n = sum(int(r.reached.sum()) for r in got), sum(len(r.reached) for r in got)
+            low, high = P.wilson_interval(k, n)
+            print(
+                f"{name}, ghosts {ghosts}: reach {k / n:.3f} [{float(low):.3f}, {float(high):.3f}] of {n} runs; "
+                f"greedy action as the own demon's {agree:.3f}"
+            )
+
+
+if __name__ == "__main__":
+    main()
