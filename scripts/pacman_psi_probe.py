@@ -1,4 +1,4 @@
-"""Where a Ms Pacman UVFA falls below its span: psi from (x, y) against psi's best on the same phi (a probe, not a stage).
+"""Where a Ms Pacman UVFA falls below its span: psi from (x, y) against psi's best on the same phi (a probe).
 
 Over a pacman run's artefacts (goals, both Hordes of tabular demons, the UVFA), plays three soft-max policies on the
 evaluate stage's starts, temperature and run seeds, ghosts active and frozen:

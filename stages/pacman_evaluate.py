@@ -8,10 +8,11 @@ map. The same for the training pellets (UVFA vs training Horde).
 evaluate.max_steps steps, for the UVFA's soft-max policy, the uniform random policy, g's own demon's
 soft-max policy, the nearest training pellet's demon's, span's: g's own demon's Q table replaced by
 its least-squares fit from the training demons' tables (uvfa.experiments.pacman.span_q), the best Q any psi
-gives a UVFA whose state half factorises the training Horde (its ceiling), and blind's: the UVFA with a goal-blind
-psi, the training pellets' mean embedding for every pellet (uvfa.experiments.pacman.goal_blind_psi), the floor of
-what psi adds; temperature evaluate.tau; the same starts for all six, once with the ghosts active (the game) and once frozen off the maze (navigation alone),
-with 95% Wilson intervals over the runs pooled across test pellets. With tabular demons
+gives a UVFA whose state half factorises the training Horde (its ceiling), and blind's: the UVFA with a
+goal-blind psi, the training pellets' mean embedding for every pellet (uvfa.experiments.pacman.goal_blind_psi),
+the floor of what psi adds; temperature evaluate.tau; the same starts for all six, once with the ghosts active
+(the game) and once frozen off the maze (navigation alone), with 95% Wilson intervals over the runs pooled
+across test pellets. With tabular demons
 (horde.demons: tabular) the demons' maps and policies are their Q tables over the legal cells.
 
 Outputs:

@@ -136,8 +136,8 @@ def reach_rates(
     ghosts: (M,) ghost settings (active, frozen); policies: (P,) keys of :data:`REACH_LABELS`; rate, low, high:
     (M, P) the pooled rate and its interval. The uniform random policy and the goal-blind psi (``blind``: the UVFA
     with the training pellets' mean embedding for every pellet) are the floors, also drawn as lines across each
-    panel (:data:`REACH_FLOORS`); ``span`` (the own demon's Q fitted from the training Horde's) is the most a UVFA built on that
-    Horde can reach in squared error.
+    panel (:data:`REACH_FLOORS`); ``span`` (the own demon's Q fitted from the training Horde's) is the most a UVFA
+    built on that Horde can reach in squared error.
     """
     rate, low, high = (np.asarray(a, dtype=np.float64) for a in (rate, low, high))
     shape = (len(ghosts), len(policies))
