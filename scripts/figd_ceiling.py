@@ -49,7 +49,7 @@ def fit(
     phi = torch.nn.Parameter(3.0 * torch.randn(s, rank, dtype=torch.float64, generator=gen))
     weight = torch.nn.Parameter(torch.zeros(s, rank, dtype=torch.float64))
     g = torch.from_numpy(goals)
-    psi_2 = torch.nn.Parameter(phi.detach()[g].clone())
+    psi_2 = None if shared else torch.nn.Parameter(phi.detach()[g].clone())
     params = [phi] + ([weight] if distance == "da" else []) + ([] if shared else [psi_2])
     opt = torch.optim.Adam(params, lr=0.05)
     target = torch.from_numpy(w)

@@ -27,6 +27,7 @@ import _common  # noqa: E402  first: it pins the CPU kernels before numpy and to
 
 import numpy as np  # noqa: E402
 import pacman_evaluate  # noqa: E402
+import pandas as pd  # noqa: E402
 import torch  # noqa: E402
 
 from uvfa.envs import ms_pacman as mp  # noqa: E402
@@ -34,26 +35,13 @@ from uvfa.experiments import pacman as P  # noqa: E402
 
 from _pacman import read_goals  # noqa: E402
 
-#: policy -> the policy index behind its run seeds (cfg.seed, pellet, index + 1, ghosts): the evaluate stage's for
-#: uvfa and span; for psi_ls 10, an index no stage policy has
+#: policy -> the policy index behind its run seeds (pacman_evaluate.run_seed): the evaluate stage's for uvfa and
+#: span; for psi_ls 10, an index no stage policy has
 PROBE_POLICIES = {
     "uvfa": pacman_evaluate.POLICIES.index("uvfa"),
     "psi_ls": 10,
     "span": pacman_evaluate.POLICIES.index("span"),
 }
-
-
-def psi_least_squares(phi_table: np.ndarray, q_target: np.ndarray) -> np.ndarray:
-    """(K, n): each target table q_target[k] (C, A) fitted as phi(c, a) . w_k over the (C, A, n) phi table."""
-    phi_table, q_target = np.asarray(phi_table, dtype=np.float64), np.asarray(q_target, dtype=np.float64)
-    if phi_table.ndim != 3 or q_target.ndim != 3 or q_target.shape[1:] != phi_table.shape[:2]:
-        raise ValueError(
-            f"phi_table (C, A, n) and q_target (K, C, A) must share (C, A), got {phi_table.shape} and {q_target.shape}"
-        )
-    w, *_ = np.linalg.lstsq(
-        phi_table.reshape(-1, phi_table.shape[2]), q_target.reshape(len(q_target), -1).T, rcond=None
-    )
-    return w.T
 
 
 def main() -> None:
@@ -79,28 +67,35 @@ def main() -> None:
         psi_test = psi(torch.as_tensor(mp.pellet_features()[test], dtype=torch.float32)).double().numpy()
     tables = {
         "uvfa": P.uvfa_q(phi, psi_test),
-        "psi_ls": P.uvfa_q(phi, psi_least_squares(phi, q_own)),
+        # phi(c, a) . w_g with w_g the least-squares best: span_q with the n columns of phi as the basis tables
+        "psi_ls": P.span_q(np.moveaxis(phi, 2, 0), q_own),
         "span": P.span_q(q_horde, q_own),
     }
     env, cells = P.reach_env(cfg.max_steps, "active"), mp.legal_cells()
     jobs, plan = [], []
     for j, g in enumerate(test):
-        starts = P.draw_starts(env, int(g), cfg.starts, np.random.default_rng([cfg.seed, int(g)]), cells)
+        starts = pacman_evaluate.pellet_starts(env, int(g), cfg, cells)
         for name, k in PROBE_POLICIES.items():
             for m, ghosts in enumerate(mp.GHOSTS):
-                seed = (cfg.seed, int(g), k + 1, m)
+                seed = pacman_evaluate.run_seed(cfg, int(g), k, m)
                 jobs.append(P.ReachJob(int(g), starts, tables[name][j], cfg.tau, cfg.max_steps, seed, ghosts))
                 plan.append((name, ghosts))
     runs = P.run_reach_jobs(jobs, cfg.workers if args.workers is None else args.workers)
+    reach = pd.concat(
+        [
+            pd.DataFrame({"ghosts": ghosts, "policy": name, "reached": r.reached})
+            for r, (name, ghosts) in zip(runs, plan)
+        ]
+    )
+    # pooled over the test pellets with its 95% Wilson interval, as the stage pools reach_rates.csv
+    pooled = pacman_evaluate.reach_table(reach).set_index(["policy", "ghosts"])
     for name in PROBE_POLICIES:
         agree = float((tables[name].argmax(axis=2) == q_own.argmax(axis=2)).mean())
         for ghosts in mp.GHOSTS:
-            got = [r for r, key in zip(runs, plan) if key == (name, ghosts)]
-            k, n = sum(int(r.reached.sum()) for r in got), sum(len(r.reached) for r in got)
-            low, high = P.wilson_interval(k, n)
+            row = pooled.loc[(name, ghosts)]
             print(
-                f"{name}, ghosts {ghosts}: reach {k / n:.3f} [{float(low):.3f}, {float(high):.3f}] of {n} runs; "
-                f"greedy action as the own demon's {agree:.3f}"
+                f"{name}, ghosts {ghosts}: reach {row.rate:.3f} [{row.low:.3f}, {row.high:.3f}] of {int(row.runs)} "
+                f"runs; greedy action as the own demon's {agree:.3f}"
             )
 
 

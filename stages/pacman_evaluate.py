@@ -65,7 +65,7 @@ from uvfa.plots.pacman import reach_rates, state_factors, value_maps
 
 from _pacman import read_goals
 
-# "blind" last, so the other policies keep the run seeds (cfg.seed, pellet, policy index + 1, ghosts) of before
+# "blind" last, so the other policies keep the run seeds (run_seed: by policy index) of before
 POLICIES = ("uvfa", "random", "demon", "nearest", "span", "blind")
 GHOSTS = mp.GHOSTS  # active (the game), frozen (parked off the maze: navigation without survival)
 FIGURE_PELLETS = 5  # test pellets drawn in value_maps.png (Fig. 10 shows five); the metrics cover all of them
@@ -85,6 +85,16 @@ def demons(path: str, mode: str, kind: str, n: int, device):
     if kind == "tabular":
         return load_tabular_horde(path, n), None
     return None, load_horde(path, mode, n, device)
+
+
+def pellet_starts(env, pellet: int, cfg, cells: np.ndarray) -> np.ndarray:
+    """(evaluate.starts, 2) the start cells of a test pellet, the same for every policy (seeded by evaluate.seed)."""
+    return draw_starts(env, pellet, cfg.starts, np.random.default_rng([cfg.seed, pellet]), cells)
+
+
+def run_seed(cfg, pellet: int, policy: int, ghosts: int) -> tuple[int, ...]:
+    """The seed sequence of one (pellet, policy index, ghost setting index)'s runs: each run set draws its own."""
+    return (cfg.seed, pellet, policy + 1, ghosts)
 
 
 def ratio(a: float, b: float) -> float | None:
@@ -216,7 +226,7 @@ def main() -> None:
     # Tabular and random policies are data (ReachJob) and play on cfg.workers processes; network policies play here.
     jobs, plan = [], []  # plan: (pellet index, policy index, ghost index, starts, job index or ReachRuns)
     for j, g in enumerate(test):
-        starts = draw_starts(env, int(g), cfg.starts, np.random.default_rng([cfg.seed, int(g)]), cells)
+        starts = pellet_starts(env, int(g), cfg, cells)
         tables = {
             "uvfa": q_test[j] if kind == "tabular" else None,
             "random": None,
@@ -234,7 +244,7 @@ def main() -> None:
             "blind": None if kind == "tabular" else uvfa_network(psi_blind),
         }
         for (k, name), (m, ghosts) in ((kn, gm) for kn in enumerate(POLICIES) for gm in enumerate(GHOSTS)):
-            seed = (cfg.seed, int(g), k + 1, m)
+            seed = run_seed(cfg, int(g), k, m)
             if networks[name] is None:
                 jobs.append(ReachJob(int(g), starts, tables[name], cfg.tau, cfg.max_steps, seed, ghosts))
                 plan.append((j, k, m, starts, len(jobs) - 1))

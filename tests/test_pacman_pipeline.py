@@ -563,20 +563,6 @@ def test_the_psi_probe_reproduces_the_stages_uvfa_and_span_rows(repo):
         assert got[key] == pytest.approx(pooled[key], abs=5e-4), key  # printed to 3 decimals
 
 
-def test_the_psi_probes_least_squares_psi_by_hand():
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("pacman_psi_probe", ROOT / "scripts/pacman_psi_probe.py")
-    probe = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(probe)
-    phi = np.array([[[1.0, 0.0], [0.0, 1.0]], [[1.0, 1.0], [2.0, 0.0]]])  # (C = 2, A = 2, n = 2)
-    w = np.array([[0.5, -2.0], [3.0, 1.0]])
-    q = np.einsum("can,kn->kca", phi, w)  # targets in phi's span come back as their weights
-    np.testing.assert_allclose(probe.psi_least_squares(phi, q), w, atol=1e-12)
-    with pytest.raises(ValueError, match="must share"):
-        probe.psi_least_squares(phi, np.zeros((1, 3, 2)))
-
-
 def test_reach_rates_figure_checks_its_arrays(tmp_path):
     from uvfa.plots.pacman import reach_rates
 
