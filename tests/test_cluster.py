@@ -117,67 +117,85 @@ def test_a_failing_cell_is_reported_and_leaves_no_output_and_no_lock_entry(clust
     assert _ran(_dvc(repo / "experiments", "repro", "fig5_rank_cell@1")) == []
 
 
-class _WorkerKiller(threading.Thread):
-    """SIGKILLs the Ray worker that runs the first cell command seen under ``repo``; records the cell's pid."""
+HOOKS = Path(__file__).resolve().parent / "hooks"  # sitecustomize.py: holds the first cell until it is killed
 
-    def __init__(self, repo: Path):
+
+def _ray_worker_above(proc: psutil.Process) -> psutil.Process | None:
+    """The Ray worker process that runs ``proc`` (past a shell that did not exec the command)."""
+    worker = proc.parent()
+    while worker is not None and not any(k in " ".join(worker.cmdline()) for k in ("ray::", "default_worker")):
+        worker = worker.parent()
+    return worker
+
+
+def _ended(pid: int, timeout: float) -> bool:
+    """Whether process ``pid`` ends (or is a zombie: its parent is gone) within ``timeout`` seconds."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            if psutil.Process(pid).status() == psutil.STATUS_ZOMBIE:
+                return True
+        except psutil.NoSuchProcess:
+            return True
+        time.sleep(0.02)
+    return False
+
+
+class _WorkerKiller(threading.Thread):
+    """Waits for the cell that tests/hooks/sitecustomize.py holds (its pid in ``<hold>/held``), then SIGKILLs the
+    Ray worker above it. No sleep decides anything: the held cell waits until it is killed, so the kill always
+    lands mid-cell, after the cell has started writing its out."""
+
+    def __init__(self, hold: Path):
         super().__init__(daemon=True)
-        self.repo, self.killed, self.cell_pid, self.stop = str(repo), None, None, threading.Event()
+        self.hold, self.killed, self.cell_pid, self.error, self.stop = hold, None, None, None, threading.Event()
 
     def run(self) -> None:
-        while not self.stop.is_set() and self.killed is None:
-            for proc in psutil.process_iter(["cmdline", "cwd"]):
-                cmd = " ".join(proc.info["cmdline"] or [])
-                if "stages/cell.py" in cmd and (proc.info["cwd"] or "").startswith(self.repo):
-                    parent = proc.parent()
-                    if parent is not None and "stages/cell.py" in " ".join(parent.cmdline()):
-                        continue  # a child the cell forked (its cmdline until it execs), not the cell
-                    time.sleep(0.5)  # mid-cell: it has started (and may have begun writing)
-                    worker = proc.parent()
-                    while (
-                        worker is not None
-                        and "ray::" not in " ".join(worker.cmdline())
-                        and ("default_worker" not in " ".join(worker.cmdline()))
-                    ):
-                        worker = worker.parent()  # past a shell that did not exec the command
-                    assert worker is not None, "no Ray worker above the cell"
-                    self.cell_pid, self.killed = proc.pid, worker.pid
-                    worker.send_signal(signal.SIGKILL)
-                    return
-            time.sleep(0.05)
+        held = self.hold / "held"
+        while not held.exists():  # the event: the cell wrote its pid
+            if self.stop.wait(0.02):
+                return
+        self.cell_pid = int(held.read_text())
+        cell = psutil.Process(self.cell_pid)  # held: it cannot end or fork under us
+        worker = _ray_worker_above(cell)
+        if worker is None:
+            self.error = f"no Ray worker above the cell: {cell.cmdline()}"
+            cell.kill()  # so that run_stages returns and the test reports the error
+            return
+        self.killed = worker.pid
+        worker.send_signal(signal.SIGKILL)
 
 
 @pytest.mark.parametrize("retries", [1, 0])
-def test_a_worker_killed_mid_cell_is_retried_or_reported(cluster, sequential, tmp_path, retries):
+def test_a_worker_killed_mid_cell_is_retried_or_reported(cluster, sequential, tmp_path, retries, monkeypatch):
     repo = _project(tmp_path / "repo", [1, 2])
-    killer = _WorkerKiller(repo)
+    hold = tmp_path / "hold"
+    hold.mkdir()
+    # the cell commands get the driver's environment (uvfa.cluster.cells._stage_env): the hook holds the first one
+    monkeypatch.setenv("UVFA_TEST_HOLD_DIR", str(hold))
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(filter(None, [str(HOOKS), os.environ.get("PYTHONPATH")])))
+    killer = _WorkerKiller(hold)
     killer.start()
     try:
         report = run_stages(repo / "experiments", ["fig5_rank_cell@1"], retries=retries, log=lambda _: None)
     finally:
         killer.stop.set()
         killer.join()
-    assert killer.killed is not None, "no cell process was seen"
-    # the cell dies with its worker (PR_SET_PDEATHSIG); the signal reaches it a moment after the driver has seen the
-    # worker's death, so allow it a few seconds (a cell left running would outlive them: a cell takes longer)
-    deadline = time.monotonic() + 5.0
-    while psutil.pid_exists(killer.cell_pid) and time.monotonic() < deadline:
-        try:
-            if psutil.Process(killer.cell_pid).status() == psutil.STATUS_ZOMBIE:
-                break
-        except psutil.NoSuchProcess:
-            break
-        time.sleep(0.05)
-    assert not psutil.pid_exists(killer.cell_pid) or psutil.Process(killer.cell_pid).status() == psutil.STATUS_ZOMBIE
+    assert killer.error is None, killer.error
+    assert killer.killed is not None, "the cell never reached the hook's hold"
+    # the cell dies with its worker (PR_SET_PDEATHSIG): wait for that event (a cell left running would be held
+    # until the hook's own limit, far past this timeout)
+    assert _ended(killer.cell_pid, timeout=60), "the held cell outlived its worker"
     (result,) = report.results
-    cell = "cells/rank_1.csv"
+    cell_csv = "cells/rank_1.csv"
     if retries:
-        assert result.status == "ran" and int(result.node.split()[-1]) != killer.killed
-        assert (repo / OUTS / cell).read_bytes() == (sequential / OUTS / cell).read_bytes()
+        assert result.status == "ran" and int(result.node.split()[-1]) != killer.killed, result.error
+        # the retry deleted the half-written out and wrote the sequential run's bytes
+        assert (repo / OUTS / cell_csv).read_bytes() == (sequential / OUTS / cell_csv).read_bytes()
         assert "fig5_rank_cell@1" in yaml.safe_load((repo / "experiments/dvc.lock").read_text())["stages"]
     else:
         assert result.status == "failed" and ("Worker" in result.error or "died" in result.error), result.error
-        assert not (repo / OUTS / cell).exists()
+        assert not (repo / OUTS / cell_csv).exists()  # the half-written out was removed
         assert not (repo / "experiments/dvc.lock").exists()
 
 
