@@ -6,7 +6,7 @@ BIN := $(abspath $(VENV))/bin
 STAMP := $(VENV)/.installed
 RUN := PATH="$(BIN):$$PATH"
 
-.PHONY: setup repro verify lint test test-fast bench experiments ray-experiments pacman clean
+.PHONY: setup repro verify lint test test-fast test-repeat bench experiments ray-experiments pacman clean
 
 setup: $(STAMP)
 
@@ -38,6 +38,11 @@ test: lint
 
 test-fast: $(STAMP)
 	$(RUN) $(PYTEST) -m "not slow"
+
+# The slow tier REPEAT times in a row (default 3), stopping at the first failing run: a check for flaky tests.
+REPEAT ?= 3
+test-repeat: $(STAMP)
+	for i in $$(seq $(REPEAT)); do echo "slow tier, run $$i of $(REPEAT)"; $(RUN) $(PYTEST) -m slow || exit 1; done
 
 bench: $(STAMP)
 	$(RUN) python benchmarks/horde.py

@@ -2,6 +2,26 @@
 # Each stage lists the params sections it reads, its paths are passed in its cmd, and its deps cover every
 # module it imports; tests/test_dvc_contract.py checks all three, and every stage checks them again when dvc runs it.
 stages:
+  check_params:
+    # the whole params file as a file dep: any edit reruns this check (and only it, when no listed param changed),
+    # so a section no stage lists (a misspelt one) fails `dvc repro` instead of passing silently
+    cmd: >-
+      python stages/check_params.py
+      --file params.yaml
+      --sections root
+    deps:
+      - src/uvfa/__init__.py
+      - src/uvfa/cluster
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
+      - stages/_common.py
+      - stages/check_params.py
+      - params.yaml
+
   env:
     cmd: >-
       python stages/env.py
@@ -15,7 +35,7 @@ stages:
       - src/uvfa/envs
       - stages/_common.py
       - stages/env.py
-      - layouts
+      - ${env.layout_file}
     params:
       - env
     outs:
@@ -34,7 +54,7 @@ stages:
       - src/uvfa/envs
       - stages/_common.py
       - stages/generate.py
-      - layouts
+      - ${env.layout_file}
     params:
       - env
       - generate

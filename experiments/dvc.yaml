@@ -5,6 +5,67 @@
 # lands where it always did (../reports/experiments/...). Sweep lists come from params.yaml beside this
 # file; each value is its own stage (cell), so widening a list runs only the new cells and the report.
 stages:
+  check_params:
+    # the whole params file as a file dep: any edit reruns this check (and only it, when no listed param changed),
+    # so a section no stage lists (a misspelt one) fails `dvc repro` instead of passing silently
+    cmd: >-
+      python ../stages/check_params.py
+      --file params.yaml
+      --sections experiments
+    deps:
+      - ../src/uvfa/__init__.py
+      - ../src/uvfa/cluster/__init__.py
+      - ../src/uvfa/cluster/cells.py
+      - ../src/uvfa/cluster/horde.py
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
+      - ../src/uvfa/core/lazy.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/completion.py
+      - ../src/uvfa/experiments/four_rooms.py
+      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/kernels.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/td.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
+      - ../stages/_common.py
+      - ../stages/check_params.py
+      - params.yaml
   fig5_rank_cell:
     matrix:
       rank: ${fig5_rank.ranks}
@@ -13,7 +74,7 @@ stages:
       --params params.yaml
       --value ${item.rank}
       --out ../reports/experiments/fig5_rank/cells/rank_${item.rank}.csv
-    deps: &id001
+    deps:
       - ../src/uvfa/__init__.py
       - ../src/uvfa/core/__init__.py
       - ../src/uvfa/core/completion.py
@@ -63,7 +124,7 @@ stages:
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/cell.py
-      - ../layouts
+      - ${fig5_rank.layout_file}
     params:
       - fig5_rank.envs
       - fig5_rank.layout_file
@@ -157,7 +218,57 @@ stages:
       --params params.yaml
       --value ${item.sparsity}
       --out ../reports/experiments/fig6_sparsity/cells/sparsity_${item.sparsity}.csv
-    deps: *id001
+    deps:
+      - ../src/uvfa/__init__.py
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/lazy.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/vi_kernel.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/completion.py
+      - ../src/uvfa/experiments/four_rooms.py
+      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/core/jit_cache.py
+      - ../src/uvfa/learn/kernels.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/td.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
+      - ../stages/_common.py
+      - ../stages/_experiments.py
+      - ../stages/cell.py
+      - ${fig6_sparsity.layout_file}
     params:
       - fig6_sparsity.envs
       - fig6_sparsity.layout_file
@@ -327,7 +438,57 @@ stages:
       --params params.yaml
       --value ${item.arch}
       --out ../reports/experiments/fig7_interpolation/cells/${item.arch}.csv
-    deps: *id001
+    deps:
+      - ../src/uvfa/__init__.py
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/lazy.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/vi_kernel.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/completion.py
+      - ../src/uvfa/experiments/four_rooms.py
+      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/core/jit_cache.py
+      - ../src/uvfa/learn/kernels.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/td.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
+      - ../stages/_common.py
+      - ../stages/_experiments.py
+      - ../stages/cell.py
+      - ${fig7_interpolation.layout_file}
     params:
       - fig7_interpolation.env
       - fig7_interpolation.layout_file
@@ -426,7 +587,57 @@ stages:
       --value ${item.seed}
       --out ../reports/experiments/fig8_extrapolation/cells/seed_${item.seed}.csv
       --values-out ../reports/experiments/fig8_extrapolation/cells/seed_${item.seed}_values.csv
-    deps: *id001
+    deps:
+      - ../src/uvfa/__init__.py
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/lazy.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/vi_kernel.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/completion.py
+      - ../src/uvfa/experiments/four_rooms.py
+      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/core/jit_cache.py
+      - ../src/uvfa/learn/kernels.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/td.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
+      - ../stages/_common.py
+      - ../stages/_experiments.py
+      - ../stages/cell.py
+      - ${fig8_extrapolation.layout_file}
     params:
       - fig8_extrapolation.env
       - fig8_extrapolation.layout_file
@@ -532,7 +743,57 @@ stages:
       --value ${item.method}
       --out ../reports/experiments/fig3_learning_curves/cells/${item.method}.csv
       --timings-out ../reports/experiments/fig3_learning_curves/cells/${item.method}_timings.csv
-    deps: *id001
+    deps:
+      - ../src/uvfa/__init__.py
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/lazy.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/vi_kernel.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/completion.py
+      - ../src/uvfa/experiments/four_rooms.py
+      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/core/jit_cache.py
+      - ../src/uvfa/learn/kernels.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/td.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
+      - ../stages/_common.py
+      - ../stages/_experiments.py
+      - ../stages/cell.py
+      - ${fig3_learning_curves.layout_file}
     params:
       - fig3_learning_curves.env
       - fig3_learning_curves.layout_file
@@ -633,7 +894,7 @@ stages:
       python ../stages/report.py fig2_embeddings
       --params params.yaml
       --root ../reports/experiments
-    deps: &id002
+    deps:
       - ../src/uvfa/__init__.py
       - ../src/uvfa/core/__init__.py
       - ../src/uvfa/core/completion.py
@@ -760,7 +1021,7 @@ stages:
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/report.py
-      - ../layouts
+      - ${fig13_completion.layout_file}
     params:
       - fig13_completion.env
       - fig13_completion.layout_file
@@ -841,7 +1102,7 @@ stages:
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/cell.py
-      - ../layouts
+      - ${lava_fig3_learning_curves.layout_file}
     params:
       - lava_fig3_learning_curves.env
       - lava_fig3_learning_curves.gamma
@@ -991,7 +1252,7 @@ stages:
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/cell.py
-      - ../layouts
+      - ${lava_fig7_interpolation.layout_file}
     params:
       - lava_fig7_interpolation.env
       - lava_fig7_interpolation.gamma
@@ -1087,7 +1348,7 @@ stages:
       --params params.yaml
       --value ${item.b1}
       --out ../reports/experiments/fig9_horde/cells/b1_${item.b1}.csv
-    deps: &id003
+    deps: &id001
       - ../src/uvfa/__init__.py
       - ../src/uvfa/core/__init__.py
       - ../src/uvfa/core/completion.py
@@ -1234,7 +1495,7 @@ stages:
       --params params.yaml
       --value ${item.fraction}
       --out ../reports/experiments/fig11_bootstrap/cells/fraction_${item.fraction}.csv
-    deps: *id003
+    deps: *id001
     params:
       - fig11_bootstrap.seeds
       - fig11_bootstrap.layout
@@ -1333,7 +1594,57 @@ stages:
       --value ${item.seed}
       --out ../reports/experiments/fig12_transfer/cells/seed_${item.seed}.csv
       --model-out ../models/experiments/fig12_transfer/pretrained_seed_${item.seed}.pt
-    deps: *id003
+    deps:
+      - ../src/uvfa/__init__.py
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/lazy.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/vi_kernel.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/completion.py
+      - ../src/uvfa/experiments/four_rooms.py
+      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/core/jit_cache.py
+      - ../src/uvfa/learn/kernels.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/td.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
+      - ../stages/_common.py
+      - ../stages/_experiments.py
+      - ../stages/cell.py
+      - ${fig12_transfer.layout_file}
     params:
       - fig12_transfer.env
       - fig12_transfer.layout_file
@@ -1434,7 +1745,7 @@ stages:
       --value ${item.seed}
       --out ../reports/experiments/fig12_bootstrap/cells/seed_${item.seed}.csv
       --model-out ../models/experiments/fig12_bootstrap/pretrained_seed_${item.seed}.pt
-    deps: *id003
+    deps: *id001
     params:
       - fig12_bootstrap.layout
       - fig12_bootstrap.gamma
@@ -1535,7 +1846,7 @@ stages:
       --value ${item.run}
       --out ../reports/experiments/figD_embeddings/cells/${item.run}.csv
       --extras-out ../reports/experiments/figD_embeddings/cells/${item.run}_projection.csv
-    deps: *id003
+    deps: *id001
     params:
       - figD_embeddings.seeds
       - figD_embeddings.gamma

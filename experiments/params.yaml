@@ -3,7 +3,7 @@
 fig5_rank:
   ranks: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20]
   envs: [four_rooms, one_room_7x7]
-  layout_file: ''
+  layout_file: ../layouts/example.txt
   gamma: 0.9
   forms: [V, Q]
   lava_goals: false
@@ -17,7 +17,7 @@ fig5_rank:
 fig6_sparsity:
   sparsities: [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8]
   envs: [four_rooms, one_room_7x7]
-  layout_file: ''
+  layout_file: ../layouts/example.txt
   gamma: 0.9
   forms: [V, Q]
   lava_goals: false
@@ -34,7 +34,7 @@ fig4_factors:
 fig7_interpolation:
   archs: [two_stream, partially_symmetric]
   env: four_rooms
-  layout_file: ''
+  layout_file: ../layouts/example.txt
   gamma: 0.9
   lava_goals: false
   forms: [V, Q]
@@ -52,7 +52,7 @@ fig7_interpolation:
 fig8_extrapolation:
   seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
   env: four_rooms
-  layout_file: ''
+  layout_file: ../layouts/example.txt
   gamma: 0.9
   test_room: 3
   arch: partially_symmetric
@@ -70,7 +70,7 @@ fig8_extrapolation:
 fig3_learning_curves:
   methods: [e2e_concat, e2e_dot, two_stage_dot]
   env: four_rooms
-  layout_file: ''
+  layout_file: ../layouts/example.txt
   gamma: 0.9
   lava_goals: false
   forms: [V, Q]
@@ -98,7 +98,7 @@ fig2_embeddings:
   tsne_seed: 0
 fig13_completion:
   env: two_rooms_7x7
-  layout_file: ''
+  layout_file: ../layouts/example.txt
   gamma: 0.9
   form: V
   lava_goals: false
@@ -112,7 +112,7 @@ fig13_completion:
   tau: 0.05
 lava_fig3_learning_curves:
   env: two_rooms_7x7           # a built-in LavaWorld, or lava_file (file: a gridworld) with layout_file
-  layout_file: ''              # e.g. ../layouts/example.txt (relative to experiments/)
+  layout_file: ../layouts/example.txt   # relative to experiments/; read only for a file / lava_file world
   gamma: 0.9
   methods:
   - e2e_concat
@@ -134,7 +134,7 @@ lava_fig3_learning_curves:
   tau: 0.05
 lava_fig7_interpolation:
   env: one_room_7x7            # a built-in LavaWorld, or lava_file (file: a gridworld) with layout_file
-  layout_file: ''              # e.g. ../layouts/example.txt (relative to experiments/)
+  layout_file: ../layouts/example.txt   # relative to experiments/; read only for a file / lava_file world
   gamma: 0.9
   samples:
   - 100
@@ -217,7 +217,7 @@ fig12_transfer:
   - 3
   - 4
   env: three_rooms_7x7
-  layout_file: ''
+  layout_file: ../layouts/example.txt
   gamma: 0.9
   form: V
   arch: partially_symmetric

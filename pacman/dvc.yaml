@@ -5,6 +5,67 @@
 # reruns only the stages that read it. Cached artefacts live under pacman/data and pacman/models (DVC caches only
 # outputs inside its project), figures and metrics under reports/pacman.
 stages:
+  check_params:
+    # the whole params file as a file dep: any edit reruns this check (and only it, when no listed param changed),
+    # so a section no stage lists (a misspelt one) fails `dvc repro` instead of passing silently
+    cmd: >-
+      python ../stages/check_params.py
+      --file params.yaml
+      --sections pacman
+    deps:
+      - ../src/uvfa/__init__.py
+      - ../src/uvfa/cluster/__init__.py
+      - ../src/uvfa/cluster/cells.py
+      - ../src/uvfa/cluster/horde.py
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
+      - ../src/uvfa/core/lazy.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/completion.py
+      - ../src/uvfa/experiments/four_rooms.py
+      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/kernels.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/td.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
+      - ../stages/_common.py
+      - ../stages/check_params.py
+      - params.yaml
   generate:
     cmd: >-
       python ../stages/pacman_generate.py

@@ -193,11 +193,12 @@ def params_done() -> None:
 
 
 def params_read() -> dict[str, list[str]]:
-    """params file -> the sorted ``section.key`` names this process read."""
+    """params file -> the sorted ``section.key`` names this process read (a file checked whole but none of whose
+    params were read, stages/check_params.py's, is left out: its stage lists no params)."""
     read: dict[str, set[str]] = {}
     for params in LOADED:
         read.setdefault(params.path, set()).update(params.read)
-    return {path: sorted(keys) for path, keys in read.items()}
+    return {path: sorted(keys) for path, keys in read.items() if keys}
 
 
 def as_dict(cfg) -> dict:
@@ -358,8 +359,19 @@ def stage_entry(root: Path, addressing: str, script: str) -> tuple[Path, str, di
     return path, base, entry, item
 
 
-def resolve_item(text: str, item: dict) -> str:
-    return re.sub(r"\$\{item\.(\w+)\}", lambda m: str(item[m.group(1)]), text)
+def resolve_item(text: str, item: dict, params: Mapping[str, Any] | None = None) -> str:
+    """``text`` with DVC's ``${item.key}`` (a matrix value) and ``${section.key}`` (a value of ``params``, the
+    params.yaml beside the dvc.yaml: DVC's default vars) interpolated."""
+
+    def value(m: re.Match) -> str:
+        head, key = m.group(1), m.group(2)
+        if head == "item":
+            return str(item[key])
+        if params is None or key not in (params.get(head) or {}):
+            raise ConfigError(f"dvc.yaml contract: ${{{head}.{key}}} is not a value of params.yaml")
+        return str(params[head][key])
+
+    return re.sub(r"\$\{(\w+)\.(\w+)\}", value, text)
 
 
 def declared_params(entry: dict, dvc_file: Path, root: Path) -> dict[str, set[str]]:
@@ -382,14 +394,17 @@ def declared_params(entry: dict, dvc_file: Path, root: Path) -> dict[str, set[st
 
 
 def declared_paths(entry: dict, dvc_file: Path, root: Path, item: dict) -> tuple[set[Path], set[Path]]:
-    """Absolute deps and outs (outs, metrics, plots) of a stage definition, matrix items resolved."""
+    """Absolute deps and outs (outs, metrics, plots) of a stage definition, matrix items and params values (a
+    layout file's dep: ``${env.layout_file}``) resolved."""
     wdir = (dvc_file.parent / entry.get("wdir", ".")).resolve()
+    vars_file = dvc_file.parent / "params.yaml"
+    params = (yaml.load(vars_file.read_text(), Loader=_YAML_LOADER) or {}) if vars_file.is_file() else {}
 
     def paths(keys):
         found = set()
         for key in keys:
             for x in entry.get(key) or []:
-                found.add((wdir / resolve_item(x if isinstance(x, str) else next(iter(x)), item)).resolve())
+                found.add((wdir / resolve_item(x if isinstance(x, str) else next(iter(x)), item, params)).resolve())
         return found
 
     return paths(["deps"]), paths(["outs", "metrics", "plots"])

@@ -30,8 +30,29 @@ def dvc(repo: Path, *args: str) -> str:
     return proc.stdout + proc.stderr
 
 
+def dvc_fails(repo: Path, *args: str) -> str:
+    """The output of a dvc command that must fail (its exit status is not 0)."""
+    env = {**os.environ, "PATH": f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}", "DVC_NO_ANALYTICS": "1"}
+    proc = subprocess.run([str(BIN / "dvc"), *args], cwd=repo, env=env, capture_output=True, text=True)
+    assert proc.returncode != 0, f"dvc {' '.join(args)} should have failed:\n{proc.stdout}\n{proc.stderr}"
+    return proc.stdout + proc.stderr
+
+
 def ran(output: str) -> list[str]:
     return re.findall(r"Running stage '(?:[^':]*:)?([^']+)'", output)
+
+
+#: The stage of every dvc.yaml that checks its params file whole (stages/check_params.py): every edit of the file
+#: reruns it.
+CHECK = "check_params"
+
+
+def ran_after_params_edit(output: str) -> list[str]:
+    """The stages a ``dvc repro`` after an edit of params.yaml ran, in order, besides the params check (which such
+    an edit always reruns, once)."""
+    stages = ran(output)
+    assert stages.count(CHECK) == 1, f"{CHECK} should rerun once after a params edit, ran: {stages}"
+    return [s for s in stages if s != CHECK]
 
 
 def copy_project(dst: Path, skip: tuple[str, ...] = ()) -> Path:

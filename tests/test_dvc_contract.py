@@ -5,7 +5,8 @@
 (b) its deps cover the transitive closure of the project modules (``src/uvfa``, ``stages/``) that the
     script imports, imports inside functions included, and the data files those modules read;
 (c) every path in its ``cmd`` is a declared dep or out, every data dep and out is named in the cmd
-    (paths live in dvc.yaml only), and the script gives its path options no defaults.
+    (paths live in dvc.yaml only), and the script gives its path options no defaults;
+(d) a stage depends on a layout file exactly when a ``layout_file`` param it lists names it (never on the folder).
 
 Also: every stage imports ``_common`` first, and the kernel pins are in force in a stage process.
 Run ``python tests/test_dvc_contract.py`` to print each stage's import closure (what deps must cover).
@@ -32,6 +33,7 @@ STAGES = ROOT / "stages"
 sys.path.insert(0, str(STAGES))
 import _common  # noqa: E402
 
+LAYOUTS = ROOT / "layouts"
 DVC_FILES = sorted(
     p for p in ROOT.glob("**/dvc.yaml") if not any(part.startswith(".") for part in p.relative_to(ROOT).parts)
 )
@@ -200,6 +202,30 @@ def test_params_listed_are_the_params_read(case, tmp_path, monkeypatch):
     )
 
 
+# --- (d) data folders: a layout file is a dep exactly when a param the stage lists names it ----------
+
+
+@pytest.mark.parametrize("case", CASES, ids=IDS)
+def test_layout_deps_are_the_files_its_params_name(case):
+    """Like imports: a stage depends on the layout file that a ``layout_file`` param it lists names (dvc.yaml
+    interpolates ``${section.layout_file}``), and on no other file or folder of layouts/, so that adding a layout
+    leaves every stage up to date."""
+    file, name, entry = case
+    deps, _ = _common.declared_paths(entry, file, ROOT, first_item(file, entry))
+    listed = _common.declared_params(entry, file, ROOT)
+    named = set()
+    for params_file, keys in listed.items():
+        values = yaml.safe_load((ROOT / params_file).read_text())
+        for key in keys:
+            section, _, field = key.partition(".")
+            if field == "layout_file":
+                named.add((ROOT / params_file).parent.joinpath(values[section][field]).resolve())
+    declared = {d for d in deps if d == LAYOUTS or LAYOUTS in d.parents}
+    where = f"{file.relative_to(ROOT)}: stage '{name}'"
+    assert declared == named, f"{where} depends on {sorted(declared)} of layouts/, its params name {sorted(named)}"
+    assert all(p.is_file() for p in named), f"{where}: its layout_file names no file: {sorted(named)}"
+
+
 # --- (c) paths: named once, in dvc.yaml ------------------------------------------------------------
 
 
@@ -217,10 +243,10 @@ def test_cmd_paths_are_deps_or_outs(case):
             named.add(path)
             inside = path in deps | outs or any(path in o.parents for o in outs)
             assert inside, f"stage '{name}': {flag} {value} is neither a dep nor an out (nor a folder of outs)"
-    code = required_deps(script_of(file, entry)) | {ROOT / "layouts"}
+    code = required_deps(script_of(file, entry))
     for path in sorted(deps | outs):
-        if path in code or path.suffix == ".py" or SRC / "uvfa" in path.parents:
-            continue
+        if path in code or path.suffix == ".py" or SRC / "uvfa" in path.parents or LAYOUTS in path.parents:
+            continue  # code, and the layout file a param names (test_layout_deps_are_the_files_its_params_name)
         assert any(path == n or n in path.parents for n in named), (
             f"stage '{name}': {path.relative_to(ROOT)} is declared but not passed in the cmd (paths live in dvc.yaml)"
         )

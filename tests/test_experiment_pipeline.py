@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from dvc_repo import BIN, copy_project, trim_experiments
+from dvc_repo import BIN, CHECK, copy_project, dvc_fails, trim_experiments
 from dvc_repo import dvc as _dvc
 from dvc_repo import ran as _ran
 
@@ -22,7 +22,7 @@ pytestmark = [
 @pytest.fixture(scope="module")
 def repo(tmp_path_factory) -> Path:
     # only the fig5_rank sweep's stages, as committed: the same cells without 100 stages and a 22,000-line lock
-    return trim_experiments(copy_project(tmp_path_factory.mktemp("repo")), ("fig5_rank_cell", "fig5_rank"))
+    return trim_experiments(copy_project(tmp_path_factory.mktemp("repo")), (CHECK, "fig5_rank_cell", "fig5_rank"))
 
 
 def _set_experiment_params(repo: Path, changes: dict) -> None:
@@ -47,3 +47,32 @@ def test_widening_a_sweep_runs_only_the_new_cells(repo):
     widened = (repo / "reports/experiments/fig5_rank/results.csv").read_text().splitlines()
     assert len(widened) == 1 + 2 * 2 * 2
     assert set(results) <= set(widened)  # the old cells' rows are kept as they were
+
+
+def test_an_unknown_section_fails_repro_and_reruns_nothing_else(repo):
+    _set_experiment_params(
+        repo, {"fig5_rank": {"ranks": [1], "seeds": 1, "iterations": 5, "envs": ["four_rooms"], "forms": ["V"]}}
+    )
+    _dvc(repo / "experiments", "repro")  # up to date first
+    path = repo / "experiments" / "params.yaml"
+    text = path.read_text()
+    path.write_text(text + "fig5_rnk:\n  seeds: 1\n")
+    try:
+        out = dvc_fails(repo / "experiments", "repro")
+        assert _ran(out) == [CHECK]
+        (line,) = [x for x in out.splitlines() if x.startswith("error:")]
+        assert (
+            "unknown section 'fig5_rnk' (did you mean 'fig5_rank'?)" in line and "the sections are fig5_rank, " in line
+        )
+    finally:
+        path.write_text(text)
+    assert _ran(_dvc(repo / "experiments", "repro")) == []
+
+
+def test_a_fresh_clone_has_every_committed_figure_up_to_date(tmp_path):
+    """Every output of experiments/dvc.yaml is committed (cells, results, figures, and the fig12 pre-trained models
+    under models/experiments/), so a fresh clone's `dvc status` there lists no stage and `make experiments` reruns
+    nothing. Before the models were committed, it listed the 9 fig12 cells whose models a clone does not have."""
+    repo = copy_project(tmp_path / "clone")
+    out = _dvc(repo / "experiments", "status")
+    assert "Data and pipelines are up to date" in out, out

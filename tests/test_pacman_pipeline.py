@@ -17,7 +17,7 @@ import pandas as pd
 import pytest
 import torch
 import yaml
-from dvc_repo import BIN, ROOT, copy_project, dvc, ran
+from dvc_repo import BIN, CHECK, ROOT, copy_project, dvc, dvc_fails, ran, ran_after_params_edit
 
 from uvfa.core.errors import ConfigError
 from uvfa.envs import ms_pacman as mp
@@ -39,7 +39,7 @@ from uvfa.experiments.pacman import (
 )
 from uvfa.learn.neural_horde import SharedTorsoHorde, mlp_torso
 
-STAGES = ["generate", "horde", "reference", "matrix", "factorise", "regress", "evaluate"]
+STAGES = [CHECK, "generate", "horde", "reference", "matrix", "factorise", "regress", "evaluate"]
 
 TINY = {
     "generate": {"steps": 300, "episode_length": 60, "seed": 0},
@@ -437,7 +437,25 @@ def test_changing_tau_reruns_only_evaluate(repo):
     params = yaml.safe_load((repo / "pacman/params.yaml").read_text())
     params["evaluate"]["tau"] = 0.5
     (repo / "pacman/params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
-    assert ran(dvc(repo / "pacman", "repro")) == ["evaluate"]
+    assert ran_after_params_edit(dvc(repo / "pacman", "repro")) == ["evaluate"]
+
+
+@pytest.mark.slow
+@needs_dvc
+def test_an_unknown_section_fails_repro_and_reruns_nothing_else(repo):
+    path = repo / "pacman/params.yaml"
+    text = path.read_text()
+    dvc(repo / "pacman", "repro")  # up to date first
+    path.write_text(text + "pelets:\n  train: 3\n")
+    try:
+        out = dvc_fails(repo / "pacman", "repro")
+        assert ran(out) == [CHECK]
+        (line,) = [x for x in out.splitlines() if x.startswith("error:")]
+        assert "unknown section 'pelets' (did you mean 'pellets'?)" in line
+        assert "the sections are generate, pellets, compute, horde, factorise, regress, evaluate" in line
+    finally:
+        path.write_text(text)
+    assert ran(dvc(repo / "pacman", "repro")) == []
 
 
 @pytest.mark.slow  # spawns two worker processes

@@ -8,11 +8,11 @@ from pathlib import Path
 
 import pytest
 import yaml
-from dvc_repo import BIN, copy_project
+from dvc_repo import BIN, CHECK, copy_project, dvc_fails, ran_after_params_edit
 from dvc_repo import dvc as _dvc
 from dvc_repo import ran as _ran
 
-STAGES = ["env", "generate", "horde", "truth", "matrix", "factorise", "regress", "evaluate", "bootstrap"]
+STAGES = [CHECK, "env", "generate", "horde", "truth", "matrix", "factorise", "regress", "evaluate", "bootstrap"]
 
 TINY = {
     "generate": {"steps": 400, "episode_length": 50},
@@ -73,12 +73,12 @@ def test_forced_rerun_is_byte_identical(repo):
 
 def test_changing_tau_reruns_only_evaluate(repo):
     _set_params(repo, {"evaluate": {"tau": 0.1}})
-    assert _ran(_dvc(repo, "repro")) == ["evaluate"]
+    assert ran_after_params_edit(_dvc(repo, "repro")) == ["evaluate"]
 
 
 def test_changing_rank_reruns_factorise_regress_evaluate(repo):
     _set_params(repo, {"factorise": {"rank": 3}})
-    assert _ran(_dvc(repo, "repro")) == ["factorise", "regress", "evaluate"]
+    assert ran_after_params_edit(_dvc(repo, "repro")) == ["factorise", "regress", "evaluate"]
     metrics = yaml.safe_load((repo / "reports/factorise.json").read_text())
     assert metrics["rank"] == 3
 
@@ -87,7 +87,7 @@ def test_changing_test_goals_reruns_the_scored_stages_not_the_matrix(repo):
     """horde.test_goals changes the goal table, not the demons (their file is byte for byte the same), so DVC
     skips matrix, factorise and regress."""
     _set_params(repo, {"horde": {"test_goals": 5}})
-    assert sorted(_ran(_dvc(repo, "repro"))) == ["bootstrap", "evaluate", "horde", "truth"]
+    assert sorted(ran_after_params_edit(_dvc(repo, "repro"))) == ["bootstrap", "evaluate", "horde", "truth"]
     assert yaml.safe_load((repo / "reports/bootstrap.json").read_text())["scored_goals"] == 34 + 5
     _set_params(repo, {"horde": {"test_goals": 0}})  # back (DVC's run cache may restore rather than rerun)
     _dvc(repo, "repro")
@@ -96,14 +96,32 @@ def test_changing_test_goals_reruns_the_scored_stages_not_the_matrix(repo):
 
 def test_changing_goal_features_reruns_regress_evaluate(repo):
     _set_params(repo, {"regress": {"goal_features": "onehot"}})
-    assert _ran(_dvc(repo, "repro")) == ["regress", "evaluate"]
+    assert ran_after_params_edit(_dvc(repo, "repro")) == ["regress", "evaluate"]
 
 
 def test_changing_a_bootstrap_param_reruns_only_bootstrap(repo):
     _set_params(repo, {"bootstrap": {"held_out_fraction": 0.5}})
-    assert _ran(_dvc(repo, "repro")) == ["bootstrap"]
+    assert ran_after_params_edit(_dvc(repo, "repro")) == ["bootstrap"]
     metrics = yaml.safe_load((repo / "reports/bootstrap.json").read_text())
     assert metrics["held_out_pairs"] == metrics["pairs"] // 2
+
+
+def test_an_unknown_section_fails_repro_and_reruns_nothing_else(repo):
+    """A section no stage lists (a misspelt one) fails the next dvc repro in the params check, naming it and the
+    allowed sections; no other stage reruns. Without the check, DVC said 'Data and pipelines are up to date'."""
+    path = repo / "params.yaml"
+    text = path.read_text()
+    _dvc(repo, "repro")  # up to date first
+    path.write_text(text + "genrate:\n  steps: 10\n")
+    try:
+        out = dvc_fails(repo, "repro")
+        assert _ran(out) == [CHECK]
+        (line,) = [x for x in out.splitlines() if x.startswith("error:")]
+        assert "unknown section 'genrate' (did you mean 'generate'?)" in line
+        assert "the sections are env, generate, horde, matrix, factorise, regress, evaluate, bootstrap" in line
+    finally:
+        path.write_text(text)
+    assert _ran(_dvc(repo, "repro")) == []  # the file as DVC recorded it: nothing to rerun
 
 
 def test_a_fresh_checkout_writing_its_bytecode_keeps_the_contract(tmp_path):

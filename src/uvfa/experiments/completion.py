@@ -41,6 +41,8 @@ from uvfa.core.validate import (
     check_each,
     check_flag,
     check_fraction,
+    check_int_list,
+    check_number,
     check_open_unit,
     check_positive,
     check_positive_int,
@@ -67,8 +69,9 @@ def check_names(param: str, values, allowed: tuple[str, ...]) -> None:
 
 
 def check_layout_files(section: str, envs, layout_file: str) -> None:
-    """``layout_file`` names a file exactly when ``envs`` lists ``file`` or ``lava_file`` (at most one of them: the
-    one file is read as that kind)."""
+    """``layout_file`` names a file when ``envs`` lists ``file`` or ``lava_file`` (at most one of them: the one file
+    is read as that kind, and only then; the cell stage depends on the file it names whatever ``envs`` lists, since
+    experiments/dvc.yaml interpolates it)."""
     listed = [e for e in envs if e in FILE_ENVS]
     if len(listed) > 1:
         raise ConfigError(f"{section}.envs: lists both {listed[0]} and {listed[1]}, but there is one layout_file")
@@ -76,11 +79,6 @@ def check_layout_files(section: str, envs, layout_file: str) -> None:
         raise ConfigError(
             f"{section}.layout_file: required when envs lists {listed[0]} (a path relative to experiments/, where "
             "the cells run, e.g. ../layouts/example.txt)"
-        )
-    if layout_file and not listed:
-        raise ConfigError(
-            f"{section}.layout_file: read only when envs lists file or lava_file, but envs is {list(envs)!r}; "
-            "set layout_file to '' or add file / lava_file to envs"
         )
 
 
@@ -92,9 +90,9 @@ class _CompletionConfig(Config):
     """worlds run in every cell (an ``env`` column), each a uvfa.envs.world.make_world name: ``four_rooms``, a
     built-in LavaWorld (``one_room_7x7``, ``two_rooms_7x7``, ``three_rooms_7x7``, ``two_rooms_10x10``), or
     ``file`` / ``lava_file`` (a gridworld / LavaWorld layout file, ``layout_file``)."""
-    layout_file: str = ""
+    layout_file: str = "../layouts/example.txt"
     """the layout file of a ``file`` or ``lava_file`` entry of ``envs``: a path relative to experiments/ (where the
-    cells run), e.g. ``../layouts/example.txt``; empty when no such entry is listed."""
+    cells run). Its stage depends on this file whatever the world (dvc.yaml names it), so it must exist."""
     gamma: float = param(0.9, check_open_unit)
     """external discount gamma_ext of every world, in (0, 1) (the paper does not state it for gridworlds)."""
     forms: tuple = param(FORMS, check_names, FORMS)
@@ -131,9 +129,7 @@ class Fig5Config(_CompletionConfig):
 
     section: ClassVar[str] = "fig5_rank"
 
-    ranks: tuple = param(
-        tuple(range(1, 21)), check_each, check_positive_int, what="a list of integers >= 1", convert=int
-    )
+    ranks: tuple = param(tuple(range(1, 21)), check_int_list, 1)
     """the sweep: completion ranks n, one DVC cell each."""
     sparsity: float = param(0.5, check_fraction)
     """fraction of the matrix's entries hidden, in [0, 1) ((s, g) entries in form V, (s, a, g) in form Q)."""
@@ -145,7 +141,9 @@ class Fig6Config(_CompletionConfig):
 
     section: ClassVar[str] = "fig6_sparsity"
 
-    sparsities: tuple = param((0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8), check_each, check_fraction, convert=float)
+    sparsities: tuple = param(
+        (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8), check_each, check_number, 0.0, 1.0, low_open=False
+    )
     """the sweep: fractions of the matrix's entries hidden, each in [0, 1); one DVC cell each."""
     rank: int = param(7, check_positive_int, what="an integer >= 1")
     """n, the completion rank (the paper's 7)."""

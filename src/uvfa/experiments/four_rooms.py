@@ -137,16 +137,12 @@ def check_grid_env(param: str, name: str) -> None:
 
 
 def check_layout_file(section: str, env: str, layout_file: str) -> None:
-    """``layout_file`` names a file exactly when ``env`` is one of :data:`FILE_ENVS`."""
+    """``layout_file`` names a file when ``env`` is one of :data:`FILE_ENVS` (it is read only then; the cell stage
+    depends on the file it names whatever ``env`` is, since experiments/dvc.yaml interpolates it)."""
     if env in FILE_ENVS and not layout_file:
         raise ConfigError(
             f"{section}.layout_file: required when env is {env} (a path relative to experiments/, "
             "e.g. ../layouts/example.txt)"
-        )
-    if env not in FILE_ENVS and layout_file:
-        raise ConfigError(
-            f"{section}.layout_file: read only when env is file or lava_file, but env is {env!r}; "
-            "set layout_file to '' or env to file / lava_file"
         )
 
 
@@ -223,9 +219,9 @@ class Fig7Config(WorldConfig):
     env: str = param("four_rooms", check_env)
     """the world: a built-in name (four_rooms, one_room_7x7, ...) or ``file`` / ``lava_file`` (a gridworld /
     LavaWorld layout file, ``layout_file``)."""
-    layout_file: str = ""
-    """the layout file when env is ``file`` / ``lava_file``: a path relative to experiments/ (where the cells run),
-    e.g. ``../layouts/example.txt``; empty otherwise."""
+    layout_file: str = "../layouts/example.txt"
+    """the layout file when env is ``file`` / ``lava_file``: a path relative to experiments/ (where the cells run).
+    Its stage depends on this file whatever the world (dvc.yaml names it), so it must exist."""
     gamma: float = param(0.9, check_open_unit)
     """external discount gamma_ext, in (0, 1) (not stated for the gridworlds; the root pipeline's 0.9)."""
     lava_goals: bool = param(False, check_flag)
@@ -270,9 +266,9 @@ class Fig8Config(WorldConfig):
     """the sweep: one DVC cell per seed."""
     env: str = param("four_rooms", check_grid_env)
     """the world, a gridworld (its rooms): ``four_rooms`` or ``file`` (a layout file, ``layout_file``)."""
-    layout_file: str = ""
-    """the layout file when env is ``file``: a path relative to experiments/ (where the cells run), e.g.
-    ``../layouts/example.txt``; empty otherwise."""
+    layout_file: str = "../layouts/example.txt"
+    """the layout file when env is ``file``: a path relative to experiments/ (where the cells run). Its stage
+    depends on this file whatever the world (dvc.yaml names it), so it must exist."""
     gamma: float = param(0.9, check_open_unit)
     """external discount gamma_ext, in (0, 1) (not stated for the gridworlds; the root pipeline's 0.9)."""
     test_room: int = param(3, check_at_least, 0)
@@ -322,9 +318,9 @@ class Fig3Config(WorldConfig):
     env: str = param("four_rooms", check_env)
     """the world: a built-in name (four_rooms, two_rooms_7x7, ...) or ``file`` / ``lava_file`` (a gridworld /
     LavaWorld layout file, ``layout_file``)."""
-    layout_file: str = ""
-    """the layout file when env is ``file`` / ``lava_file``: a path relative to experiments/ (where the cells run),
-    e.g. ``../layouts/example.txt``; empty otherwise."""
+    layout_file: str = "../layouts/example.txt"
+    """the layout file when env is ``file`` / ``lava_file``: a path relative to experiments/ (where the cells run).
+    Its stage depends on this file whatever the world (dvc.yaml names it), so it must exist."""
     gamma: float = param(0.9, check_open_unit)
     """external discount gamma_ext, in (0, 1) (not stated for the gridworlds; the root pipeline's 0.9)."""
     lava_goals: bool = param(False, check_flag)

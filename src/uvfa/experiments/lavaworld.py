@@ -139,9 +139,9 @@ class LavaFig3Config(WorldConfig):
     env: str = param("two_rooms_7x7", check_env)
     """the world: a built-in LavaWorld layout (the paper: ``two_rooms_7x7``), ``lava_file`` (a LavaWorld layout file,
     ``layout_file``), or a gridworld (``four_rooms``, ``file``)."""
-    layout_file: str = ""
-    """the layout file when env is ``lava_file`` or ``file``: a path relative to experiments/ (where the cells run),
-    e.g. ``../layouts/example.txt``; empty otherwise."""
+    layout_file: str = "../layouts/example.txt"
+    """the layout file when env is ``lava_file`` or ``file``: a path relative to experiments/ (where the cells run).
+    Its stage depends on this file whatever the world (dvc.yaml names it), so it must exist."""
     gamma: float = param(0.9, check_open_unit)
     """external discount gamma_ext, in (0, 1)."""
     methods: tuple = param(FIG3_METHODS, check_each, check_fig3_method)
@@ -293,9 +293,9 @@ class LavaFig7Config(WorldConfig):
     env: str = param("one_room_7x7", check_env)
     """the world: a built-in LavaWorld layout (the paper: ``one_room_7x7``), ``lava_file`` (a LavaWorld layout file,
     ``layout_file``), or a gridworld (``four_rooms``, ``file``)."""
-    layout_file: str = ""
-    """the layout file when env is ``lava_file`` or ``file``: a path relative to experiments/ (where the cells run),
-    e.g. ``../layouts/example.txt``; empty otherwise."""
+    layout_file: str = "../layouts/example.txt"
+    """the layout file when env is ``lava_file`` or ``file``: a path relative to experiments/ (where the cells run).
+    Its stage depends on this file whatever the world (dvc.yaml names it), so it must exist."""
     gamma: float = param(0.9, check_open_unit)
     """external discount gamma_ext, in (0, 1)."""
     samples: tuple = param((100, 300, 1000, 3000, 10000, 20000), check_int_list)
@@ -460,9 +460,9 @@ class Fig12Config(WorldConfig):
     env: str = param("three_rooms_7x7", check_env)
     """the world: a built-in LavaWorld layout (the paper: ``three_rooms_7x7``), ``lava_file`` (a LavaWorld layout
     file, ``layout_file``), or a gridworld (``four_rooms``, ``file``)."""
-    layout_file: str = ""
-    """the layout file when env is ``lava_file`` or ``file``: a path relative to experiments/ (where the cells run);
-    empty otherwise."""
+    layout_file: str = "../layouts/example.txt"
+    """the layout file when env is ``lava_file`` or ``file``: a path relative to experiments/ (where the cells run).
+    Its stage depends on this file whatever the world (dvc.yaml names it), so it must exist."""
     gamma: float = param(0.9, check_open_unit)
     """external discount gamma_ext, in (0, 1)."""
     form: str = param("V", check_choice, FORMS)
@@ -947,9 +947,9 @@ class Fig13Config(WorldConfig):
     env: str = param("two_rooms_7x7", check_choice, FIG13_ENVS)
     """the LavaWorld: a built-in layout (``two_rooms_7x7``, two rooms of 7x7, the default; ``one_room_7x7``,
     ``three_rooms_7x7``, ``two_rooms_10x10``) or ``lava_file`` (a LavaWorld layout file, ``layout_file``)."""
-    layout_file: str = ""
-    """the layout file when env is ``lava_file``: a path relative to experiments/ (where the stage runs), e.g.
-    ``../layouts/lava.txt``; empty otherwise."""
+    layout_file: str = "../layouts/example.txt"
+    """the layout file when env is ``lava_file``: a path relative to experiments/ (where the stage runs). Its stage
+    depends on this file whatever the world (dvc.yaml names it), so it must exist."""
     gamma: float = param(0.9, check_open_unit)
     """external discount gamma_ext, in (0, 1)."""
     form: str = param("V", check_choice, FORMS)
