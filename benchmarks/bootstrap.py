@@ -28,6 +28,10 @@ bootstrap.compiled: true, compiled before the timed run as a stage finds it in n
 with subnormals flushed as the stage runs them, and the largest weight difference between the two after 50 updates.
 
 Run from the repository root:  python benchmarks/bootstrap.py [--cells fig11,fig12,figD] [--root-only]
+
+``--quick`` (a smoke run, tests/test_scripts.py): the experiments' configs shrunk to QUICK (tiny nets, histories,
+seeds and steps) for the fig11 setting and the cells; with small ``--updates`` and ``--root-updates`` every row runs
+in seconds, its numbers meaningless.
 """
 
 from __future__ import annotations
@@ -54,9 +58,18 @@ from uvfa.models.architectures import build_uvfa  # noqa: E402
 
 PARAMS = yaml.safe_load(open("experiments/params.yaml"))
 
+_TINY = {"hidden": 8, "rank": 3, "history_steps": 300, "episode_length": 30}
+#: --quick: experiments/params.yaml's values overridden by these (the sizes of tests/test_bootstrap_experiments.py)
+QUICK = {
+    "fig11_bootstrap": {**_TINY, "seeds": 1, "steps": 15},
+    "fig12_bootstrap": {**_TINY, "seeds": [0], "pretrain_steps": 15, "max_samples": 100},
+    "figD_embeddings": {**_TINY, "seeds": 1, "steps": 10, "eval_every": 5},
+}
+_overrides: dict[str, dict] = {}  # QUICK under --quick, else nothing
+
 
 def config(name: str):
-    return from_mapping(bx.EXPERIMENTS[name], name, PARAMS.get(name))
+    return from_mapping(bx.EXPERIMENTS[name], name, {**(PARAMS.get(name) or {}), **_overrides.get(name, {})})
 
 
 def setting(model_name: str, seed: int = 0):
@@ -213,7 +226,10 @@ def main() -> int:
     ap.add_argument("--skip-cells", action="store_true")
     ap.add_argument("--root-updates", type=int, default=2000)
     ap.add_argument("--root-only", action="store_true")
+    ap.add_argument("--quick", action="store_true", help="tiny experiment configs, for a smoke run (see above)")
     args = ap.parse_args()
+    if args.quick:
+        _overrides.update(QUICK)
     torch.set_num_threads(args.threads)
     # the MKL branch decides torch's SGEMM bits and speed (COMPATIBLE on every CPU: stages/_common.KERNEL_PINS)
     print(

@@ -9,6 +9,9 @@ parses 100 stages nor rewrites the 22,000-line lock for each stage (about 10 s a
 ratio is Ray's parallelism alone. Without it the copies are the project as committed, the cost a user pays.
 Afterwards both copies must hold byte-identical outputs and dvc.lock (exit status 1 if not). Prints a table and,
 with --json, writes it there.
+
+--set SECTION.KEY=VALUE (repeatable; VALUE is YAML) changes experiments/params.yaml in both copies, e.g. a smaller
+sweep (tests/test_scripts.py: --experiment fig5_rank --trimmed --set fig5_rank.ranks=[1] ...).
 """
 
 from __future__ import annotations
@@ -23,15 +26,32 @@ import tempfile
 import time
 from pathlib import Path
 
+import yaml
+
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 sys.path.insert(0, str(ROOT / "tests"))
 from dvc_repo import copy_project, trim_experiments  # noqa: E402  (the one way the project is copied for a temp run)
 
 
-def copy(dst: Path, experiment: str, trimmed: bool) -> Path:
+def copy(dst: Path, experiment: str, trimmed: bool, changes: list[tuple[str, str, object]]) -> Path:
     copy_project(dst)
+    if changes:
+        path = dst / "experiments/params.yaml"
+        params = yaml.safe_load(path.read_text())
+        for section, key, value in changes:
+            params[section][key] = value
+        path.write_text(yaml.safe_dump(params, sort_keys=False))
     return trim_experiments(dst, (f"{experiment}_cell", experiment)) if trimmed else dst
+
+
+def change(text: str) -> tuple[str, str, object]:
+    """``SECTION.KEY=VALUE`` -> (section, key, the YAML value)."""
+    name, sep, value = text.partition("=")
+    section, dot, key = name.partition(".")
+    if not (sep and dot and section and key):
+        raise argparse.ArgumentTypeError(f"expected SECTION.KEY=VALUE, got {text!r}")
+    return section, key, yaml.safe_load(value)
 
 
 def timed(cmd: list[str], cwd: Path) -> tuple[float, str]:
@@ -54,10 +74,13 @@ def main() -> None:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--trimmed", action="store_true", help="only the experiment's stages, no lock (see above)")
     p.add_argument("--json", help="write the results there")
+    p.add_argument(
+        "--set", type=change, action="append", default=[], metavar="SECTION.KEY=VALUE", help="a param of the copies"
+    )
     args = p.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        seq = copy(Path(tmp) / "sequential", args.experiment, args.trimmed)
-        par = copy(Path(tmp) / "ray", args.experiment, args.trimmed)
+        seq = copy(Path(tmp) / "sequential", args.experiment, args.trimmed, args.set)
+        par = copy(Path(tmp) / "ray", args.experiment, args.trimmed, args.set)
         t_seq, out_seq = timed([str(BIN / "dvc"), "repro", "--force", args.experiment], seq / "experiments")
         cmd = [str(BIN / "uvfa"), "ray-repro", "-C", "experiments", "--force", "--workers", str(args.workers)]
         t_ray, out_ray = timed([*cmd, args.experiment], par)

@@ -11,7 +11,10 @@ Matrices:
   h = 0.9 ** ||phi - psi|| of section 5.3 is fitted to it as well.
 
 Runs with one BLAS and one torch thread unless OPENBLAS_NUM_THREADS etc. are set.
-Usage: python benchmarks/factorise.py [--seed N]
+Usage: python benchmarks/factorise.py [--seed N] [--quick]
+
+--quick (a smoke run, tests/test_scripts.py): the 60 x 40 and four-rooms matrices at observed fraction 0.5 only, masked
+SGD for 100 steps, OptSpace for at most 50 iterations; every method still runs, the numbers mean nothing.
 """
 
 from __future__ import annotations
@@ -62,6 +65,7 @@ def timed(fit):
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--quick", action="store_true", help="a smoke run (see above)")
     args = parser.parse_args()
     torch.set_num_threads(1)
     data_rng = np.random.default_rng(args.seed)
@@ -70,6 +74,9 @@ def main() -> None:
         ("rank-5 300x200", synthetic(data_rng, 300, 200, 5), 5, False),
         ("four-rooms V* 68x68", four_rooms_values(), 7, True),
     ]
+    fractions, sgd, opt = FRACTIONS, {}, {}
+    if args.quick:
+        cases, fractions, sgd, opt = [cases[0], cases[2]], FRACTIONS[:1], {"steps": 100}, {"iterations": 50}
     methods = ["optspace", "sgd dot", "svd zero-fill", "sgd distance"]
     header = f"{'matrix':<20} {'rank':>4} {'obs':>4} {'|E|':>6} {'dof':>6}  " + "  ".join(
         f"{m + ' rmse':>18} {'s':>6}" for m in methods
@@ -79,19 +86,19 @@ def main() -> None:
     total_start = time.perf_counter()
     for name, matrix, rank, bounded in cases:
         scale = float(np.sqrt(np.mean(matrix**2)))
-        for fraction in FRACTIONS:
+        for fraction in fractions:
             mask = random_mask(data_rng, matrix.shape, fraction)
             seed = int(data_rng.integers(2**31))
             fits = {
-                "optspace": lambda: optspace(matrix, mask, rank, np.random.default_rng(seed)),
+                "optspace": lambda: optspace(matrix, mask, rank, np.random.default_rng(seed), **opt),
                 "sgd dot": lambda: masked_sgd(
-                    matrix, mask, rank, h="dot", generator=torch.Generator().manual_seed(seed)
+                    matrix, mask, rank, h="dot", generator=torch.Generator().manual_seed(seed), **sgd
                 ),
                 "svd zero-fill": lambda: svd_zero_fill(matrix, mask, rank),
             }
             if bounded:
                 fits["sgd distance"] = lambda: masked_sgd(
-                    matrix, mask, rank, h="distance", gamma=0.9, generator=torch.Generator().manual_seed(seed)
+                    matrix, mask, rank, h="distance", gamma=0.9, generator=torch.Generator().manual_seed(seed), **sgd
                 )
             cells = []
             for method in methods:

@@ -5,7 +5,10 @@ temporary git repo: the same number of stages, each `cp` of a one-line file, one
 Each no-op `dvc repro` runs `--repeats` times, alternating project and trivial so that both see the
 same machine load; the CPU time (user + system of the dvc process) is what is compared.
 
-  python benchmarks/noop_repro.py [--repeats 7]
+  python benchmarks/noop_repro.py [--repeats 7] [--project DIR]
+
+--project: another DVC project, up to date, in place of this repository (tests/test_scripts.py points it at a
+trivial one).
 """
 
 from __future__ import annotations
@@ -57,14 +60,15 @@ def trivial_pipeline(folder: Path, n: int) -> None:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--repeats", type=int, default=7)
+    p.add_argument("--project", type=Path, default=ROOT, help="the DVC project to time (default: this repository)")
     args = p.parse_args()
-    n = len(yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"])
+    n = len(yaml.safe_load((args.project / "dvc.yaml").read_text())["stages"])
     with tempfile.TemporaryDirectory() as tmp:
         trivial = Path(tmp)
         trivial_pipeline(trivial, n)
         runs = {"project": [], "trivial": []}
         for _ in range(args.repeats):
-            for name, cwd in (("project", ROOT), ("trivial", trivial)):
+            for name, cwd in (("project", args.project), ("trivial", trivial)):
                 cpu, wall, out = cpu_of([DVC, "repro"], cwd)
                 if "Running stage" in out:
                     sys.exit(

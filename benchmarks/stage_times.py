@@ -15,8 +15,10 @@ Worlds (params beyond the defaults in PRESETS):
 Prints one table: world, S, stage, seconds, peak MB, and each world's total (the sum of the rows: dvc starts once
 per stage); then ``whole``: one ``dvc repro --force`` of the whole pipeline in the same copy, timed the same way,
 the command a user runs (``--no-whole`` skips it). ``--json PATH`` writes the rows too (the whole run as stage
-"whole").
-Usage: python benchmarks/stage_times.py [--worlds four_rooms,rooms_32x32] [--keep DIR]
+"whole"). ``--stages a,b``: only those stages (in pipeline order; each needs the outputs of the ones before it,
+so start from the first), and ``whole`` is one ``dvc repro --force --single-item a b`` (a smoke run in
+tests/test_scripts.py: ``--stages env``).
+Usage: python benchmarks/stage_times.py [--worlds four_rooms,rooms_32x32] [--keep DIR] [--stages a,b,...]
 """
 
 from __future__ import annotations
@@ -84,17 +86,27 @@ def timed(world: str, stage: str, cwd: Path, env: dict, command: list[str]):
     return proc, {**row, "peak_mb": round(peak_mb, 1), "ok": proc.returncode == 0}
 
 
-def run_world(world: str, keep: Path | None, whole: bool) -> list[dict]:
+def run_world(world: str, keep: Path | None, whole: bool, only: list[str] | None = None) -> list[dict]:
     tmp = Path(tempfile.mkdtemp(prefix=f"stage_times_{world}_")) if keep is None else keep / world
     tmp.mkdir(parents=True, exist_ok=True)
     copy_project(tmp, skip=("experiments/", "pacman/", "reports/experiments/"))
     (tmp / "params.yaml").write_text(yaml.safe_dump(sized_params(world), sort_keys=False))
     dvc = str(Path(sys.executable).parent / "dvc")
-    # the copy's own src/ (not whichever checkout the environment's editable install points at)
-    env = {**os.environ, "DVC_NO_ANALYTICS": "1", "PYTHONPATH": str(tmp / "src")}
+    # the copy's own src/ (not whichever checkout the environment's editable install points at), and this
+    # environment's python first on PATH: the stages' `python stages/...` even when the environment is not active
+    bin_dir = str(Path(sys.executable).parent)
+    env = {
+        **os.environ,
+        "DVC_NO_ANALYTICS": "1",
+        "PYTHONPATH": str(tmp / "src"),
+        "PATH": f"{bin_dir}{os.pathsep}{os.environ.get('PATH', '')}",
+    }
+    stages = list(yaml.safe_load((tmp / "dvc.yaml").read_text())["stages"])
+    if only is not None:
+        stages = [name for name in stages if name in only]
     rows = []
     try:
-        for name in yaml.safe_load((tmp / "dvc.yaml").read_text())["stages"]:
+        for name in stages:
             proc, row = timed(world, name, tmp, env, [dvc, "repro", "--force", "--single-item", "--quiet", name])
             rows.append(row)
             print(
@@ -107,7 +119,8 @@ def run_world(world: str, keep: Path | None, whole: bool) -> list[dict]:
         print(f"{world:<14} {STATES[world]:>6} {'total':<10} {total:>9.2f} {max(r['peak_mb'] for r in rows):>9.1f}")
         if whole and all(r["ok"] for r in rows):
             # the command a user runs: one dvc process for every stage (the rows above start dvc once per stage)
-            _, row = timed(world, "whole", tmp, env, [dvc, "repro", "--force", "--quiet"])
+            subset = [] if only is None else ["--single-item", *stages]
+            _, row = timed(world, "whole", tmp, env, [dvc, "repro", "--force", "--quiet", *subset])
             rows.append(row)
             print(
                 f"{world:<14} {STATES[world]:>6} {'whole':<10} {row['seconds']:>9.2f} {row['peak_mb']:>9.1f}"
@@ -125,13 +138,21 @@ def main() -> int:
     ap.add_argument("--json", type=Path, default=None, help="also write the rows here")
     ap.add_argument("--keep", type=Path, default=None, help="run in DIR/<world> and keep it (default: a temp dir)")
     ap.add_argument("--no-whole", action="store_true", help="skip the whole-pipeline run after the per-stage rows")
+    ap.add_argument("--stages", default=None, help="comma-separated subset of dvc.yaml's stages (default: all)")
     args = ap.parse_args()
     worlds = [w for w in args.worlds.split(",") if w]
     unknown = [w for w in worlds if w not in PRESETS]
     if unknown:
         ap.error(f"unknown world {unknown[0]!r}; one of {', '.join(PRESETS)}")
+    only = None
+    if args.stages is not None:
+        only = [s for s in args.stages.split(",") if s]
+        known = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"]
+        missing = [s for s in only if s not in known]
+        if missing or not only:
+            ap.error(f"--stages: unknown stage {missing[0]!r}" if missing else "--stages: name at least one stage")
     print(f"{'world':<14} {'S':>6} {'stage':<10} {'seconds':>9} {'peak MB':>9}")
-    rows = [row for w in worlds for row in run_world(w, args.keep, not args.no_whole)]
+    rows = [row for w in worlds for row in run_world(w, args.keep, not args.no_whole, only)]
     if args.json:
         args.json.write_text(json.dumps(rows, indent=2) + "\n")
     return 0 if all(r["ok"] for r in rows) else 1

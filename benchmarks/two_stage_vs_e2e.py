@@ -41,10 +41,9 @@ import numpy as np
 import torch
 
 from uvfa.core.truth import value_iteration
-from uvfa.envs.gridworld import grid_mdp, load_layout
+from uvfa.envs.world import make_world
 from uvfa.learn.training import LearningCurve, data_from_table, factor_targets, train_e2e, train_two_stage
 from uvfa.models.architectures import build_uvfa
-from uvfa.models.networks import cell_features
 
 
 def first_reach(curve: LearningCurve, target: float) -> tuple[int, float] | None:
@@ -129,13 +128,13 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
 
-    layout = load_layout("four_rooms")
-    q_star = value_iteration(grid_mdp(layout, 0.9), np.arange(layout.n_states))  # (G, S, A)
+    world = make_world("four_rooms", None, 0.9)
+    q_star = value_iteration(world.mdp, np.arange(world.n_states))  # (G, S, A)
     v_star = q_star.max(axis=2)  # (G, S)
-    x = torch.as_tensor(cell_features("coords", layout.cells, layout.height, layout.width))
+    x = torch.as_tensor(world.features("coords"))  # (row, col) / (H - 1, W - 1): one room, so no room coordinate
 
     print(
-        f"four_rooms: {layout.n_states} states, half of them training goals; two_stream V dot, rank {args.rank}, "
+        f"four_rooms: {world.n_states} states, half of them training goals; two_stream V dot, rank {args.rank}, "
         f"coords features; {args.steps} steps budget, eval every {args.eval_every}, slack {args.slack}; "
         f"torch {torch.__version__}, {args.threads} thread(s), {platform.processor() or platform.machine()}"
     )
