@@ -169,7 +169,7 @@ def load_params(path: str | Path, schema: Mapping[str, type] | None = None) -> P
         raw = yaml.safe_load(path.read_text())
     except FileNotFoundError:
         raise ConfigError(f"{path}: params file not found") from None
-    except yaml.YAMLError as exc:
+    except (yaml.YAMLError, ValueError) as exc:  # ValueError: an integer past Python's 4,300-digit limit
         raise ConfigError(f"{path}: not valid YAML ({exc})".replace("\n", " ")) from None
     if raw is None:
         raw = {}

@@ -12,6 +12,13 @@ import _common  # noqa: E402, F401
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+from hypothesis import settings  # noqa: E402
+
+# The property tests (tests/test_properties.py) set their own example counts, derandomized and without hypothesis'
+# example database, so every run (CI's too) checks the same examples. ``--hypothesis-profile=thorough`` runs each
+# property with THOROUGH_SCALE (20) times its examples (the test module reads the profile's name); registered here,
+# before hypothesis' pytest plugin loads the profile named on the command line.
+settings.register_profile("thorough", max_examples=2000, deadline=None, derandomize=True, database=None)
 
 from uvfa.core.mdp import TabularMDP  # noqa: E402
 from uvfa.envs.gridworld import Layout, grid_mdp, load_layout, parse_layout  # noqa: E402

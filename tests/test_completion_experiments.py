@@ -92,7 +92,12 @@ def test_cells_run_every_env_and_form_and_rows_are_reproducible_per_seed():
     same(one, mine)
     row = a[0]
     assert row["rank"] == 3 and row["sparsity"] == 0.5 and row["method"] == "als" and row["iterations"] == 50
-    assert row["ridge"] == 0.05 and row["steps"] == 2000 and row["lava_goals"] is False and row["layout_file"] == ""
+    assert (
+        row["ridge"] == 0.05
+        and row["steps"] == 2000
+        and row["lava_goals"] is False
+        and row["layout_file"] == "../layouts/example.txt"
+    )
     assert "envs" not in row and "forms" not in row and "ranks" not in row
     for r in a:
         assert {"floor_random_all", "floor_goal_blind_all", "floor_lookahead_zero_all"} <= set(r)
@@ -186,14 +191,13 @@ def test_defaults_are_the_papers_settings():
         ("fig5_rank", {"steps": 0}, "fig5_rank.steps"),
         ("fig5_rank", {"ridge": 0.0}, "fig5_rank.ridge"),
         ("fig5_rank", {"gamma": 1.0}, "fig5_rank.gamma"),
-        ("fig5_rank", {"envs": ["file"]}, "fig5_rank.layout_file"),
-        ("fig5_rank", {"layout_file": "../layouts/example.txt"}, "fig5_rank.layout_file"),
+        ("fig5_rank", {"envs": ["file"], "layout_file": ""}, "fig5_rank.layout_file"),
         ("fig5_rank", {"envs": ["file", "lava_file"], "layout_file": "x.txt"}, "fig5_rank.envs"),
         ("fig6_sparsity", {"rank": 0}, "fig6_sparsity.rank"),
         ("fig6_sparsity", {"sparsities": [0.5, 1.0]}, "fig6_sparsity.sparsities"),
         ("fig13_completion", {"env": "four_rooms"}, "fig13_completion.env"),
         ("fig13_completion", {"form": "W"}, "fig13_completion.form"),
-        ("fig13_completion", {"env": "lava_file"}, "fig13_completion.layout_file"),
+        ("fig13_completion", {"env": "lava_file", "layout_file": ""}, "fig13_completion.layout_file"),
         ("fig13_completion", {"lava_goals": 1}, "fig13_completion.lava_goals"),
     ],
 )
@@ -201,6 +205,13 @@ def test_bad_params_name_the_param(section, values, param):
     sections = {**C.EXPERIMENTS, "fig13_completion": L.Fig13Config}
     with pytest.raises(ConfigError, match=param.replace(".", r"\.")):
         from_mapping(sections[section], section, values)
+
+
+def test_a_layout_file_beside_a_built_in_world_is_accepted():
+    """layout_file always names a file (the cell stage depends on it: experiments/dvc.yaml interpolates it); a
+    built-in world does not read it."""
+    cfg = from_mapping(C.Fig5Config, "fig5_rank", {"envs": ["four_rooms"], "layout_file": "../layouts/other.txt"})
+    assert cfg.layout_file == "../layouts/other.txt" and C.Fig5Config().layout_file == "../layouts/example.txt"
 
 
 def test_bad_inputs_at_run_time_name_the_param(tmp_path, monkeypatch):

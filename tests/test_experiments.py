@@ -213,8 +213,7 @@ def test_goal_candidates_leave_out_lava_unless_asked():
         ("fig7_interpolation", {"forms": ["W"]}, "fig7_interpolation.forms"),
         ("fig7_interpolation", {"samples": [100, 100]}, "fig7_interpolation.samples"),
         ("fig7_interpolation", {"env": "five_rooms"}, "fig7_interpolation.env"),
-        ("fig7_interpolation", {"env": "file"}, "fig7_interpolation.layout_file"),
-        ("fig7_interpolation", {"layout_file": "../layouts/example.txt"}, "fig7_interpolation.layout_file"),
+        ("fig7_interpolation", {"env": "file", "layout_file": ""}, "fig7_interpolation.layout_file"),
         ("fig7_interpolation", {"lava_goals": "no"}, "fig7_interpolation.lava_goals"),
         ("fig7_interpolation", {"shared_features": "pixels"}, "fig7_interpolation.shared_features"),
         ("fig8_extrapolation", {"arch": "concat"}, "fig8_extrapolation.arch"),
@@ -227,7 +226,7 @@ def test_goal_candidates_leave_out_lava_unless_asked():
         ("fig3_learning_curves", {"methods": ["e2e_dot", "sgd"]}, "fig3_learning_curves.methods"),
         ("fig3_learning_curves", {"bogus": 1}, "fig3_learning_curves.bogus"),
         ("fig3_learning_curves", {"gamma": 1.0}, "fig3_learning_curves.gamma"),
-        ("fig3_learning_curves", {"env": "lava_file"}, "fig3_learning_curves.layout_file"),
+        ("fig3_learning_curves", {"env": "lava_file", "layout_file": ""}, "fig3_learning_curves.layout_file"),
     ],
 )
 def test_bad_experiment_params_name_the_param(section, values, param):

@@ -130,25 +130,27 @@ RAGGED = "wwwwwwwwwww\nw    w    w\nw        w\nw    w    w\nwwwwwwwwwww\n"
 def test_parse_layout_ragged_rows_refused_naming_the_lines():
     with pytest.raises(ConfigError) as info:
         parse_layout(RAGGED, source="layouts/x.txt")
-    assert str(info.value) == ("layouts/x.txt: line 3 has 10 columns, line 1 has 11 (rows must all be the same length)")
+    assert str(info.value) == (
+        "layouts/x.txt: line 3, column 11: line 3 has 10 columns, line 1 has 11 (rows must all be the same length)"
+    )
 
 
 @pytest.mark.parametrize(
     "text, message",
     [
         # a short row is no longer padded with walls
-        ("w  \nw", "line 2 has 1 column, line 1 has 3"),
+        ("w  \nw", "line 2, column 2: line 2 has 1 column, line 1 has 3"),
         # a long row, e.g. one with extra trailing spaces: a space is a free cell, so it counts
-        ("www\nw w  \nwww\n", "line 2 has 5 columns, line 1 has 3"),
+        ("www\nw w  \nwww\n", "line 2, column 4: line 2 has 5 columns, line 1 has 3"),
         # an editor that strips trailing spaces shortens a row ending in free cells
-        ("    w   \n    w\n        \n", "line 2 has 5 columns, line 1 has 8"),
+        ("    w   \n    w\n        \n", "line 2, column 6: line 2 has 5 columns, line 1 has 8"),
         # an empty line inside the layout is a row of 0 columns (only trailing ones are dropped)
-        ("w w\n\nw w\n", "line 2 has 0 columns, line 1 has 3"),
-        ("\nw w\n", "line 2 has 3 columns, line 1 has 0"),
+        ("w w\n\nw w\n", "line 2, column 1: line 2 has 0 columns, line 1 has 3"),
+        ("\nw w\n", "line 2, column 1: line 2 has 3 columns, line 1 has 0"),
         # the first row that differs from line 1 is named
-        ("w w\nw w\nw  w\nw\n", "line 3 has 4 columns, line 1 has 3"),
+        ("w w\nw w\nw  w\nw\n", "line 3, column 4: line 3 has 4 columns, line 1 has 3"),
         # ragged is reported before "no free cell"
-        ("wwww\nww\n", "line 2 has 2 columns, line 1 has 4"),
+        ("wwww\nww\n", "line 2, column 3: line 2 has 2 columns, line 1 has 4"),
     ],
 )
 def test_parse_layout_ragged_rows_refused(text, message):
@@ -220,7 +222,7 @@ def test_load_layout_file_errors_name_the_file(tmp_path):
     path.write_text(RAGGED)
     with pytest.raises(ConfigError) as info:
         load_layout("file", path)
-    assert str(info.value).startswith(f"{path}: line 3 has 10 columns, line 1 has 11")
+    assert str(info.value).startswith(f"{path}: line 3, column 11: line 3 has 10 columns, line 1 has 11")
     path.write_text(TWO_ROOMS_NO_DOOR)
     with pytest.raises(ConfigError) as info:
         load_layout("file", path)
@@ -319,7 +321,11 @@ ROOT = Path(__file__).resolve().parents[1]
 @pytest.mark.parametrize(
     "layout, message",
     [
-        (RAGGED, "layouts/bad.txt: line 3 has 10 columns, line 1 has 11 (rows must all be the same length)"),
+        (
+            RAGGED,
+            "layouts/bad.txt: line 3, column 11: line 3 has 10 columns, line 1 has 11 "
+            "(rows must all be the same length)",
+        ),
         (
             TWO_ROOMS_NO_DOOR,
             "layouts/bad.txt: free cell at line 2, column 7 cannot be reached from the free cell "

@@ -303,6 +303,12 @@ CASES: list[Case] = [
     Case(
         "params-file-bad-yaml", "env", raw_params="env: [oops\n  gamma: :\n", expect=("params.yaml", "not valid YAML")
     ),
+    Case(  # PyYAML raises ValueError for an integer past Python's 4,300-digit limit (a traceback before)
+        "params-file-huge-integer",
+        "env",
+        raw_params="env:\n  gamma: " + "9" * 5000 + "\n",
+        expect=("params.yaml", "not valid YAML", "4300 digits"),
+    ),
     Case("params-section-not-mapping", "horde", {"horde": 5}, expect=("horde:", "mapping"), early=True),
     # ---- env (the env and generate stages read it; neither has other inputs) ----
     Case("env-name-unknown", "env", {"env.name": "nope"}, expect=("env.name", "'nope'", "four_rooms", "file")),

@@ -260,7 +260,7 @@ def from_mapping(cls: type[C], section: str, values: Mapping[str, Any] | None) -
     if not isinstance(values, Mapping):
         raise ConfigError(f"{section}: expected a mapping of keys to values, got {type(values).__name__}")
     fields = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = sorted(set(values) - set(fields))
+    unknown = sorted((key for key in values if key not in fields), key=str)  # YAML keys need not be strings
     if unknown:
         raise ConfigError(f"{section}.{unknown[0]}: unknown key; allowed keys of '{section}' are {', '.join(fields)}")
     kwargs = {}
@@ -281,7 +281,12 @@ def _coerce(param: str, value: Any, kind: type) -> Any:
     if kind is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{param}: must be a number, got {value!r}")
-        return float(value)
+        try:
+            return float(value)
+        except OverflowError:  # an integer beyond the float range (YAML reads integers of any size)
+            raise ConfigError(
+                f"{param}: must be a number within the float range, got an integer of {len(str(abs(value)))} digits"
+            ) from None
     if kind is str:
         if not isinstance(value, str):
             raise ConfigError(f"{param}: must be a string, got {value!r}")

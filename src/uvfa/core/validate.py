@@ -54,6 +54,12 @@ def is_int(value: Any) -> bool:
     return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
 
 
+def _finite(value: Any) -> bool:
+    """``math.isfinite`` of a number, true for every integer: YAML reads integers of any size, and ``math.isfinite``
+    raises OverflowError on one beyond the float range."""
+    return is_int(value) or math.isfinite(value)
+
+
 def check_positive_int(param: str, value: int, what: str = "a positive integer") -> None:
     if value < 1:
         raise ConfigError(f"{param}: must be {what}, got {value}")
@@ -71,7 +77,7 @@ def check_positive(param: str, value: Any) -> None:
     if (
         isinstance(value, bool)
         or not isinstance(value, (int, float, np.floating))
-        or not (math.isfinite(value) and value > 0)
+        or not (_finite(value) and value > 0)
     ):
         raise ConfigError(f"{param}: must be a number > 0, got {value!r}")
 
@@ -80,7 +86,7 @@ def check_number(
     param: str, value: Any, low: float, high: float, low_open: bool = True, high_open: bool = True
 ) -> None:
     """A finite number between ``low`` and ``high``, each end open or closed."""
-    ok = isinstance(value, (int, float, np.floating)) and not isinstance(value, bool) and math.isfinite(value)
+    ok = isinstance(value, (int, float, np.floating)) and not isinstance(value, bool) and _finite(value)
     ok = ok and (value > low if low_open else value >= low) and (value < high if high_open else value <= high)
     if not ok:
         lo, hi = "(" if low_open else "[", ")" if high_open else "]"
@@ -148,7 +154,7 @@ def check_int_list(param: str, values: Any, low: int = 1) -> None:
     """Every element of a sweep list a whole number >= ``low`` (``3.0`` counts); the message shows the whole list."""
     for v in values:
         number = isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
-        if not (number and math.isfinite(v)) or int(v) != v or v < low:
+        if not (number and _finite(v)) or int(v) != v or v < low:
             raise ConfigError(f"{param}: must be a list of integers >= {low}, got {list(values)}")
 
 
@@ -163,7 +169,7 @@ def check_finite(param: str, value: Any, low: float = 0, inclusive: bool = False
     """A finite number (int, float or numpy number, not a bool) > ``low`` (>= when ``inclusive``); ``why``, if
     given, is said in parentheses after the bound."""
     number = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
-    if not number or not (math.isfinite(value) and (value >= low if inclusive else value > low)):
+    if not number or not (_finite(value) and (value >= low if inclusive else value > low)):
         note = f" ({why})" if why else ""
         raise ConfigError(f"{param}: must be a finite number {'>=' if inclusive else '>'} {low}{note}, got {value!r}")
 

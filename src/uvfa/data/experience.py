@@ -31,7 +31,9 @@ from __future__ import annotations
 
 import base64
 import json
+import os
 import struct
+import zlib
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Mapping
@@ -324,6 +326,8 @@ def write_mcap(path: str | Path, history: History, metadata: Mapping[str, Any]) 
 
 
 _RECORD_HEAD = struct.Struct("<BQ")  # an MCAP record: opcode, length of the body
+_FOOTER = struct.Struct("<QQI")  # the Footer's body: summary_start, summary_offset_start, summary_crc
+_MAGIC_SIZE = 8
 _CHANNEL_ID = struct.Struct("<H")  # a Message body: channel_id, sequence (4), log_time (8), publish_time (8), data
 _MESSAGE_OPCODE, _MESSAGE_HEAD, _CHUNK_OPCODE = 0x05, 22, 0x06
 
@@ -332,10 +336,11 @@ def _topic_payloads(stream, summary, channel_ids: set[int]) -> list[bytes]:
     """The data of every Message record on ``channel_ids``, chunk by chunk in file order (the writer's t order).
 
     The chunks are found through the summary's chunk index, read by mcap's ``Chunk.read`` and decompressed by its
-    ``get_chunk_data_stream``; their Message records are cut out by offset here. The reader's ``iter_messages``
-    (record objects, the message indexes, a log-time heap) costs about 50 us a message, 10^2 s for a
-    2 x 10^6-transition log. Messages outside chunks are not read (this module's writer chunks every message; the
-    caller's count against the summary's statistics catches any other file)."""
+    ``get_chunk_data_stream``, which checks each chunk's CRC of its uncompressed records (a flipped bit in the zstd
+    data may decompress without error into other numbers); their Message records are cut out by offset here. The
+    reader's ``iter_messages`` (record objects, the message indexes, a log-time heap) costs about 50 us a message,
+    10^2 s for a 2 x 10^6-transition log. Messages outside chunks are not read (this module's writer chunks every
+    message; the caller's count against the summary's statistics catches any other file)."""
     from mcap.data_stream import ReadDataStream
     from mcap.records import Chunk
     from mcap.stream_reader import get_chunk_data_stream
@@ -346,7 +351,7 @@ def _topic_payloads(stream, summary, channel_ids: set[int]) -> list[bytes]:
         opcode, _ = _RECORD_HEAD.unpack(stream.read(_RECORD_HEAD.size))
         if opcode != _CHUNK_OPCODE:
             raise ValueError(f"the chunk index points at a record of opcode {opcode:#x}, not a chunk")
-        data_stream, size = get_chunk_data_stream(Chunk.read(ReadDataStream(stream)))
+        data_stream, size = get_chunk_data_stream(Chunk.read(ReadDataStream(stream)), validate_crc=True)
         data = data_stream.read(size)
         offset = 0
         while offset < size:
@@ -358,10 +363,29 @@ def _topic_payloads(stream, summary, channel_ids: set[int]) -> list[bytes]:
     return out
 
 
+def _check_summary_crc(stream) -> None:
+    """A ValueError unless the Footer's summary CRC (when not 0) matches the summary section: the CRC32 of every byte
+    from the summary's start through the Footer's summary_offset_start field (MCAP specification, Footer). The
+    channels' metadata (observation shape, channel names) and the message counts live there, outside any chunk."""
+    stream.seek(0, os.SEEK_END)
+    footer_body = stream.tell() - _MAGIC_SIZE - _FOOTER.size
+    stream.seek(footer_body)
+    summary_start, _, crc = _FOOTER.unpack(stream.read(_FOOTER.size))
+    if crc == 0:
+        return
+    covered = footer_body + _FOOTER.size - 4  # up to the summary_crc field itself
+    if not 0 < summary_start < covered:
+        raise ValueError(f"the footer's summary start {summary_start} lies outside the file")
+    stream.seek(summary_start)
+    if zlib.crc32(stream.read(covered - summary_start)) != crc:
+        raise ValueError("the summary section does not match the footer's CRC")
+
+
 def read_mcap(path: str | Path) -> History:
     """Read a history written by :func:`write_mcap` (observations too, when logged).
 
-    An :class:`InputError` names the file on any fault.
+    An :class:`InputError` names the file on any fault. The summary section's CRC and each chunk's are checked, so a
+    flipped bit anywhere that the history is read from is an error, not other numbers.
     """
     from mcap.reader import make_reader
 
@@ -373,6 +397,7 @@ def read_mcap(path: str | Path) -> History:
             summary = reader.get_summary()
             if summary is None:
                 raise InputError(f"{path}: MCAP file has no summary section (truncated?)")
+            _check_summary_crc(stream)
             channels = [c for c in summary.channels.values() if c.topic == TOPIC]
             expected = sum(
                 n

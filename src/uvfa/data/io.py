@@ -98,26 +98,30 @@ def read_parquet(path: str | Path, columns: Sequence[str] | None) -> pd.DataFram
     """Read the named columns (all when None) of a Parquet file; an :class:`InputError` names the file on any fault."""
     path = Path(path)
     check_input_file(path)
-    try:
+    try:  # decoding goes on after read_table: a column name or string of invalid UTF-8 raises UnicodeDecodeError there
         table = pq.read_table(path)
-    except (pa.ArrowException, OSError, ValueError) as exc:
-        raise InputError(f"{path}: not a readable Parquet file, truncated or corrupt ({exc})") from None
-    if columns is None:
+        if columns is not None:
+            found = table.column_names
+            absent = [c for c in columns if c not in found]
+            if absent:
+                raise InputError(f"{path}: missing column(s) {', '.join(absent)}; found {', '.join(found)}")
+            table = table.select(list(columns))
         return table.to_pandas()
-    absent = [c for c in columns if c not in table.column_names]
-    if absent:
-        raise InputError(f"{path}: missing column(s) {', '.join(absent)}; found {', '.join(table.column_names)}")
-    return table.select(list(columns)).to_pandas()
+    except (pa.ArrowException, OSError, ValueError, KeyError) as exc:
+        raise InputError(f"{path}: not a readable Parquet file, truncated or corrupt ({exc})") from None
 
 
 def read_parquet_metadata(path: str | Path) -> dict:
-    """The ``uvfa`` metadata record of a Parquet file written by :func:`write_parquet`."""
+    """The ``uvfa`` metadata record of a Parquet file written by :func:`write_parquet` (a JSON object, as a dict)."""
     path = Path(path)
     try:
         raw = pq.read_schema(path).metadata or {}
-        return json.loads(raw[METADATA_KEY])
+        record = json.loads(raw[METADATA_KEY])
     except (pa.ArrowException, OSError, KeyError, ValueError) as exc:
         raise InputError(f"{path}: no readable uvfa metadata ({exc})") from None
+    if not isinstance(record, dict):
+        raise InputError(f"{path}: no readable uvfa metadata (a JSON {type(record).__name__}, not an object)")
+    return record
 
 
 def write_json(path: str | Path, obj: Any) -> None:

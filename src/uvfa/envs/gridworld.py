@@ -1,16 +1,20 @@
 """Goal-conditioned gridworlds built from ASCII layouts, and their tabular model.
 
 Layout format: one text row per grid row, ``w`` is a wall, a space is a free cell.
-Every row must have the same length: a space is a cell, so trailing spaces count (a
-row of spaces is a row of free cells), and only empty lines at the end of the text are
+Rows end at ``\\n`` (``\\r\\n`` and ``\\r`` read as ``\\n``, as a text file opened by Python reads them); no other
+character ends a row, so an error's line number is the line an editor shows (a form feed or a vertical tab is an
+unknown character, not a line break). Every row must have the same length: a space is a cell, so trailing spaces
+count (a row of spaces is a row of free cells), and only empty lines at the end of the text are
 dropped (a trailing newline is fine). Cells outside the grid count as walls, so a
 layout need not draw its outer wall. Every free cell must be reachable from every
 other (one connected region of free cells). States are the free cells numbered
 row-major (top-left first).
 
 A layout is refused (:class:`uvfa.core.errors.ConfigError`, naming the source and the line
-and column at fault, 1-based) when it is empty, has an unknown character, has rows of
-different lengths, has no free cell, or has a free cell that cannot be reached.
+and column at fault, 1-based) when it has an unknown character, has rows of different
+lengths (the column is the first cell where the row ends early or runs long), or has a
+free cell that cannot be reached; and (naming the source, no line: the fault is the whole
+text) when it is empty or has no free cell.
 """
 
 from __future__ import annotations
@@ -80,7 +84,7 @@ class Layout:
 
 def parse_layout(text: str, source: str = "layout") -> Layout:
     """Parse an ASCII layout; ``source`` names it in errors."""
-    rows = text.splitlines()
+    rows = split_lines(text)
     while rows and rows[-1] == "":  # a row of spaces is a row of free cells: drop only empty lines
         rows.pop()
     if not rows:
@@ -96,8 +100,8 @@ def parse_layout(text: str, source: str = "layout") -> Layout:
     for r, row in enumerate(rows):
         if len(row) != width:
             raise ConfigError(
-                f"{source}: line {r + 1} has {_columns(len(row))}, line 1 has {width} "
-                "(rows must all be the same length)"
+                f"{source}: line {r + 1}, column {min(len(row), width) + 1}: line {r + 1} has {_columns(len(row))}, "
+                f"line 1 has {width} (rows must all be the same length)"
             )
     walls = np.array([[ch == "w" for ch in row] for row in rows], dtype=bool).reshape(len(rows), width)
     if width == 0 or walls.all():
@@ -105,6 +109,17 @@ def parse_layout(text: str, source: str = "layout") -> Layout:
     cells = np.argwhere(~walls).astype(np.int64)  # row-major, top-left first
     _check_connected(walls, cells, source)
     return Layout(walls=walls, cells=cells)
+
+
+def split_lines(text: str) -> list[str]:
+    """The lines of ``text`` as an editor numbers them: split at ``\\n`` only, after ``\\r\\n`` and a lone ``\\r`` are
+    read as ``\\n`` (Python's universal newlines, what ``Path.read_text`` gives). ``str.splitlines`` would also break
+    at form feeds, vertical tabs, ``\\x1c``-``\\x1e``, ``\\x85`` and the Unicode line separators, and number every
+    line after one of them one too high. A final ``\\n`` ends the last line (no empty line after it)."""
+    lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+    if lines[-1] == "":
+        lines.pop()
+    return lines
 
 
 def _columns(n: int) -> str:

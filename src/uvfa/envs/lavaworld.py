@@ -1,7 +1,9 @@
 """LavaWorld: the paper's main test bed (section 4 and 4.2), as layouts, a tabular model and a gymnasium env.
 
 Layout files are ASCII, one text line per grid row, rooms separated by one or more
-blank lines (a line that is empty or holds only whitespace). Characters:
+blank lines (a line that is empty or holds only whitespace). Lines end at ``\\n`` only
+(``\\r\\n`` and ``\\r`` read as ``\\n``; uvfa.envs.gridworld.split_lines), so the line an error
+names is the line an editor shows. Characters:
 
     ``w``        wall
     ``.`` or ' ' free cell (draw '.': editors strip trailing spaces, and a row of spaces
@@ -42,7 +44,7 @@ from gymnasium import spaces
 
 from uvfa.core.errors import ConfigError, InputError
 from uvfa.core.mdp import TabularMDP
-from uvfa.envs.gridworld import ACTION_DELTAS
+from uvfa.envs.gridworld import ACTION_DELTAS, split_lines
 from uvfa.envs.tabular import TabularGoalEnv
 
 #: Cell codes of :attr:`LavaLayout.terrain`.
@@ -135,7 +137,7 @@ def parse_lava_layout(text: str, source: str = "layout") -> LavaLayout:
     # ---- split into rooms, remembering each row's file line (1-based)
     rooms: list[list[tuple[int, str]]] = []
     current: list[tuple[int, str]] = []
-    for number, line in enumerate(text.splitlines(), start=1):
+    for number, line in enumerate(split_lines(text), start=1):
         if line.strip() == "":
             if current:
                 rooms.append(current)
