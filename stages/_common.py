@@ -430,6 +430,7 @@ def _source_of(path: Path) -> Path:
 
 def check_contract(addressing: str) -> None:
     """A ConfigError unless this process read exactly the params and opened only the paths its stage declares."""
+    opened = list(_AUDITED)  # the stage's own opens, not this check's (dvc.yaml, the params.yaml DVC's vars are in)
     root = repo_root(Path(os.environ.get("DVC_ROOT") or os.getcwd()))
     script = os.path.relpath(Path(sys.argv[0]).resolve(), root)
     dvc_file, name, entry, item = stage_entry(root, addressing, script)
@@ -450,7 +451,7 @@ def check_contract(addressing: str) -> None:
     deps, outs = declared_paths(entry, dvc_file, root, item)
     skip = {root / ".venv", root / ".git", root / ".dvc", *(root / f for f in DVC_FILES)}
     skip |= {Path(p.path).resolve() for p in LOADED}
-    for raw, written in _AUDITED:
+    for raw, written in opened:
         # writing a module's bytecode is Python caching an import: it stands for reading the module
         written = written and not _bytecode(Path(os.path.abspath(raw)))
         path = _source_of(Path(os.path.abspath(raw)))
