@@ -44,7 +44,7 @@ TINY9 = dict(b1=(300,), seeds=1, b2=20000, b3_min=10, b3_max=40, b3_points=3, hi
         ("fig12_transfer", {"form": "W"}, "fig12_transfer.form"),
         ("fig12_transfer", {"arch": "concat"}, "fig12_transfer.arch"),
         ("fig12_transfer", {"pretrain_steps": 0}, "fig12_transfer.pretrain_steps"),
-        ("fig12_transfer", {"env": "file"}, "fig12_transfer.layout_file"),
+        ("fig12_transfer", {"env": "file", "layout_file": ""}, "fig12_transfer.layout_file"),
         ("fig13_completion", {"sparsity": 1.0}, "fig13_completion.sparsity"),
         ("fig13_completion", {"method": "nmf"}, "fig13_completion.method"),
         ("fig13_completion", {"seed": -1}, "fig13_completion.seed"),
@@ -275,11 +275,10 @@ def _tiny_layout(tmp_path) -> str:
         ("lava_fig7_interpolation", {"lava_goals": 1}, "lava_fig7_interpolation.lava_goals"),
         ("lava_fig7_interpolation", {"fine_tune_steps": -1}, "lava_fig7_interpolation.fine_tune_steps"),
         ("lava_fig7_interpolation", {"env": "moon"}, "lava_fig7_interpolation.env"),
-        ("lava_fig7_interpolation", {"env": "lava_file"}, "lava_fig7_interpolation.layout_file"),
-        ("lava_fig7_interpolation", {"layout_file": "../layouts/x.txt"}, "lava_fig7_interpolation.layout_file"),
+        ("lava_fig7_interpolation", {"env": "lava_file", "layout_file": ""}, "lava_fig7_interpolation.layout_file"),
         ("lava_fig3_learning_curves", {"forms": ["q"]}, "lava_fig3_learning_curves.forms"),
         ("lava_fig3_learning_curves", {"lava_goals": "no"}, "lava_fig3_learning_curves.lava_goals"),
-        ("lava_fig3_learning_curves", {"env": "file"}, "lava_fig3_learning_curves.layout_file"),
+        ("lava_fig3_learning_curves", {"env": "file", "layout_file": ""}, "lava_fig3_learning_curves.layout_file"),
     ],
 )
 def test_lava_fig3_fig7_bad_params_name_the_param(section, values, param):
