@@ -48,21 +48,14 @@ bench: $(STAMP)
 	$(RUN) python benchmarks/horde.py
 
 # The paper's figures: `make experiments`, or one of them: `make fig5_rank`. experiments/ is a DVC project of its
-# own; its cells build their own worlds, only fig4_factors reads the root pipeline's env and truth tables
-# (`dvc repro truth` runs env, generate, horde and truth).
+# own; every stage builds its own world and ground truth, so it reads no root pipeline artefact.
 experiments: $(STAMP)
-	$(RUN) dvc repro truth
 	cd experiments && $(RUN) dvc repro
 
 # The same cells on Ray (docs/cluster.md): the stale ones at once, one per core, or over the cluster at RAY_ADDRESS;
 # recorded in experiments/dvc.lock as dvc repro records them. One figure: make ray-experiments EXPERIMENT=fig5_rank.
 ray-experiments: $(STAMP)
-	$(RUN) dvc repro truth
 	$(RUN) uvfa ray-repro -C experiments $(EXPERIMENT)
-
-fig4_factors: $(STAMP)
-	$(RUN) dvc repro truth
-	cd experiments && $(RUN) dvc repro $@
 
 # fig3 and fig7 have a four-rooms half and a LavaWorld half (lava_fig3_learning_curves, lava_fig7_interpolation).
 fig3_learning_curves fig7_interpolation: $(STAMP)

@@ -1,7 +1,7 @@
 # The paper's figures as cached sweeps: a DVC project of its own (dvc init --subdir), so that the root
 # pipeline's `dvc repro` and `dvc status` neither parse nor list these cells. Run one figure with
 #   make <name>     or     cd experiments && dvc repro <name>
-# after the root pipeline's truth stage (make does both). Paths are relative to this folder; every output
+# Every stage builds its own world and ground truth (no root artefact). Paths are relative to this folder; every output
 # lands where it always did (../reports/experiments/...). Sweep lists come from params.yaml beside this
 # file; each value is its own stage (cell), so widening a list runs only the new cells and the report.
 stages:
@@ -359,9 +359,6 @@ stages:
       python ../stages/report.py fig4_factors
       --params params.yaml
       --root ../reports/experiments
-      --states ../data/env/states.parquet
-      --dynamics ../data/env/dynamics.parquet
-      --q-star ../data/truth/q_star.parquet
     deps:
       - ../src/uvfa/__init__.py
       - ../src/uvfa/core/__init__.py
@@ -417,9 +414,7 @@ stages:
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/report.py
-      - ../data/env/states.parquet
-      - ../data/env/dynamics.parquet
-      - ../data/truth/q_star.parquet
+      - ${fig4_factors.layout_file}
     params:
       - fig4_factors
     outs:

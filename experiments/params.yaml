@@ -31,6 +31,9 @@ fig6_sparsity:
 fig4_factors:
   rank: 3
   goals: 5
+  env: four_rooms
+  layout_file: ../layouts/example.txt
+  gamma: 0.9
 fig7_interpolation:
   archs: [two_stream, partially_symmetric]
   env: four_rooms

@@ -7,7 +7,7 @@ Writes <root>/<folder>/results.csv and <folder>/<name>.png, where the folder is 
 (uvfa.experiments.registry.SWEEPS; the LavaWorld halves of Figs. 3 and 7 go to
 fig3_learning_curves/lavaworld/ and fig7_interpolation/lavaworld/). Only the cells of the list in
 experiments/params.yaml now are collected. fig4_factors, fig2_embeddings and fig13_completion are single
-runs computed here (no cells); fig4_factors reads the root pipeline's truth tables.
+runs computed here (no cells); each builds its own world and ground truth, as the cells do.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from types import SimpleNamespace
 import numpy as np
 import pandas as pd
 
-from uvfa.core.errors import ConfigError, InputError
+from uvfa.core.errors import ConfigError
 from uvfa.data.io import write_csv, write_json
 from uvfa.experiments import four_rooms as experiments
 from uvfa.experiments import lavaworld as lava
@@ -34,7 +34,6 @@ import _experiments
 from _experiments import read_cells, sweep_paths, sweep_values
 
 SINGLE = ("fig4_factors", "fig2_embeddings", "fig13_completion")
-TRUTH = ("fig4_factors",)  # reads the truth stage's tables
 
 
 def cell_paths(values: list, experiment: str, cells_dir: Path, suffix: str = "") -> list[Path]:
@@ -93,17 +92,9 @@ def fig8(out: Path, results: pd.DataFrame) -> None:
     experiment_plots.extrapolation_quality(out / "fig8_policy_quality.png", results)
 
 
-def fig4(cfg, args, out: Path) -> None:
-    layout, mdp = _common.read_env(args.states, args.dynamics)
-    held, q_star = _common.read_goal_table_q(args.q_star, mdp.n_states, mdp.n_actions)
-    if not np.array_equal(held, np.arange(layout.n_states)):  # the root truth solves the goal table's goals only
-        raise InputError(
-            f"{args.q_star}: holds Q* of {len(held)} of the {layout.n_states} goals; fig4_factors factorises every "
-            "goal's values (set horde.test_goals: 0 in the root params.yaml and rerun dvc repro truth)"
-        )
-    if cfg.rank > layout.n_states:
-        raise ConfigError(f"fig4_factors.rank: must lie in [1, {layout.n_states}], got {cfg.rank}")
-    res = experiments.fig4_factors(cfg, q_star, layout)
+def fig4(cfg, out: Path) -> None:
+    res = experiments.fig4_factors(cfg)
+    layout = res["map"]
     k, s = res["v_star"].shape
     rows = pd.DataFrame(
         {
@@ -237,22 +228,17 @@ def main() -> None:
     p.set_defaults(params="experiments/params.yaml")
     p.add_argument("experiment", help=", ".join([*SWEEPS, *SINGLE]))
     p.add_argument("--root", required=True)
-    p.add_argument("--states", help="fig4_factors: the truth stage's tables")
-    p.add_argument("--dynamics")
-    p.add_argument("--q-star")
     args = p.parse_args()
     name = args.experiment
     if name not in SWEEPS and name not in SINGLE:
         raise ConfigError(f"experiment: unknown experiment {name!r}; known are {', '.join([*SWEEPS, *SINGLE])}")
-    if name in TRUTH and not (args.states and args.dynamics and args.q_star):
-        raise ConfigError(f"--states, --dynamics, --q-star: required for {name}")
     params = _common.load_params(args.params, _experiments.SECTIONS)
     if name in SINGLE:
         cfg = params.config(name)
         _common.params_done()
         out = Path(args.root) / name
         if name == "fig4_factors":
-            return fig4(cfg, args, out)
+            return fig4(cfg, out)
         return fig2(cfg, out) if name == "fig2_embeddings" else fig13(cfg, out)
     sweep = SWEEPS[name]
     out = Path(args.root) / sweep.folder

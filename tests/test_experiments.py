@@ -39,12 +39,16 @@ def test_four_rooms_world_is_a_world_with_the_cell_features(world):
 
 def test_fig4_factors_shapes_and_full_rank(world):
     layout, _, q, _ = world
-    res = E.fig4_factors(E.Fig4Config(rank=3, goals=5), q, layout)
+    res = E.fig4_factors(E.Fig4Config(rank=3, goals=5))  # its own four-rooms world and Q*
     assert res["goals"].tolist() == [0, 17, 34, 50, 67]
     assert res["v_star"].shape == res["v_rank"].shape == (5, 68)
+    np.testing.assert_array_equal(res["v_star"], q.max(axis=2)[res["goals"]])  # the fixture's Q*, bit for bit
+    np.testing.assert_array_equal(res["map"].cells, layout.cells)
     assert res["factors"].shape == (68, 3)
-    full = E.fig4_factors(E.Fig4Config(rank=68, goals=2), q, layout)
+    full = E.fig4_factors(E.Fig4Config(rank=68, goals=2))
     np.testing.assert_allclose(full["v_rank"], full["v_star"], atol=1e-10)
+    with pytest.raises(ConfigError, match=r"fig4_factors\.rank: must lie in \[1, 68\], got 69"):
+        E.fig4_factors(E.Fig4Config(rank=69))
 
 
 def same_rows(a: list[dict], b: list[dict]) -> bool:

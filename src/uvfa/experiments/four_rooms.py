@@ -34,44 +34,16 @@ from uvfa.core.validate import (
     check_positive_int,
     param,
 )
-from uvfa.envs.gridworld import Layout, parse_layout
+from uvfa.envs.gridworld import parse_layout
 from uvfa.envs.world import ENV_NAMES, GRID_NAMES, World, make_world
 from uvfa.envs.world import FEATURE_KINDS as WORLD_FEATURES
 from uvfa.learn.supervised import q_matrix
-
-
-@dataclass(frozen=True)
-class Fig4Config(Config):
-    """``fig4_factors``: V* for a few goals, its rank-n reconstruction, and the n state factors (Fig. 4)."""
-
-    section: ClassVar[str] = "fig4_factors"
-
-    rank: int = param(3, check_positive_int, what="an integer >= 1")
-    """n of the truncated SVD of the S x G matrix V*(s, g) = max_a Q*_g(s, a)."""
-    goals: int = param(5, check_positive_int, what="an integer >= 1")
-    """number of goals shown, spread evenly over the goal indices."""
 
 
 def row_params(cfg) -> dict:
     """The scalar params of a config, for every result row (the sweep lists are left out: each row
     carries its own sweep value)."""
     return {k: v for k, v in asdict(cfg).items() if not isinstance(v, tuple)}
-
-
-def fig4_factors(cfg: Fig4Config, q_star: np.ndarray, layout: Layout) -> dict:
-    """V*(s, g) = max_a Q*_g(s, a) as an S x G matrix, its rank-n SVD, and ``goals`` goals spread over the map.
-
-    Returns ``goals`` (K,), ``v_star`` (K, S), ``v_rank`` (K, S) and ``factors`` (S, n) (phi_hat).
-    """
-    v = q_star.max(axis=2).T  # (S, G)
-    factors = svd_factorise(v, cfg.rank)
-    recon = factors.reconstruct()
-    k = min(cfg.goals, v.shape[1])
-    goals = np.unique(np.linspace(0, v.shape[1] - 1, k).round().astype(int))
-    return {"goals": goals, "v_star": v[:, goals].T, "v_rank": recon[:, goals].T, "factors": factors.phi_hat}
-
-
-EXPERIMENTS = {"fig4_factors": Fig4Config}
 
 
 # ------------------------------------------------------------------------------------------
@@ -203,6 +175,54 @@ def world_and_truth(section: str, cfg, grid_only: bool = False) -> ExperimentWor
     q_star = value_iteration(world.mdp, np.arange(world.n_states))
     candidates = goal_candidates(world, getattr(cfg, "lava_goals", False))
     return ExperimentWorld(world, q_star, candidates)
+
+
+@dataclass(frozen=True)
+class Fig4Config(WorldConfig):
+    """``fig4_factors``: V* for a few goals, its rank-n reconstruction, and the n state factors (Fig. 4). It builds
+    its own world and ground truth, as every cell does, so it reads no root pipeline artefact."""
+
+    section: ClassVar[str] = "fig4_factors"
+
+    rank: int = param(3, check_positive_int, what="an integer >= 1")
+    """n of the truncated SVD of the S x G matrix V*(s, g) = max_a Q*_g(s, a)."""
+    goals: int = param(5, check_positive_int, what="an integer >= 1")
+    """number of goals shown, spread evenly over the goal indices."""
+    env: str = param("four_rooms", check_env)
+    """the world: a built-in name (four_rooms, one_room_7x7, ...) or ``file`` / ``lava_file`` (a gridworld /
+    LavaWorld layout file, ``layout_file``); every state is a goal."""
+    layout_file: str = "../layouts/example.txt"
+    """the layout file when env is ``file`` / ``lava_file``: a path relative to experiments/ (where the stage runs).
+    Its stage depends on this file whatever the world (dvc.yaml names it), so it must exist."""
+    gamma: float = param(0.9, check_open_unit)
+    """external discount gamma_ext, in (0, 1) (the root pipeline's 0.9)."""
+
+
+def fig4_factors(cfg: Fig4Config) -> dict:
+    """V*(s, g) = max_a Q*_g(s, a) of every goal g = state of ``cfg``'s world as an S x G matrix, its rank-n SVD,
+    and ``goals`` goals spread over the map.
+
+    Returns ``goals`` (K,), ``v_star`` (K, S), ``v_rank`` (K, S), ``factors`` (S, n) (phi_hat) and ``map`` (the
+    world's flat map for figures, uvfa.envs.world.World.map_view).
+    """
+    ew = world_and_truth(cfg.section, cfg)
+    if cfg.rank > ew.world.n_states:
+        raise ConfigError(f"{cfg.section}.rank: must lie in [1, {ew.world.n_states}], got {cfg.rank}")
+    v = ew.q_star.max(axis=2).T  # (S, G)
+    factors = svd_factorise(v, cfg.rank)
+    recon = factors.reconstruct()
+    k = min(cfg.goals, v.shape[1])
+    goals = np.unique(np.linspace(0, v.shape[1] - 1, k).round().astype(int))
+    return {
+        "goals": goals,
+        "v_star": v[:, goals].T,
+        "v_rank": recon[:, goals].T,
+        "factors": factors.phi_hat,
+        "map": ew.world.map_view(),
+    }
+
+
+EXPERIMENTS = {"fig4_factors": Fig4Config}
 
 
 @dataclass(frozen=True)
