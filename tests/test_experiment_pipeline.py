@@ -72,7 +72,8 @@ def test_an_unknown_section_fails_repro_and_reruns_nothing_else(repo):
 def test_a_fresh_clone_has_every_committed_figure_up_to_date(tmp_path):
     """Every output of experiments/dvc.yaml is committed (cells, results, figures, and the fig12 pre-trained models
     under models/experiments/), so a fresh clone's `dvc status` there lists no stage and `make experiments` reruns
-    nothing. Before the models were committed, it listed the 9 fig12 cells whose models a clone does not have."""
+    nothing. It listed 9 stages before: the 8 fig12 cells whose models a clone did not have, and fig4_factors, which
+    read the root pipeline's data (it builds its own world now)."""
     repo = copy_project(tmp_path / "clone")
     out = _dvc(repo / "experiments", "status")
     assert "Data and pipelines are up to date" in out, out
