@@ -221,6 +221,7 @@ def test_check_together_only_where_fields_are_tied():
         "uvfa.experiments.completion.Fig5Config",
         "uvfa.experiments.completion.Fig6Config",
         "uvfa.experiments.four_rooms.Fig3Config",
+        "uvfa.experiments.four_rooms.Fig4Config",
         "uvfa.experiments.four_rooms.Fig7Config",
         "uvfa.experiments.four_rooms.Fig8Config",
         "uvfa.experiments.lavaworld.Fig12Config",
