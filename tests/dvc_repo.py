@@ -47,6 +47,25 @@ def ran(output: str) -> list[str]:
 CHECK = "check_params"
 
 
+def unknown_section_fails_repro(project: Path, section: str, expect: tuple[str, ...]) -> None:
+    """Append the unknown ``section`` to ``project``'s params.yaml (up to date first): the next ``dvc repro`` fails
+    in the params check alone, with one ``error:`` line holding every string of ``expect``; with the file restored,
+    ``dvc repro`` runs nothing. Without the check, DVC said 'Data and pipelines are up to date'."""
+    path = project / "params.yaml"
+    text = path.read_text()
+    dvc(project, "repro")
+    path.write_text(f"{text}{section}:\n  seed: 1\n")
+    try:
+        out = dvc_fails(project, "repro")
+        assert ran(out) == [CHECK], out
+        (line,) = [x for x in out.splitlines() if x.startswith("error:")]
+        for part in expect:
+            assert part in line, f"{part!r} not in {line!r}"
+    finally:
+        path.write_text(text)
+    assert ran(dvc(project, "repro")) == []  # the file as DVC recorded it
+
+
 def ran_after_params_edit(output: str) -> list[str]:
     """The stages a ``dvc repro`` after an edit of params.yaml ran, in order, besides the params check (which such
     an edit always reruns, once)."""

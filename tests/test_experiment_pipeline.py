@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from dvc_repo import BIN, CHECK, copy_project, dvc_fails, trim_experiments
+from dvc_repo import BIN, CHECK, copy_project, trim_experiments, unknown_section_fails_repro
 from dvc_repo import dvc as _dvc
 from dvc_repo import ran as _ran
 
@@ -53,20 +53,11 @@ def test_an_unknown_section_fails_repro_and_reruns_nothing_else(repo):
     _set_experiment_params(
         repo, {"fig5_rank": {"ranks": [1], "seeds": 1, "iterations": 5, "envs": ["four_rooms"], "forms": ["V"]}}
     )
-    _dvc(repo / "experiments", "repro")  # up to date first
-    path = repo / "experiments" / "params.yaml"
-    text = path.read_text()
-    path.write_text(text + "fig5_rnk:\n  seeds: 1\n")
-    try:
-        out = dvc_fails(repo / "experiments", "repro")
-        assert _ran(out) == [CHECK]
-        (line,) = [x for x in out.splitlines() if x.startswith("error:")]
-        assert (
-            "unknown section 'fig5_rnk' (did you mean 'fig5_rank'?)" in line and "the sections are fig5_rank, " in line
-        )
-    finally:
-        path.write_text(text)
-    assert _ran(_dvc(repo / "experiments", "repro")) == []
+    unknown_section_fails_repro(
+        repo / "experiments",
+        "fig5_rnk",
+        ("unknown section 'fig5_rnk' (did you mean 'fig5_rank'?)", "the sections are fig5_rank, "),
+    )
 
 
 def test_a_fresh_clone_has_every_committed_figure_up_to_date(tmp_path):

@@ -17,7 +17,7 @@ import pandas as pd
 import pytest
 import torch
 import yaml
-from dvc_repo import BIN, CHECK, ROOT, copy_project, dvc, dvc_fails, ran, ran_after_params_edit
+from dvc_repo import BIN, CHECK, ROOT, copy_project, dvc, ran, ran_after_params_edit, unknown_section_fails_repro
 
 from uvfa.core.errors import ConfigError
 from uvfa.envs import ms_pacman as mp
@@ -443,19 +443,14 @@ def test_changing_tau_reruns_only_evaluate(repo):
 @pytest.mark.slow
 @needs_dvc
 def test_an_unknown_section_fails_repro_and_reruns_nothing_else(repo):
-    path = repo / "pacman/params.yaml"
-    text = path.read_text()
-    dvc(repo / "pacman", "repro")  # up to date first
-    path.write_text(text + "pelets:\n  train: 3\n")
-    try:
-        out = dvc_fails(repo / "pacman", "repro")
-        assert ran(out) == [CHECK]
-        (line,) = [x for x in out.splitlines() if x.startswith("error:")]
-        assert "unknown section 'pelets' (did you mean 'pellets'?)" in line
-        assert "the sections are generate, pellets, compute, horde, factorise, regress, evaluate" in line
-    finally:
-        path.write_text(text)
-    assert ran(dvc(repo / "pacman", "repro")) == []
+    unknown_section_fails_repro(
+        repo / "pacman",
+        "pelets",
+        (
+            "unknown section 'pelets' (did you mean 'pellets'?)",
+            "the sections are generate, pellets, compute, horde, factorise, regress, evaluate",
+        ),
+    )
 
 
 @pytest.mark.slow  # spawns two worker processes

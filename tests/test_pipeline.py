@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from dvc_repo import BIN, CHECK, copy_project, dvc_fails, ran_after_params_edit
+from dvc_repo import BIN, CHECK, copy_project, ran_after_params_edit, unknown_section_fails_repro
 from dvc_repo import dvc as _dvc
 from dvc_repo import ran as _ran
 
@@ -108,20 +108,22 @@ def test_changing_a_bootstrap_param_reruns_only_bootstrap(repo):
 
 def test_an_unknown_section_fails_repro_and_reruns_nothing_else(repo):
     """A section no stage lists (a misspelt one) fails the next dvc repro in the params check, naming it and the
-    allowed sections; no other stage reruns. Without the check, DVC said 'Data and pipelines are up to date'."""
-    path = repo / "params.yaml"
-    text = path.read_text()
-    _dvc(repo, "repro")  # up to date first
-    path.write_text(text + "genrate:\n  steps: 10\n")
-    try:
-        out = dvc_fails(repo, "repro")
-        assert _ran(out) == [CHECK]
-        (line,) = [x for x in out.splitlines() if x.startswith("error:")]
-        assert "unknown section 'genrate' (did you mean 'generate'?)" in line
-        assert "the sections are env, generate, horde, matrix, factorise, regress, evaluate, bootstrap" in line
-    finally:
-        path.write_text(text)
-    assert _ran(_dvc(repo, "repro")) == []  # the file as DVC recorded it: nothing to rerun
+    allowed sections; no other stage reruns."""
+    unknown_section_fails_repro(
+        repo,
+        "genrate",
+        (
+            "unknown section 'genrate' (did you mean 'generate'?)",
+            "the sections are env, generate, horde, matrix, factorise, regress, evaluate, bootstrap",
+        ),
+    )
+
+
+def test_a_new_layout_file_leaves_every_stage_up_to_date(repo):
+    """The stages depend on the layout file env.layout_file names, not on the layouts/ folder."""
+    _dvc(repo, "repro")
+    (repo / "layouts/new.txt").write_text("www\nw w\nwww\n")
+    assert _ran(_dvc(repo, "repro")) == []
 
 
 def test_a_fresh_checkout_writing_its_bytecode_keeps_the_contract(tmp_path):
