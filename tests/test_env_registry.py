@@ -4,6 +4,9 @@ same trajectory from the same seed."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -19,6 +22,25 @@ def test_the_registry_holds_every_world():
     assert "uvfa/FourRooms-v0" in ENV_IDS and "uvfa/MsPacman-v0" in ENV_IDS
     assert sum(i.startswith("uvfa/LavaWorld") for i in ENV_IDS) >= 4, ENV_IDS
     assert register_all_envs() == ENV_IDS  # idempotent
+
+
+def test_importing_uvfa_envs_registers_every_world_without_loading_the_ale():
+    """As importing minigrid registers its worlds: gym.make works after `import uvfa.envs` (or with the
+    `module:id` form, which imports it), and Ms Pacman's Arcade Learning Environment loads only in its gym.make."""
+    code = (
+        "import sys, gymnasium as gym\n"
+        "env = gym.make('uvfa.envs:uvfa/FourRooms-v0'); env.reset(seed=0); env.close()\n"
+        "ids = sorted(i for i in gym.registry if i.startswith('uvfa/'))\n"
+        "assert 'ale_py' not in sys.modules, 'importing uvfa.envs loaded the ALE'\n"
+        "import uvfa.envs\n"
+        "assert tuple(ids) == uvfa.envs.register_all_envs(), ids\n"
+        "gym.make('uvfa/MsPacman-v0').close()\n"
+        "assert 'ale_py' in sys.modules\n"
+        "print(len(ids))\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert int(proc.stdout) == len(ENV_IDS)
 
 
 def rollout(env_id: str, seed: int) -> list:

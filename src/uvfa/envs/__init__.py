@@ -48,19 +48,27 @@ from uvfa.envs.world import (
     world_from_text,
 )
 
+#: Ms Pacman's id (uvfa.envs.ms_pacman.ENV_ID), registered here by its entry point's name so that importing this
+#: package does not load the Arcade Learning Environment; gym.make imports it.
+MS_PACMAN_ID = "uvfa/MsPacman-v0"
+
 
 def register_all_envs() -> tuple[str, ...]:
     """Register every ``uvfa/*`` world with gymnasium (idempotent); returns their ids, sorted.
 
-    Ms Pacman is registered too (this imports the Arcade Learning Environment, about 0.1 s).
+    Importing :mod:`uvfa.envs` calls it, as importing ``minigrid`` registers Minigrid's worlds: after
+    ``import uvfa.envs`` (or any ``uvfa`` stage or module that imports it), ``gym.make("uvfa/FourRooms-v0")``
+    works; without importing it, ``gym.make("uvfa.envs:uvfa/FourRooms-v0")`` imports it first. Ms Pacman is
+    registered by the name of its entry point, so the Arcade Learning Environment loads only in ``gym.make``.
     """
-    from uvfa.envs import ms_pacman  # on demand: it loads ale_py
-
     register_envs()
     register_lavaworlds()
-    ms_pacman.register_ms_pacman()
+    if MS_PACMAN_ID not in gym.registry:
+        gym.register(id=MS_PACMAN_ID, entry_point="uvfa.envs.ms_pacman:MsPacmanEnv")
     return tuple(sorted(env_id for env_id in gym.registry if env_id.startswith("uvfa/")))
 
+
+register_all_envs()
 
 __all__ = [
     "TabularGoalEnv",
@@ -78,6 +86,7 @@ __all__ = [
     "KINDS",
     "LAVA_ENV_IDS",
     "LAVA_NAMES",
+    "MS_PACMAN_ID",
     "LAYOUT_DIR",
     "LavaLayout",
     "LavaWorldEnv",

@@ -29,7 +29,9 @@ from gymnasium import spaces
 from PIL import Image
 from scipy import ndimage
 
-ENV_ID = "uvfa/MsPacman-v0"
+from uvfa.envs import MS_PACMAN_ID
+
+ENV_ID = MS_PACMAN_ID  # registered by importing uvfa.envs (register_all_envs)
 
 #: Agent actions 0..3 and the ALE actions they press (supplement C: up, down, left, right only).
 ACTIONS = (ale_py.Action.UP, ale_py.Action.RIGHT, ale_py.Action.LEFT, ale_py.Action.DOWN)
@@ -411,9 +413,11 @@ class MsPacmanEnv(gym.Env):
 
 
 def register_ms_pacman() -> None:
-    """Register :class:`MsPacmanEnv` as ``uvfa/MsPacman-v0`` with gymnasium (idempotent).
+    """Register :class:`MsPacmanEnv` as ``uvfa/MsPacman-v0`` with gymnasium (idempotent; importing this module has
+    done it already, through :func:`uvfa.envs.register_all_envs`).
 
     ``gym.make(ENV_ID, episode_length=...)`` overrides the default of 1000 steps.
     """
-    if ENV_ID not in gym.registry:
-        gym.register(id=ENV_ID, entry_point="uvfa.envs.ms_pacman:MsPacmanEnv")
+    from uvfa.envs import register_all_envs
+
+    register_all_envs()
