@@ -23,17 +23,20 @@ def project_files() -> list[str]:
     return [p for p in out.split("\0") if p and (ROOT / p).is_file()]
 
 
-def dvc(repo: Path, *args: str) -> str:
+def _run_dvc(repo: Path, args: tuple[str, ...]) -> subprocess.CompletedProcess:
     env = {**os.environ, "PATH": f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}", "DVC_NO_ANALYTICS": "1"}
-    proc = subprocess.run([str(BIN / "dvc"), *args], cwd=repo, env=env, capture_output=True, text=True)
+    return subprocess.run([str(BIN / "dvc"), *args], cwd=repo, env=env, capture_output=True, text=True)
+
+
+def dvc(repo: Path, *args: str) -> str:
+    proc = _run_dvc(repo, args)
     assert proc.returncode == 0, f"dvc {' '.join(args)} failed:\n{proc.stdout}\n{proc.stderr}"
     return proc.stdout + proc.stderr
 
 
 def dvc_fails(repo: Path, *args: str) -> str:
     """The output of a dvc command that must fail (its exit status is not 0)."""
-    env = {**os.environ, "PATH": f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}", "DVC_NO_ANALYTICS": "1"}
-    proc = subprocess.run([str(BIN / "dvc"), *args], cwd=repo, env=env, capture_output=True, text=True)
+    proc = _run_dvc(repo, args)
     assert proc.returncode != 0, f"dvc {' '.join(args)} should have failed:\n{proc.stdout}\n{proc.stderr}"
     return proc.stdout + proc.stderr
 

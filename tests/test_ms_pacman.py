@@ -157,7 +157,6 @@ def test_equal_seeds_give_equal_rollouts(env):
                 out.append((obs, info["x"], info["y"]))
         return out
 
-    mp.register_ms_pacman()
     other = gym.make(mp.ENV_ID, episode_length=200)
     a, b = rollout(env), rollout(other)
     other.close()
@@ -226,7 +225,6 @@ def test_invalid_arguments(env):
 
 
 def test_env_checker_passes():
-    mp.register_ms_pacman()
     made = gym.make(mp.ENV_ID, episode_length=20, render_mode="rgb_array")
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # the checker reports soft failures as warnings

@@ -410,14 +410,3 @@ class MsPacmanEnv(gym.Env):
         if self.render_mode != "rgb_array":
             return None
         return self.ale.getScreenRGB()
-
-
-def register_ms_pacman() -> None:
-    """Register :class:`MsPacmanEnv` as ``uvfa/MsPacman-v0`` with gymnasium (idempotent; importing this module has
-    done it already, through :func:`uvfa.envs.register_all_envs`).
-
-    ``gym.make(ENV_ID, episode_length=...)`` overrides the default of 1000 steps.
-    """
-    from uvfa.envs import register_all_envs
-
-    register_all_envs()
