@@ -66,6 +66,7 @@ stages:
       python stages/horde.py
       --transitions data/experience/transitions.mcap
       --states data/env/states.parquet
+      --dynamics data/env/dynamics.parquet
       --goals data/horde/goals.parquet
       --demons data/horde/demons.parquet
     deps:
@@ -80,6 +81,7 @@ stages:
       - stages/horde.py
       - data/experience/transitions.mcap
       - data/env/states.parquet
+      - data/env/dynamics.parquet
     params:
       - horde
     outs:
@@ -163,6 +165,7 @@ stages:
       --state-embeddings data/factors/state_embeddings.parquet
       --goal-embeddings data/factors/goal_embeddings.parquet
       --states data/env/states.parquet
+      --dynamics data/env/dynamics.parquet
       --model models/uvfa.pt
       --model-config models/uvfa.json
       --loss reports/regress/loss.csv
@@ -180,6 +183,7 @@ stages:
       - data/factors/state_embeddings.parquet
       - data/factors/goal_embeddings.parquet
       - data/env/states.parquet
+      - data/env/dynamics.parquet
     params:
       - regress
     outs:
@@ -201,6 +205,7 @@ stages:
       --goals data/horde/goals.parquet
       --predictions data/eval/predictions.parquet
       --metrics reports/metrics.json
+      --floors reports/floors.json
       --per-goal reports/per_goal.csv
       --figures reports/figures
     deps:
@@ -230,6 +235,8 @@ stages:
           cache: false
     metrics:
       - reports/metrics.json:
+          cache: false
+      - reports/floors.json:
           cache: false
 
   bootstrap:

@@ -4,6 +4,14 @@ env:
   layout_file: layouts/example.txt
   gamma: 0.9
   observations: true          # pixel tables and per-transition pixels in the log (the neural demons need them)
+  # env.name: gym only (any deterministic, discrete-action Gymnasium world; see docs/worlds.md):
+  id: MiniGrid-FourRooms-v0   # the Gymnasium id
+  kwargs: {}                  # passed to gym.make
+  seed: 0                     # the reset seed (fixes a procedurally generated layout)
+  actions: []                 # the env's action indices kept (empty: all)
+  max_states: 100000          # refuse more reachable states than this
+  goal: agent_cell            # achieved goal: agent_cell (Minigrid) or module:function
+  state_key: minigrid         # state identity: minigrid (its hash()) or module:function
 generate:
   steps: 20000
   episode_length: 100

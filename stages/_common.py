@@ -78,12 +78,12 @@ from typing import Any, Callable, Mapping  # noqa: E402
 import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 
-from uvfa.core.config import SECTIONS, EnvConfig, from_mapping  # noqa: E402
+from uvfa.core.config import GYM_KEYS, SECTIONS, EnvConfig, from_mapping  # noqa: E402
 from uvfa.core.errors import ConfigError, InputError, UvfaError  # noqa: E402
 from uvfa.core.mdp import TabularMDP  # noqa: E402
 from uvfa.data.io import read_parquet, read_parquet_metadata  # noqa: E402
 from uvfa.envs.gridworld import Layout, parse_layout  # noqa: E402
-from uvfa.envs.world import World, make_world, world_from_text  # noqa: E402
+from uvfa.envs.world import LAYOUT_FILE_NAMES, World, check_world_name, load_world, world_from_text  # noqa: E402
 
 LAYOUTS_DIR = "layouts"
 _YAML_LOADER = getattr(
@@ -205,21 +205,37 @@ def as_dict(cfg) -> dict:
     return dataclasses.asdict(cfg)
 
 
+def env_settings(cfg: EnvConfig) -> dict:
+    """The env params as the artefacts' provenance records them: a gym world's keys (GYM_KEYS) only for a gym
+    world, which alone reads them (so the other worlds' artefacts do not change with them)."""
+    settings = as_dict(cfg)
+    if cfg.name != "gym":
+        settings = {k: v for k, v in settings.items() if k not in GYM_KEYS}
+    return settings
+
+
 def env_world(cfg: EnvConfig) -> World:
     """The world the env params select; a layout file must lie under layouts/ (a declared DVC dep)."""
-    if cfg.name in ("file", "lava_file") and cfg.layout_file:
+    check_world_name(cfg.name)
+    if cfg.name in LAYOUT_FILE_NAMES and cfg.layout_file:
         path = Path(cfg.layout_file)
         inside = Path(os.path.normpath(path)).parts[:1] == (LAYOUTS_DIR,)
         if path.is_absolute() or not inside:
             raise ConfigError(
                 f"env.layout_file: must be a path under {LAYOUTS_DIR}/ (which dvc.yaml tracks), got {cfg.layout_file!r}"
             )
-    return make_world(cfg.name, cfg.layout_file, cfg.gamma)
+    return load_world(cfg)
 
 
 def world_metadata(world: World, gamma: float) -> dict:
     """What read_world needs to rebuild the world, for the env stage's table metadata."""
+    extra = {}
+    if world.kind == "gym":
+        from uvfa.envs.gym_world import world_metadata as gym_metadata
+
+        extra = gym_metadata(world)
     return {
+        **extra,
         "kind": world.kind,
         "layout": world.text,
         "gamma": gamma,
@@ -231,10 +247,46 @@ def world_metadata(world: World, gamma: float) -> dict:
     }
 
 
+def read_dynamics(dynamics_path: str, n_s: int, n_a: int, states_path: str) -> np.ndarray:
+    """(S, A) next_state of the env stage's dynamics table, checked to hold every (state, action) once."""
+    dyn = read_parquet(dynamics_path, ["state", "action", "next_state"])
+    if len(dyn) != n_s * n_a:
+        raise InputError(f"{dynamics_path}: {len(dyn)} rows, expected {n_s} states x {n_a} actions")
+    check_indices(dyn["state"].to_numpy(), n_s, "states", dynamics_path, states_path)
+    check_indices(dyn["action"].to_numpy(), n_a, "actions", dynamics_path, states_path)
+    check_indices(dyn["next_state"].to_numpy(), n_s, "states", dynamics_path, states_path)
+    next_state = np.full((n_s, n_a), -1, dtype=np.int64)
+    next_state[dyn["state"].to_numpy(), dyn["action"].to_numpy()] = dyn["next_state"].to_numpy()
+    if (next_state < 0).any():
+        raise InputError(f"{dynamics_path}: has missing or repeated (state, action) rows")
+    return next_state
+
+
+def _read_gym_world(states_path: str, dynamics_path: str | None, meta: dict) -> World:
+    from uvfa.envs.gym_world import world_from_tables
+
+    if dynamics_path is None:
+        raise InputError(f"{states_path}: a gym world is rebuilt from its tables and needs the dynamics table too")
+    columns = read_parquet_metadata(states_path).get("columns", {})
+    wanted = ["state", "room", "row", "col", "goal", "gamma_ext"] + (["dir"] if "dir" in columns else [])
+    states = read_parquet(states_path, wanted)
+    if not np.array_equal(states["state"].to_numpy(), np.arange(len(states))):
+        raise InputError(f"{states_path}: states must be numbered 0 .. S-1 in order")
+    try:
+        n_a = int(meta["n_actions"])
+    except (KeyError, TypeError, ValueError):
+        raise InputError(f"{states_path}: metadata lacks n_actions (rerun the env stage)") from None
+    next_state = read_dynamics(dynamics_path, len(states), n_a, states_path)
+    return world_from_tables(meta, states, next_state, states_path)
+
+
 def read_world(states_path: str, dynamics_path: str | None = None) -> World:
-    """The world of the env stage's tables, rebuilt from the states table's metadata and checked against the tables."""
-    states = read_parquet(states_path, ["state", "room", "row", "col", "gamma_ext"])
+    """The world of the env stage's tables, rebuilt from the states table's metadata and checked against the tables
+    (a gym world from the tables themselves: it needs ``dynamics_path``)."""
     meta = read_parquet_metadata(states_path)
+    if isinstance(meta, dict) and meta.get("kind") == "gym":
+        return _read_gym_world(states_path, dynamics_path, meta)
+    states = read_parquet(states_path, ["state", "room", "row", "col", "gamma_ext"])
     try:
         kind, text, gamma = meta["kind"], meta["layout"], float(meta["gamma"])
     except (KeyError, TypeError, ValueError):
@@ -279,11 +331,12 @@ def check_indices(values: np.ndarray, bound: int, what: str, path: str, other: s
         raise InputError(f"{path}: has {what} outside the {bound} that {other} describes")
 
 
-def check_goals(goals: np.ndarray, n_states: int, path: str, states_path: str) -> None:
-    """An InputError unless ``goals`` are distinct states of the world (a goal table's goal column)."""
+def check_goals(goals: np.ndarray, n_goals: int, path: str, states_path: str) -> None:
+    """An InputError unless ``goals`` are distinct goals of the world (a goal table's goal column; states where
+    goals are states)."""
     if len(goals) == 0:
         raise InputError(f"{path}: lists no goals")
-    check_indices(goals, n_states, "states", path, states_path)
+    check_indices(goals, n_goals, "goals", path, states_path)
     if len(np.unique(goals)) != len(goals):
         raise InputError(f"{path}: lists a goal more than once")
 

@@ -2,7 +2,7 @@
 
 No Horde, no factorisation: for a random transition (s_t, a_t, s_{t+1}) and a random goal g,
 Q(s_t, a_t, g) moves toward r_g + gamma_g(s_{t+1}) max_a' Q(s_{t+1}, a', g) (uvfa.learn.bootstrap).
-Goals are all states; a seeded fraction of (s, g) pairs is held out of every update. The scores are over the
+Goals are all the world's goals (every state where goals are states); a seeded fraction of (s, g) pairs is held out of every update. The scores are over the
 goals the ground truth holds (every state, or the horde stage's training and scored test goals, horde.test_goals).
 
 Outputs:
@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 import torch
 
-from uvfa.data.experience import read_mcap
+from uvfa.data.experience import read_mcap, with_goals
 from uvfa.data.io import provenance, write_csv, write_json, write_parquet
 from uvfa.experiments.bootstrap import scores
 from uvfa.learn.bootstrap import BootstrapConfig, DivergenceError, held_out_pairs, train_bootstrap
@@ -63,17 +63,17 @@ def main() -> None:
 
     world = _common.read_world(args.states, args.dynamics)
     n_s, n_a = world.n_states, world.n_actions
-    goals = np.arange(n_s)
+    goals = np.arange(world.n_goals)
     scored, q_star = _common.read_goal_table_q(args.q_star, n_s, n_a)
-    _common.check_goals(scored, n_s, args.q_star, args.states)
-    history = read_mcap(args.transitions)
+    _common.check_goals(scored, world.n_goals, args.q_star, args.states)
+    history = with_goals(read_mcap(args.transitions), world.mdp.achieved)  # achieved(s_{t+1}) for the pseudo-reward
     _common.check_indices(history.state, n_s, "states", args.transitions, args.states)
     _common.check_indices(history.next_state, n_s, "states", args.transitions, args.states)
     _common.check_indices(history.action, n_a, "actions", args.transitions, args.states)
 
     # The learner sees features of states, never their indices (with "observation", only the pixels).
-    x_states = world.features(cfg.state_features, goals)
-    x_goals = world.features(cfg.goal_features, goals)
+    x_states = world.features(cfg.state_features)
+    x_goals = world.goal_features(cfg.goal_features, goals)
     generator = torch.Generator().manual_seed(cfg.seed)
     model = build_uvfa(
         "two_stream",
@@ -87,7 +87,7 @@ def main() -> None:
         gamma=cfg.gamma_h,
         generator=generator,
     ).to(device)
-    held_out = held_out_pairs(n_s, n_s, cfg.held_out_fraction, generator)  # (S, G)
+    held_out = held_out_pairs(n_s, world.n_goals, cfg.held_out_fraction, generator)  # (S, G)
     boot = BootstrapConfig(
         steps=cfg.steps,
         batch_size=cfg.batch_size,

@@ -3,6 +3,7 @@
 Outputs:
   data/eval/predictions.parquet   goal, state, action, value, split
   reports/metrics.json            train/test MSE and policy quality (DVC metrics)
+  reports/floors.json             train/test policy quality of the floors: random, a goal-blind psi (DVC metrics)
   reports/per_goal.csv            goal, room, row, col, split, mse, policy_quality (DVC plot)
   reports/figures/value_maps.png  UVFA vs Q* for a few test goals, with greedy arrows (as in Fig. 8)
   reports/figures/embeddings.png  phi(s) and psi(g) on the map
@@ -18,7 +19,7 @@ import torch
 
 from uvfa.core.config import FEATURES
 from uvfa.core.errors import InputError
-from uvfa.core.metrics import per_goal_metrics, summarise
+from uvfa.core.metrics import floors, per_goal_metrics, summarise
 from uvfa.data.io import provenance, read_json, write_csv, write_json, write_parquet
 from uvfa.models.architectures import UVFA, build_uvfa
 from uvfa.models.networks import resolve_device, state_action_features
@@ -59,6 +60,7 @@ def main() -> None:
     p.add_argument("--goals", required=True)
     p.add_argument("--predictions", required=True)
     p.add_argument("--metrics", required=True)
+    p.add_argument("--floors", required=True)
     p.add_argument("--per-goal", required=True)
     p.add_argument("--figures", required=True)
     args = p.parse_args()
@@ -71,13 +73,13 @@ def main() -> None:
     goal_table = _common.read_parquet(args.goals, ["goal", "split"]).sort_values("goal")
     goals = goal_table["goal"].to_numpy()
     split = goal_table["split"].to_numpy().astype(str)
-    _common.check_goals(goals, world.n_states, args.goals, args.states)  # the goals scored (horde.test_goals)
+    _common.check_goals(goals, world.n_goals, args.goals, args.states)  # the goals scored (horde.test_goals)
     q_star = _common.read_table_q(args.q_star, goals, mdp.n_states, mdp.n_actions)
     model, config = load_model(args.model, args.model_config, device)
 
     s_idx, a_idx = np.meshgrid(np.arange(mdp.n_states), np.arange(mdp.n_actions), indexing="ij")
     x_phi = state_action_features(world.features(config["state_features"], s_idx.ravel()), a_idx.ravel(), mdp.n_actions)
-    x_psi = world.features(config["goal_features"], goals)
+    x_psi = world.goal_features(config["goal_features"], goals)
     if (x_phi.shape[1], x_psi.shape[1]) != (config["n_phi_in"], config["n_psi_in"]):
         raise InputError(
             f"{args.model_config}: the model takes inputs of {config['n_phi_in']} and {config['n_psi_in']} features, "
@@ -92,6 +94,9 @@ def main() -> None:
 
     per_goal = per_goal_metrics(q_hat, q_star, mdp, goals, cfg.tau)
     summary = summarise(per_goal["mse"], per_goal["policy_quality"], split)
+    # the floors beside the UVFA's quality: the uniform policy, and a psi that ignores the goal (every goal gets the
+    # mean of the training goals' Q*): what the goal embedding adds is the distance above the second
+    floor = floors(q_star, mdp, goals, split == "train", "Q", cfg.tau)
 
     meta = provenance(
         "evaluate",
@@ -118,14 +123,24 @@ def main() -> None:
         meta,
     )
     write_json(args.metrics, {**summary, "tau": cfg.tau})
+    write_json(
+        args.floors,
+        {
+            **{
+                name: {f: float(np.nanmean(floor[f][split == name])) for f in ("random", "goal_blind")}
+                for name in sorted(set(split.tolist()))
+            },
+            "tau": cfg.tau,
+        },
+    )
     write_csv(
         args.per_goal,
         pd.DataFrame(
             {
                 "goal": goals,
-                "room": world.cells[goals, 0],
-                "row": world.cells[goals, 1],
-                "col": world.cells[goals, 2],
+                "room": world.goal_cell(goals)[:, 0],
+                "row": world.goal_cell(goals)[:, 1],
+                "col": world.goal_cell(goals)[:, 2],
                 "split": split,
                 "mse": per_goal["mse"],
                 "policy_quality": per_goal["policy_quality"],
@@ -137,15 +152,24 @@ def main() -> None:
     pick = test[np.unique(np.linspace(0, len(test) - 1, min(cfg.figure_goals, len(test))).round().astype(int))]
     rows = np.searchsorted(goals, pick)  # q_hat's rows are the goals in sorted order, not indexed by goal
     view = world.map_view()  # rooms side by side
-    value_maps(
-        f"{args.figures}/value_maps.png",
-        view,
-        pick,
-        q_hat[rows],
-        q_star[rows],
-        "Test goals (never given a demon): UVFA (top) vs ground truth Q* (bottom)",
-    )
-    embedding_maps(f"{args.figures}/embeddings.png", view, phi_states, psi_goals, goals)
+    title = "Test goals (never given a demon): UVFA (top) vs ground truth Q* (bottom)"
+    if view.moves:
+        value_maps(f"{args.figures}/value_maps.png", view, pick, q_hat[rows], q_star[rows], title)
+        embedding_maps(f"{args.figures}/embeddings.png", view, phi_states, psi_goals, goals)
+    else:  # several states a cell (headings, a key): each cell's mean over its states of max_a Q, no arrows
+        value_maps(
+            f"{args.figures}/value_maps.png",
+            view,
+            view.point_of_goal[pick],
+            view.project(q_hat[rows].max(axis=2))[..., None],
+            view.project(q_star[rows].max(axis=2))[..., None],
+            title,
+            arrows=False,
+            label="max_a Q(s, a, g), mean over the states of a cell",
+        )
+        embedding_maps(
+            f"{args.figures}/embeddings.png", view, view.project(phi_states.T).T, psi_goals, view.point_of_goal[goals]
+        )
     tr, te = summary.get("train", {}), summary.get("test", {})
     print(
         f"evaluate: train mse {tr.get('mse', float('nan')):.4g} quality {tr.get('policy_quality', float('nan')):.3f}; "

@@ -2,7 +2,8 @@
 
 Output: data/experience/transitions.mcap, topic /transitions with each transition's pixel
 observations, and /observation with the observation of s_t as a foxglove.RawImage (see uvfa.data.experience);
-with env.observations: false, /transitions carries state indices only and there is no /observation.
+with env.observations: false, /transitions carries state indices only and there is no /observation. A gym world is
+stepped for real (restarts restore a copy of the env in the drawn state) and logs state indices only.
 """
 
 from __future__ import annotations
@@ -22,16 +23,22 @@ def main() -> None:
     env = params.config("env")
     gen = params.config("generate")
     _common.params_done()
-    world = _common.env_world(env)
-    history = random_walk(world.mdp, world, gen.steps, gen.episode_length, np.random.default_rng(gen.seed))
-    if env.observations:
+    rng = np.random.default_rng(gen.seed)
+    if env.name == "gym":  # the real env, stepped from copies of it (uvfa.envs.gym_world.env_walk)
+        from uvfa.envs.gym_world import env_walk
+
+        history = env_walk(env, gen.steps, gen.episode_length, rng)
+    else:
+        world = _common.env_world(env)
+        history = random_walk(world.mdp, world, gen.steps, gen.episode_length, rng)
+    if env.observations and env.name != "gym":  # a gym world's log holds state indices only
         history = with_observations(history, world.observations, world.channels)
     write_mcap(
         args.out,
         history,
         {
             "stage": "generate",
-            "env": _common.as_dict(env),
+            "env": _common.env_settings(env),
             "generate": _common.as_dict(gen),
             "behaviour": "uniform random",
         },

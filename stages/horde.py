@@ -4,7 +4,8 @@ horde.demons: tabular (a table over state indices) or neural (Q-networks over th
 logged in the MCAP file; the demons never see a state index, only R_g and gamma_g come from the log).
 
 Outputs:
-  data/horde/goals.parquet    goal, split, room, row, col    (split: train | test; the goals scored downstream)
+  data/horde/goals.parquet    goal, split, room, row, col    (split: train | test; the goals scored downstream;
+                              a world whose goals are sets of states adds value, the goal function's value)
   data/horde/demons.parquet   goal, state, action, value
 """
 
@@ -14,7 +15,7 @@ import _common  # first: it pins the CPU kernels before numpy and torch load
 
 import numpy as np
 
-from uvfa.data.experience import read_mcap
+from uvfa.data.experience import read_mcap, with_goals
 from uvfa.data.io import provenance, write_parquet
 from uvfa.learn.horde import draw_updates, split_goals, train_horde
 
@@ -64,27 +65,35 @@ def main() -> None:
     p = _common.parser(__doc__)
     p.add_argument("--transitions", required=True)
     p.add_argument("--states", required=True)
+    p.add_argument("--dynamics", required=True)
     p.add_argument("--goals", required=True)
     p.add_argument("--demons", required=True)
     args = p.parse_args()
     cfg = _common.load_params(args.params).config("horde")
     _common.params_done()
-    world = _common.read_world(args.states)
+    world = _common.read_world(args.states, args.dynamics)
     n_states, n_actions = world.n_states, world.n_actions
     rng = np.random.default_rng(cfg.seed)
-    train, test = split_goals(n_states, cfg.train_goal_fraction, rng)  # checks the param before any work
+    train, test = split_goals(world.n_goals, cfg.train_goal_fraction, rng)  # checks the param before any work
     if cfg.test_goals > len(test):
         raise _common.ConfigError(
-            f"horde.test_goals: {cfg.test_goals} test goals asked for, but only {len(test)} states are not training "
+            f"horde.test_goals: {cfg.test_goals} test goals asked for, but only {len(test)} goals are not training "
             "goals (0 scores them all)"
         )
     if cfg.test_goals:  # its own generator: the demons' draws below do not depend on it
         test = np.sort(np.random.default_rng([cfg.seed, 1]).choice(test, cfg.test_goals, replace=False))
     if cfg.workers > len(train):
         raise _common.ConfigError(f"horde.workers: {cfg.workers} shards of {len(train)} training goals leave one empty")
-    history = read_mcap(args.transitions)
+    history = with_goals(read_mcap(args.transitions), world.mdp.achieved)  # achieved(s_{t+1}) for the pseudo-reward
     if history.state.max() >= n_states or history.next_state.max() >= n_states:
         raise _common.InputError(f"{args.transitions}: states beyond the {n_states} of {args.states}")
+    if cfg.demons == "neural" and world.kind == "gym":
+        raise _common.ConfigError(
+            "horde.demons: neural learns from the log's pixel observations, which a gym world's log does not hold; "
+            "use tabular"
+        )
+    if cfg.workers > 1 and not world.goals_are_states:
+        raise _common.ConfigError("horde.workers: the sharded Horde takes goals that are states; use 1 for this world")
     if cfg.demons == "tabular":
         t_draws, g_draws = draw_updates(len(history), len(train), cfg.updates, rng)
         if cfg.workers > 1:  # the same tables, split by goal over Ray tasks that each read the log
@@ -103,26 +112,32 @@ def main() -> None:
     # DVC reruns nothing downstream when only the worker count changes
     # test_goals is left out of the demons' provenance for the same reason (the goal table keeps it)
     settings = {k: v for k, v in _common.as_dict(cfg).items() if k != "workers"}
-    meta = provenance("horde", {"horde": settings}, [args.transitions, args.states])
-    demon_meta = provenance(
-        "horde", {"horde": {k: v for k, v in settings.items() if k != "test_goals"}}, [args.transitions, args.states]
-    )
+    # the dynamics only rebuild a gym world (the others' come from the states table's layout)
+    inputs = [args.transitions, args.states] + ([args.dynamics] if world.kind == "gym" else [])
+    meta = provenance("horde", {"horde": settings}, inputs)
+    demon_meta = provenance("horde", {"horde": {k: v for k, v in settings.items() if k != "test_goals"}}, inputs)
     goals = np.concatenate([train, test])
     split = np.array(["train"] * len(train) + ["test"] * len(test))
     order = np.argsort(goals)
-    cells = world.cells[goals[order]]
-    write_parquet(
-        args.goals,
-        {"goal": goals[order], "split": split[order], "room": cells[:, 0], "row": cells[:, 1], "col": cells[:, 2]},
-        {
-            "goal": "goal state g",
-            "split": "train: a demon learns it (G_T); test: held out for generalisation (horde.test_goals of them)",
-            "room": "room of g",
-            "row": "grid row of g",
-            "col": "grid column of g",
-        },
-        meta,
-    )
+    cells = world.goal_cell(goals[order])
+    columns = {"goal": goals[order], "split": split[order], "room": cells[:, 0], "row": cells[:, 1], "col": cells[:, 2]}
+    described = {
+        "goal": "goal state g",
+        "split": "train: a demon learns it (G_T); test: held out for generalisation (horde.test_goals of them)",
+        "room": "room of g",
+        "row": "grid row of g",
+        "col": "grid column of g",
+    }
+    if not world.goals_are_states:
+        columns["value"] = np.array(world.goal_values, dtype=object)[goals[order]].astype(str)
+        described.update(
+            goal="goal g: an index of the world's goals (the set of states whose achieved goal it is)",
+            room="room of g's cell (that of its first state)",
+            row="row of g's cell",
+            col="column of g's cell",
+            value="the goal function's value of g (env.goal), as text",
+        )
+    write_parquet(args.goals, columns, described, meta)
     g, s, a = np.meshgrid(train, np.arange(n_states), np.arange(n_actions), indexing="ij")
     write_parquet(
         args.demons,

@@ -36,6 +36,7 @@ def main() -> None:
     p.add_argument("--state-embeddings", required=True)
     p.add_argument("--goal-embeddings", required=True)
     p.add_argument("--states", required=True)
+    p.add_argument("--dynamics", required=True)
     p.add_argument("--model", required=True)
     p.add_argument("--model-config", required=True)
     p.add_argument("--loss", required=True)
@@ -70,16 +71,16 @@ def main() -> None:
             )
     if embedding_columns(psi_frame, args.goal_embeddings) != e_cols:
         raise _common.InputError(f"{args.goal_embeddings}: rank differs from {args.state_embeddings}")
-    world = _common.read_world(args.states)
+    world = _common.read_world(args.states, args.dynamics)
     n_states, n_actions = world.n_states, world.n_actions
     s_t = phi_frame["state"].to_numpy()
     _common.check_indices(s_t, n_states, "states", args.state_embeddings, args.states)
     _common.check_indices(phi_frame["action"].to_numpy(), n_actions, "actions", args.state_embeddings, args.states)
-    _common.check_indices(psi_frame["goal"].to_numpy(), n_states, "goals", args.goal_embeddings, args.states)
+    _common.check_indices(psi_frame["goal"].to_numpy(), world.n_goals, "goals", args.goal_embeddings, args.states)
 
     # The learner sees features of states, never their indices: with "observation" two states that look alike get equal inputs.
     x_phi = state_action_features(world.features(cfg.state_features, s_t), phi_frame["action"].to_numpy(), n_actions)
-    x_psi = world.features(cfg.goal_features, psi_frame["goal"].to_numpy())
+    x_psi = world.goal_features(cfg.goal_features, psi_frame["goal"].to_numpy())
     rank = len(e_cols)
     generator = torch.Generator().manual_seed(cfg.seed)
     # Algorithm 1's phi(s_t, a_t) takes the action as an input: to the architecture a row is an (s, a)

@@ -1,5 +1,8 @@
 """Stage truth: exact Q*_g(s, a) of every goal the goal table lists (supplement A), by value iteration.
 
+A goal is a state, or, in a world whose goals are sets of states (a gym world), an index of its goals (the goal
+table's value column); the pseudo-reward then pays on entering any state that achieves it (uvfa.core.goals).
+
 The goals are those of data/horde/goals.parquet (training goals and the test goals scored, horde.test_goals), so a
 large world pays S x A floats for each scored goal, not for every state; the world is the env stage's tables.
 
@@ -27,7 +30,7 @@ def main() -> None:
     world = _common.read_world(args.states, args.dynamics)
     mdp = world.mdp
     goals = np.sort(_common.read_parquet(args.goals, ["goal"])["goal"].to_numpy())
-    _common.check_goals(goals, world.n_states, args.goals, args.states)
+    _common.check_goals(goals, world.n_goals, args.goals, args.states)
     q_star = value_iteration(mdp, goals)  # (G, S, A)
     meta = provenance("truth", {}, [args.states, args.dynamics, args.goals])
     g, s, a = np.meshgrid(goals, np.arange(mdp.n_states), np.arange(mdp.n_actions), indexing="ij")

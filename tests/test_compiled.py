@@ -109,7 +109,10 @@ def test_bootstrap_kernel_gradient_is_autograds(h, hot):
     t, g = np.array([0, 5, 17, 17, 40]), np.array([3, 0, 11, 7, 2])
     loss, grads = loop_gradient(model, torch.as_tensor(t), torch.as_tensor(g), held)
     state = CompiledState(model)
-    ints = (np.ascontiguousarray(v, dtype=np.int64) for v in (GOALS, HIST.state, HIST.action, HIST.next_state))
+    ints = (
+        np.ascontiguousarray(v, dtype=np.int64)
+        for v in (GOALS, HIST.state, HIST.action, HIST.next_state, HIST.next_state)
+    )
     floats = (np.ascontiguousarray(v, dtype=np.float64) for v in (HIST.state_discount, HIST.discount))
     cols = one_hot_columns(X) if hot else np.empty(0, dtype=np.int64)
     assert len(cols) == (N if hot else 0)

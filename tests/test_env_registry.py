@@ -93,5 +93,5 @@ def test_tabular_envs_refuse_what_is_not_a_state_index(env_id, bad):
     env = gym.make(env_id)
     with pytest.raises(ValueError, match="must be a state index"):
         env.reset(options={"state": bad})
-    with pytest.raises(ValueError, match="must be a state index"):
+    with pytest.raises(ValueError, match="must be a goal index"):
         env.reset(options={"goal": bad})

@@ -42,8 +42,8 @@ def test_random_walk_shapes_and_dtypes(history):
     assert len(history) == 537
     for f in fields(History):
         value = getattr(history, f.name)
-        if f.name in ("observation", "next_observation", "channels"):
-            assert not value, f.name  # logged only when the stage adds them (with_observations)
+        if f.name in ("observation", "next_observation", "channels", "next_goal"):
+            assert not value, f.name  # only when the stage adds them (with_observations, with_goals)
             continue
         assert value.shape == (537,), f.name
     for name in ("t", "episode", "state", "row", "col", "action", "next_state", "next_row", "next_col"):

@@ -36,16 +36,28 @@ DEVICES = ("cpu", "cuda")
 FEATURES = ("coords", "onehot", "observation")
 
 
+#: the ``env`` keys of a ``gym`` world (recorded in the artefacts' provenance only when ``env.name`` is gym)
+GYM_KEYS = ("id", "kwargs", "seed", "actions", "max_states", "goal", "state_key")
+
+
+def check_actions(param: str, value: Any) -> None:
+    if any(isinstance(v, bool) or not isinstance(v, int) or v < 0 for v in value) or len(set(value)) != len(value):
+        raise ConfigError(
+            f"{param}: must be a list of distinct action indices >= 0 (empty: every action), got {list(value)}"
+        )
+
+
 @dataclass(frozen=True)
 class EnvConfig(Config):
-    """``env``: which gridworld, and its external discount."""
+    """``env``: which world, and its external discount."""
 
     section: ClassVar[str] = "env"
 
     name: str = "four_rooms"
-    """``four_rooms``; ``file`` (a gridworld layout file, ``env.layout_file``); a built-in LavaWorld:
-    ``one_room_7x7``, ``two_rooms_7x7``, ``three_rooms_7x7``, ``two_rooms_10x10``; or ``lava_file`` (a LavaWorld
-    layout file) (uvfa.envs.world)."""
+    """a registered world (uvfa.envs.world.WORLDS): ``four_rooms``; ``file`` (a gridworld layout file,
+    ``env.layout_file``); a built-in LavaWorld: ``one_room_7x7``, ``two_rooms_7x7``, ``three_rooms_7x7``,
+    ``two_rooms_10x10``; ``lava_file`` (a LavaWorld layout file); or ``gym`` (any deterministic, discrete-action
+    Gymnasium world, ``env.id``, enumerated by breadth-first search: uvfa.envs.gym_world)."""
     layout_file: str = "layouts/example.txt"
     """layout file under ``layouts/``, used when ``name`` is ``file`` (gridworld: ``w`` wall, space free) or
     ``lava_file`` (LavaWorld: ``w . L D E``, see uvfa.envs.lavaworld)."""
@@ -56,7 +68,26 @@ class EnvConfig(Config):
     transition's in the MCAP log (generate stage), which the neural demons (``horde.demons: neural``) learn from.
     false: the table has its columns and no rows, and the log state indices only. A 100 x 100 gridworld's
     observations are S x H x W x C = 3.4 x 10^8 table rows; features the learners compute from the layout
-    (``observation`` included) do not need them."""
+    (``observation`` included) do not need them. A ``gym`` world's table holds the env's own observations,
+    flattened; its log holds state indices only."""
+    id: str = "MiniGrid-FourRooms-v0"
+    """gym: the registered Gymnasium id (``MiniGrid-*`` and ``BabyAI-*`` register on import of minigrid)."""
+    kwargs: dict = param({})
+    """gym: keyword arguments passed to ``gym.make`` (a mapping)."""
+    seed: int = param(0, check_seed)
+    """gym: the reset seed, which fixes a procedurally generated layout; the states are those reachable from it."""
+    actions: tuple = param((), check_actions)
+    """gym: the env's action indices kept, in order (their index in this list is the pipeline's action); empty:
+    every action. Minigrid's FourRooms with [0, 1, 2] (left, right, forward) has 1,040 states at seed 0."""
+    max_states: int = param(100_000, check_positive_int)
+    """gym: refuse a world with more reachable states than this (the enumeration stops as it passes it)."""
+    goal: str = "agent_cell"
+    """gym: the achieved-goal function: ``agent_cell`` (Minigrid: the agent's (row, col), so a goal is a cell,
+    whatever the heading, key or door), or ``module:function`` taking the unwrapped env and returning a hashable
+    value; a goal is one such value, the set of states that achieve it."""
+    state_key: str = "minigrid"
+    """gym: the state's identity: ``minigrid`` (Minigrid's own ``hash()``: grid, agent cell and heading), or
+    ``module:function`` taking the unwrapped env and returning a hashable value."""
 
 
 @dataclass(frozen=True)
@@ -265,11 +296,12 @@ def from_mapping(cls: type[C], section: str, values: Mapping[str, Any] | None) -
         raise ConfigError(f"{section}.{unknown[0]}: unknown key; allowed keys of '{section}' are {', '.join(fields)}")
     kwargs = {}
     for name, value in values.items():
-        kwargs[name] = _coerce(f"{section}.{name}", value, type(getattr(cls(), name)))
+        default = getattr(cls(), name)
+        kwargs[name] = _coerce(f"{section}.{name}", value, type(default), default)
     return cls(**kwargs)  # a Config validates itself on construction
 
 
-def _coerce(param: str, value: Any, kind: type) -> Any:
+def _coerce(param: str, value: Any, kind: type, default: Any = None) -> Any:
     if kind is bool:
         if not isinstance(value, bool):
             raise ConfigError(f"{param}: must be true or false, got {value!r}")
@@ -291,6 +323,12 @@ def _coerce(param: str, value: Any, kind: type) -> Any:
         if not isinstance(value, str):
             raise ConfigError(f"{param}: must be a string, got {value!r}")
         return value
+    if kind is dict:  # a mapping of names to values (env.kwargs)
+        if not isinstance(value, Mapping) or not all(isinstance(k, str) for k in value):
+            raise ConfigError(f"{param}: must be a mapping of names to values, got {value!r}")
+        return dict(value)
+    if kind is tuple and default == () and isinstance(value, (list, tuple)) and not value:
+        return ()  # an empty list where the default is empty (env.actions: [] keeps every action)
     if kind is tuple:  # a sweep: a non-empty list of numbers, or of strings
         numbers = isinstance(value, (list, tuple)) and all(
             isinstance(v, (int, float)) and not isinstance(v, bool) for v in value

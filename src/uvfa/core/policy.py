@@ -2,7 +2,7 @@
 
 The soft-max policy of Q(s, a, g) at temperature tau is evaluated exactly on the
 goal's MDP, its expected discounted pseudo-return averaged over start states other
-than the goal, and normalised so that the soft-max policy of Q* scores 1 and the
+than the goal's (those that do not achieve it: achieved(s) != g; s != g where goals are states), and normalised so that the soft-max policy of Q* scores 1 and the
 uniform random policy 0; per goal, then the mean over goals.
 """
 
@@ -76,17 +76,21 @@ def evaluate_policy(mdp: TabularMDP, goals: np.ndarray, pi: np.ndarray, method: 
     return out
 
 
-def _mean_over_starts(v: np.ndarray, goals: np.ndarray) -> np.ndarray:
-    """(G,) mean of v (G, S) over the start states other than each goal."""
-    others = np.ones_like(v, dtype=bool)
-    others[np.arange(len(goals)), goals] = False
+def _mean_over_starts(v: np.ndarray, goals: np.ndarray, achieved: np.ndarray | None = None) -> np.ndarray:
+    """(G,) mean of v (G, S) over the start states that do not achieve each goal (achieved: (S,); None: goals are
+    states, the starts are the states other than the goal)."""
+    if achieved is None:
+        others = np.ones_like(v, dtype=bool)
+        others[np.arange(len(goals)), goals] = False
+    else:
+        others = np.asarray(achieved)[None, :] != np.asarray(goals)[:, None]
     return (v * others).sum(axis=1) / np.maximum(others.sum(axis=1), 1)
 
 
 def mean_return(mdp: TabularMDP, goals: np.ndarray, pi: np.ndarray) -> np.ndarray:
-    """Expected return of ``pi`` per goal, averaged over start states other than the goal. (G,)"""
+    """Expected return of ``pi`` per goal, averaged over start states that do not achieve the goal. (G,)"""
     goals = np.asarray(goals, dtype=np.int64)
-    return _mean_over_starts(evaluate_policy(mdp, goals, pi), goals)
+    return _mean_over_starts(evaluate_policy(mdp, goals, pi), goals, mdp.achieved)
 
 
 def policy_values(
@@ -104,11 +108,14 @@ def policy_values(
     return v_hat, v_star, evaluate_policy(mdp, goals, uniform)
 
 
-def quality_of_values(v_hat: np.ndarray, v_star: np.ndarray, v_rand: np.ndarray, goals: np.ndarray) -> np.ndarray:
+def quality_of_values(
+    v_hat: np.ndarray, v_star: np.ndarray, v_rand: np.ndarray, goals: np.ndarray, achieved: np.ndarray | None = None
+) -> np.ndarray:
     """Per-goal policy quality (G,) from :func:`policy_values`: (J_hat - J_rand) / (J_star - J_rand), J the mean over
-    start states other than the goal; NaN where the denominator is 0."""
+    start states that do not achieve the goal (achieved: the MDP's (S,) achieved goals, None where goals are
+    states); NaN where the denominator is 0."""
     goals = np.asarray(goals, dtype=np.int64)
-    j_hat, j_star, j_rand = (_mean_over_starts(v, goals) for v in (v_hat, v_star, v_rand))
+    j_hat, j_star, j_rand = (_mean_over_starts(v, goals, achieved) for v in (v_hat, v_star, v_rand))
     denom = j_star - j_rand
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(denom != 0, (j_hat - j_rand) / denom, np.nan)
@@ -119,7 +126,7 @@ def policy_quality(q_hat: np.ndarray, q_star: np.ndarray, mdp: TabularMDP, goals
 
     q_hat, q_star: (G, S, A) values for ``goals`` (G,). Returns (G,):
     (J(softmax q_hat) - J(uniform)) / (J(softmax q_star) - J(uniform)), with J the mean
-    return over start states other than the goal. NaN where the denominator is 0
+    return over start states that do not achieve the goal. NaN where the denominator is 0
     (a goal no policy can tell apart from random).
     """
-    return quality_of_values(*policy_values(q_hat, q_star, mdp, goals, tau), goals)
+    return quality_of_values(*policy_values(q_hat, q_star, mdp, goals, tau), goals, mdp.achieved)

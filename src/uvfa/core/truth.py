@@ -23,11 +23,11 @@ from uvfa.core.mdp import TabularMDP
 def goal_tables(mdp: TabularMDP, goals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Pseudo-reward and next-state pseudo-discount for every goal, state and action.
 
-    goals: (G,) state indices. Returns ``reward`` (G, S, A) = R_g(s, a, T(s, a)) and
-    ``discount`` (G, S, A) = gamma_g(T(s, a)).
+    goals: (G,) goal indices (state indices where goals are states). Returns ``reward`` (G, S, A) =
+    R_g(s, a, T(s, a)) and ``discount`` (G, S, A) = gamma_g(T(s, a)), with achieved(T(s, a)) = ``mdp.goal_of``.
     """
     goals = np.asarray(goals, dtype=np.int64)[:, None, None]
-    nxt = mdp.next_state[None]
+    nxt = mdp.goal_of(mdp.next_state)[None]
     reward = pseudo_reward(nxt, goals, mdp.gamma_ext[:, None][None])
     discount = pseudo_discount(nxt, goals, mdp.gamma_ext[mdp.next_state][None])
     return reward, discount
@@ -47,7 +47,7 @@ def lookahead_q(v: np.ndarray, mdp: TabularMDP, goals: np.ndarray) -> np.ndarray
     v = np.asarray(v, dtype=np.float64)
     goals = np.asarray(goals, dtype=np.int64)
     if goals.ndim != 1:
-        raise ValueError(f"goals must be 1-D state indices, got shape {goals.shape}")
+        raise ValueError(f"goals must be 1-D goal indices, got shape {goals.shape}")
     if v.shape != (goals.size, mdp.n_states):
         raise ValueError(f"v must be (G, S) = ({goals.size}, {mdp.n_states}) for {goals.size} goals, got {v.shape}")
     reward, discount = goal_tables(mdp, goals)

@@ -177,8 +177,11 @@ def check_finite(param: str, value: Any, low: float = 0, inclusive: bool = False
 def param(default: Any, check: Callable[..., None] | None = None, /, *args: Any, **kwargs: Any) -> Any:
     """A config field with its default and the check its value must pass: ``check(name, value, *args, **kwargs)``
     with ``name`` = ``section.field``. ``check`` None: no check of its own (the field's type is still enforced
-    when read from a params file)."""
-    return dataclasses.field(default=default, metadata={} if check is None else {"check": (check, args, kwargs)})
+    when read from a params file). A mapping default (``{}``) is copied for each config."""
+    metadata = {} if check is None else {"check": (check, args, kwargs)}
+    if isinstance(default, dict):  # a mutable default: each config gets its own copy
+        return dataclasses.field(default_factory=lambda: dict(default), metadata=metadata)
+    return dataclasses.field(default=default, metadata=metadata)
 
 
 def check_fields(config: Any, section: str) -> None:

@@ -23,6 +23,7 @@ if TYPE_CHECKING:  # what the names are, for type checkers and readers; at run t
         observation_image,
         random_walk,
         read_mcap,
+        with_goals,
         with_observations,
         write_mcap,
     )
@@ -98,6 +99,7 @@ _EXPORTS: dict[str, str] = {
     "TOPIC": "experience",
     "TRANSITION_SCHEMA": "experience",
     "WALL_COLOUR": "experience",
+    "with_goals": "experience",
     "with_observations": "experience",
     "write_csv": "io",
     "write_json": "io",
@@ -145,6 +147,7 @@ __all__ = [
     "read_parquet_metadata",
     "sha256",
     "stack_observations",
+    "with_goals",
     "with_observations",
     "write_csv",
     "write_json",

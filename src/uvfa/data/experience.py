@@ -174,6 +174,9 @@ class History:
     observation: np.ndarray | None = None  # (T, H, W, C) uint8 0/1 pixels of s_t, when logged
     next_observation: np.ndarray | None = None  # (T, H, W, C) of s_{t+1}
     channels: tuple[str, ...] = ()  # observation channel names
+    # achieved(s_{t+1}), the goal the next state achieves (goals as sets of states, uvfa.core.goals); None: goals are
+    # states, and it is next_state itself. Derived from the world (with_goals), not logged.
+    next_goal: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         # Gridworlds have one room: room and next_room default to 0.
@@ -184,13 +187,22 @@ class History:
     def __len__(self) -> int:
         return int(self.t.shape[0])
 
+    @property
+    def next_achieved(self) -> np.ndarray:
+        """(T,) achieved(s_{t+1}): what the pseudo-reward compares with the goal (next_state where goals are states)."""
+        return self.next_state if self.next_goal is None else self.next_goal
 
-def random_walk(mdp: TabularMDP, layout, steps: int, episode_length: int, rng: np.random.Generator) -> History:
+
+def random_walk(
+    mdp: TabularMDP, layout, steps: int, episode_length: int, rng: np.random.Generator, stepper=None
+) -> History:
     """b1 = ``steps`` transitions of the uniform random behaviour policy (Algorithm 1, lines 3-5).
 
     Each episode starts at a state drawn uniformly among the non-terminal ones (gamma_ext != 0) and
     lasts ``episode_length`` steps, or ends earlier on entering an externally terminal state.
     ``layout`` is a gridworld Layout (cells (S, 2) row, col) or a LavaLayout (cells (S, 3) room, row, col).
+    ``stepper``: None steps ``mdp.next_state``; else an object with ``restart(s)`` and ``step(a) -> s'`` that steps
+    a real env (uvfa.envs.gym_world.env_walk), with the same draws.
     """
     actions = rng.integers(mdp.n_actions, size=steps)
     candidates = np.flatnonzero(mdp.gamma_ext != 0)
@@ -204,13 +216,17 @@ def random_walk(mdp: TabularMDP, layout, steps: int, episode_length: int, rng: n
     gamma = mdp.gamma_ext.tolist()
     act = actions.tolist()
     ep, k, s = 0, 0, int(starts[0])
+    if stepper is not None:
+        stepper.restart(s)
     for t in tqdm(range(steps), desc="generate", unit="step", disable=None, mininterval=1.0):
         if k == episode_length:
             ep, k = ep + 1, 0
             s = int(starts[ep])
+            if stepper is not None:
+                stepper.restart(s)
         state[t] = s
         episode[t] = ep
-        s = nxt_table[s][act[t]]
+        s = nxt_table[s][act[t]] if stepper is None else stepper.step(act[t])
         k += 1
         if gamma[s] == 0.0:
             k = episode_length  # externally terminal: restart next step
@@ -244,6 +260,14 @@ def with_observations(history: History, observations: np.ndarray, channels: tupl
         next_observation=observations[history.next_state],
         channels=tuple(channels),
     )
+
+
+def with_goals(history: History, achieved: np.ndarray | None) -> History:
+    """``history`` with the achieved goal of each s_{t+1} looked up in ``achieved`` (S,) (a world's
+    ``mdp.achieved``); None leaves goals as states."""
+    if achieved is None:
+        return history
+    return replace(history, next_goal=np.asarray(achieved, dtype=np.int64)[history.next_state])
 
 
 def _json_floats(values: list[float]) -> list[str]:

@@ -1,7 +1,8 @@
-"""The one tabular goal-env base: a Gymnasium env over a deterministic :class:`TabularMDP` whose goals are states.
+"""The one tabular goal-env base: a Gymnasium env over a deterministic :class:`TabularMDP` and its goals.
 
-Section 2 of the paper: a goal g is a state; the pseudo-reward R_g(s, a, s') = 1 iff s' = g and gamma_ext(s) != 0,
-and the pseudo-discount gamma_g(s') = 0 on entering g (or an externally terminal state), which ends the episode.
+Section 2 of the paper: a goal g is a set of states (a state, where ``mdp.achieved`` is None); the pseudo-reward
+R_g(s, a, s') = 1 iff achieved(s') = g and gamma_ext(s) != 0, and the pseudo-discount gamma_g(s') = 0 on entering g
+(or an externally terminal state), which ends the episode.
 The gridworld and LavaWorld envs differ only in how they observe a state and draw a start; they subclass this.
 """
 
@@ -19,8 +20,8 @@ __all__ = ["TabularGoalEnv"]
 class TabularGoalEnv(gym.Env):
     """Base class: subclasses set ``observation_space`` and define ``_obs``, ``_info`` and ``_draw_start``.
 
-    ``reset(options={"goal": g, "state": s})`` fixes the goal and the start (state indices); otherwise the goal is
-    drawn uniformly among all states and the start by ``_draw_start(goal)``. ``step`` moves by ``mdp.next_state``
+    ``reset(options={"goal": g, "state": s})`` fixes the goal (a goal index) and the start (a state index); otherwise
+    the goal is drawn uniformly among all goals and the start by ``_draw_start(goal)``. ``step`` moves by ``mdp.next_state``
     and pays the pseudo-reward; it terminates when the pseudo-discount of the next state is 0. No truncation.
     """
 
@@ -29,6 +30,7 @@ class TabularGoalEnv(gym.Env):
     def __init__(self, mdp: TabularMDP, render_mode: str | None = None):
         self.mdp = mdp
         self.n_states = mdp.n_states
+        self.n_goals = mdp.n_goals
         self.action_space = gym.spaces.Discrete(mdp.n_actions)
         self.render_mode = render_mode
         self._state = 0
@@ -47,25 +49,25 @@ class TabularGoalEnv(gym.Env):
         super().reset(seed=seed)
         options = options or {}
         goal = options.get("goal")
-        self._goal = int(self.np_random.integers(self.n_states)) if goal is None else self._check_state("goal", goal)
+        self._goal = int(self.np_random.integers(self.n_goals)) if goal is None else self._check_state("goal", goal)
         state = options.get("state")
         self._state = self._draw_start(self._goal) if state is None else self._check_state("state", state)
         return self._obs(), self._info()
 
     def _check_state(self, what: str, value) -> int:
-        """A state index in [0, S); a bool is refused although Python counts it as an int."""
-        if not (
-            isinstance(value, (int, np.integer)) and not isinstance(value, bool) and 0 <= int(value) < self.n_states
-        ):
-            raise ValueError(f"options[{what!r}] must be a state index in [0, {self.n_states}), got {value!r}")
+        """A state (or goal) index in [0, S) (or [0, G)); a bool is refused although Python counts it as an int."""
+        bound = self.n_goals if what == "goal" else self.n_states
+        if not (isinstance(value, (int, np.integer)) and not isinstance(value, bool) and 0 <= int(value) < bound):
+            raise ValueError(f"options[{what!r}] must be a {what} index in [0, {bound}), got {value!r}")
         return int(value)
 
     def step(self, action):
         if not self.action_space.contains(action):
-            raise ValueError(f"action must be in {{0, 1, 2, 3}}, got {action!r}")
+            raise ValueError(f"action must be in [0, {self.action_space.n}), got {action!r}")
         s = self._state
         s_next = int(self.mdp.next_state[s, int(action)])
-        reward = float(pseudo_reward(np.array(s_next), np.array(self._goal), self.mdp.gamma_ext[s]))
-        terminated = bool(pseudo_discount(np.array(s_next), np.array(self._goal), self.mdp.gamma_ext[s_next]) == 0)
+        achieved = self.mdp.goal_of(np.array(s_next))
+        reward = float(pseudo_reward(achieved, np.array(self._goal), self.mdp.gamma_ext[s]))
+        terminated = bool(pseudo_discount(achieved, np.array(self._goal), self.mdp.gamma_ext[s_next]) == 0)
         self._state = s_next
         return self._obs(), reward, terminated, False, self._info()

@@ -1,31 +1,37 @@
-"""One view of every tabular world the pipeline runs on: four-rooms style gridworlds and LavaWorld.
+"""One view of every tabular world the pipeline runs on: four-rooms style gridworlds, LavaWorld, and any
+deterministic discrete-action Gymnasium world (``gym``, enumerated by uvfa.envs.gym_world).
 
 A :class:`World` holds what the stages need whatever the environment: the tabular model (for
-ground truth and policy quality), each state's (room, row, col), the pixel observation of each
-state (section 4.2; what a learner over observations sees), input features for phi and psi, and
-a flat map for figures (rooms drawn side by side).
+ground truth and policy quality) with each state's achieved goal (goals as sets of states, uvfa.core.goals),
+each state's (room, row, col), the observation of each state (section 4.2; what a learner over observations
+sees), input features for phi and psi, and a flat map for figures (rooms drawn side by side).
 
 It is the one world type: the pipeline's stages and the experiments (uvfa.experiments) all build theirs
-here, by name (:func:`make_world`), from layout text (:func:`world_from_text`) or from a parsed gridworld
-layout and its model (:func:`grid_world`), and take their network inputs from :meth:`World.features`.
+here, by name through one registry (:data:`WORLDS`, :func:`load_world`, :func:`make_world`), from layout text
+(:func:`world_from_text`) or from a parsed gridworld layout and its model (:func:`grid_world`), and take their
+network inputs from :meth:`World.features` and :meth:`World.goal_features`. A new world is one :data:`WORLDS`
+entry: a loader taking the ``env`` config (uvfa.core.config.EnvConfig) and returning a World.
 
-``env.name`` selects the world (see :func:`make_world`):
+``env.name`` selects the world:
 
     four_rooms                    the paper's four-rooms gridworld (supplement, Fig. 4)
     file                          a gridworld layout file (``w`` wall, space free)
     one_room_7x7, two_rooms_7x7,  the built-in LavaWorld variants (uvfa.envs.lavaworld)
     three_rooms_7x7, two_rooms_10x10
     lava_file                     a LavaWorld layout file (``w . L D E``, rooms split by blank lines)
+    gym                           a Gymnasium world (``env.id``, ``env.goal``, ...; uvfa.envs.gym_world)
 
 Observations: LavaWorld's are (H, W, 4) binary pixels of the current room, channels agent,
 lava, empty, door (section 4.2). A gridworld's are (H, W, 2), channels agent, empty: the whole
 grid with the agent's cell marked (a choice of ours; the paper uses gridworld states tabularly).
+A gym world's are the env's own observation, flattened (D,).
 """
 
 from __future__ import annotations
 
+import difflib
 from dataclasses import dataclass
-from types import SimpleNamespace
+from typing import Callable
 
 import numpy as np
 
@@ -51,8 +57,7 @@ from uvfa.envs.lavaworld import (
 
 GRID_NAMES = ("four_rooms", "file")
 LAVA_NAMES = tuple(LAVA_LAYOUTS) + ("lava_file",)
-ENV_NAMES = GRID_NAMES + LAVA_NAMES
-KINDS = ("gridworld", "lavaworld")
+KINDS = ("gridworld", "lavaworld", "gym")
 GRID_CHANNELS = ("agent", "empty")
 
 #: phi / psi input kinds: see :meth:`World.features`.
@@ -63,11 +68,15 @@ FEATURE_KINDS = ("onehot", "coords", "observation")
 class World:
     """A tabular world.
 
-    kind: ``gridworld`` or ``lavaworld``; text: its layout as a file draws it.
-    mdp: next_state (S, A), gamma_ext (S,).
-    cells: (S, 3) int, (room, row, col) of each state (room 0 in a gridworld).
+    kind: ``gridworld``, ``lavaworld`` or ``gym``; text: its layout as a file draws it (gym: the walls, ``w``).
+    mdp: next_state (S, A), gamma_ext (S,), achieved (S,) or None (every state its own goal).
+    cells: (S, 3) int, (room, row, col) of each state (room 0 in a gridworld; gym: the agent's cell).
     terrain: (R, H, W) uint8, lavaworld codes WALL / FREE / LAVA / DOOR.
-    observations: (S, H, W, C) uint8, one-hot pixels over ``channels``.
+    observations: (S, H, W, C) uint8, one-hot pixels over ``channels``; gym: (S, D) float32, the env's own.
+    dirs: (S,) int, the agent's heading (Minigrid), or None.
+    goal_cells: (G, 3) int, (room, row, col) of each goal (the cell of its first state), or None where goals are
+      states (then a goal's cell is its state's).
+    goal_values: (G,) the goal function's value of each goal, as text (gym), or ().
     """
 
     kind: str
@@ -75,8 +84,25 @@ class World:
     mdp: TabularMDP
     cells: np.ndarray
     terrain: np.ndarray
-    observations: np.ndarray
+    observations: np.ndarray | None
     channels: tuple[str, ...]
+    dirs: np.ndarray | None = None
+    goal_cells: np.ndarray | None = None
+    goal_values: tuple[str, ...] = ()
+
+    @property
+    def n_goals(self) -> int:
+        """G: the number of goals (S where goals are states)."""
+        return self.mdp.n_goals
+
+    @property
+    def goals_are_states(self) -> bool:
+        return self.mdp.achieved is None
+
+    def goal_cell(self, goals: np.ndarray) -> np.ndarray:
+        """(K, 3) (room, row, col) of ``goals`` (K,)."""
+        goals = np.asarray(goals, dtype=np.int64)
+        return self.cells[goals] if self.goal_cells is None else self.goal_cells[goals]
 
     @property
     def n_states(self) -> int:
@@ -106,13 +132,45 @@ class World:
     def features(self, kind: str, states: np.ndarray | None = None) -> np.ndarray:
         """Inputs of phi (state part) or psi for ``states`` (K,; None: every state, in order). Returns float32 (K, F).
 
-        ``onehot``: one-hot of the cell over R * H * W (tabular); ``coords``: (row / (H - 1),
-        col / (W - 1)), and room / (R - 1) when R > 1 (reveals the true state);
-        ``observation``: the flattened pixel observation (H * W * C), all the learner of
-        section 4.2 sees: states that look alike get equal inputs.
+        ``onehot``: one-hot of the cell over R * H * W (tabular); in a gym world, where a cell holds several
+        states (headings, a carried key), one-hot of the state over S; ``coords``: (row / (H - 1),
+        col / (W - 1)), and room / (R - 1) when R > 1 (reveals the true state), and heading / 3 where the world
+        has headings; ``observation``: the flattened observation (H * W * C pixels; gym: the env's own), all the
+        learner of section 4.2 sees: states that look alike get equal inputs.
         """
         states = np.arange(self.n_states) if states is None else np.asarray(states, dtype=np.int64)
-        cells = self.cells[states]
+        if self.kind == "gym" and kind in ("onehot", "coords"):
+            return self._gym_features(kind, states)
+        return self._cell_features(kind, self.cells[states], states)
+
+    def goal_features(self, kind: str, goals: np.ndarray | None = None) -> np.ndarray:
+        """Inputs of psi for ``goals`` (K,; None: every goal). Returns float32 (K, F).
+
+        Where goals are states, the features of those states (:meth:`features`). Otherwise the goal's cell
+        (:meth:`goal_cell`): ``onehot`` over R * H * W, ``coords`` (row / (H - 1), col / (W - 1)); ``observation``
+        is refused (a goal that is a set of states has no one observation).
+        """
+        goals = np.arange(self.n_goals) if goals is None else np.asarray(goals, dtype=np.int64)
+        if self.goals_are_states:
+            return self.features(kind, goals)
+        if kind == "observation":
+            raise ConfigError(
+                "goal_features: observation needs goals that are states; this world's goals are sets of states "
+                "(use onehot or coords)"
+            )
+        return self._cell_features(kind, self.goal_cell(goals), goals)
+
+    def _gym_features(self, kind: str, states: np.ndarray) -> np.ndarray:
+        if kind == "onehot":
+            out = np.zeros((len(states), self.n_states), dtype=np.float32)
+            out[np.arange(len(states)), states] = 1.0
+            return out
+        coords = self._cell_features("coords", self.cells[states], states)
+        if self.dirs is None:
+            return coords
+        return np.concatenate([coords, (self.dirs[states] / 3.0).astype(np.float32)[:, None]], axis=1)
+
+    def _cell_features(self, kind: str, cells: np.ndarray, states: np.ndarray) -> np.ndarray:
         if kind == "onehot":
             out = np.zeros((len(states), self.n_rooms * self.height * self.width), dtype=np.float32)
             flat = (cells[:, 0] * self.height + cells[:, 1]) * self.width + cells[:, 2]
@@ -125,21 +183,59 @@ class World:
             coords = cells / scale
             return (coords if self.n_rooms > 1 else coords[:, 1:]).astype(np.float32)
         if kind == "observation":
+            if self.observations is None:
+                raise ConfigError("features: observation needs the world's observations, which this view lacks")
             return self.observations[states].reshape(len(states), -1).astype(np.float32)
         raise ConfigError(f"features: must be one of {', '.join(FEATURE_KINDS)}, got {kind!r}")
 
-    def map_view(self) -> SimpleNamespace:
-        """The rooms side by side on one flat map (one wall column between rooms), for figures.
+    def map_view(self) -> MapView:
+        """The rooms side by side on one flat map (one wall column between rooms), for figures (:class:`MapView`).
 
-        Returns ``walls`` (H, R * (W + 1) - 1) bool (True off the state cells: walls, doors,
-        gaps), ``cells`` (S, 2) (row, col) of each state on the map, ``n_states``, and ``lava``
-        (S,) bool; it quacks like a gridworld Layout for uvfa.plots.pipeline.
+        One map point per distinct cell: a state where each state is a cell; in a gym world the states of a cell
+        (its headings, a carried key) share its point, and :meth:`MapView.project` averages over them.
         """
         r, h, w = self.terrain.shape
         walls = np.ones((h, r * (w + 1) - 1), dtype=bool)
-        cells = np.stack([self.cells[:, 1], self.cells[:, 0] * (w + 1) + self.cells[:, 2]], axis=1)
-        walls[cells[:, 0], cells[:, 1]] = False
-        return SimpleNamespace(walls=walls, cells=cells, n_states=self.n_states, lava=self.lava)
+        flat = np.stack([self.cells[:, 1], self.cells[:, 0] * (w + 1) + self.cells[:, 2]], axis=1)
+        if self.kind == "gym":
+            points, point_of_state = np.unique(flat, axis=0, return_inverse=True)
+            point_of_state = point_of_state.reshape(-1)
+            lava = np.zeros(len(points), dtype=bool)
+        else:
+            points, point_of_state, lava = flat, np.arange(self.n_states), self.lava
+        goal_flat = self.goal_cell(np.arange(self.n_goals))
+        goal_flat = np.stack([goal_flat[:, 1], goal_flat[:, 0] * (w + 1) + goal_flat[:, 2]], axis=1)
+        index = {tuple(p): i for i, p in enumerate(points.tolist())}
+        point_of_goal = np.array([index.get(tuple(p), -1) for p in goal_flat.tolist()], dtype=np.int64)
+        walls[points[:, 0], points[:, 1]] = False
+        return MapView(walls, points, len(points), lava, point_of_state, point_of_goal, self.kind != "gym")
+
+
+@dataclass(frozen=True)
+class MapView:
+    """A world drawn flat for figures (uvfa.plots.pipeline draws anything with ``walls``, ``cells``, ``n_states``).
+
+    walls: (H, W') bool, True off the map points (walls, doors, gaps); cells: (P, 2) (row, col) of each map point;
+    n_states: P (the name the figures read); lava: (P,) bool; point_of_state: (S,) each state's point;
+    point_of_goal: (G,) each goal's point (-1 off the map); moves: the actions are the map's four moves (up, right,
+    down, left), so greedy arrows mean something.
+    """
+
+    walls: np.ndarray
+    cells: np.ndarray
+    n_states: int
+    lava: np.ndarray
+    point_of_state: np.ndarray
+    point_of_goal: np.ndarray
+    moves: bool
+
+    def project(self, values: np.ndarray) -> np.ndarray:
+        """(..., S) per-state values -> (..., P): the mean over the states at each map point."""
+        values = np.asarray(values, dtype=np.float64)
+        counts = np.bincount(self.point_of_state, minlength=self.n_states)
+        flat = values.reshape(-1, values.shape[-1])
+        out = np.stack([np.bincount(self.point_of_state, weights=row, minlength=self.n_states) for row in flat])
+        return (out / np.maximum(counts, 1)).reshape(*values.shape[:-1], self.n_states)
 
 
 def grid_world(layout: Layout, mdp: TabularMDP) -> World:
@@ -167,25 +263,69 @@ def _lava_world(layout, gamma: float) -> World:
     )
 
 
+def _grid_loader(cfg) -> World:
+    layout = load_layout(cfg.name, cfg.layout_file)
+    return grid_world(layout, grid_mdp(layout, cfg.gamma))
+
+
+def _lava_file_loader(cfg) -> World:
+    if not cfg.layout_file:
+        raise ConfigError("env.layout_file: required when env.name is lava_file")
+    return _lava_world(load_lava_layout(cfg.layout_file), cfg.gamma)
+
+
+def _lava_loader(cfg) -> World:
+    return _lava_world(builtin_lava_layout(cfg.name), cfg.gamma)
+
+
+def _gym_loader(cfg) -> World:
+    from uvfa.envs.gym_world import gym_world  # gymnasium ids and minigrid load only for a gym world
+
+    return gym_world(cfg)
+
+
+#: The one registry of worlds: ``env.name`` -> loader (the ``env`` config -> World). A new world is one entry.
+WORLDS: dict[str, Callable[..., World]] = {
+    "four_rooms": _grid_loader,
+    "file": _grid_loader,
+    **{name: _lava_loader for name in LAVA_LAYOUTS},
+    "lava_file": _lava_file_loader,
+    "gym": _gym_loader,
+}
+ENV_NAMES = tuple(WORLDS)
+#: names whose world reads ``env.layout_file``
+LAYOUT_FILE_NAMES = ("file", "lava_file")
+
+
+def check_world_name(name: str, param: str = "env.name") -> None:
+    """A ConfigError naming ``param`` unless ``name`` is a registered world (with the closest names)."""
+    if name not in WORLDS:
+        close = difflib.get_close_matches(str(name), ENV_NAMES, n=1, cutoff=0.6)
+        hint = f" (did you mean '{close[0]}'?)" if close else ""
+        raise ConfigError(f"{param}: unknown environment {name!r}{hint}; allowed are {', '.join(ENV_NAMES)}")
+
+
+def load_world(cfg) -> World:
+    """The world the ``env`` config (uvfa.core.config.EnvConfig) selects, by :data:`WORLDS`."""
+    check_world_name(cfg.name)
+    return WORLDS[cfg.name](cfg)
+
+
 def make_world(name: str, layout_file: str | None, gamma: float) -> World:
-    """The world ``env.name`` selects (see the module doc); ``layout_file`` is read for ``file`` and ``lava_file``."""
-    if name in GRID_NAMES:
-        layout = load_layout(name, layout_file)
-        return grid_world(layout, grid_mdp(layout, gamma))
-    if name == "lava_file":
-        if not layout_file:
-            raise ConfigError("env.layout_file: required when env.name is lava_file")
-        return _lava_world(load_lava_layout(layout_file), gamma)
-    if name in LAVA_LAYOUTS:
-        return _lava_world(builtin_lava_layout(name), gamma)
-    raise ConfigError(f"env.name: unknown environment {name!r}; allowed are {', '.join(ENV_NAMES)}")
+    """The world ``name`` selects with default settings otherwise (see the module doc); ``layout_file`` is read for
+    ``file`` and ``lava_file``."""
+    from uvfa.core.config import EnvConfig
+
+    check_world_name(name)
+    return load_world(EnvConfig(name=name, layout_file=layout_file or "", gamma=gamma))
 
 
 def world_from_text(kind: str, text: str, gamma: float, source: str = "layout") -> World:
-    """Rebuild a World from the layout text and kind a stage stored in its metadata."""
+    """Rebuild a World from the layout text and kind a stage stored in its metadata (gridworld, lavaworld; a gym
+    world is rebuilt from its tables, uvfa.envs.gym_world.world_from_tables)."""
     if kind == "gridworld":
         layout = parse_layout(text, source=source)
         return grid_world(layout, grid_mdp(layout, gamma))
     if kind == "lavaworld":
         return _lava_world(parse_lava_layout(text, source=source), gamma)
-    raise InputError(f"{source}: unknown world kind {kind!r}; expected one of {', '.join(KINDS)}")
+    raise InputError(f"{source}: unknown world kind {kind!r}; expected one of {', '.join(KINDS[:2])}")

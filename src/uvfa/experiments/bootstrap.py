@@ -386,14 +386,17 @@ def pair_policy_quality(
     values: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> float:
     """Policy quality restricted to start pairs: (sum J_hat - J_rand) / (sum J_star - J_rand) over the
-    (g, s) entries where ``pairs`` (G, S) is True and s != goals[g] (supplement A's normalisation,
+    (g, s) entries where ``pairs`` (G, S) is True and s does not achieve goals[g] (supplement A's normalisation,
     taken over the pairs jointly so that pairs whose optimum equals random weigh nothing). NaN if empty.
     ``values``: the (v_hat, v_star, v_rand) of uvfa.core.policy.policy_values for these arguments, when the
     caller has them (the solves are the cost).
     """
     goals = np.asarray(goals, dtype=np.int64)
     pairs = np.asarray(pairs, dtype=bool).copy()
-    pairs[np.arange(len(goals)), goals] = False
+    if mdp.achieved is None:
+        pairs[np.arange(len(goals)), goals] = False
+    else:
+        pairs &= np.asarray(mdp.achieved)[None, :] != goals[:, None]
     if not pairs.any():
         return math.nan
     v_hat, v_star, v_rand = values if values is not None else policy_values(q_hat, q_star, mdp, goals, tau)
@@ -413,7 +416,7 @@ def scores(
     (S, G) also both on the held-out pairs and on the rest (trained). The three policy solves are made once."""
     values = policy_values(q_hat, q_star, mdp, goals, tau)
     out = {
-        "policy_quality": float(np.nanmean(quality_of_values(*values, goals))),
+        "policy_quality": float(np.nanmean(quality_of_values(*values, goals, mdp.achieved))),
         "mse": float(((q_hat - q_star) ** 2).mean()),
     }
     if held_out is not None:

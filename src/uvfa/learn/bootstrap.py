@@ -308,6 +308,7 @@ def train_bootstrap(
     action = torch.as_tensor(history.action, dtype=torch.long)
     next_state = torch.as_tensor(history.next_state, dtype=torch.long)
     goal_np = goal_states.numpy()
+    next_goal = np.asarray(history.next_achieved)  # achieved(s_{t+1}), compared with the goal
     n_t, n_g, b = len(history), x_goals.shape[0], config.batch_size
     n_s, n_a = x_states.shape[0], 0
     k = min(config.goal_batch, n_g)
@@ -339,10 +340,8 @@ def train_bootstrap(
         xg = x_goals[g]
         t_np = t.numpy()
         g_states = goal_np[g.numpy()][:, None] if table else goal_np[g.numpy()]  # (k, 1) or (B,)
-        reward = torch.from_numpy(
-            pseudo_reward(history.next_state[t_np], g_states, history.state_discount[t_np])
-        ).float()
-        discount = torch.from_numpy(pseudo_discount(history.next_state[t_np], g_states, history.discount[t_np])).float()
+        reward = torch.from_numpy(pseudo_reward(next_goal[t_np], g_states, history.state_discount[t_np])).float()
+        discount = torch.from_numpy(pseudo_discount(next_goal[t_np], g_states, history.discount[t_np])).float()
         net = target.net
         # psi of the k goals once: the target's (detached) and the trained values' (with gradient) are the same
         e_g = model.embed_goal(xg) if reuse else None
@@ -457,7 +456,10 @@ def _train_compiled(
         one_hot_columns(x_states.numpy()),
         one_hot_columns(x_goals.numpy()),
         np.ascontiguousarray(goal_states, dtype=np.int64),
-        *(np.ascontiguousarray(a, dtype=np.int64) for a in (history.state, history.action, history.next_state)),
+        *(
+            np.ascontiguousarray(a, dtype=np.int64)
+            for a in (history.state, history.action, history.next_state, history.next_achieved)
+        ),
         *(np.ascontiguousarray(a, dtype=np.float64) for a in (history.state_discount, history.discount)),
         np.zeros((x_states.shape[0], n_g), dtype=np.bool_) if held_out is None else held_out.numpy(),
     )

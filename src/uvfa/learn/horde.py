@@ -87,9 +87,10 @@ def _targets_inputs(history: History, goals: np.ndarray):
     return history.state, history.action, history.next_state, history.discount, history.state_discount
 
 
-def _horde_updates(q, goals, sa_all, sn_all, disc_all, gstart_all, lr, t_draws, g_draws):
+def _horde_updates(q, goals, sa_all, sn_all, gn_all, disc_all, gstart_all, lr, t_draws, g_draws):
     """Lines 7-10 for the draws, in place on q (G, S, A), with the plain loop's arithmetic (compiled by
-    :func:`_compiled`). sa_all: (T,) s_t * A + a_t, the flat index of Q_g(s_t, a_t).
+    :func:`_compiled`). sa_all: (T,) s_t * A + a_t, the flat index of Q_g(s_t, a_t); gn_all: (T,) achieved(s_{t+1})
+    (History.next_achieved).
 
     The draws are taken goal by goal, each goal's in the order drawn: an update of goal g reads and writes Q_g only,
     so updates of different goals commute and this order gives the sequential loop's result entry for entry; it
@@ -119,7 +120,7 @@ def _horde_updates(q, goals, sa_all, sn_all, disc_all, gstart_all, lr, t_draws, 
         for j in range(starts[gi], starts[gi + 1]):
             t = order[j]
             sn = sn_all[t]
-            if sn == goal:  # section 4: R_g = 1 on entering g (from a state of gamma_ext != 0), gamma_g(g) = 0
+            if gn_all[t] == goal:  # section 4: R_g = 1 on entering g (from a state of gamma_ext != 0), gamma_g(g) = 0
                 reward = 1.0 if gstart_all[t] != 0 else 0.0
                 discount = 0.0
             else:
@@ -189,7 +190,8 @@ def train_horde(
 ) -> np.ndarray:
     """Train one tabular demon per goal on the given draws, in the order drawn (compiled).
 
-    goals: (G,) training goal states; t_draws, g_draws: (b2,) transition and goal-index draws.
+    goals: (G,) training goals (goal indices, compared with history.next_achieved; states where goals are states);
+    t_draws, g_draws: (b2,) transition and goal-index draws.
     Returns Q: (G, S, A), initialised to 0. Equal, entry for entry, to :func:`train_horde_loop`.
     """
     goals, t_draws, g_draws = _check_horde_inputs(history, goals, n_states, n_actions, lr, t_draws, g_draws)
@@ -197,6 +199,7 @@ def train_horde(
         np.ascontiguousarray(x, dtype=dt)
         for x, dt in zip(_targets_inputs(history, goals), (np.int64, np.int64, np.int64, np.float64, np.float64))
     )
+    gn_all = np.ascontiguousarray(history.next_achieved, dtype=np.int64)
     q = np.zeros((len(goals), n_states, n_actions))
     sa_all = s_all * n_actions + a_all
     n = len(t_draws)
@@ -206,7 +209,7 @@ def train_horde(
         for lo in range(0, n, BLOCK):
             hi = min(lo + BLOCK, n)
             bad = _compiled(_horde_updates)(
-                q, goals, sa_all, sn_all, disc_all, gstart_all, float(lr), t_draws[lo:hi], g_draws[lo:hi]
+                q, goals, sa_all, sn_all, gn_all, disc_all, gstart_all, float(lr), t_draws[lo:hi], g_draws[lo:hi]
             )
             if bad >= 0:
                 _check_ranges({"t_draws": (t_draws, len(history)), "g_draws": (g_draws, len(goals))})
@@ -225,9 +228,9 @@ def train_horde_loop(
 ) -> np.ndarray:
     """The straightforward version of lines 6-10: one Python iteration per update. Returns (G, S, A)."""
     s_all, a_all, sn_all, disc_all, gstart_all = _targets_inputs(history, goals)
-    sn_draws, goal_draws = sn_all[t_draws], goals[g_draws]
-    reward = pseudo_reward(sn_draws, goal_draws, gstart_all[t_draws])  # (b2,) r_g of each update
-    discount = pseudo_discount(sn_draws, goal_draws, disc_all[t_draws])  # (b2,) gamma_g(s_{t+1})
+    gn_draws, goal_draws = np.asarray(history.next_achieved)[t_draws], goals[g_draws]
+    reward = pseudo_reward(gn_draws, goal_draws, gstart_all[t_draws])  # (b2,) r_g of each update
+    discount = pseudo_discount(gn_draws, goal_draws, disc_all[t_draws])  # (b2,) gamma_g(s_{t+1})
     q = np.zeros((len(goals), n_states, n_actions))
     for i, (t, gi) in enumerate(zip(t_draws.tolist(), g_draws.tolist())):
         s, a, sn = s_all[t], a_all[t], sn_all[t]

@@ -160,6 +160,7 @@ def bootstrap_updates(
     state,
     action,
     next_state,
+    next_goal,
     state_discount,
     discount,
     held_out,
@@ -175,7 +176,8 @@ def bootstrap_updates(
     targets from the model) for draws t_draws (c, B) of transitions and g_draws (c, k) of goals, in place on the
     parameters (phi, psi: an MLP's 6 arrays each, views of ``flat``; phi_g, psi_g: their gradients, views of
     ``grad``) and Adam's moments m1, m2 and step count adam_t (1,). ``distance``: h = gamma^||a - b|| with
-    log_gamma = log(gamma) (float32), else h = a . b. Writes each update's loss (the mean over kept pairs) and kept
+    log_gamma = log(gamma) (float32), else h = a . b. next_goal (T,): achieved(s_{t+1}) (next_state where goals are
+    states), compared with the goal. Writes each update's loss (the mean over kept pairs) and kept
     fraction into loss_out, kept_out (c,); returns (i, code): the first update i whose loss (code 1) or, at a
     check (every check_every-th update and the last, last_step), parameters (code 2) are not finite, else (-1, 0).
     """
@@ -242,7 +244,8 @@ def bootstrap_updates(
                         best[kk] = max(best[kk], acc[kk])
             for kk in range(n_k):
                 v = max(np.exp(np.sqrt(best[kk]) * log_gamma), tiny) if distance else best[kk]
-                if next_state[t] == goal_states[g_draws[i, kk]]:  # section 4: R_g = 1 on entering g, gamma_g(g) = 0
+                # section 4: R_g = 1 on entering g (next_goal: achieved(s_{t+1})), gamma_g(g) = 0
+                if next_goal[t] == goal_states[g_draws[i, kk]]:
                     y[b, kk] = 1.0 if state_discount[t] != 0 else 0.0
                 else:
                     y[b, kk] = f32(discount[t]) * v

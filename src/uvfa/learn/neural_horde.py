@@ -335,7 +335,7 @@ def goal_reward_discount(history, goals) -> tuple[np.ndarray, np.ndarray]:
     goals = np.asarray(goals)
     if goals.ndim != 1 or not np.issubdtype(goals.dtype, np.integer):
         raise ValueError(f"goals must be a 1-D integer array of states, got dtype {goals.dtype} shape {goals.shape}")
-    nxt = np.asarray(history.next_state)[:, None]
+    nxt = np.asarray(history.next_achieved)[:, None]  # achieved(s_{t+1}): s_{t+1} where goals are states
     reward = pseudo_reward(nxt, goals[None, :], np.asarray(history.state_discount)[:, None])
     discount = pseudo_discount(nxt, goals[None, :], np.asarray(history.discount)[:, None])
     return reward.astype(np.float32), discount.astype(np.float32)

@@ -51,11 +51,19 @@ def draw_map(ax, layout: Layout, values: np.ndarray, vmin=None, vmax=None, cmap=
 
 
 def value_maps(
-    path: str | Path, layout: Layout, goals: np.ndarray, q_hat: np.ndarray, q_star: np.ndarray, title: str
+    path: str | Path,
+    layout: Layout,
+    goals: np.ndarray,
+    q_hat: np.ndarray,
+    q_star: np.ndarray,
+    title: str,
+    arrows: bool = True,
+    label: str = "max_a Q(s, a, g)",
 ) -> None:
     """For each goal: max_a Q on the map with greedy-action arrows; UVFA above, ground truth below.
 
-    goals: (K,) states; q_hat, q_star: (K, S, A).
+    goals: (K,) states (map points); q_hat, q_star: (K, S, A). arrows: draw the greedy action of the four moves
+    (up, right, down, left); false for worlds whose actions are not moves on the map (Minigrid's turns).
     """
     k = len(goals)
     fig, axes = plt.subplots(2, k, figsize=(3.2 * k, 6.4), squeeze=False)
@@ -67,7 +75,7 @@ def value_maps(
             im = draw_map(ax, layout, q.max(axis=1), vmin, vmax)
             greedy = q.argmax(axis=1)
             dy, dx = ACTION_DELTAS[greedy, 0], ACTION_DELTAS[greedy, 1]
-            others = np.arange(layout.n_states) != g
+            others = (np.arange(layout.n_states) != g) & arrows
             ax.quiver(
                 layout.cells[others, 1],
                 layout.cells[others, 0],
@@ -82,7 +90,7 @@ def value_maps(
             )
             ax.plot(layout.cells[g, 1], layout.cells[g, 0], "o", color="red", markersize=7)
             ax.set_title(f"{name}, goal {int(g)}", fontsize=9)
-    fig.colorbar(im, ax=axes.ravel().tolist(), shrink=0.7, label="max_a Q(s, a, g)")
+    fig.colorbar(im, ax=axes.ravel().tolist(), shrink=0.7, label=label)
     fig.suptitle(title)
     save_figure(fig, path)
 
