@@ -8,9 +8,10 @@ script, run by dvc), from getrusage(RUSAGE_CHILDREN) in a fresh wrapper process 
 reported with the end of its error, and the world stops there.
 
 Worlds (params beyond the defaults in PRESETS):
-    four_rooms      the default params.yaml (68 states)
-    rooms_32x32     layouts/rooms_32x32.txt (1,048 states)
-    rooms_100x100   layouts/rooms_100x100.txt (10,040 states)
+    four_rooms            the default params.yaml (68 states)
+    rooms_32x32           layouts/rooms_32x32.txt (1,048 states)
+    rooms_100x100         layouts/rooms_100x100.txt (10,040 states)
+    <name>                a preset of presets/<name>.yaml (e.g. minigrid_fourrooms, minigrid_doorkey_8x8: gym worlds)
 
 Prints one table: world, S, stage, seconds, peak MB, and each world's total (the sum of the rows: dvc starts once
 per stage); then ``whole``: one ``dvc repro --force`` of the whole pipeline in the same copy, timed the same way,
@@ -58,7 +59,9 @@ PRESETS: dict[str, dict[str, dict]] = {
         "bootstrap": {"state_features": "coords", "goal_features": "coords"},
     },
 }
-STATES = {"four_rooms": 68, "rooms_32x32": 1048, "rooms_100x100": 10040}
+# the presets users run (uvfa preset NAME): presets/<name>.yaml, each a mapping of params sections to overrides
+PRESETS.update({p.stem: yaml.safe_load(p.read_text()) for p in sorted((ROOT / "presets").glob("*.yaml"))})
+STATES = {"four_rooms": 68, "rooms_32x32": 1048, "rooms_100x100": 10040, "minigrid_fourrooms": 1040, "minigrid_doorkey_8x8": 426}
 
 #: run in a fresh process per stage: its RUSAGE_CHILDREN peak is that stage's (dvc and the stage script)
 WRAPPER = (
@@ -72,7 +75,7 @@ WRAPPER = (
 def sized_params(world: str) -> dict:
     params = yaml.safe_load((ROOT / "params.yaml").read_text())
     for section, values in PRESETS[world].items():
-        params[section].update(values)
+        params.setdefault(section, {}).update(values)
     return params
 
 
@@ -82,7 +85,7 @@ def timed(world: str, stage: str, cwd: Path, env: dict, command: list[str]):
     proc = subprocess.run([sys.executable, "-c", WRAPPER, *command], cwd=cwd, env=env, capture_output=True, text=True)
     seconds = time.perf_counter() - start
     peak_mb = int(proc.stdout.split()[-1]) / 1024 if proc.stdout.split() else float("nan")
-    row = {"world": world, "states": STATES[world], "stage": stage, "seconds": round(seconds, 2)}
+    row = {"world": world, "states": STATES.get(world, -1), "stage": stage, "seconds": round(seconds, 2)}
     return proc, {**row, "peak_mb": round(peak_mb, 1), "ok": proc.returncode == 0}
 
 
@@ -110,20 +113,20 @@ def run_world(world: str, keep: Path | None, whole: bool, only: list[str] | None
             proc, row = timed(world, name, tmp, env, [dvc, "repro", "--force", "--single-item", "--quiet", name])
             rows.append(row)
             print(
-                f"{world:<14} {STATES[world]:>6} {name:<10} {row['seconds']:>9.2f} {row['peak_mb']:>9.1f}", flush=True
+                f"{world:<14} {STATES.get(world, -1):>6} {name:<10} {row['seconds']:>9.2f} {row['peak_mb']:>9.1f}", flush=True
             )
             if proc.returncode != 0:
                 print(f"  {name} failed:\n  " + proc.stderr.strip()[-1500:].replace("\n", "\n  "), flush=True)
                 break
         total = sum(r["seconds"] for r in rows)
-        print(f"{world:<14} {STATES[world]:>6} {'total':<10} {total:>9.2f} {max(r['peak_mb'] for r in rows):>9.1f}")
+        print(f"{world:<14} {STATES.get(world, -1):>6} {'total':<10} {total:>9.2f} {max(r['peak_mb'] for r in rows):>9.1f}")
         if whole and all(r["ok"] for r in rows):
             # the command a user runs: one dvc process for every stage (the rows above start dvc once per stage)
             subset = [] if only is None else ["--single-item", *stages]
             _, row = timed(world, "whole", tmp, env, [dvc, "repro", "--force", "--quiet", *subset])
             rows.append(row)
             print(
-                f"{world:<14} {STATES[world]:>6} {'whole':<10} {row['seconds']:>9.2f} {row['peak_mb']:>9.1f}"
+                f"{world:<14} {STATES.get(world, -1):>6} {'whole':<10} {row['seconds']:>9.2f} {row['peak_mb']:>9.1f}"
                 "  (one dvc repro --force)"
             )
     finally:

@@ -5,6 +5,8 @@ uvfa sweeps    the paper-figure sweeps of experiments/dvc.yaml: name, swept key,
 uvfa ray-repro the stale stages of a DVC project (default: experiments/) as Ray tasks, recorded in its dvc.lock
                as `dvc repro` records them: `uvfa ray-repro fig5_rank --workers 2`, `--address HOST:PORT`
                (or RAY_ADDRESS) for a cluster that shares the repository (docs/cluster.md)
+uvfa preset    a preset world of the root pipeline (presets/NAME.yaml) as one `dvc exp run -S ...`:
+               `uvfa preset minigrid_fourrooms` runs it, `--print` only prints the command (docs/worlds.md)
 """
 
 from __future__ import annotations
@@ -52,6 +54,45 @@ def _ray_repro(args: argparse.Namespace) -> int:
     return 1 if report.failed else 0
 
 
+def preset_command(path: str, name: str) -> list[str]:
+    """``dvc exp run -n NAME -S section.key=value ...`` for every key of the preset file ``path`` (a mapping of
+    params sections to the values they override), values in YAML's flow style as ``-S`` parses them."""
+    import yaml
+
+    with open(path) as f:
+        preset = yaml.safe_load(f) or {}
+    if not isinstance(preset, dict) or not all(isinstance(v, dict) for v in preset.values()):
+        raise ValueError(f"{path}: must be a mapping of params sections to mappings of keys to values")
+    command = ["dvc", "exp", "run", "-n", name]
+    for section, values in preset.items():
+        for key, value in values.items():
+            text = yaml.safe_dump(value, default_flow_style=True, width=10**6).strip()
+            text = text.removesuffix("\n...").strip()  # a scalar's document end marker
+            command += ["-S", f"{section}.{key}={text}"]
+    return command
+
+
+def _preset(args: argparse.Namespace) -> int:
+    import difflib
+    import glob
+    import shlex
+    import subprocess
+
+    names = sorted(os.path.splitext(os.path.basename(p))[0] for p in glob.glob(os.path.join(args.dir, "*.yaml")))
+    if args.name not in names:
+        close = difflib.get_close_matches(args.name, names, n=1)
+        hint = f" (did you mean '{close[0]}'?)" if close else ""
+        print(f"uvfa preset: no preset {args.name!r}{hint} in {args.dir}/; the presets are {', '.join(names)}", file=sys.stderr)
+        return 2
+    try:
+        command = preset_command(os.path.join(args.dir, f"{args.name}.yaml"), args.name)
+    except ValueError as exc:
+        print(f"uvfa preset: {exc}", file=sys.stderr)
+        return 2
+    print(shlex.join(command), flush=True)
+    return 0 if args.print else subprocess.run(command).returncode
+
+
 def _positive(text: str) -> int:
     value = int(text)
     if value < 1:
@@ -61,7 +102,7 @@ def _positive(text: str) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="uvfa", description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    sub = parser.add_subparsers(dest="what", required=True, metavar="{envs,sweeps,ray-repro}")
+    sub = parser.add_subparsers(dest="what", required=True, metavar="{envs,sweeps,ray-repro,preset}")
     sub.add_parser("envs", help="the registered uvfa/* environments")
     sub.add_parser("sweeps", help="the paper-figure sweeps")
     ray = sub.add_parser("ray-repro", help="the stale stages of a DVC project as Ray tasks")
@@ -71,9 +112,15 @@ def main(argv: list[str] | None = None) -> int:
     ray.add_argument("--workers", type=_positive, help="CPUs of a local Ray (default: one per core)")
     ray.add_argument("--retries", type=int, default=1, help="tries again after a lost worker (default 1)")
     ray.add_argument("--force", action="store_true", help="run every planned stage, as dvc repro --force")
+    preset = sub.add_parser("preset", help="a preset world of the root pipeline as one dvc exp run")
+    preset.add_argument("name", help="a preset: presets/NAME.yaml")
+    preset.add_argument("--print", action="store_true", help="print the dvc exp run command, do not run it")
+    preset.add_argument("--dir", default="presets", help="the presets' folder (default: presets)")
     args = parser.parse_args(argv)
     if args.what == "ray-repro":
         return _ray_repro(args)
+    if args.what == "preset":
+        return _preset(args)
     lines = _envs() if args.what == "envs" else _sweeps()
     print("\n".join(lines))
     return 0

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import gymnasium as gym
 
+from uvfa.envs.goal_env import GOAL_VIEW_ID, GoalEnvView, goal_env, make_goal_view, register_goal_view
 from uvfa.envs.gridworld import (
     ACTION_DELTAS,
     ACTION_NAMES,
@@ -80,8 +81,10 @@ __all__ = [
     "ENV_NAMES",
     "FEATURE_KINDS",
     "FOUR_ROOMS",
+    "GOAL_VIEW_ID",
     "GRID_CHANNELS",
     "GRID_NAMES",
+    "GoalEnvView",
     "GridWorldEnv",
     "KINDS",
     "LAVA_ENV_IDS",
@@ -93,17 +96,20 @@ __all__ = [
     "Layout",
     "World",
     "builtin_lava_layout",
+    "goal_env",
     "grid_mdp",
     "grid_world",
     "lava_mdp",
     "load_lava_layout",
     "load_layout",
+    "make_goal_view",
     "make_world",
     "observations",
     "parse_lava_layout",
     "parse_layout",
     "register_all_envs",
     "register_envs",
+    "register_goal_view",
     "register_lavaworlds",
     "room_pixels",
     "world_from_text",

@@ -26,29 +26,25 @@ import numpy as np
 from uvfa.core.errors import ConfigError, InputError
 from uvfa.core.mdp import TabularMDP
 from uvfa.envs.gym_enum import (
+    GOAL_BUILTINS,
+    KEY_BUILTINS,
     Enumeration,
-    agent_cell,
     enumerate_world,
     grid_walls,
     make_env,
-    minigrid_key,
     resolve_function,
 )
 from uvfa.envs.lavaworld import FREE, WALL
 from uvfa.envs.world import World
 
-__all__ = ["GOALS", "STATE_KEYS", "enumerate_env", "env_walk", "gym_world", "world_from_tables", "world_metadata"]
-
-#: built-in achieved-goal functions (``env.goal``) and state keys (``env.state_key``)
-GOALS = {"agent_cell": agent_cell}
-STATE_KEYS = {"minigrid": minigrid_key}
+__all__ = ["enumerate_env", "env_walk", "gym_world", "world_from_tables", "world_metadata"]
 
 
 def enumerate_env(cfg, keep_copies: bool = False) -> Enumeration:
     """The env the ``env`` config names, enumerated (uvfa.envs.gym_enum.enumerate_world); keep_copies keeps a copy of
     the env standing in each state (:func:`env_walk` steps the real env from them)."""
-    goal_fn = resolve_function(cfg.goal, "env.goal", GOALS)
-    key_fn = resolve_function(cfg.state_key, "env.state_key", STATE_KEYS)
+    goal_fn = resolve_function(cfg.goal, "env.goal", GOAL_BUILTINS)
+    key_fn = resolve_function(cfg.state_key, "env.state_key", KEY_BUILTINS)
     env, first = make_env(cfg.id, dict(cfg.kwargs), cfg.seed)
     if cfg.state_key == "minigrid" and not hasattr(env.unwrapped, "hash"):
         raise ConfigError(
@@ -180,7 +176,7 @@ def env_walk(cfg, steps: int, episode_length: int, rng: np.random.Generator):
     world_mdp = TabularMDP(
         np.asarray(enum.next_state, np.int64), np.where(enum.terminal, 0.0, cfg.gamma), np.asarray(enum.achieved)
     )
-    key_fn = resolve_function(cfg.state_key, "env.state_key", STATE_KEYS)
+    key_fn = resolve_function(cfg.state_key, "env.state_key", KEY_BUILTINS)
     index = {k: i for i, k in enumerate(enum.keys)}
     kept = tuple(cfg.actions) or tuple(range(world_mdp.n_actions))
 
