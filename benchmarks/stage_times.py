@@ -61,7 +61,13 @@ PRESETS: dict[str, dict[str, dict]] = {
 }
 # the presets users run (uvfa preset NAME): presets/<name>.yaml, each a mapping of params sections to overrides
 PRESETS.update({p.stem: yaml.safe_load(p.read_text()) for p in sorted((ROOT / "presets").glob("*.yaml"))})
-STATES = {"four_rooms": 68, "rooms_32x32": 1048, "rooms_100x100": 10040, "minigrid_fourrooms": 1040, "minigrid_doorkey_8x8": 426}
+STATES = {
+    "four_rooms": 68,
+    "rooms_32x32": 1048,
+    "rooms_100x100": 10040,
+    "minigrid_fourrooms": 1040,
+    "minigrid_doorkey_8x8": 426,
+}
 
 #: run in a fresh process per stage: its RUSAGE_CHILDREN peak is that stage's (dvc and the stage script)
 WRAPPER = (
@@ -113,13 +119,16 @@ def run_world(world: str, keep: Path | None, whole: bool, only: list[str] | None
             proc, row = timed(world, name, tmp, env, [dvc, "repro", "--force", "--single-item", "--quiet", name])
             rows.append(row)
             print(
-                f"{world:<14} {STATES.get(world, -1):>6} {name:<10} {row['seconds']:>9.2f} {row['peak_mb']:>9.1f}", flush=True
+                f"{world:<14} {STATES.get(world, -1):>6} {name:<10} {row['seconds']:>9.2f} {row['peak_mb']:>9.1f}",
+                flush=True,
             )
             if proc.returncode != 0:
                 print(f"  {name} failed:\n  " + proc.stderr.strip()[-1500:].replace("\n", "\n  "), flush=True)
                 break
         total = sum(r["seconds"] for r in rows)
-        print(f"{world:<14} {STATES.get(world, -1):>6} {'total':<10} {total:>9.2f} {max(r['peak_mb'] for r in rows):>9.1f}")
+        print(
+            f"{world:<14} {STATES.get(world, -1):>6} {'total':<10} {total:>9.2f} {max(r['peak_mb'] for r in rows):>9.1f}"
+        )
         if whole and all(r["ok"] for r in rows):
             # the command a user runs: one dvc process for every stage (the rows above start dvc once per stage)
             subset = [] if only is None else ["--single-item", *stages]

@@ -37,7 +37,10 @@ stages:
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
       - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
@@ -95,7 +98,10 @@ stages:
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
       - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
@@ -169,7 +175,10 @@ stages:
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
       - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
@@ -239,7 +248,10 @@ stages:
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
       - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
@@ -313,7 +325,10 @@ stages:
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
       - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
@@ -380,7 +395,10 @@ stages:
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
       - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
@@ -454,7 +472,10 @@ stages:
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
       - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
@@ -532,7 +553,10 @@ stages:
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
       - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
@@ -603,7 +627,10 @@ stages:
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
       - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
@@ -683,7 +710,10 @@ stages:
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
       - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
@@ -759,7 +789,10 @@ stages:
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
       - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
@@ -839,7 +872,10 @@ stages:
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
       - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
@@ -910,7 +946,10 @@ stages:
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
       - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
@@ -982,7 +1021,10 @@ stages:
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
       - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
@@ -1068,7 +1110,10 @@ stages:
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
       - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
@@ -1147,7 +1192,10 @@ stages:
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
       - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
@@ -1218,7 +1266,10 @@ stages:
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
       - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
@@ -1295,7 +1346,10 @@ stages:
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
       - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
@@ -1364,7 +1418,10 @@ stages:
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
       - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
@@ -1442,7 +1499,10 @@ stages:
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
       - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
@@ -1540,7 +1600,10 @@ stages:
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
       - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
@@ -1610,7 +1673,10 @@ stages:
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
       - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
@@ -1691,7 +1757,10 @@ stages:
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
       - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
@@ -1792,7 +1861,10 @@ stages:
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
       - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
@@ -1894,7 +1966,10 @@ stages:
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
       - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py

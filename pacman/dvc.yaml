@@ -37,7 +37,10 @@ stages:
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
       - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
@@ -95,7 +98,10 @@ stages:
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
       - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
@@ -161,7 +167,10 @@ stages:
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
       - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
@@ -254,7 +263,10 @@ stages:
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
       - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
@@ -341,7 +353,10 @@ stages:
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
       - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
@@ -415,7 +430,10 @@ stages:
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
       - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
@@ -488,7 +506,10 @@ stages:
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
       - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py
@@ -587,7 +608,10 @@ stages:
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
       - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
       - ../src/uvfa/envs/lava_layouts
       - ../src/uvfa/envs/lavaworld.py
       - ../src/uvfa/envs/ms_pacman.py

@@ -12,7 +12,7 @@ import _common  # first: it pins the CPU kernels before numpy and torch load
 
 import numpy as np
 
-from uvfa.data.experience import random_walk, with_observations, write_mcap
+from uvfa.data.experience import env_walk, random_walk, with_observations, write_mcap
 
 
 def main() -> None:
@@ -24,9 +24,7 @@ def main() -> None:
     gen = params.config("generate")
     _common.params_done()
     rng = np.random.default_rng(gen.seed)
-    if env.name == "gym":  # the real env, stepped from copies of it (uvfa.envs.gym_world.env_walk)
-        from uvfa.envs.gym_world import env_walk
-
+    if env.name == "gym":  # the real env, stepped from copies of it
         history = env_walk(env, gen.steps, gen.episode_length, rng)
     else:
         world = _common.env_world(env)

@@ -266,7 +266,13 @@ def test_the_horde_stage_with_two_workers_writes_the_same_demons(cluster, tmp_pa
     params["horde"].update(workers=2, demons="neural", neural_updates=50)
     (folder / "params.yaml").write_text(yaml.safe_dump(params))
     stage(
-        "horde", folder, transitions="transitions.mcap", states="states.parquet", goals="n.parquet", demons="nd.parquet"
+        "horde",
+        folder,
+        transitions="transitions.mcap",
+        states="states.parquet",
+        dynamics="dynamics.parquet",
+        goals="n.parquet",
+        demons="nd.parquet",
     )
     sharded = pd.read_parquet(tmp_path / "nd.parquet")
     h = params["horde"]

@@ -17,9 +17,9 @@ from uvfa.data.experience import (
     write_mcap,
 )
 from uvfa.envs.gridworld import grid_mdp, load_layout
-from uvfa.envs.world import ENV_NAMES, LAVA_NAMES, make_world, world_from_text
+from uvfa.envs.world import LAVA_NAMES, STATE_GOAL_NAMES, make_world, world_from_text
 
-BUILTIN = [n for n in ENV_NAMES if n not in ("file", "lava_file")]
+BUILTIN = [n for n in STATE_GOAL_NAMES if n not in ("file", "lava_file")]  # pixel worlds of layouts
 
 # Two identical rooms: the observation cannot tell them apart (section 5: the learner sees only it).
 TWINS = """\

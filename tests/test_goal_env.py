@@ -224,7 +224,7 @@ def test_compute_functions_equal_a_loop_over_steps(worlds, label, goal):
     infos = np.array([st["info"] for st in steps], dtype=object)  # as SB3's HerReplayBuffer passes them
     rewards = np.array([st["reward"] for st in steps], dtype=np.float32)
     terminated = np.array([st["terminated"] for st in steps])
-    assert rewards.sum() > 0 and (terminated & ~(rewards > 0)).any() == (label in ("two_rooms_7x7",)) or True
+    assert rewards.sum() > 0 and terminated.sum() >= rewards.sum()
     np.testing.assert_array_equal(view.compute_reward(achieved, desired, infos), rewards)
     np.testing.assert_array_equal(view.compute_terminated(achieved, desired, infos), terminated)
     np.testing.assert_array_equal(view.compute_terminated(achieved, desired, list(infos)), terminated)
@@ -244,7 +244,7 @@ def test_compute_functions_equal_a_loop_over_steps(worlds, label, goal):
         np.testing.assert_array_equal(relabelled, (index[t] == index[later]).astype(np.float32))
         for i, j in zip(t[:: max(1, len(t) // 8)], later[:: max(1, len(t) // 8)]):
             step, new_goal = episode[i], int(index[j])
-            if view.achieved_goal_of([step["s"]])[0] == new_goal:
+            if view.goal_of([step["s"]])[0] == new_goal:
                 continue  # not a start for that goal: the transition leaves the relabelled goal
             view.reset(options={"goal": new_goal, "state": step["s"]})
             obs, reward, term, _, info = view.step(step["a"])
@@ -257,7 +257,7 @@ def test_compute_functions_equal_a_loop_over_steps(worlds, label, goal):
 
 def test_compute_functions_shapes_and_info_forms(worlds):
     view = GoalEnvView(worlds("four_rooms"))
-    a = view.goal_features(np.arange(6).reshape(2, 3).reshape(-1)).reshape(2, 3, -1)
+    a = view.goal_features(np.arange(6)).reshape(2, 3, -1)
     d = view.goal_features([0, 1, 9, 3, 9, 5]).reshape(2, 3, -1)
     reward = view.compute_reward(a, d, None)
     assert reward.shape == (2, 3) and reward.dtype == np.float32
@@ -265,8 +265,8 @@ def test_compute_functions_shapes_and_info_forms(worlds):
     assert view.compute_reward(a, d[0, 0], None).tolist() == [[1, 0, 0], [0, 0, 0]]  # one goal broadcast
     single = view.compute_reward(a[0, 0], d[0, 0], {})
     assert isinstance(single, float) and single == 1.0
-    hit = np.array([True, False, False])
-    flags = [False, True, False]
+    hit = np.array([True, True, False])
+    flags = [False, False, True]
     for info in (
         [{"terminal": f} for f in flags],
         np.array([{"terminal": f} for f in flags], dtype=object),
@@ -376,8 +376,8 @@ def test_goal_view_of_a_gym_world_by_gym_make(worlds):
     expected = worlds("minigrid-doorkey")
     assert (view.world.n_states, view.world.n_goals) == (expected.n_states, expected.n_goals) == (426, 31)
     np.testing.assert_array_equal(view.world.mdp.next_state, expected.mdp.next_state)
-    same = goal_env(MINIGRID_DOORKEY, goal="coords")
-    assert same.observation_space["desired_goal"].shape == (2,)
+    same = goal_env(EnvConfig(name="two_rooms_7x7"), goal="coords", max_episode_steps=None)
+    assert same.observation_space["desired_goal"].shape == (3,) and same.max_episode_steps is None
 
 
 def test_importing_uvfa_envs_does_not_load_minigrid():
@@ -451,7 +451,7 @@ def test_refuses_a_goal_kind_under_which_goals_coincide():
     assert apart.step(0)[1:3] == (1.0, True)
 
 
-def test_refuses_goal_features_that_alias_in_a_pixel_world(monkeypatch, worlds):
+def test_refuses_goal_features_that_alias_in_a_pixel_world(worlds):
     """Observation goals of two states that look alike (twin rooms) coincide: refused, naming the kind."""
     world = worlds("two_rooms_7x7")
     pixels = world.observations.copy()

@@ -15,7 +15,7 @@ from uvfa.core.goals import pseudo_discount, pseudo_reward
 from uvfa.core.mdp import TabularMDP
 from uvfa.core.policy import policy_quality
 from uvfa.core.truth import goal_tables, value_iteration, value_iteration_numpy
-from uvfa.data.experience import random_walk, with_goals
+from uvfa.data.experience import env_walk, random_walk, with_goals
 from uvfa.envs.world import ENV_NAMES, WORLDS, check_world_name, load_world, make_world
 from uvfa.learn.horde import draw_updates, train_horde, train_horde_loop
 
@@ -98,7 +98,9 @@ def test_bad_achieved_goals_are_refused():
 def test_the_registry_names_every_world_and_suggests_close_names():
     assert ENV_NAMES == tuple(WORLDS)
     assert {"four_rooms", "file", "lava_file", "gym", "two_rooms_10x10"} <= set(WORLDS)
-    with pytest.raises(ConfigError, match=r"^env\.name: unknown environment 'four_room' \(did you mean 'four_rooms'\?\)"):
+    with pytest.raises(
+        ConfigError, match=r"^env\.name: unknown environment 'four_room' \(did you mean 'four_rooms'\?\)"
+    ):
         check_world_name("four_room")
 
 
@@ -158,8 +160,6 @@ def test_gym_features_and_map(empty5):
 
 def test_env_walk_steps_the_real_env_with_random_walks_draws():
     """The real env, stepped from copies, gives the history the enumerated model gives with the same draws."""
-    from uvfa.envs.gym_world import env_walk
-
     cfg = EnvConfig(name="gym", id="MiniGrid-Empty-5x5-v0", actions=(0, 1, 2), gamma=0.9)
     world = load_world(cfg)
     real = env_walk(cfg, 600, 25, np.random.default_rng(5))
@@ -178,7 +178,10 @@ def test_the_docs_example_is_the_file_and_a_world():
     try:
         world = load_world(
             EnvConfig(
-                name="gym", id="lamp_corridor:LampCorridor-v0", goal="lamp_corridor:cell", state_key="lamp_corridor:state"
+                name="gym",
+                id="lamp_corridor:LampCorridor-v0",
+                goal="lamp_corridor:cell",
+                state_key="lamp_corridor:state",
             )
         )
     finally:
@@ -211,3 +214,10 @@ def test_preset_command_lists_every_key(tmp_path):
     bad.write_text("env: 3\n")
     with pytest.raises(ValueError, match="must be a mapping"):
         preset_command(str(bad), "bad")
+
+
+def test_the_figure_experiments_refuse_a_world_whose_goals_are_sets_with_one_line():
+    from uvfa.experiments.four_rooms import Fig7Config
+
+    with pytest.raises(ConfigError, match=r"^fig7_interpolation\.env: 'gym' is a world whose goals are sets"):
+        Fig7Config(env="gym")

@@ -522,6 +522,10 @@ def check_valid(cls, section: str, cfg) -> None:
             assert isinstance(value, float) and math.isfinite(value), where
         elif isinstance(default, str):
             assert isinstance(value, str), where
+        elif isinstance(default, dict):  # env.kwargs: a mapping of names
+            assert isinstance(value, dict) and all(isinstance(k, str) for k in value), where
+        elif isinstance(default, tuple) and default == ():  # env.actions: empty keeps every action
+            assert isinstance(value, tuple) and all(isinstance(x, int) and x >= 0 for x in value), where
         elif isinstance(default, tuple):
             assert isinstance(value, tuple) and value, where
             if all(isinstance(x, str) for x in default):
@@ -880,6 +884,7 @@ def test_horde_stage_on_a_corrupt_mcap_log_writes_nothing(stage_inputs, tmp_path
         args = {
             "--transitions": str(bad),
             "--states": str(stage_inputs / "states.parquet"),
+            "--dynamics": str(stage_inputs / "dynamics.parquet"),
             "--goals": str(folder / "goals.parquet"),
             "--demons": str(folder / "demons.parquet"),
         }

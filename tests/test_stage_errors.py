@@ -99,7 +99,10 @@ IO = {
     "env": ({}, {"--states": "states", "--dynamics": "dynamics", "--observations": "observations"}),
     "truth": ({"--states": "states", "--dynamics": "dynamics", "--goals": "goals"}, {"--q-star": "q_star"}),
     "generate": ({}, {"--out": "transitions"}),
-    "horde": ({"--transitions": "transitions", "--states": "states"}, {"--goals": "goals", "--demons": "demons"}),
+    "horde": (
+        {"--transitions": "transitions", "--states": "states", "--dynamics": "dynamics"},
+        {"--goals": "goals", "--demons": "demons"},
+    ),
     "matrix": ({"--transitions": "transitions", "--demons": "demons"}, {"--out": "values"}),
     "factorise": (
         {"--matrix": "values"},
@@ -111,7 +114,12 @@ IO = {
         },
     ),
     "regress": (
-        {"--state-embeddings": "state_emb", "--goal-embeddings": "goal_emb", "--states": "states"},
+        {
+            "--state-embeddings": "state_emb",
+            "--goal-embeddings": "goal_emb",
+            "--states": "states",
+            "--dynamics": "dynamics",
+        },
         {"--model": "model", "--model-config": "model_config", "--loss": "loss", "--loss-figure": "loss_figure"},
     ),
     "evaluate": (
@@ -123,7 +131,13 @@ IO = {
             "--q-star": "q_star",
             "--goals": "goals",
         },
-        {"--predictions": "predictions", "--metrics": "metrics", "--per-goal": "per_goal", "--figures": "figures"},
+        {
+            "--predictions": "predictions",
+            "--metrics": "metrics",
+            "--floors": "floors",
+            "--per-goal": "per_goal",
+            "--figures": "figures",
+        },
     ),
 }
 ORDER = ["env", "generate", "horde", "truth", "matrix", "factorise", "regress", "evaluate"]

@@ -82,7 +82,10 @@ def _preset(args: argparse.Namespace) -> int:
     if args.name not in names:
         close = difflib.get_close_matches(args.name, names, n=1)
         hint = f" (did you mean '{close[0]}'?)" if close else ""
-        print(f"uvfa preset: no preset {args.name!r}{hint} in {args.dir}/; the presets are {', '.join(names)}", file=sys.stderr)
+        print(
+            f"uvfa preset: no preset {args.name!r}{hint} in {args.dir}/; the presets are {', '.join(names)}",
+            file=sys.stderr,
+        )
         return 2
     try:
         command = preset_command(os.path.join(args.dir, f"{args.name}.yaml"), args.name)

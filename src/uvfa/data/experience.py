@@ -41,7 +41,7 @@ from typing import Any, Mapping
 import numpy as np
 from tqdm import tqdm
 
-from uvfa.core.errors import InputError
+from uvfa.core.errors import ConfigError, InputError
 from uvfa.core.mdp import TabularMDP
 from uvfa.data.io import atomic_path, check_input_file
 
@@ -250,6 +250,52 @@ def random_walk(
         discount=mdp.gamma_ext[next_state].astype(np.float64),
         state_discount=mdp.gamma_ext[state].astype(np.float64),
     )
+
+
+def env_walk(cfg, steps: int, episode_length: int, rng: np.random.Generator):
+    """The uniform random behaviour policy's history (Algorithm 1, lines 2-5) stepped on the real env.
+
+    ``cfg``: the ``env`` config of a gym world (uvfa.envs.gym_world). The draws and the episode rule are
+    :func:`random_walk`'s (restarts at a uniformly drawn
+    non-terminal state, here by restoring the copy of the env standing in it; an episode ends after
+    ``episode_length`` steps or on entering a terminal state); each step's state index is the index of its key.
+    Returns the History. A step that reaches another state than the enumeration's model is a ConfigError
+    (the env is not deterministic).
+    """
+    import copy
+
+    from uvfa.envs.gym_enum import KEY_BUILTINS, grid_walls, make_env, resolve_function
+    from uvfa.envs.gym_world import cells_and_terrain, enumerate_env, gym_mdp
+
+    enum = enumerate_env(cfg, keep_copies=True)
+    env, _ = make_env(cfg.id, dict(cfg.kwargs), cfg.seed)
+    cells, _ = cells_and_terrain(enum, grid_walls(env))
+    world_mdp = gym_mdp(enum, cfg.gamma)
+    key_fn = resolve_function(cfg.state_key, "env.state_key", KEY_BUILTINS)
+    index = {k: i for i, k in enumerate(enum.keys)}
+    kept = tuple(cfg.actions) or tuple(range(world_mdp.n_actions))
+
+    class RealEnv:
+        """random_walk's stepper: the live env, restored from a copy at each restart."""
+
+        def restart(self, s: int) -> None:
+            self.env = copy.deepcopy(enum.copies[s])
+            self.s = s
+
+        def step(self, a: int) -> int:
+            self.env.step(kept[a])
+            key = key_fn(self.env.unwrapped)
+            s_next = index.get(key, -1)
+            if s_next != world_mdp.next_state[self.s, a]:
+                raise ConfigError(
+                    f"env.id: {cfg.id!r} is not deterministic: state {self.s} action {a} reached key {key!r}, "
+                    f"not the enumerated state {int(world_mdp.next_state[self.s, a])}"
+                )
+            self.s = s_next
+            return s_next
+
+    layout = type("Cells", (), {"cells": cells})()
+    return random_walk(world_mdp, layout, steps, episode_length, rng, stepper=RealEnv())
 
 
 def with_observations(history: History, observations: np.ndarray, channels: tuple[str, ...]) -> History:

@@ -246,7 +246,7 @@ class GoalEnvView(gym.Env):
         """(K, F_g) float32: the desired/achieved-goal features of goal indices ``goals`` (K,)."""
         return self._goal_features[np.asarray(goals, dtype=np.int64)].copy()
 
-    def achieved_goal_of(self, states) -> np.ndarray:
+    def goal_of(self, states) -> np.ndarray:
         """(K,) int64: achieved(s), the goal index each of ``states`` achieves."""
         return self._achieved[np.asarray(states, dtype=np.int64)].copy()
 

@@ -13,8 +13,7 @@ the set of states that achieve it (uvfa.core.goals), numbered in order of first 
 at seed 0 with actions [0, 1, 2] (left, right, forward) has 1,040 states (260 cells x 4 headings) and 260 goals.
 
 The env stage writes the world as tables; every later stage rebuilds it from them (:func:`world_from_tables`), so
-only the env and generate stages build the env. :func:`env_walk` is the behaviour policy's history stepped on the
-real env (the generate stage).
+only the env and generate stages build the env (uvfa.data.experience.env_walk steps the real env for the latter).
 """
 
 from __future__ import annotations
@@ -37,12 +36,12 @@ from uvfa.envs.gym_enum import (
 from uvfa.envs.lavaworld import FREE, WALL
 from uvfa.envs.world import World
 
-__all__ = ["enumerate_env", "env_walk", "gym_world", "world_from_tables", "world_metadata"]
+__all__ = ["cells_and_terrain", "enumerate_env", "gym_mdp", "gym_world", "world_from_tables", "world_metadata"]
 
 
 def enumerate_env(cfg, keep_copies: bool = False) -> Enumeration:
     """The env the ``env`` config names, enumerated (uvfa.envs.gym_enum.enumerate_world); keep_copies keeps a copy of
-    the env standing in each state (:func:`env_walk` steps the real env from them)."""
+    the env standing in each state (uvfa.data.experience.env_walk steps the real env from them)."""
     goal_fn = resolve_function(cfg.goal, "env.goal", GOAL_BUILTINS)
     key_fn = resolve_function(cfg.state_key, "env.state_key", KEY_BUILTINS)
     env, first = make_env(cfg.id, dict(cfg.kwargs), cfg.seed)
@@ -64,7 +63,7 @@ def enumerate_env(cfg, keep_copies: bool = False) -> Enumeration:
     )
 
 
-def _map(enum: Enumeration, walls: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+def cells_and_terrain(enum: Enumeration, walls: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
     """(cells (S, 3), terrain (1, H, W)): the agent's cells on the env's grid, or, for an env without cells, the
     states in one row (state s at column s)."""
     n = len(enum.keys)
@@ -82,6 +81,15 @@ def _map(enum: Enumeration, walls: np.ndarray | None) -> tuple[np.ndarray, np.nd
     return cells, terrain[None]
 
 
+def gym_mdp(enum: Enumeration, gamma: float) -> TabularMDP:
+    """The enumeration's tabular model: gamma_ext = 0 at its terminal states, ``gamma`` elsewhere."""
+    return TabularMDP(
+        np.asarray(enum.next_state, dtype=np.int64),
+        np.where(enum.terminal, 0.0, gamma),
+        np.asarray(enum.achieved, dtype=np.int64),
+    )
+
+
 def _goal_cells(cells: np.ndarray, achieved: np.ndarray, n_goals: int) -> np.ndarray:
     """(G, 3): each goal's cell, that of its first state (the lowest index)."""
     first = np.full(n_goals, len(achieved), dtype=np.int64)
@@ -97,10 +105,9 @@ def gym_world(cfg) -> World:
     """The World of the ``env`` config's Gymnasium env (see the module doc)."""
     enum = enumerate_env(cfg)
     env, _ = make_env(cfg.id, dict(cfg.kwargs), cfg.seed)
-    cells, terrain = _map(enum, grid_walls(env))
-    gamma_ext = np.where(enum.terminal, 0.0, cfg.gamma)
-    achieved = np.asarray(enum.achieved, dtype=np.int64)
-    mdp = TabularMDP(np.asarray(enum.next_state, dtype=np.int64), gamma_ext, achieved)
+    cells, terrain = cells_and_terrain(enum, grid_walls(env))
+    mdp = gym_mdp(enum, cfg.gamma)
+    achieved = mdp.achieved
     return World(
         "gym",
         _map_text(terrain),
@@ -155,49 +162,3 @@ def world_from_tables(meta: dict, states, next_state: np.ndarray, source: str) -
         goal_cells=goal_cells,
         goal_values=goal_values,
     )
-
-
-def env_walk(cfg, steps: int, episode_length: int, rng: np.random.Generator):
-    """The uniform random behaviour policy's history (Algorithm 1, lines 2-5) stepped on the real env.
-
-    The draws and the episode rule are uvfa.data.experience.random_walk's (restarts at a uniformly drawn
-    non-terminal state, here by restoring the copy of the env standing in it; an episode ends after
-    ``episode_length`` steps or on entering a terminal state); each step's state index is the index of its key.
-    Returns the History. A step that reaches another state than the enumeration's model is a ConfigError
-    (the env is not deterministic).
-    """
-    import copy
-
-    from uvfa.data.experience import random_walk
-
-    enum = enumerate_env(cfg, keep_copies=True)
-    env, _ = make_env(cfg.id, dict(cfg.kwargs), cfg.seed)
-    cells, _ = _map(enum, grid_walls(env))
-    world_mdp = TabularMDP(
-        np.asarray(enum.next_state, np.int64), np.where(enum.terminal, 0.0, cfg.gamma), np.asarray(enum.achieved)
-    )
-    key_fn = resolve_function(cfg.state_key, "env.state_key", KEY_BUILTINS)
-    index = {k: i for i, k in enumerate(enum.keys)}
-    kept = tuple(cfg.actions) or tuple(range(world_mdp.n_actions))
-
-    class RealEnv:
-        """random_walk's stepper: the live env, restored from a copy at each restart."""
-
-        def restart(self, s: int) -> None:
-            self.env = copy.deepcopy(enum.copies[s])
-            self.s = s
-
-        def step(self, a: int) -> int:
-            self.env.step(kept[a])
-            key = key_fn(self.env.unwrapped)
-            s_next = index.get(key, -1)
-            if s_next != world_mdp.next_state[self.s, a]:
-                raise ConfigError(
-                    f"env.id: {cfg.id!r} is not deterministic: state {self.s} action {a} reached key {key!r}, "
-                    f"not the enumerated state {int(world_mdp.next_state[self.s, a])}"
-                )
-            self.s = s_next
-            return s_next
-
-    layout = type("Cells", (), {"cells": cells})()
-    return random_walk(world_mdp, layout, steps, episode_length, rng, stepper=RealEnv())

@@ -293,6 +293,8 @@ WORLDS: dict[str, Callable[..., World]] = {
     "gym": _gym_loader,
 }
 ENV_NAMES = tuple(WORLDS)
+#: the worlds whose goals are states (the paper's gridworlds and LavaWorld): the paper-figure experiments take these
+STATE_GOAL_NAMES = tuple(name for name in WORLDS if name != "gym")
 #: names whose world reads ``env.layout_file``
 LAYOUT_FILE_NAMES = ("file", "lava_file")
 

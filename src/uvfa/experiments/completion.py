@@ -48,7 +48,7 @@ from uvfa.core.validate import (
     check_positive_int,
     param,
 )
-from uvfa.envs.world import ENV_NAMES
+from uvfa.envs.world import STATE_GOAL_NAMES
 from uvfa.experiments.four_rooms import FILE_ENVS, experiment_world, goal_candidates, row_params
 from uvfa.learn.supervised import observation_mask, q_from_matrix, q_matrix
 
@@ -86,7 +86,7 @@ def check_layout_files(section: str, envs, layout_file: str) -> None:
 class _CompletionConfig(Config):
     """The fields Figs. 5 and 6 share; each config adds its sweep and the one setting it holds fixed."""
 
-    envs: tuple = param(("four_rooms", "one_room_7x7"), check_names, ENV_NAMES)
+    envs: tuple = param(("four_rooms", "one_room_7x7"), check_names, STATE_GOAL_NAMES)
     """worlds run in every cell (an ``env`` column), each a uvfa.envs.world.make_world name: ``four_rooms``, a
     built-in LavaWorld (``one_room_7x7``, ``two_rooms_7x7``, ``three_rooms_7x7``, ``two_rooms_10x10``), or
     ``file`` / ``lava_file`` (a gridworld / LavaWorld layout file, ``layout_file``)."""

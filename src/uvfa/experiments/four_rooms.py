@@ -35,7 +35,7 @@ from uvfa.core.validate import (
     param,
 )
 from uvfa.envs.gridworld import parse_layout
-from uvfa.envs.world import ENV_NAMES, GRID_NAMES, World, make_world
+from uvfa.envs.world import ENV_NAMES, GRID_NAMES, STATE_GOAL_NAMES, World, make_world
 from uvfa.envs.world import FEATURE_KINDS as WORLD_FEATURES
 from uvfa.learn.supervised import q_matrix
 
@@ -99,7 +99,13 @@ FILE_ENVS = ("file", "lava_file")
 
 
 def check_env(param: str, name: str) -> None:
-    """A world of uvfa.envs.world.make_world: a built-in name, ``file`` or ``lava_file``."""
+    """A registered world whose goals are states (uvfa.envs.world.STATE_GOAL_NAMES): a built-in name, ``file`` or
+    ``lava_file``. A ``gym`` world (goals as sets of states) runs in the root pipeline, not in these figures."""
+    if name in ENV_NAMES and name not in STATE_GOAL_NAMES:
+        raise ConfigError(
+            f"{param}: {name!r} is a world whose goals are sets of states, which the paper-figure experiments do not "
+            f"take; they take {', '.join(STATE_GOAL_NAMES)} (the root pipeline takes every world: docs/worlds.md)"
+        )
     check_choice(param, name, ENV_NAMES)
 
 
