@@ -238,10 +238,15 @@ def make_env(env_id: str, kwargs: dict, seed: int):
         )
     try:
         env = gym.make(name, **kwargs)
-    except TypeError as exc:
-        raise ConfigError(f"env.kwargs: {name!r} does not take {_short(dict(kwargs))}: {_one_line(exc, 300)}") from exc
     except gym.error.DependencyNotInstalled as exc:
         raise ConfigError(f"env.id: {name!r} needs a package that is not installed: {_one_line(exc, 300)}") from exc
+    except TypeError as exc:
+        raise ConfigError(f"env.kwargs: {name!r} does not take {_short(dict(kwargs))}: {_one_line(exc, 300)}") from exc
+    except Exception as exc:  # the env's own checks of its arguments (Minigrid asserts sizes)
+        param = "env.kwargs" if kwargs else "env.id"
+        raise ConfigError(
+            f"{param}: {name!r} refused {_short(dict(kwargs))}: {type(exc).__name__}: {_one_line(exc, 300)}"
+        ) from exc
     space = env.action_space
     if not isinstance(space, spaces.Discrete):
         env.close()
@@ -249,7 +254,15 @@ def make_env(env_id: str, kwargs: dict, seed: int):
         raise ConfigError(
             f"env.id: {name!r} has a {kind} action space {_one_line(space, 120)}; only a Discrete action space can be enumerated"
         )
-    obs, _info = env.reset(seed=int(seed))
+    try:
+        obs, _info = env.reset(seed=int(seed))
+    except Exception as exc:  # a start the kwargs make impossible (Minigrid's agent_start_pos off the grid)
+        env.close()
+        param = "env.kwargs" if kwargs else "env.id"
+        raise ConfigError(
+            f"{param}: {name!r} with {_short(dict(kwargs))} could not reset at seed {seed}: "
+            f"{type(exc).__name__}: {_one_line(exc, 300)}"
+        ) from exc
     return env, obs
 
 
