@@ -83,7 +83,13 @@ from uvfa.core.errors import ConfigError, InputError, UvfaError  # noqa: E402
 from uvfa.core.mdp import TabularMDP  # noqa: E402
 from uvfa.data.io import read_parquet, read_parquet_metadata  # noqa: E402
 from uvfa.envs.gridworld import Layout, parse_layout  # noqa: E402
-from uvfa.envs.world import LAYOUT_FILE_NAMES, World, check_world_name, load_world, world_from_text  # noqa: E402
+from uvfa.envs.world import (  # noqa: E402
+    LAYOUT_FILE_NAMES,
+    World,
+    check_world_name,
+    load_world,
+    world_from_text,
+)
 
 LAYOUTS_DIR = "layouts"
 _YAML_LOADER = getattr(
@@ -209,7 +215,7 @@ def env_settings(cfg: EnvConfig) -> dict:
     """The env params as the artefacts' provenance records them: a gym world's keys (GYM_KEYS) only for a gym
     world, which alone reads them (so the other worlds' artefacts do not change with them)."""
     settings = as_dict(cfg)
-    if cfg.name != "gym":
+    if cfg.name != "gym":  # a named gym world's keys are its name's (uvfa.envs.world.GYM_WORLDS)
         settings = {k: v for k, v in settings.items() if k not in GYM_KEYS}
     return settings
 

@@ -24,12 +24,14 @@ def main() -> None:
     gen = params.config("generate")
     _common.params_done()
     rng = np.random.default_rng(gen.seed)
-    if env.name == "gym":  # the real env, stepped from copies of it
-        history = env_walk(env, gen.steps, gen.episode_length, rng)
+    _common.check_world_name(env.name)
+    gym_env = _common.gym_config(env)
+    if gym_env is not None:  # the real env, stepped from copies of it
+        history = env_walk(gym_env, gen.steps, gen.episode_length, rng)
     else:
         world = _common.env_world(env)
         history = random_walk(world.mdp, world, gen.steps, gen.episode_length, rng)
-    if env.observations and env.name != "gym":  # a gym world's log holds state indices only
+    if env.observations and gym_env is None:  # a gym world's log holds state indices only
         history = with_observations(history, world.observations, world.channels)
     write_mcap(
         args.out,

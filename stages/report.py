@@ -96,12 +96,13 @@ def fig4(cfg, out: Path) -> None:
     res = experiments.fig4_factors(cfg)
     layout = res["map"]
     k, s = res["v_star"].shape
+    cells = layout.cells[layout.point_of_state]  # each state's cell on the map (a gym world: several a cell)
     rows = pd.DataFrame(
         {
             "goal": np.repeat(res["goals"], s),
             "state": np.tile(np.arange(s), k),
-            "row": np.tile(layout.cells[:, 0], k),
-            "col": np.tile(layout.cells[:, 1], k),
+            "row": np.tile(cells[:, 0], k),
+            "col": np.tile(cells[:, 1], k),
             "v_star": res["v_star"].ravel(),
             "v_rank": res["v_rank"].ravel(),
             "rank": cfg.rank,
@@ -111,15 +112,17 @@ def fig4(cfg, out: Path) -> None:
     factors = pd.DataFrame(
         {
             "state": np.arange(s),
-            "row": layout.cells[:, 0],
-            "col": layout.cells[:, 1],
+            "row": cells[:, 0],
+            "col": cells[:, 1],
             **{f"e{d}": res["factors"][:, d] for d in range(cfg.rank)},
         }
     )
     write_csv(out / "factors.csv", factors)
-    experiment_plots.factor_maps(
-        out / "fig4_factors.png", layout, res["goals"], res["v_star"], res["v_rank"], res["factors"]
-    )
+    goals, v_star, v_rank, phi = res["goals"], res["v_star"], res["v_rank"], res["factors"]
+    if not layout.moves:  # several states a cell: each cell's mean over its states, the goal at its cell
+        goals, v_star, v_rank = layout.point_of_goal[goals], layout.project(v_star), layout.project(v_rank)
+        phi = layout.project(phi.T).T
+    experiment_plots.factor_maps(out / "fig4_factors.png", layout, goals, v_star, v_rank, phi)
     print(f"fig4_factors: rank {cfg.rank}, goals {res['goals'].tolist()} -> {out}")
 
 

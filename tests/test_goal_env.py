@@ -23,7 +23,7 @@ from uvfa.core.errors import ConfigError
 from uvfa.core.mdp import TabularMDP
 from uvfa.envs import GOAL_VIEW_ID, GoalEnvView, goal_env, register_all_envs
 from uvfa.envs.lavaworld import FREE, LAVA_LAYOUTS, LAYOUT_DIR
-from uvfa.envs.world import WORLDS, World, load_world
+from uvfa.envs.world import GYM_WORLDS, WORLDS, World, load_world
 
 ROOT = Path(__file__).resolve().parents[1]
 UP, RIGHT, DOWN, LEFT = 0, 1, 2, 3
@@ -42,6 +42,8 @@ CASES: dict[str, dict[str, EnvConfig]] = {
         "lava_file-two_rooms_7x7": EnvConfig(name="lava_file", layout_file=str(LAYOUT_DIR / "two_rooms_7x7.txt"))
     },
     "gym": {"minigrid-fourrooms": MINIGRID_FOUR_ROOMS, "minigrid-doorkey": MINIGRID_DOORKEY},
+    # the named gym worlds (uvfa.envs.world.GYM_WORLDS): the same Minigrid worlds by name
+    **{name: {name: EnvConfig(name=name, gamma=0.95)} for name in GYM_WORLDS},
 }
 LABELS = {label: cfg for cases in CASES.values() for label, cfg in cases.items()}
 CHECK_CASES = [(name, label) for name in WORLDS for label in CASES.get(name, {f"{name}-MISSING": None})]

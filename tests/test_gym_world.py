@@ -216,8 +216,14 @@ def test_preset_command_lists_every_key(tmp_path):
         preset_command(str(bad), "bad")
 
 
-def test_the_figure_experiments_refuse_a_world_whose_goals_are_sets_with_one_line():
+def test_the_figure_experiments_refuse_what_they_cannot_take_with_one_line():
     from uvfa.experiments.four_rooms import Fig7Config
 
-    with pytest.raises(ConfigError, match=r"^fig7_interpolation\.env: 'gym' is a world whose goals are sets"):
+    from uvfa.experiments.lavaworld import LavaFig7Config
+
+    with pytest.raises(
+        ConfigError, match=r"^lava_fig7_interpolation\.env: 'minigrid_fourrooms' is a world whose goals"
+    ):
+        LavaFig7Config(env="minigrid_fourrooms")
+    with pytest.raises(ConfigError, match=r"^fig7_interpolation\.env: 'gym' needs its env keys"):
         Fig7Config(env="gym")

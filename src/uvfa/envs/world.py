@@ -20,6 +20,9 @@ entry: a loader taking the ``env`` config (uvfa.core.config.EnvConfig) and retur
     three_rooms_7x7, two_rooms_10x10
     lava_file                     a LavaWorld layout file (``w . L D E``, rooms split by blank lines)
     gym                           a Gymnasium world (``env.id``, ``env.goal``, ...; uvfa.envs.gym_world)
+    minigrid_fourrooms,           named gym worlds (:data:`GYM_WORLDS`): Minigrid's FourRooms, DoorKey-8x8 and
+    minigrid_doorkey_8x8,         Empty-5x5 at seed 0, a goal the agent's cell
+    minigrid_empty_5x5
 
 Observations: LavaWorld's are (H, W, 4) binary pixels of the current room, channels agent,
 lava, empty, door (section 4.2). A gridworld's are (H, W, 2), channels agent, empty: the whole
@@ -281,7 +284,29 @@ def _lava_loader(cfg) -> World:
 def _gym_loader(cfg) -> World:
     from uvfa.envs.gym_world import gym_world  # gymnasium ids and minigrid load only for a gym world
 
-    return gym_world(cfg)
+    return gym_world(gym_config(cfg))
+
+
+#: Named gym worlds: a registry name for a fixed Gymnasium world and its ``env`` keys, so that a config that takes a
+#: world by name only (the paper-figure experiments) can take one. ``env.gamma`` is still the config's.
+GYM_WORLDS: dict[str, dict] = {
+    "minigrid_fourrooms": {"id": "MiniGrid-FourRooms-v0", "seed": 0, "actions": (0, 1, 2)},  # left, right, forward
+    "minigrid_doorkey_8x8": {"id": "MiniGrid-DoorKey-8x8-v0", "seed": 0, "actions": (0, 1, 2, 3, 5)},  # no drop
+    "minigrid_empty_5x5": {"id": "MiniGrid-Empty-5x5-v0", "seed": 0, "actions": (0, 1, 2)},  # 34 states, 9 goals
+}
+
+
+def gym_config(cfg):
+    """The ``env`` config of a gym world with its keys filled in (a named gym world's from :data:`GYM_WORLDS`, name
+    ``gym``), or None for a world that is not a Gymnasium env."""
+    import dataclasses
+
+    if cfg.name == "gym":
+        return cfg
+    if cfg.name in GYM_WORLDS:
+        keys = {"goal": "agent_cell", "state_key": "minigrid", "kwargs": {}, **GYM_WORLDS[cfg.name]}
+        return dataclasses.replace(cfg, name="gym", **keys)
+    return None
 
 
 #: The one registry of worlds: ``env.name`` -> loader (the ``env`` config -> World). A new world is one entry.
@@ -291,10 +316,13 @@ WORLDS: dict[str, Callable[..., World]] = {
     **{name: _lava_loader for name in LAVA_LAYOUTS},
     "lava_file": _lava_file_loader,
     "gym": _gym_loader,
+    **{name: _gym_loader for name in GYM_WORLDS},
 }
 ENV_NAMES = tuple(WORLDS)
-#: the worlds whose goals are states (the paper's gridworlds and LavaWorld): the paper-figure experiments take these
-STATE_GOAL_NAMES = tuple(name for name in WORLDS if name != "gym")
+#: the worlds whose goals are states (the paper's gridworlds and LavaWorld)
+STATE_GOAL_NAMES = tuple(name for name in WORLDS if name != "gym" and name not in GYM_WORLDS)
+#: the worlds a config that takes a world by name alone can take (a bare ``gym`` needs its ``env`` keys)
+NAMED_WORLDS = tuple(name for name in WORLDS if name != "gym")
 #: names whose world reads ``env.layout_file``
 LAYOUT_FILE_NAMES = ("file", "lava_file")
 

@@ -48,7 +48,7 @@ from uvfa.core.validate import (
     check_positive_int,
     param,
 )
-from uvfa.envs.world import STATE_GOAL_NAMES
+from uvfa.envs.world import NAMED_WORLDS
 from uvfa.experiments.four_rooms import FILE_ENVS, experiment_world, goal_candidates, row_params
 from uvfa.learn.supervised import observation_mask, q_from_matrix, q_matrix
 
@@ -86,7 +86,7 @@ def check_layout_files(section: str, envs, layout_file: str) -> None:
 class _CompletionConfig(Config):
     """The fields Figs. 5 and 6 share; each config adds its sweep and the one setting it holds fixed."""
 
-    envs: tuple = param(("four_rooms", "one_room_7x7"), check_names, STATE_GOAL_NAMES)
+    envs: tuple = param(("four_rooms", "one_room_7x7"), check_names, NAMED_WORLDS)
     """worlds run in every cell (an ``env`` column), each a uvfa.envs.world.make_world name: ``four_rooms``, a
     built-in LavaWorld (``one_room_7x7``, ``two_rooms_7x7``, ``three_rooms_7x7``, ``two_rooms_10x10``), or
     ``file`` / ``lava_file`` (a gridworld / LavaWorld layout file, ``layout_file``)."""
@@ -320,7 +320,7 @@ def _cell(experiment: str, cfg, rank: int, sparsity: float, rank_param: str, spa
     for env in cfg.envs:
         # the one layout_file is the file of the envs' file / lava_file entry (uvfa.envs.world.make_world)
         world = experiment_world(experiment, env, cfg.layout_file if env in FILE_ENVS else "", cfg.gamma)
-        q_star = value_iteration(world.mdp, np.arange(world.n_states))  # supplement A: every state a goal
+        q_star = value_iteration(world.mdp, np.arange(world.n_goals))  # supplement A: every goal (every state)
         goals = goal_candidates(world, cfg.lava_goals)  # without lava_goals, the non-lava states
         for form in cfg.forms:
             rows += completion_rows(

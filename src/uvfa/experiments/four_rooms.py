@@ -35,7 +35,7 @@ from uvfa.core.validate import (
     param,
 )
 from uvfa.envs.gridworld import parse_layout
-from uvfa.envs.world import ENV_NAMES, GRID_NAMES, STATE_GOAL_NAMES, World, make_world
+from uvfa.envs.world import ENV_NAMES, GRID_NAMES, NAMED_WORLDS, STATE_GOAL_NAMES, World, make_world
 from uvfa.envs.world import FEATURE_KINDS as WORLD_FEATURES
 from uvfa.learn.supervised import q_matrix
 
@@ -99,12 +99,24 @@ FILE_ENVS = ("file", "lava_file")
 
 
 def check_env(param: str, name: str) -> None:
-    """A registered world whose goals are states (uvfa.envs.world.STATE_GOAL_NAMES): a built-in name, ``file`` or
-    ``lava_file``. A ``gym`` world (goals as sets of states) runs in the root pipeline, not in these figures."""
+    """A registered world by name (uvfa.envs.world.NAMED_WORLDS): a built-in name, ``file`` or ``lava_file``, or a
+    named gym world such as ``minigrid_fourrooms`` (goals as sets of states); a bare ``gym`` needs the root
+    pipeline's ``env`` keys."""
+    if name == "gym":
+        raise ConfigError(
+            f"{param}: 'gym' needs its env keys (id, actions, ...), which only the root pipeline's params take; name a "
+            f"registered gym world instead ({', '.join(n for n in NAMED_WORLDS if n not in STATE_GOAL_NAMES)})"
+        )
+    check_choice(param, name, NAMED_WORLDS)
+
+
+def check_state_goal_env(param: str, name: str) -> None:
+    """A registered world whose goals are states (uvfa.envs.world.STATE_GOAL_NAMES): the experiments whose psi reads
+    a goal's observation, as the state's (section 4.2), take these."""
     if name in ENV_NAMES and name not in STATE_GOAL_NAMES:
         raise ConfigError(
-            f"{param}: {name!r} is a world whose goals are sets of states, which the paper-figure experiments do not "
-            f"take; they take {', '.join(STATE_GOAL_NAMES)} (the root pipeline takes every world: docs/worlds.md)"
+            f"{param}: {name!r} is a world whose goals are sets of states, and this experiment's psi reads the goal's "
+            f"observation (section 4.2); it takes {', '.join(STATE_GOAL_NAMES)}"
         )
     check_choice(param, name, ENV_NAMES)
 
@@ -147,8 +159,11 @@ class WorldConfig(Config):
 
 
 def goal_candidates(world: World, lava_goals: bool) -> np.ndarray:
-    """The states that may be goals (section 4: goals are states, G subset of S): every state, or, unless
-    ``lava_goals``, every state but the lava cells (a gridworld has none)."""
+    """The goals that may be drawn (section 4: goals are states, G subset of S): every state, or, unless
+    ``lava_goals``, every state but the lava cells (a gridworld has none); where goals are sets of states (a gym
+    world), every goal."""
+    if not world.goals_are_states:
+        return np.arange(world.n_goals)
     return np.arange(world.n_states) if lava_goals else np.flatnonzero(~world.lava)
 
 
@@ -164,7 +179,8 @@ def split_candidates(candidates: np.ndarray, fraction: float, seed: int, param: 
 
 @dataclass(frozen=True)
 class ExperimentWorld:
-    """A section's world and its ground truth: ``q_star`` (S, S, A), Q*_g for every goal g = state."""
+    """A section's world and its ground truth: ``q_star`` (G, S, A), Q*_g for every goal (G = S where goals are
+    states); ``candidates`` the goals a split draws from."""
 
     world: World
     q_star: np.ndarray
@@ -178,7 +194,7 @@ def world_and_truth(section: str, cfg, grid_only: bool = False) -> ExperimentWor
     world = experiment_world(section, cfg.env, cfg.layout_file, cfg.gamma)
     if grid_only and world.kind != "gridworld":
         raise ConfigError(f"{section}.env: needs a gridworld (its rooms), got a {world.kind}")
-    q_star = value_iteration(world.mdp, np.arange(world.n_states))
+    q_star = value_iteration(world.mdp, np.arange(world.n_goals))  # (G, S, A); G = S where goals are states
     candidates = goal_candidates(world, getattr(cfg, "lava_goals", False))
     return ExperimentWorld(world, q_star, candidates)
 
@@ -212,8 +228,9 @@ def fig4_factors(cfg: Fig4Config) -> dict:
     world's flat map for figures, uvfa.envs.world.World.map_view).
     """
     ew = world_and_truth(cfg.section, cfg)
-    if cfg.rank > ew.world.n_states:
-        raise ConfigError(f"{cfg.section}.rank: must lie in [1, {ew.world.n_states}], got {cfg.rank}")
+    most = min(ew.world.n_states, ew.world.n_goals)  # the S x G matrix's rank
+    if cfg.rank > most:
+        raise ConfigError(f"{cfg.section}.rank: must lie in [1, {most}], got {cfg.rank}")
     v = ew.q_star.max(axis=2).T  # (S, G)
     factors = svd_factorise(v, cfg.rank)
     recon = factors.reconstruct()
@@ -473,7 +490,7 @@ def inputs(world: World, arch: str, state_kind: str, goal_kind: str, shared_kind
     """(x_states, x_goals, state kind, goal kind): a partially symmetric model gets ``shared_kind`` for both."""
     if arch in SHARING_ARCHS:
         state_kind = goal_kind = shared_kind
-    return world.features(state_kind), world.features(goal_kind), state_kind, goal_kind
+    return world.features(state_kind), world.goal_features(goal_kind), state_kind, goal_kind
 
 
 def fig7_cell(cfg: Fig7Config, arch: str) -> list[dict]:
@@ -660,7 +677,7 @@ def fig3_cell(cfg: Fig3Config, method: str) -> tuple[list[dict], list[dict]]:
     torch.set_num_threads(1)
     ew = world_and_truth(section, cfg)
     world, q_star, mdp = ew.world, ew.q_star, ew.world.mdp
-    x_states, x_goals = world.features(cfg.state_features), world.features(cfg.goal_features)
+    x_states, x_goals = world.features(cfg.state_features), world.goal_features(cfg.goal_features)
     names = ("mse_train", "mse_test", "policy_quality_train", "policy_quality_test")
     rows, timings = [], []
     for form in cfg.forms:

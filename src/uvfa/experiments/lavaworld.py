@@ -62,8 +62,8 @@ from uvfa.experiments.four_rooms import (
     FIG3_METHODS,
     PointEvaluator,
     WorldConfig,
-    check_env,
     check_fig3_method,
+    check_state_goal_env,
     experiment_world,
     goal_candidates,
     q_table,
@@ -136,7 +136,7 @@ class LavaFig3Config(WorldConfig):
 
     section: ClassVar[str] = "lava_fig3_learning_curves"
 
-    env: str = param("two_rooms_7x7", check_env)
+    env: str = param("two_rooms_7x7", check_state_goal_env)
     """the world: a built-in LavaWorld layout (the paper: ``two_rooms_7x7``), ``lava_file`` (a LavaWorld layout file,
     ``layout_file``), or a gridworld (``four_rooms``, ``file``)."""
     layout_file: str = "../layouts/example.txt"
@@ -290,7 +290,7 @@ class LavaFig7Config(WorldConfig):
 
     section: ClassVar[str] = "lava_fig7_interpolation"
 
-    env: str = param("one_room_7x7", check_env)
+    env: str = param("one_room_7x7", check_state_goal_env)
     """the world: a built-in LavaWorld layout (the paper: ``one_room_7x7``), ``lava_file`` (a LavaWorld layout file,
     ``layout_file``), or a gridworld (``four_rooms``, ``file``)."""
     layout_file: str = "../layouts/example.txt"
@@ -457,7 +457,7 @@ class Fig12Config(WorldConfig):
 
     seeds: tuple = param((0, 1, 2, 3, 4), check_int_list, 0)
     """the sweep: one DVC cell per seed."""
-    env: str = param("three_rooms_7x7", check_env)
+    env: str = param("three_rooms_7x7", check_state_goal_env)
     """the world: a built-in LavaWorld layout (the paper: ``three_rooms_7x7``), ``lava_file`` (a LavaWorld layout
     file, ``layout_file``), or a gridworld (``four_rooms``, ``file``)."""
     layout_file: str = "../layouts/example.txt"
