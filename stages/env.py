@@ -16,6 +16,7 @@ import _common  # first: it pins the CPU kernels before numpy and torch load
 import numpy as np
 
 from uvfa.data.io import provenance, write_parquet
+from uvfa.envs.world import gym_config
 
 
 def write_gym_observations(path: str, obs, meta: dict) -> None:
@@ -86,14 +87,14 @@ def main() -> None:
             "state": "state s",
             "action": "action a: 0 up, 1 right, 2 down, 3 left"
             if world.kind != "gym"
-            else f"action a: the env's action env.actions[a] ({', '.join(map(str, _common.gym_config(env).actions)) or 'all'})",
+            else f"action a: the env's action env.actions[a] ({', '.join(map(str, gym_config(env).actions)) or 'all'})",
             "next_state": "T(s, a), deterministic",
         },
         env_meta,
     )
     if world.kind == "gym":
         write_gym_observations(args.observations, world.observations if env.observations else None, env_meta)
-        print(f"env: gym {_common.gym_config(env).id}, {world.n_states} states, {world.n_goals} goals -> {args.states}")
+        print(f"env: gym {gym_config(env).id}, {world.n_states} states, {world.n_goals} goals -> {args.states}")
         return
     obs = world.observations if env.observations else world.observations[:0]  # (S or 0, H, W, C)
     o_s, o_r, o_c, o_k = np.meshgrid(

@@ -13,6 +13,7 @@ import _common  # first: it pins the CPU kernels before numpy and torch load
 import numpy as np
 
 from uvfa.data.experience import env_walk, random_walk, with_observations, write_mcap
+from uvfa.envs.world import check_world_name, gym_config
 
 
 def main() -> None:
@@ -24,8 +25,8 @@ def main() -> None:
     gen = params.config("generate")
     _common.params_done()
     rng = np.random.default_rng(gen.seed)
-    _common.check_world_name(env.name)
-    gym_env = _common.gym_config(env)
+    check_world_name(env.name)
+    gym_env = gym_config(env)
     if gym_env is not None:  # the real env, stepped from copies of it
         history = env_walk(gym_env, gen.steps, gen.episode_length, rng)
     else:
