@@ -81,7 +81,7 @@ import yaml  # noqa: E402
 from uvfa.core.config import GYM_KEYS, SECTIONS, EnvConfig, from_mapping  # noqa: E402
 from uvfa.core.errors import ConfigError, InputError, UvfaError  # noqa: E402
 from uvfa.core.mdp import TabularMDP  # noqa: E402
-from uvfa.data.io import read_parquet, read_parquet_metadata  # noqa: E402
+from uvfa.data.io import check_input_file, read_parquet, read_parquet_metadata  # noqa: E402
 from uvfa.envs.gridworld import Layout, parse_layout  # noqa: E402
 from uvfa.envs.world import (  # noqa: E402
     LAYOUT_FILE_NAMES,
@@ -289,6 +289,7 @@ def _read_gym_world(states_path: str, dynamics_path: str | None, meta: dict) -> 
 def read_world(states_path: str, dynamics_path: str | None = None) -> World:
     """The world of the env stage's tables, rebuilt from the states table's metadata and checked against the tables
     (a gym world from the tables themselves: it needs ``dynamics_path``)."""
+    check_input_file(states_path)
     meta = read_parquet_metadata(states_path)
     if isinstance(meta, dict) and meta.get("kind") == "gym":
         return _read_gym_world(states_path, dynamics_path, meta)

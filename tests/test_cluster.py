@@ -246,6 +246,7 @@ def test_the_horde_stage_with_two_workers_writes_the_same_demons(cluster, tmp_pa
             folder,
             transitions="transitions.mcap",
             states="states.parquet",
+            dynamics="d.parquet",
             goals=f"w{workers}/goals.parquet",
             demons=f"w{workers}/demons.parquet",
         )
@@ -270,7 +271,7 @@ def test_the_horde_stage_with_two_workers_writes_the_same_demons(cluster, tmp_pa
         folder,
         transitions="transitions.mcap",
         states="states.parquet",
-        dynamics="dynamics.parquet",
+        dynamics="d.parquet",
         goals="n.parquet",
         demons="nd.parquet",
     )

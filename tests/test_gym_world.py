@@ -218,7 +218,6 @@ def test_preset_command_lists_every_key(tmp_path):
 
 def test_the_figure_experiments_refuse_what_they_cannot_take_with_one_line():
     from uvfa.experiments.four_rooms import Fig7Config
-
     from uvfa.experiments.lavaworld import LavaFig7Config
 
     with pytest.raises(

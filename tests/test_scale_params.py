@@ -153,6 +153,8 @@ def test_neural_demons_ask_for_the_observations(runs, tmp_path):
         str(large / "data/experience/transitions.mcap"),
         "--states",
         str(large / "data/env/states.parquet"),
+        "--dynamics",
+        str(large / "data/env/dynamics.parquet"),
     ]
     args += ["--goals", "goals.parquet", "--demons", "demons.parquet"]
     proc = run_stage(ROOT / "stages/horde.py", args, cwd=tmp_path, env={**os.environ, "MPLBACKEND": "Agg"}, timeout=120)

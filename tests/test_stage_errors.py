@@ -90,6 +90,7 @@ ART = {
     "loss_figure": "reports/figures/regress_loss.png",
     "predictions": "data/eval/predictions.parquet",
     "metrics": "reports/metrics.json",
+    "floors": "reports/floors.json",
     "per_goal": "reports/per_goal.csv",
     "figures": "reports/figures",
 }
@@ -459,7 +460,7 @@ CASES: list[Case] = [
         "horde-test-goals-more-than-the-test-states",
         "horde",
         {"horde.test_goals": N_STATES - N_TRAIN + 1},
-        expect=("horde.test_goals", f"only {N_STATES - N_TRAIN} states"),
+        expect=("horde.test_goals", f"only {N_STATES - N_TRAIN} goals"),
     ),
     # ---- matrix ----
     Case(
