@@ -105,7 +105,7 @@ def test_experiment_worlds_are_worlds_with_pixel_inputs(name):
                     want[i, j, channel[ch]] = 1.0
         np.testing.assert_array_equal(x[s], want.ravel())
     assert (x.reshape(-1, 49, 4)[:, :, 0].sum(axis=1) == 1).all()  # one agent pixel per observation
-    assert L.all_goals_q_star(world).shape == (world.n_states, world.n_states, world.n_actions)
+    assert world.q_star.shape == (world.n_states, world.n_states, world.n_actions)
 
 
 @pytest.mark.parametrize("method", L.FIG3_METHODS)
@@ -138,7 +138,7 @@ def test_fig9_nmse_is_mse_over_the_variance_of_q_star():
     cfg = L.Fig9Config(**TINY9)
     rows = L.fig9_cell(cfg, 300)
     world = L.lava_world(cfg.env, cfg.gamma)
-    q_star, free = L.all_goals_q_star(world), ~world.lava
+    q_star, free = world.q_star, ~world.lava
     train, test = L.fig9_goals(world, cfg.n_demons, cfg.test_goals, 0)
     for split, goals in (("train", train), ("test", test)):
         var = float(q_star[goals][:, free].var())  # over the same (g, non-lava s, a) entries as the MSE
@@ -161,7 +161,7 @@ def test_fig9_horde_pipeline_improves_with_experience():
     from uvfa.core.factorise import svd_factorise
 
     world = L.lava_world("one_room_7x7", 0.9)
-    q_star = L.all_goals_q_star(world)
+    q_star = world.q_star
     train, _ = L.fig9_goals(world, 4, 4, 0)
     free = ~world.lava
     errors = []
@@ -346,7 +346,7 @@ def test_lava_fig7_rows_per_seed_form_arch_reproducible_with_floors():
 
 def test_scores_of_the_truth_are_perfect():
     world = L.lava_world("one_room_7x7", 0.9)
-    q_star = L.all_goals_q_star(world)
+    q_star = world.q_star
     goals = goal_candidates(world, False)
     splits = {"all": goals}
     for form in ("V", "Q"):
@@ -402,7 +402,7 @@ def test_fig12_transfer_starts_from_the_pretrained_uvfa_and_scratch_from_its_ini
     assert same_rows(rows, L.fig12_cell(cfg, 0)[0])  # deterministic
     # rebuild both starting points by hand: the pre-trained state dict is the two-stage model of the training goals
     world = L.lava_world(cfg.env, cfg.gamma)
-    q_star, x = L.all_goals_q_star(world), world.features("observation")
+    q_star, x = world.q_star, world.features("observation")
     train, test = L.goal_split("fig12_transfer", world, cfg.train_goal_fraction, False, 0)
     splits = {"test": test, "train": train}
     gen = torch.Generator().manual_seed(0)

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import difflib
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Callable
 
 import numpy as np
@@ -101,6 +102,14 @@ class World:
     @property
     def goals_are_states(self) -> bool:
         return self.mdp.achieved is None
+
+    @cached_property
+    def q_star(self) -> np.ndarray:
+        """(G, S, A): Q*_g(s, a) of every goal (supplement A; uvfa.core.truth.value_iteration), computed once per
+        World, for the experiments that score against every goal (G = S where goals are states)."""
+        from uvfa.core.truth import value_iteration  # numba loads only where Q* is computed
+
+        return value_iteration(self.mdp, np.arange(self.n_goals))
 
     def goal_cell(self, goals: np.ndarray) -> np.ndarray:
         """(K, 3) (room, row, col) of ``goals`` (K,)."""

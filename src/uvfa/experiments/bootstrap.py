@@ -40,7 +40,6 @@ import torch
 from uvfa.core.errors import ConfigError
 from uvfa.core.mdp import TabularMDP
 from uvfa.core.policy import policy_values, quality_of_values
-from uvfa.core.truth import value_iteration
 from uvfa.core.validate import Config, check_choice, check_flag, check_int, check_nonempty, check_number, param
 from uvfa.data.experience import History, random_walk
 from uvfa.envs.lavaworld import LAVA_LAYOUTS, LAYOUT_DIR
@@ -335,8 +334,8 @@ class Problem:
 
 
 def problem(world: World, features: str) -> Problem:
-    """``world`` with ``world.features(features)`` as inputs and Q* of every goal (uvfa.core.truth.value_iteration)."""
-    return Problem(world, world.features(features), value_iteration(world.mdp, np.arange(world.n_states)))
+    """``world`` with ``world.features(features)`` as inputs and Q* of every goal (World.q_star)."""
+    return Problem(world, world.features(features), world.q_star)
 
 
 def lava_problem(name: str, gamma: float) -> Problem:

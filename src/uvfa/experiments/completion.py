@@ -34,7 +34,6 @@ from uvfa.core.factorise import Factors, svd_factorise
 from uvfa.core.mdp import TabularMDP
 from uvfa.core.metrics import FORMS, q_of_form, split_floors
 from uvfa.core.policy import policy_quality
-from uvfa.core.truth import value_iteration
 from uvfa.core.validate import (
     Config,
     check_choice,
@@ -320,7 +319,7 @@ def _cell(experiment: str, cfg, rank: int, sparsity: float, rank_param: str, spa
     for env in cfg.envs:
         # the one layout_file is the file of the envs' file / lava_file entry (uvfa.envs.world.make_world)
         world = experiment_world(experiment, env, cfg.layout_file if env in FILE_ENVS else "", cfg.gamma)
-        q_star = value_iteration(world.mdp, np.arange(world.n_goals))  # supplement A: every goal (every state)
+        q_star = world.q_star  # supplement A: every goal (every state)
         goals = goal_candidates(world, cfg.lava_goals)  # without lava_goals, the non-lava states
         for form in cfg.forms:
             rows += completion_rows(

@@ -189,12 +189,11 @@ class ExperimentWorld:
 
 def world_and_truth(section: str, cfg, grid_only: bool = False) -> ExperimentWorld:
     """The world of ``cfg`` (fields env, layout_file, gamma and, if it has one, lava_goals) and its Q*."""
-    from uvfa.core.truth import value_iteration
 
     world = experiment_world(section, cfg.env, cfg.layout_file, cfg.gamma)
     if grid_only and world.kind != "gridworld":
         raise ConfigError(f"{section}.env: needs a gridworld (its rooms), got a {world.kind}")
-    q_star = value_iteration(world.mdp, np.arange(world.n_goals))  # (G, S, A); G = S where goals are states
+    q_star = world.q_star  # (G, S, A); G = S where goals are states
     candidates = goal_candidates(world, getattr(cfg, "lava_goals", False))
     return ExperimentWorld(world, q_star, candidates)
 

@@ -32,7 +32,6 @@ from uvfa.core.errors import ConfigError
 from uvfa.core.mdp import TabularMDP
 from uvfa.core.metrics import FORMS, split_floors, split_scores, values_of_form
 from uvfa.core.policy import policy_quality
-from uvfa.core.truth import value_iteration
 from uvfa.core.validate import (
     Config,
     check_at_least,
@@ -84,11 +83,6 @@ def lava_world(name: str, gamma: float, param: str = "env") -> World:
     in errors."""
     check_lava_env(param, name)
     return make_world(name, None, gamma)
-
-
-def all_goals_q_star(world: World) -> np.ndarray:
-    """(S, S, A): Q*_g(s, a) of every goal g = state (uvfa.core.truth.value_iteration)."""
-    return value_iteration(world.mdp, np.arange(world.n_states))
 
 
 def check_lava_env(param: str, name: str) -> None:
@@ -194,7 +188,7 @@ def lava_fig3_cell(cfg: LavaFig3Config, method: str) -> tuple[list[dict], list[d
     check_fig3_method(f"{section}.methods", method)
     torch.set_num_threads(1)
     world = experiment_world(section, cfg.env, cfg.layout_file, cfg.gamma)
-    mdp, q_star, x = world.mdp, all_goals_q_star(world), world.features(cfg.features)
+    mdp, q_star, x = world.mdp, world.q_star, world.features(cfg.features)
     rows, timings = [], []
     for seed in range(cfg.seeds):
         train, test = goal_split(section, world, cfg.train_goal_fraction, cfg.lava_goals, seed)
@@ -405,7 +399,7 @@ def lava_fig7_cell(cfg: LavaFig7Config, samples: int) -> list[dict]:
         raise ConfigError(f"{section}.samples: must be a list of integers >= 1, got {samples!r}")
     torch.set_num_threads(1)
     world = experiment_world(section, cfg.env, cfg.layout_file, cfg.gamma)
-    mdp, q_star, x = world.mdp, all_goals_q_star(world), world.features(cfg.features)
+    mdp, q_star, x = world.mdp, world.q_star, world.features(cfg.features)
     steps = -(-int(samples) // cfg.batch_size)
     rows = []
     for seed in range(cfg.seeds):
@@ -533,7 +527,7 @@ def fig12_cell(cfg: Fig12Config, seed: int) -> tuple[list[dict], dict]:
     seed = int(seed)
     torch.set_num_threads(1)
     world = experiment_world(section, cfg.env, cfg.layout_file, cfg.gamma)
-    mdp, q_star, x = world.mdp, all_goals_q_star(world), world.features(cfg.features)
+    mdp, q_star, x = world.mdp, world.q_star, world.features(cfg.features)
     train, test = goal_split(section, world, cfg.train_goal_fraction, cfg.lava_goals, seed)
     splits = {"test": test, "train": train}
     matrix = completion_matrix(q_star, train, cfg.form)
@@ -760,7 +754,7 @@ def fig9_cell(cfg: Fig9Config, b1: int) -> list[dict]:
         raise ConfigError(f"{section}.b1: must be a list of integers >= 1, got {b1!r}")
     torch.set_num_threads(1)
     world = lava_world(cfg.env, cfg.gamma, param=f"{section}.env")
-    mdp, q_star, x = world.mdp, all_goals_q_star(world), world.features("observation")  # x: pixels, section 4.2
+    mdp, q_star, x = world.mdp, world.q_star, world.features("observation")  # x: pixels, section 4.2
     n_s, n_a = mdp.n_states, mdp.n_actions
     free = np.flatnonzero(~world.lava)
     x_sa_all = state_action_features(np.repeat(x, n_a, axis=0), np.tile(np.arange(n_a), n_s), n_a)  # (S * A, F + A)
@@ -904,7 +898,7 @@ def fig2_embeddings(cfg: Fig2Config) -> dict:
 
     section = "fig2_embeddings"
     world = lava_world(cfg.env, cfg.gamma, param=f"{section}.env")
-    mdp, q_star = world.mdp, all_goals_q_star(world)
+    mdp, q_star = world.mdp, world.q_star
     v = q_star.max(axis=2).T  # (S, G): V*_g(s)
     _check_rank(f"{section}.rank", cfg.rank, *v.shape)
     factors = svd_factorise(v, cfg.rank)
@@ -988,7 +982,7 @@ def fig13_completion(cfg: Fig13Config) -> dict:
     """
     section = "fig13_completion"
     world = experiment_world(section, cfg.env, cfg.layout_file, cfg.gamma)
-    mdp, q_star = world.mdp, all_goals_q_star(world)
+    mdp, q_star = world.mdp, world.q_star
     goals = goal_candidates(world, cfg.lava_goals)
     matrix = completion_matrix(q_star, goals, cfg.form)
     _check_rank(f"{section}.rank", cfg.rank, *matrix.shape)
