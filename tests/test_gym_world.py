@@ -210,6 +210,12 @@ def test_preset_command_lists_every_key(tmp_path):
                 section, _, rest = command[i + 1].partition(".")
                 key, _, text = rest.partition("=")
                 assert yaml.safe_load(text) == preset[section][key]
+    # docs/worlds.md spells out the commands uvfa preset runs
+    import shlex
+
+    doc = (ROOT / "docs" / "worlds.md").read_text()
+    for path in sorted((ROOT / "presets").glob("*.yaml")):
+        assert shlex.join(preset_command(str(path), path.stem)) in doc.splitlines(), path.stem
     bad = tmp_path / "bad.yaml"
     bad.write_text("env: 3\n")
     with pytest.raises(ValueError, match="must be a mapping"):
