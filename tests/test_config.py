@@ -262,7 +262,7 @@ def test_direct_construction_validates_with_the_params_messages():
             lambda: lavaworld.LavaFig7Config(samples=(100, 0)),
             "lava_fig7_interpolation.samples: must be a list of integers >= 1, got [100, 0]",
         ),
-        (lambda: lavaworld.Fig13Config(env="four_rooms"), "fig13_completion.env: must be one of "),
+        (lambda: lavaworld.Fig13Config(env="four_room"), "fig13_completion.env: must be one of "),
         (
             lambda: bootstrap.Fig11Config(held_out_fractions=()),
             "fig11_bootstrap.held_out_fractions: must list at least one fraction",

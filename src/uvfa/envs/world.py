@@ -328,12 +328,14 @@ WORLDS: dict[str, Callable[..., World]] = {
     **{name: _gym_loader for name in GYM_WORLDS},
 }
 ENV_NAMES = tuple(WORLDS)
-#: the worlds whose goals are states (the paper's gridworlds and LavaWorld)
-STATE_GOAL_NAMES = tuple(name for name in WORLDS if name != "gym" and name not in GYM_WORLDS)
-#: the worlds a config that takes a world by name alone can take (a bare ``gym`` needs its ``env`` keys)
-NAMED_WORLDS = tuple(name for name in WORLDS if name != "gym")
 #: names whose world reads ``env.layout_file``
 LAYOUT_FILE_NAMES = ("file", "lava_file")
+#: the worlds whose goals are states (the paper's gridworlds and LavaWorld)
+STATE_GOAL_NAMES = tuple(name for name in WORLDS if name != "gym" and name not in GYM_WORLDS)
+#: the worlds whose goals are states that a name alone builds (no layout file)
+BUILTIN_STATE_GOAL_NAMES = tuple(name for name in STATE_GOAL_NAMES if name not in LAYOUT_FILE_NAMES)
+#: the worlds a config that takes a world by name alone can take (a bare ``gym`` needs its ``env`` keys)
+NAMED_WORLDS = tuple(name for name in WORLDS if name != "gym")
 
 
 def check_world_name(name: str, param: str = "env.name") -> None:

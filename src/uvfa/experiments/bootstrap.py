@@ -44,7 +44,7 @@ from uvfa.core.validate import Config, check_choice, check_flag, check_int, chec
 from uvfa.data.experience import History, random_walk
 from uvfa.envs.lavaworld import LAVA_LAYOUTS, LAYOUT_DIR
 from uvfa.envs.world import World, make_world, world_from_text
-from uvfa.experiments.four_rooms import goal_candidates
+from uvfa.experiments.four_rooms import check_named_env, goal_candidates
 from uvfa.learn.bootstrap import BootstrapConfig, DivergenceError, held_out_pairs, train_bootstrap
 from uvfa.models.reachability import MODELS as REACHABILITY_MODELS
 
@@ -116,10 +116,9 @@ class Fig11Config(Config):
     """the sweep: fractions of the (s, g) pairs never updated, each in [0, 1); one DVC cell each."""
     seeds: int = param(5, check_int)
     """seeds 0..seeds-1 in every cell."""
-    layout: str = param(
-        "two_rooms_10x10", check_choice, ("two_rooms_10x10", "two_rooms_7x7", "one_room_7x7", "three_rooms_7x7")
-    )
-    """built-in LavaWorld layout: ``one_room_7x7`` | ``two_rooms_7x7`` | ``three_rooms_7x7`` | ``two_rooms_10x10``."""
+    layout: str = param("two_rooms_10x10", check_named_env)
+    """the world by name, one whose goals are states (psi reads the goal's observation): a built-in LavaWorld
+    (``one_room_7x7`` | ``two_rooms_7x7`` | ``three_rooms_7x7`` | ``two_rooms_10x10``, the paper's) or ``four_rooms``."""
     gamma: float = param(0.9, check_number, 0.0, 1.0)
     """external discount gamma_ext, in (0, 1); also the base of h = gamma ** distance."""
     models: tuple = param(("da_shared", "literal"), check_nonempty, "model", check_choice, FIG11_MODELS)
@@ -176,10 +175,9 @@ class Fig12BootstrapConfig(Config):
 
     seeds: tuple = param((0, 1, 2, 3, 4), check_nonempty, "seed", check_int, low=0)
     """the sweep: one DVC cell per seed."""
-    layout: str = param(
-        "three_rooms_7x7", check_choice, ("three_rooms_7x7", "two_rooms_7x7", "one_room_7x7", "two_rooms_10x10")
-    )
-    """built-in LavaWorld layout: ``one_room_7x7`` | ``two_rooms_7x7`` | ``three_rooms_7x7`` | ``two_rooms_10x10``."""
+    layout: str = param("three_rooms_7x7", check_named_env)
+    """the world by name, one whose goals are states (psi reads the goal's observation): a built-in LavaWorld
+    (``one_room_7x7`` | ``two_rooms_7x7`` | ``three_rooms_7x7``, the paper's | ``two_rooms_10x10``) or ``four_rooms``."""
     gamma: float = param(0.9, check_number, 0.0, 1.0)
     """external discount gamma_ext, in (0, 1); also the base of h = gamma ** distance."""
     train_goal_fraction: float = param(0.5, check_number, 0.0, 1.0)

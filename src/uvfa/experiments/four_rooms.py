@@ -35,7 +35,15 @@ from uvfa.core.validate import (
     param,
 )
 from uvfa.envs.gridworld import parse_layout
-from uvfa.envs.world import ENV_NAMES, GRID_NAMES, NAMED_WORLDS, STATE_GOAL_NAMES, World, make_world
+from uvfa.envs.world import (
+    BUILTIN_STATE_GOAL_NAMES,
+    ENV_NAMES,
+    GRID_NAMES,
+    NAMED_WORLDS,
+    STATE_GOAL_NAMES,
+    World,
+    make_world,
+)
 from uvfa.envs.world import FEATURE_KINDS as WORLD_FEATURES
 from uvfa.learn.supervised import q_matrix
 
@@ -119,6 +127,14 @@ def check_state_goal_env(param: str, name: str) -> None:
             f"observation (section 4.2); it takes {', '.join(STATE_GOAL_NAMES)}"
         )
     check_choice(param, name, ENV_NAMES)
+
+
+def check_named_env(param: str, name: str) -> None:
+    """A registered world that its name alone builds and whose goals are states (uvfa.envs.world.
+    BUILTIN_STATE_GOAL_NAMES: the built-in LavaWorlds, four_rooms, ...): these experiments' psi reads the goal's
+    observation (section 4.2), and they take no layout file."""
+    check_state_goal_env(param, name)
+    check_choice(param, name, BUILTIN_STATE_GOAL_NAMES)
 
 
 def check_grid_env(param: str, name: str) -> None:

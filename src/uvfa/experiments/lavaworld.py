@@ -48,8 +48,7 @@ from uvfa.core.validate import (
     check_seed,
     param,
 )
-from uvfa.envs.lavaworld import LAVA_LAYOUTS, builtin_lava_layout
-from uvfa.envs.world import FEATURE_KINDS, World, make_world
+from uvfa.envs.world import FEATURE_KINDS, STATE_GOAL_NAMES, World, make_world
 from uvfa.experiments.completion import (
     COMPLETION_METHODS,
     complete_factors,
@@ -62,6 +61,7 @@ from uvfa.experiments.four_rooms import (
     PointEvaluator,
     WorldConfig,
     check_fig3_method,
+    check_named_env,
     check_state_goal_env,
     experiment_world,
     goal_candidates,
@@ -79,15 +79,10 @@ METRIC_NAMES = ("mse_train", "mse_test", "nmse_train", "nmse_test", "policy_qual
 
 
 def lava_world(name: str, gamma: float, param: str = "env") -> World:
-    """The World of the built-in layout ``name`` (a key of uvfa.envs.lavaworld.LAVA_LAYOUTS); ``param`` names it
-    in errors."""
-    check_lava_env(param, name)
+    """The World a name alone builds whose goals are states (:func:`check_named_env`); ``param`` names it in
+    errors."""
+    check_named_env(param, name)
     return make_world(name, None, gamma)
-
-
-def check_lava_env(param: str, name: str) -> None:
-    """A built-in LavaWorld layout name (a key of uvfa.envs.lavaworld.LAVA_LAYOUTS)."""
-    check_choice(param, name, tuple(LAVA_LAYOUTS))
 
 
 def _check_rank(param: str, rank: int, rows: int, cols: int) -> None:
@@ -607,8 +602,9 @@ class Fig9Config(Config):
 
     section: ClassVar[str] = "fig9_horde"
 
-    env: str = param("three_rooms_7x7", check_lava_env)
-    """built-in LavaWorld layout (the paper: three rooms of 7x7)."""
+    env: str = param("three_rooms_7x7", check_named_env)
+    """the world by name, one whose goals are states: a built-in LavaWorld (the paper: three rooms of 7x7) or
+    ``four_rooms``."""
     gamma: float = param(0.9, check_open_unit)
     """external discount gamma_ext, in (0, 1)."""
     b1: tuple = param((1000, 3000, 10000, 30000, 100000), check_int_list)
@@ -660,7 +656,7 @@ class Fig9Config(Config):
             raise ConfigError(f"{s}.b3_max: must be >= b3_min = {self.b3_min}, got {self.b3_max}")
         if self.b3_max % self.b3_min:
             raise ConfigError(f"{s}.b3_max: must be a multiple of b3_min = {self.b3_min}, got {self.b3_max}")
-        n_free = int((~builtin_lava_layout(self.env).lava).sum())
+        n_free = int((~make_world(self.env, None, self.gamma).lava).sum())
         if self.n_demons + self.test_goals > n_free:
             raise ConfigError(
                 f"{s}.test_goals: n_demons + test_goals = {self.n_demons + self.test_goals} exceeds the "
@@ -843,8 +839,8 @@ class Fig2Config(Config):
 
     section: ClassVar[str] = "fig2_embeddings"
 
-    env: str = param("one_room_7x7", check_lava_env)
-    """built-in LavaWorld layout (the paper: one room)."""
+    env: str = param("one_room_7x7", check_named_env)
+    """the world by name, one whose goals are states: a built-in LavaWorld (the paper: one room) or ``four_rooms``."""
     gamma: float = param(0.9, check_open_unit)
     """external discount gamma_ext, in (0, 1)."""
     rank: int = param(7, check_positive_int, what="an integer >= 1")
@@ -929,7 +925,7 @@ def fig2_embeddings(cfg: Fig2Config) -> dict:
 # ------------------------------------------------------------------------------------------
 
 #: Fig. 13's worlds: a built-in LavaWorld or ``lava_file`` (a LavaWorld layout file)
-FIG13_ENVS = (*LAVA_LAYOUTS, "lava_file")
+FIG13_ENVS = STATE_GOAL_NAMES  # the registry's worlds whose goals are states (a file's world too, layout_file)
 
 
 @dataclass(frozen=True)
@@ -939,8 +935,9 @@ class Fig13Config(WorldConfig):
     section: ClassVar[str] = "fig13_completion"
 
     env: str = param("two_rooms_7x7", check_choice, FIG13_ENVS)
-    """the LavaWorld: a built-in layout (``two_rooms_7x7``, two rooms of 7x7, the default; ``one_room_7x7``,
-    ``three_rooms_7x7``, ``two_rooms_10x10``) or ``lava_file`` (a LavaWorld layout file, ``layout_file``)."""
+    """the world, a registered one whose goals are states: a built-in LavaWorld (``two_rooms_7x7``, two rooms of
+    7x7, the default; ``one_room_7x7``, ``three_rooms_7x7``, ``two_rooms_10x10``), ``four_rooms``, or ``lava_file`` /
+    ``file`` (a layout file, ``layout_file``)."""
     layout_file: str = "../layouts/example.txt"
     """the layout file when env is ``lava_file``: a path relative to experiments/ (where the stage runs). Its stage
     depends on this file whatever the world (dvc.yaml names it), so it must exist."""

@@ -1,0 +1,64 @@
+"""The experiments that took only LavaWorld names by a list of their own now take any registered world whose goals
+are states, by the registry (uvfa.envs.world.BUILTIN_STATE_GOAL_NAMES): each runs on four_rooms, which no list
+named, with tiny settings, and gives finite scores."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from uvfa.core.errors import ConfigError
+from uvfa.envs.world import BUILTIN_STATE_GOAL_NAMES, STATE_GOAL_NAMES, WORLDS
+from uvfa.experiments import bootstrap as bx
+from uvfa.experiments import lavaworld as L
+
+WORLD = "four_rooms"
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    torch.set_num_threads(1)
+
+
+def test_the_lists_are_the_registrys():
+    assert set(BUILTIN_STATE_GOAL_NAMES) < set(STATE_GOAL_NAMES) < set(WORLDS)
+    assert L.FIG13_ENVS == STATE_GOAL_NAMES
+    for cfg in (L.Fig9Config, L.Fig2Config):
+        cfg(env=WORLD)
+        with pytest.raises(ConfigError, match=r"\.env: 'minigrid_empty_5x5' is a world whose goals are sets"):
+            cfg(env="minigrid_empty_5x5")
+    with pytest.raises(ConfigError, match=r"^fig9_horde\.env: must be one of"):
+        L.Fig9Config(env="file")  # a name alone: no layout file here
+
+
+def test_fig9_horde_on_four_rooms():
+    rows = L.fig9_cell(L.Fig9Config(env=WORLD, b1=(300,), seeds=1, b2=20000, b3_min=10, b3_max=40, b3_points=3), 300)
+    assert rows and all(math.isfinite(r["policy_quality_test"]) for r in rows)
+
+
+def test_fig2_embeddings_on_four_rooms():
+    res = L.fig2_embeddings(L.Fig2Config(env=WORLD, tsne_iterations=250))
+    assert res["v_star"].shape == (68, 68) and res["state_xy"].shape == (68, 2)
+    assert np.isfinite(res["phi_hat"]).all() and np.isfinite(res["goal_xy"]).all()
+
+
+def test_fig13_completion_on_four_rooms():
+    res = L.fig13_completion(L.Fig13Config(env=WORLD, iterations=5, rank=5))
+    assert res["matrix"].shape == (68, 68) and math.isfinite(res["policy_quality"]) and math.isfinite(res["mse_hidden"])
+
+
+@pytest.mark.parametrize("which", ["fig11", "fig12"])
+def test_bootstrapping_on_four_rooms(which):
+    tiny = dict(hidden=8, rank=3, history_steps=300, episode_length=30)
+    if which == "fig11":
+        rows = bx.fig11_cell(bx.Fig11Config(layout=WORLD, seeds=1, steps=15, models=("literal",), **tiny), 0.5)
+        key = "policy_quality_held_out"
+    else:
+        rows, _ = bx.fig12_run(
+            bx.Fig12BootstrapConfig(layout=WORLD, seeds=(0,), pretrain_steps=15, max_samples=100, **tiny), 0
+        )
+        key = "policy_quality_test"
+    assert rows and all(r["layout"] == WORLD and math.isfinite(r[key]) for r in rows)
