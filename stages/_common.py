@@ -309,14 +309,7 @@ def read_world(states_path: str, dynamics_path: str | None = None) -> World:
     if not np.allclose(states["gamma_ext"].to_numpy(np.float64), world.mdp.gamma_ext):
         raise InputError(f"{states_path}: gamma_ext does not match the layout and gamma in its metadata")
     if dynamics_path is not None:
-        dyn = read_parquet(dynamics_path, ["state", "action", "next_state"])
-        n_s, n_a = world.n_states, world.n_actions
-        if len(dyn) != n_s * n_a:
-            raise InputError(f"{dynamics_path}: {len(dyn)} rows, expected {n_s} states x {n_a} actions")
-        check_indices(dyn["state"].to_numpy(), n_s, "states", dynamics_path, states_path)
-        check_indices(dyn["action"].to_numpy(), n_a, "actions", dynamics_path, states_path)
-        next_state = np.full((n_s, n_a), -1, dtype=np.int64)
-        next_state[dyn["state"].to_numpy(), dyn["action"].to_numpy()] = dyn["next_state"].to_numpy()
+        next_state = read_dynamics(dynamics_path, world.n_states, world.n_actions, states_path)
         if not np.array_equal(next_state, world.mdp.next_state):
             raise InputError(f"{dynamics_path}: transitions do not match the layout in {states_path}")
     return world

@@ -133,14 +133,15 @@ def main() -> None:
             "tau": cfg.tau,
         },
     )
+    goal_cells = world.goal_cell(goals)  # (G, 3) room, row, col
     write_csv(
         args.per_goal,
         pd.DataFrame(
             {
                 "goal": goals,
-                "room": world.goal_cell(goals)[:, 0],
-                "row": world.goal_cell(goals)[:, 1],
-                "col": world.goal_cell(goals)[:, 2],
+                "room": goal_cells[:, 0],
+                "row": goal_cells[:, 1],
+                "col": goal_cells[:, 2],
                 "split": split,
                 "mse": per_goal["mse"],
                 "policy_quality": per_goal["policy_quality"],

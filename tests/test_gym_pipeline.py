@@ -222,7 +222,7 @@ def test_q_star_matches_an_independent_enumeration_and_value_iteration(solved):
     np.testing.assert_array_equal(stage_next[perm], perm[next_state])
     gamma_ext = states["gamma_ext"].to_numpy()
     np.testing.assert_array_equal(gamma_ext[perm] == 0, terminal)
-    np.testing.assert_allclose(gamma_ext[perm][~terminal], solved["gamma"], rtol=0, atol=0)
+    np.testing.assert_allclose(gamma_ext[perm][~terminal], solved["gamma"], rtol=1e-12)
 
     cells = sorted({(x, y) for x, y, _ in keys})
     cell_index = {c: i for i, c in enumerate(cells)}

@@ -264,12 +264,11 @@ def env_walk(cfg, steps: int, episode_length: int, rng: np.random.Generator):
     """
     import copy
 
-    from uvfa.envs.gym_enum import KEY_BUILTINS, grid_walls, make_env, resolve_function
+    from uvfa.envs.gym_enum import KEY_BUILTINS, resolve_function
     from uvfa.envs.gym_world import cells_and_terrain, enumerate_env, gym_mdp
 
-    enum = enumerate_env(cfg, keep_copies=True)
-    env, _ = make_env(cfg.id, dict(cfg.kwargs), cfg.seed)
-    cells, _ = cells_and_terrain(enum, grid_walls(env))
+    enum, walls = enumerate_env(cfg, keep_copies=True)
+    cells, _ = cells_and_terrain(enum, walls)
     world_mdp = gym_mdp(enum, cfg.gamma)
     key_fn = resolve_function(cfg.state_key, "env.state_key", KEY_BUILTINS)
     index = {k: i for i, k in enumerate(enum.keys)}

@@ -35,7 +35,7 @@ from uvfa.envs.lavaworld import (
     register_lavaworlds,
     room_pixels,
 )
-from uvfa.envs.tabular import TabularGoalEnv
+from uvfa.envs.tabular import TabularGoalEnv, goal_step
 from uvfa.envs.world import (
     ENV_NAMES,
     FEATURE_KINDS,
@@ -97,6 +97,7 @@ __all__ = [
     "World",
     "builtin_lava_layout",
     "goal_env",
+    "goal_step",
     "grid_mdp",
     "grid_world",
     "lava_mdp",

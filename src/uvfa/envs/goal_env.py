@@ -24,8 +24,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from uvfa.core.goals import pseudo_discount, pseudo_reward
 from uvfa.envs.lavaworld import DOOR, LAVA, WALL
+from uvfa.envs.tabular import goal_step
 from uvfa.envs.world import FEATURE_KINDS, World, load_world
 
 __all__ = ["GOAL_VIEW_ID", "GoalEnvView", "goal_env", "make_goal_view", "register_goal_view"]
@@ -190,12 +190,7 @@ class GoalEnvView(gym.Env):
             action = action[()]
         if not (_is_index(action) and 0 <= action < self.action_space.n):
             raise ValueError(f"action must be an action index in [0, {self.action_space.n}), got {action!r}")
-        s = self._state
-        s_next = int(self.mdp.next_state[s, int(action)])
-        achieved = self._achieved[s_next]
-        reward = float(pseudo_reward(achieved, self._goal, self.mdp.gamma_ext[s]))
-        terminated = bool(pseudo_discount(achieved, self._goal, self.mdp.gamma_ext[s_next]) == 0)
-        self._state = s_next
+        self._state, reward, terminated = goal_step(self.mdp, self._state, self._goal, int(action))
         self._steps += 1
         truncated = self.max_episode_steps is not None and self._steps >= self.max_episode_steps
         self._done = terminated

@@ -39,9 +39,10 @@ from uvfa.envs.world import World
 __all__ = ["cells_and_terrain", "enumerate_env", "gym_mdp", "gym_world", "world_from_tables", "world_metadata"]
 
 
-def enumerate_env(cfg, keep_copies: bool = False) -> Enumeration:
-    """The env the ``env`` config names, enumerated (uvfa.envs.gym_enum.enumerate_world); keep_copies keeps a copy of
-    the env standing in each state (uvfa.data.experience.env_walk steps the real env from them)."""
+def enumerate_env(cfg, keep_copies: bool = False) -> tuple[Enumeration, np.ndarray | None]:
+    """The env the ``env`` config names, enumerated (uvfa.envs.gym_enum.enumerate_world), and its walls (H, W)
+    (uvfa.envs.gym_enum.grid_walls, None without a grid), from the one env built; keep_copies keeps a copy of the
+    env standing in each state (uvfa.data.experience.env_walk steps the real env from them)."""
     goal_fn = resolve_function(cfg.goal, "env.goal", GOAL_BUILTINS)
     key_fn = resolve_function(cfg.state_key, "env.state_key", KEY_BUILTINS)
     env, first = make_env(cfg.id, dict(cfg.kwargs), cfg.seed)
@@ -50,7 +51,7 @@ def enumerate_env(cfg, keep_copies: bool = False) -> Enumeration:
             f"env.state_key: minigrid (Minigrid's own hash()) needs a Minigrid env, and {cfg.id!r} is not one; "
             "give module:function"
         )
-    return enumerate_world(
+    enum = enumerate_world(
         env,
         first,
         tuple(cfg.actions) or None,
@@ -61,6 +62,7 @@ def enumerate_env(cfg, keep_copies: bool = False) -> Enumeration:
         goal_name=cfg.goal,
         key_name=cfg.state_key,
     )
+    return enum, grid_walls(env)  # the env given is never stepped: its grid is the reset layout
 
 
 def cells_and_terrain(enum: Enumeration, walls: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
@@ -103,9 +105,8 @@ def _map_text(terrain: np.ndarray) -> str:
 
 def gym_world(cfg) -> World:
     """The World of the ``env`` config's Gymnasium env (see the module doc)."""
-    enum = enumerate_env(cfg)
-    env, _ = make_env(cfg.id, dict(cfg.kwargs), cfg.seed)
-    cells, terrain = cells_and_terrain(enum, grid_walls(env))
+    enum, walls = enumerate_env(cfg)
+    cells, terrain = cells_and_terrain(enum, walls)
     mdp = gym_mdp(enum, cfg.gamma)
     achieved = mdp.achieved
     return World(

@@ -14,7 +14,17 @@ import numpy as np
 from uvfa.core.goals import pseudo_discount, pseudo_reward
 from uvfa.core.mdp import TabularMDP
 
-__all__ = ["TabularGoalEnv"]
+__all__ = ["TabularGoalEnv", "goal_step"]
+
+
+def goal_step(mdp: TabularMDP, state: int, goal: int, action: int) -> tuple[int, float, bool]:
+    """One step of goal ``goal``'s MDP from ``state`` (section 2): (s' = T(s, a), R_g(s, a, s'), whether the
+    pseudo-discount gamma_g(s') is 0, which ends the episode: s' achieves g or is externally terminal)."""
+    s_next = int(mdp.next_state[state, action])
+    achieved = mdp.goal_of(np.array(s_next))
+    reward = float(pseudo_reward(achieved, np.array(goal), mdp.gamma_ext[state]))
+    terminated = bool(pseudo_discount(achieved, np.array(goal), mdp.gamma_ext[s_next]) == 0)
+    return s_next, reward, terminated
 
 
 class TabularGoalEnv(gym.Env):
@@ -64,10 +74,5 @@ class TabularGoalEnv(gym.Env):
     def step(self, action):
         if not self.action_space.contains(action):
             raise ValueError(f"action must be in [0, {self.action_space.n}), got {action!r}")
-        s = self._state
-        s_next = int(self.mdp.next_state[s, int(action)])
-        achieved = self.mdp.goal_of(np.array(s_next))
-        reward = float(pseudo_reward(achieved, np.array(self._goal), self.mdp.gamma_ext[s]))
-        terminated = bool(pseudo_discount(achieved, np.array(self._goal), self.mdp.gamma_ext[s_next]) == 0)
-        self._state = s_next
+        self._state, reward, terminated = goal_step(self.mdp, self._state, self._goal, int(action))
         return self._obs(), reward, terminated, False, self._info()
