@@ -85,14 +85,15 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
@@ -116,7 +117,6 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -162,14 +162,15 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
@@ -193,7 +194,6 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -235,14 +235,15 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
@@ -266,7 +267,6 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -312,14 +312,15 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
@@ -343,7 +344,6 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -382,14 +382,15 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
@@ -413,7 +414,6 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -459,14 +459,15 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
@@ -490,7 +491,6 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -540,14 +540,15 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
@@ -571,7 +572,6 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -614,14 +614,15 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
@@ -645,7 +646,6 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -697,14 +697,15 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
@@ -728,7 +729,6 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -776,14 +776,15 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
@@ -807,7 +808,6 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -859,14 +859,15 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
@@ -890,7 +891,6 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -933,14 +933,15 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
@@ -964,7 +965,6 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -1008,14 +1008,15 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
@@ -1039,7 +1040,6 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -1097,14 +1097,15 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
@@ -1128,7 +1129,6 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -1179,14 +1179,15 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
@@ -1210,7 +1211,6 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -1253,14 +1253,15 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
@@ -1284,7 +1285,6 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -1333,14 +1333,15 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
@@ -1364,7 +1365,6 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -1486,14 +1486,15 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
@@ -1517,7 +1518,6 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -1587,14 +1587,15 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
@@ -1618,7 +1619,6 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -1660,14 +1660,15 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
@@ -1691,7 +1692,6 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -1744,14 +1744,15 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
@@ -1775,7 +1776,6 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -1848,14 +1848,15 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
@@ -1879,7 +1880,6 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -1953,14 +1953,15 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
@@ -1984,7 +1985,6 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py

@@ -85,14 +85,15 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
@@ -112,7 +113,6 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -154,14 +154,15 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
@@ -181,7 +182,6 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -250,14 +250,15 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
@@ -277,7 +278,6 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -340,14 +340,15 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
@@ -367,7 +368,6 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -417,14 +417,15 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
@@ -444,7 +445,6 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -493,14 +493,15 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
@@ -520,7 +521,6 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py
@@ -595,14 +595,15 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
@@ -622,7 +623,6 @@ stages:
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
       - ../src/uvfa/learn/supervised.py

@@ -193,6 +193,7 @@ SMOKE: dict[str, Smoke] = {
         wrote=_wrote("repo/docs/params.md", lambda text: "## `params.yaml`" in text),
     ),
     "scripts/rooms_layout.py": Smoke(("--rooms", "4", "--size", "8"), stdout_is="layouts/rooms_32x32.txt"),
+    "scripts/sync_deps.py": Smoke(("--check",), (r"^every dvc.yaml's code deps are its stages' import closures$",)),
     "scripts/summary.py": Smoke((), (r"^uvfa: results of the pipeline", r"^  reports/metrics.json$")),
     "scripts/verify.py": Smoke(
         (), (r"^verify: [1-9]\d* numbers in [1-9]\d* metrics files, 0 outside",), prepare=_committed_copy

@@ -1,0 +1,93 @@
+"""Rewrite the code deps of every stage of every dvc.yaml to exactly what its script imports.
+
+A stage's code deps (``src/uvfa/...`` and ``stages/...``) are the transitive import closure of its script
+(tests/test_dvc_contract.py's rule (b), computed by :mod:`uvfa.pipeline.contract`'s twin in that test); this
+rewrites those lines in place and leaves every other line (comments, data deps, params) as it stands. The root
+project lists packages as folders; a sub-project (experiments/, pacman/) lists files, because its .dvcignore does
+not reach ``../src`` (a folder dep would change with ``__pycache__``).
+
+Usage: ``python scripts/sync_deps.py`` (rewrite), ``python scripts/sync_deps.py --check`` (exit 1 if any would change).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import sys
+from pathlib import Path
+
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+import test_dvc_contract as contract  # noqa: E402
+
+STAGE = re.compile(r"^  ([A-Za-z0-9_]+):\s*$")
+ITEM = re.compile(r"^(\s+)- (.+?)\s*$")
+
+
+def code_deps(dvc_file: Path, entry: dict) -> list[str]:
+    """The code deps a stage must list, as written in ``dvc_file`` (relative to its folder), sorted."""
+    needed = contract.required_deps(contract.script_of(dvc_file, entry))
+    base = contract.wdir_of(dvc_file, entry)
+    src = ROOT / "src" / "uvfa"
+    if dvc_file.parent == ROOT:  # package folders, plus the files outside any package
+        paths = set()
+        for p in needed:
+            rel = p.relative_to(src).parts if src in p.parents else None
+            paths.add(src / rel[0] if rel and len(rel) > 1 else p)
+    else:
+        paths = set(needed)
+    return sorted(os.path.relpath(p, base) for p in paths)
+
+
+def is_code(dep: str, dvc_file: Path) -> bool:
+    path = (dvc_file.parent / dep).resolve()
+    return not dep.startswith("$") and (ROOT / "src" in path.parents or path.parent == ROOT / "stages")
+
+
+def sync(dvc_file: Path) -> str:
+    """The text of ``dvc_file`` with each stage's code deps replaced by its import closure."""
+    entries = yaml.safe_load(dvc_file.read_text())["stages"]
+    lines = dvc_file.read_text().splitlines(keepends=True)
+    out, stage, in_deps, written = [], None, False, False
+    for line in lines:
+        m = STAGE.match(line)
+        if m:
+            stage, in_deps = m.group(1), False
+        elif stage and re.match(r"^    deps:\s*$", line):
+            in_deps, written = True, False
+            out.append(line)
+            continue
+        elif in_deps and not ITEM.match(line):
+            in_deps = False
+        if in_deps:
+            indent, dep = ITEM.match(line).groups()
+            if is_code(dep, dvc_file):
+                if not written:
+                    out.extend(f"{indent}- {d}\n" for d in code_deps(dvc_file, entries[stage]))
+                    written = True
+                continue
+        out.append(line)
+    return "".join(out)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--check", action="store_true", help="change nothing; exit 1 if a file is out of step")
+    args = p.parse_args()
+    stale = []
+    for dvc_file in contract.DVC_FILES:
+        text = sync(dvc_file)
+        if text != dvc_file.read_text():
+            stale.append(dvc_file.relative_to(ROOT).as_posix())
+            if not args.check:
+                dvc_file.write_text(text)
+    verb = "out of step" if args.check else "rewritten"
+    print(f"{verb}: {', '.join(stale)}" if stale else "every dvc.yaml's code deps are its stages' import closures")
+    sys.exit(1 if stale and args.check else 0)
+
+
+if __name__ == "__main__":
+    main()
