@@ -34,10 +34,10 @@ from dataclasses import dataclass
 import numpy as np
 from tqdm import tqdm
 
-from uvfa.core.goals import pseudo_discount, pseudo_reward
+from uvfa.core.goals import pseudo_discount, pseudo_reward, split_goals
 from uvfa.data.experience import History, random_walk
 from uvfa.envs.gridworld import grid_mdp, load_layout
-from uvfa.learn.horde import CHUNK, draw_updates, split_goals, train_horde, train_horde_loop
+from uvfa.learn.horde import CHUNK, draw_updates, train_horde, train_horde_loop
 from uvfa.learn.td import q_learning_target
 
 

@@ -24,9 +24,9 @@ import numpy as np
 import pandas as pd
 import torch
 
+from uvfa.core.metrics import held_out_scores
 from uvfa.data.experience import read_mcap, with_goals
 from uvfa.data.io import provenance, write_csv, write_json, write_parquet
-from uvfa.experiments.bootstrap import scores
 from uvfa.learn.bootstrap import BootstrapConfig, DivergenceError, held_out_pairs, train_bootstrap
 from uvfa.models.architectures import build_uvfa
 from uvfa.models.networks import resolve_device
@@ -117,7 +117,7 @@ def main() -> None:
     with torch.no_grad():
         q_hat = model.table(torch.from_numpy(x_states), torch.from_numpy(x_goals[scored])).double().numpy()  # (G, S, A)
     held = held_out.numpy()
-    result = scores(q_hat, q_star, world.mdp, scored, cfg.tau, held_out=held[:, scored])
+    result = held_out_scores(q_hat, q_star, world.mdp, scored, cfg.tau, held_out=held[:, scored])
     save_state(args.model, model)
     write_json(
         args.model_config,

@@ -15,9 +15,10 @@ import _common  # first: it pins the CPU kernels before numpy and torch load
 
 import numpy as np
 
+from uvfa.core.goals import split_goals
 from uvfa.data.experience import read_mcap, with_goals
 from uvfa.data.io import provenance, write_parquet
-from uvfa.learn.horde import draw_updates, split_goals, train_horde
+from uvfa.learn.horde import draw_updates, train_horde
 
 
 def neural_demons(cfg, history, world, goals: np.ndarray, path: str) -> np.ndarray:

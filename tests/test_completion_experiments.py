@@ -154,7 +154,7 @@ def test_every_method_runs_and_is_reproducible():
 
 
 def test_the_mask_is_redrawn_until_every_row_and_column_is_observed():
-    from uvfa.learn.supervised import observation_mask
+    from uvfa.core.matrix import observation_mask
 
     plain = observation_mask((6, 5), 0.5, np.random.default_rng(2))
     np.testing.assert_array_equal(C.draw_mask((6, 5), 0.5, 2, "x.sparsity"), plain)  # a valid first draw is kept

@@ -7,10 +7,11 @@ import pytest
 
 import uvfa.learn.horde as horde
 from uvfa.core.errors import ConfigError
+from uvfa.core.goals import split_goals
 from uvfa.core.truth import value_iteration
 from uvfa.data.experience import History, random_walk
 from uvfa.envs.gridworld import grid_mdp
-from uvfa.learn.horde import draw_updates, split_goals, train_horde, train_horde_loop
+from uvfa.learn.horde import draw_updates, train_horde, train_horde_loop
 
 
 def _history_from_arrays(state, action, next_state, episode, discount, state_discount=None) -> History:

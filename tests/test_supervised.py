@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from uvfa.core.errors import ConfigError
-from uvfa.envs.gridworld import load_layout, parse_layout
-from uvfa.learn.supervised import doorways, observation_mask, q_from_matrix, q_matrix, rooms, split_by_room
+from uvfa.core.goals import split_by_room
+from uvfa.core.matrix import observation_mask, q_from_matrix, q_matrix
+from uvfa.envs.gridworld import doorways, load_layout, parse_layout, rooms
 
 
 def test_q_matrix_rows_are_state_action_pairs():
@@ -61,7 +62,7 @@ def test_four_rooms_has_four_rooms_of_16_and_four_doorways():
 
 def test_split_by_room_tests_on_the_fourth_room():
     layout = load_layout("four_rooms")
-    train, test = split_by_room(layout, 3)
+    train, test = split_by_room(rooms(layout), 3)
     assert len(test) == 16 and len(train) == 52
     assert set(train).isdisjoint(test) and len(set(train) | set(test)) == 68
     assert (layout.cells[test] >= 6).all()  # bottom-right quadrant
@@ -69,7 +70,7 @@ def test_split_by_room_tests_on_the_fourth_room():
 
 def test_split_by_room_refuses_unknown_room():
     with pytest.raises(ConfigError, match=r"fig8_extrapolation.test_room: must be a room index in \[0, 4\)"):
-        split_by_room(load_layout("four_rooms"), 4, param="fig8_extrapolation.test_room")
+        split_by_room(rooms(load_layout("four_rooms")), 4, param="fig8_extrapolation.test_room")
 
 
 def test_corridor_is_one_room_without_doorways_at_the_ends():

@@ -38,8 +38,24 @@ if TYPE_CHECKING:  # what the names are, for type checkers and readers; at run t
     )
     from uvfa.core.errors import ConfigError, InputError, OutputError, UvfaError
     from uvfa.core.factorise import Factors, reconstruction_error, svd_factorise
-    from uvfa.core.goals import pseudo_discount, pseudo_reward
-    from uvfa.core.matrix import distinct_rows, from_long, to_long, value_matrix
+    from uvfa.core.goals import (
+        disjoint_goals,
+        pseudo_discount,
+        pseudo_reward,
+        split_by_room,
+        split_candidates,
+        split_goals,
+    )
+    from uvfa.core.matrix import (
+        data_matrix,
+        distinct_rows,
+        from_long,
+        observation_mask,
+        q_from_matrix,
+        q_matrix,
+        to_long,
+        value_matrix,
+    )
     from uvfa.core.mdp import TabularMDP
     from uvfa.core.metrics import (
         FORMS,
@@ -132,6 +148,9 @@ _EXPORTS: dict[str, str] = {
     "quality_of_values": "policy",
     "pseudo_discount": "goals",
     "pseudo_reward": "goals",
+    "split_candidates": "goals",
+    "split_goals": "goals",
+    "disjoint_goals": "goals",
     "q_of_form": "metrics",
     "reconstruction_error": "factorise",
     "RegressConfig": "config",
@@ -147,6 +166,11 @@ _EXPORTS: dict[str, str] = {
     "value_iteration": "truth",
     "value_iteration_numpy": "truth",
     "value_matrix": "matrix",
+    "data_matrix": "matrix",
+    "observation_mask": "matrix",
+    "q_from_matrix": "matrix",
+    "q_matrix": "matrix",
+    "split_by_room": "goals",
     "values_of_form": "metrics",
 }
 
@@ -207,6 +231,9 @@ __all__ = [
     "policy_values",
     "pseudo_discount",
     "pseudo_reward",
+    "split_candidates",
+    "split_goals",
+    "disjoint_goals",
     "q_of_form",
     "quality_of_values",
     "reconstruction_error",
@@ -220,5 +247,10 @@ __all__ = [
     "value_iteration",
     "value_iteration_numpy",
     "value_matrix",
+    "data_matrix",
+    "observation_mask",
+    "q_from_matrix",
+    "q_matrix",
+    "split_by_room",
     "values_of_form",
 ]

@@ -38,10 +38,12 @@ if TYPE_CHECKING:
     import torch
 
 __all__ = [
+    "COMPLETION_METHODS",
     "DistanceFactors",
     "METHODS",
     "als",
     "complete",
+    "complete_factors",
     "heldout_rmse",
     "masked_sgd",
     "optimal_s",
@@ -626,3 +628,46 @@ def heldout_rmse(matrix: np.ndarray, mask: np.ndarray, reconstruction: np.ndarra
     if not np.isfinite(truth).all():
         raise ValueError("matrix must hold finite true values at every held-out entry")
     return float(np.sqrt(np.mean((reconstruction[held] - truth) ** 2)))
+
+
+#: the completion methods of the experiments' cells (:func:`complete_factors`); ``svd`` of the full matrix is their
+#: bound, not a method
+COMPLETION_METHODS = ("als", "optspace", "masked_sgd", "svd_zero_fill")
+
+
+def complete_factors(
+    method: str,
+    matrix: np.ndarray,
+    mask: np.ndarray,
+    rank: int,
+    seed: int,
+    iterations: int = 50,
+    ridge: float = 0.05,
+    steps: int = 2000,
+) -> Factors:
+    """Rank-n factors phi_hat (R, n), psi_hat (C, n) of ``matrix`` (R, C) from its observed entries only
+    (:func:`complete`); ``.reconstruct()`` is phi_hat psi_hat^T, the paper's phi_hat^T psi_hat.
+
+    Each method gets its own budget: ``als`` ``iterations`` sweeps at ``ridge``; ``optspace`` ``iterations``
+    cleaning steps (trimming seeded by [seed, 1]); ``masked_sgd`` ``steps`` Adam steps (h = dot product,
+    initialisation seeded by ``seed``); ``svd_zero_fill`` none.
+    """
+    if method not in COMPLETION_METHODS:
+        raise ValueError(f"method must be one of {', '.join(COMPLETION_METHODS)}, got {method!r}")
+    observed = np.where(mask, matrix, np.nan)  # missing is missing: nothing of the hidden values reaches the method
+    if method == "als":
+        factors = complete("als", observed, mask, rank, iterations=iterations, ridge=ridge)
+    elif method == "optspace":
+        factors = complete(
+            "optspace", observed, mask, rank, rng=np.random.default_rng([seed, 1]), iterations=iterations
+        )
+    elif method == "svd_zero_fill":
+        factors = complete("svd_zero_fill", observed, mask, rank)
+    else:
+        import torch
+
+        torch.set_num_threads(1)  # full-batch Adam on a small matrix: threads cost more than they give
+        factors = complete(
+            "masked_sgd", observed, mask, rank, generator=torch.Generator().manual_seed(seed), h="dot", steps=steps
+        )
+    return factors

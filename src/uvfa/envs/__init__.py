@@ -15,10 +15,12 @@ from uvfa.envs.gridworld import (
     FOUR_ROOMS,
     GridWorldEnv,
     Layout,
+    doorways,
     grid_mdp,
     load_layout,
     parse_layout,
     register_envs,
+    rooms,
 )
 from uvfa.envs.lavaworld import (
     CHANNELS,
@@ -72,6 +74,8 @@ def register_all_envs() -> tuple[str, ...]:
 register_all_envs()
 
 __all__ = [
+    "doorways",
+    "rooms",
     "TabularGoalEnv",
     "ACTION_DELTAS",
     "ACTION_NAMES",

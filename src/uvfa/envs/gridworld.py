@@ -259,3 +259,36 @@ def register_envs() -> None:
     """Register the built-in gridworlds with gymnasium (idempotent)."""
     if "uvfa/FourRooms-v0" not in gym.registry:
         gym.register(id="uvfa/FourRooms-v0", entry_point=_make_four_rooms)
+
+
+def doorways(layout: Layout) -> np.ndarray:
+    """(S,) bool: free cells walled on both sides along one axis (left and right, or above and below)."""
+    walls = np.pad(layout.walls, 1, constant_values=True)
+    r, c = layout.cells[:, 0] + 1, layout.cells[:, 1] + 1
+    return (walls[r, c - 1] & walls[r, c + 1]) | (walls[r - 1, c] & walls[r + 1, c])
+
+
+def rooms(layout: Layout) -> np.ndarray:
+    """(S,) int room of each state: connected components of the free cells once doorways are removed,
+    numbered in row-major order of their first cell; -1 on doorways."""
+    door = doorways(layout)
+    index = layout.state_index()
+    room = np.full(layout.n_states, -1, dtype=np.int64)
+    next_room = 0
+    for start in range(layout.n_states):
+        if door[start] or room[start] >= 0:
+            continue
+        room[start] = next_room
+        stack = [start]
+        while stack:
+            s = stack.pop()
+            row, col = layout.cells[s]
+            for dr, dc in ((-1, 0), (0, 1), (1, 0), (0, -1)):
+                rr, cc = row + dr, col + dc
+                if 0 <= rr < layout.height and 0 <= cc < layout.width:
+                    n = index[rr, cc]
+                    if n >= 0 and not door[n] and room[n] < 0:
+                        room[n] = next_room
+                        stack.append(n)
+        next_room += 1
+    return room

@@ -111,6 +111,14 @@ class World:
 
         return value_iteration(self.mdp, np.arange(self.n_goals))
 
+    def goal_candidates(self, lava_goals: bool = False) -> np.ndarray:
+        """The goals a split may draw (section 4: goals are states, G subset of S): every state, or, unless
+        ``lava_goals``, every state but the lava cells (a gridworld has none); where goals are sets of states (a gym
+        world), every goal. (K,) int."""
+        if not self.goals_are_states:
+            return np.arange(self.n_goals)
+        return np.arange(self.n_states) if lava_goals else np.flatnonzero(~self.lava)
+
     def goal_cell(self, goals: np.ndarray) -> np.ndarray:
         """(K, 3) (room, row, col) of ``goals`` (K,)."""
         goals = np.asarray(goals, dtype=np.int64)

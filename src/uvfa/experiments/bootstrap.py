@@ -547,7 +547,7 @@ def fig11_cell(cfg: Fig11Config, fraction: float) -> list[dict]:
 
 def fig12_split(cfg: Fig12BootstrapConfig, n_states: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """(train goals, test goals), sorted state indices: a random ``train_goal_fraction`` of S."""
-    from uvfa.learn.horde import split_goals
+    from uvfa.core.goals import split_goals
 
     return split_goals(
         n_states,

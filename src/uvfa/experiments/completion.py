@@ -31,6 +31,7 @@ import numpy as np
 
 from uvfa.core.errors import ConfigError
 from uvfa.core.factorise import Factors, svd_factorise
+from uvfa.core.matrix import observation_mask, q_from_matrix, q_matrix
 from uvfa.core.mdp import TabularMDP
 from uvfa.core.metrics import FORMS, q_of_form, split_floors
 from uvfa.core.policy import policy_quality
@@ -49,7 +50,6 @@ from uvfa.core.validate import (
 )
 from uvfa.envs.world import NAMED_WORLDS
 from uvfa.experiments.four_rooms import FILE_ENVS, experiment_world, goal_candidates, row_params
-from uvfa.learn.supervised import observation_mask, q_from_matrix, q_matrix
 
 #: the completion methods of the cells (uvfa.core.completion); ``svd_full`` rows are the bound, not a method.
 COMPLETION_METHODS = ("als", "optspace", "masked_sgd", "svd_zero_fill")

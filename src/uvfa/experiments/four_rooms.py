@@ -19,6 +19,7 @@ import numpy as np
 
 from uvfa.core.errors import ConfigError
 from uvfa.core.factorise import svd_factorise
+from uvfa.core.matrix import q_matrix
 from uvfa.core.mdp import TabularMDP
 from uvfa.core.metrics import FORMS, q_of_form, split_floors, split_scores, values_of_form
 from uvfa.core.validate import (
@@ -45,7 +46,6 @@ from uvfa.envs.world import (
     make_world,
 )
 from uvfa.envs.world import FEATURE_KINDS as WORLD_FEATURES
-from uvfa.learn.supervised import q_matrix
 
 
 def row_params(cfg) -> dict:
@@ -187,7 +187,7 @@ def split_candidates(candidates: np.ndarray, fraction: float, seed: int, param: 
     """Training goals a seeded random ``fraction`` of the candidate goals (uvfa.learn.horde.split_goals with
     default_rng(seed)), the rest test goals; (train, test) state indices, each sorted. With every state a
     candidate this is exactly split_goals' split of the states."""
-    from uvfa.learn.horde import split_goals
+    from uvfa.core.goals import split_goals
 
     train, test = split_goals(len(candidates), fraction, np.random.default_rng(seed), param=param)
     return candidates[train], candidates[test]
@@ -598,7 +598,8 @@ def fig8_cell(cfg: Fig8Config, seed: int) -> tuple[list[dict], dict]:
     """
     import torch
 
-    from uvfa.learn.supervised import split_by_room
+    from uvfa.core.goals import split_by_room
+    from uvfa.envs.gridworld import rooms
     from uvfa.learn.training import data_from_table, train_e2e, train_two_stage
 
     section = "fig8_extrapolation"
@@ -606,7 +607,7 @@ def fig8_cell(cfg: Fig8Config, seed: int) -> tuple[list[dict], dict]:
     ew = world_and_truth(section, cfg, grid_only=True)
     world, q_star, mdp = ew.world, ew.q_star, ew.world.mdp
     layout = parse_layout(world.text, source=section)  # the rooms are the gridworld's
-    train, test = split_by_room(layout, cfg.test_room, param=f"{section}.test_room")
+    train, test = split_by_room(rooms(layout), cfg.test_room, param=f"{section}.test_room")
     pick = test[np.unique(np.linspace(0, len(test) - 1, min(cfg.figure_goals, len(test))).round().astype(int))]
     rows, picture = [], []
     for form in cfg.forms:

@@ -1,6 +1,6 @@
 """Learners: the Horde of demons (Algorithm 1, lines 6-11), neural demons (section 5.1), the two-stage regression
-(section 3.1, Algorithm 1, lines 20-26), end-to-end training, direct bootstrapping (section 5.3) and the
-supervised masks of section 4. The three TD learners share one TD core, uvfa.learn.td.
+(section 3.1, Algorithm 1, lines 20-26), end-to-end training and direct bootstrapping (section 5.3). The three TD
+learners share one TD core, uvfa.learn.td.
 """
 
 from __future__ import annotations
@@ -18,7 +18,6 @@ if TYPE_CHECKING:  # what the names are, for type checkers and readers; at run t
         draw_updates,
         goal_shards,
         shard_draws,
-        split_goals,
         train_horde,
         train_horde_given,
         train_horde_loop,
@@ -38,7 +37,6 @@ if TYPE_CHECKING:  # what the names are, for type checkers and readers; at run t
         observation_demons,
         train_neural_horde,
     )
-    from uvfa.learn.supervised import doorways, observation_mask, q_from_matrix, q_matrix, rooms, split_by_room
     from uvfa.learn.td import (
         TD_LOSSES,
         DivergenceError,
@@ -74,7 +72,6 @@ _EXPORTS: dict[str, str] = {
     "demon_values": "neural_horde",
     "DivergenceError": "td",
     "DivergenceGuard": "td",
-    "doorways": "supervised",
     "draw_updates": "horde",
     "factor_targets": "training",
     "FactorTargets": "training",
@@ -88,18 +85,12 @@ _EXPORTS: dict[str, str] = {
     "mse": "training",
     "NeuralHordeConfig": "neural_horde",
     "observation_demons": "neural_horde",
-    "observation_mask": "supervised",
     "params_finite": "td",
-    "q_from_matrix": "supervised",
     "q_learning_target": "td",
-    "q_matrix": "supervised",
     "Recorder": "training",
-    "rooms": "supervised",
     "SeparateHorde": "neural_horde",
     "SharedTorsoHorde": "neural_horde",
-    "split_by_room": "supervised",
     "shard_draws": "horde",
-    "split_goals": "horde",
     "SupervisedData": "training",
     "TargetNetwork": "td",
     "td_loss": "td",
@@ -138,7 +129,6 @@ __all__ = [
     "bootstrap_targets",
     "data_from_table",
     "demon_values",
-    "doorways",
     "draw_updates",
     "factor_targets",
     "goal_reward_discount",
@@ -149,15 +139,9 @@ __all__ = [
     "mlp_torso",
     "observation_demons",
     "mse",
-    "observation_mask",
     "params_finite",
-    "q_from_matrix",
     "q_learning_target",
-    "q_matrix",
-    "rooms",
-    "split_by_room",
     "shard_draws",
-    "split_goals",
     "td_loss",
     "train_bootstrap",
     "train_e2e",

@@ -23,7 +23,6 @@ import math
 import numpy as np
 from tqdm import tqdm
 
-from uvfa.core.errors import ConfigError
 from uvfa.core.goals import pseudo_discount, pseudo_reward
 from uvfa.data.experience import History
 from uvfa.learn.td import q_learning_target
@@ -34,24 +33,6 @@ CHUNK = 1 << 20
 #: Draws per call of train_horde's kernel: a block's draws and their goal-sorted order (about 1.5 MB) stay in the L2
 #: cache between the kernel's passes over them (benchmarks/horde.py: about 1.1x over blocks of 2^20).
 BLOCK = 1 << 16
-
-
-def split_goals(
-    n_states: int, train_fraction: float, rng: np.random.Generator, param: str = "horde.train_goal_fraction"
-) -> tuple[np.ndarray, np.ndarray]:
-    """Seeded split of the states into training goals G_T and test goals.
-
-    round(train_fraction * n_states) training goals. Returns (train, test), each sorted (k,) int;
-    a fraction that leaves no training or no test goal is a ConfigError naming ``param``.
-    """
-    n_train = int(round(train_fraction * n_states))
-    if not 1 <= n_train <= n_states - 1:
-        raise ConfigError(
-            f"{param}: {train_fraction} of {n_states} states gives {n_train} training goals; "
-            f"it must leave at least one training and one test goal"
-        )
-    perm = rng.permutation(n_states)
-    return np.sort(perm[:n_train]), np.sort(perm[n_train:])
 
 
 def draw_updates(

@@ -1,0 +1,255 @@
+"""What the protocol modules share: a cell's world, its checks, its row params, the model's tables, curve points.
+
+Every cell builds its own world by name from the one registry (uvfa.envs.world.WORLDS, ``env`` and, for the
+layout-file worlds, ``layout_file``, a path relative to experiments/, where the cell stages run) and its ground truth
+Q* (``World.q_star``, value iteration over every goal, supplement A). Rows are plain dicts of the params that made
+them (:func:`row_params`) and the measured numbers, so the same params and seed give the same row.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import asdict
+from typing import Any
+
+import numpy as np
+
+from uvfa.core.errors import ConfigError
+from uvfa.core.metrics import FORMS, q_from_afterstate
+from uvfa.core.validate import Config, check_choice, check_int_list, check_nonempty
+from uvfa.envs.world import (
+    BUILTIN_STATE_GOAL_NAMES,
+    ENV_NAMES,
+    FEATURE_KINDS,
+    GRID_NAMES,
+    NAMED_WORLDS,
+    STATE_GOAL_NAMES,
+    World,
+    make_world,
+)
+
+__all__ = [
+    "FILE_ENVS",
+    "SHARING_ARCHS",
+    "TWO_STREAM_ARCHS",
+    "PointEvaluator",
+    "WorldConfig",
+    "check_env",
+    "check_features_list",
+    "check_forms",
+    "check_grid_env",
+    "check_layout_file",
+    "check_named_env",
+    "check_rank",
+    "check_samples",
+    "check_state_goal_env",
+    "experiment_world",
+    "model_q",
+    "q_table",
+    "row_params",
+    "two_stage_start",
+]
+
+#: the two-stream architectures that two-stage training fits with separate phi and psi targets (Figs. 7, 8, 12)
+TWO_STREAM_ARCHS = ("two_stream", "partially_symmetric")
+#: phi and psi share their first layer: the same features in both
+SHARING_ARCHS = ("partially_symmetric",)
+#: the files a user draws: env ``file`` (a gridworld layout) or ``lava_file`` (a LavaWorld layout) with ``layout_file``
+FILE_ENVS = ("file", "lava_file")
+
+
+def row_params(cfg) -> dict:
+    """The scalar params of a config, for every result row (the sweep lists are left out: each row
+    carries its own sweep value)."""
+    return {k: v for k, v in asdict(cfg).items() if not isinstance(v, tuple)}
+
+
+# --- checks of the params ----------------------------------------------------------------------------------------
+
+
+def check_forms(param: str, values: tuple) -> None:
+    """A non-empty list of distinct forms (uvfa.core.metrics.FORMS)."""
+    check_nonempty(param, values, "form", check_choice, FORMS)
+    if len(set(values)) != len(values):
+        raise ConfigError(f"{param}: each form at most once, got {list(values)}")
+
+
+def check_features_list(param: str, values: tuple) -> None:
+    """A non-empty list of distinct feature kinds (uvfa.envs.world.FEATURE_KINDS)."""
+    check_nonempty(param, values, "feature kind", check_choice, FEATURE_KINDS)
+    if len(set(values)) != len(values):
+        raise ConfigError(f"{param}: each feature kind at most once, got {list(values)}")
+
+
+def check_samples(param: str, values: tuple) -> None:
+    """Curve points: a non-empty list of distinct integers >= 1."""
+    check_nonempty(param, values, "sample count")
+    check_int_list(param, values, 1)
+    if len({int(v) for v in values}) != len(values):
+        raise ConfigError(f"{param}: each sample count at most once, got {list(values)}")
+
+
+def check_rank(param: str, rank: int, rows: int, cols: int) -> None:
+    """The one rank check of every factorisation: rank n at most min(rows, cols) of its matrix."""
+    if rank > min(rows, cols):
+        raise ConfigError(f"{param}: rank {rank} exceeds the {rows} x {cols} data matrix; lower it")
+
+
+def check_env(param: str, name: str) -> None:
+    """A registered world by name (uvfa.envs.world.NAMED_WORLDS): a built-in name, ``file`` or ``lava_file``, or a
+    named gym world such as ``minigrid_fourrooms`` (goals as sets of states); a bare ``gym`` needs the root
+    pipeline's ``env`` keys."""
+    if name == "gym":
+        raise ConfigError(
+            f"{param}: 'gym' needs its env keys (id, actions, ...), which only the root pipeline's params take; name a "
+            f"registered gym world instead ({', '.join(n for n in NAMED_WORLDS if n not in STATE_GOAL_NAMES)})"
+        )
+    check_choice(param, name, NAMED_WORLDS)
+
+
+def check_state_goal_env(param: str, name: str) -> None:
+    """A registered world whose goals are states (uvfa.envs.world.STATE_GOAL_NAMES): the experiments whose psi reads
+    a goal's observation, as the state's (section 4.2), take these."""
+    if name in ENV_NAMES and name not in STATE_GOAL_NAMES:
+        raise ConfigError(
+            f"{param}: {name!r} is a world whose goals are sets of states, and this experiment's psi reads the goal's "
+            f"observation (section 4.2); it takes {', '.join(STATE_GOAL_NAMES)}"
+        )
+    check_choice(param, name, ENV_NAMES)
+
+
+def check_named_env(param: str, name: str) -> None:
+    """A registered world that its name alone builds and whose goals are states (uvfa.envs.world.
+    BUILTIN_STATE_GOAL_NAMES: the built-in LavaWorlds, four_rooms, ...): these experiments' psi reads the goal's
+    observation (section 4.2), and they take no layout file."""
+    check_state_goal_env(param, name)
+    check_choice(param, name, BUILTIN_STATE_GOAL_NAMES)
+
+
+def check_grid_env(param: str, name: str) -> None:
+    """A gridworld (its rooms are what Fig. 8 splits): ``four_rooms`` or ``file``."""
+    check_choice(param, name, GRID_NAMES)
+
+
+def check_layout_file(section: str, env: str, layout_file: str) -> None:
+    """``layout_file`` names a file when ``env`` is one of :data:`FILE_ENVS` (it is read only then; the cell stage
+    depends on the file it names whatever ``env`` is, since experiments/dvc.yaml interpolates it)."""
+    if env in FILE_ENVS and not layout_file:
+        raise ConfigError(
+            f"{section}.layout_file: required when env is {env} (a path relative to experiments/, "
+            "e.g. ../layouts/example.txt)"
+        )
+
+
+# --- the world ---------------------------------------------------------------------------------------------------
+
+
+def experiment_world(section: str, env: str, layout_file: str, gamma: float) -> World:
+    """The World ``env`` names (uvfa.envs.world.make_world; ``layout_file`` read for file and lava_file, a path
+    relative to the working directory: experiments/ for the cell stages); errors name ``<section>.env``,
+    ``<section>.layout_file`` or ``<section>.gamma``."""
+    check_layout_file(section, env, layout_file)
+    try:
+        return make_world(env, layout_file or None, gamma)
+    except ConfigError as exc:  # make_world and load_layout name the root pipeline's env.* keys
+        message = str(exc)
+        for key, field in (("env.layout_file", "layout_file"), ("env.name", "env"), ("env.gamma", "gamma")):
+            if message.startswith(f"{key}:"):
+                raise ConfigError(f"{section}.{field}:{message[len(key) + 1 :]}") from None
+        raise ConfigError(f"{section}.layout_file: {message}") from None  # a layout file's own error
+
+
+class WorldConfig(Config):
+    """The world fields a section has (``env``, ``layout_file``): checked together."""
+
+    def check_together(self) -> None:
+        check_layout_file(self.section, self.env, self.layout_file)
+
+
+# --- the model's tables ------------------------------------------------------------------------------------------
+
+
+def q_table(model, x_states: np.ndarray, x_goals: np.ndarray) -> np.ndarray:
+    """The model's table of every (goal, state) as float64: (G, S) for a V-form model, (G, S, A) for a Q-form one
+    (use :func:`model_q` for the Q a V model's policy acts on through the world's model)."""
+    import torch
+
+    with torch.no_grad():
+        return model.table(torch.from_numpy(x_states), torch.from_numpy(x_goals)).double().numpy()
+
+
+def model_q(model, x_states: np.ndarray, x_goals: np.ndarray, mdp) -> np.ndarray:
+    """(G, S, A): the Q the model's policy acts on, for either form (a V model's through
+    uvfa.core.metrics.q_from_afterstate)."""
+    out = q_table(model, x_states, x_goals)
+    return q_from_afterstate(out, mdp) if model.form == "V" else out
+
+
+def check_shared_inputs(arch: str, x_states: np.ndarray, x_goals: np.ndarray, param: str = "arch") -> None:
+    """A partially symmetric model shares phi's first layer with psi: states and goals need the same features."""
+    if arch in SHARING_ARCHS and x_states.shape[1] != x_goals.shape[1]:
+        raise ConfigError(
+            f"{param}: {arch} shares the first layer of phi and psi (section 3), so states and goals need the same "
+            f"features; got {x_states.shape[1]} state and {x_goals.shape[1]} goal features"
+        )
+
+
+def two_stage_start(
+    arch: str,
+    form: str,
+    x_states: np.ndarray,
+    x_goals: np.ndarray,
+    q_star: np.ndarray,
+    train: np.ndarray,
+    rank: int,
+    hidden: int,
+    seed: int,
+    n_actions: int,
+    arch_param: str = "arch",
+    rank_param: str = "rank",
+) -> tuple[Any, Any, Any]:
+    """Stage 1 of two-stage training (section 3.1): the rank-n SVD of the training goals' data matrix
+    (uvfa.core.matrix.data_matrix: form ``V`` the S x G_T matrix of V* = max_a Q*, section 4.1's M of (s, g) pairs,
+    phi targets (S, n); form ``Q`` the (S * A) x G_T matrix of Q*, phi targets (S, A, n)), and a fresh dot-product
+    model of ``arch`` for stage 2, initialised from torch seed ``seed``. ``arch_param`` / ``rank_param`` name the
+    params in errors. Returns (model, targets, generator): the generator goes on to draw stage 2's minibatches."""
+    import torch
+
+    from uvfa.core.matrix import data_matrix
+    from uvfa.learn.training import factor_targets
+    from uvfa.models.architectures import build_uvfa
+
+    if form not in FORMS:
+        raise ConfigError(f"form: must be one of {', '.join(FORMS)}, got {form!r}")
+    check_shared_inputs(arch, x_states, x_goals, arch_param)
+    matrix = data_matrix(q_star, train, form)
+    check_rank(rank_param, rank, *matrix.shape)
+    targets = factor_targets(matrix, rank, n_actions=n_actions if form == "Q" else None)
+    generator = torch.Generator().manual_seed(seed)
+    model = build_uvfa(
+        arch, form, "dot", x_states.shape[1], x_goals.shape[1], n_actions, rank, hidden, generator=generator
+    )
+    return model, targets, generator
+
+
+class PointEvaluator:
+    """An ``eval_fn`` for train_two_stage / train_e2e that measures only at the listed steps.
+
+    The trainer calls it every ``every`` steps (the gcd of the points) and at the last; it counts the calls, so
+    it knows the step, and stores ``measure(model)`` in ``results[step]`` at the listed ones only.
+    """
+
+    def __init__(self, points, measure):
+        self.points = sorted({int(p) for p in points})
+        self.every = functools.reduce(math.gcd, self.points)
+        self.measure = measure
+        self.calls = 0
+        self.results: dict[int, dict] = {}
+
+    def __call__(self, model) -> dict:
+        self.calls += 1
+        step = self.calls * self.every
+        if step in self.points:
+            self.results[step] = self.measure(model)
+        return {}
