@@ -13,7 +13,9 @@ import torch
 from uvfa.core.errors import ConfigError
 from uvfa.envs.world import BUILTIN_STATE_GOAL_NAMES, STATE_GOAL_NAMES, WORLDS
 from uvfa.experiments import bootstrap as bx
-from uvfa.experiments import lavaworld as L
+from uvfa.experiments import completion as C
+from uvfa.experiments import factors as F
+from uvfa.experiments import horde as H
 
 WORLD = "four_rooms"
 
@@ -25,28 +27,28 @@ def one_thread():
 
 def test_the_lists_are_the_registrys():
     assert set(BUILTIN_STATE_GOAL_NAMES) < set(STATE_GOAL_NAMES) < set(WORLDS)
-    assert L.FIG13_ENVS == STATE_GOAL_NAMES
-    for cfg in (L.Fig9Config, L.Fig2Config):
+    assert C.FIG13_ENVS == STATE_GOAL_NAMES
+    for cfg in (H.Fig9Config, F.Fig2Config):
         cfg(env=WORLD)
         with pytest.raises(ConfigError, match=r"\.env: 'minigrid_empty_5x5' is a world whose goals are sets"):
             cfg(env="minigrid_empty_5x5")
     with pytest.raises(ConfigError, match=r"^fig9_horde\.env: must be one of"):
-        L.Fig9Config(env="file")  # a name alone: no layout file here
+        H.Fig9Config(env="file")  # a name alone: no layout file here
 
 
 def test_fig9_horde_on_four_rooms():
-    rows = L.fig9_cell(L.Fig9Config(env=WORLD, b1=(300,), seeds=1, b2=20000, b3_min=10, b3_max=40, b3_points=3), 300)
+    rows = H.fig9_cell(H.Fig9Config(env=WORLD, b1=(300,), seeds=1, b2=20000, b3_min=10, b3_max=40, b3_points=3), 300)
     assert rows and all(math.isfinite(r["policy_quality_test"]) for r in rows)
 
 
 def test_fig2_embeddings_on_four_rooms():
-    res = L.fig2_embeddings(L.Fig2Config(env=WORLD, tsne_iterations=250))
+    res = F.fig2_embeddings(F.Fig2Config(env=WORLD, tsne_iterations=250))
     assert res["v_star"].shape == (68, 68) and res["state_xy"].shape == (68, 2)
     assert np.isfinite(res["phi_hat"]).all() and np.isfinite(res["goal_xy"]).all()
 
 
 def test_fig13_completion_on_four_rooms():
-    res = L.fig13_completion(L.Fig13Config(env=WORLD, iterations=5, rank=5))
+    res = C.fig13_completion(C.Fig13Config(env=WORLD, iterations=5, rank=5))
     assert res["matrix"].shape == (68, 68) and math.isfinite(res["policy_quality"]) and math.isfinite(res["mse_hidden"])
 
 

@@ -10,10 +10,10 @@ from conftest import CORRIDOR_TEXT
 
 from uvfa.core.config import from_mapping
 from uvfa.core.errors import ConfigError
+from uvfa.core.matrix import data_matrix
 from uvfa.core.truth import value_iteration
 from uvfa.envs.world import make_world
 from uvfa.experiments import completion as C
-from uvfa.experiments import lavaworld as L
 
 #: by hand, gamma 0.9: entering the goal pays 1, so V*_g(s) = 0.9 ** (d(s, g) - 1), and V*_g(g) = 1 (a move into
 #: the wall re-enters g); as M[s, g] (symmetric here)
@@ -35,14 +35,14 @@ def corridor_truth(tmp_path_factory):
 
 def test_the_matrices_of_both_forms_by_hand(corridor_truth):
     world, q = corridor_truth
-    np.testing.assert_allclose(C.completion_matrix(q, np.arange(3), "V"), V_CORRIDOR, atol=1e-12)
-    m = C.completion_matrix(q, np.array([0, 2]), "Q")  # rows s * A + a (up, right, down, left), goal columns 0, 2
+    np.testing.assert_allclose(data_matrix(q, np.arange(3), "V"), V_CORRIDOR, atol=1e-12)
+    m = data_matrix(q, np.array([0, 2]), "Q")  # rows s * A + a (up, right, down, left), goal columns 0, 2
     assert m.shape == (12, 2)
     # goal 0 from state 1: up / down bump the wall (0.9 V(1) = 0.9), right goes away (0.9 * 0.9), left enters g (1)
     np.testing.assert_allclose(m[4:8, 0], [0.9, 0.81, 0.9, 1.0], atol=1e-12)
     np.testing.assert_allclose(m.reshape(3, 4, 2).max(axis=1), V_CORRIDOR[:, [0, 2]], atol=1e-12)
     with pytest.raises(ValueError, match="form"):
-        C.completion_matrix(q, np.arange(3), "W")
+        data_matrix(q, np.arange(3), "W")
 
 
 def test_rank_one_completion_fills_the_hidden_entry_by_hand():
@@ -171,7 +171,7 @@ def test_the_mask_is_redrawn_until_every_row_and_column_is_observed():
 
 
 def test_defaults_are_the_papers_settings():
-    five, six, thirteen = C.Fig5Config(), C.Fig6Config(), L.Fig13Config()
+    five, six, thirteen = C.Fig5Config(), C.Fig6Config(), C.Fig13Config()
     assert five.ranks == tuple(range(1, 21)) and five.sparsity == 0.5 and five.seeds == 10
     assert six.rank == 7 and six.sparsities[0] == 0.0 and six.sparsities[-1] == 0.8
     assert five.method == six.method == thirteen.method == "als"
@@ -202,7 +202,7 @@ def test_defaults_are_the_papers_settings():
     ],
 )
 def test_bad_params_name_the_param(section, values, param):
-    sections = {**C.EXPERIMENTS, "fig13_completion": L.Fig13Config}
+    sections = {**C.EXPERIMENTS, "fig13_completion": C.Fig13Config}
     with pytest.raises(ConfigError, match=param.replace(".", r"\.")):
         from_mapping(sections[section], section, values)
 
@@ -216,7 +216,7 @@ def test_a_layout_file_beside_a_built_in_world_is_accepted():
 
 def test_bad_inputs_at_run_time_name_the_param(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    with pytest.raises(ConfigError, match=r"fig5_rank\.ranks: rank 40 exceeds the 36 x 27 matrix of form V"):
+    with pytest.raises(ConfigError, match=r"fig5_rank\.ranks: rank 40 exceeds the 36 x 27 data matrix; lower it"):
         C.fig5_cell(C.Fig5Config(seeds=1, envs=("one_room_7x7",)), 40)
     with pytest.raises(ConfigError, match=r"fig6_sparsity\.rank: rank 30 exceeds"):
         C.fig6_cell(C.Fig6Config(seeds=1, envs=("one_room_7x7",), rank=30), 0.5)
@@ -226,15 +226,15 @@ def test_bad_inputs_at_run_time_name_the_param(tmp_path, monkeypatch):
     with pytest.raises(ConfigError, match=r"bad\.txt: line 2, column 2: unknown character"):
         C.fig5_cell(C.Fig5Config(seeds=1, envs=("file",), layout_file="bad.txt"), 1)
     with pytest.raises(ConfigError, match=r"fig13_completion\.rank: rank 60 exceeds"):
-        L.fig13_completion(L.Fig13Config(rank=60))
+        C.fig13_completion(C.Fig13Config(rank=60))
     with pytest.raises(ConfigError, match=r"fig5_rank\.forms"):
         C.completion_rows("fig5_rank", np.zeros((2, 2, 4)), None, 1, 0.0, 1, "als", form="W")
 
 
 @pytest.mark.parametrize("form", ["V", "Q"])
 def test_fig13_reconstruction_is_the_factor_product(form):
-    cfg = L.Fig13Config(form=form, iterations=5)
-    res = L.fig13_completion(cfg)
+    cfg = C.Fig13Config(form=form, iterations=5)
+    res = C.fig13_completion(cfg)
     world = make_world("two_rooms_7x7", None, 0.9)
     goals = np.flatnonzero(~world.lava)  # lava_goals false: the lava cells are no columns
     rows = world.n_states * (4 if form == "Q" else 1)
@@ -245,7 +245,7 @@ def test_fig13_reconstruction_is_the_factor_product(form):
     assert 0.45 < 1 - res["mask"].mean() < 0.55 and np.isfinite(res["mse_hidden"])
     assert res["floors"]["floor_random_all"] == pytest.approx(0.0, abs=1e-12)
     assert np.isnan(res["floors"]["floor_lookahead_zero_all"]) == (form == "Q")
-    again = L.fig13_completion(cfg)
+    again = C.fig13_completion(cfg)
     np.testing.assert_array_equal(res["reconstruction"], again["reconstruction"])
     assert res["policy_quality"] == again["policy_quality"]
 

@@ -15,6 +15,7 @@ import pytest
 from uvfa.core.errors import ConfigError
 from uvfa.envs.world import GYM_WORLDS, NAMED_WORLDS, make_world
 from uvfa.experiments import completion as C
+from uvfa.experiments import factors as FA
 from uvfa.experiments import four_rooms as F
 from uvfa.experiments import lavaworld as L
 
@@ -40,11 +41,11 @@ def test_completion_on_a_gym_world(cell, cfg):
 
 
 def test_fig4_factors_on_a_gym_world():
-    res = F.fig4_factors(F.Fig4Config(env=WORLD, rank=3, goals=3))
+    res = FA.fig4_factors(FA.Fig4Config(env=WORLD, rank=3, goals=3))
     assert res["v_star"].shape == (3, 34) and res["factors"].shape == (34, 3)
     assert not res["map"].moves and res["map"].n_states == 9
     with pytest.raises(ConfigError, match=r"^fig4_factors\.rank: must lie in \[1, 9\]"):
-        F.fig4_factors(F.Fig4Config(env=WORLD, rank=10))
+        FA.fig4_factors(FA.Fig4Config(env=WORLD, rank=10))
 
 
 def test_fig7_interpolation_on_a_gym_world():

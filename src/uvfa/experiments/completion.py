@@ -1,4 +1,4 @@
-"""Tabular completion (section 4.1): Figs. 5 and 6, one function per sweep cell.
+"""Tabular completion (section 4.1): Figs. 5 and 6, one function per sweep cell, and Fig. 13's single completion.
 
 Section 4.1 represents "the data as a sparse matrix M of (s, g) pairs", completes it "such that
 M ~ phi_hat^T psi_hat, reconstructing V(s, g; theta) := phi_hat_s^T psi_hat_g", and scores the completed values'
@@ -11,7 +11,7 @@ soft-max policy (supplement A). Both forms of section 3 are run in every cell (a
   policy acts on Q_hat itself.
 
 Hide ``sparsity`` of M's entries (drawn uniformly per seed), complete at rank n from the rest
-(uvfa.core.completion), and score; beside it the rank-n SVD of the full matrix (method ``svd_full``), the upper
+(uvfa.core.completion.complete_factors), and score (uvfa.core.metrics.completion_scores); beside it the rank-n SVD of the full matrix (method ``svd_full``), the upper
 bound, and the floors of uvfa.core.metrics.split_floors (split ``all``: the uniform policy, a goal-blind psi, the
 lookahead with V_hat = 0), so a reader sees what the completion adds. Each cell runs every world of ``envs``
 (an ``env`` column), built by uvfa.envs.world.make_world: a built-in name or a user's layout file.
@@ -29,12 +29,12 @@ from typing import ClassVar
 
 import numpy as np
 
+from uvfa.core.completion import COMPLETION_METHODS, complete_factors
 from uvfa.core.errors import ConfigError
-from uvfa.core.factorise import Factors, svd_factorise
-from uvfa.core.matrix import observation_mask, q_from_matrix, q_matrix
+from uvfa.core.factorise import svd_factorise
+from uvfa.core.matrix import data_matrix, draw_mask
 from uvfa.core.mdp import TabularMDP
-from uvfa.core.metrics import FORMS, q_of_form, split_floors
-from uvfa.core.policy import policy_quality
+from uvfa.core.metrics import FORMS, completion_scores, split_floors
 from uvfa.core.validate import (
     Config,
     check_choice,
@@ -46,15 +46,24 @@ from uvfa.core.validate import (
     check_open_unit,
     check_positive,
     check_positive_int,
+    check_seed,
     param,
 )
-from uvfa.envs.world import NAMED_WORLDS
-from uvfa.experiments.four_rooms import FILE_ENVS, experiment_world, goal_candidates, row_params
+from uvfa.envs.world import NAMED_WORLDS, STATE_GOAL_NAMES
+from uvfa.experiments.common import FILE_ENVS, WorldConfig, check_rank, experiment_world, row_params
 
-#: the completion methods of the cells (uvfa.core.completion); ``svd_full`` rows are the bound, not a method.
-COMPLETION_METHODS = ("als", "optspace", "masked_sgd", "svd_zero_fill")
-#: how often a mask is redrawn when a draw leaves a row or column of M with no observed entry
-MASK_DRAWS = 100
+__all__ = [
+    "FIG13_ENVS",
+    "Fig5Config",
+    "Fig6Config",
+    "Fig13Config",
+    "check_layout_files",
+    "check_names",
+    "completion_rows",
+    "fig5_cell",
+    "fig6_cell",
+    "fig13_completion",
+]
 
 
 def check_names(param: str, values, allowed: tuple[str, ...]) -> None:
@@ -148,98 +157,6 @@ class Fig6Config(_CompletionConfig):
     """n, the completion rank (the paper's 7)."""
 
 
-# ------------------------------------------------------------------------------------------ the world and its matrix
-
-
-def completion_matrix(q_star: np.ndarray, goals: np.ndarray, form: str) -> np.ndarray:
-    """The data matrix of ``goals``' columns: M[s, j] = V*_{goals[j]}(s) (S, G) in form V (section 4.1's matrix of
-    (s, g) pairs), M[s * A + a, j] = Q*_{goals[j]}(s, a) (S * A, G) in form Q. q_star: (S, S, A), every goal."""
-    if form == "V":
-        return q_star[goals].max(axis=2).T.copy()
-    if form == "Q":
-        return q_matrix(q_star[goals])
-    raise ValueError(f"form must be one of {', '.join(FORMS)}, got {form!r}")
-
-
-def acted_values(matrix: np.ndarray, form: str, mdp: TabularMDP, goals: np.ndarray) -> np.ndarray:
-    """(G, S, A): the action values the soft-max policy acts on for a (completed) matrix of ``form``."""
-    values = matrix.T if form == "V" else q_from_matrix(matrix, mdp.n_states, mdp.n_actions)
-    return q_of_form(values, form, mdp, goals)
-
-
-def draw_mask(shape: tuple[int, int], sparsity: float, seed: int, param: str) -> np.ndarray:
-    """Hide round(sparsity * size) entries uniformly (uvfa.learn.supervised.observation_mask, True = observed),
-    redrawn from the same seeded stream while a draw leaves a row or column with no observed entry (at most
-    :data:`MASK_DRAWS` draws; the first draw is the seed's plain draw). So the mask is uniform among the masks that
-    observe every row and column; ConfigError naming ``param`` if none is found."""
-    rng = np.random.default_rng(seed)
-    for _ in range(MASK_DRAWS):
-        try:
-            return observation_mask(shape, sparsity, rng, param=param)
-        except ConfigError as exc:
-            error = exc
-    raise ConfigError(f"{error} (in {MASK_DRAWS} draws)")
-
-
-def complete_factors(
-    method: str,
-    matrix: np.ndarray,
-    mask: np.ndarray,
-    rank: int,
-    seed: int,
-    iterations: int = 50,
-    ridge: float = 0.05,
-    steps: int = 2000,
-) -> Factors:
-    """Rank-n factors phi_hat (R, n), psi_hat (C, n) of ``matrix`` (R, C) from its observed entries only
-    (uvfa.core.completion); ``.reconstruct()`` is phi_hat psi_hat^T, the paper's phi_hat^T psi_hat.
-
-    Each method gets its own budget: ``als`` ``iterations`` sweeps at ``ridge``; ``optspace`` ``iterations``
-    cleaning steps (trimming seeded by [seed, 1]); ``masked_sgd`` ``steps`` Adam steps (h = dot product,
-    initialisation seeded by ``seed``); ``svd_zero_fill`` none.
-    """
-    from uvfa.core import completion
-
-    if method not in COMPLETION_METHODS:
-        raise ValueError(f"method must be one of {', '.join(COMPLETION_METHODS)}, got {method!r}")
-    observed = np.where(mask, matrix, np.nan)  # missing is missing: nothing of the hidden values reaches the method
-    if method == "als":
-        factors = completion.complete("als", observed, mask, rank, iterations=iterations, ridge=ridge)
-    elif method == "optspace":
-        factors = completion.complete(
-            "optspace", observed, mask, rank, rng=np.random.default_rng([seed, 1]), iterations=iterations
-        )
-    elif method == "svd_zero_fill":
-        factors = completion.complete("svd_zero_fill", observed, mask, rank)
-    else:
-        import torch
-
-        torch.set_num_threads(1)  # full-batch Adam on a small matrix: threads cost more than they give
-        factors = completion.complete(
-            "masked_sgd", observed, mask, rank, generator=torch.Generator().manual_seed(seed), h="dot", steps=steps
-        )
-    return factors
-
-
-def completion_scores(
-    recon: np.ndarray, matrix: np.ndarray, mask: np.ndarray, q_star: np.ndarray, mdp: TabularMDP, goals, form, tau
-) -> dict:
-    """The columns of one completion: ``policy_quality`` (mean over ``goals`` of the soft-max policy's quality,
-    supplement A), ``mse_hidden`` / ``mse_observed`` / ``mse_all`` (the matrix's own entries: V in form V, Q in form
-    Q; NaN hidden when nothing is hidden) and ``mse_q_all`` (the MSE of the action values the policy acts on against
-    Q*, so both forms compare on one scale). q_star: (S, S, A), every goal."""
-    q_hat = acted_values(recon, form, mdp, goals)
-    err = (recon - matrix) ** 2
-    hidden = ~mask
-    return {
-        "policy_quality": float(np.nanmean(policy_quality(q_hat, q_star[goals], mdp, goals, tau))),
-        "mse_hidden": float(err[hidden].mean()) if hidden.any() else math.nan,
-        "mse_observed": float(err[mask].mean()),
-        "mse_all": float(err.mean()),
-        "mse_q_all": float(((q_hat - q_star[goals]) ** 2).mean()),
-    }
-
-
 def completion_rows(
     experiment: str,
     q_star: np.ndarray,
@@ -272,12 +189,8 @@ def completion_rows(
     if form not in FORMS:
         raise ConfigError(f"{experiment}.forms: must be one of {', '.join(FORMS)}, got {form!r}")
     goals = np.arange(q_star.shape[0]) if goals is None else np.asarray(goals, dtype=np.int64)
-    matrix = completion_matrix(q_star, goals, form)
-    if rank > min(matrix.shape):
-        raise ConfigError(
-            f"{experiment}.{rank_param}: rank {rank} exceeds the {matrix.shape[0]} x {matrix.shape[1]} "
-            f"matrix of form {form}; lower it"
-        )
+    matrix = data_matrix(q_star, goals, form)
+    check_rank(f"{experiment}.{rank_param}", rank, *matrix.shape)
     floors = split_floors(q_star, mdp, {"all": goals}, goals, form, tau)
     bound = svd_factorise(matrix, rank).reconstruct()
     bound_quality = None
@@ -320,7 +233,7 @@ def _cell(experiment: str, cfg, rank: int, sparsity: float, rank_param: str, spa
         # the one layout_file is the file of the envs' file / lava_file entry (uvfa.envs.world.make_world)
         world = experiment_world(experiment, env, cfg.layout_file if env in FILE_ENVS else "", cfg.gamma)
         q_star = world.q_star  # supplement A: every goal (every state)
-        goals = goal_candidates(world, cfg.lava_goals)  # without lava_goals, the non-lava states
+        goals = world.goal_candidates(cfg.lava_goals)  # without lava_goals, the non-lava states
         for form in cfg.forms:
             rows += completion_rows(
                 experiment,
@@ -353,4 +266,82 @@ def fig6_cell(cfg: Fig6Config, sparsity: float) -> list[dict]:
     return _cell("fig6_sparsity", cfg, cfg.rank, sparsity, "rank", "sparsities")
 
 
-EXPERIMENTS = {"fig5_rank": Fig5Config, "fig6_sparsity": Fig6Config}
+#: Fig. 13's worlds: a built-in LavaWorld or ``lava_file`` (a LavaWorld layout file)
+FIG13_ENVS = STATE_GOAL_NAMES  # the registry's worlds whose goals are states (a file's world too, layout_file)
+
+
+@dataclass(frozen=True)
+class Fig13Config(WorldConfig):
+    """``fig13_completion``: the data matrix of V* (or Q*), an observed subset, and its rank-n completion (Fig. 13)."""
+
+    section: ClassVar[str] = "fig13_completion"
+
+    env: str = param("two_rooms_7x7", check_choice, FIG13_ENVS)
+    """the world, a registered one whose goals are states: a built-in LavaWorld (``two_rooms_7x7``, two rooms of
+    7x7, the default; ``one_room_7x7``, ``three_rooms_7x7``, ``two_rooms_10x10``), ``four_rooms``, or ``lava_file`` /
+    ``file`` (a layout file, ``layout_file``)."""
+    layout_file: str = "../layouts/example.txt"
+    """the layout file when env is ``lava_file``: a path relative to experiments/ (where the stage runs). Its stage
+    depends on this file whatever the world (dvc.yaml names it), so it must exist."""
+    gamma: float = param(0.9, check_open_unit)
+    """external discount gamma_ext, in (0, 1)."""
+    form: str = param("V", check_choice, FORMS)
+    """``V``: the S x G matrix of V*(s, g) (section 4.1's matrix of (s, g) pairs), acted on through the world's model
+    (one-step lookahead); ``Q``: the (S * A) x G matrix of Q*(s, a, g)."""
+    lava_goals: bool = param(False, check_flag)
+    """whether lava cells count as goals (columns of the matrix, and in the policy-quality average); the paper does
+    not say; false: they are not goals (they stay states, rows)."""
+    rank: int = param(7, check_positive_int, what="an integer >= 1")
+    """n, the completion rank."""
+    sparsity: float = param(0.5, check_fraction)
+    """fraction of the matrix's entries hidden, in [0, 1)."""
+    method: str = param("als", check_choice, COMPLETION_METHODS)
+    """completion method (uvfa.core.completion.complete_factors): ``als`` (the default), ``optspace``,
+    ``masked_sgd`` or ``svd_zero_fill``."""
+    iterations: int = param(50, check_positive_int)
+    """iteration budget of ``als`` (sweeps) and ``optspace`` (cleaning steps); not read by ``masked_sgd``."""
+    ridge: float = param(0.05, check_positive)
+    """``als``'s ridge penalty on the embeddings (as Figs. 5 and 6)."""
+    steps: int = param(2000, check_positive_int)
+    """Adam steps of ``masked_sgd`` (its own budget, not ``iterations``)."""
+    seed: int = param(0, check_seed)
+    """seed of the mask and the method."""
+    tau: float = param(0.05, check_positive)
+    """policy-quality temperature."""
+
+
+def fig13_completion(cfg: Fig13Config) -> dict:
+    """Hide ``sparsity`` of the matrix of ``cfg.form`` (uvfa.core.matrix.data_matrix: V form
+    M[s, g] = V*_g(s); Q form M[s * A + a, g] = Q*_g(s, a)) and complete it at rank n from the rest.
+
+    Returns: matrix (R, G), mask (R, G) bool (True = observed), phi_hat (R, n), psi_hat (G, n), reconstruction =
+    phi_hat @ psi_hat.T (the paper's phi_hat^T psi_hat), goals (G,) the goal states of the columns, form, n_actions,
+    the scalars of uvfa.core.metrics.completion_scores (policy_quality, mse_hidden, mse_observed, mse_all,
+    mse_q_all) and floors (the ``floor_<name>_all`` columns of uvfa.core.metrics.split_floors).
+    """
+    section = "fig13_completion"
+    world = experiment_world(section, cfg.env, cfg.layout_file, cfg.gamma)
+    mdp, q_star = world.mdp, world.q_star
+    goals = world.goal_candidates(cfg.lava_goals)
+    matrix = data_matrix(q_star, goals, cfg.form)
+    check_rank(f"{section}.rank", cfg.rank, *matrix.shape)
+    mask = draw_mask(matrix.shape, cfg.sparsity, cfg.seed, param=f"{section}.sparsity")
+    factors = complete_factors(
+        cfg.method, matrix, mask, cfg.rank, cfg.seed, iterations=cfg.iterations, ridge=cfg.ridge, steps=cfg.steps
+    )
+    recon = factors.reconstruct()
+    return {
+        "matrix": matrix,
+        "mask": mask,
+        "phi_hat": factors.phi_hat,
+        "psi_hat": factors.psi_hat,
+        "reconstruction": recon,
+        "goals": goals,
+        "form": cfg.form,
+        "n_actions": mdp.n_actions,
+        **completion_scores(recon, matrix, mask, q_star, mdp, goals, cfg.form, cfg.tau),
+        "floors": split_floors(q_star, mdp, {"all": goals}, goals, cfg.form, cfg.tau),
+    }
+
+
+EXPERIMENTS = {"fig5_rank": Fig5Config, "fig6_sparsity": Fig6Config, "fig13_completion": Fig13Config}

@@ -1,0 +1,163 @@
+"""Low-rank factors of the ground truth and their maps (section 4.1; Figs. 2 and 4): single runs, no sweep.
+
+Fig. 4 shows V* for a few goals beside its rank-n reconstruction and the n state factors; Fig. 2 maps the state
+and goal embeddings of the rank-n SVD of V* with t-SNE. Each builds its own world (a registered one by name) and its
+ground truth (``World.q_star``, supplement A), as every cell does, so it reads no root pipeline artefact.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from uvfa.core.errors import ConfigError
+from uvfa.core.factorise import svd_factorise
+from uvfa.core.validate import (
+    Config,
+    check_at_least,
+    check_open_unit,
+    check_positive,
+    check_positive_int,
+    check_seed,
+    param,
+)
+from uvfa.envs.world import World, make_world
+from uvfa.experiments.common import WorldConfig, check_env, check_named_env, check_rank, experiment_world
+
+__all__ = ["Fig2Config", "Fig4Config", "fig2_embeddings", "fig4_factors", "state_colours"]
+
+
+@dataclass(frozen=True)
+class Fig4Config(WorldConfig):
+    """``fig4_factors``: V* for a few goals, its rank-n reconstruction, and the n state factors (Fig. 4). It builds
+    its own world and ground truth, as every cell does, so it reads no root pipeline artefact."""
+
+    section: ClassVar[str] = "fig4_factors"
+
+    rank: int = param(3, check_positive_int, what="an integer >= 1")
+    """n of the truncated SVD of the S x G matrix V*(s, g) = max_a Q*_g(s, a)."""
+    goals: int = param(5, check_positive_int, what="an integer >= 1")
+    """number of goals shown, spread evenly over the goal indices."""
+    env: str = param("four_rooms", check_env)
+    """the world: a built-in name (four_rooms, one_room_7x7, ...) or ``file`` / ``lava_file`` (a gridworld /
+    LavaWorld layout file, ``layout_file``); every state is a goal."""
+    layout_file: str = "../layouts/example.txt"
+    """the layout file when env is ``file`` / ``lava_file``: a path relative to experiments/ (where the stage runs).
+    Its stage depends on this file whatever the world (dvc.yaml names it), so it must exist."""
+    gamma: float = param(0.9, check_open_unit)
+    """external discount gamma_ext, in (0, 1) (the root pipeline's 0.9)."""
+
+
+def fig4_factors(cfg: Fig4Config) -> dict:
+    """V*(s, g) = max_a Q*_g(s, a) of every goal g = state of ``cfg``'s world as an S x G matrix, its rank-n SVD,
+    and ``goals`` goals spread over the map.
+
+    Returns ``goals`` (K,), ``v_star`` (K, S), ``v_rank`` (K, S), ``factors`` (S, n) (phi_hat) and ``map`` (the
+    world's flat map for figures, uvfa.envs.world.World.map_view).
+    """
+    world = experiment_world(cfg.section, cfg.env, cfg.layout_file, cfg.gamma)
+    most = min(world.n_states, world.n_goals)  # the S x G matrix's rank
+    if cfg.rank > most:
+        raise ConfigError(f"{cfg.section}.rank: must lie in [1, {most}], got {cfg.rank}")
+    v = world.q_star.max(axis=2).T  # (S, G)
+    factors = svd_factorise(v, cfg.rank)
+    recon = factors.reconstruct()
+    k = min(cfg.goals, v.shape[1])
+    goals = np.unique(np.linspace(0, v.shape[1] - 1, k).round().astype(int))
+    return {
+        "goals": goals,
+        "v_star": v[:, goals].T,
+        "v_rank": recon[:, goals].T,
+        "factors": factors.phi_hat,
+        "map": world.map_view(),
+    }
+
+
+@dataclass(frozen=True)
+class Fig2Config(Config):
+    """``fig2_embeddings``: low-rank embeddings of V* and their t-SNE maps (Fig. 2, section 4.1)."""
+
+    section: ClassVar[str] = "fig2_embeddings"
+
+    env: str = param("one_room_7x7", check_named_env)
+    """the world by name, one whose goals are states: a built-in LavaWorld (the paper: one room) or ``four_rooms``."""
+    gamma: float = param(0.9, check_open_unit)
+    """external discount gamma_ext, in (0, 1)."""
+    rank: int = param(7, check_positive_int, what="an integer >= 1")
+    """n of the truncated SVD of the S x G matrix V*(s, g) = max_a Q*_g(s, a) (every state a goal)."""
+    perplexity: float = param(5.0, check_positive)
+    """sklearn t-SNE perplexity (capped at (points - 1) / 3)."""
+    tsne_iterations: int = param(2000, check_at_least, 250, why="sklearn's minimum")
+    """sklearn t-SNE iterations (max_iter), >= 250."""
+    tsne_seed: int = param(0, check_seed)
+    """t-SNE seed (exact method, so the map is a fixed function of the seed)."""
+
+
+def state_colours(world: World) -> np.ndarray:
+    """(S, 4) RGBA: a colour per state from its position (row: red, column: blue, room: green); lava black.
+
+    The same array colours a state and the goal that is that state, so the panels of Fig. 2 correspond."""
+    rooms, r, c = (world.cells[:, i].astype(np.float64) for i in range(3))
+    red = 0.1 + 0.8 * r / max(world.height - 1, 1)
+    blue = 0.1 + 0.8 * c / max(world.width - 1, 1)
+    green = 0.2 + 0.6 * rooms / max(world.n_rooms - 1, 1) if world.n_rooms > 1 else np.full_like(r, 0.55)
+    rgba = np.stack([red, green, blue, np.ones_like(r)], axis=1)
+    rgba[world.lava, :3] = 0.0
+    return rgba
+
+
+def _tsne(points: np.ndarray, cfg: Fig2Config) -> np.ndarray:
+    from sklearn.manifold import TSNE
+
+    perplexity = min(cfg.perplexity, (len(points) - 1) / 3.0)
+    tsne = TSNE(
+        n_components=2,
+        perplexity=perplexity,
+        method="exact",
+        init="pca",
+        random_state=cfg.tsne_seed,
+        max_iter=cfg.tsne_iterations,
+    )
+    return tsne.fit_transform(points.astype(np.float64))
+
+
+def fig2_embeddings(cfg: Fig2Config) -> dict:
+    """Rank-n SVD of V* (S x G, G = S), V* ~ phi_hat psi_hat^T, and 2-D t-SNE maps of phi_hat and psi_hat.
+
+    Returns: terrain (R, H, W), cells (S, 3), lava (S,) bool, v_star (S, S) [s, g], phi_hat (S, n),
+    psi_hat (S, n), state_xy (S, 2) (NaN on lava: a lava state reaches no goal, so its row of V* and its
+    phi_hat are 0 and t-SNE would pile them up on one point), goal_xy (S, 2) (lava goals included),
+    colours (S, 4) (:func:`state_colours`, shared by both maps), edges (E, 2) the pairs of distinct
+    non-lava states one move apart (s < s'; a move onto the door joins the entry cell), singular_values.
+    """
+    section = "fig2_embeddings"
+    world = make_world(cfg.env, None, cfg.gamma)  # cfg.env passed check_named_env: its name alone builds it
+    mdp, q_star = world.mdp, world.q_star
+    v = q_star.max(axis=2).T  # (S, G): V*_g(s)
+    check_rank(f"{section}.rank", cfg.rank, *v.shape)
+    factors = svd_factorise(v, cfg.rank)
+    src = np.repeat(np.arange(mdp.n_states), mdp.n_actions)
+    dst = mdp.next_state.reshape(-1)
+    pairs = np.stack([np.minimum(src, dst), np.maximum(src, dst)], axis=1)
+    lava = world.lava
+    edges = np.unique(pairs[(src != dst) & ~lava[src] & ~lava[dst]], axis=0)
+    state_xy = np.full((world.n_states, 2), np.nan)
+    state_xy[~lava] = _tsne(factors.phi_hat[~lava], cfg)  # lava rows of V* are all 0: one point, left out
+    return {
+        "terrain": world.terrain,
+        "cells": world.cells,
+        "lava": lava,
+        "v_star": v,
+        "phi_hat": factors.phi_hat,
+        "psi_hat": factors.psi_hat,
+        "state_xy": state_xy,
+        "goal_xy": _tsne(factors.psi_hat, cfg),
+        "colours": state_colours(world),
+        "edges": edges,
+        "singular_values": factors.singular_values,
+    }
+
+
+EXPERIMENTS = {"fig4_factors": Fig4Config, "fig2_embeddings": Fig2Config}
