@@ -11,13 +11,14 @@ stages:
       --sections root
     deps:
       - src/uvfa/__init__.py
-      - src/uvfa/cluster
       - src/uvfa/core
       - src/uvfa/data
       - src/uvfa/envs
       - src/uvfa/experiments
       - src/uvfa/learn
       - src/uvfa/models
+      - src/uvfa/pipeline
+      - src/uvfa/plots
       - stages/_common.py
       - stages/check_params.py
       - params.yaml
@@ -33,6 +34,7 @@ stages:
       - src/uvfa/core
       - src/uvfa/data
       - src/uvfa/envs
+      - src/uvfa/pipeline
       - stages/_common.py
       - stages/env.py
       - ${env.layout_file}
@@ -52,6 +54,7 @@ stages:
       - src/uvfa/core
       - src/uvfa/data
       - src/uvfa/envs
+      - src/uvfa/pipeline
       - stages/_common.py
       - stages/generate.py
       - ${env.layout_file}
@@ -77,6 +80,7 @@ stages:
       - src/uvfa/envs
       - src/uvfa/learn
       - src/uvfa/models
+      - src/uvfa/pipeline
       - stages/_common.py
       - stages/horde.py
       - data/experience/transitions.mcap
@@ -100,6 +104,7 @@ stages:
       - src/uvfa/core
       - src/uvfa/data
       - src/uvfa/envs
+      - src/uvfa/pipeline
       - stages/_common.py
       - stages/truth.py
       - data/env/states.parquet
@@ -119,6 +124,7 @@ stages:
       - src/uvfa/core
       - src/uvfa/data
       - src/uvfa/envs
+      - src/uvfa/pipeline
       - stages/_common.py
       - stages/matrix.py
       - data/experience/transitions.mcap
@@ -138,13 +144,12 @@ stages:
       --singular-values reports/factorise/singular_values.csv
     deps:
       - src/uvfa/__init__.py
-      - src/uvfa/cluster
       - src/uvfa/core
       - src/uvfa/data
       - src/uvfa/envs
-      - src/uvfa/experiments
       - src/uvfa/learn
       - src/uvfa/models
+      - src/uvfa/pipeline
       - stages/_common.py
       - stages/factorise.py
       - data/matrix/values.parquet
@@ -177,6 +182,7 @@ stages:
       - src/uvfa/envs
       - src/uvfa/learn
       - src/uvfa/models
+      - src/uvfa/pipeline
       - src/uvfa/plots
       - stages/_common.py
       - stages/regress.py
@@ -214,6 +220,7 @@ stages:
       - src/uvfa/data
       - src/uvfa/envs
       - src/uvfa/models
+      - src/uvfa/pipeline
       - src/uvfa/plots
       - stages/_common.py
       - stages/evaluate.py
@@ -257,9 +264,9 @@ stages:
       - src/uvfa/core
       - src/uvfa/data
       - src/uvfa/envs
-      - src/uvfa/experiments
       - src/uvfa/learn
       - src/uvfa/models
+      - src/uvfa/pipeline
       - stages/_common.py
       - stages/bootstrap.py
       - data/experience/transitions.mcap

@@ -16,7 +16,7 @@ Seed stacking: the core of one update for 2 and 5 separate models against the sa
 (torch.func.stack_module_state and vmap), seed-updates/s side by side.
 
 Default cells (each run once, params as the config defaults): fig11_cell at held-out fraction 0.5,
-fig12_cell at seed 0, figD_cell at its first run (four_rooms_8x8/ds_shared); ``--cells`` picks
+fig12_bootstrap_cell at seed 0, figD_cell at its first run (four_rooms_8x8/ds_shared); ``--cells`` picks
 some, ``--skip-cells`` none. fig11's default cell must take under 5 minutes: exit status 1 if not.
 Rows of each cell's results are summarised (mean policy quality) so the numbers can be reported.
 
@@ -52,7 +52,8 @@ import yaml  # noqa: E402
 from uvfa.core.config import from_mapping  # noqa: E402
 from uvfa.data.experience import random_walk  # noqa: E402
 from uvfa.envs.world import make_world  # noqa: E402
-from uvfa.experiments import bootstrap as bx  # noqa: E402
+from uvfa.experiments import bootstrapping, reachability, transfer  # noqa: E402
+from uvfa.experiments.registry import SECTIONS
 from uvfa.learn.bootstrap import BootstrapConfig, held_out_pairs, train_bootstrap  # noqa: E402
 from uvfa.models.architectures import build_uvfa  # noqa: E402
 
@@ -69,32 +70,34 @@ _overrides: dict[str, dict] = {}  # QUICK under --quick, else nothing
 
 
 def config(name: str):
-    return from_mapping(bx.EXPERIMENTS[name], name, {**(PARAMS.get(name) or {}), **_overrides.get(name, {})})
+    return from_mapping(SECTIONS[name], name, {**(PARAMS.get(name) or {}), **_overrides.get(name, {})})
 
 
 def setting(model_name: str, seed: int = 0):
-    """(cfg, problem, history, model) of the fig11 setting for ``model_name`` (bx.FIG11_MODELS) and ``seed``."""
+    """(cfg, world, inputs, history, model) of the fig11 setting for ``model_name`` (bootstrapping.FIG11_MODELS) and
+    ``seed``; the inputs of states and goals are the world's pixel observations, as fig11_cell's."""
     cfg = config("fig11_bootstrap")
-    env = bx.lava_problem(cfg.layout, cfg.gamma)
-    hist = bx.history_for(env, cfg.history_steps, cfg.episode_length, seed)
-    return cfg, env, hist, bx.fig11_model(cfg, model_name, env, seed)
+    world = make_world(cfg.layout, None, cfg.gamma)
+    x = world.features("observation")
+    hist = bootstrapping.history_for(world, cfg.history_steps, cfg.episode_length, seed)
+    return cfg, world, x, hist, bootstrapping.fig11_model(cfg, model_name, x.shape[1], world.n_actions, seed)
 
 
 def updates_per_second(updates: int, goal_batch: int, model_name: str, batch_size: int, **learner) -> float:
     """Updates/s of train_bootstrap in the fig11 setting with ``model_name``, ``batch_size`` transitions and
     ``goal_batch`` goals per update; ``learner`` overrides BootstrapConfig fields (check_every, reuse_psi, fused_adam)."""
-    cfg, env, hist, model = setting(model_name)
+    cfg, world, x, hist, model = setting(model_name)
     boot = BootstrapConfig(steps=updates, batch_size=batch_size, lr=cfg.lr, goal_batch=goal_batch, **learner)
     curve = train_bootstrap(
         model,
         hist,
-        env.x,
-        env.x,
-        np.arange(env.world.n_states),
+        x,
+        x,
+        np.arange(world.n_states),
         boot,
         generator=torch.Generator().manual_seed(0),
         eval_every=updates,
-        next_state_table=env.world.mdp.next_state if model.form == "V" else None,
+        next_state_table=world.mdp.next_state if model.form == "V" else None,
     )
     return updates / float(curve.seconds[-1])
 
@@ -116,10 +119,12 @@ def stacking(model_name: str, n_seeds: int, updates: int, batch_size: int, goal_
     for the same models stacked into one (torch.func.stack_module_state, vmap over the seeds, one Adam)."""
     from torch.func import functional_call, stack_module_state, vmap
 
-    cfg, env, _, _ = setting(model_name)
-    x = torch.as_tensor(np.asarray(env.x, dtype=np.float32))
+    cfg, world, x_world, _, _ = setting(model_name)
+    x = torch.as_tensor(np.asarray(x_world, dtype=np.float32))
     n, k, b = x.shape[0], goal_batch, batch_size
-    models = [_Table(bx.fig11_model(cfg, model_name, env, seed)) for seed in range(n_seeds)]
+    models = [
+        _Table(bootstrapping.fig11_model(cfg, model_name, x.shape[1], world.n_actions, seed)) for seed in range(n_seeds)
+    ]
     gen = torch.Generator().manual_seed(0)
 
     def draw(*lead):
@@ -241,7 +246,7 @@ def main() -> int:
         return 0
     cfg = config("fig11_bootstrap")
     b = cfg.batch_size
-    n_goals = bx.lava_problem(cfg.layout, cfg.gamma).world.n_states
+    n_goals = make_world(cfg.layout, None, cfg.gamma).n_states
     # the setting issue 13 was measured in: the literal model, every goal for each of 24 transitions, the
     # straightforward learner; each row's pairs/s is set against it
     reference = updates_per_second(args.updates, n_goals, "literal", b, **STRAIGHTFORWARD) * b * n_goals
@@ -273,9 +278,9 @@ def main() -> int:
         return 0
     status = 0
     cells = {
-        "fig11": lambda: bx.fig11_cell(config("fig11_bootstrap"), 0.5),
-        "fig12": lambda: bx.fig12_cell(config("fig12_bootstrap"), 0),
-        "figD": lambda: bx.figD_cell(config("figD_embeddings"), config("figD_embeddings").runs[0])[0],
+        "fig11": lambda: bootstrapping.fig11_cell(config("fig11_bootstrap"), 0.5),
+        "fig12": lambda: transfer.fig12_bootstrap_cell(config("fig12_bootstrap"), 0)[0],
+        "figD": lambda: reachability.figD_cell(config("figD_embeddings"), config("figD_embeddings").runs[0])[0],
     }
     for name in [c for c in args.cells.split(",") if c]:
         t0 = time.perf_counter()

@@ -19,10 +19,10 @@ import time
 import numpy as np
 import torch
 
+from uvfa.core.metrics import held_out_scores
 from uvfa.core.truth import value_iteration
 from uvfa.data.experience import random_walk
 from uvfa.envs.world import make_world
-from uvfa.experiments.bootstrap import scores
 from uvfa.learn.bootstrap import BootstrapConfig, train_bootstrap
 from uvfa.models.architectures import build_uvfa
 
@@ -68,7 +68,7 @@ def main() -> None:
     def evaluate(m) -> dict:
         with torch.no_grad():
             q = m.table(torch.from_numpy(xs), torch.from_numpy(xs)).double().numpy()
-        r = scores(q, q_star, world.mdp, goals, 0.05)
+        r = held_out_scores(q, q_star, world.mdp, goals, 0.05)
         return {"policy_quality": r["policy_quality"], "mse": r["mse"]}
 
     t0 = time.perf_counter()

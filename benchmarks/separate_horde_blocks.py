@@ -73,7 +73,7 @@ def main() -> int:
         print(f"{name}: " + ", ".join(f"{k} {'equal' if v else 'DIFFERENT'}" for k, v in checks.items()))
         ok &= all(checks.values())
     # not in the exit status: a block of one demon (vmap over a batch of one) sums its output bias's gradient in
-    # another order, so uvfa.experiments.pacman.train_demons_sharded keeps every block at 2 demons or more
+    # another order, so uvfa.cluster.horde.train_demons_sharded keeps every block at 2 demons or more
     one = probe(lambda: mlp_torso(17, 64), 64, torch.rand(32, 17), 6, slice(3, 4))
     print(
         "MLP torso, 6 demons, block 3..3 (one demon; blocks are kept >= 2): "

@@ -14,9 +14,6 @@ stages:
       --sections experiments
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/cluster/__init__.py
-      - ../src/uvfa/cluster/cells.py
-      - ../src/uvfa/cluster/horde.py
       - ../src/uvfa/core/__init__.py
       - ../src/uvfa/core/completion.py
       - ../src/uvfa/core/config.py
@@ -36,6 +33,8 @@ stages:
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
       - ../src/uvfa/envs/__init__.py
       - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
@@ -47,25 +46,39 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/bootstrapping.py
+      - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/four_rooms.py
-      - ../src/uvfa/experiments/lavaworld.py
-      - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/experiments/curves.py
+      - ../src/uvfa/experiments/extrapolation.py
+      - ../src/uvfa/experiments/factors.py
+      - ../src/uvfa/experiments/horde.py
+      - ../src/uvfa/experiments/interpolation.py
+      - ../src/uvfa/experiments/reachability.py
       - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/pacman_config.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
       - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
+      - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/bootstrap.py
+      - ../src/uvfa/plots/four_rooms.py
+      - ../src/uvfa/plots/lavaworld.py
+      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/check_params.py
       - params.yaml
@@ -98,6 +111,8 @@ stages:
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
       - ../src/uvfa/envs/__init__.py
       - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
@@ -109,24 +124,38 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/bootstrapping.py
+      - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/four_rooms.py
-      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/curves.py
+      - ../src/uvfa/experiments/extrapolation.py
+      - ../src/uvfa/experiments/factors.py
+      - ../src/uvfa/experiments/horde.py
+      - ../src/uvfa/experiments/interpolation.py
+      - ../src/uvfa/experiments/reachability.py
       - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
       - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
+      - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/bootstrap.py
+      - ../src/uvfa/plots/four_rooms.py
+      - ../src/uvfa/plots/lavaworld.py
+      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/cell.py
@@ -175,6 +204,8 @@ stages:
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
       - ../src/uvfa/envs/__init__.py
       - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
@@ -186,24 +217,33 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/bootstrapping.py
+      - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/four_rooms.py
-      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/curves.py
+      - ../src/uvfa/experiments/extrapolation.py
+      - ../src/uvfa/experiments/factors.py
+      - ../src/uvfa/experiments/horde.py
+      - ../src/uvfa/experiments/interpolation.py
+      - ../src/uvfa/experiments/reachability.py
       - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
       - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
@@ -248,6 +288,8 @@ stages:
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
       - ../src/uvfa/envs/__init__.py
       - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
@@ -259,24 +301,38 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/bootstrapping.py
+      - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/four_rooms.py
-      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/curves.py
+      - ../src/uvfa/experiments/extrapolation.py
+      - ../src/uvfa/experiments/factors.py
+      - ../src/uvfa/experiments/horde.py
+      - ../src/uvfa/experiments/interpolation.py
+      - ../src/uvfa/experiments/reachability.py
       - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
       - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
+      - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/bootstrap.py
+      - ../src/uvfa/plots/four_rooms.py
+      - ../src/uvfa/plots/lavaworld.py
+      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/cell.py
@@ -325,6 +381,8 @@ stages:
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
       - ../src/uvfa/envs/__init__.py
       - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
@@ -336,24 +394,33 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/bootstrapping.py
+      - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/four_rooms.py
-      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/curves.py
+      - ../src/uvfa/experiments/extrapolation.py
+      - ../src/uvfa/experiments/factors.py
+      - ../src/uvfa/experiments/horde.py
+      - ../src/uvfa/experiments/interpolation.py
+      - ../src/uvfa/experiments/reachability.py
       - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
       - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
@@ -395,6 +462,8 @@ stages:
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
       - ../src/uvfa/envs/__init__.py
       - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
@@ -406,24 +475,33 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/bootstrapping.py
+      - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/four_rooms.py
-      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/curves.py
+      - ../src/uvfa/experiments/extrapolation.py
+      - ../src/uvfa/experiments/factors.py
+      - ../src/uvfa/experiments/horde.py
+      - ../src/uvfa/experiments/interpolation.py
+      - ../src/uvfa/experiments/reachability.py
       - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
       - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
@@ -472,6 +550,8 @@ stages:
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
       - ../src/uvfa/envs/__init__.py
       - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
@@ -483,24 +563,38 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/bootstrapping.py
+      - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/four_rooms.py
-      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/curves.py
+      - ../src/uvfa/experiments/extrapolation.py
+      - ../src/uvfa/experiments/factors.py
+      - ../src/uvfa/experiments/horde.py
+      - ../src/uvfa/experiments/interpolation.py
+      - ../src/uvfa/experiments/reachability.py
       - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
       - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
+      - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/bootstrap.py
+      - ../src/uvfa/plots/four_rooms.py
+      - ../src/uvfa/plots/lavaworld.py
+      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/cell.py
@@ -553,6 +647,8 @@ stages:
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
       - ../src/uvfa/envs/__init__.py
       - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
@@ -564,24 +660,33 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/bootstrapping.py
+      - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/four_rooms.py
-      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/curves.py
+      - ../src/uvfa/experiments/extrapolation.py
+      - ../src/uvfa/experiments/factors.py
+      - ../src/uvfa/experiments/horde.py
+      - ../src/uvfa/experiments/interpolation.py
+      - ../src/uvfa/experiments/reachability.py
       - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
       - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
@@ -627,6 +732,8 @@ stages:
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
       - ../src/uvfa/envs/__init__.py
       - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
@@ -638,24 +745,38 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/bootstrapping.py
+      - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/four_rooms.py
-      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/curves.py
+      - ../src/uvfa/experiments/extrapolation.py
+      - ../src/uvfa/experiments/factors.py
+      - ../src/uvfa/experiments/horde.py
+      - ../src/uvfa/experiments/interpolation.py
+      - ../src/uvfa/experiments/reachability.py
       - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
       - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
+      - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/bootstrap.py
+      - ../src/uvfa/plots/four_rooms.py
+      - ../src/uvfa/plots/lavaworld.py
+      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/cell.py
@@ -710,6 +831,8 @@ stages:
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
       - ../src/uvfa/envs/__init__.py
       - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
@@ -721,24 +844,33 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/bootstrapping.py
+      - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/four_rooms.py
-      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/curves.py
+      - ../src/uvfa/experiments/extrapolation.py
+      - ../src/uvfa/experiments/factors.py
+      - ../src/uvfa/experiments/horde.py
+      - ../src/uvfa/experiments/interpolation.py
+      - ../src/uvfa/experiments/reachability.py
       - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
       - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
@@ -789,6 +921,8 @@ stages:
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
       - ../src/uvfa/envs/__init__.py
       - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
@@ -800,24 +934,38 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/bootstrapping.py
+      - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/four_rooms.py
-      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/curves.py
+      - ../src/uvfa/experiments/extrapolation.py
+      - ../src/uvfa/experiments/factors.py
+      - ../src/uvfa/experiments/horde.py
+      - ../src/uvfa/experiments/interpolation.py
+      - ../src/uvfa/experiments/reachability.py
       - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
       - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
+      - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/bootstrap.py
+      - ../src/uvfa/plots/four_rooms.py
+      - ../src/uvfa/plots/lavaworld.py
+      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/cell.py
@@ -872,6 +1020,8 @@ stages:
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
       - ../src/uvfa/envs/__init__.py
       - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
@@ -883,24 +1033,33 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/bootstrapping.py
+      - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/four_rooms.py
-      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/curves.py
+      - ../src/uvfa/experiments/extrapolation.py
+      - ../src/uvfa/experiments/factors.py
+      - ../src/uvfa/experiments/horde.py
+      - ../src/uvfa/experiments/interpolation.py
+      - ../src/uvfa/experiments/reachability.py
       - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
       - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
@@ -946,6 +1105,8 @@ stages:
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
       - ../src/uvfa/envs/__init__.py
       - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
@@ -957,24 +1118,33 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/bootstrapping.py
+      - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/four_rooms.py
-      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/curves.py
+      - ../src/uvfa/experiments/extrapolation.py
+      - ../src/uvfa/experiments/factors.py
+      - ../src/uvfa/experiments/horde.py
+      - ../src/uvfa/experiments/interpolation.py
+      - ../src/uvfa/experiments/reachability.py
       - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
       - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
@@ -1021,6 +1191,8 @@ stages:
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
       - ../src/uvfa/envs/__init__.py
       - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
@@ -1032,24 +1204,33 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/bootstrapping.py
+      - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/four_rooms.py
-      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/curves.py
+      - ../src/uvfa/experiments/extrapolation.py
+      - ../src/uvfa/experiments/factors.py
+      - ../src/uvfa/experiments/horde.py
+      - ../src/uvfa/experiments/interpolation.py
+      - ../src/uvfa/experiments/reachability.py
       - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
       - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
@@ -1110,6 +1291,8 @@ stages:
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
       - ../src/uvfa/envs/__init__.py
       - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
@@ -1121,24 +1304,38 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/bootstrapping.py
+      - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/four_rooms.py
-      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/curves.py
+      - ../src/uvfa/experiments/extrapolation.py
+      - ../src/uvfa/experiments/factors.py
+      - ../src/uvfa/experiments/horde.py
+      - ../src/uvfa/experiments/interpolation.py
+      - ../src/uvfa/experiments/reachability.py
       - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
       - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
+      - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/bootstrap.py
+      - ../src/uvfa/plots/four_rooms.py
+      - ../src/uvfa/plots/lavaworld.py
+      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/cell.py
@@ -1192,6 +1389,8 @@ stages:
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
       - ../src/uvfa/envs/__init__.py
       - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
@@ -1203,24 +1402,33 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/bootstrapping.py
+      - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/four_rooms.py
-      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/curves.py
+      - ../src/uvfa/experiments/extrapolation.py
+      - ../src/uvfa/experiments/factors.py
+      - ../src/uvfa/experiments/horde.py
+      - ../src/uvfa/experiments/interpolation.py
+      - ../src/uvfa/experiments/reachability.py
       - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
       - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
@@ -1266,6 +1474,8 @@ stages:
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
       - ../src/uvfa/envs/__init__.py
       - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
@@ -1277,24 +1487,38 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/bootstrapping.py
+      - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/four_rooms.py
-      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/curves.py
+      - ../src/uvfa/experiments/extrapolation.py
+      - ../src/uvfa/experiments/factors.py
+      - ../src/uvfa/experiments/horde.py
+      - ../src/uvfa/experiments/interpolation.py
+      - ../src/uvfa/experiments/reachability.py
       - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
       - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
+      - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/bootstrap.py
+      - ../src/uvfa/plots/four_rooms.py
+      - ../src/uvfa/plots/lavaworld.py
+      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/cell.py
@@ -1346,6 +1570,8 @@ stages:
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
       - ../src/uvfa/envs/__init__.py
       - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
@@ -1357,24 +1583,33 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/bootstrapping.py
+      - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/four_rooms.py
-      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/curves.py
+      - ../src/uvfa/experiments/extrapolation.py
+      - ../src/uvfa/experiments/factors.py
+      - ../src/uvfa/experiments/horde.py
+      - ../src/uvfa/experiments/interpolation.py
+      - ../src/uvfa/experiments/reachability.py
       - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
       - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
@@ -1405,18 +1640,21 @@ stages:
       - ../src/uvfa/core/errors.py
       - ../src/uvfa/core/factorise.py
       - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/core/lazy.py
       - ../src/uvfa/core/matrix.py
       - ../src/uvfa/core/mdp.py
       - ../src/uvfa/core/metrics.py
       - ../src/uvfa/core/policy.py
       - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
       - ../src/uvfa/data/__init__.py
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
       - ../src/uvfa/envs/__init__.py
       - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
@@ -1428,25 +1666,38 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/bootstrapping.py
+      - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/four_rooms.py
-      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/curves.py
+      - ../src/uvfa/experiments/extrapolation.py
+      - ../src/uvfa/experiments/factors.py
+      - ../src/uvfa/experiments/horde.py
+      - ../src/uvfa/experiments/interpolation.py
+      - ../src/uvfa/experiments/reachability.py
       - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/core/jit_cache.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
       - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
+      - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/bootstrap.py
+      - ../src/uvfa/plots/four_rooms.py
+      - ../src/uvfa/plots/lavaworld.py
+      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/cell.py
@@ -1499,6 +1750,8 @@ stages:
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
       - ../src/uvfa/envs/__init__.py
       - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
@@ -1510,24 +1763,33 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/bootstrapping.py
+      - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/four_rooms.py
-      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/curves.py
+      - ../src/uvfa/experiments/extrapolation.py
+      - ../src/uvfa/experiments/factors.py
+      - ../src/uvfa/experiments/horde.py
+      - ../src/uvfa/experiments/interpolation.py
+      - ../src/uvfa/experiments/reachability.py
       - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
       - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
@@ -1600,6 +1862,8 @@ stages:
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
       - ../src/uvfa/envs/__init__.py
       - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
@@ -1611,24 +1875,33 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/bootstrapping.py
+      - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/four_rooms.py
-      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/curves.py
+      - ../src/uvfa/experiments/extrapolation.py
+      - ../src/uvfa/experiments/factors.py
+      - ../src/uvfa/experiments/horde.py
+      - ../src/uvfa/experiments/interpolation.py
+      - ../src/uvfa/experiments/reachability.py
       - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
       - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
@@ -1673,6 +1946,8 @@ stages:
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
       - ../src/uvfa/envs/__init__.py
       - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
@@ -1684,24 +1959,38 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/bootstrapping.py
+      - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/four_rooms.py
-      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/curves.py
+      - ../src/uvfa/experiments/extrapolation.py
+      - ../src/uvfa/experiments/factors.py
+      - ../src/uvfa/experiments/horde.py
+      - ../src/uvfa/experiments/interpolation.py
+      - ../src/uvfa/experiments/reachability.py
       - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
       - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
+      - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/bootstrap.py
+      - ../src/uvfa/plots/four_rooms.py
+      - ../src/uvfa/plots/lavaworld.py
+      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/cell.py
@@ -1757,6 +2046,8 @@ stages:
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
       - ../src/uvfa/envs/__init__.py
       - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
@@ -1768,24 +2059,33 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/bootstrapping.py
+      - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/four_rooms.py
-      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/curves.py
+      - ../src/uvfa/experiments/extrapolation.py
+      - ../src/uvfa/experiments/factors.py
+      - ../src/uvfa/experiments/horde.py
+      - ../src/uvfa/experiments/interpolation.py
+      - ../src/uvfa/experiments/reachability.py
       - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
       - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
@@ -1861,6 +2161,8 @@ stages:
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
       - ../src/uvfa/envs/__init__.py
       - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
@@ -1872,24 +2174,33 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/bootstrapping.py
+      - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/four_rooms.py
-      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/curves.py
+      - ../src/uvfa/experiments/extrapolation.py
+      - ../src/uvfa/experiments/factors.py
+      - ../src/uvfa/experiments/horde.py
+      - ../src/uvfa/experiments/interpolation.py
+      - ../src/uvfa/experiments/reachability.py
       - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
       - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
@@ -1966,6 +2277,8 @@ stages:
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
       - ../src/uvfa/envs/__init__.py
       - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
@@ -1977,24 +2290,33 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/bootstrapping.py
+      - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/four_rooms.py
-      - ../src/uvfa/experiments/lavaworld.py
+      - ../src/uvfa/experiments/curves.py
+      - ../src/uvfa/experiments/extrapolation.py
+      - ../src/uvfa/experiments/factors.py
+      - ../src/uvfa/experiments/horde.py
+      - ../src/uvfa/experiments/interpolation.py
+      - ../src/uvfa/experiments/reachability.py
       - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/supervised.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
       - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py

@@ -14,9 +14,6 @@ stages:
       --sections pacman
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/cluster/__init__.py
-      - ../src/uvfa/cluster/cells.py
-      - ../src/uvfa/cluster/horde.py
       - ../src/uvfa/core/__init__.py
       - ../src/uvfa/core/completion.py
       - ../src/uvfa/core/config.py
@@ -36,6 +33,8 @@ stages:
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
       - ../src/uvfa/envs/__init__.py
       - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
@@ -47,25 +46,39 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/bootstrap.py
+      - ../src/uvfa/experiments/bootstrapping.py
+      - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/four_rooms.py
-      - ../src/uvfa/experiments/lavaworld.py
-      - ../src/uvfa/experiments/pacman.py
+      - ../src/uvfa/experiments/curves.py
+      - ../src/uvfa/experiments/extrapolation.py
+      - ../src/uvfa/experiments/factors.py
+      - ../src/uvfa/experiments/horde.py
+      - ../src/uvfa/experiments/interpolation.py
+      - ../src/uvfa/experiments/reachability.py
       - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/pacman_config.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
       - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
+      - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/bootstrap.py
+      - ../src/uvfa/plots/four_rooms.py
+      - ../src/uvfa/plots/lavaworld.py
+      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/check_params.py
       - params.yaml
@@ -76,9 +89,6 @@ stages:
       --out data/experience.mcap
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/cluster/__init__.py
-      - ../src/uvfa/cluster/cells.py
-      - ../src/uvfa/cluster/horde.py
       - ../src/uvfa/core/__init__.py
       - ../src/uvfa/core/completion.py
       - ../src/uvfa/core/config.py
@@ -98,6 +108,8 @@ stages:
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
       - ../src/uvfa/envs/__init__.py
       - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
@@ -108,21 +120,23 @@ stages:
       - ../src/uvfa/envs/ms_pacman.py
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
-      - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/pacman.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/pacman_config.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
       - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
       - ../stages/_common.py
       - ../stages/pacman_generate.py
     params:
@@ -167,6 +181,8 @@ stages:
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
       - ../src/uvfa/envs/__init__.py
       - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
@@ -184,14 +200,19 @@ stages:
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/pacman.py
+      - ../src/uvfa/learn/pacman_config.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
       - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
       - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
@@ -263,6 +284,8 @@ stages:
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
       - ../src/uvfa/envs/__init__.py
       - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
@@ -280,14 +303,19 @@ stages:
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/pacman.py
+      - ../src/uvfa/learn/pacman_config.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
       - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
       - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
@@ -331,9 +359,6 @@ stages:
       --out data/matrix/values.parquet
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/cluster/__init__.py
-      - ../src/uvfa/cluster/cells.py
-      - ../src/uvfa/cluster/horde.py
       - ../src/uvfa/core/__init__.py
       - ../src/uvfa/core/completion.py
       - ../src/uvfa/core/config.py
@@ -353,6 +378,8 @@ stages:
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
       - ../src/uvfa/envs/__init__.py
       - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
@@ -363,21 +390,24 @@ stages:
       - ../src/uvfa/envs/ms_pacman.py
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
-      - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/pacman.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/pacman.py
+      - ../src/uvfa/learn/pacman_config.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
       - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
       - ../stages/_common.py
       - ../stages/pacman_matrix.py
       - data/experience.mcap
@@ -408,9 +438,6 @@ stages:
       --singular-values ../reports/pacman/factorise/singular_values.csv
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/cluster/__init__.py
-      - ../src/uvfa/cluster/cells.py
-      - ../src/uvfa/cluster/horde.py
       - ../src/uvfa/core/__init__.py
       - ../src/uvfa/core/completion.py
       - ../src/uvfa/core/config.py
@@ -430,6 +457,8 @@ stages:
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
       - ../src/uvfa/envs/__init__.py
       - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
@@ -440,21 +469,23 @@ stages:
       - ../src/uvfa/envs/ms_pacman.py
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
-      - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/pacman.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/pacman_config.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
       - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
       - ../stages/_common.py
       - ../stages/factorise.py
       - data/matrix/values.parquet
@@ -484,9 +515,6 @@ stages:
       --loss-figure ../reports/pacman/figures/regress_loss.png
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/cluster/__init__.py
-      - ../src/uvfa/cluster/cells.py
-      - ../src/uvfa/cluster/horde.py
       - ../src/uvfa/core/__init__.py
       - ../src/uvfa/core/completion.py
       - ../src/uvfa/core/config.py
@@ -506,6 +534,8 @@ stages:
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
       - ../src/uvfa/envs/__init__.py
       - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
@@ -516,21 +546,24 @@ stages:
       - ../src/uvfa/envs/ms_pacman.py
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
-      - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/pacman.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/pacman.py
+      - ../src/uvfa/learn/pacman_config.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
       - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
       - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
@@ -586,9 +619,6 @@ stages:
       --reference-config models/reference.json
     deps:
       - ../src/uvfa/__init__.py
-      - ../src/uvfa/cluster/__init__.py
-      - ../src/uvfa/cluster/cells.py
-      - ../src/uvfa/cluster/horde.py
       - ../src/uvfa/core/__init__.py
       - ../src/uvfa/core/completion.py
       - ../src/uvfa/core/config.py
@@ -608,6 +638,8 @@ stages:
       - ../src/uvfa/data/experience.py
       - ../src/uvfa/data/io.py
       - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
       - ../src/uvfa/envs/__init__.py
       - ../src/uvfa/envs/goal_env.py
       - ../src/uvfa/envs/gridworld.py
@@ -625,14 +657,19 @@ stages:
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/supervised.py
+      - ../src/uvfa/learn/pacman.py
+      - ../src/uvfa/learn/pacman_config.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
       - ../src/uvfa/models/architectures.py
       - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
       - ../src/uvfa/models/reachability.py
       - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
       - ../src/uvfa/plots/pacman.py
       - ../src/uvfa/plots/pipeline.py

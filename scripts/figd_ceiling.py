@@ -20,7 +20,8 @@ import math
 import numpy as np
 import torch
 
-from uvfa.experiments.bootstrap import FIGD_ENVS, FigDConfig, figd_problem, goal_candidates, q_from_afterstate, scores
+from uvfa.core.metrics import held_out_scores, q_from_afterstate
+from uvfa.experiments.reachability import FIGD_ENVS, FigDConfig, figd_world
 
 
 def arrival_values(q_star: np.ndarray, goals: np.ndarray, gamma_ext: np.ndarray, gamma: float) -> np.ndarray:
@@ -77,10 +78,10 @@ def main() -> None:
     args = p.parse_args()
     torch.set_num_threads(1)
     cfg = FigDConfig()
-    prob = figd_problem(args.env, cfg)
-    mdp = prob.world.mdp
-    goals = goal_candidates(prob.world, cfg.lava_goals)
-    q = prob.q_star[goals]
+    world = figd_world(args.env, cfg.gamma)
+    mdp = world.mdp
+    goals = world.goal_candidates(cfg.lava_goals)
+    q = world.q_star[goals]
     w = arrival_values(q, goals, mdp.gamma_ext, cfg.gamma)
     with np.errstate(divide="ignore"):
         steps = np.log(w) / math.log(cfg.gamma)  # (G, S), inf where unreachable
@@ -93,7 +94,7 @@ def main() -> None:
         if sym is not None:
             d[:, goals] = sym(between, between.T)
         v = np.where(np.isfinite(d), cfg.gamma**d, 0.0)
-        s = scores(q_from_afterstate(v, mdp), q, mdp, goals, cfg.tau)
+        s = held_out_scores(q_from_afterstate(v, mdp), q, mdp, goals, cfg.tau)
         print(f"{name:>5s} (no embedding): policy quality {s['policy_quality']:.4f}, mse {s['mse']:.6f}")
     distances, sharings = args.distance.split(","), args.sharing.split(",")
     for name, given, allowed in (
@@ -106,7 +107,7 @@ def main() -> None:
     for sharing in sharings:
         for distance in distances:
             v, loss = fit(w, goals, distance, args.rank, cfg.gamma, args.iterations, args.seed, sharing == "shared")
-            s = scores(q_from_afterstate(v, mdp), q, mdp, goals, cfg.tau)
+            s = held_out_scores(q_from_afterstate(v, mdp), q, mdp, goals, cfg.tau)
             print(
                 f"{distance} table, {sharing}, rank {args.rank}, {args.iterations} iterations: fit loss {loss:.6f}, "
                 f"policy quality {s['policy_quality']:.4f}, mse {s['mse']:.6f}"

@@ -23,7 +23,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "stages"))
 
-import _common  # noqa: E402  first: it pins the CPU kernels before numpy and torch load
+import _common  # noqa: E402, F401  first: it pins the CPU kernels before numpy and torch load
 
 import numpy as np  # noqa: E402
 import pacman_evaluate  # noqa: E402
@@ -32,6 +32,8 @@ import torch  # noqa: E402
 
 from uvfa.envs import ms_pacman as mp  # noqa: E402
 from uvfa.experiments import pacman as P  # noqa: E402
+from uvfa.learn.pacman import load_tabular_horde  # noqa: E402
+from uvfa.pipeline.params import load_params  # noqa: E402
 
 from _pacman import read_goals  # noqa: E402
 
@@ -50,7 +52,7 @@ def main() -> None:
     p.add_argument("--workers", type=int, default=None, help="reach-run processes (default: evaluate.workers)")
     args = p.parse_args()
     proj = Path(args.project)
-    params = _common.load_params(str(proj / "params.yaml"), pacman_evaluate.SECTIONS)
+    params = load_params(str(proj / "params.yaml"), pacman_evaluate.SECTIONS)
     cfg = params.config("evaluate")
     goals = read_goals(str(proj / "data/horde/goals.parquet"))
     split = goals["split"].to_numpy()
@@ -58,8 +60,8 @@ def main() -> None:
     specs = [pacman_evaluate.horde_spec(str(proj / f"models/{n}.json")) for n in ("horde", "reference")]
     if any(kind != "tabular" for _, _, kind in specs):
         raise SystemExit("error: the probe reads tabular demons (horde.demons: tabular)")
-    q_horde = P.load_tabular_horde(str(proj / "models/horde.pt"), len(train))
-    q_own = P.load_tabular_horde(str(proj / "models/reference.pt"), len(test))
+    q_horde = load_tabular_horde(str(proj / "models/horde.pt"), len(train))
+    q_own = load_tabular_horde(str(proj / "models/reference.pt"), len(test))
     psi, phi, kind = pacman_evaluate.load_uvfa(str(proj / "models/uvfa.pt"), str(proj / "models/uvfa.json"), "cpu")
     if kind != "tabular":
         raise SystemExit("error: the probe reads a tabular phi (regress.phi: tabular)")

@@ -24,22 +24,23 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "stages"))
-import _common  # noqa: E402  (first: it pins the CPU kernels before numpy and torch load)
+import _common  # noqa: E402, F401  (first: it pins the CPU kernels before numpy and torch load)
 
-from uvfa.core.config import from_mapping  # noqa: E402
-from uvfa.experiments import pacman  # noqa: E402
+from uvfa.core.config import SECTIONS, from_mapping  # noqa: E402
+from uvfa.learn import pacman_config  # noqa: E402
+from uvfa.pipeline.params import load_params  # noqa: E402
 
 import _experiments  # noqa: E402
 
 OUTPUT = ROOT / "docs" / "params.md"
 
 #: Each params file (from the repository root), the schema its stages read it with, and what it drives.
-#: root: the default of _common.load_params; experiments: _experiments.SECTIONS; Ms Pacman: the
-#: SECTIONS that the pacman_* stages pass to load_params.
+#: root: uvfa.core.config.SECTIONS, the default of uvfa.pipeline.params.load_params; experiments:
+#: _experiments.SECTIONS; Ms Pacman: the SECTIONS that the pacman_* stages pass to load_params.
 PARAMS_FILES: tuple[tuple[str, dict[str, type], str], ...] = (
     (
         "params.yaml",
-        _common.SECTIONS,
+        SECTIONS,
         "The root pipeline (`dvc.yaml`, `dvc repro`): env, generate, horde, truth, matrix, factorise, regress, "
         "evaluate and bootstrap.",
     ),
@@ -52,12 +53,12 @@ PARAMS_FILES: tuple[tuple[str, dict[str, type], str], ...] = (
     ),
     (
         "pacman/params.yaml",
-        pacman.SECTIONS,
+        pacman_config.SECTIONS,
         "Ms Pacman (`pacman/dvc.yaml`, a DVC project of its own: `make pacman`), the CPU default preset.",
     ),
     (
         "pacman/params_paper.yaml",
-        pacman.SECTIONS,
+        pacman_config.SECTIONS,
         "The Ms Pacman paper preset (the sections of `pacman/params.yaml`), for a GPU; used by copying it "
         'over `pacman/params.yaml` (pacman/README.md, "Presets").',
     ),
@@ -188,7 +189,7 @@ def render(root: Path = ROOT) -> str:
     """The text of docs/params.md for the params files under ``root`` as they are now."""
     lines = [INTRO]
     for rel, schema, about in PARAMS_FILES:
-        params = _common.load_params(root / rel, schema)
+        params = load_params(root / rel, schema)
         lines += [f"## `{rel}`", "", about, ""]
         order = [s for s in params.raw if s in schema] + [s for s in schema if s not in params.raw]
         for section in order:

@@ -1,7 +1,7 @@
 """Rewrite the code deps of every stage of every dvc.yaml to exactly what its script imports.
 
 A stage's code deps (``src/uvfa/...`` and ``stages/...``) are the transitive import closure of its script
-(tests/test_dvc_contract.py's rule (b), computed by :mod:`uvfa.pipeline.contract`'s twin in that test); this
+(tests/test_dvc_contract.py's rule (b), computed by :func:`uvfa.pipeline.contract.required_deps`); this
 rewrites those lines in place and leaves every other line (comments, data deps, params) as it stands. The root
 project lists packages as folders; a sub-project (experiments/, pacman/) lists files, because its .dvcignore does
 not reach ``../src`` (a folder dep would change with ``__pycache__``).
@@ -19,12 +19,14 @@ from pathlib import Path
 
 import yaml
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tests"))
-import test_dvc_contract as contract  # noqa: E402
+from uvfa.pipeline import contract
 
+ROOT = Path(__file__).resolve().parents[1]
 STAGE = re.compile(r"^  ([A-Za-z0-9_]+):\s*$")
 ITEM = re.compile(r"^(\s+)- (.+?)\s*$")
+#: a stage's deps list, perhaps a YAML anchor (``deps: &id001``) that other stages' ``deps: *id001`` share: the
+#: anchored list is rewritten, and so are its aliases (the same cell script, the same closure)
+DEPS = re.compile(r"^    deps:(\s+&\S+)?\s*$")
 
 
 def code_deps(dvc_file: Path, entry: dict) -> list[str]:
@@ -56,7 +58,7 @@ def sync(dvc_file: Path) -> str:
         m = STAGE.match(line)
         if m:
             stage, in_deps = m.group(1), False
-        elif stage and re.match(r"^    deps:\s*$", line):
+        elif stage and DEPS.match(line):
             in_deps, written = True, False
             out.append(line)
             continue
@@ -78,7 +80,7 @@ def main() -> None:
     p.add_argument("--check", action="store_true", help="change nothing; exit 1 if a file is out of step")
     args = p.parse_args()
     stale = []
-    for dvc_file in contract.DVC_FILES:
+    for dvc_file in (ROOT / rel for rel in contract.DVC_FILES):
         text = sync(dvc_file)
         if text != dvc_file.read_text():
             stale.append(dvc_file.relative_to(ROOT).as_posix())

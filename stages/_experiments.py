@@ -9,12 +9,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import pandas as pd
-
 from uvfa.core.errors import InputError
 from uvfa.experiments.registry import SECTIONS, SWEEPS
 
-__all__ = ["SECTIONS", "SWEEP_KEY", "cell_config", "sweep_values", "sweep_paths", "read_cells"]
+__all__ = ["SECTIONS", "SWEEP_KEY", "cell_config", "sweep_values", "sweep_paths"]
 
 SWEEP_KEY: dict[str, str] = {name: sweep.key for name, sweep in SWEEPS.items()}
 
@@ -36,13 +34,3 @@ def sweep_paths(values: list, experiment: str, pattern: str, cells_dir: Path, su
         if not path.is_file():
             raise InputError(f"{path}: missing cell (run: make {experiment})")
     return paths
-
-
-def read_cells(paths) -> pd.DataFrame:
-    frames = []
-    for path in paths:
-        try:
-            frames.append(pd.read_csv(path))
-        except (OSError, ValueError) as exc:
-            raise InputError(f"{path}: not a readable cell CSV ({exc})") from None
-    return pd.concat(frames, ignore_index=True)

@@ -24,13 +24,16 @@ import numpy as np
 import pandas as pd
 import torch
 
+from uvfa.core.errors import ConfigError, InputError
 from uvfa.core.metrics import held_out_scores
 from uvfa.data.experience import read_mcap, with_goals
 from uvfa.data.io import provenance, write_csv, write_json, write_parquet
+from uvfa.data.tables import check_goals, check_indices, read_goal_table_q, read_world
 from uvfa.learn.bootstrap import BootstrapConfig, DivergenceError, held_out_pairs, train_bootstrap
 from uvfa.models.architectures import build_uvfa
 from uvfa.models.networks import resolve_device
 from uvfa.models.state import save_state
+from uvfa.pipeline.params import as_dict, load_params, params_done
 
 
 def main() -> None:
@@ -46,11 +49,11 @@ def main() -> None:
     p.add_argument("--metrics", required=True)
     p.add_argument("--divergence", required=True)
     args = p.parse_args()
-    cfg = _common.load_params(args.params).config("bootstrap")
-    _common.params_done()
+    cfg = load_params(args.params).config("bootstrap")
+    params_done()
     device = resolve_device(cfg.device, "bootstrap.device")
     if cfg.compiled and (device.type != "cpu" or cfg.target_update_every != 0 or cfg.goal_batch < 1):
-        raise _common.ConfigError(
+        raise ConfigError(
             "bootstrap.compiled: true runs on the CPU with targets from the model itself over a goal table; it needs "
             f"device cpu, target_update_every 0 and goal_batch >= 1 (got device {cfg.device}, target_update_every "
             f"{cfg.target_update_every}, goal_batch {cfg.goal_batch}); set bootstrap.compiled: false"
@@ -61,15 +64,15 @@ def main() -> None:
         # Adam's moments of weights whose gradient stays 0 sink into them. Changes only values below 1.2e-38.
         torch.set_flush_denormal(True)
 
-    world = _common.read_world(args.states, args.dynamics)
+    world = read_world(args.states, args.dynamics)
     n_s, n_a = world.n_states, world.n_actions
     goals = np.arange(world.n_goals)
-    scored, q_star = _common.read_goal_table_q(args.q_star, n_s, n_a)
-    _common.check_goals(scored, world.n_goals, args.q_star, args.states)
+    scored, q_star = read_goal_table_q(args.q_star, n_s, n_a)
+    check_goals(scored, world.n_goals, args.q_star, args.states)
     history = with_goals(read_mcap(args.transitions), world.mdp.achieved)  # achieved(s_{t+1}) for the pseudo-reward
-    _common.check_indices(history.state, n_s, "states", args.transitions, args.states)
-    _common.check_indices(history.next_state, n_s, "states", args.transitions, args.states)
-    _common.check_indices(history.action, n_a, "actions", args.transitions, args.states)
+    check_indices(history.state, n_s, "states", args.transitions, args.states)
+    check_indices(history.next_state, n_s, "states", args.transitions, args.states)
+    check_indices(history.action, n_a, "actions", args.transitions, args.states)
 
     # The learner sees features of states, never their indices (with "observation", only the pixels).
     x_states = world.features(cfg.state_features)
@@ -88,16 +91,7 @@ def main() -> None:
         generator=generator,
     ).to(device)
     held_out = held_out_pairs(n_s, world.n_goals, cfg.held_out_fraction, generator)  # (S, G)
-    boot = BootstrapConfig(
-        steps=cfg.steps,
-        batch_size=cfg.batch_size,
-        goal_batch=cfg.goal_batch,
-        lr=cfg.lr,
-        target_update_every=cfg.target_update_every,
-        held_out_fraction=cfg.held_out_fraction,
-        seed=cfg.seed,
-        compiled=cfg.compiled,
-    )
+    boot = BootstrapConfig.from_config(cfg)  # the learner's fields of the section, by name
     try:
         curve = train_bootstrap(
             model, history, x_states, x_goals, goals, boot, generator, held_out=held_out, eval_every=cfg.log_every
@@ -105,9 +99,9 @@ def main() -> None:
     except DivergenceError as exc:
         write_json(
             args.divergence,
-            {"step": exc.step, "loss_history": [float(x) for x in exc.loss_history], "bootstrap": _common.as_dict(cfg)},
+            {"step": exc.step, "loss_history": [float(x) for x in exc.loss_history], "bootstrap": as_dict(cfg)},
         )
-        raise _common.InputError(
+        raise InputError(
             f"bootstrap diverged at update {exc.step} (last loss {exc.loss_history[-1] if exc.loss_history else float('nan')}) "
             f"with bootstrap.lr={cfg.lr}, batch_size={cfg.batch_size}, target_update_every={cfg.target_update_every}, "
             f"h={cfg.h}; no model written; loss history in {args.divergence}"
@@ -134,7 +128,7 @@ def main() -> None:
             "n_actions": n_a,
             "state_features": cfg.state_features,
             "goal_features": cfg.goal_features,
-            "bootstrap": _common.as_dict(cfg),
+            "bootstrap": as_dict(cfg),
         },
     )
     s_idx, g_idx = np.nonzero(held)
@@ -142,7 +136,7 @@ def main() -> None:
         args.held_out,
         {"state": s_idx, "goal": g_idx},
         {"state": "state s of a held-out pair", "goal": "goal g of a held-out pair (never updated)"},
-        provenance("bootstrap", {"bootstrap": _common.as_dict(cfg)}, [args.transitions, args.states]),
+        provenance("bootstrap", {"bootstrap": as_dict(cfg)}, [args.transitions, args.states]),
     )
     write_csv(args.loss, pd.DataFrame({"step": curve.step, "loss": curve.loss}))
     write_json(

@@ -21,6 +21,7 @@ from uvfa.core.errors import ConfigError
 from uvfa.data.io import write_csv
 from uvfa.experiments.registry import EXTRA_OUTPUTS, SWEEPS
 from uvfa.models.state import save_state
+from uvfa.pipeline.params import load_params, params_done
 
 import _experiments
 
@@ -40,8 +41,8 @@ def main() -> None:
     for name in sweep.extras:
         if not getattr(args, f"{name}_out"):
             raise ConfigError(f"--{name}-out: required for {args.experiment}")
-    cfg = _experiments.cell_config(_common.load_params(args.params, _experiments.SECTIONS), args.experiment)
-    _common.params_done()
+    cfg = _experiments.cell_config(load_params(args.params, _experiments.SECTIONS), args.experiment)
+    params_done()
     try:
         value = sweep.value(args.value)
     except ValueError:

@@ -18,6 +18,7 @@ import argparse
 from typing import Mapping
 
 from uvfa.core.config import from_mapping
+from uvfa.pipeline.params import load_params, params_done
 
 PROJECTS = ("root", "experiments", "pacman")
 
@@ -27,7 +28,7 @@ def sections(project: str) -> Mapping[str, type]:
     if project == "experiments":
         from uvfa.experiments.registry import SECTIONS
     elif project == "pacman":
-        from uvfa.experiments.pacman import SECTIONS
+        from uvfa.learn.pacman_config import SECTIONS
     else:
         from uvfa.core.config import SECTIONS
     return SECTIONS
@@ -39,8 +40,8 @@ def main() -> None:
     p.add_argument("--sections", required=True, choices=PROJECTS, help="whose sections the file holds")
     args = p.parse_args()
     schema = sections(args.sections)
-    params = _common.load_params(args.file, schema)  # refuses an unknown section or key, naming the nearest
-    _common.params_done()  # records no param as read: the stage depends on the whole file instead
+    params = load_params(args.file, schema)  # refuses an unknown section or key, naming the nearest
+    params_done()  # records no param as read: the stage depends on the whole file instead
     for section, values in params.raw.items():
         from_mapping(schema[section], section, values)  # every value, as the stages that read it validate it
     print(f"{args.file}: {len(params.raw)} sections valid ({', '.join(params.raw)})")

@@ -16,7 +16,9 @@ import _common  # first: it pins the CPU kernels before numpy and torch load
 import numpy as np
 
 from uvfa.data.io import provenance, write_parquet
-from uvfa.envs.world import gym_config
+from uvfa.data.tables import env_settings, env_world
+from uvfa.envs.world import gym_config, world_metadata
+from uvfa.pipeline.params import load_params, params_done
 
 
 def write_gym_observations(path: str, obs, meta: dict) -> None:
@@ -41,14 +43,14 @@ def main() -> None:
     p.add_argument("--dynamics", required=True)
     p.add_argument("--observations", required=True)
     args = p.parse_args()
-    env = _common.load_params(args.params).config("env")
-    _common.params_done()
-    world = _common.env_world(env)
+    env = load_params(args.params).config("env")
+    params_done()
+    world = env_world(env)
     mdp = world.mdp
     states = np.arange(world.n_states)
 
-    meta = provenance("env", {"env": _common.env_settings(env)})
-    env_meta = {**meta, **_common.world_metadata(world, env.gamma)}
+    meta = provenance("env", {"env": env_settings(env)})
+    env_meta = {**meta, **world_metadata(world, env.gamma)}
     columns = {
         "state": states,
         "room": world.cells[:, 0],

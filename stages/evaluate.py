@@ -20,10 +20,12 @@ import torch
 from uvfa.core.config import FEATURES
 from uvfa.core.errors import InputError
 from uvfa.core.metrics import floors, per_goal_metrics, summarise
-from uvfa.data.io import provenance, read_json, write_csv, write_json, write_parquet
+from uvfa.data.io import provenance, read_json, read_parquet, write_csv, write_json, write_parquet
+from uvfa.data.tables import check_goals, read_table_q, read_world
 from uvfa.models.architectures import UVFA, build_uvfa
 from uvfa.models.networks import resolve_device, state_action_features
 from uvfa.models.state import load_state
+from uvfa.pipeline.params import as_dict, load_params, params_done
 from uvfa.plots.pipeline import embedding_maps, value_maps
 
 
@@ -64,17 +66,17 @@ def main() -> None:
     p.add_argument("--per-goal", required=True)
     p.add_argument("--figures", required=True)
     args = p.parse_args()
-    cfg = _common.load_params(args.params).config("evaluate")
-    _common.params_done()
+    cfg = load_params(args.params).config("evaluate")
+    params_done()
     device = resolve_device(cfg.device, "evaluate.device")
 
-    world = _common.read_world(args.states, args.dynamics)
+    world = read_world(args.states, args.dynamics)
     mdp = world.mdp
-    goal_table = _common.read_parquet(args.goals, ["goal", "split"]).sort_values("goal")
+    goal_table = read_parquet(args.goals, ["goal", "split"]).sort_values("goal")
     goals = goal_table["goal"].to_numpy()
     split = goal_table["split"].to_numpy().astype(str)
-    _common.check_goals(goals, world.n_goals, args.goals, args.states)  # the goals scored (horde.test_goals)
-    q_star = _common.read_table_q(args.q_star, goals, mdp.n_states, mdp.n_actions)
+    check_goals(goals, world.n_goals, args.goals, args.states)  # the goals scored (horde.test_goals)
+    q_star = read_table_q(args.q_star, goals, mdp.n_states, mdp.n_actions)
     model, config = load_model(args.model, args.model_config, device)
 
     s_idx, a_idx = np.meshgrid(np.arange(mdp.n_states), np.arange(mdp.n_actions), indexing="ij")
@@ -100,7 +102,7 @@ def main() -> None:
 
     meta = provenance(
         "evaluate",
-        {"evaluate": _common.as_dict(cfg)},
+        {"evaluate": as_dict(cfg)},
         [args.model, args.model_config, args.states, args.dynamics, args.q_star, args.goals],
     )
     g, s, a = np.meshgrid(goals, np.arange(mdp.n_states), np.arange(mdp.n_actions), indexing="ij")

@@ -19,10 +19,11 @@ import re
 import numpy as np
 import pandas as pd
 
-from uvfa.core.errors import ConfigError
+from uvfa.core.errors import ConfigError, InputError
 from uvfa.core.factorise import reconstruction_error, svd_factorise
 from uvfa.core.matrix import from_long
-from uvfa.data.io import provenance, write_csv, write_json, write_parquet
+from uvfa.data.io import provenance, read_parquet, write_csv, write_json, write_parquet
+from uvfa.pipeline.params import as_dict, load_params, params_done
 
 FIXED_COLUMNS = ("t", "action", "value")
 FIXED_KEYS = ("rank", "rows", "rmse", "max_abs_error", "relative_error")
@@ -31,7 +32,7 @@ FIXED_KEYS = ("rank", "rows", "rmse", "max_abs_error", "relative_error")
 def sections(name: str) -> dict[str, type] | None:
     """The params sections of pipeline ``name`` (None: the root's, _common's default)."""
     if name == "pacman":
-        from uvfa.experiments.pacman import SECTIONS
+        from uvfa.learn.pacman_config import SECTIONS
 
         return SECTIONS
     return None
@@ -73,23 +74,23 @@ def main() -> None:
     p.add_argument("--energy-key", help="the metrics key of the energy share the rank keeps (default: none)")
     args = p.parse_args()
     check_names(args)
-    cfg = _common.load_params(args.params, sections(args.sections)).config("factorise")
-    _common.params_done()
+    cfg = load_params(args.params, sections(args.sections)).config("factorise")
+    params_done()
     state_col, goal_col = args.state_column, args.goal_column
-    long = _common.read_parquet(args.matrix, ["t", state_col, "action", goal_col, "value"])
+    long = read_parquet(args.matrix, ["t", state_col, "action", goal_col, "value"])
     if len(long) == 0:
-        raise _common.InputError(f"{args.matrix}: has no rows")
+        raise InputError(f"{args.matrix}: has no rows")
     try:
         matrix, t_values, goals = from_long(long["t"].to_numpy(), long[goal_col].to_numpy(), long["value"].to_numpy())
     except ValueError as exc:
-        raise _common.InputError(f"{args.matrix}: {exc}") from None
+        raise InputError(f"{args.matrix}: {exc}") from None
     if cfg.rank > min(matrix.shape):
         raise ConfigError(
             f"factorise.rank: must lie in [1, {min(matrix.shape)}] for the {matrix.shape[0]} x {matrix.shape[1]} matrix, got {cfg.rank}"
         )
     factors = svd_factorise(matrix, cfg.rank)
     first = long.drop_duplicates("t").set_index("t").loc[t_values]
-    meta = provenance(args.stage_name, {"factorise": _common.as_dict(cfg)}, [args.matrix])
+    meta = provenance(args.stage_name, {"factorise": as_dict(cfg)}, [args.matrix])
     emb = {f"e{i}": "embedding dimension %d" % i for i in range(cfg.rank)}
     write_parquet(
         args.state_embeddings,

@@ -13,24 +13,26 @@ import _common  # first: it pins the CPU kernels before numpy and torch load
 import numpy as np
 
 from uvfa.data.experience import env_walk, random_walk, with_observations, write_mcap
+from uvfa.data.tables import env_settings, env_world
 from uvfa.envs.world import check_world_name, gym_config
+from uvfa.pipeline.params import as_dict, load_params, params_done
 
 
 def main() -> None:
     p = _common.parser(__doc__)
     p.add_argument("--out", required=True)
     args = p.parse_args()
-    params = _common.load_params(args.params)
+    params = load_params(args.params)
     env = params.config("env")
     gen = params.config("generate")
-    _common.params_done()
+    params_done()
     rng = np.random.default_rng(gen.seed)
     check_world_name(env.name)
     gym_env = gym_config(env)
     if gym_env is not None:  # the real env, stepped from copies of it
         history = env_walk(gym_env, gen.steps, gen.episode_length, rng)
     else:
-        world = _common.env_world(env)
+        world = env_world(env)
         history = random_walk(world.mdp, world, gen.steps, gen.episode_length, rng)
     if env.observations and gym_env is None:  # a gym world's log holds state indices only
         history = with_observations(history, world.observations, world.channels)
@@ -39,8 +41,8 @@ def main() -> None:
         history,
         {
             "stage": "generate",
-            "env": _common.env_settings(env),
-            "generate": _common.as_dict(gen),
+            "env": env_settings(env),
+            "generate": as_dict(gen),
             "behaviour": "uniform random",
         },
     )

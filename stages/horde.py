@@ -15,10 +15,13 @@ import _common  # first: it pins the CPU kernels before numpy and torch load
 
 import numpy as np
 
+from uvfa.core.errors import ConfigError, InputError
 from uvfa.core.goals import split_goals
 from uvfa.data.experience import read_mcap, with_goals
 from uvfa.data.io import provenance, write_parquet
+from uvfa.data.tables import read_world
 from uvfa.learn.horde import draw_updates, train_horde
+from uvfa.pipeline.params import as_dict, load_params, params_done
 
 
 def neural_demons(cfg, history, world, goals: np.ndarray, path: str) -> np.ndarray:
@@ -33,11 +36,9 @@ def neural_demons(cfg, history, world, goals: np.ndarray, path: str) -> np.ndarr
     from uvfa.models.networks import resolve_device
 
     if history.observation is None:
-        raise _common.InputError(
-            f"{path}: has no observations; the neural demons learn from them (set env.observations: true)"
-        )
+        raise InputError(f"{path}: has no observations; the neural demons learn from them (set env.observations: true)")
     if history.observation.shape[1:] != world.observations.shape[1:]:
-        raise _common.InputError(
+        raise InputError(
             f"{path}: observations of shape {history.observation.shape[1:]} do not fit the env's "
             f"{world.observations.shape[1:]}"
         )
@@ -70,31 +71,31 @@ def main() -> None:
     p.add_argument("--goals", required=True)
     p.add_argument("--demons", required=True)
     args = p.parse_args()
-    cfg = _common.load_params(args.params).config("horde")
-    _common.params_done()
-    world = _common.read_world(args.states, args.dynamics)
+    cfg = load_params(args.params).config("horde")
+    params_done()
+    world = read_world(args.states, args.dynamics)
     n_states, n_actions = world.n_states, world.n_actions
     rng = np.random.default_rng(cfg.seed)
     train, test = split_goals(world.n_goals, cfg.train_goal_fraction, rng)  # checks the param before any work
     if cfg.test_goals > len(test):
-        raise _common.ConfigError(
+        raise ConfigError(
             f"horde.test_goals: {cfg.test_goals} test goals asked for, but only {len(test)} goals are not training "
             "goals (0 scores them all)"
         )
     if cfg.test_goals:  # its own generator: the demons' draws below do not depend on it
         test = np.sort(np.random.default_rng([cfg.seed, 1]).choice(test, cfg.test_goals, replace=False))
     if cfg.workers > len(train):
-        raise _common.ConfigError(f"horde.workers: {cfg.workers} shards of {len(train)} training goals leave one empty")
+        raise ConfigError(f"horde.workers: {cfg.workers} shards of {len(train)} training goals leave one empty")
     history = with_goals(read_mcap(args.transitions), world.mdp.achieved)  # achieved(s_{t+1}) for the pseudo-reward
     if history.state.max() >= n_states or history.next_state.max() >= n_states:
-        raise _common.InputError(f"{args.transitions}: states beyond the {n_states} of {args.states}")
+        raise InputError(f"{args.transitions}: states beyond the {n_states} of {args.states}")
     if cfg.demons == "neural" and world.kind == "gym":
-        raise _common.ConfigError(
+        raise ConfigError(
             "horde.demons: neural learns from the log's pixel observations, which a gym world's log does not hold; "
             "use tabular"
         )
     if cfg.workers > 1 and not world.goals_are_states:
-        raise _common.ConfigError("horde.workers: the sharded Horde takes goals that are states; use 1 for this world")
+        raise ConfigError("horde.workers: the sharded Horde takes goals that are states; use 1 for this world")
     if cfg.demons == "tabular":
         t_draws, g_draws = draw_updates(len(history), len(train), cfg.updates, rng)
         if cfg.workers > 1:  # the same tables, split by goal over Ray tasks that each read the log
@@ -112,7 +113,7 @@ def main() -> None:
     # workers is left out of the provenance: the tables do not depend on it, so the file's bytes do not either and
     # DVC reruns nothing downstream when only the worker count changes
     # test_goals is left out of the demons' provenance for the same reason (the goal table keeps it)
-    settings = {k: v for k, v in _common.as_dict(cfg).items() if k != "workers"}
+    settings = {k: v for k, v in as_dict(cfg).items() if k != "workers"}
     # the dynamics only rebuild a gym world (the others' come from the states table's layout)
     inputs = [args.transitions, args.states] + ([args.dynamics] if world.kind == "gym" else [])
     meta = provenance("horde", {"horde": settings}, inputs)

@@ -13,9 +13,12 @@ import _common  # first: it pins the CPU kernels before numpy and torch load
 
 import numpy as np
 
+from uvfa.core.errors import InputError
 from uvfa.core.matrix import distinct_rows, to_long, value_matrix
 from uvfa.data.experience import read_mcap
-from uvfa.data.io import provenance, write_parquet
+from uvfa.data.io import provenance, read_parquet, write_parquet
+from uvfa.data.tables import read_table_q
+from uvfa.pipeline.params import as_dict, load_params, params_done
 
 
 def main() -> None:
@@ -24,18 +27,18 @@ def main() -> None:
     p.add_argument("--demons", required=True)
     p.add_argument("--out", required=True)
     args = p.parse_args()
-    cfg = _common.load_params(args.params).config("matrix")
-    _common.params_done()
-    demons = _common.read_parquet(args.demons, ["goal", "state", "action", "value"])
+    cfg = load_params(args.params).config("matrix")
+    params_done()
+    demons = read_parquet(args.demons, ["goal", "state", "action", "value"])
     if len(demons) == 0:
-        raise _common.InputError(f"{args.demons}: has no rows")
+        raise InputError(f"{args.demons}: has no rows")
     goals = np.unique(demons["goal"].to_numpy())
     n_states = int(demons["state"].max()) + 1
     n_actions = int(demons["action"].max()) + 1
-    q = _common.read_table_q(args.demons, goals, n_states, n_actions)
+    q = read_table_q(args.demons, goals, n_states, n_actions)
     history = read_mcap(args.transitions)
     if history.state.max() >= n_states or history.action.max() >= n_actions:
-        raise _common.InputError(
+        raise InputError(
             f"{args.transitions}: has states or actions that {args.demons} has no values for "
             f"({n_states} states, {n_actions} actions)"
         )
@@ -45,7 +48,7 @@ def main() -> None:
         first, count = np.arange(len(history)), np.ones(len(history), dtype=np.int64)
     t, state, action = history.t[first], history.state[first], history.action[first]
     matrix = value_matrix(q, state, action)  # (rows, G)
-    meta = provenance("matrix", {"matrix": _common.as_dict(cfg)}, [args.transitions, args.demons])
+    meta = provenance("matrix", {"matrix": as_dict(cfg)}, [args.transitions, args.demons])
     meta["shape"] = list(matrix.shape)
     meta["pivot"] = 'pd.read_parquet(path).pivot(index="t", columns="goal", values="value")'
     write_parquet(

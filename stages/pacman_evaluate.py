@@ -34,20 +34,14 @@ import numpy as np
 import pandas as pd
 import torch
 
+from uvfa.core.errors import InputError
 from uvfa.data.io import provenance, read_json, write_csv, write_json, write_parquet
 from uvfa.envs import ms_pacman as mp
 from uvfa.experiments.pacman import (
-    SECTIONS,
-    ConvPhi,
-    PsiMLP,
     ReachJob,
-    as_dict,
-    conv_phi_table,
     demon_q_cells,
     draw_starts,
     goal_blind_psi,
-    load_horde,
-    load_tabular_horde,
     map_correlation,
     map_mse,
     nearest,
@@ -59,8 +53,12 @@ from uvfa.experiments.pacman import (
     uvfa_q,
     wilson_interval,
 )
+from uvfa.learn.pacman import conv_phi, conv_phi_table, load_horde, load_tabular_horde
+from uvfa.learn.pacman_config import SECTIONS, as_dict
 from uvfa.models.networks import resolve_device
+from uvfa.models.pacman import PsiMLP
 from uvfa.models.state import load_state
+from uvfa.pipeline.params import load_params, params_done
 from uvfa.plots.pacman import reach_rates, state_factors, value_maps
 
 from _pacman import read_goals
@@ -77,7 +75,7 @@ def horde_spec(path: str) -> tuple[np.ndarray, str, str]:
     try:
         return np.array(spec["pellets"], dtype=np.int64), str(spec["mode"]), str(spec.get("demons", "neural"))
     except (KeyError, TypeError, ValueError):
-        raise _common.InputError(f"{path}: lacks pellets or mode (rerun its horde stage)") from None
+        raise InputError(f"{path}: lacks pellets or mode (rerun its horde stage)") from None
 
 
 def demons(path: str, mode: str, kind: str, n: int, device):
@@ -127,12 +125,12 @@ def reach_intervals(table: pd.DataFrame) -> dict:
 
 
 def load_uvfa(path: str, config_path: str, device):
-    """(psi, phi) of the regress stage: phi a (C, A, n) table or a ConvPhi."""
+    """(psi, phi) of the regress stage: phi a (C, A, n) table or a conv phi (uvfa.learn.pacman.conv_phi)."""
     spec = read_json(config_path)
     try:
         rank, kind, hidden, layers = int(spec["rank"]), spec["phi"], int(spec["hidden"]), int(spec["layers"])
     except (KeyError, TypeError, ValueError):
-        raise _common.InputError(f"{config_path}: lacks rank, phi, hidden or layers (rerun pacman_regress)") from None
+        raise InputError(f"{config_path}: lacks rank, phi, hidden or layers (rerun pacman_regress)") from None
     state = load_state(path)
     psi = PsiMLP(rank, hidden, layers)
     try:
@@ -142,11 +140,11 @@ def load_uvfa(path: str, config_path: str, device):
             if phi.shape != (len(mp.legal_cells()), 4, rank):
                 raise RuntimeError(f"phi_table has shape {tuple(phi.shape)}")
         else:
-            phi = ConvPhi(rank)
+            phi = conv_phi(rank)
             phi.load_state_dict({k[4:]: v for k, v in state.items() if k.startswith("phi.")})
             phi = phi.to(device).eval()
     except (RuntimeError, KeyError) as exc:
-        raise _common.InputError(f"{path}: does not match {config_path} ({str(exc).splitlines()[0]})") from None
+        raise InputError(f"{path}: does not match {config_path} ({str(exc).splitlines()[0]})") from None
     return psi.eval(), phi, kind
 
 
@@ -169,10 +167,10 @@ def main() -> None:
     p.add_argument("--figure", required=True)
     p.add_argument("--factors-figure", required=True)
     args = p.parse_args()
-    params = _common.load_params(args.params, SECTIONS)
+    params = load_params(args.params, SECTIONS)
     cfg = params.config("evaluate")
     compute = params.config("compute")
-    _common.params_done()
+    params_done()
     device = resolve_device(compute.device, "compute.device")
     torch.set_num_threads(compute.threads)
 
@@ -182,7 +180,7 @@ def main() -> None:
     train_h, mode_h, kind_h = horde_spec(args.horde_config)
     test_h, mode_r, kind_r = horde_spec(args.reference_config)
     if not np.array_equal(train_h, train) or not np.array_equal(test_h, test):
-        raise _common.InputError(f"{args.horde} / {args.reference}: pellets differ from the split in {args.goals}")
+        raise InputError(f"{args.horde} / {args.reference}: pellets differ from the split in {args.goals}")
     q_horde, horde = demons(args.horde, mode_h, kind_h, len(train), device)
     q_ref, reference = demons(args.reference, mode_r, kind_r, len(test), device)
     psi, phi, kind = load_uvfa(args.uvfa, args.uvfa_config, device)

@@ -15,7 +15,8 @@ import numpy as np
 
 from uvfa.data import pacman_log
 from uvfa.envs.ms_pacman import MsPacmanEnv
-from uvfa.experiments.pacman import SECTIONS, as_dict
+from uvfa.learn.pacman_config import SECTIONS, as_dict
+from uvfa.pipeline.params import load_params, params_done
 
 
 def main() -> None:
@@ -23,8 +24,8 @@ def main() -> None:
     p.set_defaults(params="pacman/params.yaml")
     p.add_argument("--out", required=True)
     args = p.parse_args()
-    cfg = _common.load_params(args.params, SECTIONS).config("generate")
-    _common.params_done()
+    cfg = load_params(args.params, SECTIONS).config("generate")
+    params_done()
     start = time.perf_counter()
     env = MsPacmanEnv(episode_length=cfg.episode_length)
     stats = pacman_log.generate(

@@ -7,7 +7,7 @@ torso, seed horde.seed + 1) that the UVFA never sees: the "larger Horde" Fig. 10
 
 Outputs (train | test):
   pacman/data/horde/goals.parquet           pellet, split, x, y, fx, fy, col, row (train only)
-  pacman/models/{horde,reference}.pt        state dict of uvfa.experiments.pacman.make_horde(mode, G)
+  pacman/models/{horde,reference}.pt        state dict of uvfa.learn.pacman.make_horde(mode, G)
   pacman/models/{horde,reference}.json      mode, pellets, replay size, settings
   reports/pacman/{horde,reference}/loss.csv step, loss (DVC plot)
   reports/pacman/figures/{horde,reference}_loss.png
@@ -23,21 +23,17 @@ import numpy as np
 import pandas as pd
 import torch
 
+from uvfa.core.errors import ConfigError
 from uvfa.data import pacman_log
 from uvfa.data.io import provenance, write_csv, write_json, write_parquet
+from uvfa.data.replay import load_replay
 from uvfa.envs import ms_pacman as mp
-from uvfa.experiments.pacman import (
-    SECTIONS,
-    as_dict,
-    load_replay,
-    pellet_cell,
-    pellet_eats,
-    split_pellets,
-    train_demons,
-    train_tabular_demons,
-)
+from uvfa.experiments.pacman import split_pellets
+from uvfa.learn.pacman import pellet_eats, train_demons, train_tabular_demons
+from uvfa.learn.pacman_config import SECTIONS, as_dict
 from uvfa.models.networks import resolve_device
 from uvfa.models.state import save_state
+from uvfa.pipeline.params import load_params, params_done
 from uvfa.plots.pipeline import loss_curve
 
 from _pacman import read_goals
@@ -56,11 +52,11 @@ def main() -> None:
     args = p.parse_args()
     name = "horde" if args.split == "train" else "reference"
     model_path, loss_path, figure_path = args.model, args.loss, args.loss_figure
-    params = _common.load_params(args.params, SECTIONS)
+    params = load_params(args.params, SECTIONS)
     cfg = params.config("horde")
     compute = params.config("compute")
     pel = params.config("pellets") if args.split == "train" else None  # the test split reads the goals table
-    _common.params_done()
+    params_done()
     device = resolve_device(compute.device, "compute.device")
     torch.set_num_threads(compute.threads)
 
@@ -68,7 +64,7 @@ def main() -> None:
         train, test = split_pellets(pel.train, pel.test, np.random.default_rng(pel.seed))
         split = np.full(mp.N_PELLETS, "unused", dtype=object)
         split[train], split[test] = "train", "test"
-        feats, rc = mp.pellet_features(), pellet_cell(np.arange(mp.N_PELLETS))
+        feats, rc = mp.pellet_features(), mp.pellet_cell(np.arange(mp.N_PELLETS))
         write_parquet(
             args.goals,
             {
@@ -102,7 +98,7 @@ def main() -> None:
     if cfg.workers > 1 and (
         cfg.workers * per_shard > len(pellets) or (cfg.demons == "neural" and cfg.mode != "separate")
     ):
-        raise _common.ConfigError(
+        raise ConfigError(
             f"horde.workers: {cfg.workers} shards need at least {per_shard} pellet(s) each ({len(pellets)} pellets), "
             f"and neural demons need horde.mode: separate (a shared torso is one network for all demons)"
         )
@@ -111,8 +107,7 @@ def main() -> None:
         steps = pacman_log.read_index(args.log)
         loaded = time.perf_counter() - start
         if cfg.workers > 1:  # the same tables, split by pellet over Ray tasks that each read the log
-            from uvfa.cluster import connect
-            from uvfa.experiments.pacman import train_tabular_demons_sharded
+            from uvfa.cluster import connect, train_tabular_demons_sharded
 
             connect(workers=cfg.workers)
             q, curve = train_tabular_demons_sharded(args.log, pellets, cfg, seed, cfg.workers)
@@ -131,11 +126,10 @@ def main() -> None:
         steps = replay.steps
         loaded = time.perf_counter() - start
         if cfg.workers > 1:  # separate demons split by pellet over Ray tasks: the same per-demon weights
-            from uvfa.cluster import connect
-            from uvfa.experiments.pacman import train_demons_sharded
+            from uvfa.cluster import connect, train_demons_sharded
 
             if device.type != "cpu":
-                raise _common.ConfigError("horde.workers: the split Horde trains on the CPU; use compute.device: cpu")
+                raise ConfigError("horde.workers: the split Horde trains on the CPU; use compute.device: cpu")
             connect(workers=cfg.workers)
             model, curve = train_demons_sharded(args.log, pellets, cfg, seed, cfg.workers, compute.threads)
         else:
@@ -143,6 +137,8 @@ def main() -> None:
         trained = time.perf_counter() - start - loaded
         save_state(model_path, model.state_dict())
         described = {
+            # the name the horde.json outputs have always recorded (now uvfa.learn.pacman.make_horde): kept, so
+            # that the output's bytes do not change with where the code lives
             "class": f"uvfa.experiments.pacman.make_horde('{cfg.mode}', {len(pellets)})",
             "frames": int(len(replay.frames)),
             "replay_bytes": replay.nbytes,

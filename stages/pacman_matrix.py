@@ -12,10 +12,15 @@ import _common  # first: it pins the CPU kernels before numpy and torch load
 import numpy as np
 import torch
 
+from uvfa.core.errors import InputError
+from uvfa.core.matrix import value_matrix
 from uvfa.data import pacman_log
 from uvfa.data.io import provenance, read_json, write_parquet
-from uvfa.experiments.pacman import SECTIONS, as_dict, load_horde, load_replay, load_tabular_horde, value_matrix
+from uvfa.data.replay import load_replay
+from uvfa.learn.pacman import demon_matrix, load_horde, load_tabular_horde
+from uvfa.learn.pacman_config import SECTIONS, as_dict
 from uvfa.models.networks import resolve_device
+from uvfa.pipeline.params import load_params, params_done
 
 
 def main() -> None:
@@ -26,24 +31,24 @@ def main() -> None:
     p.add_argument("--model-config", required=True)
     p.add_argument("--out", required=True)
     args = p.parse_args()
-    compute = _common.load_params(args.params, SECTIONS).config("compute")
-    _common.params_done()
+    compute = load_params(args.params, SECTIONS).config("compute")
+    params_done()
     device = resolve_device(compute.device, "compute.device")
     torch.set_num_threads(compute.threads)
     spec = read_json(args.model_config)
     try:
         pellets, mode = np.array(spec["pellets"], dtype=np.int64), str(spec["mode"])
     except (KeyError, TypeError, ValueError):
-        raise _common.InputError(f"{args.model_config}: lacks pellets or mode (rerun pacman_horde)") from None
+        raise InputError(f"{args.model_config}: lacks pellets or mode (rerun pacman_horde)") from None
     if spec.get("demons", "neural") == "tabular":
         q = load_tabular_horde(args.model, len(pellets))  # (G, C, A)
         steps = pacman_log.read_index(args.log)
-        matrix = q[:, steps.cell, steps.action].T.astype(np.float32)  # (T, G): Q_g(c_t, a_t)
+        matrix = value_matrix(q, steps.cell, steps.action).astype(np.float32)  # (T, G): Q_g(c_t, a_t)
     else:
         model = load_horde(args.model, mode, len(pellets), device)
         replay = load_replay(args.log)
         steps = replay.steps
-        matrix = value_matrix(model, replay.observe, steps.action)  # (T, G)
+        matrix = demon_matrix(model, replay.observe, steps.action)  # (T, G)
     n_t, n_g = matrix.shape
     meta = provenance("pacman_matrix", {"compute": as_dict(compute)}, [args.log, args.model, args.model_config])
     meta["shape"] = [n_t, n_g]

@@ -6,8 +6,8 @@ over (legal cell, action), the exact least-squares fit (the mean of phi_hat per 
 (the DQN torso over the logged frames, regress.phi_*).
 
 Outputs:
-  pacman/models/uvfa.pt                    state dict: psi.<...> (uvfa.experiments.pacman.PsiMLP) and phi_table (C, A, n)
-                                           (tabular) or phi.<...> (uvfa.experiments.pacman.ConvPhi)
+  pacman/models/uvfa.pt                    state dict: psi.<...> (uvfa.models.pacman.PsiMLP) and phi_table (C, A, n)
+                                           (tabular) or phi.<...> (uvfa.learn.pacman.conv_phi, a ConvPhi)
   pacman/models/uvfa.json                  architecture and settings
   reports/pacman/regress.json              final losses, reconstruction of M by the UVFA (DVC metric)
   reports/pacman/regress/psi_loss.csv      step, loss (DVC plot)
@@ -23,18 +23,23 @@ import numpy as np
 import pandas as pd
 import torch
 
+from uvfa.core.errors import InputError
 from uvfa.data.io import read_parquet, write_csv, write_json
+from uvfa.data.replay import load_replay
+from uvfa.data.tables import check_indices
 from uvfa.envs import ms_pacman as mp
-from uvfa.experiments.pacman import SECTIONS, as_dict, fit_conv_phi, fit_psi, load_replay, tabular_phi
+from uvfa.learn.pacman import fit_conv_phi, fit_psi, tabular_phi
+from uvfa.learn.pacman_config import SECTIONS, as_dict
 from uvfa.models.networks import resolve_device
 from uvfa.models.state import save_state
+from uvfa.pipeline.params import load_params, params_done
 from uvfa.plots.pipeline import loss_curve
 
 
 def embedding_columns(frame: pd.DataFrame, path: str) -> list[str]:
     cols = sorted((c for c in frame.columns if c.startswith("e") and c[1:].isdigit()), key=lambda c: int(c[1:]))
     if not cols or cols != [f"e{i}" for i in range(len(cols))]:
-        raise _common.InputError(f"{path}: expected embedding columns e0..e{{n-1}}, found {list(frame.columns)}")
+        raise InputError(f"{path}: expected embedding columns e0..e{{n-1}}, found {list(frame.columns)}")
     return cols
 
 
@@ -51,32 +56,30 @@ def main() -> None:
     p.add_argument("--phi-loss", required=True)
     p.add_argument("--loss-figure", required=True)
     args = p.parse_args()
-    params = _common.load_params(args.params, SECTIONS)
+    params = load_params(args.params, SECTIONS)
     cfg = params.config("regress")
     compute = params.config("compute")
-    _common.params_done()
+    params_done()
     device = resolve_device(compute.device, "compute.device")
 
     phi_frame = read_parquet(args.state_embeddings, None)
     psi_frame = read_parquet(args.goal_embeddings, None)
     e_cols = embedding_columns(phi_frame, args.state_embeddings)
     if embedding_columns(psi_frame, args.goal_embeddings) != e_cols:
-        raise _common.InputError(f"{args.goal_embeddings}: rank differs from {args.state_embeddings}")
+        raise InputError(f"{args.goal_embeddings}: rank differs from {args.state_embeddings}")
     for path, frame, keys in (
         (args.state_embeddings, phi_frame, ["t", "cell", "action"]),
         (args.goal_embeddings, psi_frame, ["pellet"]),
     ):
         if any(k not in frame.columns for k in keys):
-            raise _common.InputError(
-                f"{path}: missing column(s) {', '.join(k for k in keys if k not in frame.columns)}"
-            )
+            raise InputError(f"{path}: missing column(s) {', '.join(k for k in keys if k not in frame.columns)}")
     rank = len(e_cols)
     n_cells = len(mp.legal_cells())
     pellets = psi_frame["pellet"].to_numpy()
     cell, action = phi_frame["cell"].to_numpy(), phi_frame["action"].to_numpy()
-    _common.check_indices(pellets, mp.N_PELLETS, "pellets", args.goal_embeddings, "the 150 pellets")
-    _common.check_indices(cell, n_cells, "cells", args.state_embeddings, "the legal cells")
-    _common.check_indices(action, 4, "actions", args.state_embeddings, "the 4 actions")
+    check_indices(pellets, mp.N_PELLETS, "pellets", args.goal_embeddings, "the 150 pellets")
+    check_indices(cell, n_cells, "cells", args.state_embeddings, "the legal cells")
+    check_indices(action, 4, "actions", args.state_embeddings, "the 4 actions")
     phi_hat = phi_frame[e_cols].to_numpy(np.float64)
     psi_hat = psi_frame[e_cols].to_numpy(np.float64)
 
@@ -94,7 +97,7 @@ def main() -> None:
         torch.set_num_threads(compute.threads)
         replay = load_replay(args.log)
         if not np.array_equal(replay.steps.t, phi_frame["t"].to_numpy()):
-            raise _common.InputError(f"{args.state_embeddings}: its steps t do not match those of {args.log}")
+            raise InputError(f"{args.state_embeddings}: its steps t do not match those of {args.log}")
         phi, curve = fit_conv_phi(replay.observe, action, phi_hat, cfg, generator, device)
         phi_curve = (curve.step, curve.loss)
         with torch.no_grad():
@@ -120,6 +123,8 @@ def main() -> None:
     write_json(
         args.model_config,
         {
+            # the name the uvfa.json outputs have always recorded (PsiMLP is now uvfa.models.pacman's): kept, so that
+            # the output's bytes do not change with where the code lives
             "class": "uvfa.experiments.pacman: Q(s, a, g) = phi(s, a) . PsiMLP(fx, fy)",
             "h": "dot",
             "rank": rank,

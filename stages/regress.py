@@ -15,11 +15,14 @@ import numpy as np
 import pandas as pd
 import torch
 
-from uvfa.data.io import write_csv, write_json
+from uvfa.core.errors import ConfigError, InputError
+from uvfa.data.io import read_parquet, write_csv, write_json
+from uvfa.data.tables import check_indices, read_world
 from uvfa.learn.training import train_two_stage
 from uvfa.models.architectures import build_uvfa
 from uvfa.models.networks import resolve_device, state_action_features
 from uvfa.models.state import save_state
+from uvfa.pipeline.params import as_dict, load_params, params_done
 from uvfa.plots.pipeline import loss_curve
 
 
@@ -27,7 +30,7 @@ def embedding_columns(frame: pd.DataFrame, path: str) -> list[str]:
     cols = [c for c in frame.columns if c.startswith("e") and c[1:].isdigit()]
     cols.sort(key=lambda c: int(c[1:]))
     if not cols or cols != [f"e{i}" for i in range(len(cols))]:
-        raise _common.InputError(f"{path}: expected embedding columns e0..e{{n-1}}, found {list(frame.columns)}")
+        raise InputError(f"{path}: expected embedding columns e0..e{{n-1}}, found {list(frame.columns)}")
     return cols
 
 
@@ -42,11 +45,11 @@ def main() -> None:
     p.add_argument("--loss", required=True)
     p.add_argument("--loss-figure", required=True)
     args = p.parse_args()
-    cfg = _common.load_params(args.params).config("regress")
-    _common.params_done()
+    cfg = load_params(args.params).config("regress")
+    params_done()
     device = resolve_device(cfg.device, "regress.device")
     if cfg.compiled and device.type != "cpu":
-        raise _common.ConfigError(
+        raise ConfigError(
             f"regress.compiled: true runs on the CPU; set regress.device: cpu or regress.compiled: false (got device "
             f"{cfg.device})"
         )
@@ -58,25 +61,23 @@ def main() -> None:
         # below 1.2e-38 (a process-wide CPU flag, the same on every x86-64 machine).
         torch.set_flush_denormal(True)
 
-    phi_frame = _common.read_parquet(args.state_embeddings, None)
-    psi_frame = _common.read_parquet(args.goal_embeddings, None)
+    phi_frame = read_parquet(args.state_embeddings, None)
+    psi_frame = read_parquet(args.goal_embeddings, None)
     e_cols = embedding_columns(phi_frame, args.state_embeddings)
     for path, frame, keys in (
         (args.state_embeddings, phi_frame, ["t", "state", "action"]),
         (args.goal_embeddings, psi_frame, ["goal"]),
     ):
         if any(k not in frame.columns for k in keys):
-            raise _common.InputError(
-                f"{path}: missing column(s) {', '.join(k for k in keys if k not in frame.columns)}"
-            )
+            raise InputError(f"{path}: missing column(s) {', '.join(k for k in keys if k not in frame.columns)}")
     if embedding_columns(psi_frame, args.goal_embeddings) != e_cols:
-        raise _common.InputError(f"{args.goal_embeddings}: rank differs from {args.state_embeddings}")
-    world = _common.read_world(args.states, args.dynamics)
+        raise InputError(f"{args.goal_embeddings}: rank differs from {args.state_embeddings}")
+    world = read_world(args.states, args.dynamics)
     n_states, n_actions = world.n_states, world.n_actions
     s_t = phi_frame["state"].to_numpy()
-    _common.check_indices(s_t, n_states, "states", args.state_embeddings, args.states)
-    _common.check_indices(phi_frame["action"].to_numpy(), n_actions, "actions", args.state_embeddings, args.states)
-    _common.check_indices(psi_frame["goal"].to_numpy(), world.n_goals, "goals", args.goal_embeddings, args.states)
+    check_indices(s_t, n_states, "states", args.state_embeddings, args.states)
+    check_indices(phi_frame["action"].to_numpy(), n_actions, "actions", args.state_embeddings, args.states)
+    check_indices(psi_frame["goal"].to_numpy(), world.n_goals, "goals", args.goal_embeddings, args.states)
 
     # The learner sees features of states, never their indices: with "observation" two states that look alike get equal inputs.
     x_phi = state_action_features(world.features(cfg.state_features, s_t), phi_frame["action"].to_numpy(), n_actions)
@@ -123,7 +124,7 @@ def main() -> None:
             "grid_width": world.width,
             "n_rooms": world.n_rooms,
             "kind": world.kind,
-            "regress": _common.as_dict(cfg),
+            "regress": as_dict(cfg),
         },
     )
     write_csv(args.loss, pd.DataFrame({"step": curve.step, "phi_loss": phi_loss, "psi_loss": psi_loss}))

@@ -16,7 +16,9 @@ import _common  # first: it pins the CPU kernels before numpy and torch load
 import numpy as np
 
 from uvfa.core.truth import value_iteration
-from uvfa.data.io import provenance, write_parquet
+from uvfa.data.io import provenance, read_parquet, write_parquet
+from uvfa.data.tables import check_goals, read_world
+from uvfa.pipeline.params import params_done
 
 
 def main() -> None:
@@ -26,11 +28,11 @@ def main() -> None:
     p.add_argument("--goals", required=True)
     p.add_argument("--q-star", required=True)
     args = p.parse_args()
-    _common.params_done()  # reads no params: gamma and the layout are the env stage's table metadata
-    world = _common.read_world(args.states, args.dynamics)
+    params_done()  # reads no params: gamma and the layout are the env stage's table metadata
+    world = read_world(args.states, args.dynamics)
     mdp = world.mdp
-    goals = np.sort(_common.read_parquet(args.goals, ["goal"])["goal"].to_numpy())
-    _common.check_goals(goals, world.n_goals, args.goals, args.states)
+    goals = np.sort(read_parquet(args.goals, ["goal"])["goal"].to_numpy())
+    check_goals(goals, world.n_goals, args.goals, args.states)
     q_star = value_iteration(mdp, goals)  # (G, S, A)
     meta = provenance("truth", {}, [args.states, args.dynamics, args.goals])
     g, s, a = np.meshgrid(goals, np.arange(mdp.n_states), np.arange(mdp.n_actions), indexing="ij")

@@ -12,10 +12,11 @@ import torch
 
 from uvfa.core.errors import ConfigError
 from uvfa.envs.world import BUILTIN_STATE_GOAL_NAMES, STATE_GOAL_NAMES, WORLDS
-from uvfa.experiments import bootstrap as bx
+from uvfa.experiments import bootstrapping as B
 from uvfa.experiments import completion as C
 from uvfa.experiments import factors as F
 from uvfa.experiments import horde as H
+from uvfa.experiments import transfer as T
 
 WORLD = "four_rooms"
 
@@ -56,11 +57,11 @@ def test_fig13_completion_on_four_rooms():
 def test_bootstrapping_on_four_rooms(which):
     tiny = dict(hidden=8, rank=3, history_steps=300, episode_length=30)
     if which == "fig11":
-        rows = bx.fig11_cell(bx.Fig11Config(layout=WORLD, seeds=1, steps=15, models=("literal",), **tiny), 0.5)
+        rows = B.fig11_cell(B.Fig11Config(layout=WORLD, seeds=1, steps=15, models=("literal",), **tiny), 0.5)
         key = "policy_quality_held_out"
     else:
-        rows, _ = bx.fig12_run(
-            bx.Fig12BootstrapConfig(layout=WORLD, seeds=(0,), pretrain_steps=15, max_samples=100, **tiny), 0
+        rows, _ = T.fig12_bootstrap_cell(
+            T.Fig12BootstrapConfig(layout=WORLD, seeds=(0,), pretrain_steps=15, max_samples=100, **tiny), 0
         )
         key = "policy_quality_test"
     assert rows and all(r["layout"] == WORLD and math.isfinite(r[key]) for r in rows)

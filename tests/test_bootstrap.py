@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -288,6 +290,39 @@ def test_config_validation_names_the_field(change, field):
     kwargs.update(change)
     with pytest.raises(ValueError, match=f"^{field} must"):
         BootstrapConfig(**kwargs)
+
+
+def test_config_is_a_declared_config():
+    """BootstrapConfig is a uvfa.core.validate.Config of no section: every field declares its check (no validate of
+    its own), and the messages name the bare field."""
+    from uvfa.core.validate import Config
+
+    assert issubclass(BootstrapConfig, Config) and BootstrapConfig.section == ""
+    assert "validate" not in vars(BootstrapConfig)
+    assert all("check" in f.metadata for f in dataclasses.fields(BootstrapConfig))
+    with pytest.raises(TypeError, match="steps"):
+        BootstrapConfig()  # steps has no default
+
+
+def test_from_config_takes_the_shared_fields_by_name():
+    """The root stage's section gives the learner its eight shared fields, as stages/bootstrap.py once wrote out."""
+    from uvfa.core.config import BootstrapStageConfig
+
+    for cfg in (BootstrapStageConfig(), BootstrapStageConfig(steps=7, goal_batch=0, held_out_fraction=0.1, seed=9)):
+        by_hand = BootstrapConfig(
+            steps=cfg.steps,
+            batch_size=cfg.batch_size,
+            goal_batch=cfg.goal_batch,
+            lr=cfg.lr,
+            target_update_every=cfg.target_update_every,
+            held_out_fraction=cfg.held_out_fraction,
+            seed=cfg.seed,
+            compiled=cfg.compiled,
+        )
+        assert BootstrapConfig.from_config(cfg) == by_hand
+    assert BootstrapConfig.from_config(cfg, steps=3, check_every=2) == dataclasses.replace(
+        by_hand, steps=3, check_every=2
+    )
 
 
 def test_lr_at_by_hand():

@@ -1,8 +1,9 @@
-"""uvfa.experiments.bootstrap: configs, cells (tiny sizes), transfer start, aggregation."""
+"""The bootstrapping protocols, uvfa.experiments.bootstrapping (Fig. 11) and uvfa.experiments.reachability
+(supplement D; fig12_bootstrap's cells: tests/test_transfer.py): configs, cells (tiny sizes), the figD worlds and
+inputs, aggregation (uvfa.plots.bootstrap)."""
 
 from __future__ import annotations
 
-import io
 import math
 from dataclasses import replace
 
@@ -11,9 +12,14 @@ import pytest
 import torch
 
 from uvfa.core.errors import ConfigError
-from uvfa.core.truth import value_iteration
-from uvfa.envs.world import World
-from uvfa.experiments import bootstrap as bx
+from uvfa.core.metrics import pair_policy_quality, q_from_afterstate
+from uvfa.envs import FOUR_ROOMS_8X8, LAVA_2X10_PORTAL_ENTRIES, OPEN_GRID_8X8, entries_moved
+from uvfa.envs.world import World, make_world, world_from_text
+from uvfa.experiments import bootstrapping as B
+from uvfa.experiments import reachability as R
+from uvfa.experiments import transfer as T
+from uvfa.experiments.common import model_q
+from uvfa.plots.bootstrap import fig11_series, figD_series
 
 
 @pytest.fixture(autouse=True)
@@ -22,9 +28,21 @@ def one_thread():
 
 
 TINY = dict(hidden=8, rank=3, history_steps=300, episode_length=30)
-F11 = bx.Fig11Config(layout="one_room_7x7", seeds=2, steps=15, models=("literal",), **TINY)
-F12 = bx.Fig12BootstrapConfig(layout="one_room_7x7", seeds=(0,), pretrain_steps=15, max_samples=100, **TINY)
-FD = bx.FigDConfig(seeds=1, steps=10, eval_every=5, **TINY)
+F11 = B.Fig11Config(layout="one_room_7x7", seeds=2, steps=15, models=("literal",), **TINY)
+F12 = T.Fig12BootstrapConfig(layout="one_room_7x7", seeds=(0,), pretrain_steps=15, max_samples=100, **TINY)
+FD = R.FigDConfig(seeds=1, steps=10, eval_every=5, **TINY)
+
+
+def figd_inputs(name: str, cfg: R.FigDConfig = FD) -> tuple[World, np.ndarray]:
+    """figD world ``name`` and its inputs, as figD_cell builds them."""
+    world = R.figd_world(name, cfg.gamma)
+    return world, R.figd_inputs(world, cfg)
+
+
+def lava(name: str = "one_room_7x7") -> tuple[World, np.ndarray]:
+    """A built-in world and its pixel inputs, as fig11_cell builds them."""
+    world = make_world(name, None, 0.9)
+    return world, world.features("observation")
 
 
 @pytest.mark.parametrize(
@@ -59,53 +77,54 @@ def test_bad_values_name_the_param(cfg, change, param):
 
 def test_standardised_by_hand():
     x = np.array([[0.0, 1.0, 2.0], [0.0, 3.0, 2.0], [0.0, 5.0, 2.0]])
-    z = bx.standardised(x)
+    z = R.standardised(x)
     s = np.sqrt(8.0 / 3.0)  # population std of 1, 3, 5
     np.testing.assert_allclose(z, [[0.0, -2.0 / s, 0.0], [0.0, 0.0, 0.0], [0.0, 2.0 / s, 0.0]], rtol=1e-6)
     assert z.dtype == np.float32
     for bad in (np.zeros(3), np.zeros((0, 2))):
         with pytest.raises(ValueError, match="x must be"):
-            bx.standardised(bad)
+            R.standardised(bad)
 
 
 def test_entries_moved_by_hand():
     text = "E.\n.D\n\n.E\nD.\n"
-    assert bx.entries_moved(text, ((0, 1), (1, 1))) == ".E\n.D\n\n..\nDE\n"
+    assert entries_moved(text, ((0, 1), (1, 1))) == ".E\n.D\n\n..\nDE\n"
     for entries, match in ((((0, 1),), "1 entry cells for a layout of 2 rooms"), (((1, 1), (1, 1)), "room 0")):
         with pytest.raises(ValueError, match=match):
-            bx.entries_moved(text, entries)
+            entries_moved(text, entries)
 
 
 def test_figd_inputs_raw_or_standardised():
     """raw: LavaWorld's binary pixel channels as they are; standardised: every column mean 0 and variance 1 over the
     states (or 0 where constant), the same states and Q*."""
-    raw = bx.figd_problem("lava_2x10", replace(FD, inputs="raw"))
-    std = bx.figd_problem("lava_2x10", FD)
-    assert set(np.unique(raw.x)) == {0.0, 1.0}
-    np.testing.assert_array_equal(std.q_star, raw.q_star)
-    np.testing.assert_allclose(std.x.mean(axis=0), 0.0, atol=1e-5)
-    varying = raw.x.std(axis=0) > 0
-    np.testing.assert_allclose(std.x[:, varying].std(axis=0), 1.0, rtol=1e-4)
-    assert not std.x[:, ~varying].any()
+    world, raw = figd_inputs("lava_2x10", replace(FD, inputs="raw"))
+    _, std = figd_inputs("lava_2x10", FD)
+    assert set(np.unique(raw)) == {0.0, 1.0}
+    np.testing.assert_array_equal(raw, world.features("observation"))
+    np.testing.assert_allclose(std.mean(axis=0), 0.0, atol=1e-5)
+    varying = raw.std(axis=0) > 0
+    np.testing.assert_allclose(std[:, varying].std(axis=0), 1.0, rtol=1e-4)
+    assert not std[:, ~varying].any()
+    assert std.dtype == raw.dtype == np.float32
 
 
 def test_defaults_validate_and_match_the_paper():
-    for cls in bx.EXPERIMENTS.values():
+    for cls in (B.Fig11Config, T.Fig12Config, T.Fig12BootstrapConfig, R.FigDConfig):
         cls().validate()
-    assert bx.Fig11Config().steps == 10_000 and bx.Fig11Config().seeds >= 5
-    assert bx.Fig11Config().held_out_fractions[0] == 0.0 and bx.Fig11Config().held_out_fractions[-1] == 0.9
-    assert bx.Fig12BootstrapConfig().rank == 15 and bx.Fig12BootstrapConfig().layout == "three_rooms_7x7"
+    assert B.Fig11Config().steps == 10_000 and B.Fig11Config().seeds >= 5
+    assert B.Fig11Config().held_out_fractions[0] == 0.0 and B.Fig11Config().held_out_fractions[-1] == 0.9
+    assert T.Fig12BootstrapConfig().rank == 15 and T.Fig12BootstrapConfig().layout == "three_rooms_7x7"
 
 
 def test_fig11_cell_rows_and_determinism():
-    rows = bx.fig11_cell(F11, 0.5)
+    rows = B.fig11_cell(F11, 0.5)
     assert len(rows) == 2 and [r["seed"] for r in rows] == [0, 1]
     for key in ("policy_quality", "policy_quality_held_out", "policy_quality_trained", "mse_held_out", "mse_trained"):
         assert all(math.isfinite(r[key]) for r in rows), key
     assert rows[0]["held_out_fraction"] == 0.5 and rows[0]["diverged_at"] == 0
     assert "held_out_fractions" not in rows[0]
-    assert rows == bx.fig11_cell(F11, 0.5)
-    series = bx.fig11_series(rows + bx.fig11_cell(F11, 0.0))
+    assert rows == B.fig11_cell(F11, 0.5)
+    series = fig11_series(rows + B.fig11_cell(F11, 0.0))
     assert list(series) == ["literal"]
     assert list(series["literal"]["held_out_fraction"]) == [0.0, 0.5]
     assert np.isnan(series["literal"]["mse_held_out"]["mean"][0])  # nothing held out at 0
@@ -113,14 +132,14 @@ def test_fig11_cell_rows_and_determinism():
 
 def test_fig11_cell_trains_every_model_on_the_same_pairs():
     both = replace(F11, seeds=1, models=("da_shared", "literal"))
-    rows = bx.fig11_cell(both, 0.5)
+    rows = B.fig11_cell(both, 0.5)
     assert [r["model"] for r in rows] == ["da_shared", "literal"] and "models" not in rows[0]
     # the literal model's row is the one a literal-only cell gives: the models do not share draws
-    (alone,) = bx.fig11_cell(replace(F11, seeds=1), 0.5)
+    (alone,) = B.fig11_cell(replace(F11, seeds=1), 0.5)
     assert rows[1] == {**alone, "model": "literal"}
     # the shared D_A model acts through the model, Q(s, a, g) = V(T_a(s), g): scores from model_q
     assert all(math.isfinite(r["policy_quality_held_out"]) for r in rows)
-    series = bx.fig11_series(rows)
+    series = fig11_series(rows)
     assert sorted(series) == ["da_shared", "literal"]
     with pytest.raises(ConfigError, match="fig11_bootstrap.models"):
         replace(F11, models=("da",))
@@ -129,14 +148,12 @@ def test_fig11_cell_trains_every_model_on_the_same_pairs():
 def test_fig11_cell_records_divergence():
     cfg = replace(F11, seeds=1)
     object.__setattr__(cfg, "lr", 1e38)
-    import uvfa.experiments.bootstrap as mod
-
-    orig = mod._boot_config
+    orig = B.boot_config
     try:
-        mod._boot_config = lambda c, steps: _planted(orig(replace(c, lr=0.005), steps))
-        (row,) = bx.fig11_cell(cfg, 0.2)
+        B.boot_config = lambda c, steps: _planted(orig(replace(c, lr=0.005), steps))
+        (row,) = B.fig11_cell(cfg, 0.2)
     finally:
-        mod._boot_config = orig
+        B.boot_config = orig
     # the first update makes the weights non-finite; the parameters are checked every check_every (50) updates,
     # so the second update's non-finite loss is what reports it
     assert row["diverged_at"] == 2 and math.isnan(row["policy_quality"])
@@ -147,85 +164,56 @@ def _planted(boot):
     return boot
 
 
-def test_experiment_worlds_are_worlds_with_hand_computed_inputs():
-    text = " w\n  \n"  # 2 x 2, wall top right: states (0, 0), (1, 0), (1, 1)
-    onehot = bx.grid_problem("tiny", text, 0.9)
-    assert isinstance(onehot.world, World) and onehot.world.kind == "gridworld"
-    np.testing.assert_array_equal(onehot.x, np.array([[1, 0, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], dtype=np.float32))
-    coords = bx.grid_problem("tiny", text, 0.9, "coords")
-    np.testing.assert_array_equal(coords.x, np.array([[0, 0], [1, 0], [1, 1]], dtype=np.float32))
-    assert onehot.x.dtype == coords.x.dtype == np.float32
-    np.testing.assert_array_equal(onehot.q_star, value_iteration(onehot.world.mdp, np.arange(3)))
-    lava = bx.lava_problem("one_room_7x7", 0.9)
-    assert isinstance(lava.world, World) and lava.world.kind == "lavaworld"
-    np.testing.assert_array_equal(lava.x, lava.world.observations.reshape(lava.world.n_states, -1))
-    assert lava.x.dtype == np.float32
-    for name in bx.FIGD_ENVS:
-        assert isinstance(bx.figd_problem(name, FD).world, World)
+def test_figd_worlds_are_registry_worlds_with_hand_computed_inputs():
+    tiny = world_from_text("gridworld", " w\n  \n", 0.9)  # 2 x 2, wall top right: states (0, 0), (1, 0), (1, 1)
+    onehot = R.figd_inputs(tiny, replace(FD, inputs="raw"))
+    np.testing.assert_array_equal(onehot, np.array([[1, 0, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], dtype=np.float32))
+    coords = R.figd_inputs(tiny, replace(FD, inputs="raw", grid_features="coords"))
+    np.testing.assert_array_equal(coords, np.array([[0, 0], [1, 0], [1, 1]], dtype=np.float32))
+    assert onehot.dtype == coords.dtype == np.float32
+    world, x = lava()
+    assert world.kind == "lavaworld"
+    np.testing.assert_array_equal(x, world.observations.reshape(world.n_states, -1))
+    assert x.dtype == np.float32
+    # every figD env is an entry of the one registry, the world its layout draws
+    assert set(R.FIGD_ENVS) == {"four_rooms_8x8", "lava_2x10", "lava_2x10_portal", "open_grid_8x8"}
+    for name, registered in R.FIGD_ENVS.items():
+        world = R.figd_world(name, 0.9)
+        assert isinstance(world, World) and world.text == make_world(registered, None, 0.9).text
+    for name, text in (("four_rooms_8x8", FOUR_ROOMS_8X8), ("open_grid_8x8", OPEN_GRID_8X8)):
+        assert R.figd_world(name, 0.9).text == world_from_text("gridworld", text, 0.9).text
+    rooms = [room.splitlines() for room in R.figd_world("lava_2x10_portal", 0.9).text.split("\n\n")]
+    assert [rooms[k][r][c] for k, (r, c) in enumerate(LAVA_2X10_PORTAL_ENTRIES)] == ["E", "E"]
 
 
 def test_pair_policy_quality_of_q_star_is_one():
-    prob = bx.grid_problem("open", bx.OPEN_GRID_8X8, 0.9)
-    n, mdp = prob.world.n_states, prob.world.mdp
+    world = R.figd_world("open_grid_8x8", 0.9)
+    n, mdp, q_star = world.n_states, world.mdp, world.q_star
     goals = np.arange(n)
     mask = np.random.default_rng(0).random((n, n)) < 0.3
-    assert bx.pair_policy_quality(prob.q_star, prob.q_star, mdp, goals, 0.05, mask) == pytest.approx(1.0)
-    flat = np.zeros_like(prob.q_star)
-    assert bx.pair_policy_quality(flat, prob.q_star, mdp, goals, 0.05, mask) == pytest.approx(0.0, abs=1e-9)
+    assert pair_policy_quality(q_star, q_star, mdp, goals, 0.05, mask) == pytest.approx(1.0)
+    flat = np.zeros_like(q_star)
+    assert pair_policy_quality(flat, q_star, mdp, goals, 0.05, mask) == pytest.approx(0.0, abs=1e-9)
 
 
 def test_afterstate_q_is_exact_for_the_optimum():
-    prob = bx.lava_problem("one_room_7x7", 0.9)
-    n, mdp = prob.world.n_states, prob.world.mdp
-    w = np.where(np.eye(n, dtype=bool), 1.0, mdp.gamma_ext[None, :] * prob.q_star.max(axis=2))
-    assert np.allclose(bx.q_from_afterstate(w, mdp), prob.q_star)
-
-
-def test_fig12_schedule():
-    steps, per = bx.fig12_schedule(bx.Fig12BootstrapConfig(), 40)
-    assert per == 20 and steps[0] == 0 and steps[-1] * per == 100_000
-    assert np.all(np.diff(steps) > 0)
-
-
-def test_transfer_starts_from_the_saved_exact_weights():
-    prob = bx.lava_problem(F12.layout, F12.gamma)
-    pre = bx.fig12_pretrain(F12, 0, prob)
-    buf = io.BytesIO()
-    torch.save(pre.state_dict(), buf)  # as a stage would save the UVFA
-    buf.seek(0)
-    saved = torch.load(buf)
-    start = bx.fig12_start_model(F12, prob, 0, saved)
-    for (k, p), (k2, q) in zip(pre.state_dict().items(), start.state_dict().items()):
-        assert k == k2 and torch.equal(p, q)
-    scratch = bx.fig12_start_model(F12, prob, 0, None)
-    assert any(not torch.equal(p, q) for p, q in zip(pre.state_dict().values(), scratch.state_dict().values()))
-    rows = bx.fig12_continue(F12, 0, saved, prob)
-    _, test = bx.fig12_split(F12, prob.world.n_states, 0)
-    zero = bx.scores(bx.q_table(pre, prob.x, prob.x[test]), prob.q_star[test], prob.world.mdp, test, F12.tau)
-    assert rows[0]["samples"] == 0 and rows[0]["method"] == "transfer"
-    assert rows[0]["policy_quality_test"] == zero["policy_quality"] and rows[0]["mse_test"] == zero["mse"]
-
-
-def test_fig12_cell_rows_and_determinism():
-    rows = bx.fig12_cell(F12, 0)
-    methods = [r["method"] for r in rows]
-    assert set(methods) == {"transfer", "scratch"} and methods.count("transfer") == methods.count("scratch")
-    assert rows == bx.fig12_cell(F12, 0)
-    series = bx.fig12_series(rows)
-    assert set(series) == {"transfer", "scratch"} and series["transfer"]["samples"][-1] == 100
+    world, _ = lava()
+    n, mdp = world.n_states, world.mdp
+    w = np.where(np.eye(n, dtype=bool), 1.0, mdp.gamma_ext[None, :] * world.q_star.max(axis=2))
+    assert np.allclose(q_from_afterstate(w, mdp), world.q_star)
 
 
 def test_figD_cell_rows_extras_and_determinism():
-    rows, extras = bx.figD_cell(FD, "four_rooms_8x8/da_shared")
+    rows, extras = R.figD_cell(FD, "four_rooms_8x8/da_shared")
     assert [r["step"] for r in rows] == [0, 5, 10]
     assert math.isnan(rows[0]["plane_r2"]) and math.isfinite(rows[-1]["plane_r2"])
     assert extras["embeddings"].shape == (1, 53, 3) and extras["projection"].shape == (1, 53, 2)
     assert extras["cells"].shape == (53, 3)  # room, row, col
-    rows2, extras2 = bx.figD_cell(FD, "four_rooms_8x8/da_shared")
+    rows2, extras2 = R.figD_cell(FD, "four_rooms_8x8/da_shared")
     assert rows == rows2 and np.array_equal(extras["projection"], extras2["projection"])
-    rows_q, extras_q = bx.figD_cell(FD, "open_grid_8x8/q")
+    rows_q, extras_q = R.figD_cell(FD, "open_grid_8x8/q")
     assert extras_q["embeddings"].shape == (1, 64, 3) and all(r["model"] == "q" for r in rows_q)
-    assert set(bx.figD_series(rows + rows_q)) == {"four_rooms_8x8/da_shared", "open_grid_8x8/q"}
+    assert set(figD_series(rows + rows_q)) == {"four_rooms_8x8/da_shared", "open_grid_8x8/q"}
 
 
 def test_figD_lava_goals_decides_which_goals_are_trained_and_scored():
@@ -235,58 +223,57 @@ def test_figD_lava_goals_decides_which_goals_are_trained_and_scored():
     from uvfa.core.policy import policy_quality
     from uvfa.models.reachability import build_model
 
-    prob = bx.figd_problem("lava_2x10", FD)
-    non_lava = np.flatnonzero(~prob.world.lava)
-    assert (len(non_lava), prob.world.n_states) == (130, 159)
+    world, x = figd_inputs("lava_2x10")
+    non_lava = np.flatnonzero(~world.lava)
+    assert (len(non_lava), world.n_states) == (130, 159)
     for lava_goals, n_goals in ((False, 130), (True, 159)):
         cfg = replace(FD, steps=2, eval_every=2, goal_batch=1000, batch_size=3, lava_goals=lava_goals)
-        rows, _ = bx.figD_cell(cfg, "lava_2x10-ds_shared")
+        rows, _ = R.figD_cell(cfg, "lava_2x10-ds_shared")
         assert [r["samples"] for r in rows] == [0, 2 * 3 * n_goals]
         goals = non_lava if not lava_goals else np.arange(159)
         model = build_model(
-            "ds_shared", prob.x.shape[1], 4, cfg.rank, cfg.hidden, cfg.gamma, torch.Generator().manual_seed(0)
+            "ds_shared", x.shape[1], 4, cfg.rank, cfg.hidden, cfg.gamma, torch.Generator().manual_seed(0)
         )
-        q_hat = bx.model_q(model, prob.x, prob.x[goals], prob.world.mdp)
-        expected = np.nanmean(policy_quality(q_hat, prob.q_star[goals], prob.world.mdp, goals, cfg.tau))
+        q_hat = model_q(model, x, x[goals], world.mdp)
+        expected = np.nanmean(policy_quality(q_hat, world.q_star[goals], world.mdp, goals, cfg.tau))
         assert rows[0]["policy_quality"] == pytest.approx(expected, rel=1e-9)
 
 
 def test_plane_r2_and_pca():
-    prob = bx.grid_problem("open", bx.OPEN_GRID_8X8, 0.9)
-    cells = prob.world.cells[:, 1:].astype(float)
+    cells = R.figd_world("open_grid_8x8", 0.9).cells[:, 1:].astype(float)
     rot = np.array([[0.6, -0.8], [0.8, 0.6]])
     e = np.column_stack([cells @ rot.T * 3.0, 0.01 * np.random.default_rng(0).standard_normal((64, 2))])
-    proj, frac = bx.pca_2d(e)
-    assert bx.plane_r2(proj, cells) == pytest.approx(1.0, abs=1e-4) and frac.sum() > 0.99
+    proj, frac = R.pca_2d(e)
+    assert R.plane_r2(proj, cells) == pytest.approx(1.0, abs=1e-4) and frac.sum() > 0.99
     noise = np.random.default_rng(1).standard_normal((64, 5))
-    assert bx.plane_r2(bx.pca_2d(noise)[0], cells) < 0.5
+    assert R.plane_r2(R.pca_2d(noise)[0], cells) < 0.5
 
 
 def test_four_rooms_8x8_layout():
-    prob = bx.grid_problem("fr", bx.FOUR_ROOMS_8X8, 0.9)
-    assert prob.world.terrain.shape == (1, 8, 8) and prob.world.n_states == 53
-    assert np.all(prob.q_star.max(axis=2) > 0)  # every state reaches every goal
+    world = make_world("four_rooms_8x8", None, 0.9)
+    assert world.terrain.shape == (1, 8, 8) and world.n_states == 53
+    assert np.all(world.q_star.max(axis=2) > 0)  # every state reaches every goal
 
 
 def _lava_run(name: str, **learner):
     """30 updates of model ``name`` on the 1-room LavaWorld (a quarter of the pairs held out); (state dict, losses)."""
     from uvfa.learn.bootstrap import BootstrapConfig, held_out_pairs, train_bootstrap
 
-    prob = bx.lava_problem("one_room_7x7", 0.9)
-    hist = bx.history_for(prob, 500, 50, 0)
-    held = held_out_pairs(prob.world.n_states, prob.world.n_states, 0.25, torch.Generator().manual_seed(1))
-    model = bx.fig11_model(replace(F11, hidden=16, rank=3), name, prob, 0)
+    world, x = lava()
+    hist = B.history_for(world, 500, 50, 0)
+    held = held_out_pairs(world.n_states, world.n_states, 0.25, torch.Generator().manual_seed(1))
+    model = B.fig11_model(replace(F11, hidden=16, rank=3), name, x.shape[1], world.n_actions, 0)
     curve = train_bootstrap(
         model,
         hist,
-        prob.x,
-        prob.x,
-        np.arange(prob.world.n_states),
+        x,
+        x,
+        np.arange(world.n_states),
         BootstrapConfig(**{"steps": 30, "batch_size": 6, "lr": 0.003, "goal_batch": 8, **learner}),
         generator=torch.Generator().manual_seed(2),
         held_out=held,
         eval_every=10,
-        next_state_table=prob.world.mdp.next_state if model.form == "V" else None,
+        next_state_table=world.mdp.next_state if model.form == "V" else None,
     )
     return model.state_dict(), curve.loss
 
@@ -300,8 +287,8 @@ def test_fused_adam_is_the_per_parameter_loop_to_rounding(name):
     a bias of da_shared ended 0.00125 apart, 2%, after 30 updates at lr 0.003)."""
     from uvfa.learn.training import adam
 
-    prob = bx.lava_problem("one_room_7x7", 0.9)
-    models = [bx.fig11_model(replace(F11, hidden=16, rank=3), name, prob, 0) for _ in range(2)]
+    world, x = lava()
+    models = [B.fig11_model(replace(F11, hidden=16, rank=3), name, x.shape[1], world.n_actions, 0) for _ in range(2)]
     gen = torch.Generator().manual_seed(5)
     grads = [[torch.randn(p.shape, generator=gen) for p in models[0].parameters()] for _ in range(5)]
     for model, fused in zip(models, (True, False)):
@@ -323,7 +310,7 @@ def test_every_state_once_when_the_minibatch_outnumbers_the_states(name):
     40 x 2 (Q form) state rows, more than the 1-room LavaWorld's states: the update then computes every state's values
     once and reads its rows, which is the straightforward update's arithmetic to float rounding (the row count of a
     matrix product can change its rounding): the first loss to 1e-6, 30 updates' losses to 1%."""
-    n_states = bx.lava_problem("one_room_7x7", 0.9).world.n_states
+    n_states = lava()[0].n_states
     assert 40 * 2 > n_states
     (_, loss_a), (_, loss_b) = (_lava_run(name, batch_size=40, reuse_psi=r) for r in (True, False))
     np.testing.assert_allclose(loss_a[0], loss_b[0], rtol=1e-6)

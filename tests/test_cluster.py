@@ -254,11 +254,10 @@ def test_the_horde_stage_with_two_workers_writes_the_same_demons(cluster, tmp_pa
     assert written[1] == written[2]
 
     # neural demons by the shared-torso rule: block b is a Horde of its own seeded horde.seed + b
-    import _common
-
     import pandas as pd
     import torch
 
+    from uvfa.data.tables import read_world
     from uvfa.learn.horde import goal_shards
     from uvfa.learn.neural_horde import NeuralHordeConfig, observation_demons
 
@@ -285,7 +284,7 @@ def test_the_horde_stage_with_two_workers_writes_the_same_demons(cluster, tmp_pa
         target_update_every=h["neural_target_update_every"],
         seed=h["seed"],
     )
-    world = _common.read_world(str(tmp_path / "states.parquet"))
+    world = read_world(str(tmp_path / "states.parquet"))
     history = read_mcap(tmp_path / "transitions.mcap")
     goals = np.sort(sharded["goal"].unique())
     torch.set_num_threads(1)
@@ -297,11 +296,13 @@ def test_the_horde_stage_with_two_workers_writes_the_same_demons(cluster, tmp_pa
 
 
 def test_sharded_pellet_demons_on_two_nodes_equal_one_process(cluster, tmp_path):
-    """Ms Pacman's tabular demons (uvfa.experiments.pacman) in 2 and 3 shards, and its separate DQN demons in 2,
+    """Ms Pacman's tabular demons (uvfa.learn.pacman) in 2 and 3 shards, and its separate DQN demons in 2,
     each shard reading a tiny MCAP log."""
+    from uvfa.cluster.horde import train_tabular_demons_sharded
     from uvfa.data import pacman_log
     from uvfa.envs import ms_pacman as mp
-    from uvfa.experiments.pacman import HordeConfig, train_tabular_demons, train_tabular_demons_sharded
+    from uvfa.learn.pacman import train_tabular_demons
+    from uvfa.learn.pacman_config import HordeConfig
 
     env = mp.MsPacmanEnv(episode_length=50)
     try:
@@ -325,7 +326,9 @@ def test_sharded_pellet_demons_on_two_nodes_equal_one_process(cluster, tmp_path)
     # separate DQN demons (the paper's): 2 shards give the one-process Horde's per-demon weights, bit for bit
     import torch
 
-    from uvfa.experiments.pacman import load_replay, train_demons, train_demons_sharded
+    from uvfa.cluster.horde import train_demons_sharded
+    from uvfa.data.replay import load_replay
+    from uvfa.learn.pacman import train_demons
 
     neural = HordeConfig(demons="neural", mode="separate", updates=3, batch_size=8, log_every=1)
     torch.set_num_threads(1)

@@ -14,6 +14,7 @@ from uvfa.core.matrix import data_matrix
 from uvfa.core.truth import value_iteration
 from uvfa.envs.world import make_world
 from uvfa.experiments import completion as C
+from uvfa.experiments.registry import SECTIONS
 
 #: by hand, gamma 0.9: entering the goal pays 1, so V*_g(s) = 0.9 ** (d(s, g) - 1), and V*_g(g) = 1 (a move into
 #: the wall re-enters g); as M[s, g] (symmetric here)
@@ -202,7 +203,7 @@ def test_defaults_are_the_papers_settings():
     ],
 )
 def test_bad_params_name_the_param(section, values, param):
-    sections = {**C.EXPERIMENTS, "fig13_completion": C.Fig13Config}
+    sections = {name: SECTIONS[name] for name in ("fig5_rank", "fig6_sparsity", "fig13_completion")}
     with pytest.raises(ConfigError, match=param.replace(".", r"\.")):
         from_mapping(sections[section], section, values)
 

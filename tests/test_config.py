@@ -183,12 +183,13 @@ def test_first_bad_value_is_reported_with_its_param():
 
 
 def _registered_configs():
-    from uvfa.experiments import pacman, registry
+    from uvfa.experiments import registry
+    from uvfa.learn import pacman_config
     from uvfa.learn.neural_horde import NeuralHordeConfig
 
     out = [("params", s, c) for s, c in SECTIONS.items()]
     out += [("experiments", s, c) for s, c in registry.SECTIONS.items()]
-    out += [("pacman", s, c) for s, c in pacman.SECTIONS.items()]
+    out += [("pacman", s, c) for s, c in pacman_config.SECTIONS.items()]
     return out + [("neural_horde", "horde", NeuralHordeConfig)]
 
 
@@ -218,58 +219,68 @@ def test_check_together_only_where_fields_are_tied():
     )
     assert tied == [
         # layout_file is needed exactly when the env is a layout file (file, lava_file)
+        "uvfa.experiments.completion.Fig13Config",
         "uvfa.experiments.completion.Fig5Config",
         "uvfa.experiments.completion.Fig6Config",
-        "uvfa.experiments.four_rooms.Fig3Config",
-        "uvfa.experiments.four_rooms.Fig4Config",
-        "uvfa.experiments.four_rooms.Fig7Config",
-        "uvfa.experiments.four_rooms.Fig8Config",
-        "uvfa.experiments.lavaworld.Fig12Config",
-        "uvfa.experiments.lavaworld.Fig13Config",
-        "uvfa.experiments.lavaworld.Fig9Config",  # rank <= n_demons, b3_max vs b3_min, goals vs the layout's states
-        "uvfa.experiments.lavaworld.LavaFig3Config",
-        "uvfa.experiments.lavaworld.LavaFig7Config",
-        "uvfa.experiments.pacman.HordeConfig",  # the training settings, as NeuralHordeConfig checks them
-        "uvfa.experiments.pacman.PelletsConfig",  # train + test <= 150
+        "uvfa.experiments.curves.Fig3Config",
+        "uvfa.experiments.curves.LavaFig3Config",
+        "uvfa.experiments.extrapolation.Fig8Config",
+        "uvfa.experiments.factors.Fig4Config",
+        "uvfa.experiments.horde.Fig9Config",  # rank <= n_demons, b3_max vs b3_min, goals vs the layout's states
+        "uvfa.experiments.interpolation.Fig7Config",
+        "uvfa.experiments.interpolation.LavaFig7Config",
+        "uvfa.experiments.transfer.Fig12Config",
+        "uvfa.learn.pacman_config.HordeConfig",  # the training settings, as NeuralHordeConfig checks them
+        "uvfa.learn.pacman_config.PelletsConfig",  # train + test <= 150
     ]
 
 
 def test_direct_construction_validates_with_the_params_messages():
-    from uvfa.experiments import bootstrap, completion, four_rooms, lavaworld
+    from uvfa.experiments import (
+        bootstrapping,
+        completion,
+        curves,
+        extrapolation,
+        factors,
+        horde,
+        interpolation,
+        reachability,
+        transfer,
+    )
     from uvfa.learn.neural_horde import NeuralHordeConfig
 
     cases = [
         (
-            lambda: four_rooms.Fig8Config(seeds=(0, -1)),
+            lambda: extrapolation.Fig8Config(seeds=(0, -1)),
             "fig8_extrapolation.seeds: must be a list of integers >= 0, got [0, -1]",
         ),
-        (lambda: four_rooms.Fig8Config(test_room=-1), "fig8_extrapolation.test_room: must be >= 0, got -1"),
+        (lambda: extrapolation.Fig8Config(test_room=-1), "fig8_extrapolation.test_room: must be >= 0, got -1"),
         (
-            lambda: four_rooms.Fig3Config(methods=("sgd",)),
+            lambda: curves.Fig3Config(methods=("sgd",)),
             "fig3_learning_curves.methods: each must be one of e2e_concat, e2e_dot, two_stage_dot, got 'sgd'",
         ),
         (lambda: completion.Fig5Config(sparsity=1.0), "fig5_rank.sparsity: must lie in [0, 1), got 1.0"),
         (
-            lambda: lavaworld.Fig2Config(tsne_iterations=10),
+            lambda: factors.Fig2Config(tsne_iterations=10),
             "fig2_embeddings.tsne_iterations: must be >= 250 (sklearn's minimum), got 10",
         ),
         (
-            lambda: lavaworld.Fig9Config(rank=13),
+            lambda: horde.Fig9Config(rank=13),
             "fig9_horde.rank: rank 13 exceeds the 12 columns (n_demons) of the data matrix; lower it",
         ),
-        (lambda: lavaworld.Fig9Config(b3_max=250), "fig9_horde.b3_max: must be a multiple of b3_min = 100, got 250"),
+        (lambda: horde.Fig9Config(b3_max=250), "fig9_horde.b3_max: must be a multiple of b3_min = 100, got 250"),
         (
-            lambda: lavaworld.LavaFig7Config(samples=(100, 0)),
+            lambda: interpolation.LavaFig7Config(samples=(100, 0)),
             "lava_fig7_interpolation.samples: must be a list of integers >= 1, got [100, 0]",
         ),
-        (lambda: lavaworld.Fig13Config(env="four_room"), "fig13_completion.env: must be one of "),
+        (lambda: completion.Fig13Config(env="four_room"), "fig13_completion.env: must be one of "),
         (
-            lambda: bootstrap.Fig11Config(held_out_fractions=()),
+            lambda: bootstrapping.Fig11Config(held_out_fractions=()),
             "fig11_bootstrap.held_out_fractions: must list at least one fraction",
         ),
-        (lambda: bootstrap.Fig12BootstrapConfig(seeds=()), "fig12_bootstrap.seeds: must list at least one seed"),
-        (lambda: bootstrap.FigDConfig(runs=()), "figD_embeddings.runs: must list at least one env/model run"),
-        (lambda: bootstrap.FigDConfig(runs=("mars/q",)), "figD_embeddings.runs: each run must be 'env/model'"),
+        (lambda: transfer.Fig12BootstrapConfig(seeds=()), "fig12_bootstrap.seeds: must list at least one seed"),
+        (lambda: reachability.FigDConfig(runs=()), "figD_embeddings.runs: must list at least one env/model run"),
+        (lambda: reachability.FigDConfig(runs=("mars/q",)), "figD_embeddings.runs: each run must be 'env/model'"),
         (lambda: NeuralHordeConfig(lr=0.0), "horde.lr: must be a finite number > 0, got 0.0"),
         (
             lambda: NeuralHordeConfig(grad_clip=-1.0),

@@ -1,7 +1,7 @@
 """The pipeline contract, for every stage of every dvc.yaml in the repository.
 
 (a) the params a stage lists are exactly the ``section.key`` names its script reads (learned by a
-    params probe: the script runs until ``_common.params_done()`` with UVFA_PARAMS_PROBE set);
+    params probe: the script runs until ``uvfa.pipeline.params.params_done()`` with UVFA_PARAMS_PROBE set);
 (b) its deps cover the transitive closure of the project modules (``src/uvfa``, ``stages/``) that the
     script imports, imports inside functions included, and the data files those modules read;
 (c) every path in its ``cmd`` is a declared dep or out, every data dep and out is named in the cmd
@@ -9,17 +9,16 @@
 (d) a stage depends on a layout file exactly when a ``layout_file`` param it lists names it (never on the folder).
 
 Also: every stage imports ``_common`` first, and the kernel pins are in force in a stage process.
-Run ``python tests/test_dvc_contract.py`` to print each stage's import closure (what deps must cover).
+Run ``python tests/test_dvc_contract.py`` to print each stage's import closure (what deps must cover). The closure
+and the reading of a stage's dvc.yaml entry are :mod:`uvfa.pipeline.contract`'s, as the check inside a stage is.
 """
 
 from __future__ import annotations
 
 import ast
-import functools
 import json
 import os
 import runpy
-import shlex
 import subprocess
 import sys
 from pathlib import Path
@@ -27,18 +26,31 @@ from pathlib import Path
 import pytest
 import yaml
 
+from uvfa.pipeline import contract
+from uvfa.pipeline.contract import (
+    DATA,
+    command,
+    covered,
+    declared_params,
+    declared_paths,
+    first_item,
+    module_file,
+    required_deps,
+    script_of,
+    wdir_of,
+)
+from uvfa.pipeline.params import LOADED
+
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src"
 STAGES = ROOT / "stages"
 sys.path.insert(0, str(STAGES))
-import _common  # noqa: E402
+import _common  # noqa: E402  (the kernel pins)
 
 LAYOUTS = ROOT / "layouts"
 DVC_FILES = sorted(
     p for p in ROOT.glob("**/dvc.yaml") if not any(part.startswith(".") for part in p.relative_to(ROOT).parts)
 )
-#: Files that project modules read at run time (found by __file__ / importlib.resources in the module).
-DATA = {"src/uvfa/envs/lavaworld.py": ["src/uvfa/envs/lava_layouts"]}
 #: Options whose value is not a path of the stage's deps or outs: --divergence is written only when the
 #: bootstrap stage fails (DVC then records nothing), so it cannot be a declared out.
 #: The factorise stage's names of what differs between the root and the Ms Pacman pipelines are not paths either.
@@ -67,82 +79,7 @@ CASES = stage_definitions()
 IDS = [f"{file.relative_to(ROOT).as_posix()}:{name}" for file, name, _ in CASES]
 
 
-def wdir_of(file: Path, entry: dict) -> Path:
-    return (file.parent / entry.get("wdir", ".")).resolve()
-
-
-def first_item(file: Path, entry: dict) -> dict:
-    """The first value of a matrix stage's sweep (the vars come from the params.yaml beside the dvc.yaml)."""
-    if "matrix" not in entry:
-        return {}
-    ((key, ref),) = entry["matrix"].items()
-    section, field = ref.strip("${}").split(".")
-    values = yaml.safe_load((file.parent / "params.yaml").read_text())[section][field]
-    return {key: values[0]}
-
-
-def command(file: Path, entry: dict) -> list[str]:
-    """The stage's cmd as argv, the first matrix value substituted."""
-    argv = shlex.split(_common.resolve_item(entry["cmd"], first_item(file, entry)))
-    assert argv[0] == "python" and argv[1].endswith(".py"), f"cmd must be `python <script> ...`, got {entry['cmd']!r}"
-    return argv[1:]
-
-
-def script_of(file: Path, entry: dict) -> Path:
-    return (wdir_of(file, entry) / command(file, entry)[0]).resolve()
-
-
-# --- (b) the import closure, from the AST ----------------------------------------------------------
-
-
-def module_file(name: str) -> Path | None:
-    """The project file of module ``name``: src/uvfa/... or a helper beside the stage scripts."""
-    parts = name.split(".")
-    if parts[0] == "uvfa":
-        base = SRC.joinpath(*parts)
-        for path in (base.with_suffix(".py"), base / "__init__.py"):
-            if path.is_file():
-                return path
-        return None
-    if len(parts) == 1 and (STAGES / f"{name}.py").is_file():
-        return STAGES / f"{name}.py"
-    return None
-
-
-@functools.lru_cache(maxsize=None)
-def imports_of(path: Path) -> frozenset[Path]:
-    """Project files that ``path`` imports anywhere (module level and inside functions), with their packages."""
-    found = set()
-    for node in ast.walk(ast.parse(path.read_text(), str(path))):
-        names = []
-        if isinstance(node, ast.Import):
-            names = [a.name for a in node.names]
-        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
-        for name in names:
-            parts = name.split(".")
-            for i in range(1, len(parts) + 1):  # importing uvfa.x runs uvfa/__init__.py first
-                target = module_file(".".join(parts[:i]))
-                if target is not None:
-                    found.add(target)
-    return frozenset(found)
-
-
-def import_closure(script: Path) -> set[Path]:
-    seen, todo = set(), [script]
-    while todo:
-        path = todo.pop()
-        if path in seen:
-            continue
-        seen.add(path)
-        todo.extend(imports_of(path) - seen)
-    return seen
-
-
-def required_deps(script: Path) -> set[Path]:
-    closure = import_closure(script)
-    data = {ROOT / d for f in closure for d in DATA.get(f.relative_to(ROOT).as_posix(), [])}
-    return closure | data
+# --- (b) the import closure (uvfa.pipeline.contract.required_deps, from the AST) ---------------------
 
 
 def test_data_files_of_modules_are_known():
@@ -156,9 +93,9 @@ def test_data_files_of_modules_are_known():
 @pytest.mark.parametrize("case", CASES, ids=IDS)
 def test_deps_cover_the_import_closure(case):
     file, name, entry = case
-    deps, _ = _common.declared_paths(entry, file, ROOT, first_item(file, entry))
+    deps, _ = declared_paths(entry, file, ROOT, first_item(file, entry))
     missing = sorted(
-        p.relative_to(ROOT).as_posix() for p in required_deps(script_of(file, entry)) if not _common.covered(p, deps)
+        p.relative_to(ROOT).as_posix() for p in required_deps(script_of(file, entry)) if not covered(p, deps)
     )
     assert not missing, f"{file.relative_to(ROOT)}: stage '{name}' imports or reads, without declaring: {missing}"
     # and no more than that: a package folder is declared only when the stage imports a module of it
@@ -182,12 +119,12 @@ def probe(file: Path, entry: dict, tmp_path: Path, monkeypatch) -> dict[str, lis
     monkeypatch.setenv("UVFA_PARAMS_PROBE", str(out))
     monkeypatch.delenv("DVC_STAGE", raising=False)
     monkeypatch.setattr(sys, "argv", argv)
-    _common.LOADED.clear()
+    LOADED.clear()
     try:
         runpy.run_path(argv[0], run_name="__main__")
     except SystemExit as exc:
         pytest.fail(f"the params probe of {' '.join(argv)} exited with {exc.code}")
-    assert out.is_file(), f"{argv[0]}: never reached _common.params_done()"
+    assert out.is_file(), f"{argv[0]}: never reached params_done()"
     read = json.loads(out.read_text())
     return {os.path.relpath((wdir_of(file, entry) / p).resolve(), ROOT): keys for p, keys in read.items()}
 
@@ -196,7 +133,7 @@ def probe(file: Path, entry: dict, tmp_path: Path, monkeypatch) -> dict[str, lis
 def test_params_listed_are_the_params_read(case, tmp_path, monkeypatch):
     file, name, entry = case
     read = probe(file, entry, tmp_path, monkeypatch)
-    listed = _common.declared_params(entry, file, ROOT)
+    listed = declared_params(entry, file, ROOT)
     assert {f: sorted(k) for f, k in listed.items()} == read, (
         f"{file.relative_to(ROOT)}: stage '{name}' lists params {listed} but reads {read}"
     )
@@ -211,8 +148,8 @@ def test_layout_deps_are_the_files_its_params_name(case):
     interpolates ``${section.layout_file}``), and on no other file or folder of layouts/, so that adding a layout
     leaves every stage up to date."""
     file, name, entry = case
-    deps, _ = _common.declared_paths(entry, file, ROOT, first_item(file, entry))
-    listed = _common.declared_params(entry, file, ROOT)
+    deps, _ = declared_paths(entry, file, ROOT, first_item(file, entry))
+    listed = declared_params(entry, file, ROOT)
     named = set()
     for params_file, keys in listed.items():
         values = yaml.safe_load((ROOT / params_file).read_text())
@@ -233,7 +170,7 @@ def test_layout_deps_are_the_files_its_params_name(case):
 def test_cmd_paths_are_deps_or_outs(case):
     file, name, entry = case
     item = first_item(file, entry)
-    deps, outs = _common.declared_paths(entry, file, ROOT, item)
+    deps, outs = declared_paths(entry, file, ROOT, item)
     wdir = wdir_of(file, entry)
     argv = command(file, entry)
     named = set()
@@ -282,7 +219,7 @@ def test_stage_scripts_import_common_first_and_default_no_paths(script):
 
 
 def test_every_dvc_file_is_checked():
-    assert {p.relative_to(ROOT).as_posix() for p in DVC_FILES} == set(_common.DVC_FILES)
+    assert {p.relative_to(ROOT).as_posix() for p in DVC_FILES} == set(contract.DVC_FILES)
 
 
 # --- the kernel pins -------------------------------------------------------------------------------
@@ -334,7 +271,7 @@ if __name__ == "__main__":
 def test_subproject_code_deps_are_files(case):
     """A sub-project's .dvcignore does not reach ../src, so a package folder dep would change with __pycache__."""
     file, name, entry = case
-    deps, _ = _common.declared_paths(entry, file, ROOT, first_item(file, entry))
+    deps, _ = declared_paths(entry, file, ROOT, first_item(file, entry))
     folders = sorted(d.relative_to(ROOT).as_posix() for d in deps if d.is_dir() and any(d.rglob("*.py")))
     assert not folders, f"{file.relative_to(ROOT)}: stage '{name}' lists code folders outside its project: {folders}"
 

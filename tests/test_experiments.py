@@ -7,12 +7,15 @@ import pytest
 
 from uvfa.core.config import from_mapping
 from uvfa.core.errors import ConfigError
+from uvfa.core.goals import split_candidates
 from uvfa.core.metrics import split_scores
 from uvfa.core.truth import value_iteration
 from uvfa.envs.gridworld import grid_mdp, load_layout
 from uvfa.envs.world import World, grid_world
-from uvfa.experiments import completion
-from uvfa.experiments import four_rooms as E
+from uvfa.experiments import curves, extrapolation, interpolation
+from uvfa.experiments import factors as FA
+from uvfa.experiments.common import experiment_world, q_table, two_stage_start
+from uvfa.experiments.registry import SECTIONS
 
 
 @pytest.fixture(scope="module")
@@ -39,16 +42,16 @@ def test_four_rooms_world_is_a_world_with_the_cell_features(world):
 
 def test_fig4_factors_shapes_and_full_rank(world):
     layout, _, q, _ = world
-    res = E.fig4_factors(E.Fig4Config(rank=3, goals=5))  # its own four-rooms world and Q*
+    res = FA.fig4_factors(FA.Fig4Config(rank=3, goals=5))  # its own four-rooms world and Q*
     assert res["goals"].tolist() == [0, 17, 34, 50, 67]
     assert res["v_star"].shape == res["v_rank"].shape == (5, 68)
     np.testing.assert_array_equal(res["v_star"], q.max(axis=2)[res["goals"]])  # the fixture's Q*, bit for bit
     np.testing.assert_array_equal(res["map"].cells, layout.cells)
     assert res["factors"].shape == (68, 3)
-    full = E.fig4_factors(E.Fig4Config(rank=68, goals=2))
+    full = FA.fig4_factors(FA.Fig4Config(rank=68, goals=2))
     np.testing.assert_allclose(full["v_rank"], full["v_star"], atol=1e-10)
     with pytest.raises(ConfigError, match=r"fig4_factors\.rank: must lie in \[1, 68\], got 69"):
-        E.fig4_factors(E.Fig4Config(rank=69))
+        FA.fig4_factors(FA.Fig4Config(rank=69))
 
 
 def same_rows(a: list[dict], b: list[dict]) -> bool:
@@ -63,28 +66,26 @@ def test_v_form_two_stage_reproduces_v_star_at_full_rank(corridor):
     into the wall re-enters g). The S x G matrix has rank 3: stage 1 is exact, stage 2 fits it."""
     from uvfa.learn.training import train_two_stage
 
-    ew = E.world_and_truth("fig7_interpolation", E.Fig7Config(env="file", layout_file=corridor))
+    w = experiment_world("fig7_interpolation", "file", corridor, 0.9)
     v_star = np.array([[1.0, 1.0, 0.9], [1.0, 1.0, 1.0], [0.9, 1.0, 1.0]])  # [g, s]
-    np.testing.assert_allclose(ew.q_star.max(axis=2), v_star, atol=1e-12)
-    x, goals = ew.world.features("onehot"), np.arange(3)
-    model, targets, generator = E.two_stage_model(
-        "two_stream", x, x, ew.q_star, goals, 3, 16, 0, ew.world.mdp, form="V"
-    )
+    np.testing.assert_allclose(w.q_star.max(axis=2), v_star, atol=1e-12)
+    x, goals = w.features("onehot"), np.arange(3)
+    model, targets, generator = two_stage_start("two_stream", "V", x, x, w.q_star, goals, 3, 16, 0, w.mdp.n_actions)
     np.testing.assert_allclose(targets.phi @ targets.psi.T, v_star.T, atol=1e-12)  # M[s, g] = phi_s . psi_g
     assert targets.phi.shape == (3, 3) and model.form == "V"
-    exact = split_scores(v_star, "V", ew.q_star, ew.world.mdp, {"train": goals}, 0.05)
+    exact = split_scores(v_star, "V", w.q_star, w.mdp, {"train": goals}, 0.05)
     assert exact["mse_train"] == 0.0 and exact["policy_quality_train"] == pytest.approx(1.0, abs=1e-12)
     train_two_stage(model, x, targets.phi, x, targets.psi, 300, generator=generator, lr=0.01, eval_every=300)
-    v_hat = E.q_table(model, x, x)
+    v_hat = q_table(model, x, x)
     assert v_hat.shape == (3, 3)  # (G, S): a V-form table
     np.testing.assert_allclose(v_hat, v_star, atol=1e-4)  # float32 networks
-    learned = split_scores(v_hat, "V", ew.q_star, ew.world.mdp, {"train": goals}, 0.05)
+    learned = split_scores(v_hat, "V", w.q_star, w.mdp, {"train": goals}, 0.05)
     assert learned["policy_quality_train"] == pytest.approx(1.0, abs=1e-5) and learned["mse_train"] < 1e-8
 
 
 def test_fig7_cell_rows_reproducible_per_seed_and_per_point():
-    cfg = E.Fig7Config(seeds=1, hidden=16, samples=(100, 300), forms=("V", "Q"))
-    a, b = E.fig7_cell(cfg, "two_stream"), E.fig7_cell(cfg, "two_stream")
+    cfg = interpolation.Fig7Config(seeds=1, hidden=16, samples=(100, 300), forms=("V", "Q"))
+    a, b = interpolation.fig7_cell(cfg, "two_stream"), interpolation.fig7_cell(cfg, "two_stream")
     assert same_rows(a, b)
     assert [(r["form"], r["samples"], r["steps"]) for r in a] == [
         ("V", 100, 5),
@@ -96,10 +97,14 @@ def test_fig7_cell_rows_reproducible_per_seed_and_per_point():
         {r["arch"] for r in a} == {"two_stream"} and a[0]["state_input"] == "onehot" and a[0]["goal_input"] == "coords"
     )
     # a curve point is the same training as a run that stops there; a seed's rows do not depend on the others
-    alone = E.fig7_cell(E.Fig7Config(seeds=1, hidden=16, samples=(100,), forms=("V",)), "two_stream")
+    alone = interpolation.fig7_cell(
+        interpolation.Fig7Config(seeds=1, hidden=16, samples=(100,), forms=("V",)), "two_stream"
+    )
     keep = ("mse_train", "mse_test", "policy_quality_train", "policy_quality_test")
     assert {k: alone[0][k] for k in keep} == {k: a[0][k] for k in keep}
-    two = E.fig7_cell(E.Fig7Config(seeds=2, hidden=16, samples=(100,), forms=("V",)), "two_stream")
+    two = interpolation.fig7_cell(
+        interpolation.Fig7Config(seeds=2, hidden=16, samples=(100,), forms=("V",)), "two_stream"
+    )
     assert {k: two[0][k] for k in keep} == {k: alone[0][k] for k in keep} and two[1]["seed"] == 1
     # every row carries the floors of its splits; the lookahead floor exists in form V only
     v_row, q_row = a[0], a[2]
@@ -110,8 +115,8 @@ def test_fig7_cell_rows_reproducible_per_seed_and_per_point():
 
 
 def test_fig7_partially_symmetric_shares_the_features():
-    cfg = E.Fig7Config(seeds=1, hidden=16, samples=(100,), forms=("V",), shared_features="onehot")
-    (row,) = E.fig7_cell(cfg, "partially_symmetric")
+    cfg = interpolation.Fig7Config(seeds=1, hidden=16, samples=(100,), forms=("V",), shared_features="onehot")
+    (row,) = interpolation.fig7_cell(cfg, "partially_symmetric")
     assert row["state_input"] == row["goal_input"] == "onehot" and row["arch"] == "partially_symmetric"
 
 
@@ -123,20 +128,42 @@ def test_partially_symmetric_refuses_different_state_and_goal_features(world):
         match=r"fig7_interpolation\.archs: partially_symmetric shares the first layer.*"
         r"121 state and 2 goal features",
     ):
-        E.two_stage_model(
-            "partially_symmetric", x_s, x_g, q, np.arange(30), 7, 16, 0, mdp, form="V", param="fig7_interpolation.archs"
+        two_stage_start(
+            "partially_symmetric",
+            "V",
+            x_s,
+            x_g,
+            q,
+            np.arange(30),
+            7,
+            16,
+            0,
+            mdp.n_actions,
+            arch_param="fig7_interpolation.archs",
         )
-    with pytest.raises(ConfigError, match=r"fig7_interpolation\.rank: 40 exceeds the 68 x 30 matrix"):
-        E.two_stage_model(
-            "two_stream", x_s, x_g, q, np.arange(30), 40, 16, 0, mdp, form="V", rank_param="fig7_interpolation.rank"
+    with pytest.raises(
+        ConfigError, match=r"fig7_interpolation\.rank: rank 40 exceeds the 68 x 30 data matrix; lower it"
+    ):
+        two_stage_start(
+            "two_stream",
+            "V",
+            x_s,
+            x_g,
+            q,
+            np.arange(30),
+            40,
+            16,
+            0,
+            mdp.n_actions,
+            rank_param="fig7_interpolation.rank",
         )
 
 
 def test_fig8_cell_reproducible_and_tests_on_the_fourth_room():
     layout = load_layout("four_rooms")
-    cfg = E.Fig8Config(steps=30, hidden=16, fine_tune_steps=10)
-    rows_a, values_a = E.fig8_cell(cfg, 4)
-    rows_b, values_b = E.fig8_cell(cfg, 4)
+    cfg = extrapolation.Fig8Config(steps=30, hidden=16, fine_tune_steps=10)
+    rows_a, values_a = extrapolation.fig8_cell(cfg, 4)
+    rows_b, values_b = extrapolation.fig8_cell(cfg, 4)
     assert same_rows(rows_a, rows_b)
     for k in values_a:
         np.testing.assert_array_equal(values_a[k], values_b[k])
@@ -161,7 +188,7 @@ def test_fig8_q_form_and_a_user_layout(tmp_path, monkeypatch):
     """Fig. 8 on a user's gridworld (layouts/example.txt): two 3 x 3 rooms joined by a door, test goals in the right."""
     (tmp_path / "two.txt").write_text("wwwwwwwww\nw   w   w\nw       w\nw   w   w\nwwwwwwwww\n")
     monkeypatch.chdir(tmp_path)
-    cfg = E.Fig8Config(
+    cfg = extrapolation.Fig8Config(
         env="file",
         layout_file="two.txt",
         test_room=1,
@@ -171,18 +198,18 @@ def test_fig8_q_form_and_a_user_layout(tmp_path, monkeypatch):
         hidden=8,
         fine_tune_steps=0,
     )
-    (row,), values = E.fig8_cell(cfg, 0)
+    (row,), values = extrapolation.fig8_cell(cfg, 0)
     assert row["form"] == "Q" and row["fine_tune"] == 0 and np.isnan(row["floor_lookahead_zero_test"])
     goals = np.unique(values["goal"])
     assert len(goals) == 3 and (values["col"][np.isin(values["goal"], goals)] >= 0).all()
     assert row["policy_quality_test"] <= 1.0 and (np.unique(values["row"]) == [1, 2, 3]).all()
 
 
-@pytest.mark.parametrize("method", E.FIG3_METHODS)
+@pytest.mark.parametrize("method", curves.FIG3_METHODS)
 def test_fig3_cell_rows_reproducible(method):
-    cfg = E.Fig3Config(seeds=1, steps=40, eval_every=20, hidden=16)
-    rows_a, times_a = E.fig3_cell(cfg, method)
-    rows_b, _ = E.fig3_cell(cfg, method)
+    cfg = curves.Fig3Config(seeds=1, steps=40, eval_every=20, hidden=16)
+    rows_a, times_a = curves.fig3_cell(cfg, method)
+    rows_b, _ = curves.fig3_cell(cfg, method)
     assert same_rows(rows_a, rows_b)
     assert [(r["form"], r["step"]) for r in rows_a] == [("V", 20), ("V", 40), ("Q", 20), ("Q", 40)]
     assert [t["step"] for t in times_a] == [20, 40, 20, 40] and all(t["seconds"] >= 0 for t in times_a)
@@ -194,9 +221,9 @@ def test_goal_candidates_leave_out_lava_unless_asked():
 
     lava = make_world("one_room_7x7", None, 0.9)
     assert lava.lava.any()
-    np.testing.assert_array_equal(E.goal_candidates(lava, False), np.flatnonzero(~lava.lava))
-    np.testing.assert_array_equal(E.goal_candidates(lava, True), np.arange(lava.n_states))
-    train, test = E.split_candidates(E.goal_candidates(lava, False), 0.5, 0, "p")
+    np.testing.assert_array_equal(lava.goal_candidates(False), np.flatnonzero(~lava.lava))
+    np.testing.assert_array_equal(lava.goal_candidates(True), np.arange(lava.n_states))
+    train, test = split_candidates(lava.goal_candidates(False), 0.5, 0, "p")
     assert not lava.lava[train].any() and not lava.lava[test].any()
     assert len(train) + len(test) == int((~lava.lava).sum())
 
@@ -235,45 +262,42 @@ def test_goal_candidates_leave_out_lava_unless_asked():
 )
 def test_bad_experiment_params_name_the_param(section, values, param):
     with pytest.raises(ConfigError, match=param.replace(".", r"\.")):
-        from_mapping({**completion.EXPERIMENTS, **E.EXPERIMENTS}[section], section, values)
+        from_mapping(SECTIONS[section], section, values)
 
 
 def test_a_missing_layout_file_names_the_param(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    cfg = E.Fig3Config(env="file", layout_file="../layouts/nowhere.txt", seeds=1, steps=2, eval_every=1)
+    cfg = curves.Fig3Config(env="file", layout_file="../layouts/nowhere.txt", seeds=1, steps=2, eval_every=1)
     with pytest.raises(ConfigError, match=r"fig3_learning_curves\.layout_file: .*nowhere\.txt"):
-        E.fig3_cell(cfg, "e2e_dot")
+        curves.fig3_cell(cfg, "e2e_dot")
 
 
 def test_room_split_refuses_an_unknown_room():
     with pytest.raises(ConfigError, match=r"fig8_extrapolation\.test_room"):
-        E.fig8_cell(E.Fig8Config(test_room=7, steps=5, hidden=8), 0)
+        extrapolation.fig8_cell(extrapolation.Fig8Config(test_room=7, steps=5, hidden=8), 0)
 
 
 def test_rows_carry_the_params_that_made_them():
-    cfg = E.Fig7Config(seeds=1, hidden=16, lr=0.01, samples=(100,), forms=("Q",))
-    (row,) = E.fig7_cell(cfg, "two_stream")
+    cfg = interpolation.Fig7Config(seeds=1, hidden=16, lr=0.01, samples=(100,), forms=("Q",))
+    (row,) = interpolation.fig7_cell(cfg, "two_stream")
     assert row["lr"] == 0.01 and row["hidden"] == 16 and row["goal_features"] == "coords" and row["samples"] == 100
     assert row["env"] == "four_rooms" and row["lava_goals"] is False and "forms" not in row and "archs" not in row
 
 
-def test_fig8_report_draws_and_summarises_the_cells(tmp_path, monkeypatch):
-    from pathlib import Path
-
+def test_fig8_report_draws_and_summarises_the_cells(tmp_path):
     import pandas as pd
-
-    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "stages"))
-    import report as experiment_report
 
     cells = tmp_path / "cells"
     cells.mkdir()
     frames = []
     for seed in (0, 1):
-        rows, values = E.fig8_cell(E.Fig8Config(steps=10, hidden=8, fine_tune_steps=5, features=("onehot",)), seed)
+        rows, values = extrapolation.fig8_cell(
+            extrapolation.Fig8Config(steps=10, hidden=8, fine_tune_steps=5, features=("onehot",)), seed
+        )
         pd.DataFrame(values).to_csv(cells / f"seed_{seed}_values.csv", index=False)
         frames.append(pd.DataFrame(rows))
     results = pd.concat(frames, ignore_index=True)
-    experiment_report.fig8(tmp_path, results)
+    extrapolation.FIG8.report(tmp_path, results, lambda suffix: [])  # it reads the first seed's values itself
     import json
 
     summary = json.loads((tmp_path / "summary.json").read_text())
@@ -290,9 +314,9 @@ def test_fig7_and_fig3_figures_draw(tmp_path):
 
     from uvfa.plots import four_rooms as plots
 
-    rows = E.fig7_cell(E.Fig7Config(seeds=1, hidden=8, samples=(100, 200)), "two_stream")
+    rows = interpolation.fig7_cell(interpolation.Fig7Config(seeds=1, hidden=8, samples=(100, 200)), "two_stream")
     plots.interpolation(tmp_path / "fig7.png", pd.DataFrame(rows))
-    rows, timings = E.fig3_cell(E.Fig3Config(seeds=1, steps=20, eval_every=10, hidden=8), "two_stage_dot")
+    rows, timings = curves.fig3_cell(curves.Fig3Config(seeds=1, steps=20, eval_every=10, hidden=8), "two_stage_dot")
     plots.learning_curves(tmp_path / "fig3.png", pd.DataFrame(rows), pd.DataFrame(timings))
     assert (tmp_path / "fig7.png").stat().st_size > 0 and (tmp_path / "fig3.png").stat().st_size > 0
 
@@ -301,11 +325,9 @@ def test_report_collects_only_the_listed_cells(tmp_path, monkeypatch):
     from pathlib import Path
 
     monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "stages"))
-    import _common
-
-    import report as experiment_report
 
     from uvfa.core.errors import InputError
+    from uvfa.pipeline.params import load_params
 
     import _experiments
 
@@ -315,13 +337,14 @@ def test_report_collects_only_the_listed_cells(tmp_path, monkeypatch):
         (cells / f"rank_{r}.csv").write_text("rank\n%d\n" % r)
     path = tmp_path / "params.yaml"
     path.write_text("fig5_rank:\n  ranks: [1, 3]\n")
-    params = _common.load_params(path, _experiments.SECTIONS)
+    params = load_params(path, _experiments.SECTIONS)
     values = _experiments.sweep_values(params, "fig5_rank")
     assert params.read == {"fig5_rank.ranks"}  # the report depends on the list alone
-    assert [p.name for p in experiment_report.cell_paths(values, "fig5_rank", cells)] == ["rank_1.csv", "rank_3.csv"]
+    paths = _experiments.sweep_paths(values, "fig5_rank", "rank_{}.csv", cells)
+    assert [p.name for p in paths] == ["rank_1.csv", "rank_3.csv"]
     (cells / "e2e_dot.csv").write_text("x\n")
     with pytest.raises(InputError, match=r"e2e_dot_timings\.csv: missing cell"):
-        experiment_report.cell_paths(["e2e_dot"], "fig3_learning_curves", cells, suffix="_timings")
+        _experiments.sweep_paths(["e2e_dot"], "fig3_learning_curves", "{}.csv", cells, suffix="_timings")
     path.write_text("fig5_rank:\n  ranks: []\n")
     with pytest.raises(ConfigError, match=r"fig5_rank\.ranks: must be a non-empty list"):
-        _experiments.sweep_values(_common.load_params(path, _experiments.SECTIONS), "fig5_rank")
+        _experiments.sweep_values(load_params(path, _experiments.SECTIONS), "fig5_rank")

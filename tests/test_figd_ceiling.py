@@ -62,14 +62,14 @@ def test_a_bad_sharing_is_refused():
 def test_portal_doors_make_the_lavaworld_steps_symmetric():
     """lava_2x10's doors lead to the far corner of the next room, so steps between rooms differ by direction;
     lava_2x10_portal's entry cells sit beside their rooms' own doors, and every pair's steps agree both ways."""
-    from uvfa.experiments.bootstrap import FigDConfig, figd_problem, goal_candidates
+    from uvfa.experiments.reachability import FigDConfig, figd_world
 
     cfg = FigDConfig()
     asym = {}
     for env in ("lava_2x10", "lava_2x10_portal"):
-        prob = figd_problem(env, cfg)
-        goals = goal_candidates(prob.world, cfg.lava_goals)
-        w = figd_ceiling.arrival_values(prob.q_star[goals], goals, prob.world.mdp.gamma_ext, cfg.gamma)
+        world = figd_world(env, cfg.gamma)
+        goals = world.goal_candidates(cfg.lava_goals)
+        w = figd_ceiling.arrival_values(world.q_star[goals], goals, world.mdp.gamma_ext, cfg.gamma)
         with np.errstate(divide="ignore"):
             steps = np.rint(np.log(w[:, goals]) / np.log(cfg.gamma))
         assert np.isfinite(steps).all()  # every non-lava goal reaches every other

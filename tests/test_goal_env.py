@@ -36,6 +36,10 @@ MINIGRID_DOORKEY = EnvConfig(name="gym", id="MiniGrid-DoorKey-8x8-v0", seed=0, a
 #: test_every_world_has_a_case (and its check_env case).
 CASES: dict[str, dict[str, EnvConfig]] = {
     "four_rooms": {"four_rooms": EnvConfig(name="four_rooms")},
+    # supplement D's worlds: the 8 x 8 gridworlds and the 2-room 10x10 LavaWorld with its entry cells moved
+    "four_rooms_8x8": {"four_rooms_8x8": EnvConfig(name="four_rooms_8x8")},
+    "open_grid_8x8": {"open_grid_8x8": EnvConfig(name="open_grid_8x8")},
+    "two_rooms_10x10_portal": {"two_rooms_10x10_portal": EnvConfig(name="two_rooms_10x10_portal")},
     "file": {"file-example": EnvConfig(name="file", layout_file=str(ROOT / "layouts" / "example.txt"))},
     **{name: {name: EnvConfig(name=name)} for name in LAVA_LAYOUTS},
     "lava_file": {

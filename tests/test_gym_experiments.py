@@ -15,9 +15,11 @@ import pytest
 from uvfa.core.errors import ConfigError
 from uvfa.envs.world import GYM_WORLDS, NAMED_WORLDS, make_world
 from uvfa.experiments import completion as C
+from uvfa.experiments import curves as CU
+from uvfa.experiments import extrapolation as X
 from uvfa.experiments import factors as FA
-from uvfa.experiments import four_rooms as F
-from uvfa.experiments import lavaworld as L
+from uvfa.experiments import interpolation as I
+from uvfa.experiments.common import experiment_world
 
 WORLD = "minigrid_empty_5x5"
 
@@ -49,8 +51,8 @@ def test_fig4_factors_on_a_gym_world():
 
 
 def test_fig7_interpolation_on_a_gym_world():
-    cfg = F.Fig7Config(env=WORLD, seeds=1, samples=(40,), rank=3, archs=("two_stream",))
-    rows = F.fig7_cell(cfg, "two_stream")
+    cfg = I.Fig7Config(env=WORLD, seeds=1, samples=(40,), rank=3, archs=("two_stream",))
+    rows = I.fig7_cell(cfg, "two_stream")
     assert {r["form"] for r in rows} == {"V", "Q"}
     assert finite(rows, "mse_test") and finite(rows, "policy_quality_test")
     # the goal-blind floor and random are there to read the UVFA against
@@ -58,30 +60,30 @@ def test_fig7_interpolation_on_a_gym_world():
 
 
 def test_fig3_learning_curves_on_a_gym_world():
-    cfg = F.Fig3Config(env=WORLD, seeds=1, steps=20, eval_every=10, rank=3)
-    for method in F.FIG3_METHODS:
-        rows, timings = F.fig3_cell(cfg, method)
+    cfg = CU.Fig3Config(env=WORLD, seeds=1, steps=20, eval_every=10, rank=3)
+    for method in CU.FIG3_METHODS:
+        rows, timings = CU.fig3_cell(cfg, method)
         assert rows and finite(rows, "mse_test") and finite(rows, "policy_quality_test"), method
 
 
 def test_a_goal_of_a_gym_world_is_its_cell_in_the_experiments_truth():
     """Q* of the experiments' world is over goals (9), and entering a goal's cell from any heading pays."""
-    ew = F.world_and_truth("fig7_interpolation", F.Fig7Config(env=WORLD))
-    world = ew.world
-    assert ew.q_star.shape == (9, 34, 3)
-    np.testing.assert_array_equal(ew.candidates, np.arange(9))
+    world = experiment_world("fig7_interpolation", WORLD, "", 0.9)
+    q_star = world.q_star
+    assert q_star.shape == (9, 34, 3)
+    np.testing.assert_array_equal(world.goal_candidates(I.Fig7Config().lava_goals), np.arange(9))
     for s in range(world.n_states):
         for a in range(3):
             s2 = world.mdp.next_state[s, a]
             g = world.mdp.achieved[s2]
             if world.mdp.achieved[s] != g and world.mdp.gamma_ext[s] != 0:
-                assert ew.q_star[g, s, a] == 1.0
+                assert q_star[g, s, a] == 1.0
 
 
 def test_the_lavaworld_experiments_refuse_a_gym_world_in_one_line():
     with pytest.raises(ConfigError, match=r"^lava_fig3_learning_curves\.env: 'minigrid_empty_5x5' is a world whose"):
-        L.LavaFig3Config(env=WORLD)
+        CU.LavaFig3Config(env=WORLD)
     with pytest.raises(ConfigError, match=r"^fig7_interpolation\.env: 'gym' needs its env keys"):
-        F.Fig7Config(env="gym")
+        I.Fig7Config(env="gym")
     with pytest.raises(ConfigError, match=r"^fig8_extrapolation\.env:"):
-        F.Fig8Config(env=WORLD)
+        X.Fig8Config(env=WORLD)

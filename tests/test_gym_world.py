@@ -223,8 +223,7 @@ def test_preset_command_lists_every_key(tmp_path):
 
 
 def test_the_figure_experiments_refuse_what_they_cannot_take_with_one_line():
-    from uvfa.experiments.four_rooms import Fig7Config
-    from uvfa.experiments.lavaworld import LavaFig7Config
+    from uvfa.experiments.interpolation import Fig7Config, LavaFig7Config
 
     with pytest.raises(
         ConfigError, match=r"^lava_fig7_interpolation\.env: 'minigrid_fourrooms' is a world whose goals"

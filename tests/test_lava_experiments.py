@@ -8,15 +8,19 @@ import pytest
 
 from uvfa.core.config import from_mapping
 from uvfa.core.errors import ConfigError
+from uvfa.core.goals import disjoint_goals, split_candidates
+from uvfa.core.matrix import data_matrix
 from uvfa.core.metrics import split_scores, values_of_form
-from uvfa.envs.world import World, world_from_text
-from uvfa.experiments import lavaworld as L
-from uvfa.experiments.completion import completion_matrix
-from uvfa.experiments.four_rooms import experiment_world, goal_candidates
+from uvfa.envs.world import World, make_world, world_from_text
+from uvfa.experiments import completion as C
+from uvfa.experiments import curves, interpolation
+from uvfa.experiments import factors as F
+from uvfa.experiments import horde as H
+from uvfa.experiments.common import experiment_world
+from uvfa.experiments.registry import SECTIONS
 from uvfa.plots import lavaworld as P
 
 TINY3 = dict(seeds=1, steps=20, eval_every=10, hidden=8)
-TINY12 = dict(env="one_room_7x7", seeds=(0,), rank=3, hidden=8, pretrain_steps=30, max_samples=200)
 TINY9 = dict(b1=(300,), seeds=1, b2=20000, b3_min=10, b3_max=40, b3_points=3, hidden=8)
 
 
@@ -52,14 +56,14 @@ TINY9 = dict(b1=(300,), seeds=1, b2=20000, b3_min=10, b3_max=40, b3_points=3, hi
 )
 def test_bad_params_name_the_param(section, values, param):
     with pytest.raises(ConfigError, match=param.replace(".", r"\.")):
-        from_mapping(L.LAVA_EXPERIMENTS[section], section, values)
+        from_mapping(SECTIONS[section], section, values)
 
 
 def test_default_configs_validate():
-    for cls in L.LAVA_EXPERIMENTS.values():
+    for cls in (F.Fig2Config, H.Fig9Config, C.Fig13Config, curves.LavaFig3Config, interpolation.LavaFig7Config):
         cls().validate()
-    assert L.Fig9Config().checkpoints().tolist() == [100, 300, 1000, 3200, 10000]
-    assert L.Fig9Config(b3_max=30000, b3_points=7).checkpoints()[-1] == 30000
+    assert H.Fig9Config().checkpoints().tolist() == [100, 300, 1000, 3200, 10000]
+    assert H.Fig9Config(b3_max=30000, b3_points=7).checkpoints()[-1] == 30000
 
 
 def test_rooms_that_look_alike_get_equal_inputs():
@@ -87,7 +91,7 @@ def test_pixel_inputs_of_a_tiny_room_by_hand():
 
 @pytest.mark.parametrize("name", ["one_room_7x7", "two_rooms_7x7", "three_rooms_7x7"])
 def test_experiment_worlds_are_worlds_with_pixel_inputs(name):
-    world = L.lava_world(name, 0.9)
+    world = make_world(name, None, 0.9)
     assert isinstance(world, World) and world.kind == "lavaworld"
     x = world.features("observation")
     assert x.shape == (world.n_states, 7 * 7 * 4) and x.dtype == np.float32
@@ -108,11 +112,11 @@ def test_experiment_worlds_are_worlds_with_pixel_inputs(name):
     assert world.q_star.shape == (world.n_states, world.n_states, world.n_actions)
 
 
-@pytest.mark.parametrize("method", L.FIG3_METHODS)
+@pytest.mark.parametrize("method", curves.FIG3_METHODS)
 def test_fig3_cell_reproducible(method):
-    cfg = L.LavaFig3Config(**TINY3, forms=("Q",))
-    rows_a, times_a = L.lava_fig3_cell(cfg, method)
-    rows_b, _ = L.lava_fig3_cell(cfg, method)
+    cfg = curves.LavaFig3Config(**TINY3, forms=("Q",))
+    rows_a, times_a = curves.fig3_cell(cfg, method)
+    rows_b, _ = curves.fig3_cell(cfg, method)
     assert same_rows(rows_a, rows_b)
     assert [r["step"] for r in rows_a] == [10, 20] and rows_a[0]["env"] == "two_rooms_7x7"
     assert all(np.isfinite(r["mse_test"]) for r in rows_a)
@@ -121,25 +125,27 @@ def test_fig3_cell_reproducible(method):
 
 
 def test_fig7_cell_reproducible():
-    cfg = L.LavaFig7Config(seeds=2, hidden=8, archs=("two_stream",), forms=("Q",))
-    a, b = L.lava_fig7_cell(cfg, 100), L.lava_fig7_cell(cfg, 100)
+    cfg = interpolation.LavaFig7Config(seeds=2, hidden=8, archs=("two_stream",), forms=("Q",))
+    a, b = interpolation.lava_fig7_cell(cfg, 100), interpolation.lava_fig7_cell(cfg, 100)
     assert same_rows(a, b) and [r["seed"] for r in a] == [0, 1] and a[0]["steps"] == 5 and a[0]["samples"] == 100
 
 
 def test_fig9_cell_reproducible_rows_per_checkpoint():
-    cfg = L.Fig9Config(**TINY9)
-    a, b = L.fig9_cell(cfg, 300), L.fig9_cell(cfg, 300)
+    cfg = H.Fig9Config(**TINY9)
+    a, b = H.fig9_cell(cfg, 300), H.fig9_cell(cfg, 300)
     assert a == b
     assert [r["b3"] for r in a] == [10, 20, 40] and {r["b1"] for r in a} == {300}
     assert all(np.isfinite(r[k]) for r in a for k in ("mse_train", "mse_test", "policy_quality_train", "phi_loss"))
 
 
 def test_fig9_nmse_is_mse_over_the_variance_of_q_star():
-    cfg = L.Fig9Config(**TINY9)
-    rows = L.fig9_cell(cfg, 300)
-    world = L.lava_world(cfg.env, cfg.gamma)
+    cfg = H.Fig9Config(**TINY9)
+    rows = H.fig9_cell(cfg, 300)
+    world = make_world(cfg.env, None, cfg.gamma)
     q_star, free = world.q_star, ~world.lava
-    train, test = L.fig9_goals(world, cfg.n_demons, cfg.test_goals, 0)
+    train, test = disjoint_goals(
+        np.flatnonzero(~world.lava), cfg.n_demons, cfg.test_goals, np.random.default_rng([0, 0]), "p"
+    )
     for split, goals in (("train", train), ("test", test)):
         var = float(q_star[goals][:, free].var())  # over the same (g, non-lava s, a) entries as the MSE
         assert 0.0 < var < 1.0
@@ -148,11 +154,11 @@ def test_fig9_nmse_is_mse_over_the_variance_of_q_star():
 
 
 def test_fig9_goals_disjoint_non_lava_and_fixed_per_seed():
-    world = L.lava_world("three_rooms_7x7", 0.9)
-    train, test = L.fig9_goals(world, 12, 25, 3)
+    world = make_world("three_rooms_7x7", None, 0.9)
+    train, test = disjoint_goals(np.flatnonzero(~world.lava), 12, 25, np.random.default_rng([3, 0]), "p")
     assert len(train) == 12 and len(test) == 25 and not set(train) & set(test)
     assert not world.lava[train].any() and not world.lava[test].any()
-    again = L.fig9_goals(world, 12, 25, 3)
+    again = disjoint_goals(np.flatnonzero(~world.lava), 12, 25, np.random.default_rng([3, 0]), "p")
     np.testing.assert_array_equal(train, again[0])
 
 
@@ -160,13 +166,13 @@ def test_fig9_horde_pipeline_improves_with_experience():
     """Lines 2-17 on a tiny case: demons and their rank-n matrix get closer to Q* as b1 grows."""
     from uvfa.core.factorise import svd_factorise
 
-    world = L.lava_world("one_room_7x7", 0.9)
+    world = make_world("one_room_7x7", None, 0.9)
     q_star = world.q_star
-    train, _ = L.fig9_goals(world, 4, 4, 0)
+    train, _ = disjoint_goals(np.flatnonzero(~world.lava), 4, 4, np.random.default_rng([0, 0]), "p")
     free = ~world.lava
     errors = []
     for b1 in (30, 3000):
-        horde = L.horde_stage(world, train, b1, 40000, 1.0, 50, 0)
+        horde = H.horde_stage(world, train, b1, 40000, 1.0, 50, 0)
         assert horde.matrix.shape == (b1, 4)
         np.testing.assert_array_equal(horde.matrix, horde.q[:, horde.history.state, horde.history.action].T)
         demon = ((horde.q[:, free] - q_star[train][:, free]) ** 2).mean()
@@ -180,8 +186,8 @@ def test_fig9_horde_pipeline_improves_with_experience():
 
 
 def test_fig2_embeddings_deterministic_and_consistent():
-    cfg = L.Fig2Config(tsne_iterations=250)
-    a, b = L.fig2_embeddings(cfg), L.fig2_embeddings(cfg)
+    cfg = F.Fig2Config(tsne_iterations=250)
+    a, b = F.fig2_embeddings(cfg), F.fig2_embeddings(cfg)
     for k in a:
         np.testing.assert_array_equal(a[k], b[k])
     s = len(a["cells"])
@@ -198,7 +204,7 @@ def _is_png(path) -> bool:
 @pytest.mark.slow  # trains to convergence or starts a process: the full tier only
 def test_plots_write_pngs(tmp_path):
     rng = np.random.default_rng(0)
-    fig2 = L.fig2_embeddings(L.Fig2Config(tsne_iterations=250))
+    fig2 = F.fig2_embeddings(F.Fig2Config(tsne_iterations=250))
     P.fig2(tmp_path / "fig2.png", fig2)
     rows3, times3 = [], []
     for method in ("e2e_dot", "two_stage_dot"):
@@ -241,7 +247,7 @@ def test_plots_write_pngs(tmp_path):
         for s in range(2)
     ]
     P.fig9(tmp_path / "fig9.png", rows9)
-    P.fig13(tmp_path / "fig13.png", L.fig13_completion(L.Fig13Config(method="svd_zero_fill")))
+    P.fig13(tmp_path / "fig13.png", C.fig13_completion(C.Fig13Config(method="svd_zero_fill")))
     for name in ("fig2", "fig3", "fig7", "fig9", "fig13"):
         assert _is_png(tmp_path / f"{name}.png"), name
     first = (tmp_path / "fig9.png").read_bytes()
@@ -283,48 +289,52 @@ def _tiny_layout(tmp_path) -> str:
 )
 def test_lava_fig3_fig7_bad_params_name_the_param(section, values, param):
     with pytest.raises(ConfigError, match=param.replace(".", r"\.")):
-        from_mapping(L.LAVA_EXPERIMENTS[section], section, values)
+        from_mapping(SECTIONS[section], section, values)
 
 
 def test_lava_fig7_empty_lists_and_bad_cell_inputs_name_the_param(tmp_path):
     with pytest.raises(ConfigError, match=r"lava_fig7_interpolation\.forms"):
-        L.LavaFig7Config(forms=())
+        interpolation.LavaFig7Config(forms=())
     with pytest.raises(ConfigError, match=r"lava_fig7_interpolation\.archs"):
-        L.LavaFig7Config(archs=())
+        interpolation.LavaFig7Config(archs=())
     with pytest.raises(ConfigError, match=r"lava_fig7_interpolation\.layout_file: .*no such layout file"):
-        L.lava_fig7_cell(L.LavaFig7Config(env="lava_file", layout_file=str(tmp_path / "none.txt"), seeds=1), 20)
+        interpolation.lava_fig7_cell(
+            interpolation.LavaFig7Config(env="lava_file", layout_file=str(tmp_path / "none.txt"), seeds=1), 20
+        )
     bad = tmp_path / "bad.txt"
     bad.write_text("E.X\n..D\n")
     with pytest.raises(ConfigError, match=r"lava_fig3_learning_curves\.layout_file: .*unknown character"):
-        L.lava_fig3_cell(L.LavaFig3Config(env="lava_file", layout_file=str(bad), seeds=1, steps=2), "e2e_dot")
+        curves.fig3_cell(curves.LavaFig3Config(env="lava_file", layout_file=str(bad), seeds=1, steps=2), "e2e_dot")
     with pytest.raises(ConfigError, match=r"lava_fig7_interpolation\.rank"):
-        L.lava_fig7_cell(L.LavaFig7Config(env="lava_file", layout_file=_tiny_layout(tmp_path), seeds=1), 20)
+        interpolation.lava_fig7_cell(
+            interpolation.LavaFig7Config(env="lava_file", layout_file=_tiny_layout(tmp_path), seeds=1), 20
+        )
     with pytest.raises(ConfigError, match=r"lava_fig7_interpolation\.samples"):
-        L.lava_fig7_cell(L.LavaFig7Config(seeds=1, hidden=8), 0)
+        interpolation.lava_fig7_cell(interpolation.LavaFig7Config(seeds=1, hidden=8), 0)
 
 
 def test_lava_goals_are_excluded_by_hand(tmp_path):
     world = experiment_world("lava_fig7_interpolation", "lava_file", _tiny_layout(tmp_path), 0.9)
     assert world.n_states == 8 and world.lava.tolist() == [False, False, True] + [False] * 5
-    np.testing.assert_array_equal(goal_candidates(world, lava_goals=False), [0, 1, 3, 4, 5, 6, 7])
-    np.testing.assert_array_equal(goal_candidates(world, lava_goals=True), np.arange(8))
+    np.testing.assert_array_equal(world.goal_candidates(lava_goals=False), [0, 1, 3, 4, 5, 6, 7])
+    np.testing.assert_array_equal(world.goal_candidates(lava_goals=True), np.arange(8))
     for seed in range(5):
-        train, test = L.goal_split("s", world, 0.5, False, seed)
+        train, test = split_candidates(world.goal_candidates(False), 0.5, seed, "s")
         assert len(train) == 4 and len(test) == 3  # round(0.5 * 7) = 4 of the 7 non-lava states
         assert sorted([*train, *test]) == [0, 1, 3, 4, 5, 6, 7] and 2 not in train and 2 not in test
         # lava goals counted: the split of every state, seeded as before (np.random.default_rng(seed))
-        train_all, _ = L.goal_split("s", world, 0.5, True, seed)
+        train_all, _ = split_candidates(world.goal_candidates(True), 0.5, seed, "s")
         np.testing.assert_array_equal(train_all, np.sort(np.random.default_rng(seed).permutation(8)[:4]))
-    cfg = L.LavaFig7Config(env="lava_file", layout_file=_tiny_layout(tmp_path), rank=2, seeds=2, hidden=8)
-    rows = L.lava_fig7_cell(cfg, 40)
+    cfg = interpolation.LavaFig7Config(env="lava_file", layout_file=_tiny_layout(tmp_path), rank=2, seeds=2, hidden=8)
+    rows = interpolation.lava_fig7_cell(cfg, 40)
     assert all(r["n_train_goals"] == 4 and r["n_test_goals"] == 3 for r in rows)
-    rows_lava = L.lava_fig7_cell(L.LavaFig7Config(**{**cfg.__dict__, "lava_goals": True}), 40)
+    rows_lava = interpolation.lava_fig7_cell(interpolation.LavaFig7Config(**{**cfg.__dict__, "lava_goals": True}), 40)
     assert all(r["n_train_goals"] == 4 and r["n_test_goals"] == 4 for r in rows_lava)
 
 
 def test_lava_fig7_rows_per_seed_form_arch_reproducible_with_floors():
-    cfg = L.LavaFig7Config(seeds=2, hidden=8)
-    a, b = L.lava_fig7_cell(cfg, 100), L.lava_fig7_cell(cfg, 100)
+    cfg = interpolation.LavaFig7Config(seeds=2, hidden=8)
+    a, b = interpolation.lava_fig7_cell(cfg, 100), interpolation.lava_fig7_cell(cfg, 100)
     assert len(a) == 2 * 2 * 2 and same_rows(a, b)
     assert [(r["seed"], r["form"], r["arch"]) for r in a] == [
         (s, f, arch) for s in (0, 1) for f in ("V", "Q") for arch in ("two_stream", "partially_symmetric")
@@ -339,90 +349,44 @@ def test_lava_fig7_rows_per_seed_form_arch_reproducible_with_floors():
             if r["form"] == "Q":
                 assert r[f"mse_q_{split}"] == r[f"mse_{split}"]
     # a seed's rows do not depend on the other seeds: the same seed alone gives the same row
-    solo = L.lava_fig7_cell(L.LavaFig7Config(seeds=1, hidden=8), 100)
+    solo = interpolation.lava_fig7_cell(interpolation.LavaFig7Config(seeds=1, hidden=8), 100)
     drop = lambda rows: [{k: v for k, v in r.items() if k != "seeds"} for r in rows]  # noqa: E731
     assert same_rows(drop(solo), drop(a[:4]))
 
 
 def test_scores_of_the_truth_are_perfect():
-    world = L.lava_world("one_room_7x7", 0.9)
+    world = make_world("one_room_7x7", None, 0.9)
     q_star = world.q_star
-    goals = goal_candidates(world, False)
+    goals = world.goal_candidates(False)
     splits = {"all": goals}
     for form in ("V", "Q"):
         s = split_scores(values_of_form(q_star, form), form, q_star, world.mdp, splits, 0.05, acted_mse=True)
         assert s["mse_all"] == 0.0 and s["mse_q_all"] == pytest.approx(0.0, abs=1e-20)
         assert s["policy_quality_all"] == pytest.approx(1.0)
-    assert completion_matrix(q_star, goals[:3], "V").shape == (world.n_states, 3)
-    assert completion_matrix(q_star, goals[:3], "Q").shape == (world.n_states * 4, 3)
+    assert data_matrix(q_star, goals[:3], "V").shape == (world.n_states, 3)
+    assert data_matrix(q_star, goals[:3], "Q").shape == (world.n_states * 4, 3)
 
 
 def test_lava_fig3_forms_reproducible_with_floors(tmp_path):
-    cfg = L.LavaFig3Config(**TINY3)
-    rows_a, times_a = L.lava_fig3_cell(cfg, "two_stage_dot")
-    rows_b, _ = L.lava_fig3_cell(cfg, "two_stage_dot")
+    cfg = curves.LavaFig3Config(**TINY3)
+    rows_a, times_a = curves.fig3_cell(cfg, "two_stage_dot")
+    rows_b, _ = curves.fig3_cell(cfg, "two_stage_dot")
     assert same_rows(rows_a, rows_b)
     assert [(r["form"], r["step"]) for r in rows_a] == [("V", 10), ("V", 20), ("Q", 10), ("Q", 20)]
     assert [(t["form"], t["step"]) for t in times_a] == [("V", 10), ("V", 20), ("Q", 10), ("Q", 20)]
     assert all(np.isfinite(r["floor_goal_blind_test"]) and "seconds" not in r for r in rows_a)
     # a user's LavaWorld layout as the world
-    user = L.LavaFig3Config(**{**TINY3, "forms": ("V",)}, env="lava_file", layout_file=_tiny_layout(tmp_path), rank=2)
-    rows, _ = L.lava_fig3_cell(user, "e2e_concat")
+    user = curves.LavaFig3Config(
+        **{**TINY3, "forms": ("V",)}, env="lava_file", layout_file=_tiny_layout(tmp_path), rank=2
+    )
+    rows, _ = curves.fig3_cell(user, "e2e_concat")
     assert rows[0]["env"] == "lava_file" and rows[0]["n_train_goals"] == 4 and rows[0]["n_test_goals"] == 3
 
 
 def test_lava_fig3_fig7_plots_draw_forms_archs_and_floors(tmp_path):
-    rows7 = L.lava_fig7_cell(L.LavaFig7Config(seeds=2, hidden=8), 40)
-    rows7 += L.lava_fig7_cell(L.LavaFig7Config(seeds=2, hidden=8), 100)
+    rows7 = interpolation.lava_fig7_cell(interpolation.LavaFig7Config(seeds=2, hidden=8), 40)
+    rows7 += interpolation.lava_fig7_cell(interpolation.LavaFig7Config(seeds=2, hidden=8), 100)
     P.fig7(tmp_path / "fig7.png", rows7)
-    rows3, times3 = L.lava_fig3_cell(L.LavaFig3Config(**TINY3), "e2e_dot")
+    rows3, times3 = curves.fig3_cell(curves.LavaFig3Config(**TINY3), "e2e_dot")
     P.fig3(tmp_path / "fig3.png", rows3, times3)
     assert _is_png(tmp_path / "fig7.png") and _is_png(tmp_path / "fig3.png")
-
-
-def test_fig12_schedule():
-    # samples 10, 31.6, ..., 1e5 (two points a decade) -> ceil(samples / 20) updates, 0 first
-    assert L.fig12_schedule(L.Fig12Config()).tolist() == [0, 1, 2, 5, 16, 50, 159, 500, 1582, 5000]
-    assert L.fig12_schedule(L.Fig12Config(max_samples=200, batch_size=20)).tolist() == [0, 1, 2, 5, 10]
-
-
-def test_fig12_transfer_starts_from_the_pretrained_uvfa_and_scratch_from_its_initial_weights():
-    import torch
-
-    from uvfa.learn.training import factor_targets, train_two_stage
-    from uvfa.models.architectures import build_uvfa
-
-    cfg = L.Fig12Config(**TINY12)
-    rows, pretrained = L.fig12_cell(cfg, 0)
-    schedule = L.fig12_schedule(cfg)
-    assert [(r["method"], r["steps"]) for r in rows] == [
-        (m, int(st)) for m in ("transfer", "scratch") for st in schedule
-    ]
-    assert all(r["samples"] == r["steps"] * cfg.batch_size for r in rows)
-    assert same_rows(rows, L.fig12_cell(cfg, 0)[0])  # deterministic
-    # rebuild both starting points by hand: the pre-trained state dict is the two-stage model of the training goals
-    world = L.lava_world(cfg.env, cfg.gamma)
-    q_star, x = world.q_star, world.features("observation")
-    train, test = L.goal_split("fig12_transfer", world, cfg.train_goal_fraction, False, 0)
-    splits = {"test": test, "train": train}
-    gen = torch.Generator().manual_seed(0)
-    model = build_uvfa("partially_symmetric", "V", "dot", x.shape[1], x.shape[1], 4, 3, 8, generator=gen)
-    init = {k: v.clone() for k, v in model.state_dict().items()}
-    targets = factor_targets(completion_matrix(q_star, train, "V"), 3)
-    train_two_stage(model, x, targets.phi, x[train], targets.psi, 30, generator=gen, lr=cfg.lr, eval_every=30)
-    for k, v in model.state_dict().items():
-        assert torch.equal(v, pretrained[k]), k
-    first = {r["method"]: r for r in rows if r["steps"] == 0}
-    for method, state in (("transfer", pretrained), ("scratch", init)):
-        model.load_state_dict(state)
-        expected = split_scores(L.q_table(model, x, x), "V", q_star, world.mdp, splits, cfg.tau, acted_mse=True)
-        for k, v in expected.items():
-            assert first[method][k] == pytest.approx(v, rel=1e-12), (method, k)
-    # the floors are the same for both methods, and the goal-blind one is below what pre-training gives train goals
-    assert first["transfer"]["floor_goal_blind_test"] == first["scratch"]["floor_goal_blind_test"]
-    assert rows[-1]["mse_test"] < first["scratch"]["mse_test"]  # scratch learns from the test goals' values
-
-
-def test_fig12_bad_seed():
-    with pytest.raises(ConfigError, match=r"fig12_transfer\.seeds"):
-        L.fig12_cell(L.Fig12Config(**TINY12), -1)

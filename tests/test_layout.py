@@ -13,7 +13,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src" / "uvfa"
-LAYERS = ("core", "envs", "data", "models", "learn", "cluster", "experiments", "plots")
+#: ``pipeline`` (what the stage scripts share: the one place that reads params files, the DVC contract) sits on top.
+LAYERS = ("core", "envs", "data", "models", "learn", "cluster", "plots", "experiments", "pipeline")
 MODULES = sorted(p for p in SRC.rglob("*.py"))
 CLIENTS = sorted(
     [*MODULES, *(ROOT / "stages").glob("*.py"), *(ROOT / "scripts").glob("*.py"), *(ROOT / "benchmarks").glob("*.py")]

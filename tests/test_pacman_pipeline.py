@@ -20,24 +20,19 @@ import yaml
 from dvc_repo import BIN, CHECK, ROOT, copy_project, dvc, ran, ran_after_params_edit, unknown_section_fails_repro
 
 from uvfa.core.errors import ConfigError
+from uvfa.data.replay import load_replay
 from uvfa.envs import ms_pacman as mp
 from uvfa.experiments.pacman import (
-    HordeConfig,
-    PelletsConfig,
-    config_from,
-    load_replay,
-    pellet_cell,
-    pellet_targets,
     random_policy,
     reach_runs,
     softmax_sample,
     split_pellets,
-    tabular_phi,
     uvfa_maps,
     uvfa_q,
-    value_matrix,
 )
 from uvfa.learn.neural_horde import SharedTorsoHorde, mlp_torso
+from uvfa.learn.pacman import demon_matrix, pellet_targets, tabular_phi
+from uvfa.learn.pacman_config import HordeConfig, PelletsConfig, config_from
 
 STAGES = [CHECK, "generate", "horde", "reference", "matrix", "factorise", "regress", "evaluate"]
 
@@ -57,12 +52,12 @@ TINY = {
 # ---------------------------------------------------------------------------------------------
 
 
-def test_value_matrix_matches_a_loop():
+def test_demon_matrix_matches_a_loop():
     gen = torch.Generator().manual_seed(0)
     model = SharedTorsoHorde(mlp_torso(6, 8), 8, 3, 4, generator=gen)
     obs = torch.rand(11, 6, generator=gen)
     action = np.array([0, 1, 2, 3, 3, 2, 1, 0, 0, 1, 2])
-    m = value_matrix(model, lambda idx: obs[torch.as_tensor(idx)], action, chunk=4)
+    m = demon_matrix(model, lambda idx: obs[torch.as_tensor(idx)], action, chunk=4)
     assert m.shape == (11, 3)
     with torch.no_grad():
         loop = np.array([[float(model(obs[t : t + 1])[0, g, action[t]]) for g in range(3)] for t in range(11)])
@@ -92,7 +87,7 @@ def test_split_pellets_is_seeded_disjoint_and_sorted():
 
 
 def test_every_pellet_is_eaten_from_a_legal_cell():
-    rc = pellet_cell(np.arange(mp.N_PELLETS))
+    rc = mp.pellet_cell(np.arange(mp.N_PELLETS))
     legal = {tuple(c) for c in mp.legal_cells().tolist()}
     assert all((int(mp.GRID_X[c]), int(mp.GRID_Y[r])) in legal for c, r in rc)
 
@@ -221,7 +216,7 @@ def test_tabular_demons_learn_a_corridor_from_a_logged_history():
     """train_tabular_demons on a hand-made log: cells 0 -> 1 -> 2 along action 1, pellet eaten on entering cell 2.
     Q of the eating step converges to 1 and of the step before to gamma; a step logged after the pellet is gone
     (pellets_before False) is left out, so it does not pull Q toward 0; pellet_eats counts the eating steps."""
-    from uvfa.experiments.pacman import HordeConfig, pellet_eats, train_tabular_demons
+    from uvfa.learn.pacman import pellet_eats, train_tabular_demons
 
     n_pel = mp.N_PELLETS
     before = np.ones((3, n_pel), dtype=bool)
@@ -237,7 +232,25 @@ def test_tabular_demons_learn_a_corridor_from_a_logged_history():
     assert q.shape == (1, len(mp.legal_cells()), 4)
     assert abs(q[0, 1, 1] - 1.0) < 1e-9 and abs(q[0, 0, 1] - 0.95) < 1e-6
     assert len(curve.step) == 100 and curve.step[-1] == 3000 and curve.loss[-1] < 1e-12
+    assert np.isnan(curve.seconds).all()  # the compiled loop keeps no clock per point
     assert pellet_eats(steps, np.array([7, 8])).tolist() == [1, 0]
+
+
+def test_psi_fit_curve_is_a_learning_curve_of_window_means():
+    """fit_psi's curve is the one curve type (uvfa.learn.training.LearningCurve): a point every log_every steps and
+    at the last, the mean minibatch MSE of its window, and the training seconds so far."""
+    from uvfa.learn.pacman import fit_psi
+    from uvfa.learn.pacman_config import RegressConfig
+    from uvfa.learn.training import LearningCurve
+
+    cfg = RegressConfig(hidden=8, layers=2, steps=25, batch_size=4, log_every=10)
+    x, y = np.random.default_rng(0).random((6, 2)), np.random.default_rng(1).normal(size=(6, 3))
+    model, curve = fit_psi(x, y, cfg, torch.Generator().manual_seed(0))
+    again, curve_again = fit_psi(x, y, cfg, torch.Generator().manual_seed(0))
+    assert isinstance(curve, LearningCurve) and curve.step.tolist() == [10, 20, 25] and curve.step.dtype == np.int64
+    np.testing.assert_array_equal(curve.loss, curve_again.loss)  # seeded: the same draws, the same losses
+    assert np.all(np.diff(curve.seconds) >= 0) and curve.metrics == {}
+    assert all(torch.equal(a, b) for a, b in zip(model.state_dict().values(), again.state_dict().values()))
 
 
 @pytest.mark.parametrize(

@@ -47,16 +47,16 @@ def test_every_field_has_a_docstring(section, cls):
 
 
 def test_schemas_are_those_the_stages_read():
-    import _common
-
-    from uvfa.experiments import pacman
+    from uvfa.core.config import SECTIONS
+    from uvfa.learn import pacman_config
 
     import _experiments
 
     schemas = {rel: schema for rel, schema, _ in params_doc.PARAMS_FILES}
-    assert schemas["params.yaml"] is _common.SECTIONS
+    assert schemas["params.yaml"] is SECTIONS  # uvfa.pipeline.params.load_params's default
     assert schemas["experiments/params.yaml"] is _experiments.SECTIONS
-    assert schemas["pacman/params.yaml"] is pacman.SECTIONS and schemas["pacman/params_paper.yaml"] is pacman.SECTIONS
+    assert schemas["pacman/params.yaml"] is pacman_config.SECTIONS
+    assert schemas["pacman/params_paper.yaml"] is pacman_config.SECTIONS
 
 
 @dataclasses.dataclass(frozen=True)
@@ -178,7 +178,7 @@ def test_values_differing_from_the_default_are_shown(generated):
     """pacman/params.yaml sets generate.steps to 40000 against the dataclass's 25000: both appear on its row."""
     rel = "pacman/params.yaml"
     steps = yaml.safe_load((ROOT / rel).read_text())["generate"]["steps"]
-    generate_cls = params_doc.pacman.SECTIONS["generate"]
+    generate_cls = params_doc.pacman_config.SECTIONS["generate"]
     block = generated.split(f"## `{rel}`")[1].split("### `generate`")[1].split("###")[0]
     row = next(line for line in block.splitlines() if line.startswith("| `steps` |"))
     assert f"`{generate_cls().steps}`" in row

@@ -39,8 +39,8 @@ from uvfa.core.errors import ConfigError, InputError
 from uvfa.core.truth import value_iteration
 from uvfa.envs.gridworld import grid_mdp, parse_layout
 from uvfa.envs.lavaworld import CHANNELS, DOOR, FREE, LAVA, WALL, lava_mdp, observations, parse_lava_layout
-from uvfa.experiments.pacman import SECTIONS as PACMAN_SECTIONS
 from uvfa.experiments.registry import SECTIONS as EXPERIMENT_SECTIONS
+from uvfa.learn.pacman_config import SECTIONS as PACMAN_SECTIONS
 
 #: ``--hypothesis-profile=thorough`` multiplies every property's example count by this.
 THOROUGH_SCALE = 20

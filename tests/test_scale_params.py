@@ -164,10 +164,10 @@ def test_neural_demons_ask_for_the_observations(runs, tmp_path):
 
 def test_q_star_of_the_large_run_is_value_iteration(runs):
     """The truth stage's table against a direct call (the world rebuilt from the env tables)."""
-    import _common
+    from uvfa.data.tables import read_table_q, read_world
 
     _, large = runs
-    world = _common.read_world(str(large / "data/env/states.parquet"), str(large / "data/env/dynamics.parquet"))
+    world = read_world(str(large / "data/env/states.parquet"), str(large / "data/env/dynamics.parquet"))
     goals = np.sort(pd.read_parquet(large / "data/horde/goals.parquet")["goal"].to_numpy())
-    q = _common.read_table_q(str(large / "data/truth/q_star.parquet"), goals, world.n_states, world.n_actions)
+    q = read_table_q(str(large / "data/truth/q_star.parquet"), goals, world.n_states, world.n_actions)
     np.testing.assert_array_equal(q, value_iteration(world.mdp, goals))

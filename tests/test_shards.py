@@ -97,7 +97,8 @@ def test_ray_repro_refuses_a_worker_count_below_one(capsys):
 def test_tabular_pellet_shards_refuse_more_blocks_than_pellets(shards):
     """Tabular demons are exact in any split, down to one pellet a block (unlike separate DQN demons, which need 2):
     only 1 ... G shards are refused otherwise, before any log is read or Ray is touched."""
-    from uvfa.experiments.pacman import HordeConfig, train_tabular_demons_sharded
+    from uvfa.cluster.horde import train_tabular_demons_sharded
+    from uvfa.learn.pacman_config import HordeConfig
 
     with pytest.raises(ConfigError, match=f"^horde.workers: at most 3 shards for 3 pellets, got {shards}$"):
         train_tabular_demons_sharded("no-such-log.mcap", np.array([4, 9, 11]), HordeConfig(demons="tabular"), 0, shards)

@@ -342,3 +342,23 @@ def test_cuda_runs_and_matches_shapes():
     train_two_stage(model, X_S, t.phi, X_G, t.psi, 20, generator=gen(0))
     on_cuda = mse(model, data)
     assert np.isclose(on_cuda, mse(model.cpu(), data), rtol=1e-4, atol=1e-7)  # the same model scores the same on both
+
+
+def test_one_function_draws_the_minibatches_of_both_paths():
+    """draw_minibatch makes the calls the loops made (torch.randint, then the first k of torch.randperm), int64, in
+    order; draw_minibatches (the compiled paths') is it update after update, leaving the generator where it is."""
+    from uvfa.learn.training import Draw, draw_minibatch, draw_minibatches
+
+    draws = (Draw(50, 4), Draw(9, 3, distinct=True))
+    ahead, loop, by_hand = gen(5), gen(5), gen(5)
+    rows, goals = draw_minibatches(ahead, 6, *draws)
+    assert rows.dtype == goals.dtype == np.int64 and rows.shape == (6, 4) and goals.shape == (6, 3)
+    for i in range(6):
+        t, g = draw_minibatch(loop, *draws)
+        assert t.dtype == g.dtype == torch.int64
+        assert torch.equal(t, torch.randint(50, (4,), generator=by_hand))
+        assert torch.equal(g, torch.randperm(9, generator=by_hand)[:3])
+        np.testing.assert_array_equal(rows[i], t.numpy())
+        np.testing.assert_array_equal(goals[i], g.numpy())
+        assert len(set(goals[i].tolist())) == 3
+    assert torch.equal(ahead.get_state(), loop.get_state()) and torch.equal(loop.get_state(), by_hand.get_state())

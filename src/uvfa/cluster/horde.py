@@ -5,9 +5,10 @@ The sharding rule (:func:`uvfa.learn.horde.goal_shards`): the G training goals i
 size, one Ray task each. A tabular demon's update touches only its own table Q_g (Algorithm 1, line 9), so a block
 trained on its part of the draws (:func:`uvfa.learn.horde.shard_draws`: the draws of its goals, in the order drawn)
 gets exactly the tables the whole Horde gets for those goals, and the blocks concatenated in order are the whole
-Horde (np.array_equal: tests/test_cluster.py). Ms Pacman's pellet demons shard the same way
-(:func:`uvfa.experiments.pacman.train_tabular_demons_sharded`). Each task reads the log from its path: the cluster
-shares the repository on one file system (docs/cluster.md). Ray must be initialised (:func:`uvfa.cluster.connect`).
+Horde (np.array_equal: tests/test_cluster.py). Ms Pacman's pellet demons (:mod:`uvfa.learn.pacman`) shard the same
+way: tabular ones by any blocks (:func:`train_tabular_demons_sharded`), separate DQN ones by blocks of 2 or more
+(:func:`train_demons_sharded`). Each task reads the log from its path: the cluster shares the repository on one file
+system (docs/cluster.md). Ray must be initialised (:func:`uvfa.cluster.connect`).
 """
 
 from __future__ import annotations
@@ -17,7 +18,13 @@ from typing import Callable
 
 import numpy as np
 
-__all__ = ["map_goal_blocks", "neural_horde_sharded", "train_horde_sharded"]
+__all__ = [
+    "map_goal_blocks",
+    "neural_horde_sharded",
+    "train_demons_sharded",
+    "train_horde_sharded",
+    "train_tabular_demons_sharded",
+]
 
 
 def map_goal_blocks(fn: Callable, n_goals: int, shards: int, args_of: Callable[[int, np.ndarray], tuple]) -> list:
@@ -101,3 +108,90 @@ def neural_horde_sharded(
         return (path, goals[block], observations, n_actions, cfg_b, hidden, device)
 
     return np.concatenate(map_goal_blocks(_neural_shard, len(goals), shards, args_of), axis=0)
+
+
+def _tabular_shard(log: str, pellets: np.ndarray, cfg, seed: int):
+    from uvfa.data.pacman_log import read_index
+    from uvfa.learn.pacman import tabular_demon_sums
+
+    return tabular_demon_sums(read_index(log), pellets, cfg, seed)
+
+
+def train_tabular_demons_sharded(log, pellets: np.ndarray, cfg, seed: int, shards: int):
+    """:func:`uvfa.learn.pacman.train_tabular_demons` split by pellet over ``shards`` Ray tasks (this module's rule),
+    each reading the Ms Pacman MCAP log at ``log`` and training one block of pellets with the same seed, so the same
+    draws. cfg: a :class:`uvfa.learn.pacman_config.HordeConfig`.
+
+    Returns (Q (G, C, 4), curve) like it. Q equals the one-process tables entry for entry; the curve's squared TD
+    errors are the shards' sums added, so they may differ from one process's in the last bits (summation order).
+    Ray must be initialised (uvfa.cluster.connect).
+    """
+    from uvfa.core.errors import ConfigError
+    from uvfa.learn.pacman import tabular_curve
+
+    pellets = np.asarray(pellets, dtype=np.int64)
+    if not 1 <= shards <= len(pellets):  # a tabular demon's table is its own: any block, down to one pellet, is exact
+        raise ConfigError(f"horde.workers: at most {len(pellets)} shards for {len(pellets)} pellets, got {shards}")
+    path = os.path.abspath(log)
+    parts = map_goal_blocks(_tabular_shard, len(pellets), shards, lambda b, block: (path, pellets[block], cfg, seed))
+    q = np.concatenate([p[0] for p in parts], axis=0)
+    sq = np.sum([p[1] for p in parts], axis=0)
+    made = np.sum([p[2] for p in parts], axis=0)
+    return q, tabular_curve(sq, made, cfg.tabular_updates)
+
+
+def _demons_shard(log: str, pellets: np.ndarray, block: np.ndarray, cfg, seed: int, threads: int):
+    import torch
+
+    from uvfa.data.replay import load_replay
+    from uvfa.learn.pacman import train_demons
+
+    torch.set_num_threads(threads)
+    model, curve = train_demons(load_replay(log), pellets, cfg, seed, torch.device("cpu"), block=block)
+    return model.state_dict(), curve
+
+
+def train_demons_sharded(log, pellets: np.ndarray, cfg, seed: int, shards: int, threads: int = 1):
+    """:func:`uvfa.learn.pacman.train_demons` with separate networks (``cfg.mode`` 'separate') split by pellet over
+    ``shards`` Ray tasks (this module's blocks), each reading the Ms Pacman MCAP log at ``log`` (frames included) on
+    the CPU. cfg: a :class:`uvfa.learn.pacman_config.HordeConfig`.
+
+    A separate demon's step depends on no other demon (uvfa.learn.neural_horde.train_neural_horde), and each
+    block starts from the whole Horde's initialisation and generator state, so the merged model has the
+    one-process Horde's per-demon weights (tests/test_cluster.py; benchmarks/separate_horde_blocks.py measures
+    the kernels' part of it). Returns the whole model (CPU) and the curve, its loss the shards' means weighted by
+    their demons (equal to one process's up to rounding; ``seconds`` the slowest shard's). Every block holds at
+    least 2 demons (shards <= G // 2): a block of one demon computes its output bias's gradient in another order.
+    A shared torso is one network for all demons and is not split. Either is a ConfigError.
+    """
+    import torch
+
+    from uvfa.core.errors import ConfigError
+    from uvfa.learn.horde import goal_shards
+    from uvfa.learn.pacman import make_horde
+    from uvfa.learn.training import LearningCurve
+
+    if cfg.mode != "separate":
+        raise ConfigError(f"horde.workers: only separate demons (horde.mode: separate) are split, got {cfg.mode!r}")
+    pellets = np.asarray(pellets, dtype=np.int64)
+    if not 1 <= shards <= len(pellets) // 2:
+        # a block of one demon sums its output bias's gradient in another order (vmap over a batch of one):
+        # 3e-8 apart after one backward pass (benchmarks/separate_horde_blocks.py), so every block holds 2 or more
+        raise ConfigError(
+            f"horde.workers: separate demons split into blocks of 2 or more, so at most {len(pellets) // 2} shards "
+            f"for {len(pellets)} pellets, got {shards}"
+        )
+    path = os.path.abspath(log)
+    parts = map_goal_blocks(
+        _demons_shard, len(pellets), shards, lambda b, block: (path, pellets, block, cfg, seed, threads)
+    )
+    model = make_horde("separate", len(pellets))
+    model.load_state_dict({k: torch.cat([p[0][k] for p in parts]) for k in parts[0][0]})
+    weights = np.array([len(b) for b in goal_shards(len(pellets), shards)], dtype=np.float64) / len(pellets)
+    curves = [p[1] for p in parts]
+    curve = LearningCurve(
+        step=curves[0].step,
+        seconds=np.max([c.seconds for c in curves], axis=0),
+        loss=np.sum([w * c.loss for w, c in zip(weights, curves)], axis=0),
+    )
+    return model, curve

@@ -12,6 +12,7 @@ names the param (``section.key``) and what is allowed.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 from dataclasses import dataclass
 from typing import Any, ClassVar, Mapping, TypeVar
 
@@ -54,9 +55,10 @@ class EnvConfig(Config):
     section: ClassVar[str] = "env"
 
     name: str = "four_rooms"
-    """a registered world (uvfa.envs.world.WORLDS): ``four_rooms``; ``file`` (a gridworld layout file,
-    ``env.layout_file``); a built-in LavaWorld: ``one_room_7x7``, ``two_rooms_7x7``, ``three_rooms_7x7``,
-    ``two_rooms_10x10``; ``lava_file`` (a LavaWorld layout file); or ``gym`` (any deterministic, discrete-action
+    """a registered world (uvfa.envs.world.WORLDS): ``four_rooms``; supplement D's ``four_rooms_8x8`` and
+    ``open_grid_8x8``; ``file`` (a gridworld layout file, ``env.layout_file``); a built-in LavaWorld:
+    ``one_room_7x7``, ``two_rooms_7x7``, ``three_rooms_7x7``, ``two_rooms_10x10``, ``two_rooms_10x10_portal``
+    (supplement D's, entry cells beside their doors); ``lava_file`` (a LavaWorld layout file); or ``gym`` (any deterministic, discrete-action
     Gymnasium world, ``env.id``, enumerated by breadth-first search: uvfa.envs.gym_world)."""
     layout_file: str = "layouts/example.txt"
     """layout file under ``layouts/``, used when ``name`` is ``file`` (gridworld: ``w`` wall, space free) or
@@ -200,10 +202,10 @@ class RegressConfig(Config):
     """Adam's fused kernel (uvfa.learn.training.adam): the same update rule as the per-parameter loop (false) to
     float rounding, at about half the stage's time; the section-4 experiments keep the loop they were recorded with."""
     compiled: bool = param(True, check_flag)
-    """phi and psi regressed by one numba kernel with the gradient written out (uvfa.learn.kernels.regress_updates):
-    the same draws, loss and Adam rule as false (autograd over the two networks) to float rounding, at a fraction of
-    the per-step cost (per-op overhead, not arithmetic, dominates minibatches of 20); needs device cpu, and
-    ``fused_adam`` applies only to false."""
+    """phi and psi regressed by one numba kernel with the gradient written out (uvfa.learn.kernels.regress_updates;
+    what it covers and how it matches false, autograd over the two networks: the docstring of uvfa.learn.kernels),
+    at a fraction of the per-step cost (per-op overhead, not arithmetic, dominates minibatches of 20); needs device
+    cpu, and ``fused_adam`` applies only to false."""
 
 
 @dataclass(frozen=True)
@@ -266,10 +268,9 @@ class BootstrapStageConfig(Config):
     log_every: int = param(100, check_positive_int)
     """updates per point of the loss curve (reports/bootstrap/loss.csv)."""
     compiled: bool = param(True, check_flag)
-    """the updates as one numba kernel with the gradient written out (uvfa.learn.bootstrap.BootstrapConfig.compiled):
-    the same draws, targets, loss and Adam rule as false (autograd) to float rounding, at about a fifth of the
-    per-update cost; it covers this stage's model (two_stream, Q form, all goals, targets from the model itself) on
-    the CPU, so it needs target_update_every 0, goal_batch >= 1 and device cpu."""
+    """the updates as one numba kernel with the gradient written out (uvfa.learn.kernels.bootstrap_updates; what it
+    covers and how it matches false, autograd: the docstring of uvfa.learn.kernels), at about a fifth of the
+    per-update cost; needs target_update_every 0, goal_batch >= 1 and device cpu."""
 
 
 SECTIONS: dict[str, type] = {
@@ -284,16 +285,33 @@ SECTIONS: dict[str, type] = {
 }
 
 
-def from_mapping(cls: type[C], section: str, values: Mapping[str, Any] | None) -> C:
-    """Build and validate ``cls`` from ``values`` (the ``section`` of params.yaml)."""
+def nearest(name: Any, allowed) -> str:
+    """`` (did you mean 'x'?)`` for the allowed name closest to ``name``, or an empty string."""
+    close = difflib.get_close_matches(str(name), [str(a) for a in allowed], n=1, cutoff=0.6)
+    return f" (did you mean '{close[0]}'?)" if close else ""
+
+
+def check_keys(cls: type, section: str, values: Any) -> Mapping[str, Any]:
+    """``values`` (the ``section`` of a params file; None: no keys) as a mapping of ``cls``'s fields: a ConfigError
+    unless it is a mapping, or naming its first key (in the file's order) that is no field of ``cls``, with the
+    nearest field and every allowed one."""
     if values is None:
-        values = {}
+        return {}
     if not isinstance(values, Mapping):
         raise ConfigError(f"{section}: expected a mapping of keys to values, got {type(values).__name__}")
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = sorted((key for key in values if key not in fields), key=str)  # YAML keys need not be strings
-    if unknown:
-        raise ConfigError(f"{section}.{unknown[0]}: unknown key; allowed keys of '{section}' are {', '.join(fields)}")
+    fields = [f.name for f in dataclasses.fields(cls)]
+    for key in values:  # YAML keys need not be strings
+        if key not in fields:
+            raise ConfigError(
+                f"{section}.{key}: unknown key{nearest(key, fields)}; allowed keys of '{section}' are {', '.join(fields)}"
+            )
+    return values
+
+
+def from_mapping(cls: type[C], section: str, values: Mapping[str, Any] | None) -> C:
+    """Build and validate ``cls`` from ``values`` (the ``section`` of params.yaml; keys checked by
+    :func:`check_keys`)."""
+    values = check_keys(cls, section, values)
     kwargs = {}
     for name, value in values.items():
         default = getattr(cls(), name)

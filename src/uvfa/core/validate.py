@@ -176,8 +176,9 @@ def check_finite(param: str, value: Any, low: float = 0, inclusive: bool = False
 
 def param(default: Any, check: Callable[..., None] | None = None, /, *args: Any, **kwargs: Any) -> Any:
     """A config field with its default and the check its value must pass: ``check(name, value, *args, **kwargs)``
-    with ``name`` = ``section.field``. ``check`` None: no check of its own (the field's type is still enforced
-    when read from a params file). A mapping default (``{}``) is copied for each config."""
+    with ``name`` = ``section.field`` (the bare ``field`` in a config of no section). ``check`` None: no check of its
+    own (the field's type is still enforced when read from a params file). A mapping default (``{}``) is copied for
+    each config; ``dataclasses.MISSING`` makes the field one every construction must give."""
     metadata = {} if check is None else {"check": (check, args, kwargs)}
     if isinstance(default, dict):  # a mutable default: each config gets its own copy
         return dataclasses.field(default_factory=lambda: dict(default), metadata=metadata)
@@ -185,15 +186,17 @@ def param(default: Any, check: Callable[..., None] | None = None, /, *args: Any,
 
 
 def check_fields(config: Any, section: str) -> None:
-    """Run the check each field of the dataclass ``config`` declares (:func:`param`), in field order."""
+    """Run the check each field of the dataclass ``config`` declares (:func:`param`), in field order, each named
+    ``section.field`` (``field`` when ``section`` is empty)."""
     for f in dataclasses.fields(config):
         if "check" in f.metadata:
             check, args, kwargs = f.metadata["check"]
-            check(f"{section}.{f.name}", getattr(config, f.name), *args, **kwargs)
+            check(f"{section}.{f.name}" if section else f.name, getattr(config, f.name), *args, **kwargs)
 
 
 class Config:
-    """Base of every typed config (a frozen dataclass, one per params section ``section``).
+    """Base of every typed config (a frozen dataclass, one per params section ``section``; a learner's settings, such
+    as uvfa.learn.bootstrap.BootstrapConfig, have no section, and their checks name the bare field).
 
     Construction validates: each field's declared check (:func:`param`), then :meth:`check_together`.
     """

@@ -144,3 +144,15 @@ def write_csv(path: str | Path, frame: pd.DataFrame) -> None:
     """Write a DataFrame as CSV without its index; floats in repr precision."""
     with atomic_path(path) as tmp:
         frame.to_csv(tmp, index=False, float_format="%.10g", lineterminator="\n")
+
+
+def read_csvs(paths: Sequence[str | Path]) -> pd.DataFrame:
+    """The CSVs ``paths`` (the cells of a sweep, say) read and concatenated in order, with a fresh index; an
+    InputError names a file that is not a readable CSV."""
+    frames = []
+    for path in paths:
+        try:
+            frames.append(pd.read_csv(path))
+        except (OSError, ValueError) as exc:
+            raise InputError(f"{path}: not a readable cell CSV ({exc})") from None
+    return pd.concat(frames, ignore_index=True)

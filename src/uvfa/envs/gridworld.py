@@ -46,7 +46,16 @@ w    w    w
 wwwwwwwwwww
 """
 
-LAYOUTS: dict[str, str] = {"four_rooms": FOUR_ROOMS}
+#: Supplement D's 8 x 8 four-rooms (the supplement does not draw it; ours): an 8 x 8 grid, outer
+#: wall not drawn, a wall cross at row 4 and column 4 (rooms 4x4, 4x3, 3x4, 3x3), one doorway in
+#: each of the four wall segments; 53 free cells.
+FOUR_ROOMS_8X8 = "    w   \n    w   \n        \n    w   \nw wwww w\n    w   \n        \n    w   \n"
+
+#: An open 8 x 8 grid (64 cells), for the 2-D projection of supplement D's learned embeddings.
+OPEN_GRID_8X8 = "\n".join(["        "] * 8) + "\n"
+
+#: The built-in layouts by name (:func:`load_layout`; each a uvfa.envs.world.WORLDS entry).
+LAYOUTS: dict[str, str] = {"four_rooms": FOUR_ROOMS, "four_rooms_8x8": FOUR_ROOMS_8X8, "open_grid_8x8": OPEN_GRID_8X8}
 
 #: Action a moves by ACTION_DELTAS[a] = (d_row, d_col): 0 up, 1 right, 2 down, 3 left.
 ACTION_DELTAS = np.array([[-1, 0], [0, 1], [1, 0], [0, -1]], dtype=np.int64)

@@ -35,6 +35,7 @@ room-major, then row-major within a room.
 from __future__ import annotations
 
 import os
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -248,6 +249,44 @@ def builtin_lava_layout(name: str) -> LavaLayout:
         allowed = ", ".join(LAVA_LAYOUTS)
         raise ConfigError(f"env.name: unknown LavaWorld layout {name!r}; allowed are {allowed}")
     return load_lava_layout(LAYOUT_DIR / LAVA_LAYOUTS[name][0])
+
+
+def entries_moved(text: str, entries: tuple[tuple[int, int], ...]) -> str:
+    """LavaWorld layout ``text`` (this module's format: rooms separated by blank lines) with room k's entry
+    cell 'E' moved to (row, col) ``entries[k]``, which must be a free cell '.'; ValueError otherwise."""
+    rooms = [block.splitlines() for block in re.split(r"\n[ \t]*\n", text.strip("\n"))]
+    if len(rooms) != len(entries):
+        raise ValueError(f"{len(entries)} entry cells for a layout of {len(rooms)} rooms")
+    for k, (room, (r, c)) in enumerate(zip(rooms, entries)):
+        if not (0 <= r < len(room) and 0 <= c < len(room[r]) and room[r][c] == "."):
+            raise ValueError(f"room {k}: ({r}, {c}) is not a free cell '.'")
+        room[:] = [row.replace("E", ".") for row in room]
+        room[r] = room[r][:c] + "E" + room[r][c + 1 :]
+    return "\n\n".join("\n".join(room) for room in rooms) + "\n"
+
+
+#: Supplement D's 2-room 10x10 LavaWorld with doors that lead both ways alike (ours; the paper gives neither its
+#: doors nor its entry cells): ``two_rooms_10x10`` with each room's entry cell moved beside its own door, room 0's
+#: from (0, 0) to (8, 9) and room 1's from (0, 9) to (9, 1) (:func:`entries_moved`). Going through a door and
+#: straight back costs two steps, so the steps from s to g equal those from g to s, where ``two_rooms_10x10``'s doors
+#: lead to the far corner of the next room (steps 4.35 apart on average over goal pairs: scripts/figd_ceiling.py).
+LAVA_2X10_PORTAL_ENTRIES = ((8, 9), (9, 1))
+
+#: Built-in layouts with each room's entry cell moved (:func:`entries_moved`): name -> (the :data:`LAVA_LAYOUTS`
+#: layout it moves, the entry cell of each room). Each is a uvfa.envs.world.WORLDS entry (no gymnasium id).
+MOVED_ENTRY_LAYOUTS: dict[str, tuple[str, tuple[tuple[int, int], ...]]] = {
+    "two_rooms_10x10_portal": ("two_rooms_10x10", LAVA_2X10_PORTAL_ENTRIES),  # supplement D's lava_2x10_portal
+}
+
+
+def moved_entry_layout(name: str) -> LavaLayout:
+    """A built-in layout with its entry cells moved, by name (a key of :data:`MOVED_ENTRY_LAYOUTS`)."""
+    if name not in MOVED_ENTRY_LAYOUTS:
+        allowed = ", ".join(MOVED_ENTRY_LAYOUTS)
+        raise ConfigError(f"env.name: unknown LavaWorld layout {name!r}; allowed are {allowed}")
+    base, entries = MOVED_ENTRY_LAYOUTS[name]
+    text = entries_moved((LAYOUT_DIR / LAVA_LAYOUTS[base][0]).read_text(), entries)
+    return parse_lava_layout(text, source=name)
 
 
 def lava_mdp(layout: LavaLayout, gamma: float) -> TabularMDP:

@@ -138,6 +138,17 @@ def pellet_features() -> np.ndarray:
     return (PELLETS - lo) / (PELLETS.max(axis=0) - lo)
 
 
+def pellet_cell(pellets: np.ndarray) -> np.ndarray:
+    """(G, 2) int (col, row) of each pellet on the 37 x 14 grid of :data:`GRID_X` / :data:`GRID_Y`: the grid position
+    Pacman eats it from.
+
+    A pellet blob at screen (px, py) lies under Pacman's sprite centre (RAM x - 8, y + 5.5):
+    col = (px + 10 - 14) / 4, row = the pellet row (py = 7 + 12 row).
+    """
+    xy = PELLETS[np.asarray(pellets, dtype=np.int64)]
+    return np.stack([(xy[:, 0] - 4) // 4, (xy[:, 1] - 7) // 12], axis=1)
+
+
 def pseudo_rewards(
     bits_before: np.ndarray,
     bits_after: np.ndarray,

@@ -15,9 +15,12 @@ entry: a loader taking the ``env`` config (uvfa.core.config.EnvConfig) and retur
 ``env.name`` selects the world:
 
     four_rooms                    the paper's four-rooms gridworld (supplement, Fig. 4)
+    four_rooms_8x8, open_grid_8x8 supplement D's 8 x 8 gridworlds (uvfa.envs.gridworld.LAYOUTS)
     file                          a gridworld layout file (``w`` wall, space free)
     one_room_7x7, two_rooms_7x7,  the built-in LavaWorld variants (uvfa.envs.lavaworld)
     three_rooms_7x7, two_rooms_10x10
+    two_rooms_10x10_portal        two_rooms_10x10 with each room's entry cell beside its own door (supplement D;
+                                  uvfa.envs.lavaworld.MOVED_ENTRY_LAYOUTS)
     lava_file                     a LavaWorld layout file (``w . L D E``, rooms split by blank lines)
     gym                           a Gymnasium world (``env.id``, ``env.goal``, ...; uvfa.envs.gym_world)
     minigrid_fourrooms,           named gym worlds (:data:`GYM_WORLDS`): Minigrid's FourRooms, DoorKey-8x8 and
@@ -49,10 +52,12 @@ from uvfa.envs.lavaworld import (
     FREE,
     LAVA,
     LAVA_LAYOUTS,
+    MOVED_ENTRY_LAYOUTS,
     WALL,
     builtin_lava_layout,
     lava_mdp,
     load_lava_layout,
+    moved_entry_layout,
     parse_lava_layout,
 )
 from uvfa.envs.lavaworld import (
@@ -298,6 +303,10 @@ def _lava_loader(cfg) -> World:
     return _lava_world(builtin_lava_layout(cfg.name), cfg.gamma)
 
 
+def _moved_entry_loader(cfg) -> World:
+    return _lava_world(moved_entry_layout(cfg.name), cfg.gamma)
+
+
 def _gym_loader(cfg) -> World:
     from uvfa.envs.gym_world import gym_world  # gymnasium ids and minigrid load only for a gym world
 
@@ -329,8 +338,11 @@ def gym_config(cfg):
 #: The one registry of worlds: ``env.name`` -> loader (the ``env`` config -> World). A new world is one entry.
 WORLDS: dict[str, Callable[..., World]] = {
     "four_rooms": _grid_loader,
+    "four_rooms_8x8": _grid_loader,
+    "open_grid_8x8": _grid_loader,
     "file": _grid_loader,
     **{name: _lava_loader for name in LAVA_LAYOUTS},
+    **{name: _moved_entry_loader for name in MOVED_ENTRY_LAYOUTS},
     "lava_file": _lava_file_loader,
     "gym": _gym_loader,
     **{name: _gym_loader for name in GYM_WORLDS},
@@ -378,3 +390,24 @@ def world_from_text(kind: str, text: str, gamma: float, source: str = "layout") 
     if kind == "lavaworld":
         return _lava_world(parse_lava_layout(text, source=source), gamma)
     raise InputError(f"{source}: unknown world kind {kind!r}; expected one of {', '.join(KINDS[:2])}")
+
+
+def world_metadata(world: World, gamma: float) -> dict:
+    """What rebuilds ``world`` from the env stage's tables (:func:`world_from_text`; a gym world's
+    uvfa.envs.gym_world.world_from_tables): the states table's metadata beside its provenance."""
+    extra = {}
+    if world.kind == "gym":
+        from uvfa.envs.gym_world import world_metadata as gym_metadata
+
+        extra = gym_metadata(world)
+    return {
+        **extra,
+        "kind": world.kind,
+        "layout": world.text,
+        "gamma": gamma,
+        "height": world.height,
+        "width": world.width,
+        "n_rooms": world.n_rooms,
+        "n_actions": world.n_actions,
+        "channels": ",".join(world.channels),
+    }

@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import asdict
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -30,6 +32,11 @@ from uvfa.envs.world import (
 )
 
 __all__ = [
+    "WORLD_ORDER",
+    "CellResult",
+    "Single",
+    "Sweep",
+    "rows_only",
     "FILE_ENVS",
     "SHARING_ARCHS",
     "TWO_STREAM_ARCHS",
@@ -253,3 +260,61 @@ class PointEvaluator:
         if step in self.points:
             self.results[step] = self.measure(model)
         return {}
+
+
+# --- what a protocol module declares: its sweeps and single runs, each with its report ---------------------------
+
+
+@dataclass(frozen=True)
+class CellResult:
+    """A cell's rows (the cell CSV) and its extra outputs: name -> DataFrame (a CSV) or state dict (``model``)."""
+
+    rows: list[dict]
+    extras: dict[str, Any] = field(default_factory=dict)
+
+
+#: what a sweep's report is given besides its folder and rows: suffix -> the listed cells' files with that suffix
+#: (``""`` the rows themselves, ``"_timings"`` ...), each checked to exist
+CellFiles = Callable[[str], list[Path]]
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """One sweep of experiments/dvc.yaml, declared by its protocol module.
+
+    config: the section's dataclass; key: the params list swept; value: the type of one item of it;
+    run(cfg, value) -> CellResult; column: the rows' column that holds the swept value; cell_file: a cell's CSV
+    name, ``{}`` the value; folder: under the report root; sort_by: the results' row order (the columns present,
+    first to last); report(out, results, cell_files): writes the figure and any table beside results.csv in
+    ``out`` from the collected, sorted rows; extras: the names of the extra outputs (``--<name>-out`` of the cell
+    stage).
+    """
+
+    config: type
+    key: str
+    value: type
+    run: Callable[[Any, Any], CellResult]
+    column: str
+    cell_file: str
+    folder: str
+    sort_by: tuple[str, ...]
+    report: Callable[[Path, Any, CellFiles], None]
+    extras: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class Single:
+    """A single run of experiments/dvc.yaml (no cells): its section's dataclass and report(cfg, out), which
+    computes and writes everything in ``out``."""
+
+    config: type
+    report: Callable[[Any, Path], None]
+
+
+#: the row order of the sweeps that build their own world per seed (LavaWorld, bootstrapping, supplement D)
+WORLD_ORDER = ("method", "run", "held_out_fraction", "samples", "b1", "seed", "step", "b3")
+
+
+def rows_only(fn: Callable[[Any, Any], list[dict]]) -> Callable[[Any, Any], CellResult]:
+    """A cell whose function returns only rows: fn(cfg, value)."""
+    return lambda cfg, value: CellResult(fn(cfg, value))

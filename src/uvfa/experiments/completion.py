@@ -25,9 +25,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import ClassVar
 
 import numpy as np
+import pandas as pd
 
 from uvfa.core.completion import COMPLETION_METHODS, complete_factors
 from uvfa.core.errors import ConfigError
@@ -49,10 +51,25 @@ from uvfa.core.validate import (
     check_seed,
     param,
 )
+from uvfa.data.io import write_csv, write_json
 from uvfa.envs.world import NAMED_WORLDS, STATE_GOAL_NAMES
-from uvfa.experiments.common import FILE_ENVS, WorldConfig, check_rank, experiment_world, row_params
+from uvfa.experiments.common import (
+    FILE_ENVS,
+    Single,
+    Sweep,
+    WorldConfig,
+    check_rank,
+    experiment_world,
+    row_params,
+    rows_only,
+)
+from uvfa.plots import four_rooms as four_rooms_plots
+from uvfa.plots import lavaworld as lava_plots
 
 __all__ = [
+    "FIG5",
+    "FIG6",
+    "FIG13",
     "FIG13_ENVS",
     "Fig5Config",
     "Fig6Config",
@@ -63,6 +80,9 @@ __all__ = [
     "fig5_cell",
     "fig6_cell",
     "fig13_completion",
+    "fig13_report",
+    "fig5_report",
+    "fig6_report",
 ]
 
 
@@ -344,4 +364,69 @@ def fig13_completion(cfg: Fig13Config) -> dict:
     }
 
 
-EXPERIMENTS = {"fig5_rank": Fig5Config, "fig6_sparsity": Fig6Config, "fig13_completion": Fig13Config}
+def fig5_report(out: Path, results: pd.DataFrame, extras) -> None:
+    """Fig. 5's figure in ``out`` from its collected rows: policy quality and MSE against the rank."""
+    four_rooms_plots.completion_sweep(out / "fig5_rank.png", results, "rank")
+
+
+def fig6_report(out: Path, results: pd.DataFrame, extras) -> None:
+    """Fig. 6's figure in ``out`` from its collected rows: policy quality and MSE against the sparsity."""
+    four_rooms_plots.completion_sweep(out / "fig6_sparsity.png", results, "sparsity")
+
+
+def fig13_report(cfg: Fig13Config, out: Path) -> None:
+    """Fig. 13's files in ``out``: results.csv (every entry of the matrix, observed or not, and its completion),
+    summary.json (the scores and floors) and fig13_completion.png."""
+    res = fig13_completion(cfg)
+    n_rows, n_goals = res["matrix"].shape
+    row = np.repeat(np.arange(n_rows), n_goals)
+    per_state = res["n_actions"] if res["form"] == "Q" else 1  # Q rows are s * A + a
+    write_csv(
+        out / "results.csv",
+        pd.DataFrame(
+            {
+                "form": res["form"],
+                "row": row,
+                "state": row // per_state,
+                "action": row % per_state if res["form"] == "Q" else -1,  # -1: a V row has no action
+                "goal": np.tile(res["goals"], n_rows),  # the goal's state index
+                "value": res["matrix"].ravel(),
+                "observed": res["mask"].ravel(),
+                "reconstruction": res["reconstruction"].ravel(),
+            }
+        ),
+    )
+    write_json(
+        out / "summary.json",
+        {k: res[k] for k in ("mse_hidden", "mse_observed", "mse_all", "mse_q_all", "policy_quality")}
+        | res["floors"]
+        | {k: getattr(cfg, k) for k in ("env", "form", "lava_goals", "rank", "sparsity", "method", "iterations")}
+        | {"ridge": cfg.ridge, "steps": cfg.steps, "goals": int(n_goals)},
+    )
+    lava_plots.fig13(out / "fig13_completion.png", res)
+
+
+#: the sweeps and the single run of this protocol (uvfa.experiments.registry lists them)
+FIG5 = Sweep(
+    Fig5Config,
+    "ranks",
+    int,
+    rows_only(fig5_cell),
+    "rank",
+    "rank_{}.csv",
+    "fig5_rank",
+    ("env", "form", "rank", "method", "seed"),
+    fig5_report,
+)
+FIG6 = Sweep(
+    Fig6Config,
+    "sparsities",
+    float,
+    rows_only(fig6_cell),
+    "sparsity",
+    "sparsity_{}.csv",
+    "fig6_sparsity",
+    ("env", "form", "sparsity", "method", "seed"),
+    fig6_report,
+)
+FIG13 = Single(Fig13Config, fig13_report)

@@ -8,9 +8,11 @@ ground truth (``World.q_star``, supplement A), as every cell does, so it reads n
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import ClassVar
 
 import numpy as np
+import pandas as pd
 
 from uvfa.core.errors import ConfigError
 from uvfa.core.factorise import svd_factorise
@@ -23,10 +25,23 @@ from uvfa.core.validate import (
     check_seed,
     param,
 )
+from uvfa.data.io import write_csv
 from uvfa.envs.world import World, make_world
-from uvfa.experiments.common import WorldConfig, check_env, check_named_env, check_rank, experiment_world
+from uvfa.experiments.common import Single, WorldConfig, check_env, check_named_env, check_rank, experiment_world
+from uvfa.plots import four_rooms as four_rooms_plots
+from uvfa.plots import lavaworld as lava_plots
 
-__all__ = ["Fig2Config", "Fig4Config", "fig2_embeddings", "fig4_factors", "state_colours"]
+__all__ = [
+    "FIG2",
+    "FIG4",
+    "Fig2Config",
+    "Fig4Config",
+    "fig2_embeddings",
+    "fig2_report",
+    "fig4_factors",
+    "fig4_report",
+    "state_colours",
+]
 
 
 @dataclass(frozen=True)
@@ -160,4 +175,67 @@ def fig2_embeddings(cfg: Fig2Config) -> dict:
     }
 
 
-EXPERIMENTS = {"fig4_factors": Fig4Config, "fig2_embeddings": Fig2Config}
+def fig4_report(cfg: Fig4Config, out: Path) -> None:
+    """Fig. 4's files in ``out``: results.csv (V* and its rank-n reconstruction per goal and state), factors.csv
+    (the n state factors) and fig4_factors.png."""
+    res = fig4_factors(cfg)
+    layout = res["map"]
+    k, s = res["v_star"].shape
+    cells = layout.cells[layout.point_of_state]  # each state's cell on the map (a gym world: several a cell)
+    rows = pd.DataFrame(
+        {
+            "goal": np.repeat(res["goals"], s),
+            "state": np.tile(np.arange(s), k),
+            "row": np.tile(cells[:, 0], k),
+            "col": np.tile(cells[:, 1], k),
+            "v_star": res["v_star"].ravel(),
+            "v_rank": res["v_rank"].ravel(),
+            "rank": cfg.rank,
+        }
+    )
+    write_csv(out / "results.csv", rows)
+    factor_table = pd.DataFrame(
+        {
+            "state": np.arange(s),
+            "row": cells[:, 0],
+            "col": cells[:, 1],
+            **{f"e{d}": res["factors"][:, d] for d in range(cfg.rank)},
+        }
+    )
+    write_csv(out / "factors.csv", factor_table)
+    goals, v_star, v_rank, phi = res["goals"], res["v_star"], res["v_rank"], res["factors"]
+    if not layout.moves:  # several states a cell: each cell's mean over its states, the goal at its cell
+        goals, v_star, v_rank = layout.point_of_goal[goals], layout.project(v_star), layout.project(v_rank)
+        phi = layout.project(phi.T).T
+    four_rooms_plots.factor_maps(out / "fig4_factors.png", layout, goals, v_star, v_rank, phi)
+
+
+def fig2_report(cfg: Fig2Config, out: Path) -> None:
+    """Fig. 2's files in ``out``: results.csv (each state's t-SNE points and embeddings) and fig2_embeddings.png."""
+    res = fig2_embeddings(cfg)
+    cells = np.asarray(res["cells"])
+    s = len(cells)
+    write_csv(
+        out / "results.csv",
+        pd.DataFrame(
+            {
+                "state": np.arange(s),
+                "room": cells[:, 0],
+                "row": cells[:, 1],
+                "col": cells[:, 2],
+                "lava": res["lava"],
+                "state_x": res["state_xy"][:, 0],
+                "state_y": res["state_xy"][:, 1],
+                "goal_x": res["goal_xy"][:, 0],
+                "goal_y": res["goal_xy"][:, 1],
+                **{f"phi{d}": res["phi_hat"][:, d] for d in range(res["phi_hat"].shape[1])},
+                **{f"psi{d}": res["psi_hat"][:, d] for d in range(res["psi_hat"].shape[1])},
+            }
+        ),
+    )
+    lava_plots.fig2(out / "fig2_embeddings.png", res)
+
+
+#: the single runs of this protocol (uvfa.experiments.registry lists them)
+FIG4 = Single(Fig4Config, fig4_report)
+FIG2 = Single(Fig2Config, fig2_report)

@@ -12,9 +12,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import ClassVar
 
 import numpy as np
+import pandas as pd
 
 from uvfa.core.errors import ConfigError
 from uvfa.core.goals import disjoint_goals
@@ -29,9 +31,10 @@ from uvfa.core.validate import (
     param,
 )
 from uvfa.envs.world import World, make_world
-from uvfa.experiments.common import check_named_env, check_rank, q_table, row_params
+from uvfa.experiments.common import WORLD_ORDER, Sweep, check_named_env, check_rank, q_table, row_params, rows_only
+from uvfa.plots import lavaworld as lava_plots
 
-__all__ = ["METRIC_NAMES", "Fig9Config", "HordeResult", "fig9_cell", "horde_stage"]
+__all__ = ["FIG9", "METRIC_NAMES", "Fig9Config", "HordeResult", "fig9_cell", "fig9_report", "horde_stage"]
 
 METRIC_NAMES = ("mse_train", "mse_test", "nmse_train", "nmse_test", "policy_quality_train", "policy_quality_test")
 
@@ -241,4 +244,10 @@ def fig9_cell(cfg: Fig9Config, b1: int) -> list[dict]:
     return rows
 
 
-EXPERIMENTS = {"fig9_horde": Fig9Config}
+def fig9_report(out: Path, results: pd.DataFrame, extras) -> None:
+    """Fig. 9's figure in ``out`` from its collected rows: policy quality and MSE against b1 and b3."""
+    lava_plots.fig9(out / "fig9_horde.png", results)
+
+
+#: the sweep of this protocol (uvfa.experiments.registry lists it)
+FIG9 = Sweep(Fig9Config, "b1", int, rows_only(fig9_cell), "b1", "b1_{}.csv", "fig9_horde", WORLD_ORDER, fig9_report)

@@ -28,19 +28,29 @@ Pure functions: every draw comes from a seeded torch.Generator; nothing here rea
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Callable
+from typing import Any, Callable, ClassVar
 
 import numpy as np
 import torch
 from tqdm import tqdm
 
 from uvfa.core.goals import pseudo_discount, pseudo_reward
-from uvfa.core.validate import is_int
+from uvfa.core.validate import Config, is_int, param
 from uvfa.data.experience import History
 from uvfa.learn.td import DivergenceError, DivergenceGuard, TargetNetwork, q_learning_target, td_loss
-from uvfa.learn.training import CompiledState, LearningCurve, Recorder, adam, curve_points
+from uvfa.learn.training import (
+    CompiledState,
+    Draw,
+    LearningCurve,
+    Recorder,
+    adam,
+    curve_points,
+    draw_minibatch,
+    draw_minibatches,
+)
 from uvfa.models.architectures import UVFA, TwoStreamUVFA
 
 __all__ = [
@@ -54,95 +64,100 @@ __all__ = [
 ]
 
 
+def _check_count(param: str, value: Any, low: int = 1, why: str = "") -> None:
+    """An integer (not a bool) >= ``low``; ``why``, if given, is said in parentheses after the bound."""
+    if not is_int(value) or value < low:
+        note = f" ({why})" if why else ""
+        raise ValueError(f"{param} must be an integer >= {low}{note}, got {value!r}")
+
+
+def _check_rate(param: str, value: Any) -> None:
+    """A finite int or float (not a bool) > 0."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value > 0):
+        raise ValueError(f"{param} must be a finite number > 0, got {value!r}")
+
+
+def _check_span(param: str, value: Any, low: float, high: float, low_open: bool, high_open: bool) -> None:
+    """An int or float (not a bool) between ``low`` and ``high``, each end open or closed."""
+    ok = not isinstance(value, bool) and isinstance(value, (int, float))
+    ok = ok and (value > low if low_open else value >= low) and (value < high if high_open else value <= high)
+    if not ok:
+        lo, hi = "(" if low_open else "[", ")" if high_open else "]"
+        raise ValueError(f"{param} must be a number in {lo}{low}, {high}{hi}, got {value!r}")
+
+
+def _check_bool(param: str, value: Any) -> None:
+    """A Python bool."""
+    if not isinstance(value, bool):
+        raise ValueError(f"{param} must be true or false, got {value!r}")
+
+
 @dataclass(frozen=True)
-class BootstrapConfig:
+class BootstrapConfig(Config):
     """Settings of :func:`train_bootstrap` (section 5.3).
 
-    steps: number of updates (>= 1); batch_size: B, transitions (each with its own goal) per
-    update; lr: Adam's learning rate (> 0, finite); target_update_every: 0 = targets from the
-    current model, k > 0 = from a target network copied from the model every k updates;
-    held_out_fraction: the fraction of (s, g) pairs :func:`held_out_pairs` holds out, in [0, 1);
-    seed: seeds the generator when :func:`train_bootstrap` is given none; goal_batch: 0 = one
-    random goal per transition (B pairs per update), k > 0 = k distinct random goals shared by the
-    B transitions (B * k pairs per update; k >= G means every goal): vectorised over goals, and
-    every update then sees the reward of each transition's goal s_{t+1} when it is drawn.
-    check_every: the parameters are checked for NaN / inf after every k-th update and the last (the loss at every
-    update; uvfa.learn.td.DivergenceGuard): a run that does not diverge gives the same result for any k.
-    reuse_psi: with goal_batch > 0 and targets from the model itself (target_update_every = 0), psi of the k goals
-    is computed once per update and serves both the target (detached) and the trained values; False computes it
-    twice, the straightforward form (the same numbers, bit for bit; tests/test_bootstrap_experiments.py holds that).
-    With reuse_psi, an update that would pass more state rows through phi than there are states computes every
-    state's values once and reads its rows from them: the same values to float rounding, not bit for bit.
-    fused_adam: Adam's fused kernel (one call per step over all parameters; torch.optim.Adam(fused=True)), the same
-    update rule as the per-parameter loop (False) to float rounding (about 1 ulp per step, not bit for bit), at a
-    quarter to a third of its cost on small models.
-    compiled: the updates as one numba kernel (:mod:`uvfa.learn.kernels`) with the gradient written out
-    instead of recorded by autograd, for the model this covers: a ``two_stream`` Q-form UVFA (either h), a goal table
-    (goal_batch > 0) and targets from the model itself (target_update_every = 0). The same draws, targets, kept pairs,
-    loss and Adam rule (torch.optim.Adam's, in the kernel's own loop) as False, to float rounding (not bit for bit:
-    tests/test_bootstrap.py bounds the difference), without torch's per-op cost, which is most of an update's time
-    on models this small. Any other model or setting with compiled = True is a ValueError.
-    lr_decay_from, lr_final: Adam's learning rate stays ``lr`` for the first fraction ``lr_decay_from`` of the
-    updates, then decays geometrically to ``lr * lr_final`` at the last one (:func:`lr_at`); the defaults (1.0, 1.0)
-    keep it constant, as the paper's Adam (supplement B) does. The paper states no schedule; the figD experiment
-    chooses one (docs/results.md). compiled = True needs the constant rate.
+    A learner's config, not a params section: each field's check raises a ValueError naming the bare field
+    (``steps must be an integer >= 1, got 0``). :meth:`from_config` takes the fields a stage's or an experiment's
+    config shares with it.
     """
 
-    steps: int
-    batch_size: int = 20
-    lr: float = 0.005
-    target_update_every: int = 0
-    held_out_fraction: float = 0.0
-    seed: int = 0
-    goal_batch: int = 0
-    check_every: int = 50
-    reuse_psi: bool = True
-    fused_adam: bool = True
-    compiled: bool = False
-    lr_decay_from: float = 1.0
-    lr_final: float = 1.0
+    section: ClassVar[str] = ""
 
-    def __post_init__(self) -> None:
-        if not is_int(self.steps) or self.steps < 1:
-            raise ValueError(f"steps must be an integer >= 1, got {self.steps!r}")
-        if not is_int(self.batch_size) or self.batch_size < 1:
-            raise ValueError(f"batch_size must be an integer >= 1, got {self.batch_size!r}")
-        if (
-            isinstance(self.lr, bool)
-            or not isinstance(self.lr, (int, float))
-            or not (math.isfinite(self.lr) and self.lr > 0)
-        ):
-            raise ValueError(f"lr must be a finite number > 0, got {self.lr!r}")
-        if not is_int(self.target_update_every) or self.target_update_every < 0:
-            raise ValueError(
-                f"target_update_every must be an integer >= 0 (0 = no target network), got {self.target_update_every!r}"
-            )
-        f = self.held_out_fraction
-        if isinstance(f, bool) or not isinstance(f, (int, float)) or not (0.0 <= f < 1.0):
-            raise ValueError(f"held_out_fraction must be a number in [0, 1), got {f!r}")
-        if not is_int(self.seed) or self.seed < 0:
-            raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
-        for name in ("reuse_psi", "fused_adam", "compiled"):
-            if not isinstance(getattr(self, name), bool):
-                raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
-        if not is_int(self.check_every) or self.check_every < 1:
-            raise ValueError(f"check_every must be an integer >= 1, got {self.check_every!r}")
-        if not is_int(self.goal_batch) or self.goal_batch < 0:
-            raise ValueError(
-                f"goal_batch must be an integer >= 0 (0 = one goal per transition), got {self.goal_batch!r}"
-            )
-        for name, ok, what in (
-            ("lr_decay_from", lambda v: 0.0 <= v <= 1.0, "in [0, 1]"),
-            ("lr_final", lambda v: 0.0 < v <= 1.0, "in (0, 1]"),
-        ):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not ok(v):
-                raise ValueError(f"{name} must be a number {what}, got {v!r}")
+    steps: int = param(dataclasses.MISSING, _check_count)  # no default: every config states it
+    """number of updates (>= 1)."""
+    batch_size: int = param(20, _check_count)
+    """B, transitions (each with its own goal) per update."""
+    lr: float = param(0.005, _check_rate)
+    """Adam's learning rate (> 0, finite)."""
+    target_update_every: int = param(0, _check_count, 0, why="0 = no target network")
+    """0 = targets from the current model, k > 0 = from a target network copied from the model every k updates."""
+    held_out_fraction: float = param(0.0, _check_span, 0, 1, False, True)
+    """the fraction of (s, g) pairs :func:`held_out_pairs` holds out, in [0, 1)."""
+    seed: int = param(0, _check_count, 0)
+    """seeds the generator when :func:`train_bootstrap` is given none."""
+    goal_batch: int = param(0, _check_count, 0, why="0 = one goal per transition")
+    """0 = one random goal per transition (B pairs per update), k > 0 = k distinct random goals shared by the B
+    transitions (B * k pairs per update; k >= G means every goal): vectorised over goals, and every update then sees
+    the reward of each transition's goal s_{t+1} when it is drawn."""
+    check_every: int = param(50, _check_count)
+    """the parameters are checked for NaN / inf after every k-th update and the last (the loss at every update;
+    uvfa.learn.td.DivergenceGuard): a run that does not diverge gives the same result for any k."""
+    reuse_psi: bool = param(True, _check_bool)
+    """with goal_batch > 0 and targets from the model itself (target_update_every = 0), psi of the k goals is computed
+    once per update and serves both the target (detached) and the trained values; False computes it twice, the
+    straightforward form (the same numbers, bit for bit; tests/test_bootstrap_experiments.py holds that). With
+    reuse_psi, an update that would pass more state rows through phi than there are states computes every state's
+    values once and reads its rows from them: the same values to float rounding, not bit for bit."""
+    fused_adam: bool = param(True, _check_bool)
+    """Adam's fused kernel (one call per step over all parameters; torch.optim.Adam(fused=True)), the same update rule
+    as the per-parameter loop (False) to float rounding (about 1 ulp per step, not bit for bit), at a quarter to a
+    third of its cost on small models."""
+    compiled: bool = param(False, _check_bool)
+    """the updates as one numba kernel, uvfa.learn.kernels.bootstrap_updates, with the gradient written out instead of
+    recorded by autograd, without torch's per-op cost, which is most of an update's time on models this small. What
+    it covers and how it matches False: the docstring of :mod:`uvfa.learn.kernels`; any other model or setting with
+    compiled = True is a ValueError."""
+    lr_decay_from: float = param(1.0, _check_span, 0, 1, False, False)
+    """with ``lr_final``: Adam's learning rate stays ``lr`` for the first fraction ``lr_decay_from`` of the updates,
+    then decays geometrically to ``lr * lr_final`` at the last one (:func:`lr_at`); the defaults (1.0, 1.0) keep it
+    constant, as the paper's Adam (supplement B) does. The paper states no schedule; the figD experiment chooses one
+    (docs/results.md)."""
+    lr_final: float = param(1.0, _check_span, 0, 1, True, False)
+    """the learning rate at the last update, as a fraction of ``lr``, in (0, 1] (see ``lr_decay_from``)."""
 
     @property
     def constant_lr(self) -> bool:
         """True when :func:`lr_at` is ``lr`` at every update."""
         return self.lr_final == 1.0 or self.lr_decay_from == 1.0
+
+    @classmethod
+    def from_config(cls, config: Any, **overrides: Any) -> BootstrapConfig:
+        """The learner config of a stage's or an experiment's config: every field of this class that ``config`` has
+        an attribute of the same name for, then ``overrides``; the other fields keep their defaults. For the root
+        stage's uvfa.core.config.BootstrapStageConfig that is steps, batch_size, lr, target_update_every,
+        held_out_fraction, seed, goal_batch and compiled."""
+        shared = {f.name: getattr(config, f.name) for f in dataclasses.fields(cls) if hasattr(config, f.name)}
+        return cls(**{**shared, **overrides})
 
 
 def lr_at(config: BootstrapConfig, step: int) -> float:
@@ -231,6 +246,13 @@ def _values(net: UVFA, x_s: torch.Tensor, x_g: torch.Tensor, table: bool) -> tor
     return net.table(x_s, x_g) if table else net(x_s, x_g)
 
 
+def _bootstrap_draws(n_t: int, n_g: int, b: int, k: int) -> tuple[Draw, Draw]:
+    """An update's draws, for both paths of :func:`train_bootstrap`: ``b`` transitions of the ``n_t`` (with
+    replacement), then, with k > 0 (a goal table), k distinct goals of the ``n_g``, else one goal per transition (with
+    replacement)."""
+    return Draw(n_t, b), Draw(n_g, k, distinct=True) if k > 0 else Draw(n_g, b)
+
+
 def train_bootstrap(
     model: UVFA,
     history: History,
@@ -257,7 +279,7 @@ def train_bootstrap(
     = 0, one goal per transition (uniformly, with replacement: B pairs); with goal_batch = k > 0,
     k distinct goals shared by the B transitions (B * k pairs, computed with model.table: k
     goal embeddings, 2B state embeddings). All draws come from ``generator`` (default seeded
-    with ``config.seed``). Targets y = r_g + gamma_g(s_{t+1}) max_a' Q(s_{t+1}, a', g) are formed
+    with ``config.seed``), in the order the docstring of uvfa.learn.kernels gives. Targets y = r_g + gamma_g(s_{t+1}) max_a' Q(s_{t+1}, a', g) are formed
     without gradient; one Adam step on the mean over kept pairs of (Q(s_t, a_t, g) - y)^2.
 
     V form (supplement D, "with a model"): pass ``next_state_table`` (S, A), the model T. Then
@@ -333,9 +355,9 @@ def train_bootstrap(
         mininterval=1.0,
         disable=None if progress is None else not progress,
     )
+    draws = _bootstrap_draws(n_t, n_g, b, k)
     for step in bar:
-        t = torch.randint(n_t, (b,), generator=generator)
-        g = torch.randperm(n_g, generator=generator)[:k] if table else torch.randint(n_g, (b,), generator=generator)
+        t, g = draw_minibatch(generator, *draws)
         s, a, s2 = state[t], action[t], next_state[t]
         xg = x_goals[g]
         t_np = t.numpy()
@@ -441,15 +463,15 @@ def _check_compiled(model: UVFA, config: BootstrapConfig) -> None:
 def _train_compiled(
     model, history, x_states, x_goals, goal_states, config, generator, held_out, eval_fn, eval_every, points, progress
 ) -> LearningCurve:
-    """train_bootstrap's updates by uvfa.learn.kernels.bootstrap_updates: the loop's draws from ``generator`` in the
-    loop's order, one kernel call per stretch between curve points; the model's parameters are written back at each
-    point (for eval_fn) and at the end."""
+    """train_bootstrap's updates by uvfa.learn.kernels.bootstrap_updates (what it covers and how it matches the loop:
+    that module's docstring): the loop's draws (:func:`_bootstrap_draws`) for each stretch between curve points, then
+    one kernel call; the model's parameters are written back at each point (for eval_fn) and at the end."""
     from uvfa.learn.kernels import bootstrap_updates  # numba loads here, on first use
 
     _check_compiled(model, config)
     state = CompiledState(model)
     n_t, n_g, b = len(history), x_goals.shape[0], config.batch_size
-    k = min(config.goal_batch, n_g)
+    draws = _bootstrap_draws(n_t, n_g, b, min(config.goal_batch, n_g))
     arrays = (
         np.ascontiguousarray(x_states.numpy(), dtype=np.float32),
         np.ascontiguousarray(x_goals.numpy(), dtype=np.float32),
@@ -477,10 +499,7 @@ def _train_compiled(
     done = 0
     for end in curve_points(config.steps, eval_every, points):
         c = end - done
-        t_draws, g_draws = np.empty((c, b), dtype=np.int64), np.empty((c, k), dtype=np.int64)
-        for i in range(c):  # the loop's draws, in its order: B transitions, then k distinct goals
-            t_draws[i] = torch.randint(n_t, (b,), generator=generator).numpy()
-            g_draws[i] = torch.randperm(n_g, generator=generator)[:k].numpy()
+        t_draws, g_draws = draw_minibatches(generator, c, *draws)
         loss, kept = np.empty(c), np.empty(c)
         i, code = bootstrap_updates(
             *state.kernel_args(),

@@ -10,6 +10,41 @@ model's parameters.
     regress_updates     the two-stage regression, Algorithm 1 lines 20-23 (uvfa.learn.training.train_two_stage,
                         compiled=True)
 
+This docstring is the one place that says what the compiled learners cover, in which order they draw, and how
+they match their autograd loops; the learners, the configs and docs/design.md refer here.
+
+What each kernel covers (the learner refuses compiled = True for anything else, with a ValueError naming the
+setting; stages/bootstrap.py, stages/regress.py and the fig11_bootstrap experiment check their own params first):
+
+    bootstrap_updates   train_bootstrap of a ``two_stream`` Q-form UVFA, h distance or dot, over a goal table
+                        (goal_batch >= 1) with targets from the model itself (target_update_every 0) and a constant
+                        learning rate (lr_final or lr_decay_from 1); held-out pairs, check_every and eval_at as the
+                        loop has them; fused_adam and reuse_psi do not apply.
+    regress_updates     train_two_stage of a ``two_stream`` model (separate phi and psi), V or Q form, h dot (or
+                        distance with targets_match_h); stop_fn and eval_fn as the loop has them; fused_adam does
+                        not apply.
+
+Both need phi and psi as uvfa.models.networks.MLP (Linear, ReLU, Linear, ReLU, Linear) on the CPU in float32
+(uvfa.learn.training.CompiledState); a one-hot input layer is a gather (uvfa.learn.bootstrap.one_hot_columns), other
+inputs are multiplied in full.
+
+The draws. Both paths of a learner take every index from uvfa.learn.training.draw_minibatch, from the same seeded
+torch.Generator and in the same order: the autograd loop once per update, the compiled path the stretch of updates
+up to the next curve point before each kernel call (draw_minibatches), so that at every curve point the generator
+stands where the loop's does. Per update, in order:
+
+    bootstrap_updates   B transitions, torch.randint(T, (B,)); then k = min(goal_batch, G) distinct goals,
+                        torch.randperm(G)[:k] (the loop with goal_batch 0 draws B goals, torch.randint(G, (B,)))
+    regress_updates     B state rows, torch.randint(S_obs, (B,)) (line 20); then B goal rows,
+                        torch.randint(G_obs, (B,)) (line 22)
+
+(train_e2e and uvfa.learn.neural_horde draw their B entries or transitions there too, torch.randint(N, (B,)).)
+
+With the same draws, held-out pairs, targets, loss and Adam rule, a kernel's result equals its autograd loop's to
+float rounding, not bit for bit: its sums and Adam's moments are computed in its own order, torch's in another
+(tests/test_compiled.py: weights and curve after 40 updates, one update's loss and gradient against autograd's,
+divergence reported at the loop's update, every setting refused). Over 10^4 updates the rounding differences grow until the two are different samples of the same training.
+
 Compiled with ``cache=True`` (kept on disk under NUMBA_CACHE_DIR, by module name: uvfa.core.jit_cache; a process
 pays the compile, about 15 s for bootstrap_updates, once per machine and source) and without fast-math (IEEE order:
 no reassociation, no fused multiply-add), so the arithmetic is what the source says on every CPU. The matrix
@@ -172,8 +207,8 @@ def bootstrap_updates(
     loss_out,
     kept_out,
 ):
-    """Updates step0 + 1 ... step0 + len(t_draws) of uvfa.learn.bootstrap.train_bootstrap (Q form, goal table,
-    targets from the model) for draws t_draws (c, B) of transitions and g_draws (c, k) of goals, in place on the
+    """Updates step0 + 1 ... step0 + len(t_draws) of uvfa.learn.bootstrap.train_bootstrap (the settings the module
+    doc lists) for draws t_draws (c, B) of transitions and g_draws (c, k) of goals, in place on the
     parameters (phi, psi: an MLP's 6 arrays each, views of ``flat``; phi_g, psi_g: their gradients, views of
     ``grad``) and Adam's moments m1, m2 and step count adam_t (1,). ``distance``: h = gamma^||a - b|| with
     log_gamma = log(gamma) (float32), else h = a . b. next_goal (T,): achieved(s_{t+1}) (next_state where goals are

@@ -47,7 +47,7 @@ from uvfa.core.errors import ConfigError
 from uvfa.core.goals import pseudo_discount, pseudo_reward
 from uvfa.core.validate import Config, check_choice, check_finite, check_int, check_seed, is_int, param
 from uvfa.learn.td import DivergenceError, DivergenceGuard, TargetNetwork, q_learning_target, td_loss
-from uvfa.learn.training import LearningCurve, Recorder
+from uvfa.learn.training import Draw, LearningCurve, Recorder, draw_minibatch
 
 OPTIMISERS = ("adam", "rmsprop", "sgd")
 #: The kinds of uvfa.learn.td.td_loss a NeuralHordeConfig may name.
@@ -454,7 +454,7 @@ def train_neural_horde(
     window_loss, window = 0.0, 0
     # a progress bar on stderr only when it is a terminal (disable=None), so logs and tests see none
     for step in tqdm(range(1, config.updates + 1), desc="horde", unit="update", disable=None, mininterval=1.0):
-        idx_t = torch.randint(n_t, (b,), generator=generator)  # line 7
+        (idx_t,) = draw_minibatch(generator, Draw(n_t, b))  # line 7
         idx = idx_t.numpy()
         x = _observe_batch(observe, "observe", idx, device)
         x_next = _observe_batch(observe_next, "observe_next", idx, device)

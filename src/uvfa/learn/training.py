@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import numpy as np
 import torch
@@ -280,6 +280,47 @@ def adam(params, lr: float, fused: bool) -> Adam:
     return Adam(params, lr, fused)
 
 
+# ---------------------------------------------------------------------------------------------
+# Minibatches
+# ---------------------------------------------------------------------------------------------
+
+
+class Draw(NamedTuple):
+    """One index draw of an update: ``size`` indices into range(``n``), uniform with replacement, or, when
+    ``distinct``, without (``size`` <= ``n``)."""
+
+    n: int
+    size: int
+    distinct: bool = False
+
+
+def draw_minibatch(generator: torch.Generator, *draws: Draw) -> tuple[torch.Tensor, ...]:
+    """One update's minibatch indices: each of ``draws`` in turn from ``generator``, ``torch.randint(n, (size,))``
+    (uniform, with replacement) or, when ``distinct``, the first ``size`` of ``torch.randperm(n)`` (uniform, without
+    replacement); each (size,) int64 on the CPU (``generator`` a CPU one; the loops move them to the model's device).
+
+    Every torch learner of uvfa.learn draws its minibatches here (the tabular Horde draws with numpy:
+    uvfa.learn.horde.draw_updates): an autograd loop once per update, a compiled path for a stretch of updates at once
+    (:func:`draw_minibatches`), so a learner's two paths take the same indices from the same generator in the same
+    order (which draws each learner makes: the docstring of uvfa.learn.kernels)."""
+    return tuple(
+        torch.randperm(d.n, generator=generator)[: d.size]
+        if d.distinct
+        else torch.randint(d.n, (d.size,), generator=generator)
+        for d in draws
+    )
+
+
+def draw_minibatches(generator: torch.Generator, updates: int, *draws: Draw) -> tuple[np.ndarray, ...]:
+    """:func:`draw_minibatch` for ``updates`` updates in turn, as the compiled kernels take them: one (updates, size)
+    int64 array per draw, row i update i's (a CPU generator)."""
+    out = tuple(np.empty((updates, d.size), dtype=np.int64) for d in draws)
+    for i in range(updates):
+        for rows, drawn in zip(out, draw_minibatch(generator, *draws)):
+            rows[i] = drawn.numpy()
+    return out
+
+
 def _check_loop_args(steps: int, lr: float, batch_size: int, eval_every: int, generator) -> None:
     if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
         raise ValueError(f"steps must be an integer >= 0, got {steps!r}")
@@ -339,7 +380,8 @@ def train_e2e(
     window_loss, window = torch.zeros((), device=device), 0
     # a progress bar on stderr only when it is a terminal (disable=None), so logs and tests see none
     for step in tqdm(range(1, steps + 1), desc="e2e", unit="step", disable=None, mininterval=1.0, leave=False):
-        batch = torch.randint(n_entries, (batch_size,), generator=generator).to(device)
+        (batch,) = draw_minibatch(generator, Draw(n_entries, batch_size))
+        batch = batch.to(device)
         pred = model(x_states[state_idx[batch]], x_goals[goal_idx[batch]])  # (B,) or (B, A)
         if action_idx is not None:
             pred = pred.gather(1, action_idx[batch, None]).squeeze(1)
@@ -412,6 +454,12 @@ def factor_targets(matrix: np.ndarray, rank: int, n_actions: int | None = None) 
     return FactorTargets(phi=phi, psi=factors.psi_hat, factors=factors)
 
 
+def _regress_draws(n_rows: int, n_cols: int, batch_size: int) -> tuple[Draw, Draw]:
+    """A two-stage update's draws, for both paths of :func:`train_two_stage`: ``batch_size`` state rows (line 20),
+    then ``batch_size`` goal rows (line 22), each uniform with replacement."""
+    return Draw(n_rows, batch_size), Draw(n_cols, batch_size)
+
+
 def train_two_stage(
     model: UVFA,
     x_state_rows,
@@ -449,10 +497,9 @@ def train_two_stage(
     ``eval_fn``, ``stop_fn``, ``fused_adam`` and the curve are as in train_e2e (the point's values also hold
     'phi_loss' and 'psi_loss').
 
-    compiled=True (two_stream on the CPU only: phi and psi share no parameter): the same draws, initialisation, loss
-    and Adam rule, as one numba kernel (uvfa.learn.kernels.regress_updates: the gradient written out, Adam in its own
-    loop; ``fused_adam`` does not apply). Equal to compiled=False to float rounding, not bit for bit
-    (tests/test_training.py bounds it); on small networks a torch step's cost is per-op overhead, which this removes.
+    compiled=True: the updates as one numba kernel, uvfa.learn.kernels.regress_updates, with the gradient written out
+    and Adam in its own loop (what it covers, its draws and how it matches compiled=False: that module's docstring);
+    on small networks a torch step's cost is per-op overhead, which this removes.
     """
     _check_loop_args(steps, lr, batch_size, eval_every, generator)
     if not isinstance(model, TwoStreamBase):
@@ -500,14 +547,13 @@ def train_two_stage(
             model, x_s, t_phi, x_g, t_psi, steps, generator, lr, batch_size, eval_fn, eval_every, stop_fn
         )
     opt = adam(model.parameters(), lr, fused_adam)
-    n_rows, n_cols = x_s.shape[0], x_g.shape[0]
+    draws = _regress_draws(x_s.shape[0], x_g.shape[0], batch_size)
 
     record = Recorder(device, eval_fn, model)
     phi_sum, psi_sum, window = torch.zeros((), device=device), torch.zeros((), device=device), 0
     for step in tqdm(range(1, steps + 1), desc="two-stage", unit="step", disable=None, mininterval=1.0, leave=False):
-        rows = torch.randint(n_rows, (batch_size,), generator=generator).to(device)  # line 20
+        rows, cols = (x.to(device) for x in draw_minibatch(generator, *draws))  # lines 20 and 22
         loss_phi = torch.mean((model.embed_state(x_s[rows]) - t_phi[rows]) ** 2)  # line 21
-        cols = torch.randint(n_cols, (batch_size,), generator=generator).to(device)  # line 22
         loss_psi = torch.mean((model.embed_goal(x_g[cols]) - t_psi[cols]) ** 2)  # line 23
         opt.zero_grad(set_to_none=True)
         (loss_phi + loss_psi).backward()
@@ -576,22 +622,20 @@ def curve_points(steps: int, eval_every: int, points: set[int] | None = None) ->
 def _two_stage_compiled(
     model, x_s, t_phi, x_g, t_psi, steps, generator, lr, batch_size, eval_fn, eval_every, stop_fn
 ) -> LearningCurve:
-    """train_two_stage's loop by uvfa.learn.kernels.regress_updates: the same draws (rows, then columns, from
-    ``generator``), one kernel call per stretch between curve points."""
+    """train_two_stage's loop by uvfa.learn.kernels.regress_updates: the loop's draws (:func:`_regress_draws`) for each
+    stretch between curve points, then one kernel call."""
     from uvfa.learn.kernels import regress_updates  # numba loads here, on first use
 
     state = CompiledState(model)
     n_rows, n_cols = x_s.shape[0], x_g.shape[0]
+    draws = _regress_draws(n_rows, n_cols, batch_size)
     arrays = [np.ascontiguousarray(a.numpy(), dtype=np.float32) for a in (x_s, t_phi.reshape(n_rows, -1), x_g, t_psi)]
     entries = (batch_size * arrays[1].shape[1], batch_size * arrays[3].shape[1])
     record = Recorder(torch.device("cpu"), eval_fn, model)
     done = 0
     for end in curve_points(steps, eval_every):
         c = end - done
-        rows, cols = np.empty((c, batch_size), dtype=np.int64), np.empty((c, batch_size), dtype=np.int64)
-        for i in range(c):
-            rows[i] = torch.randint(n_rows, (batch_size,), generator=generator).numpy()  # line 20
-            cols[i] = torch.randint(n_cols, (batch_size,), generator=generator).numpy()  # line 22
+        rows, cols = draw_minibatches(generator, c, *draws)  # lines 20 and 22
         sse = np.empty((c, 2))
         regress_updates(*state.kernel_args(), float(lr), *arrays, rows, cols, sse)  # lines 21 and 23
         done = end

@@ -1,5 +1,5 @@
-"""Networks: input features, MLPs, the UVFA architectures of section 3 (concatenated, two-stream, symmetric) and
-the reachability models of supplement D.
+"""Networks: input features, MLPs, the UVFA architectures of section 3 (concatenated, two-stream, symmetric), the
+reachability models of supplement D and the two streams of the Ms Pacman UVFA (section 5.2).
 """
 
 from __future__ import annotations
@@ -20,17 +20,20 @@ from uvfa.models.architectures import (
     parameter_groups,
 )
 from uvfa.models.networks import MLP, init_, resolve_device, state_action_features
+from uvfa.models.pacman import ConvPhi, PsiMLP
 from uvfa.models.reachability import DISTANCES, ReachabilityUVFA, build_model, build_reachability
 from uvfa.models.state import load_state, save_state
 
 __all__ = [
     "ARCHS",
     "ConcatUVFA",
+    "ConvPhi",
     "DISTANCES",
     "FORMS",
     "HS",
     "MLP",
     "PartiallySymmetricUVFA",
+    "PsiMLP",
     "ReachabilityUVFA",
     "SymmetricUVFA",
     "TWO_STREAM_ARCHS",

@@ -1,4 +1,5 @@
-"""Figures of the direct-bootstrapping experiments (Figs. 11, 12 and supplement D), from result rows.
+"""Figures of the direct-bootstrapping experiments (Figs. 11, 12 and supplement D), from result rows, and the
+series they draw (mean, min and max over seeds: :func:`fig11_series`, :func:`fig12_series`, :func:`figD_series`).
 
 PNGs are written without timestamp or Software metadata (uvfa.plots.pipeline.save_figure), so equal rows give
 equal bytes.
@@ -10,8 +11,58 @@ from pathlib import Path
 
 import numpy as np
 
-from uvfa.experiments.bootstrap import fig11_series, fig12_series, figD_series, parse_run
 from uvfa.plots.pipeline import plt, save_figure
+
+# --- the series: rows aggregated over seeds ----------------------------------------------------------------------
+
+
+def _series(rows: list[dict], key: str, columns: tuple[str, ...], group: str | None = None) -> dict:
+    """{group value: {key: (P,), col: {'mean', 'min', 'max'} (P,)}} over seeds, NaN-aware."""
+    out: dict = {}
+    groups = sorted({r[group] for r in rows}) if group else [None]
+    for gv in groups:
+        sub = [r for r in rows if group is None or r[group] == gv]
+        xs = sorted({r[key] for r in sub})
+        entry: dict = {key: np.array(xs, dtype=float)}
+        for col in columns:
+            vals = [np.array([r[col] for r in sub if r[key] == x], dtype=float) for x in xs]
+            with np.errstate(all="ignore"):
+                entry[col] = {
+                    stat: np.array([getattr(np, "nan" + stat)(v) if np.isfinite(v).any() else np.nan for v in vals])
+                    for stat in ("mean", "min", "max")
+                }
+        out[gv] = entry
+    return out
+
+
+def fig11_series(rows: list[dict]) -> dict:
+    """Fig. 11's series per model: {model: {'held_out_fraction': (P,), col: {mean, min, max}}} for policy quality
+    and MSE (all, held-out, trained pairs), over seeds (rows without a ``model`` column count as ``literal``)."""
+    cols = ("policy_quality", "policy_quality_held_out", "policy_quality_trained", "mse", "mse_held_out", "mse_trained")
+    return _series([{"model": "literal", **r} for r in rows], "held_out_fraction", cols, "model")
+
+
+def fig12_series(rows: list[dict]) -> dict:
+    """Fig. 12's series per method ('transfer', 'scratch'): samples and {mean, min, max} of the test
+    (and train) goals' policy quality and MSE over seeds."""
+    return _series(rows, "samples", ("policy_quality_test", "mse_test", "policy_quality_train", "mse_train"), "method")
+
+
+def figD_series(rows: list[dict]) -> dict:
+    """Supplement D's learning curves per run ('env/model'): step, samples and {mean, min, max} of
+    policy quality and MSE over seeds."""
+    out = _series(rows, "step", ("policy_quality", "mse", "samples"), "run")
+    return out
+
+
+def run_parts(run: str) -> tuple[str, str]:
+    """A figD run's (env, model) from its name, 'env-model' or 'env/model' (the cells have checked it:
+    uvfa.experiments.reachability.parse_run)."""
+    env, model = run.replace("/", "-", 1).split("-")
+    return env, model
+
+
+# --- the figures -------------------------------------------------------------------------------------------------
 
 
 def _line(ax, x, stats: dict, label: str, **kw):
@@ -91,7 +142,7 @@ def fig12(path: str | Path, rows: list[dict]) -> None:
 def figD_curves(path: str | Path, rows: list[dict]) -> None:
     """Supplement D: policy quality against updates, one panel per environment, one line per model."""
     s = figD_series(rows)
-    parsed = {run: parse_run(run) for run in s}  # 'env-model' or 'env/model' -> (env, model)
+    parsed = {run: run_parts(run) for run in s}  # 'env-model' or 'env/model' -> (env, model)
     envs = sorted({env for env, _ in parsed.values()})
     models = sorted({model for _, model in parsed.values()})
     colour = {m: f"C{i}" for i, m in enumerate(models)}  # one colour per model in every panel

@@ -1,4 +1,4 @@
-"""Figures of the LavaWorld experiments (uvfa.experiments.lavaworld), drawn like the paper's Figs. 2, 3, 7, 9 and 13.
+"""Figures of the LavaWorld experiments (uvfa.experiments.factors, curves, interpolation, horde, completion), drawn like the paper's Figs. 2, 3, 7, 9 and 13.
 
 Each function takes the rows (a list of dicts or a DataFrame) or the dict an experiment returns, and a PNG
 path; PNGs carry no timestamp or Software metadata (uvfa.plots.pipeline.save_figure), so equal inputs give equal bytes.
@@ -57,7 +57,7 @@ def _draw_tsne(ax, xy: np.ndarray, colours: np.ndarray, lava: np.ndarray, edges:
 def fig2(path: str | Path, result: dict) -> None:
     """Fig. 2: the layout (left), t-SNE of the state embeddings (centre) and of the goal embeddings (right).
 
-    ``result`` is uvfa.experiments.lavaworld.fig2_embeddings's dict. A state and the goal that is that state
+    ``result`` is uvfa.experiments.factors.fig2_embeddings's dict. A state and the goal that is that state
     share a colour; grey lines join states one move apart, so cycles and dead ends show in the maps.
     """
     colours, lava, edges = result["colours"], np.asarray(result["lava"], dtype=bool), result["edges"]

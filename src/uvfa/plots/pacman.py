@@ -4,7 +4,7 @@ the reach rates of the evaluation's policies with their floors (random, a goal-b
 
 Maps are drawn on the paper's 37 x 14 grid of Pacman positions (:data:`uvfa.envs.ms_pacman.GRID_X`,
 ``GRID_Y``): legal cells coloured by value, the rest (walls) dark. Pellets are marked at the
-grid position Pacman eats them from (:func:`uvfa.experiments.pacman.pellet_cell`). PNGs carry no
+grid position Pacman eats them from (:func:`uvfa.envs.ms_pacman.pellet_cell`). PNGs carry no
 Software metadata (uvfa.plots.pipeline.save_figure), so equal inputs give equal bytes.
 """
 
@@ -19,7 +19,6 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from uvfa.envs import ms_pacman as mp  # noqa: E402
-from uvfa.experiments.pacman import pellet_cell  # noqa: E402
 from uvfa.plots.pipeline import save_figure  # noqa: E402
 
 GRID_W, GRID_H = len(mp.GRID_X), len(mp.GRID_Y)
@@ -44,7 +43,7 @@ def _draw(ax, cells, values, vmin, vmax, cmap="viridis"):
 
 def _pellets(ax, pellets, **kw):
     if len(pellets):
-        rc = pellet_cell(pellets)
+        rc = mp.pellet_cell(pellets)
         ax.scatter(rc[:, 0], rc[:, 1], **kw)
 
 
@@ -108,7 +107,7 @@ def state_factors(path: str | Path, cells: np.ndarray, factors: np.ndarray, titl
     save_figure(fig, path)
 
 
-#: how reach_rates names the evaluation's policies (uvfa.experiments.pacman; pacman_evaluate's POLICIES)
+#: how reach_rates names the evaluation's policies (stages/pacman_evaluate.py's POLICIES)
 REACH_LABELS = {
     "uvfa": "UVFA soft-max",
     "demon": "own demon",

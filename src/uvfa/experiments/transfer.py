@@ -1,0 +1,437 @@
+"""Transfer to unseen goals (Fig. 12, cited from section 4.2): one protocol, learned two ways.
+
+Per seed, a UVFA is pre-trained on the training goals; an exact copy of its state dict is the start of 'transfer',
+trained further on the test goals, against 'scratch', the same architecture from the seed's initial weights trained
+on the same test goals with the same draws; both are measured at the same points of :func:`fig12_schedule` (0 first)
+on the test and the training goals (:func:`transfer_and_scratch`). Two sections run it:
+
+- ``fig12_transfer`` (:class:`Fig12Config`, :func:`fig12_cell`), the paper's: supervised, pre-trained two-stage
+  (section 3.1) and continued end to end on the test goals' ground truth; goals split by
+  uvfa.core.goals.split_candidates with default_rng(seed) over ``World.goal_candidates(lava_goals)``; samples are
+  updates x ``batch_size``, from 10 (10 ** 1) up.
+- ``fig12_bootstrap`` (:class:`Fig12BootstrapConfig`, :func:`fig12_bootstrap_cell`): direct bootstrapping
+  (Equation 1, section 5.3; uvfa.experiments.bootstrapping) for both phases, from a seeded history; goals split by
+  uvfa.core.goals.split_goals with default_rng([seed, 12]) over the states; samples are (transition, goal) pairs,
+  updates x uvfa.experiments.bootstrapping.pairs_per_update, from 1 (10 ** 0) up.
+
+Seeds. For seed ``k``: model init ``torch.Generator().manual_seed(k)`` (pre-training and scratch alike); the
+continuation's draws ``manual_seed(30_000 + k)``, the same for transfer and scratch. fig12_transfer's pre-training
+goes on drawing from the generator that initialised its model; fig12_bootstrap's draws from ``manual_seed(20_000 +
+k)``, its history from ``np.random.default_rng([k, 11])``.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+import pandas as pd
+import torch
+
+from uvfa.core.errors import ConfigError
+from uvfa.core.goals import split_candidates, split_goals
+from uvfa.core.metrics import FORMS, held_out_scores, split_floors, split_scores, values_of_form
+from uvfa.core.validate import (
+    Config,
+    check_choice,
+    check_flag,
+    check_int,
+    check_int_list,
+    check_nonempty,
+    check_number,
+    check_open_unit,
+    check_positive,
+    check_positive_int,
+    param,
+)
+from uvfa.envs.world import FEATURE_KINDS, make_world
+from uvfa.experiments.bootstrapping import ARCHS, HS, boot_config, build_model_for, history_for, pairs_per_update
+from uvfa.experiments.common import (
+    TWO_STREAM_ARCHS,
+    WORLD_ORDER,
+    CellResult,
+    PointEvaluator,
+    Sweep,
+    WorldConfig,
+    check_named_env,
+    check_state_goal_env,
+    experiment_world,
+    q_table,
+    row_params,
+    two_stage_start,
+)
+from uvfa.learn.bootstrap import train_bootstrap
+from uvfa.plots import bootstrap as bootstrap_plots
+
+__all__ = [
+    "FIG12",
+    "FIG12_BOOTSTRAP",
+    "fig12_report",
+    "with_model",
+    "Fig12BootstrapConfig",
+    "Fig12Config",
+    "fig12_bootstrap_cell",
+    "fig12_cell",
+    "fig12_schedule",
+    "transfer_and_scratch",
+]
+
+
+@dataclass(frozen=True)
+class Fig12Config(WorldConfig):
+    """``fig12_transfer``: transfer to unseen goals (Fig. 12, cited from section 4.2), supervised.
+
+    Per seed: a UVFA pre-trained two-stage (stage 1 the rank-n SVD of the training goals' matrix, stage 2 phi and
+    psi regressed onto its factors, section 3.1) on a random half of the goals; then trained end to end on the
+    test goals' ground truth from those weights ('transfer'), against the same architecture from its initial
+    weights ('scratch', the caption's "training on the test set from scratch (end-to-end)"). The bootstrapping
+    variant of the same protocol is ``fig12_bootstrap`` (uvfa.experiments.transfer).
+    """
+
+    section: ClassVar[str] = "fig12_transfer"
+
+    seeds: tuple = param((0, 1, 2, 3, 4), check_int_list, 0)
+    """the sweep: one DVC cell per seed."""
+    env: str = param("three_rooms_7x7", check_state_goal_env)
+    """the world: a built-in LavaWorld layout (the paper: ``three_rooms_7x7``), ``lava_file`` (a LavaWorld layout
+    file, ``layout_file``), or a gridworld (``four_rooms``, ``file``)."""
+    layout_file: str = "../layouts/example.txt"
+    """the layout file when env is ``lava_file`` or ``file``: a path relative to experiments/ (where the cells run).
+    Its stage depends on this file whatever the world (dvc.yaml names it), so it must exist."""
+    gamma: float = param(0.9, check_open_unit)
+    """external discount gamma_ext, in (0, 1)."""
+    form: str = param("V", check_choice, FORMS)
+    """``V`` = V(s, g) (the paper's V(s, g; theta) of section 4), acted on through the world's deterministic model
+    (one-step lookahead, uvfa.core.metrics.q_of_form); ``Q`` = Q(s, a, g), phi has A heads."""
+    arch: str = param("partially_symmetric", check_choice, TWO_STREAM_ARCHS)
+    """``partially_symmetric`` (phi and psi share their first layer, section 3: what carries state knowledge over
+    to unseen goals, Fig. 7) or ``two_stream`` (separate MLPs)."""
+    features: str = param("observation", check_choice, FEATURE_KINDS)
+    """the input of phi and psi, the same for states and goals: ``observation`` (pixels, the paper's), ``onehot``
+    or ``coords``."""
+    lava_goals: bool = param(False, check_flag)
+    """whether lava states count as goals (the paper does not say); false: they are neither training nor test
+    goals."""
+    train_goal_fraction: float = param(0.5, check_open_unit)
+    """fraction of the goal states drawn (per seed) as training goals, in (0, 1); the rest are test goals."""
+    rank: int = param(15, check_positive_int, what="an integer >= 1")
+    """n, the embedding dimension (the paper: 15)."""
+    pretrain_steps: int = param(10000, check_positive_int)
+    """stage-2 regression updates of the pre-training on the training goals."""
+    max_samples: int = param(100000, check_positive_int)
+    """test-goal samples (drawn (s, g) entries of the continuation, ``batch_size`` per update) at the last point
+    (the paper's axis: 1e5)."""
+    points_per_decade: int = param(2, check_positive_int)
+    """log-spaced measurement points per decade of samples, from 10 up to max_samples (and 0)."""
+    lr: float = param(0.005, check_positive)
+    """Adam learning rate of the pre-training and of scratch's training (supplement B)."""
+    transfer_lr: float = param(0.0005, check_positive)
+    """Adam learning rate of the transfer's continuation from the pre-trained weights (the paper does not say; a
+    fine-tuning rate, as Fig. 8's third stage: at ``lr`` the first updates undo much of what pre-training gave the
+    test goals)."""
+    batch_size: int = param(20, check_positive_int)
+    """minibatch size (supplement B)."""
+    hidden: int = param(128, check_positive_int)
+    """width of the two hidden ReLU layers of phi and of psi (supplement B)."""
+    tau: float = param(0.05, check_positive)
+    """policy-quality temperature."""
+
+
+@dataclass(frozen=True)
+class Fig12BootstrapConfig(Config):
+    """``fig12_bootstrap``: Fig. 12's protocol with direct bootstrapping (section 5.3) in place of the paper's supervised
+    training (that one is ``fig12_transfer``, uvfa.experiments.transfer): 3-room 7x7 LavaWorld, rank 15. A UVFA is
+    trained by direct bootstrapping on the
+    training goals (``pretrain_steps`` updates), then trained further on the test goals ('transfer', from the
+    pre-trained weights), against the same architecture and initial weights trained on the test goals from scratch
+    ('scratch'); policy quality and MSE on the test goals against the added samples: (transition, goal) pairs of the
+    continuation, ``steps * batch_size * max(goal_batch, 1)`` (capped at the number of test goals), measured at 0 and
+    at log-spaced points up to ``max_samples`` (:func:`fig12_schedule`).
+    """
+
+    section: ClassVar[str] = "fig12_bootstrap"
+
+    seeds: tuple = param((0, 1, 2, 3, 4), check_nonempty, "seed", check_int, low=0)
+    """the sweep: one DVC cell per seed."""
+    layout: str = param("three_rooms_7x7", check_named_env)
+    """the world by name, one whose goals are states (psi reads the goal's observation): a built-in LavaWorld
+    (``one_room_7x7`` | ``two_rooms_7x7`` | ``three_rooms_7x7``, the paper's | ``two_rooms_10x10``) or ``four_rooms``."""
+    gamma: float = param(0.9, check_number, 0.0, 1.0)
+    """external discount gamma_ext, in (0, 1); also the base of h = gamma ** distance."""
+    train_goal_fraction: float = param(0.5, check_number, 0.0, 1.0)
+    """fraction of the states drawn (per seed) as training goals, in (0, 1); the rest are test goals (section 4.2: a
+    random half)."""
+    arch: str = param("two_stream", check_choice, ARCHS)
+    """UVFA architecture: ``two_stream`` | ``partially_symmetric`` | ``concat``."""
+    h: str = param("distance", check_choice, HS)
+    """``distance`` (h = gamma ** ||phi(s, a) - psi(g)||_2) | ``dot``."""
+    rank: int = param(15, check_int)
+    """n, the embedding dimension."""
+    hidden: int = param(128, check_int)
+    """width of the two hidden ReLU layers of the MLPs."""
+    pretrain_steps: int = param(10000, check_int)
+    """updates of the pre-training on the training goals."""
+    max_samples: int = param(100000, check_int)
+    """added samples (the continuation's (transition, goal) pairs) at the last point."""
+    points_per_decade: int = param(2, check_int)
+    """log-spaced measurement points per decade of added samples, up to max_samples."""
+    batch_size: int = param(20, check_int)
+    """transitions per update."""
+    goal_batch: int = param(0, check_int, 0)
+    """goals per transition and update: 0 = one random goal per transition, k = k random goals shared by the batch,
+    >= G = all goals (see uvfa.learn.bootstrap.BootstrapConfig)."""
+    lr: float = param(0.005, check_number, 0.0, math.inf)
+    """Adam learning rate."""
+    target_update_every: int = param(0, check_int, 0)
+    """0 = bootstrap on the current model; k = targets from a copy refreshed every k updates."""
+    history_steps: int = param(100000, check_int)
+    """transitions of the seeded random-walk history (Algorithm 1, lines 2-5) that the updates draw from."""
+    episode_length: int = param(100, check_int)
+    """steps per episode of the random-walk history."""
+    tau: float = param(0.05, check_number, 0.0, math.inf)
+    """policy-quality temperature."""
+
+
+# --- the protocol ------------------------------------------------------------------------------------------------
+
+
+def fig12_schedule(cfg, per_update: int, first_decade: int) -> np.ndarray:
+    """The continuation's measurement points in updates (P,), 0 first: ceil(samples / ``per_update``) for samples at
+    ``cfg.points_per_decade`` log-spaced points per decade from 10 ** ``first_decade`` up to ``cfg.max_samples``
+    (max_samples itself last); samples = steps * per_update."""
+    top = math.log10(cfg.max_samples)
+    ppd = cfg.points_per_decade
+    samples = 10 ** (np.arange(first_decade * ppd, math.floor(top * ppd) + 1) / ppd)
+    steps = np.unique(np.ceil(np.append(samples, cfg.max_samples) / per_update).astype(np.int64))
+    return np.concatenate([[0], steps[steps >= 1]])
+
+
+def transfer_and_scratch(
+    pretrain: Callable[[], Any], fresh: Callable[[], Any], continuation: Callable[[str, Any], list[dict]]
+) -> tuple[list[dict], dict]:
+    """Fig. 12's protocol: ``pretrain()`` returns the pre-trained UVFA, of which an exact state-dict copy is taken;
+    then ``continuation(method, model)`` trains and measures (its rows) 'transfer', from a ``fresh()`` model (the
+    seed's initial weights) with the copy loaded (strict), and 'scratch', from a ``fresh()`` model as it is.
+    Returns the rows, transfer first, and the copy (the cell stage writes it beside the rows)."""
+    pretrained = copy.deepcopy(pretrain().state_dict())
+    rows = []
+    for method in ("transfer", "scratch"):
+        model = fresh()
+        if method == "transfer":
+            model.load_state_dict(copy.deepcopy(pretrained), strict=True)
+        rows += continuation(method, model)
+    return rows, pretrained
+
+
+# --- fig12_transfer: supervised ----------------------------------------------------------------------------------
+
+
+def fig12_cell(cfg: Fig12Config, seed: int) -> tuple[list[dict], dict]:
+    """One seed of Fig. 12 (supervised, section 4.2): pre-train two-stage on the training goals, then 'transfer'
+    (end-to-end on the test goals' ground truth, from an exact copy of the pre-trained weights) and 'scratch' (the
+    same from the seed's initial weights, the same minibatches). Rows: params, seed, method, samples (updates x
+    batch_size), steps, uvfa.core.metrics.split_scores on the test and the training goals (mse, mse_q,
+    policy_quality) and the floors of both splits (split_floors: uniform, goal-blind psi, V's lookahead of 0).
+    Returns the rows (transfer first) and the pre-trained state dict."""
+    from uvfa.learn.training import data_from_table, train_e2e, train_two_stage
+    from uvfa.models.architectures import build_uvfa
+
+    section = "fig12_transfer"
+    if int(seed) != seed or seed < 0:
+        raise ConfigError(f"{section}.seeds: must be a list of integers >= 0, got {seed!r}")
+    seed = int(seed)
+    torch.set_num_threads(1)
+    world = experiment_world(section, cfg.env, cfg.layout_file, cfg.gamma)
+    mdp, q_star, x = world.mdp, world.q_star, world.features(cfg.features)
+    train, test = split_candidates(
+        world.goal_candidates(cfg.lava_goals), cfg.train_goal_fraction, seed, f"{section}.train_goal_fraction"
+    )
+    splits = {"test": test, "train": train}
+
+    def pretrain():  # stage 1 (the SVD), then stage 2 drawing on from the generator that initialised the model
+        model, targets, generator = two_stage_start(
+            cfg.arch,
+            cfg.form,
+            x,
+            x,
+            q_star,
+            train,
+            cfg.rank,
+            cfg.hidden,
+            seed,
+            mdp.n_actions,
+            arch_param=f"{section}.arch",
+            rank_param=f"{section}.rank",
+        )
+        train_two_stage(
+            model,
+            x,
+            targets.phi,
+            x[train],
+            targets.psi,
+            cfg.pretrain_steps,
+            generator=generator,
+            lr=cfg.lr,
+            batch_size=cfg.batch_size,
+            eval_every=cfg.pretrain_steps,
+        )
+        return model
+
+    def fresh():  # the seed's initial weights, the same as the pre-training's
+        dims = (x.shape[1], x.shape[1], mdp.n_actions, cfg.rank, cfg.hidden)
+        return build_uvfa(cfg.arch, cfg.form, "dot", *dims, generator=torch.Generator().manual_seed(seed))
+
+    data = data_from_table(values_of_form(q_star, cfg.form)[test], x, x[test])
+    floors = split_floors(q_star, mdp, splits, train, cfg.form, cfg.tau)
+    schedule = fig12_schedule(cfg, cfg.batch_size, 1)
+
+    def measure(m) -> dict:
+        return split_scores(q_table(m, x, x), cfg.form, q_star, mdp, splits, cfg.tau, acted_mse=True)
+
+    def continuation(method: str, model) -> list[dict]:
+        points = PointEvaluator(schedule[1:], measure)
+        results = {0: measure(model)}
+        train_e2e(
+            model,
+            data,
+            int(schedule[-1]),
+            generator=torch.Generator().manual_seed(30_000 + seed),  # the same minibatches for both methods
+            lr=cfg.transfer_lr if method == "transfer" else cfg.lr,
+            batch_size=cfg.batch_size,
+            eval_fn=points,
+            eval_every=points.every,
+        )
+        results.update(points.results)
+        return [
+            {
+                "experiment": section,
+                **row_params(cfg),
+                "seed": seed,
+                "method": method,
+                "samples": int(steps) * cfg.batch_size,
+                "steps": int(steps),
+                **results[int(steps)],
+                "n_train_goals": len(train),
+                "n_test_goals": len(test),
+                **floors,
+            }
+            for steps in schedule
+        ]
+
+    return transfer_and_scratch(pretrain, fresh, continuation)
+
+
+# --- fig12_bootstrap: direct bootstrapping -----------------------------------------------------------------------
+
+
+def fig12_bootstrap_cell(cfg: Fig12BootstrapConfig, seed: int) -> tuple[list[dict], dict]:
+    """One seed of Fig. 12 by direct bootstrapping: pre-train on the training goals (``pretrain_steps`` updates),
+    then 'transfer' (from an exact state-dict copy of the pre-trained UVFA) and 'scratch' on the test goals, measured
+    at :func:`fig12_schedule`. Rows: params, seed, method, samples, steps, and the scores on the test goals
+    (policy_quality_test, mse_test) and on the training goals (policy_quality_train, mse_train). Returns the rows,
+    transfer first, and the pre-trained state dict."""
+    section = "fig12_bootstrap"
+    check_int(f"{section}.seeds", seed, low=0)
+    torch.set_num_threads(1)
+    world = make_world(cfg.layout, None, cfg.gamma)
+    x, q_star, mdp = world.features("observation"), world.q_star, world.mdp
+    train, test = split_goals(
+        world.n_states, cfg.train_goal_fraction, np.random.default_rng([seed, 12]), f"{section}.train_goal_fraction"
+    )
+    hist = history_for(world, cfg.history_steps, cfg.episode_length, seed)
+
+    def fresh():
+        return build_model_for(cfg, x.shape[1], mdp.n_actions, seed)
+
+    def pretrain():
+        model = fresh()
+        train_bootstrap(
+            model,
+            hist,
+            x,
+            x[train],
+            train,
+            boot_config(cfg, cfg.pretrain_steps),
+            generator=torch.Generator().manual_seed(20_000 + seed),
+            eval_every=cfg.pretrain_steps,
+        )
+        return model
+
+    per_update = pairs_per_update(cfg, len(test))
+    steps = fig12_schedule(cfg, per_update, 0)
+
+    def evaluate(m) -> dict:
+        out = {}
+        for split, goals in (("test", test), ("train", train)):
+            s = held_out_scores(q_table(m, x, x[goals]), q_star[goals], mdp, goals, cfg.tau)
+            out.update({f"policy_quality_{split}": s["policy_quality"], f"mse_{split}": s["mse"]})
+        return out
+
+    def continuation(method: str, model) -> list[dict]:
+        points = [(0, evaluate(model))]
+        curve = train_bootstrap(
+            model,
+            hist,
+            x,
+            x[test],
+            test,
+            boot_config(cfg, int(steps[-1])),
+            generator=torch.Generator().manual_seed(30_000 + seed),  # the same draws for both methods
+            eval_fn=evaluate,
+            eval_at=steps[1:],
+        )
+        names = list(points[0][1])
+        points += [(int(st), {n: float(curve.metrics[n][i]) for n in names}) for i, st in enumerate(curve.step)]
+        base = {"experiment": section, **row_params(cfg), "seed": int(seed), "method": method}
+        return [{**base, "samples": st * per_update, "steps": st, **vals} for st, vals in points]
+
+    return transfer_and_scratch(pretrain, fresh, continuation)
+
+
+def fig12_report(out: Path, results: pd.DataFrame, cell_files) -> None:
+    """Fig. 12: the test goals' policy quality and MSE against the added samples, transfer beside scratch (the file
+    is named after the folder: fig12_transfer.png, fig12_bootstrap.png)."""
+    bootstrap_plots.fig12(out / f"{out.name}.png", results.to_dict("records"))
+
+
+def with_model(fn: Callable[[Any, int], tuple[list[dict], dict]]) -> Callable[[Any, int], CellResult]:
+    """A Fig. 12 cell, fn(cfg, seed) -> (rows, the pre-trained state dict), with the state dict as the ``model``
+    extra output (the UVFA transfer starts from)."""
+
+    def run(cfg, seed: int) -> CellResult:
+        rows, saved = fn(cfg, seed)
+        return CellResult(rows, {"model": saved})
+
+    return run
+
+
+#: the sweeps of this protocol (uvfa.experiments.registry lists them)
+FIG12 = Sweep(
+    Fig12Config,
+    "seeds",
+    int,
+    with_model(fig12_cell),
+    "seed",
+    "seed_{}.csv",
+    "fig12_transfer",
+    WORLD_ORDER,
+    fig12_report,
+    ("model",),
+)
+FIG12_BOOTSTRAP = Sweep(
+    Fig12BootstrapConfig,
+    "seeds",
+    int,
+    with_model(fig12_bootstrap_cell),
+    "seed",
+    "seed_{}.csv",
+    "fig12_bootstrap",
+    WORLD_ORDER,
+    fig12_report,
+    ("model",),
+)
