@@ -9,9 +9,8 @@ stages:
     # the whole params file as a file dep: any edit reruns this check (and only it, when no listed param changed),
     # so a section no stage lists (a misspelt one) fails `dvc repro` instead of passing silently
     cmd: >-
-      python ../stages/check_params.py
+      python ../stages/check_experiment_params.py
       --file params.yaml
-      --sections experiments
     deps:
       - ../src/uvfa/__init__.py
       - ../src/uvfa/core/__init__.py
@@ -62,7 +61,6 @@ stages:
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/pacman_config.py
       - ../src/uvfa/learn/td.py
       - ../src/uvfa/learn/training.py
       - ../src/uvfa/models/__init__.py
@@ -80,7 +78,7 @@ stages:
       - ../src/uvfa/plots/lavaworld.py
       - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
-      - ../stages/check_params.py
+      - ../stages/check_experiment_params.py
       - params.yaml
   fig5_rank_cell:
     matrix:

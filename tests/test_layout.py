@@ -99,3 +99,23 @@ def test_modules_with_an_all_export_what_they_define():
         module = importlib.import_module(".".join(path.relative_to(SRC.parent).with_suffix("").parts))
         for name in getattr(module, "__all__", ()):
             assert hasattr(module, name), f"{rel(path)}: __all__ names {name!r}, which it does not define"
+
+
+def _root_stage_scripts() -> list[Path]:
+    import yaml
+
+    from uvfa.pipeline.contract import script_of
+
+    dvc_file = ROOT / "dvc.yaml"
+    return sorted({script_of(dvc_file, e) for e in yaml.safe_load(dvc_file.read_text())["stages"].values()})
+
+
+@pytest.mark.parametrize("script", _root_stage_scripts(), ids=rel)
+def test_no_root_stage_imports_the_experiments(script):
+    """A stage imports ``uvfa.experiments`` only if it runs an experiment (experiments/ and pacman/, section 5.2):
+    the root pipeline's stages never do, so editing a figure's module reruns none of them."""
+    from uvfa.pipeline.contract import import_closure
+
+    experiments = SRC / "experiments"
+    found = sorted(rel(p) for p in import_closure(script) if experiments in p.parents)
+    assert not found, f"{rel(script)} imports the experiments layer: {found}"

@@ -18,7 +18,7 @@ import yaml
 from uvfa.core.config import SECTIONS, check_keys, from_mapping, nearest
 from uvfa.core.errors import ConfigError
 
-__all__ = ["LOADED", "Params", "ParamsProbed", "as_dict", "load_params", "params_done", "params_read"]
+__all__ = ["LOADED", "Params", "ParamsProbed", "as_dict", "check_file", "load_params", "params_done", "params_read"]
 
 
 class Params:
@@ -103,11 +103,25 @@ def params_done() -> None:
 
 def params_read() -> dict[str, list[str]]:
     """params file -> the sorted ``section.key`` names this process read (a file checked whole but none of whose
-    params were read, stages/check_params.py's, is left out: its stage lists no params)."""
+    params were read, by :func:`check_file`, is left out: its stage lists no params)."""
     read: dict[str, set[str]] = {}
     for params in LOADED:
         read.setdefault(params.path, set()).update(params.read)
     return {path: sorted(keys) for path, keys in read.items() if keys}
+
+
+def check_file(path: str | Path, schema: Mapping[str, type]) -> str:
+    """Check a params file whole against ``schema`` (section -> config dataclass): every top-level section known,
+    every key of it known (naming the nearest valid one), every value valid as the stages that read it validate it.
+    Records no param as read (the check_params stages depend on the whole file instead). Returns a one-line
+    summary."""
+    from uvfa.core.config import from_mapping
+
+    params = load_params(path, schema)
+    params_done()
+    for section, values in params.raw.items():
+        from_mapping(schema[section], section, values)
+    return f"{path}: {len(params.raw)} sections valid ({', '.join(params.raw)})"
 
 
 def as_dict(cfg) -> dict:
