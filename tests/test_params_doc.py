@@ -1,6 +1,7 @@
 """docs/params.md: every param documented once, on its field, and the generated file current.
 
-(a) every field of every schema dataclass has a non-empty attribute docstring;
+(a) every field of every schema dataclass has a meaning: a non-empty attribute docstring, or the doc of the shared
+    field it is declared with (uvfa.core.validate.SharedField, kept in the field's metadata), never both;
 (b) docs/params.md is what scripts/params_doc.py writes now;
 (c) every key of every params file has a row in the generated text, under its file and section.
 Each check is also run on a hand-made case that must fail, so that a broken check does not pass silently.
@@ -15,6 +16,8 @@ from pathlib import Path
 
 import pytest
 import yaml
+
+from uvfa.core.validate import SharedField, check_int, check_positive_int, param
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -44,6 +47,7 @@ def generated() -> str:
 @pytest.mark.parametrize("section, cls", SCHEMA_CLASSES, ids=[f"{s}:{c.__module__}" for s, c in SCHEMA_CLASSES])
 def test_every_field_has_a_docstring(section, cls):
     assert params_doc.undocumented(cls) == [], f"{cls.__module__}.{cls.__qualname__} ({section})"
+    assert params_doc.documented_twice(cls) == [], f"{cls.__module__}.{cls.__qualname__} ({section})"
 
 
 def test_schemas_are_those_the_stages_read():
@@ -65,6 +69,14 @@ class _Base:
     """documented in the base."""
 
 
+_shared = SharedField(
+    5,
+    check_positive_int,
+    doc="""a meaning written once,
+    for every config that has the field.""",
+)
+
+
 @dataclasses.dataclass(frozen=True)
 class _HandMade(_Base):
     """``hand``: a config written for this test."""
@@ -77,12 +89,43 @@ class _HandMade(_Base):
     after_a_comment: str = "x"
     # a comment is no docstring
     commented: str = "y"  # nor is a trailing one
+    shared: int = _shared()
+    shared_more: int = _shared(7, suffix=" (here: 7)")
+    blank_shared: int = param(3, doc=" ")
+    both: int = _shared()
+    """an attribute docstring wins over the shared doc, and is reported."""
 
 
 def test_missing_docstrings_are_reported():
-    assert params_doc.undocumented(_HandMade) == ["bare", "blank", "after_a_comment", "commented"]
+    assert params_doc.undocumented(_HandMade) == ["bare", "blank", "after_a_comment", "commented", "blank_shared"]
+    assert params_doc.documented_twice(_HandMade) == ["both"]
     docs = params_doc.field_docs(_HandMade)
-    assert docs == {"inherited": "documented in the base.", "documented": "what it means."}
+    assert docs == {
+        "inherited": "documented in the base.",
+        "documented": "what it means.",
+        "shared": "a meaning written once,\nfor every config that has the field.",
+        "shared_more": "a meaning written once,\nfor every config that has the field (here: 7).",
+        "both": "an attribute docstring wins over the shared doc, and is reported.",
+    }
+
+
+def test_a_shared_field_call_changes_only_what_it_names():
+    """A shared field's call keeps its default, check and doc but for what it names; a check given replaces the
+    shared one whole, its arguments included (so each config keeps its own check and message)."""
+    by_name = {f.name: f for f in dataclasses.fields(_HandMade)}
+    assert by_name["shared"].default == 5 and by_name["shared"].metadata["check"] == (check_positive_int, (), {})
+    assert by_name["shared_more"].default == 7 and by_name["shared_more"].metadata["check"] == (
+        check_positive_int,
+        (),
+        {},
+    )
+    rank = SharedField(7, check_positive_int, what="an integer >= 1", doc="n.")
+    assert rank().metadata["check"] == (check_positive_int, (), {"what": "an integer >= 1"})
+    assert rank(15, check_int).metadata["check"] == (check_int, (), {})
+    assert "check" not in rank(15, None).metadata  # None: no check of its own
+    assert rank.variant(suffix=" (the paper: 7)")().metadata["doc"] == "n (the paper: 7)."
+    with pytest.raises(TypeError, match="without a check"):
+        rank(15, what="an integer")
 
 
 # --- (b) the committed file is current ----------------------------------------------------------

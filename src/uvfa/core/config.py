@@ -1,8 +1,9 @@
 """Typed configs: one frozen dataclass per ``params.yaml`` section.
 
 Each field declares its default and its check (``param(default, check, ...)``, uvfa.core.validate), and
-its meaning is its attribute docstring (the string right below it); docs/params.md is generated from
-these by scripts/params_doc.py.
+its meaning is its attribute docstring (the string right below it), or, for a field that other configs have too, the
+doc of the shared field it is declared with (uvfa.core.validate); docs/params.md is generated from these by
+scripts/params_doc.py.
 
 ``from_mapping`` builds a config from a plain mapping, refusing unknown keys and
 values outside their allowed range with a :class:`~uvfa.core.errors.ConfigError` that
@@ -16,9 +17,11 @@ import difflib
 from dataclasses import dataclass
 from typing import Any, ClassVar, Mapping, TypeVar
 
+from uvfa.core import validate
 from uvfa.core.errors import ConfigError
 from uvfa.core.validate import (
     Config,
+    Fields,
     check_choice,
     check_flag,
     check_fraction,
@@ -33,8 +36,9 @@ from uvfa.core.validate import (
 
 C = TypeVar("C")
 
-DEVICES = ("cpu", "cuda")
-FEATURES = ("coords", "onehot", "observation")
+#: the devices and the input kinds of the learners (uvfa.core.validate's, which the shared fields check against)
+DEVICES = validate.DEVICES
+FEATURES = validate.FEATURES
 
 
 #: the ``env`` keys of a ``gym`` world (recorded in the artefacts' provenance only when ``env.name`` is gym)
@@ -63,8 +67,7 @@ class EnvConfig(Config):
     layout_file: str = "layouts/example.txt"
     """layout file under ``layouts/``, used when ``name`` is ``file`` (gridworld: ``w`` wall, space free) or
     ``lava_file`` (LavaWorld: ``w . L D E``, see uvfa.envs.lavaworld)."""
-    gamma: float = param(0.9, check_open_unit)
-    """external discount gamma_ext, in (0, 1); the paper does not state it for gridworlds (0.95 only for Ms Pacman)."""
+    gamma: float = Fields.gamma()
     observations: bool = param(True, check_flag)
     """write the pixel observations: every state's in ``data/env/observations.parquet`` (env stage) and each
     transition's in the MCAP log (generate stage), which the neural demons (``horde.demons: neural``) learn from.
@@ -100,8 +103,7 @@ class GenerateConfig(Config):
 
     steps: int = param(20000, check_positive_int)
     """b1: transitions logged by the uniform random behaviour policy."""
-    episode_length: int = param(100, check_positive_int)
-    """steps before the episode is cut and the agent restarts at a uniformly drawn state."""
+    episode_length: int = Fields.episode_length()
     seed: int = param(0, check_seed)
     """seed of the behaviour policy's actions and of the restarts."""
 
@@ -112,8 +114,7 @@ class HordeConfig(Config):
 
     section: ClassVar[str] = "horde"
 
-    train_goal_fraction: float = param(0.5, check_open_unit)
-    """fraction of states drawn (seeded) as training goals G_T, one demon each; the rest are test goals; in (0, 1)."""
+    train_goal_fraction: float = Fields.train_goal_fraction(suffix=" (the training goals G_T get a demon each)")
     demons: str = param("tabular", check_choice, ("tabular", "neural"))
     """``tabular`` (one table per goal over state indices) or ``neural`` (Q-networks over the logged pixel
     observations: one shared MLP torso with a 4-action head per demon; uvfa.learn.neural_horde)."""
@@ -137,10 +138,8 @@ class HordeConfig(Config):
     """width of the two hidden ReLU layers of the neural demons' shared torso."""
     neural_loss: str = param("huber", check_choice, ("huber", "mse"))
     """TD loss of the neural demons: ``huber`` | ``mse``."""
-    neural_target_update_every: int = param(500, check_int, 0)
-    """0 = no target network; k = targets from a copy refreshed every k updates (neural demons)."""
-    device: str = param("cpu", check_choice, DEVICES)
-    """``cpu`` | ``cuda``, for the neural demons."""
+    neural_target_update_every: int = Fields.target_update_every(500, suffix=" (neural demons)")
+    device: str = Fields.device(suffix=", for the neural demons")
     workers: int = param(1, check_positive_int)
     """Ray tasks the Horde is split into by goal (uvfa.cluster.horde); 1 = one process, no Ray. Tabular demons:
     the same tables as 1, entry for entry. Neural demons: each block of goals a shared-torso Horde of its own
@@ -167,8 +166,7 @@ class FactoriseConfig(Config):
 
     section: ClassVar[str] = "factorise"
 
-    rank: int = param(7, check_positive_int, what="an integer >= 1")
-    """n: the embedding dimension, 1 <= n <= min(#transitions, #training goals)."""
+    rank: int = Fields.rank(suffix=", 1 <= n <= min(#transitions, #training goals)")
 
 
 @dataclass(frozen=True)
@@ -179,25 +177,17 @@ class RegressConfig(Config):
 
     steps: int = param(10000, check_positive_int)
     """b3: regression updates, each a minibatch for phi and one for psi."""
-    lr: float = param(0.005, check_positive)
-    """Adam learning rate (supplement B: 0.005)."""
-    batch_size: int = param(20, check_positive_int)
-    """minibatch size (supplement B: 20)."""
-    hidden: int = param(128, check_positive_int)
-    """width of each of the two hidden ReLU layers of phi and of psi (supplement B: 128)."""
-    state_features: str = param("onehot", check_choice, FEATURES)
-    """state input of phi: ``onehot`` (of the cell), ``coords`` (row, col scaled to [0, 1], and the room in
-    multi-room worlds) or ``observation`` (the flattened pixel observation, section 4.2); joined with a one-hot of
-    the action (uvfa.envs.world.World.features)."""
-    goal_features: str = param("coords", check_choice, FEATURES)
-    """goal input of psi, the same kinds: ``onehot``, ``coords`` or ``observation`` (the goal as a desired state
-    grid)."""
+    lr: float = Fields.lr()
+    batch_size: int = Fields.batch_size()
+    hidden: int = Fields.hidden()
+    state_features: str = Fields.state_features(
+        suffix="; joined with a one-hot of the action (uvfa.envs.world.World.features)"
+    )
+    goal_features: str = Fields.goal_features()
     seed: int = param(2, check_seed)
     """seed of initialisation and minibatch draws."""
-    device: str = param("cpu", check_choice, DEVICES)
-    """``cpu`` | ``cuda`` (an error if no CUDA device is present)."""
-    log_every: int = param(100, check_positive_int)
-    """steps per point of the loss curve."""
+    device: str = Fields.device()
+    log_every: int = Fields.log_every()
     fused_adam: bool = param(True, check_flag)
     """Adam's fused kernel (uvfa.learn.training.adam): the same update rule as the per-parameter loop (false) to
     float rounding, at about half the stage's time; the section-4 experiments keep the loop they were recorded with."""
@@ -214,12 +204,9 @@ class EvaluateConfig(Config):
 
     section: ClassVar[str] = "evaluate"
 
-    tau: float = param(0.05, check_positive)
-    """soft-max temperature of the policy-quality criterion, > 0 (supplement A: 0.05)."""
-    figure_goals: int = param(3, check_positive_int, what="an integer >= 1")
-    """number of test goals drawn in the value-map figure (reports/figures/value_maps.png)."""
-    device: str = param("cpu", check_choice, DEVICES)
-    """``cpu`` | ``cuda``."""
+    tau: float = Fields.tau()
+    figure_goals: int = Fields.figure_goals(suffix=" (reports/figures/value_maps.png)")
+    device: str = Fields.device()
 
 
 @dataclass(frozen=True)
@@ -234,39 +221,29 @@ class BootstrapStageConfig(Config):
 
     steps: int = param(10000, check_positive_int)
     """updates (the paper: 10^4 for Fig. 11)."""
-    batch_size: int = param(16, check_positive_int)
-    """transitions per update."""
-    goal_batch: int = param(1000, check_int, 0)
-    """0 = one random goal per transition (Equation 1's sampling taken literally); k >= 1 = k distinct random goals
-    shared by the batch's transitions, capped at the number of goals. The default 1000 means all goals: every
-    transition then carries the reward of the goal it reached, which the literal sampling almost never draws
-    (measured in the README)."""
-    lr: float = param(0.001, check_positive)
-    """Adam learning rate."""
-    target_update_every: int = param(0, check_int, 0)
-    """0 = targets from the model itself; k = from a copy refreshed every k updates."""
+    batch_size: int = Fields.transition_batch_size(16)
+    goal_batch: int = Fields.goal_batch(
+        1000,
+        suffix=". The default 1000 means all goals: every transition then carries the reward of the goal it reached, "
+        "which the literal sampling almost never draws (measured in the README)",
+    )
+    lr: float = Fields.lr(0.001)
+    target_update_every: int = Fields.target_update_every()
     held_out_fraction: float = param(0.25, check_fraction)
     """seeded fraction of (s, g) pairs never updated, in [0, 1)."""
     h: str = param("distance", check_choice, ("distance", "dot"))
     """``distance`` (h = gamma_h ** ||phi(s, a) - psi(g)||_2, in (0, 1]) | ``dot``."""
     gamma_h: float = param(0.9, check_open_unit)
     """base of the distance h, in (0, 1)."""
-    rank: int = param(15, check_positive_int)
-    """n: the embedding size."""
-    hidden: int = param(128, check_positive_int)
-    """width of the two hidden ReLU layers of phi and psi."""
-    state_features: str = param("onehot", check_choice, FEATURES)
-    """state input of phi: ``onehot`` | ``coords`` | ``observation``, as in ``regress``."""
-    goal_features: str = param("onehot", check_choice, FEATURES)
-    """goal input of psi: ``onehot`` | ``coords`` | ``observation``, as in ``regress``."""
-    tau: float = param(0.05, check_positive)
-    """policy-quality temperature."""
+    rank: int = Fields.rank(15, check_positive_int)
+    hidden: int = Fields.hidden()
+    state_features: str = Fields.state_features()
+    goal_features: str = Fields.goal_features("onehot")
+    tau: float = Fields.tau()
     seed: int = param(3, check_seed)
     """seed of initialisation, the held-out pairs and the minibatches."""
-    device: str = param("cpu", check_choice, DEVICES)
-    """``cpu`` | ``cuda``."""
-    log_every: int = param(100, check_positive_int)
-    """updates per point of the loss curve (reports/bootstrap/loss.csv)."""
+    device: str = Fields.device()
+    log_every: int = Fields.log_every(suffix=" (reports/bootstrap/loss.csv)")
     compiled: bool = param(True, check_flag)
     """the updates as one numba kernel with the gradient written out (uvfa.learn.kernels.bootstrap_updates; what it
     covers and how it matches false, autograd: the docstring of uvfa.learn.kernels), at about a fifth of the

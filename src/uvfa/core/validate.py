@@ -11,11 +11,29 @@ deriving from :class:`Config`; each field names its check where it is declared::
 
 and construction runs every field's check, then :meth:`Config.check_together` for the rules that tie several
 fields together. So a config that exists is valid, and a bad value gets the same message wherever it is read.
+
+A field that several configs have is written once, as a :class:`SharedField` (its default, its check and its
+meaning: :class:`Fields` here, uvfa.experiments.common.ExperimentFields and uvfa.experiments.bootstrapping.BootFields
+for the experiments' own), and each config declares it by calling that in place, where the field stands in its
+class (the field order is the order of ``dataclasses.asdict``, and so of a result row's columns)::
+
+    hidden: int = Fields.hidden()
+    rank: int = Fields.rank(15, suffix=" (the paper: 15)")
+
+A call with nothing gives the shared field, ``param(default, check, *args, doc=..., **kwargs)``, its meaning kept in
+the field's metadata (``metadata["doc"]``, which scripts/params_doc.py reads when the field has no attribute
+docstring of its own). Where a config's field differs, the call says how, and only that: another default
+(``Fields.rank(15)``); another check (``Fields.rank(7, check_int)``: the check given, with its own arguments,
+replaces the shared one whole, so each config keeps the check and the error message it has always had; ``None``: no
+check of its own); words (``suffix=" (the paper: 15)"`` goes in before the doc's closing full stop, ``doc=``
+replaces the text). :meth:`SharedField.variant` makes another shared field from one, for a family of configs that
+all make the same change.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
 from typing import Any, Callable, ClassVar
 
@@ -24,8 +42,13 @@ import numpy as np
 from uvfa.core.errors import ConfigError
 
 __all__ = [
+    "DEVICES",
+    "FEATURES",
     "MAX_SEED",
+    "REQUIRED",
     "Config",
+    "Fields",
+    "SharedField",
     "check_at_least",
     "check_each",
     "check_finite",
@@ -44,6 +67,7 @@ __all__ = [
     "check_seed",
     "is_int",
     "param",
+    "with_suffix",
 ]
 
 MAX_SEED = 2**63 - 1  # torch.Generator.manual_seed and numpy both take this range
@@ -174,12 +198,18 @@ def check_finite(param: str, value: Any, low: float = 0, inclusive: bool = False
         raise ConfigError(f"{param}: must be a finite number {'>=' if inclusive else '>'} {low}{note}, got {value!r}")
 
 
-def param(default: Any, check: Callable[..., None] | None = None, /, *args: Any, **kwargs: Any) -> Any:
+def param(
+    default: Any, check: Callable[..., None] | None = None, /, *args: Any, doc: str | None = None, **kwargs: Any
+) -> Any:
     """A config field with its default and the check its value must pass: ``check(name, value, *args, **kwargs)``
     with ``name`` = ``section.field`` (the bare ``field`` in a config of no section). ``check`` None: no check of its
     own (the field's type is still enforced when read from a params file). A mapping default (``{}``) is copied for
-    each config; ``dataclasses.MISSING`` makes the field one every construction must give."""
-    metadata = {} if check is None else {"check": (check, args, kwargs)}
+    each config; ``dataclasses.MISSING`` makes the field one every construction must give. ``doc``: the field's
+    meaning, kept in its metadata (``metadata["doc"]``), for a field declared by a :class:`SharedField`
+    rather than with an attribute docstring of its own; it is never passed to ``check``."""
+    metadata: dict[str, Any] = {} if check is None else {"check": (check, args, kwargs)}
+    if doc is not None:
+        metadata["doc"] = doc
     if isinstance(default, dict):  # a mutable default: each config gets its own copy
         return dataclasses.field(default_factory=lambda: dict(default), metadata=metadata)
     return dataclasses.field(default=default, metadata=metadata)
@@ -213,3 +243,187 @@ class Config:
 
     def check_together(self) -> None:
         """Rules that involve several fields (none unless a config says so)."""
+
+    @classmethod
+    def from_config(cls, config: Any, **overrides: Any) -> Any:
+        """This config built from another object, by name: every field of this class that ``config`` has an attribute
+        of the same name for, then ``overrides``; the other fields keep their defaults. The one way a learner's
+        settings are taken from a section's config (uvfa.learn.bootstrap.BootstrapConfig from a bootstrap section,
+        uvfa.learn.neural_horde.NeuralHordeConfig from Ms Pacman's ``horde``)."""
+        shared = {f.name: getattr(config, f.name) for f in dataclasses.fields(cls) if hasattr(config, f.name)}
+        return cls(**{**shared, **overrides})
+
+
+# --- the fields several configs have, each declared once --------------------------------------------------------
+
+#: the devices a torch learner runs on
+DEVICES = ("cpu", "cuda")
+#: the input kinds of phi and psi, in the root pipeline's order (the experiments name uvfa.envs.world.FEATURE_KINDS)
+FEATURES = ("coords", "onehot", "observation")
+
+
+class _Unset:
+    """The spec's own value (an argument not given)."""
+
+    def __repr__(self) -> str:
+        return "<the shared one>"
+
+
+_SPEC = _Unset()
+
+
+class _Required:
+    def __repr__(self) -> str:
+        return "REQUIRED"
+
+
+#: a shared field's default that each config must give (``field(default)``): there is no common one
+REQUIRED = _Required()
+
+
+def with_suffix(doc: str, suffix: str) -> str:
+    """``doc`` with ``suffix`` inserted before its closing full stop (appended when it has none)."""
+    if not suffix:
+        return doc
+    return f"{doc[:-1]}{suffix}." if doc.endswith(".") else f"{doc}{suffix}"
+
+
+class SharedField:
+    """A field written once: its default, its check (with the check's arguments) and its meaning (``doc``, cleaned
+    as a docstring is). Calling it gives the dataclass field (what a call may change: the module's docstring)."""
+
+    def __init__(self, default: Any, check: Callable[..., None] | None = None, /, *args: Any, doc: str, **kwargs: Any):
+        self.default = default
+        self.check = check
+        self.args = args
+        self.kwargs = kwargs
+        self.doc = inspect.cleandoc(doc)
+        self.__doc__ = self.doc
+
+    def __repr__(self) -> str:
+        return f"SharedField({self.default!r}, {getattr(self.check, '__name__', None)}, doc={self.doc!r})"
+
+    def _resolve(self, default: Any, check: Any, args: tuple, kwargs: dict, doc: str | None, suffix: str) -> tuple:
+        if check is _SPEC:
+            if args or kwargs:
+                raise TypeError("check arguments given without a check: give the check too")
+            check, args, kwargs = self.check, self.args, self.kwargs
+        default = self.default if default is _SPEC else default
+        text = self.doc if doc is None else inspect.cleandoc(doc)
+        return default, check, args, kwargs, with_suffix(text, suffix)
+
+    def __call__(
+        self,
+        default: Any = _SPEC,
+        check: Any = _SPEC,
+        /,
+        *args: Any,
+        doc: str | None = None,
+        suffix: str = "",
+        **kwargs,
+    ) -> Any:
+        """The field: ``param(default, check, *args, doc=..., **kwargs)``, each not given the shared one."""
+        default, check, args, kwargs, text = self._resolve(default, check, args, kwargs, doc, suffix)
+        if default is REQUIRED:
+            raise TypeError(f"this shared field has no common default: give one ({self.doc[:40]!r}...)")
+        return param(default, check, *args, doc=text, **kwargs)
+
+    def variant(
+        self,
+        default: Any = _SPEC,
+        check: Any = _SPEC,
+        /,
+        *args: Any,
+        doc: str | None = None,
+        suffix: str = "",
+        **kwargs,
+    ) -> SharedField:
+        """Another shared field: this one with the changes a call would make, for the configs that all make them."""
+        default, check, args, kwargs, text = self._resolve(default, check, args, kwargs, doc, suffix)
+        return SharedField(default, check, *args, doc=text, **kwargs)
+
+
+class Fields:
+    """The fields that configs of more than one params file (or layer) have, each a :class:`SharedField` called in
+    place (``hidden: int = Fields.hidden()``). The paper-figure experiments' own shared fields are
+    uvfa.experiments.common.ExperimentFields, the bootstrapping sections' uvfa.experiments.bootstrapping.BootFields;
+    those of one protocol sit in its module."""
+
+    # the world
+
+    gamma = SharedField(
+        0.9,
+        check_open_unit,
+        doc="external discount gamma_ext, in (0, 1); the paper states it only for Ms Pacman (supplement C: 0.95).",
+    )
+
+    # the goals and the history
+
+    train_goal_fraction = SharedField(
+        0.5,
+        check_open_unit,
+        doc="fraction of the goals drawn (seeded) as training goals, in (0, 1); the rest are test goals.",
+    )
+    episode_length = SharedField(
+        100,
+        check_positive_int,
+        doc="""steps per episode of the uniform random behaviour policy that logs the history (Algorithm 1, lines 2-5):
+        each episode starts at a state drawn uniformly among the non-terminal ones, and ends early on entering a
+        terminal one (lava).""",
+    )
+
+    # the UVFA and its two-stage training (supplement B)
+
+    rank = SharedField(7, check_positive_int, what="an integer >= 1", doc="n, the embedding dimension.")
+    hidden = SharedField(
+        128,
+        check_positive_int,
+        doc="width of the two hidden ReLU layers of each MLP, phi and psi (supplement B: 128).",
+    )
+    lr = SharedField(0.005, check_positive, doc="Adam learning rate (supplement B: 0.005).")
+    batch_size = SharedField(20, check_positive_int, doc="minibatch size (supplement B: 20).")
+    state_features = SharedField(
+        "onehot",
+        check_choice,
+        FEATURES,
+        doc="""state input of phi: ``onehot`` (of the cell), ``coords`` (row, col scaled to [0, 1], and the room in
+        multi-room worlds) or ``observation`` (the flattened pixel observation, section 4.2).""",
+    )
+    goal_features = SharedField(
+        "coords",
+        check_choice,
+        FEATURES,
+        doc="""goal input of psi, the same kinds: ``onehot``, ``coords`` or ``observation`` (the goal as a desired state
+        grid).""",
+    )
+
+    # TD learning: direct bootstrapping (Equation 1) and the demons
+
+    transition_batch_size = SharedField(20, check_positive_int, doc="transitions per update.")
+    goal_batch = SharedField(
+        0,
+        check_int,
+        0,
+        doc="""goals per transition and update: 0 = one random goal per transition (Equation 1's sampling taken
+        literally); k >= 1 = k distinct random goals shared by the batch's transitions, capped at the number of goals
+        (uvfa.learn.bootstrap.BootstrapConfig).""",
+    )
+    target_update_every = SharedField(
+        0,
+        check_int,
+        0,
+        doc="0 = targets from the current model (no target network); k = from a frozen copy refreshed every k updates.",
+    )
+
+    # scoring and output
+
+    tau = SharedField(
+        0.05, check_positive, doc="soft-max temperature of the policy-quality criterion (supplement A: 0.05)."
+    )
+    figure_goals = SharedField(
+        3, check_positive_int, what="an integer >= 1", doc="number of test goals drawn in the value-map figure."
+    )
+    log_every = SharedField(100, check_positive_int, doc="updates per point of the loss curve.")
+    device = SharedField(
+        "cpu", check_choice, DEVICES, doc="``cpu`` | ``cuda`` (an error if no CUDA device is present)."
+    )

@@ -34,10 +34,21 @@ import torch
 
 from uvfa.core.errors import ConfigError
 from uvfa.core.metrics import held_out_scores
-from uvfa.core.validate import Config, check_choice, check_flag, check_int, check_nonempty, check_number, param
+from uvfa.core.validate import (
+    REQUIRED,
+    Config,
+    Fields,
+    SharedField,
+    check_choice,
+    check_flag,
+    check_int,
+    check_nonempty,
+    check_number,
+    param,
+)
 from uvfa.data.experience import History, random_walk
 from uvfa.envs.world import World, make_world
-from uvfa.experiments.common import WORLD_ORDER, Sweep, check_named_env, model_q, row_params, rows_only
+from uvfa.experiments.common import WORLD_ORDER, ExperimentFields, Sweep, model_q, row_params, rows_only
 from uvfa.learn.bootstrap import BootstrapConfig, DivergenceError, held_out_pairs, train_bootstrap
 from uvfa.models.reachability import MODELS as REACHABILITY_MODELS
 from uvfa.plots import bootstrap as bootstrap_plots
@@ -46,6 +57,7 @@ __all__ = [
     "FIG11",
     "fig11_report",
     "ARCHS",
+    "BootFields",
     "FIG11_MODELS",
     "HS",
     "Fig11Config",
@@ -61,6 +73,36 @@ ARCHS = ("two_stream", "partially_symmetric", "concat")
 #: Fig. 11's models: the paper's literal Q-form UVFA, or one of supplement D's reachability models.
 FIG11_MODELS = ("literal", *REACHABILITY_MODELS)
 HS = ("distance", "dot")
+
+
+class BootFields:
+    """The fields the bootstrapping sections share (``fig11_bootstrap``, ``fig12_bootstrap``, ``figD_embeddings``),
+    each a uvfa.core.validate.SharedField called in place (``rank: int = BootFields.rank()``). Their checks are the
+    strict ones these sections have always had: an integer must be an int (check_int), a rate a finite number in
+    range (check_number), where the supervised sections' fields take any number in range."""
+
+    seeds = ExperimentFields.seeds.variant(REQUIRED, check_int)
+    gamma = Fields.gamma.variant(0.9, check_number, 0.0, 1.0, suffix="; also the base of h = gamma ** distance")
+    arch = SharedField(
+        "two_stream",
+        check_choice,
+        ARCHS,
+        doc="UVFA architecture: ``two_stream`` | ``partially_symmetric`` | ``concat``.",
+    )
+    h = SharedField("distance", check_choice, HS, doc="``distance`` (h = gamma ** ||phi(s, a) - psi(g)||_2) | ``dot``.")
+    rank = Fields.rank.variant(7, check_int)
+    hidden = Fields.hidden.variant(128, check_int)
+    batch_size = Fields.transition_batch_size.variant(20, check_int)
+    goal_batch = Fields.goal_batch
+    lr = Fields.lr.variant(0.005, check_number, 0.0, math.inf)
+    target_update_every = Fields.target_update_every
+    history_steps = SharedField(
+        100000,
+        check_int,
+        doc="transitions of the seeded random-walk history (Algorithm 1, lines 2-5) that the updates draw from.",
+    )
+    episode_length = Fields.episode_length.variant(100, check_int)
+    tau = Fields.tau.variant(0.05, check_number, 0.0, math.inf)
 
 
 @dataclass(frozen=True)
@@ -81,13 +123,9 @@ class Fig11Config(Config):
         low_open=False,
     )
     """the sweep: fractions of the (s, g) pairs never updated, each in [0, 1); one DVC cell each."""
-    seeds: int = param(5, check_int)
-    """seeds 0..seeds-1 in every cell."""
-    layout: str = param("two_rooms_10x10", check_named_env)
-    """the world by name, one whose goals are states (psi reads the goal's observation): a built-in LavaWorld
-    (``one_room_7x7`` | ``two_rooms_7x7`` | ``three_rooms_7x7`` | ``two_rooms_10x10``, the paper's) or ``four_rooms``."""
-    gamma: float = param(0.9, check_number, 0.0, 1.0)
-    """external discount gamma_ext, in (0, 1); also the base of h = gamma ** distance."""
+    seeds: int = BootFields.seeds(5)
+    layout: str = ExperimentFields.named_world("two_rooms_10x10")
+    gamma: float = BootFields.gamma()
     models: tuple = param(("da_shared", "literal"), check_nonempty, "model", check_choice, FIG11_MODELS)
     """the models every cell trains (a ``model`` column): ``literal``, the paper's Q(s, a, g) UVFA of ``arch`` and
     ``h`` trained by Equation 1 (section 5.3), kept as the ablation; or a supplement D model
@@ -95,31 +133,19 @@ class Fig11Config(Config):
     is its own goal at distance 0, acting through the world's model, Q(s, a, g) = V(T_a(s), g), and trained by
     V-only bootstrapping with that model (held-out pairs masked as (s_{t+1}, g)). ``arch`` and ``h`` apply to
     ``literal`` only."""
-    arch: str = param("two_stream", check_choice, ARCHS)
-    """UVFA architecture: ``two_stream`` | ``partially_symmetric`` | ``concat``."""
-    h: str = param("distance", check_choice, HS)
-    """``distance`` (h = gamma ** ||phi(s, a) - psi(g)||_2) | ``dot``."""
-    rank: int = param(7, check_int)
-    """n, the embedding dimension."""
-    hidden: int = param(128, check_int)
-    """width of the two hidden ReLU layers of the MLPs."""
+    arch: str = BootFields.arch()
+    h: str = BootFields.h()
+    rank: int = BootFields.rank()
+    hidden: int = BootFields.hidden()
     steps: int = param(10000, check_int)
     """updates (the paper: 10^4)."""
-    batch_size: int = param(20, check_int)
-    """transitions per update."""
-    goal_batch: int = param(0, check_int, 0)
-    """goals per transition and update: 0 = one random goal per transition, k = k random goals shared by the batch,
-    >= G = all goals (see uvfa.learn.bootstrap.BootstrapConfig)."""
-    lr: float = param(0.005, check_number, 0.0, math.inf)
-    """Adam learning rate."""
-    target_update_every: int = param(0, check_int, 0)
-    """0 = bootstrap on the current model; k = targets from a copy refreshed every k updates."""
-    history_steps: int = param(100000, check_int)
-    """transitions of the seeded random-walk history (Algorithm 1, lines 2-5) that the updates draw from."""
-    episode_length: int = param(100, check_int)
-    """steps per episode of the random-walk history."""
-    tau: float = param(0.05, check_number, 0.0, math.inf)
-    """policy-quality temperature."""
+    batch_size: int = BootFields.batch_size()
+    goal_batch: int = BootFields.goal_batch()
+    lr: float = BootFields.lr()
+    target_update_every: int = BootFields.target_update_every()
+    history_steps: int = BootFields.history_steps()
+    episode_length: int = BootFields.episode_length()
+    tau: float = BootFields.tau()
     compiled: bool = param(False, check_flag)
     """the ``literal`` model's updates by the compiled kernel (uvfa.learn.kernels.bootstrap_updates, the same rule as
     autograd to float rounding, about half its time here); it covers arch ``two_stream`` with goal_batch >= 1 and
@@ -130,15 +156,11 @@ class Fig11Config(Config):
 
 
 def boot_config(cfg, steps: int) -> BootstrapConfig:
-    """The learner's settings (uvfa.learn.bootstrap.BootstrapConfig) of a section ``cfg`` with the learner fields
-    (batch_size, lr, target_update_every, goal_batch), for ``steps`` updates."""
-    return BootstrapConfig(
-        steps=steps,
-        batch_size=cfg.batch_size,
-        lr=cfg.lr,
-        target_update_every=cfg.target_update_every,
-        goal_batch=cfg.goal_batch,
-    )
+    """The learner's settings (uvfa.learn.bootstrap.BootstrapConfig) of a section ``cfg``, for ``steps`` updates:
+    every learner field the section has, by name (``BootstrapConfig.from_config``: batch_size, lr,
+    target_update_every, goal_batch, and figD's lr_decay_from and lr_final), the others the learner's defaults, and
+    ``compiled`` false: Fig. 11's ``compiled`` means its literal model only, which :func:`fig11_cell` compiles."""
+    return BootstrapConfig.from_config(cfg, steps=steps, compiled=False)
 
 
 def build_model_for(cfg, n_in: int, n_actions: int, seed: int):

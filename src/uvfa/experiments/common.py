@@ -19,7 +19,19 @@ import numpy as np
 
 from uvfa.core.errors import ConfigError
 from uvfa.core.metrics import FORMS, q_from_afterstate
-from uvfa.core.validate import Config, check_choice, check_int_list, check_nonempty
+from uvfa.core.validate import (
+    REQUIRED,
+    Config,
+    Fields,
+    SharedField,
+    check_at_least,
+    check_choice,
+    check_flag,
+    check_int_list,
+    check_nonempty,
+    check_positive_int,
+    param,
+)
 from uvfa.envs.world import (
     BUILTIN_STATE_GOAL_NAMES,
     ENV_NAMES,
@@ -34,6 +46,7 @@ from uvfa.envs.world import (
 __all__ = [
     "WORLD_ORDER",
     "CellResult",
+    "ExperimentFields",
     "Single",
     "Sweep",
     "rows_only",
@@ -147,6 +160,69 @@ def check_layout_file(section: str, env: str, layout_file: str) -> None:
             f"{section}.layout_file: required when env is {env} (a path relative to experiments/, "
             "e.g. ../layouts/example.txt)"
         )
+
+
+# --- the fields the experiments' sections share, each declared once (uvfa.core.validate.Fields for the others) ---------------
+
+
+class ExperimentFields:
+    """The fields that several of experiments/params.yaml's sections have, each a uvfa.core.validate.SharedField
+    called in place (``lava_goals: bool = ExperimentFields.lava_goals()``), and :meth:`layout_file`."""
+
+    @staticmethod
+    def layout_file(when: str = "env is ``file`` / ``lava_file``") -> Any:
+        """The ``layout_file`` field of a section whose world may be a layout file, read ``when`` (a condition on
+        the section's other fields)."""
+        return param(
+            "../layouts/example.txt",
+            doc=f"the layout file when {when}: a path relative to experiments/ (where its stage runs). Its stage "
+            "depends on this file whatever the world (dvc.yaml names it), so it must exist.",
+        )
+
+    world = SharedField(
+        "four_rooms",
+        check_env,
+        doc="""the world: a built-in name (four_rooms, one_room_7x7, ...) or ``file`` / ``lava_file`` (a gridworld /
+        LavaWorld layout file, ``layout_file``).""",
+    )
+    state_goal_world = SharedField(
+        REQUIRED,
+        check_state_goal_env,
+        doc="""the world: a built-in LavaWorld layout (the default is the paper's), ``lava_file`` (a LavaWorld layout
+        file, ``layout_file``), or a gridworld (``four_rooms``, ``file``).""",
+    )
+    named_world = SharedField(
+        REQUIRED,
+        check_named_env,
+        doc="""the world by name, one whose goals are states (psi reads the goal's observation): a built-in LavaWorld
+        (``one_room_7x7`` | ``two_rooms_7x7`` | ``three_rooms_7x7`` | ``two_rooms_10x10``; the default is the
+        paper's) or ``four_rooms``.""",
+    )
+    lava_goals = SharedField(
+        False,
+        check_flag,
+        doc="""whether lava cells count as goals (the paper does not say; only a LavaWorld has lava); false: they are
+        not goals (they stay states, rows of the data).""",
+    )
+    seeds = SharedField(10, check_positive_int, doc="seeds 0..seeds-1 in every cell.")
+    seed_sweep = SharedField((0, 1, 2, 3, 4), check_int_list, 0, doc="the sweep: one DVC cell per seed.")
+    same_features = SharedField(
+        "observation",
+        check_choice,
+        FEATURE_KINDS,
+        doc="""the input of phi and psi, the same for states and goals: ``observation`` (pixels; a goal drawn as the
+        desired state's grid, section 4.2: the paper's), ``onehot`` or ``coords``.""",
+    )
+    state_features = Fields.state_features.variant("onehot", check_choice, FEATURE_KINDS)
+    goal_features = Fields.goal_features.variant("coords", check_choice, FEATURE_KINDS)
+    eval_every = SharedField(100, check_positive_int, doc="updates per curve point.")
+    fine_tune_steps = SharedField(
+        0,
+        check_at_least,
+        0,
+        doc="""updates of section 3.1's optional third stage, end-to-end fine-tuning on the training goals' values
+        after stage 2.""",
+    )
 
 
 # --- the world ---------------------------------------------------------------------------------------------------

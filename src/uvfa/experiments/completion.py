@@ -39,13 +39,13 @@ from uvfa.core.mdp import TabularMDP
 from uvfa.core.metrics import FORMS, completion_scores, split_floors
 from uvfa.core.validate import (
     Config,
+    Fields,
+    SharedField,
     check_choice,
     check_each,
-    check_flag,
     check_fraction,
     check_int_list,
     check_number,
-    check_open_unit,
     check_positive,
     check_positive_int,
     check_seed,
@@ -55,6 +55,7 @@ from uvfa.data.io import write_csv, write_json
 from uvfa.envs.world import NAMED_WORLDS, STATE_GOAL_NAMES
 from uvfa.experiments.common import (
     FILE_ENVS,
+    ExperimentFields,
     Single,
     Sweep,
     WorldConfig,
@@ -110,6 +111,41 @@ def check_layout_files(section: str, envs, layout_file: str) -> None:
         )
 
 
+#: the fields of the completion sections, Figs. 5 and 6 (their common base) and Fig. 13
+_lava_goals = ExperimentFields.lava_goals.variant(
+    suffix="; so they are neither columns of the matrix nor in the policy-quality average"
+)
+_method = SharedField(
+    "als",
+    check_choice,
+    COMPLETION_METHODS,
+    doc="""completion method (uvfa.core.completion.complete_factors): ``als`` (masked alternating least squares, the
+    default: it converges best), ``optspace`` (the paper's, Keshavan et al. 2009; preconditioned), ``masked_sgd``
+    (Adam on the observed entries) or ``svd_zero_fill`` (naive baseline).""",
+)
+_iterations = SharedField(
+    50,
+    check_positive_int,
+    doc="""iteration budget of ``als`` (sweeps; it also stops when the objective stalls) and ``optspace`` (cleaning
+    steps); not read by ``masked_sgd`` (``steps``) nor ``svd_zero_fill``. 50 ALS sweeps score within 0.005 of 500 in
+    policy quality (four-rooms, rank 7 V and rank 20 Q, half hidden) at a tenth of the time.""",
+)
+_ridge = SharedField(
+    0.05,
+    check_positive,
+    doc="""``als``'s ridge penalty on the embeddings (the paper's OptSpace has none). 0.05 measured best over ranks
+    3-20 on both default worlds in form V (0.01: rank-7 V quality on the 7x7 LavaWorld 0.75 +- 0.12, 0.05: 0.84).""",
+)
+_steps = SharedField(
+    2000, check_positive_int, doc="Adam steps of ``masked_sgd`` (full batch; its own budget, not ``iterations``)."
+)
+_sparsity = SharedField(
+    0.5,
+    check_fraction,
+    doc="fraction of the matrix's entries hidden, in [0, 1) ((s, g) entries in form V, (s, a, g) in form Q).",
+)
+
+
 @dataclass(frozen=True)
 class _CompletionConfig(Config):
     """The fields Figs. 5 and 6 share; each config adds its sweep and the one setting it holds fixed."""
@@ -118,34 +154,18 @@ class _CompletionConfig(Config):
     """worlds run in every cell (an ``env`` column), each a uvfa.envs.world.make_world name: ``four_rooms``, a
     built-in LavaWorld (``one_room_7x7``, ``two_rooms_7x7``, ``three_rooms_7x7``, ``two_rooms_10x10``), or
     ``file`` / ``lava_file`` (a gridworld / LavaWorld layout file, ``layout_file``)."""
-    layout_file: str = "../layouts/example.txt"
-    """the layout file of a ``file`` or ``lava_file`` entry of ``envs``: a path relative to experiments/ (where the
-    cells run). Its stage depends on this file whatever the world (dvc.yaml names it), so it must exist."""
-    gamma: float = param(0.9, check_open_unit)
-    """external discount gamma_ext of every world, in (0, 1) (the paper does not state it for gridworlds)."""
+    layout_file: str = ExperimentFields.layout_file("``envs`` lists ``file`` or ``lava_file``")
+    gamma: float = Fields.gamma()
     forms: tuple = param(FORMS, check_names, FORMS)
     """UVFA forms run in every cell (a ``form`` column): ``V`` completes the S x G matrix of V*(s, g) and acts
     through the world's model (one-step lookahead), ``Q`` the (S * A) x G matrix of Q*(s, a, g)."""
-    lava_goals: bool = param(False, check_flag)
-    """whether lava cells count as goals in a LavaWorld (the paper does not say); false: they are not columns of the
-    matrix nor in the policy-quality average (they stay states)."""
-    seeds: int = param(10, check_positive_int)
-    """seeds 0..seeds-1 in every cell (the seed draws the hidden entries and the method's randomness)."""
-    method: str = param("als", check_choice, COMPLETION_METHODS)
-    """completion method (uvfa.core.completion): ``als`` (masked alternating least squares, the default: it converges
-    best), ``optspace`` (the paper's, Keshavan et al. 2009; preconditioned), ``masked_sgd`` (Adam on the observed
-    entries) or ``svd_zero_fill`` (naive baseline)."""
-    iterations: int = param(50, check_positive_int)
-    """iteration budget of ``als`` (sweeps; it also stops when the objective stalls) and ``optspace`` (cleaning
-    steps); not read by ``masked_sgd`` (``steps``) nor ``svd_zero_fill``. 50 ALS sweeps score within 0.005 of 500 in
-    policy quality (four-rooms, rank 7 V and rank 20 Q, half hidden) at a tenth of the time."""
-    ridge: float = param(0.05, check_positive)
-    """``als``'s ridge penalty on the embeddings (the paper's OptSpace has none). 0.05 measured best over ranks
-    3-20 on both default worlds in form V (0.01: rank-7 V quality on the 7x7 LavaWorld 0.75 +- 0.12, 0.05: 0.84)."""
-    steps: int = param(2000, check_positive_int)
-    """Adam steps of ``masked_sgd`` (full batch; its own budget, not ``iterations``)."""
-    tau: float = param(0.05, check_positive)
-    """policy-quality temperature (supplement A)."""
+    lava_goals: bool = _lava_goals()
+    seeds: int = ExperimentFields.seeds(suffix=" (the seed draws the hidden entries and the method's randomness)")
+    method: str = _method()
+    iterations: int = _iterations()
+    ridge: float = _ridge()
+    steps: int = _steps()
+    tau: float = Fields.tau()
 
     def check_together(self) -> None:
         check_layout_files(self.section, self.envs, self.layout_file)
@@ -159,8 +179,7 @@ class Fig5Config(_CompletionConfig):
 
     ranks: tuple = param(tuple(range(1, 21)), check_int_list, 1)
     """the sweep: completion ranks n, one DVC cell each."""
-    sparsity: float = param(0.5, check_fraction)
-    """fraction of the matrix's entries hidden, in [0, 1) ((s, g) entries in form V, (s, a, g) in form Q)."""
+    sparsity: float = _sparsity()
 
 
 @dataclass(frozen=True)
@@ -173,8 +192,7 @@ class Fig6Config(_CompletionConfig):
         (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8), check_each, check_number, 0.0, 1.0, low_open=False
     )
     """the sweep: fractions of the matrix's entries hidden, each in [0, 1); one DVC cell each."""
-    rank: int = param(7, check_positive_int, what="an integer >= 1")
-    """n, the completion rank (the paper's 7)."""
+    rank: int = Fields.rank(suffix=", the completion rank (the paper's 7)")
 
 
 def completion_rows(
@@ -300,34 +318,21 @@ class Fig13Config(WorldConfig):
     """the world, a registered one whose goals are states: a built-in LavaWorld (``two_rooms_7x7``, two rooms of
     7x7, the default; ``one_room_7x7``, ``three_rooms_7x7``, ``two_rooms_10x10``), ``four_rooms``, or ``lava_file`` /
     ``file`` (a layout file, ``layout_file``)."""
-    layout_file: str = "../layouts/example.txt"
-    """the layout file when env is ``lava_file``: a path relative to experiments/ (where the stage runs). Its stage
-    depends on this file whatever the world (dvc.yaml names it), so it must exist."""
-    gamma: float = param(0.9, check_open_unit)
-    """external discount gamma_ext, in (0, 1)."""
+    layout_file: str = ExperimentFields.layout_file()
+    gamma: float = Fields.gamma()
     form: str = param("V", check_choice, FORMS)
     """``V``: the S x G matrix of V*(s, g) (section 4.1's matrix of (s, g) pairs), acted on through the world's model
     (one-step lookahead); ``Q``: the (S * A) x G matrix of Q*(s, a, g)."""
-    lava_goals: bool = param(False, check_flag)
-    """whether lava cells count as goals (columns of the matrix, and in the policy-quality average); the paper does
-    not say; false: they are not goals (they stay states, rows)."""
-    rank: int = param(7, check_positive_int, what="an integer >= 1")
-    """n, the completion rank."""
-    sparsity: float = param(0.5, check_fraction)
-    """fraction of the matrix's entries hidden, in [0, 1)."""
-    method: str = param("als", check_choice, COMPLETION_METHODS)
-    """completion method (uvfa.core.completion.complete_factors): ``als`` (the default), ``optspace``,
-    ``masked_sgd`` or ``svd_zero_fill``."""
-    iterations: int = param(50, check_positive_int)
-    """iteration budget of ``als`` (sweeps) and ``optspace`` (cleaning steps); not read by ``masked_sgd``."""
-    ridge: float = param(0.05, check_positive)
-    """``als``'s ridge penalty on the embeddings (as Figs. 5 and 6)."""
-    steps: int = param(2000, check_positive_int)
-    """Adam steps of ``masked_sgd`` (its own budget, not ``iterations``)."""
+    lava_goals: bool = _lava_goals()
+    rank: int = Fields.rank(suffix=", the completion rank")
+    sparsity: float = _sparsity()
+    method: str = _method()
+    iterations: int = _iterations()
+    ridge: float = _ridge()
+    steps: int = _steps()
     seed: int = param(0, check_seed)
     """seed of the mask and the method."""
-    tau: float = param(0.05, check_positive)
-    """policy-quality temperature."""
+    tau: float = Fields.tau()
 
 
 def fig13_completion(cfg: Fig13Config) -> dict:

@@ -25,23 +25,20 @@ from uvfa.core.errors import ConfigError
 from uvfa.core.goals import split_candidates
 from uvfa.core.metrics import FORMS, split_floors, split_scores, values_of_form
 from uvfa.core.validate import (
-    check_choice,
+    Fields,
+    SharedField,
     check_each,
-    check_flag,
-    check_open_unit,
-    check_positive,
     check_positive_int,
     param,
 )
 from uvfa.data.io import read_csvs, write_csv
-from uvfa.envs.world import FEATURE_KINDS, World
+from uvfa.envs.world import World
 from uvfa.experiments.common import (
     CellResult,
+    ExperimentFields,
     Sweep,
     WorldConfig,
-    check_env,
     check_forms,
-    check_state_goal_env,
     experiment_world,
     q_table,
     row_params,
@@ -71,6 +68,16 @@ def check_fig3_method(param: str, value: str) -> None:
         raise ConfigError(f"{param}: each must be one of {', '.join(FIG3_METHODS)}, got {value!r}")
 
 
+#: the fields both Fig. 3 sections have in these words
+_methods = SharedField(
+    FIG3_METHODS,
+    check_each,
+    check_fig3_method,
+    doc="the sweep: ``e2e_concat``, ``e2e_dot``, ``two_stage_dot``; one DVC cell each.",
+)
+_rank = Fields.rank.variant(suffix=" of the two-stream models")
+
+
 @dataclass(frozen=True)
 class Fig3Config(WorldConfig):
     """``fig3_learning_curves``: e2e concat, e2e two-stream dot and two-stage dot on the same data (Fig. 3).
@@ -89,44 +96,26 @@ class Fig3Config(WorldConfig):
     #: whether a timing row carries stage 1's seconds (``factorise_seconds``)
     timed_stage1: ClassVar[bool] = False
 
-    methods: tuple = param(FIG3_METHODS, check_each, check_fig3_method)
-    """the sweep: ``e2e_concat``, ``e2e_dot``, ``two_stage_dot``; one DVC cell each."""
-    env: str = param("four_rooms", check_env)
-    """the world: a built-in name (four_rooms, two_rooms_7x7, ...) or ``file`` / ``lava_file`` (a gridworld /
-    LavaWorld layout file, ``layout_file``)."""
-    layout_file: str = "../layouts/example.txt"
-    """the layout file when env is ``file`` / ``lava_file``: a path relative to experiments/ (where the cells run).
-    Its stage depends on this file whatever the world (dvc.yaml names it), so it must exist."""
-    gamma: float = param(0.9, check_open_unit)
-    """external discount gamma_ext, in (0, 1) (not stated for the gridworlds; the root pipeline's 0.9)."""
-    lava_goals: bool = param(False, check_flag)
-    """whether lava states count as goals (the paper does not say; only a LavaWorld env has lava); false: lava
-    cells are neither training nor test goals (they stay states, rows of the data)."""
+    methods: tuple = _methods()
+    env: str = ExperimentFields.world()
+    layout_file: str = ExperimentFields.layout_file()
+    gamma: float = Fields.gamma()
+    lava_goals: bool = ExperimentFields.lava_goals()
     forms: tuple = param(("V", "Q"), check_forms)
     """the UVFA forms, each its own curves (``form`` column): ``V`` (acted on through the model's lookahead),
     ``Q``."""
-    train_goal_fraction: float = param(0.5, check_open_unit)
-    """fraction of the goals drawn (per seed) as training goals, in (0, 1); the rest are test goals."""
-    rank: int = param(7, check_positive_int, what="an integer >= 1")
-    """n of the two-stream models."""
-    seeds: int = param(10, check_positive_int)
-    """seeds 0..seeds-1 in every cell."""
+    train_goal_fraction: float = Fields.train_goal_fraction()
+    rank: int = _rank()
+    seeds: int = ExperimentFields.seeds()
     steps: int = param(1000, check_positive_int)
     """training updates (minibatches)."""
-    eval_every: int = param(100, check_positive_int)
-    """updates per curve point."""
-    state_features: str = param("onehot", check_choice, FEATURE_KINDS)
-    """phi's state input: ``onehot`` | ``coords`` | ``observation``."""
-    goal_features: str = param("coords", check_choice, FEATURE_KINDS)
-    """psi's goal input: ``coords`` | ``onehot`` | ``observation``."""
-    lr: float = param(0.005, check_positive)
-    """Adam learning rate (supplement B)."""
-    batch_size: int = param(20, check_positive_int)
-    """minibatch size (supplement B)."""
-    hidden: int = param(128, check_positive_int)
-    """width of the two hidden ReLU layers of phi and of psi (supplement B)."""
-    tau: float = param(0.05, check_positive)
-    """policy-quality temperature."""
+    eval_every: int = ExperimentFields.eval_every()
+    state_features: str = ExperimentFields.state_features()
+    goal_features: str = ExperimentFields.goal_features()
+    lr: float = Fields.lr()
+    batch_size: int = Fields.batch_size()
+    hidden: int = Fields.hidden()
+    tau: float = Fields.tau()
 
     def inputs(self, world: World) -> tuple[np.ndarray, np.ndarray]:
         """(x_states, x_goals): phi's input of every state, psi's of every goal."""
@@ -155,44 +144,26 @@ class LavaFig3Config(WorldConfig):
     goal_counts: ClassVar[bool] = True
     timed_stage1: ClassVar[bool] = True
 
-    env: str = param("two_rooms_7x7", check_state_goal_env)
-    """the world: a built-in LavaWorld layout (the paper: ``two_rooms_7x7``), ``lava_file`` (a LavaWorld layout file,
-    ``layout_file``), or a gridworld (``four_rooms``, ``file``)."""
-    layout_file: str = "../layouts/example.txt"
-    """the layout file when env is ``lava_file`` or ``file``: a path relative to experiments/ (where the cells run).
-    Its stage depends on this file whatever the world (dvc.yaml names it), so it must exist."""
-    gamma: float = param(0.9, check_open_unit)
-    """external discount gamma_ext, in (0, 1)."""
-    methods: tuple = param(FIG3_METHODS, check_each, check_fig3_method)
-    """the sweep: ``e2e_concat``, ``e2e_dot``, ``two_stage_dot``; one DVC cell each."""
+    env: str = ExperimentFields.state_goal_world("two_rooms_7x7")
+    layout_file: str = ExperimentFields.layout_file()
+    gamma: float = Fields.gamma()
+    methods: tuple = _methods()
     forms: tuple = param(FORMS, check_forms)
     """UVFA forms trained in every cell (a ``form`` column): ``V`` = V(s, g), acted on through the world's
     deterministic model (one-step lookahead, uvfa.core.metrics.q_of_form), ``Q`` = Q(s, a, g) (phi has A heads)."""
-    features: str = param("observation", check_choice, FEATURE_KINDS)
-    """the input of phi and psi, the same for states and goals: ``observation`` (pixels, section 4.2: the paper's),
-    ``onehot`` or ``coords``."""
-    lava_goals: bool = param(False, check_flag)
-    """whether lava states count as goals (the paper does not say); false: lava cells are neither training nor test
-    goals (they stay states, rows of the data)."""
-    train_goal_fraction: float = param(0.5, check_open_unit)
-    """fraction of the goal states drawn (per seed) as training goals, in (0, 1); the rest are test goals."""
-    rank: int = param(7, check_positive_int, what="an integer >= 1")
-    """n of the two-stream models."""
-    seeds: int = param(10, check_positive_int)
-    """seeds 0..seeds-1 in every cell (the paper: 10, min and max shown)."""
+    features: str = ExperimentFields.same_features()
+    lava_goals: bool = ExperimentFields.lava_goals()
+    train_goal_fraction: float = Fields.train_goal_fraction()
+    rank: int = _rank()
+    seeds: int = ExperimentFields.seeds(suffix=" (the paper: 10, min and max shown)")
     steps: int = param(1000, check_positive_int)
     """training updates (minibatches) of every run (10 seeds x 2 forms per method cell: 1000 keeps the whole figure
     within ~8 minutes of one core; two-stage training has levelled off by then, end-to-end has not)."""
-    eval_every: int = param(100, check_positive_int)
-    """updates per curve point."""
-    lr: float = param(0.005, check_positive)
-    """Adam learning rate (supplement B)."""
-    batch_size: int = param(20, check_positive_int)
-    """minibatch size (supplement B)."""
-    hidden: int = param(128, check_positive_int)
-    """width of the two hidden ReLU layers of phi and of psi (supplement B)."""
-    tau: float = param(0.05, check_positive)
-    """policy-quality temperature."""
+    eval_every: int = ExperimentFields.eval_every()
+    lr: float = Fields.lr()
+    batch_size: int = Fields.batch_size()
+    hidden: int = Fields.hidden()
+    tau: float = Fields.tau()
 
     def inputs(self, world: World) -> tuple[np.ndarray, np.ndarray]:
         """(x, x): one input kind, ``features``, for states and goals alike (goals are states here)."""

@@ -20,10 +20,9 @@ import pandas as pd
 from uvfa.core.errors import ConfigError
 from uvfa.core.metrics import q_of_form, split_floors, split_scores, values_of_form
 from uvfa.core.validate import (
+    Fields,
     check_at_least,
     check_choice,
-    check_int_list,
-    check_open_unit,
     check_positive,
     check_positive_int,
     param,
@@ -32,6 +31,7 @@ from uvfa.data.io import read_csvs, write_json
 from uvfa.envs.gridworld import parse_layout
 from uvfa.experiments.common import (
     CellResult,
+    ExperimentFields,
     Sweep,
     WorldConfig,
     check_features_list,
@@ -57,15 +57,11 @@ class Fig8Config(WorldConfig):
 
     section: ClassVar[str] = "fig8_extrapolation"
 
-    seeds: tuple = param(tuple(range(10)), check_int_list, 0)
-    """the sweep: one DVC cell per seed."""
+    seeds: tuple = ExperimentFields.seed_sweep(tuple(range(10)))
     env: str = param("four_rooms", check_grid_env)
     """the world, a gridworld (its rooms): ``four_rooms`` or ``file`` (a layout file, ``layout_file``)."""
-    layout_file: str = "../layouts/example.txt"
-    """the layout file when env is ``file``: a path relative to experiments/ (where the cells run). Its stage
-    depends on this file whatever the world (dvc.yaml names it), so it must exist."""
-    gamma: float = param(0.9, check_open_unit)
-    """external discount gamma_ext, in (0, 1) (not stated for the gridworlds; the root pipeline's 0.9)."""
+    layout_file: str = ExperimentFields.layout_file("env is ``file``")
+    gamma: float = Fields.gamma()
     test_room: int = param(3, check_at_least, 0)
     """room of the test goals (rooms numbered in row-major order of their first cell; four-rooms: 0 top-left,
     1 top-right, 2 bottom-left, 3 bottom-right); doorways are training goals."""
@@ -76,26 +72,20 @@ class Fig8Config(WorldConfig):
     features: tuple = param(("observation", "onehot"), check_features_list)
     """the inputs tried, each the same for states and goals (section 4.3): ``onehot`` | ``observation`` (pixels)
     | ``coords``; rows per kind (``features`` column)."""
-    rank: int = param(7, check_positive_int, what="an integer >= 1")
-    """n, the embedding dimension."""
+    rank: int = Fields.rank()
     steps: int = param(2000, check_positive_int)
     """two-stage regression updates (stage 2)."""
-    fine_tune_steps: int = param(1000, check_at_least, 0)
-    """updates of the optional third stage, end-to-end fine-tuning on the training goals' values (section 3.1);
-    rows for 0 (none) and, when > 0, for this many (``fine_tune`` column)."""
-    lr: float = param(0.005, check_positive)
-    """Adam learning rate of the two-stage regression (supplement B)."""
+    fine_tune_steps: int = ExperimentFields.fine_tune_steps(
+        1000, suffix="; rows for 0 (none) and, when > 0, for this many (``fine_tune`` column)"
+    )
+    lr: float = Fields.lr(suffix=" of the two-stage regression")
     fine_tune_lr: float = param(0.0005, check_positive)
     """Adam learning rate of the fine-tuning (not stated; at the two-stage 0.005 a fresh Adam undoes much of the
     two-stage fit: training-goal policy quality 0.93 -> 0.66 with pixel features)."""
-    batch_size: int = param(20, check_positive_int)
-    """minibatch size (supplement B)."""
-    hidden: int = param(128, check_positive_int)
-    """width of the two hidden ReLU layers of phi and of psi (supplement B)."""
-    tau: float = param(0.05, check_positive)
-    """policy-quality temperature."""
-    figure_goals: int = param(3, check_positive_int, what="an integer >= 1")
-    """number of test goals drawn in the figure."""
+    batch_size: int = Fields.batch_size()
+    hidden: int = Fields.hidden()
+    tau: float = Fields.tau()
+    figure_goals: int = Fields.figure_goals()
 
 
 def fig8_cell(cfg: Fig8Config, seed: int) -> tuple[list[dict], dict]:

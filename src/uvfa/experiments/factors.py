@@ -18,8 +18,8 @@ from uvfa.core.errors import ConfigError
 from uvfa.core.factorise import svd_factorise
 from uvfa.core.validate import (
     Config,
+    Fields,
     check_at_least,
-    check_open_unit,
     check_positive,
     check_positive_int,
     check_seed,
@@ -27,7 +27,13 @@ from uvfa.core.validate import (
 )
 from uvfa.data.io import write_csv
 from uvfa.envs.world import World, make_world
-from uvfa.experiments.common import Single, WorldConfig, check_env, check_named_env, check_rank, experiment_world
+from uvfa.experiments.common import (
+    ExperimentFields,
+    Single,
+    WorldConfig,
+    check_rank,
+    experiment_world,
+)
 from uvfa.plots import four_rooms as four_rooms_plots
 from uvfa.plots import lavaworld as lava_plots
 
@@ -44,6 +50,12 @@ __all__ = [
 ]
 
 
+#: the rank of both sections: that of the SVD of V*
+_svd_rank = Fields.rank.variant(
+    suffix=": the rank of the truncated SVD of the S x G matrix V*(s, g) = max_a Q*_g(s, a)"
+)
+
+
 @dataclass(frozen=True)
 class Fig4Config(WorldConfig):
     """``fig4_factors``: V* for a few goals, its rank-n reconstruction, and the n state factors (Fig. 4). It builds
@@ -51,18 +63,12 @@ class Fig4Config(WorldConfig):
 
     section: ClassVar[str] = "fig4_factors"
 
-    rank: int = param(3, check_positive_int, what="an integer >= 1")
-    """n of the truncated SVD of the S x G matrix V*(s, g) = max_a Q*_g(s, a)."""
+    rank: int = _svd_rank(3)
     goals: int = param(5, check_positive_int, what="an integer >= 1")
     """number of goals shown, spread evenly over the goal indices."""
-    env: str = param("four_rooms", check_env)
-    """the world: a built-in name (four_rooms, one_room_7x7, ...) or ``file`` / ``lava_file`` (a gridworld /
-    LavaWorld layout file, ``layout_file``); every state is a goal."""
-    layout_file: str = "../layouts/example.txt"
-    """the layout file when env is ``file`` / ``lava_file``: a path relative to experiments/ (where the stage runs).
-    Its stage depends on this file whatever the world (dvc.yaml names it), so it must exist."""
-    gamma: float = param(0.9, check_open_unit)
-    """external discount gamma_ext, in (0, 1) (the root pipeline's 0.9)."""
+    env: str = ExperimentFields.world(suffix="; every state is a goal")
+    layout_file: str = ExperimentFields.layout_file()
+    gamma: float = Fields.gamma()
 
 
 def fig4_factors(cfg: Fig4Config) -> dict:
@@ -96,12 +102,9 @@ class Fig2Config(Config):
 
     section: ClassVar[str] = "fig2_embeddings"
 
-    env: str = param("one_room_7x7", check_named_env)
-    """the world by name, one whose goals are states: a built-in LavaWorld (the paper: one room) or ``four_rooms``."""
-    gamma: float = param(0.9, check_open_unit)
-    """external discount gamma_ext, in (0, 1)."""
-    rank: int = param(7, check_positive_int, what="an integer >= 1")
-    """n of the truncated SVD of the S x G matrix V*(s, g) = max_a Q*_g(s, a) (every state a goal)."""
+    env: str = ExperimentFields.named_world("one_room_7x7")
+    gamma: float = Fields.gamma()
+    rank: int = _svd_rank(suffix=" (every state a goal)")
     perplexity: float = param(5.0, check_positive)
     """sklearn t-SNE perplexity (capped at (points - 1) / 3)."""
     tsne_iterations: int = param(2000, check_at_least, 250, why="sklearn's minimum")

@@ -23,15 +23,14 @@ from uvfa.core.goals import disjoint_goals
 from uvfa.core.metrics import free_state_scores
 from uvfa.core.validate import (
     Config,
+    Fields,
     check_half_open_unit,
     check_int_list,
-    check_open_unit,
-    check_positive,
     check_positive_int,
     param,
 )
 from uvfa.envs.world import World, make_world
-from uvfa.experiments.common import WORLD_ORDER, Sweep, check_named_env, check_rank, q_table, row_params, rows_only
+from uvfa.experiments.common import WORLD_ORDER, ExperimentFields, Sweep, check_rank, q_table, row_params, rows_only
 from uvfa.plots import lavaworld as lava_plots
 
 __all__ = ["FIG9", "METRIC_NAMES", "Fig9Config", "HordeResult", "fig9_cell", "fig9_report", "horde_stage"]
@@ -45,15 +44,11 @@ class Fig9Config(Config):
 
     section: ClassVar[str] = "fig9_horde"
 
-    env: str = param("three_rooms_7x7", check_named_env)
-    """the world by name, one whose goals are states: a built-in LavaWorld (the paper: three rooms of 7x7) or
-    ``four_rooms``."""
-    gamma: float = param(0.9, check_open_unit)
-    """external discount gamma_ext, in (0, 1)."""
+    env: str = ExperimentFields.named_world("three_rooms_7x7")
+    gamma: float = Fields.gamma()
     b1: tuple = param((1000, 3000, 10000, 30000, 100000), check_int_list)
     """the sweep: transitions of the uniform random behaviour policy (Algorithm 1, lines 2-5); one DVC cell each."""
-    episode_length: int = param(100, check_positive_int)
-    """steps per episode of the behaviour policy (episodes also end on entering lava)."""
+    episode_length: int = Fields.episode_length()
     n_demons: int = param(12, check_positive_int)
     """training goals G_T, one tabular demon each (the paper: 12); drawn per seed among the non-lava states, disjoint
     from the test goals, the same for every b1 cell of a seed."""
@@ -63,8 +58,7 @@ class Fig9Config(Config):
     """demon updates (Algorithm 1, lines 6-10), each on a random transition and a random training goal."""
     horde_lr: float = param(0.5, check_half_open_unit)
     """the demons' tabular Q-learning step size, in (0, 1]."""
-    rank: int = param(6, check_positive_int, what="an integer >= 1")
-    """n (the paper: 6), at most n_demons."""
+    rank: int = Fields.rank(6, suffix=" (the paper: 6), at most n_demons")
     balance: bool = True
     """scale the SVD factors (line 17) so that phi_hat and psi_hat have the same RMS whatever b1: phi_hat * (T /
     G)^(1/4) and psi_hat / (T / G)^(1/4) for M (T, G) (the product is unchanged; without it phi_hat shrinks as 1 /
@@ -77,16 +71,11 @@ class Fig9Config(Config):
     """largest b3 checkpoint (the length of the training run), a multiple of b3_min."""
     b3_points: int = param(5, check_positive_int)
     """number of b3 checkpoints, log-spaced from b3_min to b3_max."""
-    seeds: int = param(3, check_positive_int)
-    """seeds 0..seeds-1 in every cell."""
-    lr: float = param(0.005, check_positive)
-    """Adam learning rate (supplement B)."""
-    batch_size: int = param(20, check_positive_int)
-    """minibatch size (supplement B)."""
-    hidden: int = param(128, check_positive_int)
-    """width of the two hidden ReLU layers of phi and of psi (supplement B)."""
-    tau: float = param(0.05, check_positive)
-    """policy-quality temperature."""
+    seeds: int = ExperimentFields.seeds(3)
+    lr: float = Fields.lr()
+    batch_size: int = Fields.batch_size()
+    hidden: int = Fields.hidden()
+    tau: float = Fields.tau()
 
     def check_together(self) -> None:
         s = self.section

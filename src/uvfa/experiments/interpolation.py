@@ -22,28 +22,23 @@ from uvfa.core.errors import ConfigError
 from uvfa.core.goals import split_candidates
 from uvfa.core.metrics import FORMS, split_floors, split_scores, values_of_form
 from uvfa.core.validate import (
-    check_at_least,
+    Fields,
     check_choice,
     check_each,
-    check_flag,
     check_int_list,
     check_nonempty,
-    check_open_unit,
-    check_positive,
-    check_positive_int,
     param,
 )
 from uvfa.envs.world import FEATURE_KINDS, World
 from uvfa.experiments.common import (
     SHARING_ARCHS,
     TWO_STREAM_ARCHS,
+    ExperimentFields,
     PointEvaluator,
     Sweep,
     WorldConfig,
-    check_env,
     check_forms,
     check_samples,
-    check_state_goal_env,
     experiment_world,
     q_table,
     row_params,
@@ -69,6 +64,11 @@ __all__ = [
 #: Fig. 7's architectures, the two-stream kinds that two-stage training fits with separate phi and psi targets
 FIG7_ARCHS = TWO_STREAM_ARCHS
 
+#: the rank of both Fig. 7 sections
+_rank = Fields.rank.variant(suffix=" (section 4.2: 7)")
+#: what fig7_interpolation's state and goal inputs say of the architectures
+_TWO_STREAM_ONLY = "; for ``two_stream`` (``partially_symmetric`` takes ``shared_features``)"
+
 
 @dataclass(frozen=True)
 class Fig7Config(WorldConfig):
@@ -81,44 +81,28 @@ class Fig7Config(WorldConfig):
     """the sweep: ``two_stream`` (separate MLPs, section 4.2's literal setting) and ``partially_symmetric``
     (phi and psi share their first layer, section 3; needs the same features for states and goals:
     ``shared_features``); one DVC cell each."""
-    env: str = param("four_rooms", check_env)
-    """the world: a built-in name (four_rooms, one_room_7x7, ...) or ``file`` / ``lava_file`` (a gridworld /
-    LavaWorld layout file, ``layout_file``)."""
-    layout_file: str = "../layouts/example.txt"
-    """the layout file when env is ``file`` / ``lava_file``: a path relative to experiments/ (where the cells run).
-    Its stage depends on this file whatever the world (dvc.yaml names it), so it must exist."""
-    gamma: float = param(0.9, check_open_unit)
-    """external discount gamma_ext, in (0, 1) (not stated for the gridworlds; the root pipeline's 0.9)."""
-    lava_goals: bool = param(False, check_flag)
-    """whether lava states count as goals (the paper does not say; only a LavaWorld env has lava); false: lava
-    cells are neither training nor test goals (they stay states, rows of the data)."""
+    env: str = ExperimentFields.world()
+    layout_file: str = ExperimentFields.layout_file()
+    gamma: float = Fields.gamma()
+    lava_goals: bool = ExperimentFields.lava_goals()
     forms: tuple = param(("V", "Q"), check_forms)
     """the UVFA forms trained in each cell: ``V`` (V(s, g), acted on through the model's one-step lookahead)
     and ``Q`` (Q(s, a, g)); each its own rows (``form`` column)."""
     samples: tuple = param((100, 300, 1000, 3000, 10000, 30000), check_samples)
     """the curve points: regression samples seen (steps = ceil(samples / batch_size)); one training run per
     seed goes to the largest, with a row at each point."""
-    train_goal_fraction: float = param(0.5, check_open_unit)
-    """fraction of the goals drawn (per seed) as training goals, in (0, 1); the rest are test goals."""
-    rank: int = param(7, check_positive_int, what="an integer >= 1")
-    """n, the embedding dimension (section 4.2: 7)."""
-    seeds: int = param(10, check_positive_int)
-    """seeds 0..seeds-1 in every cell."""
-    state_features: str = param("onehot", check_choice, FEATURE_KINDS)
-    """two_stream's state input of phi: ``onehot`` | ``coords`` | ``observation`` (pixels)."""
-    goal_features: str = param("coords", check_choice, FEATURE_KINDS)
-    """two_stream's goal input of psi: ``coords`` | ``onehot`` | ``observation`` (pixels)."""
+    train_goal_fraction: float = Fields.train_goal_fraction()
+    rank: int = _rank()
+    seeds: int = ExperimentFields.seeds()
+    state_features: str = ExperimentFields.state_features(suffix=_TWO_STREAM_ONLY)
+    goal_features: str = ExperimentFields.goal_features(suffix=_TWO_STREAM_ONLY)
     shared_features: str = param("observation", check_choice, FEATURE_KINDS)
     """partially_symmetric's input of both phi and psi (the shared first layer needs one kind):
     ``observation`` (pixel states and goals, section 4.2) | ``onehot`` | ``coords``."""
-    lr: float = param(0.005, check_positive)
-    """Adam learning rate (supplement B)."""
-    batch_size: int = param(20, check_positive_int)
-    """minibatch size (supplement B)."""
-    hidden: int = param(128, check_positive_int)
-    """width of the two hidden ReLU layers of phi and of psi (supplement B)."""
-    tau: float = param(0.05, check_positive)
-    """policy-quality temperature."""
+    lr: float = Fields.lr()
+    batch_size: int = Fields.batch_size()
+    hidden: int = Fields.hidden()
+    tau: float = Fields.tau()
 
     def inputs(self, world: World, arch: str) -> tuple[np.ndarray, np.ndarray, str, str]:
         """(x_states, x_goals, state kind, goal kind) of ``arch``: a partially symmetric model gets
@@ -140,14 +124,9 @@ class LavaFig7Config(WorldConfig):
 
     section: ClassVar[str] = "lava_fig7_interpolation"
 
-    env: str = param("one_room_7x7", check_state_goal_env)
-    """the world: a built-in LavaWorld layout (the paper: ``one_room_7x7``), ``lava_file`` (a LavaWorld layout file,
-    ``layout_file``), or a gridworld (``four_rooms``, ``file``)."""
-    layout_file: str = "../layouts/example.txt"
-    """the layout file when env is ``lava_file`` or ``file``: a path relative to experiments/ (where the cells run).
-    Its stage depends on this file whatever the world (dvc.yaml names it), so it must exist."""
-    gamma: float = param(0.9, check_open_unit)
-    """external discount gamma_ext, in (0, 1)."""
+    env: str = ExperimentFields.state_goal_world("one_room_7x7")
+    layout_file: str = ExperimentFields.layout_file()
+    gamma: float = Fields.gamma()
     samples: tuple = param((100, 300, 1000, 3000, 10000, 20000), check_int_list)
     """the sweep: regression samples seen (steps = ceil(samples / batch_size)); one DVC cell each (the paper's axis
     runs to 1e5; 2e4 keeps the whole figure, 4 models x 10 seeds per cell, within ~8 minutes of one core)."""
@@ -158,29 +137,16 @@ class LavaFig7Config(WorldConfig):
     """UVFA forms trained in every cell (a ``form`` column): ``V`` = V(s, g), stage 1 the S x G matrix of V*
     (section 4.1), acted on through the world's deterministic model (one-step lookahead,
     uvfa.core.metrics.q_of_form); ``Q`` = Q(s, a, g), stage 1 the (S * A) x G matrix of Q*, phi has A heads."""
-    features: str = param("observation", check_choice, FEATURE_KINDS)
-    """the input of phi and psi, the same for states and goals (partially_symmetric needs that): ``observation``
-    (pixels; goals drawn as the desired state's grid, section 4.2: the paper's), ``onehot`` or ``coords``."""
-    lava_goals: bool = param(False, check_flag)
-    """whether lava states count as goals (the paper does not say); false: lava cells are neither training nor test
-    goals (they stay states, rows of the data matrix)."""
-    train_goal_fraction: float = param(0.5, check_open_unit)
-    """fraction of the goal states drawn (per seed) as training goals, in (0, 1); the rest are test goals."""
-    rank: int = param(7, check_positive_int, what="an integer >= 1")
-    """n, the embedding dimension (the paper: 7)."""
-    seeds: int = param(10, check_positive_int)
-    """seeds 0..seeds-1 in every cell."""
-    fine_tune_steps: int = param(0, check_at_least, 0)
-    """updates of section 3.1's optional third stage, end-to-end fine-tuning on the training goals' values after
-    stage 2 (0 = none, the paper's Fig. 7)."""
-    lr: float = param(0.005, check_positive)
-    """Adam learning rate (supplement B)."""
-    batch_size: int = param(20, check_positive_int)
-    """minibatch size (supplement B)."""
-    hidden: int = param(128, check_positive_int)
-    """width of the two hidden ReLU layers of phi and of psi (supplement B)."""
-    tau: float = param(0.05, check_positive)
-    """policy-quality temperature."""
+    features: str = ExperimentFields.same_features(suffix="; ``partially_symmetric`` needs one kind for both")
+    lava_goals: bool = ExperimentFields.lava_goals()
+    train_goal_fraction: float = Fields.train_goal_fraction()
+    rank: int = _rank()
+    seeds: int = ExperimentFields.seeds()
+    fine_tune_steps: int = ExperimentFields.fine_tune_steps(suffix=" (0 = none, the paper's Fig. 7)")
+    lr: float = Fields.lr()
+    batch_size: int = Fields.batch_size()
+    hidden: int = Fields.hidden()
+    tau: float = Fields.tau()
 
     def inputs(self, world: World, arch: str) -> tuple[np.ndarray, np.ndarray, str, str]:
         """(x, x, kind, kind): every architecture takes ``features`` for states and goals alike."""

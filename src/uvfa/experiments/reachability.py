@@ -17,7 +17,6 @@ model init ``torch.Generator().manual_seed(k)``; training draws ``manual_seed(20
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,8 +31,8 @@ from uvfa.core.metrics import held_out_scores
 from uvfa.core.validate import Config, check_choice, check_flag, check_int, check_nonempty, check_number, param
 from uvfa.data.io import read_csvs, write_csv
 from uvfa.envs.world import World, make_world
-from uvfa.experiments.bootstrapping import boot_config, history_for, pairs_per_update
-from uvfa.experiments.common import WORLD_ORDER, CellResult, Sweep, model_q, row_params
+from uvfa.experiments.bootstrapping import BootFields, boot_config, history_for, pairs_per_update
+from uvfa.experiments.common import WORLD_ORDER, CellResult, ExperimentFields, Sweep, model_q, row_params
 from uvfa.learn.bootstrap import DivergenceError, train_bootstrap
 from uvfa.models.reachability import MODELS
 from uvfa.plots import bootstrap as bootstrap_plots
@@ -128,31 +127,19 @@ class FigDConfig(Config):
     embedding projection); model
     one of ``ds_shared`` (V, D_S, phi = psi) and ``da_shared`` (V, D_A, phi = psi_2), supplement D's main models;
     ``ds_unshared`` and ``da_unshared`` (separate phi and psi networks, the ablation); ``q`` (Q, D_S, phi(s, a))."""
-    seeds: int = param(3, check_int)
-    """seeds 0..seeds-1 in every cell."""
-    gamma: float = param(0.9, check_number, 0.0, 1.0)
-    """external discount gamma_ext, in (0, 1); also the base of h = gamma ** D."""
-    rank: int = param(7, check_int)
-    """n, the embedding dimension."""
-    hidden: int = param(128, check_int)
-    """width of the two hidden ReLU layers of the MLPs."""
+    seeds: int = BootFields.seeds(3)
+    gamma: float = BootFields.gamma()
+    rank: int = BootFields.rank()
+    hidden: int = BootFields.hidden()
     steps: int = param(10000, check_int)
     """updates per run."""
-    eval_every: int = param(500, check_int)
-    """updates per curve point."""
-    batch_size: int = param(20, check_int)
-    """transitions per update."""
-    goal_batch: int = param(0, check_int, 0)
-    """goals per transition and update: 0 = one random goal per transition, k = k random goals shared by the batch,
-    >= G = all goals (see uvfa.learn.bootstrap.BootstrapConfig)."""
-    lr: float = param(0.005, check_number, 0.0, math.inf)
-    """Adam learning rate."""
-    target_update_every: int = param(0, check_int, 0)
-    """0 = bootstrap on the current model; k = targets from a copy refreshed every k updates."""
-    history_steps: int = param(100000, check_int)
-    """transitions of the seeded random-walk history (Algorithm 1, lines 2-5) that the updates draw from."""
-    episode_length: int = param(100, check_int)
-    """steps per episode of the random-walk history."""
+    eval_every: int = ExperimentFields.eval_every(500, check_int)
+    batch_size: int = BootFields.batch_size()
+    goal_batch: int = BootFields.goal_batch()
+    lr: float = BootFields.lr()
+    target_update_every: int = BootFields.target_update_every()
+    history_steps: int = BootFields.history_steps()
+    episode_length: int = BootFields.episode_length()
     grid_features: str = param("onehot", check_choice, GRID_FEATURES)
     """inputs on the gridworlds: ``onehot`` | ``coords``."""
     inputs: str = param("standardised", check_choice, FIGD_INPUTS)
@@ -171,8 +158,7 @@ class FigDConfig(Config):
     deadly cell is a goal); false: goals are the other states, trained on and scored (the lava cells stay states).
     A lava goal asks the agent to die on one cell, and an arrival value that is 0 on entering lava everywhere but at
     that one goal is what a distance cannot express (see docs/results.md)."""
-    tau: float = param(0.05, check_number, 0.0, math.inf)
-    """policy-quality temperature."""
+    tau: float = BootFields.tau()
 
 
 # --- the world and its inputs ------------------------------------------------------------------------------------
@@ -289,9 +275,7 @@ def figD_cell(cfg: FigDConfig, run: str) -> tuple[list[dict], dict]:
                 x,
                 x_goals,
                 goals,
-                dataclasses.replace(
-                    boot_config(cfg, cfg.steps), lr_decay_from=cfg.lr_decay_from, lr_final=cfg.lr_final
-                ),
+                boot_config(cfg, cfg.steps),  # lr_decay_from and lr_final too, by name
                 generator=torch.Generator().manual_seed(20_000 + seed),
                 eval_fn=evaluate,
                 eval_every=cfg.eval_every,

@@ -38,28 +38,26 @@ from uvfa.core.goals import split_candidates, split_goals
 from uvfa.core.metrics import FORMS, held_out_scores, split_floors, split_scores, values_of_form
 from uvfa.core.validate import (
     Config,
+    Fields,
+    SharedField,
     check_choice,
-    check_flag,
     check_int,
-    check_int_list,
     check_nonempty,
     check_number,
-    check_open_unit,
     check_positive,
     check_positive_int,
     param,
 )
-from uvfa.envs.world import FEATURE_KINDS, make_world
-from uvfa.experiments.bootstrapping import ARCHS, HS, boot_config, build_model_for, history_for, pairs_per_update
+from uvfa.envs.world import make_world
+from uvfa.experiments.bootstrapping import BootFields, boot_config, build_model_for, history_for, pairs_per_update
 from uvfa.experiments.common import (
     TWO_STREAM_ARCHS,
     WORLD_ORDER,
     CellResult,
+    ExperimentFields,
     PointEvaluator,
     Sweep,
     WorldConfig,
-    check_named_env,
-    check_state_goal_env,
     experiment_world,
     q_table,
     row_params,
@@ -82,6 +80,20 @@ __all__ = [
 ]
 
 
+#: the fields of both sections' continuation schedule (:func:`fig12_schedule`)
+_pretrain_steps = SharedField(10000, check_positive_int, doc="updates of the pre-training on the training goals.")
+_max_samples = SharedField(
+    100000,
+    check_positive_int,
+    doc="samples of the continuation at the last measurement point (the paper's axis: 1e5).",
+)
+_points_per_decade = SharedField(
+    2,
+    check_positive_int,
+    doc="log-spaced measurement points per decade of samples, up to ``max_samples``, and one at 0.",
+)
+
+
 @dataclass(frozen=True)
 class Fig12Config(WorldConfig):
     """``fig12_transfer``: transfer to unseen goals (Fig. 12, cited from section 4.2), supervised.
@@ -95,51 +107,31 @@ class Fig12Config(WorldConfig):
 
     section: ClassVar[str] = "fig12_transfer"
 
-    seeds: tuple = param((0, 1, 2, 3, 4), check_int_list, 0)
-    """the sweep: one DVC cell per seed."""
-    env: str = param("three_rooms_7x7", check_state_goal_env)
-    """the world: a built-in LavaWorld layout (the paper: ``three_rooms_7x7``), ``lava_file`` (a LavaWorld layout
-    file, ``layout_file``), or a gridworld (``four_rooms``, ``file``)."""
-    layout_file: str = "../layouts/example.txt"
-    """the layout file when env is ``lava_file`` or ``file``: a path relative to experiments/ (where the cells run).
-    Its stage depends on this file whatever the world (dvc.yaml names it), so it must exist."""
-    gamma: float = param(0.9, check_open_unit)
-    """external discount gamma_ext, in (0, 1)."""
+    seeds: tuple = ExperimentFields.seed_sweep()
+    env: str = ExperimentFields.state_goal_world("three_rooms_7x7")
+    layout_file: str = ExperimentFields.layout_file()
+    gamma: float = Fields.gamma()
     form: str = param("V", check_choice, FORMS)
     """``V`` = V(s, g) (the paper's V(s, g; theta) of section 4), acted on through the world's deterministic model
     (one-step lookahead, uvfa.core.metrics.q_of_form); ``Q`` = Q(s, a, g), phi has A heads."""
     arch: str = param("partially_symmetric", check_choice, TWO_STREAM_ARCHS)
     """``partially_symmetric`` (phi and psi share their first layer, section 3: what carries state knowledge over
     to unseen goals, Fig. 7) or ``two_stream`` (separate MLPs)."""
-    features: str = param("observation", check_choice, FEATURE_KINDS)
-    """the input of phi and psi, the same for states and goals: ``observation`` (pixels, the paper's), ``onehot``
-    or ``coords``."""
-    lava_goals: bool = param(False, check_flag)
-    """whether lava states count as goals (the paper does not say); false: they are neither training nor test
-    goals."""
-    train_goal_fraction: float = param(0.5, check_open_unit)
-    """fraction of the goal states drawn (per seed) as training goals, in (0, 1); the rest are test goals."""
-    rank: int = param(15, check_positive_int, what="an integer >= 1")
-    """n, the embedding dimension (the paper: 15)."""
-    pretrain_steps: int = param(10000, check_positive_int)
-    """stage-2 regression updates of the pre-training on the training goals."""
-    max_samples: int = param(100000, check_positive_int)
-    """test-goal samples (drawn (s, g) entries of the continuation, ``batch_size`` per update) at the last point
-    (the paper's axis: 1e5)."""
-    points_per_decade: int = param(2, check_positive_int)
-    """log-spaced measurement points per decade of samples, from 10 up to max_samples (and 0)."""
-    lr: float = param(0.005, check_positive)
-    """Adam learning rate of the pre-training and of scratch's training (supplement B)."""
+    features: str = ExperimentFields.same_features()
+    lava_goals: bool = ExperimentFields.lava_goals()
+    train_goal_fraction: float = Fields.train_goal_fraction()
+    rank: int = Fields.rank(15, suffix=" (the paper: 15)")
+    pretrain_steps: int = _pretrain_steps(suffix=" (stage-2 regression updates)")
+    max_samples: int = _max_samples(suffix=": test-goal (s, g) entries drawn, ``batch_size`` per update")
+    points_per_decade: int = _points_per_decade(suffix="; the first at 10 samples")
+    lr: float = Fields.lr(suffix=" of the pre-training and of scratch's training")
     transfer_lr: float = param(0.0005, check_positive)
     """Adam learning rate of the transfer's continuation from the pre-trained weights (the paper does not say; a
     fine-tuning rate, as Fig. 8's third stage: at ``lr`` the first updates undo much of what pre-training gave the
     test goals)."""
-    batch_size: int = param(20, check_positive_int)
-    """minibatch size (supplement B)."""
-    hidden: int = param(128, check_positive_int)
-    """width of the two hidden ReLU layers of phi and of psi (supplement B)."""
-    tau: float = param(0.05, check_positive)
-    """policy-quality temperature."""
+    batch_size: int = Fields.batch_size()
+    hidden: int = Fields.hidden()
+    tau: float = Fields.tau()
 
 
 @dataclass(frozen=True)
@@ -156,45 +148,26 @@ class Fig12BootstrapConfig(Config):
 
     section: ClassVar[str] = "fig12_bootstrap"
 
-    seeds: tuple = param((0, 1, 2, 3, 4), check_nonempty, "seed", check_int, low=0)
-    """the sweep: one DVC cell per seed."""
-    layout: str = param("three_rooms_7x7", check_named_env)
-    """the world by name, one whose goals are states (psi reads the goal's observation): a built-in LavaWorld
-    (``one_room_7x7`` | ``two_rooms_7x7`` | ``three_rooms_7x7``, the paper's | ``two_rooms_10x10``) or ``four_rooms``."""
-    gamma: float = param(0.9, check_number, 0.0, 1.0)
-    """external discount gamma_ext, in (0, 1); also the base of h = gamma ** distance."""
-    train_goal_fraction: float = param(0.5, check_number, 0.0, 1.0)
-    """fraction of the states drawn (per seed) as training goals, in (0, 1); the rest are test goals (section 4.2: a
-    random half)."""
-    arch: str = param("two_stream", check_choice, ARCHS)
-    """UVFA architecture: ``two_stream`` | ``partially_symmetric`` | ``concat``."""
-    h: str = param("distance", check_choice, HS)
-    """``distance`` (h = gamma ** ||phi(s, a) - psi(g)||_2) | ``dot``."""
-    rank: int = param(15, check_int)
-    """n, the embedding dimension."""
-    hidden: int = param(128, check_int)
-    """width of the two hidden ReLU layers of the MLPs."""
-    pretrain_steps: int = param(10000, check_int)
-    """updates of the pre-training on the training goals."""
-    max_samples: int = param(100000, check_int)
-    """added samples (the continuation's (transition, goal) pairs) at the last point."""
-    points_per_decade: int = param(2, check_int)
-    """log-spaced measurement points per decade of added samples, up to max_samples."""
-    batch_size: int = param(20, check_int)
-    """transitions per update."""
-    goal_batch: int = param(0, check_int, 0)
-    """goals per transition and update: 0 = one random goal per transition, k = k random goals shared by the batch,
-    >= G = all goals (see uvfa.learn.bootstrap.BootstrapConfig)."""
-    lr: float = param(0.005, check_number, 0.0, math.inf)
-    """Adam learning rate."""
-    target_update_every: int = param(0, check_int, 0)
-    """0 = bootstrap on the current model; k = targets from a copy refreshed every k updates."""
-    history_steps: int = param(100000, check_int)
-    """transitions of the seeded random-walk history (Algorithm 1, lines 2-5) that the updates draw from."""
-    episode_length: int = param(100, check_int)
-    """steps per episode of the random-walk history."""
-    tau: float = param(0.05, check_number, 0.0, math.inf)
-    """policy-quality temperature."""
+    seeds: tuple = ExperimentFields.seed_sweep((0, 1, 2, 3, 4), check_nonempty, "seed", check_int, low=0)
+    layout: str = ExperimentFields.named_world("three_rooms_7x7")
+    gamma: float = BootFields.gamma()
+    train_goal_fraction: float = Fields.train_goal_fraction(
+        0.5, check_number, 0.0, 1.0, suffix=" (section 4.2: a random half)"
+    )
+    arch: str = BootFields.arch()
+    h: str = BootFields.h()
+    rank: int = BootFields.rank(15)
+    hidden: int = BootFields.hidden()
+    pretrain_steps: int = _pretrain_steps(10000, check_int)
+    max_samples: int = _max_samples(100000, check_int, suffix=": (transition, goal) pairs")
+    points_per_decade: int = _points_per_decade(2, check_int, suffix="; the first at 1 sample")
+    batch_size: int = BootFields.batch_size()
+    goal_batch: int = BootFields.goal_batch()
+    lr: float = BootFields.lr()
+    target_update_every: int = BootFields.target_update_every()
+    history_steps: int = BootFields.history_steps()
+    episode_length: int = BootFields.episode_length()
+    tau: float = BootFields.tau()
 
 
 # --- the protocol ------------------------------------------------------------------------------------------------

@@ -97,8 +97,10 @@ class BootstrapConfig(Config):
     """Settings of :func:`train_bootstrap` (section 5.3).
 
     A learner's config, not a params section: each field's check raises a ValueError naming the bare field
-    (``steps must be an integer >= 1, got 0``). :meth:`from_config` takes the fields a stage's or an experiment's
-    config shares with it.
+    (``steps must be an integer >= 1, got 0``). ``BootstrapConfig.from_config(cfg, **overrides)``
+    (uvfa.core.validate.Config.from_config) takes the fields a stage's or an experiment's config shares with it, by
+    name: for the root stage's uvfa.core.config.BootstrapStageConfig steps, batch_size, lr, target_update_every,
+    held_out_fraction, seed, goal_batch and compiled; for the experiments, uvfa.experiments.bootstrapping.boot_config.
     """
 
     section: ClassVar[str] = ""
@@ -149,15 +151,6 @@ class BootstrapConfig(Config):
     def constant_lr(self) -> bool:
         """True when :func:`lr_at` is ``lr`` at every update."""
         return self.lr_final == 1.0 or self.lr_decay_from == 1.0
-
-    @classmethod
-    def from_config(cls, config: Any, **overrides: Any) -> BootstrapConfig:
-        """The learner config of a stage's or an experiment's config: every field of this class that ``config`` has
-        an attribute of the same name for, then ``overrides``; the other fields keep their defaults. For the root
-        stage's uvfa.core.config.BootstrapStageConfig that is steps, batch_size, lr, target_update_every,
-        held_out_fraction, seed, goal_batch and compiled."""
-        shared = {f.name: getattr(config, f.name) for f in dataclasses.fields(cls) if hasattr(config, f.name)}
-        return cls(**{**shared, **overrides})
 
 
 def lr_at(config: BootstrapConfig, step: int) -> float:

@@ -3,7 +3,8 @@
 
 A bad value raises a ConfigError naming ``section.key`` (:func:`config_from`). They live in the learn layer because
 the ``horde`` section's training settings are those of :class:`uvfa.learn.neural_horde.NeuralHordeConfig`, which
-checks them; docs/params.md is generated from their attribute docstrings (scripts/params_doc.py).
+checks them; docs/params.md is generated from their attribute docstrings and, for the fields other configs have too, the
+shared ones' docs (uvfa.core.validate; scripts/params_doc.py).
 """
 
 from __future__ import annotations
@@ -15,11 +16,12 @@ from typing import Any, ClassVar, Mapping
 from uvfa.core.config import from_mapping
 from uvfa.core.errors import ConfigError
 from uvfa.core.validate import (
+    DEVICES,
     Config,
+    Fields,
     check_choice,
     check_fraction,
     check_int,
-    check_open_unit,
     check_positive,
     check_seed,
     param,
@@ -44,7 +46,6 @@ __all__ = [
     "config_from",
 ]
 
-DEVICES = ("cpu", "cuda")
 MODES = ("shared", "separate")
 DEMON_KINDS = ("tabular", "neural")
 PHI_KINDS = ("tabular", "conv")
@@ -94,8 +95,7 @@ class ComputeConfig(Config):
 
     section: ClassVar[str] = "compute"
 
-    device: str = param("cpu", check_choice, DEVICES)
-    """``cpu`` | ``cuda``, for all conv work."""
+    device: str = Fields.device(suffix=", for all conv work")
     threads: int = param(2, check_int)
     """torch CPU threads for the conv work (pacman/README.md, "Threads")."""
 
@@ -128,40 +128,28 @@ class HordeConfig(Config):
     | ``separate`` (one such DQN per demon, the paper's; for a GPU)."""
     updates: int = 6000
     """b2: minibatch updates, every demon on each."""
-    batch_size: int = 32
-    """B: transitions per update (DQN's 32)."""
+    batch_size: int = Fields.transition_batch_size(32, None, suffix=" (DQN's 32)")
     lr: float = 0.0005
     """learning rate of the optimiser."""
     optimiser: str = "adam"
     """``adam`` (supplement B) | ``rmsprop`` (DQN's; torch's defaults) | ``sgd`` (plain, no momentum)."""
     loss: str = "huber"
     """TD loss: ``huber`` (DQN's error clipping) | ``mse``."""
-    target_update_every: int = 250
-    """0 = no target network; k = targets from a frozen copy refreshed every k updates."""
+    target_update_every: int = Fields.target_update_every(250, None)
     grad_clip: float = 10.0
     """max global L2 norm of the gradient (over all demons together); 0 = none."""
-    gamma: float = param(0.95, check_open_unit)
-    """gamma_ext of the pseudo-discount (supplement C: 0.95)."""
+    gamma: float = Fields.gamma(0.95)
     seed: int = 1
     """seed of the weights and the minibatches (the reference Horde uses seed + 1)."""
-    log_every: int = param(250, check_int)
-    """updates per point of the loss curve."""
+    log_every: int = Fields.log_every(250, check_int)
 
     def check_together(self) -> None:
         self.neural(self.seed)  # NeuralHordeConfig checks the training settings, naming horde.<key> itself
 
     def neural(self, seed: int) -> NeuralHordeConfig:
-        """The :class:`NeuralHordeConfig` of these settings with ``seed``."""
-        return NeuralHordeConfig(
-            updates=self.updates,
-            batch_size=self.batch_size,
-            lr=self.lr,
-            optimiser=self.optimiser,
-            loss=self.loss,
-            target_update_every=self.target_update_every,
-            grad_clip=self.grad_clip,
-            seed=seed,
-        )
+        """The :class:`NeuralHordeConfig` of these settings with ``seed``: its every field, by name
+        (uvfa.core.validate.Config.from_config)."""
+        return NeuralHordeConfig.from_config(self, seed=seed)
 
 
 @dataclass(frozen=True)
@@ -170,8 +158,7 @@ class FactoriseConfig(Config):
 
     section: ClassVar[str] = "factorise"
 
-    rank: int = param(10, check_int)
-    """n, the embedding dimension (supplement C: 10)."""
+    rank: int = Fields.rank(10, check_int, suffix=" (supplement C: 10)")
 
 
 @dataclass(frozen=True)
@@ -205,8 +192,7 @@ class RegressConfig(Config):
     """Adam learning rate of conv phi (conv only)."""
     seed: int = param(2, check_seed)
     """seed of initialisation and minibatches."""
-    log_every: int = param(100, check_int)
-    """steps per point of the loss curves."""
+    log_every: int = Fields.log_every(100, check_int, suffix=" (psi's and conv phi's)")
 
 
 @dataclass(frozen=True)
