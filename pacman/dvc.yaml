@@ -199,7 +199,6 @@ stages:
       - ../src/uvfa/plots/__init__.py
       - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
-      - ../stages/_pacman.py
       - ../stages/pacman_horde.py
       - data/experience.mcap
     params:
@@ -302,7 +301,6 @@ stages:
       - ../src/uvfa/plots/__init__.py
       - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
-      - ../stages/_pacman.py
       - ../stages/pacman_horde.py
       - data/experience.mcap
       - data/horde/goals.parquet
@@ -657,7 +655,6 @@ stages:
       - ../src/uvfa/plots/pacman.py
       - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
-      - ../stages/_pacman.py
       - ../stages/pacman_evaluate.py
       - data/horde/goals.parquet
       - models/horde.pt

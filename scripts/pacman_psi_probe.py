@@ -26,23 +26,22 @@ sys.path.insert(0, str(ROOT / "stages"))
 import _common  # noqa: E402, F401  first: it pins the CPU kernels before numpy and torch load
 
 import numpy as np  # noqa: E402
-import pacman_evaluate  # noqa: E402
 import pandas as pd  # noqa: E402
 import torch  # noqa: E402
 
 from uvfa.envs import ms_pacman as mp  # noqa: E402
 from uvfa.experiments import pacman as P  # noqa: E402
+from uvfa.experiments.pacman import read_goals  # noqa: E402
 from uvfa.learn.pacman import load_tabular_horde  # noqa: E402
+from uvfa.learn.pacman_config import SECTIONS  # noqa: E402
 from uvfa.pipeline.params import load_params  # noqa: E402
 
-from _pacman import read_goals  # noqa: E402
-
-#: policy -> the policy index behind its run seeds (pacman_evaluate.run_seed): the evaluate stage's for uvfa and
+#: policy -> the policy index behind its run seeds (P.run_seed): the evaluate stage's for uvfa and
 #: span; for psi_ls 10, an index no stage policy has
 PROBE_POLICIES = {
-    "uvfa": pacman_evaluate.POLICIES.index("uvfa"),
+    "uvfa": P.POLICIES.index("uvfa"),
     "psi_ls": 10,
-    "span": pacman_evaluate.POLICIES.index("span"),
+    "span": P.POLICIES.index("span"),
 }
 
 
@@ -52,17 +51,17 @@ def main() -> None:
     p.add_argument("--workers", type=int, default=None, help="reach-run processes (default: evaluate.workers)")
     args = p.parse_args()
     proj = Path(args.project)
-    params = load_params(str(proj / "params.yaml"), pacman_evaluate.SECTIONS)
+    params = load_params(str(proj / "params.yaml"), SECTIONS)
     cfg = params.config("evaluate")
     goals = read_goals(str(proj / "data/horde/goals.parquet"))
     split = goals["split"].to_numpy()
     train, test = np.flatnonzero(split == "train"), np.flatnonzero(split == "test")
-    specs = [pacman_evaluate.horde_spec(str(proj / f"models/{n}.json")) for n in ("horde", "reference")]
+    specs = [P.horde_spec(str(proj / f"models/{n}.json")) for n in ("horde", "reference")]
     if any(kind != "tabular" for _, _, kind in specs):
         raise SystemExit("error: the probe reads tabular demons (horde.demons: tabular)")
     q_horde = load_tabular_horde(str(proj / "models/horde.pt"), len(train))
     q_own = load_tabular_horde(str(proj / "models/reference.pt"), len(test))
-    psi, phi, kind = pacman_evaluate.load_uvfa(str(proj / "models/uvfa.pt"), str(proj / "models/uvfa.json"), "cpu")
+    psi, phi, kind = P.load_uvfa(str(proj / "models/uvfa.pt"), str(proj / "models/uvfa.json"), "cpu")
     if kind != "tabular":
         raise SystemExit("error: the probe reads a tabular phi (regress.phi: tabular)")
     with torch.no_grad():
@@ -76,10 +75,10 @@ def main() -> None:
     env, cells = P.reach_env(cfg.max_steps, "active"), mp.legal_cells()
     jobs, plan = [], []
     for j, g in enumerate(test):
-        starts = pacman_evaluate.pellet_starts(env, int(g), cfg, cells)
+        starts = P.pellet_starts(env, int(g), cfg, cells)
         for name, k in PROBE_POLICIES.items():
             for m, ghosts in enumerate(mp.GHOSTS):
-                seed = pacman_evaluate.run_seed(cfg, int(g), k, m)
+                seed = P.run_seed(cfg, int(g), k, m)
                 jobs.append(P.ReachJob(int(g), starts, tables[name][j], cfg.tau, cfg.max_steps, seed, ghosts))
                 plan.append((name, ghosts))
     runs = P.run_reach_jobs(jobs, cfg.workers if args.workers is None else args.workers)
@@ -90,7 +89,7 @@ def main() -> None:
         ]
     )
     # pooled over the test pellets with its 95% Wilson interval, as the stage pools reach_rates.csv
-    pooled = pacman_evaluate.reach_table(reach).set_index(["policy", "ghosts"])
+    pooled = P.reach_table(reach).set_index(["policy", "ghosts"])
     for name in PROBE_POLICIES:
         agree = float((tables[name].argmax(axis=2) == q_own.argmax(axis=2)).mean())
         for ghosts in mp.GHOSTS:

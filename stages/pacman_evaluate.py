@@ -35,117 +35,42 @@ import pandas as pd
 import torch
 
 from uvfa.core.errors import InputError
-from uvfa.data.io import provenance, read_json, write_csv, write_json, write_parquet
+from uvfa.data.io import provenance, write_csv, write_json, write_parquet
 from uvfa.envs import ms_pacman as mp
 from uvfa.experiments.pacman import (
+    FIGURE_PELLETS,
+    GHOSTS,
+    POLICIES,
     ReachJob,
     demon_q_cells,
-    draw_starts,
     goal_blind_psi,
+    horde_spec,
+    load_demons,
+    load_uvfa,
     map_correlation,
     map_mse,
     nearest,
     network_policy,
+    pellet_starts,
     reach_env,
+    reach_intervals,
     reach_runs,
+    reach_table,
+    read_goals,
     run_reach_jobs,
+    run_seed,
     span_q,
     uvfa_q,
-    wilson_interval,
 )
-from uvfa.learn.pacman import conv_phi, conv_phi_table, load_horde, load_tabular_horde
+from uvfa.learn.pacman import conv_phi_table
 from uvfa.learn.pacman_config import SECTIONS, as_dict
 from uvfa.models.networks import resolve_device
-from uvfa.models.pacman import PsiMLP
-from uvfa.models.state import load_state
 from uvfa.pipeline.params import load_params, params_done
 from uvfa.plots.pacman import reach_rates, state_factors, value_maps
-
-from _pacman import read_goals
-
-# "blind" last, so the other policies keep the run seeds (run_seed: by policy index) of before
-POLICIES = ("uvfa", "random", "demon", "nearest", "span", "blind")
-GHOSTS = mp.GHOSTS  # active (the game), frozen (parked off the maze: navigation without survival)
-FIGURE_PELLETS = 5  # test pellets drawn in value_maps.png (Fig. 10 shows five); the metrics cover all of them
-
-
-def horde_spec(path: str) -> tuple[np.ndarray, str, str]:
-    """pellets, mode and demon kind (tabular | neural) of a horde stage's JSON."""
-    spec = read_json(path)
-    try:
-        return np.array(spec["pellets"], dtype=np.int64), str(spec["mode"]), str(spec.get("demons", "neural"))
-    except (KeyError, TypeError, ValueError):
-        raise InputError(f"{path}: lacks pellets or mode (rerun its horde stage)") from None
-
-
-def demons(path: str, mode: str, kind: str, n: int, device):
-    """(Q tables (G, C, A) or None, network or None) of a saved Horde."""
-    if kind == "tabular":
-        return load_tabular_horde(path, n), None
-    return None, load_horde(path, mode, n, device)
-
-
-def pellet_starts(env, pellet: int, cfg, cells: np.ndarray) -> np.ndarray:
-    """(evaluate.starts, 2) the start cells of a test pellet, the same for every policy (seeded by evaluate.seed)."""
-    return draw_starts(env, pellet, cfg.starts, np.random.default_rng([cfg.seed, pellet]), cells)
-
-
-def run_seed(cfg, pellet: int, policy: int, ghosts: int) -> tuple[int, ...]:
-    """The seed sequence of one (pellet, policy index, ghost setting index)'s runs: each run set draws its own."""
-    return (cfg.seed, pellet, policy + 1, ghosts)
 
 
 def ratio(a: float, b: float) -> float | None:
     return float(a / b) if b > 0 else None
-
-
-def reach_table(reach: pd.DataFrame) -> pd.DataFrame:
-    """ghosts, policy, rate, low, high, runs: each policy's runs pooled over the test pellets, 95% Wilson interval."""
-    rows = []
-    for (ghosts, policy), runs in reach.groupby(["ghosts", "policy"], sort=False):
-        k, n = int(runs["reached"].sum()), len(runs)
-        low, high = wilson_interval(k, n)
-        rows.append(
-            {"ghosts": ghosts, "policy": policy, "rate": k / n, "low": float(low), "high": float(high), "runs": n}
-        )
-    return pd.DataFrame(rows, columns=["ghosts", "policy", "rate", "low", "high", "runs"])
-
-
-def reach_intervals(table: pd.DataFrame) -> dict:
-    """{ghosts: {policy: {rate, low, high, runs}}} of :func:`reach_table`'s rows."""
-    out: dict = {}
-    for row in table.itertuples(index=False):
-        out.setdefault(row.ghosts, {})[row.policy] = {
-            "rate": row.rate,
-            "low": row.low,
-            "high": row.high,
-            "runs": int(row.runs),
-        }
-    return out
-
-
-def load_uvfa(path: str, config_path: str, device):
-    """(psi, phi) of the regress stage: phi a (C, A, n) table or a conv phi (uvfa.learn.pacman.conv_phi)."""
-    spec = read_json(config_path)
-    try:
-        rank, kind, hidden, layers = int(spec["rank"]), spec["phi"], int(spec["hidden"]), int(spec["layers"])
-    except (KeyError, TypeError, ValueError):
-        raise InputError(f"{config_path}: lacks rank, phi, hidden or layers (rerun pacman_regress)") from None
-    state = load_state(path)
-    psi = PsiMLP(rank, hidden, layers)
-    try:
-        psi.load_state_dict({k[4:]: v for k, v in state.items() if k.startswith("psi.")})
-        if kind == "tabular":
-            phi = state["phi_table"].double().numpy()
-            if phi.shape != (len(mp.legal_cells()), 4, rank):
-                raise RuntimeError(f"phi_table has shape {tuple(phi.shape)}")
-        else:
-            phi = conv_phi(rank)
-            phi.load_state_dict({k[4:]: v for k, v in state.items() if k.startswith("phi.")})
-            phi = phi.to(device).eval()
-    except (RuntimeError, KeyError) as exc:
-        raise InputError(f"{path}: does not match {config_path} ({str(exc).splitlines()[0]})") from None
-    return psi.eval(), phi, kind
 
 
 def main() -> None:
@@ -181,8 +106,8 @@ def main() -> None:
     test_h, mode_r, kind_r = horde_spec(args.reference_config)
     if not np.array_equal(train_h, train) or not np.array_equal(test_h, test):
         raise InputError(f"{args.horde} / {args.reference}: pellets differ from the split in {args.goals}")
-    q_horde, horde = demons(args.horde, mode_h, kind_h, len(train), device)
-    q_ref, reference = demons(args.reference, mode_r, kind_r, len(test), device)
+    q_horde, horde = load_demons(args.horde, mode_h, kind_h, len(train), device)
+    q_ref, reference = load_demons(args.reference, mode_r, kind_r, len(test), device)
     psi, phi, kind = load_uvfa(args.uvfa, args.uvfa_config, device)
 
     env = reach_env(cfg.max_steps, "active")

@@ -28,15 +28,13 @@ from uvfa.data import pacman_log
 from uvfa.data.io import provenance, write_csv, write_json, write_parquet
 from uvfa.data.replay import load_replay
 from uvfa.envs import ms_pacman as mp
-from uvfa.experiments.pacman import split_pellets
+from uvfa.experiments.pacman import read_goals, split_pellets
 from uvfa.learn.pacman import pellet_eats, train_demons, train_tabular_demons
 from uvfa.learn.pacman_config import SECTIONS, as_dict
 from uvfa.models.networks import resolve_device
 from uvfa.models.state import save_state
 from uvfa.pipeline.params import load_params, params_done
 from uvfa.plots.pipeline import loss_curve
-
-from _pacman import read_goals
 
 
 def main() -> None:

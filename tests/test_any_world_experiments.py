@@ -65,3 +65,15 @@ def test_bootstrapping_on_four_rooms(which):
         )
         key = "policy_quality_test"
     assert rows and all(r["layout"] == WORLD and math.isfinite(r[key]) for r in rows)
+
+
+def test_figd_runs_on_any_named_world_whose_goals_are_states():
+    from uvfa.experiments import reachability as R
+
+    assert R.parse_run("four_rooms-ds_shared") == ("four_rooms", "ds_shared")
+    with pytest.raises(ConfigError, match=r"figD_embeddings\.runs: each run must be 'env/model' with env one of"):
+        R.parse_run("minigrid_empty_5x5-ds_shared")  # goals are sets of states
+    cfg = R.FigDConfig(runs=("four_rooms-ds_shared",), seeds=1, steps=20, eval_every=10, hidden=8, history_steps=500)
+    rows, extras = R.figD_cell(cfg, "four_rooms-ds_shared")
+    assert extras["cells"].shape == (68, 3) and extras["projection"].shape == (1, 68, 2)
+    assert rows[-1]["step"] == 20 and math.isfinite(rows[-1]["policy_quality"])

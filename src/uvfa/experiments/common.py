@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import functools
 import math
+import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -291,12 +292,15 @@ def two_stage_start(
     n_actions: int,
     arch_param: str = "arch",
     rank_param: str = "rank",
+    timings: dict | None = None,
 ) -> tuple[Any, Any, Any]:
     """Stage 1 of two-stage training (section 3.1): the rank-n SVD of the training goals' data matrix
     (uvfa.core.matrix.data_matrix: form ``V`` the S x G_T matrix of V* = max_a Q*, section 4.1's M of (s, g) pairs,
     phi targets (S, n); form ``Q`` the (S * A) x G_T matrix of Q*, phi targets (S, A, n)), and a fresh dot-product
     model of ``arch`` for stage 2, initialised from torch seed ``seed``. ``arch_param`` / ``rank_param`` name the
-    params in errors. Returns (model, targets, generator): the generator goes on to draw stage 2's minibatches."""
+    params in errors; ``timings``, when given, gets ``stage1_seconds`` (the data matrix and its SVD, without the
+    model's initialisation). Returns (model, targets, generator): the generator goes on to draw stage 2's
+    minibatches."""
     import torch
 
     from uvfa.core.matrix import data_matrix
@@ -306,9 +310,12 @@ def two_stage_start(
     if form not in FORMS:
         raise ConfigError(f"form: must be one of {', '.join(FORMS)}, got {form!r}")
     check_shared_inputs(arch, x_states, x_goals, arch_param)
+    start = time.perf_counter()
     matrix = data_matrix(q_star, train, form)
     check_rank(rank_param, rank, *matrix.shape)
     targets = factor_targets(matrix, rank, n_actions=n_actions if form == "Q" else None)
+    if timings is not None:  # the SVD timed apart: the paper's Fig. 3 leaves stage 1 out of its time axis
+        timings["stage1_seconds"] = time.perf_counter() - start
     generator = torch.Generator().manual_seed(seed)
     model = build_uvfa(
         arch, form, "dot", x_states.shape[1], x_goals.shape[1], n_actions, rank, hidden, generator=generator

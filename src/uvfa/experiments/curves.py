@@ -13,7 +13,6 @@ inputs). Where their rows differ, each config says so once, in its ClassVars and
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar
@@ -184,7 +183,7 @@ def fig3_cell(cfg: Fig3Config | LavaFig3Config, method: str) -> tuple[list[dict]
     ``lava_fig3_learning_curves`` the goal counts, and the floors of both splits, uvfa.core.metrics.split_floors) and
     timing rows (method, form, seed, step, seconds of training up to the point, evaluation excluded; for
     ``lava_fig3_learning_curves`` also ``factorise_seconds``, two_stage_dot's stage 1 timed apart, as the paper omits
-    it from its plots: the SVD and the model's initialisation; 0 for the e2e methods).
+    it from its plots: the data matrix and its SVD; 0 for the e2e methods).
     """
     import torch
 
@@ -218,7 +217,7 @@ def fig3_cell(cfg: Fig3Config | LavaFig3Config, method: str) -> tuple[list[dict]
         common = dict(lr=cfg.lr, batch_size=cfg.batch_size, eval_fn=eval_fn, eval_every=cfg.eval_every)
         stage1_seconds = 0.0
         if method == "two_stage_dot":
-            start = time.perf_counter()
+            timed: dict = {}
             model, targets, generator = two_stage_start(
                 "two_stream",
                 form,
@@ -231,8 +230,9 @@ def fig3_cell(cfg: Fig3Config | LavaFig3Config, method: str) -> tuple[list[dict]
                 seed,
                 mdp.n_actions,
                 rank_param=f"{section}.rank",
+                timings=timed,
             )
-            stage1_seconds = time.perf_counter() - start
+            stage1_seconds = timed["stage1_seconds"]
             curve = train_two_stage(
                 model, x_states, targets.phi, x_goals[train], targets.psi, cfg.steps, generator=generator, **common
             )

@@ -24,14 +24,31 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
+import pandas as pd
 import torch
 from torch import nn
 from tqdm import tqdm
 
+from uvfa.core.errors import InputError
+from uvfa.data.io import read_json, read_parquet
 from uvfa.envs import ms_pacman as mp
 from uvfa.learn.neural_horde import demon_values
+from uvfa.learn.pacman import conv_phi, load_horde, load_tabular_horde
+from uvfa.models.pacman import PsiMLP
+from uvfa.models.state import load_state
 
 __all__ = [
+    "FIGURE_PELLETS",
+    "GHOSTS",
+    "POLICIES",
+    "horde_spec",
+    "load_demons",
+    "load_uvfa",
+    "pellet_starts",
+    "reach_intervals",
+    "reach_table",
+    "read_goals",
+    "run_seed",
     "Policy",
     "ReachJob",
     "ReachRuns",
@@ -311,3 +328,97 @@ def run_reach_jobs(jobs: list[ReachJob], workers: int) -> list[ReachRuns]:
 
     with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=multiprocessing.get_context("spawn")) as pool:
         return list(pool.map(run_reach_job, jobs))
+
+
+# --- the evaluate stage's inputs and tables (pacman_evaluate, scripts/pacman_psi_probe.py) -------------------
+
+
+def read_goals(path: str) -> pd.DataFrame:
+    """The goals table, checked: 150 pellets in order, split train | test | unused."""
+    goals = read_parquet(path, ["pellet", "split", "x", "y", "fx", "fy"])
+    if not np.array_equal(goals["pellet"].to_numpy(), np.arange(mp.N_PELLETS)):
+        raise InputError(f"{path}: must list the {mp.N_PELLETS} pellets in order")
+    if not set(goals["split"]) <= {"train", "test", "unused"} or not {"train", "test"} <= set(goals["split"]):
+        raise InputError(f"{path}: split must be train, test or unused, with at least one train and one test pellet")
+    return goals
+
+
+# "blind" last, so the other policies keep the run seeds (run_seed: by policy index) of before
+POLICIES = ("uvfa", "random", "demon", "nearest", "span", "blind")
+GHOSTS = mp.GHOSTS  # active (the game), frozen (parked off the maze: navigation without survival)
+FIGURE_PELLETS = 5  # test pellets drawn in value_maps.png (Fig. 10 shows five); the metrics cover all of them
+
+
+def horde_spec(path: str) -> tuple[np.ndarray, str, str]:
+    """pellets, mode and demon kind (tabular | neural) of a horde stage's JSON."""
+    spec = read_json(path)
+    try:
+        return np.array(spec["pellets"], dtype=np.int64), str(spec["mode"]), str(spec.get("demons", "neural"))
+    except (KeyError, TypeError, ValueError):
+        raise InputError(f"{path}: lacks pellets or mode (rerun its horde stage)") from None
+
+
+def load_demons(path: str, mode: str, kind: str, n: int, device):
+    """(Q tables (G, C, A) or None, network or None) of a saved Horde."""
+    if kind == "tabular":
+        return load_tabular_horde(path, n), None
+    return None, load_horde(path, mode, n, device)
+
+
+def pellet_starts(env, pellet: int, cfg, cells: np.ndarray) -> np.ndarray:
+    """(evaluate.starts, 2) the start cells of a test pellet, the same for every policy (seeded by evaluate.seed)."""
+    return draw_starts(env, pellet, cfg.starts, np.random.default_rng([cfg.seed, pellet]), cells)
+
+
+def run_seed(cfg, pellet: int, policy: int, ghosts: int) -> tuple[int, ...]:
+    """The seed sequence of one (pellet, policy index, ghost setting index)'s runs: each run set draws its own."""
+    return (cfg.seed, pellet, policy + 1, ghosts)
+
+
+def reach_table(reach: pd.DataFrame) -> pd.DataFrame:
+    """ghosts, policy, rate, low, high, runs: each policy's runs pooled over the test pellets, 95% Wilson interval."""
+    rows = []
+    for (ghosts, policy), runs in reach.groupby(["ghosts", "policy"], sort=False):
+        k, n = int(runs["reached"].sum()), len(runs)
+        low, high = wilson_interval(k, n)
+        rows.append(
+            {"ghosts": ghosts, "policy": policy, "rate": k / n, "low": float(low), "high": float(high), "runs": n}
+        )
+    return pd.DataFrame(rows, columns=["ghosts", "policy", "rate", "low", "high", "runs"])
+
+
+def reach_intervals(table: pd.DataFrame) -> dict:
+    """{ghosts: {policy: {rate, low, high, runs}}} of :func:`reach_table`'s rows."""
+    out: dict = {}
+    for row in table.itertuples(index=False):
+        out.setdefault(row.ghosts, {})[row.policy] = {
+            "rate": row.rate,
+            "low": row.low,
+            "high": row.high,
+            "runs": int(row.runs),
+        }
+    return out
+
+
+def load_uvfa(path: str, config_path: str, device):
+    """(psi, phi) of the regress stage: phi a (C, A, n) table or a conv phi (uvfa.learn.pacman.conv_phi)."""
+    spec = read_json(config_path)
+    try:
+        rank, kind, hidden, layers = int(spec["rank"]), spec["phi"], int(spec["hidden"]), int(spec["layers"])
+    except (KeyError, TypeError, ValueError):
+        raise InputError(f"{config_path}: lacks rank, phi, hidden or layers (rerun pacman_regress)") from None
+    state = load_state(path)
+    psi = PsiMLP(rank, hidden, layers)
+    try:
+        psi.load_state_dict({k[4:]: v for k, v in state.items() if k.startswith("psi.")})
+        if kind == "tabular":
+            phi = state["phi_table"].double().numpy()
+            if phi.shape != (len(mp.legal_cells()), 4, rank):
+                raise RuntimeError(f"phi_table has shape {tuple(phi.shape)}")
+        else:
+            phi = conv_phi(rank)
+            phi.load_state_dict({k[4:]: v for k, v in state.items() if k.startswith("phi.")})
+            phi = phi.to(device).eval()
+    except (RuntimeError, KeyError) as exc:
+        raise InputError(f"{path}: does not match {config_path} ({str(exc).splitlines()[0]})") from None
+    return psi.eval(), phi, kind

@@ -1,7 +1,8 @@
 """Reachability embeddings (supplement D; ``figD_embeddings``): h = gamma ** D learned by bootstrapping.
 
-Each cell is one "env-model" run (:func:`parse_run`): a figD world (:data:`FIGD_ENVS`, each an entry of the one
-world registry, uvfa.envs.world.WORLDS, built by ``make_world(name, None, gamma)``), goals its states (all of them,
+Each cell is one "env-model" run (:func:`parse_run`): a world of the one registry, uvfa.envs.world.WORLDS, by
+figD's own name for it (:data:`FIGD_ENVS`) or by its registry name (any that its name alone builds and whose goals are
+states: :data:`FIGD_WORLDS`), built by ``make_world(name, None, gamma)``, goals its states (all of them,
 or all but lava: ``lava_goals``), and one of supplement D's models (uvfa.models.reachability.MODELS). V models learn
 by V-only bootstrapping with the world's model T (uvfa.learn.bootstrap, supplement D), Q by Equation 1; every seed's
 learning curve of policy quality and MSE against ``World.q_star``, then a 2-D PCA of the final state embeddings and
@@ -30,7 +31,7 @@ from uvfa.core.errors import ConfigError
 from uvfa.core.metrics import held_out_scores
 from uvfa.core.validate import Config, check_choice, check_flag, check_int, check_nonempty, check_number, param
 from uvfa.data.io import read_csvs, write_csv
-from uvfa.envs.world import World, make_world
+from uvfa.envs.world import BUILTIN_STATE_GOAL_NAMES, World, make_world
 from uvfa.experiments.bootstrapping import BootFields, boot_config, history_for, pairs_per_update
 from uvfa.experiments.common import WORLD_ORDER, CellResult, ExperimentFields, Sweep, model_q, row_params
 from uvfa.learn.bootstrap import DivergenceError, train_bootstrap
@@ -42,6 +43,7 @@ __all__ = [
     "figD_cell_result",
     "figD_report",
     "FIGD_ENVS",
+    "FIGD_WORLDS",
     "FIGD_INPUTS",
     "GRID_FEATURES",
     "FigDConfig",
@@ -56,8 +58,9 @@ __all__ = [
     "state_embeddings",
 ]
 
-#: figD environments: the run's env name (the public names of experiments/params.yaml's runs) -> the world's name in
-#: the registry (uvfa.envs.world.WORLDS): the 8x8 four-rooms (uvfa.envs.gridworld.FOUR_ROOMS_8X8), the 2-room 10x10
+#: figD's own names for its environments (the public names of experiments/params.yaml's runs) -> the world's name in
+#: the registry (uvfa.envs.world.WORLDS); a run may also name any registered world that its name alone builds and
+#: whose goals are states (uvfa.envs.world.BUILTIN_STATE_GOAL_NAMES: four_rooms, one_room_7x7, ...). These are: the 8x8 four-rooms (uvfa.envs.gridworld.FOUR_ROOMS_8X8), the 2-room 10x10
 #: LavaWorld, the same with each room's entry cell beside its own door (uvfa.envs.lavaworld.LAVA_2X10_PORTAL_ENTRIES)
 #: and the open 8x8 grid (uvfa.envs.gridworld.OPEN_GRID_8X8).
 FIGD_ENVS = {
@@ -66,6 +69,9 @@ FIGD_ENVS = {
     "lava_2x10_portal": "two_rooms_10x10_portal",
     "open_grid_8x8": "open_grid_8x8",
 }
+
+#: every env name a run may take: figD's own, then the registry's
+FIGD_WORLDS = (*FIGD_ENVS, *(n for n in BUILTIN_STATE_GOAL_NAMES if n not in FIGD_ENVS))
 
 GRID_FEATURES = ("onehot", "coords")
 #: figD_embeddings.inputs: the networks' inputs as they are, or standardised per feature over the states.
@@ -78,10 +84,11 @@ def parse_run(run: str, param: str = "figD_embeddings.runs") -> tuple[str, str]:
     The params use '-' so that each run names a DVC matrix cell (figD_embeddings_cell@env-model).
     """
     parts = run.replace("/", "-", 1).split("-") if isinstance(run, str) else []
-    if len(parts) != 2 or parts[0] not in FIGD_ENVS or parts[1] not in MODELS:
+    if len(parts) != 2 or parts[0] not in FIGD_WORLDS or parts[1] not in MODELS:
         raise ConfigError(
-            f"{param}: each run must be 'env/model' with env one of {', '.join(FIGD_ENVS)} and model "
-            f"one of {', '.join(MODELS)}, got {run!r}"
+            f"{param}: each run must be 'env/model' with env one of {', '.join(FIGD_ENVS)} or a registered world whose "
+            f"goals are states ({', '.join(n for n in FIGD_WORLDS if n not in FIGD_ENVS)}) and model one of "
+            f"{', '.join(MODELS)}, got {run!r}"
         )
     return parts[0], parts[1]
 
@@ -123,8 +130,9 @@ class FigDConfig(Config):
     )
     """the sweep, "env-model", one DVC cell each: env one of ``four_rooms_8x8`` (:data:`FOUR_ROOMS_8X8`),
     ``lava_2x10`` (the 2-room 10x10 LavaWorld, pixels), ``lava_2x10_portal`` (the same with each room's entry cell
-    beside its own door, so that steps are symmetric: :data:`LAVA_2X10_PORTAL_ENTRIES`) or ``open_grid_8x8`` (for the
-    embedding projection); model
+    beside its own door, so that steps are symmetric: :data:`LAVA_2X10_PORTAL_ENTRIES`), ``open_grid_8x8`` (for the
+    embedding projection), or any registered world that its name alone builds and whose goals are states
+    (``four_rooms``, ``two_rooms_7x7``, ...: :data:`FIGD_WORLDS`); model
     one of ``ds_shared`` (V, D_S, phi = psi) and ``da_shared`` (V, D_A, phi = psi_2), supplement D's main models;
     ``ds_unshared`` and ``da_unshared`` (separate phi and psi networks, the ablation); ``q`` (Q, D_S, phi(s, a))."""
     seeds: int = BootFields.seeds(3)
@@ -165,8 +173,9 @@ class FigDConfig(Config):
 
 
 def figd_world(name: str, gamma: float) -> World:
-    """figD environment ``name`` (a key of :data:`FIGD_ENVS`): the registry's world it maps to."""
-    return make_world(FIGD_ENVS[name], None, gamma)
+    """figD environment ``name`` (one of :data:`FIGD_WORLDS`): the registry's world it names (through
+    :data:`FIGD_ENVS` for figD's own names)."""
+    return make_world(FIGD_ENVS.get(name, name), None, gamma)
 
 
 def standardised(x: np.ndarray) -> np.ndarray:
