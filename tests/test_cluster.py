@@ -102,13 +102,13 @@ def test_two_cells_on_two_nodes_equal_a_sequential_dvc_repro(cluster, sequential
 
 
 def test_a_failing_cell_is_reported_and_leaves_no_output_and_no_lock_entry(cluster, tmp_path):
-    repo = _project(tmp_path / "repo", [1, 1000])  # rank 1000 exceeds the 68 x 68 matrix: the cell exits 2
+    repo = _project(tmp_path / "repo", [1, 1000])  # rank 1000 exceeds the 68 x 68 data matrix: the cell exits 2
     lines: list[str] = []
     report = run_stages(repo / "experiments", ["fig5_rank"], log=lines.append)
     status = {r.stage: r.status for r in report.results}
     assert status == {"fig5_rank_cell@1": "ran", "fig5_rank_cell@1000": "failed", "fig5_rank": "skipped"}
     (failed,) = report.failed
-    assert "rank 1000 exceeds the 68 x 68 matrix" in failed.error
+    assert "rank 1000 exceeds the 68 x 68 data matrix" in failed.error
     assert any("fig5_rank_cell@1000: FAILED (exit 2)" in line for line in lines)
     assert not (repo / OUTS / "cells/rank_1000.csv").exists()
     assert (repo / OUTS / "cells/rank_1.csv").is_file()  # the other cell's result is kept ...
