@@ -235,30 +235,19 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--check", action="store_true", help="exit 1 if docs/params.md is stale; write nothing")
     args = p.parse_args(argv)
-    missing = [
-        f"{rel}: {section}.{name}"
-        for rel, schema, _ in PARAMS_FILES
-        for section, cls in schema.items()
-        for name in undocumented(cls)
-    ]
-    if missing:
-        print(
-            "fields without a meaning (attribute docstring or shared doc):\n  " + "\n  ".join(dict.fromkeys(missing)),
-            file=sys.stderr,
-        )
-        return 1
-    twice = [
-        f"{rel}: {section}.{name}"
-        for rel, schema, _ in PARAMS_FILES
-        for section, cls in schema.items()
-        for name in documented_twice(cls)
-    ]
-    if twice:
-        print(
-            "fields with both an attribute docstring and a shared doc:\n  " + "\n  ".join(dict.fromkeys(twice)),
-            file=sys.stderr,
-        )
-        return 1
+    for find, what in (
+        (undocumented, "fields without a meaning (attribute docstring or shared doc)"),
+        (documented_twice, "fields with both an attribute docstring and a shared doc"),
+    ):
+        found = [
+            f"{rel}: {section}.{name}"
+            for rel, schema, _ in PARAMS_FILES
+            for section, cls in schema.items()
+            for name in find(cls)
+        ]
+        if found:
+            print(f"{what}:\n  " + "\n  ".join(dict.fromkeys(found)), file=sys.stderr)
+            return 1
     text = render()
     if args.check:
         problem = stale(text, OUTPUT.read_text() if OUTPUT.is_file() else None)

@@ -42,12 +42,13 @@ from uvfa.learn.neural_horde import (
     train_neural_horde,
 )
 from uvfa.learn.pacman_config import MODES, HordeConfig, RegressConfig
-from uvfa.learn.training import LearningCurve, Recorder
+from uvfa.learn.training import Draw, LearningCurve, Recorder, draw_minibatch
 from uvfa.models.networks import init_
 from uvfa.models.pacman import ConvPhi, PsiMLP
 from uvfa.models.state import load_state
 
 __all__ = [
+    "fit_minibatches",
     "N_ACTIONS",
     "TABULAR_POINTS",
     "conv_phi",
@@ -236,6 +237,38 @@ def demon_matrix(
 # ---------------------------------------------------------------------------------------------
 
 
+def fit_minibatches(
+    model: nn.Module,
+    loss_of: Callable[[torch.Tensor], torch.Tensor],
+    n: int,
+    steps: int,
+    batch_size: int,
+    lr: float,
+    log_every: int,
+    generator: torch.Generator,
+    device: torch.device,
+) -> LearningCurve:
+    """The regressions' one loop: ``steps`` Adam steps (``lr``) of ``loss_of(idx)`` on minibatches of ``batch_size``
+    row indices into range(``n``), drawn uniformly with replacement from ``generator``
+    (uvfa.learn.training.draw_minibatch); the curve's loss is the mean minibatch loss over each ``log_every`` steps
+    (and the last)."""
+    opt = torch.optim.Adam(model.parameters(), lr=lr)
+    recorder = Recorder(device, None, model)
+    total, window = 0.0, 0
+    for step in range(1, steps + 1):
+        (idx,) = draw_minibatch(generator, Draw(n, batch_size))
+        loss = loss_of(idx)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        total += float(loss.detach())
+        window += 1
+        if step % log_every == 0 or step == steps:
+            recorder.record(step, total / window)
+            total, window = 0.0, 0
+    return recorder.curve()
+
+
 def fit_psi(
     x: np.ndarray, target: np.ndarray, cfg: RegressConfig, generator: torch.Generator
 ) -> tuple[PsiMLP, LearningCurve]:
@@ -252,21 +285,18 @@ def fit_psi(
             f"x (G, F) and target (G, n) must have the same rows, got {tuple(x_t.shape)} and {tuple(y_t.shape)}"
         )
     model = init_(PsiMLP(y_t.shape[1], cfg.hidden, cfg.layers, x_t.shape[1]), generator)
-    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
-    recorder = Recorder(torch.device("cpu"), None, model)
-    total, window = 0.0, 0
-    for step in range(1, cfg.steps + 1):
-        idx = torch.randint(x_t.shape[0], (cfg.batch_size,), generator=generator)
-        loss = torch.mean((model(x_t[idx]) - y_t[idx]) ** 2)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
-        total += float(loss.detach())
-        window += 1
-        if step % cfg.log_every == 0 or step == cfg.steps:
-            recorder.record(step, total / window)
-            total, window = 0.0, 0
-    return model, recorder.curve()
+    curve = fit_minibatches(
+        model,
+        lambda idx: torch.mean((model(x_t[idx]) - y_t[idx]) ** 2),
+        x_t.shape[0],
+        cfg.steps,
+        cfg.batch_size,
+        cfg.lr,
+        cfg.log_every,
+        generator,
+        torch.device("cpu"),
+    )
+    return model, curve
 
 
 def tabular_phi(
@@ -324,22 +354,15 @@ def fit_conv_phi(
     action_t = torch.as_tensor(np.asarray(action, dtype=np.int64))
     y_t = torch.as_tensor(np.asarray(target, dtype=np.float32))
     model = init_horde_(conv_phi(y_t.shape[1]), generator).to(device)
-    opt = torch.optim.Adam(model.parameters(), lr=cfg.phi_lr)
-    recorder = Recorder(device, None, model)
-    total, window = 0.0, 0
-    for step in range(1, cfg.phi_steps + 1):
-        idx = torch.randint(len(action_t), (cfg.phi_batch_size,), generator=generator)
+
+    def loss_of(idx: torch.Tensor) -> torch.Tensor:
         x = observe(idx.numpy()).to(device)
-        loss = torch.mean((model(x, action_t[idx].to(device)) - y_t[idx].to(device)) ** 2)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
-        total += float(loss.detach())
-        window += 1
-        if step % cfg.log_every == 0 or step == cfg.phi_steps:
-            recorder.record(step, total / window)
-            total, window = 0.0, 0
-    return model, recorder.curve()
+        return torch.mean((model(x, action_t[idx].to(device)) - y_t[idx].to(device)) ** 2)
+
+    curve = fit_minibatches(
+        model, loss_of, len(action_t), cfg.phi_steps, cfg.phi_batch_size, cfg.phi_lr, cfg.log_every, generator, device
+    )
+    return model, curve
 
 
 @torch.no_grad()
