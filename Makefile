@@ -6,7 +6,7 @@ BIN := $(abspath $(VENV))/bin
 STAMP := $(VENV)/.installed
 RUN := PATH="$(BIN):$$PATH"
 
-.PHONY: setup repro verify lint test test-fast test-repeat bench experiments ray-experiments pacman clean
+.PHONY: setup repro verify lint test test-fast test-repeat bench experiments ray-experiments experiments-sequential pacman clean
 
 setup: $(STAMP)
 
@@ -48,14 +48,15 @@ bench: $(STAMP)
 	$(RUN) python benchmarks/horde.py
 
 # The paper's figures: `make experiments`, or one of them: `make fig5_rank`. experiments/ is a DVC project of its
-# own; every stage builds its own world and ground truth, so it reads no root pipeline artefact.
-experiments: $(STAMP)
-	cd experiments && $(RUN) dvc repro
-
-# The same cells on Ray (docs/cluster.md): the stale ones at once, one per core, or over the cluster at RAY_ADDRESS;
-# recorded in experiments/dvc.lock as dvc repro records them. One figure: make ray-experiments EXPERIMENT=fig5_rank.
-ray-experiments: $(STAMP)
+# own; every stage builds its own world and ground truth, so it reads no root pipeline artefact. `make experiments`
+# runs the stale cells on Ray (docs/cluster.md), one per core, or over the cluster at RAY_ADDRESS, recorded in
+# experiments/dvc.lock as a sequential `dvc repro` records them (`make experiments-sequential`: that repro itself).
+# One figure's cells and report: make experiments EXPERIMENT=fig5_rank. `make ray-experiments` is the same target.
+experiments ray-experiments: $(STAMP)
 	$(RUN) uvfa ray-repro -C experiments $(EXPERIMENT)
+
+experiments-sequential: $(STAMP)
+	cd experiments && $(RUN) dvc repro $(EXPERIMENT)
 
 # fig3 and fig7 have a four-rooms half and a LavaWorld half (lava_fig3_learning_curves, lava_fig7_interpolation).
 fig3_learning_curves fig7_interpolation: $(STAMP)
