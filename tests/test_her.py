@@ -1,0 +1,121 @@
+"""Hindsight relabelling that ends where the pseudo-discount says (uvfa.learn.her): on a corridor and a lava room,
+every relabelled transition is terminal exactly where gamma_{g'}(s') = 0, where the stock SB3 buffer keeps the
+stored done; and a DQN learns with it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from stable_baselines3 import DQN, HerReplayBuffer
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+from uvfa.envs.goal_env import GoalEnvView
+from uvfa.envs.world import world_from_text
+from uvfa.learn.her import PseudoDiscountHerReplayBuffer
+
+CORRIDOR = "      \n"  # 6 free cells in a row: state k at column k; actions 0 up, 1 right, 2 down, 3 left
+LAVA_ROOM = "E.L\n...\n..D\n"  # one room of a LavaWorld: L is lava (externally terminal)
+
+
+def walk(world, start: int, goal: int, actions: list[int], buffer_cls, n_sampled_goal: int = 4):
+    """The buffer after one episode from ``start`` towards ``goal`` by ``actions`` (the view's steps stored as SB3's
+    off-policy loop stores them), its VecEnv, and the view's per-step infos."""
+    venv = DummyVecEnv([lambda: GoalEnvView(world, max_episode_steps=None)])
+    view = venv.envs[0]
+    buffer = buffer_cls(
+        100,
+        venv.observation_space,
+        venv.action_space,
+        env=venv,
+        device="cpu",
+        n_sampled_goal=n_sampled_goal,
+        goal_selection_strategy="future",
+    )
+    obs, info = view.reset(options={"goal": goal, "state": start})
+    infos = [info]
+    for k, a in enumerate(actions):
+        next_obs, reward, terminated, truncated, info = view.step(a)
+        done = terminated or truncated or k == len(actions) - 1  # the last step ends the stored episode
+        buffer.add(
+            {key: v[None] for key, v in obs.items()},
+            {key: v[None] for key, v in next_obs.items()},
+            np.array([[a]]),
+            np.array([reward], dtype=np.float32),
+            np.array([done]),
+            [{**info, "TimeLimit.truncated": bool(done and not terminated)}],
+        )
+        infos.append(info)
+        obs = next_obs
+        if terminated:
+            break
+    return buffer, venv, infos
+
+
+def virtual(buffer, n: int = 400):
+    """n relabelled samples: (reward, done, next achieved == relabelled desired) as numpy arrays."""
+    batch = np.random.default_rng(0).integers(0, buffer.size(), n)
+    samples = buffer._get_virtual_samples(batch, np.zeros(n, dtype=np.int64))
+    hit = (samples.next_observations["achieved_goal"] == samples.observations["desired_goal"]).all(dim=1)
+    return samples.rewards.numpy().ravel(), samples.dones.numpy().ravel(), hit.numpy()
+
+
+def test_a_relabelled_success_in_mid_episode_is_terminal_only_with_the_pseudo_discount():
+    world = world_from_text("gridworld", CORRIDOR, 0.9)
+    # from state 0 rightwards towards goal 5, stopped after 4 steps (truncated, not terminal): every stored done is
+    # 0 but the last; relabelled goals are the states the walk went through
+    for cls, terminal_on_success in ((HerReplayBuffer, False), (PseudoDiscountHerReplayBuffer, True)):
+        np.random.seed(0)  # SB3's relabelling draws with numpy's global generator
+        buffer, _, _ = walk(world, 0, 5, [1, 1, 1, 1], cls)
+        reward, done, hit = virtual(buffer)
+        assert hit.any() and (~hit).any()
+        np.testing.assert_array_equal(reward, hit.astype(np.float32))  # both recompute the reward
+        if terminal_on_success:
+            np.testing.assert_array_equal(done, hit.astype(np.float32))  # gamma_g'(s') = 0 exactly on success
+        else:  # the stock buffer: a relabelled success in mid-episode keeps done 0 and bootstraps past its goal
+            assert ((reward == 1) & (done == 0)).any()
+
+
+def test_entering_lava_stays_terminal_for_every_relabelled_goal():
+    world = world_from_text("lavaworld", LAVA_ROOM, 0.9)
+    lava = int(np.flatnonzero(world.lava)[0])
+    start = int(np.flatnonzero((world.cells[:, 1] == 0) & (world.cells[:, 2] == 1))[0])  # the cell left of the lava
+    goal = int(np.flatnonzero((world.cells[:, 1] == 2) & (world.cells[:, 2] == 0))[0])
+    np.random.seed(0)
+    buffer, _, infos = walk(world, start, goal, [1], PseudoDiscountHerReplayBuffer)
+    assert infos[-1]["state"] == lava and infos[-1]["terminal"]
+    assert buffer.terminals[0, 0]
+    _, done, _ = virtual(buffer, 50)
+    np.testing.assert_array_equal(done, np.ones(50, dtype=np.float32))  # gamma_ext(lava) = 0 whatever g'
+
+
+def test_a_step_without_the_terminal_flag_is_refused():
+    world = world_from_text("gridworld", CORRIDOR, 0.9)
+    venv = DummyVecEnv([lambda: GoalEnvView(world, max_episode_steps=None)])
+    buffer = PseudoDiscountHerReplayBuffer(10, venv.observation_space, venv.action_space, env=venv, device="cpu")
+    obs, _ = venv.envs[0].reset(seed=0)
+    one = {k: v[None] for k, v in obs.items()}
+    with pytest.raises(ValueError, match=r"lacks 'terminal'"):
+        buffer.add(one, one, np.array([[0]]), np.array([0.0], dtype=np.float32), np.array([False]), [{}])
+
+
+def test_dqn_learns_with_the_buffer_on_the_goal_view():
+    torch.manual_seed(0)
+    world = world_from_text("gridworld", CORRIDOR, 0.9)
+    venv = DummyVecEnv([lambda: GoalEnvView(world, max_episode_steps=20)])
+    venv.seed(0)
+    model = DQN(
+        "MultiInputPolicy",
+        venv,
+        replay_buffer_class=PseudoDiscountHerReplayBuffer,
+        replay_buffer_kwargs={"n_sampled_goal": 4, "goal_selection_strategy": "future"},
+        learning_starts=40,
+        train_freq=1,
+        gamma=0.9,
+        policy_kwargs={"net_arch": [32]},
+        seed=0,
+        device="cpu",
+    )
+    model.learn(300)
+    assert isinstance(model.replay_buffer, PseudoDiscountHerReplayBuffer) and model.replay_buffer.size() == 300
+    assert model.replay_buffer.terminals[: model.replay_buffer.size()].sum() == 0  # a corridor has no lava
