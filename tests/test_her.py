@@ -119,3 +119,33 @@ def test_dqn_learns_with_the_buffer_on_the_goal_view():
     model.learn(300)
     assert isinstance(model.replay_buffer, PseudoDiscountHerReplayBuffer) and model.replay_buffer.size() == 300
     assert model.replay_buffer.terminals[: model.replay_buffer.size()].sum() == 0  # a corridor has no lava
+
+
+def test_the_goal_view_table_is_the_views_observation_of_each_pair():
+    from uvfa.learn.her import goal_view_table
+
+    world = world_from_text("lavaworld", LAVA_ROOM, 0.9)
+    view = GoalEnvView(world, observation="coords", goal="onehot", max_episode_steps=None)
+    table = goal_view_table(world, "coords", "onehot")
+    n_s = world.n_states
+    assert table["observation"].shape == (world.n_goals * n_s, 2)
+    for g in range(world.n_goals):
+        for s in range(n_s):
+            if world.mdp.gamma_ext[s] == 0 or s == g:
+                continue  # the view starts nowhere terminal nor at its goal
+            obs, _ = view.reset(options={"goal": g, "state": s})
+            for key in obs:
+                np.testing.assert_array_equal(table[key][g * n_s + s], obs[key])
+
+
+def test_dqn_q_table_is_its_q_net_on_each_pair():
+    from uvfa.learn.her import dqn_q_table, goal_view_table
+
+    world = world_from_text("gridworld", CORRIDOR, 0.9)
+    venv = DummyVecEnv([lambda: GoalEnvView(world, max_episode_steps=20)])
+    model = DQN("MultiInputPolicy", venv, policy_kwargs={"net_arch": [8]}, seed=0, device="cpu", learning_starts=10)
+    q = dqn_q_table(model, world, chunk=7)  # chunks that do not divide the 36 pairs
+    assert q.shape == (world.n_goals, world.n_states, world.n_actions)
+    row = {k: torch.as_tensor(v[[2 * world.n_states + 4]]) for k, v in goal_view_table(world).items()}
+    with torch.no_grad():
+        np.testing.assert_allclose(q[2, 4], model.policy.q_net(row)[0].double().numpy(), rtol=1e-6, atol=1e-7)
