@@ -236,51 +236,41 @@ def test_check_together_only_where_fields_are_tied():
 
 
 def test_direct_construction_validates_with_the_params_messages():
-    from uvfa.experiments import (
-        bootstrapping,
-        completion,
-        curves,
-        extrapolation,
-        factors,
-        horde,
-        interpolation,
-        reachability,
-        transfer,
-    )
+    from uvfa.experiments.registry import SECTIONS as S  # section -> config class
     from uvfa.learn.neural_horde import NeuralHordeConfig
 
     cases = [
         (
-            lambda: extrapolation.Fig8Config(seeds=(0, -1)),
+            lambda: S["fig8_extrapolation"](seeds=(0, -1)),
             "fig8_extrapolation.seeds: must be a list of integers >= 0, got [0, -1]",
         ),
-        (lambda: extrapolation.Fig8Config(test_room=-1), "fig8_extrapolation.test_room: must be >= 0, got -1"),
+        (lambda: S["fig8_extrapolation"](test_room=-1), "fig8_extrapolation.test_room: must be >= 0, got -1"),
         (
-            lambda: curves.Fig3Config(methods=("sgd",)),
+            lambda: S["fig3_learning_curves"](methods=("sgd",)),
             "fig3_learning_curves.methods: each must be one of e2e_concat, e2e_dot, two_stage_dot, got 'sgd'",
         ),
-        (lambda: completion.Fig5Config(sparsity=1.0), "fig5_rank.sparsity: must lie in [0, 1), got 1.0"),
+        (lambda: S["fig5_rank"](sparsity=1.0), "fig5_rank.sparsity: must lie in [0, 1), got 1.0"),
         (
-            lambda: factors.Fig2Config(tsne_iterations=10),
+            lambda: S["fig2_embeddings"](tsne_iterations=10),
             "fig2_embeddings.tsne_iterations: must be >= 250 (sklearn's minimum), got 10",
         ),
         (
-            lambda: horde.Fig9Config(rank=13),
+            lambda: S["fig9_horde"](rank=13),
             "fig9_horde.rank: rank 13 exceeds the 12 columns (n_demons) of the data matrix; lower it",
         ),
-        (lambda: horde.Fig9Config(b3_max=250), "fig9_horde.b3_max: must be a multiple of b3_min = 100, got 250"),
+        (lambda: S["fig9_horde"](b3_max=250), "fig9_horde.b3_max: must be a multiple of b3_min = 100, got 250"),
         (
-            lambda: interpolation.LavaFig7Config(samples=(100, 0)),
+            lambda: S["lava_fig7_interpolation"](samples=(100, 0)),
             "lava_fig7_interpolation.samples: must be a list of integers >= 1, got [100, 0]",
         ),
-        (lambda: completion.Fig13Config(env="four_room"), "fig13_completion.env: must be one of "),
+        (lambda: S["fig13_completion"](env="four_room"), "fig13_completion.env: must be one of "),
         (
-            lambda: bootstrapping.Fig11Config(held_out_fractions=()),
+            lambda: S["fig11_bootstrap"](held_out_fractions=()),
             "fig11_bootstrap.held_out_fractions: must list at least one fraction",
         ),
-        (lambda: transfer.Fig12BootstrapConfig(seeds=()), "fig12_bootstrap.seeds: must list at least one seed"),
-        (lambda: reachability.FigDConfig(runs=()), "figD_embeddings.runs: must list at least one env/model run"),
-        (lambda: reachability.FigDConfig(runs=("mars/q",)), "figD_embeddings.runs: each run must be 'env/model'"),
+        (lambda: S["fig12_bootstrap"](seeds=()), "fig12_bootstrap.seeds: must list at least one seed"),
+        (lambda: S["figD_embeddings"](runs=()), "figD_embeddings.runs: must list at least one env/model run"),
+        (lambda: S["figD_embeddings"](runs=("mars/q",)), "figD_embeddings.runs: each run must be 'env/model'"),
         (lambda: NeuralHordeConfig(lr=0.0), "horde.lr: must be a finite number > 0, got 0.0"),
         (
             lambda: NeuralHordeConfig(grad_clip=-1.0),
