@@ -121,12 +121,10 @@ def test_dqn_learns_with_the_buffer_on_the_goal_view():
     assert model.replay_buffer.terminals[: model.replay_buffer.size()].sum() == 0  # a corridor has no lava
 
 
-def test_the_goal_view_table_is_the_views_observation_of_each_pair():
-    from uvfa.learn.her import goal_view_table
-
+def test_the_pair_observations_are_the_views_observation_of_each_pair():
     world = world_from_text("lavaworld", LAVA_ROOM, 0.9)
     view = GoalEnvView(world, observation="coords", goal="onehot", max_episode_steps=None)
-    table = goal_view_table(world, "coords", "onehot")
+    table = view.pair_observations()
     n_s = world.n_states
     assert table["observation"].shape == (world.n_goals * n_s, 2)
     for g in range(world.n_goals):
@@ -139,13 +137,14 @@ def test_the_goal_view_table_is_the_views_observation_of_each_pair():
 
 
 def test_dqn_q_table_is_its_q_net_on_each_pair():
-    from uvfa.learn.her import dqn_q_table, goal_view_table
+    from uvfa.learn.her import dqn_q_table
 
     world = world_from_text("gridworld", CORRIDOR, 0.9)
     venv = DummyVecEnv([lambda: GoalEnvView(world, max_episode_steps=20)])
     model = DQN("MultiInputPolicy", venv, policy_kwargs={"net_arch": [8]}, seed=0, device="cpu", learning_starts=10)
-    q = dqn_q_table(model, world, chunk=7)  # chunks that do not divide the 36 pairs
+    view = venv.envs[0]
+    q = dqn_q_table(model, view, chunk=7)  # chunks that do not divide the 36 pairs
     assert q.shape == (world.n_goals, world.n_states, world.n_actions)
-    row = {k: torch.as_tensor(v[[2 * world.n_states + 4]]) for k, v in goal_view_table(world).items()}
+    row = {k: torch.as_tensor(v[[2 * world.n_states + 4]]) for k, v in view.pair_observations().items()}
     with torch.no_grad():
         np.testing.assert_allclose(q[2, 4], model.policy.q_net(row)[0].double().numpy(), rtol=1e-6, atol=1e-7)

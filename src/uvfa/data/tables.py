@@ -17,9 +17,7 @@ import numpy as np
 
 from uvfa.core.config import GYM_KEYS, EnvConfig
 from uvfa.core.errors import ConfigError, InputError
-from uvfa.core.mdp import TabularMDP
 from uvfa.data.io import check_input_file, read_parquet, read_parquet_metadata
-from uvfa.envs.gridworld import Layout, parse_layout
 from uvfa.envs.world import LAYOUT_FILE_NAMES, World, check_world_name, load_world, world_from_text
 
 __all__ = [
@@ -29,7 +27,6 @@ __all__ = [
     "env_settings",
     "env_world",
     "read_dynamics",
-    "read_env",
     "read_goal_table_q",
     "read_table_q",
     "read_world",
@@ -121,16 +118,6 @@ def read_world(states_path: str, dynamics_path: str | None = None) -> World:
         if not np.array_equal(next_state, world.mdp.next_state):
             raise InputError(f"{dynamics_path}: transitions do not match the layout in {states_path}")
     return world
-
-
-def read_env(states_path: str, dynamics_path: str) -> tuple[Layout, TabularMDP]:
-    """Gridworld layout and tabular model from the env stage's tables (the four-rooms experiments)."""
-    world = read_world(states_path, dynamics_path)
-    if world.kind != "gridworld":
-        raise InputError(
-            f"{states_path}: this needs a gridworld (env.name four_rooms or file), but the tables hold a {world.kind}"
-        )
-    return parse_layout(world.text, source=str(states_path)), world.mdp
 
 
 def check_indices(values: np.ndarray, bound: int, what: str, path: str, other: str) -> None:

@@ -210,6 +210,17 @@ class GoalEnvView(gym.Env):
         chars[r, h, w] = "A" if world.dirs is None else HEADINGS[int(world.dirs[self._state]) % 4]
         return "\n\n".join("\n".join("".join(row) for row in room) for room in chars) + "\n"
 
+    def pair_observations(self, goals=None) -> dict[str, np.ndarray]:
+        """The observation of every (goal, state) pair, goal-major (row k * S + s for goals[k]): what :meth:`reset`
+        with ``options={"goal": goals[k], "state": s}`` would return, as (G * S, F) float32 arrays of each key, for
+        scoring a goal-conditioned Q against Q* on every pair (supplement A). ``goals`` (G,): default every goal."""
+        goals = np.arange(self.n_goals) if goals is None else np.asarray(goals, dtype=np.int64)
+        return {
+            "observation": np.tile(self._features, (len(goals), 1)),
+            "achieved_goal": np.tile(self._goal_features[self._achieved], (len(goals), 1)),
+            "desired_goal": np.repeat(self._goal_features[goals], self.n_states, axis=0),
+        }
+
     # ---- GoalEnv API (vectorised over a batch of (achieved, desired) pairs) -------------------------------
 
     def compute_reward(self, achieved_goal, desired_goal, info=None):

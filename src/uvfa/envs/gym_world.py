@@ -36,7 +36,7 @@ from uvfa.envs.gym_enum import (
 from uvfa.envs.lavaworld import FREE, WALL
 from uvfa.envs.world import World
 
-__all__ = ["cells_and_terrain", "enumerate_env", "gym_mdp", "gym_world", "world_from_tables", "world_metadata"]
+__all__ = ["cells_and_terrain", "enumerate_env", "gym_mdp", "gym_world", "gym_metadata", "world_from_tables"]
 
 
 def enumerate_env(cfg, keep_copies: bool = False) -> tuple[Enumeration, np.ndarray | None]:
@@ -123,7 +123,7 @@ def gym_world(cfg) -> World:
     )
 
 
-def world_metadata(world: World) -> dict:
+def gym_metadata(world: World) -> dict:
     """What :func:`world_from_tables` needs beyond the states table's columns, for its metadata."""
     return {
         "goal_values": json.dumps(list(world.goal_values)),

@@ -397,7 +397,7 @@ def world_metadata(world: World, gamma: float) -> dict:
     uvfa.envs.gym_world.world_from_tables): the states table's metadata beside its provenance."""
     extra = {}
     if world.kind == "gym":
-        from uvfa.envs.gym_world import world_metadata as gym_metadata
+        from uvfa.envs.gym_world import gym_metadata
 
         extra = gym_metadata(world)
     return {

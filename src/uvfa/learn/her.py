@@ -23,7 +23,7 @@ import numpy as np
 from stable_baselines3 import HerReplayBuffer
 from stable_baselines3.common.type_aliases import DictReplayBufferSamples
 
-__all__ = ["PseudoDiscountHerReplayBuffer", "dqn_q_table", "goal_view_table"]
+__all__ = ["PseudoDiscountHerReplayBuffer", "dqn_q_table"]
 
 
 class PseudoDiscountHerReplayBuffer(HerReplayBuffer):
@@ -71,38 +71,17 @@ class PseudoDiscountHerReplayBuffer(HerReplayBuffer):
         return samples._replace(dones=self.to_torch(np.asarray(done, dtype=np.float32).reshape(-1, 1)))
 
 
-def goal_view_table(
-    world, observation: str = "onehot", goal: str = "onehot", goals: np.ndarray | None = None
-) -> dict[str, np.ndarray]:
-    """The goal-env view's observation of every (goal, state) pair, goal-major (row g_index * S + s), as
-    uvfa.envs.goal_env.GoalEnvView(world, observation, goal) builds one: ``observation`` (G * S, F) the state's
-    features, ``achieved_goal`` (G * S, F_g) the goal the state achieves, ``desired_goal`` (G * S, F_g) the goal's;
-    float32. ``goals`` (G,) goal indices, default every goal. For scoring a goal-conditioned Q against Q* on every
-    pair (supplement A), as the UVFAs are scored."""
-    goals = np.arange(world.n_goals) if goals is None else np.asarray(goals, dtype=np.int64)
-    states = np.arange(world.n_states)
-    x = np.asarray(world.features(observation), dtype=np.float32)  # (S, F)
-    y = np.asarray(world.goal_features(goal), dtype=np.float32)  # (G_all, F_g)
-    achieved = np.asarray(world.mdp.goal_of(states), dtype=np.int64)
-    return {
-        "observation": np.tile(x, (len(goals), 1)),
-        "achieved_goal": np.tile(y[achieved], (len(goals), 1)),
-        "desired_goal": np.repeat(y[goals], len(states), axis=0),
-    }
-
-
-def dqn_q_table(
-    model, world, observation: str = "onehot", goal: str = "onehot", goals: np.ndarray | None = None, chunk: int = 4096
-) -> np.ndarray:
+def dqn_q_table(model, view, goals: np.ndarray | None = None, chunk: int = 4096) -> np.ndarray:
     """(G, S, A) float64: a Stable-Baselines3 DQN's Q(s, a, g) (its ``policy.q_net``) on every (goal, state) pair of
-    :func:`goal_view_table`, evaluated ``chunk`` rows at a time without gradient."""
+    the goal-env view it learned on (uvfa.envs.goal_env.GoalEnvView.pair_observations), evaluated ``chunk`` rows at
+    a time without gradient, for scoring against Q* as the UVFAs are scored."""
     import torch
 
-    table = goal_view_table(world, observation, goal, goals)
+    table = view.pair_observations(goals)
     n = len(table["observation"])
     out = []
     with torch.no_grad():
         for i in range(0, n, chunk):
             batch = {k: torch.as_tensor(v[i : i + chunk], device=model.device) for k, v in table.items()}
             out.append(model.policy.q_net(batch).cpu().double().numpy())
-    return np.concatenate(out).reshape(n // world.n_states, world.n_states, -1)
+    return np.concatenate(out).reshape(n // view.n_states, view.n_states, -1)
