@@ -45,6 +45,7 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/baselines.py
       - ../src/uvfa/experiments/bootstrapping.py
       - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
@@ -58,6 +59,7 @@ stages:
       - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/her.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
@@ -73,6 +75,7 @@ stages:
       - ../src/uvfa/pipeline/contract.py
       - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/baselines.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
@@ -122,6 +125,7 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/baselines.py
       - ../src/uvfa/experiments/bootstrapping.py
       - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
@@ -135,6 +139,7 @@ stages:
       - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/her.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
@@ -150,6 +155,7 @@ stages:
       - ../src/uvfa/pipeline/contract.py
       - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/baselines.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
@@ -215,6 +221,7 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/baselines.py
       - ../src/uvfa/experiments/bootstrapping.py
       - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
@@ -228,6 +235,7 @@ stages:
       - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/her.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
@@ -243,6 +251,7 @@ stages:
       - ../src/uvfa/pipeline/contract.py
       - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/baselines.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
@@ -299,6 +308,7 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/baselines.py
       - ../src/uvfa/experiments/bootstrapping.py
       - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
@@ -312,6 +322,7 @@ stages:
       - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/her.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
@@ -327,6 +338,7 @@ stages:
       - ../src/uvfa/pipeline/contract.py
       - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/baselines.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
@@ -392,6 +404,7 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/baselines.py
       - ../src/uvfa/experiments/bootstrapping.py
       - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
@@ -405,6 +418,7 @@ stages:
       - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/her.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
@@ -420,6 +434,7 @@ stages:
       - ../src/uvfa/pipeline/contract.py
       - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/baselines.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
@@ -473,6 +488,7 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/baselines.py
       - ../src/uvfa/experiments/bootstrapping.py
       - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
@@ -486,6 +502,7 @@ stages:
       - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/her.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
@@ -501,6 +518,7 @@ stages:
       - ../src/uvfa/pipeline/contract.py
       - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/baselines.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
@@ -561,6 +579,7 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/baselines.py
       - ../src/uvfa/experiments/bootstrapping.py
       - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
@@ -574,6 +593,7 @@ stages:
       - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/her.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
@@ -589,6 +609,7 @@ stages:
       - ../src/uvfa/pipeline/contract.py
       - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/baselines.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
@@ -658,6 +679,7 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/baselines.py
       - ../src/uvfa/experiments/bootstrapping.py
       - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
@@ -671,6 +693,7 @@ stages:
       - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/her.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
@@ -686,6 +709,7 @@ stages:
       - ../src/uvfa/pipeline/contract.py
       - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/baselines.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
@@ -743,6 +767,7 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/baselines.py
       - ../src/uvfa/experiments/bootstrapping.py
       - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
@@ -756,6 +781,7 @@ stages:
       - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/her.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
@@ -771,6 +797,7 @@ stages:
       - ../src/uvfa/pipeline/contract.py
       - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/baselines.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
@@ -842,6 +869,7 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/baselines.py
       - ../src/uvfa/experiments/bootstrapping.py
       - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
@@ -855,6 +883,7 @@ stages:
       - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/her.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
@@ -870,6 +899,7 @@ stages:
       - ../src/uvfa/pipeline/contract.py
       - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/baselines.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
@@ -932,6 +962,7 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/baselines.py
       - ../src/uvfa/experiments/bootstrapping.py
       - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
@@ -945,6 +976,7 @@ stages:
       - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/her.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
@@ -960,6 +992,7 @@ stages:
       - ../src/uvfa/pipeline/contract.py
       - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/baselines.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
@@ -1031,6 +1064,7 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/baselines.py
       - ../src/uvfa/experiments/bootstrapping.py
       - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
@@ -1044,6 +1078,7 @@ stages:
       - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/her.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
@@ -1059,6 +1094,7 @@ stages:
       - ../src/uvfa/pipeline/contract.py
       - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/baselines.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
@@ -1116,6 +1152,7 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/baselines.py
       - ../src/uvfa/experiments/bootstrapping.py
       - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
@@ -1129,6 +1166,7 @@ stages:
       - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/her.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
@@ -1144,6 +1182,7 @@ stages:
       - ../src/uvfa/pipeline/contract.py
       - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/baselines.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
@@ -1202,6 +1241,7 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/baselines.py
       - ../src/uvfa/experiments/bootstrapping.py
       - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
@@ -1215,6 +1255,7 @@ stages:
       - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/her.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
@@ -1230,6 +1271,7 @@ stages:
       - ../src/uvfa/pipeline/contract.py
       - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/baselines.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
@@ -1302,6 +1344,7 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/baselines.py
       - ../src/uvfa/experiments/bootstrapping.py
       - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
@@ -1315,6 +1358,7 @@ stages:
       - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/her.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
@@ -1330,6 +1374,7 @@ stages:
       - ../src/uvfa/pipeline/contract.py
       - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/baselines.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
@@ -1400,6 +1445,7 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/baselines.py
       - ../src/uvfa/experiments/bootstrapping.py
       - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
@@ -1413,6 +1459,7 @@ stages:
       - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/her.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
@@ -1428,6 +1475,7 @@ stages:
       - ../src/uvfa/pipeline/contract.py
       - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/baselines.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
@@ -1485,6 +1533,7 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/baselines.py
       - ../src/uvfa/experiments/bootstrapping.py
       - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
@@ -1498,6 +1547,7 @@ stages:
       - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/her.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
@@ -1513,6 +1563,7 @@ stages:
       - ../src/uvfa/pipeline/contract.py
       - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/baselines.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
@@ -1581,6 +1632,7 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/baselines.py
       - ../src/uvfa/experiments/bootstrapping.py
       - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
@@ -1594,6 +1646,7 @@ stages:
       - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/her.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
@@ -1609,6 +1662,7 @@ stages:
       - ../src/uvfa/pipeline/contract.py
       - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/baselines.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
@@ -1664,6 +1718,7 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/baselines.py
       - ../src/uvfa/experiments/bootstrapping.py
       - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
@@ -1677,6 +1732,7 @@ stages:
       - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/her.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
@@ -1692,6 +1748,7 @@ stages:
       - ../src/uvfa/pipeline/contract.py
       - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/baselines.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
@@ -1761,6 +1818,7 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/baselines.py
       - ../src/uvfa/experiments/bootstrapping.py
       - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
@@ -1774,6 +1832,7 @@ stages:
       - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/her.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
@@ -1789,6 +1848,7 @@ stages:
       - ../src/uvfa/pipeline/contract.py
       - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/baselines.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
@@ -1873,6 +1933,7 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/baselines.py
       - ../src/uvfa/experiments/bootstrapping.py
       - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
@@ -1886,6 +1947,7 @@ stages:
       - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/her.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
@@ -1901,6 +1963,7 @@ stages:
       - ../src/uvfa/pipeline/contract.py
       - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/baselines.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
@@ -1957,6 +2020,7 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/baselines.py
       - ../src/uvfa/experiments/bootstrapping.py
       - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
@@ -1970,6 +2034,7 @@ stages:
       - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/her.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
@@ -1985,6 +2050,7 @@ stages:
       - ../src/uvfa/pipeline/contract.py
       - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/baselines.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
@@ -2057,6 +2123,7 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/baselines.py
       - ../src/uvfa/experiments/bootstrapping.py
       - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
@@ -2070,6 +2137,7 @@ stages:
       - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/her.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
@@ -2085,6 +2153,7 @@ stages:
       - ../src/uvfa/pipeline/contract.py
       - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/baselines.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
@@ -2172,6 +2241,7 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/baselines.py
       - ../src/uvfa/experiments/bootstrapping.py
       - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
@@ -2185,6 +2255,7 @@ stages:
       - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/her.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
@@ -2200,6 +2271,7 @@ stages:
       - ../src/uvfa/pipeline/contract.py
       - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/baselines.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
@@ -2288,6 +2360,7 @@ stages:
       - ../src/uvfa/envs/tabular.py
       - ../src/uvfa/envs/world.py
       - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/baselines.py
       - ../src/uvfa/experiments/bootstrapping.py
       - ../src/uvfa/experiments/common.py
       - ../src/uvfa/experiments/completion.py
@@ -2301,6 +2374,7 @@ stages:
       - ../src/uvfa/experiments/transfer.py
       - ../src/uvfa/learn/__init__.py
       - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/her.py
       - ../src/uvfa/learn/horde.py
       - ../src/uvfa/learn/kernels.py
       - ../src/uvfa/learn/neural_horde.py
@@ -2316,6 +2390,7 @@ stages:
       - ../src/uvfa/pipeline/contract.py
       - ../src/uvfa/pipeline/params.py
       - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/baselines.py
       - ../src/uvfa/plots/bootstrap.py
       - ../src/uvfa/plots/four_rooms.py
       - ../src/uvfa/plots/lavaworld.py
@@ -2332,4 +2407,139 @@ stages:
       - ../reports/experiments/figD_embeddings/projection.csv:
           cache: false
       - ../reports/experiments/figD_embeddings/figD_projection.png:
+          cache: false
+  baselines_cell:
+    matrix:
+      run: ${baselines.runs}
+    cmd: >-
+      python ../stages/cell.py baselines
+      --params params.yaml
+      --value ${item.run}
+      --out ../reports/experiments/baselines/cells/${item.run}.csv
+      --timings-out ../reports/experiments/baselines/cells/${item.run}_timings.csv
+    deps: *id001
+    params:
+      - baselines.steps
+      - baselines.seeds
+      - baselines.gamma
+      - baselines.train_goal_fraction
+      - baselines.episode_length
+      - baselines.state_features
+      - baselines.goal_features
+      - baselines.tau
+      - baselines.horde_updates
+      - baselines.horde_lr
+      - baselines.rank
+      - baselines.regress_steps
+      - baselines.regress_lr
+      - baselines.regress_batch_size
+      - baselines.hidden
+      - baselines.boot_steps
+      - baselines.boot_batch_size
+      - baselines.boot_goal_batch
+      - baselines.boot_lr
+      - baselines.boot_rank
+      - baselines.dqn_lr
+      - baselines.dqn_buffer_size
+      - baselines.dqn_learning_starts
+      - baselines.dqn_batch_size
+      - baselines.dqn_train_freq
+      - baselines.dqn_target_update_interval
+      - baselines.dqn_exploration_fraction
+      - baselines.dqn_exploration_final_eps
+      - baselines.dqn_hidden
+      - baselines.dqn_n_sampled_goal
+    outs:
+      - ../reports/experiments/baselines/cells/${item.run}.csv:
+          cache: false
+      - ../reports/experiments/baselines/cells/${item.run}_timings.csv:
+          cache: false
+  baselines:
+    cmd: >-
+      python ../stages/report.py baselines
+      --params params.yaml
+      --root ../reports/experiments
+    params:
+      - baselines.runs
+    deps:
+      - ../src/uvfa/__init__.py
+      - ../src/uvfa/core/__init__.py
+      - ../src/uvfa/core/completion.py
+      - ../src/uvfa/core/config.py
+      - ../src/uvfa/core/errors.py
+      - ../src/uvfa/core/factorise.py
+      - ../src/uvfa/core/goals.py
+      - ../src/uvfa/core/jit_cache.py
+      - ../src/uvfa/core/lazy.py
+      - ../src/uvfa/core/matrix.py
+      - ../src/uvfa/core/mdp.py
+      - ../src/uvfa/core/metrics.py
+      - ../src/uvfa/core/policy.py
+      - ../src/uvfa/core/truth.py
+      - ../src/uvfa/core/validate.py
+      - ../src/uvfa/core/vi_kernel.py
+      - ../src/uvfa/data/__init__.py
+      - ../src/uvfa/data/experience.py
+      - ../src/uvfa/data/io.py
+      - ../src/uvfa/data/pacman_log.py
+      - ../src/uvfa/data/replay.py
+      - ../src/uvfa/data/tables.py
+      - ../src/uvfa/envs/__init__.py
+      - ../src/uvfa/envs/goal_env.py
+      - ../src/uvfa/envs/gridworld.py
+      - ../src/uvfa/envs/gym_enum.py
+      - ../src/uvfa/envs/gym_world.py
+      - ../src/uvfa/envs/lava_layouts
+      - ../src/uvfa/envs/lavaworld.py
+      - ../src/uvfa/envs/ms_pacman.py
+      - ../src/uvfa/envs/tabular.py
+      - ../src/uvfa/envs/world.py
+      - ../src/uvfa/experiments/__init__.py
+      - ../src/uvfa/experiments/baselines.py
+      - ../src/uvfa/experiments/bootstrapping.py
+      - ../src/uvfa/experiments/common.py
+      - ../src/uvfa/experiments/completion.py
+      - ../src/uvfa/experiments/curves.py
+      - ../src/uvfa/experiments/extrapolation.py
+      - ../src/uvfa/experiments/factors.py
+      - ../src/uvfa/experiments/horde.py
+      - ../src/uvfa/experiments/interpolation.py
+      - ../src/uvfa/experiments/reachability.py
+      - ../src/uvfa/experiments/registry.py
+      - ../src/uvfa/experiments/transfer.py
+      - ../src/uvfa/learn/__init__.py
+      - ../src/uvfa/learn/bootstrap.py
+      - ../src/uvfa/learn/her.py
+      - ../src/uvfa/learn/horde.py
+      - ../src/uvfa/learn/kernels.py
+      - ../src/uvfa/learn/neural_horde.py
+      - ../src/uvfa/learn/td.py
+      - ../src/uvfa/learn/training.py
+      - ../src/uvfa/models/__init__.py
+      - ../src/uvfa/models/architectures.py
+      - ../src/uvfa/models/networks.py
+      - ../src/uvfa/models/pacman.py
+      - ../src/uvfa/models/reachability.py
+      - ../src/uvfa/models/state.py
+      - ../src/uvfa/pipeline/__init__.py
+      - ../src/uvfa/pipeline/contract.py
+      - ../src/uvfa/pipeline/params.py
+      - ../src/uvfa/plots/__init__.py
+      - ../src/uvfa/plots/baselines.py
+      - ../src/uvfa/plots/bootstrap.py
+      - ../src/uvfa/plots/four_rooms.py
+      - ../src/uvfa/plots/lavaworld.py
+      - ../src/uvfa/plots/pipeline.py
+      - ../stages/_common.py
+      - ../stages/_experiments.py
+      - ../stages/report.py
+      - ../reports/experiments/baselines/cells
+    outs:
+      - ../reports/experiments/baselines/results.csv:
+          cache: false
+      - ../reports/experiments/baselines/baselines.png:
+          cache: false
+      - ../reports/experiments/baselines/table.csv:
+          cache: false
+      - ../reports/experiments/baselines/table.md:
           cache: false

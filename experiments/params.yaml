@@ -291,3 +291,52 @@ figD_embeddings:
   lr_final: 0.1
   lava_goals: false
   tau: 0.05
+# The field's baselines beside the UVFA (uvfa.experiments.baselines): HER and goal-conditioned DQN
+# (Stable-Baselines3) against Algorithm 1 and direct bootstrapping, exact policy quality against steps.
+baselines:
+  runs:
+  - four_rooms-uvfa_horde
+  - four_rooms-uvfa_bootstrap
+  - four_rooms-her_dqn
+  - four_rooms-her_dqn_stock
+  - four_rooms-dqn_goal
+  - two_rooms_10x10-uvfa_horde
+  - two_rooms_10x10-uvfa_bootstrap
+  - two_rooms_10x10-her_dqn
+  - two_rooms_10x10-her_dqn_stock
+  - two_rooms_10x10-dqn_goal
+  - minigrid_fourrooms-uvfa_horde
+  - minigrid_fourrooms-uvfa_bootstrap
+  - minigrid_fourrooms-her_dqn
+  - minigrid_fourrooms-her_dqn_stock
+  - minigrid_fourrooms-dqn_goal
+  steps: [1000, 3162, 10000, 31623, 100000]
+  seeds: 5
+  gamma: 0.9
+  train_goal_fraction: 0.75
+  episode_length: 100
+  state_features: onehot
+  goal_features: coords
+  tau: 0.05
+  horde_updates: 10000000
+  horde_lr: 0.5
+  rank: 7
+  regress_steps: 10000
+  regress_lr: 0.005
+  regress_batch_size: 20
+  hidden: 128
+  boot_steps: 10000
+  boot_batch_size: 24
+  boot_goal_batch: 64
+  boot_lr: 0.001
+  boot_rank: 7
+  dqn_lr: 0.001
+  dqn_buffer_size: 100000
+  dqn_learning_starts: 1000
+  dqn_batch_size: 64
+  dqn_train_freq: 4
+  dqn_target_update_interval: 1000
+  dqn_exploration_fraction: 0.2
+  dqn_exploration_final_eps: 0.05
+  dqn_hidden: 128
+  dqn_n_sampled_goal: 4

@@ -55,6 +55,8 @@ def main() -> None:
 
     cells = cell_files("")
     results = read_csvs(cells)
+    if sweep.with_extras is not None:
+        results = sweep.with_extras(results, cell_files)
     order = list(dict.fromkeys(c for c in sweep.sort_by if c in results.columns))
     results = results.sort_values(order, kind="stable").reset_index(drop=True)
     write_csv(out / "results.csv", results)

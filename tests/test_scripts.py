@@ -179,6 +179,11 @@ SMOKE: dict[str, Smoke] = {
         ("--seeds", "0", "--steps", "100", "--eval-every", "25"),
         (r"^four_rooms: 68 states, half of them training goals", r"^   0 ", r"^median: e2e [\d.]+ s, two-stage"),
     ),
+    "scripts/baselines_grid.py": Smoke(
+        ("--steps", "300,600", "--only", "base,hidden=64", "--out", "{tmp}/grid.csv"),
+        (r"^her_dqn on four_rooms, seed 0: greedy quality", r"^base\s+-?[\d.]+\s+-?[\d.]+\s+-?[\d.]+\s+[\d.]+$"),
+        wrote=_wrote("grid.csv", lambda text: text.startswith("setting,steps,greedy_quality_train")),
+    ),
     "scripts/figd_ceiling.py": Smoke(
         ("--env", "four_rooms_8x8", "--iterations", "1", "--sharing", "shared,unshared"),
         (r"^truth \(no embedding\): policy quality 1.0000", r"^da table, unshared, rank 7, 1 iterations: fit loss "),

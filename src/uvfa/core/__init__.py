@@ -69,6 +69,8 @@ if TYPE_CHECKING:  # what the names are, for type checkers and readers; at run t
     )
     from uvfa.core.policy import (
         evaluate_policy,
+        greedy_policy,
+        greedy_policy_quality,
         mean_return,
         policy_quality,
         policy_values,
@@ -143,6 +145,8 @@ _EXPORTS: dict[str, str] = {
     "OutputError": "errors",
     "param": "validate",
     "per_goal_metrics": "metrics",
+    "greedy_policy": "policy",
+    "greedy_policy_quality": "policy",
     "policy_quality": "policy",
     "policy_values": "policy",
     "quality_of_values": "policy",
@@ -227,6 +231,8 @@ __all__ = [
     "optspace",
     "param",
     "per_goal_metrics",
+    "greedy_policy",
+    "greedy_policy_quality",
     "policy_quality",
     "policy_values",
     "pseudo_discount",

@@ -34,6 +34,18 @@ def softmax_policy(q: np.ndarray, tau: float) -> np.ndarray:
     return e / e.sum(axis=-1, keepdims=True)
 
 
+def greedy_policy(q: np.ndarray, atol: float = 1e-12) -> np.ndarray:
+    """The greedy policy of Q with ties split evenly: pi(a | s, g) = 1 / k for the k actions whose Q(s, a, g) is
+    within ``atol`` of max_a Q(s, a, g), 0 for the others (``atol`` absorbs the rounding of equal values, such as
+    Q*'s two equally short paths). q: (..., A); returns the same shape. Scale-free: the same policy for c Q, c > 0,
+    up to ``atol``."""
+    q = np.asarray(q, dtype=np.float64)
+    if not atol >= 0:
+        raise ValueError(f"atol must be >= 0, got {atol}")
+    best = q >= q.max(axis=-1, keepdims=True) - atol
+    return best / best.sum(axis=-1, keepdims=True)
+
+
 def evaluate_policy(mdp: TabularMDP, goals: np.ndarray, pi: np.ndarray, method: str = "auto") -> np.ndarray:
     """Exact value v_pi,g(s) of a stochastic policy for each goal.
 
@@ -119,6 +131,23 @@ def quality_of_values(
     denom = j_star - j_rand
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(denom != 0, (j_hat - j_rand) / denom, np.nan)
+
+
+def greedy_policy_quality(
+    q_hat: np.ndarray, q_star: np.ndarray, mdp: TabularMDP, goals: np.ndarray, tau: float
+) -> np.ndarray:
+    """Greedy policy quality per goal (G,): supplement A's normalisation with the soft-max policy of ``q_hat``
+    replaced by its greedy one (:func:`greedy_policy`), (J(greedy q_hat) - J(uniform)) / (J(softmax_tau q_star) -
+    J(uniform)). Unlike :func:`policy_quality` it does not depend on the scale of ``q_hat``; the greedy policy of
+    Q* itself scores above 1 wherever the soft-max policy of Q* at ``tau`` is not greedy. NaN where the denominator
+    is 0."""
+    if q_hat.shape != q_star.shape:
+        raise ValueError(f"q_hat {q_hat.shape} and q_star {q_star.shape} must have the same shape")
+    goals = np.asarray(goals, dtype=np.int64)
+    uniform = np.full_like(q_star, 1.0 / q_star.shape[-1])
+    v_hat = evaluate_policy(mdp, goals, greedy_policy(q_hat))
+    v_star = evaluate_policy(mdp, goals, softmax_policy(q_star, tau))
+    return quality_of_values(v_hat, v_star, evaluate_policy(mdp, goals, uniform), goals, mdp.achieved)
 
 
 def policy_quality(q_hat: np.ndarray, q_star: np.ndarray, mdp: TabularMDP, goals: np.ndarray, tau: float) -> np.ndarray:

@@ -50,9 +50,11 @@ class GoalEnvView(gym.Env):
     relabelling (HER). Any :class:`~uvfa.envs.world.World`: four-rooms, a gridworld file, a LavaWorld, a ``gym``
     world (Minigrid).
 
-    ``GoalEnvView(world, observation="onehot", goal="onehot", max_episode_steps=100, render_mode=None)``:
-    ``observation`` and ``goal`` are feature kinds (``onehot``, ``coords``, ``observation``) of
-    :meth:`World.features` and :meth:`World.goal_features`.
+    ``GoalEnvView(world, observation="onehot", goal="onehot", max_episode_steps=100, render_mode=None,
+    goals=None)``: ``observation`` and ``goal`` are feature kinds (``onehot``, ``coords``, ``observation``) of
+    :meth:`World.features` and :meth:`World.goal_features`; ``goals`` the goal indices reset may command (default
+    every goal): training goals, so that held-out goals are never an episode's desired goal (hindsight relabelling
+    may still relabel with them, since it relabels with achieved goals).
 
     Goals: a goal g is a set of states, those with achieved(s) = g (``world.mdp.achieved``; a state itself where
     goals are states: four-rooms, LavaWorld; a cell whatever the heading or key in Minigrid). Goal indices are
@@ -110,6 +112,7 @@ class GoalEnvView(gym.Env):
         goal: str = "onehot",
         max_episode_steps: int | None = 100,
         render_mode: str | None = None,
+        goals=None,
     ):
         if not isinstance(world, World):
             raise TypeError(f"GoalEnvView: world must be a uvfa.envs.world.World, got {type(world).__name__}")
@@ -152,10 +155,13 @@ class GoalEnvView(gym.Env):
         nonterminal = ~self._terminal
         # goals with a start: some non-terminal state does not achieve them
         per_goal = np.bincount(self._achieved[nonterminal], minlength=self.n_goals)
-        self._startable = np.flatnonzero(int(nonterminal.sum()) - per_goal > 0)
+        self._commanded = self._check_goals(goals)  # (K,) the goals reset draws from
+        self._startable = np.intersect1d(np.flatnonzero(int(nonterminal.sum()) - per_goal > 0), self._commanded)
         if len(self._startable) == 0:
             raise ValueError(
                 "GoalEnvView: no goal has a start (every non-terminal state achieves the one goal, or there is none)"
+                if goals is None
+                else "GoalEnvView: none of the goals given has a start (every non-terminal state achieves it)"
             )
 
         self.action_space = spaces.Discrete(world.n_actions)
@@ -259,10 +265,22 @@ class GoalEnvView(gym.Env):
     def _starts(self, goal: int) -> np.ndarray:
         return np.flatnonzero(~self._terminal & (self._achieved != goal))
 
+    def _check_goals(self, goals) -> np.ndarray:
+        """The commanded goals: (K,) sorted distinct goal indices, every goal when None."""
+        if goals is None:
+            return np.arange(self.n_goals)
+        arr = np.asarray(goals)
+        bad = arr.ndim != 1 or arr.size == 0 or not all(_is_index(g) and 0 <= g < self.n_goals for g in arr.tolist())
+        if bad or np.issubdtype(arr.dtype, np.bool_):
+            raise ValueError(f"GoalEnvView: goals must be a non-empty list of goal indices in [0, {self.n_goals})")
+        if len(np.unique(arr)) != len(arr):
+            raise ValueError("GoalEnvView: goals lists a goal twice")
+        return np.sort(arr.astype(np.int64))
+
     def _draw_goal(self, state: int | None) -> int:
         if state is None:
             return int(self._startable[self.np_random.integers(len(self._startable))])
-        goals = np.delete(np.arange(self.n_goals), self._achieved[state])
+        goals = self._commanded[self._commanded != self._achieved[state]]
         if len(goals) == 0:
             raise ValueError(f"options['state']: state {state} achieves the only goal; there is no goal to draw")
         return int(goals[self.np_random.integers(len(goals))])

@@ -370,7 +370,8 @@ class Sweep:
     name, ``{}`` the value; folder: under the report root; sort_by: the results' row order (the columns present,
     first to last); report(out, results, cell_files): writes the figure and any table beside results.csv in
     ``out`` from the collected, sorted rows; extras: the names of the extra outputs (``--<name>-out`` of the cell
-    stage).
+    stage); with_extras(results, cell_files): the collected rows with columns of the extra outputs joined on, before
+    results.csv is written (None: the rows as they are).
     """
 
     config: type
@@ -383,6 +384,7 @@ class Sweep:
     sort_by: tuple[str, ...]
     report: Callable[[Path, Any, CellFiles], None]
     extras: tuple[str, ...] = ()
+    with_extras: Callable[[Any, CellFiles], Any] | None = None
 
 
 @dataclass(frozen=True)

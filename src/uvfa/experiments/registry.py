@@ -12,6 +12,7 @@ module that declares it and one entry here.
 from __future__ import annotations
 
 from uvfa.experiments import (
+    baselines,
     bootstrapping,
     completion,
     curves,
@@ -39,6 +40,7 @@ SWEEPS: dict[str, Sweep] = {
     "fig12_transfer": transfer.FIG12,
     "fig12_bootstrap": transfer.FIG12_BOOTSTRAP,
     "figD_embeddings": reachability.FIGD,
+    "baselines": baselines.BASELINES,
 }
 
 SINGLES: dict[str, Single] = {

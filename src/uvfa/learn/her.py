@@ -17,13 +17,21 @@ transitions keep their stored ``done``: with the episode's own goal it is alread
 
 from __future__ import annotations
 
-from typing import Any
+import time
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
 
 import numpy as np
-from stable_baselines3 import HerReplayBuffer
+from stable_baselines3 import DQN, HerReplayBuffer
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.type_aliases import DictReplayBufferSamples
 
-__all__ = ["PseudoDiscountHerReplayBuffer", "dqn_q_table"]
+__all__ = ["RELABELLINGS", "DqnConfig", "PseudoDiscountHerReplayBuffer", "dqn_q_table", "train_goal_dqn"]
+
+#: how a goal-conditioned DQN's replay relabels: ``pseudo_discount`` (HER, relabelled transitions terminal where
+#: gamma_g'(s') = 0: :class:`PseudoDiscountHerReplayBuffer`), ``stock`` (SB3's ``HerReplayBuffer`` as shipped, the
+#: stored done kept), ``none`` (no relabelling: SB3's dict replay buffer)
+RELABELLINGS = ("pseudo_discount", "stock", "none")
 
 
 class PseudoDiscountHerReplayBuffer(HerReplayBuffer):
@@ -71,17 +79,114 @@ class PseudoDiscountHerReplayBuffer(HerReplayBuffer):
         return samples._replace(dones=self.to_torch(np.asarray(done, dtype=np.float32).reshape(-1, 1)))
 
 
-def dqn_q_table(model, view, goals: np.ndarray | None = None, chunk: int = 4096) -> np.ndarray:
+def dqn_q_table(model, view, goals: np.ndarray | None = None, chunk: int = 65536) -> np.ndarray:
     """(G, S, A) float64: a Stable-Baselines3 DQN's Q(s, a, g) (its ``policy.q_net``) on every (goal, state) pair of
-    the goal-env view it learned on (uvfa.envs.goal_env.GoalEnvView.pair_observations), evaluated ``chunk`` rows at
-    a time without gradient, for scoring against Q* as the UVFAs are scored."""
+    the goal-env view it learned on (uvfa.envs.goal_env.GoalEnvView.pair_observations), without gradient, for
+    scoring against Q* as the UVFAs are scored. ``goals`` (G,): default every goal; the pairs are built and
+    evaluated a block of goals at a time, about ``chunk`` pairs a block (never all G * S at once: on Minigrid's
+    FourRooms with one-hot states that would be a 1.1 GB input)."""
     import torch
 
-    table = view.pair_observations(goals)
-    n = len(table["observation"])
+    goals = np.arange(view.n_goals) if goals is None else np.asarray(goals, dtype=np.int64)
+    per_block = max(1, chunk // view.n_states)
     out = []
     with torch.no_grad():
-        for i in range(0, n, chunk):
-            batch = {k: torch.as_tensor(v[i : i + chunk], device=model.device) for k, v in table.items()}
+        for lo in range(0, len(goals), per_block):
+            table = view.pair_observations(goals[lo : lo + per_block])
+            batch = {k: torch.as_tensor(v, device=model.device) for k, v in table.items()}
             out.append(model.policy.q_net(batch).cpu().double().numpy())
-    return np.concatenate(out).reshape(n // view.n_states, view.n_states, -1)
+    return np.concatenate(out).reshape(len(goals), view.n_states, -1)
+
+
+@dataclass(frozen=True)
+class DqnConfig:
+    """The hyperparameters of a goal-conditioned Stable-Baselines3 ``DQN`` (:func:`train_goal_dqn`), named as
+    ``DQN`` names them; ``hidden`` is the Q network's hidden layer widths (``policy_kwargs["net_arch"]``),
+    ``n_sampled_goal`` HER's relabelled goals per real transition (strategy ``future``)."""
+
+    learning_rate: float = 1e-3
+    buffer_size: int = 100_000
+    learning_starts: int = 1000
+    batch_size: int = 64
+    train_freq: int = 4
+    target_update_interval: int = 1000
+    exploration_fraction: float = 0.2
+    exploration_final_eps: float = 0.05
+    hidden: tuple[int, ...] = (128,)
+    n_sampled_goal: int = 4
+
+
+class _Checkpoints(BaseCallback):
+    """Calls ``on_checkpoint(model, step, seconds)`` when the step count reaches each checkpoint; ``seconds`` is the
+    wall time of learning so far, the time spent in ``on_checkpoint`` itself left out."""
+
+    def __init__(self, checkpoints: Sequence[int], on_checkpoint: Callable[[Any, int, float], None]):
+        super().__init__()
+        self.pending = sorted(int(c) for c in checkpoints)
+        self.on_checkpoint = on_checkpoint
+        self.start = time.perf_counter()
+        self.scoring = 0.0
+
+    def _on_step(self) -> bool:
+        while self.pending and self.num_timesteps >= self.pending[0]:
+            step = self.pending.pop(0)
+            t0 = time.perf_counter()
+            self.on_checkpoint(self.model, step, t0 - self.start - self.scoring)
+            self.scoring += time.perf_counter() - t0
+        return True
+
+
+def train_goal_dqn(
+    view,
+    config: DqnConfig,
+    relabelling: str,
+    gamma: float,
+    seed: int,
+    checkpoints: Sequence[int],
+    on_checkpoint: Callable[[Any, int, float], None],
+) -> DQN:
+    """A Stable-Baselines3 ``DQN`` (``MultiInputPolicy``, on the CPU) over (observation, achieved, desired goal)
+    of a goal-env view (uvfa.envs.goal_env.GoalEnvView), collecting its own experience for max(checkpoints)
+    environment steps and handed to ``on_checkpoint(model, step, seconds)`` on reaching each checkpoint (one run
+    scored along its learning curve). ``relabelling``: one of :data:`RELABELLINGS`; HER samples ``future`` goals.
+    ``seed`` seeds SB3 (its torch, numpy and env draws); ``gamma`` is the discount of the DQN's targets (the
+    world's gamma, so that Q estimates the pseudo-return)."""
+    if relabelling not in RELABELLINGS:
+        raise ValueError(f"relabelling must be one of {', '.join(RELABELLINGS)}, got {relabelling!r}")
+    checkpoints = sorted(int(c) for c in checkpoints)
+    if not checkpoints or checkpoints[0] < 1:
+        raise ValueError(f"checkpoints must list step counts >= 1, got {checkpoints}")
+    her = {
+        "pseudo_discount": PseudoDiscountHerReplayBuffer,
+        "stock": HerReplayBuffer,
+        "none": None,
+    }[relabelling]
+    buffer = (
+        {}
+        if her is None
+        else {
+            "replay_buffer_class": her,
+            "replay_buffer_kwargs": {"n_sampled_goal": config.n_sampled_goal, "goal_selection_strategy": "future"},
+        }
+    )
+    model = DQN(
+        "MultiInputPolicy",
+        view,
+        learning_rate=config.learning_rate,
+        buffer_size=config.buffer_size,
+        learning_starts=config.learning_starts,
+        batch_size=config.batch_size,
+        gamma=gamma,
+        train_freq=config.train_freq,
+        gradient_steps=1,  # one update every train_freq steps (SB3's default)
+        target_update_interval=config.target_update_interval,
+        exploration_fraction=config.exploration_fraction,
+        exploration_final_eps=config.exploration_final_eps,
+        policy_kwargs={"net_arch": list(config.hidden)},
+        seed=seed,
+        device="cpu",
+        verbose=0,
+        **buffer,
+    )
+    model.learn(checkpoints[-1], callback=_Checkpoints(checkpoints, on_checkpoint), progress_bar=False)
+    return model
