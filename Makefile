@@ -6,7 +6,7 @@ BIN := $(abspath $(VENV))/bin
 STAMP := $(VENV)/.installed
 RUN := PATH="$(BIN):$$PATH"
 
-.PHONY: setup repro verify lint test test-fast test-repeat bench experiments ray-experiments experiments-sequential pacman clean
+.PHONY: setup repro verify lint test test-fast test-repeat bench experiments ray-experiments experiments-sequential baselines pacman clean
 
 setup: $(STAMP)
 
@@ -57,6 +57,10 @@ experiments ray-experiments: $(STAMP)
 
 experiments-sequential: $(STAMP)
 	cd experiments && $(RUN) dvc repro $(EXPERIMENT)
+
+# The field's baselines beside the UVFA (HER, goal-conditioned DQN; experiments/README.md), on Ray like the figures.
+baselines: $(STAMP)
+	$(RUN) uvfa ray-repro -C experiments baselines
 
 # fig3 and fig7 have a four-rooms half and a LavaWorld half (lava_fig3_learning_curves, lava_fig7_interpolation).
 fig3_learning_curves fig7_interpolation: $(STAMP)

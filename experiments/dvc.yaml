@@ -2411,16 +2411,16 @@ stages:
   baselines_cell:
     matrix:
       run: ${baselines.runs}
+      seed: ${baselines.seeds}
     cmd: >-
       python ../stages/cell.py baselines
       --params params.yaml
-      --value ${item.run}
-      --out ../reports/experiments/baselines/cells/${item.run}.csv
-      --timings-out ../reports/experiments/baselines/cells/${item.run}_timings.csv
+      --value ${item.run}-${item.seed}
+      --out ../reports/experiments/baselines/cells/${item.run}-${item.seed}.csv
+      --timings-out ../reports/experiments/baselines/cells/${item.run}-${item.seed}_timings.csv
     deps: *id001
     params:
       - baselines.steps
-      - baselines.seeds
       - baselines.gamma
       - baselines.train_goal_fraction
       - baselines.episode_length
@@ -2450,9 +2450,9 @@ stages:
       - baselines.dqn_hidden
       - baselines.dqn_n_sampled_goal
     outs:
-      - ../reports/experiments/baselines/cells/${item.run}.csv:
+      - ../reports/experiments/baselines/cells/${item.run}-${item.seed}.csv:
           cache: false
-      - ../reports/experiments/baselines/cells/${item.run}_timings.csv:
+      - ../reports/experiments/baselines/cells/${item.run}-${item.seed}_timings.csv:
           cache: false
   baselines:
     cmd: >-
@@ -2461,6 +2461,7 @@ stages:
       --root ../reports/experiments
     params:
       - baselines.runs
+      - baselines.seeds
     deps:
       - ../src/uvfa/__init__.py
       - ../src/uvfa/core/__init__.py

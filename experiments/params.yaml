@@ -310,8 +310,8 @@ baselines:
   - minigrid_fourrooms-her_dqn
   - minigrid_fourrooms-her_dqn_stock
   - minigrid_fourrooms-dqn_goal
+  seeds: [0, 1, 2, 3, 4]
   steps: [1000, 3162, 10000, 31623, 100000]
-  seeds: 5
   gamma: 0.9
   train_goal_fraction: 0.75
   episode_length: 100

@@ -29,9 +29,12 @@ GRID = (
     ("exploration_fraction=0.5", {"dqn_exploration_fraction": 0.5}),
     ("target_update_interval=250", {"dqn_target_update_interval": 250}),
     ("train_freq=1", {"dqn_train_freq": 1}),
+    ("train_freq=8", {"dqn_train_freq": 8}),
     ("hidden=64", {"dqn_hidden": 64}),
     ("hidden=256", {"dqn_hidden": 256}),
     ("lr=0.0003", {"dqn_lr": 0.0003}),
+    ("lr=0.003", {"dqn_lr": 0.003}),
+    ("batch_size=32", {"dqn_batch_size": 32}),
 )
 
 
@@ -45,12 +48,18 @@ def run_setting(args: tuple) -> list[dict]:
 
     name, changes, world, steps, params = args
     cfg = load_params(params, SECTIONS).config("baselines")
-    cfg = dataclasses.replace(cfg, seeds=1, steps=steps, **changes)
-    result = baselines_cell(cfg, f"{world}-her_dqn")
+    cfg = dataclasses.replace(cfg, steps=steps, **changes)
+    result = baselines_cell(cfg, f"{world}-her_dqn-0")
     timings = result.extras["timings"]
     return [
-        {"setting": name, "steps": r["steps"], "greedy_quality_train": r["greedy_quality_train"],
-         "policy_quality_train": r["policy_quality_train"], "q_max": r["q_max"], "seconds": float(s)}
+        {
+            "setting": name,
+            "steps": r["steps"],
+            "greedy_quality_train": r["greedy_quality_train"],
+            "policy_quality_train": r["policy_quality_train"],
+            "q_max": r["q_max"],
+            "seconds": float(s),
+        }
         for r, s in zip(result.rows, timings["seconds"])
     ]
 

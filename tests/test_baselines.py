@@ -22,6 +22,7 @@ from uvfa.experiments.baselines import (
     Scorer,
     baselines_cell,
     baselines_report,
+    parse_cell,
     parse_run,
     summary_table,
     with_timings,
@@ -32,7 +33,6 @@ CORRIDOR = "   \n"  # 3 free cells in a row: state k at column k; actions 0 up, 
 #: a config small enough for a test: 2 budgets, 1 seed, few updates
 TINY = dict(
     steps=(200, 400),
-    seeds=1,
     horde_updates=20000,
     regress_steps=50,
     boot_steps=20,
@@ -174,7 +174,7 @@ def test_train_goal_dqn_calls_back_at_every_checkpoint():
 @pytest.mark.parametrize("method", METHODS)
 def test_a_tiny_cell_of_every_method(method):
     cfg = tiny()
-    result = baselines_cell(cfg, f"one_room_7x7-{method}")
+    result = baselines_cell(cfg, f"one_room_7x7-{method}-0")
     frame = pd.DataFrame(result.rows)
     assert list(frame["steps"]) == [200, 400]
     assert set(SCORE_COLUMNS) <= set(frame.columns) and "seconds" not in frame.columns
@@ -187,7 +187,7 @@ def test_a_tiny_cell_of_every_method(method):
 @pytest.mark.parametrize("method", ["uvfa_horde", "her_dqn"])
 def test_a_cell_is_deterministic(method):
     cfg = tiny(steps=(300,))
-    first, second = (baselines_cell(cfg, f"one_room_7x7-{method}").rows for _ in range(2))
+    first, second = (baselines_cell(cfg, f"one_room_7x7-{method}-0").rows for _ in range(2))
     assert first == second
 
 
@@ -235,8 +235,15 @@ def test_a_bad_run_is_refused(run):
         parse_run(run)
 
 
-def test_parse_run():
+def test_parse_run_and_cell():
     assert parse_run("minigrid_fourrooms-dqn_goal") == ("minigrid_fourrooms", "dqn_goal")
+    assert parse_cell("minigrid_fourrooms-dqn_goal-12") == ("minigrid_fourrooms", "dqn_goal", 12)
+
+
+@pytest.mark.parametrize("value", ["four_rooms-her_dqn", "four_rooms-her_dqn-x", "four_rooms-her_dqn--1", 7])
+def test_a_bad_cell_value_is_refused(value):
+    with pytest.raises(ConfigError, match=r"^--value: a baselines cell is 'world-method-seed'"):
+        parse_cell(value)
 
 
 @pytest.mark.parametrize(
@@ -249,6 +256,7 @@ def test_parse_run():
         ({"train_goal_fraction": 0.0}, "baselines.train_goal_fraction"),
         ({"state_features": "pixels"}, "baselines.state_features: must be one of onehot, coords"),
         ({"runs": ()}, "baselines.runs: must list at least one"),
+        ({"seeds": (0, -1)}, "baselines.seeds: must be a list of integers >= 0"),
         ({"dqn_exploration_fraction": 1.5}, "baselines.dqn_exploration_fraction"),
         ({"horde_updates": 0}, "baselines.horde_updates"),
     ],
@@ -259,13 +267,16 @@ def test_bad_params_are_refused(changes, match):
 
 
 def test_a_split_with_no_held_out_goal_is_refused():
-    with pytest.raises(ConfigError, match="baselines.train_goal_fraction: 1.0 of 27 states gives 27 training goals; it must leave at least one"):
-        baselines_cell(tiny(train_goal_fraction=1.0), "one_room_7x7-uvfa_horde")
+    with pytest.raises(
+        ConfigError,
+        match="baselines.train_goal_fraction: 1.0 of 27 states gives 27 training goals; it must leave at least one",
+    ):
+        baselines_cell(tiny(train_goal_fraction=1.0), "one_room_7x7-uvfa_horde-0")
 
 
 def test_a_rank_above_the_data_is_refused():
     with pytest.raises(ConfigError, match="baselines.rank: rank 500 exceeds"):
-        baselines_cell(tiny(rank=500), "one_room_7x7-uvfa_horde")
+        baselines_cell(tiny(rank=500), "one_room_7x7-uvfa_horde-0")
 
 
 def test_the_dqn_config_carries_every_dqn_field():

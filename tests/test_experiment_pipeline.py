@@ -68,3 +68,39 @@ def test_a_fresh_clone_has_every_committed_figure_up_to_date(tmp_path):
     repo = copy_project(tmp_path / "clone")
     out = _dvc(repo / "experiments", "status")
     assert "Data and pipelines are up to date" in out, out
+
+
+def test_the_baselines_matrix_of_runs_and_seeds_through_dvc(tmp_path_factory):
+    """The baselines sweep crosses two lists (runs x seeds): each cell runs under dvc repro with its contract
+    checked (params and files exactly those declared), and adding a seed runs only that seed's cells."""
+    repo = trim_experiments(copy_project(tmp_path_factory.mktemp("baselines")), (CHECK, "baselines_cell", "baselines"))
+    tiny = {
+        "runs": ["one_room_7x7-uvfa_horde", "one_room_7x7-her_dqn"],
+        "seeds": [0],
+        "steps": [200, 300],
+        "horde_updates": 20000,
+        "regress_steps": 20,
+        "dqn_learning_starts": 50,
+        "dqn_target_update_interval": 50,
+        "dqn_buffer_size": 1000,
+    }
+    _set_experiment_params(repo, {"baselines": tiny})
+    first = _ran(_dvc(repo / "experiments", "repro", "baselines"))
+    assert sorted(first) == [
+        "baselines",
+        "baselines_cell@one_room_7x7-her_dqn-0",
+        "baselines_cell@one_room_7x7-uvfa_horde-0",
+    ]
+    out = repo / "reports/experiments/baselines"
+    results = (out / "results.csv").read_text().splitlines()
+    assert len(results) == 1 + 2 * 2  # header + runs x budgets
+    assert results[0].split(",")[-1] == "seconds"
+    assert (out / "table.md").read_text().startswith("At 300 environment steps: mean [min, max] over 1 seeds.")
+    _set_experiment_params(repo, {"baselines": {"seeds": [0, 1]}})
+    second = _ran(_dvc(repo / "experiments", "repro", "baselines"))
+    assert sorted(second) == [
+        "baselines",
+        "baselines_cell@one_room_7x7-her_dqn-1",
+        "baselines_cell@one_room_7x7-uvfa_horde-1",
+    ]
+    assert len((out / "results.csv").read_text().splitlines()) == 1 + 2 * 2 * 2

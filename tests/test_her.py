@@ -143,8 +143,11 @@ def test_dqn_q_table_is_its_q_net_on_each_pair():
     venv = DummyVecEnv([lambda: GoalEnvView(world, max_episode_steps=20)])
     model = DQN("MultiInputPolicy", venv, policy_kwargs={"net_arch": [8]}, seed=0, device="cpu", learning_starts=10)
     view = venv.envs[0]
-    q = dqn_q_table(model, view, chunk=7)  # chunks that do not divide the 36 pairs
+    q = dqn_q_table(model, view, chunk=7)  # blocks of one goal (7 pairs < 6 states x 2 goals)
     assert q.shape == (world.n_goals, world.n_states, world.n_actions)
+    # blocks of 3 goals: the same values, to the float32 rounding of another batch size
+    np.testing.assert_allclose(dqn_q_table(model, view, chunk=20), q, rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(dqn_q_table(model, view, goals=[4, 2], chunk=20), q[[4, 2]], rtol=1e-6, atol=1e-7)
     row = {k: torch.as_tensor(v[[2 * world.n_states + 4]]) for k, v in view.pair_observations().items()}
     with torch.no_grad():
         np.testing.assert_allclose(q[2, 4], model.policy.q_net(row)[0].double().numpy(), rtol=1e-6, atol=1e-7)

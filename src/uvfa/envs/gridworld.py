@@ -166,18 +166,18 @@ def load_layout(name: str, layout_file: str | Path | None = None) -> Layout:
     """A built-in layout by ``name``, or the file ``layout_file`` when ``name == "file"``."""
     if name == "file":
         if not layout_file:
-            raise ConfigError("env.layout_file: must name a layout file when env.name is 'file'")
+            raise ConfigError.of("env.layout_file", "must name a layout file when env.name is 'file'")
         path = Path(layout_file)
         try:
             text = path.read_text()
         except FileNotFoundError:
-            raise ConfigError(f"env.layout_file: no such layout file: {path}") from None
+            raise ConfigError.of("env.layout_file", f"no such layout file: {path}") from None
         except (OSError, UnicodeDecodeError) as exc:
             raise InputError(f"{path}: cannot read layout file ({exc})") from None
         return parse_layout(text, source=str(path))
     if name not in LAYOUTS:
         allowed = ", ".join([*LAYOUTS, "file"])
-        raise ConfigError(f"env.name: unknown environment {name!r}; allowed are {allowed}")
+        raise ConfigError.of("env.name", f"unknown environment {name!r}; allowed are {allowed}")
     return parse_layout(LAYOUTS[name], source=name)
 
 
@@ -225,7 +225,7 @@ class GridWorldEnv(TabularGoalEnv):
     def __init__(self, layout: Layout | str = "four_rooms", gamma: float = 0.9, render_mode: str | None = None):
         self.layout = load_layout(layout) if isinstance(layout, str) else layout
         if not 0.0 < gamma < 1.0:
-            raise ConfigError(f"env.gamma: must lie in (0, 1), got {gamma}")
+            raise ConfigError.of("env.gamma", f"must lie in (0, 1), got {gamma}")
         self.gamma = float(gamma)
         super().__init__(grid_mdp(self.layout, self.gamma), render_mode)
         n = self.layout.n_states

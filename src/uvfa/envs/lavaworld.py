@@ -237,7 +237,7 @@ def load_lava_layout(path: str | os.PathLike) -> LavaLayout:
     try:
         text = path.read_text()
     except FileNotFoundError:
-        raise ConfigError(f"env.layout_file: no such layout file: {path}") from None
+        raise ConfigError.of("env.layout_file", f"no such layout file: {path}") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"{path}: cannot read layout file ({exc})") from None
     return parse_lava_layout(text, source=str(path))
@@ -247,7 +247,7 @@ def builtin_lava_layout(name: str) -> LavaLayout:
     """A built-in layout by name (a key of :data:`LAVA_LAYOUTS`)."""
     if name not in LAVA_LAYOUTS:
         allowed = ", ".join(LAVA_LAYOUTS)
-        raise ConfigError(f"env.name: unknown LavaWorld layout {name!r}; allowed are {allowed}")
+        raise ConfigError.of("env.name", f"unknown LavaWorld layout {name!r}; allowed are {allowed}")
     return load_lava_layout(LAYOUT_DIR / LAVA_LAYOUTS[name][0])
 
 
@@ -283,7 +283,7 @@ def moved_entry_layout(name: str) -> LavaLayout:
     """A built-in layout with its entry cells moved, by name (a key of :data:`MOVED_ENTRY_LAYOUTS`)."""
     if name not in MOVED_ENTRY_LAYOUTS:
         allowed = ", ".join(MOVED_ENTRY_LAYOUTS)
-        raise ConfigError(f"env.name: unknown LavaWorld layout {name!r}; allowed are {allowed}")
+        raise ConfigError.of("env.name", f"unknown LavaWorld layout {name!r}; allowed are {allowed}")
     base, entries = MOVED_ENTRY_LAYOUTS[name]
     text = entries_moved((LAYOUT_DIR / LAVA_LAYOUTS[base][0]).read_text(), entries)
     return parse_lava_layout(text, source=name)
@@ -320,7 +320,7 @@ def lava_mdp(layout: LavaLayout, gamma: float) -> TabularMDP:
 
 def _check_gamma(gamma: float) -> None:
     if not 0.0 < gamma < 1.0:
-        raise ConfigError(f"env.gamma: must lie in (0, 1), got {gamma}")
+        raise ConfigError.of("env.gamma", f"must lie in (0, 1), got {gamma}")
 
 
 def room_pixels(layout: LavaLayout) -> np.ndarray:

@@ -295,7 +295,7 @@ def _grid_loader(cfg) -> World:
 
 def _lava_file_loader(cfg) -> World:
     if not cfg.layout_file:
-        raise ConfigError("env.layout_file: required when env.name is lava_file")
+        raise ConfigError.of("env.layout_file", "required when env.name is lava_file")
     return _lava_world(load_lava_layout(cfg.layout_file), cfg.gamma)
 
 
@@ -363,7 +363,7 @@ def check_world_name(name: str, param: str = "env.name") -> None:
     if name not in WORLDS:
         close = difflib.get_close_matches(str(name), ENV_NAMES, n=1, cutoff=0.6)
         hint = f" (did you mean '{close[0]}'?)" if close else ""
-        raise ConfigError(f"{param}: unknown environment {name!r}{hint}; allowed are {', '.join(ENV_NAMES)}")
+        raise ConfigError.of(param, f"unknown environment {name!r}{hint}; allowed are {', '.join(ENV_NAMES)}")
 
 
 def load_world(cfg) -> World:

@@ -21,6 +21,8 @@ Methods (:data:`METHODS`), all on the same world, goal split and state / goal fe
   done, so its Q bootstraps past the goal);
 - ``dqn_goal``: the same DQN and observations without relabelling.
 
+Cells: one DVC cell per run ('world-method') and seed (the matrix of ``runs`` and ``seeds``).
+
 Budgets: ``steps`` lists environment steps. The UVFA methods learn afresh at each budget from the first ``steps``
 transitions of one seeded log per seed; each DQN method runs once per seed for max(steps) steps and is scored on
 reaching each budget (a learning curve, so its exploration schedule is that of the longest run).
@@ -80,6 +82,7 @@ __all__ = [
     "Scorer",
     "baselines_cell",
     "baselines_report",
+    "parse_cell",
     "parse_run",
     "summary_table",
 ]
@@ -94,8 +97,11 @@ SCORE_COLUMNS = (
     *(f"{kind}_{split}" for kind in ("policy_quality", "greedy_quality") for split in SPLITS),
     "q_max",
     "q_star_max",
-    *(f"{floor}_{split}" for floor in ("floor_random", "floor_goal_blind", "greedy_floor_goal_blind", "greedy_star")
-      for split in SPLITS),
+    *(
+        f"{floor}_{split}"
+        for floor in ("floor_random", "floor_goal_blind", "greedy_floor_goal_blind", "greedy_star")
+        for split in SPLITS
+    ),
 )
 FEATURES = ("onehot", "coords")
 #: the columns of a cell's timings (its ``timings`` extra output): a row's keys and its ``seconds``
@@ -117,6 +123,21 @@ def parse_run(run: str, param: str = "baselines.runs") -> tuple[str, str]:
 
 def check_run(param: str, run: str) -> None:
     parse_run(run, param=param)
+
+
+def parse_cell(value: str) -> tuple[str, str, int]:
+    """A cell's value, 'world-method-seed' (the DVC matrix of ``runs`` and ``seeds`` joins them so) -> (world,
+    method, seed)."""
+    run, _, seed = value.rpartition("-") if isinstance(value, str) else ("", "", "")
+    try:
+        world, method = parse_run(run)
+    except ConfigError:
+        seed = ""
+    if not seed.isdigit():
+        raise ConfigError(
+            f"--value: a baselines cell is 'world-method-seed' (a run of baselines.runs and a seed), got {value!r}"
+        )
+    return world, method, int(seed)
 
 
 def check_budgets(param: str, values) -> None:
@@ -143,7 +164,8 @@ class BaselinesConfig(Config):
     ``two_rooms_10x10``, ``minigrid_fourrooms``, ...) and a method of :data:`METHODS`."""
     steps: tuple = param((1000, 3162, 10000, 31623, 100000), check_budgets)
     """the budget axis, environment steps, ascending: the UVFAs' log lengths, the points on each DQN run's curve."""
-    seeds: int = ExperimentFields.seeds(5)
+    seeds: tuple = ExperimentFields.seed_sweep((0, 1, 2, 3, 4))
+    """the second sweep, crossed with ``runs``: one DVC cell per run and seed (baselines_cell@world-method-seed)."""
     gamma: float = Fields.gamma()
     train_goal_fraction: float = param(0.75, check_half_open_unit)
     """fraction of the goals that are training goals (a seeded draw per seed), in (0, 1]; the rest are held out."""
@@ -369,36 +391,35 @@ def _split(cfg: BaselinesConfig, world: World, seed: int) -> tuple[np.ndarray, n
     return split_candidates(candidates, cfg.train_goal_fraction, [seed, 0], "baselines.train_goal_fraction")
 
 
-def baselines_cell(cfg: BaselinesConfig, run: str) -> CellResult:
-    """Every seed and budget of one run ('world-method'): a row per (seed, steps) with ``run``, ``env``, ``method``,
-    ``steps``, ``seed`` and :data:`SCORE_COLUMNS`; the ``timings`` extra output holds each row's keys and
-    ``seconds``."""
+def baselines_cell(cfg: BaselinesConfig, value: str) -> CellResult:
+    """One run ('world-method') and seed, every budget: a row per budget with ``run``, ``env``, ``method``,
+    ``seed``, ``steps`` and :data:`SCORE_COLUMNS`; the ``timings`` extra output holds each row's keys and
+    ``seconds``. ``value``: 'world-method-seed' (:func:`parse_cell`)."""
     import torch
 
     from uvfa.data.experience import random_walk, with_goals
 
-    world_name, method = parse_run(run)
+    world_name, method, seed = parse_cell(value)
     torch.set_num_threads(1)  # small MLPs, small minibatches: threads cost more than they give
     torch.set_flush_denormal(True)  # as the root regress stage: Adam's moments sink into slow subnormals otherwise
     world = make_world(world_name, None, cfg.gamma)
     x_goals_all = world.goal_features(cfg.goal_features)
+    train, held = _split(cfg, world, seed)
+    goals = np.concatenate([train, held])
+    scorer = Scorer(world, train, held, cfg.tau)
+    base = {"run": f"{world_name}-{method}", "env": world_name, "method": method, "seed": seed}
     rows = []
-    for seed in range(cfg.seeds):
-        train, held = _split(cfg, world, seed)
-        goals = np.concatenate([train, held])
-        scorer = Scorer(world, train, held, cfg.tau)
-        base = {"run": run, "env": world_name, "method": method, "seed": seed}
-        if method in UVFA_METHODS:
-            log = random_walk(world.mdp, world, cfg.steps[-1], cfg.episode_length, np.random.default_rng([seed, 11]))
-            log = with_goals(log, world.mdp.achieved)
-            for steps in cfg.steps:
-                start = time.perf_counter()
-                prefix = _prefix(log, int(steps))
-                q_hat = UVFA_METHODS[method](cfg, world, prefix, train, x_goals_all[goals], seed)
-                seconds = time.perf_counter() - start
-                rows.append({**base, "steps": int(steps), **scorer.scores(q_hat), "seconds": seconds})
-        else:
-            rows.extend(_dqn_rows(cfg, world, method, train, goals, scorer, base, seed))
+    if method in UVFA_METHODS:
+        log = random_walk(world.mdp, world, cfg.steps[-1], cfg.episode_length, np.random.default_rng([seed, 11]))
+        log = with_goals(log, world.mdp.achieved)
+        for steps in cfg.steps:
+            start = time.perf_counter()
+            prefix = _prefix(log, int(steps))
+            q_hat = UVFA_METHODS[method](cfg, world, prefix, train, x_goals_all[goals], seed)
+            seconds = time.perf_counter() - start
+            rows.append({**base, "steps": int(steps), **scorer.scores(q_hat), "seconds": seconds})
+    else:
+        rows.extend(_dqn_rows(cfg, world, method, train, goals, scorer, base, seed))
     timings = pd.DataFrame([{k: r.pop(k) if k == "seconds" else r[k] for k in TIMING_KEYS} for r in rows])
     return CellResult(rows, {"timings": timings})
 
@@ -420,9 +441,7 @@ def _dqn_rows(cfg, world, method, train, goals, scorer, base, seed) -> list[dict
     from uvfa.envs.goal_env import GoalEnvView
     from uvfa.learn.her import dqn_q_table, train_goal_dqn
 
-    view = GoalEnvView(
-        world, cfg.state_features, cfg.goal_features, max_episode_steps=cfg.episode_length, goals=train
-    )
+    view = GoalEnvView(world, cfg.state_features, cfg.goal_features, max_episode_steps=cfg.episode_length, goals=train)
     rows = []
 
     def on_checkpoint(model, steps, seconds):
@@ -483,4 +502,5 @@ BASELINES = Sweep(
     baselines_report,
     ("timings",),
     with_timings,
+    ("seeds",),
 )

@@ -236,12 +236,15 @@ def experiment_world(section: str, env: str, layout_file: str, gamma: float) -> 
     check_layout_file(section, env, layout_file)
     try:
         return make_world(env, layout_file or None, gamma)
-    except ConfigError as exc:  # make_world and load_layout name the root pipeline's env.* keys
-        message = str(exc)
-        for key, field in (("env.layout_file", "layout_file"), ("env.name", "env"), ("env.gamma", "gamma")):
-            if message.startswith(f"{key}:"):
-                raise ConfigError(f"{section}.{field}:{message[len(key) + 1 :]}") from None
-        raise ConfigError(f"{section}.layout_file: {message}") from None  # a layout file's own error
+    except ConfigError as exc:  # make_world and load_layout name the root pipeline's env.* keys: ours instead
+        names = {
+            "env.layout_file": f"{section}.layout_file",
+            "env.name": f"{section}.env",
+            "env.gamma": f"{section}.gamma",
+        }
+        if exc.param in names:
+            raise exc.renamed(names) from None
+        raise ConfigError(f"{section}.layout_file: {exc}") from None  # a layout file's own error
 
 
 class WorldConfig(Config):
@@ -371,7 +374,10 @@ class Sweep:
     first to last); report(out, results, cell_files): writes the figure and any table beside results.csv in
     ``out`` from the collected, sorted rows; extras: the names of the extra outputs (``--<name>-out`` of the cell
     stage); with_extras(results, cell_files): the collected rows with columns of the extra outputs joined on, before
-    results.csv is written (None: the rows as they are).
+    results.csv is written (None: the rows as they are); also: further params lists the sweep's DVC matrix crosses
+    with ``key`` (experiments/dvc.yaml: one matrix key each, after ``key``'s), so that a cell is one value of each
+    and ``value`` is their values joined by ``-`` as DVC names the cell (``run-seed``); only ``key``'s values may
+    hold a ``-``.
     """
 
     config: type
@@ -385,6 +391,12 @@ class Sweep:
     report: Callable[[Path, Any, CellFiles], None]
     extras: tuple[str, ...] = ()
     with_extras: Callable[[Any, CellFiles], Any] | None = None
+    also: tuple[str, ...] = ()
+
+    @property
+    def keys(self) -> tuple[str, ...]:
+        """The params lists the sweep's cells cross: ``key`` and ``also``, in the matrix's order."""
+        return (self.key, *self.also)
 
 
 @dataclass(frozen=True)

@@ -133,13 +133,16 @@ def wdir_of(file: Path, entry: dict) -> Path:
 
 
 def first_item(file: Path, entry: dict) -> dict:
-    """The first value of a matrix stage's sweep (the vars come from the params.yaml beside the dvc.yaml)."""
+    """The first value of each key of a matrix stage's sweep (the vars come from the params.yaml beside the
+    dvc.yaml)."""
     if "matrix" not in entry:
         return {}
-    ((key, ref),) = entry["matrix"].items()
-    section, field = ref.strip("${}").split(".")
-    values = yaml.safe_load((file.parent / "params.yaml").read_text())[section][field]
-    return {key: values[0]}
+    params = yaml.safe_load((file.parent / "params.yaml").read_text())
+    item = {}
+    for key, ref in entry["matrix"].items():
+        section, field = ref.strip("${}").split(".")
+        item[key] = params[section][field][0]
+    return item
 
 
 def command(file: Path, entry: dict) -> list[str]:
@@ -187,8 +190,12 @@ def stage_entry(root: Path, addressing: str, script: str) -> tuple[Path, str, di
     path, base, entry = found[0]
     item = {}
     if "matrix" in entry:
-        (key,) = entry["matrix"]  # the project's sweeps have one key
-        item[key] = value
+        keys = list(entry["matrix"])
+        # DVC joins a cell's values with "-" in the matrix's order; only the first key's values may hold a "-"
+        parts = [value] if len(keys) == 1 else value.rsplit("-", len(keys) - 1)
+        if len(parts) != len(keys):
+            raise ConfigError(f"dvc.yaml contract: {addressing!r} does not name one value of each of {keys}")
+        item.update(zip(keys, parts))
     return path, base, entry, item
 
 

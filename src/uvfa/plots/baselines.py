@@ -21,7 +21,11 @@ SPLIT_NAMES = {"train": "training goals", "held_out": "held-out goals"}
 KINDS = {"greedy_quality": "greedy policy quality", "policy_quality": "soft-max policy quality (tau 0.05)"}
 #: the dashed references of each kind: (column prefix, label)
 FLOORS = {
-    "greedy_quality": (("floor_random", "random"), ("greedy_floor_goal_blind", "goal-blind"), ("greedy_star", "greedy Q*")),
+    "greedy_quality": (
+        ("floor_random", "random"),
+        ("greedy_floor_goal_blind", "goal-blind"),
+        ("greedy_star", "greedy Q*"),
+    ),
     "policy_quality": (("floor_random", "random"), ("floor_goal_blind", "goal-blind")),
 }
 
