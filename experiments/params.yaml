@@ -338,5 +338,5 @@ baselines:
   dqn_target_update_interval: 1000
   dqn_exploration_fraction: 0.2
   dqn_exploration_final_eps: 0.05
-  dqn_hidden: 128
+  dqn_hidden: 256
   dqn_n_sampled_goal: 4

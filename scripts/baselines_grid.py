@@ -1,13 +1,16 @@
 """The hyperparameter search behind the DQN methods of the baselines experiment: ``her_dqn`` on one world and one
-seed (four_rooms, seed 0 by default), each setting one change from the base (experiments/params.yaml's
-``baselines`` section), scored by exact greedy policy quality on the training goals at every budget.
+seed (four_rooms, seed 0 by default), each setting one change from the base (``--params``: experiments/params.yaml's
+``baselines`` section), then, in a second round, the changes that raised the score at no extra cost together;
+scored by exact greedy policy quality on the training goals at every budget.
 
   python scripts/baselines_grid.py                      # the grid, 2 processes; a table on stdout
   python scripts/baselines_grid.py --out grid.csv       # and its rows as CSV
   python scripts/baselines_grid.py --steps 2000 --only base   # a quick check
 
 A setting's score is the mean over the budgets of greedy training quality (the area under its learning curve
-on the log-step axis); the chosen values are the base's changes that raise it, frozen in params.yaml.
+on the log-step axis); the chosen setting is the best one whose time per run stays near the base's (the
+experiment's budget: 30 minutes on 2 cores for everything), frozen in params.yaml. ``seconds`` is the wall time of
+the 10^5-step run, 2 settings at a time on a 2-core machine.
 """
 
 from __future__ import annotations
@@ -35,6 +38,13 @@ GRID = (
     ("lr=0.0003", {"dqn_lr": 0.0003}),
     ("lr=0.003", {"dqn_lr": 0.003}),
     ("batch_size=32", {"dqn_batch_size": 32}),
+    # the second round: the changes that raised the score at no extra cost, together
+    ("hidden=256+target=250", {"dqn_hidden": 256, "dqn_target_update_interval": 250}),
+    ("hidden=256+exploration=0.5", {"dqn_hidden": 256, "dqn_exploration_fraction": 0.5}),
+    (
+        "hidden=256+target=250+exploration=0.5",
+        {"dqn_hidden": 256, "dqn_target_update_interval": 250, "dqn_exploration_fraction": 0.5},
+    ),
 )
 
 

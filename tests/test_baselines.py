@@ -215,6 +215,11 @@ def test_the_report_writes_results_figure_and_table(tmp_path):
     text = (tmp_path / "table.md").read_text()
     assert "At 1000 environment steps: mean [min, max] over 2 seeds." in text
     assert "| four_rooms | her_dqn | 1.050 [1.000, 1.100] |" in text
+    # means over seeds 0.15 at 100 steps and 1.05 at 1000: 0.5 is first reached at 1000
+    assert list(table["steps_to_half"]) == [1000.0, 1000.0]
+    low = merged.assign(greedy_quality_train=0.1)
+    assert summary_table(low)["steps_to_half"].isna().all()
+    assert text.rstrip().endswith("| 2.5 | 1000 |")
 
 
 def test_a_missing_timing_is_refused(tmp_path):

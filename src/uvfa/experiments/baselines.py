@@ -164,8 +164,10 @@ class BaselinesConfig(Config):
     ``two_rooms_10x10``, ``minigrid_fourrooms``, ...) and a method of :data:`METHODS`."""
     steps: tuple = param((1000, 3162, 10000, 31623, 100000), check_budgets)
     """the budget axis, environment steps, ascending: the UVFAs' log lengths, the points on each DQN run's curve."""
-    seeds: tuple = ExperimentFields.seed_sweep((0, 1, 2, 3, 4))
-    """the second sweep, crossed with ``runs``: one DVC cell per run and seed (baselines_cell@world-method-seed)."""
+    seeds: tuple = ExperimentFields.seed_sweep(
+        (0, 1, 2, 3, 4),
+        doc="the second sweep, crossed with ``runs``: one DVC cell per run and seed (baselines_cell@world-method-seed).",
+    )
     gamma: float = Fields.gamma()
     train_goal_fraction: float = param(0.75, check_half_open_unit)
     """fraction of the goals that are training goals (a seeded draw per seed), in (0, 1]; the rest are held out."""
@@ -215,7 +217,7 @@ class BaselinesConfig(Config):
     """fraction of max(steps) over which epsilon decays linearly from 1 to dqn_exploration_final_eps."""
     dqn_exploration_final_eps: float = param(0.05, check_half_open_unit)
     """the final epsilon of epsilon-greedy exploration."""
-    dqn_hidden: int = param(128, check_positive_int)
+    dqn_hidden: int = param(256, check_positive_int)
     """width of the Q network's one hidden layer."""
     dqn_n_sampled_goal: int = param(4, check_positive_int)
     """HER's relabelled goals per real transition (strategy future)."""
@@ -455,13 +457,22 @@ def _dqn_rows(cfg, world, method, train, goals, scorer, base, seed) -> list[dict
 # --- the report --------------------------------------------------------------------------------------------------
 
 
+#: the greedy training quality whose first budget the table gives (``steps_to_half``)
+HALF = 0.5
+
+
 def summary_table(results: pd.DataFrame) -> pd.DataFrame:
-    """At the largest budget: mean, min and max over seeds of each score, per world, method; one row each."""
+    """Per world and method, one row: at the largest budget, the mean, min and max over seeds of each score (and of
+    ``seconds``); and ``steps_to_half``, the smallest budget at which the mean over seeds of greedy quality on
+    training goals reaches :data:`HALF` (NaN: none does)."""
     last = results[results["steps"] == results["steps"].max()]
     cols = [c for c in SCORE_COLUMNS if not c.startswith(("floor", "greedy_floor", "greedy_star"))] + ["seconds"]
     grouped = last.groupby(["env", "method"], sort=False)[cols]
     out = pd.concat({"mean": grouped.mean(), "min": grouped.min(), "max": grouped.max()}, axis=1)
     out.columns = [f"{col}_{stat}" for stat, col in out.columns]
+    curve = results.groupby(["env", "method", "steps"], sort=False)["greedy_quality_train"].mean().reset_index()
+    reached = curve[curve["greedy_quality_train"] >= HALF].groupby(["env", "method"], sort=False)["steps"].min()
+    out["steps_to_half"] = reached.reindex(out.index).astype(float)
     return out.reset_index()
 
 

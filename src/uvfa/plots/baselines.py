@@ -73,10 +73,14 @@ def quality_curves(path: str | Path, results: pd.DataFrame, methods: tuple[str, 
     save_figure(fig, path)
 
 
+def _steps(value: float) -> str:
+    return "not reached" if np.isnan(value) else f"{int(value)}"
+
+
 def markdown_table(table: pd.DataFrame, results: pd.DataFrame) -> str:
     """The table at the largest budget (uvfa.experiments.baselines.summary_table) as Markdown: per world and
     method, mean [min, max] over seeds of greedy and soft-max quality on each split, q_max beside q_star_max, and
-    the seconds of learning."""
+    the seconds of learning, and the first budget at which the mean greedy training quality reaches 0.5."""
     steps = int(results["steps"].max())
     seeds = int(results["seed"].nunique())
 
@@ -86,13 +90,13 @@ def markdown_table(table: pd.DataFrame, results: pd.DataFrame) -> str:
     head = (
         f"At {steps} environment steps: mean [min, max] over {seeds} seeds.\n\n"
         "| world | method | greedy, train | greedy, held out | soft-max, train | soft-max, held out | q_max | "
-        "Q* max | seconds |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n"
+        "Q* max | seconds | steps to greedy 0.5, train |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n"
     )
     lines = [
         f"| {row['env']} | {row['method']} | {cell(row, 'greedy_quality_train')} | "
         f"{cell(row, 'greedy_quality_held_out')} | {cell(row, 'policy_quality_train')} | "
         f"{cell(row, 'policy_quality_held_out')} | {cell(row, 'q_max', 2)} | {row['q_star_max_mean']:.2f} | "
-        f"{row['seconds_mean']:.1f} |"
+        f"{row['seconds_mean']:.1f} | {_steps(row['steps_to_half'])} |"
         for _, row in table.iterrows()
     ]
     return head + "\n".join(lines) + "\n"

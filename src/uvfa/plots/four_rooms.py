@@ -8,8 +8,7 @@ import numpy as np
 import pandas as pd
 
 from uvfa.core.metrics import FORMS
-from uvfa.envs.gridworld import Layout
-from uvfa.plots.pipeline import draw_map, plt, save_figure
+from uvfa.plots.pipeline import MapLike, draw_map, plt, save_figure
 
 LABELS = {
     "als": "masked ALS (observed entries)",
@@ -80,7 +79,7 @@ def completion_sweep(path: str | Path, results: pd.DataFrame, key: str) -> None:
 
 
 def factor_maps(
-    path: str | Path, layout: Layout, goals: np.ndarray, v_star: np.ndarray, v_rank: np.ndarray, factors: np.ndarray
+    path: str | Path, layout: MapLike, goals: np.ndarray, v_star: np.ndarray, v_rank: np.ndarray, factors: np.ndarray
 ) -> None:
     """Fig. 4: V* for each goal (top), its rank-n reconstruction (middle), the n state factors (bottom)."""
     k, n = len(goals), factors.shape[1]

@@ -1,12 +1,14 @@
 """Figures: value maps with greedy arrows (as in Fig. 8), embeddings on the map, loss curves.
 
-Maps take a gridworld Layout or anything with ``walls`` (H, W) bool, ``cells`` (S, 2) and
-``n_states`` (LavaWorld: uvfa.envs.world.World.map_view, rooms side by side, lava outlined).
+Maps take anything with ``walls`` (H, W) bool, ``cells`` (S, 2) and ``n_states`` (:class:`MapLike`): a world's
+map view (uvfa.envs.world.World.map_view: LavaWorld's rooms side by side, lava outlined; a Minigrid world's cells) or
+a gridworld layout.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Protocol
 
 import matplotlib
 
@@ -15,7 +17,16 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from uvfa.data.io import atomic_path  # noqa: E402
-from uvfa.envs.gridworld import ACTION_DELTAS, Layout  # noqa: E402
+from uvfa.envs.gridworld import ACTION_DELTAS  # noqa: E402
+
+
+class MapLike(Protocol):
+    """What a map figure reads: ``walls`` (H, W) bool (True off the map), ``cells`` (P, 2) (row, col) of each map
+    point and ``n_states`` (P); optionally ``lava`` (P,) bool, outlined."""
+
+    walls: np.ndarray
+    cells: np.ndarray
+    n_states: int
 
 
 def save_figure(fig, path: str | Path) -> None:
@@ -25,13 +36,13 @@ def save_figure(fig, path: str | Path) -> None:
     plt.close(fig)
 
 
-def _on_map(layout: Layout, values: np.ndarray) -> np.ma.MaskedArray:
+def _on_map(layout: MapLike, values: np.ndarray) -> np.ma.MaskedArray:
     grid = np.full(layout.walls.shape, np.nan)
     grid[layout.cells[:, 0], layout.cells[:, 1]] = values
     return np.ma.masked_invalid(grid)
 
 
-def draw_map(ax, layout: Layout, values: np.ndarray, vmin=None, vmax=None, cmap="viridis"):
+def draw_map(ax, layout: MapLike, values: np.ndarray, vmin=None, vmax=None, cmap="viridis"):
     ax.imshow(layout.walls, cmap="Greys", vmin=0, vmax=1.5, interpolation="nearest")
     im = ax.imshow(_on_map(layout, values), cmap=cmap, vmin=vmin, vmax=vmax, interpolation="nearest")
     lava = getattr(layout, "lava", None)  # LavaWorld map views (uvfa.envs.world.World.map_view) mark lava
@@ -52,7 +63,7 @@ def draw_map(ax, layout: Layout, values: np.ndarray, vmin=None, vmax=None, cmap=
 
 def value_maps(
     path: str | Path,
-    layout: Layout,
+    layout: MapLike,
     goals: np.ndarray,
     q_hat: np.ndarray,
     q_star: np.ndarray,
@@ -96,7 +107,7 @@ def value_maps(
 
 
 def embedding_maps(
-    path: str | Path, layout: Layout, phi_states: np.ndarray, psi_goals: np.ndarray, goals: np.ndarray
+    path: str | Path, layout: MapLike, phi_states: np.ndarray, psi_goals: np.ndarray, goals: np.ndarray
 ) -> None:
     """Each embedding dimension on the map: phi(s, .) averaged over actions (top), psi(g) (bottom).
 
