@@ -311,3 +311,28 @@ def test_list_and_bound_validators():
     for bad in [0, -1.0, float("inf"), float("nan"), True, "1"]:
         with pytest.raises(ConfigError, match=r"^s\.k: must be a finite number > 0, got "):
             check_finite("s.k", bad)
+
+
+def test_a_config_error_keeps_its_param_and_is_renamed_by_it():
+    err = ConfigError.of("env.gamma", "must lie in (0, 1), got 2")
+    assert str(err) == "env.gamma: must lie in (0, 1), got 2" and err.param == "env.gamma"
+    renamed = err.renamed({"env.gamma": "fig9_horde.gamma"})
+    assert str(renamed) == "fig9_horde.gamma: must lie in (0, 1), got 2" and renamed.param == "fig9_horde.gamma"
+    assert err.renamed({"env.name": "x.env"}) is err  # another param: unchanged
+    plain = ConfigError("env.gamma: text alone")  # built from its message: no param to rename by
+    assert plain.param is None and plain.renamed({"env.gamma": "x.gamma"}) is plain
+
+
+@pytest.mark.parametrize(
+    "env, layout_file, gamma, expected",
+    [
+        ("nowhere", "", 0.9, r"^fig7_interpolation\.env: unknown environment 'nowhere'"),
+        ("file", "no_such.txt", 0.9, r"^fig7_interpolation\.layout_file: no such layout file: no_such.txt$"),
+        ("lava_file", "no_such.txt", 0.9, r"^fig7_interpolation\.layout_file: no such layout file: no_such.txt$"),
+    ],
+)
+def test_experiment_world_names_the_sections_params(env, layout_file, gamma, expected):
+    from uvfa.experiments.common import experiment_world
+
+    with pytest.raises(ConfigError, match=expected):
+        experiment_world("fig7_interpolation", env, layout_file, gamma)
