@@ -6,7 +6,7 @@ BIN := $(abspath $(VENV))/bin
 STAMP := $(VENV)/.installed
 RUN := PATH="$(BIN):$$PATH"
 
-.PHONY: setup repro verify lint test test-fast test-repeat bench experiments ray-experiments experiments-sequential baselines pacman clean
+.PHONY: setup repro verify lint test test-fast test-repeat test-browser bench experiments ray-experiments experiments-sequential baselines results pacman clean
 
 setup: $(STAMP)
 
@@ -19,6 +19,10 @@ repro: $(STAMP)
 	$(RUN) dvc repro
 	$(RUN) python scripts/summary.py
 
+# docs/results.md, the results page, from docs/claims.yaml and the committed result files (scripts/results_page.py).
+results: $(STAMP)
+	$(RUN) python scripts/results_page.py
+
 # The metrics of this run against the committed ones, within a tolerance (scripts/verify.py).
 verify: $(STAMP)
 	$(RUN) python scripts/verify.py
@@ -28,16 +32,23 @@ lint: $(STAMP)
 	$(RUN) ruff check .
 	$(RUN) ruff format --check .
 
-# Every test tier (CI runs this) after the lint; test-fast leaves out the end-to-end tests marked slow.
+# Every test tier but the browser one (CI runs this, then test-browser) after the lint; test-fast also leaves out the
+# end-to-end tests marked slow.
 # -n auto --dist loadfile: one worker per core (pytest-xdist), each test file in one worker (its session fixtures
 # are built once).
 PYTEST := python -m pytest -n auto --dist loadfile
 
 test: lint
-	$(RUN) $(PYTEST)
+	$(RUN) $(PYTEST) -m "not browser"
 
 test-fast: $(STAMP)
-	$(RUN) $(PYTEST) -m "not slow"
+	$(RUN) $(PYTEST) -m "not slow and not browser"
+
+# The browser tier (marker `browser`, left out of test and test-fast): the pages of `dvc plots show` in headless
+# Chromium from Debian's `chromium` package (apt-get install chromium), driven by playwright; it skips without them.
+# Screenshots: reports/browser/<project>.png.
+test-browser: $(STAMP)
+	$(RUN) python -m pytest -m browser -rs
 
 # The slow tier REPEAT times in a row (default 3), stopping at the first failing run: a check for flaky tests.
 REPEAT ?= 3

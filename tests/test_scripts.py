@@ -197,6 +197,10 @@ SMOKE: dict[str, Smoke] = {
         prepare=_copy,
         wrote=_wrote("repo/docs/params.md", lambda text: "## `params.yaml`" in text),
     ),
+    "scripts/plots_template.py": Smoke(("--check",), (r"^vendor/vega/plots.html is what the vendored builds give$",)),
+    "scripts/results_page.py": Smoke(
+        ("--check",), (r"^docs/results.md is what docs/claims.yaml and the result files give$",)
+    ),
     "scripts/rooms_layout.py": Smoke(("--rooms", "4", "--size", "8"), stdout_is="layouts/rooms_32x32.txt"),
     "scripts/sync_deps.py": Smoke(("--check",), (r"^every dvc.yaml's code deps are its stages' import closures$",)),
     "scripts/summary.py": Smoke((), (r"^uvfa: results of the pipeline", r"^  reports/metrics.json$")),
