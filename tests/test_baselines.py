@@ -127,6 +127,18 @@ def test_the_scorers_floors_and_ceiling(four_rooms_scorer):
         scorer.scores(scorer.q_star[:3])
 
 
+def test_the_scorers_floors_are_the_projects_floors(four_rooms_scorer):
+    from uvfa.core.metrics import floors
+
+    world, scorer = four_rooms_scorer
+    train = np.zeros(len(scorer.goals), dtype=bool)
+    train[: len(scorer.splits["train"])] = True
+    ref = floors(scorer.q_star, world.mdp, scorer.goals, train, "Q", 0.05)
+    for split, rows in (("train", train), ("held_out", ~train)):
+        np.testing.assert_allclose(scorer.fixed[f"floor_goal_blind_{split}"], np.nanmean(ref["goal_blind"][rows]))
+        np.testing.assert_allclose(scorer.fixed[f"floor_random_{split}"], np.nanmean(ref["random"][rows]), atol=1e-12)
+
+
 # --- the view's commanded goals ------------------------------------------------------------------------------------
 
 
