@@ -356,6 +356,19 @@ plots:
       x: v_star
       y:
         reports/experiments/fig4_factors/results.csv: v_rank
+  - baselines_greedy_quality_train:
+      template: scatter
+      x: steps
+      y:
+        reports/experiments/baselines/results.csv: greedy_quality_train
+      title: "Baselines: greedy policy quality on training goals against environment steps (method and env columns)"
+  - baselines_greedy_quality_held_out:
+      template: scatter
+      x: steps
+      y:
+        reports/experiments/baselines/results.csv: greedy_quality_held_out
+      title: "Baselines: greedy policy quality on held-out goals against environment steps"
+  - reports/experiments/baselines/baselines.png
   - reports/experiments/fig11_bootstrap/fig11_bootstrap.png
   - reports/experiments/fig12_bootstrap/fig12_bootstrap.png
   - reports/experiments/fig12_transfer/fig12_transfer.png

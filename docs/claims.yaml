@@ -640,3 +640,25 @@ silent:
     choice: reach rate within 200 steps of its soft-max policy (tau 0.01) from 100 seeded starts per test pellet,
       ghosts active and frozen
     param: "pacman/params.yaml: evaluate.max_steps"
+beyond:
+  - title: the field's baselines (HER, goal-conditioned DQN) beside the UVFA
+    what: >-
+      Not a claim of the paper: Algorithm 1 (uvfa_horde) and direct bootstrapping (uvfa_bootstrap) on a random-walk
+      log, beside Stable-Baselines3's DQN with hindsight relabelling (her_dqn: relabelled transitions terminal where
+      the pseudo-discount is 0; her_dqn_stock: SB3's buffer as shipped) and without it (dqn_goal), on four-rooms, the
+      2-room 10x10 LavaWorld and MiniGrid-FourRooms, scored by exact soft-max and greedy policy quality. A DQN's
+      commanded goals are training goals; relabelled goals may be held-out goals. Where q_max differs from Q*'s,
+      read the greedy columns. The protocol: experiments/README.md.
+    table: reports/experiments/baselines/table.md
+    figure: reports/experiments/baselines/baselines.png
+    command: make baselines
+    means:
+      file: reports/experiments/baselines/results.csv
+      by: [env]
+      caption: >-
+        The floors and the ceiling of each world, the same for every method (mean over seeds and budgets): the
+        uniform random policy, a goal-blind Q (the training goals' mean Q* for every goal) under the soft-max and the
+        greedy policy, and the greedy policy of Q* itself (above 1: the soft-max of Q* at tau 0.05 is not greedy).
+      columns: [floor_random_held_out, floor_goal_blind_train, floor_goal_blind_held_out,
+                greedy_floor_goal_blind_train, greedy_floor_goal_blind_held_out, greedy_star_train,
+                greedy_star_held_out]

@@ -28,6 +28,8 @@ VERDICTS = ("at or above", "below", "not comparable")
 CLAIM_KEYS = {"id", "where", "claim", "paper", "better", "ours", "comparable", "figure", "command", "note"}
 SILENT_KEYS = {"what", "choice", "param"}
 BEYOND_KEYS = {"title", "what", "table", "figure", "command"}
+#: an optional key of a beyond entry: a table of per-group means of some columns of a results file (floors, say)
+MEANS_KEYS = {"file", "by", "columns", "caption"}
 
 
 class ClaimError(ValueError):
@@ -141,8 +143,12 @@ def check(data: dict, root: Path = ROOT) -> None:
         if set(entry) != SILENT_KEYS:
             raise ClaimError(f"silent: each entry has exactly {sorted(SILENT_KEYS)}, got {sorted(entry)}")
     for entry in data.get("beyond") or []:
-        if set(entry) != BEYOND_KEYS:
-            raise ClaimError(f"beyond: each entry has exactly {sorted(BEYOND_KEYS)}, got {sorted(entry)}")
+        if set(entry) - {"means"} != BEYOND_KEYS:
+            raise ClaimError(
+                f"beyond: each entry has exactly {sorted(BEYOND_KEYS)} (and maybe means), got {sorted(entry)}"
+            )
+        if "means" in entry and set(entry["means"]) != MEANS_KEYS:
+            raise ClaimError(f"beyond {entry['title']!r}: means has exactly {sorted(MEANS_KEYS)}")
         for key in ("table", "figure"):
             if not (root / entry[key]).is_file():
                 raise ClaimError(f"beyond {entry['title']!r}: no {key} {entry[key]!r}")
@@ -200,7 +206,33 @@ def render(data: dict, root: Path = ROOT) -> str:
             (root / entry["table"]).read_text().rstrip("\n"),
             "",
         ]
+        if "means" in entry:
+            lines += [*_means_table(entry["means"], root), ""]
     return "\n".join(lines)
+
+
+def _means_table(spec: dict, root: Path) -> list[str]:
+    """A caption and a Markdown table: the mean of each of ``columns`` over the rows of ``file`` per ``by`` group."""
+    path = root / spec["file"]
+    if not path.is_file():
+        raise ClaimError(f"means: no results file {spec['file']!r}")
+    frame = pd.read_csv(path)
+    missing = [c for c in [*spec["by"], *spec["columns"]] if c not in frame.columns]
+    if missing:
+        raise ClaimError(f"means: {spec['file']} has no column {missing[0]!r}")
+    means = frame.groupby(list(spec["by"]), sort=True)[list(spec["columns"])].mean()
+    head = [*spec["by"], *spec["columns"]]
+    rows = [
+        "| " + " | ".join([*(str(k) for k in (key if isinstance(key, tuple) else (key,))), *map(_number, vals)]) + " |"
+        for key, vals in zip(means.index, means.to_numpy())
+    ]
+    return [
+        " ".join(str(spec["caption"]).split()),
+        "",
+        "| " + " | ".join(head) + " |",
+        "| " + " | ".join("---" for _ in head) + " |",
+        *rows,
+    ]
 
 
 def main() -> None:

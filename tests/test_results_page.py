@@ -103,6 +103,18 @@ def test_numbers_beside_ours_are_read_from_the_file(files):
         page.render({"claims": [claim(ours={**claim()["ours"], "beside": [{"column": "q"}]})]}, files)
 
 
+def test_a_beyond_entry_may_add_a_table_of_means(files):
+    (files / "t.md").write_text("table\n")
+    means = {"file": "r.csv", "by": ["env"], "columns": ["q"], "caption": "Means per env."}
+    entry = {"title": "x", "what": "w", "table": "t.md", "figure": "f.png", "command": "c", "means": means}
+    text = page.render({"claims": [claim()], "beyond": [entry]}, files)
+    assert text.endswith("Means per env.\n\n| env | q |\n| --- | --- |\n| a | 0.600 |\n| b | 0.200 |\n")
+    with pytest.raises(page.ClaimError, match="means: r.csv has no column 'z'"):
+        page.render({"beyond": [{**entry, "means": {**means, "columns": ["z"]}}]}, files)
+    with pytest.raises(page.ClaimError, match="means has exactly"):
+        page.render({"beyond": [{**entry, "means": {"file": "r.csv"}}]}, files)
+
+
 def test_a_table_beyond_the_paper_is_included_as_it_is(files):
     (files / "t.md").write_text("| a | b |\n| --- | --- |\n| 1 | 2 |\n")
     entry = {"title": "baselines", "what": "HER beside the UVFA.", "table": "t.md", "figure": "f.png", "command": "c"}
