@@ -327,6 +327,7 @@ def test_a_config_error_keeps_its_param_and_is_renamed_by_it():
     "env, layout_file, gamma, expected",
     [
         ("nowhere", "", 0.9, r"^fig7_interpolation\.env: unknown environment 'nowhere'"),
+        ("four_rooms", "", 1.5, r"^fig7_interpolation\.gamma: must lie in \(0, 1\), got 1.5$"),
         ("file", "no_such.txt", 0.9, r"^fig7_interpolation\.layout_file: no such layout file: no_such.txt$"),
         ("lava_file", "no_such.txt", 0.9, r"^fig7_interpolation\.layout_file: no such layout file: no_such.txt$"),
     ],

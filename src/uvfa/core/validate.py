@@ -221,7 +221,15 @@ def check_fields(config: Any, section: str) -> None:
     for f in dataclasses.fields(config):
         if "check" in f.metadata:
             check, args, kwargs = f.metadata["check"]
-            check(f"{section}.{f.name}" if section else f.name, getattr(config, f.name), *args, **kwargs)
+            name = f"{section}.{f.name}" if section else f.name
+            try:
+                check(name, getattr(config, f.name), *args, **kwargs)
+            except ConfigError as exc:
+                if exc.param is None and str(exc).startswith(f"{name}: "):
+                    # the check named the field as its message's head: keep it as the error's param, so that a
+                    # caller holding the same setting under another name renames it (ConfigError.renamed)
+                    raise ConfigError.of(name, str(exc)[len(name) + 2 :]) from None
+                raise
 
 
 class Config:

@@ -155,7 +155,7 @@ class FigDConfig(Config):
     ``standardised`` (each input feature shifted and scaled to mean 0 and variance 1 over the world's states, a
     constant feature set to 0; :func:`standardised`). The paper states no preprocessing. On the 2-room LavaWorld the
     two rooms' static pixels differ in about 80 inputs against about 2 for a move, and with raw inputs the rooms'
-    embeddings fly apart (docs/results.md)."""
+    embeddings fly apart (``inputs: raw`` in a copy of experiments/params.yaml shows it)."""
     lr_decay_from: float = param(0.5, check_number, 0.0, 1.0, False, False)
     """Adam's learning rate is ``lr`` for this fraction of the updates, then decays geometrically to
     ``lr * lr_final`` at the last (uvfa.learn.bootstrap.lr_at); 1 = constant. The paper states no schedule."""
@@ -165,7 +165,8 @@ class FigDConfig(Config):
     """whether the lava cells of ``lava_2x10`` are goals (supplement D says G = S; the paper does not say whether a
     deadly cell is a goal); false: goals are the other states, trained on and scored (the lava cells stay states).
     A lava goal asks the agent to die on one cell, and an arrival value that is 0 on entering lava everywhere but at
-    that one goal is what a distance cannot express (see docs/results.md)."""
+    that one goal is what a distance cannot express (``python scripts/figd_ceiling.py`` measures what each distance
+    form can express on a figD world)."""
     tau: float = BootFields.tau()
 
 

@@ -143,7 +143,7 @@ class BootstrapConfig(Config):
     """with ``lr_final``: Adam's learning rate stays ``lr`` for the first fraction ``lr_decay_from`` of the updates,
     then decays geometrically to ``lr * lr_final`` at the last one (:func:`lr_at`); the defaults (1.0, 1.0) keep it
     constant, as the paper's Adam (supplement B) does. The paper states no schedule; the figD experiment chooses one
-    (docs/results.md)."""
+    (experiments/README.md, its choices where the paper is silent)."""
     lr_final: float = param(1.0, _check_span, 0, 1, True, False)
     """the learning rate at the last update, as a fraction of ``lr``, in (0, 1] (see ``lr_decay_from``)."""
 

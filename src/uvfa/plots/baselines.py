@@ -65,9 +65,9 @@ def quality_curves(path: str | Path, results: pd.DataFrame, methods: tuple[str, 
             ax.grid(alpha=0.3)
             ax.legend(fontsize=6, loc="upper left")
     fig.suptitle(
-        "Baselines: exact policy quality against environment steps (line: mean over seeds, band: min to max). "
-        "HER's commanded goals are training goals; relabelled goals may be held-out goals.",
-        fontsize=8,
+        "Baselines: exact policy quality against environment steps (line: mean over seeds, band: min to max)\n"
+        "HER commands training goals only; its relabelled goals may be held-out goals",
+        fontsize=9,
     )
     fig.tight_layout(rect=(0, 0, 1, 0.98))
     save_figure(fig, path)
