@@ -13,6 +13,7 @@ Verdicts: ``at or above`` (ours is at least the paper's number, or at most it wh
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import sys
@@ -46,6 +47,12 @@ def _json_value(data, key: str, where: str) -> float:
     return float(data)
 
 
+@functools.lru_cache(maxsize=None)
+def _csv(path: Path) -> pd.DataFrame:
+    """A results CSV, read once per render however many claims and beside entries read it (do not modify it)."""
+    return pd.read_csv(path)
+
+
 def ours(claim: dict, root: Path = ROOT, spec: dict | None = None) -> dict:
     """Our value of a claim: {"mean", "min", "max", "n"} over the rows (seeds) its ``ours`` selects (or ``spec``, a
     selection of the same form: file, column or key, filter)."""
@@ -57,7 +64,7 @@ def ours(claim: dict, root: Path = ROOT, spec: dict | None = None) -> dict:
     if path.suffix == ".json":
         value = _json_value(json.loads(path.read_text()), str(spec.get("key", "")), where)
         return {"mean": value, "min": value, "max": value, "n": 1}
-    frame = pd.read_csv(path)
+    frame = _csv(path)
     column = spec.get("column")
     if column not in frame.columns:
         raise ClaimError(f"{where}: {spec['file']} has no column {column!r}")
@@ -156,6 +163,7 @@ def check(data: dict, root: Path = ROOT) -> None:
 
 def render(data: dict, root: Path = ROOT) -> str:
     """The page's Markdown."""
+    _csv.cache_clear()  # the files as they are now
     check(data, root)
     rows, counts = [], dict.fromkeys(VERDICTS, 0)
     for claim in data.get("claims") or []:
@@ -216,7 +224,7 @@ def _means_table(spec: dict, root: Path) -> list[str]:
     path = root / spec["file"]
     if not path.is_file():
         raise ClaimError(f"means: no results file {spec['file']!r}")
-    frame = pd.read_csv(path)
+    frame = _csv(path)
     missing = [c for c in [*spec["by"], *spec["columns"]] if c not in frame.columns]
     if missing:
         raise ClaimError(f"means: {spec['file']} has no column {missing[0]!r}")

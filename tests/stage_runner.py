@@ -21,6 +21,19 @@ from pathlib import Path
 
 STAGES = Path(__file__).resolve().parents[1] / "stages"
 
+
+def load_script(relpath: str):
+    """A script of the repository (``scripts/params_doc.py``, ``benchmarks/noop_repro.py``, ...) as a module, not
+    run as ``__main__``: its functions for a test to call."""
+    import importlib.util
+
+    path = STAGES.parent / relpath
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 #: What the stages import, loaded once here so that each fork starts with it (the whole point of forking).
 PRELOAD = (
     "_common",  # first, as in a stage: it sets the kernel pins before numpy and torch load

@@ -2,17 +2,15 @@
 
 from __future__ import annotations
 
-import importlib.util
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
+from stage_runner import load_script
 
 ROOT = Path(__file__).resolve().parents[1]
-spec = importlib.util.spec_from_file_location("figd_ceiling", ROOT / "scripts" / "figd_ceiling.py")
-figd_ceiling = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(figd_ceiling)
+figd_ceiling = load_script("scripts/figd_ceiling.py")
 
 
 def test_arrival_values_by_hand():

@@ -10,12 +10,12 @@ Each check is also run on a hand-made case that must fail, so that a broken chec
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import re
 from pathlib import Path
 
 import pytest
 import yaml
+from stage_runner import load_script
 
 from uvfa.core.validate import SharedField, check_int, check_positive_int, param
 
@@ -23,10 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _load_generator():
-    spec = importlib.util.spec_from_file_location("params_doc", ROOT / "scripts" / "params_doc.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("scripts/params_doc.py")
 
 
 params_doc = _load_generator()

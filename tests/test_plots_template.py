@@ -8,13 +8,13 @@ tests/test_browser.py (`make test-browser`) opens the written pages in Chromium.
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import re
 from pathlib import Path
 
 import pytest
 from configobj import ConfigObj  # the parser DVC reads its config with
+from stage_runner import load_script
 
 ROOT = Path(__file__).resolve().parents[1]
 TEMPLATE = ROOT / "vendor" / "vega" / "plots.html"
@@ -22,10 +22,7 @@ PROJECTS = {"root": ROOT, "experiments": ROOT / "experiments", "pacman": ROOT / 
 
 
 def _load_generator():
-    spec = importlib.util.spec_from_file_location("plots_template", ROOT / "scripts" / "plots_template.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("scripts/plots_template.py")
 
 
 def test_the_template_is_current():

@@ -3,25 +3,18 @@ the committed result files give; verdicts and our numbers on hand-made files; ev
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 
 import pandas as pd
 import pytest
 import yaml
+from stage_runner import load_script
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _module():
-    spec = importlib.util.spec_from_file_location("results_page", ROOT / "scripts" / "results_page.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-page = _module()
+page = load_script("scripts/results_page.py")
 
 
 def test_the_committed_page_is_current():

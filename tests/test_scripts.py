@@ -24,7 +24,7 @@ from pathlib import Path
 import pytest
 import yaml
 from dvc_repo import BIN, ROOT, copy_project
-from stage_runner import run_stage
+from stage_runner import load_script, run_stage
 
 pytestmark = pytest.mark.slow  # end to end: a process per script (and for some, dvc or Ray)
 
@@ -65,11 +65,7 @@ def _committed_copy(tmp: Path) -> Path:
 
 def _trivial_project(tmp: Path) -> Path:
     """An up-to-date two-stage DVC project (noop_repro.py's own trivial pipeline), in place of this repository."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("noop_repro", ROOT / "benchmarks/noop_repro.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_script("benchmarks/noop_repro.py")
     (tmp / "project").mkdir()
     module.trivial_pipeline(tmp / "project", 2)
     return ROOT
