@@ -12,76 +12,17 @@ stages:
       python ../stages/check_experiment_params.py
       --file params.yaml
     deps:
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/baselines.py
-      - ../src/uvfa/experiments/bootstrapping.py
-      - ../src/uvfa/experiments/common.py
-      - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/curves.py
-      - ../src/uvfa/experiments/extrapolation.py
-      - ../src/uvfa/experiments/factors.py
-      - ../src/uvfa/experiments/horde.py
-      - ../src/uvfa/experiments/interpolation.py
-      - ../src/uvfa/experiments/reachability.py
-      - ../src/uvfa/experiments/registry.py
-      - ../src/uvfa/experiments/transfer.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/her.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
-      - ../src/uvfa/plots/__init__.py
-      - ../src/uvfa/plots/baselines.py
-      - ../src/uvfa/plots/bootstrap.py
-      - ../src/uvfa/plots/four_rooms.py
-      - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/check_experiment_params.py
+      - src/uvfa/__init__.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
+      - src/uvfa/plots
       - params.yaml
   fig5_rank_cell:
     matrix:
@@ -92,77 +33,18 @@ stages:
       --value ${item.rank}
       --out ../reports/experiments/fig5_rank/cells/rank_${item.rank}.csv
     deps:
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/baselines.py
-      - ../src/uvfa/experiments/bootstrapping.py
-      - ../src/uvfa/experiments/common.py
-      - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/curves.py
-      - ../src/uvfa/experiments/extrapolation.py
-      - ../src/uvfa/experiments/factors.py
-      - ../src/uvfa/experiments/horde.py
-      - ../src/uvfa/experiments/interpolation.py
-      - ../src/uvfa/experiments/reachability.py
-      - ../src/uvfa/experiments/registry.py
-      - ../src/uvfa/experiments/transfer.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/her.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
-      - ../src/uvfa/plots/__init__.py
-      - ../src/uvfa/plots/baselines.py
-      - ../src/uvfa/plots/bootstrap.py
-      - ../src/uvfa/plots/four_rooms.py
-      - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/cell.py
+      - src/uvfa/__init__.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
+      - src/uvfa/plots
       - ${fig5_rank.layout_file}
     params:
       - fig5_rank.envs
@@ -188,77 +70,18 @@ stages:
     params:
       - fig5_rank.ranks
     deps:
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/baselines.py
-      - ../src/uvfa/experiments/bootstrapping.py
-      - ../src/uvfa/experiments/common.py
-      - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/curves.py
-      - ../src/uvfa/experiments/extrapolation.py
-      - ../src/uvfa/experiments/factors.py
-      - ../src/uvfa/experiments/horde.py
-      - ../src/uvfa/experiments/interpolation.py
-      - ../src/uvfa/experiments/reachability.py
-      - ../src/uvfa/experiments/registry.py
-      - ../src/uvfa/experiments/transfer.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/her.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
-      - ../src/uvfa/plots/__init__.py
-      - ../src/uvfa/plots/baselines.py
-      - ../src/uvfa/plots/bootstrap.py
-      - ../src/uvfa/plots/four_rooms.py
-      - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/report.py
+      - src/uvfa/__init__.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
+      - src/uvfa/plots
       - ../reports/experiments/fig5_rank/cells
     outs:
       - ../reports/experiments/fig5_rank/results.csv:
@@ -275,77 +98,18 @@ stages:
       --value ${item.sparsity}
       --out ../reports/experiments/fig6_sparsity/cells/sparsity_${item.sparsity}.csv
     deps:
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/baselines.py
-      - ../src/uvfa/experiments/bootstrapping.py
-      - ../src/uvfa/experiments/common.py
-      - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/curves.py
-      - ../src/uvfa/experiments/extrapolation.py
-      - ../src/uvfa/experiments/factors.py
-      - ../src/uvfa/experiments/horde.py
-      - ../src/uvfa/experiments/interpolation.py
-      - ../src/uvfa/experiments/reachability.py
-      - ../src/uvfa/experiments/registry.py
-      - ../src/uvfa/experiments/transfer.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/her.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
-      - ../src/uvfa/plots/__init__.py
-      - ../src/uvfa/plots/baselines.py
-      - ../src/uvfa/plots/bootstrap.py
-      - ../src/uvfa/plots/four_rooms.py
-      - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/cell.py
+      - src/uvfa/__init__.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
+      - src/uvfa/plots
       - ${fig6_sparsity.layout_file}
     params:
       - fig6_sparsity.envs
@@ -371,77 +135,18 @@ stages:
     params:
       - fig6_sparsity.sparsities
     deps:
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/baselines.py
-      - ../src/uvfa/experiments/bootstrapping.py
-      - ../src/uvfa/experiments/common.py
-      - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/curves.py
-      - ../src/uvfa/experiments/extrapolation.py
-      - ../src/uvfa/experiments/factors.py
-      - ../src/uvfa/experiments/horde.py
-      - ../src/uvfa/experiments/interpolation.py
-      - ../src/uvfa/experiments/reachability.py
-      - ../src/uvfa/experiments/registry.py
-      - ../src/uvfa/experiments/transfer.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/her.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
-      - ../src/uvfa/plots/__init__.py
-      - ../src/uvfa/plots/baselines.py
-      - ../src/uvfa/plots/bootstrap.py
-      - ../src/uvfa/plots/four_rooms.py
-      - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/report.py
+      - src/uvfa/__init__.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
+      - src/uvfa/plots
       - ../reports/experiments/fig6_sparsity/cells
     outs:
       - ../reports/experiments/fig6_sparsity/results.csv:
@@ -455,77 +160,18 @@ stages:
       --params params.yaml
       --root ../reports/experiments
     deps:
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/baselines.py
-      - ../src/uvfa/experiments/bootstrapping.py
-      - ../src/uvfa/experiments/common.py
-      - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/curves.py
-      - ../src/uvfa/experiments/extrapolation.py
-      - ../src/uvfa/experiments/factors.py
-      - ../src/uvfa/experiments/horde.py
-      - ../src/uvfa/experiments/interpolation.py
-      - ../src/uvfa/experiments/reachability.py
-      - ../src/uvfa/experiments/registry.py
-      - ../src/uvfa/experiments/transfer.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/her.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
-      - ../src/uvfa/plots/__init__.py
-      - ../src/uvfa/plots/baselines.py
-      - ../src/uvfa/plots/bootstrap.py
-      - ../src/uvfa/plots/four_rooms.py
-      - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/report.py
+      - src/uvfa/__init__.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
+      - src/uvfa/plots
       - ${fig4_factors.layout_file}
     params:
       - fig4_factors
@@ -546,77 +192,18 @@ stages:
       --value ${item.arch}
       --out ../reports/experiments/fig7_interpolation/cells/${item.arch}.csv
     deps:
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/baselines.py
-      - ../src/uvfa/experiments/bootstrapping.py
-      - ../src/uvfa/experiments/common.py
-      - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/curves.py
-      - ../src/uvfa/experiments/extrapolation.py
-      - ../src/uvfa/experiments/factors.py
-      - ../src/uvfa/experiments/horde.py
-      - ../src/uvfa/experiments/interpolation.py
-      - ../src/uvfa/experiments/reachability.py
-      - ../src/uvfa/experiments/registry.py
-      - ../src/uvfa/experiments/transfer.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/her.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
-      - ../src/uvfa/plots/__init__.py
-      - ../src/uvfa/plots/baselines.py
-      - ../src/uvfa/plots/bootstrap.py
-      - ../src/uvfa/plots/four_rooms.py
-      - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/cell.py
+      - src/uvfa/__init__.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
+      - src/uvfa/plots
       - ${fig7_interpolation.layout_file}
     params:
       - fig7_interpolation.env
@@ -646,77 +233,18 @@ stages:
     params:
       - fig7_interpolation.archs
     deps:
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/baselines.py
-      - ../src/uvfa/experiments/bootstrapping.py
-      - ../src/uvfa/experiments/common.py
-      - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/curves.py
-      - ../src/uvfa/experiments/extrapolation.py
-      - ../src/uvfa/experiments/factors.py
-      - ../src/uvfa/experiments/horde.py
-      - ../src/uvfa/experiments/interpolation.py
-      - ../src/uvfa/experiments/reachability.py
-      - ../src/uvfa/experiments/registry.py
-      - ../src/uvfa/experiments/transfer.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/her.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
-      - ../src/uvfa/plots/__init__.py
-      - ../src/uvfa/plots/baselines.py
-      - ../src/uvfa/plots/bootstrap.py
-      - ../src/uvfa/plots/four_rooms.py
-      - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/report.py
+      - src/uvfa/__init__.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
+      - src/uvfa/plots
       - ../reports/experiments/fig7_interpolation/cells
     outs:
       - ../reports/experiments/fig7_interpolation/results.csv:
@@ -734,77 +262,18 @@ stages:
       --out ../reports/experiments/fig8_extrapolation/cells/seed_${item.seed}.csv
       --values-out ../reports/experiments/fig8_extrapolation/cells/seed_${item.seed}_values.csv
     deps:
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/baselines.py
-      - ../src/uvfa/experiments/bootstrapping.py
-      - ../src/uvfa/experiments/common.py
-      - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/curves.py
-      - ../src/uvfa/experiments/extrapolation.py
-      - ../src/uvfa/experiments/factors.py
-      - ../src/uvfa/experiments/horde.py
-      - ../src/uvfa/experiments/interpolation.py
-      - ../src/uvfa/experiments/reachability.py
-      - ../src/uvfa/experiments/registry.py
-      - ../src/uvfa/experiments/transfer.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/her.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
-      - ../src/uvfa/plots/__init__.py
-      - ../src/uvfa/plots/baselines.py
-      - ../src/uvfa/plots/bootstrap.py
-      - ../src/uvfa/plots/four_rooms.py
-      - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/cell.py
+      - src/uvfa/__init__.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
+      - src/uvfa/plots
       - ${fig8_extrapolation.layout_file}
     params:
       - fig8_extrapolation.env
@@ -836,77 +305,18 @@ stages:
     params:
       - fig8_extrapolation.seeds
     deps:
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/baselines.py
-      - ../src/uvfa/experiments/bootstrapping.py
-      - ../src/uvfa/experiments/common.py
-      - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/curves.py
-      - ../src/uvfa/experiments/extrapolation.py
-      - ../src/uvfa/experiments/factors.py
-      - ../src/uvfa/experiments/horde.py
-      - ../src/uvfa/experiments/interpolation.py
-      - ../src/uvfa/experiments/reachability.py
-      - ../src/uvfa/experiments/registry.py
-      - ../src/uvfa/experiments/transfer.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/her.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
-      - ../src/uvfa/plots/__init__.py
-      - ../src/uvfa/plots/baselines.py
-      - ../src/uvfa/plots/bootstrap.py
-      - ../src/uvfa/plots/four_rooms.py
-      - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/report.py
+      - src/uvfa/__init__.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
+      - src/uvfa/plots
       - ../reports/experiments/fig8_extrapolation/cells
     outs:
       - ../reports/experiments/fig8_extrapolation/results.csv:
@@ -929,77 +339,18 @@ stages:
       --out ../reports/experiments/fig3_learning_curves/cells/${item.method}.csv
       --timings-out ../reports/experiments/fig3_learning_curves/cells/${item.method}_timings.csv
     deps:
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/baselines.py
-      - ../src/uvfa/experiments/bootstrapping.py
-      - ../src/uvfa/experiments/common.py
-      - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/curves.py
-      - ../src/uvfa/experiments/extrapolation.py
-      - ../src/uvfa/experiments/factors.py
-      - ../src/uvfa/experiments/horde.py
-      - ../src/uvfa/experiments/interpolation.py
-      - ../src/uvfa/experiments/reachability.py
-      - ../src/uvfa/experiments/registry.py
-      - ../src/uvfa/experiments/transfer.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/her.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
-      - ../src/uvfa/plots/__init__.py
-      - ../src/uvfa/plots/baselines.py
-      - ../src/uvfa/plots/bootstrap.py
-      - ../src/uvfa/plots/four_rooms.py
-      - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/cell.py
+      - src/uvfa/__init__.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
+      - src/uvfa/plots
       - ${fig3_learning_curves.layout_file}
     params:
       - fig3_learning_curves.env
@@ -1031,77 +382,18 @@ stages:
     params:
       - fig3_learning_curves.methods
     deps:
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/baselines.py
-      - ../src/uvfa/experiments/bootstrapping.py
-      - ../src/uvfa/experiments/common.py
-      - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/curves.py
-      - ../src/uvfa/experiments/extrapolation.py
-      - ../src/uvfa/experiments/factors.py
-      - ../src/uvfa/experiments/horde.py
-      - ../src/uvfa/experiments/interpolation.py
-      - ../src/uvfa/experiments/reachability.py
-      - ../src/uvfa/experiments/registry.py
-      - ../src/uvfa/experiments/transfer.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/her.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
-      - ../src/uvfa/plots/__init__.py
-      - ../src/uvfa/plots/baselines.py
-      - ../src/uvfa/plots/bootstrap.py
-      - ../src/uvfa/plots/four_rooms.py
-      - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/report.py
+      - src/uvfa/__init__.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
+      - src/uvfa/plots
       - ../reports/experiments/fig3_learning_curves/cells
     outs:
       - ../reports/experiments/fig3_learning_curves/results.csv:
@@ -1119,77 +411,18 @@ stages:
       --params params.yaml
       --root ../reports/experiments
     deps:
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/baselines.py
-      - ../src/uvfa/experiments/bootstrapping.py
-      - ../src/uvfa/experiments/common.py
-      - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/curves.py
-      - ../src/uvfa/experiments/extrapolation.py
-      - ../src/uvfa/experiments/factors.py
-      - ../src/uvfa/experiments/horde.py
-      - ../src/uvfa/experiments/interpolation.py
-      - ../src/uvfa/experiments/reachability.py
-      - ../src/uvfa/experiments/registry.py
-      - ../src/uvfa/experiments/transfer.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/her.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
-      - ../src/uvfa/plots/__init__.py
-      - ../src/uvfa/plots/baselines.py
-      - ../src/uvfa/plots/bootstrap.py
-      - ../src/uvfa/plots/four_rooms.py
-      - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/report.py
+      - src/uvfa/__init__.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
+      - src/uvfa/plots
     params:
       - fig2_embeddings.env
       - fig2_embeddings.gamma
@@ -1208,77 +441,18 @@ stages:
       --params params.yaml
       --root ../reports/experiments
     deps:
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/baselines.py
-      - ../src/uvfa/experiments/bootstrapping.py
-      - ../src/uvfa/experiments/common.py
-      - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/curves.py
-      - ../src/uvfa/experiments/extrapolation.py
-      - ../src/uvfa/experiments/factors.py
-      - ../src/uvfa/experiments/horde.py
-      - ../src/uvfa/experiments/interpolation.py
-      - ../src/uvfa/experiments/reachability.py
-      - ../src/uvfa/experiments/registry.py
-      - ../src/uvfa/experiments/transfer.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/her.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
-      - ../src/uvfa/plots/__init__.py
-      - ../src/uvfa/plots/baselines.py
-      - ../src/uvfa/plots/bootstrap.py
-      - ../src/uvfa/plots/four_rooms.py
-      - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/report.py
+      - src/uvfa/__init__.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
+      - src/uvfa/plots
       - ${fig13_completion.layout_file}
     params:
       - fig13_completion.env
@@ -1311,77 +485,18 @@ stages:
       --out ../reports/experiments/fig3_learning_curves/lavaworld/cells/${item.method}.csv
       --timings-out ../reports/experiments/fig3_learning_curves/lavaworld/cells/${item.method}_timings.csv
     deps:
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/baselines.py
-      - ../src/uvfa/experiments/bootstrapping.py
-      - ../src/uvfa/experiments/common.py
-      - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/curves.py
-      - ../src/uvfa/experiments/extrapolation.py
-      - ../src/uvfa/experiments/factors.py
-      - ../src/uvfa/experiments/horde.py
-      - ../src/uvfa/experiments/interpolation.py
-      - ../src/uvfa/experiments/reachability.py
-      - ../src/uvfa/experiments/registry.py
-      - ../src/uvfa/experiments/transfer.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/her.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
-      - ../src/uvfa/plots/__init__.py
-      - ../src/uvfa/plots/baselines.py
-      - ../src/uvfa/plots/bootstrap.py
-      - ../src/uvfa/plots/four_rooms.py
-      - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/cell.py
+      - src/uvfa/__init__.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
+      - src/uvfa/plots
       - ${lava_fig3_learning_curves.layout_file}
     params:
       - lava_fig3_learning_curves.env
@@ -1412,77 +527,18 @@ stages:
     params:
       - lava_fig3_learning_curves.methods
     deps:
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/baselines.py
-      - ../src/uvfa/experiments/bootstrapping.py
-      - ../src/uvfa/experiments/common.py
-      - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/curves.py
-      - ../src/uvfa/experiments/extrapolation.py
-      - ../src/uvfa/experiments/factors.py
-      - ../src/uvfa/experiments/horde.py
-      - ../src/uvfa/experiments/interpolation.py
-      - ../src/uvfa/experiments/reachability.py
-      - ../src/uvfa/experiments/registry.py
-      - ../src/uvfa/experiments/transfer.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/her.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
-      - ../src/uvfa/plots/__init__.py
-      - ../src/uvfa/plots/baselines.py
-      - ../src/uvfa/plots/bootstrap.py
-      - ../src/uvfa/plots/four_rooms.py
-      - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/report.py
+      - src/uvfa/__init__.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
+      - src/uvfa/plots
       - ../reports/experiments/fig3_learning_curves/lavaworld/cells
     outs:
       - ../reports/experiments/fig3_learning_curves/lavaworld/results.csv:
@@ -1500,77 +556,18 @@ stages:
       --value ${item.samples}
       --out ../reports/experiments/fig7_interpolation/lavaworld/cells/samples_${item.samples}.csv
     deps:
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/baselines.py
-      - ../src/uvfa/experiments/bootstrapping.py
-      - ../src/uvfa/experiments/common.py
-      - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/curves.py
-      - ../src/uvfa/experiments/extrapolation.py
-      - ../src/uvfa/experiments/factors.py
-      - ../src/uvfa/experiments/horde.py
-      - ../src/uvfa/experiments/interpolation.py
-      - ../src/uvfa/experiments/reachability.py
-      - ../src/uvfa/experiments/registry.py
-      - ../src/uvfa/experiments/transfer.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/her.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
-      - ../src/uvfa/plots/__init__.py
-      - ../src/uvfa/plots/baselines.py
-      - ../src/uvfa/plots/bootstrap.py
-      - ../src/uvfa/plots/four_rooms.py
-      - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/cell.py
+      - src/uvfa/__init__.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
+      - src/uvfa/plots
       - ${lava_fig7_interpolation.layout_file}
     params:
       - lava_fig7_interpolation.env
@@ -1599,77 +596,18 @@ stages:
     params:
       - lava_fig7_interpolation.samples
     deps:
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/baselines.py
-      - ../src/uvfa/experiments/bootstrapping.py
-      - ../src/uvfa/experiments/common.py
-      - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/curves.py
-      - ../src/uvfa/experiments/extrapolation.py
-      - ../src/uvfa/experiments/factors.py
-      - ../src/uvfa/experiments/horde.py
-      - ../src/uvfa/experiments/interpolation.py
-      - ../src/uvfa/experiments/reachability.py
-      - ../src/uvfa/experiments/registry.py
-      - ../src/uvfa/experiments/transfer.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/her.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
-      - ../src/uvfa/plots/__init__.py
-      - ../src/uvfa/plots/baselines.py
-      - ../src/uvfa/plots/bootstrap.py
-      - ../src/uvfa/plots/four_rooms.py
-      - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/report.py
+      - src/uvfa/__init__.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
+      - src/uvfa/plots
       - ../reports/experiments/fig7_interpolation/lavaworld/cells
     outs:
       - ../reports/experiments/fig7_interpolation/lavaworld/results.csv:
@@ -1685,77 +623,18 @@ stages:
       --value ${item.b1}
       --out ../reports/experiments/fig9_horde/cells/b1_${item.b1}.csv
     deps: &id001
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/baselines.py
-      - ../src/uvfa/experiments/bootstrapping.py
-      - ../src/uvfa/experiments/common.py
-      - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/curves.py
-      - ../src/uvfa/experiments/extrapolation.py
-      - ../src/uvfa/experiments/factors.py
-      - ../src/uvfa/experiments/horde.py
-      - ../src/uvfa/experiments/interpolation.py
-      - ../src/uvfa/experiments/reachability.py
-      - ../src/uvfa/experiments/registry.py
-      - ../src/uvfa/experiments/transfer.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/her.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
-      - ../src/uvfa/plots/__init__.py
-      - ../src/uvfa/plots/baselines.py
-      - ../src/uvfa/plots/bootstrap.py
-      - ../src/uvfa/plots/four_rooms.py
-      - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/cell.py
+      - src/uvfa/__init__.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
+      - src/uvfa/plots
     params:
       - fig9_horde.env
       - fig9_horde.gamma
@@ -1785,77 +664,18 @@ stages:
     params:
       - fig9_horde.b1
     deps:
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/baselines.py
-      - ../src/uvfa/experiments/bootstrapping.py
-      - ../src/uvfa/experiments/common.py
-      - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/curves.py
-      - ../src/uvfa/experiments/extrapolation.py
-      - ../src/uvfa/experiments/factors.py
-      - ../src/uvfa/experiments/horde.py
-      - ../src/uvfa/experiments/interpolation.py
-      - ../src/uvfa/experiments/reachability.py
-      - ../src/uvfa/experiments/registry.py
-      - ../src/uvfa/experiments/transfer.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/her.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
-      - ../src/uvfa/plots/__init__.py
-      - ../src/uvfa/plots/baselines.py
-      - ../src/uvfa/plots/bootstrap.py
-      - ../src/uvfa/plots/four_rooms.py
-      - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/report.py
+      - src/uvfa/__init__.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
+      - src/uvfa/plots
       - ../reports/experiments/fig9_horde/cells
     outs:
       - ../reports/experiments/fig9_horde/results.csv:
@@ -1900,77 +720,18 @@ stages:
     params:
       - fig11_bootstrap.held_out_fractions
     deps:
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/baselines.py
-      - ../src/uvfa/experiments/bootstrapping.py
-      - ../src/uvfa/experiments/common.py
-      - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/curves.py
-      - ../src/uvfa/experiments/extrapolation.py
-      - ../src/uvfa/experiments/factors.py
-      - ../src/uvfa/experiments/horde.py
-      - ../src/uvfa/experiments/interpolation.py
-      - ../src/uvfa/experiments/reachability.py
-      - ../src/uvfa/experiments/registry.py
-      - ../src/uvfa/experiments/transfer.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/her.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
-      - ../src/uvfa/plots/__init__.py
-      - ../src/uvfa/plots/baselines.py
-      - ../src/uvfa/plots/bootstrap.py
-      - ../src/uvfa/plots/four_rooms.py
-      - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/report.py
+      - src/uvfa/__init__.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
+      - src/uvfa/plots
       - ../reports/experiments/fig11_bootstrap/cells
     outs:
       - ../reports/experiments/fig11_bootstrap/results.csv:
@@ -1987,77 +748,18 @@ stages:
       --out ../reports/experiments/fig12_transfer/cells/seed_${item.seed}.csv
       --model-out ../models/experiments/fig12_transfer/pretrained_seed_${item.seed}.pt
     deps:
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/baselines.py
-      - ../src/uvfa/experiments/bootstrapping.py
-      - ../src/uvfa/experiments/common.py
-      - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/curves.py
-      - ../src/uvfa/experiments/extrapolation.py
-      - ../src/uvfa/experiments/factors.py
-      - ../src/uvfa/experiments/horde.py
-      - ../src/uvfa/experiments/interpolation.py
-      - ../src/uvfa/experiments/reachability.py
-      - ../src/uvfa/experiments/registry.py
-      - ../src/uvfa/experiments/transfer.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/her.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
-      - ../src/uvfa/plots/__init__.py
-      - ../src/uvfa/plots/baselines.py
-      - ../src/uvfa/plots/bootstrap.py
-      - ../src/uvfa/plots/four_rooms.py
-      - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/cell.py
+      - src/uvfa/__init__.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
+      - src/uvfa/plots
       - ${fig12_transfer.layout_file}
     params:
       - fig12_transfer.env
@@ -2090,77 +792,18 @@ stages:
     params:
       - fig12_transfer.seeds
     deps:
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/baselines.py
-      - ../src/uvfa/experiments/bootstrapping.py
-      - ../src/uvfa/experiments/common.py
-      - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/curves.py
-      - ../src/uvfa/experiments/extrapolation.py
-      - ../src/uvfa/experiments/factors.py
-      - ../src/uvfa/experiments/horde.py
-      - ../src/uvfa/experiments/interpolation.py
-      - ../src/uvfa/experiments/reachability.py
-      - ../src/uvfa/experiments/registry.py
-      - ../src/uvfa/experiments/transfer.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/her.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
-      - ../src/uvfa/plots/__init__.py
-      - ../src/uvfa/plots/baselines.py
-      - ../src/uvfa/plots/bootstrap.py
-      - ../src/uvfa/plots/four_rooms.py
-      - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/report.py
+      - src/uvfa/__init__.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
+      - src/uvfa/plots
       - ../reports/experiments/fig12_transfer/cells
     outs:
       - ../reports/experiments/fig12_transfer/results.csv:
@@ -2208,77 +851,18 @@ stages:
     params:
       - fig12_bootstrap.seeds
     deps:
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/baselines.py
-      - ../src/uvfa/experiments/bootstrapping.py
-      - ../src/uvfa/experiments/common.py
-      - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/curves.py
-      - ../src/uvfa/experiments/extrapolation.py
-      - ../src/uvfa/experiments/factors.py
-      - ../src/uvfa/experiments/horde.py
-      - ../src/uvfa/experiments/interpolation.py
-      - ../src/uvfa/experiments/reachability.py
-      - ../src/uvfa/experiments/registry.py
-      - ../src/uvfa/experiments/transfer.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/her.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
-      - ../src/uvfa/plots/__init__.py
-      - ../src/uvfa/plots/baselines.py
-      - ../src/uvfa/plots/bootstrap.py
-      - ../src/uvfa/plots/four_rooms.py
-      - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/report.py
+      - src/uvfa/__init__.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
+      - src/uvfa/plots
       - ../reports/experiments/fig12_bootstrap/cells
     outs:
       - ../reports/experiments/fig12_bootstrap/results.csv:
@@ -2327,77 +911,18 @@ stages:
     params:
       - figD_embeddings.runs
     deps:
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/baselines.py
-      - ../src/uvfa/experiments/bootstrapping.py
-      - ../src/uvfa/experiments/common.py
-      - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/curves.py
-      - ../src/uvfa/experiments/extrapolation.py
-      - ../src/uvfa/experiments/factors.py
-      - ../src/uvfa/experiments/horde.py
-      - ../src/uvfa/experiments/interpolation.py
-      - ../src/uvfa/experiments/reachability.py
-      - ../src/uvfa/experiments/registry.py
-      - ../src/uvfa/experiments/transfer.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/her.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
-      - ../src/uvfa/plots/__init__.py
-      - ../src/uvfa/plots/baselines.py
-      - ../src/uvfa/plots/bootstrap.py
-      - ../src/uvfa/plots/four_rooms.py
-      - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/report.py
+      - src/uvfa/__init__.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
+      - src/uvfa/plots
       - ../reports/experiments/figD_embeddings/cells
     outs:
       - ../reports/experiments/figD_embeddings/results.csv:
@@ -2463,77 +988,18 @@ stages:
       - baselines.runs
       - baselines.seeds
     deps:
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/baselines.py
-      - ../src/uvfa/experiments/bootstrapping.py
-      - ../src/uvfa/experiments/common.py
-      - ../src/uvfa/experiments/completion.py
-      - ../src/uvfa/experiments/curves.py
-      - ../src/uvfa/experiments/extrapolation.py
-      - ../src/uvfa/experiments/factors.py
-      - ../src/uvfa/experiments/horde.py
-      - ../src/uvfa/experiments/interpolation.py
-      - ../src/uvfa/experiments/reachability.py
-      - ../src/uvfa/experiments/registry.py
-      - ../src/uvfa/experiments/transfer.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/her.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
-      - ../src/uvfa/plots/__init__.py
-      - ../src/uvfa/plots/baselines.py
-      - ../src/uvfa/plots/bootstrap.py
-      - ../src/uvfa/plots/four_rooms.py
-      - ../src/uvfa/plots/lavaworld.py
-      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/_experiments.py
       - ../stages/report.py
+      - src/uvfa/__init__.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
+      - src/uvfa/plots
       - ../reports/experiments/baselines/cells
     outs:
       - ../reports/experiments/baselines/results.csv:

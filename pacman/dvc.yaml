@@ -13,57 +13,15 @@ stages:
       --file params.yaml
       --sections pacman
     deps:
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/pacman_config.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
       - ../stages/_common.py
       - ../stages/check_params.py
+      - src/uvfa/__init__.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
       - params.yaml
   generate:
     cmd: >-
@@ -71,57 +29,15 @@ stages:
       --params params.yaml
       --out data/experience.mcap
     deps:
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/pacman_config.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
       - ../stages/_common.py
       - ../stages/pacman_generate.py
+      - src/uvfa/__init__.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
     params:
       - generate.steps
       - generate.episode_length
@@ -141,65 +57,18 @@ stages:
       --loss ../reports/pacman/horde/loss.csv
       --loss-figure ../reports/pacman/figures/horde_loss.png
     deps:
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/cluster/__init__.py
-      - ../src/uvfa/cluster/cells.py
-      - ../src/uvfa/cluster/horde.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/pacman.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/pacman.py
-      - ../src/uvfa/learn/pacman_config.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
-      - ../src/uvfa/plots/__init__.py
-      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/pacman_horde.py
+      - src/uvfa/__init__.py
+      - src/uvfa/cluster
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
+      - src/uvfa/plots
       - data/experience.mcap
     params:
       - pellets.train
@@ -243,65 +112,18 @@ stages:
       --loss ../reports/pacman/reference/loss.csv
       --loss-figure ../reports/pacman/figures/reference_loss.png
     deps:
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/cluster/__init__.py
-      - ../src/uvfa/cluster/cells.py
-      - ../src/uvfa/cluster/horde.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/pacman.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/pacman.py
-      - ../src/uvfa/learn/pacman_config.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
-      - ../src/uvfa/plots/__init__.py
-      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/pacman_horde.py
+      - src/uvfa/__init__.py
+      - src/uvfa/cluster
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
+      - src/uvfa/plots
       - data/experience.mcap
       - data/horde/goals.parquet
     params:
@@ -339,58 +161,15 @@ stages:
       --model-config models/horde.json
       --out data/matrix/values.parquet
     deps:
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/pacman.py
-      - ../src/uvfa/learn/pacman_config.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
       - ../stages/_common.py
       - ../stages/pacman_matrix.py
+      - src/uvfa/__init__.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
       - data/experience.mcap
       - models/horde.pt
       - models/horde.json
@@ -418,57 +197,15 @@ stages:
       --metrics ../reports/pacman/factorise.json
       --singular-values ../reports/pacman/factorise/singular_values.csv
     deps:
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/pacman_config.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
       - ../stages/_common.py
       - ../stages/factorise.py
+      - src/uvfa/__init__.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
       - data/matrix/values.parquet
     params:
       - factorise.rank
@@ -495,60 +232,16 @@ stages:
       --phi-loss ../reports/pacman/regress/phi_loss.csv
       --loss-figure ../reports/pacman/figures/regress_loss.png
     deps:
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/pacman.py
-      - ../src/uvfa/learn/pacman_config.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
-      - ../src/uvfa/plots/__init__.py
-      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/pacman_regress.py
+      - src/uvfa/__init__.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
+      - src/uvfa/plots
       - data/experience.mcap
       - data/factors/state_embeddings.parquet
       - data/factors/goal_embeddings.parquet
@@ -599,63 +292,17 @@ stages:
       --horde-config models/horde.json
       --reference-config models/reference.json
     deps:
-      - ../src/uvfa/__init__.py
-      - ../src/uvfa/core/__init__.py
-      - ../src/uvfa/core/completion.py
-      - ../src/uvfa/core/config.py
-      - ../src/uvfa/core/errors.py
-      - ../src/uvfa/core/factorise.py
-      - ../src/uvfa/core/goals.py
-      - ../src/uvfa/core/jit_cache.py
-      - ../src/uvfa/core/lazy.py
-      - ../src/uvfa/core/matrix.py
-      - ../src/uvfa/core/mdp.py
-      - ../src/uvfa/core/metrics.py
-      - ../src/uvfa/core/policy.py
-      - ../src/uvfa/core/truth.py
-      - ../src/uvfa/core/validate.py
-      - ../src/uvfa/core/vi_kernel.py
-      - ../src/uvfa/data/__init__.py
-      - ../src/uvfa/data/experience.py
-      - ../src/uvfa/data/io.py
-      - ../src/uvfa/data/pacman_log.py
-      - ../src/uvfa/data/replay.py
-      - ../src/uvfa/data/tables.py
-      - ../src/uvfa/envs/__init__.py
-      - ../src/uvfa/envs/goal_env.py
-      - ../src/uvfa/envs/gridworld.py
-      - ../src/uvfa/envs/gym_enum.py
-      - ../src/uvfa/envs/gym_world.py
-      - ../src/uvfa/envs/lava_layouts
-      - ../src/uvfa/envs/lavaworld.py
-      - ../src/uvfa/envs/ms_pacman.py
-      - ../src/uvfa/envs/tabular.py
-      - ../src/uvfa/envs/world.py
-      - ../src/uvfa/experiments/__init__.py
-      - ../src/uvfa/experiments/pacman.py
-      - ../src/uvfa/learn/__init__.py
-      - ../src/uvfa/learn/bootstrap.py
-      - ../src/uvfa/learn/horde.py
-      - ../src/uvfa/learn/kernels.py
-      - ../src/uvfa/learn/neural_horde.py
-      - ../src/uvfa/learn/pacman.py
-      - ../src/uvfa/learn/pacman_config.py
-      - ../src/uvfa/learn/td.py
-      - ../src/uvfa/learn/training.py
-      - ../src/uvfa/models/__init__.py
-      - ../src/uvfa/models/architectures.py
-      - ../src/uvfa/models/networks.py
-      - ../src/uvfa/models/pacman.py
-      - ../src/uvfa/models/reachability.py
-      - ../src/uvfa/models/state.py
-      - ../src/uvfa/pipeline/__init__.py
-      - ../src/uvfa/pipeline/contract.py
-      - ../src/uvfa/pipeline/params.py
-      - ../src/uvfa/plots/__init__.py
-      - ../src/uvfa/plots/pacman.py
-      - ../src/uvfa/plots/pipeline.py
       - ../stages/_common.py
       - ../stages/pacman_evaluate.py
+      - src/uvfa/__init__.py
+      - src/uvfa/core
+      - src/uvfa/data
+      - src/uvfa/envs
+      - src/uvfa/experiments
+      - src/uvfa/learn
+      - src/uvfa/models
+      - src/uvfa/pipeline
+      - src/uvfa/plots
       - data/horde/goals.parquet
       - models/horde.pt
       - models/horde.json

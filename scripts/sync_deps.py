@@ -2,9 +2,11 @@
 
 A stage's code deps (``src/uvfa/...`` and ``stages/...``) are the transitive import closure of its script
 (tests/test_dvc_contract.py's rule (b), computed by :func:`uvfa.pipeline.contract.required_deps`); this
-rewrites those lines in place and leaves every other line (comments, data deps, params) as it stands. The root
-project lists packages as folders; a sub-project (experiments/, pacman/) lists files, because its .dvcignore does
-not reach ``../src`` (a folder dep would change with ``__pycache__``).
+rewrites those lines in place and leaves every other line (comments, data deps, params) as it stands. Every
+project lists the packages it imports as folders (``src/uvfa/core``), plus the files outside any package; a
+sub-project (experiments/, pacman/) reaches them through its ``src`` link (a committed symlink to ``../src``), so
+that its own .dvcignore (``__pycache__/``) applies to them: DVC applies a project's .dvcignore only inside the
+project, and a folder dep ``../src/uvfa/core`` would change whenever Python writes bytecode beside a module.
 
 Usage: ``python scripts/sync_deps.py`` (rewrite), ``python scripts/sync_deps.py --check`` (exit 1 if any would change).
 """
@@ -34,14 +36,17 @@ def code_deps(dvc_file: Path, entry: dict) -> list[str]:
     needed = contract.required_deps(contract.script_of(dvc_file, entry))
     base = contract.wdir_of(dvc_file, entry)
     src = ROOT / "src" / "uvfa"
-    if dvc_file.parent == ROOT:  # package folders, plus the files outside any package
-        paths = set()
-        for p in needed:
-            rel = p.relative_to(src).parts if src in p.parents else None
-            paths.add(src / rel[0] if rel and len(rel) > 1 else p)
-    else:
-        paths = set(needed)
-    return sorted(os.path.relpath(p, base) for p in paths)
+    paths = set()  # package folders, plus the files outside any package
+    for p in needed:
+        rel = p.relative_to(src).parts if src in p.parents else None
+        paths.add(src / rel[0] if rel and len(rel) > 1 else p)
+    link = contract.src_link(dvc_file.parent)  # ROOT / "src" itself for the root project
+    return sorted(
+        os.path.relpath(link / p.relative_to(ROOT / "src"), base)
+        if ROOT / "src" in p.parents
+        else os.path.relpath(p, base)
+        for p in paths
+    )
 
 
 def is_code(dep: str, dvc_file: Path) -> bool:

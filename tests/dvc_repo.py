@@ -20,7 +20,7 @@ def project_files() -> list[str]:
         capture_output=True,
         check=True,
     ).stdout.decode()
-    return [p for p in out.split("\0") if p and (ROOT / p).is_file()]
+    return [p for p in out.split("\0") if p and ((ROOT / p).is_file() or (ROOT / p).is_symlink())]
 
 
 def _run_dvc(repo: Path, args: tuple[str, ...]) -> subprocess.CompletedProcess:
@@ -85,7 +85,10 @@ def copy_project(dst: Path, skip: tuple[str, ...] = ()) -> Path:
             continue
         target = dst / rel
         target.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy2(ROOT / rel, target)
+        if (ROOT / rel).is_symlink():  # a sub-project's src link (uvfa.pipeline.contract.src_link): a link again
+            target.symlink_to(os.readlink(ROOT / rel))
+        else:
+            shutil.copy2(ROOT / rel, target)
     subprocess.run(["git", "init", "-q"], cwd=dst, check=True)
     return dst
 

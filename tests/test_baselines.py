@@ -301,4 +301,6 @@ def test_the_dqn_config_carries_every_dqn_field():
     dqn = cfg.dqn_config()
     assert dqn.hidden == (32,) and dqn.learning_rate == 0.01 and dqn.learning_starts == 50
     dqn_fields = {f.name for f in dataclasses.fields(cfg) if f.name.startswith("dqn_")}
-    assert len(dqn_fields) == len(dataclasses.fields(dqn))
+    # every hyperparameter but fused_adam, a kernel choice (the same update rule), which the cells leave on
+    assert len(dqn_fields) == len([f for f in dataclasses.fields(dqn) if f.name != "fused_adam"])
+    assert dqn.fused_adam

@@ -26,6 +26,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from uvfa.core.errors import ConfigError
 from uvfa.pipeline import contract
 from uvfa.pipeline.contract import (
     DATA,
@@ -37,6 +38,7 @@ from uvfa.pipeline.contract import (
     module_file,
     required_deps,
     script_of,
+    src_link,
     wdir_of,
 )
 from uvfa.pipeline.params import LOADED
@@ -265,15 +267,37 @@ if __name__ == "__main__":
             print(f"      - {path.relative_to(wdir_of(file, entry)) if wdir_of(file, entry) in path.parents else path}")
 
 
-@pytest.mark.parametrize(
-    "case", [c for c in CASES if c[0].parent != ROOT], ids=[i for c, i in zip(CASES, IDS) if c[0].parent != ROOT]
-)
-def test_subproject_code_deps_are_files(case):
-    """A sub-project's .dvcignore does not reach ../src, so a package folder dep would change with __pycache__."""
+@pytest.mark.parametrize("case", CASES, ids=IDS)
+def test_code_deps_are_package_folders_inside_the_project(case):
+    """Every project names the library's packages as folders, a sub-project through its ``src`` link (a symlink to
+    ../src), so that its .dvcignore keeps __pycache__ out of their hashes: no dep reaches ../src directly, and no
+    module of a package is listed alone."""
     file, name, entry = case
-    deps, _ = declared_paths(entry, file, ROOT, first_item(file, entry))
-    folders = sorted(d.relative_to(ROOT).as_posix() for d in deps if d.is_dir() and any(d.rglob("*.py")))
-    assert not folders, f"{file.relative_to(ROOT)}: stage '{name}' lists code folders outside its project: {folders}"
+    project = file.parent
+    link = src_link(project)
+    raw = [d if isinstance(d, str) else next(iter(d)) for d in entry.get("deps") or []]
+    outside = [d for d in raw if os.path.normpath(os.path.join(project, d)).startswith(str(ROOT / "src"))]
+    if project != ROOT:
+        assert not outside, f"{file.relative_to(ROOT)}: stage '{name}' names ../src directly: {outside}"
+    prefix = os.path.relpath(link, project)
+    modules = [d for d in raw if d.startswith(f"{prefix}/uvfa/") and d.count("/") > prefix.count("/") + 2]
+    assert not modules, f"{file.relative_to(ROOT)}: stage '{name}' lists package modules, not their folder: {modules}"
+
+
+@pytest.mark.parametrize(
+    "project", sorted({f.parent for f in DVC_FILES}), ids=lambda p: p.relative_to(ROOT).as_posix() or "."
+)
+def test_each_project_ignores_bytecode_in_its_package_folders(project, tmp_path):
+    """The .dvcignore that makes a package-folder dep blind to the bytecode Python writes beside its modules."""
+    text = (project / ".dvcignore").read_text()
+    assert "__pycache__/" in text.split() and "*.pyc" in text.split()
+    assert src_link(project).resolve() == ROOT / "src"
+
+
+def test_a_subproject_without_its_src_link_is_refused(tmp_path):
+    (tmp_path / "src").mkdir()  # a folder, not the link
+    with pytest.raises(ConfigError, match="must be a symlink to ../src"):
+        src_link(tmp_path)
 
 
 # --- top-level plots -------------------------------------------------------------------------------

@@ -136,18 +136,35 @@ def test_the_pair_observations_are_the_views_observation_of_each_pair():
                 np.testing.assert_array_equal(table[key][g * n_s + s], obs[key])
 
 
-def test_dqn_q_table_is_its_q_net_on_each_pair():
+@pytest.mark.parametrize("net_arch", [[8], [], [5, 4]], ids=["one hidden layer", "linear", "two hidden layers"])
+def test_dqn_q_table_is_its_q_net_on_each_pair(net_arch):
+    """The first layer applied to states and goals apart, summed per pair: q_net's values on every pair's
+    observation, to float32 rounding, whatever the block size."""
+    from uvfa.learn.her import dqn_q_table
+
+    world = world_from_text("gridworld", CORRIDOR, 0.9)
+    venv = DummyVecEnv([lambda: GoalEnvView(world, max_episode_steps=20)])
+    model = DQN(
+        "MultiInputPolicy", venv, policy_kwargs={"net_arch": net_arch}, seed=0, device="cpu", learning_starts=10
+    )
+    view = venv.envs[0]
+    q = dqn_q_table(model, view, chunk=7)  # blocks of one goal
+    assert q.shape == (world.n_goals, world.n_states, world.n_actions)
+    pairs = {k: torch.as_tensor(v) for k, v in view.pair_observations().items()}
+    with torch.no_grad():
+        direct = model.policy.q_net(pairs).double().numpy().reshape(q.shape)
+    np.testing.assert_allclose(q, direct, rtol=1e-5, atol=1e-6)
+    assert np.abs(direct).max() > 1e-3  # not a table of zeros on both sides
+    np.testing.assert_allclose(dqn_q_table(model, view, chunk=10**6), q, rtol=1e-6, atol=1e-7)  # one block
+    np.testing.assert_allclose(dqn_q_table(model, view, goals=[4, 2]), q[[4, 2]], rtol=1e-6, atol=1e-7)
+
+
+def test_dqn_q_table_refuses_a_network_it_cannot_split():
     from uvfa.learn.her import dqn_q_table
 
     world = world_from_text("gridworld", CORRIDOR, 0.9)
     venv = DummyVecEnv([lambda: GoalEnvView(world, max_episode_steps=20)])
     model = DQN("MultiInputPolicy", venv, policy_kwargs={"net_arch": [8]}, seed=0, device="cpu", learning_starts=10)
-    view = venv.envs[0]
-    q = dqn_q_table(model, view, chunk=7)  # blocks of one goal (7 pairs < 6 states x 2 goals)
-    assert q.shape == (world.n_goals, world.n_states, world.n_actions)
-    # blocks of 3 goals: the same values, to the float32 rounding of another batch size
-    np.testing.assert_allclose(dqn_q_table(model, view, chunk=20), q, rtol=1e-6, atol=1e-7)
-    np.testing.assert_allclose(dqn_q_table(model, view, goals=[4, 2], chunk=20), q[[4, 2]], rtol=1e-6, atol=1e-7)
-    row = {k: torch.as_tensor(v[[2 * world.n_states + 4]]) for k, v in view.pair_observations().items()}
-    with torch.no_grad():
-        np.testing.assert_allclose(q[2, 4], model.policy.q_net(row)[0].double().numpy(), rtol=1e-6, atol=1e-7)
+    model.policy.q_net.q_net = torch.nn.Sequential(torch.nn.ReLU(), *model.policy.q_net.q_net)
+    with pytest.raises(ValueError, match="MultiInputPolicy MLP"):
+        dqn_q_table(model, venv.envs[0])

@@ -171,6 +171,15 @@ SMOKE: dict[str, Smoke] = {
             "stages.json", lambda rows: [(r["stage"], r["ok"]) for r in rows] == [("env", True), ("whole", True)]
         ),
     ),
+    # a fresh clone of HEAD, only the root project's status (about 1 s)
+    "benchmarks/status.py": Smoke(
+        ("--repeats", "1", "--projects", ".", "--json", "{tmp}/status.json"),
+        (
+            r"^no-op `dvc status -q`, fresh clone of ",
+            r"^\| \. \| \d+ \| [\d,]+ \| [\d.]+ \| [\d.]+ \| [\d.]+ \| 1\.00 \|$",
+        ),
+        wrote=_json("status.json", lambda r: [p["project"] for p in r["projects"]] == ["."] and r["repeats"] == 1),
+    ),
     "benchmarks/two_stage_vs_e2e.py": Smoke(
         ("--seeds", "0", "--steps", "100", "--eval-every", "25"),
         (r"^four_rooms: 68 states, half of them training goals", r"^   0 ", r"^median: e2e [\d.]+ s, two-stage"),

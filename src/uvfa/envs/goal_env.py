@@ -219,13 +219,20 @@ class GoalEnvView(gym.Env):
     def pair_observations(self, goals=None) -> dict[str, np.ndarray]:
         """The observation of every (goal, state) pair, goal-major (row k * S + s for goals[k]): what :meth:`reset`
         with ``options={"goal": goals[k], "state": s}`` would return, as (G * S, F) float32 arrays of each key, for
-        scoring a goal-conditioned Q against Q* on every pair (supplement A). ``goals`` (G,): default every goal."""
+        scoring a goal-conditioned Q against Q* on every pair (supplement A). ``goals`` (G,): default every goal.
+        Built from :meth:`state_observations` (tiled) and :meth:`goal_features` (repeated)."""
         goals = np.arange(self.n_goals) if goals is None else np.asarray(goals, dtype=np.int64)
+        per_state = self.state_observations()
         return {
-            "observation": np.tile(self._features, (len(goals), 1)),
-            "achieved_goal": np.tile(self._goal_features[self._achieved], (len(goals), 1)),
+            **{key: np.tile(x, (len(goals), 1)) for key, x in per_state.items()},
             "desired_goal": np.repeat(self._goal_features[goals], self.n_states, axis=0),
         }
+
+    def state_observations(self) -> dict[str, np.ndarray]:
+        """The keys of the observation that depend on the state alone, for every state: ``observation`` (S, F) and
+        ``achieved_goal`` (S, F_g), float32 (copies). ``desired_goal`` depends on the goal alone
+        (:meth:`goal_features`), so a pair's observation is one row of each."""
+        return {"observation": self._features.copy(), "achieved_goal": self._goal_features[self._achieved]}
 
     # ---- GoalEnv API (vectorised over a batch of (achieved, desired) pairs) -------------------------------
 

@@ -79,22 +79,54 @@ class PseudoDiscountHerReplayBuffer(HerReplayBuffer):
         return samples._replace(dones=self.to_torch(np.asarray(done, dtype=np.float32).reshape(-1, 1)))
 
 
-def dqn_q_table(model, view, goals: np.ndarray | None = None, chunk: int = 65536) -> np.ndarray:
+def dqn_q_table(model, view, goals: np.ndarray | None = None, chunk: int = 1 << 20) -> np.ndarray:
     """(G, S, A) float64: a Stable-Baselines3 DQN's Q(s, a, g) (its ``policy.q_net``) on every (goal, state) pair of
-    the goal-env view it learned on (uvfa.envs.goal_env.GoalEnvView.pair_observations), without gradient, for
-    scoring against Q* as the UVFAs are scored. ``goals`` (G,): default every goal; the pairs are built and
-    evaluated a block of goals at a time, about ``chunk`` pairs a block (never all G * S at once: on Minigrid's
-    FourRooms with one-hot states that would be a 1.1 GB input)."""
+    the goal-env view it learned on (uvfa.envs.goal_env.GoalEnvView), without gradient, for scoring against Q* as
+    the UVFAs are scored. ``goals`` (G,): default every goal.
+
+    The Q network is SB3's ``MultiInputPolicy`` MLP: the flattened keys of the observation concatenated, then
+    Linear, activation, ..., Linear. Its first layer is linear in the concatenation, W [o; a; d] + b =
+    W_o o + W_a a + W_d d + b, where the observation o and the achieved goal a depend on the state alone and the
+    desired goal d on the goal alone (GoalEnvView.state_observations, goal_features). So the first layer is applied
+    to the S states and the G goals once each and summed for each pair, and the rest of the network runs on the
+    G * S sums, a block of goals at a time (about ``chunk`` pair x hidden-unit values a block). The same function as
+    ``q_net`` on each pair's observation (GoalEnvView.pair_observations), to float32 rounding (the sum is
+    associated otherwise): on Minigrid's FourRooms with one-hot states, building and multiplying the 270,400 x 1,044
+    pair inputs took 4.6 s per call on a 2-core machine, most of a baselines cell's scoring."""
     import torch
+    from torch import nn
 
     goals = np.arange(view.n_goals) if goals is None else np.asarray(goals, dtype=np.int64)
-    per_block = max(1, chunk // view.n_states)
-    out = []
+    q_net = model.policy.q_net
+    extractors = q_net.features_extractor.extractors
+    layers = q_net.q_net
+    if not all(isinstance(e, nn.Flatten) for e in extractors.values()) or not isinstance(layers[0], nn.Linear):
+        raise ValueError("dqn_q_table: the Q network must be SB3's MultiInputPolicy MLP over flat observation keys")
+    per_state = view.state_observations()
+    parts = {**per_state, "desired_goal": view.goal_features(goals)}
+    if set(parts) != set(extractors):
+        raise ValueError(f"dqn_q_table: the network reads keys {sorted(extractors)}, the view gives {sorted(parts)}")
+    first = layers[0]
     with torch.no_grad():
+        state_pre = torch.zeros(view.n_states, first.out_features, dtype=first.weight.dtype)
+        goal_pre = torch.zeros(len(goals), first.out_features, dtype=first.weight.dtype)
+        col = 0
+        for key in extractors:  # SB3 concatenates the keys in this order
+            x = torch.as_tensor(parts[key], dtype=first.weight.dtype)
+            w = first.weight[:, col : col + x.shape[1]]
+            col += x.shape[1]
+            if key == "desired_goal":
+                goal_pre += x @ w.T
+            else:
+                state_pre += x @ w.T
+        if col != first.in_features:
+            raise ValueError(f"dqn_q_table: the first layer reads {first.in_features} features, the view gives {col}")
+        state_pre += first.bias
+        per_block = max(1, chunk // (view.n_states * first.out_features))
+        out = []
         for lo in range(0, len(goals), per_block):
-            table = view.pair_observations(goals[lo : lo + per_block])
-            batch = {k: torch.as_tensor(v, device=model.device) for k, v in table.items()}
-            out.append(model.policy.q_net(batch).cpu().double().numpy())
+            pre = goal_pre[lo : lo + per_block, None, :] + state_pre[None, :, :]  # (block, S, H)
+            out.append(layers[1:](pre.reshape(-1, first.out_features)).double().numpy())
     return np.concatenate(out).reshape(len(goals), view.n_states, -1)
 
 
@@ -114,6 +146,11 @@ class DqnConfig:
     exploration_final_eps: float = 0.05
     hidden: tuple[int, ...] = (128,)
     n_sampled_goal: int = 4
+    #: Adam as one fused kernel per parameter (``torch.optim.Adam(fused=True)``) rather than SB3's default
+    #: per-operation loop: the same update rule, rounded otherwise; on Minigrid's FourRooms with one-hot states
+    #: (a 1,044 x 256 first layer) the loop's temporaries cost about a fifth of the training time
+    #: (benchmarks/baselines.py measures both)
+    fused_adam: bool = True
 
 
 class _Checkpoints(BaseCallback):
@@ -182,7 +219,7 @@ def train_goal_dqn(
         target_update_interval=config.target_update_interval,
         exploration_fraction=config.exploration_fraction,
         exploration_final_eps=config.exploration_final_eps,
-        policy_kwargs={"net_arch": list(config.hidden)},
+        policy_kwargs={"net_arch": list(config.hidden), "optimizer_kwargs": {"fused": config.fused_adam}},
         seed=seed,
         device="cpu",
         verbose=0,

@@ -45,6 +45,7 @@ __all__ = [
     "required_deps",
     "resolve_item",
     "script_of",
+    "src_link",
     "stage_entry",
     "wdir_of",
 ]
@@ -155,6 +156,20 @@ def command(file: Path, entry: dict) -> list[str]:
 def script_of(file: Path, entry: dict) -> Path:
     """The script a stage of ``file`` runs."""
     return (wdir_of(file, entry) / command(file, entry)[0]).resolve()
+
+
+def src_link(project: Path) -> Path:
+    """The folder through which the DVC project at ``project`` names the library in its deps: the repository's
+    ``src`` for the root project, the project's own ``src`` link (a committed symlink to ``../src``) for a
+    sub-project, so that the project's .dvcignore (``__pycache__/``) applies to its package-folder deps (DVC applies
+    a .dvcignore only inside its project). A ConfigError if a sub-project lacks the link."""
+    project = Path(project).resolve()
+    if project == ROOT:
+        return _SRC
+    link = project / "src"
+    if not (link.is_symlink() and link.resolve() == _SRC):
+        raise ConfigError(f"{os.path.relpath(link, ROOT)}: must be a symlink to ../src (ln -s ../src {link.name})")
+    return link
 
 
 def repo_root(start: Path) -> Path:
