@@ -6,7 +6,7 @@ BIN := $(abspath $(VENV))/bin
 STAMP := $(VENV)/.installed
 RUN := PATH="$(BIN):$$PATH"
 
-.PHONY: setup repro verify lint test test-fast test-repeat test-browser bench experiments ray-experiments experiments-sequential baselines results pacman clean
+.PHONY: setup repro verify lint test test-fast test-repeat test-browser bench experiments ray-experiments experiments-sequential figures baselines results pacman clean
 
 setup: $(STAMP)
 
@@ -68,6 +68,10 @@ experiments ray-experiments: $(STAMP)
 
 experiments-sequential: $(STAMP)
 	cd experiments && $(RUN) dvc repro $(EXPERIMENT)
+
+# The paper's figures alone (every stage of experiments/ but the baselines), on Ray like `make experiments`.
+figures: $(STAMP)
+	$(RUN) uvfa ray-repro -C experiments --exclude baselines --exclude baselines_cell
 
 # The field's baselines beside the UVFA (HER, goal-conditioned DQN; experiments/README.md), on Ray like the figures.
 baselines: $(STAMP)

@@ -117,6 +117,18 @@ def test_a_failing_cell_is_reported_and_leaves_no_output_and_no_lock_entry(clust
     assert _ran(_dvc(repo / "experiments", "repro", "fig5_rank_cell@1")) == []
 
 
+def test_an_excluded_stage_is_left_out_and_an_unknown_one_refused(cluster, tmp_path):
+    repo = _project(tmp_path / "repo", [1])
+    report = run_stages(repo / "experiments", [], exclude=["fig5_rank"], log=lambda _: None)
+    assert [(r.stage, r.status) for r in report.results] == [("fig5_rank_cell@1", "ran")]
+    assert set(yaml.safe_load((repo / "experiments/dvc.lock").read_text())["stages"]) == {"fig5_rank_cell@1"}
+    cells = run_stages(repo / "experiments", [], exclude=["fig5_rank_cell"], log=lambda _: None)
+    # the report needs its cells: they are its upstream, so they are planned (and unchanged now)
+    assert [(r.stage, r.status) for r in cells.results] == [("fig5_rank_cell@1", "unchanged"), ("fig5_rank", "ran")]
+    with pytest.raises(ValueError, match="no stage named fig5_rnk"):
+        run_stages(repo / "experiments", [], exclude=["fig5_rnk"], log=lambda _: None)
+
+
 HOOKS = Path(__file__).resolve().parent / "hooks"  # sitecustomize.py: holds the first cell until it is killed
 
 

@@ -99,6 +99,11 @@ class Smoke:
 
 
 SMOKE: dict[str, Smoke] = {
+    "benchmarks/baselines.py": Smoke(
+        ("--worlds", "four_rooms", "--steps", "300", "--repeats", "1", "--json", "{tmp}/baselines.json"),
+        (r"^\| four_rooms \| \d+ \| \d+ \| [\d.]+ \| [\d.]+ \| [\d.]+ \| [\d.]+ \| [\d.]+ \| ",),
+        wrote=_json("baselines.json", lambda r: r["steps"] == 300 and r["rows"][0]["read_max_abs_diff"] < 1e-4),
+    ),
     "benchmarks/bootstrap.py": Smoke(
         ("--quick", "--updates", "5", "--root-updates", "5", "--threads", "1"),
         (
@@ -127,6 +132,20 @@ SMOKE: dict[str, Smoke] = {
         (r"^stages\s+2$", r"^outputs_identical\s+True$", r"^dvc_lock_identical\s+True$"),
         wrote=_json("cells.json", lambda r: r["stages"] == 2 and r["outputs_identical"] and r["dvc_lock_identical"]),
         timeout=180,  # two dvc repros and a local Ray: about 15 s
+    ),
+    # pacman's small lock, HEAD against itself: two temp git worktrees, one stage, one repeat (about 5 s)
+    "benchmarks/dvc_overhead.py": Smoke(
+        tuple("--project pacman --stages 1 --repeats 1 --before HEAD --after HEAD --json {tmp}/overhead.json".split()),
+        (
+            r"^DVC bookkeeping per stage, project pacman: before HEAD \(\w+\), after HEAD ",
+            r"^\| dvc.lock lines \| [\d,]+ \| [\d,]+ \| 1\.00 \|$",
+            r"^\| stage\.save\(\), mean s \| [\d.]+ \| [\d.]+ \| [\d.]+ \|$",
+            r"^\| lock rewrite \(dump_stages, 1 stage\), mean s \| [\d.]+ \| [\d.]+ \| [\d.]+ \|$",
+        ),
+        wrote=_json(
+            "overhead.json",
+            lambda r: [len(v["picked"]) for v in r["revs"].values()] == [1, 1] and r["revs"]["before"]["status_s"],
+        ),
     ),
     "benchmarks/factorise.py": Smoke(
         ("--quick",),

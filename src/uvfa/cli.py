@@ -46,7 +46,11 @@ def _ray_repro(args: argparse.Namespace) -> int:
         return 2
     address = connect(args.address, args.workers)
     print(f"ray: {address}", flush=True)
-    report = run_stages(project, args.targets, force=args.force, retries=args.retries)
+    try:
+        report = run_stages(project, args.targets, force=args.force, retries=args.retries, exclude=args.exclude)
+    except ValueError as exc:
+        print(f"uvfa ray-repro: {exc}", file=sys.stderr)
+        return 2
     counts = {s: len(report.by_status(s)) for s in ("ran", "restored", "unchanged", "failed", "skipped")}
     print(f"{report.seconds:.1f} s: " + ", ".join(f"{n} {s}" for s, n in counts.items()), flush=True)
     for r in report.failed:
@@ -115,6 +119,13 @@ def main(argv: list[str] | None = None) -> int:
     ray.add_argument("--workers", type=_positive, help="CPUs of a local Ray (default: one per core)")
     ray.add_argument("--retries", type=int, default=1, help="tries again after a lost worker (default 1)")
     ray.add_argument("--force", action="store_true", help="run every planned stage, as dvc repro --force")
+    ray.add_argument(
+        "--exclude",
+        action="append",
+        default=[],
+        metavar="STAGE",
+        help="leave this stage out of the targets (a matrix stage's name: all its cells); repeatable",
+    )
     preset = sub.add_parser("preset", help="a preset world of the root pipeline as one dvc exp run")
     preset.add_argument("name", help="a preset: presets/NAME.yaml")
     preset.add_argument("--print", action="store_true", help="print the dvc exp run command, do not run it")

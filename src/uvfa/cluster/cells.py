@@ -171,6 +171,7 @@ def run_stages(
     force: bool = False,
     retries: int = 1,
     lock_every: float = 30.0,
+    exclude: Sequence[str] = (),
     log: Callable[[str], None] = print,
 ) -> RunReport:
     """Run the stale stages that ``targets`` need (default: all of the project's dvc.yaml) as Ray tasks.
@@ -180,7 +181,9 @@ def run_stages(
     (:func:`connect`); each stage's task asks for 1 CPU. force: run every planned stage, as
     ``dvc repro --force``. retries: how often a task is retried after its worker or node died. lock_every:
     seconds between writes of dvc.lock (finished stages are written in one batch; all are written at the end,
-    also when the run is interrupted). Returns the
+    also when the run is interrupted). exclude: stage names left out of the targets (a matrix stage's name stands
+    for all its cells: ``baselines_cell``); a stage that a remaining target needs still runs, as its upstream.
+    Returns the
     :class:`RunReport`; the caller decides what a failed stage means (the ``uvfa ray-repro`` command exits 1).
     """
     import ray
@@ -203,6 +206,10 @@ def run_stages(
     try:
         with contextlib.chdir(project), lock_repo(repo):  # targets name stages as `cd project && dvc repro` does
             stages = collect_stages(repo, list(targets) or ["dvc.yaml"])
+            unknown = sorted(set(exclude) - {s.name.split("@")[0] for s in repo.index.stages})
+            if unknown:
+                raise ValueError(f"exclude: no stage named {', '.join(unknown)} in {project / 'dvc.yaml'}")
+            stages = [s for s in stages if s.name.split("@")[0] not in set(exclude)]
             graph = get_active_graph(repo.index.graph)
             plan = plan_repro(graph, stages)
             planned = set(plan)
