@@ -300,6 +300,20 @@ def test_a_subproject_without_its_src_link_is_refused(tmp_path):
         src_link(tmp_path)
 
 
+@pytest.mark.parametrize("dvc_file", DVC_FILES, ids=[str(p.relative_to(ROOT)) for p in DVC_FILES])
+def test_every_lock_entry_is_a_stage_of_its_dvc_yaml(dvc_file, monkeypatch):
+    """DVC keeps the lock entry of a matrix cell whose value left its sweep list (neither `dvc repro` nor
+    `uvfa ray-repro` prunes it): a stale entry, whose outs are gone, that no `dvc status` reports."""
+    from dvc.repo import Repo
+
+    monkeypatch.chdir(dvc_file.parent)
+    with Repo(str(dvc_file.parent)) as repo:
+        names = {s.addressing for s in repo.index.stages}
+    lock = yaml.load((dvc_file.parent / "dvc.lock").read_text(), Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
+    stale = sorted(set(lock["stages"]) - names)
+    assert not stale, f"{dvc_file.relative_to(ROOT)}: lock entries of stages it no longer has: {stale}"
+
+
 # --- top-level plots -------------------------------------------------------------------------------
 
 
