@@ -91,8 +91,9 @@ def dqn_q_table(model, view, goals: np.ndarray | None = None, chunk: int = 1 << 
     to the S states and the G goals once each and summed for each pair, and the rest of the network runs on the
     G * S sums, a block of goals at a time (about ``chunk`` pair x hidden-unit values a block). The same function as
     ``q_net`` on each pair's observation (GoalEnvView.pair_observations), to float32 rounding (the sum is
-    associated otherwise): on Minigrid's FourRooms with one-hot states, building and multiplying the 270,400 x 1,044
-    pair inputs took 4.6 s per call on a 2-core machine, most of a baselines cell's scoring."""
+    associated otherwise), without building the pairs' inputs: on Minigrid's FourRooms with one-hot states these
+    are 270,400 x 1,044, and reading Q through them was most of a baselines cell's scoring
+    (benchmarks/baselines.py times both reads)."""
     import torch
     from torch import nn
 
@@ -147,9 +148,8 @@ class DqnConfig:
     hidden: tuple[int, ...] = (128,)
     n_sampled_goal: int = 4
     #: Adam as one fused kernel per parameter (``torch.optim.Adam(fused=True)``) rather than SB3's default
-    #: per-operation loop: the same update rule, rounded otherwise; on Minigrid's FourRooms with one-hot states
-    #: (a 1,044 x 256 first layer) the loop's temporaries cost about a fifth of the training time
-    #: (benchmarks/baselines.py measures both)
+    #: per-operation loop: the same update rule, rounded otherwise, and a few per cent faster
+    #: (benchmarks/baselines.py measures both, side by side)
     fused_adam: bool = True
 
 
