@@ -116,7 +116,8 @@ torch.set_num_threads(1)
 g = torch.Generator().manual_seed(0)
 w, b = torch.randn(256, 1044, generator=g), torch.randn(256, generator=g)
 out = {}
-for rows, reps in ((64, 1000), (1, 4000)):
+reps64 = int(sys.argv[3])
+for rows, reps in ((64, reps64), (1, 4 * reps64)):
     x = torch.randn(rows, 1044, generator=g)
     for _ in range(50):
         torch.nn.functional.linear(x, w, b)
@@ -131,9 +132,10 @@ print(out[64], out[1])
 """
 
 
-def matmul_micros(cbwr: str) -> tuple[float, float]:
+def matmul_micros(cbwr: str, reps: int = 1000) -> tuple[float, float]:
     """(batch-64, batch-1) microseconds of the first-layer product in a fresh process: the stages' pins with
-    ``MKL_CBWR`` = ``cbwr`` (``AUTO``: MKL's own choice)."""
+    ``MKL_CBWR`` = ``cbwr`` (``AUTO``: MKL's own choice); the best of 3 runs of ``reps`` products (4 x ``reps``
+    for batch 1)."""
     import os
     import subprocess
 
@@ -143,7 +145,11 @@ def matmul_micros(cbwr: str) -> tuple[float, float]:
         "import _common", "import _common, os; os.environ['MKL_CBWR'] = os.environ['UVFA_BENCH_CBWR']"
     )
     out = subprocess.run(
-        [sys.executable, "-c", code, "pins", str(ROOT / "stages")], env=env, capture_output=True, text=True, check=True
+        [sys.executable, "-c", code, "pins", str(ROOT / "stages"), str(reps)],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
     )
     b64, b1 = (float(v) for v in out.stdout.split())
     return b64, b1
@@ -155,10 +161,11 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=20000, help="environment steps of each training run")
     p.add_argument("--repeats", type=int, default=3, help="reads of the Q table, the best one counted")
     p.add_argument("--tolerance", type=float, default=1e-4, help="largest |dQ| allowed between the two reads")
+    p.add_argument("--matmul-reps", type=int, default=1000, help="products per timed run of the MKL comparison")
     p.add_argument("--json", help="write the rows there")
     args = p.parse_args()
-    if args.steps < 1 or args.repeats < 1:
-        p.error("--steps and --repeats must be >= 1")
+    if args.steps < 1 or args.repeats < 1 or args.matmul_reps < 1:
+        p.error("--steps, --repeats and --matmul-reps must be >= 1")
     rows = [measure(w, args.steps, args.repeats) for w in args.worlds.split(",")]
     print(
         "| world | states | goals | world s | scorer s | train s, Adam loop | train s, fused | ratio "
@@ -175,7 +182,7 @@ def main() -> None:
             f"| {r['read_max_abs_diff']:.2e} | {r['adam_max_abs_diff']:.2e} |"
         )
     print(f"({args.steps} environment steps of her_dqn, seed 0, per run; Q reads best of {args.repeats})")
-    mkl = {cbwr: matmul_micros(cbwr) for cbwr in ("COMPATIBLE", "AUTO")}
+    mkl = {cbwr: matmul_micros(cbwr, args.matmul_reps) for cbwr in ("COMPATIBLE", "AUTO")}
     print("\n| MKL_CBWR | us, 64 x 1044 @ 1044 x 256 | us, 1 x 1044 @ 1044 x 256 |\n| --- | ---: | ---: |")
     for cbwr, (b64, b1) in mkl.items():
         print(f"| {cbwr} | {b64:.1f} | {b1:.1f} |")

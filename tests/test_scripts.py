@@ -100,7 +100,18 @@ class Smoke:
 
 SMOKE: dict[str, Smoke] = {
     "benchmarks/baselines.py": Smoke(
-        ("--worlds", "four_rooms", "--steps", "300", "--repeats", "1", "--json", "{tmp}/baselines.json"),
+        (
+            "--worlds",
+            "four_rooms",
+            "--steps",
+            "300",
+            "--repeats",
+            "1",
+            "--matmul-reps",
+            "20",
+            "--json",
+            "{tmp}/baselines.json",
+        ),
         (r"^\| four_rooms \| \d+ \| \d+ \| [\d.]+ \| [\d.]+ \| [\d.]+ \| [\d.]+ \| [\d.]+ \| ",),
         wrote=_json("baselines.json", lambda r: r["steps"] == 300 and r["rows"][0]["read_max_abs_diff"] < 1e-4),
     ),
