@@ -106,11 +106,13 @@ def measure(world_name: str, steps: int, repeats: int) -> dict:
     return row
 
 
+#: the first-layer products under the stages' pins (argv: the stages folder, MKL_CBWR, reps), in a process of its own
+#: because MKL reads MKL_CBWR once, when torch loads it
 MATMUL = """
-import sys, time
-if sys.argv[1] == "pins":
-    sys.path.insert(0, sys.argv[2])
-    import _common
+import os, sys, time
+sys.path.insert(0, sys.argv[1])
+import _common  # the stages' kernel pins
+os.environ["MKL_CBWR"] = sys.argv[2]  # before torch, and so MKL, loads
 import torch
 torch.set_num_threads(1)
 g = torch.Generator().manual_seed(0)
@@ -136,22 +138,10 @@ def matmul_micros(cbwr: str, reps: int = 1000) -> tuple[float, float]:
     """(batch-64, batch-1) microseconds of the first-layer product in a fresh process: the stages' pins with
     ``MKL_CBWR`` = ``cbwr`` (``AUTO``: MKL's own choice); the best of 3 runs of ``reps`` products (4 x ``reps``
     for batch 1)."""
-    import os
     import subprocess
 
-    env = {**os.environ, "UVFA_BENCH_CBWR": cbwr}
-    # the pins are set by importing _common; AUTO replaces its MKL_CBWR before torch (and so MKL) loads
-    code = MATMUL.replace(
-        "import _common", "import _common, os; os.environ['MKL_CBWR'] = os.environ['UVFA_BENCH_CBWR']"
-    )
-    out = subprocess.run(
-        [sys.executable, "-c", code, "pins", str(ROOT / "stages"), str(reps)],
-        env=env,
-        capture_output=True,
-        text=True,
-        check=True,
-    )
-    b64, b1 = (float(v) for v in out.stdout.split())
+    cmd = [sys.executable, "-c", MATMUL, str(ROOT / "stages"), cbwr, str(reps)]
+    b64, b1 = (float(v) for v in subprocess.run(cmd, capture_output=True, text=True, check=True).stdout.split())
     return b64, b1
 
 

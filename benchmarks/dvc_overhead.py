@@ -47,8 +47,9 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-DVC = str(Path(sys.executable).parent / "dvc")
-ENV = {**os.environ, "DVC_NO_ANALYTICS": "1"}
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from status import ENV, status  # noqa: E402  (one timing of a no-op `dvc status -q`, benchmarks/status.py's)
+
 MATRIX = "baselines_cell"  # the experiments' biggest sweep: its cells are the stages a relock records most
 
 
@@ -112,16 +113,6 @@ def measure(project: Path, n: int, repeats: int) -> dict:
         "missing": missing,
         "site_cache_dir": site,
     }
-
-
-def status(cwd: Path) -> tuple[float, int]:
-    """(wall seconds, exit status) of one `dvc status -q` in ``cwd``; exits if dvc failed (not 0 or 1)."""
-    start = time.perf_counter()
-    proc = subprocess.run([DVC, "status", "-q"], cwd=cwd, env=ENV, capture_output=True, text=True)
-    seconds = time.perf_counter() - start
-    if proc.returncode not in (0, 1):
-        sys.exit(f"dvc status -q in {cwd} exited {proc.returncode}:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}")
-    return seconds, proc.returncode
 
 
 def mean(values: list[float]) -> float | None:
