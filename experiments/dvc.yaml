@@ -279,10 +279,12 @@ stages:
       - fig8_extrapolation.env
       - fig8_extrapolation.layout_file
       - fig8_extrapolation.gamma
+      - fig8_extrapolation.lava_goals
       - fig8_extrapolation.test_room
       - fig8_extrapolation.arch
       - fig8_extrapolation.forms
       - fig8_extrapolation.features
+      - fig8_extrapolation.goal_set_features
       - fig8_extrapolation.rank
       - fig8_extrapolation.steps
       - fig8_extrapolation.fine_tune_steps
@@ -513,6 +515,7 @@ stages:
       - lava_fig3_learning_curves.layout_file
       - lava_fig3_learning_curves.forms
       - lava_fig3_learning_curves.features
+      - lava_fig3_learning_curves.goal_set_features
       - lava_fig3_learning_curves.lava_goals
     outs:
       - ../reports/experiments/fig3_learning_curves/lavaworld/cells/${item.method}.csv:
@@ -583,6 +586,7 @@ stages:
       - lava_fig7_interpolation.archs
       - lava_fig7_interpolation.forms
       - lava_fig7_interpolation.features
+      - lava_fig7_interpolation.goal_set_features
       - lava_fig7_interpolation.lava_goals
       - lava_fig7_interpolation.fine_tune_steps
     outs:
@@ -637,6 +641,7 @@ stages:
       - src/uvfa/plots
     params:
       - fig9_horde.env
+      - fig9_horde.goal_set_features
       - fig9_horde.gamma
       - fig9_horde.episode_length
       - fig9_horde.n_demons
@@ -694,6 +699,7 @@ stages:
     params:
       - fig11_bootstrap.seeds
       - fig11_bootstrap.layout
+      - fig11_bootstrap.goal_set_features
       - fig11_bootstrap.gamma
       - fig11_bootstrap.models
       - fig11_bootstrap.arch
@@ -768,6 +774,7 @@ stages:
       - fig12_transfer.form
       - fig12_transfer.arch
       - fig12_transfer.features
+      - fig12_transfer.goal_set_features
       - fig12_transfer.lava_goals
       - fig12_transfer.train_goal_fraction
       - fig12_transfer.rank
@@ -822,6 +829,7 @@ stages:
     deps: *id001
     params:
       - fig12_bootstrap.layout
+      - fig12_bootstrap.goal_set_features
       - fig12_bootstrap.gamma
       - fig12_bootstrap.train_goal_fraction
       - fig12_bootstrap.arch
@@ -893,6 +901,7 @@ stages:
       - figD_embeddings.history_steps
       - figD_embeddings.episode_length
       - figD_embeddings.grid_features
+      - figD_embeddings.goal_set_features
       - figD_embeddings.inputs
       - figD_embeddings.lr_decay_from
       - figD_embeddings.lr_final

@@ -57,10 +57,12 @@ fig8_extrapolation:
   env: four_rooms
   layout_file: ../layouts/example.txt
   gamma: 0.9
+  lava_goals: false            # a LavaWorld's lava cells are no goals (rows of the data still)
   test_room: 3
   arch: partially_symmetric
   forms: [V]
   features: [observation, onehot]
+  goal_set_features: onehot    # psi's input where goals are sets of states (a gym world); unused here
   rank: 7
   steps: 2000
   fine_tune_steps: 1000
@@ -125,6 +127,7 @@ lava_fig3_learning_curves:
   - V
   - Q
   features: observation
+  goal_set_features: onehot    # psi's input where goals are sets of states (a gym world); unused here
   lava_goals: false            # lava cells are neither training nor test goals
   train_goal_fraction: 0.5
   rank: 7
@@ -153,6 +156,7 @@ lava_fig7_interpolation:
   - V
   - Q
   features: observation
+  goal_set_features: onehot    # psi's input where goals are sets of states (a gym world); unused here
   lava_goals: false            # lava cells are neither training nor test goals
   train_goal_fraction: 0.5
   rank: 7
@@ -164,6 +168,7 @@ lava_fig7_interpolation:
   tau: 0.05
 fig9_horde:
   env: three_rooms_7x7
+  goal_set_features: onehot    # psi's input where goals are sets of states (a gym world); unused here
   gamma: 0.9
   b1:
   - 1000
@@ -195,6 +200,7 @@ fig11_bootstrap:
   - 0.9
   seeds: 2
   layout: two_rooms_10x10
+  goal_set_features: onehot    # psi's input where goals are sets of states (a gym world); unused here
   gamma: 0.9
   models:
   - da_shared
@@ -225,6 +231,7 @@ fig12_transfer:
   form: V
   arch: partially_symmetric
   features: observation
+  goal_set_features: onehot    # psi's input where goals are sets of states (a gym world); unused here
   lava_goals: false
   train_goal_fraction: 0.5
   rank: 15
@@ -242,6 +249,7 @@ fig12_bootstrap:
   - 1
   - 2
   layout: three_rooms_7x7
+  goal_set_features: onehot    # psi's input where goals are sets of states (a gym world); unused here
   gamma: 0.9
   train_goal_fraction: 0.5
   arch: two_stream
@@ -286,6 +294,7 @@ figD_embeddings:
   history_steps: 20000
   episode_length: 100
   grid_features: onehot
+  goal_set_features: onehot    # psi's input where goals are sets of states (a gym world); unused here
   inputs: standardised
   lr_decay_from: 0.5
   lr_final: 0.1

@@ -1,9 +1,11 @@
-"""The experiments that took only LavaWorld names by a list of their own now take any registered world whose goals
-are states, by the registry (uvfa.envs.world.BUILTIN_STATE_GOAL_NAMES): each runs on four_rooms, which no list
-named, with tiny settings, and gives finite scores."""
+"""Every paper-figure experiment takes any registered world by name, by the registry (uvfa.envs.world.WORLDS): the
+LavaWorld ones run on four_rooms, which no list named, with tiny settings, and give finite scores; every section's
+config takes a named gym world (goals as sets of states: tests/test_goal_set_*.py run them), refusing only the
+settings that share phi's layers with psi."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -11,12 +13,13 @@ import pytest
 import torch
 
 from uvfa.core.errors import ConfigError
-from uvfa.envs.world import BUILTIN_STATE_GOAL_NAMES, STATE_GOAL_NAMES, WORLDS
+from uvfa.envs.world import NAME_BUILT_WORLDS, NAMED_WORLDS, STATE_GOAL_NAMES, WORLDS
 from uvfa.experiments import bootstrapping as B
 from uvfa.experiments import completion as C
 from uvfa.experiments import factors as F
 from uvfa.experiments import horde as H
 from uvfa.experiments import transfer as T
+from uvfa.experiments.registry import SECTIONS
 
 WORLD = "four_rooms"
 
@@ -27,14 +30,43 @@ def one_thread():
 
 
 def test_the_lists_are_the_registrys():
-    assert set(BUILTIN_STATE_GOAL_NAMES) < set(STATE_GOAL_NAMES) < set(WORLDS)
-    assert C.FIG13_ENVS == STATE_GOAL_NAMES
+    assert set(NAME_BUILT_WORLDS) < set(NAMED_WORLDS) < set(WORLDS) and set(STATE_GOAL_NAMES) < set(WORLDS)
+    assert not {"file", "lava_file", "gym"} & set(NAME_BUILT_WORLDS)
     for cfg in (H.Fig9Config, F.Fig2Config):
         cfg(env=WORLD)
-        with pytest.raises(ConfigError, match=r"\.env: 'minigrid_empty_5x5' is a world whose goals are sets"):
-            cfg(env="minigrid_empty_5x5")
-    with pytest.raises(ConfigError, match=r"^fig9_horde\.env: must be one of"):
-        H.Fig9Config(env="file")  # a name alone: no layout file here
+        with pytest.raises(ConfigError, match=r"\.env: must be one of"):
+            cfg(env="file")  # a name alone: no layout file here
+    F.Fig2Config(env="minigrid_empty_5x5")
+    C.Fig13Config(env="minigrid_empty_5x5")
+
+
+#: each section's settings that a goal-set world needs (no layer of phi shared with psi), else its defaults
+GOAL_SET_SETTINGS = {
+    "lava_fig7_interpolation": {"archs": ("two_stream",)},
+    "fig8_extrapolation": {"arch": "two_stream"},
+    "fig9_horde": {"n_demons": 4, "test_goals": 4, "rank": 3},
+    "fig11_bootstrap": {"models": ("literal", "da_unshared")},
+    "fig12_transfer": {"arch": "two_stream"},
+    "figD_embeddings": {"runs": ("minigrid_empty_5x5-ds_unshared", "minigrid_empty_5x5-q")},
+    "baselines": {"runs": ("minigrid_empty_5x5-her_dqn",)},
+}
+
+
+@pytest.mark.parametrize("section", sorted(SECTIONS))
+def test_every_section_takes_a_named_gym_world(section):
+    """Every section of experiments/params.yaml takes a world whose goals are sets of states by name (its world
+    field, or its runs); only the settings in GOAL_SET_SETTINGS differ from its defaults."""
+    config = SECTIONS[section]
+    fields = {f.name for f in dataclasses.fields(config)}
+    world_field = next((name for name in ("env", "layout", "envs") if name in fields), None)
+    values = dict(GOAL_SET_SETTINGS.get(section, {}))
+    if world_field == "envs":
+        values["envs"] = ("minigrid_empty_5x5",)
+    elif world_field is not None:
+        values[world_field] = "minigrid_empty_5x5"
+    else:
+        assert "runs" in values, f"{section}: no world field and no runs naming a world"
+    config(**values)
 
 
 def test_fig9_horde_on_four_rooms():
@@ -67,12 +99,13 @@ def test_bootstrapping_on_four_rooms(which):
     assert rows and all(r["layout"] == WORLD and math.isfinite(r[key]) for r in rows)
 
 
-def test_figd_runs_on_any_named_world_whose_goals_are_states():
+def test_figd_runs_on_any_named_world():
     from uvfa.experiments import reachability as R
 
     assert R.parse_run("four_rooms-ds_shared") == ("four_rooms", "ds_shared")
-    with pytest.raises(ConfigError, match=r"figD_embeddings\.runs: each run must be 'env/model' with env one of"):
-        R.parse_run("minigrid_empty_5x5-ds_shared")  # goals are sets of states
+    assert R.parse_run("minigrid_empty_5x5-q") == ("minigrid_empty_5x5", "q")
+    with pytest.raises(ConfigError, match=r"^figD_embeddings\.runs: ds_shared shares one network"):
+        R.parse_run("minigrid_empty_5x5-ds_shared")  # phi = psi needs goals that are states
     cfg = R.FigDConfig(runs=("four_rooms-ds_shared",), seeds=1, steps=20, eval_every=10, hidden=8, history_steps=500)
     rows, extras = R.figD_cell(cfg, "four_rooms-ds_shared")
     assert extras["cells"].shape == (68, 3) and extras["projection"].shape == (1, 68, 2)

@@ -196,7 +196,7 @@ def test_defaults_are_the_papers_settings():
         ("fig5_rank", {"envs": ["file", "lava_file"], "layout_file": "x.txt"}, "fig5_rank.envs"),
         ("fig6_sparsity", {"rank": 0}, "fig6_sparsity.rank"),
         ("fig6_sparsity", {"sparsities": [0.5, 1.0]}, "fig6_sparsity.sparsities"),
-        ("fig13_completion", {"env": "minigrid_empty_5x5"}, "fig13_completion.env"),
+        ("fig13_completion", {"env": "gym"}, "fig13_completion.env"),
         ("fig13_completion", {"form": "W"}, "fig13_completion.form"),
         ("fig13_completion", {"env": "lava_file", "layout_file": ""}, "fig13_completion.layout_file"),
         ("fig13_completion", {"lava_goals": 1}, "fig13_completion.lava_goals"),

@@ -219,6 +219,8 @@ def test_check_together_only_where_fields_are_tied():
     )
     assert tied == [
         # layout_file is needed exactly when the env is a layout file (file, lava_file)
+        # an arch or model sharing phi's layers with psi needs goals that are states (not a gym world's)
+        "uvfa.experiments.bootstrapping.Fig11Config",
         "uvfa.experiments.completion.Fig13Config",
         "uvfa.experiments.completion.Fig5Config",
         "uvfa.experiments.completion.Fig6Config",
@@ -229,6 +231,7 @@ def test_check_together_only_where_fields_are_tied():
         "uvfa.experiments.horde.Fig9Config",  # rank <= n_demons, b3_max vs b3_min, goals vs the layout's states
         "uvfa.experiments.interpolation.Fig7Config",
         "uvfa.experiments.interpolation.LavaFig7Config",
+        "uvfa.experiments.transfer.Fig12BootstrapConfig",
         "uvfa.experiments.transfer.Fig12Config",
         "uvfa.learn.pacman_config.HordeConfig",  # the training settings, as NeuralHordeConfig checks them
         "uvfa.learn.pacman_config.PelletsConfig",  # train + test <= 150

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -249,7 +251,9 @@ def test_goal_candidates_leave_out_lava_unless_asked():
         ("fig7_interpolation", {"shared_features": "pixels"}, "fig7_interpolation.shared_features"),
         ("fig8_extrapolation", {"arch": "concat"}, "fig8_extrapolation.arch"),
         ("fig8_extrapolation", {"fine_tune_steps": -1}, "fig8_extrapolation.fine_tune_steps"),
-        ("fig8_extrapolation", {"env": "one_room_7x7"}, "fig8_extrapolation.env"),
+        ("fig8_extrapolation", {"env": "five_rooms"}, "fig8_extrapolation.env"),
+        ("fig8_extrapolation", {"env": "minigrid_fourrooms"}, "fig8_extrapolation.arch"),  # shares phi's layer
+        ("fig8_extrapolation", {"goal_set_features": "observation"}, "fig8_extrapolation.goal_set_features"),
         ("fig8_extrapolation", {"features": ["onehot", "onehot"]}, "fig8_extrapolation.features"),
         ("fig8_extrapolation", {"features": ["pixels"]}, "fig8_extrapolation.features"),
         ("fig8_extrapolation", {"forms": ["Q", "X"]}, "fig8_extrapolation.forms"),
@@ -275,6 +279,20 @@ def test_a_missing_layout_file_names_the_param(tmp_path, monkeypatch):
 def test_room_split_refuses_an_unknown_room():
     with pytest.raises(ConfigError, match=r"fig8_extrapolation\.test_room"):
         extrapolation.fig8_cell(extrapolation.Fig8Config(test_room=7, steps=5, hidden=8), 0)
+
+
+def test_fig8_holds_out_a_lavaworld_room_without_its_lava():
+    """A LavaWorld's rooms are its own (World.goal_rooms); lava cells are no goals unless lava_goals."""
+    cfg = extrapolation.Fig8Config(
+        env="two_rooms_7x7", test_room=1, steps=10, hidden=8, fine_tune_steps=0, features=("observation",), rank=3
+    )
+    (row,) = extrapolation.fig8_cell(cfg, 0)[0]
+    world = experiment_world("fig8_extrapolation", "two_rooms_7x7", "", 0.9)
+    free = ~world.lava
+    assert row["env"] == "two_rooms_7x7" and row["lava_goals"] is False
+    assert np.isfinite(row["policy_quality_test"]) and np.isfinite(row["policy_quality_train"])
+    _, values = extrapolation.fig8_cell(dataclasses.replace(cfg, figure_goals=50), 0)
+    assert set(values["goal"]) == set(np.flatnonzero(free & (world.cells[:, 0] == 1)))
 
 
 def test_rows_carry_the_params_that_made_them():

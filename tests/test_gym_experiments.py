@@ -2,7 +2,8 @@
 
 minigrid_empty_5x5 (uvfa.envs.world.GYM_WORLDS): Minigrid's Empty-5x5, turn left, turn right, forward; 34 states,
 9 goals (cells). Each cell runs with tiny settings; its rows must be finite and count the world's goals, not its
-states. The experiments whose psi reads a goal's observation (LavaWorld's, section 4.2) refuse it in one line.
+states. Where psi reads the goal's observation on a world whose goals are states (section 4.2), it reads
+``goal_set_features`` of the goal's cell here; an arch that shares phi's first layer with psi is refused in one line.
 """
 
 from __future__ import annotations
@@ -80,10 +81,50 @@ def test_a_goal_of_a_gym_world_is_its_cell_in_the_experiments_truth():
                 assert q_star[g, s, a] == 1.0
 
 
-def test_the_lavaworld_experiments_refuse_a_gym_world_in_one_line():
-    with pytest.raises(ConfigError, match=r"^lava_fig3_learning_curves\.env: 'minigrid_empty_5x5' is a world whose"):
-        CU.LavaFig3Config(env=WORLD)
+def test_a_bare_gym_world_and_a_shared_first_layer_are_refused_in_one_line():
     with pytest.raises(ConfigError, match=r"^fig7_interpolation\.env: 'gym' needs its env keys"):
         I.Fig7Config(env="gym")
-    with pytest.raises(ConfigError, match=r"^fig8_extrapolation\.env:"):
+    # partially_symmetric shares phi's first layer with psi: goals must be states (section 4.3)
+    with pytest.raises(ConfigError, match=r"^fig8_extrapolation\.arch: partially_symmetric shares phi's first layer"):
         X.Fig8Config(env=WORLD)
+    X.Fig8Config(env=WORLD, arch="two_stream")
+
+
+def test_goal_rooms_are_the_layouts_rooms_a_lavaworlds_own_and_a_gym_goals_cells():
+    from uvfa.envs.gridworld import parse_layout, rooms
+
+    grid = make_world("four_rooms", None, 0.9)
+    np.testing.assert_array_equal(grid.goal_rooms(), rooms(parse_layout(grid.text)))
+    assert sorted(np.unique(grid.goal_rooms())) == [-1, 0, 1, 2, 3]  # four rooms and their doorways
+    lava = make_world("two_rooms_7x7", None, 0.9)
+    np.testing.assert_array_equal(lava.goal_rooms(), lava.cells[:, 0])
+    doorkey = make_world("minigrid_doorkey_8x8", None, 0.9)  # a goal is a cell: its room is its cell's
+    room = doorkey.goal_rooms()
+    assert room.shape == (doorkey.n_goals,) == (31,)
+    cells = doorkey.goal_cell(np.arange(31))
+    assert set(cells[room == 0, 2]) <= set(range(1, 5))  # the room left of the wall (column 5)
+    assert (cells[room == 1, 2] == 6).all()
+
+
+def test_fig8_extrapolation_on_a_gym_world():
+    """The held-out room of a gym world: psi reads goal_set_features of the goal's cell (a goal has no one
+    observation); rows and the figure's table count goals, not states."""
+    cfg = X.Fig8Config(
+        env="minigrid_doorkey_8x8",
+        arch="two_stream",
+        test_room=1,
+        steps=30,
+        fine_tune_steps=0,
+        rank=3,
+        hidden=8,
+        features=("coords", "observation"),
+        goal_set_features="coords",
+        figure_goals=2,
+    )
+    rows, values = X.fig8_cell(cfg, 0)
+    assert [r["features"] for r in rows] == ["coords", "observation"]
+    assert finite(rows, "policy_quality_test") and finite(rows, "policy_quality_train") and finite(rows, "mse_test")
+    assert {r["goal_set_features"] for r in rows} == {"coords"}
+    world = make_world("minigrid_doorkey_8x8", None, 0.9)
+    assert set(values["goal"]) <= set(np.flatnonzero(world.goal_rooms() == 1))
+    assert len(values["goal"]) == 1 * world.n_states * world.n_actions * 2  # 1 test goal, 2 settings

@@ -225,9 +225,9 @@ def test_preset_command_lists_every_key(tmp_path):
 def test_the_figure_experiments_refuse_what_they_cannot_take_with_one_line():
     from uvfa.experiments.interpolation import Fig7Config, LavaFig7Config
 
-    with pytest.raises(
-        ConfigError, match=r"^lava_fig7_interpolation\.env: 'minigrid_fourrooms' is a world whose goals"
-    ):
+    # a gym world's goals are sets of states: psi cannot share phi's first layer (partially_symmetric, a default arch)
+    with pytest.raises(ConfigError, match=r"^lava_fig7_interpolation\.archs: partially_symmetric shares phi's first"):
         LavaFig7Config(env="minigrid_fourrooms")
+    LavaFig7Config(env="minigrid_fourrooms", archs=("two_stream",))
     with pytest.raises(ConfigError, match=r"^fig7_interpolation\.env: 'gym' needs its env keys"):
         Fig7Config(env="gym")

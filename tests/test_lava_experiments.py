@@ -27,7 +27,7 @@ TINY9 = dict(b1=(300,), seeds=1, b2=20000, b3_min=10, b3_max=40, b3_points=3, hi
 @pytest.mark.parametrize(
     "section, values, param",
     [
-        ("fig2_embeddings", {"env": "minigrid_fourrooms"}, "fig2_embeddings.env"),
+        ("fig2_embeddings", {"env": "lava_file"}, "fig2_embeddings.env"),  # a name alone: no layout file
         ("fig2_embeddings", {"perplexity": 0.0}, "fig2_embeddings.perplexity"),
         ("fig2_embeddings", {"tsne_iterations": 10}, "fig2_embeddings.tsne_iterations"),
         ("lava_fig3_learning_curves", {"methods": ["e2e_dot", "sgd"]}, "lava_fig3_learning_curves.methods"),

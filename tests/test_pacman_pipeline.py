@@ -524,40 +524,41 @@ def test_neural_demons_still_run_through_the_horde_and_matrix_stages(repo, tmp_p
 
 @pytest.mark.slow
 @needs_dvc
-@pytest.mark.parametrize("phi", ["tabular", "conv"])
-def test_the_paper_presets_kinds_run_every_stage_to_the_reach_rates(repo, tmp_path, phi):
+def test_the_paper_presets_kinds_run_every_stage_to_the_reach_rates(repo, tmp_path):
     """The paper preset's kinds on the tiny log: separate DQN demons (``horde.demons: neural``, ``mode: separate``)
-    for both Hordes, then matrix, factorise, regress (the tabular state half, and the conv one) and evaluate, whose
-    demon and nearest policies (and the conv UVFA's) then play from the networks. Each stage is its dvc.yaml
-    ``cmd`` run in a copy of the tiny project whose log is already there; the copy's own params are the preset's."""
+    for both Hordes, then matrix, factorise, regress (the tabular state half) and evaluate, whose demon and nearest
+    policies (and the UVFA's) then play from the networks; then regress and evaluate again with the conv state half
+    (the stages above regress do not read ``regress.phi``). Each stage is its dvc.yaml ``cmd`` run in a copy of the
+    tiny project whose log is already there; the copy's own params are the preset's."""
     proj = tmp_path / "proj"
     shutil.copytree(repo / "pacman", proj / "pacman", ignore=shutil.ignore_patterns(".dvc", "dvc.lock"))
     for name in ("stages", "src"):
         (proj / name).symlink_to(repo / name)
     params = yaml.safe_load((proj / "pacman/params.yaml").read_text())
     params["horde"].update(demons="neural", mode="separate")
-    params["regress"].update(phi=phi, phi_steps=8, phi_batch_size=4)
-    (proj / "pacman/params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
     spec = yaml.safe_load((proj / "pacman/dvc.yaml").read_text())["stages"]
     env = {**__import__("os").environ, "PYTHONPATH": str(repo / "src")}
-    for name in STAGES[1:]:  # the log of the generate stage is in the copy
-        proc = subprocess.run(
-            spec[name]["cmd"], shell=True, cwd=proj / "pacman", env=env, capture_output=True, text=True
-        )
-        assert proc.returncode == 0, f"{name}: {proc.stderr[-2000:]}"
-    for split in ("horde", "reference"):
-        got = json.loads((proj / f"pacman/models/{split}.json").read_text())
-        assert (got["demons"], got["mode"]) == ("neural", "separate")
-    assert json.loads((proj / "pacman/models/uvfa.json").read_text())["phi"] == phi
-    metrics = json.loads((proj / "reports/pacman/metrics.json").read_text())
-    assert metrics["demons"] == "neural"
-    for ghosts in ("active", "frozen"):
-        for policy, ci in metrics["reach_ci95"][ghosts].items():
-            assert ci["runs"] == 2 and 0.0 <= ci["low"] <= ci["rate"] <= ci["high"] <= 1.0, (ghosts, policy)
-    reach = pd.read_csv(proj / "reports/pacman/reach.csv")
-    assert len(reach) == 1 * 6 * 2 * 2 and reach["steps"].between(1, 10).all()
-    maps = np.isfinite(pd.read_parquet(proj / "pacman/data/eval/value_maps.parquet")[["horde", "uvfa"]].to_numpy())
-    assert maps.all() and len(maps) == 3 * len(mp.legal_cells())
+    for phi, stages in (("tabular", STAGES[1:]), ("conv", ["regress", "evaluate"])):  # the log is in the copy
+        params["regress"].update(phi=phi, phi_steps=8, phi_batch_size=4)
+        (proj / "pacman/params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+        for name in stages:
+            proc = subprocess.run(
+                spec[name]["cmd"], shell=True, cwd=proj / "pacman", env=env, capture_output=True, text=True
+            )
+            assert proc.returncode == 0, f"{phi}, {name}: {proc.stderr[-2000:]}"
+        for split in ("horde", "reference"):
+            got = json.loads((proj / f"pacman/models/{split}.json").read_text())
+            assert (got["demons"], got["mode"]) == ("neural", "separate")
+        assert json.loads((proj / "pacman/models/uvfa.json").read_text())["phi"] == phi
+        metrics = json.loads((proj / "reports/pacman/metrics.json").read_text())
+        assert metrics["demons"] == "neural"
+        for ghosts in ("active", "frozen"):
+            for policy, ci in metrics["reach_ci95"][ghosts].items():
+                assert ci["runs"] == 2 and 0.0 <= ci["low"] <= ci["rate"] <= ci["high"] <= 1.0, (phi, ghosts, policy)
+        reach = pd.read_csv(proj / "reports/pacman/reach.csv")
+        assert len(reach) == 1 * 6 * 2 * 2 and reach["steps"].between(1, 10).all()
+        maps = np.isfinite(pd.read_parquet(proj / "pacman/data/eval/value_maps.parquet")[["horde", "uvfa"]].to_numpy())
+        assert maps.all() and len(maps) == 3 * len(mp.legal_cells())
 
 
 @pytest.mark.slow

@@ -44,7 +44,7 @@ import numpy as np
 
 from uvfa.core.errors import ConfigError, InputError
 from uvfa.core.mdp import TabularMDP
-from uvfa.envs.gridworld import Layout, grid_mdp, load_layout, parse_layout
+from uvfa.envs.gridworld import Layout, grid_mdp, load_layout, parse_layout, rooms
 from uvfa.envs.lavaworld import (
     CHANNELS as LAVA_CHANNELS,
 )
@@ -128,6 +128,20 @@ class World:
         """(K, 3) (room, row, col) of ``goals`` (K,)."""
         goals = np.asarray(goals, dtype=np.int64)
         return self.cells[goals] if self.goal_cells is None else self.goal_cells[goals]
+
+    def goal_rooms(self) -> np.ndarray:
+        """(G,) int: the room of each goal, for section 4.3's held-out room (Fig. 8). A gridworld's rooms are the
+        connected components of its free cells once doorways are removed (uvfa.envs.gridworld.rooms: numbered in
+        row-major order of their first cell, -1 on a doorway); a gym world's are those of its wall map (``text``),
+        a goal's room that of its cell; a LavaWorld's are its own rooms (``cells[:, 0]``; doors inside their room)."""
+        if self.kind == "lavaworld":
+            return self.cells[:, 0].copy()
+        layout = parse_layout(self.text, source=f"the {self.kind}'s map")
+        room = rooms(layout)
+        if self.goals_are_states:
+            return room
+        cells = self.goal_cell(np.arange(self.n_goals))
+        return room[layout.state_index()[cells[:, 1], cells[:, 2]]]
 
     @property
     def n_states(self) -> int:
@@ -356,6 +370,8 @@ STATE_GOAL_NAMES = tuple(name for name in WORLDS if name != "gym" and name not i
 BUILTIN_STATE_GOAL_NAMES = tuple(name for name in STATE_GOAL_NAMES if name not in LAYOUT_FILE_NAMES)
 #: the worlds a config that takes a world by name alone can take (a bare ``gym`` needs its ``env`` keys)
 NAMED_WORLDS = tuple(name for name in WORLDS if name != "gym")
+#: the worlds that a name alone builds, with no layout file (a built-in gridworld or LavaWorld, a named gym world)
+NAME_BUILT_WORLDS = tuple(name for name in NAMED_WORLDS if name not in LAYOUT_FILE_NAMES)
 
 
 def check_world_name(name: str, param: str = "env.name") -> None:

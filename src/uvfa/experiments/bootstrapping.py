@@ -1,11 +1,18 @@
 """Direct bootstrapping (Equation 1, section 5.3; Fig. 11), and what the other bootstrapping protocols share.
 
 Fig. 11 (``fig11_bootstrap``, :func:`fig11_cell`): a UVFA learned straight from a seeded random-walk history by the
-Q-learning variant of Equation 1 (uvfa.learn.bootstrap.train_bootstrap) on a world whose goals are states, G = S,
-with a seeded fraction of the (s, g) pairs never updated; policy quality and MSE against Q* on the held-out pairs and
-on the rest (uvfa.core.metrics.held_out_scores). The world is the registry's (uvfa.envs.world.make_world), Q* its
-``World.q_star``; states and goals are the flattened pixel observations (``World.features("observation")``,
-section 4.2: the learner sees observations only, never the state index).
+Q-learning variant of Equation 1 (uvfa.learn.bootstrap.train_bootstrap) on every goal of the world (G = S where goals
+are states), with a seeded fraction of the (s, g) pairs never updated; policy quality and MSE against Q* on the
+held-out pairs and on the rest (uvfa.core.metrics.held_out_scores). The world is the registry's
+(uvfa.envs.world.make_world), Q* its ``World.q_star``; states and goals are the flattened pixel observations
+(``World.features("observation")``, section 4.2: the learner sees observations only, never the state index).
+
+Any world its name alone builds, gym worlds included. Where goals are sets of states (``minigrid_empty_5x5``: a goal
+is the agent's cell whatever its heading) phi reads the env's own observation and psi the goal's
+``goal_set_features`` (uvfa.experiments.common.goal_inputs: a goal has no one observation), the history carries each
+s_{t+1}'s achieved goal for the pseudo-reward (:func:`history_for`), and the models that share phi with psi
+(``ds_shared``, ``da_shared``; ``literal`` with arch ``partially_symmetric``) are refused when a cell runs
+(:func:`check_goal_set_models`).
 
 Shared with the transfer (uvfa.experiments.transfer, ``fig12_bootstrap``) and reachability
 (uvfa.experiments.reachability, supplement D) protocols: :func:`boot_config` (a section's learner fields ->
@@ -46,9 +53,18 @@ from uvfa.core.validate import (
     check_number,
     param,
 )
-from uvfa.data.experience import History, random_walk
-from uvfa.envs.world import World, make_world
-from uvfa.experiments.common import WORLD_ORDER, ExperimentFields, Sweep, model_q, row_params, rows_only
+from uvfa.data.experience import History, random_walk, with_goals
+from uvfa.envs.world import STATE_GOAL_NAMES, World, make_world
+from uvfa.experiments.common import (
+    SHARING_ARCHS,
+    WORLD_ORDER,
+    ExperimentFields,
+    Sweep,
+    goal_inputs,
+    model_q,
+    row_params,
+    rows_only,
+)
 from uvfa.learn.bootstrap import BootstrapConfig, DivergenceError, held_out_pairs, train_bootstrap
 from uvfa.models.reachability import MODELS as REACHABILITY_MODELS
 from uvfa.plots import bootstrap as bootstrap_plots
@@ -63,6 +79,7 @@ __all__ = [
     "Fig11Config",
     "boot_config",
     "build_model_for",
+    "check_goal_set_models",
     "fig11_cell",
     "fig11_model",
     "history_for",
@@ -108,7 +125,9 @@ class BootFields:
 @dataclass(frozen=True)
 class Fig11Config(Config):
     """``fig11_bootstrap``: direct bootstrapping (Equation 1) on the 2-room 10x10 LavaWorld, G = S, policy quality
-    against the fraction of (s, g) pairs held out (Fig. 11).
+    against the fraction of (s, g) pairs held out (Fig. 11). Any world its name alone builds (``layout``); where its
+    goals are sets of states, psi reads ``goal_set_features`` and the config refuses the models sharing phi with psi
+    (:func:`check_goal_set_models`).
     """
 
     section: ClassVar[str] = "fig11_bootstrap"
@@ -125,6 +144,7 @@ class Fig11Config(Config):
     """the sweep: fractions of the (s, g) pairs never updated, each in [0, 1); one DVC cell each."""
     seeds: int = BootFields.seeds(5)
     layout: str = ExperimentFields.named_world("two_rooms_10x10")
+    goal_set_features: str = ExperimentFields.goal_set_features()
     gamma: float = BootFields.gamma()
     models: tuple = param(("da_shared", "literal"), check_nonempty, "model", check_choice, FIG11_MODELS)
     """the models every cell trains (a ``model`` column): ``literal``, the paper's Q(s, a, g) UVFA of ``arch`` and
@@ -132,7 +152,8 @@ class Fig11Config(Config):
     (uvfa.models.reachability.MODELS), e.g. ``da_shared``: V(s, g) = gamma ** D_A with phi = psi_2, so every state
     is its own goal at distance 0, acting through the world's model, Q(s, a, g) = V(T_a(s), g), and trained by
     V-only bootstrapping with that model (held-out pairs masked as (s_{t+1}, g)). ``arch`` and ``h`` apply to
-    ``literal`` only."""
+    ``literal`` only. Where goals are sets of states, the shared models (phi = psi) cannot read a goal's inputs: a
+    cell refuses them."""
     arch: str = BootFields.arch()
     h: str = BootFields.h()
     rank: int = BootFields.rank()
@@ -151,6 +172,9 @@ class Fig11Config(Config):
     autograd to float rounding, about half its time here); it covers arch ``two_stream`` with goal_batch >= 1 and
     target_update_every 0. The reachability models always run autograd."""
 
+    def check_together(self) -> None:
+        check_goal_set_models(self)
+
 
 # --- what the bootstrapping protocols share ----------------------------------------------------------------------
 
@@ -163,9 +187,10 @@ def boot_config(cfg, steps: int) -> BootstrapConfig:
     return BootstrapConfig.from_config(cfg, steps=steps, compiled=False)
 
 
-def build_model_for(cfg, n_in: int, n_actions: int, seed: int):
+def build_model_for(cfg, n_in: int, n_actions: int, seed: int, n_goal_in: int | None = None):
     """The literal Q-form UVFA of section 5.3 for a section ``cfg`` (``arch``, ``h``, ``rank``, ``hidden``,
-    ``gamma``): states and goals with the same ``n_in`` inputs, initialised from torch seed ``seed``."""
+    ``gamma``): states with ``n_in`` inputs, goals with ``n_goal_in`` (None: ``n_in``, goals are states),
+    initialised from torch seed ``seed``."""
     from uvfa.models.architectures import build_uvfa
 
     h = None if cfg.arch == "concat" else cfg.h
@@ -174,7 +199,7 @@ def build_model_for(cfg, n_in: int, n_actions: int, seed: int):
         "Q",
         h,
         n_in,
-        n_in,
+        n_in if n_goal_in is None else n_goal_in,
         n_actions,
         cfg.rank,
         cfg.hidden,
@@ -184,8 +209,11 @@ def build_model_for(cfg, n_in: int, n_actions: int, seed: int):
 
 
 def history_for(world: World, steps: int, episode_length: int, seed: int) -> History:
-    """The seeded random-walk history of ``world`` (Algorithm 1, lines 2-5), drawn from default_rng([seed, 11])."""
-    return random_walk(world.mdp, world, steps, episode_length, np.random.default_rng([seed, 11]))
+    """The seeded random-walk history of ``world`` (Algorithm 1, lines 2-5), drawn from default_rng([seed, 11]), with
+    each s_{t+1}'s achieved goal (uvfa.data.experience.with_goals: the pseudo-reward of section 4 where goals are sets
+    of states; the history as drawn where goals are states)."""
+    history = random_walk(world.mdp, world, steps, episode_length, np.random.default_rng([seed, 11]))
+    return with_goals(history, world.mdp.achieved)
 
 
 def pairs_per_update(cfg, n_goals: int) -> int:
@@ -197,20 +225,45 @@ def pairs_per_update(cfg, n_goals: int) -> int:
 # --- Fig. 11 -----------------------------------------------------------------------------------------------------
 
 
-def fig11_model(cfg: Fig11Config, name: str, n_in: int, n_actions: int, seed: int):
-    """The seed's initial UVFA of model ``name`` (:data:`FIG11_MODELS`), states and goals with the same ``n_in``
-    inputs."""
-    from uvfa.models.reachability import build_model
+def fig11_model(cfg: Fig11Config, name: str, n_in: int, n_actions: int, seed: int, n_goal_in: int | None = None):
+    """The seed's initial UVFA of model ``name`` (:data:`FIG11_MODELS`): states with ``n_in`` inputs, goals with
+    ``n_goal_in`` (None: ``n_in``, as a shared model needs; uvfa.models.reachability.build_model)."""
+    from uvfa.models.reachability import build_reachability
 
     if name == "literal":
-        return build_model_for(cfg, n_in, n_actions, seed)
+        return build_model_for(cfg, n_in, n_actions, seed, n_goal_in)
+    # build_model's call (it builds for G = S), with the goals' own width: a shared model needs n_goal_in = n_in
+    distance, form, shared = REACHABILITY_MODELS[name]
+    n_goal_in = n_in if n_goal_in is None else n_goal_in
     generator = torch.Generator().manual_seed(seed)
-    return build_model(name, n_in, n_actions, cfg.rank, cfg.hidden, cfg.gamma, generator=generator)
+    return build_reachability(
+        distance, form, shared, n_in, n_goal_in, n_actions, cfg.rank, cfg.hidden, cfg.gamma, generator
+    )
+
+
+def check_goal_set_models(cfg: Fig11Config) -> None:
+    """Where the goals of ``cfg.layout`` are sets of states (not in uvfa.envs.world.STATE_GOAL_NAMES), psi reads other
+    inputs than phi (``goal_set_features``): a ConfigError for the models that share phi with psi (supplement D's
+    ``*_shared``, phi = psi; ``literal`` with a :data:`uvfa.experiments.common.SHARING_ARCHS` arch, section 3)."""
+    if cfg.layout in STATE_GOAL_NAMES:
+        return
+    shared = [m for m in cfg.models if m != "literal" and REACHABILITY_MODELS[m][2]]
+    if shared:
+        raise ConfigError(
+            f"fig11_bootstrap.models: {', '.join(shared)} share phi with psi (phi = psi, supplement D), so goals need "
+            f"the states' inputs; {cfg.layout}'s goals are sets of states: use literal or the unshared models"
+        )
+    if "literal" in cfg.models and cfg.arch in SHARING_ARCHS:
+        raise ConfigError(
+            f"fig11_bootstrap.arch: {cfg.arch} shares the first layer of phi and psi (section 3), so goals need the "
+            f"states' inputs; {cfg.layout}'s goals are sets of states: use two_stream or concat"
+        )
 
 
 def fig11_cell(cfg: Fig11Config, fraction: float) -> list[dict]:
-    """One held-out fraction, every seed: train for ``cfg.steps`` updates with the (s, g) pairs of
-    uvfa.learn.bootstrap.held_out_pairs never updated, then score. One row per seed: params,
+    """One held-out fraction, every seed: train for ``cfg.steps`` updates on every goal (G,; goal indices) with the
+    (s, g) pairs of uvfa.learn.bootstrap.held_out_pairs (an (S, G) mask) never updated, then score (Q (G, S, A)
+    against World.q_star). One row per seed: params,
     ``model``, ``held_out_fraction``, ``seed``, policy_quality / mse (all pairs), ``*_held_out`` and
     ``*_trained`` (see uvfa.core.metrics.held_out_scores), ``final_loss`` and ``diverged_at`` (0 = did not diverge;
     a diverged run has NaN scores)."""
@@ -218,14 +271,15 @@ def fig11_cell(cfg: Fig11Config, fraction: float) -> list[dict]:
     torch.set_num_threads(1)  # small MLPs, minibatch 20: extra threads cost more than they give
     world = make_world(cfg.layout, None, cfg.gamma)
     x, q_star, mdp = world.features("observation"), world.q_star, world.mdp
-    goals = np.arange(world.n_states)
+    x_goals = goal_inputs(world, x, cfg.goal_set_features)  # (G, F_g): x itself where goals are states
+    goals = np.arange(world.n_goals)
     rows = []
     for name, seed in itertools.product(cfg.models, range(cfg.seeds)):  # every model sees the same pairs per seed
         hist = history_for(world, cfg.history_steps, cfg.episode_length, seed)
         held = held_out_pairs(
-            world.n_states, world.n_states, float(fraction), torch.Generator().manual_seed(10_000 + seed)
+            world.n_states, world.n_goals, float(fraction), torch.Generator().manual_seed(10_000 + seed)
         )
-        model = fig11_model(cfg, name, x.shape[1], mdp.n_actions, seed)
+        model = fig11_model(cfg, name, x.shape[1], mdp.n_actions, seed, x_goals.shape[1])
         boot = boot_config(cfg, cfg.steps)
         if cfg.compiled and name == "literal":
             if cfg.arch != "two_stream" or cfg.goal_batch < 1 or cfg.target_update_every != 0:
@@ -246,7 +300,7 @@ def fig11_cell(cfg: Fig11Config, fraction: float) -> list[dict]:
                 model,
                 hist,
                 x,
-                x,
+                x_goals,
                 goals,
                 boot,
                 generator=torch.Generator().manual_seed(20_000 + seed),
@@ -268,7 +322,7 @@ def fig11_cell(cfg: Fig11Config, fraction: float) -> list[dict]:
             }
             rows.append({**base, **nan, "final_loss": math.nan, "diverged_at": int(err.step)})
             continue
-        q_hat = model_q(model, x, x, mdp)  # (G, S, A); a V model through T
+        q_hat = model_q(model, x, x_goals, mdp)  # (G, S, A); a V model through T
         rows.append(
             {
                 **base,

@@ -34,10 +34,8 @@ from uvfa.core.validate import (
     param,
 )
 from uvfa.envs.world import (
-    BUILTIN_STATE_GOAL_NAMES,
-    ENV_NAMES,
     FEATURE_KINDS,
-    GRID_NAMES,
+    NAME_BUILT_WORLDS,
     NAMED_WORLDS,
     STATE_GOAL_NAMES,
     World,
@@ -59,13 +57,12 @@ __all__ = [
     "check_env",
     "check_features_list",
     "check_forms",
-    "check_grid_env",
     "check_layout_file",
     "check_named_env",
     "check_rank",
     "check_samples",
-    "check_state_goal_env",
     "experiment_world",
+    "goal_inputs",
     "model_q",
     "q_table",
     "row_params",
@@ -76,6 +73,9 @@ __all__ = [
 TWO_STREAM_ARCHS = ("two_stream", "partially_symmetric")
 #: phi and psi share their first layer: the same features in both
 SHARING_ARCHS = ("partially_symmetric",)
+#: psi's input kinds where goals are sets of states (World.goal_features; ``observation`` needs goals that are
+#: states)
+GOAL_SET_FEATURES = ("onehot", "coords")
 #: the files a user draws: env ``file`` (a gridworld layout) or ``lava_file`` (a LavaWorld layout) with ``layout_file``
 FILE_ENVS = ("file", "lava_file")
 
@@ -129,28 +129,11 @@ def check_env(param: str, name: str) -> None:
     check_choice(param, name, NAMED_WORLDS)
 
 
-def check_state_goal_env(param: str, name: str) -> None:
-    """A registered world whose goals are states (uvfa.envs.world.STATE_GOAL_NAMES): the experiments whose psi reads
-    a goal's observation, as the state's (section 4.2), take these."""
-    if name in ENV_NAMES and name not in STATE_GOAL_NAMES:
-        raise ConfigError(
-            f"{param}: {name!r} is a world whose goals are sets of states, and this experiment's psi reads the goal's "
-            f"observation (section 4.2); it takes {', '.join(STATE_GOAL_NAMES)}"
-        )
-    check_choice(param, name, ENV_NAMES)
-
-
 def check_named_env(param: str, name: str) -> None:
-    """A registered world that its name alone builds and whose goals are states (uvfa.envs.world.
-    BUILTIN_STATE_GOAL_NAMES: the built-in LavaWorlds, four_rooms, ...): these experiments' psi reads the goal's
-    observation (section 4.2), and they take no layout file."""
-    check_state_goal_env(param, name)
-    check_choice(param, name, BUILTIN_STATE_GOAL_NAMES)
-
-
-def check_grid_env(param: str, name: str) -> None:
-    """A gridworld (its rooms are what Fig. 8 splits): ``four_rooms`` or ``file``."""
-    check_choice(param, name, GRID_NAMES)
+    """A registered world that its name alone builds (uvfa.envs.world.NAME_BUILT_WORLDS: the built-in gridworlds and
+    LavaWorlds, the named gym worlds): the sections without a ``layout_file`` take these."""
+    check_env(param, name)
+    check_choice(param, name, NAME_BUILT_WORLDS)
 
 
 def check_layout_file(section: str, env: str, layout_file: str) -> None:
@@ -183,21 +166,25 @@ class ExperimentFields:
     world = SharedField(
         "four_rooms",
         check_env,
-        doc="""the world: a built-in name (four_rooms, one_room_7x7, ...) or ``file`` / ``lava_file`` (a gridworld /
-        LavaWorld layout file, ``layout_file``).""",
-    )
-    state_goal_world = SharedField(
-        REQUIRED,
-        check_state_goal_env,
-        doc="""the world: a built-in LavaWorld layout (the default is the paper's), ``lava_file`` (a LavaWorld layout
-        file, ``layout_file``), or a gridworld (``four_rooms``, ``file``).""",
+        doc="""the world, any registered one by name (uvfa.envs.world.WORLDS): a built-in gridworld (four_rooms, ...)
+        or LavaWorld (one_room_7x7, ...), ``file`` / ``lava_file`` (a gridworld / LavaWorld layout file,
+        ``layout_file``), or a named gym world (minigrid_fourrooms, ...; goals as sets of states).""",
     )
     named_world = SharedField(
         REQUIRED,
         check_named_env,
-        doc="""the world by name, one whose goals are states (psi reads the goal's observation): a built-in LavaWorld
+        doc="""the world by name, any registered one that its name alone builds (no layout file): a built-in LavaWorld
         (``one_room_7x7`` | ``two_rooms_7x7`` | ``three_rooms_7x7`` | ``two_rooms_10x10``; the default is the
-        paper's) or ``four_rooms``.""",
+        paper's), a gridworld (``four_rooms``, ...) or a named gym world (``minigrid_fourrooms``, ...).""",
+    )
+    goal_set_features = SharedField(
+        "onehot",
+        check_choice,
+        GOAL_SET_FEATURES,
+        doc="""psi's input where the world's goals are sets of states (a gym world: a goal is the agent's cell),
+        whose goals have no one observation to read (section 4.2 draws a goal as its state's observation):
+        ``onehot`` of the goal's cell (the goal drawn as one lit cell of the map) or ``coords``; our choice, the
+        paper has no such world. Unused where goals are states (psi reads what phi reads).""",
     )
     lava_goals = SharedField(
         False,
@@ -245,6 +232,17 @@ def experiment_world(section: str, env: str, layout_file: str, gamma: float) -> 
         if exc.param in names:
             raise exc.renamed(names) from None
         raise ConfigError(f"{section}.layout_file: {exc}") from None  # a layout file's own error
+
+
+def goal_inputs(world: World, x_states: np.ndarray, goal_set_kind: str, goals: np.ndarray | None = None) -> np.ndarray:
+    """(K, F_g) float32: psi's input of ``goals`` (K,; None: every goal) where phi reads ``x_states`` (S, F).
+
+    Where goals are states, the goal's own state features, rows of ``x_states`` (section 4.2: psi reads the goal's
+    observation as phi reads the state's); where goals are sets of states, World.goal_features of
+    ``goal_set_kind`` (``goal_set_features``: a goal has no one observation)."""
+    if world.goals_are_states:
+        return x_states if goals is None else x_states[np.asarray(goals, dtype=np.int64)]
+    return world.goal_features(goal_set_kind, goals)
 
 
 class WorldConfig(Config):

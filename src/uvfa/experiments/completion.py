@@ -18,7 +18,9 @@ lookahead with V_hat = 0), so a reader sees what the completion adds. Each cell 
 
 Goals are the states (section 4: G subset of S, every goal a column of M); in a LavaWorld ``lava_goals`` false
 (the default; the paper does not say) drops the lava cells from the goals, i.e. from M's columns and from the
-policy-quality average. Lava cells stay states (rows of M, start states of the policy evaluation).
+policy-quality average. Lava cells stay states (rows of M, start states of the policy evaluation). A gym world's
+goals are sets of states (``minigrid_empty_5x5``: 34 states, 9 goals, a goal the agent's cell): M's columns are its
+G goals (Q* is (G, S, A)). No section reads input features: only Q*.
 """
 
 from __future__ import annotations
@@ -52,7 +54,7 @@ from uvfa.core.validate import (
     param,
 )
 from uvfa.data.io import write_csv, write_json
-from uvfa.envs.world import NAMED_WORLDS, STATE_GOAL_NAMES
+from uvfa.envs.world import NAMED_WORLDS
 from uvfa.experiments.common import (
     FILE_ENVS,
     ExperimentFields,
@@ -71,7 +73,6 @@ __all__ = [
     "FIG5",
     "FIG6",
     "FIG13",
-    "FIG13_ENVS",
     "Fig5Config",
     "Fig6Config",
     "Fig13Config",
@@ -304,25 +305,19 @@ def fig6_cell(cfg: Fig6Config, sparsity: float) -> list[dict]:
     return _cell("fig6_sparsity", cfg, cfg.rank, sparsity, "rank", "sparsities")
 
 
-#: Fig. 13's worlds: a built-in LavaWorld or ``lava_file`` (a LavaWorld layout file)
-FIG13_ENVS = STATE_GOAL_NAMES  # the registry's worlds whose goals are states (a file's world too, layout_file)
-
-
 @dataclass(frozen=True)
 class Fig13Config(WorldConfig):
     """``fig13_completion``: the data matrix of V* (or Q*), an observed subset, and its rank-n completion (Fig. 13)."""
 
     section: ClassVar[str] = "fig13_completion"
 
-    env: str = param("two_rooms_7x7", check_choice, FIG13_ENVS)
-    """the world, a registered one whose goals are states: a built-in LavaWorld (``two_rooms_7x7``, two rooms of
-    7x7, the default; ``one_room_7x7``, ``three_rooms_7x7``, ``two_rooms_10x10``), ``four_rooms``, or ``lava_file`` /
-    ``file`` (a layout file, ``layout_file``)."""
+    env: str = ExperimentFields.world("two_rooms_7x7")
     layout_file: str = ExperimentFields.layout_file()
     gamma: float = Fields.gamma()
     form: str = param("V", check_choice, FORMS)
     """``V``: the S x G matrix of V*(s, g) (section 4.1's matrix of (s, g) pairs), acted on through the world's model
-    (one-step lookahead); ``Q``: the (S * A) x G matrix of Q*(s, a, g)."""
+    (one-step lookahead); ``Q``: the (S * A) x G matrix of Q*(s, a, g). G: the goals (the states where goals are
+    states, less lava unless ``lava_goals``; a gym world's goal indices)."""
     lava_goals: bool = _lava_goals()
     rank: int = Fields.rank(suffix=", the completion rank")
     sparsity: float = _sparsity()
@@ -336,11 +331,12 @@ class Fig13Config(WorldConfig):
 
 
 def fig13_completion(cfg: Fig13Config) -> dict:
-    """Hide ``sparsity`` of the matrix of ``cfg.form`` (uvfa.core.matrix.data_matrix: V form
-    M[s, g] = V*_g(s); Q form M[s * A + a, g] = Q*_g(s, a)) and complete it at rank n from the rest.
+    """Hide ``sparsity`` of the matrix of ``cfg.form`` (uvfa.core.matrix.data_matrix of Q* (G_all, S, A): V form
+    M[s, g] = V*_g(s); Q form M[s * A + a, g] = Q*_g(s, a)) and complete it at rank n from the rest (section 4.1).
 
     Returns: matrix (R, G), mask (R, G) bool (True = observed), phi_hat (R, n), psi_hat (G, n), reconstruction =
-    phi_hat @ psi_hat.T (the paper's phi_hat^T psi_hat), goals (G,) the goal states of the columns, form, n_actions,
+    phi_hat @ psi_hat.T (the paper's phi_hat^T psi_hat), goals (G,) the goal indices of the columns
+    (World.goal_candidates: the goal states where goals are states, else a gym world's goal indices), form, n_actions,
     the scalars of uvfa.core.metrics.completion_scores (policy_quality, mse_hidden, mse_observed, mse_all,
     mse_q_all) and floors (the ``floor_<name>_all`` columns of uvfa.core.metrics.split_floors).
     """
@@ -394,7 +390,7 @@ def fig13_report(cfg: Fig13Config, out: Path) -> None:
                 "row": row,
                 "state": row // per_state,
                 "action": row % per_state if res["form"] == "Q" else -1,  # -1: a V row has no action
-                "goal": np.tile(res["goals"], n_rows),  # the goal's state index
+                "goal": np.tile(res["goals"], n_rows),  # the goal's index (its state where goals are states)
                 "value": res["matrix"].ravel(),
                 "observed": res["mask"].ravel(),
                 "reconstruction": res["reconstruction"].ravel(),

@@ -9,6 +9,11 @@ seeded random fraction of the goals; the curves score the training and the test 
 Two sections run the one cell function :func:`fig3_cell`: ``fig3_learning_curves`` (:class:`Fig3Config`, the
 four-rooms default) and ``lava_fig3_learning_curves`` (:class:`LavaFig3Config`, the 2-room 7x7 LavaWorld and pixel
 inputs). Where their rows differ, each config says so once, in its ClassVars and :meth:`inputs`.
+
+Both take any registered world, a gym world whose goals are sets of states included (``minigrid_empty_5x5``: 34
+states, 9 goals): Q* is (G, S, A) and the splits draw goal indices. There ``fig3_learning_curves``' psi reads
+``goal_features`` of the goal (World.goal_features) and ``lava_fig3_learning_curves``' reads ``goal_set_features``
+(a goal has no one observation to share phi's ``features``).
 """
 
 from __future__ import annotations
@@ -39,6 +44,7 @@ from uvfa.experiments.common import (
     WorldConfig,
     check_forms,
     experiment_world,
+    goal_inputs,
     q_table,
     row_params,
     two_stage_start,
@@ -143,7 +149,7 @@ class LavaFig3Config(WorldConfig):
     goal_counts: ClassVar[bool] = True
     timed_stage1: ClassVar[bool] = True
 
-    env: str = ExperimentFields.state_goal_world("two_rooms_7x7")
+    env: str = ExperimentFields.world("two_rooms_7x7")
     layout_file: str = ExperimentFields.layout_file()
     gamma: float = Fields.gamma()
     methods: tuple = _methods()
@@ -151,6 +157,7 @@ class LavaFig3Config(WorldConfig):
     """UVFA forms trained in every cell (a ``form`` column): ``V`` = V(s, g), acted on through the world's
     deterministic model (one-step lookahead, uvfa.core.metrics.q_of_form), ``Q`` = Q(s, a, g) (phi has A heads)."""
     features: str = ExperimentFields.same_features()
+    goal_set_features: str = ExperimentFields.goal_set_features()
     lava_goals: bool = ExperimentFields.lava_goals()
     train_goal_fraction: float = Fields.train_goal_fraction()
     rank: int = _rank()
@@ -165,9 +172,10 @@ class LavaFig3Config(WorldConfig):
     tau: float = Fields.tau()
 
     def inputs(self, world: World) -> tuple[np.ndarray, np.ndarray]:
-        """(x, x): one input kind, ``features``, for states and goals alike (goals are states here)."""
+        """(x_states (S, F), x_goals (G, F_g)): ``features`` for states and for goals that are states (x, x);
+        where goals are sets of states, psi reads ``goal_set_features`` (uvfa.experiments.common.goal_inputs)."""
         x = world.features(self.features)
-        return x, x
+        return x, goal_inputs(world, x, self.goal_set_features)
 
 
 def fig3_cell(cfg: Fig3Config | LavaFig3Config, method: str) -> tuple[list[dict], list[dict]]:

@@ -1,5 +1,10 @@
-"""Extrapolation to an unseen room (Fig. 8, section 4.3): training goals in every room of a gridworld but one, test
+"""Extrapolation to an unseen room (Fig. 8, section 4.3): training goals in every room of a world but one, test
 goals in that one.
+
+Any registered world with rooms (uvfa.envs.world.World.goal_rooms): a gridworld's or a gym world's wall map split at
+its doorways (four-rooms: the paper's), a LavaWorld's own rooms. Where goals are sets of states (a gym world: a goal
+is the agent's cell), psi reads ``goal_set_features`` of the goal's cell, since such a goal has no one observation;
+``partially_symmetric`` then cannot share phi's first layer and is refused.
 
 One cell per seed (:func:`fig8_cell`): for each form and input kind, two-stage training (stage 1 the rank-n SVD of the
 training goals' data matrix, uvfa.experiments.common.two_stage_start; stage 2 phi and psi regressed onto its
@@ -28,16 +33,17 @@ from uvfa.core.validate import (
     param,
 )
 from uvfa.data.io import read_csvs, write_json
-from uvfa.envs.gridworld import parse_layout
+from uvfa.envs.world import STATE_GOAL_NAMES
 from uvfa.experiments.common import (
+    SHARING_ARCHS,
     CellResult,
     ExperimentFields,
     Sweep,
     WorldConfig,
     check_features_list,
     check_forms,
-    check_grid_env,
     experiment_world,
+    goal_inputs,
     q_table,
     row_params,
     two_stage_start,
@@ -58,13 +64,16 @@ class Fig8Config(WorldConfig):
     section: ClassVar[str] = "fig8_extrapolation"
 
     seeds: tuple = ExperimentFields.seed_sweep(tuple(range(10)))
-    env: str = param("four_rooms", check_grid_env)
-    """the world, a gridworld (its rooms): ``four_rooms`` or ``file`` (a layout file, ``layout_file``)."""
-    layout_file: str = ExperimentFields.layout_file("env is ``file``")
+    env: str = ExperimentFields.world(
+        suffix="; its rooms split the goals (uvfa.envs.world.World.goal_rooms): the paper's is ``four_rooms``"
+    )
+    layout_file: str = ExperimentFields.layout_file()
     gamma: float = Fields.gamma()
+    lava_goals: bool = ExperimentFields.lava_goals()
     test_room: int = param(3, check_at_least, 0)
-    """room of the test goals (rooms numbered in row-major order of their first cell; four-rooms: 0 top-left,
-    1 top-right, 2 bottom-left, 3 bottom-right); doorways are training goals."""
+    """room of the test goals (a gridworld's or gym world's rooms numbered in row-major order of their first cell;
+    four-rooms: 0 top-left, 1 top-right, 2 bottom-left, 3 bottom-right; a LavaWorld's in its layout's order);
+    doorways are training goals."""
     arch: str = param("partially_symmetric", check_choice, FIG8_ARCHS)
     """``partially_symmetric`` (section 4.3: phi and psi share their first layer) | ``two_stream``."""
     forms: tuple = param(("V",), check_forms)
@@ -72,6 +81,7 @@ class Fig8Config(WorldConfig):
     features: tuple = param(("observation", "onehot"), check_features_list)
     """the inputs tried, each the same for states and goals (section 4.3): ``onehot`` | ``observation`` (pixels)
     | ``coords``; rows per kind (``features`` column)."""
+    goal_set_features: str = ExperimentFields.goal_set_features()
     rank: int = Fields.rank()
     steps: int = param(2000, check_positive_int)
     """two-stage regression updates (stage 2)."""
@@ -87,6 +97,14 @@ class Fig8Config(WorldConfig):
     tau: float = Fields.tau()
     figure_goals: int = Fields.figure_goals()
 
+    def check_together(self) -> None:
+        super().check_together()
+        if self.arch in SHARING_ARCHS and self.env not in STATE_GOAL_NAMES:
+            raise ConfigError(
+                f"{self.section}.arch: {self.arch} shares phi's first layer with psi (section 4.3), which needs goals "
+                f"that are states; {self.env!r}'s goals are sets of states: use two_stream"
+            )
+
 
 def fig8_cell(cfg: Fig8Config, seed: int) -> tuple[list[dict], dict]:
     """Extrapolation (section 4.3): train on the goals of every room but ``test_room``, test on that room.
@@ -100,17 +118,15 @@ def fig8_cell(cfg: Fig8Config, seed: int) -> tuple[list[dict], dict]:
     import torch
 
     from uvfa.core.goals import split_by_room
-    from uvfa.envs.gridworld import rooms
     from uvfa.learn.training import data_from_table, train_e2e, train_two_stage
 
     section = cfg.section
     torch.set_num_threads(1)
     world = experiment_world(section, cfg.env, cfg.layout_file, cfg.gamma)
-    if world.kind != "gridworld":
-        raise ConfigError(f"{section}.env: needs a gridworld (its rooms), got a {world.kind}")
     q_star, mdp = world.q_star, world.mdp
-    layout = parse_layout(world.text, source=section)  # the rooms are the gridworld's
-    train, test = split_by_room(rooms(layout), cfg.test_room, param=f"{section}.test_room")
+    candidates = world.goal_candidates(cfg.lava_goals)  # a gridworld's and a gym world's: every goal
+    train, test = split_by_room(world.goal_rooms()[candidates], cfg.test_room, param=f"{section}.test_room")
+    train, test = candidates[train], candidates[test]
     splits = {"train": train, "test": test}
     pick = test[np.unique(np.linspace(0, len(test) - 1, min(cfg.figure_goals, len(test))).round().astype(int))]
     rows, picture = [], []
@@ -118,11 +134,12 @@ def fig8_cell(cfg: Fig8Config, seed: int) -> tuple[list[dict], dict]:
         floors = split_floors(q_star, mdp, splits, train, form, cfg.tau)
         for kind in cfg.features:
             x = world.features(kind)
+            x_goals = goal_inputs(world, x, cfg.goal_set_features)  # x itself where goals are states
             model, targets, generator = two_stage_start(
                 cfg.arch,
                 form,
                 x,
-                x,
+                x_goals,
                 q_star,
                 train,
                 cfg.rank,
@@ -134,14 +151,14 @@ def fig8_cell(cfg: Fig8Config, seed: int) -> tuple[list[dict], dict]:
             )
             common = dict(generator=generator, batch_size=cfg.batch_size)
             train_two_stage(
-                model, x, targets.phi, x[train], targets.psi, cfg.steps, lr=cfg.lr, eval_every=cfg.steps, **common
+                model, x, targets.phi, x_goals[train], targets.psi, cfg.steps, lr=cfg.lr, eval_every=cfg.steps, **common
             )
             budgets = (0, cfg.fine_tune_steps) if cfg.fine_tune_steps else (0,)
             for fine_tune in budgets:
                 if fine_tune:  # the third stage goes on from the two-stage model (the row before is its start)
-                    data = data_from_table(values_of_form(q_star[train], form), x, x[train])
+                    data = data_from_table(values_of_form(q_star[train], form), x, x_goals[train])
                     train_e2e(model, data, fine_tune, lr=cfg.fine_tune_lr, eval_every=fine_tune, **common)
-                table = q_table(model, x, x)
+                table = q_table(model, x, x_goals)
                 rows.append(
                     {
                         "experiment": section,
@@ -155,11 +172,12 @@ def fig8_cell(cfg: Fig8Config, seed: int) -> tuple[list[dict], dict]:
                     }
                 )
                 picture.append(((form, kind, int(fine_tune)), q_of_form(table[pick], form, mdp, pick)))
-    return rows, value_columns(int(seed), picture, pick, q_star, layout)
+    return rows, value_columns(int(seed), picture, pick, q_star, world.cells[:, 1:])
 
 
-def value_columns(seed: int, picture: list, goals: np.ndarray, q_star: np.ndarray, layout) -> dict:
-    """Fig. 8's table of action values: one block per (form, features, fine_tune) of ``picture``, in order."""
+def value_columns(seed: int, picture: list, goals: np.ndarray, q_star: np.ndarray, cells: np.ndarray) -> dict:
+    """Fig. 8's table of action values: one block per (form, features, fine_tune) of ``picture``, in order; ``cells``
+    (S, 2) the (row, col) of each state (a gym world's: the agent's cell)."""
     k, s, a = len(goals), q_star.shape[1], q_star.shape[2]
     g_idx, s_idx, a_idx = np.meshgrid(goals, np.arange(s), np.arange(a), indexing="ij")
     cols: dict[str, list] = {name: [] for name in ("form", "features", "fine_tune", "value")}
@@ -176,8 +194,8 @@ def value_columns(seed: int, picture: list, goals: np.ndarray, q_star: np.ndarra
         "fine_tune": np.array(cols["fine_tune"], dtype=np.int64),
         "goal": np.tile(g_idx.ravel(), n),
         "state": np.tile(s_idx.ravel(), n),
-        "row": np.tile(layout.cells[s_idx.ravel(), 0], n),
-        "col": np.tile(layout.cells[s_idx.ravel(), 1], n),
+        "row": np.tile(cells[s_idx.ravel(), 0], n),
+        "col": np.tile(cells[s_idx.ravel(), 1], n),
         "action": np.tile(a_idx.ravel(), n),
         "value": np.concatenate(cols["value"]) if n else np.zeros(0),
         "q_star": np.tile(q_star[goals].ravel(), n),

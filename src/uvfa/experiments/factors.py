@@ -3,6 +3,10 @@
 Fig. 4 shows V* for a few goals beside its rank-n reconstruction and the n state factors; Fig. 2 maps the state
 and goal embeddings of the rank-n SVD of V* with t-SNE. Each builds its own world (a registered one by name) and its
 ground truth (``World.q_star``, supplement A), as every cell does, so it reads no root pipeline artefact.
+
+Both take a gym world whose goals are sets of states (``minigrid_empty_5x5``: 34 states, 9 goals, a goal the agent's
+cell): V* is then S x G, a goal is drawn at its cell (World.goal_cell) and coloured as the states that achieve it.
+Neither reads input features: only Q*.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ from uvfa.core.validate import (
     param,
 )
 from uvfa.data.io import write_csv
+from uvfa.envs.lavaworld import LAVA
 from uvfa.envs.world import World, make_world
 from uvfa.experiments.common import (
     ExperimentFields,
@@ -46,6 +51,8 @@ __all__ = [
     "fig2_report",
     "fig4_factors",
     "fig4_report",
+    "goal_colours",
+    "goal_lava",
     "state_colours",
 ]
 
@@ -104,7 +111,7 @@ class Fig2Config(Config):
 
     env: str = ExperimentFields.named_world("one_room_7x7")
     gamma: float = Fields.gamma()
-    rank: int = _svd_rank(suffix=" (every state a goal)")
+    rank: int = _svd_rank(suffix=" (G = S where every state is a goal)")
     perplexity: float = param(5.0, check_positive)
     """sklearn t-SNE perplexity (capped at (points - 1) / 3)."""
     tsne_iterations: int = param(2000, check_at_least, 250, why="sklearn's minimum")
@@ -113,17 +120,35 @@ class Fig2Config(Config):
     """t-SNE seed (exact method, so the map is a fixed function of the seed)."""
 
 
-def state_colours(world: World) -> np.ndarray:
-    """(S, 4) RGBA: a colour per state from its position (row: red, column: blue, room: green); lava black.
-
-    The same array colours a state and the goal that is that state, so the panels of Fig. 2 correspond."""
-    rooms, r, c = (world.cells[:, i].astype(np.float64) for i in range(3))
+def _cell_colours(world: World, cells: np.ndarray, lava: np.ndarray) -> np.ndarray:
+    """(K, 4) RGBA of (room, row, col) ``cells`` (K, 3): row red, column blue, room green; ``lava`` (K,) black."""
+    rooms, r, c = (cells[:, i].astype(np.float64) for i in range(3))
     red = 0.1 + 0.8 * r / max(world.height - 1, 1)
     blue = 0.1 + 0.8 * c / max(world.width - 1, 1)
     green = 0.2 + 0.6 * rooms / max(world.n_rooms - 1, 1) if world.n_rooms > 1 else np.full_like(r, 0.55)
     rgba = np.stack([red, green, blue, np.ones_like(r)], axis=1)
-    rgba[world.lava, :3] = 0.0
+    rgba[lava, :3] = 0.0
     return rgba
+
+
+def goal_lava(world: World) -> np.ndarray:
+    """(G,) bool: goals at a lava cell (World.goal_cell; the lava states where goals are states, none in a gym
+    world)."""
+    cells = world.goal_cell(np.arange(world.n_goals))
+    return world.terrain[cells[:, 0], cells[:, 1], cells[:, 2]] == LAVA
+
+
+def state_colours(world: World) -> np.ndarray:
+    """(S, 4) RGBA: a colour per state from its position (row: red, column: blue, room: green); lava black.
+
+    The states of one cell (a gym world's headings) share its colour."""
+    return _cell_colours(world, world.cells, world.lava)
+
+
+def goal_colours(world: World) -> np.ndarray:
+    """(G, 4) RGBA: a goal's colour is its cell's (World.goal_cell), so a state and the goal it achieves share one and
+    the panels of Fig. 2 correspond (where goals are states, :func:`state_colours` itself)."""
+    return _cell_colours(world, world.goal_cell(np.arange(world.n_goals)), goal_lava(world))
 
 
 def _tsne(points: np.ndarray, cfg: Fig2Config) -> np.ndarray:
@@ -141,14 +166,25 @@ def _tsne(points: np.ndarray, cfg: Fig2Config) -> np.ndarray:
     return tsne.fit_transform(points.astype(np.float64))
 
 
-def fig2_embeddings(cfg: Fig2Config) -> dict:
-    """Rank-n SVD of V* (S x G, G = S), V* ~ phi_hat psi_hat^T, and 2-D t-SNE maps of phi_hat and psi_hat.
+def _move_edges(src: np.ndarray, dst: np.ndarray, lava: np.ndarray) -> np.ndarray:
+    """(E, 2) the distinct pairs (a < b) of ``src`` != ``dst`` (each (S * A,)), neither in ``lava``."""
+    pairs = np.stack([np.minimum(src, dst), np.maximum(src, dst)], axis=1)
+    return np.unique(pairs[(src != dst) & ~lava[src] & ~lava[dst]], axis=0)
 
-    Returns: terrain (R, H, W), cells (S, 3), lava (S,) bool, v_star (S, S) [s, g], phi_hat (S, n),
-    psi_hat (S, n), state_xy (S, 2) (NaN on lava: a lava state reaches no goal, so its row of V* and its
-    phi_hat are 0 and t-SNE would pile them up on one point), goal_xy (S, 2) (lava goals included),
-    colours (S, 4) (:func:`state_colours`, shared by both maps), edges (E, 2) the pairs of distinct
-    non-lava states one move apart (s < s'; a move onto the door joins the entry cell), singular_values.
+
+def fig2_embeddings(cfg: Fig2Config) -> dict:
+    """Rank-n SVD of V* (S x G; G = S where goals are states), V* ~ phi_hat psi_hat^T, and 2-D t-SNE maps of phi_hat
+    and psi_hat (section 4.1, Fig. 2).
+
+    Returns: terrain (R, H, W), cells (S, 3), lava (S,) bool, v_star (S, G) [s, g], phi_hat (S, n),
+    psi_hat (G, n), left_out (S,) bool the terminal states (gamma_ext = 0: lava, a gym world's goal square), which
+    reach no goal, so their rows of V* and phi_hat are 0 and t-SNE would pile them up on one point, state_xy (S, 2)
+    (NaN where left out), goal_xy (G, 2) (lava goals included), colours (S, 4) (:func:`state_colours`), edges (E, 2)
+    the pairs of distinct states one move apart, neither left out (s < s'; a move onto the door joins the entry
+    cell), singular_values (n,); of the goals: achieved (S,) each state's goal (TabularMDP.goal_of), goal_cells
+    (G, 3) (World.goal_cell), goal_lava (G,) bool, goal_colours (G, 4) (:func:`goal_colours`: a state's colour is
+    that of the goal it achieves) and goal_edges (E', 2) the pairs of distinct non-lava goals one move apart (where
+    goals are states: cells, lava, colours and edges again, and left_out is lava).
     """
     section = "fig2_embeddings"
     world = make_world(cfg.env, None, cfg.gamma)  # cfg.env passed check_named_env: its name alone builds it
@@ -158,15 +194,16 @@ def fig2_embeddings(cfg: Fig2Config) -> dict:
     factors = svd_factorise(v, cfg.rank)
     src = np.repeat(np.arange(mdp.n_states), mdp.n_actions)
     dst = mdp.next_state.reshape(-1)
-    pairs = np.stack([np.minimum(src, dst), np.maximum(src, dst)], axis=1)
-    lava = world.lava
-    edges = np.unique(pairs[(src != dst) & ~lava[src] & ~lava[dst]], axis=0)
+    lava, lava_goals = world.lava, goal_lava(world)
+    left_out = lava | (mdp.gamma_ext == 0)  # a LavaWorld's terminals are its lava states
+    edges = _move_edges(src, dst, left_out)
     state_xy = np.full((world.n_states, 2), np.nan)
-    state_xy[~lava] = _tsne(factors.phi_hat[~lava], cfg)  # lava rows of V* are all 0: one point, left out
+    state_xy[~left_out] = _tsne(factors.phi_hat[~left_out], cfg)  # their rows of V* are all 0: one point
     return {
         "terrain": world.terrain,
         "cells": world.cells,
         "lava": lava,
+        "left_out": left_out,
         "v_star": v,
         "phi_hat": factors.phi_hat,
         "psi_hat": factors.psi_hat,
@@ -175,6 +212,11 @@ def fig2_embeddings(cfg: Fig2Config) -> dict:
         "colours": state_colours(world),
         "edges": edges,
         "singular_values": factors.singular_values,
+        "achieved": mdp.goal_of(np.arange(mdp.n_states)),
+        "goal_cells": world.goal_cell(np.arange(world.n_goals)),
+        "goal_lava": lava_goals,
+        "goal_colours": goal_colours(world),
+        "goal_edges": _move_edges(mdp.goal_of(src), mdp.goal_of(dst), lava_goals),
     }
 
 
@@ -214,10 +256,14 @@ def fig4_report(cfg: Fig4Config, out: Path) -> None:
 
 
 def fig2_report(cfg: Fig2Config, out: Path) -> None:
-    """Fig. 2's files in ``out``: results.csv (each state's t-SNE points and embeddings) and fig2_embeddings.png."""
+    """Fig. 2's files in ``out``: results.csv (one row per state: its t-SNE point and phi_hat, and those of the goal
+    it achieves, goal_x, goal_y, psi*; where goals are sets of states a ``goal`` column names that goal, each goal on
+    the rows of its states) and fig2_embeddings.png."""
     res = fig2_embeddings(cfg)
     cells = np.asarray(res["cells"])
     s = len(cells)
+    goal = np.asarray(res["achieved"])  # (S,): the goal of each state's row (the state itself where goals are states)
+    own = {} if np.array_equal(goal, np.arange(s)) else {"goal": goal}
     write_csv(
         out / "results.csv",
         pd.DataFrame(
@@ -227,12 +273,13 @@ def fig2_report(cfg: Fig2Config, out: Path) -> None:
                 "row": cells[:, 1],
                 "col": cells[:, 2],
                 "lava": res["lava"],
+                **own,
                 "state_x": res["state_xy"][:, 0],
                 "state_y": res["state_xy"][:, 1],
-                "goal_x": res["goal_xy"][:, 0],
-                "goal_y": res["goal_xy"][:, 1],
+                "goal_x": res["goal_xy"][goal, 0],
+                "goal_y": res["goal_xy"][goal, 1],
                 **{f"phi{d}": res["phi_hat"][:, d] for d in range(res["phi_hat"].shape[1])},
-                **{f"psi{d}": res["psi_hat"][:, d] for d in range(res["psi_hat"].shape[1])},
+                **{f"psi{d}": res["psi_hat"][goal, d] for d in range(res["psi_hat"].shape[1])},
             }
         ),
     )

@@ -6,6 +6,12 @@ off-policy, M[t, g] = Q_g(s_t, a_t); line 17 the rank-n SVD of M; lines 18-24 th
 a_t) (the state's pixel observation joined with a one-hot of the action, section 4.2) and psi(g) (the goal's
 pixels) onto the factors; line 25 Q = phi . psi. Scored against Q* (``World.q_star``) on the training goals and on
 unseen test goals at every b3 checkpoint of one training run.
+
+Any world its name alone builds (``env``), gym worlds included: where goals are sets of states (``minigrid_empty_5x5``:
+a goal is the agent's cell whatever its heading) the demons and the goals drawn are goal indices, the history carries
+each s_{t+1}'s achieved goal for the pseudo-reward (uvfa.data.experience.with_goals), phi reads the env's own
+observation and psi the goal's ``goal_set_features`` (uvfa.experiments.common.goal_inputs: a goal has no one
+observation).
 """
 
 from __future__ import annotations
@@ -30,7 +36,16 @@ from uvfa.core.validate import (
     param,
 )
 from uvfa.envs.world import World, make_world
-from uvfa.experiments.common import WORLD_ORDER, ExperimentFields, Sweep, check_rank, q_table, row_params, rows_only
+from uvfa.experiments.common import (
+    WORLD_ORDER,
+    ExperimentFields,
+    Sweep,
+    check_rank,
+    goal_inputs,
+    q_table,
+    row_params,
+    rows_only,
+)
 from uvfa.plots import lavaworld as lava_plots
 
 __all__ = ["FIG9", "METRIC_NAMES", "Fig9Config", "HordeResult", "fig9_cell", "fig9_report", "horde_stage"]
@@ -45,13 +60,15 @@ class Fig9Config(Config):
     section: ClassVar[str] = "fig9_horde"
 
     env: str = ExperimentFields.named_world("three_rooms_7x7")
+    goal_set_features: str = ExperimentFields.goal_set_features()
     gamma: float = Fields.gamma()
     b1: tuple = param((1000, 3000, 10000, 30000, 100000), check_int_list)
     """the sweep: transitions of the uniform random behaviour policy (Algorithm 1, lines 2-5); one DVC cell each."""
     episode_length: int = Fields.episode_length()
     n_demons: int = param(12, check_positive_int)
-    """training goals G_T, one tabular demon each (the paper: 12); drawn per seed among the non-lava states, disjoint
-    from the test goals, the same for every b1 cell of a seed."""
+    """training goals G_T, one tabular demon each (the paper: 12); drawn per seed among the candidate goals
+    (World.goal_candidates: the non-lava states, or every goal where goals are sets of states), disjoint from the test
+    goals, the same for every b1 cell of a seed."""
     test_goals: int = param(25, check_positive_int)
     """unseen test goals (the paper: 25), drawn per seed like the training goals."""
     b2: int = param(1000000, check_positive_int)
@@ -88,11 +105,13 @@ class Fig9Config(Config):
             raise ConfigError(f"{s}.b3_max: must be >= b3_min = {self.b3_min}, got {self.b3_max}")
         if self.b3_max % self.b3_min:
             raise ConfigError(f"{s}.b3_max: must be a multiple of b3_min = {self.b3_min}, got {self.b3_max}")
-        n_free = int((~make_world(self.env, None, self.gamma).lava).sum())
+        world = make_world(self.env, None, self.gamma)
+        n_free = len(world.goal_candidates())
         if self.n_demons + self.test_goals > n_free:
+            what = "non-lava states" if world.goals_are_states else "goals"
             raise ConfigError(
                 f"{s}.test_goals: n_demons + test_goals = {self.n_demons + self.test_goals} exceeds the "
-                f"{n_free} non-lava states of {self.env}"
+                f"{n_free} {what} of {self.env}"
             )
 
     def checkpoints(self) -> np.ndarray:
@@ -103,7 +122,8 @@ class Fig9Config(Config):
 
 @dataclass(frozen=True)
 class HordeResult:
-    """Algorithm 1, lines 2-16: history (b1 transitions), demons q (G_T, S, A), matrix M (b1, G_T)."""
+    """Algorithm 1, lines 2-16: history (b1 transitions, with achieved goals), demons q (G_T, S, A), matrix M (b1,
+    G_T)."""
 
     history: object
     q: np.ndarray
@@ -113,14 +133,16 @@ class HordeResult:
 def horde_stage(
     world: World, goals: np.ndarray, b1: int, b2: int, horde_lr: float, episode_length: int, seed: int
 ) -> HordeResult:
-    """Lines 2-16 of Algorithm 1: a seeded random-walk history, one *tabular* demon per goal trained
-    off-policy on b2 random (transition, goal) draws (uvfa.learn.horde.train_horde, over true states: the
-    demons are the Horde, not the learner), and M[t, g] = Q_g(s_t, a_t) (uvfa.core.matrix.value_matrix)."""
+    """Lines 2-16 of Algorithm 1: a seeded random-walk history (each s_{t+1}'s achieved goal added, for the
+    pseudo-reward of section 4 where goals are sets of states), one *tabular* demon per goal of ``goals`` (G_T,;
+    goal indices) trained off-policy on b2 random (transition, goal) draws (uvfa.learn.horde.train_horde, over true
+    states: the demons are the Horde, not the learner), and M[t, g] = Q_g(s_t, a_t) (uvfa.core.matrix.value_matrix)."""
     from uvfa.core.matrix import value_matrix
-    from uvfa.data.experience import random_walk
+    from uvfa.data.experience import random_walk, with_goals
     from uvfa.learn.horde import draw_updates, train_horde
 
     history = random_walk(world.mdp, world, int(b1), episode_length, np.random.default_rng([seed, 1]))
+    history = with_goals(history, world.mdp.achieved)
     t_draws, g_draws = draw_updates(len(history), len(goals), b2, np.random.default_rng([seed, 2]))
     q = train_horde(history, goals, world.mdp.n_states, world.mdp.n_actions, horde_lr, t_draws, g_draws, progress=False)
     return HordeResult(history, q, value_matrix(q, history.state, history.action))
@@ -132,7 +154,8 @@ def fig9_cell(cfg: Fig9Config, b1: int) -> list[dict]:
     Lines 2-16 by :func:`horde_stage` (tabular demons over states); line 17 the rank-n SVD of M (b1, G_T);
     lines 18-24 the two-stage regression (uvfa.learn.training.train_two_stage) of phi(s_t, a_t) (the pixel
     observation of s_t joined with a one-hot of a_t) onto phi_hat_t for random transitions t, and of
-    psi(g) (the goal's pixels) onto psi_hat_g for random training goals; line 25 Q = phi . psi.
+    psi(g) (the goal's pixels; where goals are sets of states its ``goal_set_features``) onto psi_hat_g for random
+    training goals; line 25 Q = phi . psi. Goals (training and test) are drawn among World.goal_candidates.
     One row per seed and checkpoint b3: mse_train / mse_test (over the (s, a) of non-lava states, against
     Q*, on the n_demons training and the test goals), nmse_train / nmse_test (those MSEs over the variance of Q*
     on the same entries), policy_quality_train / _test, and diagnostics:
@@ -154,8 +177,10 @@ def fig9_cell(cfg: Fig9Config, b1: int) -> list[dict]:
     torch.set_num_threads(1)
     world = make_world(cfg.env, None, cfg.gamma)  # cfg.env passed check_named_env: its name alone builds it
     mdp, q_star, x = world.mdp, world.q_star, world.features("observation")  # x: pixels, section 4.2
+    x_goals = goal_inputs(world, x, cfg.goal_set_features)  # (G, F_g): x itself where goals are states
     n_s, n_a = mdp.n_states, mdp.n_actions
-    free = np.flatnonzero(~world.lava)
+    free = np.flatnonzero(~world.lava)  # the states scored (every state in a gym world)
+    candidates = world.goal_candidates()  # the goals drawn: the free states, or every goal
     x_sa_all = state_action_features(np.repeat(x, n_a, axis=0), np.tile(np.arange(n_a), n_s), n_a)  # (S * A, F + A)
     checkpoints = cfg.checkpoints()
     b3 = int(checkpoints[-1])
@@ -163,7 +188,7 @@ def fig9_cell(cfg: Fig9Config, b1: int) -> list[dict]:
     rows = []
     for seed in range(cfg.seeds):
         train, test = disjoint_goals(
-            free, cfg.n_demons, cfg.test_goals, np.random.default_rng([seed, 0]), param=f"{section}.test_goals"
+            candidates, cfg.n_demons, cfg.test_goals, np.random.default_rng([seed, 0]), param=f"{section}.test_goals"
         )
         horde = horde_stage(world, train, int(b1), cfg.b2, cfg.horde_lr, cfg.episode_length, seed)
         h = horde.history
@@ -187,7 +212,7 @@ def fig9_cell(cfg: Fig9Config, b1: int) -> list[dict]:
             calls[0] += 1  # call k comes after update k * every
             if calls[0] * every not in wanted:
                 return dict.fromkeys(METRIC_NAMES, math.nan)
-            q_hat = q_table(model, x_sa_all, x[goals]).reshape(len(goals), n_s, n_a)
+            q_hat = q_table(model, x_sa_all, x_goals[goals]).reshape(len(goals), n_s, n_a)
             scored = {
                 "train": free_state_scores(q_hat[: len(train)], q_star, mdp, train, free, cfg.tau),
                 "test": free_state_scores(q_hat[len(train) :], q_star, mdp, test, free, cfg.tau),
@@ -196,14 +221,22 @@ def fig9_cell(cfg: Fig9Config, b1: int) -> list[dict]:
 
         generator = torch.Generator().manual_seed(seed)
         model = build_uvfa(
-            "two_stream", "V", "dot", x_sa_all.shape[1], x.shape[1], None, cfg.rank, cfg.hidden, generator=generator
-        )  # line 18: phi on (observation, action) inputs, psi on goal pixels
+            "two_stream",
+            "V",
+            "dot",
+            x_sa_all.shape[1],
+            x_goals.shape[1],
+            None,
+            cfg.rank,
+            cfg.hidden,
+            generator=generator,
+        )  # line 18: phi on (observation, action) inputs, psi on the goal's inputs
         x_rows = state_action_features(x[h.state], h.action, n_a)
         curve = train_two_stage(
             model,
             x_rows,
             phi_hat,
-            x[train],
+            x_goals[train],
             psi_hat,
             b3,
             generator=generator,

@@ -7,6 +7,11 @@ sweeps: ``fig7_interpolation`` (:class:`Fig7Config`, four-rooms by default) swee
 run is scored at every curve point of ``samples`` on its way (uvfa.experiments.common.PointEvaluator);
 ``lava_fig7_interpolation`` (:class:`LavaFig7Config`, the 1-room 7x7 LavaWorld, pixel inputs) sweeps the samples, a
 fresh run per cell for every architecture, with section 3.1's optional end-to-end fine-tuning after stage 2.
+
+``lava_fig7_interpolation`` takes any registered world, a gym world whose goals are sets of states included
+(``minigrid_empty_5x5``: 34 states, 9 goals; Q* is (G, S, A), the splits draw goal indices): there psi reads
+``goal_set_features`` of the goal (a goal has no one observation to share phi's ``features``), so
+``partially_symmetric``, whose psi shares phi's first layer, is refused.
 """
 
 from __future__ import annotations
@@ -29,7 +34,7 @@ from uvfa.core.validate import (
     check_nonempty,
     param,
 )
-from uvfa.envs.world import FEATURE_KINDS, World
+from uvfa.envs.world import FEATURE_KINDS, STATE_GOAL_NAMES, World
 from uvfa.experiments.common import (
     SHARING_ARCHS,
     TWO_STREAM_ARCHS,
@@ -40,6 +45,7 @@ from uvfa.experiments.common import (
     check_forms,
     check_samples,
     experiment_world,
+    goal_inputs,
     q_table,
     row_params,
     rows_only,
@@ -124,7 +130,7 @@ class LavaFig7Config(WorldConfig):
 
     section: ClassVar[str] = "lava_fig7_interpolation"
 
-    env: str = ExperimentFields.state_goal_world("one_room_7x7")
+    env: str = ExperimentFields.world("one_room_7x7")
     layout_file: str = ExperimentFields.layout_file()
     gamma: float = Fields.gamma()
     samples: tuple = param((100, 300, 1000, 3000, 10000, 20000), check_int_list)
@@ -132,12 +138,14 @@ class LavaFig7Config(WorldConfig):
     runs to 1e5; 2e4 keeps the whole figure, 4 models x 10 seeds per cell, within ~8 minutes of one core)."""
     archs: tuple = param(FIG7_ARCHS, check_nonempty, "architecture", check_choice, FIG7_ARCHS)
     """architectures trained in every cell (an ``arch`` column): ``two_stream`` (separate three-layer MLPs, the
-    paper's Fig. 7), ``partially_symmetric`` (phi and psi share their first layer, section 3)."""
+    paper's Fig. 7), ``partially_symmetric`` (phi and psi share their first layer, section 3; refused where goals
+    are sets of states)."""
     forms: tuple = param(FORMS, check_forms)
     """UVFA forms trained in every cell (a ``form`` column): ``V`` = V(s, g), stage 1 the S x G matrix of V*
     (section 4.1), acted on through the world's deterministic model (one-step lookahead,
     uvfa.core.metrics.q_of_form); ``Q`` = Q(s, a, g), stage 1 the (S * A) x G matrix of Q*, phi has A heads."""
     features: str = ExperimentFields.same_features(suffix="; ``partially_symmetric`` needs one kind for both")
+    goal_set_features: str = ExperimentFields.goal_set_features()
     lava_goals: bool = ExperimentFields.lava_goals()
     train_goal_fraction: float = Fields.train_goal_fraction()
     rank: int = _rank()
@@ -148,10 +156,29 @@ class LavaFig7Config(WorldConfig):
     hidden: int = Fields.hidden()
     tau: float = Fields.tau()
 
+    def check_together(self) -> None:
+        super().check_together()
+        if self.env not in STATE_GOAL_NAMES:  # a named gym world: goals are sets of states
+            _check_goal_set_archs(f"{self.section}.archs", self.archs, self.env)
+
     def inputs(self, world: World, arch: str) -> tuple[np.ndarray, np.ndarray, str, str]:
-        """(x, x, kind, kind): every architecture takes ``features`` for states and goals alike."""
+        """(x_states (S, F), x_goals (G, F_g), state kind, goal kind): every architecture takes ``features`` for
+        states and for goals that are states (x, x); where goals are sets of states psi reads
+        ``goal_set_features`` (uvfa.experiments.common.goal_inputs)."""
         x = world.features(self.features)
-        return x, x, self.features, self.features
+        goal_kind = self.features if world.goals_are_states else self.goal_set_features
+        return x, goal_inputs(world, x, self.goal_set_features), self.features, goal_kind
+
+
+def _check_goal_set_archs(param: str, archs, env: str) -> None:
+    """Where goals are sets of states (``env``'s), no architecture that shares phi's first layer with psi
+    (SHARING_ARCHS: section 3's partially symmetric model needs one input for states and goals)."""
+    shared = [arch for arch in archs if arch in SHARING_ARCHS]
+    if shared:
+        raise ConfigError(
+            f"{param}: {shared[0]} shares phi's first layer with psi (section 3), which needs goals that are states; "
+            f"the goals of {env!r} are sets of states (psi reads goal_set_features): use two_stream"
+        )
 
 
 def two_stage_fit(
@@ -283,11 +310,12 @@ def fig7_cell(cfg: Fig7Config, arch: str) -> list[dict]:
 
 
 def lava_fig7_cell(cfg: LavaFig7Config, samples: int) -> list[dict]:
-    """Interpolation (section 4.2). Per seed, training goals a random half of the goal states (World.goal_candidates,
-    uvfa.core.goals.split_candidates); per form and architecture, a fresh run of :func:`two_stage_fit`: stage 1 the
-    rank-n SVD of the data matrix of all states and the training goals (uvfa.core.matrix.data_matrix: V* as (s, g)
-    for V, Q* as ((s, a), g) for Q), stage 2 phi (state input -> n, or A x n for Q) and psi (goal input -> n)
-    regressed for ceil(samples / batch_size) steps, then ``fine_tune_steps`` of fine-tuning.
+    """Interpolation (section 4.2). Per seed, training goals a random half of the goals (World.goal_candidates: the
+    goal states, or a gym world's goal indices; uvfa.core.goals.split_candidates); per form and architecture, a fresh
+    run of :func:`two_stage_fit`: stage 1 the rank-n SVD of the data matrix of all states and the training goals
+    (uvfa.core.matrix.data_matrix of Q* (G, S, A): V* as (s, g) for V, Q* as ((s, a), g) for Q), stage 2 phi (state
+    input -> n, or A x n for Q) and psi (goal input -> n) regressed for ceil(samples / batch_size) steps, then
+    ``fine_tune_steps`` of fine-tuning.
 
     One row per seed, form and architecture: MSE and mean policy quality on training and on test goals
     (uvfa.core.metrics.split_scores), and the floors of both splits (uvfa.core.metrics.split_floors: the uniform
@@ -300,6 +328,8 @@ def lava_fig7_cell(cfg: LavaFig7Config, samples: int) -> list[dict]:
         raise ConfigError(f"{section}.samples: must be a list of integers >= 1, got {samples!r}")
     torch.set_num_threads(1)
     world = experiment_world(section, cfg.env, cfg.layout_file, cfg.gamma)
+    if not world.goals_are_states:
+        _check_goal_set_archs(f"{section}.archs", cfg.archs, cfg.env)
     mdp, q_star = world.mdp, world.q_star
     candidates = world.goal_candidates(cfg.lava_goals)
     inputs = {arch: cfg.inputs(world, arch) for arch in cfg.archs}

@@ -1,16 +1,21 @@
 """Reachability embeddings (supplement D; ``figD_embeddings``): h = gamma ** D learned by bootstrapping.
 
 Each cell is one "env-model" run (:func:`parse_run`): a world of the one registry, uvfa.envs.world.WORLDS, by
-figD's own name for it (:data:`FIGD_ENVS`) or by its registry name (any that its name alone builds and whose goals are
-states: :data:`FIGD_WORLDS`), built by ``make_world(name, None, gamma)``, goals its states (all of them,
-or all but lava: ``lava_goals``), and one of supplement D's models (uvfa.models.reachability.MODELS). V models learn
-by V-only bootstrapping with the world's model T (uvfa.learn.bootstrap, supplement D), Q by Equation 1; every seed's
-learning curve of policy quality and MSE against ``World.q_star``, then a 2-D PCA of the final state embeddings and
-how well it recovers the grid's plane (:func:`pca_2d`, :func:`plane_r2`).
+figD's own name for it (:data:`FIGD_ENVS`) or by its registry name (any that its name alone builds, a named gym world
+whose goals are sets of states included: :data:`FIGD_WORLDS`), built by ``make_world(name, None, gamma)``; goals the
+world's (G; all of them, or all but lava: ``lava_goals``), and one of supplement D's models
+(uvfa.models.reachability.MODELS). V models learn by V-only bootstrapping with the world's model T
+(uvfa.learn.bootstrap, supplement D), Q by Equation 1, the pseudo-reward on entering a goal (achieved(s') = g, the
+history's next_achieved); every seed's learning curve of policy quality and MSE against ``World.q_star`` (G, S, A),
+then a 2-D PCA of the final state embeddings and how well it recovers the grid's plane (:func:`pca_2d`,
+:func:`plane_r2`).
 
-Inputs (:func:`figd_inputs`): LavaWorld's flattened pixel observations (section 4.2), the gridworlds'
-``grid_features`` (one-hot cells or coordinates), the same for goals (``World.features``); standardised per feature
-over the states or raw (``inputs``).
+Inputs (:func:`figd_inputs`, :func:`figd_goal_inputs`): phi reads LavaWorld's flattened pixel observations (section
+4.2), the gridworlds' ``grid_features`` (one-hot cells or coordinates), a gym world's own observation; psi reads the
+same rows for its goals where goals are states, and ``goal_set_features`` of the goal's cell (``World.goal_features``)
+where goals are sets of states (a goal has no one observation); both standardised per feature over their rows (the
+states; the goals) or raw (``inputs``). The shared models (``ds_shared``, ``da_shared``: phi = psi) need goals that
+are states and are refused on the other worlds.
 
 Seeds. For seed ``k``: history ``np.random.default_rng([k, 11])`` (uvfa.experiments.bootstrapping.history_for);
 model init ``torch.Generator().manual_seed(k)``; training draws ``manual_seed(20_000 + k)``.
@@ -31,9 +36,17 @@ from uvfa.core.errors import ConfigError
 from uvfa.core.metrics import held_out_scores
 from uvfa.core.validate import Config, check_choice, check_flag, check_int, check_nonempty, check_number, param
 from uvfa.data.io import read_csvs, write_csv
-from uvfa.envs.world import BUILTIN_STATE_GOAL_NAMES, World, make_world
+from uvfa.envs.world import NAME_BUILT_WORLDS, STATE_GOAL_NAMES, World, make_world
 from uvfa.experiments.bootstrapping import BootFields, boot_config, history_for, pairs_per_update
-from uvfa.experiments.common import WORLD_ORDER, CellResult, ExperimentFields, Sweep, model_q, row_params
+from uvfa.experiments.common import (
+    WORLD_ORDER,
+    CellResult,
+    ExperimentFields,
+    Sweep,
+    goal_inputs,
+    model_q,
+    row_params,
+)
 from uvfa.learn.bootstrap import DivergenceError, train_bootstrap
 from uvfa.models.reachability import MODELS
 from uvfa.plots import bootstrap as bootstrap_plots
@@ -49,6 +62,7 @@ __all__ = [
     "FigDConfig",
     "check_run",
     "figD_cell",
+    "figd_goal_inputs",
     "figd_inputs",
     "figd_world",
     "parse_run",
@@ -59,9 +73,9 @@ __all__ = [
 ]
 
 #: figD's own names for its environments (the public names of experiments/params.yaml's runs) -> the world's name in
-#: the registry (uvfa.envs.world.WORLDS); a run may also name any registered world that its name alone builds and
-#: whose goals are states (uvfa.envs.world.BUILTIN_STATE_GOAL_NAMES: four_rooms, one_room_7x7, ...). These are: the 8x8 four-rooms (uvfa.envs.gridworld.FOUR_ROOMS_8X8), the 2-room 10x10
-#: LavaWorld, the same with each room's entry cell beside its own door (uvfa.envs.lavaworld.LAVA_2X10_PORTAL_ENTRIES)
+#: the registry (uvfa.envs.world.WORLDS); a run may also name any registered world that its name alone builds
+#: (uvfa.envs.world.NAME_BUILT_WORLDS: four_rooms, one_room_7x7, minigrid_empty_5x5, ...). These are: the 8x8
+#: four-rooms (uvfa.envs.gridworld.FOUR_ROOMS_8X8), the 2-room 10x10 LavaWorld, the same with each room's entry cell beside its own door (uvfa.envs.lavaworld.LAVA_2X10_PORTAL_ENTRIES)
 #: and the open 8x8 grid (uvfa.envs.gridworld.OPEN_GRID_8X8).
 FIGD_ENVS = {
     "four_rooms_8x8": "four_rooms_8x8",
@@ -71,7 +85,7 @@ FIGD_ENVS = {
 }
 
 #: every env name a run may take: figD's own, then the registry's
-FIGD_WORLDS = (*FIGD_ENVS, *(n for n in BUILTIN_STATE_GOAL_NAMES if n not in FIGD_ENVS))
+FIGD_WORLDS = (*FIGD_ENVS, *(n for n in NAME_BUILT_WORLDS if n not in FIGD_ENVS))
 
 GRID_FEATURES = ("onehot", "coords")
 #: figD_embeddings.inputs: the networks' inputs as they are, or standardised per feature over the states.
@@ -79,18 +93,27 @@ FIGD_INPUTS = ("raw", "standardised")
 
 
 def parse_run(run: str, param: str = "figD_embeddings.runs") -> tuple[str, str]:
-    """'env-model' (or 'env/model') -> (env, model); a ConfigError naming ``param`` otherwise.
+    """'env-model' (or 'env/model') -> (env, model); a ConfigError naming ``param`` otherwise, and for a shared model
+    (phi = psi: ``ds_shared``, ``da_shared``) on a world whose goals are sets of states, whose goals have no state's
+    inputs for the one network to read.
 
     The params use '-' so that each run names a DVC matrix cell (figD_embeddings_cell@env-model).
     """
     parts = run.replace("/", "-", 1).split("-") if isinstance(run, str) else []
     if len(parts) != 2 or parts[0] not in FIGD_WORLDS or parts[1] not in MODELS:
         raise ConfigError(
-            f"{param}: each run must be 'env/model' with env one of {', '.join(FIGD_ENVS)} or a registered world whose "
-            f"goals are states ({', '.join(n for n in FIGD_WORLDS if n not in FIGD_ENVS)}) and model one of "
+            f"{param}: each run must be 'env/model' with env one of {', '.join(FIGD_ENVS)} or a registered world that "
+            f"its name alone builds ({', '.join(n for n in FIGD_WORLDS if n not in FIGD_ENVS)}) and model one of "
             f"{', '.join(MODELS)}, got {run!r}"
         )
-    return parts[0], parts[1]
+    env, model = parts
+    if MODELS[model][2] and FIGD_ENVS.get(env, env) not in STATE_GOAL_NAMES:
+        unshared = ", ".join(m for m, (_, _, shared) in MODELS.items() if not shared)
+        raise ConfigError(
+            f"{param}: {model} shares one network between phi and psi (phi = psi, supplement D), so goals must be "
+            f"states; {env}'s goals are sets of states (use {unshared}), got {run!r}"
+        )
+    return env, model
 
 
 def check_run(param: str, run: str) -> None:
@@ -100,8 +123,8 @@ def check_run(param: str, run: str) -> None:
 
 @dataclass(frozen=True)
 class FigDConfig(Config):
-    """``figD_embeddings``: supplement D, goals are states (all of them, or all but lava: ``lava_goals``), h = gamma
-    ** D; learning curves of policy quality.
+    """``figD_embeddings``: supplement D, the world's goals (all of them, or all but lava: ``lava_goals``; states in
+    the paper's worlds, sets of states in a gym world), h = gamma ** D; learning curves of policy quality.
 
     V models learn by V-only bootstrapping with the model T (uvfa.learn.bootstrap, supplement D), Q by Equation 1.
     """
@@ -131,10 +154,11 @@ class FigDConfig(Config):
     """the sweep, "env-model", one DVC cell each: env one of ``four_rooms_8x8`` (:data:`FOUR_ROOMS_8X8`),
     ``lava_2x10`` (the 2-room 10x10 LavaWorld, pixels), ``lava_2x10_portal`` (the same with each room's entry cell
     beside its own door, so that steps are symmetric: :data:`LAVA_2X10_PORTAL_ENTRIES`), ``open_grid_8x8`` (for the
-    embedding projection), or any registered world that its name alone builds and whose goals are states
-    (``four_rooms``, ``two_rooms_7x7``, ...: :data:`FIGD_WORLDS`); model
+    embedding projection), or any registered world that its name alone builds (``four_rooms``, ``two_rooms_7x7``,
+    a named gym world such as ``minigrid_empty_5x5`` whose goals are sets of states, ...: :data:`FIGD_WORLDS`); model
     one of ``ds_shared`` (V, D_S, phi = psi) and ``da_shared`` (V, D_A, phi = psi_2), supplement D's main models;
-    ``ds_unshared`` and ``da_unshared`` (separate phi and psi networks, the ablation); ``q`` (Q, D_S, phi(s, a))."""
+    ``ds_unshared`` and ``da_unshared`` (separate phi and psi networks, the ablation); ``q`` (Q, D_S, phi(s, a)).
+    The shared models need goals that are states: on a world whose goals are sets of states they are refused."""
     seeds: int = BootFields.seeds(3)
     gamma: float = BootFields.gamma()
     rank: int = BootFields.rank()
@@ -150,10 +174,11 @@ class FigDConfig(Config):
     episode_length: int = BootFields.episode_length()
     grid_features: str = param("onehot", check_choice, GRID_FEATURES)
     """inputs on the gridworlds: ``onehot`` | ``coords``."""
+    goal_set_features: str = ExperimentFields.goal_set_features()
     inputs: str = param("standardised", check_choice, FIGD_INPUTS)
     """the networks' inputs: ``raw`` (the features as they are: LavaWorld's binary pixel channels, section 4.2) or
-    ``standardised`` (each input feature shifted and scaled to mean 0 and variance 1 over the world's states, a
-    constant feature set to 0; :func:`standardised`). The paper states no preprocessing. On the 2-room LavaWorld the
+    ``standardised`` (each input feature shifted and scaled to mean 0 and variance 1 over the world's states; psi's
+    inputs of goals that are sets of states over the goals; a constant feature set to 0; :func:`standardised`). The paper states no preprocessing. On the 2-room LavaWorld the
     two rooms' static pixels differ in about 80 inputs against about 2 for a move, and with raw inputs the rooms'
     embeddings fly apart (``inputs: raw`` in a copy of experiments/params.yaml shows it)."""
     lr_decay_from: float = param(0.5, check_number, 0.0, 1.0, False, False)
@@ -191,10 +216,22 @@ def standardised(x: np.ndarray) -> np.ndarray:
 
 
 def figd_inputs(world: World, cfg: FigDConfig) -> np.ndarray:
-    """(S, F) float32, the inputs of states and goals (goals are states): a gridworld's ``cfg.grid_features``, a
-    LavaWorld's flattened pixel observations (``World.features``), :func:`standardised` when ``cfg.inputs`` says."""
+    """(S, F) float32, phi's inputs (and psi's where goals are states): a gridworld's ``cfg.grid_features``, a
+    LavaWorld's flattened pixel observations, a gym world's own observation (``World.features``),
+    :func:`standardised` over the states when ``cfg.inputs`` says."""
     x = world.features(cfg.grid_features if world.kind == "gridworld" else "observation")
     return standardised(x) if cfg.inputs == "standardised" else x
+
+
+def figd_goal_inputs(world: World, cfg: FigDConfig, x: np.ndarray, goals: np.ndarray) -> np.ndarray:
+    """(K, F_g) float32, psi's inputs of ``goals`` (K,) where phi reads ``x`` (S, F, :func:`figd_inputs`): the rows
+    ``x[goals]`` where goals are states; where goals are sets of states, ``cfg.goal_set_features`` of the goals'
+    cells (``World.goal_features``), :func:`standardised` over every goal when ``cfg.inputs`` says."""
+    if world.goals_are_states:
+        return goal_inputs(world, x, cfg.goal_set_features, goals)
+    x_goals = goal_inputs(world, x, cfg.goal_set_features)
+    x_goals = standardised(x_goals) if cfg.inputs == "standardised" else x_goals
+    return x_goals[np.asarray(goals, dtype=np.int64)]
 
 
 # --- the embeddings ----------------------------------------------------------------------------------------------
@@ -239,24 +276,25 @@ def plane_r2(projection: np.ndarray, cells: np.ndarray) -> float:
 
 
 def figD_cell(cfg: FigDConfig, run: str) -> tuple[list[dict], dict]:
-    """One 'env/model' run, every seed: learning curve rows (params, env, model, seed, step, samples,
-    loss, policy_quality, mse against Q*, and ``plane_r2`` of the final embeddings on the last row,
-    NaN before) and extras for the figure: ``cells`` (S, 3) (room, row, col), ``embeddings`` (seeds, S, n),
+    """One 'env/model' run, every seed: learning curve rows (params, env, model, seed, step, samples (updates x
+    pairs per update over the K goals), loss, policy_quality, mse against Q* (K, S, A) of the goals, and
+    ``plane_r2`` of the final embeddings on the last row, NaN before) and extras for the figure: ``cells`` (S, 3) (room, row, col), ``embeddings`` (seeds, S, n),
     ``projection`` (seeds, S, 2) PCA of each seed's final phi(s), ``explained`` (seeds, 2)."""
-    from uvfa.models.reachability import build_model
+    from uvfa.models.reachability import build_reachability
 
     env_name, model_name = parse_run(run)
     torch.set_num_threads(1)
     world = figd_world(env_name, cfg.gamma)
     x, mdp = figd_inputs(world, cfg), world.mdp
     goals = world.goal_candidates(cfg.lava_goals)
-    x_goals, q_star = x[goals], world.q_star[goals]
+    x_goals, q_star = figd_goal_inputs(world, cfg, x, goals), world.q_star[goals]
     rows, embeddings, projections, explained = [], [], [], []
     for seed in range(cfg.seeds):
         hist = history_for(world, cfg.history_steps, cfg.episode_length, seed)
-        model = build_model(
-            model_name,
+        model = build_reachability(  # uvfa.models.reachability.build_model, with psi's own input size
+            *MODELS[model_name],
             x.shape[1],
+            x_goals.shape[1],
             mdp.n_actions,
             cfg.rank,
             cfg.hidden,

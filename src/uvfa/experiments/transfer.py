@@ -11,8 +11,16 @@ on the test and the training goals (:func:`transfer_and_scratch`). Two sections 
   updates x ``batch_size``, from 10 (10 ** 1) up.
 - ``fig12_bootstrap`` (:class:`Fig12BootstrapConfig`, :func:`fig12_bootstrap_cell`): direct bootstrapping
   (Equation 1, section 5.3; uvfa.experiments.bootstrapping) for both phases, from a seeded history; goals split by
-  uvfa.core.goals.split_goals with default_rng([seed, 12]) over the states; samples are (transition, goal) pairs,
-  updates x uvfa.experiments.bootstrapping.pairs_per_update, from 1 (10 ** 0) up.
+  uvfa.core.goals.split_goals with default_rng([seed, 12]) over the goals (the states where goals are states);
+  samples are (transition, goal) pairs, updates x uvfa.experiments.bootstrapping.pairs_per_update, from 1 (10 ** 0)
+  up.
+
+Worlds. Both take any registered world by name, a named gym world whose goals are sets of states included (G goals
+over S states; Q* (G, S, A), ``World.q_star``; the splits and scores are over goal indices). phi reads the states'
+features (``features``; fig12_bootstrap: the observation); psi reads the same rows for its goals where goals are
+states, and ``goal_set_features`` of the goal's cell where goals are sets of states (a goal has no one
+observation; uvfa.experiments.common.goal_inputs). An architecture that shares phi's first layer with psi
+(``partially_symmetric``) needs goals that are states and is refused on the other worlds (``arch``).
 
 Seeds. For seed ``k``: model init ``torch.Generator().manual_seed(k)`` (pre-training and scratch alike); the
 continuation's draws ``manual_seed(30_000 + k)``, the same for transfer and scratch. fig12_transfer's pre-training
@@ -48,9 +56,10 @@ from uvfa.core.validate import (
     check_positive_int,
     param,
 )
-from uvfa.envs.world import make_world
+from uvfa.envs.world import STATE_GOAL_NAMES, make_world
 from uvfa.experiments.bootstrapping import BootFields, boot_config, build_model_for, history_for, pairs_per_update
 from uvfa.experiments.common import (
+    SHARING_ARCHS,
     TWO_STREAM_ARCHS,
     WORLD_ORDER,
     CellResult,
@@ -59,6 +68,7 @@ from uvfa.experiments.common import (
     Sweep,
     WorldConfig,
     experiment_world,
+    goal_inputs,
     q_table,
     row_params,
     two_stage_start,
@@ -73,11 +83,22 @@ __all__ = [
     "with_model",
     "Fig12BootstrapConfig",
     "Fig12Config",
+    "check_goal_set_arch",
     "fig12_bootstrap_cell",
     "fig12_cell",
     "fig12_schedule",
     "transfer_and_scratch",
 ]
+
+
+def check_goal_set_arch(param: str, arch: str, env: str) -> None:
+    """An ``arch`` that shares phi's first layer with psi (section 3) needs goals that are states, with the states'
+    inputs: refused on a world whose goals are sets of states (``env`` not in uvfa.envs.world.STATE_GOAL_NAMES)."""
+    if arch in SHARING_ARCHS and env not in STATE_GOAL_NAMES:
+        raise ConfigError(
+            f"{param}: {arch} shares the first layer of phi and psi (section 3), so goals must be states; {env}'s "
+            f"goals are sets of states (use two_stream)"
+        )
 
 
 #: the fields of both sections' continuation schedule (:func:`fig12_schedule`)
@@ -102,13 +123,14 @@ class Fig12Config(WorldConfig):
     psi regressed onto its factors, section 3.1) on a random half of the goals; then trained end to end on the
     test goals' ground truth from those weights ('transfer'), against the same architecture from its initial
     weights ('scratch', the caption's "training on the test set from scratch (end-to-end)"). The bootstrapping
-    variant of the same protocol is ``fig12_bootstrap`` (uvfa.experiments.transfer).
+    variant of the same protocol is ``fig12_bootstrap`` (uvfa.experiments.transfer). Any registered world (``env``);
+    where its goals are sets of states psi reads ``goal_set_features`` and ``arch`` must be ``two_stream``.
     """
 
     section: ClassVar[str] = "fig12_transfer"
 
     seeds: tuple = ExperimentFields.seed_sweep()
-    env: str = ExperimentFields.state_goal_world("three_rooms_7x7")
+    env: str = ExperimentFields.world("three_rooms_7x7")
     layout_file: str = ExperimentFields.layout_file()
     gamma: float = Fields.gamma()
     form: str = param("V", check_choice, FORMS)
@@ -118,6 +140,7 @@ class Fig12Config(WorldConfig):
     """``partially_symmetric`` (phi and psi share their first layer, section 3: what carries state knowledge over
     to unseen goals, Fig. 7) or ``two_stream`` (separate MLPs)."""
     features: str = ExperimentFields.same_features()
+    goal_set_features: str = ExperimentFields.goal_set_features()
     lava_goals: bool = ExperimentFields.lava_goals()
     train_goal_fraction: float = Fields.train_goal_fraction()
     rank: int = Fields.rank(15, suffix=" (the paper: 15)")
@@ -133,6 +156,10 @@ class Fig12Config(WorldConfig):
     hidden: int = Fields.hidden()
     tau: float = Fields.tau()
 
+    def check_together(self) -> None:
+        super().check_together()
+        check_goal_set_arch(f"{self.section}.arch", self.arch, self.env)
+
 
 @dataclass(frozen=True)
 class Fig12BootstrapConfig(Config):
@@ -143,13 +170,16 @@ class Fig12BootstrapConfig(Config):
     pre-trained weights), against the same architecture and initial weights trained on the test goals from scratch
     ('scratch'); policy quality and MSE on the test goals against the added samples: (transition, goal) pairs of the
     continuation, ``steps * batch_size * max(goal_batch, 1)`` (capped at the number of test goals), measured at 0 and
-    at log-spaced points up to ``max_samples`` (:func:`fig12_schedule`).
+    at log-spaced points up to ``max_samples`` (:func:`fig12_schedule`). Any world its name alone builds (``layout``);
+    where its goals are sets of states psi reads ``goal_set_features`` and ``arch`` must not be
+    ``partially_symmetric``.
     """
 
     section: ClassVar[str] = "fig12_bootstrap"
 
     seeds: tuple = ExperimentFields.seed_sweep((0, 1, 2, 3, 4), check_nonempty, "seed", check_int, low=0)
     layout: str = ExperimentFields.named_world("three_rooms_7x7")
+    goal_set_features: str = ExperimentFields.goal_set_features()
     gamma: float = BootFields.gamma()
     train_goal_fraction: float = Fields.train_goal_fraction(
         0.5, check_number, 0.0, 1.0, suffix=" (section 4.2: a random half)"
@@ -168,6 +198,9 @@ class Fig12BootstrapConfig(Config):
     history_steps: int = BootFields.history_steps()
     episode_length: int = BootFields.episode_length()
     tau: float = BootFields.tau()
+
+    def check_together(self) -> None:
+        check_goal_set_arch(f"{self.section}.arch", self.arch, self.layout)
 
 
 # --- the protocol ------------------------------------------------------------------------------------------------
@@ -221,6 +254,7 @@ def fig12_cell(cfg: Fig12Config, seed: int) -> tuple[list[dict], dict]:
     torch.set_num_threads(1)
     world = experiment_world(section, cfg.env, cfg.layout_file, cfg.gamma)
     mdp, q_star, x = world.mdp, world.q_star, world.features(cfg.features)
+    x_goals = goal_inputs(world, x, cfg.goal_set_features)  # (G, F_g): x itself where goals are states
     train, test = split_candidates(
         world.goal_candidates(cfg.lava_goals), cfg.train_goal_fraction, seed, f"{section}.train_goal_fraction"
     )
@@ -231,7 +265,7 @@ def fig12_cell(cfg: Fig12Config, seed: int) -> tuple[list[dict], dict]:
             cfg.arch,
             cfg.form,
             x,
-            x,
+            x_goals,
             q_star,
             train,
             cfg.rank,
@@ -245,7 +279,7 @@ def fig12_cell(cfg: Fig12Config, seed: int) -> tuple[list[dict], dict]:
             model,
             x,
             targets.phi,
-            x[train],
+            x_goals[train],
             targets.psi,
             cfg.pretrain_steps,
             generator=generator,
@@ -256,15 +290,15 @@ def fig12_cell(cfg: Fig12Config, seed: int) -> tuple[list[dict], dict]:
         return model
 
     def fresh():  # the seed's initial weights, the same as the pre-training's
-        dims = (x.shape[1], x.shape[1], mdp.n_actions, cfg.rank, cfg.hidden)
+        dims = (x.shape[1], x_goals.shape[1], mdp.n_actions, cfg.rank, cfg.hidden)
         return build_uvfa(cfg.arch, cfg.form, "dot", *dims, generator=torch.Generator().manual_seed(seed))
 
-    data = data_from_table(values_of_form(q_star, cfg.form)[test], x, x[test])
+    data = data_from_table(values_of_form(q_star, cfg.form)[test], x, x_goals[test])
     floors = split_floors(q_star, mdp, splits, train, cfg.form, cfg.tau)
     schedule = fig12_schedule(cfg, cfg.batch_size, 1)
 
     def measure(m) -> dict:
-        return split_scores(q_table(m, x, x), cfg.form, q_star, mdp, splits, cfg.tau, acted_mse=True)
+        return split_scores(q_table(m, x, x_goals), cfg.form, q_star, mdp, splits, cfg.tau, acted_mse=True)
 
     def continuation(method: str, model) -> list[dict]:
         points = PointEvaluator(schedule[1:], measure)
@@ -313,13 +347,14 @@ def fig12_bootstrap_cell(cfg: Fig12BootstrapConfig, seed: int) -> tuple[list[dic
     torch.set_num_threads(1)
     world = make_world(cfg.layout, None, cfg.gamma)
     x, q_star, mdp = world.features("observation"), world.q_star, world.mdp
+    x_goals = goal_inputs(world, x, cfg.goal_set_features)  # (G, F_g): x itself where goals are states
     train, test = split_goals(
-        world.n_states, cfg.train_goal_fraction, np.random.default_rng([seed, 12]), f"{section}.train_goal_fraction"
+        world.n_goals, cfg.train_goal_fraction, np.random.default_rng([seed, 12]), f"{section}.train_goal_fraction"
     )
     hist = history_for(world, cfg.history_steps, cfg.episode_length, seed)
 
     def fresh():
-        return build_model_for(cfg, x.shape[1], mdp.n_actions, seed)
+        return build_model_for(cfg, x.shape[1], mdp.n_actions, seed, n_goal_in=x_goals.shape[1])
 
     def pretrain():
         model = fresh()
@@ -327,7 +362,7 @@ def fig12_bootstrap_cell(cfg: Fig12BootstrapConfig, seed: int) -> tuple[list[dic
             model,
             hist,
             x,
-            x[train],
+            x_goals[train],
             train,
             boot_config(cfg, cfg.pretrain_steps),
             generator=torch.Generator().manual_seed(20_000 + seed),
@@ -341,7 +376,7 @@ def fig12_bootstrap_cell(cfg: Fig12BootstrapConfig, seed: int) -> tuple[list[dic
     def evaluate(m) -> dict:
         out = {}
         for split, goals in (("test", test), ("train", train)):
-            s = held_out_scores(q_table(m, x, x[goals]), q_star[goals], mdp, goals, cfg.tau)
+            s = held_out_scores(q_table(m, x, x_goals[goals]), q_star[goals], mdp, goals, cfg.tau)
             out.update({f"policy_quality_{split}": s["policy_quality"], f"mse_{split}": s["mse"]})
         return out
 
@@ -351,7 +386,7 @@ def fig12_bootstrap_cell(cfg: Fig12BootstrapConfig, seed: int) -> tuple[list[dic
             model,
             hist,
             x,
-            x[test],
+            x_goals[test],
             test,
             boot_config(cfg, int(steps[-1])),
             generator=torch.Generator().manual_seed(30_000 + seed),  # the same draws for both methods

@@ -329,7 +329,8 @@ def train_bootstrap(
     k = min(config.goal_batch, n_g)
     table = k > 0
     if v_form:
-        model_next = torch.as_tensor(next_state_table)  # (S, A)
+        # (S, A); a copy: a world's table may be read-only (a gym world's), and torch warns on a read-only array
+        model_next = torch.tensor(np.asarray(next_state_table))
         n_a = model_next.shape[1]
 
     target = TargetNetwork(model, config.target_update_every)

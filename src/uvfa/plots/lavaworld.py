@@ -57,18 +57,25 @@ def _draw_tsne(ax, xy: np.ndarray, colours: np.ndarray, lava: np.ndarray, edges:
 def fig2(path: str | Path, result: dict) -> None:
     """Fig. 2: the layout (left), t-SNE of the state embeddings (centre) and of the goal embeddings (right).
 
-    ``result`` is uvfa.experiments.factors.fig2_embeddings's dict. A state and the goal that is that state
-    share a colour; grey lines join states one move apart, so cycles and dead ends show in the maps.
+    ``result`` is uvfa.experiments.factors.fig2_embeddings's dict. A state and the goal it achieves (the goal
+    that is that state, where goals are states) share a colour; grey lines join states (goals) one move apart, so
+    cycles and dead ends show in the maps. The goal map reads ``goal_colours``, ``goal_lava`` and ``goal_edges``
+    where given (G goals), else the states' own.
     """
     colours, lava, edges = result["colours"], np.asarray(result["lava"], dtype=bool), result["edges"]
+    goal_colours = result.get("goal_colours", colours)
+    goal_lava = np.asarray(result.get("goal_lava", lava), dtype=bool)
+    goal_edges = result.get("goal_edges", edges)
     fig, axes = plt.subplots(1, 3, figsize=(13, 4.4))
     _draw_layout(axes[0], result["terrain"], result["cells"], colours)
     axes[0].set_title("room layout (colour: state)")
     _draw_tsne(axes[1], result["state_xy"], colours, lava, edges)
-    axes[1].set_title("state embeddings phi_hat(s), t-SNE (lava left out)")
-    _draw_tsne(axes[2], result["goal_xy"], colours, lava, edges)
+    left_out = np.asarray(result.get("left_out", lava), dtype=bool)
+    which = "lava" if np.array_equal(left_out, lava) else "terminal states"
+    axes[1].set_title(f"state embeddings phi_hat(s), t-SNE ({which} left out)")
+    _draw_tsne(axes[2], result["goal_xy"], goal_colours, goal_lava, goal_edges)
     axes[2].set_title("goal embeddings psi_hat(g), t-SNE")
-    if lava.any():
+    if goal_lava.any():
         axes[2].legend(fontsize=8, loc="best")
     n = result["phi_hat"].shape[1]
     fig.suptitle(f"LavaWorld: rank-{n} embeddings of V* and their t-SNE maps (colours correspond; lines: one move)")
