@@ -68,6 +68,7 @@ stages:
       --transitions data/experience/transitions.mcap
       --states data/env/states.parquet
       --dynamics data/env/dynamics.parquet
+      --observations data/env/observations.parquet
       --goals data/horde/goals.parquet
       --demons data/horde/demons.parquet
     deps:
@@ -84,6 +85,7 @@ stages:
       - data/experience/transitions.mcap
       - data/env/states.parquet
       - data/env/dynamics.parquet
+      - data/env/observations.parquet
     params:
       - horde
     outs:

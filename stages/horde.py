@@ -1,7 +1,9 @@
 """Stage horde: one Q-learning demon per training goal, off-policy from the MCAP log (Algorithm 1, lines 6-10).
 
 horde.demons: tabular (a table over state indices) or neural (Q-networks over the pixel observations
-logged in the MCAP file; the demons never see a state index, only R_g and gamma_g come from the log).
+logged in the MCAP file, or, for a gym world, whose log holds state indices only, over the env's observation of
+each logged state from the env stage's observations table; the demons never see a state index, only R_g and
+gamma_g come from the log).
 
 Outputs:
   data/horde/goals.parquet    goal, split, room, row, col    (split: train | test; the goals scored downstream;
@@ -13,13 +15,15 @@ from __future__ import annotations
 
 import _common  # first: it pins the CPU kernels before numpy and torch load
 
+import dataclasses
+
 import numpy as np
 
 from uvfa.core.errors import ConfigError, InputError
 from uvfa.core.goals import split_goals
 from uvfa.data.experience import read_mcap, with_goals
 from uvfa.data.io import provenance, write_parquet
-from uvfa.data.tables import read_world
+from uvfa.data.tables import read_gym_observations, read_world
 from uvfa.learn.horde import draw_updates, train_horde
 from uvfa.pipeline.params import as_dict, load_params, params_done
 
@@ -35,9 +39,9 @@ def neural_demons(cfg, history, world, goals: np.ndarray, path: str) -> np.ndarr
     from uvfa.learn.neural_horde import NeuralHordeConfig, observation_demons
     from uvfa.models.networks import resolve_device
 
-    if history.observation is None:
+    if history.observation is None and world.kind != "gym":
         raise InputError(f"{path}: has no observations; the neural demons learn from them (set env.observations: true)")
-    if history.observation.shape[1:] != world.observations.shape[1:]:
+    if history.observation is not None and history.observation.shape[1:] != world.observations.shape[1:]:
         raise InputError(
             f"{path}: observations of shape {history.observation.shape[1:]} do not fit the env's "
             f"{world.observations.shape[1:]}"
@@ -68,6 +72,7 @@ def main() -> None:
     p.add_argument("--transitions", required=True)
     p.add_argument("--states", required=True)
     p.add_argument("--dynamics", required=True)
+    p.add_argument("--observations", help="the env stage's observations table (read for a gym world's neural demons)")
     p.add_argument("--goals", required=True)
     p.add_argument("--demons", required=True)
     args = p.parse_args()
@@ -89,11 +94,18 @@ def main() -> None:
     history = with_goals(read_mcap(args.transitions), world.mdp.achieved)  # achieved(s_{t+1}) for the pseudo-reward
     if history.state.max() >= n_states or history.next_state.max() >= n_states:
         raise InputError(f"{args.transitions}: states beyond the {n_states} of {args.states}")
-    if cfg.demons == "neural" and world.kind == "gym":
-        raise ConfigError(
-            "horde.demons: neural learns from the log's pixel observations, which a gym world's log does not hold; "
-            "use tabular"
-        )
+    if cfg.demons == "neural" and world.kind == "gym":  # its log holds state indices: the env's observation of each
+        if args.observations is None:
+            raise ConfigError(
+                "horde.demons: neural on a gym world learns from the env's observations: pass --observations"
+            )
+        obs = read_gym_observations(args.observations, n_states, args.states)
+        if obs is None:
+            raise ConfigError(
+                f"horde.demons: neural learns from the env's observations, and {args.observations} holds none (set "
+                "env.observations: true, or use tabular)"
+            )
+        world = dataclasses.replace(world, observations=obs)
     if cfg.workers > 1 and not world.goals_are_states:
         raise ConfigError("horde.workers: the sharded Horde takes goals that are states; use 1 for this world")
     if cfg.demons == "tabular":
@@ -116,6 +128,8 @@ def main() -> None:
     settings = {k: v for k, v in as_dict(cfg).items() if k != "workers"}
     # the dynamics only rebuild a gym world (the others' come from the states table's layout)
     inputs = [args.transitions, args.states] + ([args.dynamics] if world.kind == "gym" else [])
+    if world.kind == "gym" and cfg.demons == "neural":
+        inputs.append(args.observations)
     meta = provenance("horde", {"horde": settings}, inputs)
     demon_meta = provenance("horde", {"horde": {k: v for k, v in settings.items() if k != "test_goals"}}, inputs)
     goals = np.concatenate([train, test])

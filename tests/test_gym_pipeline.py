@@ -308,6 +308,37 @@ def test_second_repro_runs_nothing(gym_repo):
     assert ran(output) == [], output
 
 
+def test_neural_demons_learn_from_the_env_observations_of_a_gym_world(gym_repo, tmp_path):
+    """horde.demons: neural on a gym world, whose log holds state indices only: the demons read the env stage's
+    observations table (the env's own observation of each logged state), never a state index; with the table empty
+    (env.observations: false) the stage refuses in one line naming the param and writes nothing."""
+    repo, _ = gym_repo
+    params = yaml.safe_load((repo / "params.yaml").read_text())
+    params["horde"].update(demons="neural", neural_updates=60, neural_batch_size=16, neural_hidden=16)
+    data = repo / "data"
+    args = ["--transitions", str(data / "experience/transitions.mcap"), "--states", str(data / "env/states.parquet")]
+    args += ["--dynamics", str(data / "env/dynamics.parquet"), "--goals", "goals.parquet", "--demons", "demons.parquet"]
+    succeeded(
+        stage(tmp_path, "horde.py", *args, "--observations", str(data / "env/observations.parquet"), params=params)
+    )
+    demons = pd.read_parquet(tmp_path / "demons.parquet")
+    n_train = int((pd.read_parquet(tmp_path / "goals.parquet")["split"] == "train").sum())
+    assert len(demons) == n_train * 34 * 3 and np.isfinite(demons["value"]).all()
+    assert demons["value"].std() > 0  # a network's values, not a constant
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    write_parquet(
+        empty / "observations.parquet",
+        {"state": np.zeros(0, np.int64), "index": np.zeros(0, np.int64), "value": np.zeros(0, np.float32)},
+        {"state": "state s", "index": "position", "value": "the env's observation"},
+        {},
+    )
+    proc = stage(empty, "horde.py", *args, "--observations", str(empty / "observations.parquet"), params=params)
+    assert proc.returncode == 2 and proc.stderr.strip().splitlines() == [proc.stderr.strip()], proc.stderr
+    assert proc.stderr.startswith("error: horde.demons: neural learns from the env's observations"), proc.stderr
+    assert not (empty / "demons.parquet").exists() and not (empty / "goals.parquet").exists()
+
+
 def test_preset_prints_every_key():
     proc = subprocess.run(
         [str(BIN / "uvfa"), "preset", "minigrid_fourrooms", "--print"],

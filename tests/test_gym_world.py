@@ -231,3 +231,36 @@ def test_the_figure_experiments_refuse_what_they_cannot_take_with_one_line():
     LavaFig7Config(env="minigrid_fourrooms", archs=("two_stream",))
     with pytest.raises(ConfigError, match=r"^fig7_interpolation\.env: 'gym' needs its env keys"):
         Fig7Config(env="gym")
+
+
+def _observation_table(path, state, index, value) -> None:
+    from uvfa.data.io import write_parquet
+
+    columns = {"state": np.asarray(state, np.int64), "index": np.asarray(index, np.int64)}
+    columns["value"] = np.asarray(value, np.float32)
+    write_parquet(path, columns, {"state": "state s", "index": "position", "value": "observation"}, {})
+
+
+def test_gym_observations_read_back_the_long_table_and_refuse_a_gap(tmp_path):
+    """uvfa.data.tables.read_gym_observations: (S, D) from the env stage's (state, index, value) rows in any order;
+    no rows is None (env.observations: false); a missing or repeated entry names the file."""
+    from uvfa.core.errors import InputError
+    from uvfa.data.tables import read_gym_observations
+
+    obs = np.arange(6, dtype=np.float32).reshape(3, 2) / 2
+    s, i = np.meshgrid(np.arange(3), np.arange(2), indexing="ij")
+    order = np.array([5, 0, 3, 1, 4, 2])
+    path = tmp_path / "o.parquet"
+    _observation_table(path, s.ravel()[order], i.ravel()[order], obs.ravel()[order])
+    np.testing.assert_array_equal(read_gym_observations(str(path), 3, "states.parquet"), obs)
+    _observation_table(path, [], [], [])
+    assert read_gym_observations(str(path), 3, "states.parquet") is None
+    _observation_table(path, [0, 0, 1, 1, 2, 2], [0, 1, 0, 1, 0, 0], obs.ravel())  # (2, 1) missing, (2, 0) twice
+    with pytest.raises(InputError, match=r"o\.parquet: has missing or repeated \(state, index\) rows"):
+        read_gym_observations(str(path), 3, "states.parquet")
+    _observation_table(path, [0, 1, 2], [0, 0, 0], [0, 1, 2])
+    with pytest.raises(InputError, match=r"o\.parquet: 3 rows, expected 4 states x 1 observation entries"):
+        read_gym_observations(str(path), 4, "states.parquet")
+    _observation_table(path, [0, 1, 7], [0, 0, 0], [0, 1, 2])
+    with pytest.raises(InputError, match=r"o\.parquet"):
+        read_gym_observations(str(path), 3, "states.parquet")

@@ -74,7 +74,7 @@ class EnvConfig(Config):
     false: the table has its columns and no rows, and the log state indices only. A 100 x 100 gridworld's
     observations are S x H x W x C = 3.4 x 10^8 table rows; features the learners compute from the layout
     (``observation`` included) do not need them. A ``gym`` world's table holds the env's own observations,
-    flattened; its log holds state indices only."""
+    flattened, which its neural demons read; its log holds state indices only."""
     id: str = "MiniGrid-FourRooms-v0"
     """gym: the registered Gymnasium id (``MiniGrid-*`` and ``BabyAI-*`` register on import of minigrid)."""
     kwargs: dict = param({})
@@ -117,7 +117,8 @@ class HordeConfig(Config):
     train_goal_fraction: float = Fields.train_goal_fraction(suffix=" (the training goals G_T get a demon each)")
     demons: str = param("tabular", check_choice, ("tabular", "neural"))
     """``tabular`` (one table per goal over state indices) or ``neural`` (Q-networks over the logged pixel
-    observations: one shared MLP torso with a 4-action head per demon; uvfa.learn.neural_horde)."""
+    observations, a gym world's over the env's observation of each logged state from the env stage's table: one
+    shared MLP torso with an A-action head per demon; uvfa.learn.neural_horde)."""
     updates: int = param(1000000, check_positive_int)
     """b2 of tabular demons: demon updates, each on a random transition and a random training goal."""
     lr: float = param(0.5, check_half_open_unit)

@@ -27,6 +27,7 @@ __all__ = [
     "env_settings",
     "env_world",
     "read_dynamics",
+    "read_gym_observations",
     "read_goal_table_q",
     "read_table_q",
     "read_world",
@@ -71,6 +72,24 @@ def read_dynamics(dynamics_path: str, n_s: int, n_a: int, states_path: str) -> n
     if (next_state < 0).any():
         raise InputError(f"{dynamics_path}: has missing or repeated (state, action) rows")
     return next_state
+
+
+def read_gym_observations(path: str, n_states: int, states_path: str) -> np.ndarray | None:
+    """(S, D) float32: a gym world's observation of every state (the env's own, flattened), from the env stage's long
+    table (state, index, value); None where the table has no rows (``env.observations: false``)."""
+    frame = read_parquet(path, ["state", "index", "value"])
+    if len(frame) == 0:
+        return None
+    state, index = frame["state"].to_numpy(), frame["index"].to_numpy()
+    check_indices(state, n_states, "states", path, states_path)
+    n_d = int(index.max()) + 1
+    if index.min() < 0 or len(frame) != n_states * n_d:
+        raise InputError(f"{path}: {len(frame)} rows, expected {n_states} states x {n_d} observation entries")
+    obs = np.full((n_states, n_d), np.nan, dtype=np.float32)
+    obs[state, index] = frame["value"].to_numpy(dtype=np.float32)
+    if np.isnan(obs).any():
+        raise InputError(f"{path}: has missing or repeated (state, index) rows")
+    return obs
 
 
 def _read_gym_world(states_path: str, dynamics_path: str | None, meta: dict) -> World:

@@ -542,22 +542,29 @@ def observation_demons(
     device="cpu",
 ) -> np.ndarray:
     """The root pipeline's neural Horde: one :class:`SharedTorsoHorde` (an :func:`mlp_torso` of width ``hidden``,
-    a 4-action head per demon) trained on the history's logged pixel observations (:func:`train_neural_horde`,
-    weights and minibatches from torch.Generator().manual_seed(config.seed)), then read out at every state.
+    an A-action head per demon) trained on the history's observations (:func:`train_neural_horde`, weights and
+    minibatches from torch.Generator().manual_seed(config.seed)), then read out at every state.
 
-    history: a uvfa.data.experience.History with observations; goals: (G,) goal states; observations: (S, ...)
-    every state's observation (the env's); n_actions: A. Returns Q (G, S, A) float64. The demons never see a state index: only
-    R_g and gamma_g come from the log (:func:`goal_reward_discount`).
+    history: a uvfa.data.experience.History, with its logged observations (pixels) or, where the log holds none (a
+    gym world's log holds state indices only), the observations of its states looked up in ``observations``; goals:
+    (G,) goal indices; observations: (S, ...) every state's observation (the env's); n_actions: A. Returns Q
+    (G, S, A) float64. The demons never see a state index: only R_g and gamma_g come from the log
+    (:func:`goal_reward_discount`).
     """
     generator = torch.Generator().manual_seed(config.seed)
     n_in = int(np.prod(observations.shape[1:]))
     model = SharedTorsoHorde(mlp_torso(n_in, hidden), hidden, len(goals), n_actions, generator=generator).to(device)
-    t = np.arange(len(history))
+    if history.observation is not None:
+        t = np.arange(len(history))
+        observe, observe_next = indexed_observer(history.observation, t), indexed_observer(history.next_observation, t)
+    else:  # the env's observation of each logged state: the same inputs a pixel log would hold
+        observe = indexed_observer(observations, history.state)
+        observe_next = indexed_observer(observations, history.next_state)
     reward, discount = goal_reward_discount(history, goals)
     train_neural_horde(
         model,
-        indexed_observer(history.observation, t),
-        indexed_observer(history.next_observation, t),
+        observe,
+        observe_next,
         history.action,
         reward,
         discount,
