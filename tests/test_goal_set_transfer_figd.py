@@ -62,7 +62,7 @@ def test_fig12_transfer_on_a_gym_world(form, goal_set_features):
 
 
 def test_fig12_transfer_refuses_a_shared_first_layer_at_config_time():
-    with pytest.raises(ConfigError, match=r"^fig12_transfer\.arch: partially_symmetric shares the first layer"):
+    with pytest.raises(ConfigError, match=r"^fig12_transfer\.arch: partially_symmetric shares phi's first layer"):
         T.Fig12Config(env=WORLD)  # the default arch
     T.Fig12Config(env=WORLD, arch="two_stream").validate()
     T.Fig12Config(arch="partially_symmetric").validate()  # goals are states: as before
@@ -110,7 +110,7 @@ def test_fig12_bootstrap_concat_with_coords_on_a_gym_world():
 
 
 def test_fig12_bootstrap_refuses_a_shared_first_layer_at_config_time():
-    with pytest.raises(ConfigError, match=r"^fig12_bootstrap\.arch: partially_symmetric shares the first layer"):
+    with pytest.raises(ConfigError, match=r"^fig12_bootstrap\.arch: partially_symmetric shares phi's first layer"):
         T.Fig12BootstrapConfig(layout=WORLD, arch="partially_symmetric")
     T.Fig12BootstrapConfig(arch="partially_symmetric").validate()
 

@@ -56,10 +56,10 @@ from uvfa.core.validate import (
 from uvfa.data.experience import History, random_walk, with_goals
 from uvfa.envs.world import STATE_GOAL_NAMES, World, make_world
 from uvfa.experiments.common import (
-    SHARING_ARCHS,
     WORLD_ORDER,
     ExperimentFields,
     Sweep,
+    check_goal_set_arch,
     goal_inputs,
     model_q,
     row_params,
@@ -253,11 +253,8 @@ def check_goal_set_models(cfg: Fig11Config) -> None:
             f"fig11_bootstrap.models: {', '.join(shared)} share phi with psi (phi = psi, supplement D), so goals need "
             f"the states' inputs; {cfg.layout}'s goals are sets of states: use literal or the unshared models"
         )
-    if "literal" in cfg.models and cfg.arch in SHARING_ARCHS:
-        raise ConfigError(
-            f"fig11_bootstrap.arch: {cfg.arch} shares the first layer of phi and psi (section 3), so goals need the "
-            f"states' inputs; {cfg.layout}'s goals are sets of states: use two_stream or concat"
-        )
+    if "literal" in cfg.models:  # the arch is the literal model's
+        check_goal_set_arch("fig11_bootstrap.arch", cfg.arch, cfg.layout)
 
 
 def fig11_cell(cfg: Fig11Config, fraction: float) -> list[dict]:

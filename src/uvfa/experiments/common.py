@@ -57,6 +57,7 @@ __all__ = [
     "check_env",
     "check_features_list",
     "check_forms",
+    "check_goal_set_arch",
     "check_layout_file",
     "check_named_env",
     "check_rank",
@@ -269,6 +270,17 @@ def model_q(model, x_states: np.ndarray, x_goals: np.ndarray, mdp) -> np.ndarray
     uvfa.core.metrics.q_from_afterstate)."""
     out = q_table(model, x_states, x_goals)
     return q_from_afterstate(out, mdp) if model.form == "V" else out
+
+
+def check_goal_set_arch(param: str, arch: str, env: str) -> None:
+    """An ``arch`` that shares phi's first layer with psi (:data:`SHARING_ARCHS`, section 3) needs goals that are
+    states, with the states' inputs: a ConfigError naming ``param`` on a world whose goals are sets of states
+    (``env`` not in uvfa.envs.world.STATE_GOAL_NAMES, where psi reads ``goal_set_features``)."""
+    if arch in SHARING_ARCHS and env not in STATE_GOAL_NAMES:
+        raise ConfigError(
+            f"{param}: {arch} shares phi's first layer with psi (section 3), so goals must be states; {env!r}'s "
+            "goals are sets of states (psi reads goal_set_features): use two_stream"
+        )
 
 
 def check_shared_inputs(arch: str, x_states: np.ndarray, x_goals: np.ndarray, param: str = "arch") -> None:

@@ -22,7 +22,6 @@ from typing import ClassVar
 import numpy as np
 import pandas as pd
 
-from uvfa.core.errors import ConfigError
 from uvfa.core.metrics import q_of_form, split_floors, split_scores, values_of_form
 from uvfa.core.validate import (
     Fields,
@@ -33,15 +32,14 @@ from uvfa.core.validate import (
     param,
 )
 from uvfa.data.io import read_csvs, write_json
-from uvfa.envs.world import STATE_GOAL_NAMES
 from uvfa.experiments.common import (
-    SHARING_ARCHS,
     CellResult,
     ExperimentFields,
     Sweep,
     WorldConfig,
     check_features_list,
     check_forms,
+    check_goal_set_arch,
     experiment_world,
     goal_inputs,
     q_table,
@@ -99,11 +97,7 @@ class Fig8Config(WorldConfig):
 
     def check_together(self) -> None:
         super().check_together()
-        if self.arch in SHARING_ARCHS and self.env not in STATE_GOAL_NAMES:
-            raise ConfigError(
-                f"{self.section}.arch: {self.arch} shares phi's first layer with psi (section 4.3), which needs goals "
-                f"that are states; {self.env!r}'s goals are sets of states: use two_stream"
-            )
+        check_goal_set_arch(f"{self.section}.arch", self.arch, self.env)
 
 
 def fig8_cell(cfg: Fig8Config, seed: int) -> tuple[list[dict], dict]:

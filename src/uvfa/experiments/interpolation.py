@@ -34,7 +34,7 @@ from uvfa.core.validate import (
     check_nonempty,
     param,
 )
-from uvfa.envs.world import FEATURE_KINDS, STATE_GOAL_NAMES, World
+from uvfa.envs.world import FEATURE_KINDS, World
 from uvfa.experiments.common import (
     SHARING_ARCHS,
     TWO_STREAM_ARCHS,
@@ -43,6 +43,7 @@ from uvfa.experiments.common import (
     Sweep,
     WorldConfig,
     check_forms,
+    check_goal_set_arch,
     check_samples,
     experiment_world,
     goal_inputs,
@@ -158,8 +159,8 @@ class LavaFig7Config(WorldConfig):
 
     def check_together(self) -> None:
         super().check_together()
-        if self.env not in STATE_GOAL_NAMES:  # a named gym world: goals are sets of states
-            _check_goal_set_archs(f"{self.section}.archs", self.archs, self.env)
+        for arch in self.archs:
+            check_goal_set_arch(f"{self.section}.archs", arch, self.env)
 
     def inputs(self, world: World, arch: str) -> tuple[np.ndarray, np.ndarray, str, str]:
         """(x_states (S, F), x_goals (G, F_g), state kind, goal kind): every architecture takes ``features`` for
@@ -168,17 +169,6 @@ class LavaFig7Config(WorldConfig):
         x = world.features(self.features)
         goal_kind = self.features if world.goals_are_states else self.goal_set_features
         return x, goal_inputs(world, x, self.goal_set_features), self.features, goal_kind
-
-
-def _check_goal_set_archs(param: str, archs, env: str) -> None:
-    """Where goals are sets of states (``env``'s), no architecture that shares phi's first layer with psi
-    (SHARING_ARCHS: section 3's partially symmetric model needs one input for states and goals)."""
-    shared = [arch for arch in archs if arch in SHARING_ARCHS]
-    if shared:
-        raise ConfigError(
-            f"{param}: {shared[0]} shares phi's first layer with psi (section 3), which needs goals that are states; "
-            f"the goals of {env!r} are sets of states (psi reads goal_set_features): use two_stream"
-        )
 
 
 def two_stage_fit(
@@ -328,8 +318,8 @@ def lava_fig7_cell(cfg: LavaFig7Config, samples: int) -> list[dict]:
         raise ConfigError(f"{section}.samples: must be a list of integers >= 1, got {samples!r}")
     torch.set_num_threads(1)
     world = experiment_world(section, cfg.env, cfg.layout_file, cfg.gamma)
-    if not world.goals_are_states:
-        _check_goal_set_archs(f"{section}.archs", cfg.archs, cfg.env)
+    for arch in cfg.archs:  # as the config checks, before any training, whatever built cfg
+        check_goal_set_arch(f"{section}.archs", arch, cfg.env)
     mdp, q_star = world.mdp, world.q_star
     candidates = world.goal_candidates(cfg.lava_goals)
     inputs = {arch: cfg.inputs(world, arch) for arch in cfg.archs}

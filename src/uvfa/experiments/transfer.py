@@ -56,10 +56,9 @@ from uvfa.core.validate import (
     check_positive_int,
     param,
 )
-from uvfa.envs.world import STATE_GOAL_NAMES, make_world
+from uvfa.envs.world import make_world
 from uvfa.experiments.bootstrapping import BootFields, boot_config, build_model_for, history_for, pairs_per_update
 from uvfa.experiments.common import (
-    SHARING_ARCHS,
     TWO_STREAM_ARCHS,
     WORLD_ORDER,
     CellResult,
@@ -67,6 +66,7 @@ from uvfa.experiments.common import (
     PointEvaluator,
     Sweep,
     WorldConfig,
+    check_goal_set_arch,
     experiment_world,
     goal_inputs,
     q_table,
@@ -83,22 +83,11 @@ __all__ = [
     "with_model",
     "Fig12BootstrapConfig",
     "Fig12Config",
-    "check_goal_set_arch",
     "fig12_bootstrap_cell",
     "fig12_cell",
     "fig12_schedule",
     "transfer_and_scratch",
 ]
-
-
-def check_goal_set_arch(param: str, arch: str, env: str) -> None:
-    """An ``arch`` that shares phi's first layer with psi (section 3) needs goals that are states, with the states'
-    inputs: refused on a world whose goals are sets of states (``env`` not in uvfa.envs.world.STATE_GOAL_NAMES)."""
-    if arch in SHARING_ARCHS and env not in STATE_GOAL_NAMES:
-        raise ConfigError(
-            f"{param}: {arch} shares the first layer of phi and psi (section 3), so goals must be states; {env}'s "
-            f"goals are sets of states (use two_stream)"
-        )
 
 
 #: the fields of both sections' continuation schedule (:func:`fig12_schedule`)
