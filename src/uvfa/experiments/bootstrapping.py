@@ -11,7 +11,7 @@ Any world its name alone builds, gym worlds included. Where goals are sets of st
 is the agent's cell whatever its heading) phi reads the env's own observation and psi the goal's
 ``goal_set_features`` (uvfa.experiments.common.goal_inputs: a goal has no one observation), the history carries each
 s_{t+1}'s achieved goal for the pseudo-reward (:func:`history_for`), and the models that share phi with psi
-(``ds_shared``, ``da_shared``; ``literal`` with arch ``partially_symmetric``) are refused when a cell runs
+(``ds_shared``, ``da_shared``; ``literal`` with arch ``partially_symmetric``) are refused by the config
 (:func:`check_goal_set_models`).
 
 Shared with the transfer (uvfa.experiments.transfer, ``fig12_bootstrap``) and reachability
@@ -152,8 +152,8 @@ class Fig11Config(Config):
     (uvfa.models.reachability.MODELS), e.g. ``da_shared``: V(s, g) = gamma ** D_A with phi = psi_2, so every state
     is its own goal at distance 0, acting through the world's model, Q(s, a, g) = V(T_a(s), g), and trained by
     V-only bootstrapping with that model (held-out pairs masked as (s_{t+1}, g)). ``arch`` and ``h`` apply to
-    ``literal`` only. Where goals are sets of states, the shared models (phi = psi) cannot read a goal's inputs: a
-    cell refuses them."""
+    ``literal`` only. Where goals are sets of states, the shared models (phi = psi) cannot read a goal's inputs: the
+    config refuses them."""
     arch: str = BootFields.arch()
     h: str = BootFields.h()
     rank: int = BootFields.rank()
@@ -228,17 +228,12 @@ def pairs_per_update(cfg, n_goals: int) -> int:
 def fig11_model(cfg: Fig11Config, name: str, n_in: int, n_actions: int, seed: int, n_goal_in: int | None = None):
     """The seed's initial UVFA of model ``name`` (:data:`FIG11_MODELS`): states with ``n_in`` inputs, goals with
     ``n_goal_in`` (None: ``n_in``, as a shared model needs; uvfa.models.reachability.build_model)."""
-    from uvfa.models.reachability import build_reachability
+    from uvfa.models.reachability import build_model
 
     if name == "literal":
         return build_model_for(cfg, n_in, n_actions, seed, n_goal_in)
-    # build_model's call (it builds for G = S), with the goals' own width: a shared model needs n_goal_in = n_in
-    distance, form, shared = REACHABILITY_MODELS[name]
-    n_goal_in = n_in if n_goal_in is None else n_goal_in
     generator = torch.Generator().manual_seed(seed)
-    return build_reachability(
-        distance, form, shared, n_in, n_goal_in, n_actions, cfg.rank, cfg.hidden, cfg.gamma, generator
-    )
+    return build_model(name, n_in, n_actions, cfg.rank, cfg.hidden, cfg.gamma, generator, n_goal_in)
 
 
 def check_goal_set_models(cfg: Fig11Config) -> None:

@@ -280,7 +280,7 @@ def figD_cell(cfg: FigDConfig, run: str) -> tuple[list[dict], dict]:
     pairs per update over the K goals), loss, policy_quality, mse against Q* (K, S, A) of the goals, and
     ``plane_r2`` of the final embeddings on the last row, NaN before) and extras for the figure: ``cells`` (S, 3) (room, row, col), ``embeddings`` (seeds, S, n),
     ``projection`` (seeds, S, 2) PCA of each seed's final phi(s), ``explained`` (seeds, 2)."""
-    from uvfa.models.reachability import build_reachability
+    from uvfa.models.reachability import build_model
 
     env_name, model_name = parse_run(run)
     torch.set_num_threads(1)
@@ -291,15 +291,15 @@ def figD_cell(cfg: FigDConfig, run: str) -> tuple[list[dict], dict]:
     rows, embeddings, projections, explained = [], [], [], []
     for seed in range(cfg.seeds):
         hist = history_for(world, cfg.history_steps, cfg.episode_length, seed)
-        model = build_reachability(  # uvfa.models.reachability.build_model, with psi's own input size
-            *MODELS[model_name],
+        model = build_model(
+            model_name,
             x.shape[1],
-            x_goals.shape[1],
             mdp.n_actions,
             cfg.rank,
             cfg.hidden,
             cfg.gamma,
             generator=torch.Generator().manual_seed(seed),
+            n_goal_features=x_goals.shape[1],
         )
 
         def evaluate(m) -> dict:

@@ -160,9 +160,12 @@ def build_model(
     hidden: int = 128,
     gamma: float = 0.9,
     generator: torch.Generator | None = None,
+    n_goal_features: int | None = None,
 ) -> ReachabilityUVFA:
-    """One of :data:`MODELS` by name, for G = S (states and goals share ``n_features``)."""
+    """One of :data:`MODELS` by name: states with ``n_features`` inputs, goals with ``n_goal_features`` (None: the
+    same, G = S; a shared model, phi = psi, needs them equal)."""
     if name not in MODELS:
         raise ValueError(f"model must be one of {', '.join(MODELS)}, got {name!r}")
     distance, form, shared = MODELS[name]
-    return build_reachability(distance, form, shared, n_features, n_features, n_actions, rank, hidden, gamma, generator)
+    n_goal = n_features if n_goal_features is None else n_goal_features
+    return build_reachability(distance, form, shared, n_features, n_goal, n_actions, rank, hidden, gamma, generator)
