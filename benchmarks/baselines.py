@@ -6,9 +6,11 @@
 Per world, the settings of experiments/params.yaml's ``baselines`` section (uvfa.experiments.baselines), seed 0:
 
 1. training: ``her_dqn`` (SB3 DQN with uvfa.learn.her.PseudoDiscountHerReplayBuffer) for --steps environment
-   steps with SB3's default Adam (a loop of tensor operations per parameter, ``DqnConfig(fused_adam=False)``) and
-   with the fused kernel the cells use (``fused_adam=True``), each from the same seed; seconds of ``learn`` each.
-   The two round differently, so their Q tables differ; the table prints how far apart (max |dQ|) they end.
+   steps, each from the same seed, after one short untimed run that pays the one-off imports; seconds of ``learn``
+   each (:data:`VARIANTS`): SB3 as shipped (its default Adam, a loop of tensor operations per parameter, and a
+   first layer that multiplies the whole observation), then with the fused Adam kernel, then as the cells run it
+   (fused Adam and the first layer's one-hot keys read by lookup, uvfa.learn.her.LookupFirstLayer). They round
+   differently, so their Q tables differ; the table prints how far apart (max |dQ|) each ends from the cells'.
 2. scoring: the Q table of the trained model on every (goal, state) pair, as the cells read it
    (uvfa.learn.her.dqn_q_table: the first layer on states and goals apart, summed per pair) against the
    straightforward read (``q_net`` on every pair's observation, GoalEnvView.pair_observations, a block of goals at a
@@ -63,6 +65,16 @@ def best_of(fn, repeats: int) -> tuple[float, object]:
     return best, value
 
 
+#: the training runs side by side: SB3 as shipped (its per-parameter Adam loop, the first layer a product with the
+#: whole observation), fused Adam alone, and what the cells run (fused Adam and the first layer's one-hot keys read
+#: by lookup, uvfa.learn.her.LookupFirstLayer)
+VARIANTS = {
+    "stock": {"fused_adam": False, "lookup_first_layer": False},
+    "fused": {"fused_adam": True, "lookup_first_layer": False},
+    "cells": {"fused_adam": True, "lookup_first_layer": True},
+}
+
+
 def measure(world_name: str, steps: int, repeats: int) -> dict:
     import dataclasses
 
@@ -91,18 +103,21 @@ def measure(world_name: str, steps: int, repeats: int) -> dict:
     view = GoalEnvView(world, cfg.state_features, cfg.goal_features, max_episode_steps=cfg.episode_length, goals=train)
     row: dict = {"world": world_name, "states": world.n_states, "goals": len(goals), "steps": steps}
     row.update(world_seconds=build, scorer_seconds=scorer)
+    # a short run first, so that no timed run pays for the one-off imports (torch's optimiser loads torch._dynamo)
+    train_goal_dqn(view, cfg.dqn_config(), "pseudo_discount", cfg.gamma, 0, [min(steps, 200)], lambda *_: None)
     models = {}
-    for fused in (False, True):
-        dqn = dataclasses.replace(cfg.dqn_config(), fused_adam=fused)
+    for name, changes in VARIANTS.items():
+        dqn = dataclasses.replace(cfg.dqn_config(), **changes)
         start = time.perf_counter()
-        models[fused] = train_goal_dqn(view, dqn, "pseudo_discount", cfg.gamma, 0, [steps], lambda *_: None)
-        row[f"train_seconds_{'fused' if fused else 'loop'}"] = time.perf_counter() - start
-    model = models[True]
+        models[name] = train_goal_dqn(view, dqn, "pseudo_discount", cfg.gamma, 0, [steps], lambda *_: None)
+        row[f"train_seconds_{name}"] = time.perf_counter() - start
+    model = models["cells"]
     row["read_seconds_direct"], direct = best_of(lambda: direct_q_table(model, view, goals), repeats)
     row["read_seconds_split"], split = best_of(lambda: dqn_q_table(model, view, goals), repeats)
     row["read_max_abs_diff"] = float(np.abs(direct - split).max())
     row["q_max"] = float(np.abs(direct).max())
-    row["adam_max_abs_diff"] = float(np.abs(dqn_q_table(models[False], view, goals) - split).max())
+    for name in ("stock", "fused"):
+        row[f"{name}_max_abs_diff"] = float(np.abs(dqn_q_table(models[name], view, goals) - split).max())
     return row
 
 
@@ -158,18 +173,19 @@ def main() -> None:
         p.error("--steps, --repeats and --matmul-reps must be >= 1")
     rows = [measure(w, args.steps, args.repeats) for w in args.worlds.split(",")]
     print(
-        "| world | states | goals | world s | scorer s | train s, Adam loop | train s, fused | ratio "
-        "| Q read s, direct | Q read s, split | ratio | max abs dQ of the reads | max abs dQ, loop vs fused |"
+        "| world | states | goals | world s | scorer s | train s, stock | train s, fused Adam | train s, cells "
+        "| stock / cells | Q read s, direct | Q read s, split | ratio | max abs dQ of the reads "
+        "| max abs dQ, stock vs cells | max abs dQ, fused vs cells |"
     )
-    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     for r in rows:
         print(
             f"| {r['world']} | {r['states']} | {r['goals']} | {r['world_seconds']:.2f} | {r['scorer_seconds']:.2f} "
-            f"| {r['train_seconds_loop']:.2f} | {r['train_seconds_fused']:.2f} "
-            f"| {r['train_seconds_loop'] / r['train_seconds_fused']:.2f} "
+            f"| {r['train_seconds_stock']:.2f} | {r['train_seconds_fused']:.2f} | {r['train_seconds_cells']:.2f} "
+            f"| {r['train_seconds_stock'] / r['train_seconds_cells']:.2f} "
             f"| {r['read_seconds_direct']:.3f} | {r['read_seconds_split']:.3f} "
             f"| {r['read_seconds_direct'] / r['read_seconds_split']:.1f} "
-            f"| {r['read_max_abs_diff']:.2e} | {r['adam_max_abs_diff']:.2e} |"
+            f"| {r['read_max_abs_diff']:.2e} | {r['stock_max_abs_diff']:.2e} | {r['fused_max_abs_diff']:.2e} |"
         )
     print(f"({args.steps} environment steps of her_dqn, seed 0, per run; Q reads best of {args.repeats})")
     mkl = {cbwr: matmul_micros(cbwr, args.matmul_reps) for cbwr in ("COMPATIBLE", "AUTO")}

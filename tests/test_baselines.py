@@ -301,6 +301,7 @@ def test_the_dqn_config_carries_every_dqn_field():
     dqn = cfg.dqn_config()
     assert dqn.hidden == (32,) and dqn.learning_rate == 0.01 and dqn.learning_starts == 50
     dqn_fields = {f.name for f in dataclasses.fields(cfg) if f.name.startswith("dqn_")}
-    # every hyperparameter but fused_adam, a kernel choice (the same update rule), which the cells leave on
-    assert len(dqn_fields) == len([f for f in dataclasses.fields(dqn) if f.name != "fused_adam"])
-    assert dqn.fused_adam
+    # every hyperparameter but the kernel choices (the same update rule, the same network), which the cells leave on
+    kernels = {"fused_adam", "lookup_first_layer"}
+    assert len(dqn_fields) == len([f for f in dataclasses.fields(dqn) if f.name not in kernels])
+    assert dqn.fused_adam and dqn.lookup_first_layer

@@ -168,3 +168,75 @@ def test_dqn_q_table_refuses_a_network_it_cannot_split():
     model.policy.q_net.q_net = torch.nn.Sequential(torch.nn.ReLU(), *model.policy.q_net.q_net)
     with pytest.raises(ValueError, match="MultiInputPolicy MLP"):
         dqn_q_table(model, venv.envs[0])
+
+
+def _lookup_pair(world, hidden=(16,), observation="onehot", goal="coords"):
+    """Two SB3 DQNs from the same seed on one view: the stock Q network and the one with LookupFirstLayer."""
+    from uvfa.learn.her import DqnConfig, dqn_policy_kwargs
+
+    view = GoalEnvView(world, observation=observation, goal=goal, max_episode_steps=20)
+    models = []
+    for lookup in (False, True):
+        venv = DummyVecEnv([lambda: view])
+        config = DqnConfig(hidden=hidden, lookup_first_layer=lookup)
+        models.append(
+            DQN("MultiInputPolicy", venv, policy_kwargs=dqn_policy_kwargs(view, config), seed=0, device="cpu")
+        )
+    return view, models
+
+
+@pytest.mark.parametrize("hidden", [(16,), (16, 8)], ids=["one hidden layer", "two hidden layers"])
+def test_the_lookup_first_layer_is_the_stock_network_to_rounding(hidden):
+    """LookupFirstLayer starts from the stock network's very weights (drawn in the same order), gives its Q values
+    and its gradients on a batch, to float32 rounding, and dqn_q_table reads it as it reads the stock network."""
+    from uvfa.learn.her import LookupFirstLayer, dqn_q_table
+
+    world = world_from_text("gridworld", CORRIDOR, 0.9)
+    view, (stock, lookup) = _lookup_pair(world, hidden)
+    assert isinstance(lookup.policy.q_net.features_extractor, LookupFirstLayer)
+    assert not isinstance(stock.policy.q_net.features_extractor, LookupFirstLayer)
+    for a, b in zip(stock.policy.q_net.parameters(), lookup.policy.q_net.parameters()):
+        assert torch.equal(a, b)  # the same bits to start from
+    batch = {k: torch.as_tensor(v) for k, v in view.pair_observations().items()}
+    q_a, q_b = stock.policy.q_net(batch), lookup.policy.q_net(batch)
+    torch.testing.assert_close(q_b, q_a, rtol=1e-6, atol=1e-6)
+    assert q_a.abs().max() > 1e-3
+    weights = torch.randn(q_a.shape, generator=torch.Generator().manual_seed(1))
+    (q_a * weights).sum().backward()
+    (q_b * weights).sum().backward()
+    for a, b in zip(stock.policy.q_net.parameters(), lookup.policy.q_net.parameters()):
+        torch.testing.assert_close(b.grad, a.grad, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(dqn_q_table(lookup, view), dqn_q_table(stock, view), rtol=1e-5, atol=1e-6)
+
+
+def test_the_lookup_first_layer_reads_every_one_hot_key_and_refuses_a_row_that_is_not():
+    from uvfa.learn.her import DqnConfig, dqn_policy_kwargs, onehot_keys
+
+    world = world_from_text("gridworld", CORRIDOR, 0.9)
+    both = GoalEnvView(world, observation="onehot", goal="onehot", max_episode_steps=20)
+    assert onehot_keys(both) == ("achieved_goal", "desired_goal", "observation")
+    assert onehot_keys(GoalEnvView(world, observation="coords", goal="coords")) == ()
+    view, (stock, lookup) = _lookup_pair(world, observation="onehot", goal="onehot")
+    batch = {k: torch.as_tensor(v) for k, v in view.pair_observations().items()}
+    torch.testing.assert_close(lookup.policy.q_net(batch), stock.policy.q_net(batch), rtol=1e-6, atol=1e-6)
+    for bad in (0.5, 2.0):
+        wrong = dict(batch, observation=batch["observation"] * bad)
+        with pytest.raises(ValueError, match="'observation' has a row that is not one-hot"):
+            lookup.policy.q_net(wrong)
+    two = batch["observation"].clone()
+    two[0, -1] = 1.0 if two[0, -1] == 0 else 0.0
+    with pytest.raises(ValueError, match="not one-hot"):
+        lookup.policy.q_net(dict(batch, observation=two))
+    # no one-hot key, no hidden layer or the switch off: SB3's stock network
+    coords = GoalEnvView(world, observation="coords", goal="coords")
+    assert "features_extractor_class" not in dqn_policy_kwargs(coords, DqnConfig())
+    assert "features_extractor_class" not in dqn_policy_kwargs(view, DqnConfig(hidden=()))
+    assert "features_extractor_class" not in dqn_policy_kwargs(view, DqnConfig(lookup_first_layer=False))
+
+
+def test_the_lookup_first_layer_refuses_a_key_the_observation_lacks():
+    from uvfa.learn.her import LookupFirstLayer
+
+    view = GoalEnvView(world_from_text("gridworld", CORRIDOR, 0.9))
+    with pytest.raises(ValueError, match=r"onehot_keys \['state'\] are not keys"):
+        LookupFirstLayer(view.observation_space, 8, onehot_keys=("state",))

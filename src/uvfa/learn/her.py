@@ -24,9 +24,20 @@ from typing import Any, Callable, Sequence
 import numpy as np
 from stable_baselines3 import DQN, HerReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.preprocessing import get_flattened_obs_dim
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.type_aliases import DictReplayBufferSamples
 
-__all__ = ["RELABELLINGS", "DqnConfig", "PseudoDiscountHerReplayBuffer", "dqn_q_table", "train_goal_dqn"]
+__all__ = [
+    "RELABELLINGS",
+    "DqnConfig",
+    "LookupFirstLayer",
+    "PseudoDiscountHerReplayBuffer",
+    "dqn_policy_kwargs",
+    "dqn_q_table",
+    "onehot_keys",
+    "train_goal_dqn",
+]
 
 #: how a goal-conditioned DQN's replay relabels: ``pseudo_discount`` (HER, relabelled transitions terminal where
 #: gamma_g'(s') = 0: :class:`PseudoDiscountHerReplayBuffer`), ``stock`` (SB3's ``HerReplayBuffer`` as shipped, the
@@ -79,6 +90,103 @@ class PseudoDiscountHerReplayBuffer(HerReplayBuffer):
         return samples._replace(dones=self.to_torch(np.asarray(done, dtype=np.float32).reshape(-1, 1)))
 
 
+class LookupFirstLayer(BaseFeaturesExtractor):
+    """The first layer of SB3's ``MultiInputPolicy`` MLP and its activation, act(W [x_1; ...; x_K] + b) over the
+    observation's keys concatenated in the Dict space's order (as SB3's ``CombinedExtractor`` then ``Linear``), with
+    the columns of each key in ``onehot_keys`` read by lookup: a one-hot x_k with its 1 at i gives W_k x_k = W_k[:, i]
+    exactly, so the product over its columns is a gather and, backwards, an index-add, not a (B x F) @ (F x H)
+    matrix product. The same function and the same gradients, to float32 rounding (the sum over keys is associated
+    otherwise). The Q network is then this module, then ``net_arch[1:]`` and the output layer (SB3's
+    ``create_mlp``); its weights are drawn in the same order as the straightforward network's, so the two start
+    from the same bits. A one-hot key whose batch has a row that is not one-hot (a single 1, zeros elsewhere) is
+    refused. ``hidden``: the layer's width (``net_arch[0]``)."""
+
+    def __init__(self, observation_space, hidden: int, onehot_keys: Sequence[str] = (), activation_fn=None):
+        import torch
+        from torch import nn
+
+        super().__init__(observation_space, features_dim=int(hidden))
+        widths = {key: get_flattened_obs_dim(space) for key, space in observation_space.spaces.items()}
+        unknown = sorted(set(onehot_keys) - set(widths))
+        if unknown:
+            raise ValueError(f"LookupFirstLayer: onehot_keys {unknown} are not keys of the observation {list(widths)}")
+        #: (key, first column, width) in the concatenation's order
+        self.layout = []
+        col = 0
+        for key, width in widths.items():
+            self.layout.append((key, col, width))
+            col += width
+        self.onehot = tuple(k for k in widths if k in set(onehot_keys))
+        self.dense = tuple(k for k in widths if k not in set(onehot_keys))
+        self.starts = {key: lo for key, lo, _ in self.layout}
+        dense_cols = [c for key, lo, width in self.layout if key in self.dense for c in range(lo, lo + width)]
+        self.register_buffer("dense_cols", torch.tensor(dense_cols, dtype=torch.int64), persistent=False)
+        self.linear = nn.Linear(col, int(hidden))
+        self.activation = (nn.ReLU if activation_fn is None else activation_fn)()
+        self._rows = torch.arange(0)
+
+    def row_range(self, n: int):
+        """arange(n), kept between calls (a batch's row numbers)."""
+        import torch
+
+        if len(self._rows) < n:
+            self._rows = torch.arange(max(n, 2 * len(self._rows)))
+        return self._rows[:n]
+
+    def forward(self, observations):
+        import torch
+
+        weight = self.linear.weight  # (H, F)
+        if self.dense:
+            x = torch.cat([observations[key].flatten(1) for key in self.dense], dim=1)
+            pre = torch.nn.functional.linear(x, weight.index_select(1, self.dense_cols), self.linear.bias)
+        else:
+            pre = self.linear.bias
+        for key in self.onehot:
+            x = observations[key].flatten(1)
+            rows, index = x.nonzero(as_tuple=True)  # row-major: one (row, column) per nonzero entry
+            # one-hot: exactly one nonzero entry in every row, and it is 1
+            if len(rows) != len(x) or not bool(((rows == self.row_range(len(x))) & (x[rows, index] == 1)).all()):
+                raise ValueError(f"LookupFirstLayer: observation key {key!r} has a row that is not one-hot")
+            pre = pre + weight.index_select(1, index + self.starts[key]).T
+        return self.activation(pre)
+
+
+def onehot_keys(view) -> tuple[str, ...]:
+    """The observation keys of a goal-env view (uvfa.envs.goal_env.GoalEnvView) whose every value is one-hot (a
+    single 1, zeros elsewhere): ``observation`` with one-hot state features, the two goal keys with one-hot goal
+    features."""
+
+    def onehot(table: np.ndarray) -> bool:
+        return bool(table.size) and bool(np.isin(table, (0, 1)).all()) and bool((table.sum(axis=1) == 1).all())
+
+    keys = [key for key, table in view.state_observations().items() if onehot(table)]
+    if onehot(np.asarray(view.goal_features(np.arange(view.n_goals)))):
+        keys.append("desired_goal")
+    return tuple(sorted(keys))
+
+
+def _split_first_layer(q_net):
+    """(first Linear, [(key, its width)] in its columns' order, the rest of the network as a callable on the first
+    layer's pre-activation) of SB3's MultiInputPolicy MLP, stock (Flatten extractors, then Linear, ...) or with
+    :class:`LookupFirstLayer`; a ValueError otherwise."""
+    from torch import nn
+
+    extractor, layers = q_net.features_extractor, q_net.q_net
+    if isinstance(extractor, LookupFirstLayer):
+        rest = nn.Sequential(extractor.activation, *layers)
+        return extractor.linear, [(key, width) for key, _, width in extractor.layout], rest
+    extractors = getattr(extractor, "extractors", {})
+    if (
+        not extractors
+        or not all(isinstance(e, nn.Flatten) for e in extractors.values())
+        or not len(layers)
+        or not isinstance(layers[0], nn.Linear)
+    ):
+        raise ValueError("dqn_q_table: the Q network must be SB3's MultiInputPolicy MLP over flat observation keys")
+    return layers[0], [(key, None) for key in extractors], layers[1:]
+
+
 def dqn_q_table(model, view, goals: np.ndarray | None = None, chunk: int = 1 << 20) -> np.ndarray:
     """(G, S, A) float64: a Stable-Baselines3 DQN's Q(s, a, g) (its ``policy.q_net``) on every (goal, state) pair of
     the goal-env view it learned on (uvfa.envs.goal_env.GoalEnvView), without gradient, for scoring against Q* as
@@ -95,24 +203,20 @@ def dqn_q_table(model, view, goals: np.ndarray | None = None, chunk: int = 1 << 
     are 270,400 x 1,044, and reading Q through them was most of a baselines cell's scoring
     (benchmarks/baselines.py times both reads)."""
     import torch
-    from torch import nn
 
     goals = np.arange(view.n_goals) if goals is None else np.asarray(goals, dtype=np.int64)
-    q_net = model.policy.q_net
-    extractors = q_net.features_extractor.extractors
-    layers = q_net.q_net
-    if not all(isinstance(e, nn.Flatten) for e in extractors.values()) or not isinstance(layers[0], nn.Linear):
-        raise ValueError("dqn_q_table: the Q network must be SB3's MultiInputPolicy MLP over flat observation keys")
+    first, keys, rest = _split_first_layer(model.policy.q_net)
     per_state = view.state_observations()
     parts = {**per_state, "desired_goal": view.goal_features(goals)}
-    if set(parts) != set(extractors):
-        raise ValueError(f"dqn_q_table: the network reads keys {sorted(extractors)}, the view gives {sorted(parts)}")
-    first = layers[0]
+    if set(parts) != {key for key, _ in keys}:
+        raise ValueError(
+            f"dqn_q_table: the network reads keys {sorted(k for k, _ in keys)}, the view gives {sorted(parts)}"
+        )
     with torch.no_grad():
         state_pre = torch.zeros(view.n_states, first.out_features, dtype=first.weight.dtype)
         goal_pre = torch.zeros(len(goals), first.out_features, dtype=first.weight.dtype)
         col = 0
-        for key in extractors:  # SB3 concatenates the keys in this order
+        for key, _ in keys:  # SB3 concatenates the keys in this order
             x = torch.as_tensor(parts[key], dtype=first.weight.dtype)
             w = first.weight[:, col : col + x.shape[1]]
             col += x.shape[1]
@@ -127,7 +231,7 @@ def dqn_q_table(model, view, goals: np.ndarray | None = None, chunk: int = 1 << 
         out = []
         for lo in range(0, len(goals), per_block):
             pre = goal_pre[lo : lo + per_block, None, :] + state_pre[None, :, :]  # (block, S, H)
-            out.append(layers[1:](pre.reshape(-1, first.out_features)).double().numpy())
+            out.append(rest(pre.reshape(-1, first.out_features)).double().numpy())
     return np.concatenate(out).reshape(len(goals), view.n_states, -1)
 
 
@@ -151,6 +255,11 @@ class DqnConfig:
     #: per-operation loop: the same update rule, rounded otherwise, and a few per cent faster
     #: (benchmarks/baselines.py measures both, side by side)
     fused_adam: bool = True
+    #: the first layer reads the view's one-hot keys (:func:`onehot_keys`) by column lookup,
+    #: :class:`LookupFirstLayer`, rather than as a product with the whole one-hot vector: the same network, weights
+    #: drawn alike, rounded otherwise; no effect with no hidden layer or no one-hot key (benchmarks/baselines.py
+    #: measures both, side by side)
+    lookup_first_layer: bool = True
 
 
 class _Checkpoints(BaseCallback):
@@ -171,6 +280,19 @@ class _Checkpoints(BaseCallback):
             self.on_checkpoint(self.model, step, t0 - self.start - self.scoring)
             self.scoring += time.perf_counter() - t0
         return True
+
+
+def dqn_policy_kwargs(view, config: DqnConfig) -> dict:
+    """SB3's ``policy_kwargs`` of the Q network ``config`` describes on ``view``'s observations: with
+    ``config.lookup_first_layer``, a hidden layer and a one-hot key (:func:`onehot_keys`), the first hidden layer is
+    :class:`LookupFirstLayer`, else SB3's stock MLP."""
+    kwargs = {"net_arch": list(config.hidden), "optimizer_kwargs": {"fused": config.fused_adam}}
+    keys = onehot_keys(view) if config.lookup_first_layer and config.hidden else ()
+    if keys:  # the first hidden layer moves into the extractor; create_mlp builds the rest
+        kwargs["net_arch"] = list(config.hidden[1:])
+        kwargs["features_extractor_class"] = LookupFirstLayer
+        kwargs["features_extractor_kwargs"] = {"hidden": config.hidden[0], "onehot_keys": keys}
+    return kwargs
 
 
 def train_goal_dqn(
@@ -219,7 +341,7 @@ def train_goal_dqn(
         target_update_interval=config.target_update_interval,
         exploration_fraction=config.exploration_fraction,
         exploration_final_eps=config.exploration_final_eps,
-        policy_kwargs={"net_arch": list(config.hidden), "optimizer_kwargs": {"fused": config.fused_adam}},
+        policy_kwargs=dqn_policy_kwargs(view, config),
         seed=seed,
         device="cpu",
         verbose=0,
