@@ -6,11 +6,12 @@
 Per world, the settings of experiments/params.yaml's ``baselines`` section (uvfa.experiments.baselines), seed 0:
 
 1. training: ``her_dqn`` (SB3 DQN with uvfa.learn.her.PseudoDiscountHerReplayBuffer) for --steps environment
-   steps, each from the same seed, after one short untimed run that pays the one-off imports; seconds of ``learn``
-   each (:data:`VARIANTS`): SB3 as shipped (its default Adam, a loop of tensor operations per parameter, and a
-   first layer that multiplies the whole observation), then with the fused Adam kernel, then as the cells run it
-   (fused Adam and the first layer's one-hot keys read by lookup, uvfa.learn.her.LookupFirstLayer). They round
-   differently, so their Q tables differ; the table prints how far apart (max |dQ|) each ends from the cells'.
+   steps, each from the same seed, after one short untimed run that pays the one-off imports. The variants
+   (:data:`VARIANTS`) run in turn for --rounds rounds, and each one's fastest ``learn`` counts: SB3 as shipped (its
+   default Adam, a loop of tensor operations per parameter, and a first layer that multiplies the whole
+   observation), then with the fused Adam kernel, then as the cells run it (fused Adam and the first layer's
+   one-hot keys read by lookup, uvfa.learn.her.LookupFirstLayer). They round differently, so their Q tables
+   differ; the table prints how far apart (max |dQ|) each ends from the cells'.
 2. scoring: the Q table of the trained model on every (goal, state) pair, as the cells read it
    (uvfa.learn.her.dqn_q_table: the first layer on states and goals apart, summed per pair) against the
    straightforward read (``q_net`` on every pair's observation, GoalEnvView.pair_observations, a block of goals at a
@@ -75,7 +76,7 @@ VARIANTS = {
 }
 
 
-def measure(world_name: str, steps: int, repeats: int) -> dict:
+def measure(world_name: str, steps: int, repeats: int, rounds: int) -> dict:
     import dataclasses
 
     import torch
@@ -105,12 +106,15 @@ def measure(world_name: str, steps: int, repeats: int) -> dict:
     row.update(world_seconds=build, scorer_seconds=scorer)
     # a short run first, so that no timed run pays for the one-off imports (torch's optimiser loads torch._dynamo)
     train_goal_dqn(view, cfg.dqn_config(), "pseudo_discount", cfg.gamma, 0, [min(steps, 200)], lambda *_: None)
-    models = {}
-    for name, changes in VARIANTS.items():
-        dqn = dataclasses.replace(cfg.dqn_config(), **changes)
-        start = time.perf_counter()
-        models[name] = train_goal_dqn(view, dqn, "pseudo_discount", cfg.gamma, 0, [steps], lambda *_: None)
-        row[f"train_seconds_{name}"] = time.perf_counter() - start
+    models, seconds = {}, {name: [] for name in VARIANTS}
+    for _ in range(rounds):  # the variants in turn, round after round, so that all of them see the same machine
+        for name, changes in VARIANTS.items():
+            dqn = dataclasses.replace(cfg.dqn_config(), **changes)
+            start = time.perf_counter()
+            models[name] = train_goal_dqn(view, dqn, "pseudo_discount", cfg.gamma, 0, [steps], lambda *_: None)
+            seconds[name].append(time.perf_counter() - start)
+    for name, times in seconds.items():
+        row[f"train_seconds_{name}"] = min(times)
     model = models["cells"]
     row["read_seconds_direct"], direct = best_of(lambda: direct_q_table(model, view, goals), repeats)
     row["read_seconds_split"], split = best_of(lambda: dqn_q_table(model, view, goals), repeats)
@@ -165,13 +169,14 @@ def main() -> None:
     p.add_argument("--worlds", default="minigrid_fourrooms,four_rooms", help="comma-separated registered worlds")
     p.add_argument("--steps", type=int, default=20000, help="environment steps of each training run")
     p.add_argument("--repeats", type=int, default=3, help="reads of the Q table, the best one counted")
+    p.add_argument("--rounds", type=int, default=2, help="training runs of each variant, in turn; the fastest counted")
     p.add_argument("--tolerance", type=float, default=1e-4, help="largest |dQ| allowed between the two reads")
     p.add_argument("--matmul-reps", type=int, default=1000, help="products per timed run of the MKL comparison")
     p.add_argument("--json", help="write the rows there")
     args = p.parse_args()
-    if args.steps < 1 or args.repeats < 1 or args.matmul_reps < 1:
-        p.error("--steps, --repeats and --matmul-reps must be >= 1")
-    rows = [measure(w, args.steps, args.repeats) for w in args.worlds.split(",")]
+    if min(args.steps, args.repeats, args.rounds, args.matmul_reps) < 1:
+        p.error("--steps, --repeats, --rounds and --matmul-reps must be >= 1")
+    rows = [measure(w, args.steps, args.repeats, args.rounds) for w in args.worlds.split(",")]
     print(
         "| world | states | goals | world s | scorer s | train s, stock | train s, fused Adam | train s, cells "
         "| stock / cells | Q read s, direct | Q read s, split | ratio | max abs dQ of the reads "
@@ -187,7 +192,10 @@ def main() -> None:
             f"| {r['read_seconds_direct'] / r['read_seconds_split']:.1f} "
             f"| {r['read_max_abs_diff']:.2e} | {r['stock_max_abs_diff']:.2e} | {r['fused_max_abs_diff']:.2e} |"
         )
-    print(f"({args.steps} environment steps of her_dqn, seed 0, per run; Q reads best of {args.repeats})")
+    print(
+        f"({args.steps} environment steps of her_dqn, seed 0, per run, the fastest of {args.rounds} rounds; "
+        f"Q reads best of {args.repeats})"
+    )
     mkl = {cbwr: matmul_micros(cbwr, args.matmul_reps) for cbwr in ("COMPATIBLE", "AUTO")}
     print("\n| MKL_CBWR | us, 64 x 1044 @ 1044 x 256 | us, 1 x 1044 @ 1044 x 256 |\n| --- | ---: | ---: |")
     for cbwr, (b64, b1) in mkl.items():

@@ -107,6 +107,8 @@ SMOKE: dict[str, Smoke] = {
             "300",
             "--repeats",
             "1",
+            "--rounds",
+            "1",
             "--matmul-reps",
             "20",
             "--json",
