@@ -117,6 +117,14 @@ SMOKE: dict[str, Smoke] = {
         (r"^\| four_rooms \| \d+ \| \d+ \| [\d.]+ \| [\d.]+ \| [\d.]+ \| [\d.]+ \| [\d.]+ \| ",),
         wrote=_json("baselines.json", lambda r: r["steps"] == 300 and r["rows"][0]["read_max_abs_diff"] < 1e-4),
     ),
+    "benchmarks/cell_startup.py": Smoke(
+        ("--cells", "four_rooms-uvfa_horde-0", "--steps", "200", "--repeats", "1", "--json", "{tmp}/startup.json"),
+        (
+            r"^\| four_rooms-uvfa_horde-0 \| [\d.]+ \| [\d.]+ \| [\d.]+ \| [\d.]+ \|$",
+            r"^\| torch \| [\d.]+ \| [\d.]+ \|$",
+        ),
+        wrote=_json("startup.json", lambda r: r["steps"] == 200 and r["cells"][0]["fixed"] > 0),
+    ),
     "benchmarks/bootstrap.py": Smoke(
         ("--quick", "--updates", "5", "--root-updates", "5", "--threads", "1"),
         (
