@@ -28,6 +28,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import pandas as pd
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -53,8 +54,6 @@ def run_cell(cell: str, params: Path, tmp: Path) -> tuple[float, float]:
     out, timings = tmp / f"{cell}.csv", tmp / f"{cell}_timings.csv"
     cmd = [sys.executable, "../stages/cell.py", "baselines", "--params", str(params), "--value", cell]
     seconds = wall([*cmd, "--out", str(out), "--timings-out", str(timings)], ROOT / "experiments")
-    import pandas as pd
-
     return seconds, float(pd.read_csv(timings)["seconds"].max())
 
 
@@ -72,13 +71,12 @@ def main() -> None:
     params["baselines"]["steps"] = [args.steps]
     cell_runs: dict[str, list[tuple[float, float]]] = {c: [] for c in cells}
     import_runs: dict[str, list[float]] = {name: [] for name in IMPORTS}
-    env_cmd = [sys.executable, "-c"]
     with tempfile.TemporaryDirectory() as folder:
         tmp = Path(folder)
         (tmp / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
         for _ in range(args.repeats):
             for name, code in IMPORTS.items():
-                import_runs[name].append(wall([*env_cmd, code], ROOT))
+                import_runs[name].append(wall([sys.executable, "-c", code], ROOT))
             for cell in cells:
                 cell_runs[cell].append(run_cell(cell, tmp / "params.yaml", tmp))
     rows = []

@@ -110,28 +110,15 @@ class LookupFirstLayer(BaseFeaturesExtractor):
         unknown = sorted(set(onehot_keys) - set(widths))
         if unknown:
             raise ValueError(f"LookupFirstLayer: onehot_keys {unknown} are not keys of the observation {list(widths)}")
-        #: (key, first column, width) in the concatenation's order
-        self.layout = []
-        col = 0
-        for key, width in widths.items():
-            self.layout.append((key, col, width))
-            col += width
-        self.onehot = tuple(k for k in widths if k in set(onehot_keys))
-        self.dense = tuple(k for k in widths if k not in set(onehot_keys))
-        self.starts = {key: lo for key, lo, _ in self.layout}
-        dense_cols = [c for key, lo, width in self.layout if key in self.dense for c in range(lo, lo + width)]
+        #: the observation's keys in the concatenation's order, and each key's first column
+        self.keys = tuple(widths)
+        self.starts = dict(zip(self.keys, np.cumsum([0, *widths.values()])[:-1].tolist()))
+        self.onehot = tuple(k for k in self.keys if k in set(onehot_keys))
+        self.dense = tuple(k for k in self.keys if k not in set(onehot_keys))
+        dense_cols = [c for key in self.dense for c in range(self.starts[key], self.starts[key] + widths[key])]
         self.register_buffer("dense_cols", torch.tensor(dense_cols, dtype=torch.int64), persistent=False)
-        self.linear = nn.Linear(col, int(hidden))
+        self.linear = nn.Linear(sum(widths.values()), int(hidden))
         self.activation = (nn.ReLU if activation_fn is None else activation_fn)()
-        self._rows = torch.arange(0)
-
-    def row_range(self, n: int):
-        """arange(n), kept between calls (a batch's row numbers)."""
-        import torch
-
-        if len(self._rows) < n:
-            self._rows = torch.arange(max(n, 2 * len(self._rows)))
-        return self._rows[:n]
 
     def forward(self, observations):
         import torch
@@ -146,7 +133,7 @@ class LookupFirstLayer(BaseFeaturesExtractor):
             x = observations[key].flatten(1)
             rows, index = x.nonzero(as_tuple=True)  # row-major: one (row, column) per nonzero entry
             # one-hot: exactly one nonzero entry in every row, and it is 1
-            if len(rows) != len(x) or not bool(((rows == self.row_range(len(x))) & (x[rows, index] == 1)).all()):
+            if len(rows) != len(x) or not bool(((rows == torch.arange(len(x))) & (x[rows, index] == 1)).all()):
                 raise ValueError(f"LookupFirstLayer: observation key {key!r} has a row that is not one-hot")
             pre = pre + weight.index_select(1, index + self.starts[key]).T
         return self.activation(pre)
@@ -167,7 +154,7 @@ def onehot_keys(view) -> tuple[str, ...]:
 
 
 def _split_first_layer(q_net):
-    """(first Linear, [(key, its width)] in its columns' order, the rest of the network as a callable on the first
+    """(first Linear, the observation keys in its columns' order, the rest of the network as a callable on the first
     layer's pre-activation) of SB3's MultiInputPolicy MLP, stock (Flatten extractors, then Linear, ...) or with
     :class:`LookupFirstLayer`; a ValueError otherwise."""
     from torch import nn
@@ -175,7 +162,7 @@ def _split_first_layer(q_net):
     extractor, layers = q_net.features_extractor, q_net.q_net
     if isinstance(extractor, LookupFirstLayer):
         rest = nn.Sequential(extractor.activation, *layers)
-        return extractor.linear, [(key, width) for key, _, width in extractor.layout], rest
+        return extractor.linear, extractor.keys, rest
     extractors = getattr(extractor, "extractors", {})
     if (
         not extractors
@@ -184,7 +171,7 @@ def _split_first_layer(q_net):
         or not isinstance(layers[0], nn.Linear)
     ):
         raise ValueError("dqn_q_table: the Q network must be SB3's MultiInputPolicy MLP over flat observation keys")
-    return layers[0], [(key, None) for key in extractors], layers[1:]
+    return layers[0], tuple(extractors), layers[1:]
 
 
 def dqn_q_table(model, view, goals: np.ndarray | None = None, chunk: int = 1 << 20) -> np.ndarray:
@@ -208,15 +195,13 @@ def dqn_q_table(model, view, goals: np.ndarray | None = None, chunk: int = 1 << 
     first, keys, rest = _split_first_layer(model.policy.q_net)
     per_state = view.state_observations()
     parts = {**per_state, "desired_goal": view.goal_features(goals)}
-    if set(parts) != {key for key, _ in keys}:
-        raise ValueError(
-            f"dqn_q_table: the network reads keys {sorted(k for k, _ in keys)}, the view gives {sorted(parts)}"
-        )
+    if set(parts) != set(keys):
+        raise ValueError(f"dqn_q_table: the network reads keys {sorted(keys)}, the view gives {sorted(parts)}")
     with torch.no_grad():
         state_pre = torch.zeros(view.n_states, first.out_features, dtype=first.weight.dtype)
         goal_pre = torch.zeros(len(goals), first.out_features, dtype=first.weight.dtype)
         col = 0
-        for key, _ in keys:  # SB3 concatenates the keys in this order
+        for key in keys:  # SB3 concatenates the keys in this order
             x = torch.as_tensor(parts[key], dtype=first.weight.dtype)
             w = first.weight[:, col : col + x.shape[1]]
             col += x.shape[1]
